@@ -1,0 +1,49 @@
+cmake_minimum_required(VERSION 3.25)
+project(hograspflow VERSION 0.1.0 DESCRIPTION "HOGraspFlow: hand-object retargeting to SE(3) grasps"
+        LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(HGF_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(HGF_BUILD_BENCH "Build the Google Benchmark binaries under bench/" ON)
+option(HGF_WERROR "Treat warnings in our code as errors" OFF)
+
+# ccache: precompiled headers need the pch_defines/time_macros sloppiness to be cacheable.
+find_program(HGF_CCACHE ccache)
+if(HGF_CCACHE)
+  set(CMAKE_CXX_COMPILER_LAUNCHER
+      ${CMAKE_COMMAND} -E env CCACHE_SLOPPINESS=pch_defines,time_macros,include_file_mtime,include_file_ctime
+      ${HGF_CCACHE})
+  message(STATUS "hgf: using ccache ${HGF_CCACHE}")
+endif()
+
+# LibTorch: Debian's libtorch-dev (1.13.1, CPU) by default; an official LibTorch 2.x (CUDA)
+# via -DTorch_DIR=/path/to/libtorch/share/cmake/Torch.
+find_package(Torch REQUIRED)
+message(STATUS "hgf: LibTorch ${Torch_VERSION} from ${Torch_DIR}")
+find_package(nlohmann_json 3 REQUIRED)
+find_package(CLI11 CONFIG REQUIRED)
+
+# Warnings for our targets only (third-party headers come in as system includes).
+add_library(hgf_warnings INTERFACE)
+target_compile_options(hgf_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow=local
+                                              -Wno-unused-parameter)
+if(HGF_WERROR)
+  target_compile_options(hgf_warnings INTERFACE -Werror)
+endif()
+
+add_subdirectory(src)
+
+if(HGF_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(HGF_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()

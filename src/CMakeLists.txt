@@ -1,0 +1,20 @@
+# The library `hgf`: one target holding every pipeline stage, in the order of src/README.md.
+add_library(hgf
+  core/runtime.cpp
+  core/error.cpp
+  geometry/rotation.cpp
+  geometry/so3.cpp
+  geometry/se3.cpp
+  geometry/r3so3.cpp
+  geometry/igso3.cpp
+)
+target_include_directories(hgf PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(hgf PUBLIC ${TORCH_LIBRARIES} PRIVATE hgf_warnings ${CMAKE_DL_LIBS})
+target_compile_definitions(hgf PUBLIC HGF_VERSION="${PROJECT_VERSION}")
+# One precompiled header for torch, reused by every target that links hgf (tests, bench, CLI),
+# so <torch/torch.h> is parsed once per build instead of once per translation unit.
+target_precompile_headers(hgf PRIVATE core/pch.hpp)
+
+add_executable(hograspflow cli/main.cpp)
+target_link_libraries(hograspflow PRIVATE hgf hgf_warnings CLI11::CLI11 nlohmann_json::nlohmann_json)
+target_precompile_headers(hograspflow REUSE_FROM hgf)

@@ -1,0 +1,19 @@
+// hgf::Error: the one exception type of the project. Every message names what was wrong and
+// where (file, field, index), so the CLI can print it and exit non-zero without a stack trace.
+#pragma once
+
+#include <stdexcept>
+#include <string>
+
+namespace hgf {
+
+class Error : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+// Throws hgf::Error("<where>: <what>") when `ok` is false. `where` is a function, file or
+// field name; keep `what` a full sentence that says what was expected and what was found.
+void check(bool ok, const std::string& where, const std::string& what);
+
+}  // namespace hgf

@@ -1,0 +1,63 @@
+#include "core/runtime.hpp"
+
+#include <dlfcn.h>
+
+#include <cstdlib>
+#include <fstream>
+#include <thread>
+
+#include <ATen/Parallel.h>
+#include <torch/version.h>
+
+#include "core/error.hpp"
+
+namespace hgf {
+
+namespace {
+
+int threads_from_env(std::string& source) {
+  const char* env = std::getenv("HGF_THREADS");
+  if (env != nullptr && *env != '\0') {
+    char* end = nullptr;
+    const long n = std::strtol(env, &end, 10);
+    check(end != nullptr && *end == '\0' && n > 0 && n <= 1024, "HGF_THREADS",
+          std::string("expected a positive integer thread count, got '") + env + "'");
+    source = "HGF_THREADS";
+    return static_cast<int>(n);
+  }
+  source = "hardware_concurrency";
+  const unsigned hw = std::thread::hardware_concurrency();
+  return hw == 0 ? 1 : static_cast<int>(hw);
+}
+
+}  // namespace
+
+std::string describe_blas() {
+  // OpenBLAS exports its build configuration; reference BLAS and others do not.
+  using ConfigFn = char* (*)();
+  if (auto fn = reinterpret_cast<ConfigFn>(dlsym(RTLD_DEFAULT, "openblas_get_config"))) {
+    return std::string(fn());
+  }
+  std::ifstream maps("/proc/self/maps");
+  std::string line;
+  while (std::getline(maps, line)) {
+    const auto pos = line.find('/');
+    if (pos == std::string::npos) continue;
+    const std::string path = line.substr(pos);
+    if (path.find("mkl") != std::string::npos) return "MKL (" + path + ")";
+    if (path.find("libblas") != std::string::npos) return "reference BLAS (" + path + ")";
+  }
+  return "unknown (no BLAS library mapped yet)";
+}
+
+RuntimeInfo init_runtime() {
+  RuntimeInfo info;
+  info.threads = threads_from_env(info.threads_src);
+  if (at::get_num_threads() != info.threads) at::set_num_threads(info.threads);
+  info.threads = at::get_num_threads();
+  info.blas = describe_blas();
+  info.torch = TORCH_VERSION;
+  return info;
+}
+
+}  // namespace hgf
