@@ -215,49 +215,79 @@ at::Tensor score(const at::Tensor& phi, const at::Tensor& eps) {
   return (r * p).to(phi.scalar_type());
 }
 
-at::Tensor sample_angle(const at::Tensor& eps, c10::optional<at::Generator> gen) {
-  const auto e = eps64(eps, "igso3::sample_angle");
-  const auto flat = e.reshape({-1});
-  const int64_t N = flat.numel();
-  if (N == 0) return at::empty_like(eps);
-  const auto uniq_inv = at::_unique2(flat, /*sorted=*/true, /*return_inverse=*/true, false);
-  const auto uniq = std::get<0>(uniq_inv);
-  const auto inv = std::get<1>(uniq_inv).reshape({-1});
-  const int64_t U = uniq.numel();
+namespace {
 
-  // Inverse-CDF tables at Q+1 uniform quantile levels, one row per distinct ε. The CDF comes
-  // from the trapezoid rule on G cells over [0, ω_max]; beyond 10 standard deviations of the
-  // small-ε Gaussian the mass is < 1e-20.
-  constexpr int64_t G = 4096, Q = 4096;
-  const auto opts = flat.options();
-  const auto levels = at::linspace(0, 1, Q + 1, opts);
-  std::vector<at::Tensor> tables;
-  for (int64_t r0 = 0; r0 < U; r0 += 128) {
-    const auto eu = uniq.narrow(0, r0, std::min<int64_t>(128, U - r0));
-    const auto wmax = at::clamp_max(10 * at::sqrt(2 * eu), kPi).unsqueeze(-1);  // [u, 1]
-    const auto grid = wmax * at::linspace(0, 1, G + 1, opts);                   // [u, G+1]
-    const auto pdf = angle_density(grid, eu.unsqueeze(-1));
-    const auto dw = wmax / G;
-    auto cdf = at::cat({at::zeros_like(wmax),
-                        at::cumsum((pdf.narrow(-1, 0, G) + pdf.narrow(-1, 1, G)) * dw / 2, -1)},
-                       -1);
-    cdf = cdf / cdf.narrow(-1, G, 1);
-    const auto lv = levels.expand({eu.numel(), Q + 1}).contiguous();
-    const auto k = at::clamp(at::searchsorted(cdf, lv), 1, G);  // first index with cdf >= v
-    const auto c0 = cdf.gather(-1, k - 1), c1 = cdf.gather(-1, k);
-    const auto w0 = grid.gather(-1, k - 1);
-    const auto span = c1 - c0;
-    const auto frac = at::where(
-        span > 0, (lv - c0) / at::where(span > 0, span, at::ones_like(span)), at::zeros_like(span));
-    tables.push_back(w0 + frac * dw);
+// ω_max(ε): the sampler's support. Beyond 10 standard deviations of the small-ε Gaussian the
+// angle mass is < 1e-20; for large ε it is the whole [0, π].
+at::Tensor support(const at::Tensor& e) {
+  return at::clamp_max(10 * at::sqrt(2 * e), kPi);
+}
+
+// Inverse-CDF table of the angle law on a log-spaced grid of ε, built once per process on
+// first use and immutable afterwards. Rows hold the quantiles at Q+1 uniform levels divided
+// by ω_max(ε): for small ε that ratio barely depends on ε, so linear interpolation between
+// neighbouring rows (Δ ln ε ≈ 0.03) is accurate to ~1e-6 in ω.
+struct QuantileTable {
+  static constexpr int64_t kRows = 512, kQ = 2048, kG = 4096;
+  double log_lo = std::log(kMinEps), log_hi = std::log(kMaxEps);
+  at::Tensor table;  // [kRows * (kQ + 1)], float64
+
+  QuantileTable() {
+    const auto opts = at::TensorOptions().dtype(at::kDouble);
+    const auto levels = at::linspace(0, 1, kQ + 1, opts);
+    const auto eps_rows =
+        at::clamp(at::exp(at::linspace(log_lo, log_hi, kRows, opts)), kMinEps, kMaxEps);
+    std::vector<at::Tensor> rows;
+    for (int64_t r0 = 0; r0 < kRows; r0 += 64) {
+      const auto eu = eps_rows.narrow(0, r0, std::min<int64_t>(64, kRows - r0));
+      const auto wmax = support(eu).unsqueeze(-1);                // [u, 1]
+      const auto grid = wmax * at::linspace(0, 1, kG + 1, opts);  // [u, G+1]
+      const auto pdf = angle_density(grid, eu.unsqueeze(-1));
+      const auto dw = wmax / kG;
+      // Trapezoid CDF, normalised (which also absorbs the quadrature error).
+      auto cdf = at::cat({at::zeros_like(wmax),
+                          at::cumsum((pdf.narrow(-1, 0, kG) + pdf.narrow(-1, 1, kG)) * dw / 2, -1)},
+                         -1);
+      cdf = cdf / cdf.narrow(-1, kG, 1);
+      const auto lv = levels.expand({eu.numel(), kQ + 1}).contiguous();
+      const auto k = at::clamp(at::searchsorted(cdf, lv), 1, kG);  // first index with cdf >= v
+      const auto c0 = cdf.gather(-1, k - 1), c1 = cdf.gather(-1, k);
+      const auto span = c1 - c0;
+      const auto frac =
+          at::where(span > 0, (lv - c0) / at::where(span > 0, span, at::ones_like(span)),
+                    at::zeros_like(span));
+      rows.push_back((k - 1).to(at::kDouble) / kG + frac / kG);  // quantile / ω_max
+    }
+    table = at::cat(rows, 0).reshape({-1});
   }
-  const auto table = at::cat(tables, 0).reshape({-1});  // [U*(Q+1)]
+};
 
-  const auto u = at::rand({N}, gen, opts) * Q;
+const QuantileTable& quantile_table() {
+  static const QuantileTable t;  // thread-safe initialisation, read-only afterwards
+  return t;
+}
+
+}  // namespace
+
+at::Tensor sample_angle(const at::Tensor& eps, c10::optional<at::Generator> gen) {
+  const auto e = eps64(eps, "igso3::sample_angle").reshape({-1});
+  const int64_t N = e.numel();
+  if (N == 0) return at::empty_like(eps);
+  const auto& qt = quantile_table();
+  constexpr int64_t R = QuantileTable::kRows, Q = QuantileTable::kQ;
+  // Bilinear lookup: row position from ln ε, column position from u ~ U[0, 1).
+  const auto x = (at::log(e) - qt.log_lo) / (qt.log_hi - qt.log_lo) * (R - 1);
+  const auto i = at::clamp(at::floor(x), 0, R - 2).to(at::kLong);
+  const auto a = x - i.to(at::kDouble);
+  const auto u = at::rand({N}, gen, e.options()) * Q;
   const auto j = at::clamp_max(at::floor(u), Q - 1).to(at::kLong);
-  const auto frac = u - j.to(at::kDouble);
-  const auto base = inv * (Q + 1) + j;
-  const auto w = table.index_select(0, base) * (1 - frac) + table.index_select(0, base + 1) * frac;
+  const auto b = u - j.to(at::kDouble);
+  const auto at_ij = [&](const at::Tensor& ii, const at::Tensor& jj) {
+    return qt.table.index_select(0, ii * (Q + 1) + jj);
+  };
+  const auto lo = at_ij(i, j) * (1 - b) + at_ij(i, j + 1) * b;
+  const auto hi = at_ij(i + 1, j) * (1 - b) + at_ij(i + 1, j + 1) * b;
+  const auto w = ((1 - a) * lo + a * hi) * support(e);
   return w.view(eps.sizes()).to(out_type(eps));
 }
 

@@ -47,7 +47,8 @@ at::Tensor dlog_density(const at::Tensor& omega, const at::Tensor& eps);
 // phi [..., 3], eps [...] (broadcast).
 at::Tensor score(const at::Tensor& phi, const at::Tensor& eps);
 
-// Angles ω ~ f(ω; ε)(1 - cos ω)/π for each ε [...] (inverse CDF on a per-ε grid).
+// Angles ω ~ f(ω; ε)(1 - cos ω)/π for each ε [...]: inverse CDF, read from a table of 512
+// log-spaced ε rows × 2049 quantiles built once per process (~0.3 s) and interpolated.
 at::Tensor sample_angle(const at::Tensor& eps, c10::optional<at::Generator> gen = c10::nullopt);
 // Rotation vectors [..., 3] of IGSO(3)(ε) samples: a uniform axis times sample_angle.
 at::Tensor sample(const at::Tensor& eps, c10::optional<at::Generator> gen = c10::nullopt);

@@ -17,6 +17,25 @@ class RotationProperty : public ::testing::TestWithParam<Param> {
   double tol() const { return dtype() == at::kDouble ? 1e-12 : 2e-6; }
 };
 
+// R ᵀR = I and det R = 1 for every [..., 3, 3] a conversion returns.
+void expect_rotation(const at::Tensor& R, double tol) {
+  const auto I = at::eye(3, R.options()).expand_as(R);
+  HGF_EXPECT_CLOSE(at::matmul(R.transpose(-1, -2), R), I, tol);
+  HGF_EXPECT_CLOSE(at::linalg_det(R), at::ones(R.sizes().slice(0, R.dim() - 2), R.options()), tol);
+}
+
+TEST_P(RotationProperty, EveryConversionReturnsARotation) {
+  const auto p = phi();
+  // Unnormalised quaternions too: to_matrix re-normalises.
+  const auto q = quat::from_rotvec(p) * 3.7;
+  expect_rotation(quat::to_matrix(q), 10 * tol());
+  expect_rotation(so3::exp(quat::to_rotvec(q)), 10 * tol());
+  const auto R = quat::to_matrix(q);
+  expect_rotation(quat::to_matrix(quat::from_matrix(R)), 10 * tol());
+  expect_rotation(rot6d::to_matrix(rot6d::from_matrix(R) * 2 + 1e-3), 10 * tol());
+  expect_rotation(so3::orthonormalize(R + 1e-3), 10 * tol());
+}
+
 TEST_P(RotationProperty, QuaternionDoubleCover) {
   const auto q = quat::from_rotvec(phi());
   HGF_EXPECT_CLOSE(quat::to_matrix(q), quat::to_matrix(-q), tol());
