@@ -51,11 +51,13 @@ at::Tensor eye_like(const at::Tensor& phi) {
   return at::eye(3, phi.options()).expand(with_tail(lead(phi, 1), {3, 3}));
 }
 
-// I + a·hat + b·hat², a and b of shape [...].
+// I + a·hat + b·hat², a and b of shape [...]. hat(φ)² = φφᵀ - |φ|² I is formed directly:
+// a batched 3x3 matmul costs ~4x more than the whole rest of Exp.
 at::Tensor series(const at::Tensor& phi, const at::Tensor& a, const at::Tensor& b) {
-  const auto W = hat(phi);
-  return eye_like(phi) + a.unsqueeze(-1).unsqueeze(-1) * W +
-         b.unsqueeze(-1).unsqueeze(-1) * at::matmul(W, W);
+  const auto t2 = sq_norm(phi).unsqueeze(-1).unsqueeze(-1);
+  const auto bb = b.unsqueeze(-1).unsqueeze(-1);
+  const auto outer = phi.unsqueeze(-1) * phi.unsqueeze(-2);
+  return eye_like(phi) * (1 - bb * t2) + a.unsqueeze(-1).unsqueeze(-1) * hat(phi) + bb * outer;
 }
 
 }  // namespace
