@@ -2,14 +2,22 @@
 add_library(hgf
   core/runtime.cpp
   core/error.cpp
+  core/fs.cpp
+  core/npy.cpp
   geometry/rotation.cpp
   geometry/so3.cpp
   geometry/se3.cpp
   geometry/r3so3.cpp
   geometry/igso3.cpp
+  hand/hand_model.cpp
+  hand/procedural.cpp
+  hand/mano.cpp
+  render/raster.cpp
+  hand/export.cpp
 )
 target_include_directories(hgf PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(hgf PUBLIC ${TORCH_LIBRARIES} PRIVATE hgf_warnings ${CMAKE_DL_LIBS})
+find_package(libzip REQUIRED)
+target_link_libraries(hgf PUBLIC ${TORCH_LIBRARIES} PRIVATE hgf_warnings libzip::zip stb ${CMAKE_DL_LIBS})
 target_compile_definitions(hgf PUBLIC HGF_VERSION="${PROJECT_VERSION}")
 # One precompiled header for torch, reused by every target that links hgf (tests, bench, CLI),
 # so <torch/torch.h> is parsed once per build instead of once per translation unit.

@@ -9,6 +9,7 @@ add_executable(hgf_tests
   geometry/test_r3so3.cpp
   geometry/test_igso3.cpp
   core/test_runtime.cpp
+  hand/test_procedural.cpp
 )
 target_include_directories(hgf_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(hgf_tests PRIVATE hgf hgf_warnings GTest::gtest)

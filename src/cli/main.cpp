@@ -11,6 +11,12 @@
 #include "core/runtime.hpp"
 #include "geometry/igso3.hpp"
 #include "geometry/so3.hpp"
+#include "hand/export.hpp"
+#include "hand/mano.hpp"
+#include "hand/procedural.hpp"
+
+#include <fstream>
+#include <memory>
 
 namespace {
 
@@ -59,6 +65,63 @@ int run_igso3(double eps, int64_t n, uint64_t seed) {
   return 0;
 }
 
+std::unique_ptr<hgf::hand::HandModel> make_hand(const std::string& model, const std::string& regions) {
+  if (model == "procedural") return std::make_unique<hgf::hand::ProceduralHand>();
+  return std::make_unique<hgf::hand::ManoModel>(model, regions);
+}
+
+// A pose name (flat, fist, pinch) or a JSON file {"pose": [45], "shape": [10],
+// "global_orient": [3], "transl": [3]} (all but "pose" optional; radians, metres).
+hgf::hand::HandInput read_pose(const std::string& spec) {
+  const auto f64 = at::TensorOptions().dtype(at::kDouble);
+  if (spec == "flat" || spec == "fist" || spec == "pinch")
+    return {hgf::hand::ProceduralHand::named_pose(spec).unsqueeze(0), at::zeros({1, 10}, f64), {}, {}};
+  std::ifstream f(spec);
+  hgf::check(f.good(), spec, "cannot open pose file (or unknown pose name; expected flat, fist, pinch)");
+  nlohmann::json j;
+  try {
+    j = nlohmann::json::parse(f);
+  } catch (const std::exception& e) {
+    throw hgf::Error(spec + ": invalid JSON: " + e.what());
+  }
+  auto vec = [&](const char* key, size_t n, bool required) -> at::Tensor {
+    if (!j.contains(key)) {
+      hgf::check(!required, spec, std::string("missing field '") + key + "'");
+      return {};
+    }
+    const auto& a = j[key];
+    hgf::check(a.is_array() && a.size() == n, spec + ":" + key,
+               "expected an array of " + std::to_string(n) + " numbers");
+    std::vector<double> v;
+    for (const auto& x : a) {
+      hgf::check(x.is_number(), spec + ":" + key, "expected numbers");
+      v.push_back(x.get<double>());
+    }
+    return at::tensor(v, f64).unsqueeze(0);
+  };
+  hgf::hand::HandInput in{vec("pose", 45, true), vec("shape", 10, false), vec("global_orient", 3, false),
+                          vec("transl", 3, false)};
+  if (!in.shape.defined()) in.shape = at::zeros({1, 10}, f64);
+  return in;
+}
+
+int run_hand(const std::string& model, const std::string& regions, const std::string& pose,
+             const std::string& out, const std::string& render) {
+  const auto hand = make_hand(model, regions);
+  if (!out.empty()) {
+    const auto res = hand->forward(read_pose(pose));
+    hgf::hand::write_mesh(out, res.vertices[0], hand->data().faces, hand->data().regions);
+    std::cout << "wrote " << out << " (" << hand->name() << ", " << res.vertices.size(1) << " vertices)\n";
+  }
+  if (!render.empty()) {
+    std::vector<at::Tensor> poses;
+    for (const char* n : {"flat", "fist", "pinch"}) poses.push_back(read_pose(n).pose[0]);
+    hgf::hand::render_poses(render, *hand, poses);
+    std::cout << "wrote " << render << " (flat, fist, pinch; palm and thumb-side views)\n";
+  }
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -78,6 +141,14 @@ int main(int argc, char** argv) {
   igso3->add_option("--samples", samples, "number of samples");
   igso3->add_option("--seed", seed, "random seed");
 
+  auto* hand = app.add_subcommand("hand", "write a posed hand mesh (OBJ/PLY with regions) or a picture");
+  std::string hand_model = "procedural", hand_regions, hand_pose = "flat", hand_out, hand_render;
+  hand->add_option("--model", hand_model, "procedural, or a MANO_RIGHT.npz / MANO_LEFT.npz path");
+  hand->add_option("--regions", hand_regions, "CPF region file for a MANO model (778 integers)");
+  hand->add_option("--pose", hand_pose, "flat, fist, pinch, or a JSON file with pose/shape/global_orient/transl");
+  hand->add_option("--out", hand_out, "output mesh, .obj or .ply");
+  hand->add_option("--render", hand_render, "also draw flat/fist/pinch into this PNG");
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -90,6 +161,10 @@ int main(int argc, char** argv) {
       return 0;
     }
     if (igso3->parsed()) return run_igso3(eps, samples, seed);
+    if (hand->parsed()) {
+      hgf::check(!hand_out.empty() || !hand_render.empty(), "hand", "nothing to do: give --out and/or --render");
+      return run_hand(hand_model, hand_regions, hand_pose, hand_out, hand_render);
+    }
   } catch (const hgf::Error& e) {
     std::cerr << "error: " << e.what() << "\n";
     return 1;
