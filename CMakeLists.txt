@@ -29,6 +29,7 @@ find_package(Torch REQUIRED)
 message(STATUS "hgf: LibTorch ${Torch_VERSION} from ${Torch_DIR}")
 find_package(nlohmann_json 3 REQUIRED)
 find_package(CLI11 CONFIG REQUIRED)
+find_package(libzip REQUIRED)
 
 # Warnings for our targets only (third-party headers come in as system includes).
 add_library(hgf_warnings INTERFACE)

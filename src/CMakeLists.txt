@@ -16,7 +16,6 @@ add_library(hgf
   hand/export.cpp
 )
 target_include_directories(hgf PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-find_package(libzip REQUIRED)
 target_link_libraries(hgf PUBLIC ${TORCH_LIBRARIES} PRIVATE hgf_warnings libzip::zip stb ${CMAKE_DL_LIBS})
 target_compile_definitions(hgf PUBLIC HGF_VERSION="${PROJECT_VERSION}")
 # One precompiled header for torch, reused by every target that links hgf (tests, bench, CLI),

@@ -9,10 +9,12 @@ add_executable(hgf_tests
   geometry/test_r3so3.cpp
   geometry/test_igso3.cpp
   core/test_runtime.cpp
+  core/test_npy.cpp
   hand/test_procedural.cpp
+  hand/test_mano.cpp
 )
 target_include_directories(hgf_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(hgf_tests PRIVATE hgf hgf_warnings GTest::gtest)
+target_link_libraries(hgf_tests PRIVATE hgf hgf_warnings GTest::gtest libzip::zip)
 target_precompile_headers(hgf_tests REUSE_FROM hgf)
 # One CTest test per GoogleTest case, discovered at build time; each gets a generous timeout
 # so a hang fails loudly instead of eating the CI budget.
@@ -29,3 +31,20 @@ hgf_expect_error(cli.bad_eps "--eps" $<TARGET_FILE:hograspflow> igso3 --eps -1)
 hgf_expect_error(cli.bad_threads "HGF_THREADS: expected a positive integer"
                  ${CMAKE_COMMAND} -E env HGF_THREADS=abc $<TARGET_FILE:hograspflow> --version)
 hgf_expect_error(cli.unknown_command "unknown|Extras|not expected" $<TARGET_FILE:hograspflow> frobnicate)
+add_test(NAME cli.hand_ply COMMAND hograspflow hand --pose pinch --out ${CMAKE_CURRENT_BINARY_DIR}/pinch.ply)
+set_tests_properties(cli.hand_ply PROPERTIES PASS_REGULAR_EXPRESSION "778 vertices")
+hgf_expect_error(cli.hand_missing_model "nope.npz: file not found"
+                 $<TARGET_FILE:hograspflow> hand --model nope.npz --out x.obj)
+hgf_expect_error(cli.hand_bad_format "unknown mesh format"
+                 $<TARGET_FILE:hograspflow> hand --out ${CMAKE_CURRENT_BINARY_DIR}/x.stl)
+hgf_expect_error(cli.hand_bad_pose "unknown pose name"
+                 $<TARGET_FILE:hograspflow> hand --pose wave --out ${CMAKE_CURRENT_BINARY_DIR}/x.obj)
+add_test(NAME tools.mano_pkl_to_npz
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/test_mano_converter.sh $<TARGET_FILE:hograspflow>)
+file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/pose_ok.json "{\"pose\": [0,0,0.5,0,0,0.3,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0], \"shape\": [1,0,0,0,0,0,0,0,0,0]}")
+add_test(NAME cli.hand_pose_json COMMAND hograspflow hand --pose ${CMAKE_CURRENT_BINARY_DIR}/pose_ok.json
+                                         --out ${CMAKE_CURRENT_BINARY_DIR}/posed.obj)
+set_tests_properties(cli.hand_pose_json PROPERTIES PASS_REGULAR_EXPRESSION "778 vertices")
+file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/pose_short.json "{\"pose\": [0, 0, 0]}")
+hgf_expect_error(cli.hand_pose_json_short "pose_short.json:pose: expected an array of 45 numbers"
+                 $<TARGET_FILE:hograspflow> hand --pose ${CMAKE_CURRENT_BINARY_DIR}/pose_short.json --out x.obj)

@@ -65,7 +65,8 @@ int run_igso3(double eps, int64_t n, uint64_t seed) {
   return 0;
 }
 
-std::unique_ptr<hgf::hand::HandModel> make_hand(const std::string& model, const std::string& regions) {
+std::unique_ptr<hgf::hand::HandModel> make_hand(const std::string& model,
+                                                const std::string& regions) {
   if (model == "procedural") return std::make_unique<hgf::hand::ProceduralHand>();
   return std::make_unique<hgf::hand::ManoModel>(model, regions);
 }
@@ -75,9 +76,11 @@ std::unique_ptr<hgf::hand::HandModel> make_hand(const std::string& model, const 
 hgf::hand::HandInput read_pose(const std::string& spec) {
   const auto f64 = at::TensorOptions().dtype(at::kDouble);
   if (spec == "flat" || spec == "fist" || spec == "pinch")
-    return {hgf::hand::ProceduralHand::named_pose(spec).unsqueeze(0), at::zeros({1, 10}, f64), {}, {}};
+    return {
+        hgf::hand::ProceduralHand::named_pose(spec).unsqueeze(0), at::zeros({1, 10}, f64), {}, {}};
   std::ifstream f(spec);
-  hgf::check(f.good(), spec, "cannot open pose file (or unknown pose name; expected flat, fist, pinch)");
+  hgf::check(f.good(), spec,
+             "cannot open pose file (or unknown pose name; expected flat, fist, pinch)");
   nlohmann::json j;
   try {
     j = nlohmann::json::parse(f);
@@ -99,8 +102,8 @@ hgf::hand::HandInput read_pose(const std::string& spec) {
     }
     return at::tensor(v, f64).unsqueeze(0);
   };
-  hgf::hand::HandInput in{vec("pose", 45, true), vec("shape", 10, false), vec("global_orient", 3, false),
-                          vec("transl", 3, false)};
+  hgf::hand::HandInput in{vec("pose", 45, true), vec("shape", 10, false),
+                          vec("global_orient", 3, false), vec("transl", 3, false)};
   if (!in.shape.defined()) in.shape = at::zeros({1, 10}, f64);
   return in;
 }
@@ -111,7 +114,8 @@ int run_hand(const std::string& model, const std::string& regions, const std::st
   if (!out.empty()) {
     const auto res = hand->forward(read_pose(pose));
     hgf::hand::write_mesh(out, res.vertices[0], hand->data().faces, hand->data().regions);
-    std::cout << "wrote " << out << " (" << hand->name() << ", " << res.vertices.size(1) << " vertices)\n";
+    std::cout << "wrote " << out << " (" << hand->name() << ", " << res.vertices.size(1)
+              << " vertices)\n";
   }
   if (!render.empty()) {
     std::vector<at::Tensor> poses;
@@ -141,11 +145,13 @@ int main(int argc, char** argv) {
   igso3->add_option("--samples", samples, "number of samples");
   igso3->add_option("--seed", seed, "random seed");
 
-  auto* hand = app.add_subcommand("hand", "write a posed hand mesh (OBJ/PLY with regions) or a picture");
+  auto* hand =
+      app.add_subcommand("hand", "write a posed hand mesh (OBJ/PLY with regions) or a picture");
   std::string hand_model = "procedural", hand_regions, hand_pose = "flat", hand_out, hand_render;
   hand->add_option("--model", hand_model, "procedural, or a MANO_RIGHT.npz / MANO_LEFT.npz path");
   hand->add_option("--regions", hand_regions, "CPF region file for a MANO model (778 integers)");
-  hand->add_option("--pose", hand_pose, "flat, fist, pinch, or a JSON file with pose/shape/global_orient/transl");
+  hand->add_option("--pose", hand_pose,
+                   "flat, fist, pinch, or a JSON file with pose/shape/global_orient/transl");
   hand->add_option("--out", hand_out, "output mesh, .obj or .ply");
   hand->add_option("--render", hand_render, "also draw flat/fist/pinch into this PNG");
 
@@ -162,7 +168,8 @@ int main(int argc, char** argv) {
     }
     if (igso3->parsed()) return run_igso3(eps, samples, seed);
     if (hand->parsed()) {
-      hgf::check(!hand_out.empty() || !hand_render.empty(), "hand", "nothing to do: give --out and/or --render");
+      hgf::check(!hand_out.empty() || !hand_render.empty(), "hand",
+                 "nothing to do: give --out and/or --render");
       return run_hand(hand_model, hand_regions, hand_pose, hand_out, hand_render);
     }
   } catch (const hgf::Error& e) {

@@ -68,7 +68,8 @@ struct HeaderParser {
     while (true) {
       ws();
       if (eat(')')) break;
-      if (i >= s.size() || !std::isdigit(static_cast<unsigned char>(s[i]))) fail("expected a dimension");
+      if (i >= s.size() || !std::isdigit(static_cast<unsigned char>(s[i])))
+        fail("expected a dimension");
       int64_t v = 0;
       while (i < s.size() && std::isdigit(static_cast<unsigned char>(s[i]))) {
         v = v * 10 + (s[i++] - '0');
@@ -154,19 +155,20 @@ Array parse(std::string_view b, const std::string& where) {
     for (int k = 3; k >= 0; --k) hlen = (hlen << 8) | static_cast<unsigned char>(b[8 + k]);
     off = 12;
   }
-  check(hlen <= b.size() - off, where, "truncated .npy header (header length " +
-                                           std::to_string(hlen) + " exceeds the file)");
+  check(hlen <= b.size() - off, where,
+        "truncated .npy header (header length " + std::to_string(hlen) + " exceeds the file)");
   const Header h = parse_header(b.substr(off, hlen), where);
   const std::string_view payload = b.substr(off + hlen);
 
   // descr: byte order ('<', '>', '|', '='), kind, size.
   const std::string& d = h.descr;
+  check(d.find('O') == std::string::npos, where,
+        "object arrays (pickled data) are not supported: dtype '" + d + "'");
   check(d.size() >= 3, where, "unsupported dtype '" + d + "'");
   const char order = d[0], kind = d[1];
   const std::string size_str = d.substr(2);
   check(order == '<' || order == '>' || order == '|' || order == '=', where,
         "unsupported dtype '" + d + "'");
-  check(kind != 'O', where, "object arrays (pickled data) are not supported: dtype '" + d + "'");
   check(kind == 'f' || kind == 'i' || kind == 'u' || kind == 'b', where,
         "unsupported dtype '" + d + "' (expected a numeric dtype)");
   const bool valid_size = size_str == "1" || size_str == "2" || size_str == "4" || size_str == "8";
@@ -196,17 +198,33 @@ Array parse(std::string_view b, const std::string& where) {
       v = item == 4 ? static_cast<double>(load<float>(p, swap)) : load<double>(p, swap);
     } else if (kind == 'i') {
       switch (item) {
-        case 1: v = load<int8_t>(p, false); break;
-        case 2: v = load<int16_t>(p, swap); break;
-        case 4: v = load<int32_t>(p, swap); break;
-        default: v = static_cast<double>(load<int64_t>(p, swap)); break;
+        case 1:
+          v = load<int8_t>(p, false);
+          break;
+        case 2:
+          v = load<int16_t>(p, swap);
+          break;
+        case 4:
+          v = load<int32_t>(p, swap);
+          break;
+        default:
+          v = static_cast<double>(load<int64_t>(p, swap));
+          break;
       }
     } else {  // 'u' and 'b'
       switch (item) {
-        case 1: v = load<uint8_t>(p, false); break;
-        case 2: v = load<uint16_t>(p, swap); break;
-        case 4: v = load<uint32_t>(p, swap); break;
-        default: v = static_cast<double>(load<uint64_t>(p, swap)); break;
+        case 1:
+          v = load<uint8_t>(p, false);
+          break;
+        case 2:
+          v = load<uint16_t>(p, swap);
+          break;
+        case 4:
+          v = load<uint32_t>(p, swap);
+          break;
+        default:
+          v = static_cast<double>(load<uint64_t>(p, swap));
+          break;
       }
     }
     a.data[static_cast<size_t>(k)] = v;
@@ -234,7 +252,9 @@ Array parse(std::string_view b, const std::string& where) {
   return a;
 }
 
-Array read_npy(const std::string& path) { return parse(read_file(path), path); }
+Array read_npy(const std::string& path) {
+  return parse(read_file(path), path);
+}
 
 std::map<std::string, Array> read_npz(const std::string& path) {
   check(std::filesystem::exists(path), path, "file not found");
@@ -279,10 +299,13 @@ std::string to_npy_bytes(const Array& a) {
   check(static_cast<size_t>(a.numel()) == a.data.size(), "npy::to_npy_bytes",
         "data size does not match shape");
   const bool integer = !a.dtype.empty() && a.dtype[0] == 'i';
+  const bool boolean = a.dtype == "b1";
   std::string shape = "(";
-  for (size_t k = 0; k < a.shape.size(); ++k) shape += std::to_string(a.shape[k]) + (a.shape.size() == 1 ? "," : (k + 1 < a.shape.size() ? ", " : ""));
+  for (size_t k = 0; k < a.shape.size(); ++k)
+    shape += std::to_string(a.shape[k]) +
+             (a.shape.size() == 1 ? "," : (k + 1 < a.shape.size() ? ", " : ""));
   shape += ")";
-  std::string header = std::string("{'descr': '") + (integer ? "<i8" : "<f8") +
+  std::string header = std::string("{'descr': '") + (boolean ? "|b1" : (integer ? "<i8" : "<f8")) +
                        "', 'fortran_order': False, 'shape': " + shape + ", }";
   // Pad so that magic + len + header + '\n' is a multiple of 64.
   while ((10 + header.size() + 1) % 64 != 0) header += ' ';
@@ -294,6 +317,10 @@ std::string to_npy_bytes(const Array& a) {
   out += static_cast<char>((header.size() >> 8) & 0xff);
   out += header;
   for (const double v : a.data) {
+    if (boolean) {
+      out += static_cast<char>(v != 0);
+      continue;
+    }
     char b[8];
     if (integer) {
       const auto i = static_cast<int64_t>(v);

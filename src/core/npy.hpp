@@ -15,9 +15,9 @@
 namespace hgf::npy {
 
 struct Array {
-  std::string dtype;            // canonical kind+size as read from the file, e.g. "f8", "i4"
-  std::vector<int64_t> shape;   // C order
-  std::vector<double> data;     // values in C (row-major) order, converted to double
+  std::string dtype;           // canonical kind+size as read from the file, e.g. "f8", "i4"
+  std::vector<int64_t> shape;  // C order
+  std::vector<double> data;    // values in C (row-major) order, converted to double
   int64_t numel() const;
 };
 
@@ -27,7 +27,8 @@ Array read_npy(const std::string& path);
 // Every "<name>.npy" member of an .npz, keyed by name without the ".npy".
 std::map<std::string, Array> read_npz(const std::string& path);
 
-// Serialises as little-endian '<f8' (or '<i8' when dtype starts with 'i'), C order, version 1.
+// Serialises as little-endian '<f8' ('<i8' when dtype starts with 'i', '|b1' for "b1"), C
+// order, version 1.
 std::string to_npy_bytes(const Array& a);
 // Writes an .npz atomically (temp file + rename); `compress` selects deflate.
 void write_npz(const std::string& path, const std::map<std::string, Array>& arrays,

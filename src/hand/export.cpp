@@ -18,21 +18,23 @@ void write_mesh(const std::string& path, const at::Tensor& vertices, const at::T
   check(ext == ".obj" || ext == ".ply", path, "unknown mesh format (expected .obj or .ply)");
   const auto V = vertices.to(at::kDouble).contiguous();
   const auto F = faces.to(at::kLong).contiguous();
-  check(V.dim() == 2 && V.size(1) == 3, path, "vertices must be [N, 3], got " + c10::str(V.sizes()));
+  check(V.dim() == 2 && V.size(1) == 3, path,
+        "vertices must be [N, 3], got " + c10::str(V.sizes()));
   auto v = V.accessor<double, 2>();
   auto f = F.accessor<int64_t, 2>();
   std::ostringstream os;
   os << std::setprecision(9);
   if (ext == ".obj") {
     os << "# hograspflow hand mesh, metres\n";
-    for (int64_t i = 0; i < V.size(0); ++i) os << "v " << v[i][0] << ' ' << v[i][1] << ' ' << v[i][2] << '\n';
+    for (int64_t i = 0; i < V.size(0); ++i)
+      os << "v " << v[i][0] << ' ' << v[i][1] << ' ' << v[i][2] << '\n';
     for (int64_t i = 0; i < F.size(0); ++i)
       os << "f " << f[i][0] + 1 << ' ' << f[i][1] + 1 << ' ' << f[i][2] + 1 << '\n';
   } else {
     const bool reg = regions.defined();
     const auto R = reg ? regions.to(at::kLong).contiguous() : at::Tensor();
-    os << "ply\nformat ascii 1.0\ncomment hograspflow hand mesh, metres\nelement vertex " << V.size(0)
-       << "\nproperty float x\nproperty float y\nproperty float z\n";
+    os << "ply\nformat ascii 1.0\ncomment hograspflow hand mesh, metres\nelement vertex "
+       << V.size(0) << "\nproperty float x\nproperty float y\nproperty float z\n";
     if (reg) os << "property int region\n";
     os << "element face " << F.size(0) << "\nproperty list uchar int vertex_indices\nend_header\n";
     for (int64_t i = 0; i < V.size(0); ++i) {
@@ -40,13 +42,14 @@ void write_mesh(const std::string& path, const at::Tensor& vertices, const at::T
       if (reg) os << ' ' << R[i].item<int64_t>();
       os << '\n';
     }
-    for (int64_t i = 0; i < F.size(0); ++i) os << "3 " << f[i][0] << ' ' << f[i][1] << ' ' << f[i][2] << '\n';
+    for (int64_t i = 0; i < F.size(0); ++i)
+      os << "3 " << f[i][0] << ' ' << f[i][1] << ' ' << f[i][2] << '\n';
   }
   fs::write_file_atomic(path, os.str());
 }
 
-void render_poses(const std::string& path, const HandModel& model, const std::vector<at::Tensor>& poses,
-                  int cell) {
+void render_poses(const std::string& path, const HandModel& model,
+                  const std::vector<at::Tensor>& poses, int cell) {
   check(!poses.empty(), path, "no poses to render");
   const int n = static_cast<int>(poses.size());
   render::Image img(cell * n, cell * 2);
@@ -60,7 +63,9 @@ void render_poses(const std::string& path, const HandModel& model, const std::ve
   }
   for (int k = 0; k < n; ++k) {
     const auto out = model.forward({poses[static_cast<size_t>(k)].to(at::kDouble).reshape({1, -1}),
-                                    at::zeros({1, kShapeDim}, at::kDouble), {}, {}});
+                                    at::zeros({1, kShapeDim}, at::kDouble),
+                                    {},
+                                    {}});
     const auto V = out.vertices[0].contiguous();
     auto va = V.accessor<double, 2>();
     mesh.vertices.clear();

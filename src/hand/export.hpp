@@ -18,7 +18,7 @@ void write_mesh(const std::string& path, const at::Tensor& vertices, const at::T
 
 // Renders the model in the given poses ([45] each), a column per pose, rows: palm view and
 // side view, faces coloured by region. Written atomically as PNG.
-void render_poses(const std::string& path, const HandModel& model, const std::vector<at::Tensor>& poses,
-                  int cell = 320);
+void render_poses(const std::string& path, const HandModel& model,
+                  const std::vector<at::Tensor>& poses, int cell = 320);
 
 }  // namespace hgf::hand

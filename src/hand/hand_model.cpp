@@ -15,11 +15,14 @@ void check_finite(const at::Tensor& t, const std::string& field) {
 }
 
 void check_float(const at::Tensor& t, const std::string& field) {
-  check(t.scalar_type() == at::kFloat || t.scalar_type() == at::kDouble, "hand input '" + field + "'",
+  check(t.scalar_type() == at::kFloat || t.scalar_type() == at::kDouble,
+        "hand input '" + field + "'",
         "expected float32 or float64, got " + std::string(c10::toString(t.scalar_type())));
 }
 
-std::string shape_str(const at::Tensor& t) { return c10::str(t.sizes()); }
+std::string shape_str(const at::Tensor& t) {
+  return c10::str(t.sizes());
+}
 
 // [B, 3] axis-angle or [B, 3, 3] matrices -> [B, 3, 3].
 at::Tensor as_rotation(const at::Tensor& t, int64_t B, const std::string& field) {
@@ -27,13 +30,15 @@ at::Tensor as_rotation(const at::Tensor& t, int64_t B, const std::string& field)
   check_finite(t, field);
   if (t.dim() == 2 && t.size(0) == B && t.size(1) == 3) return so3::exp(t);
   if (t.dim() == 3 && t.size(0) == B && t.size(1) == 3 && t.size(2) == 3) return t;
-  throw Error("hand input '" + field + "': expected [" + std::to_string(B) + ", 3] axis-angle or [" +
-              std::to_string(B) + ", 3, 3] rotation matrices, got " + shape_str(t));
+  throw Error("hand input '" + field + "': expected [" + std::to_string(B) +
+              ", 3] axis-angle or [" + std::to_string(B) + ", 3, 3] rotation matrices, got " +
+              shape_str(t));
 }
 
 }  // namespace
 
 HandModel::HandModel(LbsData data, HandOptions opts) : data_(std::move(data)), opts_(opts) {
+  has_pose_blend_ = data_.posedirs.abs().max().item<double>() > 0;
   check(opts_.num_pca_comps >= 1 && opts_.num_pca_comps <= kPoseDim, "hand options",
         "num_pca_comps must be in [1, 45], got " + std::to_string(opts_.num_pca_comps));
 }
@@ -55,7 +60,8 @@ HandOutput HandModel::forward(const HandInput& in) const {
   check_float(in.shape, "shape");
   const int64_t B = in.pose.size(0);
   check(in.shape.dim() == 2 && in.shape.size(0) == B && in.shape.size(1) == kShapeDim,
-        "hand input 'shape'", "expected [" + std::to_string(B) + ", 10], got " + shape_str(in.shape));
+        "hand input 'shape'",
+        "expected [" + std::to_string(B) + ", 10], got " + shape_str(in.shape));
   check_finite(in.pose, "pose");
   check_finite(in.shape, "shape");
   const auto dt = in.pose.scalar_type();
@@ -83,13 +89,15 @@ HandOutput HandModel::forward(const HandInput& in) const {
     throw Error("hand input 'pose': expected [" + std::to_string(B) + ", 45] axis-angle or [" +
                 std::to_string(B) + ", 15, 3, 3] rotation matrices, got " + shape_str(in.pose));
   }
-  const auto R0 = in.global_orient.defined() ? as_rotation(in.global_orient, B, "global_orient").to(dt)
-                                             : at::eye(3, opts).expand({B, 3, 3});
+  const auto R0 = in.global_orient.defined()
+                      ? as_rotation(in.global_orient, B, "global_orient").to(dt)
+                      : at::eye(3, opts).expand({B, 3, 3});
   at::Tensor t = at::zeros({B, 1, 3}, opts);
   if (in.transl.defined()) {
     check_float(in.transl, "transl");
     check(in.transl.dim() == 2 && in.transl.size(0) == B && in.transl.size(1) == 3,
-          "hand input 'transl'", "expected [" + std::to_string(B) + ", 3], got " + shape_str(in.transl));
+          "hand input 'transl'",
+          "expected [" + std::to_string(B) + ", 3], got " + shape_str(in.transl));
     check_finite(in.transl, "transl");
     t = in.transl.to(dt).unsqueeze(1);
   }
@@ -100,7 +108,10 @@ HandOutput HandModel::forward(const HandInput& in) const {
   const auto I = at::eye(3, opts);
   const auto pose_feature = (rots - I).reshape({B, 15 * 9});
   const auto P = data_.posedirs.to(dt).reshape({kNumVerts * 3, 15 * 9});
-  const auto v_posed = v_shaped + at::matmul(pose_feature, P.t()).view({B, kNumVerts, 3});
+  // The procedural hand has no pose correctives: skip its all-zero [135, 2334] GEMM.
+  const auto v_posed = has_pose_blend_
+                           ? v_shaped + at::matmul(pose_feature, P.t()).view({B, kNumVerts, 3})
+                           : v_shaped;
 
   // Forward kinematics: G_j = G_parent(j) [R_j, J_j - J_parent(j)].
   const auto all_rots = at::cat({R0.unsqueeze(1), rots}, 1);  // [B, 16, 3, 3]
@@ -115,14 +126,21 @@ HandOutput HandModel::forward(const HandInput& in) const {
   const auto GRs = at::stack(GR, 1), Gts = at::stack(Gt, 1);  // [B,16,3,3], [B,16,3]
   // Skinning transforms relative to the rest joints: A_j x = G_R (x - J_j) + G_t.
   const auto At = Gts - at::matmul(GRs, J.unsqueeze(-1)).squeeze(-1);
-  const auto W = data_.weights.to(dt);                                     // [778, 16]
-  const auto TR = at::matmul(W, GRs.reshape({B, kNumJoints, 9})).view({B, kNumVerts, 3, 3});
-  const auto Tt = at::matmul(W, At);                                       // [B, 778, 3]
+  // Blend the 16 transforms per vertex as ONE GEMM: [778, 16] x [16, B*12] (a broadcast
+  // batched matmul of the [778, 16] weights is ~10x slower on CPU).
+  const auto G12 = at::cat({GRs.reshape({B, kNumJoints, 9}), At}, -1);  // [B, 16, 12]
+  const auto blended =
+      at::matmul(data_.weights.to(dt), G12.permute({1, 0, 2}).reshape({kNumJoints, B * 12}))
+          .view({kNumVerts, B, 12})
+          .permute({1, 0, 2});  // [B, 778, 12]
+  const auto TR = blended.narrow(-1, 0, 9).reshape({B, kNumVerts, 3, 3});
+  const auto Tt = blended.narrow(-1, 9, 3);
   const auto verts = at::matmul(TR, v_posed.unsqueeze(-1)).squeeze(-1) + Tt + t;
   const auto joints = Gts + t;
 
-  const auto tip_idx = at::tensor(std::vector<int64_t>(data_.fingertips.begin(), data_.fingertips.end()),
-                                  at::TensorOptions().dtype(at::kLong));
+  const auto tip_idx =
+      at::tensor(std::vector<int64_t>(data_.fingertips.begin(), data_.fingertips.end()),
+                 at::TensorOptions().dtype(at::kLong));
   const auto all21 = at::cat({joints, verts.index_select(1, tip_idx)}, 1);
   const auto order = at::tensor(std::vector<int64_t>(kOpenPoseOrder.begin(), kOpenPoseOrder.end()),
                                 at::TensorOptions().dtype(at::kLong));
@@ -161,8 +179,8 @@ HandInput mirror_input(const HandInput& in) {
     out.pose = mirror_matrix(in.pose);
   }
   if (in.global_orient.defined()) {
-    out.global_orient =
-        in.global_orient.dim() == 2 ? mirror_rotvec(in.global_orient) : mirror_matrix(in.global_orient);
+    out.global_orient = in.global_orient.dim() == 2 ? mirror_rotvec(in.global_orient)
+                                                    : mirror_matrix(in.global_orient);
   }
   if (in.transl.defined()) out.transl = mirror_points(in.transl);
   return out;

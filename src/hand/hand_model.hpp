@@ -34,8 +34,8 @@ inline constexpr int64_t kNumRegions = 17;
 
 // 21 keypoints in OpenPose order (wrist; thumb, index, middle, ring, little, each MCP, PIP,
 // DIP, TIP) as indices into [16 kinematic joints, 5 fingertips (thumb..little)].
-inline constexpr std::array<int64_t, 21> kOpenPoseOrder = {0,  13, 14, 15, 16, 1,  2,  3,  17, 4, 5,
-                                                           6,  18, 10, 11, 12, 19, 7,  8,  9,  20};
+inline constexpr std::array<int64_t, 21> kOpenPoseOrder = {0, 13, 14, 15, 16, 1,  2, 3, 17, 4, 5,
+                                                           6, 18, 10, 11, 12, 19, 7, 8, 9,  20};
 
 struct HandInput {
   at::Tensor pose;           // [B, 45] axis-angle or [B, 15, 3, 3]; with PCA: [B, n_comps]
@@ -53,21 +53,21 @@ struct HandOutput {
 
 // The constant arrays of a skinned hand, in MANO's layout (float64 on the CPU).
 struct LbsData {
-  at::Tensor v_template;        // [778, 3]
-  at::Tensor shapedirs;         // [778, 3, 10]
-  at::Tensor posedirs;          // [778, 3, 135], pose feature = (R_j - I) for j = 1..15
-  at::Tensor J_regressor;       // [16, 778]
-  at::Tensor weights;           // [778, 16] skinning weights, rows sum to 1
-  std::vector<int64_t> parents; // [16], parents[0] = -1
-  at::Tensor faces;             // [F, 3] int64, counter-clockwise seen from outside
-  at::Tensor regions;           // [778] int64 in [0, 17)
-  at::Tensor hands_components;  // [45, 45] PCA basis (rows)
-  at::Tensor hands_mean;        // [45]
+  at::Tensor v_template;                // [778, 3]
+  at::Tensor shapedirs;                 // [778, 3, 10]
+  at::Tensor posedirs;                  // [778, 3, 135], pose feature = (R_j - I) for j = 1..15
+  at::Tensor J_regressor;               // [16, 778]
+  at::Tensor weights;                   // [778, 16] skinning weights, rows sum to 1
+  std::vector<int64_t> parents;         // [16], parents[0] = -1
+  at::Tensor faces;                     // [F, 3] int64, counter-clockwise seen from outside
+  at::Tensor regions;                   // [778] int64 in [0, 17)
+  at::Tensor hands_components;          // [45, 45] PCA basis (rows)
+  at::Tensor hands_mean;                // [45]
   std::array<int64_t, 5> fingertips{};  // vertex ids, thumb..little
 };
 
 struct HandOptions {
-  bool use_pca = false;   // pose is [B, num_pca_comps] PCA coefficients
+  bool use_pca = false;  // pose is [B, num_pca_comps] PCA coefficients
   int64_t num_pca_comps = 45;
   bool add_mean = false;  // add hands_mean to the pose (MANO's flat_hand_mean = !add_mean)
 };
@@ -92,15 +92,16 @@ class HandModel {
   HandModel(LbsData data, HandOptions opts);
   LbsData data_;
   HandOptions opts_;
+  bool has_pose_blend_ = true;
 };
 
 // Left/right mirroring by the reflection M = diag(-1, 1, 1): points x -> Mx, rotations
 // R -> M R M (axis-angle (x, y, z) -> (x, -y, -z)), transforms T -> M T M. Each is its own
 // inverse.
-at::Tensor mirror_points(const at::Tensor& x);    // [..., 3]
-at::Tensor mirror_rotvec(const at::Tensor& phi);  // [..., 3]
-at::Tensor mirror_matrix(const at::Tensor& R);    // [..., 3, 3]
-at::Tensor mirror_transform(const at::Tensor& T); // [..., 4, 4]
+at::Tensor mirror_points(const at::Tensor& x);     // [..., 3]
+at::Tensor mirror_rotvec(const at::Tensor& phi);   // [..., 3]
+at::Tensor mirror_matrix(const at::Tensor& R);     // [..., 3, 3]
+at::Tensor mirror_transform(const at::Tensor& T);  // [..., 4, 4]
 // Mirrors a whole HandInput (pose, global orientation, translation).
 HandInput mirror_input(const HandInput& in);
 

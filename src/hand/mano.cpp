@@ -11,8 +11,8 @@ namespace hgf::hand {
 
 namespace {
 
-at::Tensor field(const std::map<std::string, npy::Array>& z, const std::string& path, const std::string& name,
-                 std::vector<int64_t> shape) {
+at::Tensor field(const std::map<std::string, npy::Array>& z, const std::string& path,
+                 const std::string& name, std::vector<int64_t> shape) {
   const auto it = z.find(name);
   check(it != z.end(), path, "missing field '" + name + "'");
   const auto& a = it->second;
@@ -41,20 +41,22 @@ LbsData load(const std::string& path, const std::string& regions_path, Fingertip
   check(f_it->second.shape.size() == 2 && f_it->second.shape[1] == 3, path + ":f",
         "expected shape (F, 3)");
   d.faces = field(z, path, "f", f_it->second.shape).to(at::kLong);
-  check(d.faces.min().item<int64_t>() >= 0 && d.faces.max().item<int64_t>() < kNumVerts, path + ":f",
-        "vertex index out of range [0, 778)");
+  check(d.faces.min().item<int64_t>() >= 0 && d.faces.max().item<int64_t>() < kNumVerts,
+        path + ":f", "vertex index out of range [0, 778)");
   d.hands_components = field(z, path, "hands_components", {kPoseDim, kPoseDim});
   d.hands_mean = field(z, path, "hands_mean", {kPoseDim});
   d.parents.assign(kNumJoints, -1);
   for (int64_t j = 1; j < kNumJoints; ++j) {
     const double p = kt[0][j].item<double>();
     check(p >= 0 && p < static_cast<double>(j), path + ":kintree_table",
-          "joint " + std::to_string(j) + " has parent " + std::to_string(p) + "; parents must precede children");
+          "joint " + std::to_string(j) + " has parent " + std::to_string(p) +
+              "; parents must precede children");
     d.parents[static_cast<size_t>(j)] = static_cast<int64_t>(p);
   }
   if (!regions_path.empty()) d.regions = read_region_file(regions_path);
-  d.fingertips = tips == FingertipConvention::Smplx ? std::array<int64_t, 5>{744, 320, 443, 554, 671}
-                                                     : std::array<int64_t, 5>{745, 317, 444, 556, 673};
+  d.fingertips = tips == FingertipConvention::Smplx
+                     ? std::array<int64_t, 5>{744, 320, 443, 554, 671}
+                     : std::array<int64_t, 5>{745, 317, 444, 556, 673};
   return d;
 }
 
@@ -73,7 +75,8 @@ at::Tensor read_region_file(const std::string& path) {
     } catch (const std::exception&) {
       used = 0;
     }
-    check(used == tok.size(), path, "entry " + std::to_string(v.size()) + " is not an integer: '" + tok + "'");
+    check(used == tok.size(), path,
+          "entry " + std::to_string(v.size()) + " is not an integer: '" + tok + "'");
     check(x >= 0 && x < kNumRegions, path,
           "entry " + std::to_string(v.size()) + " = " + tok + " is outside [0, 17)");
     v.push_back(x);
@@ -87,14 +90,14 @@ ManoModel::ManoModel(const std::string& npz_path, const std::string& regions_pat
                      FingertipConvention tips)
     : HandModel(load(npz_path, regions_path, tips), opts), path_(npz_path) {}
 
-HandInput from_wilor(const at::Tensor& global_orient, const at::Tensor& hand_pose, const at::Tensor& betas,
-                     const at::Tensor& cam_t) {
+HandInput from_wilor(const at::Tensor& global_orient, const at::Tensor& hand_pose,
+                     const at::Tensor& betas, const at::Tensor& cam_t) {
   check(global_orient.dim() == 4 && global_orient.size(1) == 1 && global_orient.size(2) == 3 &&
             global_orient.size(3) == 3,
         "WiLoR 'global_orient'", "expected [B, 1, 3, 3], got " + c10::str(global_orient.sizes()));
   const int64_t B = global_orient.size(0);
-  check(hand_pose.dim() == 4 && hand_pose.size(0) == B && hand_pose.size(1) == 15 && hand_pose.size(2) == 3 &&
-            hand_pose.size(3) == 3,
+  check(hand_pose.dim() == 4 && hand_pose.size(0) == B && hand_pose.size(1) == 15 &&
+            hand_pose.size(2) == 3 && hand_pose.size(3) == 3,
         "WiLoR 'hand_pose'", "expected [B, 15, 3, 3], got " + c10::str(hand_pose.sizes()));
   check(betas.dim() == 2 && betas.size(0) == B && betas.size(1) == kShapeDim, "WiLoR 'betas'",
         "expected [B, 10], got " + c10::str(betas.sizes()));
@@ -110,15 +113,19 @@ HandInput from_wilor(const at::Tensor& global_orient, const at::Tensor& hand_pos
 HandOutput hograspnet_forward(const HandModel& model, const HOGraspNetHand& h) {
   check(h.mano_trans.defined() && h.mano_trans.numel() == 3, "HOGraspNet 'mano_trans'",
         "expected 1x3 (the global axis-angle rotation)");
-  check(h.mano_pose.defined() && h.mano_pose.numel() == 45, "HOGraspNet 'mano_pose'", "expected 1x45");
-  check(h.mano_betas.defined() && h.mano_betas.numel() == 10, "HOGraspNet 'mano_betas'", "expected 1x10");
+  check(h.mano_pose.defined() && h.mano_pose.numel() == 45, "HOGraspNet 'mano_pose'",
+        "expected 1x45");
+  check(h.mano_betas.defined() && h.mano_betas.numel() == 10, "HOGraspNet 'mano_betas'",
+        "expected 1x10");
   check(h.mano_xyz_root.defined() && h.mano_xyz_root.numel() == 3, "HOGraspNet 'mano_xyz_root'",
         "expected 3 values");
   check(std::isfinite(h.mano_scale) && h.mano_scale > 0, "HOGraspNet 'mano_scale'",
         "expected a positive finite value, got " + std::to_string(h.mano_scale));
   const auto dt = at::kDouble;
-  HandInput in{h.mano_pose.to(dt).reshape({1, 45}), h.mano_betas.to(dt).reshape({1, 10}),
-               h.mano_trans.to(dt).reshape({1, 3}), {}};
+  HandInput in{h.mano_pose.to(dt).reshape({1, 45}),
+               h.mano_betas.to(dt).reshape({1, 10}),
+               h.mano_trans.to(dt).reshape({1, 3}),
+               {}};
   auto out = model.forward(in);
   // Wrist-centred, scaled, then placed at the root: world = (v - J0) / s + root.
   const auto J0 = out.joints.select(1, 0).unsqueeze(1);
@@ -136,7 +143,8 @@ HOGraspNetHand to_hograspnet(const HandModel& model, const HandInput& in, double
         "expects a single hand with a 45-D axis-angle pose");
   const auto out = model.forward(in);
   HOGraspNetHand h;
-  h.mano_trans = in.global_orient.defined() ? in.global_orient.reshape({1, 3}) : at::zeros({1, 3}, in.pose.options());
+  h.mano_trans = in.global_orient.defined() ? in.global_orient.reshape({1, 3})
+                                            : at::zeros({1, 3}, in.pose.options());
   h.mano_pose = in.pose;
   h.mano_betas = in.shape;
   h.mano_scale = mano_scale;

@@ -26,8 +26,8 @@ enum class FingertipConvention {
 class ManoModel : public HandModel {
  public:
   // regions_path may be empty: then data().regions is undefined and region users refuse.
-  ManoModel(const std::string& npz_path, const std::string& regions_path = "", HandOptions opts = {},
-            FingertipConvention tips = FingertipConvention::Smplx);
+  ManoModel(const std::string& npz_path, const std::string& regions_path = "",
+            HandOptions opts = {}, FingertipConvention tips = FingertipConvention::Smplx);
   std::string name() const override { return "mano:" + path_; }
 
  private:
@@ -42,8 +42,8 @@ at::Tensor read_region_file(const std::string& path);
 // WiLoR's MANO outputs: global_orient [B, 1, 3, 3], hand_pose [B, 15, 3, 3], betas [B, 10];
 // cam_t [B, 3] (optional) is the camera-frame translation added to the vertices. Use with a
 // model whose options have add_mean = false (WiLoR does not add the hand mean).
-HandInput from_wilor(const at::Tensor& global_orient, const at::Tensor& hand_pose, const at::Tensor& betas,
-                     const at::Tensor& cam_t = {});
+HandInput from_wilor(const at::Tensor& global_orient, const at::Tensor& hand_pose,
+                     const at::Tensor& betas, const at::Tensor& cam_t = {});
 
 // One HOGraspNet hand annotation (the per-frame JSON's Mesh[0] and hand{} fields).
 struct HOGraspNetHand {

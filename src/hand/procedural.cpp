@@ -19,12 +19,24 @@ constexpr int kRing = 12;               // vertices per finger ring (boundary of
 struct V3 {
   double x = 0, y = 0, z = 0;
 };
-V3 operator+(V3 a, V3 b) { return {a.x + b.x, a.y + b.y, a.z + b.z}; }
-V3 operator-(V3 a, V3 b) { return {a.x - b.x, a.y - b.y, a.z - b.z}; }
-V3 operator*(double s, V3 a) { return {s * a.x, s * a.y, s * a.z}; }
-double dot(V3 a, V3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
-V3 cross(V3 a, V3 b) { return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x}; }
-V3 unit(V3 a) { return (1.0 / std::sqrt(dot(a, a))) * a; }
+V3 operator+(V3 a, V3 b) {
+  return {a.x + b.x, a.y + b.y, a.z + b.z};
+}
+V3 operator-(V3 a, V3 b) {
+  return {a.x - b.x, a.y - b.y, a.z - b.z};
+}
+V3 operator*(double s, V3 a) {
+  return {s * a.x, s * a.y, s * a.z};
+}
+double dot(V3 a, V3 b) {
+  return a.x * b.x + a.y * b.y + a.z * b.z;
+}
+V3 cross(V3 a, V3 b) {
+  return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x};
+}
+V3 unit(V3 a) {
+  return (1.0 / std::sqrt(dot(a, a))) * a;
+}
 
 // A finger in MANO order terms: its three joints, region block, and generator constants.
 struct FingerSpec {
@@ -48,7 +60,7 @@ const std::array<FingerSpec, 5> kFingers = {{
 }};
 
 // Rings along each tube as (bone, fraction of the bone); a fraction of 1 sits on a joint.
-const std::vector<std::pair<int, double>> kFingerRings = {{0, 0.35}, {0, 0.7}, {0, 1.0}, {1, 0.5},
+const std::vector<std::pair<int, double>> kFingerRings = {{0, 0.35}, {0, 0.7},  {0, 1.0}, {1, 0.5},
                                                           {1, 1.0},  {2, 0.45}, {2, 0.85}};
 const std::vector<std::pair<int, double>> kThumbRings = {{0, 0.5}, {0, 1.0},  {1, 0.5},
                                                          {1, 1.0}, {2, 0.45}, {2, 0.85}};
@@ -75,8 +87,8 @@ const std::array<Face, 6> kFaces = {{{0, false, 2, 1},   // x = 0, normal -x (wr
 const std::array<Patch, 5> kPatches = {{{1, 0, 12}, {1, 0, 8}, {1, 0, 4}, {1, 0, 0}, {5, 1, 1}}};
 
 struct Topology {
-  std::map<std::array<int, 3>, int64_t> lattice_id;  // palm surface lattice point -> vertex
-  std::vector<std::array<int, 3>> lattice_of;        // palm vertex -> lattice point
+  std::map<std::array<int, 3>, int64_t> lattice_id;   // palm surface lattice point -> vertex
+  std::vector<std::array<int, 3>> lattice_of;         // palm vertex -> lattice point
   std::array<std::array<int64_t, kRing>, 5> loops{};  // patch boundaries, CCW about the normal
   std::array<std::array<int64_t, 4>, 5> caps{};       // patch interiors (moved to the tips)
   std::array<std::vector<std::array<int64_t, kRing>>, 5> rings;  // tube rings
@@ -84,7 +96,9 @@ struct Topology {
   int64_t num_vertices = 0;
 };
 
-int lat_size(int axis) { return axis == 0 ? kA : (axis == 1 ? kB : kC); }
+int lat_size(int axis) {
+  return axis == 0 ? kA : (axis == 1 ? kB : kC);
+}
 
 std::array<int, 3> face_point(const Face& f, int u, int v) {
   std::array<int, 3> p{};
@@ -130,7 +144,8 @@ const Topology& topology() {
         for (int dv = 0; dv < 3; ++dv) {
           const int u = p.u0 + du, v = p.v0 + dv;
           std::array<int64_t, 4> q = {id(face_point(fc, u, v)), id(face_point(fc, u + 1, v)),
-                                      id(face_point(fc, u + 1, v + 1)), id(face_point(fc, u, v + 1))};
+                                      id(face_point(fc, u + 1, v + 1)),
+                                      id(face_point(fc, u, v + 1))};
           patch_quad[q] = f;
           patch_quads[static_cast<size_t>(f)].push_back(q);
         }
@@ -143,7 +158,8 @@ const Topology& topology() {
       for (int u = 0; u < lat_size(fc.u); ++u)
         for (int v = 0; v < lat_size(fc.v); ++v) {
           std::array<int64_t, 4> q = {id(face_point(fc, u, v)), id(face_point(fc, u + 1, v)),
-                                      id(face_point(fc, u + 1, v + 1)), id(face_point(fc, u, v + 1))};
+                                      id(face_point(fc, u + 1, v + 1)),
+                                      id(face_point(fc, u, v + 1))};
           if (!patch_quad.count(q)) add_quad(q);
         }
     }
@@ -165,7 +181,8 @@ const Topology& topology() {
       }
       std::map<int64_t, int64_t> to_ring;
       for (int s = 0; s < kRing; ++s)
-        to_ring[t.loops[static_cast<size_t>(f)][static_cast<size_t>(s)]] = prev[static_cast<size_t>(s)];
+        to_ring[t.loops[static_cast<size_t>(f)][static_cast<size_t>(s)]] =
+            prev[static_cast<size_t>(s)];
       for (auto q : patch_quads[static_cast<size_t>(f)]) {
         for (auto& v : q)
           if (to_ring.count(v)) v = to_ring[v];
@@ -227,7 +244,8 @@ Tube tube(size_t f, const Dims& d) {
     t.U = {0.0, 1.0, 0.0};
   } else {
     const double fx = (p.u0 + 1.5) / kA;
-    t.base = {d.palm_l * fx, d.palm_t * (-0.5 + (p.v0 + 1.5) / kB), d.palm_w / 2 * (0.82 + 0.18 * fx)};
+    t.base = {d.palm_l * fx, d.palm_t * (-0.5 + (p.v0 + 1.5) / kB),
+              d.palm_w / 2 * (0.82 + 0.18 * fx)};
     t.dir = unit({0.75, 0.35, 1.0});
     const V3 x{1.0, 0.0, 0.0};
     t.U = unit(x - dot(x, t.dir) * t.dir);
@@ -250,8 +268,12 @@ double arc(const Tube& t, int bone, double frac) {
   return s + frac * t.bones[static_cast<size_t>(bone)];
 }
 
-double length(const Tube& t) { return t.bones[0] + t.bones[1] + t.bones[2]; }
-double radius_at(const Tube& t, double s) { return t.radius * (1 - 0.22 * s / length(t)); }
+double length(const Tube& t) {
+  return t.bones[0] + t.bones[1] + t.bones[2];
+}
+double radius_at(const Tube& t, double s) {
+  return t.radius * (1 - 0.22 * s / length(t));
+}
 
 const std::vector<std::pair<int, double>>& rings_of(size_t f) {
   return kFingers[f].thumb ? kThumbRings : kFingerRings;
@@ -277,9 +299,9 @@ std::vector<V3> build_vertices(const std::array<double, 10>& beta) {
     const double L = length(t), rt = radius_at(t, L);
     const std::array<std::pair<double, double>, 4> offs = {{{-1, -1}, {1, -1}, {-1, 1}, {1, 1}}};
     for (size_t c = 0; c < 4; ++c)
-      v[static_cast<size_t>(topo.caps[f][c])] =
-          t.base + (L - 0.15 * rt) * t.dir + (0.4 * rt * offs[c].first) * t.U +
-          (0.4 * rt * offs[c].second) * t.V;
+      v[static_cast<size_t>(topo.caps[f][c])] = t.base + (L - 0.15 * rt) * t.dir +
+                                                (0.4 * rt * offs[c].first) * t.U +
+                                                (0.4 * rt * offs[c].second) * t.V;
   }
   for (auto& p : v) p = dims(beta).scale * p;
   return v;
@@ -309,7 +331,8 @@ LbsData build_data() {
     std::array<double, 10> bp{}, bm{};
     bp[static_cast<size_t>(k)] = 1;
     bm[static_cast<size_t>(k)] = -1;
-    d.shapedirs.select(2, k).copy_((procedural_rest_vertices(bp) - procedural_rest_vertices(bm)) / 2);
+    d.shapedirs.select(2, k).copy_((procedural_rest_vertices(bp) - procedural_rest_vertices(bm)) /
+                                   2);
   }
   d.posedirs = at::zeros({kNumVerts, 3, 135}, f64);
   d.parents = {-1, 0, 1, 2, 0, 4, 5, 0, 7, 8, 0, 10, 11, 0, 13, 14};
@@ -329,7 +352,8 @@ LbsData build_data() {
     if (p[0] == 0) ++wrist_n;
   }
   for (size_t i = 0; i < topo.lattice_of.size(); ++i)
-    if (topo.lattice_of[i][0] == 0) J[0][static_cast<int64_t>(i)] = 1.0 / static_cast<double>(wrist_n);
+    if (topo.lattice_of[i][0] == 0)
+      J[0][static_cast<int64_t>(i)] = 1.0 / static_cast<double>(wrist_n);
 
   for (size_t f = 0; f < 5; ++f) {
     const auto& s = kFingers[f];
@@ -368,11 +392,12 @@ LbsData build_data() {
   for (size_t f = 0; f < 5; ++f)
     for (const int64_t v : topo.caps[f]) W[v][0] = 0;
 
-  auto faces = at::empty({static_cast<int64_t>(topo.faces.size()), 3},
-                         at::TensorOptions().dtype(at::kLong));
+  auto faces =
+      at::empty({static_cast<int64_t>(topo.faces.size()), 3}, at::TensorOptions().dtype(at::kLong));
   auto F = faces.accessor<int64_t, 2>();
   for (size_t i = 0; i < topo.faces.size(); ++i)
-    for (size_t k = 0; k < 3; ++k) F[static_cast<int64_t>(i)][static_cast<int64_t>(k)] = topo.faces[i][k];
+    for (size_t k = 0; k < 3; ++k)
+      F[static_cast<int64_t>(i)][static_cast<int64_t>(k)] = topo.faces[i][k];
   d.faces = faces;
   d.hands_components = at::eye(kPoseDim, f64);  // no PCA prior: components = raw axis-angle
   d.hands_mean = at::zeros({kPoseDim}, f64);

@@ -14,9 +14,15 @@ namespace hgf::render {
 namespace {
 
 using D3 = std::array<double, 3>;
-D3 sub(D3 a, D3 b) { return {a[0] - b[0], a[1] - b[1], a[2] - b[2]}; }
-D3 crs(D3 a, D3 b) { return {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]}; }
-double dt(D3 a, D3 b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
+D3 sub(D3 a, D3 b) {
+  return {a[0] - b[0], a[1] - b[1], a[2] - b[2]};
+}
+D3 crs(D3 a, D3 b) {
+  return {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]};
+}
+double dt(D3 a, D3 b) {
+  return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+}
 D3 nrm(D3 a) {
   const double n = std::sqrt(dt(a, a));
   return n > 0 ? D3{a[0] / n, a[1] / n, a[2] / n} : a;
@@ -24,8 +30,10 @@ D3 nrm(D3 a) {
 
 }  // namespace
 
-Image::Image(int w, int h, std::array<uint8_t, 3> bg) : width(w), height(h), rgb(static_cast<size_t>(w * h * 3)) {
-  for (size_t i = 0; i < rgb.size(); i += 3) std::copy(bg.begin(), bg.end(), rgb.begin() + static_cast<long>(i));
+Image::Image(int w, int h, std::array<uint8_t, 3> bg)
+    : width(w), height(h), rgb(static_cast<size_t>(w * h * 3)) {
+  for (size_t i = 0; i < rgb.size(); i += 3)
+    std::copy(bg.begin(), bg.end(), rgb.begin() + static_cast<long>(i));
 }
 
 void Image::set(int x, int y, std::array<uint8_t, 3> c) {
@@ -47,19 +55,26 @@ void draw(Image& img, const Mesh& mesh, const View& view, int x0, int y0, int w,
   const D3 light = nrm({-fwd[0] + 0.3 * up[0], -fwd[1] + 0.3 * up[1], -fwd[2] + 0.3 * up[2]});
   for (size_t f = 0; f < mesh.faces.size(); ++f) {
     const auto& t = mesh.faces[f];
-    const D3 a = mesh.vertices[static_cast<size_t>(t[0])], b = mesh.vertices[static_cast<size_t>(t[1])],
+    const D3 a = mesh.vertices[static_cast<size_t>(t[0])],
+             b = mesh.vertices[static_cast<size_t>(t[1])],
              c = mesh.vertices[static_cast<size_t>(t[2])];
     const D3 n = nrm(crs(sub(b, a), sub(c, a)));
     const bool front = dt(n, fwd) < 0;
     const double lam = front ? 0.35 + 0.65 * std::max(0.0, dt(n, light)) : 0.2;
-    const auto base = f < mesh.face_colors.size() ? mesh.face_colors[f] : std::array<uint8_t, 3>{200, 200, 200};
+    const auto base =
+        f < mesh.face_colors.size() ? mesh.face_colors[f] : std::array<uint8_t, 3>{200, 200, 200};
     std::array<uint8_t, 3> col{};
-    for (int k = 0; k < 3; ++k) col[static_cast<size_t>(k)] = static_cast<uint8_t>(std::min(255.0, base[static_cast<size_t>(k)] * lam));
-    const auto &P0 = p[static_cast<size_t>(t[0])], &P1 = p[static_cast<size_t>(t[1])], &P2 = p[static_cast<size_t>(t[2])];
+    for (int k = 0; k < 3; ++k)
+      col[static_cast<size_t>(k)] =
+          static_cast<uint8_t>(std::min(255.0, base[static_cast<size_t>(k)] * lam));
+    const auto &P0 = p[static_cast<size_t>(t[0])], &P1 = p[static_cast<size_t>(t[1])],
+               &P2 = p[static_cast<size_t>(t[2])];
     const int xmin = std::max(x0, static_cast<int>(std::floor(std::min({P0[0], P1[0], P2[0]}))));
-    const int xmax = std::min(x0 + w - 1, static_cast<int>(std::ceil(std::max({P0[0], P1[0], P2[0]}))));
+    const int xmax =
+        std::min(x0 + w - 1, static_cast<int>(std::ceil(std::max({P0[0], P1[0], P2[0]}))));
     const int ymin = std::max(y0, static_cast<int>(std::floor(std::min({P0[1], P1[1], P2[1]}))));
-    const int ymax = std::min(y0 + h - 1, static_cast<int>(std::ceil(std::max({P0[1], P1[1], P2[1]}))));
+    const int ymax =
+        std::min(y0 + h - 1, static_cast<int>(std::ceil(std::max({P0[1], P1[1], P2[1]}))));
     const double area = (P1[0] - P0[0]) * (P2[1] - P0[1]) - (P2[0] - P0[0]) * (P1[1] - P0[1]);
     if (std::abs(area) < 1e-12) continue;
     for (int y = ymin; y <= ymax; ++y)
@@ -80,12 +95,23 @@ void draw(Image& img, const Mesh& mesh, const View& view, int x0, int y0, int w,
 }
 
 std::array<uint8_t, 3> palette(int64_t i) {
-  static const std::array<std::array<uint8_t, 3>, 17> c = {{{228, 26, 28},   {255, 127, 0},   {255, 217, 47},
-                                                            {55, 126, 184},  {100, 170, 230}, {160, 205, 250},
-                                                            {77, 175, 74},   {130, 210, 120}, {190, 240, 170},
-                                                            {152, 78, 163},  {195, 130, 205}, {230, 190, 235},
-                                                            {166, 86, 40},   {205, 140, 95},  {240, 195, 160},
-                                                            {247, 200, 180}, {200, 180, 170}}};
+  static const std::array<std::array<uint8_t, 3>, 17> c = {{{228, 26, 28},
+                                                            {255, 127, 0},
+                                                            {255, 217, 47},
+                                                            {55, 126, 184},
+                                                            {100, 170, 230},
+                                                            {160, 205, 250},
+                                                            {77, 175, 74},
+                                                            {130, 210, 120},
+                                                            {190, 240, 170},
+                                                            {152, 78, 163},
+                                                            {195, 130, 205},
+                                                            {230, 190, 235},
+                                                            {166, 86, 40},
+                                                            {205, 140, 95},
+                                                            {240, 195, 160},
+                                                            {247, 200, 180},
+                                                            {200, 180, 170}}};
   return c[static_cast<size_t>(((i % 17) + 17) % 17)];
 }
 

@@ -28,7 +28,8 @@ inline std::vector<std::array<int64_t, 3>> face_list(const at::Tensor& faces) {
 inline bool closed_and_oriented(const std::vector<std::array<int64_t, 3>>& f) {
   std::map<std::pair<int64_t, int64_t>, int> directed;
   for (const auto& t : f)
-    for (int k = 0; k < 3; ++k) ++directed[{t[static_cast<size_t>(k)], t[static_cast<size_t>((k + 1) % 3)]}];
+    for (int k = 0; k < 3; ++k)
+      ++directed[{t[static_cast<size_t>(k)], t[static_cast<size_t>((k + 1) % 3)]}];
   for (const auto& [e, n] : directed) {
     if (n != 1) return false;
     const auto it = directed.find({e.second, e.first});
@@ -54,14 +55,17 @@ inline double signed_volume(const at::Tensor& v, const std::vector<std::array<in
 }
 
 // Number of connected components of the vertices with label `r` (edges from faces).
-inline int components(const std::vector<std::array<int64_t, 3>>& f, const at::Tensor& labels, int64_t r) {
+inline int components(const std::vector<std::array<int64_t, 3>>& f, const at::Tensor& labels,
+                      int64_t r) {
   const auto L = labels.to(at::kLong).contiguous();
   auto l = L.accessor<int64_t, 1>();
   const int64_t n = L.size(0);
   std::vector<int64_t> parent(static_cast<size_t>(n));
   for (int64_t i = 0; i < n; ++i) parent[static_cast<size_t>(i)] = i;
   std::function<int64_t(int64_t)> find = [&](int64_t x) {
-    while (parent[static_cast<size_t>(x)] != x) x = parent[static_cast<size_t>(x)] = parent[static_cast<size_t>(parent[static_cast<size_t>(x)])];
+    while (parent[static_cast<size_t>(x)] != x)
+      x = parent[static_cast<size_t>(x)] =
+          parent[static_cast<size_t>(parent[static_cast<size_t>(x)])];
     return x;
   };
   for (const auto& t : f)
@@ -76,8 +80,8 @@ inline int components(const std::vector<std::array<int64_t, 3>>& f, const at::Te
 }
 
 // Möller-style segment/triangle test: does segment pq cross the interior of triangle abc?
-inline bool segment_hits_triangle(const double* p, const double* q, const double* a, const double* b,
-                                  const double* c) {
+inline bool segment_hits_triangle(const double* p, const double* q, const double* a,
+                                  const double* b, const double* c) {
   double e1[3], e2[3], d[3], s[3], h[3], qv[3];
   for (int i = 0; i < 3; ++i) {
     e1[i] = b[i] - a[i];
@@ -103,7 +107,8 @@ inline bool segment_hits_triangle(const double* p, const double* q, const double
 }
 
 // Pairs of non-adjacent triangles that intersect (an edge of one crosses the other), brute force.
-inline int64_t self_intersections(const at::Tensor& v, const std::vector<std::array<int64_t, 3>>& f) {
+inline int64_t self_intersections(const at::Tensor& v,
+                                  const std::vector<std::array<int64_t, 3>>& f) {
   const auto V = v.to(at::kDouble).contiguous();
   auto a = V.accessor<double, 2>();
   int64_t hits = 0;

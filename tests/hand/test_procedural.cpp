@@ -40,6 +40,16 @@ TEST(ProceduralHand, WatertightOutwardAndWithoutSelfIntersection) {
   EXPECT_EQ(self_intersections(h.data().v_template, f), 0);
 }
 
+TEST(MeshChecks, DetectCrossingTrianglesAndOpenMeshes) {
+  // The checks above must be able to fail: two triangles piercing each other, and a lone face.
+  const auto v = at::tensor(std::vector<double>{0, 0, 0, 1, 0, 0, 0, 1, 0, 0.2, 0.2, -0.5, 0.2, 0.2,
+                                                0.5, 0.9, 0.9, 0.5})
+                     .view({6, 3});
+  const std::vector<std::array<int64_t, 3>> f = {{0, 1, 2}, {3, 4, 5}};
+  EXPECT_EQ(self_intersections(v, f), 1);
+  EXPECT_FALSE(closed_and_oriented({{0, 1, 2}}));
+}
+
 TEST(ProceduralHand, EveryVertexInARegionAndRegionsConnected) {
   ProceduralHand h;
   const auto& d = h.data();
@@ -61,17 +71,18 @@ TEST(ProceduralHand, CanonicalFrameAndAnatomy) {
   const auto tips = out.keypoints[0];
   EXPECT_GT(tips[12][0].item<double>(), 0.17);  // middle TIP: hand length ~ 18-20 cm
   EXPECT_LT(tips[12][0].item<double>(), 0.21);
-  EXPECT_GT(tips[4][2].item<double>(), 0.06);   // thumb TIP
+  EXPECT_GT(tips[4][2].item<double>(), 0.06);  // thumb TIP
   EXPECT_GT(J[1][2].item<double>(), J[7][2].item<double>());
   // Fist: all four fingertips come back towards the palm and to its palmar side (+y).
-  const auto fist = h.forward({ProceduralHand::named_pose("fist").unsqueeze(0), at::zeros({1, 10}, f64), {}, {}});
+  const auto fist =
+      h.forward({ProceduralHand::named_pose("fist").unsqueeze(0), at::zeros({1, 10}, f64), {}, {}});
   for (int64_t k : {8, 12, 16, 20}) {
     EXPECT_LT(fist.keypoints[0][k][0].item<double>(), 0.12) << "keypoint " << k;
     EXPECT_GT(fist.keypoints[0][k][1].item<double>(), 0.0) << "keypoint " << k;
   }
   // Pinch: thumb and index tips close together (< 3 cm).
-  const auto pinch =
-      h.forward({ProceduralHand::named_pose("pinch").unsqueeze(0), at::zeros({1, 10}, f64), {}, {}});
+  const auto pinch = h.forward(
+      {ProceduralHand::named_pose("pinch").unsqueeze(0), at::zeros({1, 10}, f64), {}, {}});
   const double gap = (pinch.keypoints[0][4] - pinch.keypoints[0][8]).norm().item<double>();
   EXPECT_LT(gap, 0.03);
   EXPECT_THROW(ProceduralHand::named_pose("wave"), Error);
@@ -108,8 +119,8 @@ TEST(ProceduralHand, RandomPosesInsideLimitsAreFiniteAndClosed) {
   const auto lim = ProceduralHand::pose_limits();
   EXPECT_TRUE((pose >= lim.select(1, 0)).all().item<bool>());
   EXPECT_TRUE((pose <= lim.select(1, 1)).all().item<bool>());
-  const auto out = h.forward({pose, 0.5 * at::randn({64, 10}, gen, f64), so3::random({64}, f64, gen),
-                              at::randn({64, 3}, gen, f64)});
+  const auto out = h.forward({pose, 0.5 * at::randn({64, 10}, gen, f64),
+                              so3::random({64}, f64, gen), at::randn({64, 3}, gen, f64)});
   EXPECT_TRUE(at::isfinite(out.vertices).all().item<bool>());
   const auto f = face_list(h.data().faces);
   for (int64_t i = 0; i < 4; ++i) EXPECT_GT(signed_volume(out.vertices[i], f), 0);
