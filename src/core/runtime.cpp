@@ -1,6 +1,7 @@
 #include "core/runtime.hpp"
 
 #include <dlfcn.h>
+#include <malloc.h>
 
 #include <cstdlib>
 #include <fstream>
@@ -51,6 +52,12 @@ std::string describe_blas() {
 }
 
 RuntimeInfo init_runtime() {
+  // glibc serves blocks above its mmap threshold (128 KiB at start) with fresh mmap'd pages, so
+  // every forward pass of a batched model page-faults its tens of MB of temporaries anew
+  // (measured: 256-hand LBS 49 ms -> 7 ms once the threshold is raised). Keep such blocks in
+  // the heap and do not return freed memory to the kernel on every free.
+  mallopt(M_MMAP_THRESHOLD, 256 << 20);
+  mallopt(M_TRIM_THRESHOLD, 512 << 20);
   RuntimeInfo info;
   info.threads = threads_from_env(info.threads_src);
   if (at::get_num_threads() != info.threads) at::set_num_threads(info.threads);
