@@ -30,6 +30,10 @@ message(STATUS "hgf: LibTorch ${Torch_VERSION} from ${Torch_DIR}")
 find_package(nlohmann_json 3 REQUIRED)
 find_package(CLI11 CONFIG REQUIRED)
 find_package(libzip REQUIRED)
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(embree 3 REQUIRED)
+find_package(fcl REQUIRED)
+find_package(tinyobjloader REQUIRED)
 
 # Warnings for our targets only (third-party headers come in as system includes).
 add_library(hgf_warnings INTERFACE)

@@ -14,9 +14,14 @@ add_library(hgf
   hand/mano.cpp
   render/raster.cpp
   hand/export.cpp
+  labels/mesh.cpp
+  labels/raycast.cpp
+  labels/gripper.cpp
+  labels/antipodal.cpp
 )
 target_include_directories(hgf PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(hgf PUBLIC ${TORCH_LIBRARIES} PRIVATE hgf_warnings libzip::zip stb ${CMAKE_DL_LIBS})
+target_link_libraries(hgf PUBLIC ${TORCH_LIBRARIES} Eigen3::Eigen
+                          PRIVATE hgf_warnings libzip::zip stb embree fcl tinyobjloader::tinyobjloader ${CMAKE_DL_LIBS})
 target_compile_definitions(hgf PUBLIC HGF_VERSION="${PROJECT_VERSION}")
 # One precompiled header for torch, reused by every target that links hgf (tests, bench, CLI),
 # so <torch/torch.h> is parsed once per build instead of once per translation unit.

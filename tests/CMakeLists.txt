@@ -12,6 +12,7 @@ add_executable(hgf_tests
   core/test_npy.cpp
   hand/test_procedural.cpp
   hand/test_mano.cpp
+  labels/test_labels.cpp
 )
 target_include_directories(hgf_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(hgf_tests PRIVATE hgf hgf_warnings GTest::gtest libzip::zip)

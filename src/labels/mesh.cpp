@@ -1,0 +1,305 @@
+#include "labels/mesh.hpp"
+
+#include <tiny_obj_loader.h>
+
+#include <Eigen/Geometry>
+#include <cmath>
+#include <fstream>
+#include <numbers>
+#include <sstream>
+#include <vector>
+
+#include "core/error.hpp"
+
+namespace hgf::labels {
+
+namespace {
+
+constexpr double kPi = std::numbers::pi;
+
+struct Builder {
+  std::vector<Eigen::Vector3d> v, n;
+  std::vector<Eigen::Vector3i> f;
+  int add(const Eigen::Vector3d& p, const Eigen::Vector3d& nn) {
+    v.push_back(p);
+    n.push_back(nn.normalized());
+    return static_cast<int>(v.size()) - 1;
+  }
+  // Quad a-b-c-d counter-clockwise seen from outside.
+  void quad(int a, int b, int c, int d) {
+    f.push_back({a, b, c});
+    f.push_back({a, c, d});
+  }
+  TriMesh done() const {
+    TriMesh m;
+    m.vertices.resize(static_cast<Eigen::Index>(v.size()), 3);
+    m.normals.resize(static_cast<Eigen::Index>(v.size()), 3);
+    m.faces.resize(static_cast<Eigen::Index>(f.size()), 3);
+    for (size_t i = 0; i < v.size(); ++i) {
+      m.vertices.row(static_cast<Eigen::Index>(i)) = v[i];
+      m.normals.row(static_cast<Eigen::Index>(i)) = n[i];
+    }
+    for (size_t i = 0; i < f.size(); ++i) m.faces.row(static_cast<Eigen::Index>(i)) = f[i];
+    return m;
+  }
+};
+
+// A surface of revolution about z from a profile (r(t), z(t)) with normals (nr(t), nz(t)),
+// rows from bottom to top. A row with r = 0 is a pole: one vertex and a triangle fan (a ring of
+// coincident vertices would leave zero-area triangles that rays slip through).
+TriMesh revolve(const std::vector<std::array<double, 4>>& profile, int segments) {
+  Builder b;
+  std::vector<std::vector<int>> rows;
+  for (const auto& [r, z, nr, nz] : profile) {
+    std::vector<int> row;
+    if (r == 0) {
+      row.assign(static_cast<size_t>(segments), b.add({0, 0, z}, {0, 0, nz > 0 ? 1.0 : -1.0}));
+    } else {
+      for (int s = 0; s < segments; ++s) {
+        const double a = 2 * kPi * s / segments;
+        row.push_back(
+            b.add({r * std::cos(a), r * std::sin(a), z}, {nr * std::cos(a), nr * std::sin(a), nz}));
+      }
+    }
+    rows.push_back(row);
+  }
+  for (size_t k = 0; k + 1 < rows.size(); ++k)
+    for (int s = 0; s < segments; ++s) {
+      const auto s0 = static_cast<size_t>(s), s1 = static_cast<size_t>((s + 1) % segments);
+      const int a = rows[k][s0], bb = rows[k][s1], c = rows[k + 1][s1], d = rows[k + 1][s0];
+      if (a == bb) {
+        b.f.push_back({a, c, d});  // bottom pole
+      } else if (c == d) {
+        b.f.push_back({a, bb, c});  // top pole
+      } else {
+        b.quad(a, bb, c, d);
+      }
+    }
+  return b.done();
+}
+
+}  // namespace
+
+double TriMesh::area() const {
+  double a = 0;
+  for (Eigen::Index i = 0; i < faces.rows(); ++i) {
+    const Eigen::Vector3d p0 = vertices.row(faces(i, 0)), p1 = vertices.row(faces(i, 1)),
+                          p2 = vertices.row(faces(i, 2));
+    a += 0.5 * (p1 - p0).cross(p2 - p0).norm();
+  }
+  return a;
+}
+
+double TriMesh::volume() const {
+  double vol = 0;
+  for (Eigen::Index i = 0; i < faces.rows(); ++i) {
+    const Eigen::Vector3d p0 = vertices.row(faces(i, 0)), p1 = vertices.row(faces(i, 1)),
+                          p2 = vertices.row(faces(i, 2));
+    vol += p0.dot(p1.cross(p2)) / 6;
+  }
+  return vol;
+}
+
+void TriMesh::check(const std::string& where) const {
+  hgf::check(vertices.rows() >= 3 && faces.rows() >= 1, where, "mesh has no triangles");
+  hgf::check(vertices.allFinite(), where, "mesh has NaN or Inf vertex coordinates");
+  hgf::check(faces.minCoeff() >= 0 && faces.maxCoeff() < vertices.rows(), where,
+             "face index out of range [0, " + std::to_string(vertices.rows()) + ")");
+  hgf::check(normals.rows() == vertices.rows(), where, "normals do not match the vertices");
+}
+
+void compute_vertex_normals(TriMesh& m) {
+  m.normals = Eigen::MatrixX3d::Zero(m.vertices.rows(), 3);
+  for (Eigen::Index i = 0; i < m.faces.rows(); ++i) {
+    const Eigen::Vector3d p0 = m.vertices.row(m.faces(i, 0)), p1 = m.vertices.row(m.faces(i, 1)),
+                          p2 = m.vertices.row(m.faces(i, 2));
+    const Eigen::Vector3d n = (p1 - p0).cross(p2 - p0);  // area-weighted
+    for (int k = 0; k < 3; ++k) m.normals.row(m.faces(i, k)) += n.transpose();
+  }
+  for (Eigen::Index i = 0; i < m.normals.rows(); ++i) {
+    const double n = m.normals.row(i).norm();
+    if (n > 0) m.normals.row(i) /= n;
+  }
+}
+
+TriMesh load_mesh(const std::string& path, double scale) {
+  hgf::check(std::isfinite(scale) && scale > 0, path,
+             "mesh scale must be positive, got " + std::to_string(scale));
+  const auto ext = path.size() >= 4 ? path.substr(path.size() - 4) : "";
+  Builder b;
+  if (ext == ".obj" || ext == ".OBJ") {
+    tinyobj::ObjReader reader;
+    tinyobj::ObjReaderConfig cfg;
+    cfg.triangulate = true;
+    if (!reader.ParseFromFile(path, cfg))
+      throw Error(path + ": cannot read OBJ: " + reader.Error());
+    const auto& attrib = reader.GetAttrib();
+    for (size_t i = 0; i + 2 < attrib.vertices.size(); i += 3)
+      b.add(scale *
+                Eigen::Vector3d(attrib.vertices[i], attrib.vertices[i + 1], attrib.vertices[i + 2]),
+            Eigen::Vector3d::UnitZ());
+    for (const auto& shape : reader.GetShapes()) {
+      for (size_t k = 0; k + 2 < shape.mesh.indices.size(); k += 3)
+        b.f.push_back({shape.mesh.indices[k].vertex_index, shape.mesh.indices[k + 1].vertex_index,
+                       shape.mesh.indices[k + 2].vertex_index});
+    }
+  } else if (ext == ".ply" || ext == ".PLY") {
+    std::ifstream f(path, std::ios::binary);
+    hgf::check(f.good(), path, "cannot open file");
+    std::string line, format;
+    long nv = -1, nf = -1;
+    std::getline(f, line);
+    hgf::check(line.rfind("ply", 0) == 0, path, "not a PLY file");
+    int vprops = 0;
+    std::string current;
+    while (std::getline(f, line)) {
+      std::istringstream ls(line);
+      std::string tok;
+      ls >> tok;
+      if (tok == "format") ls >> format;
+      if (tok == "element") {
+        ls >> current;
+        if (current == "vertex") ls >> nv;
+        if (current == "face") ls >> nf;
+      }
+      if (tok == "property" && current == "vertex") ++vprops;
+      if (tok == "end_header") break;
+    }
+    hgf::check(format == "ascii", path, "only ASCII PLY is supported, got format '" + format + "'");
+    hgf::check(nv >= 3 && nf >= 1 && nv < (1 << 26) && nf < (1 << 26) && vprops >= 3, path,
+               "bad PLY header (vertex/face counts or properties)");
+    for (long i = 0; i < nv; ++i) {
+      std::vector<double> vals(static_cast<size_t>(vprops));
+      for (auto& x : vals)
+        hgf::check(static_cast<bool>(f >> x), path,
+                   "truncated vertex list at vertex " + std::to_string(i));
+      b.add(scale * Eigen::Vector3d(vals[0], vals[1], vals[2]), Eigen::Vector3d::UnitZ());
+    }
+    for (long i = 0; i < nf; ++i) {
+      int n = 0;
+      hgf::check(static_cast<bool>(f >> n) && n >= 3 && n < 64, path,
+                 "bad face " + std::to_string(i));
+      std::vector<int> idx(static_cast<size_t>(n));
+      for (auto& x : idx)
+        hgf::check(static_cast<bool>(f >> x), path,
+                   "truncated face list at face " + std::to_string(i));
+      for (int k = 1; k + 1 < n; ++k)
+        b.f.push_back({idx[0], idx[static_cast<size_t>(k)], idx[static_cast<size_t>(k) + 1]});
+    }
+  } else {
+    throw Error(path + ": unknown mesh format (expected .obj or .ply)");
+  }
+  TriMesh m = b.done();
+  m.check(path);
+  compute_vertex_normals(m);
+  return m;
+}
+
+TriMesh make_box(const Eigen::Vector3d& size) {
+  Builder b;
+  const Eigen::Vector3d h = size / 2;
+  for (int axis = 0; axis < 3; ++axis)
+    for (int sgn : {-1, 1}) {
+      Eigen::Vector3d n = Eigen::Vector3d::Zero();
+      n[axis] = sgn;
+      const int u = (axis + 1) % 3, v = (axis + 2) % 3;  // u x v = +axis
+      int ids[4];
+      const int cu[4] = {-1, 1, 1, -1}, cv[4] = {-1, -1, 1, 1};
+      for (int k = 0; k < 4; ++k) {
+        Eigen::Vector3d p;
+        p[axis] = sgn * h[axis];
+        p[u] = cu[k] * h[u];
+        p[v] = cv[k] * h[v];
+        ids[k] = b.add(p, n);
+      }
+      if (sgn > 0)
+        b.quad(ids[0], ids[1], ids[2], ids[3]);
+      else
+        b.quad(ids[0], ids[3], ids[2], ids[1]);
+    }
+  return b.done();
+}
+
+TriMesh make_cylinder(double radius, double height, int segments) {
+  const double h = height / 2;
+  // Side (radial normals), then the caps with their own vertices (normals ±z).
+  TriMesh side = revolve({{radius, -h, 1, 0}, {radius, h, 1, 0}}, segments);
+  Builder b;
+  for (Eigen::Index i = 0; i < side.vertices.rows(); ++i)
+    b.add(side.vertices.row(i), side.normals.row(i));
+  for (Eigen::Index i = 0; i < side.faces.rows(); ++i) b.f.push_back(side.faces.row(i));
+  for (int sgn : {-1, 1}) {
+    const int c = b.add({0, 0, sgn * h}, {0, 0, static_cast<double>(sgn)});
+    std::vector<int> ring;
+    for (int s = 0; s < segments; ++s) {
+      const double a = 2 * kPi * s / segments;
+      ring.push_back(b.add({radius * std::cos(a), radius * std::sin(a), sgn * h},
+                           {0, 0, static_cast<double>(sgn)}));
+    }
+    for (int s = 0; s < segments; ++s) {
+      const int a = ring[static_cast<size_t>(s)], n = ring[static_cast<size_t>((s + 1) % segments)];
+      if (sgn > 0)
+        b.f.push_back({c, a, n});
+      else
+        b.f.push_back({c, n, a});
+    }
+  }
+  return b.done();
+}
+
+TriMesh make_sphere(double radius, int rings, int segments) {
+  std::vector<std::array<double, 4>> prof;
+  for (int k = 0; k <= rings; ++k) {
+    const double t = -kPi / 2 + kPi * k / rings;
+    const double c = std::cos(t), s = std::sin(t);
+    prof.push_back({k == 0 || k == rings ? 0.0 : radius * c, radius * s, c, s});
+  }
+  return revolve(prof, segments);
+}
+
+TriMesh make_capsule(double radius, double height, int rings, int segments) {
+  std::vector<std::array<double, 4>> prof;
+  const double h = height / 2;
+  for (int k = 0; k <= rings; ++k) {  // bottom hemisphere
+    const double t = -kPi / 2 + kPi / 2 * k / rings;
+    prof.push_back(
+        {k == 0 ? 0.0 : radius * std::cos(t), -h + radius * std::sin(t), std::cos(t), std::sin(t)});
+  }
+  for (int k = 0; k <= rings; ++k) {  // top hemisphere
+    const double t = kPi / 2 * k / rings;
+    prof.push_back({k == rings ? 0.0 : radius * std::cos(t), h + radius * std::sin(t), std::cos(t),
+                    std::sin(t)});
+  }
+  return revolve(prof, segments);
+}
+
+TriMesh make_plate(const Eigen::Vector2d& size, double thickness) {
+  return make_box({size.x(), size.y(), thickness});
+}
+
+TriMesh make_torus(double major, double minor, int rings, int segments) {
+  Builder b;
+  std::vector<std::vector<int>> grid;
+  for (int i = 0; i < rings; ++i) {
+    const double u = 2 * kPi * i / rings;
+    std::vector<int> row;
+    for (int j = 0; j < segments; ++j) {
+      const double v = 2 * kPi * j / segments;
+      const Eigen::Vector3d n(std::cos(v) * std::cos(u), std::cos(v) * std::sin(u), std::sin(v));
+      const Eigen::Vector3d c(major * std::cos(u), major * std::sin(u), 0);
+      row.push_back(b.add(c + minor * n, n));
+    }
+    grid.push_back(row);
+  }
+  for (int i = 0; i < rings; ++i)
+    for (int j = 0; j < segments; ++j) {
+      const int i1 = (i + 1) % rings, j1 = (j + 1) % segments;
+      b.quad(grid[static_cast<size_t>(i)][static_cast<size_t>(j)],
+             grid[static_cast<size_t>(i1)][static_cast<size_t>(j)],
+             grid[static_cast<size_t>(i1)][static_cast<size_t>(j1)],
+             grid[static_cast<size_t>(i)][static_cast<size_t>(j1)]);
+    }
+  return b.done();
+}
+
+}  // namespace hgf::labels
