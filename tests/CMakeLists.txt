@@ -49,3 +49,9 @@ set_tests_properties(cli.hand_pose_json PROPERTIES PASS_REGULAR_EXPRESSION "778 
 file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/pose_short.json "{\"pose\": [0, 0, 0]}")
 hgf_expect_error(cli.hand_pose_json_short "pose_short.json:pose: expected an array of 45 numbers"
                  $<TARGET_FILE:hograspflow> hand --pose ${CMAKE_CURRENT_BINARY_DIR}/pose_short.json --out x.obj)
+file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/cube_mm.obj
+     "v -20 -20 -20\nv 20 -20 -20\nv 20 20 -20\nv -20 20 -20\nv -20 -20 20\nv 20 -20 20\nv 20 20 20\nv -20 20 20\nf 1 4 3\nf 1 3 2\nf 5 6 7\nf 5 7 8\nf 1 2 6\nf 1 6 5\nf 2 3 7\nf 2 7 6\nf 3 4 8\nf 3 8 7\nf 4 1 5\nf 4 5 8\n")
+add_test(NAME cli.grasps_cube COMMAND hograspflow grasps --mesh ${CMAKE_CURRENT_BINARY_DIR}/cube_mm.obj --scale 0.001
+                                      --points 50 --out ${CMAKE_CURRENT_BINARY_DIR}/cube_grasps.json)
+set_tests_properties(cli.grasps_cube PROPERTIES PASS_REGULAR_EXPRESSION "wrote .*: [1-9][0-9]* grasps")
+hgf_expect_error(cli.grasps_missing_mesh "nope.obj" $<TARGET_FILE:hograspflow> grasps --mesh nope.obj)

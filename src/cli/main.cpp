@@ -8,12 +8,14 @@
 #include <nlohmann/json.hpp>
 
 #include "core/error.hpp"
+#include "core/fs.hpp"
 #include "core/runtime.hpp"
 #include "geometry/igso3.hpp"
 #include "geometry/so3.hpp"
 #include "hand/export.hpp"
 #include "hand/mano.hpp"
 #include "hand/procedural.hpp"
+#include "labels/antipodal.hpp"
 
 #include <fstream>
 #include <memory>
@@ -126,6 +128,47 @@ int run_hand(const std::string& model, const std::string& regions, const std::st
   return 0;
 }
 
+// `hograspflow grasps`: antipodal parallel-jaw grasps on one object mesh, as JSON.
+int run_grasps(const std::string& mesh_path, double scale, const std::string& gripper_path,
+               const hgf::labels::AntipodalOptions& opts, const std::string& out) {
+  namespace L = hgf::labels;
+  const L::TriMesh mesh = L::load_mesh(mesh_path, scale);
+  const L::Gripper g = gripper_path.empty() ? L::default_gripper() : L::load_gripper(gripper_path);
+  const L::RayCaster caster(mesh);
+  const auto res = L::sample_antipodal(caster, g, opts);
+  nlohmann::json j;
+  j["frame"] = "object (the mesh's coordinates, metres)";
+  j["gripper"] = {
+      {"name", g.name},
+      {"max_opening", g.max_opening},
+      {"frame", "origin at the TCP; z approach (palm -> fingertips); x closing; y = z x x"}};
+  j["stats"] = {{"rays", res.stats.rays},
+                {"pairs", res.stats.pairs},
+                {"antipodal", res.stats.antipodal},
+                {"tried", res.stats.tried},
+                {"accepted", res.stats.accepted}};
+  nlohmann::json list = nlohmann::json::array();
+  for (const auto& gr : res.grasps) {
+    nlohmann::json T = nlohmann::json::array();
+    for (int r = 0; r < 4; ++r) {
+      nlohmann::json row = nlohmann::json::array();
+      for (int c = 0; c < 4; ++c) row.push_back(gr.T_obj_grasp.matrix()(r, c));
+      T.push_back(row);
+    }
+    list.push_back({{"T_obj_grasp", T},
+                    {"width", gr.width},
+                    {"contacts",
+                     {{gr.contacts[0].x(), gr.contacts[0].y(), gr.contacts[0].z()},
+                      {gr.contacts[1].x(), gr.contacts[1].y(), gr.contacts[1].z()}}}});
+  }
+  j["grasps"] = list;
+  hgf::fs::write_file_atomic(out, j.dump(1) + "\n");
+  std::cout << "wrote " << out << ": " << res.stats.accepted << " grasps (" << res.stats.rays
+            << " rays, " << res.stats.antipodal << " antipodal pairs, " << res.stats.tried
+            << " poses checked)\n";
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -155,6 +198,24 @@ int main(int argc, char** argv) {
   hand->add_option("--out", hand_out, "output mesh, .obj or .ply");
   hand->add_option("--render", hand_render, "also draw flat/fist/pinch into this PNG");
 
+  auto* grasps =
+      app.add_subcommand("grasps", "sample antipodal parallel-jaw grasps on an object mesh (JSON)");
+  std::string g_mesh, g_gripper, g_out = "grasps.json";
+  double g_scale = 1.0;
+  hgf::labels::AntipodalOptions g_opts;
+  grasps->add_option("--mesh", g_mesh, "object mesh, .obj or .ply")->required();
+  grasps->add_option("--scale", g_scale,
+                     "multiplies the mesh coordinates into metres (0.001 for mm)");
+  grasps->add_option("--gripper", g_gripper, "gripper JSON (default: Robotiq 2F-85-like)");
+  grasps->add_option("--points", g_opts.num_points, "surface samples")
+      ->check(CLI::Range(1, 1000000));
+  grasps->add_option("--approaches", g_opts.approaches, "approach directions per contact pair")
+      ->check(CLI::Range(1, 360));
+  grasps->add_option("--friction", g_opts.friction, "friction coefficient mu")
+      ->check(CLI::Range(0.001, 5.0));
+  grasps->add_option("--seed", g_opts.seed, "random seed");
+  grasps->add_option("--out", g_out, "output JSON");
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -167,6 +228,7 @@ int main(int argc, char** argv) {
       return 0;
     }
     if (igso3->parsed()) return run_igso3(eps, samples, seed);
+    if (grasps->parsed()) return run_grasps(g_mesh, g_scale, g_gripper, g_opts, g_out);
     if (hand->parsed()) {
       hgf::check(!hand_out.empty() || !hand_render.empty(), "hand",
                  "nothing to do: give --out and/or --render");
