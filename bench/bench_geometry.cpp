@@ -3,7 +3,6 @@
 #include <ATen/ATen.h>
 #include <benchmark/benchmark.h>
 
-#include "core/runtime.hpp"
 #include "geometry/igso3.hpp"
 #include "geometry/r3so3.hpp"
 #include "geometry/so3.hpp"
@@ -56,12 +55,3 @@ BENCHMARK(BM_Igso3Score)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_Igso3SampleBatch256)->Unit(benchmark::kMillisecond);
 
 }  // namespace
-
-int main(int argc, char** argv) {
-  hgf::init_runtime();
-  benchmark::Initialize(&argc, argv);
-  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
-  benchmark::RunSpecifiedBenchmarks();
-  benchmark::Shutdown();
-  return 0;
-}

@@ -7,7 +7,6 @@
 #include <memory>
 
 #include "core/npy.hpp"
-#include "core/runtime.hpp"
 #include "hand/mano.hpp"
 #include "hand/procedural.hpp"
 
@@ -75,12 +74,3 @@ BENCHMARK(BM_ProceduralForward256_f64)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_ManoForward256_f32)->Unit(benchmark::kMillisecond);
 
 }  // namespace
-
-int main(int argc, char** argv) {
-  hgf::init_runtime();
-  benchmark::Initialize(&argc, argv);
-  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
-  benchmark::RunSpecifiedBenchmarks();
-  benchmark::Shutdown();
-  return 0;
-}

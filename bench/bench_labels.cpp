@@ -33,5 +33,3 @@ BENCHMARK(BM_AntipodalCylinder200)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_RayClosestSphere);
 
 }  // namespace
-
-BENCHMARK_MAIN();
