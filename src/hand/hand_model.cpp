@@ -148,10 +148,9 @@ HandOutput HandModel::forward(const HandInput& in) const {
   out.vertices = verts;
   out.joints = joints;
   out.keypoints = all21.index_select(1, order);
-  auto T = at::zeros({B, 4, 4}, opts);
-  T = at::cat({at::cat({R0, (J.select(1, 0) + t.squeeze(1)).unsqueeze(-1)}, -1),
-               at::cat({at::zeros({B, 1, 3}, opts), at::ones({B, 1, 1}, opts)}, -1)},
-              1);
+  const auto T = at::cat({at::cat({R0, (J.select(1, 0) + t.squeeze(1)).unsqueeze(-1)}, -1),
+                          at::cat({at::zeros({B, 1, 3}, opts), at::ones({B, 1, 1}, opts)}, -1)},
+                         1);
   out.T_out_wrist = T;
   return out;
 }

@@ -388,10 +388,6 @@ LbsData build_data() {
       R[v] = s.region0 + 2;
     }
   }
-  // Rows of W for loop and cap vertices were set above; palm rows started at 1 on the wrist.
-  for (size_t f = 0; f < 5; ++f)
-    for (const int64_t v : topo.caps[f]) W[v][0] = 0;
-
   auto faces =
       at::empty({static_cast<int64_t>(topo.faces.size()), 3}, at::TensorOptions().dtype(at::kLong));
   auto F = faces.accessor<int64_t, 2>();
