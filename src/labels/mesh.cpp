@@ -4,6 +4,7 @@
 
 #include <Eigen/Geometry>
 #include <cmath>
+#include <cstring>
 #include <fstream>
 #include <numbers>
 #include <sstream>
@@ -78,6 +79,136 @@ TriMesh revolve(const std::vector<std::array<double, 4>>& profile, int segments)
   return b.done();
 }
 
+// PLY, ASCII or binary little-endian: every element is parsed in order (unknown ones skipped);
+// x, y, z of `vertex` and the first list property of `face` (triangulated as a fan) are used.
+struct PlyProp {
+  std::string name, type, count_type;
+  bool list = false;
+};
+struct PlyElement {
+  std::string name;
+  long count = 0;
+  std::vector<PlyProp> props;
+};
+
+int ply_size(const std::string& t, const std::string& path) {
+  if (t == "char" || t == "uchar" || t == "int8" || t == "uint8") return 1;
+  if (t == "short" || t == "ushort" || t == "int16" || t == "uint16") return 2;
+  if (t == "int" || t == "uint" || t == "float" || t == "int32" || t == "uint32" || t == "float32")
+    return 4;
+  if (t == "double" || t == "float64") return 8;
+  throw Error(path + ": unknown PLY property type '" + t + "'");
+}
+
+double ply_binary_value(std::istream& f, const std::string& t, const std::string& path) {
+  char buf[8];
+  const int n = ply_size(t, path);
+  hgf::check(static_cast<bool>(f.read(buf, n)), path, "truncated binary PLY data");
+  auto get = [&](auto v) {
+    std::memcpy(&v, buf, sizeof(v));
+    return static_cast<double>(v);
+  };
+  if (t == "char" || t == "int8") return get(int8_t{});
+  if (t == "uchar" || t == "uint8") return get(uint8_t{});
+  if (t == "short" || t == "int16") return get(int16_t{});
+  if (t == "ushort" || t == "uint16") return get(uint16_t{});
+  if (t == "int" || t == "int32") return get(int32_t{});
+  if (t == "uint" || t == "uint32") return get(uint32_t{});
+  if (t == "float" || t == "float32") return get(float{});
+  return get(double{});
+}
+
+void read_ply(const std::string& path, double scale, Builder& b) {
+  std::ifstream f(path, std::ios::binary);
+  hgf::check(f.good(), path, "cannot open file");
+  std::string line, format;
+  std::getline(f, line);
+  hgf::check(line.rfind("ply", 0) == 0, path, "not a PLY file");
+  std::vector<PlyElement> elems;
+  bool ended = false;
+  while (std::getline(f, line)) {
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    std::istringstream ls(line);
+    std::string tok;
+    ls >> tok;
+    if (tok == "format") {
+      ls >> format;
+    } else if (tok == "element") {
+      PlyElement e;
+      ls >> e.name >> e.count;
+      hgf::check(!ls.fail() && e.count >= 0 && e.count < (1L << 26), path,
+                 "bad element line '" + line + "'");
+      elems.push_back(e);
+    } else if (tok == "property") {
+      hgf::check(!elems.empty(), path, "property before any element");
+      PlyProp pr;
+      ls >> pr.type;
+      if (pr.type == "list") {
+        pr.list = true;
+        ls >> pr.count_type >> pr.type;
+        ply_size(pr.count_type, path);
+      }
+      ls >> pr.name;
+      ply_size(pr.type, path);
+      elems.back().props.push_back(pr);
+    } else if (tok == "end_header") {
+      ended = true;
+      break;
+    }
+  }
+  hgf::check(ended, path, "PLY header has no end_header");
+  const bool ascii = format == "ascii";
+  hgf::check(ascii || format == "binary_little_endian", path,
+             "unsupported PLY format '" + format + "' (ascii or binary_little_endian)");
+  auto value = [&](const std::string& t) {
+    if (!ascii) return ply_binary_value(f, t, path);
+    double v = 0;
+    hgf::check(static_cast<bool>(f >> v), path, "truncated ASCII PLY data");
+    return v;
+  };
+  bool have_vertices = false;
+  for (const auto& e : elems) {
+    int ix = -1, iy = -1, iz = -1;
+    for (size_t k = 0; k < e.props.size(); ++k) {
+      if (e.props[k].name == "x") ix = static_cast<int>(k);
+      if (e.props[k].name == "y") iy = static_cast<int>(k);
+      if (e.props[k].name == "z") iz = static_cast<int>(k);
+    }
+    if (e.name == "vertex") {
+      hgf::check(ix >= 0 && iy >= 0 && iz >= 0, path, "vertex element lacks x, y or z");
+      have_vertices = true;
+    }
+    for (long i = 0; i < e.count; ++i) {
+      Eigen::Vector3d p = Eigen::Vector3d::Zero();
+      bool face_done = false;
+      for (size_t k = 0; k < e.props.size(); ++k) {
+        const auto& pr = e.props[k];
+        if (!pr.list) {
+          const double v = value(pr.type);
+          if (static_cast<int>(k) == ix) p.x() = v;
+          if (static_cast<int>(k) == iy) p.y() = v;
+          if (static_cast<int>(k) == iz) p.z() = v;
+          continue;
+        }
+        const double cnt = value(pr.count_type);
+        hgf::check(cnt >= 0 && cnt < 64, path,
+                   e.name + " " + std::to_string(i) + ": bad list length");
+        std::vector<int> idx(static_cast<size_t>(cnt));
+        for (auto& x : idx) x = static_cast<int>(value(pr.type));
+        if (e.name == "face" && !face_done) {
+          hgf::check(idx.size() >= 3, path,
+                     "face " + std::to_string(i) + " has fewer than 3 vertices");
+          for (size_t k2 = 1; k2 + 1 < idx.size(); ++k2)
+            b.f.push_back({idx[0], idx[k2], idx[k2 + 1]});
+          face_done = true;
+        }
+      }
+      if (e.name == "vertex") b.add(scale * p, Eigen::Vector3d::UnitZ());
+    }
+  }
+  hgf::check(have_vertices, path, "PLY has no vertex element");
+}
+
 }  // namespace
 
 double TriMesh::area() const {
@@ -144,48 +275,7 @@ TriMesh load_mesh(const std::string& path, double scale) {
                        shape.mesh.indices[k + 2].vertex_index});
     }
   } else if (ext == ".ply" || ext == ".PLY") {
-    std::ifstream f(path, std::ios::binary);
-    hgf::check(f.good(), path, "cannot open file");
-    std::string line, format;
-    long nv = -1, nf = -1;
-    std::getline(f, line);
-    hgf::check(line.rfind("ply", 0) == 0, path, "not a PLY file");
-    int vprops = 0;
-    std::string current;
-    while (std::getline(f, line)) {
-      std::istringstream ls(line);
-      std::string tok;
-      ls >> tok;
-      if (tok == "format") ls >> format;
-      if (tok == "element") {
-        ls >> current;
-        if (current == "vertex") ls >> nv;
-        if (current == "face") ls >> nf;
-      }
-      if (tok == "property" && current == "vertex") ++vprops;
-      if (tok == "end_header") break;
-    }
-    hgf::check(format == "ascii", path, "only ASCII PLY is supported, got format '" + format + "'");
-    hgf::check(nv >= 3 && nf >= 1 && nv < (1 << 26) && nf < (1 << 26) && vprops >= 3, path,
-               "bad PLY header (vertex/face counts or properties)");
-    for (long i = 0; i < nv; ++i) {
-      std::vector<double> vals(static_cast<size_t>(vprops));
-      for (auto& x : vals)
-        hgf::check(static_cast<bool>(f >> x), path,
-                   "truncated vertex list at vertex " + std::to_string(i));
-      b.add(scale * Eigen::Vector3d(vals[0], vals[1], vals[2]), Eigen::Vector3d::UnitZ());
-    }
-    for (long i = 0; i < nf; ++i) {
-      int n = 0;
-      hgf::check(static_cast<bool>(f >> n) && n >= 3 && n < 64, path,
-                 "bad face " + std::to_string(i));
-      std::vector<int> idx(static_cast<size_t>(n));
-      for (auto& x : idx)
-        hgf::check(static_cast<bool>(f >> x), path,
-                   "truncated face list at face " + std::to_string(i));
-      for (int k = 1; k + 1 < n; ++k)
-        b.f.push_back({idx[0], idx[static_cast<size_t>(k)], idx[static_cast<size_t>(k) + 1]});
-    }
+    read_ply(path, scale, b);
   } else {
     throw Error(path + ": unknown mesh format (expected .obj or .ply)");
   }

@@ -51,6 +51,30 @@ TEST(Mesh, LoadsObjAndPlyWithScaleAndRejectsBadFiles) {
          "float z\nelement face 4\nproperty list uchar int vertex_indices\nend_header\n"
          "0 0 0\n1 0 0\n0 1 0\n0 0 1\n3 0 2 1\n3 0 1 3\n3 0 3 2\n3 1 2 3\n";
   EXPECT_NEAR(load_mesh(ply).volume(), 1.0 / 6, 1e-12);
+  // The same tetrahedron as binary little-endian PLY with double coordinates, an extra vertex
+  // property and a quad-free uchar/int face list.
+  const auto bin = tmp("tet_bin.ply");
+  {
+    std::ofstream o(bin, std::ios::binary);
+    o << "ply\nformat binary_little_endian 1.0\nelement vertex 4\nproperty double x\nproperty "
+         "double y\n"
+         "property double z\nproperty uchar red\nelement face 4\nproperty list uchar int "
+         "vertex_indices\n"
+         "end_header\n";
+    const double P[4][3] = {{0, 0, 0}, {2, 0, 0}, {0, 2, 0}, {0, 0, 2}};
+    for (const auto& v : P) {
+      o.write(reinterpret_cast<const char*>(v), sizeof(v));
+      o.put(static_cast<char>(200));
+    }
+    const int F[4][3] = {{0, 2, 1}, {0, 1, 3}, {0, 3, 2}, {1, 2, 3}};
+    for (const auto& t : F) {
+      o.put(3);
+      o.write(reinterpret_cast<const char*>(t), sizeof(t));
+    }
+  }
+  EXPECT_NEAR(load_mesh(bin).volume(), 8.0 / 6, 1e-12);
+  std::filesystem::resize_file(bin, std::filesystem::file_size(bin) - 5);
+  EXPECT_THROW(load_mesh(bin), Error);
   EXPECT_THROW(load_mesh(tmp("missing.obj")), Error);
   const auto bad = tmp("bad.obj");
   std::ofstream(bad) << "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n";
