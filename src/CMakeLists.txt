@@ -18,6 +18,7 @@ add_library(hgf
   labels/raycast.cpp
   labels/gripper.cpp
   labels/antipodal.cpp
+  data/hograspnet.cpp
 )
 target_include_directories(hgf PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(hgf PUBLIC ${TORCH_LIBRARIES} Eigen3::Eigen

@@ -13,6 +13,7 @@ add_executable(hgf_tests
   hand/test_procedural.cpp
   hand/test_mano.cpp
   labels/test_labels.cpp
+  data/test_hograspnet.cpp
 )
 target_include_directories(hgf_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(hgf_tests PRIVATE hgf hgf_warnings GTest::gtest libzip::zip)

@@ -1,0 +1,188 @@
+#include "data/hograspnet.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <functional>
+#include <nlohmann/json.hpp>
+#include <regex>
+#include <sstream>
+
+#include "core/error.hpp"
+
+namespace hgf::data {
+
+namespace {
+
+using json = nlohmann::json;
+
+struct Reader {
+  const std::string& where;
+  [[noreturn]] void fail(const std::string& field, const std::string& what) const {
+    throw Error(where + ": field '" + field + "': " + what);
+  }
+  const json& at(const json& o, const std::string& key, const std::string& path) const {
+    if (!o.is_object() || !o.contains(key)) fail(path + key, "missing");
+    return o[key];
+  }
+  double num(const json& v, const std::string& field) const {
+    if (!v.is_number()) fail(field, "expected a number");
+    const double x = v.get<double>();
+    if (!std::isfinite(x)) fail(field, "not finite");
+    return x;
+  }
+  int integer(const json& v, const std::string& field, int lo, int hi) const {
+    const double x = num(v, field);
+    if (x != std::floor(x) || x < lo || x > hi)
+      fail(field,
+           "expected an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]");
+    return static_cast<int>(x);
+  }
+  std::string str(const json& v, const std::string& field) const {
+    if (!v.is_string()) fail(field, "expected a string");
+    return v.get<std::string>();
+  }
+  // Flattens nested arrays of numbers; requires exactly n values.
+  std::vector<double> flat(const json& v, const std::string& field, size_t n) const {
+    std::vector<double> out;
+    std::function<void(const json&)> walk = [&](const json& x) {
+      if (x.is_array()) {
+        for (const auto& y : x) walk(y);
+      } else {
+        out.push_back(num(x, field));
+      }
+    };
+    if (!v.is_array()) fail(field, "expected an array");
+    walk(v);
+    if (out.size() != n)
+      fail(field, "expected " + std::to_string(n) + " numbers, got " + std::to_string(out.size()));
+    return out;
+  }
+  const json& first(const json& o, const std::string& key) const {
+    const auto& a = at(o, key, "");
+    if (!a.is_array() || a.empty()) fail(key, "expected a non-empty array");
+    return a[0];
+  }
+};
+
+}  // namespace
+
+HOGraspNetFrame parse_hograspnet_frame(const std::string& text_in, const std::string& where) {
+  std::string text = text_in;
+  if (text.rfind("\xEF\xBB\xBF", 0) == 0) text.erase(0, 3);  // UTF-8 BOM
+  json j;
+  try {
+    j = json::parse(text);
+  } catch (const std::exception& e) {
+    throw Error(where + ": invalid JSON: " + e.what());
+  }
+  const Reader r{where};
+  HOGraspNetFrame f;
+  f.source = where;
+  const auto& actor = r.at(j, "actor", "");
+  f.actor_id = r.integer(r.at(actor, "id", "actor."), "actor.id", 0, 100000);
+  const auto& img = r.at(j, "images", "");
+  f.image_width = r.integer(r.at(img, "width", "images."), "images.width", 1, 100000);
+  f.image_height = r.integer(r.at(img, "height", "images."), "images.height", 1, 100000);
+  f.image_file = r.str(r.at(img, "file_name", "images."), "images.file_name");
+  f.frame_num = r.integer(r.at(img, "frame_num", "images."), "images.frame_num", 0, 100000000);
+  const auto& obj = r.at(j, "object", "");
+  f.object_id = r.integer(r.at(obj, "id", "object."), "object.id", 1, 30);
+  f.object_name = r.str(r.at(obj, "name", "object."), "object.name");
+  const auto& cal = r.at(j, "calibration", "");
+  f.calibration_error = r.num(r.at(cal, "error", "calibration."), "calibration.error");
+  const auto K = r.flat(r.at(cal, "intrinsic", "calibration."), "calibration.intrinsic", 9);
+  for (int i = 0; i < 9; ++i) f.K(i / 3, i % 3) = K[static_cast<size_t>(i)];
+  if (f.K(0, 0) <= 0 || f.K(1, 1) <= 0)
+    r.fail("calibration.intrinsic", "focal lengths must be positive");
+  const auto E = r.flat(r.at(cal, "extrinsic", "calibration."), "calibration.extrinsic", 12);
+  for (int i = 0; i < 12; ++i) f.extrinsic(i / 4, i % 4) = E[static_cast<size_t>(i)];
+  const auto& ann = r.first(j, "annotations");
+  f.class_id =
+      r.integer(r.at(ann, "class_id", "annotations[0]."), "annotations[0].class_id", 1, 33);
+  f.class_name = r.str(r.at(ann, "class_name", "annotations[0]."), "annotations[0].class_name");
+  const auto j2 = r.flat(r.at(ann, "data", "annotations[0]."), "annotations[0].data", 42);
+  for (size_t k = 0; k < 21; ++k) f.joints_2d.emplace_back(j2[2 * k], j2[2 * k + 1]);
+  const auto& mesh = r.first(j, "Mesh");
+  f.object_file = r.str(r.at(mesh, "object_file", "Mesh[0]."), "Mesh[0].object_file");
+  const auto M = r.flat(r.at(mesh, "object_mat", "Mesh[0]."), "Mesh[0].object_mat", 16);
+  for (int i = 0; i < 16; ++i) f.object_mat(i / 4, i % 4) = M[static_cast<size_t>(i)];
+  f.mano_side = r.str(r.at(mesh, "mano_side", "Mesh[0]."), "Mesh[0].mano_side");
+  if (f.mano_side != "right" && f.mano_side != "left")
+    r.fail("Mesh[0].mano_side", "expected 'right' or 'left'");
+  auto copy = [&](const json& v, const std::string& field, auto& dst) {
+    const auto x = r.flat(v, field, dst.size());
+    std::copy(x.begin(), x.end(), dst.begin());
+  };
+  copy(r.at(mesh, "mano_trans", "Mesh[0]."), "Mesh[0].mano_trans", f.mano_trans);
+  copy(r.at(mesh, "mano_pose", "Mesh[0]."), "Mesh[0].mano_pose", f.mano_pose);
+  copy(r.at(mesh, "mano_betas", "Mesh[0]."), "Mesh[0].mano_betas", f.mano_betas);
+  const auto& hand = r.at(j, "hand", "");
+  f.mano_scale = r.num(r.at(hand, "mano_scale", "hand."), "hand.mano_scale");
+  if (f.mano_scale <= 0) r.fail("hand.mano_scale", "must be positive");
+  copy(r.at(hand, "mano_xyz_root", "hand."), "hand.mano_xyz_root", f.mano_xyz_root);
+  const auto j3 = r.flat(r.at(hand, "3D_pose_per_cam", "hand."), "hand.3D_pose_per_cam", 63);
+  for (size_t k = 0; k < 21; ++k) f.joints_3d.emplace_back(j3[3 * k], j3[3 * k + 1], j3[3 * k + 2]);
+  f.contact = r.flat(r.at(j, "contact", ""), "contact", 778);
+  for (size_t v = 0; v < f.contact.size(); ++v)
+    if (f.contact[v] < 0 || f.contact[v] > 1)
+      r.fail("contact", "value " + std::to_string(v) + " outside [0, 1]");
+  return f;
+}
+
+HOGraspNetFrame read_hograspnet_frame(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  check(in.good(), path, "cannot open annotation file");
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  return parse_hograspnet_frame(ss.str(), path);
+}
+
+SequenceId parse_sequence_name(const std::string& name) {
+  static const std::regex re(R"(^(\d+)_S(\d+)_obj_(\d+)_grasp_(\d+)$)");
+  std::smatch m;
+  check(std::regex_match(name, m, re), name,
+        "not a HOGraspNet sequence name ([date]_S[subject]_obj_[obj]_grasp_[grasp])");
+  return {m[1].str(), std::stoi(m[2].str()), std::stoi(m[3].str()), std::stoi(m[4].str())};
+}
+
+double object_scale(int id) {
+  check(id >= 1 && id <= 30, "object_scale",
+        "object id must be in [1, 30], got " + std::to_string(id));
+  switch (id) {
+    case 5:
+      return 0.8297;
+    case 11:
+      return 0.1035;
+    case 13:
+      return 0.6707;
+    case 16:
+      return 0.43;
+    default:
+      return 1.0;
+  }
+}
+
+Split official_split(int setup, const SequenceId& seq, int trial, const std::string& camera) {
+  static const std::vector<int> s3_objects = {10, 2, 12, 20, 4, 6, 11};
+  static const std::vector<int> s4_grasps = {23, 25, 29, 16};
+  auto in = [](const std::vector<int>& v, int x) {
+    return std::find(v.begin(), v.end(), x) != v.end();
+  };
+  switch (setup) {
+    case 0:
+      return trial == 0 ? Split::Test : Split::Train;
+    case 1:
+      return seq.subject <= 73 ? Split::Train : Split::Test;
+    case 2:
+      return camera == "sub3" ? Split::Test : Split::Train;
+    case 3:
+      return in(s3_objects, seq.object) ? Split::Test : Split::Train;
+    case 4:
+      return in(s4_grasps, seq.grasp) ? Split::Test : Split::Train;
+    default:
+      throw Error("official_split: setup must be 0..4 (s0-s4), got " + std::to_string(setup));
+  }
+}
+
+}  // namespace hgf::data
