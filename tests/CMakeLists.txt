@@ -56,3 +56,10 @@ add_test(NAME cli.grasps_cube COMMAND hograspflow grasps --mesh ${CMAKE_CURRENT_
                                       --points 50 --out ${CMAKE_CURRENT_BINARY_DIR}/cube_grasps.json)
 set_tests_properties(cli.grasps_cube PROPERTIES PASS_REGULAR_EXPRESSION "wrote .*: [1-9][0-9]* grasps")
 hgf_expect_error(cli.grasps_missing_mesh "nope.obj" $<TARGET_FILE:hograspflow> grasps --mesh nope.obj)
+add_test(NAME cli.hand_render COMMAND hograspflow hand --render ${CMAKE_CURRENT_BINARY_DIR}/hands.png)
+set_tests_properties(cli.hand_render PROPERTIES PASS_REGULAR_EXPRESSION "wrote .*hands.png")
+add_test(NAME cli.hand_render_is_png COMMAND ${CMAKE_COMMAND} -DFILE=${CMAKE_CURRENT_BINARY_DIR}/hands.png
+                                              -P ${CMAKE_CURRENT_SOURCE_DIR}/expect_png.cmake)
+set_tests_properties(cli.hand_render_is_png PROPERTIES DEPENDS cli.hand_render)
+hgf_expect_error(cli.hand_render_bad_dir "output directory does not exist"
+                 $<TARGET_FILE:hograspflow> hand --render /nonexistent/dir/hands.png)

@@ -171,6 +171,12 @@ at::Tensor mirror_transform(const at::Tensor& T) {
 }
 
 HandInput mirror_input(const HandInput& in) {
+  check(in.pose.defined() && ((in.pose.dim() == 2 && in.pose.size(1) == kPoseDim) ||
+                              (in.pose.dim() == 4 && in.pose.size(1) == 15)),
+        "mirror_input 'pose'",
+        "expected [B, 45] axis-angle or [B, 15, 3, 3] matrices (PCA coefficients cannot be "
+        "mirrored), got " +
+            (in.pose.defined() ? c10::str(in.pose.sizes()) : std::string("nothing")));
   HandInput out = in;
   if (in.pose.dim() == 2) {
     out.pose = mirror_rotvec(in.pose.view({in.pose.size(0), 15, 3})).reshape(in.pose.sizes());

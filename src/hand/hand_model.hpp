@@ -102,7 +102,7 @@ at::Tensor mirror_points(const at::Tensor& x);     // [..., 3]
 at::Tensor mirror_rotvec(const at::Tensor& phi);   // [..., 3]
 at::Tensor mirror_matrix(const at::Tensor& R);     // [..., 3, 3]
 at::Tensor mirror_transform(const at::Tensor& T);  // [..., 4, 4]
-// Mirrors a whole HandInput (pose, global orientation, translation).
+// Mirrors a whole HandInput (pose, global orientation, translation); PCA poses are refused.
 HandInput mirror_input(const HandInput& in);
 
 }  // namespace hgf::hand

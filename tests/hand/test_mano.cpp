@@ -203,6 +203,7 @@ TEST(ManoModel, MirroringIsItsOwnInverseAndMirrorsTheHand) {
   auto gen = at::make_generator<at::CPUGeneratorImpl>(9);
   const HandInput in{0.5 * at::randn({2, 45}, gen, f64), at::zeros({2, 10}, f64),
                      at::randn({2, 3}, gen, f64), at::randn({2, 3}, gen, f64)};
+  EXPECT_THROW(hand::mirror_input({at::zeros({2, 6}, f64), in.shape, {}, {}}), Error);
   const auto twice = hand::mirror_input(hand::mirror_input(in));
   HGF_EXPECT_CLOSE(twice.pose, in.pose, 0);
   HGF_EXPECT_CLOSE(twice.global_orient, in.global_orient, 0);

@@ -1,0 +1,12 @@
+# ctest -P helper: FILE must exist, start with the PNG signature and be 960x640 (3 poses x 2 views).
+if(NOT EXISTS "${FILE}")
+  message(FATAL_ERROR "${FILE} was not written")
+endif()
+file(READ "${FILE}" head LIMIT 24 HEX)
+if(NOT head MATCHES "^89504e470d0a1a0a")
+  message(FATAL_ERROR "${FILE} is not a PNG: ${head}")
+endif()
+string(SUBSTRING "${head}" 32 16 size)
+if(NOT size STREQUAL "000003c000000280")
+  message(FATAL_ERROR "${FILE}: expected 960x640, header says ${size}")
+endif()
