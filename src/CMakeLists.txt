@@ -4,6 +4,7 @@ add_library(hgf
   core/error.cpp
   core/fs.cpp
   core/npy.cpp
+  core/progress.cpp
   geometry/rotation.cpp
   geometry/so3.cpp
   geometry/se3.cpp
@@ -13,21 +14,32 @@ add_library(hgf
   hand/procedural.cpp
   hand/mano.cpp
   render/raster.cpp
+  render/camera.cpp
+  render/image_io.cpp
   hand/export.cpp
   labels/mesh.cpp
   labels/raycast.cpp
   labels/gripper.cpp
   labels/antipodal.cpp
+  labels/primitive.cpp
   data/hograspnet.cpp
+  data/taxonomy.cpp
+  data/shard.cpp
+  data/scene_render.cpp
+  data/synth.cpp
+  data/preview.cpp
+  data/hograspnet_label.cpp
 )
 target_include_directories(hgf PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(hgf PUBLIC ${TORCH_LIBRARIES} Eigen3::Eigen
-                          PRIVATE hgf_warnings libzip::zip stb embree fcl tinyobjloader::tinyobjloader ${CMAKE_DL_LIBS})
+                          PRIVATE hgf_warnings libzip::zip stb embree fcl tinyobjloader::tinyobjloader nlohmann_json::nlohmann_json
+                          ${HDF5_CXX_LIBRARIES} ${HDF5_LIBRARIES} ${CMAKE_DL_LIBS})
+target_include_directories(hgf SYSTEM PRIVATE ${HDF5_INCLUDE_DIRS})
 target_compile_definitions(hgf PUBLIC HGF_VERSION="${PROJECT_VERSION}")
 # One precompiled header for torch, reused by every target that links hgf (tests, bench, CLI),
 # so <torch/torch.h> is parsed once per build instead of once per translation unit.
 target_precompile_headers(hgf PRIVATE core/pch.hpp)
 
-add_executable(hograspflow cli/main.cpp)
+add_executable(hograspflow cli/main.cpp cli/cmd_data.cpp)
 target_link_libraries(hograspflow PRIVATE hgf hgf_warnings CLI11::CLI11 nlohmann_json::nlohmann_json)
 target_precompile_headers(hograspflow REUSE_FROM hgf)

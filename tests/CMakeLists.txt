@@ -14,6 +14,8 @@ add_executable(hgf_tests
   hand/test_mano.cpp
   labels/test_labels.cpp
   data/test_hograspnet.cpp
+  data/test_dataset.cpp
+  data/test_synth.cpp
 )
 target_include_directories(hgf_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(hgf_tests PRIVATE hgf hgf_warnings GTest::gtest libzip::zip)

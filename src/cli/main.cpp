@@ -7,6 +7,7 @@
 #include <iostream>
 #include <nlohmann/json.hpp>
 
+#include "cli/commands.hpp"
 #include "core/error.hpp"
 #include "core/fs.hpp"
 #include "core/runtime.hpp"
@@ -216,6 +217,9 @@ int main(int argc, char** argv) {
   grasps->add_option("--seed", g_opts.seed, "random seed");
   grasps->add_option("--out", g_out, "output JSON");
 
+  hgf::cli::Commands commands;
+  hgf::cli::add_data_commands(app, commands);
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -227,6 +231,8 @@ int main(int argc, char** argv) {
       print_version(info);
       return 0;
     }
+    for (const auto& [sub, run] : commands.list)
+      if (sub->parsed()) return run();
     if (igso3->parsed()) return run_igso3(eps, samples, seed);
     if (grasps->parsed()) return run_grasps(g_mesh, g_scale, g_gripper, g_opts, g_out);
     if (hand->parsed()) {

@@ -94,6 +94,22 @@ void draw(Image& img, const Mesh& mesh, const View& view, int x0, int y0, int w,
   }
 }
 
+void draw_line(Image& img, double x0, double y0, double x1, double y1, std::array<uint8_t, 3> c,
+               int thickness) {
+  if (!std::isfinite(x0) || !std::isfinite(y0) || !std::isfinite(x1) || !std::isfinite(y1)) return;
+  const double len = std::max(std::abs(x1 - x0), std::abs(y1 - y0));
+  if (len > 1e5) return;  // a point far behind the camera projects to nonsense; skip it
+  const int steps = std::max(1, static_cast<int>(std::ceil(len)));
+  const int r = thickness / 2;
+  for (int i = 0; i <= steps; ++i) {
+    const double a = static_cast<double>(i) / steps;
+    const int x = static_cast<int>(std::lround(x0 + a * (x1 - x0)));
+    const int y = static_cast<int>(std::lround(y0 + a * (y1 - y0)));
+    for (int dy = -r; dy <= r; ++dy)
+      for (int dx = -r; dx <= r; ++dx) img.set(x + dx, y + dy, c);
+  }
+}
+
 std::array<uint8_t, 3> palette(int64_t i) {
   static const std::array<std::array<uint8_t, 3>, 17> c = {{{228, 26, 28},
                                                             {255, 127, 0},

@@ -1,0 +1,69 @@
+#include "data/preview.hpp"
+
+#include <algorithm>
+
+#include "render/camera.hpp"
+
+namespace hgf::data {
+
+void draw_gripper(render::Image& img, const Eigen::Matrix4d& T, double width,
+                  const labels::Gripper& g, const Eigen::Matrix3d& K, double xo,
+                  std::array<uint8_t, 3> color) {
+  // Gripper frame G: origin at the TCP, z approach, x closing (docs/gripper.md).
+  const double h = 0.5 * width, tip = g.finger_tip_depth, base = tip - g.finger_length;
+  const std::array<Eigen::Vector3d, 6> P = {
+      Eigen::Vector3d(-h, 0, tip), Eigen::Vector3d(-h, 0, base), Eigen::Vector3d(h, 0, base),
+      Eigen::Vector3d(h, 0, tip),  Eigen::Vector3d(0, 0, base),  Eigen::Vector3d(0, 0, base - 0.04)};
+  std::array<Eigen::Vector2d, 6> uv;
+  for (size_t i = 0; i < P.size(); ++i) {
+    const Eigen::Vector3d x = T.topLeftCorner<3, 3>() * P[i] + T.topRightCorner<3, 1>();
+    if (x.z() <= 1e-3) return;  // behind the camera
+    const Eigen::Vector3d p = K * x;
+    uv[i] = {p.x() / p.z() + xo, p.y() / p.z()};
+  }
+  const std::array<std::pair<int, int>, 4> E = {{{0, 1}, {1, 2}, {2, 3}, {4, 5}}};
+  for (auto [a, b] : E) render::draw_line(img, uv[a].x(), uv[a].y(), uv[b].x(), uv[b].y(), color, 2);
+}
+
+render::Image preview_samples(const std::vector<Sample>& samples, int S,
+                              const labels::Gripper& gripper, int max_grasps) {
+  const int rows = static_cast<int>(samples.size());
+  render::Image img(3 * S + 8, std::max(1, rows) * (S + 4), {255, 255, 255});
+  for (int r = 0; r < rows; ++r) {
+    const Sample& s = samples[static_cast<size_t>(r)];
+    const int y0 = r * (S + 4);
+    float dmax = 0, dmin = 1e9f;
+    for (float d : s.depth)
+      if (d > 0) dmax = std::max(dmax, d), dmin = std::min(dmin, d);
+    for (int y = 0; y < S; ++y)
+      for (int x = 0; x < S; ++x) {
+        const size_t p = static_cast<size_t>(y) * static_cast<size_t>(S) + static_cast<size_t>(x);
+        img.set(x, y0 + y, {s.rgb[3 * p], s.rgb[3 * p + 1], s.rgb[3 * p + 2]});
+        const float d = s.depth[p];
+        const auto g = static_cast<uint8_t>(d > 0 ? 40 + 200 * (dmax - d) / std::max(1e-6f, dmax - dmin) : 0);
+        img.set(S + 4 + x, y0 + y, {g, g, g});
+        const uint8_t m = s.mask[p];
+        img.set(2 * S + 8 + x, y0 + y,
+                m == 1 ? std::array<uint8_t, 3>{230, 170, 140}
+                       : (m == 2 ? std::array<uint8_t, 3>{70, 120, 220} : std::array<uint8_t, 3>{20, 20, 20}));
+      }
+    // Crop intrinsics: the full-image K rescaled to the crop.
+    render::Intrinsics full;
+    full.fx = s.K(0, 0);
+    full.fy = s.K(1, 1);
+    full.cx = s.K(0, 2);
+    full.cy = s.K(1, 2);
+    const auto ci = render::crop_intrinsics(full, {s.crop_box[0], s.crop_box[1], s.crop_box[2]}, S);
+    Eigen::Matrix3d K = ci.K();
+    K(1, 2) += y0;
+    const int n = std::min<int>(max_grasps, static_cast<int>(s.num_grasps()));
+    for (int g = 0; g < n; ++g) {
+      const auto gi = static_cast<size_t>(g * s.num_grasps() / std::max(1, n));
+      draw_gripper(img, s.T_cam_wrist * s.T_wrist_grasp[gi], s.grasp_width[gi], gripper, K, 0,
+                   render::palette(g));
+    }
+  }
+  return img;
+}
+
+}  // namespace hgf::data

@@ -1,0 +1,448 @@
+#include "data/shard.hpp"
+
+#include <H5Cpp.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <mutex>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "core/error.hpp"
+#include "core/fs.hpp"
+
+namespace hgf::data {
+
+const char* split_name(SplitTag s) {
+  switch (s) {
+    case SplitTag::Train: return "train";
+    case SplitTag::Val: return "val";
+    case SplitTag::Test: return "test";
+  }
+  return "?";
+}
+
+SplitTag parse_split(const std::string& name) {
+  if (name == "train") return SplitTag::Train;
+  if (name == "val") return SplitTag::Val;
+  if (name == "test") return SplitTag::Test;
+  throw Error("split '" + name + "': expected train, val or test");
+}
+
+void Sample::validate(const std::string& where, int S) const {
+  const std::string w = where + ": sample " + std::to_string(index);
+  check(class_id >= 1 && class_id <= 33, w, "class_id must be a GRASP id in 1..33");
+  check(hand_vertices.size() == 778 * 3, w, "hand_vertices must hold 778 x 3 values");
+  check(contact.size() == 778, w, "contact must hold 778 values");
+  for (float c : contact) check(c >= 0 && c <= 1, w, "contact values must lie in [0, 1]");
+  check(T_wrist_grasp.size() == grasp_width.size() && grasp_width.size() == grasp_regions.size(),
+        w, "T_wrist_grasp, grasp_width and grasp_regions must have one entry per grasp");
+  const size_t px = static_cast<size_t>(S) * static_cast<size_t>(S);
+  check(rgb.size() == px * 3 && depth.size() == px && mask.size() == px, w,
+        "rgb, depth and mask must be crop_size x crop_size (x3 for rgb)");
+  check(T_cam_wrist.allFinite() && T_wrist_obj.allFinite() && K.allFinite(), w,
+        "poses and intrinsics must be finite");
+  for (const auto& T : T_wrist_grasp) check(T.allFinite(), w, "grasp poses must be finite");
+}
+
+namespace {
+
+std::mutex& hdf5_mutex() {
+  // The Debian HDF5 build is not thread-safe; every call into it goes through this lock.
+  static std::mutex m;
+  return m;
+}
+
+template <class T>
+const H5::PredType& h5type();
+template <>
+const H5::PredType& h5type<double>() { return H5::PredType::NATIVE_DOUBLE; }
+template <>
+const H5::PredType& h5type<float>() { return H5::PredType::NATIVE_FLOAT; }
+template <>
+const H5::PredType& h5type<uint8_t>() { return H5::PredType::NATIVE_UINT8; }
+template <>
+const H5::PredType& h5type<int32_t>() { return H5::PredType::NATIVE_INT32; }
+template <>
+const H5::PredType& h5type<int64_t>() { return H5::PredType::NATIVE_INT64; }
+
+template <class T>
+void write_ds(H5::H5File& f, const std::string& name, const std::vector<T>& data,
+              std::vector<hsize_t> dims, bool compress = false) {
+  H5::DataSpace space(static_cast<int>(dims.size()), dims.data());
+  H5::DSetCreatPropList plist;
+  // No modification times in object headers: the same samples give a byte-identical file.
+  H5Pset_obj_track_times(plist.getId(), false);
+  if (compress && dims[0] > 0) {
+    std::vector<hsize_t> chunk = dims;
+    chunk[0] = 1;  // one sample per chunk: random access reads exactly one
+    plist.setChunk(static_cast<int>(chunk.size()), chunk.data());
+    plist.setShuffle();
+    plist.setDeflate(1);
+  }
+  H5::DataSet ds = f.createDataSet(name, h5type<T>(), space, plist);
+  if (!data.empty()) ds.write(data.data(), h5type<T>());
+}
+
+void write_attr(H5::H5File& f, const std::string& name, const std::string& value) {
+  H5::StrType t(H5::PredType::C_S1, std::max<size_t>(1, value.size()));
+  H5::Attribute a = f.createAttribute(name, t, H5::DataSpace(H5S_SCALAR));
+  a.write(t, value);
+}
+void write_attr(H5::H5File& f, const std::string& name, int64_t value) {
+  H5::Attribute a = f.createAttribute(name, H5::PredType::NATIVE_INT64, H5::DataSpace(H5S_SCALAR));
+  a.write(H5::PredType::NATIVE_INT64, &value);
+}
+
+template <class M>
+void append(std::vector<double>& out, const M& m) {
+  for (int r = 0; r < m.rows(); ++r)
+    for (int c = 0; c < m.cols(); ++c) out.push_back(m(r, c));  // row-major, as numpy
+}
+
+// Per-sample datasets: name, element count per sample, per-sample dims.
+struct Field {
+  const char* name;
+  std::vector<hsize_t> dims;
+};
+
+}  // namespace
+
+void write_shard(const std::string& path, const std::vector<Sample>& samples,
+                 const ShardInfo& info) {
+  for (const auto& s : samples) s.validate(path, info.crop_size);
+  const hsize_t N = samples.size();
+  const hsize_t S = static_cast<hsize_t>(info.crop_size);
+  std::vector<int64_t> index, offset{0};
+  std::vector<uint8_t> split, mirrored, rgb, mask;
+  std::vector<int32_t> class_id, family, instance, image_size, regions;
+  std::vector<double> pose, shape, T_cam_wrist, T_wrist_obj, K, crop, T_grasp, width;
+  std::vector<float> verts, contact, pen, depth;
+  for (const auto& s : samples) {
+    index.push_back(s.index);
+    split.push_back(static_cast<uint8_t>(s.split));
+    mirrored.push_back(s.mirrored ? 1 : 0);
+    class_id.push_back(s.class_id);
+    family.push_back(s.object_family);
+    instance.push_back(s.object_instance);
+    pose.insert(pose.end(), s.hand_pose.begin(), s.hand_pose.end());
+    shape.insert(shape.end(), s.hand_shape.begin(), s.hand_shape.end());
+    append(T_cam_wrist, s.T_cam_wrist);
+    append(T_wrist_obj, s.T_wrist_obj);
+    append(K, s.K);
+    verts.insert(verts.end(), s.hand_vertices.begin(), s.hand_vertices.end());
+    contact.insert(contact.end(), s.contact.begin(), s.contact.end());
+    pen.insert(pen.end(), s.penetration.begin(), s.penetration.end());
+    image_size.insert(image_size.end(), s.image_size.begin(), s.image_size.end());
+    crop.insert(crop.end(), s.crop_box.begin(), s.crop_box.end());
+    rgb.insert(rgb.end(), s.rgb.begin(), s.rgb.end());
+    depth.insert(depth.end(), s.depth.begin(), s.depth.end());
+    mask.insert(mask.end(), s.mask.begin(), s.mask.end());
+    for (int64_t g = 0; g < s.num_grasps(); ++g) {
+      append(T_grasp, s.T_wrist_grasp[static_cast<size_t>(g)]);
+      width.push_back(s.grasp_width[static_cast<size_t>(g)]);
+      regions.push_back(s.grasp_regions[static_cast<size_t>(g)][0]);
+      regions.push_back(s.grasp_regions[static_cast<size_t>(g)][1]);
+    }
+    offset.push_back(offset.back() + s.num_grasps());
+  }
+  const hsize_t G = static_cast<hsize_t>(offset.back());
+  fs::atomic_write(path, [&](const std::string& tmp) {
+    std::lock_guard<std::mutex> lock(hdf5_mutex());
+    try {
+      H5::Exception::dontPrint();
+      H5::H5File f(tmp, H5F_ACC_TRUNC);
+      write_attr(f, "schema", kShardSchema);
+      write_attr(f, "version", kShardVersion);
+      write_attr(f, "source", info.source);
+      write_attr(f, "crop_size", info.crop_size);
+      write_attr(f, "options", info.options_json);
+      write_attr(f, "quaternion_order", "wxyz (not stored; poses are 4x4 matrices)");
+      write_attr(f, "units", "metres, radians; pixels for K and crop_box");
+      write_ds(f, "index", index, {N});
+      write_ds(f, "split", split, {N});
+      write_ds(f, "mirrored", mirrored, {N});
+      write_ds(f, "class_id", class_id, {N});
+      write_ds(f, "object_family", family, {N});
+      write_ds(f, "object_instance", instance, {N});
+      write_ds(f, "hand_pose", pose, {N, 45});
+      write_ds(f, "hand_shape", shape, {N, 10});
+      write_ds(f, "T_cam_wrist", T_cam_wrist, {N, 4, 4});
+      write_ds(f, "T_wrist_obj", T_wrist_obj, {N, 4, 4});
+      write_ds(f, "hand_vertices", verts, {N, 778, 3});
+      write_ds(f, "contact", contact, {N, 778});
+      write_ds(f, "penetration", pen, {N, 2});
+      write_ds(f, "K", K, {N, 3, 3});
+      write_ds(f, "image_size", image_size, {N, 2});
+      write_ds(f, "crop_box", crop, {N, 3});
+      write_ds(f, "rgb", rgb, {N, S, S, 3}, true);
+      write_ds(f, "depth", depth, {N, S, S}, true);
+      write_ds(f, "mask", mask, {N, S, S}, true);
+      write_ds(f, "grasp_offset", offset, {N + 1});
+      write_ds(f, "T_wrist_grasp", T_grasp, {G, 4, 4});
+      write_ds(f, "grasp_width", width, {G});
+      write_ds(f, "grasp_regions", regions, {G, 2});
+      f.close();
+    } catch (const H5::Exception& e) {
+      throw Error(path + ": HDF5 write failed: " + e.getDetailMsg());
+    }
+  });
+}
+
+// ------------------------------------------------------------------------------------------
+struct ShardReader::Impl {
+  std::string path;
+  ShardInfo info;
+  H5::H5File file;
+  int64_t n = 0, num_grasps = 0;
+  std::map<std::string, H5::DataSet> ds;
+  std::vector<int64_t> offset;
+  std::vector<uint8_t> split;
+  std::vector<int32_t> class_id;
+
+  [[noreturn]] void fail(const std::string& what) const {
+    throw Error(path + ": " + what);
+  }
+
+  std::vector<hsize_t> dims(const std::string& name) const {
+    const auto space = ds.at(name).getSpace();
+    std::vector<hsize_t> d(static_cast<size_t>(space.getSimpleExtentNdims()));
+    space.getSimpleExtentDims(d.data());
+    return d;
+  }
+
+  void expect(const std::string& name, std::vector<hsize_t> want, H5T_class_t cls, size_t size) {
+    H5::DataSet d;
+    try {
+      d = file.openDataSet(name);
+    } catch (const H5::Exception&) {
+      fail("dataset '" + name + "' is missing (not a hograspflow shard, or an older schema)");
+    }
+    ds[name] = d;
+    const auto got = dims(name);
+    auto fmt = [](const std::vector<hsize_t>& v) {
+      std::ostringstream s;
+      s << "[";
+      for (size_t i = 0; i < v.size(); ++i) s << (i ? ", " : "") << v[i];
+      s << "]";
+      return s.str();
+    };
+    if (got != want) fail("dataset '" + name + "' has shape " + fmt(got) + ", expected " + fmt(want));
+    const auto t = d.getDataType();
+    if (t.getClass() != cls || t.getSize() != size)
+      fail("dataset '" + name + "' has an unexpected element type");
+  }
+
+  template <class T>
+  std::vector<T> read_rows(const std::string& name, hsize_t row, hsize_t count) const {
+    const H5::DataSet& d = ds.at(name);
+    auto file_space = d.getSpace();
+    std::vector<hsize_t> full = dims(name);
+    std::vector<hsize_t> off(full.size(), 0), cnt = full;
+    off[0] = row;
+    cnt[0] = count;
+    size_t elems = 1;
+    for (auto c : cnt) elems *= c;
+    std::vector<T> out(elems);
+    if (elems == 0) return out;
+    file_space.selectHyperslab(H5S_SELECT_SET, cnt.data(), off.data());
+    H5::DataSpace mem(static_cast<int>(cnt.size()), cnt.data());
+    d.read(out.data(), h5type<T>(), mem, file_space);
+    return out;
+  }
+
+  std::string read_str_attr(const std::string& name) {
+    if (!file.attrExists(name)) fail("attribute '" + name + "' is missing (not a hograspflow shard)");
+    H5::Attribute a = file.openAttribute(name);
+    std::string v;
+    a.read(a.getStrType(), v);
+    return v;
+  }
+  int64_t read_int_attr(const std::string& name) {
+    if (!file.attrExists(name)) fail("attribute '" + name + "' is missing (not a hograspflow shard)");
+    H5::Attribute a = file.openAttribute(name);
+    int64_t v = 0;
+    a.read(H5::PredType::NATIVE_INT64, &v);
+    return v;
+  }
+};
+
+ShardReader::ShardReader(const std::string& path) : impl_(std::make_unique<Impl>()) {
+  auto& m = *impl_;
+  m.path = path;
+  check(std::filesystem::is_regular_file(path), path, "shard file does not exist");
+  std::lock_guard<std::mutex> lock(hdf5_mutex());
+  try {
+    H5::Exception::dontPrint();
+    if (!H5::H5File::isHdf5(path)) m.fail("not an HDF5 file (truncated or corrupt?)");
+    m.file = H5::H5File(path, H5F_ACC_RDONLY);
+    const std::string schema = m.read_str_attr("schema");
+    if (schema != kShardSchema) m.fail("attribute 'schema' is '" + schema + "', expected '" + kShardSchema + "'");
+    const int64_t version = m.read_int_attr("version");
+    if (version != kShardVersion)
+      m.fail("schema version " + std::to_string(version) + " is not supported (this build reads " +
+             std::to_string(kShardVersion) + ")");
+    m.info.source = m.read_str_attr("source");
+    m.info.crop_size = static_cast<int>(m.read_int_attr("crop_size"));
+    m.info.options_json = m.read_str_attr("options");
+    if (m.info.crop_size <= 0 || m.info.crop_size > 4096) m.fail("attribute 'crop_size' is out of range");
+    m.ds["index"] = m.file.openDataSet("index");
+    const hsize_t N = m.dims("index").at(0);
+    m.n = static_cast<int64_t>(N);
+    const hsize_t S = static_cast<hsize_t>(m.info.crop_size);
+    const auto I = H5T_INTEGER, F = H5T_FLOAT;
+    m.expect("index", {N}, I, 8);
+    m.expect("split", {N}, I, 1);
+    m.expect("mirrored", {N}, I, 1);
+    m.expect("class_id", {N}, I, 4);
+    m.expect("object_family", {N}, I, 4);
+    m.expect("object_instance", {N}, I, 4);
+    m.expect("hand_pose", {N, 45}, F, 8);
+    m.expect("hand_shape", {N, 10}, F, 8);
+    m.expect("T_cam_wrist", {N, 4, 4}, F, 8);
+    m.expect("T_wrist_obj", {N, 4, 4}, F, 8);
+    m.expect("hand_vertices", {N, 778, 3}, F, 4);
+    m.expect("contact", {N, 778}, F, 4);
+    m.expect("penetration", {N, 2}, F, 4);
+    m.expect("K", {N, 3, 3}, F, 8);
+    m.expect("image_size", {N, 2}, I, 4);
+    m.expect("crop_box", {N, 3}, F, 8);
+    m.expect("rgb", {N, S, S, 3}, I, 1);
+    m.expect("depth", {N, S, S}, F, 4);
+    m.expect("mask", {N, S, S}, I, 1);
+    m.expect("grasp_offset", {N + 1}, I, 8);
+    m.offset = m.read_rows<int64_t>("grasp_offset", 0, N + 1);
+    for (size_t i = 0; i + 1 < m.offset.size(); ++i)
+      if (m.offset[i + 1] < m.offset[i] || m.offset[0] != 0) m.fail("dataset 'grasp_offset' is not non-decreasing from 0");
+    const hsize_t G = static_cast<hsize_t>(m.offset.back());
+    m.num_grasps = m.offset.back();
+    m.expect("T_wrist_grasp", {G, 4, 4}, F, 8);
+    m.expect("grasp_width", {G}, F, 8);
+    m.expect("grasp_regions", {G, 2}, I, 4);
+    m.split = m.read_rows<uint8_t>("split", 0, N);
+    m.class_id = m.read_rows<int32_t>("class_id", 0, N);
+    for (auto s : m.split) if (s > 2) m.fail("dataset 'split' holds a value outside 0..2");
+    for (auto c : m.class_id) if (c < 1 || c > 33) m.fail("dataset 'class_id' holds a value outside 1..33");
+  } catch (const H5::Exception& e) {
+    m.fail("cannot read HDF5 shard (truncated or corrupt?): " + e.getDetailMsg());
+  }
+}
+
+ShardReader::~ShardReader() {
+  std::lock_guard<std::mutex> lock(hdf5_mutex());
+  impl_.reset();
+}
+
+int64_t ShardReader::size() const { return impl_->n; }
+const ShardInfo& ShardReader::info() const { return impl_->info; }
+const std::string& ShardReader::path() const { return impl_->path; }
+SplitTag ShardReader::split(int64_t i) const { return static_cast<SplitTag>(impl_->split.at(static_cast<size_t>(i))); }
+int ShardReader::class_id(int64_t i) const { return impl_->class_id.at(static_cast<size_t>(i)); }
+
+namespace {
+template <class M>
+void fill(M& m, const std::vector<double>& v, size_t at = 0) {
+  for (int r = 0; r < m.rows(); ++r)
+    for (int c = 0; c < m.cols(); ++c) m(r, c) = v[at++];
+}
+}  // namespace
+
+Sample ShardReader::read(int64_t i) const {
+  const auto& m = *impl_;
+  check(i >= 0 && i < m.n, m.path, "sample " + std::to_string(i) + " is out of range (shard holds " + std::to_string(m.n) + ")");
+  std::lock_guard<std::mutex> lock(hdf5_mutex());
+  Sample s;
+  try {
+    const hsize_t r = static_cast<hsize_t>(i);
+    s.index = m.read_rows<int64_t>("index", r, 1)[0];
+    s.split = static_cast<SplitTag>(m.split[r]);
+    s.mirrored = m.read_rows<uint8_t>("mirrored", r, 1)[0] != 0;
+    s.class_id = m.class_id[r];
+    s.object_family = m.read_rows<int32_t>("object_family", r, 1)[0];
+    s.object_instance = m.read_rows<int32_t>("object_instance", r, 1)[0];
+    const auto pose = m.read_rows<double>("hand_pose", r, 1);
+    std::copy(pose.begin(), pose.end(), s.hand_pose.begin());
+    const auto shape = m.read_rows<double>("hand_shape", r, 1);
+    std::copy(shape.begin(), shape.end(), s.hand_shape.begin());
+    fill(s.T_cam_wrist, m.read_rows<double>("T_cam_wrist", r, 1));
+    fill(s.T_wrist_obj, m.read_rows<double>("T_wrist_obj", r, 1));
+    fill(s.K, m.read_rows<double>("K", r, 1));
+    s.hand_vertices = m.read_rows<float>("hand_vertices", r, 1);
+    s.contact = m.read_rows<float>("contact", r, 1);
+    const auto pen = m.read_rows<float>("penetration", r, 1);
+    s.penetration = {pen[0], pen[1]};
+    const auto sz = m.read_rows<int32_t>("image_size", r, 1);
+    s.image_size = {sz[0], sz[1]};
+    const auto crop = m.read_rows<double>("crop_box", r, 1);
+    s.crop_box = {crop[0], crop[1], crop[2]};
+    s.rgb = m.read_rows<uint8_t>("rgb", r, 1);
+    s.depth = m.read_rows<float>("depth", r, 1);
+    s.mask = m.read_rows<uint8_t>("mask", r, 1);
+    const hsize_t g0 = static_cast<hsize_t>(m.offset[r]), ng = static_cast<hsize_t>(m.offset[r + 1]) - g0;
+    const auto T = m.read_rows<double>("T_wrist_grasp", g0, ng);
+    const auto w = m.read_rows<double>("grasp_width", g0, ng);
+    const auto reg = m.read_rows<int32_t>("grasp_regions", g0, ng);
+    for (hsize_t g = 0; g < ng; ++g) {
+      Eigen::Matrix4d Tg;
+      fill(Tg, T, static_cast<size_t>(16 * g));
+      s.T_wrist_grasp.push_back(Tg);
+      s.grasp_width.push_back(w[g]);
+      s.grasp_regions.push_back({reg[2 * g], reg[2 * g + 1]});
+    }
+  } catch (const H5::Exception& e) {
+    throw Error(m.path + ": cannot read sample " + std::to_string(i) + ": " + e.getDetailMsg());
+  }
+  return s;
+}
+
+// ------------------------------------------------------------------------------------------
+Dataset::Dataset(const std::string& dir, const std::string& split) : dir_(dir) {
+  namespace sfs = std::filesystem;
+  check(sfs::is_directory(dir), dir, "dataset folder does not exist");
+  std::vector<std::string> files;
+  const auto manifest = sfs::path(dir) / "manifest.json";
+  if (sfs::exists(manifest)) {
+    std::ifstream in(manifest);
+    nlohmann::json j;
+    try {
+      j = nlohmann::json::parse(in);
+      for (const auto& s : j.at("shards")) files.push_back((sfs::path(dir) / s.at("file").get<std::string>()).string());
+    } catch (const nlohmann::json::exception& e) {
+      throw Error(manifest.string() + ": field 'shards': " + e.what());
+    }
+  } else {
+    for (const auto& e : sfs::directory_iterator(dir))
+      if (e.path().extension() == ".h5") files.push_back(e.path().string());
+    std::sort(files.begin(), files.end());
+  }
+  check(!files.empty(), dir, "no shards found (expected manifest.json or *.h5 files)");
+  const bool all = split == "all";
+  const SplitTag want = all ? SplitTag::Train : parse_split(split);
+  for (const auto& f : files) {
+    auto r = std::make_shared<ShardReader>(f);
+    if (!shards_.empty())
+      check(r->info().crop_size == shards_.front()->info().crop_size, f,
+            "crop_size differs from the dataset's other shards");
+    const auto k = static_cast<int32_t>(shards_.size());
+    for (int64_t i = 0; i < r->size(); ++i)
+      if (all || r->split(i) == want) {
+        rows_.push_back({k, i});
+        class_ids_.push_back(r->class_id(i));
+      }
+    shards_.push_back(std::move(r));
+  }
+}
+
+Sample Dataset::get(int64_t i) const {
+  check(i >= 0 && i < size(), dir_, "sample " + std::to_string(i) + " is out of range (" + std::to_string(size()) + " in this split)");
+  const auto& [k, row] = rows_[static_cast<size_t>(i)];
+  return shards_[static_cast<size_t>(k)]->read(row);
+}
+
+int Dataset::class_id(int64_t i) const { return class_ids_.at(static_cast<size_t>(i)); }
+int Dataset::crop_size() const { return shards_.front()->info().crop_size; }
+
+}  // namespace hgf::data

@@ -1,0 +1,66 @@
+// Dataset shards: HDF5 files holding a run of Samples, readable with h5py (docs/dataset.md has the
+// schema). A dataset is a folder of shards plus `manifest.json`; the reader gives random access to
+// the samples of one split across all shards.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "data/sample.hpp"
+
+namespace hgf::data {
+
+inline constexpr const char* kShardSchema = "hograspflow-shard";
+inline constexpr int kShardVersion = 1;
+
+struct ShardInfo {
+  std::string source = "synth";  // "synth" | "hograspnet"
+  int crop_size = 224;
+  std::string options_json = "{}";  // generator settings, for provenance
+};
+
+// Writes all samples to `path` atomically (temp file + rename). Validates every sample first.
+void write_shard(const std::string& path, const std::vector<Sample>& samples, const ShardInfo& info);
+
+// One shard, opened for random access. Checks the schema attribute, version and every dataset's
+// shape when opened; a truncated or foreign file is an hgf::Error naming it.
+class ShardReader {
+ public:
+  explicit ShardReader(const std::string& path);
+  ~ShardReader();
+  ShardReader(const ShardReader&) = delete;
+  ShardReader& operator=(const ShardReader&) = delete;
+
+  int64_t size() const;
+  const ShardInfo& info() const;
+  const std::string& path() const;
+  Sample read(int64_t i) const;  // thread-safe
+  // Light fields only (no images, vertices or grasps), for indexing and statistics.
+  SplitTag split(int64_t i) const;
+  int class_id(int64_t i) const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+// All shards listed in DIR/manifest.json (or every *.h5 in DIR, sorted, if there is none).
+class Dataset {
+ public:
+  Dataset(const std::string& dir, const std::string& split = "all");
+  int64_t size() const { return static_cast<int64_t>(rows_.size()); }
+  Sample get(int64_t i) const;
+  int class_id(int64_t i) const;
+  const std::string& dir() const { return dir_; }
+  int crop_size() const;
+
+ private:
+  std::string dir_;
+  std::vector<std::shared_ptr<ShardReader>> shards_;
+  std::vector<std::pair<int32_t, int64_t>> rows_;  // (shard, row)
+  std::vector<int> class_ids_;
+};
+
+}  // namespace hgf::data

@@ -1,0 +1,692 @@
+#include "data/synth.hpp"
+
+#include <ATen/ATen.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <filesystem>
+#include <map>
+#include <mutex>
+#include <nlohmann/json.hpp>
+#include <numbers>
+#include <sstream>
+#include <thread>
+
+#include "core/error.hpp"
+#include "core/fs.hpp"
+#include "core/progress.hpp"
+#include "core/rng.hpp"
+#include "data/scene_render.hpp"
+#include "data/shard.hpp"
+#include "data/taxonomy.hpp"
+#include "hand/procedural.hpp"
+#include "labels/raycast.hpp"
+
+namespace hgf::data {
+
+using Eigen::Isometry3d;
+using Eigen::Matrix3d;
+using Eigen::Vector3d;
+using labels::Primitive;
+
+const std::vector<SynthClass>& synth_classes() {
+  // The paper's per-type table (its Table 2), ids from data/taxonomy.hpp.
+  static const std::vector<SynthClass> k = {
+      {2, "handle"},  // Small Diameter
+      {3, "bottle"},  // Medium Wrap
+      {26, "ball"},   // Sphere 4-Finger
+      {29, "stick"},  // Stick
+      {22, "book"},   // Parallel Extension
+      {16, "card"},   // Lateral
+      {9, "dice"},    // Palmar Pinch
+      {14, "marble"}  // Tripod
+  };
+  return k;
+}
+
+std::string SynthOptions::to_json() const {
+  nlohmann::json j = {{"crop_size", crop_size},
+                      {"crop_rescale", crop_rescale},
+                      {"contact_threshold", contact_threshold},
+                      {"penetration_tol", penetration_tol},
+                      {"max_penetration", max_penetration},
+                      {"match_radius", match_radius},
+                      {"min_grasps", min_grasps},
+                      {"max_grasps", max_grasps},
+                      {"max_attempts", max_attempts},
+                      {"instances_per_family", instances_per_family},
+                      {"gripper", gripper.name},
+                      {"gripper_max_opening", gripper.max_opening},
+                      {"antipodal_points", antipodal.num_points},
+                      {"antipodal_approaches", antipodal.approaches},
+                      {"friction", antipodal.friction}};
+  return j.dump();
+}
+
+namespace {
+
+constexpr int kFingers = 5;  // index, middle, ring, little, thumb
+// MANO joint ids per finger (proximal -> distal) and first region (three per finger).
+constexpr std::array<std::array<int, 3>, kFingers> kJoints = {
+    {{1, 2, 3}, {4, 5, 6}, {10, 11, 12}, {7, 8, 9}, {13, 14, 15}}};
+constexpr std::array<int, kFingers> kRegion0 = {3, 6, 9, 12, 0};
+
+Vector3d unit(double x, double y, double z) { return Vector3d(x, y, z).normalized(); }
+
+Matrix3d rot_between(const Vector3d& a, const Vector3d& b) {
+  return Eigen::Quaterniond::FromTwoVectors(a, b).toRotationMatrix();
+}
+
+Vector3d slerp_dir(const Vector3d& a, const Vector3d& b, double s) {
+  const double ang = std::acos(std::clamp(a.dot(b), -1.0, 1.0));
+  if (ang < 1e-9) return a;
+  return (std::sin((1 - s) * ang) * a + std::sin(s * ang) * b) / std::sin(ang);
+}
+
+Matrix3d random_rotation(Rng& rng) {
+  Eigen::Quaterniond q(rng.normal(), rng.normal(), rng.normal(), rng.normal());
+  q.normalize();
+  return q.toRotationMatrix();
+}
+
+// Finger templates: flexion (MCP, PIP, DIP) for the four fingers, open and closed; the thumb by
+// its CMC direction and MCP/IP flexion. A finger whose open and closed templates agree is fixed.
+struct Template {
+  std::array<std::array<double, 3>, 4> open{}, closed{};
+  Vector3d thumb_open_dir, thumb_closed_dir;  // unit, wrist frame (from the CMC joint)
+  std::array<double, 2> thumb_open_flex{}, thumb_closed_flex{};
+  std::array<double, 4> abduction{};
+};
+
+// Geometry of the sample's hand at rest (zero pose), needed by the thumb parametrisation.
+struct RestFrame {
+  Vector3d cmc, thumb_dir, thumb_flex_axis;
+};
+
+std::array<double, 45> pose_at(const Template& t, const RestFrame& rf,
+                               const std::array<double, kFingers>& s) {
+  std::array<double, 45> p{};
+  for (int f = 0; f < 4; ++f) {
+    for (int k = 0; k < 3; ++k) {
+      const auto j = static_cast<size_t>(kJoints[f][k] - 1);
+      const auto fk = static_cast<size_t>(k), ff = static_cast<size_t>(f);
+      p[3 * j + 2] = t.open[ff][fk] + s[ff] * (t.closed[ff][fk] - t.open[ff][fk]);
+      if (k == 0) p[3 * j + 1] = t.abduction[ff];
+    }
+  }
+  const double st = s[4];
+  const Vector3d d = slerp_dir(t.thumb_open_dir, t.thumb_closed_dir, st);
+  const Eigen::AngleAxisd cmc(rot_between(rf.thumb_dir, d));
+  const Vector3d w = cmc.angle() * cmc.axis();
+  for (int c = 0; c < 3; ++c) p[3 * 12 + static_cast<size_t>(c)] = w(c);
+  for (int k = 0; k < 2; ++k) {
+    const double a = t.thumb_open_flex[static_cast<size_t>(k)] +
+                     st * (t.thumb_closed_flex[static_cast<size_t>(k)] - t.thumb_open_flex[static_cast<size_t>(k)]);
+    for (int c = 0; c < 3; ++c) p[3 * static_cast<size_t>(13 + k) + static_cast<size_t>(c)] = a * rf.thumb_flex_axis(c);
+  }
+  return p;
+}
+
+struct InstanceGrasps {
+  std::vector<labels::Grasp> grasps;  // object frame
+  labels::AntipodalStats stats;
+};
+
+Eigen::Vector3d jitter_color(const Eigen::Vector3d& c, Rng& rng, double a) {
+  Eigen::Vector3d o = c;
+  for (int i = 0; i < 3; ++i) o(i) = std::clamp(o(i) + a * (2 * rng.uniform() - 1), 0.02, 0.98);
+  return o;
+}
+
+}  // namespace
+
+struct SynthWorld::Impl {
+  SynthOptions opts;
+  uint64_t seed = 0;
+  hand::ProceduralHand hand;
+  std::vector<int> regions;
+  at::Tensor faces;
+  std::vector<ObjectInstance> instances;
+  std::vector<labels::TriMesh> meshes;  // per instance
+  mutable std::mutex cache_mu;
+  mutable std::map<int, std::shared_ptr<const InstanceGrasps>> cache;
+
+  std::shared_ptr<const InstanceGrasps> grasps_of(int id) const {
+    {
+      std::lock_guard<std::mutex> lock(cache_mu);
+      auto it = cache.find(id);
+      if (it != cache.end()) return it->second;
+    }
+    // Computed outside the lock: deterministic, so a rare duplicate computation is harmless.
+    auto g = std::make_shared<InstanceGrasps>();
+    const labels::RayCaster caster(meshes[static_cast<size_t>(id)]);
+    auto o = opts.antipodal;
+    o.seed = Rng::mix(seed + static_cast<uint64_t>(id));
+    auto res = labels::sample_antipodal(caster, opts.gripper, o);
+    g->grasps = std::move(res.grasps);
+    g->stats = res.stats;
+    std::lock_guard<std::mutex> lock(cache_mu);
+    return cache.emplace(id, std::move(g)).first->second;
+  }
+
+  void make_catalogue() {
+    Rng rng(seed, 0xca7a1096ULL);
+    const auto& classes = synth_classes();
+    const int K = opts.instances_per_family;
+    for (size_t fam = 0; fam < classes.size(); ++fam) {
+      const std::string family = classes[fam].family;
+      for (int k = 0; k < K; ++k) {
+        ObjectInstance o;
+        o.id = static_cast<int>(fam) * K + k;
+        o.family = static_cast<int>(fam);
+        o.split = k < K - 3 ? SplitTag::Train : (k == K - 3 ? SplitTag::Val : SplitTag::Test);
+        auto U = [&](double a, double b) { return rng.uniform(a, b); };
+        Vector3d a, b;
+        if (family == "handle") {
+          o.shape = {Primitive::Kind::Cylinder, {U(0.010, 0.016), U(0.11, 0.18), 0}};
+          a = unit(0.45, 0.28, 0.12) * U(0.5, 0.9);
+          b = a * 0.6;
+          o.pattern = 1;
+        } else if (family == "bottle") {
+          o.shape = {Primitive::Kind::Cylinder, {U(0.022, 0.032), U(0.10, 0.20), 0}};
+          a = Vector3d(U(0.1, 0.9), U(0.1, 0.9), U(0.1, 0.9));
+          b = Vector3d(0.92, 0.92, 0.9);
+          o.pattern = 3;
+        } else if (family == "ball") {
+          o.shape = {Primitive::Kind::Sphere, {U(0.022, 0.032), 0, 0}};
+          a = Vector3d(U(0.7, 0.95), U(0.2, 0.6), U(0.05, 0.2));
+          b = Vector3d(0.95, 0.95, 0.95);
+          o.pattern = 2;
+        } else if (family == "stick") {
+          o.shape = {Primitive::Kind::Capsule, {U(0.006, 0.010), U(0.09, 0.14), 0}};
+          a = Vector3d(U(0.75, 0.95), U(0.75, 0.95), U(0.5, 0.8));
+          b = a;
+          o.pattern = 0;
+        } else if (family == "book") {
+          o.shape = {Primitive::Kind::Box, {U(0.09, 0.14), U(0.015, 0.03), U(0.06, 0.09)}};
+          a = Vector3d(U(0.1, 0.6), U(0.1, 0.6), U(0.3, 0.9));
+          b = Vector3d(0.9, 0.88, 0.8);
+          o.pattern = 1;
+        } else if (family == "card") {
+          o.shape = {Primitive::Kind::Box, {U(0.05, 0.085), U(0.03, 0.055), U(0.002, 0.005)}};
+          a = Vector3d(U(0.1, 0.3), U(0.3, 0.6), U(0.7, 0.95));
+          b = Vector3d(0.95, 0.95, 0.95);
+          o.pattern = 2;
+        } else if (family == "dice") {
+          const double side = U(0.014, 0.026);
+          o.shape = {Primitive::Kind::Box, {side, side, side}};
+          a = Vector3d(0.95, 0.95, 0.95);
+          b = Vector3d(U(0.6, 0.9), 0.05, 0.05);
+          o.pattern = 2;
+        } else {  // marble
+          o.shape = {Primitive::Kind::Sphere, {U(0.010, 0.017), 0, 0}};
+          a = Vector3d(U(0.0, 0.3), U(0.4, 0.9), U(0.3, 0.9));
+          b = a;
+          o.pattern = 0;
+        }
+        for (int c = 0; c < 3; ++c) {
+          o.color_a[static_cast<size_t>(c)] = a(c);
+          o.color_b[static_cast<size_t>(c)] = b(c);
+        }
+        o.pattern_scale = U(0.006, 0.015);
+        instances.push_back(o);
+        meshes.push_back(o.shape.mesh());
+      }
+    }
+  }
+
+  // Template and object placement for class `c`; returns the template and T_wrist_obj, and the
+  // direction the object is pushed along (wrist frame) to clear the open hand.
+  void place(int c, const ObjectInstance& inst, const RestFrame& rf, Rng& rng, Template& t,
+             Isometry3d& T, Vector3d& push) const {
+    auto N = [&](double s) { return s * rng.normal(); };
+    auto U = [&](double a, double b) { return rng.uniform(a, b); };
+    const std::array<double, 3> ext{-0.1, 0.05, 0.05}, fist{1.6, 1.9, 1.3}, tuck{1.2, 1.4, 0.9};
+    for (auto& a : t.abduction) a = N(0.06);
+    for (auto& o : t.open) o = ext;
+    for (auto& o : t.closed) o = fist;
+    t.thumb_open_dir = rf.thumb_dir;
+    t.thumb_open_flex = {0.0, 0.0};
+    T.setIdentity();
+    push = Vector3d::UnitY();
+    const Vector3d& d = inst.shape.dims;
+    const std::string family = synth_classes()[static_cast<size_t>(c)].family;
+    auto thumb_to = [&](const Vector3d& target, double mcp, double ip) {
+      t.thumb_closed_dir = (target - rf.cmc).normalized();
+      t.thumb_closed_flex = {mcp, ip};
+    };
+    if (family == "handle" || family == "bottle" || family == "ball") {
+      const double r = d.x();
+      const bool ball = family == "ball";
+      T.linear() = ball ? random_rotation(rng)
+                        : Matrix3d(Eigen::AngleAxisd(U(-0.3, 0.3), Vector3d::UnitY()) *
+                                   Eigen::AngleAxisd(U(-0.15, 0.15), Vector3d::UnitX()));
+      T.translation() = Vector3d(ball ? U(0.078, 0.09) : U(0.065, 0.085), 0.015 + r, U(-0.01, 0.01));
+      const double over = family == "handle" ? 0.05 : 0.08;
+      thumb_to(Vector3d(0.09, over + N(0.01), -0.02 + N(0.01)), 0.5 + N(0.1), 0.6 + N(0.1));
+    } else if (family == "stick") {
+      T.linear() = Matrix3d(Eigen::AngleAxisd(U(-0.3, 0.3), Vector3d::UnitY()));
+      T.translation() = Vector3d(U(0.115, 0.13), 0.009 + d.x(), U(-0.01, 0.01));
+      for (auto& o : t.closed) o = {0.9, 1.9, 1.3};
+      thumb_to(Vector3d(0.12, 0.02, 0.045), 0.2 + N(0.05), 0.2 + N(0.05));
+    } else if (family == "book") {
+      T.linear() = Matrix3d(Eigen::AngleAxisd(U(-0.2, 0.2), Vector3d::UnitY()));
+      T.translation() = Vector3d(0.1 + 0.5 * d.x(), 0.009 + 0.5 * d.y(), U(-0.005, 0.015));
+      for (auto& o : t.open) o = {-0.35, 0.0, 0.0};
+      for (auto& o : t.closed) o = {0.6, 0.15, 0.1};
+      t.thumb_open_dir = unit(0.3, 1.0, 0.5);
+      thumb_to(Vector3d(0.14, 0.0, 0.025), 0.2, 0.2);
+      push = Vector3d::UnitX();
+    } else if (family == "card") {
+      // Held against the radial side of the curled index by the thumb pad.
+      t.open[0] = t.closed[0] = {0.9 + N(0.05), 1.2 + N(0.05), 0.5};
+      for (int f = 1; f < 4; ++f) t.open[static_cast<size_t>(f)] = t.closed[static_cast<size_t>(f)] = {1.5, 1.8, 1.2};
+      T.linear() = Matrix3d(Eigen::AngleAxisd(U(-0.3, 0.3), Vector3d::UnitZ()));
+      const Vector3d anchor(0.117, 0.048, 0.043);
+      T.translation() = anchor + Vector3d(0.3 * d.x(), 0.3 * d.y(), 0.5 * d.z() + 0.001);
+      t.thumb_open_dir = unit(0.5, 0.3, 1.0);
+      thumb_to(anchor - Vector3d(0, 0, 0.02), 0.3, 0.3);
+      push = Vector3d::UnitZ();
+    } else {  // dice (palmar pinch) or marble (tripod): between thumb, index (and middle) pads
+      const bool tripod = family == "marble";
+      for (int f = 0; f < 4; ++f) {
+        const bool active = f == 0 || (tripod && f == 1);
+        t.open[static_cast<size_t>(f)] = active ? std::array<double, 3>{0.2, 0.2, 0.1} : tuck;
+        t.closed[static_cast<size_t>(f)] = active ? std::array<double, 3>{1.1 + N(0.05), 1.2, 0.7} : tuck;
+      }
+      T.linear() = random_rotation(rng);
+      const double r = inst.shape.bounding_radius();
+      const Vector3d anchor(0.125 + N(0.004), 0.06 + 0.5 * r + N(0.004), tripod ? 0.02 : 0.03);
+      T.translation() = anchor;
+      thumb_to(anchor + Vector3d(0.0, 0.01, -0.03), 0.3, 0.3);
+    }
+    for (auto& o : t.closed)
+      for (auto& v : o) v += N(0.06);
+  }
+
+  Sample generate(int64_t index) const;
+};
+
+SynthWorld::SynthWorld(SynthOptions opts, uint64_t seed) : impl_(std::make_unique<Impl>()) {
+  auto& m = *impl_;
+  check(opts.crop_size >= 16 && opts.crop_size <= 1024, "synth", "crop_size must be in 16..1024");
+  check(opts.instances_per_family >= 4, "synth", "instances_per_family must be at least 4");
+  check(opts.min_grasps >= 1 && opts.max_grasps >= opts.min_grasps, "synth",
+        "need 1 <= min_grasps <= max_grasps");
+  opts.gripper.validate("synth gripper");
+  m.opts = std::move(opts);
+  m.seed = seed;
+  const auto r = m.hand.data().regions.to(at::kInt).contiguous();
+  m.regions.assign(r.data_ptr<int>(), r.data_ptr<int>() + r.numel());
+  m.faces = m.hand.data().faces.contiguous();
+  m.make_catalogue();
+}
+SynthWorld::~SynthWorld() = default;
+const std::vector<ObjectInstance>& SynthWorld::instances() const { return impl_->instances; }
+const SynthOptions& SynthWorld::options() const { return impl_->opts; }
+Sample SynthWorld::generate(int64_t index) const { return impl_->generate(index); }
+
+Sample SynthWorld::Impl::generate(int64_t index) const {
+  check(index >= 0, "synth", "sample index must be non-negative");
+  const auto& classes = synth_classes();
+  const int c = static_cast<int>(index % static_cast<int64_t>(classes.size()));
+  Rng rng(seed, static_cast<uint64_t>(index) + 1);
+  const auto f64 = at::TensorOptions().dtype(at::kDouble);
+  constexpr int kS = 16;  // closing grid per pass
+
+  for (int attempt = 0; attempt < opts.max_attempts; ++attempt) {
+    const int k = static_cast<int>(rng.integer(opts.instances_per_family));
+    const ObjectInstance& inst = instances[static_cast<size_t>(c * opts.instances_per_family + k)];
+    std::array<double, 10> beta{};
+    for (auto& b : beta) b = std::clamp(0.6 * rng.normal(), -1.8, 1.8);
+    const at::Tensor shape = at::from_blob(beta.data(), {1, 10}, f64).clone();
+
+    // Rest geometry for the thumb parametrisation.
+    RestFrame rf;
+    {
+      const auto out = hand.forward({at::zeros({1, 45}, f64), shape, {}, {}});
+      const auto J = out.joints[0].contiguous();
+      auto jp = [&](int j) { return Vector3d(J[j][0].item<double>(), J[j][1].item<double>(), J[j][2].item<double>()); };
+      rf.cmc = jp(13);
+      rf.thumb_dir = (jp(14) - rf.cmc).normalized();
+      rf.thumb_flex_axis = rf.thumb_dir.cross(Vector3d::UnitY()).normalized();
+    }
+    Template t;
+    Isometry3d T_wrist_obj;
+    Vector3d push;
+    place(c, inst, rf, rng, t, T_wrist_obj, push);
+    const Primitive& prim = inst.shape;
+
+    // Vertices for a batch of per-finger closing fractions.
+    auto vertices = [&](const std::vector<std::array<double, kFingers>>& s) {
+      std::vector<double> poses;
+      for (const auto& si : s) {
+        const auto p = pose_at(t, rf, si);
+        poses.insert(poses.end(), p.begin(), p.end());
+      }
+      const auto B = static_cast<int64_t>(s.size());
+      const auto pose = at::from_blob(poses.data(), {B, 45}, f64).clone();
+      return hand.forward({pose, shape.expand({B, 10}), {}, {}}).vertices.contiguous();
+    };
+
+    // Push the object out of the open hand along `push` (bisection on the shift).
+    const auto V0 = vertices({std::array<double, kFingers>{}});
+    const double* v0 = V0.data_ptr<double>();
+    auto max_pen = [&](double shift) {
+      const Isometry3d T = (Eigen::Translation3d(shift * push) * T_wrist_obj).inverse();
+      double pen = 0;
+      for (int64_t i = 0; i < hand::kNumVerts; ++i) {
+        const double* v = v0 + 3 * i;
+        pen = std::max(pen, -prim.sdf(T * Vector3d(v[0], v[1], v[2])));
+      }
+      return pen;
+    };
+    if (max_pen(0) > 0) {
+      double lo = 0, hi = 0.02;
+      while (max_pen(hi) > 0 && hi < 0.2) hi *= 2;
+      if (max_pen(hi) > 0) continue;
+      for (int it = 0; it < 24; ++it) (max_pen(0.5 * (lo + hi)) > 0 ? lo : hi) = 0.5 * (lo + hi);
+      T_wrist_obj = Eigen::Translation3d(hi * push) * T_wrist_obj;
+    }
+    const Isometry3d T_ow = T_wrist_obj.inverse();
+
+    // Close every finger until it touches: pass 1 on a uniform grid, pass 2 inside the interval
+    // where each finger first penetrated.
+    auto finger_pen = [&](const at::Tensor& V, int64_t b, int f) {
+      const double* base = V.data_ptr<double>() + b * hand::kNumVerts * 3;
+      double pen = 0;
+      for (int64_t i = 0; i < hand::kNumVerts; ++i) {
+        const int r = regions[static_cast<size_t>(i)];
+        if (r < kRegion0[static_cast<size_t>(f)] || r >= kRegion0[static_cast<size_t>(f)] + 3) continue;
+        const double* v = base + 3 * i;
+        pen = std::max(pen, -prim.sdf(T_ow * Vector3d(v[0], v[1], v[2])));
+      }
+      return pen;
+    };
+    std::vector<std::array<double, kFingers>> grid(kS);
+    for (int i = 0; i < kS; ++i) grid[static_cast<size_t>(i)].fill(static_cast<double>(i) / (kS - 1));
+    const auto V1 = vertices(grid);
+    std::array<double, kFingers> lo{}, hi{}, final_s{};
+    std::array<bool, kFingers> refine{};
+    for (int f = 0; f < kFingers; ++f) {
+      int bad = -1;
+      for (int i = 0; i < kS && bad < 0; ++i)
+        if (finger_pen(V1, i, f) > opts.penetration_tol) bad = i;
+      const auto ff = static_cast<size_t>(f);
+      if (bad < 0) {
+        final_s[ff] = 1.0;
+      } else if (bad == 0) {
+        final_s[ff] = 0.0;
+      } else {
+        lo[ff] = grid[static_cast<size_t>(bad - 1)][0];
+        hi[ff] = grid[static_cast<size_t>(bad)][0];
+        refine[ff] = true;
+        final_s[ff] = lo[ff];
+      }
+    }
+    std::vector<std::array<double, kFingers>> grid2(kS);
+    for (int i = 0; i < kS; ++i)
+      for (size_t f = 0; f < kFingers; ++f)
+        grid2[static_cast<size_t>(i)][f] = refine[f] ? lo[f] + (hi[f] - lo[f]) * (i + 1) / kS : final_s[f];
+    const auto V2 = vertices(grid2);
+    for (int f = 0; f < kFingers; ++f) {
+      const auto ff = static_cast<size_t>(f);
+      if (!refine[ff]) continue;
+      for (int i = 0; i < kS; ++i) {
+        if (finger_pen(V2, i, f) > opts.penetration_tol) break;
+        final_s[ff] = grid2[static_cast<size_t>(i)][ff];
+      }
+    }
+    const auto pose = pose_at(t, rf, final_s);
+    const auto V = vertices({final_s});
+    const double* v = V.data_ptr<double>();
+
+    // Contacts and interpenetration.
+    Sample s;
+    s.index = index;
+    s.class_id = classes[static_cast<size_t>(c)].grasp_id;
+    s.object_family = c;
+    s.object_instance = inst.id;
+    s.split = inst.split;
+    s.hand_pose = pose;
+    s.hand_shape = beta;
+    s.T_wrist_obj = T_wrist_obj.matrix();
+    s.hand_vertices.resize(hand::kNumVerts * 3);
+    s.contact.resize(hand::kNumVerts);
+    Eigen::MatrixX3d verts(hand::kNumVerts, 3);
+    std::vector<bool> in_contact(hand::kNumVerts);
+    std::vector<int> contact_regions;
+    double pen_max = 0;
+    int inside = 0, ncontact = 0;
+    for (int64_t i = 0; i < hand::kNumVerts; ++i) {
+      const auto ii = static_cast<size_t>(i);
+      for (int k2 = 0; k2 < 3; ++k2) {
+        verts(i, k2) = v[3 * i + k2];
+        s.hand_vertices[3 * ii + static_cast<size_t>(k2)] = static_cast<float>(v[3 * i + k2]);
+      }
+      const double d = prim.sdf(T_ow * Vector3d(v[3 * i], v[3 * i + 1], v[3 * i + 2]));
+      pen_max = std::max(pen_max, -d);
+      inside += d < 0;
+      in_contact[ii] = d < opts.contact_threshold;
+      s.contact[ii] = in_contact[ii] ? 1.f : 0.f;
+      if (in_contact[ii]) {
+        ++ncontact;
+        contact_regions.push_back(regions[ii]);
+      }
+    }
+    std::sort(contact_regions.begin(), contact_regions.end());
+    contact_regions.erase(std::unique(contact_regions.begin(), contact_regions.end()), contact_regions.end());
+    if (ncontact < 10 || contact_regions.size() < 2 || pen_max > opts.max_penetration) continue;
+    s.penetration = {static_cast<float>(pen_max), static_cast<float>(inside) / hand::kNumVerts};
+
+    // PJ labels: the instance's antipodal grasps, kept by region-conditioned contact matching.
+    const auto ig = grasps_of(inst.id);
+    std::vector<size_t> kept;
+    std::vector<std::array<int32_t, 2>> kept_regions;
+    for (size_t g = 0; g < ig->grasps.size(); ++g) {
+      const auto& gr = ig->grasps[g];
+      const std::array<Vector3d, 2> jaws = {T_wrist_obj * gr.contacts[0], T_wrist_obj * gr.contacts[1]};
+      const auto m = labels::match_contacts(jaws, verts, in_contact, regions, opts.match_radius);
+      if (!m.accepted) continue;
+      kept.push_back(g);
+      kept_regions.push_back({m.jaws[0].region, m.jaws[1].region});
+    }
+    if (static_cast<int>(kept.size()) < opts.min_grasps) continue;
+    std::vector<size_t> order(kept.size());
+    for (size_t i = 0; i < order.size(); ++i) order[i] = i;
+    for (size_t i = order.size(); i > 1; --i) std::swap(order[i - 1], order[static_cast<size_t>(rng.integer(static_cast<int64_t>(i)))]);
+    order.resize(std::min(order.size(), static_cast<size_t>(opts.max_grasps)));
+    std::sort(order.begin(), order.end());
+    for (size_t i : order) {
+      const auto& gr = ig->grasps[kept[i]];
+      s.T_wrist_grasp.push_back((T_wrist_obj * gr.T_obj_grasp).matrix());
+      s.grasp_width.push_back(gr.width);
+      s.grasp_regions.push_back(kept_regions[i]);
+    }
+
+    // Camera, crop and rendering.
+    render::Intrinsics cam;
+    cam.fx = cam.fy = rng.uniform(520, 680);
+    cam.cx = 320 + rng.uniform(-4, 4);
+    cam.cy = 240 + rng.uniform(-4, 4);
+    const Vector3d centre_w = verts.colwise().mean().transpose();
+    Isometry3d T_cam_wrist = Isometry3d::Identity();
+    T_cam_wrist.linear() = random_rotation(rng);
+    const double depth = rng.uniform(0.35, 0.6);
+    const Vector3d centre_c = depth * cam.ray(rng.uniform(200, 440), rng.uniform(150, 330));
+    T_cam_wrist.translation() = centre_c - T_cam_wrist.linear() * centre_w;
+    std::vector<Vector3d> vc(hand::kNumVerts);
+    for (int64_t i = 0; i < hand::kNumVerts; ++i) vc[static_cast<size_t>(i)] = T_cam_wrist * Vector3d(verts.row(i).transpose());
+    const auto crop = render::wilor_crop(render::bounding_box(cam, vc), opts.crop_rescale);
+    s.T_cam_wrist = T_cam_wrist.matrix();
+    s.K = cam.K();
+    s.image_size = {cam.width, cam.height};
+    s.crop_box = {crop.x0, crop.y0, crop.side};
+
+    labels::TriMesh hand_mesh;
+    hand_mesh.vertices = verts;
+    hand_mesh.faces.resize(faces.size(0), 3);
+    for (int64_t i = 0; i < faces.size(0); ++i)
+      for (int k2 = 0; k2 < 3; ++k2) hand_mesh.faces(i, k2) = static_cast<int>(faces[i][k2].item<int64_t>());
+    labels::compute_vertex_normals(hand_mesh);
+    static const std::array<Vector3d, 5> skins = {Vector3d(0.87, 0.68, 0.55), Vector3d(0.76, 0.55, 0.42),
+                                                  Vector3d(0.55, 0.38, 0.28), Vector3d(0.95, 0.80, 0.70),
+                                                  Vector3d(0.40, 0.27, 0.20)};
+    const Vector3d skin = jitter_color(skins[static_cast<size_t>(rng.integer(5))], rng, 0.05);
+    const Vector3d ca = jitter_color(Vector3d(inst.color_a.data()), rng, 0.04);
+    const Vector3d cb = jitter_color(Vector3d(inst.color_b.data()), rng, 0.04);
+    const double ps = inst.pattern_scale;
+    const int pattern = inst.pattern;
+    std::vector<SceneObject> scene(2);
+    scene[0] = {hand_mesh, T_cam_wrist, 1, [skin](const Vector3d&) { return skin; }};
+    scene[1] = {meshes[static_cast<size_t>(inst.id)], T_cam_wrist * T_wrist_obj, 2,
+                [=](const Vector3d& p) -> Vector3d {
+                  auto cell = [&](double x) { return static_cast<int64_t>(std::floor(x / ps)); };
+                  switch (pattern) {
+                    case 1: return (cell(p.z()) & 1) ? cb : ca;
+                    case 2: return ((cell(p.x()) + cell(p.y()) + cell(p.z())) & 1) ? cb : ca;
+                    case 3: return std::abs(p.z()) < ps ? cb : ca;
+                    default: return ca;
+                  }
+                }};
+    Lighting light;
+    light.direction = Vector3d(rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(0.3, 1.0));
+    light.ambient = rng.uniform(0.25, 0.45);
+    light.diffuse = rng.uniform(0.5, 0.8);
+    light.specular = rng.uniform(0.0, 0.25);
+    light.background = {Vector3d(rng.uniform(), rng.uniform(), rng.uniform()),
+                        Vector3d(rng.uniform(), rng.uniform(), rng.uniform())};
+    light.background_noise = rng.uniform(0.0, 0.06);
+    light.noise_seed = rng.next();
+    auto img = render_crop(scene, cam, crop, opts.crop_size, light);
+    s.rgb = std::move(img.rgb);
+    s.depth = std::move(img.depth);
+    s.mask = std::move(img.mask);
+    return s;
+  }
+  throw Error("synth: sample " + std::to_string(index) + " (" + grasp_type_name(classes[static_cast<size_t>(c)].grasp_id) +
+              "): no valid hand-object configuration in " + std::to_string(opts.max_attempts) + " attempts");
+}
+
+// ------------------------------------------------------------------------------------------
+namespace {
+std::string shard_name(int64_t k) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "shard-%05lld.h5", static_cast<long long>(k));
+  return buf;
+}
+}  // namespace
+
+void run_synth(const std::string& dir, const SynthOptions& opts, const SynthRunOptions& run) {
+  namespace sfs = std::filesystem;
+  check(run.samples > 0, "synth", "--samples must be positive");
+  check(run.shard_size > 0, "synth", "--shard-size must be positive");
+  std::error_code ec;
+  sfs::create_directories(dir, ec);
+  check(!ec && sfs::is_directory(dir), dir, "cannot create the output folder: " + ec.message());
+  const SynthWorld world(opts, run.seed);
+  nlohmann::json provenance = nlohmann::json::parse(opts.to_json());
+  provenance["seed"] = run.seed;
+  provenance["samples"] = run.samples;
+  provenance["shard_size"] = run.shard_size;
+  const std::string prov = provenance.dump();
+  ShardInfo info{"synth", opts.crop_size, prov};
+  const int threads = run.threads > 0 ? run.threads : std::max(1u, std::thread::hardware_concurrency());
+  const int64_t nshards = (run.samples + run.shard_size - 1) / run.shard_size;
+  JsonlLog log((sfs::path(dir) / "synth_log.jsonl").string());
+  Progress bar("synth", run.samples, "samples");
+  nlohmann::json shards = nlohmann::json::array();
+  std::map<int, std::array<int64_t, 3>> per_class;  // class -> per split counts
+  int64_t total_grasps = 0, min_grasps = INT64_MAX, max_grasps = 0, generated = 0;
+  double pen_sum = 0, pen_max = 0, contact_sum = 0;
+  auto account = [&](const Sample& s) {
+    per_class[s.class_id][static_cast<size_t>(s.split)]++;
+    total_grasps += s.num_grasps();
+    min_grasps = std::min(min_grasps, s.num_grasps());
+    max_grasps = std::max(max_grasps, s.num_grasps());
+    pen_sum += s.penetration[0];
+    pen_max = std::max(pen_max, static_cast<double>(s.penetration[0]));
+    for (float c : s.contact) contact_sum += c;
+  };
+  const auto t0 = std::chrono::steady_clock::now();
+  for (int64_t k = 0; k < nshards; ++k) {
+    const int64_t first = k * run.shard_size, n = std::min<int64_t>(run.shard_size, run.samples - first);
+    const std::string name = shard_name(k), path = (sfs::path(dir) / name).string();
+    std::vector<Sample> samples;
+    bool reused = false;
+    if (sfs::exists(path)) {
+      try {
+        ShardReader r(path);
+        if (r.size() == n && r.info().options_json == prov) {
+          for (int64_t i = 0; i < n; ++i) samples.push_back(r.read(i));
+          reused = true;
+        }
+      } catch (const Error&) {
+        // An unreadable leftover is regenerated below.
+      }
+    }
+    if (!reused) {
+      samples.assign(static_cast<size_t>(n), Sample{});
+      std::atomic<int64_t> next{0};
+      std::exception_ptr failure;
+      std::mutex fail_mu;
+      auto worker = [&] {
+        for (int64_t i; (i = next++) < n;) {
+          try {
+            samples[static_cast<size_t>(i)] = world.generate(first + i);
+            bar.advance(1);
+          } catch (...) {
+            std::lock_guard<std::mutex> lock(fail_mu);
+            if (!failure) failure = std::current_exception();
+            next = n;
+          }
+        }
+      };
+      std::vector<std::thread> pool;
+      for (int i = 0; i < threads; ++i) pool.emplace_back(worker);
+      for (auto& th : pool) th.join();
+      if (failure) std::rethrow_exception(failure);
+      write_shard(path, samples, info);
+      generated += n;
+    } else {
+      bar.advance(n, "kept " + name);
+    }
+    for (const auto& s : samples) account(s);
+    shards.push_back({{"file", name}, {"samples", n}, {"first_index", first}});
+    nlohmann::json manifest = {{"schema", kShardSchema},       {"version", kShardVersion},
+                               {"source", "synth"},            {"complete", k + 1 == nshards},
+                               {"options", provenance},        {"shards", shards}};
+    fs::write_file_atomic((sfs::path(dir) / "manifest.json").string(), manifest.dump(2) + "\n");
+    const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    log.write(nlohmann::json({{"event", "shard"}, {"file", name}, {"samples", n}, {"reused", reused},
+                              {"done", first + n}, {"total", run.samples}, {"elapsed_s", el},
+                              {"samples_per_s", el > 0 ? static_cast<double>(generated) / el : 0.0}})
+                  .dump());
+  }
+  bar.finish();
+  const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  std::ostringstream md;
+  md.precision(3);
+  md << "# Synthetic benchmark: " << run.samples << " samples, seed " << run.seed << "\n\n"
+     << "| GRASP id | type | object family | train | val | test |\n|---|---|---|---|---|---|\n";
+  for (const auto& sc : synth_classes()) {
+    const auto cnt = per_class[sc.grasp_id];
+    md << "| " << sc.grasp_id << " | " << grasp_type_name(sc.grasp_id) << " | " << sc.family << " | "
+       << cnt[0] << " | " << cnt[1] << " | " << cnt[2] << " |\n";
+  }
+  const double N = static_cast<double>(run.samples);
+  md << "\n- grasps per sample: mean " << total_grasps / N << ", min " << min_grasps << ", max " << max_grasps
+     << "\n- contact vertices per sample: mean " << contact_sum / N
+     << "\n- hand-object interpenetration: mean of the deepest vertex " << 1000 * pen_sum / N
+     << " mm, worst " << 1000 * pen_max << " mm"
+     << "\n- generated " << generated << " samples in " << el << " s ("
+     << (el > 0 ? generated / el : 0.0) << " samples/s, " << threads << " threads)\n";
+  fs::write_file_atomic((sfs::path(dir) / "summary.md").string(), md.str());
+  log.write(nlohmann::json({{"event", "done"}, {"samples", run.samples}, {"generated", generated},
+                            {"elapsed_s", el}, {"grasps_mean", total_grasps / N},
+                            {"penetration_mean_m", pen_sum / N}, {"penetration_max_m", pen_max}})
+                .dump());
+}
+
+}  // namespace hgf::data

@@ -1,0 +1,66 @@
+#include "render/camera.hpp"
+
+#include <cmath>
+#include <limits>
+
+#include "core/error.hpp"
+
+namespace hgf::render {
+
+Eigen::Matrix3d Intrinsics::K() const {
+  Eigen::Matrix3d k;
+  k << fx, 0, cx, 0, fy, cy, 0, 0, 1;
+  return k;
+}
+
+Eigen::Vector2d Intrinsics::project(const Eigen::Vector3d& x) const {
+  return {fx * x.x() / x.z() + cx, fy * x.y() / x.z() + cy};
+}
+
+Eigen::Vector3d Intrinsics::ray(double u, double v) const {
+  return {(u - cx) / fx, (v - cy) / fy, 1.0};
+}
+
+void Intrinsics::validate(const std::string& where) const {
+  const bool finite = std::isfinite(fx) && std::isfinite(fy) && std::isfinite(cx) && std::isfinite(cy);
+  check(finite, where, "intrinsics must be finite numbers");
+  check(fx > 0 && fy > 0, where, "focal lengths fx, fy must be positive pixels");
+  check(width > 0 && height > 0, where, "image width and height must be positive");
+}
+
+CropBox wilor_crop(const Eigen::Vector4d& box, double rescale) {
+  check(box.allFinite() && box(2) >= box(0) && box(3) >= box(1), "wilor_crop",
+        "box must be finite with xmin <= xmax and ymin <= ymax");
+  check(rescale > 0, "wilor_crop", "rescale must be positive");
+  const double cx = 0.5 * (box(0) + box(2)), cy = 0.5 * (box(1) + box(3));
+  const double side = std::max(1.0, rescale * std::max(box(2) - box(0), box(3) - box(1)));
+  return {cx - 0.5 * side, cy - 0.5 * side, side};
+}
+
+Eigen::Vector4d bounding_box(const Intrinsics& cam, const std::vector<Eigen::Vector3d>& points) {
+  check(!points.empty(), "bounding_box", "no points to bound");
+  const double inf = std::numeric_limits<double>::infinity();
+  Eigen::Vector4d b(inf, inf, -inf, -inf);
+  for (const auto& p : points) {
+    check(p.z() > 0, "bounding_box", "a point lies behind the camera (z <= 0)");
+    const Eigen::Vector2d uv = cam.project(p);
+    b(0) = std::min(b(0), uv.x());
+    b(1) = std::min(b(1), uv.y());
+    b(2) = std::max(b(2), uv.x());
+    b(3) = std::max(b(3), uv.y());
+  }
+  return b;
+}
+
+Intrinsics crop_intrinsics(const Intrinsics& cam, const CropBox& crop, int size) {
+  const double s = size / crop.side;
+  Intrinsics c;
+  c.fx = cam.fx * s;
+  c.fy = cam.fy * s;
+  c.cx = (cam.cx - crop.x0) * s;
+  c.cy = (cam.cy - crop.y0) * s;
+  c.width = c.height = size;
+  return c;
+}
+
+}  // namespace hgf::render
