@@ -65,3 +65,23 @@ add_test(NAME cli.hand_render_is_png COMMAND ${CMAKE_COMMAND} -DFILE=${CMAKE_CUR
 set_tests_properties(cli.hand_render_is_png PROPERTIES DEPENDS cli.hand_render)
 hgf_expect_error(cli.hand_render_bad_dir "output directory does not exist"
                  $<TARGET_FILE:hograspflow> hand --render /nonexistent/dir/hands.png)
+
+# Data: a tiny synthetic run, a picture of it, and the errors users meet first.
+add_test(NAME cli.synth_small COMMAND hograspflow synth --out ${CMAKE_CURRENT_BINARY_DIR}/cli_synth
+                                      --samples 8 --shard-size 4 --crop-size 48 --seed 5)
+set_tests_properties(cli.synth_small PROPERTIES PASS_REGULAR_EXPRESSION "wrote 8 samples"
+                                                FIXTURES_SETUP synth_data)
+add_test(NAME cli.show COMMAND hograspflow show --data ${CMAKE_CURRENT_BINARY_DIR}/cli_synth --index 0 3 7
+                                --out ${CMAKE_CURRENT_BINARY_DIR}/cli_synth/show.png)
+set_tests_properties(cli.show PROPERTIES PASS_REGULAR_EXPRESSION "wrote .*show.png \\(3 samples\\)"
+                                         FIXTURES_REQUIRED synth_data)
+hgf_expect_error(cli.show_out_of_range "sample 99 is out of range"
+                 $<TARGET_FILE:hograspflow> show --data ${CMAKE_CURRENT_BINARY_DIR}/cli_synth --index 99)
+set_tests_properties(cli.show_out_of_range PROPERTIES FIXTURES_REQUIRED synth_data)
+hgf_expect_error(cli.show_missing "nope: dataset folder does not exist"
+                 $<TARGET_FILE:hograspflow> show --data nope)
+hgf_expect_error(cli.synth_bad_samples "--samples" $<TARGET_FILE:hograspflow> synth --samples 0)
+hgf_expect_error(cli.synth_unwritable "cannot create the output folder"
+                 $<TARGET_FILE:hograspflow> synth --out /proc/hgf_no/x --samples 1)
+hgf_expect_error(cli.label_hograspnet_missing "HOGraspNet data folder does not exist"
+                 $<TARGET_FILE:hograspflow> label-hograspnet --root nope --mano procedural)

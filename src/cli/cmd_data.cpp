@@ -6,10 +6,10 @@
 #include "core/error.hpp"
 #include "data/hograspnet_label.hpp"
 #include "data/preview.hpp"
-#include "hand/mano.hpp"
-#include "hand/procedural.hpp"
 #include "data/shard.hpp"
 #include "data/synth.hpp"
+#include "hand/mano.hpp"
+#include "hand/procedural.hpp"
 #include "labels/gripper.hpp"
 #include "render/raster.hpp"
 
@@ -17,23 +17,34 @@ namespace hgf::cli {
 
 void add_data_commands(CLI::App& app, Commands& cmds) {
   {
-    auto* sub = app.add_subcommand("synth", "generate the synthetic hand-object benchmark (HDF5 shards)");
+    auto* sub =
+        app.add_subcommand("synth", "generate the synthetic hand-object benchmark (HDF5 shards)");
     struct Args {
       std::string out = "build/synth";
       data::SynthOptions opts;
       data::SynthRunOptions run;
     };
     auto a = std::make_shared<Args>();
-    sub->add_option("--out", a->out, "output folder (shards, manifest.json, summary.md, synth_log.jsonl)");
-    sub->add_option("--samples", a->run.samples, "number of samples")->check(CLI::Range(int64_t{1}, int64_t{100000000}));
-    sub->add_option("--seed", a->run.seed, "random seed (same seed, same options: identical shards)");
-    sub->add_option("--shard-size", a->run.shard_size, "samples per shard")->check(CLI::Range(1, 100000));
-    sub->add_option("--threads", a->run.threads, "worker threads (0: all cores)")->check(CLI::Range(0, 256));
-    sub->add_option("--crop-size", a->opts.crop_size, "RGB-D crop side in pixels")->check(CLI::Range(16, 1024));
-    sub->add_option("--min-grasps", a->opts.min_grasps, "redraw samples with fewer accepted grasps")->check(CLI::Range(1, 10000));
-    sub->add_option("--max-grasps", a->opts.max_grasps, "store at most this many grasps per sample")->check(CLI::Range(1, 100000));
-    sub->add_option("--contact-threshold", a->opts.contact_threshold, "contact distance (m)")->check(CLI::Range(1e-4, 0.05));
-    sub->add_option("--instances", a->opts.instances_per_family, "object instances per family")->check(CLI::Range(4, 1000));
+    sub->add_option("--out", a->out,
+                    "output folder (shards, manifest.json, summary.md, synth_log.jsonl)");
+    sub->add_option("--samples", a->run.samples, "number of samples")
+        ->check(CLI::Range(int64_t{1}, int64_t{100000000}));
+    sub->add_option("--seed", a->run.seed,
+                    "random seed (same seed, same options: identical shards)");
+    sub->add_option("--shard-size", a->run.shard_size, "samples per shard")
+        ->check(CLI::Range(1, 100000));
+    sub->add_option("--threads", a->run.threads, "worker threads (0: all cores)")
+        ->check(CLI::Range(0, 256));
+    sub->add_option("--crop-size", a->opts.crop_size, "RGB-D crop side in pixels")
+        ->check(CLI::Range(16, 1024));
+    sub->add_option("--min-grasps", a->opts.min_grasps, "redraw samples with fewer accepted grasps")
+        ->check(CLI::Range(1, 10000));
+    sub->add_option("--max-grasps", a->opts.max_grasps, "store at most this many grasps per sample")
+        ->check(CLI::Range(1, 100000));
+    sub->add_option("--contact-threshold", a->opts.contact_threshold, "contact distance (m)")
+        ->check(CLI::Range(1e-4, 0.05));
+    sub->add_option("--instances", a->opts.instances_per_family, "object instances per family")
+        ->check(CLI::Range(4, 1000));
     auto gp = std::make_shared<std::string>();
     sub->add_option("--gripper", *gp, "gripper JSON (default: Robotiq 2F-85-like)");
     cmds.add(sub, [a, gp] {
@@ -44,25 +55,40 @@ void add_data_commands(CLI::App& app, Commands& cmds) {
     });
   }
   {
-    auto* sub = app.add_subcommand("label-hograspnet",
-                                   "PJ-label HOGraspNet frames and write dataset shards (same format as synth)");
+    auto* sub = app.add_subcommand(
+        "label-hograspnet",
+        "PJ-label HOGraspNet frames and write dataset shards (same format as synth)");
     struct Args {
       std::string root, mano, regions, out = "build/hograspnet";
       data::HOGraspNetLabelOptions opts;
     };
     auto a = std::make_shared<Args>();
-    sub->add_option("--root", a->root, "HOGraspNet data/ folder (sequences and obj_scanned_models)")->required();
-    sub->add_option("--mano", a->mano, "MANO_RIGHT.npz (tools/mano_pkl_to_npz.py), or 'procedural'")->required();
+    sub->add_option("--root", a->root, "HOGraspNet data/ folder (sequences and obj_scanned_models)")
+        ->required();
+    sub->add_option("--mano", a->mano, "MANO_RIGHT.npz (tools/mano_pkl_to_npz.py), or 'procedural'")
+        ->required();
     sub->add_option("--regions", a->regions, "CPF region file (778 integers) for the MANO model");
     sub->add_option("--out", a->out, "output folder");
-    sub->add_option("--setup", a->opts.split_setup, "official split setup s0..s4")->check(CLI::Range(0, 4));
-    sub->add_option("--contact-threshold", a->opts.contact_threshold, "contact value above which a vertex is in contact")->check(CLI::Range(0.0, 1.0));
-    sub->add_option("--length-unit", a->opts.length_unit_m, "metres per unit of extrinsic / object_mat translations")->check(CLI::PositiveNumber);
-    sub->add_option("--mesh-unit", a->opts.mesh_unit_m, "metres per unit of the scanned object OBJ files")->check(CLI::PositiveNumber);
-    sub->add_option("--depth-unit", a->opts.depth_unit_m, "metres per count of the 16-bit depth PNGs")->check(CLI::PositiveNumber);
-    sub->add_option("--crop-size", a->opts.crop_size, "crop side in pixels")->check(CLI::Range(16, 1024));
-    sub->add_option("--min-grasps", a->opts.min_grasps, "skip frames with fewer accepted grasps")->check(CLI::Range(0, 10000));
-    sub->add_option("--max-grasps", a->opts.max_grasps, "store at most this many grasps per frame")->check(CLI::Range(1, 100000));
+    sub->add_option("--setup", a->opts.split_setup, "official split setup s0..s4")
+        ->check(CLI::Range(0, 4));
+    sub->add_option("--contact-threshold", a->opts.contact_threshold,
+                    "contact value above which a vertex is in contact")
+        ->check(CLI::Range(0.0, 1.0));
+    sub->add_option("--length-unit", a->opts.length_unit_m,
+                    "metres per unit of extrinsic / object_mat translations")
+        ->check(CLI::PositiveNumber);
+    sub->add_option("--mesh-unit", a->opts.mesh_unit_m,
+                    "metres per unit of the scanned object OBJ files")
+        ->check(CLI::PositiveNumber);
+    sub->add_option("--depth-unit", a->opts.depth_unit_m,
+                    "metres per count of the 16-bit depth PNGs")
+        ->check(CLI::PositiveNumber);
+    sub->add_option("--crop-size", a->opts.crop_size, "crop side in pixels")
+        ->check(CLI::Range(16, 1024));
+    sub->add_option("--min-grasps", a->opts.min_grasps, "skip frames with fewer accepted grasps")
+        ->check(CLI::Range(0, 10000));
+    sub->add_option("--max-grasps", a->opts.max_grasps, "store at most this many grasps per frame")
+        ->check(CLI::Range(1, 100000));
     cmds.add(sub, [a] {
       std::unique_ptr<hand::HandModel> model;
       if (a->mano == "procedural")
@@ -78,14 +104,16 @@ void add_data_commands(CLI::App& app, Commands& cmds) {
     });
   }
   {
-    auto* sub = app.add_subcommand("show", "draw dataset samples (RGB + grasps | depth | mask) into a PNG");
+    auto* sub =
+        app.add_subcommand("show", "draw dataset samples (RGB + grasps | depth | mask) into a PNG");
     struct Args {
       std::string data, split = "all", out = "samples.png";
       std::vector<int64_t> index{0};
     };
     auto a = std::make_shared<Args>();
     sub->add_option("--data", a->data, "dataset folder")->required();
-    sub->add_option("--split", a->split, "train, val, test or all")->check(CLI::IsMember({"train", "val", "test", "all"}));
+    sub->add_option("--split", a->split, "train, val, test or all")
+        ->check(CLI::IsMember({"train", "val", "test", "all"}));
     sub->add_option("--index", a->index, "sample indices within the split")->expected(1, 64);
     sub->add_option("--out", a->out, "output PNG");
     cmds.add(sub, [a] {

@@ -26,8 +26,12 @@ std::string format_duration(double s) {
 }
 
 Progress::Progress(std::string label, int64_t total, std::string unit)
-    : label_(std::move(label)), unit_(std::move(unit)), total_(total),
-      start_(std::chrono::steady_clock::now()), last_draw_(start_), tty_(isatty(2) != 0) {}
+    : label_(std::move(label)),
+      unit_(std::move(unit)),
+      total_(total),
+      start_(std::chrono::steady_clock::now()),
+      last_draw_(start_),
+      tty_(isatty(2) != 0) {}
 
 Progress::~Progress() {
   if (!finished_) finish();
@@ -65,7 +69,8 @@ void Progress::finish(const std::string& note) {
 void Progress::draw(bool final) {
   const double e = elapsed();
   const double r = e > 0 ? static_cast<double>(done_) / e : 0.0;
-  const double frac = total_ > 0 ? std::min(1.0, static_cast<double>(done_) / static_cast<double>(total_)) : 1.0;
+  const double frac =
+      total_ > 0 ? std::min(1.0, static_cast<double>(done_) / static_cast<double>(total_)) : 1.0;
   constexpr int kWidth = 24;
   const int filled = static_cast<int>(frac * kWidth);
   std::ostringstream s;

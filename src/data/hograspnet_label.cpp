@@ -81,10 +81,12 @@ struct ObjectData {
 }  // namespace
 
 HOGraspNetLabelReport label_hograspnet(const std::string& root, const hand::HandModel& model,
-                                       const std::string& out_dir, const HOGraspNetLabelOptions& o) {
+                                       const std::string& out_dir,
+                                       const HOGraspNetLabelOptions& o) {
   check(o.split_setup >= 0 && o.split_setup <= 4, "label-hograspnet", "split setup must be 0..4");
   const auto frames = walk_hograspnet(root);
-  check(!frames.empty(), root, "no annotation JSON found under [sequence]/trial_[k]/labeling_data/annotation/[cam]/");
+  check(!frames.empty(), root,
+        "no annotation JSON found under [sequence]/trial_[k]/labeling_data/annotation/[cam]/");
   std::error_code ec;
   sfs::create_directories(out_dir, ec);
   check(!ec, out_dir, "cannot create the output folder: " + ec.message());
@@ -100,9 +102,11 @@ HOGraspNetLabelReport label_hograspnet(const std::string& root, const hand::Hand
     const auto path = sfs::path(root) / "obj_scanned_models" / stem / (stem + ".obj");
     auto od = std::make_shared<ObjectData>();
     od->mesh = labels::load_mesh(path.string(), o.mesh_unit_m * object_scale(f.object_id));
-    const Eigen::Vector3d ext = od->mesh.vertices.colwise().maxCoeff() - od->mesh.vertices.colwise().minCoeff();
-    check(ext.maxCoeff() < 1.0 && ext.maxCoeff() > 0.005, path.string() + " (for " + where + ")",
-          "object extent " + std::to_string(ext.maxCoeff()) + " m is implausible; check --mesh-unit");
+    const Eigen::Vector3d ext =
+        od->mesh.vertices.colwise().maxCoeff() - od->mesh.vertices.colwise().minCoeff();
+    check(
+        ext.maxCoeff() < 1.0 && ext.maxCoeff() > 0.005, path.string() + " (for " + where + ")",
+        "object extent " + std::to_string(ext.maxCoeff()) + " m is implausible; check --mesh-unit");
     const labels::RayCaster caster(od->mesh);
     auto ao = o.antipodal;
     ao.seed = static_cast<uint64_t>(f.object_id);
@@ -111,12 +115,16 @@ HOGraspNetLabelReport label_hograspnet(const std::string& root, const hand::Hand
     return od;
   };
   const auto regions_t = model.data().regions.to(at::kInt).contiguous();
-  const std::vector<int> regions(regions_t.data_ptr<int>(), regions_t.data_ptr<int>() + regions_t.numel());
+  const std::vector<int> regions(regions_t.data_ptr<int>(),
+                                 regions_t.data_ptr<int>() + regions_t.numel());
 
   ShardInfo info{"hograspnet", o.crop_size,
-                 nlohmann::json({{"split_setup", o.split_setup}, {"contact_threshold", o.contact_threshold},
-                                 {"match_radius", o.match_radius}, {"gripper", o.gripper.name},
-                                 {"length_unit_m", o.length_unit_m}, {"mesh_unit_m", o.mesh_unit_m}})
+                 nlohmann::json({{"split_setup", o.split_setup},
+                                 {"contact_threshold", o.contact_threshold},
+                                 {"match_radius", o.match_radius},
+                                 {"gripper", o.gripper.name},
+                                 {"length_unit_m", o.length_unit_m},
+                                 {"mesh_unit_m", o.mesh_unit_m}})
                      .dump()};
   std::vector<Sample> buffer;
   nlohmann::json shards = nlohmann::json::array();
@@ -130,8 +138,11 @@ HOGraspNetLabelReport label_hograspnet(const std::string& root, const hand::Hand
       rep.shards.push_back(name);
       buffer.clear();
     }
-    nlohmann::json manifest = {{"schema", kShardSchema}, {"version", kShardVersion}, {"source", "hograspnet"},
-                               {"complete", last}, {"options", nlohmann::json::parse(info.options_json)},
+    nlohmann::json manifest = {{"schema", kShardSchema},
+                               {"version", kShardVersion},
+                               {"source", "hograspnet"},
+                               {"complete", last},
+                               {"options", nlohmann::json::parse(info.options_json)},
                                {"shards", shards}};
     fs::write_file_atomic((sfs::path(out_dir) / "manifest.json").string(), manifest.dump(2) + "\n");
   };
@@ -147,11 +158,15 @@ HOGraspNetLabelReport label_hograspnet(const std::string& root, const hand::Hand
     }
     const auto f64 = at::TensorOptions().dtype(at::kDouble);
     hand::HOGraspNetHand h;
-    h.mano_trans = at::tensor(std::vector<double>(f.mano_trans.begin(), f.mano_trans.end()), f64).reshape({1, 3});
-    h.mano_pose = at::tensor(std::vector<double>(f.mano_pose.begin(), f.mano_pose.end()), f64).reshape({1, 45});
-    h.mano_betas = at::tensor(std::vector<double>(f.mano_betas.begin(), f.mano_betas.end()), f64).reshape({1, 10});
+    h.mano_trans = at::tensor(std::vector<double>(f.mano_trans.begin(), f.mano_trans.end()), f64)
+                       .reshape({1, 3});
+    h.mano_pose = at::tensor(std::vector<double>(f.mano_pose.begin(), f.mano_pose.end()), f64)
+                      .reshape({1, 45});
+    h.mano_betas = at::tensor(std::vector<double>(f.mano_betas.begin(), f.mano_betas.end()), f64)
+                       .reshape({1, 10});
     h.mano_scale = f.mano_scale;
-    h.mano_xyz_root = at::tensor(std::vector<double>(f.mano_xyz_root.begin(), f.mano_xyz_root.end()), f64);
+    h.mano_xyz_root =
+        at::tensor(std::vector<double>(f.mano_xyz_root.begin(), f.mano_xyz_root.end()), f64);
     const auto out = hand::hograspnet_forward(model, h);
     const Eigen::Matrix4d T_world_wrist = to_eigen(out.T_out_wrist[0]);
     Eigen::Matrix4d T_cam_world = Eigen::Matrix4d::Identity();
@@ -168,7 +183,9 @@ HOGraspNetLabelReport label_hograspnet(const std::string& root, const hand::Hand
     s.class_id = f.class_id;
     s.object_family = s.object_instance = f.object_id;
     const auto seq = parse_sequence_name(ref.sequence);
-    s.split = official_split(o.split_setup, seq, ref.trial, ref.camera) == Split::Test ? SplitTag::Test : SplitTag::Train;
+    s.split = official_split(o.split_setup, seq, ref.trial, ref.camera) == Split::Test
+                  ? SplitTag::Test
+                  : SplitTag::Train;
     std::copy(f.mano_pose.begin(), f.mano_pose.end(), s.hand_pose.begin());
     std::copy(f.mano_betas.begin(), f.mano_betas.end(), s.hand_shape.begin());
     s.T_cam_wrist = T_cam_world * T_world_wrist;
@@ -183,11 +200,13 @@ HOGraspNetLabelReport label_hograspnet(const std::string& root, const hand::Hand
       const Eigen::Vector4d x = T_wrist_world * w;
       verts.row(i) = x.head<3>().transpose();
       vcam.push_back((T_cam_world * w).head<3>());
-      for (int k = 0; k < 3; ++k) s.hand_vertices[static_cast<size_t>(3 * i + k)] = static_cast<float>(x(k));
+      for (int k = 0; k < 3; ++k)
+        s.hand_vertices[static_cast<size_t>(3 * i + k)] = static_cast<float>(x(k));
     }
     s.contact.assign(f.contact.begin(), f.contact.end());
     std::vector<bool> in_contact(hand::kNumVerts);
-    for (size_t i = 0; i < in_contact.size(); ++i) in_contact[i] = f.contact[i] > o.contact_threshold;
+    for (size_t i = 0; i < in_contact.size(); ++i)
+      in_contact[i] = f.contact[i] > o.contact_threshold;
     const Eigen::Isometry3d Two(T_wrist_obj);
     for (const auto& g : od->grasps) {
       const std::array<Eigen::Vector3d, 2> jaws = {Two * g.contacts[0], Two * g.contacts[1]};
@@ -218,14 +237,18 @@ HOGraspNetLabelReport label_hograspnet(const std::string& root, const hand::Hand
     s.crop_box = {crop.x0, crop.y0, crop.side};
     const auto rgb = render::load_rgb(ref.rgb);
     check(rgb.width == cam.width && rgb.height == cam.height, ref.rgb,
-          "image is " + std::to_string(rgb.width) + "x" + std::to_string(rgb.height) + " but the annotation says " +
-              std::to_string(cam.width) + "x" + std::to_string(cam.height));
+          "image is " + std::to_string(rgb.width) + "x" + std::to_string(rgb.height) +
+              " but the annotation says " + std::to_string(cam.width) + "x" +
+              std::to_string(cam.height));
     s.rgb = render::crop_rgb(rgb, crop, o.crop_size);
     const size_t px = static_cast<size_t>(o.crop_size) * static_cast<size_t>(o.crop_size);
-    s.depth = sfs::exists(ref.depth) ? render::crop_depth(render::load_depth_png16(ref.depth, o.depth_unit_m), crop, o.crop_size)
-                                     : std::vector<float>(px, 0.f);
+    s.depth = sfs::exists(ref.depth)
+                  ? render::crop_depth(render::load_depth_png16(ref.depth, o.depth_unit_m), crop,
+                                       o.crop_size)
+                  : std::vector<float>(px, 0.f);
     s.mask.assign(px, 0);
-    if (sfs::exists(ref.obj_mask)) s.mask = render::crop_mask(render::load_rgb(ref.obj_mask), crop, o.crop_size, 2);
+    if (sfs::exists(ref.obj_mask))
+      s.mask = render::crop_mask(render::load_rgb(ref.obj_mask), crop, o.crop_size, 2);
     if (sfs::exists(ref.hand_mask)) {
       const auto hm = render::crop_mask(render::load_rgb(ref.hand_mask), crop, o.crop_size, 1);
       for (size_t i = 0; i < px; ++i)
@@ -238,8 +261,11 @@ HOGraspNetLabelReport label_hograspnet(const std::string& root, const hand::Hand
   }
   flush(true);
   bar.finish();
-  log.write(nlohmann::json({{"event", "done"}, {"frames", rep.frames}, {"written", rep.written},
-                            {"skipped_left", rep.skipped_left}, {"skipped_few_grasps", rep.skipped_few_grasps}})
+  log.write(nlohmann::json({{"event", "done"},
+                            {"frames", rep.frames},
+                            {"written", rep.written},
+                            {"skipped_left", rep.skipped_left},
+                            {"skipped_few_grasps", rep.skipped_few_grasps}})
                 .dump());
   return rep;
 }

@@ -17,8 +17,8 @@ namespace hgf::data {
 struct HOGraspNetFrameRef {
   std::string sequence;  // "[date]_S[subject]_obj_[obj]_grasp_[grasp]"
   int trial = 0;
-  std::string camera;    // mas, sub1, sub2, sub3
-  std::string frame;     // "[cam]_[frame]" file stem
+  std::string camera;  // mas, sub1, sub2, sub3
+  std::string frame;   // "[cam]_[frame]" file stem
   std::string json, rgb, depth, hand_mask, obj_mask;
 };
 
@@ -27,16 +27,16 @@ struct HOGraspNetFrameRef {
 std::vector<HOGraspNetFrameRef> walk_hograspnet(const std::string& root);
 
 struct HOGraspNetLabelOptions {
-  int split_setup = 0;             // official setup s0..s4
+  int split_setup = 0;  // official setup s0..s4
   int crop_size = 224;
   double crop_rescale = 2.0;
   double contact_threshold = 0.5;  // a vertex is in contact when its contact value exceeds this
   double match_radius = 0.015;
-  int min_grasps = 1;              // frames with fewer accepted grasps are skipped (and counted)
+  int min_grasps = 1;  // frames with fewer accepted grasps are skipped (and counted)
   int max_grasps = 64;
-  double length_unit_m = 1e-3;     // unit of extrinsic and object_mat translations (mm)
-  double mesh_unit_m = 1e-3;       // unit of the scanned OBJ files (mm)
-  double depth_unit_m = 1e-3;      // 16-bit depth PNG counts (mm)
+  double length_unit_m = 1e-3;  // unit of extrinsic and object_mat translations (mm)
+  double mesh_unit_m = 1e-3;    // unit of the scanned OBJ files (mm)
+  double depth_unit_m = 1e-3;   // 16-bit depth PNG counts (mm)
   int shard_size = 256;
   labels::Gripper gripper = labels::default_gripper();
   labels::AntipodalOptions antipodal;

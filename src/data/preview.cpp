@@ -12,8 +12,9 @@ void draw_gripper(render::Image& img, const Eigen::Matrix4d& T, double width,
   // Gripper frame G: origin at the TCP, z approach, x closing (docs/gripper.md).
   const double h = 0.5 * width, tip = g.finger_tip_depth, base = tip - g.finger_length;
   const std::array<Eigen::Vector3d, 6> P = {
-      Eigen::Vector3d(-h, 0, tip), Eigen::Vector3d(-h, 0, base), Eigen::Vector3d(h, 0, base),
-      Eigen::Vector3d(h, 0, tip),  Eigen::Vector3d(0, 0, base),  Eigen::Vector3d(0, 0, base - 0.04)};
+      Eigen::Vector3d(-h, 0, tip), Eigen::Vector3d(-h, 0, base),
+      Eigen::Vector3d(h, 0, base), Eigen::Vector3d(h, 0, tip),
+      Eigen::Vector3d(0, 0, base), Eigen::Vector3d(0, 0, base - 0.04)};
   std::array<Eigen::Vector2d, 6> uv;
   for (size_t i = 0; i < P.size(); ++i) {
     const Eigen::Vector3d x = T.topLeftCorner<3, 3>() * P[i] + T.topRightCorner<3, 1>();
@@ -22,7 +23,8 @@ void draw_gripper(render::Image& img, const Eigen::Matrix4d& T, double width,
     uv[i] = {p.x() / p.z() + xo, p.y() / p.z()};
   }
   const std::array<std::pair<int, int>, 4> E = {{{0, 1}, {1, 2}, {2, 3}, {4, 5}}};
-  for (auto [a, b] : E) render::draw_line(img, uv[a].x(), uv[a].y(), uv[b].x(), uv[b].y(), color, 2);
+  for (auto [a, b] : E)
+    render::draw_line(img, uv[a].x(), uv[a].y(), uv[b].x(), uv[b].y(), color, 2);
 }
 
 render::Image preview_samples(const std::vector<Sample>& samples, int S,
@@ -40,12 +42,14 @@ render::Image preview_samples(const std::vector<Sample>& samples, int S,
         const size_t p = static_cast<size_t>(y) * static_cast<size_t>(S) + static_cast<size_t>(x);
         img.set(x, y0 + y, {s.rgb[3 * p], s.rgb[3 * p + 1], s.rgb[3 * p + 2]});
         const float d = s.depth[p];
-        const auto g = static_cast<uint8_t>(d > 0 ? 40 + 200 * (dmax - d) / std::max(1e-6f, dmax - dmin) : 0);
+        const auto g =
+            static_cast<uint8_t>(d > 0 ? 40 + 200 * (dmax - d) / std::max(1e-6f, dmax - dmin) : 0);
         img.set(S + 4 + x, y0 + y, {g, g, g});
         const uint8_t m = s.mask[p];
         img.set(2 * S + 8 + x, y0 + y,
                 m == 1 ? std::array<uint8_t, 3>{230, 170, 140}
-                       : (m == 2 ? std::array<uint8_t, 3>{70, 120, 220} : std::array<uint8_t, 3>{20, 20, 20}));
+                       : (m == 2 ? std::array<uint8_t, 3>{70, 120, 220}
+                                 : std::array<uint8_t, 3>{20, 20, 20}));
       }
     // Crop intrinsics: the full-image K rescaled to the crop.
     render::Intrinsics full;

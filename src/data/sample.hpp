@@ -17,33 +17,33 @@ const char* split_name(SplitTag s);
 SplitTag parse_split(const std::string& name);  // "train" | "val" | "test"
 
 struct Sample {
-  int64_t index = 0;            // position in the generating run (synth) or frame counter
+  int64_t index = 0;  // position in the generating run (synth) or frame counter
   SplitTag split = SplitTag::Train;
-  int class_id = 0;             // GRASP taxonomy id 1..33 (data/taxonomy.hpp)
-  int object_family = 0;        // synth: family index; HOGraspNet: object id 1..30
-  int object_instance = 0;      // unique per object instance within the dataset (the split key)
-  bool mirrored = false;        // the source hand was a left hand
+  int class_id = 0;         // GRASP taxonomy id 1..33 (data/taxonomy.hpp)
+  int object_family = 0;    // synth: family index; HOGraspNet: object id 1..30
+  int object_instance = 0;  // unique per object instance within the dataset (the split key)
+  bool mirrored = false;    // the source hand was a left hand
 
   std::array<double, 45> hand_pose{};   // axis-angle, flat hand mean (add_mean = false)
   std::array<double, 10> hand_shape{};  // β
   Eigen::Matrix4d T_cam_wrist = Eigen::Matrix4d::Identity();  // wrist -> camera
   Eigen::Matrix4d T_wrist_obj = Eigen::Matrix4d::Identity();  // object -> wrist
-  std::vector<float> hand_vertices;  // [778 * 3], wrist frame, metres
-  std::vector<float> contact;        // [778] in [0, 1]
+  std::vector<float> hand_vertices;                           // [778 * 3], wrist frame, metres
+  std::vector<float> contact;                                 // [778] in [0, 1]
   std::array<float, 2> penetration{};  // deepest hand-object interpenetration (m), fraction inside
 
   // Grasps: T_wrist_grasp maps the gripper frame G (docs/gripper.md) into the wrist frame.
   std::vector<Eigen::Matrix4d> T_wrist_grasp;
-  std::vector<double> grasp_width;             // metres between the jaw contacts
+  std::vector<double> grasp_width;                    // metres between the jaw contacts
   std::vector<std::array<int32_t, 2>> grasp_regions;  // hand region matched by each jaw
 
   // Image crop (square, crop_size^2 pixels) and the full image it was cut from.
   Eigen::Matrix3d K = Eigen::Matrix3d::Identity();  // full-image intrinsics
-  std::array<int32_t, 2> image_size{};               // full image (width, height)
-  std::array<double, 3> crop_box{};                  // x0, y0, side in full-image pixels
-  std::vector<uint8_t> rgb;                          // [S, S, 3]
-  std::vector<float> depth;                          // [S, S] metres along the optical axis, 0 = none
-  std::vector<uint8_t> mask;                         // [S, S] 0 background, 1 hand, 2 object
+  std::array<int32_t, 2> image_size{};              // full image (width, height)
+  std::array<double, 3> crop_box{};                 // x0, y0, side in full-image pixels
+  std::vector<uint8_t> rgb;                         // [S, S, 3]
+  std::vector<float> depth;   // [S, S] metres along the optical axis, 0 = none
+  std::vector<uint8_t> mask;  // [S, S] 0 background, 1 hand, 2 object
 
   int64_t num_grasps() const { return static_cast<int64_t>(T_wrist_grasp.size()); }
   // Shapes and ranges; throws naming `where` and the field.

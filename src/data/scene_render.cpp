@@ -28,7 +28,8 @@ RenderedCrop render_crop(const std::vector<SceneObject>& scene, const render::In
   for (const auto& o : scene) {
     const Eigen::Matrix3d R = o.T_cam_obj.linear();
     for (Eigen::Index i = 0; i < o.mesh.vertices.rows(); ++i) {
-      all.vertices.row(nv + i) = (o.T_cam_obj * Eigen::Vector3d(o.mesh.vertices.row(i))).transpose();
+      all.vertices.row(nv + i) =
+          (o.T_cam_obj * Eigen::Vector3d(o.mesh.vertices.row(i))).transpose();
       all.normals.row(nv + i) = (R * Eigen::Vector3d(o.mesh.normals.row(i))).transpose();
     }
     all.faces.middleRows(nf, o.mesh.faces.rows()) = o.mesh.faces.array() + static_cast<int>(nv);
@@ -63,9 +64,9 @@ RenderedCrop render_crop(const std::vector<SceneObject>& scene, const render::In
         color = (1 - a) * light.background[0] + a * light.background[1];
         color.array() += jitter;
       } else {
-        const auto k = static_cast<size_t>(
-            std::upper_bound(face_end.begin(), face_end.end(), static_cast<Eigen::Index>(hit->face)) -
-            face_end.begin());
+        const auto k = static_cast<size_t>(std::upper_bound(face_end.begin(), face_end.end(),
+                                                            static_cast<Eigen::Index>(hit->face)) -
+                                           face_end.begin());
         const SceneObject& o = scene[k];
         Eigen::Vector3d n = hit->normal;
         const Eigen::Vector3d view = -dir.normalized();

@@ -17,9 +17,9 @@
 namespace hgf::data {
 
 struct SceneObject {
-  labels::TriMesh mesh;            // in its own frame
-  Eigen::Isometry3d T_cam_obj;     // its frame -> camera
-  uint8_t label = 0;               // mask value (1 hand, 2 object)
+  labels::TriMesh mesh;         // in its own frame
+  Eigen::Isometry3d T_cam_obj;  // its frame -> camera
+  uint8_t label = 0;            // mask value (1 hand, 2 object)
   // Albedo (RGB in [0, 1]) at a point given in the object's own frame.
   std::function<Eigen::Vector3d(const Eigen::Vector3d&)> albedo;
 };

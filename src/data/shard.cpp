@@ -18,9 +18,12 @@ namespace hgf::data {
 
 const char* split_name(SplitTag s) {
   switch (s) {
-    case SplitTag::Train: return "train";
-    case SplitTag::Val: return "val";
-    case SplitTag::Test: return "test";
+    case SplitTag::Train:
+      return "train";
+    case SplitTag::Val:
+      return "val";
+    case SplitTag::Test:
+      return "test";
   }
   return "?";
 }
@@ -38,8 +41,8 @@ void Sample::validate(const std::string& where, int S) const {
   check(hand_vertices.size() == 778 * 3, w, "hand_vertices must hold 778 x 3 values");
   check(contact.size() == 778, w, "contact must hold 778 values");
   for (float c : contact) check(c >= 0 && c <= 1, w, "contact values must lie in [0, 1]");
-  check(T_wrist_grasp.size() == grasp_width.size() && grasp_width.size() == grasp_regions.size(),
-        w, "T_wrist_grasp, grasp_width and grasp_regions must have one entry per grasp");
+  check(T_wrist_grasp.size() == grasp_width.size() && grasp_width.size() == grasp_regions.size(), w,
+        "T_wrist_grasp, grasp_width and grasp_regions must have one entry per grasp");
   const size_t px = static_cast<size_t>(S) * static_cast<size_t>(S);
   check(rgb.size() == px * 3 && depth.size() == px && mask.size() == px, w,
         "rgb, depth and mask must be crop_size x crop_size (x3 for rgb)");
@@ -59,15 +62,25 @@ std::mutex& hdf5_mutex() {
 template <class T>
 const H5::PredType& h5type();
 template <>
-const H5::PredType& h5type<double>() { return H5::PredType::NATIVE_DOUBLE; }
+const H5::PredType& h5type<double>() {
+  return H5::PredType::NATIVE_DOUBLE;
+}
 template <>
-const H5::PredType& h5type<float>() { return H5::PredType::NATIVE_FLOAT; }
+const H5::PredType& h5type<float>() {
+  return H5::PredType::NATIVE_FLOAT;
+}
 template <>
-const H5::PredType& h5type<uint8_t>() { return H5::PredType::NATIVE_UINT8; }
+const H5::PredType& h5type<uint8_t>() {
+  return H5::PredType::NATIVE_UINT8;
+}
 template <>
-const H5::PredType& h5type<int32_t>() { return H5::PredType::NATIVE_INT32; }
+const H5::PredType& h5type<int32_t>() {
+  return H5::PredType::NATIVE_INT32;
+}
 template <>
-const H5::PredType& h5type<int64_t>() { return H5::PredType::NATIVE_INT64; }
+const H5::PredType& h5type<int64_t>() {
+  return H5::PredType::NATIVE_INT64;
+}
 
 template <class T>
 void write_ds(H5::H5File& f, const std::string& name, const std::vector<T>& data,
@@ -203,9 +216,7 @@ struct ShardReader::Impl {
   std::vector<uint8_t> split;
   std::vector<int32_t> class_id;
 
-  [[noreturn]] void fail(const std::string& what) const {
-    throw Error(path + ": " + what);
-  }
+  [[noreturn]] void fail(const std::string& what) const { throw Error(path + ": " + what); }
 
   std::vector<hsize_t> dims(const std::string& name) const {
     const auto space = ds.at(name).getSpace();
@@ -230,7 +241,8 @@ struct ShardReader::Impl {
       s << "]";
       return s.str();
     };
-    if (got != want) fail("dataset '" + name + "' has shape " + fmt(got) + ", expected " + fmt(want));
+    if (got != want)
+      fail("dataset '" + name + "' has shape " + fmt(got) + ", expected " + fmt(want));
     const auto t = d.getDataType();
     if (t.getClass() != cls || t.getSize() != size)
       fail("dataset '" + name + "' has an unexpected element type");
@@ -255,14 +267,16 @@ struct ShardReader::Impl {
   }
 
   std::string read_str_attr(const std::string& name) {
-    if (!file.attrExists(name)) fail("attribute '" + name + "' is missing (not a hograspflow shard)");
+    if (!file.attrExists(name))
+      fail("attribute '" + name + "' is missing (not a hograspflow shard)");
     H5::Attribute a = file.openAttribute(name);
     std::string v;
     a.read(a.getStrType(), v);
     return v;
   }
   int64_t read_int_attr(const std::string& name) {
-    if (!file.attrExists(name)) fail("attribute '" + name + "' is missing (not a hograspflow shard)");
+    if (!file.attrExists(name))
+      fail("attribute '" + name + "' is missing (not a hograspflow shard)");
     H5::Attribute a = file.openAttribute(name);
     int64_t v = 0;
     a.read(H5::PredType::NATIVE_INT64, &v);
@@ -280,7 +294,8 @@ ShardReader::ShardReader(const std::string& path) : impl_(std::make_unique<Impl>
     if (!H5::H5File::isHdf5(path)) m.fail("not an HDF5 file (truncated or corrupt?)");
     m.file = H5::H5File(path, H5F_ACC_RDONLY);
     const std::string schema = m.read_str_attr("schema");
-    if (schema != kShardSchema) m.fail("attribute 'schema' is '" + schema + "', expected '" + kShardSchema + "'");
+    if (schema != kShardSchema)
+      m.fail("attribute 'schema' is '" + schema + "', expected '" + kShardSchema + "'");
     const int64_t version = m.read_int_attr("version");
     if (version != kShardVersion)
       m.fail("schema version " + std::to_string(version) + " is not supported (this build reads " +
@@ -288,7 +303,8 @@ ShardReader::ShardReader(const std::string& path) : impl_(std::make_unique<Impl>
     m.info.source = m.read_str_attr("source");
     m.info.crop_size = static_cast<int>(m.read_int_attr("crop_size"));
     m.info.options_json = m.read_str_attr("options");
-    if (m.info.crop_size <= 0 || m.info.crop_size > 4096) m.fail("attribute 'crop_size' is out of range");
+    if (m.info.crop_size <= 0 || m.info.crop_size > 4096)
+      m.fail("attribute 'crop_size' is out of range");
     m.ds["index"] = m.file.openDataSet("index");
     const hsize_t N = m.dims("index").at(0);
     m.n = static_cast<int64_t>(N);
@@ -316,7 +332,8 @@ ShardReader::ShardReader(const std::string& path) : impl_(std::make_unique<Impl>
     m.expect("grasp_offset", {N + 1}, I, 8);
     m.offset = m.read_rows<int64_t>("grasp_offset", 0, N + 1);
     for (size_t i = 0; i + 1 < m.offset.size(); ++i)
-      if (m.offset[i + 1] < m.offset[i] || m.offset[0] != 0) m.fail("dataset 'grasp_offset' is not non-decreasing from 0");
+      if (m.offset[i + 1] < m.offset[i] || m.offset[0] != 0)
+        m.fail("dataset 'grasp_offset' is not non-decreasing from 0");
     const hsize_t G = static_cast<hsize_t>(m.offset.back());
     m.num_grasps = m.offset.back();
     m.expect("T_wrist_grasp", {G, 4, 4}, F, 8);
@@ -324,8 +341,10 @@ ShardReader::ShardReader(const std::string& path) : impl_(std::make_unique<Impl>
     m.expect("grasp_regions", {G, 2}, I, 4);
     m.split = m.read_rows<uint8_t>("split", 0, N);
     m.class_id = m.read_rows<int32_t>("class_id", 0, N);
-    for (auto s : m.split) if (s > 2) m.fail("dataset 'split' holds a value outside 0..2");
-    for (auto c : m.class_id) if (c < 1 || c > 33) m.fail("dataset 'class_id' holds a value outside 1..33");
+    for (auto s : m.split)
+      if (s > 2) m.fail("dataset 'split' holds a value outside 0..2");
+    for (auto c : m.class_id)
+      if (c < 1 || c > 33) m.fail("dataset 'class_id' holds a value outside 1..33");
   } catch (const H5::Exception& e) {
     m.fail("cannot read HDF5 shard (truncated or corrupt?): " + e.getDetailMsg());
   }
@@ -336,11 +355,21 @@ ShardReader::~ShardReader() {
   impl_.reset();
 }
 
-int64_t ShardReader::size() const { return impl_->n; }
-const ShardInfo& ShardReader::info() const { return impl_->info; }
-const std::string& ShardReader::path() const { return impl_->path; }
-SplitTag ShardReader::split(int64_t i) const { return static_cast<SplitTag>(impl_->split.at(static_cast<size_t>(i))); }
-int ShardReader::class_id(int64_t i) const { return impl_->class_id.at(static_cast<size_t>(i)); }
+int64_t ShardReader::size() const {
+  return impl_->n;
+}
+const ShardInfo& ShardReader::info() const {
+  return impl_->info;
+}
+const std::string& ShardReader::path() const {
+  return impl_->path;
+}
+SplitTag ShardReader::split(int64_t i) const {
+  return static_cast<SplitTag>(impl_->split.at(static_cast<size_t>(i)));
+}
+int ShardReader::class_id(int64_t i) const {
+  return impl_->class_id.at(static_cast<size_t>(i));
+}
 
 namespace {
 template <class M>
@@ -352,7 +381,9 @@ void fill(M& m, const std::vector<double>& v, size_t at = 0) {
 
 Sample ShardReader::read(int64_t i) const {
   const auto& m = *impl_;
-  check(i >= 0 && i < m.n, m.path, "sample " + std::to_string(i) + " is out of range (shard holds " + std::to_string(m.n) + ")");
+  check(
+      i >= 0 && i < m.n, m.path,
+      "sample " + std::to_string(i) + " is out of range (shard holds " + std::to_string(m.n) + ")");
   std::lock_guard<std::mutex> lock(hdf5_mutex());
   Sample s;
   try {
@@ -381,7 +412,8 @@ Sample ShardReader::read(int64_t i) const {
     s.rgb = m.read_rows<uint8_t>("rgb", r, 1);
     s.depth = m.read_rows<float>("depth", r, 1);
     s.mask = m.read_rows<uint8_t>("mask", r, 1);
-    const hsize_t g0 = static_cast<hsize_t>(m.offset[r]), ng = static_cast<hsize_t>(m.offset[r + 1]) - g0;
+    const hsize_t g0 = static_cast<hsize_t>(m.offset[r]),
+                  ng = static_cast<hsize_t>(m.offset[r + 1]) - g0;
     const auto T = m.read_rows<double>("T_wrist_grasp", g0, ng);
     const auto w = m.read_rows<double>("grasp_width", g0, ng);
     const auto reg = m.read_rows<int32_t>("grasp_regions", g0, ng);
@@ -409,7 +441,8 @@ Dataset::Dataset(const std::string& dir, const std::string& split) : dir_(dir) {
     nlohmann::json j;
     try {
       j = nlohmann::json::parse(in);
-      for (const auto& s : j.at("shards")) files.push_back((sfs::path(dir) / s.at("file").get<std::string>()).string());
+      for (const auto& s : j.at("shards"))
+        files.push_back((sfs::path(dir) / s.at("file").get<std::string>()).string());
     } catch (const nlohmann::json::exception& e) {
       throw Error(manifest.string() + ": field 'shards': " + e.what());
     }
@@ -437,12 +470,18 @@ Dataset::Dataset(const std::string& dir, const std::string& split) : dir_(dir) {
 }
 
 Sample Dataset::get(int64_t i) const {
-  check(i >= 0 && i < size(), dir_, "sample " + std::to_string(i) + " is out of range (" + std::to_string(size()) + " in this split)");
+  check(i >= 0 && i < size(), dir_,
+        "sample " + std::to_string(i) + " is out of range (" + std::to_string(size()) +
+            " in this split)");
   const auto& [k, row] = rows_[static_cast<size_t>(i)];
   return shards_[static_cast<size_t>(k)]->read(row);
 }
 
-int Dataset::class_id(int64_t i) const { return class_ids_.at(static_cast<size_t>(i)); }
-int Dataset::crop_size() const { return shards_.front()->info().crop_size; }
+int Dataset::class_id(int64_t i) const {
+  return class_ids_.at(static_cast<size_t>(i));
+}
+int Dataset::crop_size() const {
+  return shards_.front()->info().crop_size;
+}
 
 }  // namespace hgf::data

@@ -22,7 +22,8 @@ struct ShardInfo {
 };
 
 // Writes all samples to `path` atomically (temp file + rename). Validates every sample first.
-void write_shard(const std::string& path, const std::vector<Sample>& samples, const ShardInfo& info);
+void write_shard(const std::string& path, const std::vector<Sample>& samples,
+                 const ShardInfo& info);
 
 // One shard, opened for random access. Checks the schema attribute, version and every dataset's
 // shape when opened; a truncated or foreign file is an hgf::Error naming it.

@@ -72,7 +72,9 @@ constexpr std::array<std::array<int, 3>, kFingers> kJoints = {
     {{1, 2, 3}, {4, 5, 6}, {10, 11, 12}, {7, 8, 9}, {13, 14, 15}}};
 constexpr std::array<int, kFingers> kRegion0 = {3, 6, 9, 12, 0};
 
-Vector3d unit(double x, double y, double z) { return Vector3d(x, y, z).normalized(); }
+Vector3d unit(double x, double y, double z) {
+  return Vector3d(x, y, z).normalized();
+}
 
 Matrix3d rot_between(const Vector3d& a, const Vector3d& b) {
   return Eigen::Quaterniond::FromTwoVectors(a, b).toRotationMatrix();
@@ -122,8 +124,10 @@ std::array<double, 45> pose_at(const Template& t, const RestFrame& rf,
   for (int c = 0; c < 3; ++c) p[3 * 12 + static_cast<size_t>(c)] = w(c);
   for (int k = 0; k < 2; ++k) {
     const double a = t.thumb_open_flex[static_cast<size_t>(k)] +
-                     st * (t.thumb_closed_flex[static_cast<size_t>(k)] - t.thumb_open_flex[static_cast<size_t>(k)]);
-    for (int c = 0; c < 3; ++c) p[3 * static_cast<size_t>(13 + k) + static_cast<size_t>(c)] = a * rf.thumb_flex_axis(c);
+                     st * (t.thumb_closed_flex[static_cast<size_t>(k)] -
+                           t.thumb_open_flex[static_cast<size_t>(k)]);
+    for (int c = 0; c < 3; ++c)
+      p[3 * static_cast<size_t>(13 + k) + static_cast<size_t>(c)] = a * rf.thumb_flex_axis(c);
   }
   return p;
 }
@@ -262,7 +266,8 @@ struct SynthWorld::Impl {
       T.linear() = ball ? random_rotation(rng)
                         : Matrix3d(Eigen::AngleAxisd(U(-0.3, 0.3), Vector3d::UnitY()) *
                                    Eigen::AngleAxisd(U(-0.15, 0.15), Vector3d::UnitX()));
-      T.translation() = Vector3d(ball ? U(0.078, 0.09) : U(0.065, 0.085), 0.015 + r, U(-0.01, 0.01));
+      T.translation() =
+          Vector3d(ball ? U(0.078, 0.09) : U(0.065, 0.085), 0.015 + r, U(-0.01, 0.01));
       const double over = family == "handle" ? 0.05 : 0.08;
       thumb_to(Vector3d(0.09, over + N(0.01), -0.02 + N(0.01)), 0.5 + N(0.1), 0.6 + N(0.1));
     } else if (family == "stick") {
@@ -281,7 +286,8 @@ struct SynthWorld::Impl {
     } else if (family == "card") {
       // Held against the radial side of the curled index by the thumb pad.
       t.open[0] = t.closed[0] = {0.9 + N(0.05), 1.2 + N(0.05), 0.5};
-      for (int f = 1; f < 4; ++f) t.open[static_cast<size_t>(f)] = t.closed[static_cast<size_t>(f)] = {1.5, 1.8, 1.2};
+      for (int f = 1; f < 4; ++f)
+        t.open[static_cast<size_t>(f)] = t.closed[static_cast<size_t>(f)] = {1.5, 1.8, 1.2};
       T.linear() = Matrix3d(Eigen::AngleAxisd(U(-0.3, 0.3), Vector3d::UnitZ()));
       const Vector3d anchor(0.117, 0.048, 0.043);
       T.translation() = anchor + Vector3d(0.3 * d.x(), 0.3 * d.y(), 0.5 * d.z() + 0.001);
@@ -293,7 +299,8 @@ struct SynthWorld::Impl {
       for (int f = 0; f < 4; ++f) {
         const bool active = f == 0 || (tripod && f == 1);
         t.open[static_cast<size_t>(f)] = active ? std::array<double, 3>{0.2, 0.2, 0.1} : tuck;
-        t.closed[static_cast<size_t>(f)] = active ? std::array<double, 3>{1.1 + N(0.05), 1.2, 0.7} : tuck;
+        t.closed[static_cast<size_t>(f)] =
+            active ? std::array<double, 3>{1.1 + N(0.05), 1.2, 0.7} : tuck;
       }
       T.linear() = random_rotation(rng);
       const double r = inst.shape.bounding_radius();
@@ -323,9 +330,15 @@ SynthWorld::SynthWorld(SynthOptions opts, uint64_t seed) : impl_(std::make_uniqu
   m.make_catalogue();
 }
 SynthWorld::~SynthWorld() = default;
-const std::vector<ObjectInstance>& SynthWorld::instances() const { return impl_->instances; }
-const SynthOptions& SynthWorld::options() const { return impl_->opts; }
-Sample SynthWorld::generate(int64_t index) const { return impl_->generate(index); }
+const std::vector<ObjectInstance>& SynthWorld::instances() const {
+  return impl_->instances;
+}
+const SynthOptions& SynthWorld::options() const {
+  return impl_->opts;
+}
+Sample SynthWorld::generate(int64_t index) const {
+  return impl_->generate(index);
+}
 
 Sample SynthWorld::Impl::generate(int64_t index) const {
   check(index >= 0, "synth", "sample index must be non-negative");
@@ -347,7 +360,9 @@ Sample SynthWorld::Impl::generate(int64_t index) const {
     {
       const auto out = hand.forward({at::zeros({1, 45}, f64), shape, {}, {}});
       const auto J = out.joints[0].contiguous();
-      auto jp = [&](int j) { return Vector3d(J[j][0].item<double>(), J[j][1].item<double>(), J[j][2].item<double>()); };
+      auto jp = [&](int j) {
+        return Vector3d(J[j][0].item<double>(), J[j][1].item<double>(), J[j][2].item<double>());
+      };
       rf.cmc = jp(13);
       rf.thumb_dir = (jp(14) - rf.cmc).normalized();
       rf.thumb_flex_axis = rf.thumb_dir.cross(Vector3d::UnitY()).normalized();
@@ -398,14 +413,16 @@ Sample SynthWorld::Impl::generate(int64_t index) const {
       double pen = 0;
       for (int64_t i = 0; i < hand::kNumVerts; ++i) {
         const int r = regions[static_cast<size_t>(i)];
-        if (r < kRegion0[static_cast<size_t>(f)] || r >= kRegion0[static_cast<size_t>(f)] + 3) continue;
+        if (r < kRegion0[static_cast<size_t>(f)] || r >= kRegion0[static_cast<size_t>(f)] + 3)
+          continue;
         const double* v = base + 3 * i;
         pen = std::max(pen, -prim.sdf(T_ow * Vector3d(v[0], v[1], v[2])));
       }
       return pen;
     };
     std::vector<std::array<double, kFingers>> grid(kS);
-    for (int i = 0; i < kS; ++i) grid[static_cast<size_t>(i)].fill(static_cast<double>(i) / (kS - 1));
+    for (int i = 0; i < kS; ++i)
+      grid[static_cast<size_t>(i)].fill(static_cast<double>(i) / (kS - 1));
     const auto V1 = vertices(grid);
     std::array<double, kFingers> lo{}, hi{}, final_s{};
     std::array<bool, kFingers> refine{};
@@ -428,7 +445,8 @@ Sample SynthWorld::Impl::generate(int64_t index) const {
     std::vector<std::array<double, kFingers>> grid2(kS);
     for (int i = 0; i < kS; ++i)
       for (size_t f = 0; f < kFingers; ++f)
-        grid2[static_cast<size_t>(i)][f] = refine[f] ? lo[f] + (hi[f] - lo[f]) * (i + 1) / kS : final_s[f];
+        grid2[static_cast<size_t>(i)][f] =
+            refine[f] ? lo[f] + (hi[f] - lo[f]) * (i + 1) / kS : final_s[f];
     const auto V2 = vertices(grid2);
     for (int f = 0; f < kFingers; ++f) {
       const auto ff = static_cast<size_t>(f);
@@ -476,7 +494,8 @@ Sample SynthWorld::Impl::generate(int64_t index) const {
       }
     }
     std::sort(contact_regions.begin(), contact_regions.end());
-    contact_regions.erase(std::unique(contact_regions.begin(), contact_regions.end()), contact_regions.end());
+    contact_regions.erase(std::unique(contact_regions.begin(), contact_regions.end()),
+                          contact_regions.end());
     if (ncontact < 10 || contact_regions.size() < 2 || pen_max > opts.max_penetration) continue;
     s.penetration = {static_cast<float>(pen_max), static_cast<float>(inside) / hand::kNumVerts};
 
@@ -486,7 +505,8 @@ Sample SynthWorld::Impl::generate(int64_t index) const {
     std::vector<std::array<int32_t, 2>> kept_regions;
     for (size_t g = 0; g < ig->grasps.size(); ++g) {
       const auto& gr = ig->grasps[g];
-      const std::array<Vector3d, 2> jaws = {T_wrist_obj * gr.contacts[0], T_wrist_obj * gr.contacts[1]};
+      const std::array<Vector3d, 2> jaws = {T_wrist_obj * gr.contacts[0],
+                                            T_wrist_obj * gr.contacts[1]};
       const auto m = labels::match_contacts(jaws, verts, in_contact, regions, opts.match_radius);
       if (!m.accepted) continue;
       kept.push_back(g);
@@ -495,7 +515,8 @@ Sample SynthWorld::Impl::generate(int64_t index) const {
     if (static_cast<int>(kept.size()) < opts.min_grasps) continue;
     std::vector<size_t> order(kept.size());
     for (size_t i = 0; i < order.size(); ++i) order[i] = i;
-    for (size_t i = order.size(); i > 1; --i) std::swap(order[i - 1], order[static_cast<size_t>(rng.integer(static_cast<int64_t>(i)))]);
+    for (size_t i = order.size(); i > 1; --i)
+      std::swap(order[i - 1], order[static_cast<size_t>(rng.integer(static_cast<int64_t>(i)))]);
     order.resize(std::min(order.size(), static_cast<size_t>(opts.max_grasps)));
     std::sort(order.begin(), order.end());
     for (size_t i : order) {
@@ -517,7 +538,8 @@ Sample SynthWorld::Impl::generate(int64_t index) const {
     const Vector3d centre_c = depth * cam.ray(rng.uniform(200, 440), rng.uniform(150, 330));
     T_cam_wrist.translation() = centre_c - T_cam_wrist.linear() * centre_w;
     std::vector<Vector3d> vc(hand::kNumVerts);
-    for (int64_t i = 0; i < hand::kNumVerts; ++i) vc[static_cast<size_t>(i)] = T_cam_wrist * Vector3d(verts.row(i).transpose());
+    for (int64_t i = 0; i < hand::kNumVerts; ++i)
+      vc[static_cast<size_t>(i)] = T_cam_wrist * Vector3d(verts.row(i).transpose());
     const auto crop = render::wilor_crop(render::bounding_box(cam, vc), opts.crop_rescale);
     s.T_cam_wrist = T_cam_wrist.matrix();
     s.K = cam.K();
@@ -528,11 +550,12 @@ Sample SynthWorld::Impl::generate(int64_t index) const {
     hand_mesh.vertices = verts;
     hand_mesh.faces.resize(faces.size(0), 3);
     for (int64_t i = 0; i < faces.size(0); ++i)
-      for (int k2 = 0; k2 < 3; ++k2) hand_mesh.faces(i, k2) = static_cast<int>(faces[i][k2].item<int64_t>());
+      for (int k2 = 0; k2 < 3; ++k2)
+        hand_mesh.faces(i, k2) = static_cast<int>(faces[i][k2].item<int64_t>());
     labels::compute_vertex_normals(hand_mesh);
-    static const std::array<Vector3d, 5> skins = {Vector3d(0.87, 0.68, 0.55), Vector3d(0.76, 0.55, 0.42),
-                                                  Vector3d(0.55, 0.38, 0.28), Vector3d(0.95, 0.80, 0.70),
-                                                  Vector3d(0.40, 0.27, 0.20)};
+    static const std::array<Vector3d, 5> skins = {
+        Vector3d(0.87, 0.68, 0.55), Vector3d(0.76, 0.55, 0.42), Vector3d(0.55, 0.38, 0.28),
+        Vector3d(0.95, 0.80, 0.70), Vector3d(0.40, 0.27, 0.20)};
     const Vector3d skin = jitter_color(skins[static_cast<size_t>(rng.integer(5))], rng, 0.05);
     const Vector3d ca = jitter_color(Vector3d(inst.color_a.data()), rng, 0.04);
     const Vector3d cb = jitter_color(Vector3d(inst.color_b.data()), rng, 0.04);
@@ -544,10 +567,14 @@ Sample SynthWorld::Impl::generate(int64_t index) const {
                 [=](const Vector3d& p) -> Vector3d {
                   auto cell = [&](double x) { return static_cast<int64_t>(std::floor(x / ps)); };
                   switch (pattern) {
-                    case 1: return (cell(p.z()) & 1) ? cb : ca;
-                    case 2: return ((cell(p.x()) + cell(p.y()) + cell(p.z())) & 1) ? cb : ca;
-                    case 3: return std::abs(p.z()) < ps ? cb : ca;
-                    default: return ca;
+                    case 1:
+                      return (cell(p.z()) & 1) ? cb : ca;
+                    case 2:
+                      return ((cell(p.x()) + cell(p.y()) + cell(p.z())) & 1) ? cb : ca;
+                    case 3:
+                      return std::abs(p.z()) < ps ? cb : ca;
+                    default:
+                      return ca;
                   }
                 }};
     Lighting light;
@@ -565,8 +592,10 @@ Sample SynthWorld::Impl::generate(int64_t index) const {
     s.mask = std::move(img.mask);
     return s;
   }
-  throw Error("synth: sample " + std::to_string(index) + " (" + grasp_type_name(classes[static_cast<size_t>(c)].grasp_id) +
-              "): no valid hand-object configuration in " + std::to_string(opts.max_attempts) + " attempts");
+  throw Error("synth: sample " + std::to_string(index) + " (" +
+              grasp_type_name(classes[static_cast<size_t>(c)].grasp_id) +
+              "): no valid hand-object configuration in " + std::to_string(opts.max_attempts) +
+              " attempts");
 }
 
 // ------------------------------------------------------------------------------------------
@@ -592,7 +621,8 @@ void run_synth(const std::string& dir, const SynthOptions& opts, const SynthRunO
   provenance["shard_size"] = run.shard_size;
   const std::string prov = provenance.dump();
   ShardInfo info{"synth", opts.crop_size, prov};
-  const int threads = run.threads > 0 ? run.threads : std::max(1u, std::thread::hardware_concurrency());
+  const int threads =
+      run.threads > 0 ? run.threads : std::max(1u, std::thread::hardware_concurrency());
   const int64_t nshards = (run.samples + run.shard_size - 1) / run.shard_size;
   JsonlLog log((sfs::path(dir) / "synth_log.jsonl").string());
   Progress bar("synth", run.samples, "samples");
@@ -611,7 +641,8 @@ void run_synth(const std::string& dir, const SynthOptions& opts, const SynthRunO
   };
   const auto t0 = std::chrono::steady_clock::now();
   for (int64_t k = 0; k < nshards; ++k) {
-    const int64_t first = k * run.shard_size, n = std::min<int64_t>(run.shard_size, run.samples - first);
+    const int64_t first = k * run.shard_size,
+                  n = std::min<int64_t>(run.shard_size, run.samples - first);
     const std::string name = shard_name(k), path = (sfs::path(dir) / name).string();
     std::vector<Sample> samples;
     bool reused = false;
@@ -654,15 +685,21 @@ void run_synth(const std::string& dir, const SynthOptions& opts, const SynthRunO
     }
     for (const auto& s : samples) account(s);
     shards.push_back({{"file", name}, {"samples", n}, {"first_index", first}});
-    nlohmann::json manifest = {{"schema", kShardSchema},       {"version", kShardVersion},
-                               {"source", "synth"},            {"complete", k + 1 == nshards},
-                               {"options", provenance},        {"shards", shards}};
+    nlohmann::json manifest = {{"schema", kShardSchema}, {"version", kShardVersion},
+                               {"source", "synth"},      {"complete", k + 1 == nshards},
+                               {"options", provenance},  {"shards", shards}};
     fs::write_file_atomic((sfs::path(dir) / "manifest.json").string(), manifest.dump(2) + "\n");
     const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    log.write(nlohmann::json({{"event", "shard"}, {"file", name}, {"samples", n}, {"reused", reused},
-                              {"done", first + n}, {"total", run.samples}, {"elapsed_s", el},
-                              {"samples_per_s", el > 0 ? static_cast<double>(generated) / el : 0.0}})
-                  .dump());
+    log.write(
+        nlohmann::json({{"event", "shard"},
+                        {"file", name},
+                        {"samples", n},
+                        {"reused", reused},
+                        {"done", first + n},
+                        {"total", run.samples},
+                        {"elapsed_s", el},
+                        {"samples_per_s", el > 0 ? static_cast<double>(generated) / el : 0.0}})
+            .dump());
   }
   bar.finish();
   const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -672,20 +709,24 @@ void run_synth(const std::string& dir, const SynthOptions& opts, const SynthRunO
      << "| GRASP id | type | object family | train | val | test |\n|---|---|---|---|---|---|\n";
   for (const auto& sc : synth_classes()) {
     const auto cnt = per_class[sc.grasp_id];
-    md << "| " << sc.grasp_id << " | " << grasp_type_name(sc.grasp_id) << " | " << sc.family << " | "
-       << cnt[0] << " | " << cnt[1] << " | " << cnt[2] << " |\n";
+    md << "| " << sc.grasp_id << " | " << grasp_type_name(sc.grasp_id) << " | " << sc.family
+       << " | " << cnt[0] << " | " << cnt[1] << " | " << cnt[2] << " |\n";
   }
   const double N = static_cast<double>(run.samples);
-  md << "\n- grasps per sample: mean " << total_grasps / N << ", min " << min_grasps << ", max " << max_grasps
-     << "\n- contact vertices per sample: mean " << contact_sum / N
+  md << "\n- grasps per sample: mean " << total_grasps / N << ", min " << min_grasps << ", max "
+     << max_grasps << "\n- contact vertices per sample: mean " << contact_sum / N
      << "\n- hand-object interpenetration: mean of the deepest vertex " << 1000 * pen_sum / N
      << " mm, worst " << 1000 * pen_max << " mm"
      << "\n- generated " << generated << " samples in " << el << " s ("
      << (el > 0 ? generated / el : 0.0) << " samples/s, " << threads << " threads)\n";
   fs::write_file_atomic((sfs::path(dir) / "summary.md").string(), md.str());
-  log.write(nlohmann::json({{"event", "done"}, {"samples", run.samples}, {"generated", generated},
-                            {"elapsed_s", el}, {"grasps_mean", total_grasps / N},
-                            {"penetration_mean_m", pen_sum / N}, {"penetration_max_m", pen_max}})
+  log.write(nlohmann::json({{"event", "done"},
+                            {"samples", run.samples},
+                            {"generated", generated},
+                            {"elapsed_s", el},
+                            {"grasps_mean", total_grasps / N},
+                            {"penetration_mean_m", pen_sum / N},
+                            {"penetration_max_m", pen_max}})
                 .dump());
 }
 

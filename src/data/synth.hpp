@@ -29,15 +29,15 @@ namespace hgf::data {
 
 struct SynthOptions {
   int crop_size = 224;
-  double crop_rescale = 2.0;          // WiLoR's demo value
-  double contact_threshold = 0.005;   // m, signed distance below which a vertex is in contact
-  double penetration_tol = 0.0015;    // m, a closing finger stops before penetrating deeper
-  double max_penetration = 0.008;     // m, deeper hand-object overlap: the sample is redrawn
-  double match_radius = 0.015;        // m, contact matching radius
-  int min_grasps = 8;                 // fewer accepted grasps: the sample is redrawn
-  int max_grasps = 64;                // at most this many stored (a seeded subset)
-  int max_attempts = 50;              // redraws before giving up with an error
-  int instances_per_family = 12;      // instance k: 0..8 train, 9 val, 10..11 test
+  double crop_rescale = 2.0;         // WiLoR's demo value
+  double contact_threshold = 0.005;  // m, signed distance below which a vertex is in contact
+  double penetration_tol = 0.0015;   // m, a closing finger stops before penetrating deeper
+  double max_penetration = 0.008;    // m, deeper hand-object overlap: the sample is redrawn
+  double match_radius = 0.015;       // m, contact matching radius
+  int min_grasps = 8;                // fewer accepted grasps: the sample is redrawn
+  int max_grasps = 64;               // at most this many stored (a seeded subset)
+  int max_attempts = 50;             // redraws before giving up with an error
+  int instances_per_family = 12;     // instance k: 0..8 train, 9 val, 10..11 test
   labels::Gripper gripper = labels::default_gripper();
   labels::AntipodalOptions antipodal = [] {
     labels::AntipodalOptions o;

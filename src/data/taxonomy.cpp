@@ -7,16 +7,39 @@
 namespace hgf::data {
 namespace {
 // Feix et al. 2016, Fig. 2 / Table I order (ids 1..33).
-const std::array<std::string, kNumGraspTypes> kNames = {
-    "Large Diameter",  "Small Diameter",     "Medium Wrap",       "Adducted Thumb",
-    "Light Tool",      "Prismatic 4 Finger", "Prismatic 3 Finger", "Prismatic 2 Finger",
-    "Palmar Pinch",    "Power Disk",         "Power Sphere",      "Precision Disk",
-    "Precision Sphere", "Tripod",            "Fixed Hook",        "Lateral",
-    "Index Finger Extension", "Extension Type", "Distal Type",   "Writing Tripod",
-    "Tripod Variation", "Parallel Extension", "Adduction Grip",   "Tip Pinch",
-    "Lateral Tripod",  "Sphere 4-Finger",    "Quadpod",           "Sphere 3-Finger",
-    "Stick",           "Palmar",             "Ring",              "Ventral",
-    "Inferior Pincer"};
+const std::array<std::string, kNumGraspTypes> kNames = {"Large Diameter",
+                                                        "Small Diameter",
+                                                        "Medium Wrap",
+                                                        "Adducted Thumb",
+                                                        "Light Tool",
+                                                        "Prismatic 4 Finger",
+                                                        "Prismatic 3 Finger",
+                                                        "Prismatic 2 Finger",
+                                                        "Palmar Pinch",
+                                                        "Power Disk",
+                                                        "Power Sphere",
+                                                        "Precision Disk",
+                                                        "Precision Sphere",
+                                                        "Tripod",
+                                                        "Fixed Hook",
+                                                        "Lateral",
+                                                        "Index Finger Extension",
+                                                        "Extension Type",
+                                                        "Distal Type",
+                                                        "Writing Tripod",
+                                                        "Tripod Variation",
+                                                        "Parallel Extension",
+                                                        "Adduction Grip",
+                                                        "Tip Pinch",
+                                                        "Lateral Tripod",
+                                                        "Sphere 4-Finger",
+                                                        "Quadpod",
+                                                        "Sphere 3-Finger",
+                                                        "Stick",
+                                                        "Palmar",
+                                                        "Ring",
+                                                        "Ventral",
+                                                        "Inferior Pincer"};
 }  // namespace
 
 const std::string& grasp_type_name(int id) {

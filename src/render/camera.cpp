@@ -22,7 +22,8 @@ Eigen::Vector3d Intrinsics::ray(double u, double v) const {
 }
 
 void Intrinsics::validate(const std::string& where) const {
-  const bool finite = std::isfinite(fx) && std::isfinite(fy) && std::isfinite(cx) && std::isfinite(cy);
+  const bool finite =
+      std::isfinite(fx) && std::isfinite(fy) && std::isfinite(cx) && std::isfinite(cy);
   check(finite, where, "intrinsics must be finite numbers");
   check(fx > 0 && fy > 0, where, "focal lengths fx, fy must be positive pixels");
   check(width > 0 && height > 0, where, "image width and height must be positive");

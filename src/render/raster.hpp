@@ -34,8 +34,8 @@ struct Mesh {
 void draw(Image& img, const Mesh& mesh, const View& view, int x0, int y0, int w, int h);
 
 // Straight line between pixel positions (clipped to the image), `thickness` pixels wide.
-void draw_line(Image& img, double x0, double y0, double x1, double y1,
-               std::array<uint8_t, 3> c, int thickness = 1);
+void draw_line(Image& img, double x0, double y0, double x1, double y1, std::array<uint8_t, 3> c,
+               int thickness = 1);
 
 // A fixed, distinguishable colour for label i (regions, grasp types...).
 std::array<uint8_t, 3> palette(int64_t i);

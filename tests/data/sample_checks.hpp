@@ -22,7 +22,8 @@ inline void expect_same_sample(const Sample& a, const Sample& b) {
   EXPECT_EQ(a.contact, b.contact);
   EXPECT_EQ(a.penetration, b.penetration);
   ASSERT_EQ(a.T_wrist_grasp.size(), b.T_wrist_grasp.size());
-  for (size_t g = 0; g < a.T_wrist_grasp.size(); ++g) EXPECT_TRUE(a.T_wrist_grasp[g] == b.T_wrist_grasp[g]);
+  for (size_t g = 0; g < a.T_wrist_grasp.size(); ++g)
+    EXPECT_TRUE(a.T_wrist_grasp[g] == b.T_wrist_grasp[g]);
   EXPECT_EQ(a.grasp_width, b.grasp_width);
   EXPECT_EQ(a.grasp_regions, b.grasp_regions);
   EXPECT_TRUE(a.K == b.K);

@@ -44,7 +44,8 @@ std::vector<Vector3d> surface_points(const labels::TriMesh& m, int n, std::mt199
   std::uniform_real_distribution<double> U(0, 1);
   std::vector<Vector3d> pts;
   for (int i = 0; i < n; ++i) {
-    const auto f = static_cast<Eigen::Index>(std::lower_bound(cum.begin(), cum.end(), U(rng) * tot) - cum.begin());
+    const auto f = static_cast<Eigen::Index>(
+        std::lower_bound(cum.begin(), cum.end(), U(rng) * tot) - cum.begin());
     double u = U(rng), v = U(rng);
     if (u + v > 1) u = 1 - u, v = 1 - v;
     const Vector3d a = m.vertices.row(m.faces(f, 0)), b = m.vertices.row(m.faces(f, 1)),
@@ -137,7 +138,8 @@ TEST(Render, DepthOfAPlaneAndASphereMatchTheClosedForm) {
   for (int row = 0; row < S; ++row)
     for (int col = 0; col < S; ++col) {
       const size_t p = static_cast<size_t>(row * S + col);
-      const double u = crop2.x0 + (col + 0.5) * crop2.side / S, v = crop2.y0 + (row + 0.5) * crop2.side / S;
+      const double u = crop2.x0 + (col + 0.5) * crop2.side / S,
+                   v = crop2.y0 + (row + 0.5) * crop2.side / S;
       const Vector3d d = cam.ray(u, v).normalized();
       const double b = d.dot(ctr), disc = b * b - ctr.squaredNorm() + r * r;
       EXPECT_EQ(img.mask[p] != 0, img.depth[p] > 0);
@@ -238,7 +240,9 @@ TEST(Shard, TruncatedOrForeignFilesGiveClearErrors) {
   EXPECT_THROW(write_shard(dir + "/never.h5", {s}, {"synth", 16, "{}"}), Error);
   EXPECT_FALSE(sfs::exists(dir + "/never.h5"));
   // Unwritable destination: error naming it, nothing left behind.
-  EXPECT_THROW(write_shard("/nonexistent-dir/x.h5", {random_sample(2, 16, 1, rng)}, {"synth", 16, "{}"}), Error);
+  EXPECT_THROW(
+      write_shard("/nonexistent-dir/x.h5", {random_sample(2, 16, 1, rng)}, {"synth", 16, "{}"}),
+      Error);
 }
 
 TEST(Progress, DurationsAreHumanReadable) {

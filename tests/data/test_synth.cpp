@@ -94,10 +94,12 @@ TEST(Synth, GraspsTouchTheObjectWithTwoDifferentInContactRegions) {
       for (const auto& p : jaw_points(s, g)) EXPECT_LT(std::abs(prim.sdf(p)), 1.5e-3);
       // Each jaw has in-contact hand vertices of its region within the matching radius.
       for (int j = 0; j < 2; ++j) {
-        const Vector3d pw = (s.T_wrist_obj * jaw_points(s, g)[static_cast<size_t>(j)].homogeneous()).head<3>();
+        const Vector3d pw =
+            (s.T_wrist_obj * jaw_points(s, g)[static_cast<size_t>(j)].homogeneous()).head<3>();
         bool found = false;
         for (int v = 0; v < 778 && !found; ++v) {
-          const Vector3d hv(s.hand_vertices[3 * v], s.hand_vertices[3 * v + 1], s.hand_vertices[3 * v + 2]);
+          const Vector3d hv(s.hand_vertices[3 * v], s.hand_vertices[3 * v + 1],
+                            s.hand_vertices[3 * v + 2]);
           found = s.contact[static_cast<size_t>(v)] > 0.5 && (hv - pw).norm() < 0.015 + 1e-6;
         }
         EXPECT_TRUE(found);
@@ -114,7 +116,8 @@ TEST(Synth, ContactsAndPenetrationFollowTheObjectDistance) {
     double deepest = 0;
     std::set<int> touched;
     for (int v = 0; v < 778; ++v) {
-      const Vector3d hv(s.hand_vertices[3 * v], s.hand_vertices[3 * v + 1], s.hand_vertices[3 * v + 2]);
+      const Vector3d hv(s.hand_vertices[3 * v], s.hand_vertices[3 * v + 1],
+                        s.hand_vertices[3 * v + 2]);
       const double d = prim.sdf((T_ow * hv.homogeneous()).head<3>());
       deepest = std::max(deepest, -d);
       // float32 vertices: allow their rounding at the threshold.
@@ -131,7 +134,8 @@ TEST(Synth, ContactsAndPenetrationFollowTheObjectDistance) {
 TEST(Synth, RenderedObjectPixelsBackProjectOntoTheObject) {
   for (const auto& s : samples()) {
     const auto& prim = world().instances()[static_cast<size_t>(s.object_instance)].shape;
-    render::Intrinsics full{s.K(0, 0), s.K(1, 1), s.K(0, 2), s.K(1, 2), s.image_size[0], s.image_size[1]};
+    render::Intrinsics full{s.K(0, 0), s.K(1, 1),       s.K(0, 2),
+                            s.K(1, 2), s.image_size[0], s.image_size[1]};
     const int S = small_options().crop_size;
     const auto ci = render::crop_intrinsics(full, {s.crop_box[0], s.crop_box[1], s.crop_box[2]}, S);
     const Matrix4d T_obj_cam = (s.T_cam_wrist * s.T_wrist_obj).inverse();
@@ -152,7 +156,8 @@ TEST(Synth, RenderedObjectPixelsBackProjectOntoTheObject) {
 
 TEST(Synth, FixedSeedGivesIdenticalSamplesAndShardFiles) {
   const SynthWorld other(small_options(), 3);
-  for (int64_t i : {0, 5, 13}) expect_same_sample(other.generate(i), samples()[static_cast<size_t>(i)]);
+  for (int64_t i : {0, 5, 13})
+    expect_same_sample(other.generate(i), samples()[static_cast<size_t>(i)]);
   const SynthWorld reseeded(small_options(), 4);
   EXPECT_NE(reseeded.generate(5).hand_pose, samples()[5].hand_pose);
 
@@ -169,7 +174,8 @@ TEST(Synth, FixedSeedGivesIdenticalSamplesAndShardFiles) {
     std::ifstream in(p, std::ios::binary);
     return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
   };
-  for (const char* f : {"/shard-00000.h5", "/shard-00001.h5"}) EXPECT_EQ(bytes(a + f), bytes(b + f)) << f;
+  for (const char* f : {"/shard-00000.h5", "/shard-00001.h5"})
+    EXPECT_EQ(bytes(a + f), bytes(b + f)) << f;
   const Dataset ds(a);
   ASSERT_EQ(ds.size(), 6);
   expect_same_sample(ds.get(5), samples()[5]);
@@ -200,26 +206,39 @@ void write_frame(const std::string& root, const std::string& seq, int trial, con
   const std::string frame = cam + "_0";
   json j;
   j["actor"] = {{"id", 1}, {"sex", "F"}, {"age", 30}, {"height", 165}, {"handsize", 17}};
-  j["images"] = {{"width", s.image_size[0]}, {"height", s.image_size[1]}, {"file_name", frame + ".jpg"}, {"frame_num", 0}};
+  j["images"] = {{"width", s.image_size[0]},
+                 {"height", s.image_size[1]},
+                 {"file_name", frame + ".jpg"},
+                 {"frame_num", 0}};
   j["object"] = {{"id", 7}, {"name", "mug"}};
   json K = json::array(), E = json::array(), M = json::array();
   for (int r = 0; r < 3; ++r) K.push_back({s.K(r, 0), s.K(r, 1), s.K(r, 2)});
-  for (int r = 0; r < 3; ++r) E.push_back({T_cam_world(r, 0), T_cam_world(r, 1), T_cam_world(r, 2), 1000 * T_cam_world(r, 3)});
-  for (int r = 0; r < 4; ++r) M.push_back({T_world_obj(r, 0), T_world_obj(r, 1), T_world_obj(r, 2), (r < 3 ? 1000.0 : 1.0) * T_world_obj(r, 3)});
+  for (int r = 0; r < 3; ++r)
+    E.push_back(
+        {T_cam_world(r, 0), T_cam_world(r, 1), T_cam_world(r, 2), 1000 * T_cam_world(r, 3)});
+  for (int r = 0; r < 4; ++r)
+    M.push_back({T_world_obj(r, 0), T_world_obj(r, 1), T_world_obj(r, 2),
+                 (r < 3 ? 1000.0 : 1.0) * T_world_obj(r, 3)});
   j["calibration"] = {{"error", 0.5}, {"intrinsic", K}, {"extrinsic", E}};
   json pts = json::array(), j3 = json::array();
   for (int k = 0; k < 21; ++k) pts.push_back({100.0, 100.0}), j3.push_back({0.0, 0.0, 0.0});
   j["annotations"] = {{{"class_id", s.class_id}, {"class_name", "Medium Wrap"}, {"data", pts}}};
   const Eigen::AngleAxisd aa(T_world_wrist.linear());
   const Vector3d rot = aa.angle() * aa.axis();
-  j["Mesh"] = {{{"class_id", s.class_id}, {"class_name", "Medium Wrap"}, {"object_name", "mug"},
-                {"object_file", "07_mug.obj"}, {"object_mat", M}, {"mano_side", side},
+  j["Mesh"] = {{{"class_id", s.class_id},
+                {"class_name", "Medium Wrap"},
+                {"object_name", "mug"},
+                {"object_file", "07_mug.obj"},
+                {"object_mat", M},
+                {"mano_side", side},
                 {"mano_trans", {{rot.x(), rot.y(), rot.z()}}},
                 {"mano_pose", {std::vector<double>(s.hand_pose.begin(), s.hand_pose.end())}},
                 {"mano_betas", {std::vector<double>(s.hand_shape.begin(), s.hand_shape.end())}}}};
   const Vector3d root_mm = 1000 * T_world_wrist.translation();
-  j["hand"] = {{"mano_scale", 1.0}, {"mano_xyz_root", {{root_mm.x(), root_mm.y(), root_mm.z()}}},
-               {"3D_pose_per_cam", j3}, {"projected_2D_pose_per_cam", pts}};
+  j["hand"] = {{"mano_scale", 1.0},
+               {"mano_xyz_root", {{root_mm.x(), root_mm.y(), root_mm.z()}}},
+               {"3D_pose_per_cam", j3},
+               {"projected_2D_pose_per_cam", pts}};
   j["contact"] = std::vector<double>(s.contact.begin(), s.contact.end());
   if (!drop_field.empty()) j.erase(drop_field);
   const auto ann = t / "labeling_data" / "annotation" / cam;
@@ -233,7 +252,8 @@ void write_frame(const std::string& root, const std::string& seq, int trial, con
   ASSERT_NE(stbi_write_jpg((rgbd / (frame + ".jpg")).string().c_str(), W, H, 3, rgb.data(), 90), 0);
   const auto dd = t / "source_data" / "depth" / cam;
   sfs::create_directories(dd);
-  test::write_png16((dd / (frame + ".png")).string(), W, H, std::vector<uint16_t>(static_cast<size_t>(W * H), 432));
+  test::write_png16((dd / (frame + ".png")).string(), W, H,
+                    std::vector<uint16_t>(static_cast<size_t>(W * H), 432));
 }
 
 void write_object(const std::string& root, const labels::Primitive& prim) {
@@ -242,7 +262,8 @@ void write_object(const std::string& root, const labels::Primitive& prim) {
   const auto m = prim.mesh();
   std::ofstream f(d / "07_mug.obj");
   for (Eigen::Index i = 0; i < m.vertices.rows(); ++i)
-    f << "v " << 1000 * m.vertices(i, 0) << " " << 1000 * m.vertices(i, 1) << " " << 1000 * m.vertices(i, 2) << "\n";
+    f << "v " << 1000 * m.vertices(i, 0) << " " << 1000 * m.vertices(i, 1) << " "
+      << 1000 * m.vertices(i, 2) << "\n";
   for (Eigen::Index i = 0; i < m.faces.rows(); ++i)
     f << "f " << m.faces(i, 0) + 1 << " " << m.faces(i, 1) + 1 << " " << m.faces(i, 2) + 1 << "\n";
 }
@@ -282,7 +303,8 @@ TEST(HOGraspNetLabel, FixtureInTheOfficialLayoutIsLabelledLikeSynth) {
     EXPECT_EQ(h.class_id, 3);
     // Frames recovered through world, camera, mm and the hand model.
     EXPECT_TRUE(h.T_wrist_obj.isApprox(s.T_wrist_obj, 1e-9));
-    for (size_t v = 0; v < h.hand_vertices.size(); ++v) EXPECT_NEAR(h.hand_vertices[v], s.hand_vertices[v], 2e-6);
+    for (size_t v = 0; v < h.hand_vertices.size(); ++v)
+      EXPECT_NEAR(h.hand_vertices[v], s.hand_vertices[v], 2e-6);
     for (size_t g = 0; g < h.T_wrist_grasp.size(); ++g) {
       EXPECT_NE(h.grasp_regions[g][0], h.grasp_regions[g][1]);
       for (const auto& p : jaw_points(h, g)) EXPECT_LT(std::abs(prim.sdf(p)), 1.5e-3);

@@ -36,7 +36,8 @@ inline void write_png16(const std::string& path, int w, int h, const std::vector
     z.push_back(static_cast<uint8_t>(n >> 8));
     z.push_back(static_cast<uint8_t>(~n & 0xff));
     z.push_back(static_cast<uint8_t>((~n >> 8) & 0xff));
-    z.insert(z.end(), raw.begin() + static_cast<long>(off), raw.begin() + static_cast<long>(off + n));
+    z.insert(z.end(), raw.begin() + static_cast<long>(off),
+             raw.begin() + static_cast<long>(off + n));
     off += n;
     if (last) break;
   }
