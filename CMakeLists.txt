@@ -35,6 +35,7 @@ find_package(embree 3 REQUIRED)
 find_package(fcl REQUIRED)
 find_package(tinyobjloader REQUIRED)
 find_package(HDF5 REQUIRED COMPONENTS CXX)
+find_package(ZLIB REQUIRED)
 
 # Warnings for our targets only (third-party headers come in as system includes).
 add_library(hgf_warnings INTERFACE)

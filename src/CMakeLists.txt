@@ -5,6 +5,7 @@ add_library(hgf
   core/fs.cpp
   core/npy.cpp
   core/progress.cpp
+  core/safetensors.cpp
   geometry/rotation.cpp
   geometry/so3.cpp
   geometry/se3.cpp
@@ -29,10 +30,14 @@ add_library(hgf
   data/synth.cpp
   data/preview.cpp
   data/hograspnet_label.cpp
+  model/networks.cpp
+  generative/paths.cpp
+  model/grasp_model.cpp
+  train/trainer.cpp
 )
 target_include_directories(hgf PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(hgf PUBLIC ${TORCH_LIBRARIES} Eigen3::Eigen
-                          PRIVATE hgf_warnings libzip::zip stb embree fcl tinyobjloader::tinyobjloader nlohmann_json::nlohmann_json
+                          PRIVATE hgf_warnings libzip::zip stb embree fcl tinyobjloader::tinyobjloader nlohmann_json::nlohmann_json ZLIB::ZLIB
                           ${HDF5_CXX_LIBRARIES} ${HDF5_LIBRARIES} ${CMAKE_DL_LIBS})
 target_include_directories(hgf SYSTEM PRIVATE ${HDF5_INCLUDE_DIRS})
 target_compile_definitions(hgf PUBLIC HGF_VERSION="${PROJECT_VERSION}")
@@ -40,6 +45,6 @@ target_compile_definitions(hgf PUBLIC HGF_VERSION="${PROJECT_VERSION}")
 # so <torch/torch.h> is parsed once per build instead of once per translation unit.
 target_precompile_headers(hgf PRIVATE core/pch.hpp)
 
-add_executable(hograspflow cli/main.cpp cli/cmd_data.cpp)
+add_executable(hograspflow cli/main.cpp cli/cmd_data.cpp cli/cmd_model.cpp)
 target_link_libraries(hograspflow PRIVATE hgf hgf_warnings CLI11::CLI11 nlohmann_json::nlohmann_json)
 target_precompile_headers(hograspflow REUSE_FROM hgf)

@@ -16,6 +16,7 @@ add_executable(hgf_tests
   data/test_hograspnet.cpp
   data/test_dataset.cpp
   data/test_synth.cpp
+  model/test_model.cpp
 )
 target_include_directories(hgf_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(hgf_tests PRIVATE hgf hgf_warnings GTest::gtest libzip::zip)
@@ -85,3 +86,18 @@ hgf_expect_error(cli.synth_unwritable "cannot create the output folder"
                  $<TARGET_FILE:hograspflow> synth --out /proc/hgf_no/x --samples 1)
 hgf_expect_error(cli.label_hograspnet_missing "HOGraspNet data folder does not exist"
                  $<TARGET_FILE:hograspflow> label-hograspnet --root nope --mano procedural)
+
+# Training: a tiny end-to-end run on the CLI's synthetic data, resumed once.
+file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/tiny_train.json
+     "{\"model\": {\"dim\": 32, \"backbone\": {\"image_size\": 32, \"channels\": [8, 16]}, \"dit\": {\"dim\": 32, \"depth\": 1}}, \"batch\": 4, \"grasps_per_item\": 2, \"val_every\": 5, \"ckpt_every\": 5}")
+add_test(NAME cli.train_tiny COMMAND hograspflow train --config ${CMAKE_CURRENT_BINARY_DIR}/tiny_train.json
+                                      --data ${CMAKE_CURRENT_BINARY_DIR}/cli_synth --out ${CMAKE_CURRENT_BINARY_DIR}/cli_run --steps 8)
+set_tests_properties(cli.train_tiny PROPERTIES PASS_REGULAR_EXPRESSION "trained 8 steps; model in"
+                                               FIXTURES_REQUIRED synth_data)
+hgf_expect_error(cli.train_bad_config "tiny_bad.json: unknown field 'stepz'"
+                 $<TARGET_FILE:hograspflow> train --config ${CMAKE_CURRENT_BINARY_DIR}/tiny_bad.json --data x)
+file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/tiny_bad.json "{\"stepz\": 3}")
+hgf_expect_error(cli.train_missing_data "nope: dataset folder does not exist"
+                 $<TARGET_FILE:hograspflow> train --data nope --steps 1)
+add_test(NAME configs.small_parses COMMAND hograspflow train --config ${CMAKE_SOURCE_DIR}/configs/small.json --data nope)
+set_tests_properties(configs.small_parses PROPERTIES WILL_FAIL FALSE PASS_REGULAR_EXPRESSION "nope: dataset folder does not exist")

@@ -15,6 +15,7 @@ struct Commands {
   void add(CLI::App* sub, std::function<int()> run) { list.emplace_back(sub, std::move(run)); }
 };
 
-void add_data_commands(CLI::App& app, Commands& cmds);  // synth, show, label-hograspnet
+void add_data_commands(CLI::App& app, Commands& cmds);   // synth, show, label-hograspnet
+void add_model_commands(CLI::App& app, Commands& cmds);  // train
 
 }  // namespace hgf::cli

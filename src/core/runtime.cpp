@@ -56,7 +56,7 @@ RuntimeInfo init_runtime() {
   // every forward pass of a batched model page-faults its tens of MB of temporaries anew
   // (measured: 256-hand LBS 49 ms -> 7 ms once the threshold is raised). Keep such blocks in
   // the heap and do not return freed memory to the kernel on every free.
-  mallopt(M_MMAP_THRESHOLD, 256 << 20);
+  if (!std::getenv("HGF_DEFAULT_MALLOC")) mallopt(M_MMAP_THRESHOLD, 256 << 20);
   mallopt(M_TRIM_THRESHOLD, 512 << 20);
   RuntimeInfo info;
   info.threads = threads_from_env(info.threads_src);

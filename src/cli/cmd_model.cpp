@@ -1,0 +1,48 @@
+// Model sub-commands: `train` (perception + denoiser, flow or diffusion).
+#include <iostream>
+
+#include "cli/commands.hpp"
+#include "core/error.hpp"
+#include "train/trainer.hpp"
+
+namespace hgf::cli {
+
+void add_model_commands(CLI::App& app, Commands& cmds) {
+  auto* sub = app.add_subcommand(
+      "train", "train perception + denoiser on a dataset folder; exports RUN/model/");
+  struct Args {
+    std::string config, data, out = "build/run";
+    int64_t steps = 0;
+    std::string method, variant;
+  };
+  auto a = std::make_shared<Args>();
+  sub->add_option("--config", a->config,
+                  "training config JSON (docs/training.md); defaults otherwise");
+  sub->add_option("--data", a->data, "dataset folder (synth or label-hograspnet output)")
+      ->required();
+  sub->add_option("--out", a->out, "run folder: checkpoints, logs, summary, exported model/");
+  sub->add_option("--steps", a->steps, "override the number of steps")
+      ->check(CLI::Range(int64_t{1}, int64_t{100000000}));
+  sub->add_option("--method", a->method, "override: flow (HOGraspFlow) or diffusion (HOGraspDiff)")
+      ->check(CLI::IsMember({"flow", "diffusion"}));
+  sub->add_option("--variant", a->variant,
+                  "override: hand-only, image, image+codebook, contact-oracle")
+      ->check(CLI::IsMember({"hand-only", "image", "image+codebook", "contact-oracle"}));
+  cmds.add(sub, [a] {
+    train::TrainConfig cfg =
+        a->config.empty() ? train::TrainConfig{} : train::TrainConfig::load(a->config);
+    if (a->steps > 0) cfg.steps = a->steps;
+    if (!a->method.empty()) cfg.model.method = model::parse_method(a->method);
+    if (!a->variant.empty()) {
+      cfg.model.perception.variant = model::parse_variant(a->variant);
+      cfg.model = model::ModelConfig::from_json(cfg.model.to_json(),
+                                                "--variant");  // re-derive dependent fields
+    }
+    train::train(cfg, a->data, a->out);
+    std::cout << "trained " << cfg.steps << " steps; model in " << a->out << "/model (see "
+              << a->out << "/summary.md)\n";
+    return 0;
+  });
+}
+
+}  // namespace hgf::cli

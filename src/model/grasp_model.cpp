@@ -1,0 +1,254 @@
+#include "model/grasp_model.hpp"
+
+#include <zlib.h>
+
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <set>
+
+#include "core/error.hpp"
+#include "core/fs.hpp"
+
+namespace hgf::model {
+
+Method parse_method(const std::string& s) {
+  if (s == "flow") return Method::Flow;
+  if (s == "diffusion") return Method::Diffusion;
+  throw Error("method '" + s + "': expected flow (HOGraspFlow) or diffusion (HOGraspDiff)");
+}
+std::string method_name(Method m) {
+  return m == Method::Flow ? "flow" : "diffusion";
+}
+
+nlohmann::json ModelConfig::to_json() const {
+  const auto& p = perception;
+  return {
+      {"method", method_name(method)},
+      {"variant", variant_name(p.variant)},
+      {"dim", p.dim},
+      {"fusion_heads", p.heads},
+      {"backbone",
+       {{"kind", p.backbone.kind},
+        {"image_size", p.backbone.image_size},
+        {"channels", p.backbone.channels}}},
+      {"dit",
+       {{"dim", dit.dim},
+        {"depth", dit.depth},
+        {"heads", dit.heads},
+        {"mlp_ratio", dit.mlp_ratio}}},
+      {"prior", {{"sigma_p", prior.sigma_p}, {"rot_eps", prior.rot_eps}}},
+      {"score", {{"alpha_p", score.alpha_p}, {"alpha_q", score.alpha_q}, {"t_min", score.t_min}}}};
+}
+
+namespace {
+// Reads j[key] into v if present, checking its type; records the key as known.
+template <class T>
+void get(const nlohmann::json& j, const std::string& key, T& v, const std::string& where,
+         std::set<std::string>& known) {
+  known.insert(key);
+  if (!j.contains(key)) return;
+  try {
+    v = j.at(key).get<T>();
+  } catch (const nlohmann::json::exception&) {
+    throw Error(where + ": field '" + key + "' has the wrong type");
+  }
+}
+void no_unknown(const nlohmann::json& j, const std::set<std::string>& known,
+                const std::string& where, const std::string& prefix) {
+  for (const auto& [k, v] : j.items())
+    if (!known.count(k)) throw Error(where + ": unknown field '" + prefix + k + "'");
+}
+}  // namespace
+
+ModelConfig ModelConfig::from_json(const nlohmann::json& j, const std::string& where) {
+  check(j.is_object(), where, "model config must be a JSON object");
+  ModelConfig c;
+  std::set<std::string> known;
+  std::string method = "flow", variant = "image+codebook";
+  get(j, "method", method, where, known);
+  get(j, "variant", variant, where, known);
+  c.method = parse_method(method);
+  c.perception.variant = parse_variant(variant);
+  get(j, "dim", c.perception.dim, where, known);
+  get(j, "fusion_heads", c.perception.heads, where, known);
+  auto sub = [&](const std::string& key, auto&& fn) {
+    known.insert(key);
+    if (!j.contains(key)) return;
+    check(j[key].is_object(), where, "field '" + key + "' must be an object");
+    std::set<std::string> k2;
+    fn(j[key], k2);
+    no_unknown(j[key], k2, where, key + ".");
+  };
+  sub("backbone", [&](const nlohmann::json& b, std::set<std::string>& k) {
+    get(b, "kind", c.perception.backbone.kind, where, k);
+    get(b, "image_size", c.perception.backbone.image_size, where, k);
+    get(b, "channels", c.perception.backbone.channels, where, k);
+  });
+  sub("dit", [&](const nlohmann::json& b, std::set<std::string>& k) {
+    std::string preset;
+    get(b, "preset", preset, where, k);
+    if (preset == "base")
+      c.dit = DiTOptions::base();
+    else
+      check(preset.empty() || preset == "small", where, "field 'dit.preset' must be small or base");
+    get(b, "dim", c.dit.dim, where, k);
+    get(b, "depth", c.dit.depth, where, k);
+    get(b, "heads", c.dit.heads, where, k);
+    get(b, "mlp_ratio", c.dit.mlp_ratio, where, k);
+  });
+  sub("prior", [&](const nlohmann::json& b, std::set<std::string>& k) {
+    get(b, "sigma_p", c.prior.sigma_p, where, k);
+    get(b, "rot_eps", c.prior.rot_eps, where, k);
+  });
+  sub("score", [&](const nlohmann::json& b, std::set<std::string>& k) {
+    get(b, "alpha_p", c.score.alpha_p, where, k);
+    get(b, "alpha_q", c.score.alpha_q, where, k);
+    get(b, "t_min", c.score.t_min, where, k);
+  });
+  no_unknown(j, known, where, "");
+  check(c.perception.dim > 0 && c.perception.dim % c.perception.heads == 0, where,
+        "field 'dim' must be a positive multiple of 'fusion_heads'");
+  check(c.dit.dim > 0 && c.dit.heads > 0 && c.dit.dim % c.dit.heads == 0 && c.dit.depth >= 1, where,
+        "field 'dit': dim must be a positive multiple of heads and depth >= 1");
+  check(c.perception.backbone.image_size >= 16 && c.perception.backbone.image_size <= 1024, where,
+        "field 'backbone.image_size' must be in 16..1024");
+  check(c.prior.sigma_p > 0 && c.prior.rot_eps >= 0, where,
+        "field 'prior': sigma_p > 0, rot_eps >= 0");
+  check(c.score.alpha_p > 0 && c.score.alpha_q > 0 && c.score.t_min > 0 && c.score.t_min < 1, where,
+        "field 'score': alpha_p, alpha_q > 0 and 0 < t_min < 1");
+  c.dit.cond_dim = c.perception.dim;
+  c.dit.use_gamma = c.perception.variant == Variant::ImageCodebook ||
+                    c.perception.variant == Variant::ContactOracle;
+  return c;
+}
+
+GraspModelImpl::GraspModelImpl(const ModelConfig& cfg) : cfg_(cfg) {
+  cfg_.dit.cond_dim = cfg.perception.dim;
+  cfg_.dit.use_gamma = cfg.perception.variant == Variant::ImageCodebook ||
+                       cfg.perception.variant == Variant::ContactOracle;
+  perception = register_module("perception", Perception(cfg_.perception));
+  dit = register_module("dit", DiT(cfg_.dit));
+  p_mean = register_buffer("norm_p_mean", torch::zeros({3}));
+  p_std = register_buffer("norm_p_std", torch::ones({1}));
+}
+
+safetensors::Tensor to_safetensor(const torch::Tensor& t0) {
+  const auto t = t0.detach().cpu().contiguous();
+  safetensors::Tensor s;
+  if (t.scalar_type() == at::kFloat)
+    s.dtype = safetensors::DType::F32;
+  else if (t.scalar_type() == at::kDouble)
+    s.dtype = safetensors::DType::F64;
+  else if (t.scalar_type() == at::kLong)
+    s.dtype = safetensors::DType::I64;
+  else
+    throw Error("to_safetensor: unsupported dtype " + std::string(c10::toString(t.scalar_type())));
+  s.shape.assign(t.sizes().begin(), t.sizes().end());
+  s.bytes.assign(static_cast<const char*>(t.data_ptr()),
+                 static_cast<size_t>(t.numel()) * t.element_size());
+  return s;
+}
+
+torch::Tensor from_safetensor(const safetensors::Tensor& s, const std::string& where) {
+  at::ScalarType st;
+  switch (s.dtype) {
+    case safetensors::DType::F32:
+      st = at::kFloat;
+      break;
+    case safetensors::DType::F64:
+      st = at::kDouble;
+      break;
+    case safetensors::DType::I64:
+      st = at::kLong;
+      break;
+    case safetensors::DType::F16:
+      st = at::kHalf;
+      break;
+    case safetensors::DType::BF16:
+      st = at::kBFloat16;
+      break;
+    default:
+      throw Error(where + ": dtype " + safetensors::dtype_name(s.dtype) + " is not used by models");
+  }
+  auto t = torch::empty(s.shape, torch::TensorOptions().dtype(st));
+  std::memcpy(t.data_ptr(), s.bytes.data(), s.bytes.size());
+  return t;
+}
+
+safetensors::File state_dict(const torch::nn::Module& m) {
+  safetensors::File f;
+  for (const auto& p : m.named_parameters(true)) f.tensors[p.key()] = to_safetensor(p.value());
+  for (const auto& b : m.named_buffers(true)) f.tensors[b.key()] = to_safetensor(b.value());
+  return f;
+}
+
+void load_state_dict(torch::nn::Module& m, const safetensors::File& f, const std::string& where) {
+  torch::NoGradGuard g;
+  std::set<std::string> used;
+  auto load = [&](const std::string& name, torch::Tensor& dst) {
+    auto it = f.tensors.find(name);
+    check(it != f.tensors.end(), where,
+          "tensor '" + name + "' is missing (a different model config?)");
+    const auto src = from_safetensor(it->second, where + ": tensor '" + name + "'");
+    check(
+        src.sizes() == dst.sizes(), where + ": tensor '" + name + "'",
+        "shape " + c10::str(src.sizes()) + " does not match the model's " + c10::str(dst.sizes()));
+    check(torch::isfinite(src.to(at::kDouble)).all().item<bool>(),
+          where + ": tensor '" + name + "'", "holds NaN or Inf values (corrupt weights)");
+    dst.copy_(src);
+    used.insert(name);
+  };
+  for (auto& p : m.named_parameters(true)) load(p.key(), p.value());
+  for (auto& b : m.named_buffers(true)) load(b.key(), b.value());
+  for (const auto& [name, t] : f.tensors)
+    check(used.count(name) != 0, where,
+          "tensor '" + name + "' is not part of this model (a different config?)");
+}
+
+uint32_t tensors_crc32(const safetensors::File& f) {
+  uLong c = ::crc32(0L, Z_NULL, 0);
+  for (const auto& [name, t] : f.tensors) {
+    c = ::crc32(c, reinterpret_cast<const Bytef*>(name.data()), static_cast<uInt>(name.size()));
+    c = ::crc32(c, reinterpret_cast<const Bytef*>(t.bytes.data()),
+                static_cast<uInt>(t.bytes.size()));
+  }
+  return static_cast<uint32_t>(c);
+}
+
+void save_model(const GraspModel& m, const std::string& dir) {
+  std::error_code ec;
+  std::filesystem::create_directories(dir, ec);
+  check(!ec, dir, "cannot create the model folder: " + ec.message());
+  auto f = state_dict(*m);
+  f.metadata["format"] = "hograspflow-model";
+  f.metadata["config"] = m->config().to_json().dump();
+  f.metadata["crc32"] = std::to_string(tensors_crc32(f));
+  safetensors::write_safetensors(dir + "/model.safetensors", f);
+  fs::write_file_atomic(dir + "/config.json", m->config().to_json().dump(2) + "\n");
+}
+
+GraspModel load_model(const std::string& dir) {
+  const std::string cfg_path = dir + "/config.json", w_path = dir + "/model.safetensors";
+  std::ifstream in(cfg_path);
+  check(in.good(), cfg_path,
+        "cannot open the model config (expected a folder with config.json + model.safetensors)");
+  nlohmann::json j;
+  try {
+    j = nlohmann::json::parse(in);
+  } catch (const nlohmann::json::exception& e) {
+    throw Error(cfg_path + ": not valid JSON: " + e.what());
+  }
+  GraspModel m(ModelConfig::from_json(j, cfg_path));
+  const auto f = safetensors::read_safetensors(w_path);
+  const auto it = f.metadata.find("crc32");
+  check(it != f.metadata.end(), w_path,
+        "metadata 'crc32' is missing (not written by hograspflow?)");
+  check(it->second == std::to_string(tensors_crc32(f)), w_path,
+        "tensor data fails its CRC-32 check (corrupt or modified file)");
+  load_state_dict(*m, f, w_path);
+  m->eval();
+  return m;
+}
+
+}  // namespace hgf::model

@@ -1,0 +1,68 @@
+// The whole trained artifact: configuration, perception, denoiser and the translation
+// normalisation, saved as `config.json` + `model.safetensors` in one folder (the only thing
+// inference loads). Parameter names in the safetensors file are the module paths
+// ("perception.enc.0.weight", "dit.blocks.0.ada.1.weight", ...) plus "norm.p_mean", "norm.p_std".
+#pragma once
+
+#include <torch/torch.h>
+#include <nlohmann/json.hpp>
+
+#include <string>
+
+#include "core/safetensors.hpp"
+#include "generative/paths.hpp"
+#include "model/networks.hpp"
+
+namespace hgf::model {
+
+enum class Method { Flow, Diffusion };      // HOGraspFlow | HOGraspDiff
+Method parse_method(const std::string& s);  // "flow" | "diffusion"
+std::string method_name(Method m);
+
+struct ModelConfig {
+  Method method = Method::Flow;
+  PerceptionOptions perception;
+  DiTOptions dit;
+  generative::PriorOptions prior;
+  generative::ScoreOptions score;
+  nlohmann::json to_json() const;
+  // Every key optional with the defaults above; unknown keys and wrong types are errors naming
+  // the key (`where` is the file).
+  static ModelConfig from_json(const nlohmann::json& j, const std::string& where);
+};
+
+struct Condition {
+  torch::Tensor y, gamma;  // [B, D] each (gamma undefined without codebook)
+};
+
+class GraspModelImpl : public torch::nn::Module {
+ public:
+  explicit GraspModelImpl(const ModelConfig& cfg);
+  const ModelConfig& config() const { return cfg_; }
+  Perception perception{nullptr};
+  DiT dit{nullptr};
+  // Translation normalisation p_n = (p - p_mean) / p_std (wrist frame, metres).
+  torch::Tensor p_mean, p_std;  // buffers [3], [1]
+  torch::Tensor normalize(const torch::Tensor& p) const { return (p - p_mean) / p_std; }
+  torch::Tensor denormalize(const torch::Tensor& p) const { return p * p_std + p_mean; }
+
+ private:
+  ModelConfig cfg_;
+};
+TORCH_MODULE(GraspModel);
+
+// Named tensors <-> safetensors (float32/float64/int64 tensors; contiguous little-endian copies).
+safetensors::Tensor to_safetensor(const torch::Tensor& t);
+torch::Tensor from_safetensor(const safetensors::Tensor& t, const std::string& where);
+safetensors::File state_dict(const torch::nn::Module& m);
+// Copies every parameter and buffer of `m` from `f`; a missing, extra or mis-shaped tensor is an
+// error naming it.
+void load_state_dict(torch::nn::Module& m, const safetensors::File& f, const std::string& where);
+
+// CRC-32 over tensor names and bytes (in name order); stored as metadata "crc32" so a flipped bit
+// anywhere in the weights is caught on load.
+uint32_t tensors_crc32(const safetensors::File& f);
+void save_model(const GraspModel& m, const std::string& dir);  // config.json + model.safetensors
+GraspModel load_model(const std::string& dir);
+
+}  // namespace hgf::model

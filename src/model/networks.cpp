@@ -1,0 +1,249 @@
+#include "model/networks.hpp"
+
+#include <cmath>
+
+#include "core/error.hpp"
+
+namespace hgf::model {
+
+namespace nn = torch::nn;
+
+Variant parse_variant(const std::string& s) {
+  if (s == "hand-only") return Variant::HandOnly;
+  if (s == "image") return Variant::Image;
+  if (s == "image+codebook") return Variant::ImageCodebook;
+  if (s == "contact-oracle") return Variant::ContactOracle;
+  throw Error("variant '" + s + "': expected hand-only, image, image+codebook or contact-oracle");
+}
+
+std::string variant_name(Variant v) {
+  switch (v) {
+    case Variant::HandOnly:
+      return "hand-only";
+    case Variant::Image:
+      return "image";
+    case Variant::ImageCodebook:
+      return "image+codebook";
+    case Variant::ContactOracle:
+      return "contact-oracle";
+  }
+  return "?";
+}
+
+SmallCnnImpl::SmallCnnImpl(const BackboneOptions& o) {
+  check(o.kind == "small-cnn", "backbone", "kind '" + o.kind + "' is not available (small-cnn)");
+  check(!o.channels.empty(), "backbone", "channels must not be empty");
+  net_ = nn::Sequential();
+  int64_t in = 3;
+  for (int64_t c : o.channels) {
+    // No normalisation layers: a small stack of conv + ReLU trains fine at this depth.
+    net_->push_back(nn::Conv2d(nn::Conv2dOptions(in, c, 3).stride(2).padding(1)));
+    net_->push_back(nn::ReLU());
+    net_->push_back(nn::Conv2d(nn::Conv2dOptions(c, c, 3).padding(1)));
+    net_->push_back(nn::ReLU());
+    in = c;
+  }
+  dim_ = in;
+  register_module("net", net_);
+}
+
+torch::Tensor SmallCnnImpl::forward(const torch::Tensor& image) {
+  const auto f = net_->forward(image);               // [B, C, h, w]
+  return f.flatten(2).transpose(1, 2).contiguous();  // [B, h*w, C]
+}
+
+torch::Tensor GeluImpl::forward(const torch::Tensor& x) {
+  return 0.5 * x * (1 + torch::erf(x * M_SQRT1_2));
+}
+torch::Tensor SiluImpl::forward(const torch::Tensor& x) {
+  return x * torch::sigmoid(x);
+}
+
+SelfAttentionImpl::SelfAttentionImpl(int64_t dim, int64_t heads) : heads_(heads) {
+  check(heads > 0 && dim % heads == 0, "SelfAttention", "dim must be a multiple of heads");
+  qkv_ = register_module("qkv", nn::Linear(dim, 3 * dim));
+  proj_ = register_module("proj", nn::Linear(dim, dim));
+}
+
+torch::Tensor SelfAttentionImpl::forward(const torch::Tensor& x) {
+  const int64_t B = x.size(0), T = x.size(1), d = x.size(2), hd = d / heads_;
+  const auto qkv =
+      qkv_->forward(x).reshape({B, T, 3, heads_, hd}).permute({2, 0, 3, 1, 4});  // [3, B, H, T, hd]
+  const auto q = qkv[0], k = qkv[1], v = qkv[2];
+  const auto a =
+      torch::softmax(q.matmul(k.transpose(-2, -1)) / std::sqrt(static_cast<double>(hd)), -1);
+  return proj_->forward(a.matmul(v).transpose(1, 2).reshape({B, T, d}));
+}
+
+PerceptionImpl::PerceptionImpl(const PerceptionOptions& o) : opts_(o) {
+  const int64_t D = o.dim;
+  const int64_t in = 55 + (o.variant == Variant::ContactOracle ? o.num_vertices : 0);
+  enc_ =
+      register_module("enc", nn::Sequential(nn::Linear(in, 2 * D), Gelu(), nn::Linear(2 * D, D)));
+  if (o.variant != Variant::HandOnly) {
+    backbone_ = register_module("backbone", SmallCnn(o.backbone));
+    adapter_ = register_module("adapter", nn::Linear(backbone_->token_dim(), D));
+    attn_ = register_module("attn", SelfAttention(D, o.heads));
+    norm1_ = register_module("norm1", nn::LayerNorm(nn::LayerNormOptions({D})));
+    norm2_ = register_module("norm2", nn::LayerNorm(nn::LayerNormOptions({D})));
+    ffn_ =
+        register_module("ffn", nn::Sequential(nn::Linear(D, 2 * D), Gelu(), nn::Linear(2 * D, D)));
+    type_hand_ = register_parameter("type_hand", torch::zeros({1, 1, D}));
+    type_image_ = register_parameter("type_image", torch::zeros({1, 1, D}));
+  }
+  dec_ = register_module(
+      "dec", nn::Sequential(nn::Linear(D, 2 * D), Gelu(), nn::Linear(2 * D, o.num_vertices)));
+  cls_ = register_module("cls", nn::Linear(D, o.num_classes));
+  if (o.variant == Variant::ImageCodebook || o.variant == Variant::ContactOracle)
+    codebook_ = register_parameter("codebook", torch::randn({o.num_classes, D}) * 0.02);
+}
+
+PerceptionOutput PerceptionImpl::forward(const torch::Tensor& hand, const torch::Tensor& image,
+                                         const torch::Tensor& contact) {
+  check(hand.dim() == 2 && hand.size(1) == 55, "Perception",
+        "hand must be [B, 55] = [theta, beta]");
+  const int64_t B = hand.size(0);
+  torch::Tensor in = hand;
+  if (opts_.variant == Variant::ContactOracle) {
+    check(contact.defined() && contact.dim() == 2 && contact.size(0) == B &&
+              contact.size(1) == opts_.num_vertices,
+          "Perception", "the contact-oracle variant needs contact [B, 778]");
+    in = torch::cat({hand, contact}, 1);
+  }
+  const auto h = enc_->forward(in);  // [B, D]
+  PerceptionOutput out;
+  if (opts_.variant == Variant::HandOnly) {
+    out.y = h;
+  } else {
+    check(image.defined() && image.dim() == 4 && image.size(0) == B && image.size(1) == 3,
+          "Perception", "image must be [B, 3, H, W]");
+    auto img = image;
+    const int64_t S = opts_.backbone.image_size;
+    if (img.size(2) != S || img.size(3) != S)
+      img = torch::nn::functional::interpolate(img, torch::nn::functional::InterpolateFuncOptions()
+                                                        .size(std::vector<int64_t>{S, S})
+                                                        .mode(torch::kBilinear)
+                                                        .align_corners(false));
+    const auto tokens = backbone_->forward(img);  // [B, P, C]
+    const int64_t P = tokens.size(1);
+    const auto Z =
+        torch::relu(adapter_->forward(tokens.reshape({B * P, tokens.size(2)}))).reshape({B, P, -1});
+    // Eq. (1): self-attention over [h, ReLU(f*(Z))], read out at the hand token.
+    auto x = torch::cat({(h.unsqueeze(1) + type_hand_), Z + type_image_}, 1);  // [B, 1+P, D]
+    x = x + attn_->forward(norm1_->forward(x));
+    x = x + ffn_->forward(norm2_->forward(x));
+    out.y = x.select(1, 0);
+  }
+  out.contact_logits = dec_->forward(out.y);
+  out.class_logits = cls_->forward(out.y);
+  if (codebook_.defined()) out.gamma = torch::softmax(out.class_logits, 1).matmul(codebook_);
+  return out;
+}
+
+DiTOptions DiTOptions::small() {
+  return {};
+}
+DiTOptions DiTOptions::base() {
+  DiTOptions o;
+  o.dim = 384;
+  o.depth = 8;
+  o.heads = 6;
+  return o;
+}
+
+torch::Tensor timestep_embedding(const torch::Tensor& t, int64_t dim) {
+  const int64_t half = dim / 2;
+  const auto freqs = torch::exp(-std::log(1000.0) * torch::arange(half, t.options()) / half);
+  const auto a = (1000.0 * t).unsqueeze(1) * freqs.unsqueeze(0);
+  auto e = torch::cat({torch::cos(a), torch::sin(a)}, 1);
+  if (dim % 2) e = torch::cat({e, torch::zeros({t.size(0), 1}, t.options())}, 1);
+  return e;
+}
+
+namespace {
+nn::Linear zero_linear(int64_t in, int64_t out) {
+  nn::Linear l(in, out);
+  torch::NoGradGuard g;
+  l->weight.zero_();
+  l->bias.zero_();
+  return l;
+}
+// adaLN modulation: x * (1 + scale) + shift, broadcast over tokens.
+torch::Tensor modulate(const torch::Tensor& x, const torch::Tensor& shift,
+                       const torch::Tensor& scale) {
+  return x * (1 + scale.unsqueeze(1)) + shift.unsqueeze(1);
+}
+}  // namespace
+
+DiTBlockImpl::DiTBlockImpl(int64_t dim, int64_t heads, int64_t mlp_ratio) {
+  n1_ = register_module(
+      "n1", nn::LayerNorm(nn::LayerNormOptions({dim}).elementwise_affine(false).eps(1e-6)));
+  n2_ = register_module(
+      "n2", nn::LayerNorm(nn::LayerNormOptions({dim}).elementwise_affine(false).eps(1e-6)));
+  attn_ = register_module("attn", SelfAttention(dim, heads));
+  mlp_ = register_module("mlp", nn::Sequential(nn::Linear(dim, mlp_ratio * dim), Gelu(),
+                                               nn::Linear(mlp_ratio * dim, dim)));
+  // adaLN-Zero: the modulation regresses (shift, scale, gate) x 2 and starts at zero, so every
+  // block starts as the identity.
+  ada_ = register_module("ada", nn::Sequential(Silu(), zero_linear(dim, 6 * dim)));
+}
+
+torch::Tensor DiTBlockImpl::forward(const torch::Tensor& x, const torch::Tensor& c) {
+  const auto m = ada_->forward(c).chunk(6, 1);
+  auto out = x + m[2].unsqueeze(1) * attn_->forward(modulate(n1_->forward(x), m[0], m[1]));
+  return out + m[5].unsqueeze(1) * mlp_->forward(modulate(n2_->forward(out), m[3], m[4]));
+}
+
+DiTImpl::DiTImpl(const DiTOptions& o) : opts_(o) {
+  const int64_t d = o.dim;
+  in_p_ = register_module("in_p", nn::Linear(3, d));
+  in_r_ = register_module("in_r", nn::Linear(9, d));
+  type_emb_ = register_parameter("type_emb", torch::randn({1, 2, d}) * 0.02);
+  time_mlp_ =
+      register_module("time_mlp", nn::Sequential(nn::Linear(d, d), Silu(), nn::Linear(d, d)));
+  proj_y_ = register_module("proj_y", nn::Linear(o.cond_dim, d));
+  null_y_ = register_parameter("null_y", torch::zeros({1, o.cond_dim}));
+  if (o.use_gamma) {
+    proj_g_ = register_module("proj_g", nn::Linear(o.cond_dim, d));
+    null_g_ = register_parameter("null_g", torch::zeros({1, o.cond_dim}));
+  }
+  blocks_ = register_module("blocks", nn::ModuleList());
+  for (int64_t i = 0; i < o.depth; ++i) blocks_->push_back(DiTBlock(d, o.heads, o.mlp_ratio));
+  final_norm_ = register_module(
+      "final_norm", nn::LayerNorm(nn::LayerNormOptions({d}).elementwise_affine(false).eps(1e-6)));
+  final_ada_ = register_module("final_ada", nn::Sequential(Silu(), zero_linear(d, 2 * d)));
+  out_ = register_module("out", zero_linear(d, 3));
+}
+
+DiTOutput DiTImpl::forward(const torch::Tensor& p, const torch::Tensor& R, const torch::Tensor& t,
+                           const torch::Tensor& y, const torch::Tensor& gamma,
+                           const torch::Tensor& drop) {
+  const int64_t B = p.size(0);
+  check(p.dim() == 2 && p.size(1) == 3, "DiT", "p must be [B, 3]");
+  check(R.dim() == 3 && R.size(0) == B && R.size(1) == 3 && R.size(2) == 3, "DiT",
+        "R must be [B, 3, 3]");
+  check(t.dim() == 1 && t.size(0) == B, "DiT", "t must be [B]");
+  check(y.dim() == 2 && y.size(0) == B && y.size(1) == opts_.cond_dim, "DiT",
+        "y must be [B, cond_dim]");
+  auto yy = y;
+  auto gg = gamma;
+  if (drop.defined()) {
+    const auto m = drop.to(y.dtype()).unsqueeze(1);
+    yy = y * (1 - m) + null_y_ * m;
+    if (opts_.use_gamma) gg = gamma * (1 - m) + null_g_ * m;
+  }
+  auto c = time_mlp_->forward(timestep_embedding(t, opts_.dim)) + proj_y_->forward(yy);
+  if (opts_.use_gamma) {
+    check(gg.defined() && gg.sizes() == y.sizes(), "DiT",
+          "gamma must be [B, cond_dim] for this config");
+    c = c + proj_g_->forward(gg);
+  }
+  auto x = torch::stack({in_p_->forward(p), in_r_->forward(R.reshape({B, 9}))}, 1) +
+           type_emb_;  // [B, 2, d]
+  for (const auto& blk : *blocks_) x = blk->as<DiTBlock>()->forward(x, c);
+  const auto m = final_ada_->forward(c).chunk(2, 1);
+  const auto o = out_->forward(modulate(final_norm_->forward(x), m[0], m[1]));  // [B, 2, 3]
+  return {o.select(1, 0), o.select(1, 1)};
+}
+
+}  // namespace hgf::model

@@ -1,0 +1,159 @@
+// model/: the paper's networks ("Hand-object Perception and Feature Extraction", "SE(3) Pose
+// Synthesis via Generative Denoising"), as LibTorch modules (FooImpl + TORCH_MODULE(Foo)):
+//   Perception: f_enc (MLP on [θ, β] (+ c for the contact oracle)), an image backbone returning
+//     patch tokens, the adapter f*, y = SelfAttn([h, ReLU(f*(Z))]) at the hand token (Eq. 1),
+//     the contact decoder f_dec, the taxonomy head f_gr and the codebook: γ̂ = softmax(f_gr(y)) CB.
+//   DiT: a Diffusion Transformer over two pose tokens (translation, rotation as 9D) with type
+//     embeddings and adaLN-Zero blocks conditioned on c = TimeEmbed(t) + Proj(y) + Proj(γ̂);
+//     it outputs the translation and rotation 3-vectors of a velocity (flow) or scaled score.
+// Shapes: B batch, D condition width, Nv = 778 vertices, K = 33 GRASP types.
+#pragma once
+
+#include <torch/torch.h>
+
+#include <string>
+
+namespace hgf::model {
+
+enum class Variant { HandOnly, Image, ImageCodebook, ContactOracle };
+Variant parse_variant(const std::string& s);  // hand-only | image | image+codebook | contact-oracle
+std::string variant_name(Variant v);
+
+struct BackboneOptions {
+  std::string kind = "small-cnn";  // small-cnn (trainable from scratch) | dinov2 (not yet here)
+  int64_t image_size = 112;        // crops are resized to this before the backbone
+  std::vector<int64_t> channels{32, 64, 96, 128};  // small-cnn: one stride-2 stage each
+};
+
+// A small trainable backbone: stride-2 3x3 conv stages (conv-GELU, twice per stage);
+// tokens are the last stage's cells. image [B, 3, H, W] normalised -> tokens [B, P, C_last].
+class SmallCnnImpl : public torch::nn::Module {
+ public:
+  explicit SmallCnnImpl(const BackboneOptions& o);
+  torch::Tensor forward(const torch::Tensor& image);
+  int64_t token_dim() const { return dim_; }
+
+ private:
+  torch::nn::Sequential net_{nullptr};
+  int64_t dim_ = 0;
+};
+TORCH_MODULE(SmallCnn);
+
+// GELU and SiLU written with elementary ops. LibTorch 1.13's fused GELU backward returns
+// garbage (1e20-1e35) when the incoming gradient is non-contiguous, e.g. behind a transpose
+// (found by tests/model Training.*; the fused SiLU kernel is avoided for the same reason).
+class GeluImpl : public torch::nn::Module {
+ public:
+  torch::Tensor forward(const torch::Tensor& x);
+};
+TORCH_MODULE(Gelu);
+class SiluImpl : public torch::nn::Module {
+ public:
+  torch::Tensor forward(const torch::Tensor& x);
+};
+TORCH_MODULE(Silu);
+
+// Multi-head self-attention over tokens x [B, T, d] -> [B, T, d] (batch first). Written out
+// rather than torch::nn::MultiheadAttention, whose 1.13 CPU backward returned 1e30-sized
+// gradients on transposed inputs here, and whose fast paths differ between LibTorch versions.
+class SelfAttentionImpl : public torch::nn::Module {
+ public:
+  SelfAttentionImpl(int64_t dim, int64_t heads);
+  torch::Tensor forward(const torch::Tensor& x);
+
+ private:
+  int64_t heads_;
+  torch::nn::Linear qkv_{nullptr}, proj_{nullptr};
+};
+TORCH_MODULE(SelfAttention);
+
+struct PerceptionOptions {
+  Variant variant = Variant::ImageCodebook;
+  int64_t dim = 128;  // D
+  int64_t heads = 4;  // fusion self-attention heads
+  int64_t num_vertices = 778;
+  int64_t num_classes = 33;
+  BackboneOptions backbone;
+};
+
+struct PerceptionOutput {
+  torch::Tensor y;               // [B, D] hand-object descriptor
+  torch::Tensor contact_logits;  // [B, Nv]
+  torch::Tensor class_logits;    // [B, K]
+  torch::Tensor gamma;           // [B, D] codebook mixture; undefined unless the variant has it
+};
+
+class PerceptionImpl : public torch::nn::Module {
+ public:
+  explicit PerceptionImpl(const PerceptionOptions& o);
+  // hand [B, 55] = [θ (45), β (10)]; image [B, 3, S, S] ImageNet-normalised (ignored by
+  // hand-only); contact [B, Nv] ground truth (contact-oracle only).
+  PerceptionOutput forward(const torch::Tensor& hand, const torch::Tensor& image,
+                           const torch::Tensor& contact = {});
+  const PerceptionOptions& options() const { return opts_; }
+
+ private:
+  PerceptionOptions opts_;
+  torch::nn::Sequential enc_{nullptr}, dec_{nullptr};
+  SmallCnn backbone_{nullptr};
+  torch::nn::Linear adapter_{nullptr}, cls_{nullptr};
+  SelfAttention attn_{nullptr};
+  torch::nn::LayerNorm norm1_{nullptr}, norm2_{nullptr};
+  torch::nn::Sequential ffn_{nullptr};
+  torch::Tensor codebook_, type_hand_, type_image_;
+};
+TORCH_MODULE(Perception);
+
+struct DiTOptions {
+  int64_t dim = 128;
+  int64_t depth = 4;
+  int64_t heads = 4;
+  int64_t mlp_ratio = 4;
+  int64_t cond_dim = 128;     // D of y and γ̂
+  bool use_gamma = true;      // condition on γ̂ (image+codebook, contact-oracle)
+  static DiTOptions small();  // CPU inference: dim 128, depth 4, heads 4
+  static DiTOptions base();   // GPU training: dim 384, depth 8, heads 6
+};
+
+struct DiTOutput {
+  torch::Tensor trans;  // [B, 3] translation component
+  torch::Tensor rot;    // [B, 3] rotation component (body frame)
+};
+
+class DiTBlockImpl : public torch::nn::Module {
+ public:
+  DiTBlockImpl(int64_t dim, int64_t heads, int64_t mlp_ratio);
+  torch::Tensor forward(const torch::Tensor& x, const torch::Tensor& c);  // x [B, T, d], c [B, d]
+
+ private:
+  torch::nn::LayerNorm n1_{nullptr}, n2_{nullptr};
+  SelfAttention attn_{nullptr};
+  torch::nn::Sequential mlp_{nullptr}, ada_{nullptr};
+};
+TORCH_MODULE(DiTBlock);
+
+class DiTImpl : public torch::nn::Module {
+ public:
+  explicit DiTImpl(const DiTOptions& o);
+  // p [B, 3] (normalised), R [B, 3, 3], t [B] in [0, 1], y [B, D], gamma [B, D] (or undefined),
+  // drop [B] bool: rows whose condition is replaced by the learned null condition (CFG).
+  DiTOutput forward(const torch::Tensor& p, const torch::Tensor& R, const torch::Tensor& t,
+                    const torch::Tensor& y, const torch::Tensor& gamma,
+                    const torch::Tensor& drop = {});
+  const DiTOptions& options() const { return opts_; }
+
+ private:
+  DiTOptions opts_;
+  torch::nn::Linear in_p_{nullptr}, in_r_{nullptr}, proj_y_{nullptr}, proj_g_{nullptr};
+  torch::nn::Sequential time_mlp_{nullptr}, final_ada_{nullptr};
+  torch::nn::ModuleList blocks_{nullptr};
+  torch::nn::LayerNorm final_norm_{nullptr};
+  torch::nn::Linear out_{nullptr};
+  torch::Tensor type_emb_, null_y_, null_g_;
+};
+TORCH_MODULE(DiT);
+
+// Sinusoidal embedding of t [B] -> [B, dim] (frequencies 1 .. 1000, t scaled by 1000).
+torch::Tensor timestep_embedding(const torch::Tensor& t, int64_t dim);
+
+}  // namespace hgf::model

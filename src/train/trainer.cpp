@@ -1,0 +1,529 @@
+#include "train/trainer.hpp"
+
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <condition_variable>
+#include <csignal>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <mutex>
+#include <set>
+#include <sstream>
+#include <thread>
+
+#include "core/error.hpp"
+#include "core/fs.hpp"
+#include "core/progress.hpp"
+#include "core/rng.hpp"
+#include "core/safetensors.hpp"
+
+namespace hgf::train {
+
+namespace sfs = std::filesystem;
+
+nlohmann::json TrainConfig::to_json() const {
+  return {{"model", model.to_json()},
+          {"steps", steps},
+          {"batch", batch},
+          {"grasps_per_item", grasps_per_item},
+          {"lr", lr},
+          {"lr_min", lr_min},
+          {"weight_decay", weight_decay},
+          {"clip", clip},
+          {"warmup", warmup},
+          {"lambda_cls", lambda_cls},
+          {"lambda_cont", lambda_cont},
+          {"lambda_gen", lambda_gen},
+          {"contact_pos_weight", contact_pos_weight},
+          {"cond_drop", cond_drop},
+          {"ema", ema},
+          {"log_every", log_every},
+          {"val_every", val_every},
+          {"ckpt_every", ckpt_every},
+          {"val_batches", val_batches},
+          {"stop_after", stop_after},
+          {"seed", seed},
+          {"loader_threads", loader_threads},
+          {"prefetch", prefetch}};
+}
+
+TrainConfig TrainConfig::from_json(const nlohmann::json& j, const std::string& where) {
+  check(j.is_object(), where, "training config must be a JSON object");
+  TrainConfig c;
+  std::set<std::string> known = {"model"};
+  if (j.contains("model")) c.model = model::ModelConfig::from_json(j["model"], where + ": model");
+  auto get = [&](const char* key, auto& v) {
+    known.insert(key);
+    if (!j.contains(key)) return;
+    try {
+      v = j.at(key).get<std::decay_t<decltype(v)>>();
+    } catch (const nlohmann::json::exception&) {
+      throw Error(where + ": field '" + key + "' has the wrong type");
+    }
+  };
+  get("steps", c.steps);
+  get("batch", c.batch);
+  get("grasps_per_item", c.grasps_per_item);
+  get("lr", c.lr);
+  get("lr_min", c.lr_min);
+  get("weight_decay", c.weight_decay);
+  get("clip", c.clip);
+  get("warmup", c.warmup);
+  get("lambda_cls", c.lambda_cls);
+  get("lambda_cont", c.lambda_cont);
+  get("lambda_gen", c.lambda_gen);
+  get("contact_pos_weight", c.contact_pos_weight);
+  get("cond_drop", c.cond_drop);
+  get("ema", c.ema);
+  get("log_every", c.log_every);
+  get("val_every", c.val_every);
+  get("ckpt_every", c.ckpt_every);
+  get("val_batches", c.val_batches);
+  get("stop_after", c.stop_after);
+  get("seed", c.seed);
+  get("loader_threads", c.loader_threads);
+  get("prefetch", c.prefetch);
+  for (const auto& [k, v] : j.items())
+    check(known.count(k) != 0, where, "unknown field '" + k + "'");
+  check(c.steps >= 1 && c.batch >= 1 && c.grasps_per_item >= 1, where,
+        "steps, batch and grasps_per_item must be >= 1");
+  check(c.lr > 0 && c.lr_min >= 0 && c.lr_min <= c.lr, where, "need lr > 0 and 0 <= lr_min <= lr");
+  check(c.cond_drop >= 0 && c.cond_drop < 1, where, "field 'cond_drop' must be in [0, 1)");
+  check(c.ema >= 0 && c.ema < 1, where, "field 'ema' must be in [0, 1)");
+  check(c.clip >= 0 && c.warmup >= 0, where, "clip and warmup must be non-negative");
+  check(c.log_every >= 1 && c.val_every >= 1 && c.ckpt_every >= 1 && c.val_batches >= 0, where,
+        "log_every, val_every, ckpt_every must be >= 1");
+  check(c.loader_threads >= 1 && c.prefetch >= 1, where,
+        "loader_threads and prefetch must be >= 1");
+  return c;
+}
+
+TrainConfig TrainConfig::load(const std::string& path) {
+  std::ifstream in(path);
+  check(in.good(), path, "cannot open the training config");
+  try {
+    return from_json(nlohmann::json::parse(in), path);
+  } catch (const nlohmann::json::exception& e) {
+    throw Error(path + ": not valid JSON: " + e.what());
+  }
+}
+
+double learning_rate(const TrainConfig& c, int64_t step) {
+  if (step < c.warmup) return c.lr * static_cast<double>(step + 1) / static_cast<double>(c.warmup);
+  const double span = std::max<int64_t>(1, c.steps - c.warmup);
+  const double a = std::min(1.0, static_cast<double>(step - c.warmup) / span);
+  return c.lr_min + 0.5 * (c.lr - c.lr_min) * (1 + std::cos(M_PI * a));
+}
+
+Batch make_batch(const data::Dataset& ds, const std::vector<int64_t>& idx, uint64_t seed, int64_t k,
+                 bool with_image) {
+  const auto B = static_cast<int64_t>(idx.size());
+  const int S = ds.crop_size();
+  Batch b;
+  b.hand = torch::empty({B, 55});
+  b.contact = torch::empty({B, 778});
+  b.cls = torch::empty({B}, torch::kLong);
+  b.p1 = torch::empty({B * k, 3});
+  b.R1 = torch::empty({B * k, 3, 3});
+  b.item = torch::empty({B * k}, torch::kLong);
+  if (with_image) b.image = torch::empty({B, 3, S, S});
+  auto hand = b.hand.accessor<float, 2>();
+  auto con = b.contact.accessor<float, 2>();
+  auto p1 = b.p1.accessor<float, 2>();
+  auto R1 = b.R1.accessor<float, 3>();
+  Rng rng(seed, 0x6a7c5ULL);
+  constexpr std::array<float, 3> mean = {0.485f, 0.456f, 0.406f}, stdv = {0.229f, 0.224f, 0.225f};
+  for (int64_t i = 0; i < B; ++i) {
+    const auto s = ds.get(idx[static_cast<size_t>(i)]);
+    check(s.num_grasps() > 0, ds.dir(),
+          "sample " + std::to_string(s.index) + " has no grasps to train on");
+    for (int c = 0; c < 45; ++c)
+      hand[i][c] = static_cast<float>(s.hand_pose[static_cast<size_t>(c)]);
+    for (int c = 0; c < 10; ++c)
+      hand[i][45 + c] = static_cast<float>(s.hand_shape[static_cast<size_t>(c)]);
+    for (int v = 0; v < 778; ++v) con[i][v] = s.contact[static_cast<size_t>(v)];
+    b.cls[i] = s.class_id - 1;
+    for (int64_t g = 0; g < k; ++g) {
+      const auto& T = s.T_wrist_grasp[static_cast<size_t>(rng.integer(s.num_grasps()))];
+      const int64_t r = i * k + g;
+      for (int a = 0; a < 3; ++a) {
+        p1[r][a] = static_cast<float>(T(a, 3));
+        for (int c = 0; c < 3; ++c) R1[r][a][c] = static_cast<float>(T(a, c));
+      }
+      b.item[r] = i;
+    }
+    if (with_image) {
+      const auto slice = b.image[i];
+      auto img = slice.accessor<float, 3>();
+      for (int y = 0; y < S; ++y)
+        for (int x = 0; x < S; ++x)
+          for (int c = 0; c < 3; ++c)
+            img[c][y][x] = (s.rgb[static_cast<size_t>((y * S + x) * 3 + c)] / 255.f -
+                            mean[static_cast<size_t>(c)]) /
+                           stdv[static_cast<size_t>(c)];
+    }
+  }
+  return b;
+}
+
+LossParts compute_loss(model::GraspModel& m, const Batch& b, const TrainConfig& cfg,
+                       at::Generator gen) {
+  const auto& mc = m->config();
+  const auto perc = m->perception->forward(b.hand, b.image, b.contact);
+  LossParts L;
+  L.cls = torch::nn::functional::cross_entropy(perc.class_logits, b.cls);
+  L.contact = torch::nn::functional::binary_cross_entropy_with_logits(
+      perc.contact_logits, b.contact,
+      torch::nn::functional::BinaryCrossEntropyWithLogitsFuncOptions().pos_weight(
+          torch::full({1}, cfg.contact_pos_weight)));
+  const auto y = perc.y.index_select(0, b.item);
+  const auto gamma = perc.gamma.defined() ? perc.gamma.index_select(0, b.item) : torch::Tensor();
+  const int64_t N = b.p1.size(0);
+  const auto drop = torch::rand({N}, gen) < cfg.cond_drop;
+  const auto p1 = m->normalize(b.p1);
+  if (mc.method == model::Method::Flow) {
+    const auto x0 = generative::sample_prior(N, mc.prior, p1.options(), gen);
+    const auto t = torch::rand({N}, gen);
+    const auto s = generative::flow_path(x0, p1, b.R1, t);
+    const auto out = m->dit->forward(s.p_t, s.R_t, t, y, gamma, drop);
+    L.gen = torch::mse_loss(out.trans, s.dp) + torch::mse_loss(out.rot, s.omega);
+  } else {
+    const auto t = mc.score.t_min + (1 - mc.score.t_min) * torch::rand({N}, gen);
+    const auto s = generative::score_perturb(p1, b.R1, t, mc.score, gen);
+    const auto out = m->dit->forward(s.p_t, s.R_t, t, y, gamma, drop);
+    L.gen = torch::mse_loss(out.trans, s.target_p) + torch::mse_loss(out.rot, s.target_r);
+  }
+  L.total = cfg.lambda_cls * L.cls + cfg.lambda_cont * L.contact + cfg.lambda_gen * L.gen;
+  return L;
+}
+
+std::pair<torch::Tensor, torch::Tensor> translation_stats(const data::Dataset& ds,
+                                                          int64_t max_samples) {
+  check(ds.size() > 0, ds.dir(), "the training split is empty");
+  std::vector<double> xs;
+  const int64_t n = std::min(ds.size(), max_samples);
+  for (int64_t i = 0; i < n; ++i) {
+    const auto s = ds.get(i * ds.size() / n);
+    for (const auto& T : s.T_wrist_grasp)
+      for (int a = 0; a < 3; ++a) xs.push_back(T(a, 3));
+  }
+  check(!xs.empty(), ds.dir(), "the training split has no grasps");
+  const auto t = torch::tensor(xs, torch::kDouble).reshape({-1, 3});
+  const auto mean = t.mean(0);
+  const auto stdv = (t - mean).pow(2).mean().sqrt().clamp_min(1e-4).reshape({1});
+  return {mean.to(torch::kFloat), stdv.to(torch::kFloat)};
+}
+
+namespace {
+
+std::atomic<bool> g_interrupted{false};
+extern "C" void on_sigint(int) {
+  g_interrupted = true;
+}
+
+// Batches of steps [from, to), built by background threads in any order, handed out in order.
+class Loader {
+ public:
+  Loader(const data::Dataset& ds, const TrainConfig& cfg, bool with_image, int64_t from)
+      : ds_(ds), cfg_(cfg), with_image_(with_image), next_(from) {
+    for (int w = 0; w < cfg.loader_threads; ++w)
+      pool_.emplace_back([this, w, from] {
+        for (int64_t s = from + w; s < cfg_.steps; s += cfg_.loader_threads) {
+          {
+            std::unique_lock<std::mutex> lock(mu_);
+            cv_.wait(lock, [&] { return stop_ || s < next_ + cfg_.prefetch; });
+            if (stop_) return;
+          }
+          Batch b;
+          std::exception_ptr err;
+          try {
+            b = make_batch(ds_, indices(s), cfg_.seed * 1000003ULL + static_cast<uint64_t>(s),
+                           cfg_.grasps_per_item, with_image_);
+          } catch (...) {
+            err = std::current_exception();
+          }
+          std::lock_guard<std::mutex> lock(mu_);
+          ready_[s] = {std::move(b), err};
+          cv_.notify_all();
+        }
+      });
+  }
+  ~Loader() {
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      stop_ = true;
+    }
+    cv_.notify_all();
+    for (auto& t : pool_) t.join();
+  }
+  std::vector<int64_t> indices(int64_t step) const {
+    Rng rng(cfg_.seed, static_cast<uint64_t>(step) + 17);
+    std::vector<int64_t> idx(static_cast<size_t>(cfg_.batch));
+    for (auto& i : idx) i = rng.integer(ds_.size());
+    return idx;
+  }
+  Batch get(int64_t step) {
+    std::unique_lock<std::mutex> lock(mu_);
+    cv_.wait(lock, [&] { return ready_.count(step) != 0; });
+    auto [b, err] = std::move(ready_[step]);
+    ready_.erase(step);
+    next_ = step + 1;
+    cv_.notify_all();
+    if (err) std::rethrow_exception(err);
+    return b;
+  }
+
+ private:
+  const data::Dataset& ds_;
+  const TrainConfig& cfg_;
+  bool with_image_;
+  int64_t next_;
+  bool stop_ = false;
+  std::mutex mu_;
+  std::condition_variable cv_;
+  std::map<int64_t, std::pair<Batch, std::exception_ptr>> ready_;
+  std::vector<std::thread> pool_;
+};
+
+std::string param_key(size_t i) {
+  std::ostringstream s;  // (not "p" + to_string: GCC 12 -Wstringop-overflow false positive)
+  s << "p" << i;
+  return s.str();
+}
+
+// AdamW moments as named tensors (our own format: LibTorch's optimizer archive keys its state by
+// tensor addresses, which does not survive a process restart reliably).
+safetensors::File optimizer_state(torch::optim::AdamW& opt) {
+  safetensors::File f;
+  const auto& params = opt.param_groups().at(0).params();
+  for (size_t i = 0; i < params.size(); ++i) {
+    const auto it = opt.state().find(c10::guts::to_string(params[i].unsafeGetTensorImpl()));
+    if (it == opt.state().end()) continue;
+    const auto& st = static_cast<const torch::optim::AdamWParamState&>(*it->second);
+    const auto k = param_key(i);
+    f.tensors[k + ".exp_avg"] = model::to_safetensor(st.exp_avg());
+    f.tensors[k + ".exp_avg_sq"] = model::to_safetensor(st.exp_avg_sq());
+    f.tensors[k + ".step"] = model::to_safetensor(torch::full({1}, st.step(), torch::kLong));
+  }
+  return f;
+}
+
+void load_optimizer_state(torch::optim::AdamW& opt, const safetensors::File& f,
+                          const std::string& where) {
+  const auto& params = opt.param_groups().at(0).params();
+  for (size_t i = 0; i < params.size(); ++i) {
+    const auto k = param_key(i);
+    if (!f.tensors.count(k + ".exp_avg")) continue;
+    auto st = std::make_unique<torch::optim::AdamWParamState>();
+    st->exp_avg(model::from_safetensor(f.tensors.at(k + ".exp_avg"), where));
+    st->exp_avg_sq(model::from_safetensor(f.tensors.at(k + ".exp_avg_sq"), where));
+    check(f.tensors.count(k + ".step") != 0, where, "tensor '" + k + ".step' is missing");
+    st->step(model::from_safetensor(f.tensors.at(k + ".step"), where).item<int64_t>());
+    check(
+        st->exp_avg().sizes() == params[i].sizes() && st->exp_avg_sq().sizes() == params[i].sizes(),
+        where, "optimizer state of parameter " + std::to_string(i) + " does not match the model");
+    opt.state()[c10::guts::to_string(params[i].unsafeGetTensorImpl())] = std::move(st);
+  }
+}
+
+at::Generator step_generator(uint64_t seed, int64_t step) {
+  auto g = at::detail::createCPUGenerator(Rng::mix(seed * 7919ULL + static_cast<uint64_t>(step)));
+  return g;
+}
+
+void write_checkpoint(const std::string& out, int64_t step, model::GraspModel& m,
+                      torch::optim::AdamW& opt, const std::vector<torch::Tensor>& ema) {
+  const auto name = "ckpt-" + std::to_string(step);
+  const auto tmp = sfs::path(out) / (".tmp-" + name), dst = sfs::path(out) / name;
+  sfs::remove_all(tmp);
+  sfs::create_directories(tmp);
+  safetensors::write_safetensors((tmp / "model.safetensors").string(), model::state_dict(*m));
+  safetensors::write_safetensors((tmp / "optimizer.safetensors").string(), optimizer_state(opt));
+  if (!ema.empty()) {
+    safetensors::File f;
+    for (size_t i = 0; i < ema.size(); ++i)
+      f.tensors["ema." + std::to_string(i)] = model::to_safetensor(ema[i]);
+    safetensors::write_safetensors((tmp / "ema.safetensors").string(), f);
+  }
+  fs::write_file_atomic((tmp / "state.json").string(),
+                        nlohmann::json({{"step", step}}).dump() + "\n");
+  sfs::remove_all(dst);
+  sfs::rename(tmp, dst);  // the checkpoint appears whole or not at all
+  fs::write_file_atomic((sfs::path(out) / "latest").string(), name + "\n");
+  for (const auto& e : sfs::directory_iterator(out)) {  // keep only the newest
+    const auto n = e.path().filename().string();
+    if (n.rfind("ckpt-", 0) == 0 && n != name) sfs::remove_all(e.path());
+  }
+}
+
+}  // namespace
+
+void train(const TrainConfig& cfg, const std::string& data_dir, const std::string& out_dir,
+           bool quiet) {
+  std::error_code ec;
+  sfs::create_directories(out_dir, ec);
+  check(!ec, out_dir, "cannot create the run folder: " + ec.message());
+  const data::Dataset train_ds(data_dir, "train");
+  check(train_ds.size() > 0, data_dir, "the train split is empty");
+  const data::Dataset val_ds(data_dir, "val");
+  const bool with_image = cfg.model.perception.variant != model::Variant::HandOnly;
+  torch::manual_seed(cfg.seed);
+  model::GraspModel m(cfg.model);
+  {
+    auto [mean, stdv] = translation_stats(train_ds);
+    torch::NoGradGuard g;
+    m->p_mean.copy_(mean);
+    m->p_std.copy_(stdv);
+  }
+  torch::optim::AdamW opt(m->parameters(),
+                          torch::optim::AdamWOptions(cfg.lr).weight_decay(cfg.weight_decay));
+  std::vector<torch::Tensor> ema;
+  if (cfg.ema > 0)
+    for (const auto& p : m->parameters()) ema.push_back(p.detach().clone());
+  int64_t start = 0;
+  const auto latest = sfs::path(out_dir) / "latest";
+  if (sfs::exists(latest)) {
+    std::ifstream in(latest);
+    std::string name;
+    in >> name;
+    const auto dir = sfs::path(out_dir) / name;
+    std::ifstream st(dir / "state.json");
+    check(st.good(), dir.string(), "checkpoint is incomplete (no state.json)");
+    start = nlohmann::json::parse(st).at("step").get<int64_t>();
+    model::load_state_dict(*m, safetensors::read_safetensors((dir / "model.safetensors").string()),
+                           (dir / "model.safetensors").string());
+    const auto opt_path = (dir / "optimizer.safetensors").string();
+    load_optimizer_state(opt, safetensors::read_safetensors(opt_path), opt_path);
+    if (!ema.empty()) {
+      const auto f = safetensors::read_safetensors((dir / "ema.safetensors").string());
+      for (size_t i = 0; i < ema.size(); ++i)
+        ema[i].copy_(model::from_safetensor(f.tensors.at("ema." + std::to_string(i)),
+                                            (dir / "ema.safetensors").string()));
+    }
+    if (!quiet)
+      std::fprintf(stderr, "[train] resuming from %s (step %lld)\n", dir.string().c_str(),
+                   static_cast<long long>(start));
+  }
+  fs::write_file_atomic((sfs::path(out_dir) / "train_config.json").string(),
+                        cfg.to_json().dump(2) + "\n");
+  JsonlLog log((sfs::path(out_dir) / "train_log.jsonl").string());
+  g_interrupted = false;
+  auto old_handler = std::signal(SIGINT, on_sigint);
+  Loader loader(train_ds, cfg, with_image, start);
+  Progress bar("train", cfg.steps - start, "steps");
+  const auto t0 = std::chrono::steady_clock::now();
+  double last_total = 0;
+  std::map<std::string, double> first, last;
+  int64_t step = start;
+  for (; step < cfg.steps; ++step) {
+    if (g_interrupted || (cfg.stop_after > 0 && step - start >= cfg.stop_after)) break;
+    m->train();
+    const double lr = learning_rate(cfg, step);
+    for (auto& g : opt.param_groups()) static_cast<torch::optim::AdamWOptions&>(g.options()).lr(lr);
+    const Batch b = loader.get(step);
+    const auto L = compute_loss(m, b, cfg, step_generator(cfg.seed, step));
+    opt.zero_grad();
+    L.total.backward();
+    const double gnorm =
+        cfg.clip > 0 ? torch::nn::utils::clip_grad_norm_(m->parameters(), cfg.clip) : 0.0;
+    opt.step();
+    if (!ema.empty()) {
+      torch::NoGradGuard g;
+      const auto ps = m->parameters();
+      for (size_t i = 0; i < ema.size(); ++i)
+        ema[i].mul_(cfg.ema).add_(ps[i].detach(), 1 - cfg.ema);
+    }
+    const double tot = L.total.item<double>();
+    check(
+        std::isfinite(tot), "train",
+        "loss became " + std::to_string(tot) + " at step " + std::to_string(step) + " (lower lr?)");
+    last = {{"total", tot},
+            {"cls", L.cls.item<double>()},
+            {"contact", L.contact.item<double>()},
+            {"gen", L.gen.item<double>()}};
+    if (first.empty()) first = last;
+    last_total = tot;
+    if (step % cfg.log_every == 0 || step + 1 == cfg.steps) {
+      const double el =
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      log.write(nlohmann::json(
+                    {{"event", "step"},
+                     {"step", step},
+                     {"loss", tot},
+                     {"cls", last["cls"]},
+                     {"contact", last["contact"]},
+                     {"gen", last["gen"]},
+                     {"lr", lr},
+                     {"grad_norm", gnorm},
+                     {"samples_per_s",
+                      el > 0 ? static_cast<double>((step - start + 1) * cfg.batch) / el : 0.0}})
+                    .dump());
+    }
+    if (val_ds.size() > 0 && cfg.val_batches > 0 &&
+        ((step + 1) % cfg.val_every == 0 || step + 1 == cfg.steps)) {
+      torch::NoGradGuard g;
+      m->eval();
+      double vt = 0, vg = 0;
+      for (int64_t v = 0; v < cfg.val_batches; ++v) {
+        Rng rng(cfg.seed ^ 0x7a1ULL, static_cast<uint64_t>(v));
+        std::vector<int64_t> idx(static_cast<size_t>(cfg.batch));
+        for (auto& i : idx) i = rng.integer(val_ds.size());
+        const auto vb =
+            make_batch(val_ds, idx, 99 + static_cast<uint64_t>(v), cfg.grasps_per_item, with_image);
+        const auto vl = compute_loss(m, vb, cfg, step_generator(cfg.seed ^ 0x5eedULL, v));
+        vt += vl.total.item<double>();
+        vg += vl.gen.item<double>();
+      }
+      log.write(nlohmann::json({{"event", "val"},
+                                {"step", step},
+                                {"loss", vt / cfg.val_batches},
+                                {"gen", vg / cfg.val_batches}})
+                    .dump());
+    }
+    if ((step + 1) % cfg.ckpt_every == 0 && step + 1 < cfg.steps)
+      write_checkpoint(out_dir, step + 1, m, opt, ema);
+    char note[96];
+    std::snprintf(note, sizeof note, "loss %.4f (gen %.4f) lr %.1e", tot, last["gen"], lr);
+    bar.advance(1, note);
+  }
+  std::signal(SIGINT, old_handler);
+  write_checkpoint(out_dir, step, m, opt, ema);
+  if (step < cfg.steps && !g_interrupted) {
+    bar.finish("paused");
+    log.write(nlohmann::json({{"event", "paused"}, {"step", step}}).dump());
+    return;
+  }
+  if (step < cfg.steps) {
+    bar.finish("interrupted");
+    log.write(nlohmann::json({{"event", "interrupted"}, {"step", step}}).dump());
+    throw Error("train: interrupted at step " + std::to_string(step) + "; checkpoint written to " +
+                out_dir + " (run the same command again to resume)");
+  }
+  bar.finish();
+  if (!ema.empty()) {
+    torch::NoGradGuard g;
+    auto ps = m->parameters();
+    for (size_t i = 0; i < ema.size(); ++i) ps[i].copy_(ema[i]);
+  }
+  model::save_model(m, (sfs::path(out_dir) / "model").string());
+  const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  std::ostringstream md;
+  md << "# Training run\n\n- method " << model::method_name(cfg.model.method) << ", variant "
+     << model::variant_name(cfg.model.perception.variant) << ", " << cfg.steps << " steps x "
+     << cfg.batch << " hands x " << cfg.grasps_per_item << " grasps\n- data " << data_dir << " ("
+     << train_ds.size() << " train, " << val_ds.size() << " val)\n";
+  if (!first.empty())
+    for (const char* k : {"total", "cls", "contact", "gen"})
+      md << "- loss " << k << ": first step " << first[k] << ", last step " << last[k] << "\n";
+  md << "- " << el << " s this session, " << (el > 0 ? (cfg.steps - start) * cfg.batch / el : 0.0)
+     << " hands/s\n"
+     << "- exported: model/ (config.json + model.safetensors)\n";
+  fs::write_file_atomic((sfs::path(out_dir) / "summary.md").string(), md.str());
+  log.write(
+      nlohmann::json({{"event", "done"}, {"step", step}, {"loss", last_total}, {"elapsed_s", el}})
+          .dump());
+}
+
+}  // namespace hgf::train

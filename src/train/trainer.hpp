@@ -1,0 +1,70 @@
+// train/: end-to-end training of perception + denoiser (paper Eq. L = λ_cls L_cls + λ_cont L_cont
+// + λ_gen L_gen), with a prefetching loader, AdamW + warm-up/cosine LR, clipping, optional EMA,
+// atomic checkpoints with exact resume, JSONL logs, and the exported model folder.
+#pragma once
+
+#include <torch/torch.h>
+#include <nlohmann/json.hpp>
+
+#include <string>
+#include <vector>
+
+#include "data/shard.hpp"
+#include "model/grasp_model.hpp"
+
+namespace hgf::train {
+
+struct TrainConfig {
+  model::ModelConfig model;
+  int64_t steps = 2000;
+  int64_t batch = 32;           // hands per step
+  int64_t grasps_per_item = 4;  // k ground-truth grasps drawn per hand and step
+  double lr = 3e-4, weight_decay = 1e-4, clip = 1.0;
+  int64_t warmup = 100;  // linear warm-up steps, then cosine to lr_min
+  double lr_min = 1e-5;
+  double lambda_cls = 0.1, lambda_cont = 0.1, lambda_gen = 1.0;
+  double contact_pos_weight = 5.0;  // w1 of the weighted BCE
+  double cond_drop = 0.2;           // classifier-free guidance: P(condition -> null)
+  double ema = 0.0;                 // EMA decay of the weights (0: off); exported if on
+  int64_t log_every = 10, val_every = 200, ckpt_every = 200, val_batches = 4;
+  int64_t stop_after = 0;  // > 0: checkpoint and return after this many steps (time-sliced runs)
+  uint64_t seed = 0;
+  int loader_threads = 2, prefetch = 4;
+  nlohmann::json to_json() const;
+  static TrainConfig from_json(const nlohmann::json& j, const std::string& where);
+  static TrainConfig load(const std::string& path);
+};
+
+// One step's inputs, built from dataset samples (see make_batch).
+struct Batch {
+  torch::Tensor hand;     // [B, 55] θ, β
+  torch::Tensor image;    // [B, 3, S, S] ImageNet-normalised (undefined for hand-only)
+  torch::Tensor contact;  // [B, 778] in [0, 1]
+  torch::Tensor cls;      // [B] int64, GRASP id - 1
+  torch::Tensor p1;       // [B*k, 3] grasp translations, wrist frame, metres
+  torch::Tensor R1;       // [B*k, 3, 3]
+  torch::Tensor item;     // [B*k] int64: which hand each grasp belongs to
+};
+Batch make_batch(const data::Dataset& ds, const std::vector<int64_t>& indices, uint64_t seed,
+                 int64_t k, bool with_image);
+
+struct LossParts {
+  torch::Tensor total, cls, contact, gen;
+};
+// Losses of one batch; `gen` seeds the prior / noise / t / condition drop draws.
+LossParts compute_loss(model::GraspModel& m, const Batch& b, const TrainConfig& cfg,
+                       at::Generator gen);
+
+// Trains into `out_dir` (resuming from its latest checkpoint if any): train_log.jsonl, summary.md,
+// ckpt-<step>/, latest, and the exported model/ (config.json + model.safetensors).
+void train(const TrainConfig& cfg, const std::string& data_dir, const std::string& out_dir,
+           bool quiet = false);
+
+// Translation statistics of the training split (mean [3], scalar std), for the normaliser.
+std::pair<torch::Tensor, torch::Tensor> translation_stats(const data::Dataset& ds,
+                                                          int64_t max_samples = 2000);
+
+// The learning-rate schedule: linear warm-up to lr, then cosine decay to lr_min at `steps`.
+double learning_rate(const TrainConfig& cfg, int64_t step);
+
+}  // namespace hgf::train
