@@ -33,6 +33,7 @@ add_library(hgf
   model/networks.cpp
   generative/paths.cpp
   model/grasp_model.cpp
+  model/dinov2.cpp
   train/trainer.cpp
 )
 target_include_directories(hgf PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})

@@ -17,6 +17,7 @@ add_executable(hgf_tests
   data/test_dataset.cpp
   data/test_synth.cpp
   model/test_model.cpp
+  model/test_dinov2.cpp
 )
 target_include_directories(hgf_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(hgf_tests PRIVATE hgf hgf_warnings GTest::gtest libzip::zip)

@@ -84,6 +84,7 @@ ModelConfig ModelConfig::from_json(const nlohmann::json& j, const std::string& w
     get(b, "kind", c.perception.backbone.kind, where, k);
     get(b, "image_size", c.perception.backbone.image_size, where, k);
     get(b, "channels", c.perception.backbone.channels, where, k);
+    get(b, "path", c.perception.backbone.path, where, k);
   });
   sub("dit", [&](const nlohmann::json& b, std::set<std::string>& k) {
     std::string preset;
@@ -111,6 +112,8 @@ ModelConfig ModelConfig::from_json(const nlohmann::json& j, const std::string& w
         "field 'dim' must be a positive multiple of 'fusion_heads'");
   check(c.dit.dim > 0 && c.dit.heads > 0 && c.dit.dim % c.dit.heads == 0 && c.dit.depth >= 1, where,
         "field 'dit': dim must be a positive multiple of heads and depth >= 1");
+  check(c.perception.backbone.kind == "small-cnn" || c.perception.backbone.kind == "dinov2", where,
+        "field 'backbone.kind' must be small-cnn or dinov2");
   check(c.perception.backbone.image_size >= 16 && c.perception.backbone.image_size <= 1024, where,
         "field 'backbone.image_size' must be in 16..1024");
   check(c.prior.sigma_p > 0 && c.prior.rot_eps >= 0, where,

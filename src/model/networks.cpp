@@ -81,8 +81,20 @@ PerceptionImpl::PerceptionImpl(const PerceptionOptions& o) : opts_(o) {
   enc_ =
       register_module("enc", nn::Sequential(nn::Linear(in, 2 * D), Gelu(), nn::Linear(2 * D, D)));
   if (o.variant != Variant::HandOnly) {
-    backbone_ = register_module("backbone", SmallCnn(o.backbone));
-    adapter_ = register_module("adapter", nn::Linear(backbone_->token_dim(), D));
+    int64_t token_dim = 0;
+    if (o.backbone.kind == "dinov2") {
+      check(!o.backbone.path.empty(), "backbone",
+            "kind 'dinov2' needs 'path' (a Hugging Face model folder)");
+      dino_ = register_module("dino", load_dinov2(o.backbone.path));
+      check(o.backbone.image_size % dino_->config().patch == 0, "backbone",
+            "dinov2 needs image_size divisible by its patch size " +
+                std::to_string(dino_->config().patch) + " (e.g. 224 for ViT-S/14)");
+      token_dim = dino_->config().hidden;
+    } else {
+      backbone_ = register_module("backbone", SmallCnn(o.backbone));
+      token_dim = backbone_->token_dim();
+    }
+    adapter_ = register_module("adapter", nn::Linear(token_dim, D));
     attn_ = register_module("attn", SelfAttention(D, o.heads));
     norm1_ = register_module("norm1", nn::LayerNorm(nn::LayerNormOptions({D})));
     norm2_ = register_module("norm2", nn::LayerNorm(nn::LayerNormOptions({D})));
@@ -124,7 +136,13 @@ PerceptionOutput PerceptionImpl::forward(const torch::Tensor& hand, const torch:
                                                         .size(std::vector<int64_t>{S, S})
                                                         .mode(torch::kBilinear)
                                                         .align_corners(false));
-    const auto tokens = backbone_->forward(img);  // [B, P, C]
+    torch::Tensor tokens;  // [B, P, C]
+    if (dino_) {
+      torch::NoGradGuard frozen;
+      tokens = dino_->forward(img);
+    } else {
+      tokens = backbone_->forward(img);
+    }
     const int64_t P = tokens.size(1);
     const auto Z =
         torch::relu(adapter_->forward(tokens.reshape({B * P, tokens.size(2)}))).reshape({B, P, -1});

@@ -13,6 +13,8 @@
 
 #include <string>
 
+#include "model/dinov2.hpp"
+
 namespace hgf::model {
 
 enum class Variant { HandOnly, Image, ImageCodebook, ContactOracle };
@@ -20,8 +22,9 @@ Variant parse_variant(const std::string& s);  // hand-only | image | image+codeb
 std::string variant_name(Variant v);
 
 struct BackboneOptions {
-  std::string kind = "small-cnn";  // small-cnn (trainable from scratch) | dinov2 (not yet here)
+  std::string kind = "small-cnn";  // small-cnn (trainable from scratch) | dinov2 (frozen)
   int64_t image_size = 112;        // crops are resized to this before the backbone
+  std::string path;                // dinov2: Hugging Face folder (config.json + model.safetensors)
   std::vector<int64_t> channels{32, 64, 96, 128};  // small-cnn: one stride-2 stage each
 };
 
@@ -96,6 +99,7 @@ class PerceptionImpl : public torch::nn::Module {
   PerceptionOptions opts_;
   torch::nn::Sequential enc_{nullptr}, dec_{nullptr};
   SmallCnn backbone_{nullptr};
+  DinoV2 dino_{nullptr};
   torch::nn::Linear adapter_{nullptr}, cls_{nullptr};
   SelfAttention attn_{nullptr};
   torch::nn::LayerNorm norm1_{nullptr}, norm2_{nullptr};
