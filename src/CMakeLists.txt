@@ -35,6 +35,7 @@ add_library(hgf
   model/grasp_model.cpp
   model/dinov2.cpp
   train/trainer.cpp
+  train/features.cpp
 )
 target_include_directories(hgf PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(hgf PUBLIC ${TORCH_LIBRARIES} Eigen3::Eigen

@@ -102,3 +102,6 @@ hgf_expect_error(cli.train_missing_data "nope: dataset folder does not exist"
                  $<TARGET_FILE:hograspflow> train --data nope --steps 1)
 add_test(NAME configs.small_parses COMMAND hograspflow train --config ${CMAKE_SOURCE_DIR}/configs/small.json --data nope)
 set_tests_properties(configs.small_parses PROPERTIES WILL_FAIL FALSE PASS_REGULAR_EXPRESSION "nope: dataset folder does not exist")
+hgf_expect_error(cli.features_missing_model "config.json: cannot open DINOv2 config"
+                 $<TARGET_FILE:hograspflow> features --data ${CMAKE_CURRENT_BINARY_DIR}/cli_synth --dinov2 nope)
+set_tests_properties(cli.features_missing_model PROPERTIES FIXTURES_REQUIRED synth_data)

@@ -1,4 +1,5 @@
-// Model sub-commands: `train` (perception + denoiser, flow or diffusion).
+// Model sub-commands: `train` (perception + denoiser, flow or diffusion) and `features` (cache a
+// frozen DINOv2's patch tokens next to a dataset).
 #include <iostream>
 
 #include "cli/commands.hpp"
@@ -8,6 +9,32 @@
 namespace hgf::cli {
 
 void add_model_commands(CLI::App& app, Commands& cmds) {
+  {
+    auto* sub = app.add_subcommand("features",
+                                   "cache frozen DINOv2 patch tokens per sample (DATA/features/)");
+    struct Args {
+      std::string data;
+      model::BackboneOptions backbone;
+      int batch = 16;
+    };
+    auto a = std::make_shared<Args>();
+    a->backbone.kind = "dinov2";
+    a->backbone.image_size = 224;
+    sub->add_option("--data", a->data, "dataset folder")->required();
+    sub->add_option("--dinov2", a->backbone.path,
+                    "Hugging Face DINOv2 folder (config.json + model.safetensors)")
+        ->required();
+    sub->add_option("--image-size", a->backbone.image_size,
+                    "crop side fed to DINOv2 (multiple of 14)")
+        ->check(CLI::Range(14, 1022));
+    sub->add_option("--batch", a->batch, "images per forward pass")->check(CLI::Range(1, 4096));
+    cmds.add(sub, [a] {
+      const auto n = train::compute_features(a->data, a->backbone, a->batch);
+      std::cout << "cached features of " << n << " samples in " << a->data << "/features (key "
+                << train::feature_key(a->backbone) << ")\n";
+      return 0;
+    });
+  }
   auto* sub = app.add_subcommand(
       "train", "train perception + denoiser on a dataset folder; exports RUN/model/");
   struct Args {

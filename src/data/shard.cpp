@@ -477,6 +477,94 @@ Sample Dataset::get(int64_t i) const {
   return shards_[static_cast<size_t>(k)]->read(row);
 }
 
+std::pair<std::string, int64_t> Dataset::location(int64_t i) const {
+  check(i >= 0 && i < size(), dir_, "sample " + std::to_string(i) + " is out of range");
+  const auto& [k, row] = rows_[static_cast<size_t>(i)];
+  return {std::filesystem::path(shards_[static_cast<size_t>(k)]->path()).filename().string(), row};
+}
+
+std::vector<std::string> Dataset::shard_files() const {
+  std::vector<std::string> out;
+  for (const auto& s : shards_) out.push_back(std::filesystem::path(s->path()).filename().string());
+  return out;
+}
+
+void write_feature_shard(const std::string& path, const std::vector<float>& tokens, int64_t N,
+                         int64_t P, int64_t C, const std::string& key) {
+  check(static_cast<int64_t>(tokens.size()) == N * P * C, path,
+        "feature buffer does not match N x P x C");
+  fs::atomic_write(path, [&](const std::string& tmp) {
+    std::lock_guard<std::mutex> lock(hdf5_mutex());
+    try {
+      H5::Exception::dontPrint();
+      H5::H5File f(tmp, H5F_ACC_TRUNC);
+      write_attr(f, "schema", "hograspflow-features");
+      write_attr(f, "version", kShardVersion);
+      write_attr(f, "key", key);
+      write_ds(f, "tokens", tokens,
+               {static_cast<hsize_t>(N), static_cast<hsize_t>(P), static_cast<hsize_t>(C)}, true);
+      f.close();
+    } catch (const H5::Exception& e) {
+      throw Error(path + ": HDF5 write failed: " + e.getDetailMsg());
+    }
+  });
+}
+
+struct FeatureShard::Impl {
+  H5::H5File file;
+  H5::DataSet ds;
+};
+
+FeatureShard::FeatureShard(const std::string& path) : impl_(std::make_unique<Impl>()) {
+  check(std::filesystem::is_regular_file(path), path,
+        "feature file does not exist (run `hograspflow features`)");
+  std::lock_guard<std::mutex> lock(hdf5_mutex());
+  try {
+    H5::Exception::dontPrint();
+    check(H5::H5File::isHdf5(path), path, "not an HDF5 file (truncated or corrupt?)");
+    impl_->file = H5::H5File(path, H5F_ACC_RDONLY);
+    auto str_attr = [&](const char* name) {
+      check(impl_->file.attrExists(name), path, std::string("attribute '") + name + "' is missing");
+      H5::Attribute a = impl_->file.openAttribute(name);
+      std::string v;
+      a.read(a.getStrType(), v);
+      return v;
+    };
+    check(str_attr("schema") == "hograspflow-features", path, "not a hograspflow feature file");
+    key_ = str_attr("key");
+    impl_->ds = impl_->file.openDataSet("tokens");
+    const auto space = impl_->ds.getSpace();
+    check(space.getSimpleExtentNdims() == 3, path, "dataset 'tokens' must be [N, P, C]");
+    hsize_t d[3];
+    space.getSimpleExtentDims(d);
+    n_ = static_cast<int64_t>(d[0]);
+    p_ = static_cast<int64_t>(d[1]);
+    c_ = static_cast<int64_t>(d[2]);
+    const auto t = impl_->ds.getDataType();
+    check(t.getClass() == H5T_FLOAT && t.getSize() == 4, path, "dataset 'tokens' must be float32");
+  } catch (const H5::Exception& e) {
+    throw Error(path + ": cannot read feature file (truncated or corrupt?): " + e.getDetailMsg());
+  }
+}
+
+FeatureShard::~FeatureShard() {
+  std::lock_guard<std::mutex> lock(hdf5_mutex());
+  impl_.reset();
+}
+
+std::vector<float> FeatureShard::read(int64_t row) const {
+  check(row >= 0 && row < n_, "FeatureShard", "row out of range");
+  std::lock_guard<std::mutex> lock(hdf5_mutex());
+  std::vector<float> out(static_cast<size_t>(p_ * c_));
+  auto fsp = impl_->ds.getSpace();
+  const hsize_t off[3] = {static_cast<hsize_t>(row), 0, 0},
+                cnt[3] = {1, static_cast<hsize_t>(p_), static_cast<hsize_t>(c_)};
+  fsp.selectHyperslab(H5S_SELECT_SET, cnt, off);
+  H5::DataSpace mem(3, cnt);
+  impl_->ds.read(out.data(), H5::PredType::NATIVE_FLOAT, mem, fsp);
+  return out;
+}
+
 int Dataset::class_id(int64_t i) const {
   return class_ids_.at(static_cast<size_t>(i));
 }

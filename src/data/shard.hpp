@@ -25,6 +25,28 @@ struct ShardInfo {
 void write_shard(const std::string& path, const std::vector<Sample>& samples,
                  const ShardInfo& info);
 
+// Per-sample float tensors stored next to a shard (e.g. cached backbone tokens): HDF5 with a
+// `schema = "hograspflow-features"` attribute, `key` (what produced them) and `tokens` [N, P, C]
+// float32. Written atomically; read one row at a time.
+void write_feature_shard(const std::string& path, const std::vector<float>& tokens, int64_t N,
+                         int64_t P, int64_t C, const std::string& key);
+class FeatureShard {
+ public:
+  explicit FeatureShard(const std::string& path);  // validates schema and shape
+  ~FeatureShard();
+  int64_t size() const { return n_; }
+  int64_t tokens() const { return p_; }
+  int64_t dim() const { return c_; }
+  const std::string& key() const { return key_; }
+  std::vector<float> read(int64_t row) const;  // P * C values; thread-safe
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+  int64_t n_ = 0, p_ = 0, c_ = 0;
+  std::string key_;
+};
+
 // One shard, opened for random access. Checks the schema attribute, version and every dataset's
 // shape when opened; a truncated or foreign file is an hgf::Error naming it.
 class ShardReader {
@@ -56,6 +78,9 @@ class Dataset {
   int class_id(int64_t i) const;
   const std::string& dir() const { return dir_; }
   int crop_size() const;
+  // Which shard file (name within dir) and row sample i comes from (e.g. for feature caches).
+  std::pair<std::string, int64_t> location(int64_t i) const;
+  std::vector<std::string> shard_files() const;  // names within dir, in order
 
  private:
   std::string dir_;

@@ -110,8 +110,27 @@ PerceptionImpl::PerceptionImpl(const PerceptionOptions& o) : opts_(o) {
     codebook_ = register_parameter("codebook", torch::randn({o.num_classes, D}) * 0.02);
 }
 
+torch::Tensor PerceptionImpl::backbone_tokens(const torch::Tensor& image) {
+  check(image.defined() && image.dim() == 4 && image.size(1) == 3, "Perception",
+        "image must be [B, 3, H, W]");
+  auto img = image;
+  const int64_t S = opts_.backbone.image_size;
+  if (img.size(2) != S || img.size(3) != S)
+    img = torch::nn::functional::interpolate(img, torch::nn::functional::InterpolateFuncOptions()
+                                                      .size(std::vector<int64_t>{S, S})
+                                                      .mode(torch::kBilinear)
+                                                      .align_corners(false));
+  if (dino_) {
+    torch::NoGradGuard frozen;
+    return dino_->forward(img);
+  }
+  check(!backbone_.is_empty(), "Perception", "the hand-only variant has no backbone");
+  return backbone_->forward(img);
+}
+
 PerceptionOutput PerceptionImpl::forward(const torch::Tensor& hand, const torch::Tensor& image,
-                                         const torch::Tensor& contact) {
+                                         const torch::Tensor& contact,
+                                         const torch::Tensor& cached) {
   check(hand.dim() == 2 && hand.size(1) == 55, "Perception",
         "hand must be [B, 55] = [theta, beta]");
   const int64_t B = hand.size(0);
@@ -127,22 +146,9 @@ PerceptionOutput PerceptionImpl::forward(const torch::Tensor& hand, const torch:
   if (opts_.variant == Variant::HandOnly) {
     out.y = h;
   } else {
-    check(image.defined() && image.dim() == 4 && image.size(0) == B && image.size(1) == 3,
-          "Perception", "image must be [B, 3, H, W]");
-    auto img = image;
-    const int64_t S = opts_.backbone.image_size;
-    if (img.size(2) != S || img.size(3) != S)
-      img = torch::nn::functional::interpolate(img, torch::nn::functional::InterpolateFuncOptions()
-                                                        .size(std::vector<int64_t>{S, S})
-                                                        .mode(torch::kBilinear)
-                                                        .align_corners(false));
-    torch::Tensor tokens;  // [B, P, C]
-    if (dino_) {
-      torch::NoGradGuard frozen;
-      tokens = dino_->forward(img);
-    } else {
-      tokens = backbone_->forward(img);
-    }
+    const auto tokens = cached.defined() ? cached : backbone_tokens(image);  // [B, P, C]
+    check(tokens.dim() == 3 && tokens.size(0) == B, "Perception",
+          "backbone tokens must be [B, P, C]");
     const int64_t P = tokens.size(1);
     const auto Z =
         torch::relu(adapter_->forward(tokens.reshape({B * P, tokens.size(2)}))).reshape({B, P, -1});

@@ -90,9 +90,12 @@ class PerceptionImpl : public torch::nn::Module {
  public:
   explicit PerceptionImpl(const PerceptionOptions& o);
   // hand [B, 55] = [θ (45), β (10)]; image [B, 3, S, S] ImageNet-normalised (ignored by
-  // hand-only); contact [B, Nv] ground truth (contact-oracle only).
+  // hand-only); contact [B, Nv] ground truth (contact-oracle only); tokens [B, P, C]: cached
+  // backbone tokens (`hograspflow features`), used instead of running the backbone on image.
   PerceptionOutput forward(const torch::Tensor& hand, const torch::Tensor& image,
-                           const torch::Tensor& contact = {});
+                           const torch::Tensor& contact = {}, const torch::Tensor& tokens = {});
+  // The backbone's patch tokens for image [B, 3, H, W] (resized to image_size first).
+  torch::Tensor backbone_tokens(const torch::Tensor& image);
   const PerceptionOptions& options() const { return opts_; }
 
  private:

@@ -118,7 +118,8 @@ double learning_rate(const TrainConfig& c, int64_t step) {
 }
 
 Batch make_batch(const data::Dataset& ds, const std::vector<int64_t>& idx, uint64_t seed, int64_t k,
-                 bool with_image) {
+                 bool with_image, const FeatureStore* features) {
+  if (features) with_image = false;
   const auto B = static_cast<int64_t>(idx.size());
   const int S = ds.crop_size();
   Batch b;
@@ -129,6 +130,7 @@ Batch make_batch(const data::Dataset& ds, const std::vector<int64_t>& idx, uint6
   b.R1 = torch::empty({B * k, 3, 3});
   b.item = torch::empty({B * k}, torch::kLong);
   if (with_image) b.image = torch::empty({B, 3, S, S});
+  std::vector<torch::Tensor> tokens;
   auto hand = b.hand.accessor<float, 2>();
   auto con = b.contact.accessor<float, 2>();
   auto p1 = b.p1.accessor<float, 2>();
@@ -154,6 +156,7 @@ Batch make_batch(const data::Dataset& ds, const std::vector<int64_t>& idx, uint6
       }
       b.item[r] = i;
     }
+    if (features) tokens.push_back(features->tokens(idx[static_cast<size_t>(i)]));
     if (with_image) {
       const auto slice = b.image[i];
       auto img = slice.accessor<float, 3>();
@@ -165,13 +168,14 @@ Batch make_batch(const data::Dataset& ds, const std::vector<int64_t>& idx, uint6
                            stdv[static_cast<size_t>(c)];
     }
   }
+  if (features) b.tokens = torch::stack(tokens);
   return b;
 }
 
 LossParts compute_loss(model::GraspModel& m, const Batch& b, const TrainConfig& cfg,
                        at::Generator gen) {
   const auto& mc = m->config();
-  const auto perc = m->perception->forward(b.hand, b.image, b.contact);
+  const auto perc = m->perception->forward(b.hand, b.image, b.contact, b.tokens);
   LossParts L;
   L.cls = torch::nn::functional::cross_entropy(perc.class_logits, b.cls);
   L.contact = torch::nn::functional::binary_cross_entropy_with_logits(
@@ -226,8 +230,9 @@ extern "C" void on_sigint(int) {
 // Batches of steps [from, to), built by background threads in any order, handed out in order.
 class Loader {
  public:
-  Loader(const data::Dataset& ds, const TrainConfig& cfg, bool with_image, int64_t from)
-      : ds_(ds), cfg_(cfg), with_image_(with_image), next_(from) {
+  Loader(const data::Dataset& ds, const TrainConfig& cfg, bool with_image, int64_t from,
+         const FeatureStore* features)
+      : ds_(ds), cfg_(cfg), with_image_(with_image), features_(features), next_(from) {
     for (int w = 0; w < cfg.loader_threads; ++w)
       pool_.emplace_back([this, w, from] {
         for (int64_t s = from + w; s < cfg_.steps; s += cfg_.loader_threads) {
@@ -240,7 +245,7 @@ class Loader {
           std::exception_ptr err;
           try {
             b = make_batch(ds_, indices(s), cfg_.seed * 1000003ULL + static_cast<uint64_t>(s),
-                           cfg_.grasps_per_item, with_image_);
+                           cfg_.grasps_per_item, with_image_, features_);
           } catch (...) {
             err = std::current_exception();
           }
@@ -279,6 +284,7 @@ class Loader {
   const data::Dataset& ds_;
   const TrainConfig& cfg_;
   bool with_image_;
+  const FeatureStore* features_;
   int64_t next_;
   bool stop_ = false;
   std::mutex mu_;
@@ -369,6 +375,14 @@ void train(const TrainConfig& cfg, const std::string& data_dir, const std::strin
   check(train_ds.size() > 0, data_dir, "the train split is empty");
   const data::Dataset val_ds(data_dir, "val");
   const bool with_image = cfg.model.perception.variant != model::Variant::HandOnly;
+  // A frozen DINOv2 reads cached tokens when `hograspflow features` has run for this backbone.
+  std::unique_ptr<FeatureStore> train_feats, val_feats;
+  if (with_image && cfg.model.perception.backbone.kind == "dinov2" &&
+      sfs::exists(sfs::path(data_dir) / "features")) {
+    const auto key = feature_key(cfg.model.perception.backbone);
+    train_feats = std::make_unique<FeatureStore>(train_ds, key);
+    if (val_ds.size() > 0) val_feats = std::make_unique<FeatureStore>(val_ds, key);
+  }
   torch::manual_seed(cfg.seed);
   model::GraspModel m(cfg.model);
   {
@@ -411,7 +425,7 @@ void train(const TrainConfig& cfg, const std::string& data_dir, const std::strin
   JsonlLog log((sfs::path(out_dir) / "train_log.jsonl").string());
   g_interrupted = false;
   auto old_handler = std::signal(SIGINT, on_sigint);
-  Loader loader(train_ds, cfg, with_image, start);
+  Loader loader(train_ds, cfg, with_image, start, train_feats.get());
   Progress bar("train", cfg.steps - start, "steps");
   const auto t0 = std::chrono::steady_clock::now();
   double last_total = 0;
@@ -470,8 +484,8 @@ void train(const TrainConfig& cfg, const std::string& data_dir, const std::strin
         Rng rng(cfg.seed ^ 0x7a1ULL, static_cast<uint64_t>(v));
         std::vector<int64_t> idx(static_cast<size_t>(cfg.batch));
         for (auto& i : idx) i = rng.integer(val_ds.size());
-        const auto vb =
-            make_batch(val_ds, idx, 99 + static_cast<uint64_t>(v), cfg.grasps_per_item, with_image);
+        const auto vb = make_batch(val_ds, idx, 99 + static_cast<uint64_t>(v), cfg.grasps_per_item,
+                                   with_image, val_feats.get());
         const auto vl = compute_loss(m, vb, cfg, step_generator(cfg.seed ^ 0x5eedULL, v));
         vt += vl.total.item<double>();
         vg += vl.gen.item<double>();

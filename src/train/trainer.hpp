@@ -11,6 +11,7 @@
 
 #include "data/shard.hpp"
 #include "model/grasp_model.hpp"
+#include "train/features.hpp"
 
 namespace hgf::train {
 
@@ -39,14 +40,16 @@ struct TrainConfig {
 struct Batch {
   torch::Tensor hand;     // [B, 55] θ, β
   torch::Tensor image;    // [B, 3, S, S] ImageNet-normalised (undefined for hand-only)
+  torch::Tensor tokens;  // [B, P, C] cached backbone tokens, or undefined
   torch::Tensor contact;  // [B, 778] in [0, 1]
   torch::Tensor cls;      // [B] int64, GRASP id - 1
   torch::Tensor p1;       // [B*k, 3] grasp translations, wrist frame, metres
   torch::Tensor R1;       // [B*k, 3, 3]
   torch::Tensor item;     // [B*k] int64: which hand each grasp belongs to
 };
+// With `features`, cached tokens replace the image.
 Batch make_batch(const data::Dataset& ds, const std::vector<int64_t>& indices, uint64_t seed,
-                 int64_t k, bool with_image);
+                 int64_t k, bool with_image, const FeatureStore* features = nullptr);
 
 struct LossParts {
   torch::Tensor total, cls, contact, gen;

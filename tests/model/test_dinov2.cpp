@@ -9,8 +9,10 @@
 
 #include "core/error.hpp"
 #include "core/safetensors.hpp"
+#include "data/synth.hpp"
 #include "model/dinov2.hpp"
 #include "model/grasp_model.hpp"
+#include "train/trainer.hpp"
 
 namespace hgf::model {
 namespace {
@@ -158,6 +160,46 @@ TEST(DinoV2, MissingOrMisShapedWeightsAndBadConfigsAreNamed) {
     }
   po.backbone.image_size = 13;
   EXPECT_THROW(Perception{po}, Error);
+}
+
+TEST(DinoV2, CachedFeaturesEqualTheBackboneAndTrainingUsesThem) {
+  const auto t = write_tiny();
+  const auto data =
+      (sfs::temp_directory_path() / ("hgf_dino_data_" + std::to_string(::getpid()))).string();
+  sfs::remove_all(data);
+  data::SynthOptions so;
+  so.crop_size = 16;
+  so.antipodal.num_points = 100;
+  so.antipodal.approaches = 8;
+  data::SynthRunOptions r;
+  r.samples = 10;
+  r.shard_size = 6;
+  data::run_synth(data, so, r);
+  BackboneOptions b;
+  b.kind = "dinov2";
+  b.path = t.dir;
+  b.image_size = 8;
+  EXPECT_EQ(train::compute_features(data, b, 4, true), 10);
+  EXPECT_EQ(train::compute_features(data, b, 4, true), 0);  // both shards kept
+  const data::Dataset ds(data, "train");
+  const train::FeatureStore store(ds, train::feature_key(b));
+  PerceptionOptions po;
+  po.dim = 16;
+  po.backbone = b;
+  Perception p(po);
+  torch::NoGradGuard g;
+  for (int64_t i = 0; i < ds.size(); ++i) {
+    const auto img = train::normalized_image(ds.get(i), ds.crop_size()).unsqueeze(0);
+    EXPECT_TRUE(torch::allclose(store.tokens(i), p->backbone_tokens(img)[0], 1e-6, 1e-6)) << i;
+  }
+  const auto withimg = train::make_batch(ds, {0, 1}, 1, 2, true);
+  const auto cached = train::make_batch(ds, {0, 1}, 1, 2, true, &store);
+  EXPECT_FALSE(cached.image.defined());
+  const auto o1 = p->forward(withimg.hand, withimg.image),
+             o2 = p->forward(cached.hand, {}, {}, cached.tokens);
+  EXPECT_TRUE(torch::allclose(o1.y, o2.y, 1e-5, 1e-5));
+  // A different backbone key is refused with a message naming the fix.
+  EXPECT_THROW(train::FeatureStore(ds, "dinov2:elsewhere@224"), Error);
 }
 
 }  // namespace
