@@ -36,6 +36,8 @@ find_package(fcl REQUIRED)
 find_package(tinyobjloader REQUIRED)
 find_package(HDF5 REQUIRED COMPONENTS CXX)
 find_package(ZLIB REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(CAIRO REQUIRED IMPORTED_TARGET cairo)
 
 # Warnings for our targets only (third-party headers come in as system includes).
 add_library(hgf_warnings INTERFACE)

@@ -17,6 +17,7 @@ add_library(hgf
   render/raster.cpp
   render/camera.cpp
   render/image_io.cpp
+  render/plot.cpp
   hand/export.cpp
   labels/mesh.cpp
   labels/raycast.cpp
@@ -39,7 +40,7 @@ add_library(hgf
 )
 target_include_directories(hgf PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(hgf PUBLIC ${TORCH_LIBRARIES} Eigen3::Eigen
-                          PRIVATE hgf_warnings libzip::zip stb embree fcl tinyobjloader::tinyobjloader nlohmann_json::nlohmann_json ZLIB::ZLIB
+                          PRIVATE hgf_warnings libzip::zip stb embree fcl tinyobjloader::tinyobjloader nlohmann_json::nlohmann_json ZLIB::ZLIB PkgConfig::CAIRO
                           ${HDF5_CXX_LIBRARIES} ${HDF5_LIBRARIES} ${CMAKE_DL_LIBS})
 target_include_directories(hgf SYSTEM PRIVATE ${HDF5_INCLUDE_DIRS})
 target_compile_definitions(hgf PUBLIC HGF_VERSION="${PROJECT_VERSION}")

@@ -56,8 +56,8 @@ void add_model_commands(CLI::App& app, Commands& cmds) {
                   "override: hand-only, image, image+codebook, contact-oracle")
       ->check(CLI::IsMember({"hand-only", "image", "image+codebook", "contact-oracle"}));
   cmds.add(sub, [a] {
-    train::TrainConfig cfg =
-        a->config.empty() ? train::TrainConfig{} : train::TrainConfig::load(a->config);
+    train::TrainConfig cfg;
+    if (!a->config.empty()) cfg = train::TrainConfig::load(a->config);
     if (a->steps > 0) cfg.steps = a->steps;
     if (!a->method.empty()) cfg.model.method = model::parse_method(a->method);
     if (!a->variant.empty()) {

@@ -31,13 +31,15 @@ nlohmann::json ModelConfig::to_json() const {
       {"backbone",
        {{"kind", p.backbone.kind},
         {"image_size", p.backbone.image_size},
-        {"channels", p.backbone.channels}}},
+        {"channels", p.backbone.channels},
+        {"path", p.backbone.path}}},
       {"dit",
        {{"dim", dit.dim},
         {"depth", dit.depth},
         {"heads", dit.heads},
         {"mlp_ratio", dit.mlp_ratio}}},
       {"prior", {{"sigma_p", prior.sigma_p}, {"rot_eps", prior.rot_eps}}},
+      {"t_schedule", t_schedule},
       {"score", {{"alpha_p", score.alpha_p}, {"alpha_q", score.alpha_q}, {"t_min", score.t_min}}}};
 }
 
@@ -72,6 +74,9 @@ ModelConfig ModelConfig::from_json(const nlohmann::json& j, const std::string& w
   c.perception.variant = parse_variant(variant);
   get(j, "dim", c.perception.dim, where, known);
   get(j, "fusion_heads", c.perception.heads, where, known);
+  get(j, "t_schedule", c.t_schedule, where, known);
+  check(c.t_schedule == "uniform" || c.t_schedule == "logit-normal", where,
+        "field 't_schedule' must be uniform or logit-normal");
   auto sub = [&](const std::string& key, auto&& fn) {
     known.insert(key);
     if (!j.contains(key)) return;

@@ -25,6 +25,7 @@ struct ModelConfig {
   DiTOptions dit;
   generative::PriorOptions prior;
   generative::ScoreOptions score;
+  std::string t_schedule = "uniform";  // flow training times: uniform | logit-normal (σ = 1)
   nlohmann::json to_json() const;
   // Every key optional with the defaults above; unknown keys and wrong types are errors naming
   // the key (`where` is the file).

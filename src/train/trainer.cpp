@@ -18,6 +18,7 @@
 #include "core/progress.hpp"
 #include "core/rng.hpp"
 #include "core/safetensors.hpp"
+#include "render/plot.hpp"
 
 namespace hgf::train {
 
@@ -189,7 +190,10 @@ LossParts compute_loss(model::GraspModel& m, const Batch& b, const TrainConfig& 
   const auto p1 = m->normalize(b.p1);
   if (mc.method == model::Method::Flow) {
     const auto x0 = generative::sample_prior(N, mc.prior, p1.options(), gen);
-    const auto t = torch::rand({N}, gen);
+    // Logit-normal times (Esser et al. 2024) weight the middle of the path, where the field is
+    // hardest; uniform is the paper's choice.
+    const auto t = mc.t_schedule == "logit-normal" ? torch::sigmoid(torch::randn({N}, gen))
+                                                   : torch::rand({N}, gen);
     const auto s = generative::flow_path(x0, p1, b.R1, t);
     const auto out = m->dit->forward(s.p_t, s.R_t, t, y, gamma, drop);
     L.gen = torch::mse_loss(out.trans, s.dp) + torch::mse_loss(out.rot, s.omega);
@@ -364,6 +368,33 @@ void write_checkpoint(const std::string& out, int64_t step, model::GraspModel& m
   }
 }
 
+// Loss curves from the JSONL log (all sessions of a resumed run): RUN/loss.png.
+void plot_losses(const std::string& out_dir) {
+  std::ifstream in((sfs::path(out_dir) / "train_log.jsonl").string());
+  render::Series total{"train total", {}, {}}, gen{"train gen", {}, {}}, cls{"train cls", {}, {}},
+      cont{"train contact", {}, {}}, val{"val total", {}, {}};
+  for (std::string line; std::getline(in, line);) {
+    nlohmann::json j;
+    try {
+      j = nlohmann::json::parse(line);
+    } catch (const nlohmann::json::exception&) {
+      continue;  // a line cut by a kill
+    }
+    const auto ev = j.value("event", "");
+    if (ev == "step") {
+      const double s = j["step"].get<double>();
+      total.x.push_back(s), total.y.push_back(j["loss"].get<double>());
+      gen.x.push_back(s), gen.y.push_back(j["gen"].get<double>());
+      cls.x.push_back(s), cls.y.push_back(j["cls"].get<double>());
+      cont.x.push_back(s), cont.y.push_back(j["contact"].get<double>());
+    } else if (ev == "val") {
+      val.x.push_back(j["step"].get<double>()), val.y.push_back(j["loss"].get<double>());
+    }
+  }
+  render::line_plot((sfs::path(out_dir) / "loss.png").string(), {total, gen, cls, cont, val},
+                    {"training losses", "step", "loss (log scale)", true, 800, 480});
+}
+
 }  // namespace
 
 void train(const TrainConfig& cfg, const std::string& data_dir, const std::string& out_dir,
@@ -506,6 +537,7 @@ void train(const TrainConfig& cfg, const std::string& data_dir, const std::strin
   write_checkpoint(out_dir, step, m, opt, ema);
   if (step < cfg.steps && !g_interrupted) {
     bar.finish("paused");
+    plot_losses(out_dir);
     log.write(nlohmann::json({{"event", "paused"}, {"step", step}}).dump());
     return;
   }
@@ -522,6 +554,7 @@ void train(const TrainConfig& cfg, const std::string& data_dir, const std::strin
     for (size_t i = 0; i < ema.size(); ++i) ps[i].copy_(ema[i]);
   }
   model::save_model(m, (sfs::path(out_dir) / "model").string());
+  plot_losses(out_dir);
   const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   std::ostringstream md;
   md << "# Training run\n\n- method " << model::method_name(cfg.model.method) << ", variant "
@@ -533,7 +566,8 @@ void train(const TrainConfig& cfg, const std::string& data_dir, const std::strin
       md << "- loss " << k << ": first step " << first[k] << ", last step " << last[k] << "\n";
   md << "- " << el << " s this session, " << (el > 0 ? (cfg.steps - start) * cfg.batch / el : 0.0)
      << " hands/s\n"
-     << "- exported: model/ (config.json + model.safetensors)\n";
+     << "- exported: model/ (config.json + model.safetensors); curves: loss.png; log: "
+        "train_log.jsonl\n";
   fs::write_file_atomic((sfs::path(out_dir) / "summary.md").string(), md.str());
   log.write(
       nlohmann::json({{"event", "done"}, {"step", step}, {"loss", last_total}, {"elapsed_s", el}})

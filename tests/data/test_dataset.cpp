@@ -3,6 +3,7 @@
 // depths, hand-computed crops, and field-by-field equality for round trips.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -16,6 +17,8 @@
 #include "labels/primitive.hpp"
 #include "labels/raycast.hpp"
 #include "render/camera.hpp"
+#include "render/image_io.hpp"
+#include "render/plot.hpp"
 
 namespace hgf::data {
 namespace {
@@ -243,6 +246,21 @@ TEST(Shard, TruncatedOrForeignFilesGiveClearErrors) {
   EXPECT_THROW(
       write_shard("/nonexistent-dir/x.h5", {random_sample(2, 16, 1, rng)}, {"synth", 16, "{}"}),
       Error);
+}
+
+TEST(Plot, LinePlotWritesAPngOfTheRequestedSize) {
+  const auto dir = tmpdir("plot");
+  render::Series a{"a", {0, 1, 2, 3}, {1.0, 0.5, 0.25, 0.125}}, b{"b", {0, 3}, {0.3, std::nan("")}};
+  render::line_plot(dir + "/p.png", {a, b}, {"t", "x", "y", true, 320, 200});
+  const auto img = render::load_rgb(dir + "/p.png");
+  EXPECT_EQ(img.width, 320);
+  EXPECT_EQ(img.height, 200);
+  // Something besides white was drawn.
+  EXPECT_TRUE(std::any_of(img.rgb.begin(), img.rgb.end(), [](uint8_t v) { return v < 128; }));
+  render::line_plot(dir + "/empty.png", {}, {});
+  EXPECT_TRUE(sfs::exists(dir + "/empty.png"));
+  EXPECT_THROW(render::line_plot(dir + "/bad.png", {{"c", {0, 1}, {1}}}, {}), Error);
+  EXPECT_THROW(render::line_plot("/nonexistent-dir/p.png", {a}, {}), Error);
 }
 
 TEST(Progress, DurationsAreHumanReadable) {

@@ -318,6 +318,8 @@ TEST(Training, RunExportsAModelAndResumesExactly) {
   part.stop_after = 12;  // pauses after 12 steps (checkpoint), then the same command resumes
   train::train(part, tiny_data(), b, true);
   EXPECT_FALSE(sfs::exists(b + "/model"));
+  EXPECT_TRUE(sfs::exists(a + "/loss.png"));
+  EXPECT_TRUE(sfs::exists(a + "/summary.md"));
   EXPECT_TRUE(sfs::exists(b + "/ckpt-12/model.safetensors"));
   part.stop_after = 0;
   train::train(part, tiny_data(), b, true);
@@ -374,6 +376,26 @@ TEST(Training, ConfigErrorsNameTheField) {
   }
   EXPECT_THROW(train::TrainConfig::from_json({{"lr", "fast"}}, "cfg.json"), Error);
   EXPECT_THROW(model::ModelConfig::from_json({{"variant", "image-only"}}, "cfg.json"), Error);
+  EXPECT_THROW(model::ModelConfig::from_json({{"t_schedule", "cubic"}}, "cfg.json"), Error);
+  EXPECT_EQ(
+      model::ModelConfig::from_json({{"t_schedule", "logit-normal"}}, "c").to_json()["t_schedule"],
+      "logit-normal");
+  // Every model key survives a to_json -> from_json round trip (the artifact's config.json).
+  model::ModelConfig mc;
+  mc.method = model::Method::Diffusion;
+  mc.perception.variant = model::Variant::ContactOracle;
+  mc.perception.backbone = {"dinov2", 224, "/models/dinov2-small", {1, 2}};
+  mc.t_schedule = "logit-normal";
+  mc.dit = model::DiTOptions::base();
+  mc.score.alpha_q = 3;
+  const auto back = model::ModelConfig::from_json(mc.to_json(), "roundtrip");
+  EXPECT_EQ(back.to_json(), model::ModelConfig::from_json(back.to_json(), "again").to_json());
+  EXPECT_EQ(back.perception.backbone.path, "/models/dinov2-small");
+  EXPECT_EQ(back.perception.backbone.kind, "dinov2");
+  EXPECT_EQ(back.dit.dim, 384);
+  EXPECT_EQ(back.t_schedule, "logit-normal");
+  EXPECT_EQ(back.score.alpha_q, 3);
+  EXPECT_EQ(back.method, model::Method::Diffusion);
   // Learning-rate schedule: warm-up then cosine to lr_min.
   train::TrainConfig c;
   c.steps = 100;
