@@ -4,6 +4,7 @@
 #include <fstream>
 
 #include "core/error.hpp"
+#include "core/json_get.hpp"
 #include "core/safetensors.hpp"
 #include "model/grasp_model.hpp"
 #include "model/networks.hpp"
@@ -15,14 +16,7 @@ namespace nn = torch::nn;
 DinoV2Config DinoV2Config::from_hf(const nlohmann::json& j, const std::string& where) {
   check(j.is_object(), where, "config must be a JSON object");
   DinoV2Config c;
-  auto get = [&](const char* key, auto& v) {
-    if (!j.contains(key)) return;
-    try {
-      v = j.at(key).get<std::decay_t<decltype(v)>>();
-    } catch (const nlohmann::json::exception&) {
-      throw Error(where + ": field '" + key + "' has the wrong type");
-    }
-  };
+  auto get = [&](const char* key, auto& v) { json_get(j, key, v, where); };
   get("hidden_size", c.hidden);
   get("num_hidden_layers", c.layers);
   get("num_attention_heads", c.heads);

@@ -9,6 +9,7 @@
 
 #include "core/error.hpp"
 #include "core/fs.hpp"
+#include "core/json_get.hpp"
 
 namespace hgf::model {
 
@@ -49,12 +50,7 @@ template <class T>
 void get(const nlohmann::json& j, const std::string& key, T& v, const std::string& where,
          std::set<std::string>& known) {
   known.insert(key);
-  if (!j.contains(key)) return;
-  try {
-    v = j.at(key).get<T>();
-  } catch (const nlohmann::json::exception&) {
-    throw Error(where + ": field '" + key + "' has the wrong type");
-  }
+  json_get(j, key, v, where);
 }
 void no_unknown(const nlohmann::json& j, const std::set<std::string>& known,
                 const std::string& where, const std::string& prefix) {

@@ -15,6 +15,7 @@
 
 #include "core/error.hpp"
 #include "core/fs.hpp"
+#include "core/json_get.hpp"
 #include "core/progress.hpp"
 #include "core/rng.hpp"
 #include "core/safetensors.hpp"
@@ -57,12 +58,7 @@ TrainConfig TrainConfig::from_json(const nlohmann::json& j, const std::string& w
   if (j.contains("model")) c.model = model::ModelConfig::from_json(j["model"], where + ": model");
   auto get = [&](const char* key, auto& v) {
     known.insert(key);
-    if (!j.contains(key)) return;
-    try {
-      v = j.at(key).get<std::decay_t<decltype(v)>>();
-    } catch (const nlohmann::json::exception&) {
-      throw Error(where + ": field '" + key + "' has the wrong type");
-    }
+    json_get(j, key, v, where);
   };
   get("steps", c.steps);
   get("batch", c.batch);

@@ -19,6 +19,7 @@
 #include "render/camera.hpp"
 #include "render/image_io.hpp"
 #include "render/plot.hpp"
+#include "support/scratch.hpp"
 
 namespace hgf::data {
 namespace {
@@ -28,10 +29,7 @@ using Eigen::Vector3d;
 using labels::Primitive;
 
 std::string tmpdir(const std::string& name) {
-  const auto d = sfs::temp_directory_path() / ("hgf_ds_" + std::to_string(::getpid())) / name;
-  sfs::remove_all(d);
-  sfs::create_directories(d);
-  return d.string();
+  return test::scratch_dir("ds", name);
 }
 
 // Area-weighted points on the mesh surface (independent of the SDF code).

@@ -21,6 +21,7 @@
 #include "hand/procedural.hpp"
 #include "render/camera.hpp"
 #include "support/png16.hpp"
+#include "support/scratch.hpp"
 
 namespace hgf::data {
 namespace {
@@ -30,10 +31,7 @@ using Eigen::Matrix4d;
 using Eigen::Vector3d;
 
 std::string tmpdir(const std::string& name) {
-  const auto d = sfs::temp_directory_path() / ("hgf_synth_" + std::to_string(::getpid())) / name;
-  sfs::remove_all(d);
-  sfs::create_directories(d);
-  return d.string();
+  return test::scratch_dir("synth", name);
 }
 
 SynthOptions small_options() {

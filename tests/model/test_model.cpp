@@ -15,6 +15,7 @@
 #include "geometry/so3.hpp"
 #include "model/grasp_model.hpp"
 #include "support/helpers.hpp"
+#include "support/scratch.hpp"
 #include "train/trainer.hpp"
 
 namespace hgf {
@@ -23,10 +24,7 @@ namespace {
 namespace sfs = std::filesystem;
 
 std::string tmpdir(const std::string& name) {
-  const auto d = sfs::temp_directory_path() / ("hgf_model_" + std::to_string(::getpid())) / name;
-  sfs::remove_all(d);
-  sfs::create_directories(d);
-  return d.string();
+  return test::scratch_dir("model", name);
 }
 
 safetensors::File small_file() {
