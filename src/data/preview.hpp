@@ -15,7 +15,8 @@ namespace hgf::data {
 render::Image preview_samples(const std::vector<Sample>& samples, int crop_size,
                               const labels::Gripper& gripper, int max_grasps = 12);
 
-// Draws a gripper (open to `width`) as its skeleton: palm bar, two fingers, approach stub.
+// Draws a gripper (open to `width`) as its skeleton: palm bar, two fingers and a 4 cm line
+// along -z for the approach direction.
 // T_cam_grasp maps the gripper frame into the camera whose intrinsics `cam` project into `img`.
 void draw_gripper(render::Image& img, const Eigen::Matrix4d& T_cam_grasp, double width,
                   const labels::Gripper& gripper, const Eigen::Matrix3d& K, double x_offset,

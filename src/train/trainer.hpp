@@ -40,7 +40,7 @@ struct TrainConfig {
 struct Batch {
   torch::Tensor hand;     // [B, 55] θ, β
   torch::Tensor image;    // [B, 3, S, S] ImageNet-normalised (undefined for hand-only)
-  torch::Tensor tokens;  // [B, P, C] cached backbone tokens, or undefined
+  torch::Tensor tokens;   // [B, P, C] cached backbone tokens, or undefined
   torch::Tensor contact;  // [B, 778] in [0, 1]
   torch::Tensor cls;      // [B] int64, GRASP id - 1
   torch::Tensor p1;       // [B*k, 3] grasp translations, wrist frame, metres
