@@ -35,19 +35,28 @@ add_library(hgf
   generative/paths.cpp
   model/grasp_model.cpp
   model/dinov2.cpp
+  generative/samplers.cpp
+  generative/guidance.cpp
+  generative/grasp_sampler.cpp
   train/trainer.cpp
   train/features.cpp
+  eval/emd.cpp
+  eval/metrics.cpp
+  eval/baselines.cpp
+  eval/grasp_io.cpp
+  eval/evaluate.cpp
+  eval/ablate.cpp
 )
 target_include_directories(hgf PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(hgf PUBLIC ${TORCH_LIBRARIES} Eigen3::Eigen
                           PRIVATE hgf_warnings libzip::zip stb embree fcl tinyobjloader::tinyobjloader nlohmann_json::nlohmann_json ZLIB::ZLIB PkgConfig::CAIRO
-                          ${HDF5_CXX_LIBRARIES} ${HDF5_LIBRARIES} ${CMAKE_DL_LIBS})
-target_include_directories(hgf SYSTEM PRIVATE ${HDF5_INCLUDE_DIRS})
+                          ${HDF5_CXX_LIBRARIES} ${HDF5_LIBRARIES} ${LEMON_LIBRARIES} ${CMAKE_DL_LIBS})
+target_include_directories(hgf SYSTEM PRIVATE ${HDF5_INCLUDE_DIRS} ${LEMON_INCLUDE_DIRS})
 target_compile_definitions(hgf PUBLIC HGF_VERSION="${PROJECT_VERSION}")
 # One precompiled header for torch, reused by every target that links hgf (tests, bench, CLI),
 # so <torch/torch.h> is parsed once per build instead of once per translation unit.
 target_precompile_headers(hgf PRIVATE core/pch.hpp)
 
-add_executable(hograspflow cli/main.cpp cli/cmd_data.cpp cli/cmd_model.cpp)
+add_executable(hograspflow cli/main.cpp cli/cmd_data.cpp cli/cmd_model.cpp cli/cmd_eval.cpp)
 target_link_libraries(hograspflow PRIVATE hgf hgf_warnings CLI11::CLI11 nlohmann_json::nlohmann_json)
 target_precompile_headers(hograspflow REUSE_FROM hgf)

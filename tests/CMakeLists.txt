@@ -18,6 +18,8 @@ add_executable(hgf_tests
   data/test_synth.cpp
   model/test_model.cpp
   model/test_dinov2.cpp
+  generative/test_samplers.cpp
+  eval/test_eval.cpp
 )
 target_include_directories(hgf_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(hgf_tests PRIVATE hgf hgf_warnings GTest::gtest libzip::zip)
@@ -94,7 +96,7 @@ file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/tiny_train.json
 add_test(NAME cli.train_tiny COMMAND hograspflow train --config ${CMAKE_CURRENT_BINARY_DIR}/tiny_train.json
                                       --data ${CMAKE_CURRENT_BINARY_DIR}/cli_synth --out ${CMAKE_CURRENT_BINARY_DIR}/cli_run --steps 8)
 set_tests_properties(cli.train_tiny PROPERTIES PASS_REGULAR_EXPRESSION "trained 8 steps; model in"
-                                               FIXTURES_REQUIRED synth_data)
+                                               FIXTURES_REQUIRED synth_data FIXTURES_SETUP tiny_model)
 hgf_expect_error(cli.train_bad_config "tiny_bad.json: unknown field 'stepz'"
                  $<TARGET_FILE:hograspflow> train --config ${CMAKE_CURRENT_BINARY_DIR}/tiny_bad.json --data x)
 file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/tiny_bad.json "{\"stepz\": 3}")
@@ -105,3 +107,41 @@ set_tests_properties(configs.small_parses PROPERTIES WILL_FAIL FALSE PASS_REGULA
 hgf_expect_error(cli.features_missing_model "config.json: cannot open DINOv2 config"
                  $<TARGET_FILE:hograspflow> features --data ${CMAKE_CURRENT_BINARY_DIR}/cli_synth --dinov2 nope)
 set_tests_properties(cli.features_missing_model PROPERTIES FIXTURES_REQUIRED synth_data)
+
+# Sampling and evaluation on the tiny model (docs/evaluation.md).
+set(cli_model ${CMAKE_CURRENT_BINARY_DIR}/cli_run/model)
+set(cli_data ${CMAKE_CURRENT_BINARY_DIR}/cli_synth)
+add_test(NAME cli.sample COMMAND hograspflow sample --model ${cli_model} --data ${cli_data} --index 0
+                                 --grasps 12 --steps 4 --out ${CMAKE_CURRENT_BINARY_DIR}/cli_sample)
+set_tests_properties(cli.sample PROPERTIES PASS_REGULAR_EXPRESSION "12 grasps; predicted type .*EMD to the"
+                                           FIXTURES_REQUIRED "synth_data;tiny_model" FIXTURES_SETUP sampled)
+add_test(NAME cli.emd COMMAND hograspflow emd ${CMAKE_CURRENT_BINARY_DIR}/cli_sample/grasps.json
+                              ${CMAKE_CURRENT_BINARY_DIR}/cli_sample/ground_truth.json --key T_cam_grasp --json)
+set_tests_properties(cli.emd PROPERTIES PASS_REGULAR_EXPRESSION "\"emd\":[0-9.e-]+.*\"n\":12"
+                                        FIXTURES_REQUIRED sampled)
+add_test(NAME cli.emd_self COMMAND hograspflow emd ${CMAKE_CURRENT_BINARY_DIR}/cli_sample/grasps.json
+                                   ${CMAKE_CURRENT_BINARY_DIR}/cli_sample/grasps.json)
+set_tests_properties(cli.emd_self PROPERTIES PASS_REGULAR_EXPRESSION "EMD [0-9.e-]+ .*between 12 and 12"
+                                             FIXTURES_REQUIRED sampled)
+hgf_expect_error(cli.emd_missing "nope.json: cannot open the grasp file"
+                 $<TARGET_FILE:hograspflow> emd nope.json nope.json)
+file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/grasps_bad.json "[[[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0]]]")
+hgf_expect_error(cli.emd_bad_pose "grasps_bad.json: pose 0: a pose must be a 4x4 array"
+                 $<TARGET_FILE:hograspflow> emd ${CMAKE_CURRENT_BINARY_DIR}/grasps_bad.json
+                 ${CMAKE_CURRENT_BINARY_DIR}/grasps_bad.json)
+hgf_expect_error(cli.sample_out_of_range "--index 99 outside the"
+                 $<TARGET_FILE:hograspflow> sample --model ${cli_model} --data ${cli_data} --index 99)
+set_tests_properties(cli.sample_out_of_range PROPERTIES FIXTURES_REQUIRED "synth_data;tiny_model")
+hgf_expect_error(cli.sample_missing_model "nope/config.json: cannot open the model config"
+                 $<TARGET_FILE:hograspflow> sample --model nope --data ${cli_data})
+file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/sampler_bad.json "{\"solver\": \"euler\", \"grasps\": -3}")
+hgf_expect_error(cli.eval_bad_sampler "sampler_bad.json: grasps must be in"
+                 $<TARGET_FILE:hograspflow> eval --model ${cli_model} --data ${cli_data}
+                 --sampler ${CMAKE_CURRENT_BINARY_DIR}/sampler_bad.json)
+set_tests_properties(cli.eval_bad_sampler PROPERTIES FIXTURES_REQUIRED "synth_data;tiny_model")
+add_test(NAME cli.eval COMMAND hograspflow eval --model ${cli_model} --data ${cli_data} --split all
+                               --max-samples 4 --grasps 16 --steps 4 --cfg 1.5
+                               --out ${CMAKE_CURRENT_BINARY_DIR}/cli_eval)
+set_tests_properties(cli.eval PROPERTIES PASS_REGULAR_EXPRESSION "TA [0-9.]+ %, CA [0-9.]+ %, EMD [0-9.]+ .* over 4 samples"
+                                         FIXTURES_REQUIRED "synth_data;tiny_model")
+hgf_expect_error(cli.ablate_bad_budget "--budget" $<TARGET_FILE:hograspflow> ablate --budget medium)

@@ -220,6 +220,7 @@ int main(int argc, char** argv) {
   hgf::cli::Commands commands;
   hgf::cli::add_data_commands(app, commands);
   hgf::cli::add_model_commands(app, commands);
+  hgf::cli::add_eval_commands(app, commands);
 
   try {
     app.parse(argc, argv);

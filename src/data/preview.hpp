@@ -3,6 +3,8 @@
 // and docs/dataset.md.
 #pragma once
 
+#include <array>
+#include <optional>
 #include <vector>
 
 #include "data/sample.hpp"
@@ -21,5 +23,20 @@ render::Image preview_samples(const std::vector<Sample>& samples, int crop_size,
 void draw_gripper(render::Image& img, const Eigen::Matrix4d& T_cam_grasp, double width,
                   const labels::Gripper& gripper, const Eigen::Matrix3d& K, double x_offset,
                   std::array<uint8_t, 3> color);
+
+// The intrinsics of a sample's S×S crop (the full-image K rescaled to the crop), optionally
+// magnified by `scale` (the crop drawn `scale` times larger).
+Eigen::Matrix3d crop_K(const Sample& s, int S, double scale = 1.0);
+
+// One (S·scale)² panel: the sample's RGB crop magnified, the hand vertices with contact ≥ 0.5 as
+// red dots (none when `contact` is empty) and the grasps T_wrist_grasp (opened to `widths`) drawn
+// in palette colours by index, or all in `color`.
+render::Image grasp_panel(const Sample& s, int S, const std::vector<Eigen::Matrix4d>& T_wrist_grasp,
+                          const std::vector<double>& widths, const labels::Gripper& gripper,
+                          int scale = 2, const std::vector<float>& contact = {},
+                          std::optional<std::array<uint8_t, 3>> color = std::nullopt);
+
+// Copies `src` into `dst` with its top-left corner at (x0, y0) (clipped).
+void blit(render::Image& dst, const render::Image& src, int x0, int y0);
 
 }  // namespace hgf::data

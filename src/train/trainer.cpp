@@ -473,8 +473,11 @@ void train(const TrainConfig& cfg, const std::string& data_dir, const std::strin
     if (!ema.empty()) {
       torch::NoGradGuard g;
       const auto ps = m->parameters();
-      for (size_t i = 0; i < ema.size(); ++i)
-        ema[i].mul_(cfg.ema).add_(ps[i].detach(), 1 - cfg.ema);
+      // Warm-up of the decay (as in timm's ModelEmaV2 / TF's num_updates): with a constant
+      // 0.999, a 500-step run would export weights that are still 60 % the initialisation.
+      const double d =
+          std::min(cfg.ema, (1.0 + static_cast<double>(step)) / (10.0 + static_cast<double>(step)));
+      for (size_t i = 0; i < ema.size(); ++i) ema[i].mul_(d).add_(ps[i].detach(), 1 - d);
     }
     const double tot = L.total.item<double>();
     check(

@@ -1,0 +1,87 @@
+// Sampling latency of the `small` config (configs/small.json model: small CNN at 112 px, DiT
+// small) for 1 hand x 100 grasps, HOGraspFlow with 40 Euler steps (and RK4), HOGraspDiff with 100
+// Euler-Maruyama steps, CFG on (w = 1.5, two DiT rows per grasp) and off; the EMD of two
+// 100-grasp sets; and the perception encoding alone. Weights are random (latency does not depend
+// on them), with adaLN-Zero broken so the field is not identically zero.
+//   build/bench/bench_sample --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
+#include <benchmark/benchmark.h>
+
+#include <Eigen/Geometry>
+#include <random>
+
+#include "eval/emd.hpp"
+#include "generative/grasp_sampler.hpp"
+
+namespace {
+
+hgf::model::GraspModel small_model(hgf::model::Method method) {
+  hgf::model::ModelConfig c;
+  c.method = method;
+  torch::manual_seed(0);
+  hgf::model::GraspModel m(c);
+  torch::NoGradGuard g;
+  for (auto& p : m->parameters()) p.normal_(0, 0.05);
+  m->eval();
+  return m;
+}
+
+hgf::generative::HandInputs one_hand(const hgf::model::GraspModel& m) {
+  hgf::generative::HandInputs in;
+  in.hand = torch::randn({1, 55}) * 0.2;
+  const auto S = m->config().perception.backbone.image_size;
+  in.image = torch::randn({1, 3, S, S});
+  return in;
+}
+
+void BM_Sample(benchmark::State& st, hgf::model::Method method, hgf::generative::OdeSolver solver,
+               double cfg) {
+  auto m = small_model(method);
+  const auto in = one_hand(m);
+  hgf::generative::SamplerOptions o;
+  o.grasps = 100;
+  o.ode.solver = solver;
+  o.cfg_weight = cfg;
+  for (auto _ : st) benchmark::DoNotOptimize(hgf::generative::sample_grasps(m, in, o));
+  st.SetItemsProcessed(st.iterations() * o.grasps);
+}
+
+void BM_Perception(benchmark::State& st) {
+  auto m = small_model(hgf::model::Method::Flow);
+  const auto in = one_hand(m);
+  torch::NoGradGuard g;
+  for (auto _ : st) benchmark::DoNotOptimize(m->perception->forward(in.hand, in.image));
+}
+
+void BM_Emd(benchmark::State& st) {
+  const int n = static_cast<int>(st.range(0)), mm = static_cast<int>(st.range(1));
+  std::mt19937 rng(1);
+  std::normal_distribution<double> N(0, 1);
+  auto set = [&](int k) {
+    hgf::eval::PoseSet s;
+    for (int i = 0; i < k; ++i) {
+      Eigen::Matrix4d T = Eigen::Matrix4d::Identity();
+      T.topLeftCorner<3, 3>() =
+          Eigen::Quaterniond(N(rng), N(rng), N(rng), N(rng)).normalized().toRotationMatrix();
+      T.topRightCorner<3, 1>() = 0.05 * Eigen::Vector3d(N(rng), N(rng), N(rng));
+      s.push_back(T);
+    }
+    return s;
+  };
+  const auto a = set(n), b = set(mm);
+  for (auto _ : st) benchmark::DoNotOptimize(hgf::eval::emd(a, b));
+}
+
+using hgf::generative::OdeSolver;
+using hgf::model::Method;
+BENCHMARK_CAPTURE(BM_Sample, flow_euler40, Method::Flow, OdeSolver::Euler, 1.0)
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_Sample, flow_euler40_cfg, Method::Flow, OdeSolver::Euler, 1.5)
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_Sample, flow_rk4_40, Method::Flow, OdeSolver::RK4, 1.0)
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_Sample, diffusion_em100, Method::Diffusion, OdeSolver::Euler, 1.0)
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Perception)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Emd)->Args({100, 100})->Args({100, 64})->Unit(benchmark::kMillisecond);
+
+}  // namespace

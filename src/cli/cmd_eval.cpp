@@ -1,0 +1,281 @@
+// Sampling and evaluation sub-commands: `sample` (grasps for one dataset sample), `eval` (the
+// paper's metrics on a split, report + plots), `emd` (between two grasp files) and `ablate` (the
+// 8-variant ablation on the synthetic benchmark).
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+
+#include "cli/commands.hpp"
+#include "core/error.hpp"
+#include "core/fs.hpp"
+#include "data/preview.hpp"
+#include "data/taxonomy.hpp"
+#include "eval/ablate.hpp"
+#include "eval/evaluate.hpp"
+#include "eval/grasp_io.hpp"
+#include "geometry/se3.hpp"
+#include "labels/gripper.hpp"
+
+namespace hgf::cli {
+
+namespace sfs = std::filesystem;
+
+namespace {
+
+struct SamplerArgs {
+  std::string file, solver;
+  int64_t grasps = 0, steps = 0;
+  double cfg = std::numeric_limits<double>::quiet_NaN();
+  bool no_guidance = false, probability_flow = false;
+  uint64_t seed = 0;
+};
+
+void add_sampler_args(CLI::App* sub, SamplerArgs& a) {
+  sub->add_option("--sampler", a.file, "sampler options JSON (docs/evaluation.md)");
+  sub->add_option("--grasps", a.grasps, "grasps generated per hand (default 100)")
+      ->check(CLI::Range(int64_t{1}, int64_t{100000}));
+  sub->add_option("--solver", a.solver, "flow ODE solver")->check(CLI::IsMember({"euler", "rk4"}));
+  sub->add_option("--steps", a.steps,
+                  "solver steps (default: flow 40, diffusion 100; sets the one the model uses)")
+      ->check(CLI::Range(int64_t{1}, int64_t{100000}));
+  sub->add_option("--cfg", a.cfg, "classifier-free guidance weight w (1 = conditional only)");
+  sub->add_flag("--no-guidance", a.no_guidance, "disable approach guidance");
+  sub->add_flag("--probability-flow", a.probability_flow,
+                "diffusion: deterministic probability-flow ODE instead of Euler-Maruyama");
+  sub->add_option("--seed", a.seed, "sampling seed");
+}
+
+generative::SamplerOptions sampler_options(const SamplerArgs& a) {
+  generative::SamplerOptions o;
+  if (!a.file.empty()) {
+    std::ifstream in(a.file);
+    check(in.good(), a.file, "cannot open the sampler options");
+    nlohmann::json j;
+    try {
+      j = nlohmann::json::parse(in);
+    } catch (const nlohmann::json::exception& e) {
+      throw Error(a.file + ": not valid JSON (" + e.what() + ")");
+    }
+    o = generative::SamplerOptions::from_json(j, a.file);
+  }
+  if (a.grasps > 0) o.grasps = a.grasps;
+  if (!a.solver.empty()) o.ode.solver = generative::parse_ode_solver(a.solver);
+  if (a.steps > 0) o.ode.steps = o.sde.steps = a.steps;
+  if (std::isfinite(a.cfg)) o.cfg_weight = a.cfg;
+  if (a.no_guidance) o.guidance.enabled = false;
+  if (a.probability_flow) o.sde.probability_flow = true;
+  if (a.seed) o.seed = a.seed;
+  return o;
+}
+
+void make_dir(const std::string& d) {
+  std::error_code ec;
+  sfs::create_directories(d, ec);
+  check(!ec, d, "cannot create the output folder: " + ec.message());
+}
+
+}  // namespace
+
+void add_eval_commands(CLI::App& app, Commands& cmds) {
+  {
+    auto* sub = app.add_subcommand(
+        "sample",
+        "generate grasps for one dataset sample: OUT/grasps.json, ground_truth.json, grasps.png");
+    struct Args {
+      std::string model, data, split = "test", out = "build/sample";
+      int64_t index = 0;
+      SamplerArgs s;
+    };
+    auto a = std::make_shared<Args>();
+    sub->add_option("--model", a->model, "model folder (config.json + model.safetensors)")
+        ->required();
+    sub->add_option("--data", a->data, "dataset folder")->required();
+    sub->add_option("--split", a->split, "split the index counts in")
+        ->check(CLI::IsMember({"train", "val", "test", "all"}));
+    sub->add_option("--index", a->index, "sample index within the split")
+        ->check(CLI::NonNegativeNumber);
+    sub->add_option("--out", a->out, "output folder");
+    add_sampler_args(sub, a->s);
+    cmds.add(sub, [a] {
+      auto m = model::load_model(a->model);
+      const data::Dataset ds(a->data, a->split);
+      check(a->index < ds.size(), a->data,
+            "--index " + std::to_string(a->index) + " outside the " + std::to_string(ds.size()) +
+                " samples of split '" + a->split + "'");
+      const auto o = sampler_options(a->s);
+      const auto gs = generative::sample_grasps(m, eval::hand_inputs(m, ds, {a->index}), o);
+      const auto s = ds.get(a->index);
+      make_dir(a->out);
+      const auto probs = torch::sigmoid(gs.perception.contact_logits[0]).contiguous();
+      const auto cls = torch::softmax(gs.perception.class_logits[0], 0);
+      const auto top = cls.topk(5);
+      nlohmann::json tax = nlohmann::json::array();
+      for (int k = 0; k < 5; ++k) {
+        const int id = static_cast<int>(std::get<1>(top)[k].item<int64_t>()) + 1;
+        tax.push_back({{"id", id},
+                       {"name", data::grasp_type_name(id)},
+                       {"probability", std::get<0>(top)[k].item<double>()}});
+      }
+      const auto gripper = labels::default_gripper();
+      const auto T = gs.T_wrist_grasp[0].contiguous();
+      std::vector<Eigen::Matrix4d> poses;
+      nlohmann::json grasps = nlohmann::json::array();
+      for (int64_t g = 0; g < T.size(0); ++g) {
+        Eigen::Matrix4d P;
+        for (int r = 0; r < 4; ++r)
+          for (int c = 0; c < 4; ++c) P(r, c) = T[g][r][c].item<double>();
+        poses.push_back(P);
+        grasps.push_back({{"T_wrist_grasp", eval::pose_to_json(P)},
+                          {"T_cam_grasp", eval::pose_to_json(s.T_cam_wrist * P)}});
+      }
+      const nlohmann::json frames = {
+          {"units", "metres, radians"},
+          {"T_a_b", "maps b coordinates into frame a (row-major 4x4)"},
+          {"wrist", "W: MANO root joint, model canonical axes (docs/frames.md)"},
+          {"cam", "C: OpenCV camera (x right, y down, z forward)"},
+          {"grasp", "G: TCP origin, z approach, x closing (docs/gripper.md)"}};
+      const nlohmann::json head = {
+          {"schema", "hograspflow.grasp_set/1"},
+          {"frames", frames},
+          {"gripper", {{"name", gripper.name}, {"max_opening", gripper.max_opening}}},
+          {"model", a->model},
+          {"data", a->data},
+          {"split", a->split},
+          {"index", a->index},
+          {"T_cam_wrist", eval::pose_to_json(s.T_cam_wrist)},
+          {"sampler", o.to_json()}};
+      auto out = head;
+      out["source"] = "generated";
+      out["taxonomy_top5"] = tax;
+      out["contact"] =
+          std::vector<float>(probs.data_ptr<float>(), probs.data_ptr<float>() + probs.numel());
+      out["grasps"] = grasps;
+      fs::write_file_atomic(a->out + "/grasps.json", out.dump(1) + "\n");
+      auto gt = head;
+      gt["source"] = "ground truth";
+      gt["class_id"] = s.class_id;
+      gt["grasps"] = nlohmann::json::array();
+      for (size_t g = 0; g < s.T_wrist_grasp.size(); ++g)
+        gt["grasps"].push_back(
+            {{"T_wrist_grasp", eval::pose_to_json(s.T_wrist_grasp[g])},
+             {"T_cam_grasp", eval::pose_to_json(s.T_cam_wrist * s.T_wrist_grasp[g])},
+             {"width", s.grasp_width[g]}});
+      fs::write_file_atomic(a->out + "/ground_truth.json", gt.dump(1) + "\n");
+      // Picture: generated (left, with predicted contacts) | ground truth (right, labels).
+      const int S = ds.crop_size();
+      const std::vector<float> pc(probs.data_ptr<float>(), probs.data_ptr<float>() + probs.numel());
+      const size_t shown = std::min<size_t>(poses.size(), 24);
+      const std::vector<Eigen::Matrix4d> few(poses.begin(),
+                                             poses.begin() + static_cast<long>(shown));
+      const std::vector<double> w(shown, gripper.max_opening * 0.6);
+      const auto left = data::grasp_panel(s, S, few, w, gripper, 2, pc);
+      const auto right =
+          data::grasp_panel(s, S, s.T_wrist_grasp, s.grasp_width, gripper, 2, s.contact);
+      render::Image img(left.width * 2 + 6, left.height);
+      data::blit(img, left, 0, 0);
+      data::blit(img, right, left.width + 6, 0);
+      render::write_png(a->out + "/grasps.png", img);
+      const auto e = eval::emd(poses, s.T_wrist_grasp);
+      std::cout << "sample " << a->index << " (" << data::grasp_type_name(s.class_id)
+                << "): " << poses.size() << " grasps; predicted type "
+                << tax[0]["name"].get<std::string>()
+                << " (p = " << tax[0]["probability"].get<double>() << "); EMD to the "
+                << s.num_grasps() << " ground-truth grasps " << e.emd << " (rotation " << e.rotation
+                << " rad, translation " << e.translation << " m)\n"
+                << "wrote " << a->out << "/grasps.json, ground_truth.json, grasps.png\n";
+      return 0;
+    });
+  }
+  {
+    auto* sub = app.add_subcommand(
+        "eval", "evaluate a model on a split: OUT/report.md, metrics.json, plots");
+    struct Args {
+      std::string model, data, out = "build/eval";
+      eval::EvalOptions e;
+      int64_t denoise_index = 0;
+      SamplerArgs s;
+    };
+    auto a = std::make_shared<Args>();
+    sub->add_option("--model", a->model, "model folder")->required();
+    sub->add_option("--data", a->data, "dataset folder")->required();
+    sub->add_option("--split", a->e.split, "split to evaluate")
+        ->check(CLI::IsMember({"train", "val", "test", "all"}));
+    sub->add_option("--out", a->out, "report folder");
+    sub->add_option("--max-samples", a->e.max_samples,
+                    "evaluate this many (evenly spaced); 0 = all")
+        ->check(CLI::NonNegativeNumber);
+    sub->add_option("--coverage-radius", a->e.coverage_radius,
+                    "geodesic radius (m + rad) for coverage / precision")
+        ->check(CLI::PositiveNumber);
+    sub->add_option("--denoise-index", a->denoise_index, "sample drawn in denoising.png")
+        ->check(CLI::NonNegativeNumber);
+    add_sampler_args(sub, a->s);
+    cmds.add(sub, [a] {
+      auto m = model::load_model(a->model);
+      const data::Dataset ds(a->data, a->e.split);
+      auto o = a->e;
+      o.sampler = sampler_options(a->s);
+      const auto r = eval::evaluate(m, ds, o,
+                                    model::method_name(m->config().method) + " / " +
+                                        model::variant_name(m->config().perception.variant));
+      eval::write_report({r}, o, a->out, "Evaluation of " + a->model + " on " + a->data);
+      eval::denoising_figure(m, ds, std::min(a->denoise_index, ds.size() - 1), o.sampler,
+                             a->out + "/denoising.png");
+      const auto s = r.summary();
+      std::cout << "TA " << s["ta_top1"].get<double>() << " %, CA " << s["ca"].get<double>()
+                << " %, EMD " << s["emd"]["mean"].get<double>() << " ± "
+                << s["emd"]["std"].get<double>() << " over " << r.samples.size()
+                << " samples\nwrote " << a->out << "/report.md\n";
+      return 0;
+    });
+  }
+  {
+    auto* sub = app.add_subcommand("emd", "EMD between two grasp-set JSON files (same frame)");
+    struct Args {
+      std::string a, b, key = "T_wrist_grasp";
+      bool json = false;
+    };
+    auto a = std::make_shared<Args>();
+    sub->add_option("A", a->a, "first grasp file")->required();
+    sub->add_option("B", a->b, "second grasp file")->required();
+    sub->add_option("--key", a->key,
+                    "pose key in {\"grasps\": [...]} files (T_wrist_grasp, T_cam_grasp)");
+    sub->add_flag("--json", a->json, "print JSON");
+    cmds.add(sub, [a] {
+      const auto e =
+          eval::emd(eval::read_pose_set(a->a, a->key), eval::read_pose_set(a->b, a->key));
+      if (a->json)
+        std::cout << nlohmann::json({{"emd", e.emd},
+                                     {"rotation", e.rotation},
+                                     {"translation", e.translation},
+                                     {"n", e.n},
+                                     {"m", e.m}})
+                         .dump()
+                  << "\n";
+      else
+        std::cout << "EMD " << e.emd << " (rotation part " << e.rotation
+                  << " rad, translation part " << e.translation << " m) between " << e.n << " and "
+                  << e.m << " grasps\n";
+      return 0;
+    });
+  }
+  {
+    auto* sub = app.add_subcommand(
+        "ablate", "train + evaluate the 8 ablation variants on the synthetic benchmark");
+    struct Args {
+      std::string budget = "smoke", out;
+    };
+    auto a = std::make_shared<Args>();
+    sub->add_option("--budget", a->budget, "smoke (minutes) or full (the committed report)")
+        ->check(CLI::IsMember({"smoke", "full"}));
+    sub->add_option("--out", a->out, "output folder (default build/ablate-<budget>)");
+    cmds.add(sub, [a] {
+      const auto out = a->out.empty() ? "build/ablate-" + a->budget : a->out;
+      const auto md = eval::ablate(eval::ablate_budget(a->budget), out);
+      std::cout << md << "wrote " << out << "/report.md\n";
+      return 0;
+    });
+  }
+}
+
+}  // namespace hgf::cli

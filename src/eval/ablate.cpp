@@ -1,0 +1,258 @@
+#include "eval/ablate.hpp"
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "core/error.hpp"
+#include "core/fs.hpp"
+#include "data/synth.hpp"
+#include "eval/baselines.hpp"
+
+namespace hgf::eval {
+
+namespace sfs = std::filesystem;
+
+nlohmann::json AblateBudget::to_json() const {
+  return {{"budget", name},
+          {"samples", samples},
+          {"data_seed", data_seed},
+          {"train", train.to_json()},
+          {"eval", eval.to_json()}};
+}
+
+AblateBudget ablate_budget(const std::string& name) {
+  AblateBudget b;
+  b.name = name;
+  auto& t = b.train;
+  t.model.perception.backbone.image_size = 96;
+  t.model.perception.backbone.channels = {24, 48, 72, 96};
+  t.ema = 0.999;
+  t.seed = 0;
+  if (name == "smoke") {
+    b.samples = 48;
+    t.steps = 12;
+    t.batch = 6;
+    t.grasps_per_item = 2;
+    t.warmup = 2;
+    t.ema = 0;
+    t.log_every = 4;
+    t.val_every = 6;
+    t.ckpt_every = 6;
+    t.val_batches = 1;
+    t.loader_threads = 1;
+    t.model.perception.dim = 32;
+    t.model.perception.heads = 2;
+    t.model.perception.backbone.image_size = 32;
+    t.model.perception.backbone.channels = {8, 16};
+    t.model.dit.dim = 32;
+    t.model.dit.depth = 1;
+    t.model.dit.heads = 2;
+    t.model.dit.cond_dim = 32;
+    b.eval.max_samples = 3;
+    b.eval.sampler.grasps = 16;
+    b.eval.sampler.ode.steps = 4;
+    b.eval.sampler.sde.steps = 6;
+  } else if (name == "full") {
+    b.samples = 1600;
+    b.data_seed = 7;
+    t.steps = 1500;
+    t.batch = 32;
+    t.grasps_per_item = 16;
+    t.warmup = 100;
+    t.val_every = 250;
+    t.ckpt_every = 250;
+    b.eval.max_samples = 120;
+  } else {
+    throw Error("--budget: unknown budget '" + name + "' (expected smoke or full)");
+  }
+  // Re-derive the fields that depend on the perception options (DiT condition width etc.).
+  t.model = model::ModelConfig::from_json(t.model.to_json(), "ablate budget " + name);
+  return b;
+}
+
+namespace {
+
+bool file_exists(const sfs::path& p) {
+  std::error_code ec;
+  return sfs::exists(p, ec);
+}
+
+EvalResult read_result(const sfs::path& path) {
+  std::ifstream in(path);
+  EvalResult r;
+  std::string line;
+  bool head = true;
+  while (std::getline(in, line)) {
+    const auto j = nlohmann::json::parse(line);
+    if (head) {
+      r.name = j.at("name");
+      r.method = j.at("method");
+      r.variant = j.at("variant");
+      r.seconds = j.at("seconds");
+      head = false;
+      continue;
+    }
+    SampleMetrics s;
+    s.index = j.at("index");
+    s.class_id = j.at("class_id");
+    s.emd.emd = j.at("emd");
+    s.emd.rotation = j.at("emd_rotation");
+    s.emd.translation = j.at("emd_translation");
+    s.emd.n = j.at("generated");
+    s.emd.m = j.at("ground_truth");
+    s.cov.coverage = j.at("coverage");
+    s.cov.precision = j.at("precision");
+    s.rank = j.at("class_rank");
+    const auto& c = j.at("contact");
+    s.contact = {c.at("tp"), c.at("fp"), c.at("fn"), c.at("tn")};
+    if (!j.at("prior_emd").is_null()) s.prior_emd = j.at("prior_emd");
+    if (!j.at("template_emd").is_null()) s.template_emd = j.at("template_emd");
+    if (j.contains("floor_emd") && !j.at("floor_emd").is_null()) s.floor_emd = j.at("floor_emd");
+    r.samples.push_back(s);
+  }
+  return r;
+}
+
+void write_result(const EvalResult& r, const sfs::path& path) {
+  std::ostringstream o;
+  o << nlohmann::json(
+           {{"name", r.name}, {"method", r.method}, {"variant", r.variant}, {"seconds", r.seconds}})
+           .dump()
+    << "\n";
+  for (const auto& s : r.samples) o << s.to_json().dump() << "\n";
+  fs::write_file_atomic(path.string(), o.str());
+}
+
+std::string pct(double x) {
+  std::ostringstream s;
+  s.setf(std::ios::fixed);
+  s.precision(1);
+  s << x;
+  return s.str();
+}
+std::string num(double x) {
+  std::ostringstream s;
+  s.setf(std::ios::fixed);
+  s.precision(3);
+  s << x;
+  return s.str();
+}
+
+// The claims, each stated as holds / does not hold with its numbers.
+std::string checks(const std::vector<EvalResult>& rs) {
+  std::map<std::string, nlohmann::json> by;
+  for (const auto& r : rs) by[r.method + "/" + r.variant] = r.summary();
+  std::ostringstream md;
+  md << "## Checks\n\n";
+  int failed = 0;
+  auto line = [&](bool ok, const std::string& text) {
+    failed += !ok;
+    md << "- " << (ok ? "**holds**: " : "**does not hold**: ") << text << "\n";
+  };
+  for (const auto& r : rs) {
+    const auto s = by[r.method + "/" + r.variant];
+    const double e = s["emd"]["mean"], pr = s["baselines"]["prior"]["mean"],
+                 tp = s["baselines"]["thumb_index"]["mean"];
+    line(e <= 0.7 * pr && e < tp, r.name + ": EMD " + num(e) + " vs prior " + num(pr) + " (" +
+                                      pct(100 * (1 - e / pr)) +
+                                      "% lower; need ≥ 30%) and template " + num(tp));
+  }
+  for (const std::string v : {"hand-only", "image", "image+codebook", "contact-oracle"}) {
+    if (!by.count("flow/" + v) || !by.count("diffusion/" + v)) continue;
+    const double f = by["flow/" + v]["emd"]["mean"], d = by["diffusion/" + v]["emd"]["mean"];
+    line(f < d, "HOGraspFlow vs HOGraspDiff, " + v + ": EMD " + num(f) + " vs " + num(d));
+  }
+  for (const std::string m : {"flow", "diffusion"})
+    for (const std::string v : {"image", "image+codebook"}) {
+      if (!by.count(m + "/" + v) || !by.count(m + "/hand-only")) continue;
+      const auto& a = by[m + "/" + v];
+      const auto& h = by[m + "/hand-only"];
+      const double ta = a["ta_top1"], th = h["ta_top1"], ea = a["emd"]["mean"],
+                   eh = h["emd"]["mean"];
+      line(ta >= th + 10 && ea < eh, m + ", " + v + " vs hand-only: TA " + pct(ta) + "% vs " +
+                                         pct(th) + "% (need +10 points), EMD " + num(ea) + " vs " +
+                                         num(eh));
+    }
+  md << "\n"
+     << (failed ? std::to_string(failed) + " check(s) do not hold; see the numbers above."
+                : std::string("All checks hold."))
+     << "\n";
+  if (!rs.empty()) {
+    const auto s = rs[0].summary();
+    const double fl = s["baselines"]["gt_split_half"]["mean"], pr = s["baselines"]["prior"]["mean"];
+    md << "\nFor scale: two random halves of the same ground-truth set are " << num(fl)
+       << " apart on average (the finite-sample floor of this EMD), i.e. "
+       << pct(100 * (1 - fl / pr))
+       << "% below the prior; a model cannot be expected to go much below the floor.\n";
+  }
+  return md.str();
+}
+
+}  // namespace
+
+std::string ablate(const AblateBudget& b, const std::string& out_dir, bool quiet) {
+  const sfs::path out(out_dir), data_dir = out / "data";
+  std::error_code ec;
+  sfs::create_directories(out / "eval", ec);
+  check(!ec, out_dir, "cannot create the ablation folder: " + ec.message());
+  fs::write_file_atomic((out / "ablate_config.json").string(), b.to_json().dump(2) + "\n");
+  data::SynthRunOptions so;
+  so.samples = b.samples;
+  so.seed = b.data_seed;
+  so.quiet = quiet;
+  data::run_synth(data_dir.string(), data::SynthOptions{}, so);
+  const data::Dataset test(data_dir.string(), b.eval.split);
+  std::vector<EvalResult> results;
+  for (const std::string method : {"diffusion", "flow"})
+    for (const std::string variant : {"hand-only", "image", "image+codebook", "contact-oracle"}) {
+      auto tc = b.train;
+      tc.model.method = model::parse_method(method);
+      tc.model.perception.variant = model::parse_variant(variant);
+      tc.model = model::ModelConfig::from_json(tc.model.to_json(), "ablate " + variant);
+      const auto tag = method + "-" + (variant == "image+codebook" ? "image-codebook" : variant);
+      const auto run = out / "runs" / tag;
+      const auto res = out / "eval" / (tag + ".jsonl");
+      if (file_exists(res)) {
+        results.push_back(read_result(res));
+        continue;
+      }
+      train::train(tc, data_dir.string(), run.string(), quiet);
+      auto m = model::load_model((run / "model").string());
+      results.push_back(evaluate(m, test, b.eval, method + " / " + variant, quiet));
+      write_result(results.back(), res);
+    }
+  // Results evaluated before the floor existed get it from the dataset (model-independent).
+  for (auto& r : results)
+    for (auto& s : r.samples)
+      if (!std::isfinite(s.floor_emd))
+        s.floor_emd =
+            split_half_emd(test.get(s.index).T_wrist_grasp, static_cast<uint64_t>(s.index));
+  const auto md = checks(results);
+  std::ostringstream notes;
+  notes << "## Setup\n\nBudget `" << b.name << "`: " << b.samples << " synthetic samples (seed "
+        << b.data_seed << "; split by object instance), " << b.train.steps << " steps × "
+        << b.train.batch << " hands × " << b.train.grasps_per_item
+        << " grasps per run, the same seed for every run; the full configuration is in "
+        << "`ablate_config.json`. Histograms per method: `emd_hist_flow.png`, "
+        << "`emd_hist_diffusion.png`; the denoising process of one test sample (flow, "
+        << "image+codebook): `denoising.png` (bars above the panels: progress from noise to data; "
+        << "last panel: ground truth with the labelled contacts).\n\n"
+        << md;
+  write_report(results, b.eval, out_dir,
+               "Ablation on the synthetic benchmark (budget " + b.name + ")", notes.str());
+  for (const std::string method : {"flow", "diffusion"}) {
+    std::vector<EvalResult> sub;
+    for (const auto& r : results)
+      if (r.method == method) sub.push_back(r);
+    write_emd_histogram(
+        sub, (out / ("emd_hist_" + method + ".png")).string(),
+        "EMD per test sample, " + std::string(method == "flow" ? "HOGraspFlow" : "HOGraspDiff"));
+  }
+  auto m = model::load_model((out / "runs" / "flow-image-codebook" / "model").string());
+  denoising_figure(m, test, 0, b.eval.sampler, (out / "denoising.png").string());
+  return md;
+}
+
+}  // namespace hgf::eval

@@ -1,0 +1,33 @@
+// The paper's ablation ("Grasp generation performance with ablations") on the synthetic
+// benchmark: 4 conditionings (hand-only, image, image+codebook, contact-oracle) × {flow,
+// diffusion}, each trained with the same budget and seed and evaluated on the test split; one
+// comparison report with the checks the issue asks for, stated with their numbers.
+// Budgets: `smoke` (tiny, runs inside the test suite) and `full` (the committed
+// docs/results/ablation report). Resumable: finished datasets, runs and evaluations are reused.
+#pragma once
+
+#include <nlohmann/json.hpp>
+
+#include <string>
+
+#include "eval/evaluate.hpp"
+#include "train/trainer.hpp"
+
+namespace hgf::eval {
+
+struct AblateBudget {
+  std::string name;
+  int64_t samples = 0;  // synthetic samples generated (all splits)
+  uint64_t data_seed = 0;
+  train::TrainConfig train;  // shared by the 8 runs; method and variant are set per run
+  EvalOptions eval;
+  nlohmann::json to_json() const;
+};
+AblateBudget ablate_budget(const std::string& name);  // "smoke" | "full"
+
+// Runs everything into out_dir: data/, runs/<method>-<variant>/, eval/<method>-<variant>.jsonl,
+// report.md + metrics.json + emd_hist_{flow,diffusion}.png + denoising.png, ablate_config.json.
+// Returns the Markdown of the checks.
+std::string ablate(const AblateBudget& b, const std::string& out_dir, bool quiet = false);
+
+}  // namespace hgf::eval

@@ -1,0 +1,23 @@
+// Grasp-set JSON files, the format `sample` writes and `emd` reads (docs/evaluation.md):
+//   either a bare list of 4×4 row-major poses, [[[r00, r01, r02, px], ..., [0, 0, 0, 1]], ...],
+//   or an object {"grasps": [{"<key>": 4×4, ...}, ...], ...} where key names the frame, e.g.
+//   "T_wrist_grasp" or "T_cam_grasp" (gripper frame G -> that frame, metres).
+#pragma once
+
+#include <nlohmann/json.hpp>
+
+#include <string>
+
+#include "eval/emd.hpp"
+
+namespace hgf::eval {
+
+nlohmann::json pose_to_json(const Eigen::Matrix4d& T);
+// Checks shape (4×4 numbers), finiteness, a rotation block with RᵀR = I and det +1 (1e-4) and
+// the last row (0, 0, 0, 1); errors name `where`.
+Eigen::Matrix4d pose_from_json(const nlohmann::json& j, const std::string& where);
+
+// Reads a grasp-set file (either layout); `key` selects the pose of the object layout.
+PoseSet read_pose_set(const std::string& path, const std::string& key = "T_wrist_grasp");
+
+}  // namespace hgf::eval

@@ -1,0 +1,163 @@
+#include "generative/grasp_sampler.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include "core/error.hpp"
+#include "core/json_get.hpp"
+#include "core/rng.hpp"
+#include "geometry/se3.hpp"
+#include "geometry/so3.hpp"
+
+namespace hgf::generative {
+
+nlohmann::json SamplerOptions::to_json() const {
+  return {{"grasps", grasps},
+          {"solver", ode_solver_name(ode.solver)},
+          {"flow_steps", ode.steps},
+          {"sde_steps", sde.steps},
+          {"probability_flow", sde.probability_flow},
+          {"cfg_weight", cfg_weight},
+          {"guidance",
+           {{"enabled", guidance.enabled},
+            {"threshold", guidance.threshold},
+            {"weight", guidance.weight},
+            {"palm_axis", guidance.palm_axis}}},
+          {"seed", seed}};
+}
+
+SamplerOptions SamplerOptions::from_json(const nlohmann::json& j, const std::string& where) {
+  check(j.is_object(), where, "sampler options must be a JSON object");
+  SamplerOptions o;
+  for (const auto& [k, v] : j.items()) {
+    (void)v;
+    static const std::vector<std::string> known = {
+        "grasps",     "solver",   "flow_steps", "sde_steps", "probability_flow",
+        "cfg_weight", "guidance", "seed",       "max_rows"};
+    check(std::find(known.begin(), known.end(), k) != known.end(), where,
+          "unknown sampler key '" + k + "'");
+  }
+  json_get(j, "grasps", o.grasps, where);
+  std::string solver = ode_solver_name(o.ode.solver);
+  json_get(j, "solver", solver, where);
+  o.ode.solver = parse_ode_solver(solver);
+  json_get(j, "flow_steps", o.ode.steps, where);
+  json_get(j, "sde_steps", o.sde.steps, where);
+  json_get(j, "probability_flow", o.sde.probability_flow, where);
+  json_get(j, "cfg_weight", o.cfg_weight, where);
+  json_get(j, "seed", o.seed, where);
+  json_get(j, "max_rows", o.max_rows, where);
+  if (j.contains("guidance")) {
+    const auto& g = j.at("guidance");
+    const auto gw = where + ": guidance";
+    check(g.is_object(), gw, "must be an object");
+    json_get(g, "enabled", o.guidance.enabled, gw);
+    json_get(g, "threshold", o.guidance.threshold, gw);
+    json_get(g, "weight", o.guidance.weight, gw);
+    json_get(g, "palm_axis", o.guidance.palm_axis, gw);
+  }
+  check(o.grasps >= 1 && o.grasps <= 100000, where, "grasps must be in [1, 100000]");
+  check(o.ode.steps >= 1 && o.sde.steps >= 1, where, "flow_steps and sde_steps must be >= 1");
+  check(std::isfinite(o.cfg_weight), where, "cfg_weight must be finite");
+  check(std::isfinite(o.guidance.threshold) && o.guidance.threshold >= -1 &&
+            o.guidance.threshold <= 1,
+        where, "guidance.threshold is a cosine and must be in [-1, 1]");
+  check(std::isfinite(o.guidance.weight) && o.guidance.weight >= 0, where,
+        "guidance.weight must be >= 0");
+  const auto& a = o.guidance.palm_axis;
+  check(std::abs(std::hypot(a[0], a[1], a[2]) - 1) < 1e-6, where,
+        "guidance.palm_axis must be a unit vector");
+  check(o.max_rows >= 1, where, "max_rows must be >= 1");
+  return o;
+}
+
+Field model_field(model::GraspModel& m, const torch::Tensor& y, const torch::Tensor& gamma,
+                  const SamplerOptions& o) {
+  const auto& mc = m->config();
+  return [&m, y, gamma, o, mc](const at::Tensor& p, const at::Tensor& R, double t) {
+    const int64_t N = p.size(0);
+    const auto tt = torch::full({N}, t, p.options());
+    FieldValue f;
+    if (o.cfg_weight == 1.0) {
+      const auto out = m->dit->forward(p, R, tt, y, gamma);
+      f = {out.trans, out.rot};
+    } else {
+      // [cond; uncond] in one pass: the null condition replaces y (and γ̂) in the second half.
+      const auto drop =
+          torch::cat({torch::zeros({N}, torch::kBool), torch::ones({N}, torch::kBool)});
+      const auto out = m->dit->forward(torch::cat({p, p}), torch::cat({R, R}), torch::cat({tt, tt}),
+                                       torch::cat({y, y}),
+                                       gamma.defined() ? torch::cat({gamma, gamma}) : gamma, drop);
+      f = cfg_combine({out.trans.slice(0, 0, N), out.rot.slice(0, 0, N)},
+                      {out.trans.slice(0, N), out.rot.slice(0, N)}, o.cfg_weight);
+    }
+    if (mc.method == model::Method::Diffusion) {
+      // The network predicts σ-scaled scores (generative/paths.hpp); the solver wants scores.
+      const double sp = std::sqrt(mc.score.alpha_p * t);
+      const double eps = std::clamp(0.5 * mc.score.alpha_q * t, 1e-5, 50.0);
+      const double sr = std::sqrt(2 * eps);
+      f = {f.v / sp, f.w / sr};
+    }
+    f.w = apply_approach_guidance(f.w, R, o.guidance);
+    return f;
+  };
+}
+
+GraspSet sample_grasps(model::GraspModel& m, const HandInputs& in, const SamplerOptions& o) {
+  check(in.hand.defined() && in.hand.dim() == 2 && in.hand.size(1) == 55, "sample_grasps",
+        "hand must be [B, 55]");
+  torch::NoGradGuard no_grad;
+  m->eval();
+  const int64_t B = in.hand.size(0), M = o.grasps;
+  GraspSet out;
+  out.perception = m->perception->forward(in.hand, in.image, in.contact, in.tokens);
+  const auto& mc = m->config();
+  auto gen = at::detail::createCPUGenerator(Rng::mix(o.seed * 0x9e3779b97f4a7c15ULL + 17));
+  std::vector<torch::Tensor> poses;
+  std::vector<Trajectory> trajs;
+  const int64_t hands_per_chunk = std::max<int64_t>(1, o.max_rows / M);
+  for (int64_t b0 = 0; b0 < B; b0 += hands_per_chunk) {
+    const int64_t b1 = std::min(B, b0 + hands_per_chunk), N = (b1 - b0) * M;
+    // Condition once per hand, repeated over its grasps (never re-encoded per step).
+    const auto y = out.perception.y.slice(0, b0, b1).repeat_interleave(M, 0);
+    const auto gamma = out.perception.gamma.defined()
+                           ? out.perception.gamma.slice(0, b0, b1).repeat_interleave(M, 0)
+                           : torch::Tensor();
+    const auto field = model_field(m, y, gamma, o);
+    Trajectory traj;
+    PoseBatch x;
+    if (mc.method == model::Method::Flow) {
+      const auto x0 = sample_prior(N, mc.prior, y.options(), gen);
+      x = integrate_flow({x0.p0, x0.R0}, field, o.ode, o.keep_trajectory ? &traj : nullptr);
+    } else {
+      x = reverse_sde(sde_prior(N, mc.score, y.options(), gen), field, mc.score, o.sde, gen,
+                      o.keep_trajectory ? &traj : nullptr);
+    }
+    const auto R = so3::orthonormalize(x.R.to(torch::kDouble));
+    const auto p = m->denormalize(x.p).to(torch::kDouble);
+    check(torch::isfinite(p).all().item<bool>(), "sample_grasps",
+          "the sampler produced non-finite poses (corrupt weights?)");
+    poses.push_back(se3::from_rt(R, p).reshape({b1 - b0, M, 4, 4}));
+    if (o.keep_trajectory) {
+      for (auto& pk : traj.p) pk = m->denormalize(pk).to(torch::kDouble);
+      for (auto& Rk : traj.R) Rk = Rk.to(torch::kDouble);
+      trajs.push_back(std::move(traj));
+    }
+  }
+  out.T_wrist_grasp = torch::cat(poses, 0);
+  if (o.keep_trajectory && !trajs.empty()) {
+    out.trajectory.t = trajs[0].t;
+    for (size_t k = 0; k < trajs[0].t.size(); ++k) {
+      std::vector<torch::Tensor> ps, Rs;
+      for (const auto& tr : trajs) {
+        ps.push_back(tr.p[k]);
+        Rs.push_back(tr.R[k]);
+      }
+      out.trajectory.p.push_back(torch::cat(ps, 0));
+      out.trajectory.R.push_back(torch::cat(Rs, 0));
+    }
+  }
+  return out;
+}
+
+}  // namespace hgf::generative

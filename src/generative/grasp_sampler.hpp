@@ -1,0 +1,55 @@
+// Grasp generation with a trained GraspModel: the condition (y, γ̂) is encoded once per hand,
+// repeated for its M grasps, and the DiT field (with classifier-free and approach guidance) is
+// integrated by the solvers of samplers.hpp: flow (Euler / RK4) for HOGraspFlow, the reverse SDE
+// (Euler–Maruyama or probability flow) for HOGraspDiff.
+// Output poses are T_wrist_grasp: gripper frame G -> wrist frame W, metres, float64.
+#pragma once
+
+#include <torch/torch.h>
+#include <nlohmann/json.hpp>
+
+#include "generative/guidance.hpp"
+#include "generative/samplers.hpp"
+#include "model/grasp_model.hpp"
+
+namespace hgf::generative {
+
+struct SamplerOptions {
+  int64_t grasps = 100;     // M per hand (the paper's EMD protocol)
+  OdeOptions ode;           // flow: Euler, 40 steps (paper)
+  SdeOptions sde;           // diffusion: Euler–Maruyama, 100 steps (paper)
+  double cfg_weight = 1.0;  // w of (1 - w) f_uncond + w f_cond; 1 = conditional only
+  ApproachGuidance guidance;
+  bool keep_trajectory = false;
+  uint64_t seed = 0;
+  int64_t max_rows = 4096;  // hands are processed in chunks of at most this many poses
+  nlohmann::json to_json() const;
+  // Every key optional; unknown keys and out-of-range values are errors naming the key.
+  static SamplerOptions from_json(const nlohmann::json& j, const std::string& where);
+};
+
+// The perception inputs of B hands (see model::PerceptionImpl::forward).
+struct HandInputs {
+  torch::Tensor hand;     // [B, 55]
+  torch::Tensor image;    // [B, 3, S, S] or undefined (hand-only, cached tokens)
+  torch::Tensor contact;  // [B, 778] (contact-oracle) or undefined
+  torch::Tensor tokens;   // [B, P, C] cached backbone tokens or undefined
+};
+
+struct GraspSet {
+  torch::Tensor T_wrist_grasp;         // [B, M, 4, 4] float64, metres
+  model::PerceptionOutput perception;  // per hand, [B, ...]
+  // Rows b * M + m, translations in metres (wrist frame); empty unless keep_trajectory.
+  Trajectory trajectory;
+};
+
+GraspSet sample_grasps(model::GraspModel& m, const HandInputs& in, const SamplerOptions& o);
+
+// The sampling field of the model for fixed per-row conditions y, gamma [N, D] (gamma may be
+// undefined): a velocity (flow) or the unscaled score (diffusion) at normalised poses, with
+// classifier-free guidance (one batched DiT pass over [cond; uncond] rows when w != 1) and
+// approach guidance on the rotation component.
+Field model_field(model::GraspModel& m, const torch::Tensor& y, const torch::Tensor& gamma,
+                  const SamplerOptions& o);
+
+}  // namespace hgf::generative

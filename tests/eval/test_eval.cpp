@@ -1,0 +1,270 @@
+// Metrics against brute force and hand-computed cases: EMD = the best permutation for equal sizes
+// (and for unequal sizes after replicating each pose to the LCM), transport marginals, contact
+// P/R/F1, class ranks, coverage, the thumb–index template, grasp-file parsing, and the smoke
+// ablation end to end.
+#include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <filesystem>
+#include <fstream>
+#include <numeric>
+#include <random>
+
+#include "core/error.hpp"
+#include "eval/ablate.hpp"
+#include "eval/baselines.hpp"
+#include "eval/emd.hpp"
+#include "eval/grasp_io.hpp"
+#include "eval/metrics.hpp"
+#include "support/scratch.hpp"
+
+namespace hgf {
+namespace {
+
+eval::PoseSet random_set(int n, unsigned seed, double spread = 0.1) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> N(0, 1);
+  eval::PoseSet s;
+  for (int k = 0; k < n; ++k) {
+    Eigen::Matrix4d T = Eigen::Matrix4d::Identity();
+    const Eigen::Quaterniond q(N(rng), N(rng), N(rng), N(rng));
+    T.topLeftCorner<3, 3>() = q.normalized().toRotationMatrix();
+    T.topRightCorner<3, 1>() = spread * Eigen::Vector3d(N(rng), N(rng), N(rng));
+    s.push_back(T);
+  }
+  return s;
+}
+
+// Independent cost: angle from the quaternion of R_aᵀ R_b.
+double cost(const Eigen::Matrix4d& a, const Eigen::Matrix4d& b) {
+  const Eigen::Matrix3d R = a.topLeftCorner<3, 3>().transpose() * b.topLeftCorner<3, 3>();
+  const double ang = Eigen::AngleAxisd(R).angle();
+  const double t = (a.topRightCorner<3, 1>() - b.topRightCorner<3, 1>()).norm();
+  return std::sqrt(ang * ang + t * t);
+}
+
+double brute_force_assignment(const eval::PoseSet& a, const eval::PoseSet& b) {
+  std::vector<size_t> perm(a.size());
+  std::iota(perm.begin(), perm.end(), 0);
+  double best = 1e300;
+  do {
+    double c = 0;
+    for (size_t i = 0; i < a.size(); ++i) c += cost(a[i], b[perm[i]]);
+    best = std::min(best, c / static_cast<double>(a.size()));
+  } while (std::next_permutation(perm.begin(), perm.end()));
+  return best;
+}
+
+eval::PoseSet replicate(const eval::PoseSet& s, size_t times) {
+  eval::PoseSet out;
+  for (const auto& T : s)
+    for (size_t k = 0; k < times; ++k) out.push_back(T);
+  return out;
+}
+
+TEST(Emd, EqualSizesMatchBruteForce) {
+  for (unsigned seed = 0; seed < 5; ++seed) {
+    const auto a = random_set(6, seed), b = random_set(6, 100 + seed);
+    EXPECT_NEAR(eval::emd(a, b).emd, brute_force_assignment(a, b), 1e-7) << seed;
+  }
+}
+
+TEST(Emd, UnequalSizesMatchReplicatedAssignment) {
+  // Uniform weights 1/n, 1/m equal an assignment between the sets replicated to lcm(n, m).
+  for (auto [n, m] : std::vector<std::pair<int, int>>{{2, 3}, {3, 2}, {1, 4}, {2, 4}}) {
+    const auto a = random_set(n, 7u + static_cast<unsigned>(n)),
+               b = random_set(m, 50u + static_cast<unsigned>(m));
+    const size_t L = static_cast<size_t>(std::lcm(n, m));
+    const double bf = brute_force_assignment(replicate(a, L / static_cast<size_t>(n)),
+                                             replicate(b, L / static_cast<size_t>(m)));
+    const auto r = eval::emd(a, b);
+    EXPECT_NEAR(r.emd, bf, 1e-7) << n << "x" << m;
+    EXPECT_EQ(r.n, n);
+    EXPECT_EQ(r.m, m);
+  }
+}
+
+TEST(Emd, IdentitySymmetryAndParts) {
+  const auto a = random_set(20, 1), b = random_set(13, 2);
+  EXPECT_NEAR(eval::emd(a, a).emd, 0.0, 1e-12);
+  EXPECT_NEAR(eval::emd(a, b).emd, eval::emd(b, a).emd, 1e-9);
+  // Same rotations, shifted translations: the rotation part vanishes, the translation part is the
+  // shift (the identity matching is optimal when the shift is small against the spread).
+  auto c = a;
+  for (auto& T : c) T(0, 3) += 0.001;
+  const auto r = eval::emd(a, c);
+  EXPECT_NEAR(r.rotation, 0.0, 1e-9);
+  EXPECT_NEAR(r.translation, 0.001, 1e-9);
+  EXPECT_NEAR(r.emd, 0.001, 1e-9);
+  // The parts are those of the optimal plan: each ≤ the total cost (sqrt of sum of squares).
+  const auto q = eval::emd(a, b);
+  EXPECT_LE(q.rotation, q.emd + 1e-12);
+  EXPECT_LE(q.translation, q.emd + 1e-12);
+  EXPECT_GE(q.rotation + q.translation, q.emd - 1e-12);
+}
+
+TEST(Emd, TransportPlanHasUniformMarginals) {
+  const int n = 7, m = 4;
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> U(0, 2);
+  std::vector<double> C(n * m);
+  for (auto& c : C) c = U(rng);
+  const auto t = eval::optimal_transport(C, n, m);
+  std::vector<double> rows(n, 0), cols(m, 0);
+  double c = 0;
+  for (const auto& e : t.plan) {
+    rows[static_cast<size_t>(e.i)] += e.mass;
+    cols[static_cast<size_t>(e.j)] += e.mass;
+    c += e.mass * C[static_cast<size_t>(e.i * m + e.j)];
+  }
+  for (double r : rows) EXPECT_NEAR(r, 1.0 / n, 1e-12);
+  for (double x : cols) EXPECT_NEAR(x, 1.0 / m, 1e-12);
+  EXPECT_NEAR(c, t.cost, 1e-12);
+}
+
+TEST(Emd, RejectsEmptyAndNonFinite) {
+  const auto a = random_set(3, 1);
+  EXPECT_THROW(eval::emd({}, a), Error);
+  auto b = a;
+  b[1](0, 3) = std::nan("");
+  try {
+    eval::emd(a, b);
+    ADD_FAILURE();
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("grasp set B pose 1 is not finite"), std::string::npos);
+  }
+}
+
+TEST(Emd, CoverageAndPrecision) {
+  Eigen::Matrix4d I = Eigen::Matrix4d::Identity();
+  auto at = [&](double x) {
+    Eigen::Matrix4d T = I;
+    T(0, 3) = x;
+    return T;
+  };
+  // Reference at x = 0, 1, 2; generated at 0.01, 0.02 (both near 0) and 5 (far from all).
+  const auto c = eval::coverage({at(0.01), at(0.02), at(5)}, {at(0), at(1), at(2)}, 0.05);
+  EXPECT_NEAR(c.coverage, 1.0 / 3, 1e-12);  // only x = 0 is covered: mode collapse shows
+  EXPECT_NEAR(c.precision, 2.0 / 3, 1e-12);
+}
+
+TEST(Metrics, ContactCountsAndRanks) {
+  const std::vector<float> p = {0.9f, 0.6f, 0.2f, 0.1f, 0.7f, 0.0f};
+  const std::vector<float> y = {1, 0, 1, 0, 1, 0};
+  const auto c = eval::contact_counts(p, y);
+  EXPECT_EQ(c.tp, 2);
+  EXPECT_EQ(c.fp, 1);
+  EXPECT_EQ(c.fn, 1);
+  EXPECT_EQ(c.tn, 2);
+  EXPECT_DOUBLE_EQ(c.accuracy(), 4.0 / 6);
+  EXPECT_DOUBLE_EQ(c.precision(), 2.0 / 3);
+  EXPECT_DOUBLE_EQ(c.recall(), 2.0 / 3);
+  EXPECT_DOUBLE_EQ(c.f1(), 2.0 / 3);
+  EXPECT_THROW(eval::contact_counts(p, {1, 0}), Error);
+  EXPECT_EQ(eval::class_rank({0.1f, 3.0f, 2.0f}, 1), 0);
+  EXPECT_EQ(eval::class_rank({0.1f, 3.0f, 2.0f}, 2), 1);
+  EXPECT_EQ(eval::class_rank({1.0f, 1.0f, 0.0f}, 0), 1);  // a tie is not a hit
+  EXPECT_THROW(eval::class_rank({1.0f}, 3), Error);
+  const auto s = eval::stats({1, 2, 3, 10});
+  EXPECT_DOUBLE_EQ(s.mean, 4.0);
+  EXPECT_DOUBLE_EQ(s.median, 2.5);
+  EXPECT_NEAR(s.std, std::sqrt(((9.0 + 4 + 1 + 36) / 3)), 1e-12);
+}
+
+TEST(Baselines, ThumbIndexTemplate) {
+  Eigen::MatrixX3d V = Eigen::MatrixX3d::Zero(10, 3);
+  V.row(2) << 0.00, 0.02, 0.08;  // thumb tip
+  V.row(5) << 0.04, 0.02, 0.08;  // index tip
+  const auto g = eval::thumb_index_grasp(V, {2, 5, 0, 0, 0}, Eigen::Vector3d(0, 1, 0));
+  const Eigen::Matrix4d& T = g.T_wrist_grasp;
+  EXPECT_NEAR(g.width, 0.04, 1e-12);
+  const Eigen::Vector3d centre = T.col(3).head(3), x = T.col(0).head(3), z = T.col(2).head(3);
+  const Eigen::Matrix3d R = T.topLeftCorner(3, 3);
+  EXPECT_TRUE(centre.isApprox(Eigen::Vector3d(0.02, 0.02, 0.08)));
+  EXPECT_TRUE(x.isApprox(Eigen::Vector3d(1, 0, 0)));  // closing: thumb -> index
+  EXPECT_TRUE(z.isApprox(Eigen::Vector3d(0, 1, 0)));  // approach: palm axis
+  EXPECT_NEAR(R.determinant(), 1.0, 1e-12);
+  V.row(5) << 0.00, 0.06, 0.08;  // closing line parallel to the palm axis
+  EXPECT_THROW(eval::thumb_index_grasp(V, {2, 5, 0, 0, 0}, Eigen::Vector3d(0, 1, 0)), Error);
+}
+
+TEST(GraspIo, BothLayoutsAndErrors) {
+  const auto dir = test::scratch_dir("eval", "grasp_io");
+  const auto set = random_set(3, 4);
+  nlohmann::json bare = nlohmann::json::array(), obj = {{"grasps", nlohmann::json::array()}};
+  for (const auto& T : set) {
+    bare.push_back(eval::pose_to_json(T));
+    obj["grasps"].push_back({{"T_cam_grasp", eval::pose_to_json(T)}});
+  }
+  auto write = [&](const std::string& name, const std::string& text) {
+    std::ofstream(dir + "/" + name) << text;
+    return dir + "/" + name;
+  };
+  const auto a = eval::read_pose_set(write("bare.json", bare.dump()));
+  const auto b = eval::read_pose_set(write("obj.json", obj.dump()), "T_cam_grasp");
+  ASSERT_EQ(a.size(), 3u);
+  for (size_t k = 0; k < 3; ++k) {
+    EXPECT_TRUE(a[k].isApprox(set[k], 1e-15));
+    EXPECT_TRUE(b[k].isApprox(set[k], 1e-15));
+  }
+  auto expect_error = [&](const std::string& path, const std::string& key,
+                          const std::string& what) {
+    try {
+      eval::read_pose_set(path, key);
+      ADD_FAILURE() << path;
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find(what), std::string::npos) << e.what();
+    }
+  };
+  expect_error(dir + "/obj.json", "T_wrist_grasp", "grasps[0]: has no 'T_wrist_grasp'");
+  expect_error(dir + "/missing.json", "T_wrist_grasp", "cannot open");
+  expect_error(write("bad.json", "[[1, 2"), "T_wrist_grasp", "not valid JSON");
+  expect_error(write("empty.json", "[]"), "T_wrist_grasp", "empty");
+  auto scaled = bare;
+  scaled[1][0][0] = 2.0;
+  expect_error(write("scaled.json", scaled.dump()), "",
+               "pose 1: the rotation block is not a rotation");
+  auto nan = bare;
+  nan[0][1][3] = "x";
+  expect_error(write("nan.json", nan.dump()), "", "4x4 array of numbers");
+  auto row = bare;
+  row[2][3][3] = 2.0;
+  expect_error(write("row.json", row.dump()), "", "last row");
+}
+
+TEST(Ablate, SmokeBudgetEndToEnd) {
+  const auto dir = test::scratch_dir("eval", "ablate");
+  const auto checks = eval::ablate(eval::ablate_budget("smoke"), dir, true);
+  EXPECT_NE(checks.find("## Checks"), std::string::npos);
+  std::ifstream in(dir + "/report.md");
+  const std::string md((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  EXPECT_NE(md.find("| Baseline | TA(%) ↑ | CA(%) ↑ | EMD ↓ |"), std::string::npos);
+  for (const char* row : {"*HOGraspDiff*", "*HOGraspFlow*", "w/o image (hand only)", "w/ image CB",
+                          "w/ Contact (oracle)", "untrained prior", "thumb–index template",
+                          "## Per grasp type", "coverage / precision"})
+    EXPECT_NE(md.find(row), std::string::npos) << row;
+  std::ifstream mj(dir + "/metrics.json");
+  const auto j = nlohmann::json::parse(mj);
+  ASSERT_EQ(j["results"].size(), 8u);
+  for (const auto& r : j["results"])
+    for (const char* k : {"ta_top1", "ta_top3", "ca", "contact_f1", "emd", "emd_rotation",
+                          "emd_translation", "coverage", "precision", "per_type", "baselines"})
+      EXPECT_TRUE(r.contains(k)) << k;
+  for (const char* png :
+       {"emd_hist.png", "emd_hist_flow.png", "emd_hist_diffusion.png", "denoising.png"}) {
+    std::ifstream f(dir + "/" + png, std::ios::binary);
+    char sig[8] = {};
+    f.read(sig, 8);
+    EXPECT_EQ(std::string(sig + 1, 3), "PNG") << png;
+  }
+  // A second run reuses every evaluation (resumable) and gives the same report.
+  eval::ablate(eval::ablate_budget("smoke"), dir, true);
+  std::ifstream in2(dir + "/report.md");
+  const std::string md2((std::istreambuf_iterator<char>(in2)), std::istreambuf_iterator<char>());
+  EXPECT_EQ(md, md2);
+  EXPECT_THROW(eval::ablate_budget("medium"), Error);
+}
+
+}  // namespace
+}  // namespace hgf
