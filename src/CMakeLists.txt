@@ -46,10 +46,11 @@ add_library(hgf
   eval/grasp_io.cpp
   eval/evaluate.cpp
   eval/ablate.cpp
+  deploy/icp.cpp
 )
 target_include_directories(hgf PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(hgf PUBLIC ${TORCH_LIBRARIES} Eigen3::Eigen
-                          PRIVATE hgf_warnings libzip::zip stb embree fcl tinyobjloader::tinyobjloader nlohmann_json::nlohmann_json ZLIB::ZLIB PkgConfig::CAIRO
+                          PRIVATE hgf_warnings nanoflann::nanoflann libzip::zip stb embree fcl tinyobjloader::tinyobjloader nlohmann_json::nlohmann_json ZLIB::ZLIB PkgConfig::CAIRO
                           ${HDF5_CXX_LIBRARIES} ${HDF5_LIBRARIES} ${LEMON_LIBRARIES} ${CMAKE_DL_LIBS})
 target_include_directories(hgf SYSTEM PRIVATE ${HDF5_INCLUDE_DIRS} ${LEMON_INCLUDE_DIRS})
 target_compile_definitions(hgf PUBLIC HGF_VERSION="${PROJECT_VERSION}")

@@ -20,6 +20,7 @@ add_executable(hgf_tests
   model/test_dinov2.cpp
   generative/test_samplers.cpp
   eval/test_eval.cpp
+  deploy/test_icp.cpp
 )
 target_include_directories(hgf_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(hgf_tests PRIVATE hgf hgf_warnings GTest::gtest libzip::zip)

@@ -182,10 +182,13 @@ std::string checks(const std::vector<EvalResult>& rs) {
   if (!rs.empty()) {
     const auto s = rs[0].summary();
     const double fl = s["baselines"]["gt_split_half"]["mean"], pr = s["baselines"]["prior"]["mean"];
-    md << "\nFor scale: two random halves of the same ground-truth set are " << num(fl)
-       << " apart on average (the finite-sample floor of this EMD), i.e. "
-       << pct(100 * (1 - fl / pr))
-       << "% below the prior; a model cannot be expected to go much below the floor.\n";
+    md << "\nFor scale: two random halves of the same ground-truth set (about half of its grasps "
+          "each) are "
+       << num(fl) << " apart on average, only " << pct(100 * (1 - fl / pr))
+       << "% below the prior. The labels are spread (every contact pair contributes a circle of "
+          "approach angles), so even two samples of the label distribution itself are this far "
+          "apart at these set sizes; the models' EMDs (100 generated grasps against all labels) "
+          "are on that scale.\n";
   }
   return md.str();
 }

@@ -1,0 +1,142 @@
+#include "deploy/icp.hpp"
+
+#include <nanoflann.hpp>
+
+#include <Eigen/Geometry>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <memory>
+
+namespace hgf::deploy {
+
+namespace {
+
+struct Cloud {
+  const std::vector<Eigen::Vector3d>& pts;
+  size_t kdtree_get_point_count() const { return pts.size(); }
+  double kdtree_get_pt(size_t i, size_t d) const { return pts[i][static_cast<Eigen::Index>(d)]; }
+  template <class B>
+  bool kdtree_get_bbox(B&) const {
+    return false;
+  }
+};
+using Tree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<double, Cloud>, Cloud,
+                                                 3, uint32_t>;
+
+double median(std::vector<double> v) {
+  const size_t h = v.size() / 2;
+  std::nth_element(v.begin(), v.begin() + static_cast<long>(h), v.end());
+  return v[h];
+}
+
+}  // namespace
+
+ZIcpReport z_only_icp(const std::vector<Eigen::Vector3d>& observed,
+                      const std::vector<Eigen::Vector3d>& model,
+                      const std::vector<Eigen::Vector3d>& normals, const Eigen::Vector3d& ray,
+                      const ZIcpOptions& o) {
+  ZIcpReport r;
+  r.observed = static_cast<int64_t>(observed.size());
+  r.model = static_cast<int64_t>(model.size());
+  if (!ray.allFinite() || ray.norm() < 1e-9) {
+    r.reason = "the ray to the hand centre is undefined";
+    return r;
+  }
+  r.ray = ray.normalized();
+  const Eigen::Vector3d d = r.ray;
+  if (r.observed < o.min_points || r.model < o.min_points) {
+    r.reason = "too few points: " + std::to_string(r.observed) + " depth points and " +
+               std::to_string(r.model) + " camera-facing hand vertices (need " +
+               std::to_string(o.min_points) + " each)";
+    return r;
+  }
+  const bool p2p = !o.point_to_plane;
+  if (!p2p && normals.size() != model.size()) {
+    r.reason = "point-to-plane needs one normal per model point";
+    return r;
+  }
+  std::vector<double> dq, dm;
+  for (const auto& q : observed) dq.push_back(d.dot(q));
+  for (const auto& m : model) dm.push_back(d.dot(m));
+  double s = median(dq) - median(dm);
+  const Cloud cloud{observed};
+  Tree tree(3, cloud, nanoflann::KDTreeSingleIndexAdaptorParams(10));
+  tree.buildIndex();
+  std::vector<std::pair<double, size_t>> res(model.size());
+  std::vector<Eigen::Vector3d> nn(model.size());
+  const size_t keep =
+      std::max<size_t>(1, static_cast<size_t>(std::ceil(std::clamp(o.trim, 0.05, 1.0) *
+                                                        static_cast<double>(model.size()))));
+  auto rms = [&](double shift) {
+    for (size_t i = 0; i < model.size(); ++i) {
+      const Eigen::Vector3d x = model[i] + shift * d;
+      uint32_t idx = 0;
+      double d2 = 0;
+      tree.knnSearch(x.data(), 1, &idx, &d2);
+      nn[i] = observed[idx];
+      res[i] = {d2, i};
+    }
+    std::nth_element(res.begin(), res.begin() + static_cast<long>(keep - 1), res.end());
+    double acc = 0;
+    for (size_t k = 0; k < keep; ++k) acc += res[k].first;
+    return std::sqrt(acc / static_cast<double>(keep));
+  };
+  r.residual_before = rms(s);
+  for (r.iterations = 1; r.iterations <= o.max_iterations; ++r.iterations) {
+    double num = 0, den = 0;
+    for (size_t k = 0; k < keep; ++k) {
+      const size_t i = res[k].second;
+      const Eigen::Vector3d e = nn[i] - (model[i] + s * d);
+      if (p2p) {
+        num += d.dot(e);
+        den += 1;
+      } else {
+        const double nd = normals[i].dot(d);
+        num += nd * normals[i].dot(e);
+        den += nd * nd;
+      }
+    }
+    const double ds = den > 1e-12 ? num / den : 0.0;
+    s += ds;
+    r.residual = rms(s);
+    if (std::abs(ds) < o.tol) {
+      r.converged = true;
+      break;
+    }
+  }
+  r.iterations = std::min(r.iterations, o.max_iterations);
+  r.inliers = static_cast<int64_t>(keep);
+  if (!std::isfinite(s) || std::abs(s) > o.max_shift) {
+    r.reason = "the correction of " + std::to_string(s) + " m exceeds max_shift " +
+               std::to_string(o.max_shift) + " m (depth and hand do not overlap?)";
+    return r;
+  }
+  r.shift = s;
+  r.applied = true;
+  return r;
+}
+
+void camera_facing(const Eigen::MatrixX3d& V, const Eigen::MatrixX3i& F,
+                   std::vector<Eigen::Vector3d>& points, std::vector<Eigen::Vector3d>& normals) {
+  Eigen::MatrixX3d N = Eigen::MatrixX3d::Zero(V.rows(), 3);
+  for (Eigen::Index f = 0; f < F.rows(); ++f) {
+    const Eigen::Vector3d a = V.row(F(f, 0)), b = V.row(F(f, 1)), c = V.row(F(f, 2));
+    const Eigen::Vector3d n = (b - a).cross(c - a);  // area-weighted
+    for (int k = 0; k < 3; ++k) N.row(F(f, k)) += n.transpose();
+  }
+  points.clear();
+  normals.clear();
+  for (Eigen::Index v = 0; v < V.rows(); ++v) {
+    const Eigen::Vector3d n = N.row(v).transpose();
+    if (n.norm() < 1e-15) continue;
+    const Eigen::Vector3d x = V.row(v).transpose();
+    if (n.dot(x) < 0) {
+      points.push_back(x);
+      normals.push_back(n.normalized());
+    }
+  }
+}
+
+}  // namespace hgf::deploy

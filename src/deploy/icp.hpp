@@ -1,0 +1,58 @@
+// deploy/: from a camera frame to robot grasps (the paper's "Deployment" section).
+//
+// Z-only ICP: WiLoR's monocular hand translation is biased mostly in depth, so the paper corrects
+// it with an ICP restricted to one degree of freedom, a shift s along the ray d from the camera
+// origin to the hand centre: T_cam_wrist ← Translate(s d) · T_cam_wrist. Here:
+//   1. a robust start: s₀ = median(d·q) − median(d·m) over the observed points q and the model
+//      points m (1-D alignment of the two depth distributions along the ray);
+//   2. trimmed point-to-point ICP: nearest observed point (nanoflann k-d tree) for every shifted
+//      model point, keep the `trim` fraction with the smallest residuals, and solve the 1-DoF
+//      least squares in closed form, s = mean over inliers of d·(q_i − m_i) (point-to-plane:
+//      s = Σ (n_i·d)(n_i·(q_i − m_i)) / Σ (n_i·d)² with the model normals n_i);
+//   3. stop when |Δs| < tol, report shift, RMS residual, inliers and convergence.
+// It refuses (applied = false, with the reason) when fewer than `min_points` observed or model
+// points support it, or when the shift would exceed `max_shift`. Camera frame, metres.
+#pragma once
+
+#include <Eigen/Core>
+
+#include <string>
+#include <vector>
+
+namespace hgf::deploy {
+
+struct ZIcpOptions {
+  int max_iterations = 30;
+  double trim = 0.7;       // fraction of correspondences kept (smallest residuals)
+  double tol = 1e-5;       // m, convergence on |Δs|
+  double max_shift = 0.5;  // m, larger corrections are refused
+  int min_points = 30;     // observed and model points needed
+  bool point_to_plane = false;
+};
+
+struct ZIcpReport {
+  bool applied = false;
+  std::string reason;                        // why not applied (empty when applied)
+  Eigen::Vector3d ray{0, 0, 1};              // unit direction the shift is along (camera frame)
+  double shift = 0;                          // m along `ray` (positive: away from the camera)
+  double residual_before = 0, residual = 0;  // RMS of the trimmed residuals (m), start / end
+  int64_t observed = 0, model = 0, inliers = 0;
+  int iterations = 0;
+  bool converged = false;
+};
+
+// observed: back-projected depth points of the hand (camera frame); model: the hand model's
+// camera-facing vertices (camera frame) with their outward normals (empty unless
+// point_to_plane); ray: from the camera origin to the hand centre (normalised inside).
+ZIcpReport z_only_icp(const std::vector<Eigen::Vector3d>& observed,
+                      const std::vector<Eigen::Vector3d>& model,
+                      const std::vector<Eigen::Vector3d>& model_normals, const Eigen::Vector3d& ray,
+                      const ZIcpOptions& o = {});
+
+// Vertices whose outward normal faces the camera at the origin (n · v < 0), with the normals:
+// the part of the hand a depth camera can see (self-occlusion ignored). V [N, 3] camera frame,
+// F [M, 3] counter-clockwise faces.
+void camera_facing(const Eigen::MatrixX3d& V, const Eigen::MatrixX3i& F,
+                   std::vector<Eigen::Vector3d>& points, std::vector<Eigen::Vector3d>& normals);
+
+}  // namespace hgf::deploy

@@ -1,0 +1,118 @@
+// Z-only ICP on rendered synthetic frames: the hand's depth is shifted by up to ±10 cm along the
+// ray to the hand centre and the correction must undo it (median error < 5 mm); too little depth
+// is refused with a reason.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+
+#include "data/shard.hpp"
+#include "data/synth.hpp"
+#include "deploy/icp.hpp"
+#include "hand/procedural.hpp"
+#include "support/scratch.hpp"
+
+namespace hgf {
+namespace {
+
+struct Frame {
+  std::vector<Eigen::Vector3d> observed, model, normals;
+  Eigen::Vector3d centre;
+};
+
+// The depth pixels labelled hand, back-projected through the full-image K at the crop's pixel
+// centres (the renderer's convention), and the hand's camera-facing vertices.
+Frame frame_of(const data::Sample& s, int S, const Eigen::MatrixX3i& F) {
+  Frame f;
+  const double step = s.crop_box[2] / S;
+  for (int r = 0; r < S; ++r)
+    for (int c = 0; c < S; ++c) {
+      const size_t p = static_cast<size_t>(r * S + c);
+      if (s.mask[p] != 1 || s.depth[p] <= 0) continue;
+      const double u = s.crop_box[0] + (c + 0.5) * step, v = s.crop_box[1] + (r + 0.5) * step;
+      const double z = s.depth[p];
+      f.observed.emplace_back((u - s.K(0, 2)) / s.K(0, 0) * z, (v - s.K(1, 2)) / s.K(1, 1) * z, z);
+    }
+  Eigen::MatrixX3d V(778, 3);
+  for (int i = 0; i < 778; ++i) {
+    const Eigen::Vector4d x(s.hand_vertices[static_cast<size_t>(3 * i)],
+                            s.hand_vertices[static_cast<size_t>(3 * i + 1)],
+                            s.hand_vertices[static_cast<size_t>(3 * i + 2)], 1);
+    V.row(i) = (s.T_cam_wrist * x).head<3>().transpose();
+  }
+  f.centre = V.colwise().mean().transpose();
+  deploy::camera_facing(V, F, f.model, f.normals);
+  return f;
+}
+
+Eigen::MatrixX3i hand_faces() {
+  const hand::ProceduralHand h;
+  const auto faces = h.data().faces.contiguous();
+  Eigen::MatrixX3i F(faces.size(0), 3);
+  const auto* d = faces.data_ptr<int64_t>();
+  for (Eigen::Index i = 0; i < F.rows(); ++i)
+    for (int k = 0; k < 3; ++k) F(i, k) = static_cast<int>(d[i * 3 + k]);
+  return F;
+}
+
+TEST(ZIcp, UndoesDepthShiftsOnRenderedFrames) {
+  const auto dir = test::scratch_dir("deploy", "icp");
+  data::SynthOptions so;
+  so.crop_size = 128;
+  data::SynthRunOptions run;
+  run.samples = 8;
+  run.seed = 5;
+  run.quiet = true;
+  data::run_synth(dir, so, run);
+  const data::Dataset ds(dir);
+  const auto F = hand_faces();
+  for (bool plane : {false, true}) {
+    std::vector<double> errors;
+    for (int64_t i = 0; i < ds.size(); ++i) {
+      const auto f = frame_of(ds.get(i), ds.crop_size(), F);
+      const Eigen::Vector3d d = f.centre.normalized();
+      for (double delta : {-0.10, -0.06, -0.02, 0.03, 0.07, 0.10}) {
+        auto shifted = f.model;
+        for (auto& x : shifted) x += delta * d;
+        deploy::ZIcpOptions o;
+        o.point_to_plane = plane;
+        const auto r = deploy::z_only_icp(f.observed, shifted, f.normals, f.centre + delta * d, o);
+        ASSERT_TRUE(r.applied) << r.reason;
+        EXPECT_GT(r.inliers, 0);
+        EXPECT_LE(r.residual, r.residual_before + 1e-12);
+        errors.push_back(std::abs(r.shift + delta));
+      }
+    }
+    std::sort(errors.begin(), errors.end());
+    const double med = errors[errors.size() / 2];
+    EXPECT_LT(med, 0.005) << (plane ? "point-to-plane" : "point-to-point") << ", worst "
+                          << errors.back();
+  }
+}
+
+TEST(ZIcp, RefusesWithoutEnoughDepth) {
+  std::vector<Eigen::Vector3d> model(100, Eigen::Vector3d(0, 0, 0.5)),
+      few(5, Eigen::Vector3d(0, 0, 0.6));
+  auto r = deploy::z_only_icp({}, model, {}, Eigen::Vector3d(0, 0, 1));
+  EXPECT_FALSE(r.applied);
+  EXPECT_NE(r.reason.find("too few points: 0 depth points"), std::string::npos) << r.reason;
+  r = deploy::z_only_icp(few, model, {}, Eigen::Vector3d(0, 0, 1));
+  EXPECT_FALSE(r.applied);
+  // A plane 2 m behind the hand: the correction is refused as implausible.
+  std::vector<Eigen::Vector3d> far;
+  for (int k = 0; k < 100; ++k) far.emplace_back(0.001 * k, 0, 2.5);
+  std::vector<Eigen::Vector3d> m2;
+  for (int k = 0; k < 100; ++k) m2.emplace_back(0.001 * k, 0, 0.5);
+  r = deploy::z_only_icp(far, m2, {}, Eigen::Vector3d(0, 0, 1));
+  EXPECT_FALSE(r.applied);
+  EXPECT_NE(r.reason.find("exceeds max_shift"), std::string::npos) << r.reason;
+  // A clean 1-D case: the model is the observation shifted by 4 cm along z.
+  for (auto& x : m2) x.z() = 2.46;
+  r = deploy::z_only_icp(far, m2, {}, Eigen::Vector3d(0, 0, 1));
+  ASSERT_TRUE(r.applied);
+  EXPECT_NEAR(r.shift, 0.04, 1e-9);
+  EXPECT_TRUE(r.converged);
+}
+
+}  // namespace
+}  // namespace hgf
