@@ -126,18 +126,10 @@ void write_result(const EvalResult& r, const sfs::path& path) {
 }
 
 std::string pct(double x) {
-  std::ostringstream s;
-  s.setf(std::ios::fixed);
-  s.precision(1);
-  s << x;
-  return s.str();
+  return format_fixed(x, 1);
 }
 std::string num(double x) {
-  std::ostringstream s;
-  s.setf(std::ios::fixed);
-  s.precision(3);
-  s << x;
-  return s.str();
+  return format_fixed(x, 3);
 }
 
 // The claims, each stated as holds / does not hold with its numbers.

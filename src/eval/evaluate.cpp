@@ -271,12 +271,7 @@ void write_emd_histogram(const std::vector<EvalResult>& results, const std::stri
 
 namespace {
 std::string fmt(double x, int prec = 2) {
-  if (!std::isfinite(x)) return "n/a";
-  std::ostringstream s;
-  s.setf(std::ios::fixed);
-  s.precision(prec);
-  s << x;
-  return s.str();
+  return format_fixed(x, prec);
 }
 std::string variant_label(const std::string& v) {
   if (v == "hand-only") return "w/o image (hand only)";

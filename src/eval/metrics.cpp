@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <sstream>
 #include <string>
 
 #include "core/error.hpp"
@@ -72,6 +73,15 @@ Stats stats(std::vector<double> v) {
   const size_t h = v.size() / 2;
   s.median = v.size() % 2 ? v[h] : 0.5 * (v[h - 1] + v[h]);
   return s;
+}
+
+std::string format_fixed(double x, int digits) {
+  if (!std::isfinite(x)) return "n/a";
+  std::ostringstream s;
+  s.setf(std::ios::fixed);
+  s.precision(digits);
+  s << x;
+  return s.str();
 }
 
 }  // namespace hgf::eval

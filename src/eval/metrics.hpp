@@ -6,6 +6,7 @@
 #pragma once
 
 #include <cstdint>
+#include <string>
 #include <vector>
 
 namespace hgf::eval {
@@ -31,5 +32,8 @@ struct Stats {
   int64_t n = 0;
 };
 Stats stats(std::vector<double> v);
+
+// Fixed-point text with `digits` decimals for reports; "n/a" for NaN / infinity.
+std::string format_fixed(double x, int digits);
 
 }  // namespace hgf::eval
