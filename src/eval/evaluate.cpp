@@ -242,7 +242,7 @@ void write_emd_histogram(const std::vector<EvalResult>& results, const std::stri
     if (!pr.empty()) sets.emplace_back("untrained prior", pr);
     if (!tp.empty()) sets.emplace_back("thumb-index template", tp);
     auto fl = collect(results[0].samples, [](const auto& s) { return s.floor_emd; });
-    if (!fl.empty()) sets.emplace_back("GT split halves (floor)", fl);
+    if (!fl.empty()) sets.emplace_back("GT split halves (reference)", fl);
   }
   double hi = 0;
   for (const auto& [_, v] : sets)
@@ -350,7 +350,7 @@ void write_report(const std::vector<EvalResult>& results, const EvalOptions& o,
     md << "| thumb–index template | – | – | " << fmt(t["mean"].get<double>(), 3) << " ± "
        << fmt(t["std"].get<double>(), 3) << " |\n";
     const auto& f = sums[0]["baselines"]["gt_split_half"];
-    md << "| ground truth vs ground truth, split halves (floor) | – | – | "
+    md << "| ground truth vs ground truth, split halves (scale reference) | – | – | "
        << fmt(f["mean"].get<double>(), 3) << " ± " << fmt(f["std"].get<double>(), 3) << " |\n";
   }
   md << "\n## All metrics\n\n| model | TA top-3 | contact P / R / F1 (%) | EMD median | EMD rot "
