@@ -47,6 +47,8 @@ add_library(hgf
   eval/evaluate.cpp
   eval/ablate.cpp
   deploy/icp.cpp
+  deploy/inputs.cpp
+  deploy/frames.cpp
 )
 target_include_directories(hgf PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(hgf PUBLIC ${TORCH_LIBRARIES} Eigen3::Eigen

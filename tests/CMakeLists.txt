@@ -21,6 +21,8 @@ add_executable(hgf_tests
   generative/test_samplers.cpp
   eval/test_eval.cpp
   deploy/test_icp.cpp
+  deploy/test_inputs.cpp
+  deploy/test_frames.cpp
 )
 target_include_directories(hgf_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(hgf_tests PRIVATE hgf hgf_warnings GTest::gtest libzip::zip)
