@@ -49,6 +49,7 @@ add_library(hgf
   deploy/icp.cpp
   deploy/inputs.cpp
   deploy/frames.cpp
+  deploy/pipeline.cpp
 )
 target_include_directories(hgf PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(hgf PUBLIC ${TORCH_LIBRARIES} Eigen3::Eigen

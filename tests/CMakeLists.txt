@@ -23,6 +23,7 @@ add_executable(hgf_tests
   deploy/test_icp.cpp
   deploy/test_inputs.cpp
   deploy/test_frames.cpp
+  deploy/test_pipeline.cpp
 )
 target_include_directories(hgf_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(hgf_tests PRIVATE hgf hgf_warnings GTest::gtest libzip::zip)

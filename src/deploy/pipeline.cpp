@@ -1,0 +1,144 @@
+#include "deploy/pipeline.hpp"
+
+#include <Eigen/LU>
+#include <algorithm>
+#include <cmath>
+
+#include "core/error.hpp"
+#include "geometry/se3.hpp"
+
+namespace hgf::deploy {
+
+torch::Tensor network_crop(const render::Image& rgb, const render::CropBox& crop, int S,
+                           bool mirror) {
+  const auto px = render::crop_rgb(rgb, crop, S);
+  auto t = torch::empty({1, 3, S, S});
+  auto a = t.accessor<float, 4>();
+  constexpr std::array<float, 3> mean = {0.485f, 0.456f, 0.406f}, stdv = {0.229f, 0.224f, 0.225f};
+  for (int y = 0; y < S; ++y)
+    for (int x = 0; x < S; ++x) {
+      const int sx = mirror ? S - 1 - x : x;
+      for (int c = 0; c < 3; ++c)
+        a[0][c][y][x] =
+            (px[static_cast<size_t>((y * S + sx) * 3 + c)] / 255.f - mean[static_cast<size_t>(c)]) /
+            stdv[static_cast<size_t>(c)];
+    }
+  return t;
+}
+
+std::vector<Eigen::Vector3d> observed_points(const render::DepthImage& depth,
+                                             const render::Intrinsics& K,
+                                             const std::array<double, 4>& box, double ref,
+                                             double window) {
+  std::vector<Eigen::Vector3d> pts;
+  const int x0 = std::max(0, static_cast<int>(std::floor(box[0])));
+  const int y0 = std::max(0, static_cast<int>(std::floor(box[1])));
+  const int x1 = std::min(depth.width, static_cast<int>(std::ceil(box[2])));
+  const int y1 = std::min(depth.height, static_cast<int>(std::ceil(box[3])));
+  for (int v = y0; v < y1; ++v)
+    for (int u = x0; u < x1; ++u) {
+      const float z = depth.metres[static_cast<size_t>(v) * static_cast<size_t>(depth.width) +
+                                   static_cast<size_t>(u)];
+      if (!(z > 0) || std::abs(z - ref) > window) continue;
+      pts.push_back(K.ray(u + 0.5, v + 0.5) * z);
+    }
+  return pts;
+}
+
+HandResult infer_hand(model::GraspModel& m, const hand::HandModel& hand, const render::Image& rgb,
+                      const render::DepthImage* depth, const render::Intrinsics& K,
+                      const HandDetection& d, const InferOptions& o) {
+  check(rgb.width == K.width && rgb.height == K.height, "infer",
+        "the RGB image is " + std::to_string(rgb.width) + "x" + std::to_string(rgb.height) +
+            " but the intrinsics are for " + std::to_string(K.width) + "x" +
+            std::to_string(K.height));
+  if (depth)
+    check(depth->width == K.width && depth->height == K.height, "infer",
+          "the depth image is " + std::to_string(depth->width) + "x" +
+              std::to_string(depth->height) + " but the intrinsics are for " +
+              std::to_string(K.width) + "x" + std::to_string(K.height));
+  HandResult r;
+  r.detection = d;
+  r.crop =
+      render::wilor_crop(Eigen::Vector4d(d.box[0], d.box[1], d.box[2], d.box[3]), o.crop_rescale);
+  // The network input: θ (axis-angle), β and the crop, all of a right hand.
+  generative::HandInputs in;
+  in.hand = torch::empty({1, 55});
+  const auto aa = d.pose_axis_angle();
+  for (int k = 0; k < 45; ++k) in.hand[0][k] = aa[static_cast<size_t>(k)];
+  for (int k = 0; k < 10; ++k) in.hand[0][45 + k] = d.betas[static_cast<size_t>(k)];
+  if (m->config().perception.variant != model::Variant::HandOnly)
+    in.image = network_crop(rgb, r.crop, o.crop_size, !d.right);
+  check(m->config().perception.variant != model::Variant::ContactOracle, "infer",
+        "a contact-oracle model needs ground-truth contacts and cannot be deployed");
+  const auto gs = generative::sample_grasps(m, in, o.sampler);
+  const auto probs = torch::sigmoid(gs.perception.contact_logits[0]).contiguous();
+  r.contact.assign(probs.data_ptr<float>(), probs.data_ptr<float>() + probs.numel());
+  const auto cls = torch::softmax(gs.perception.class_logits[0], 0).contiguous();
+  r.class_probs.assign(cls.data_ptr<float>(), cls.data_ptr<float>() + cls.numel());
+  // Wrist pose (in the mirrored camera for a left hand) and the grasps in the real camera.
+  const Eigen::Matrix4d T_net = wrist_pose(d, hand);
+  r.T_cam_wrist_input = d.right ? T_net : mirror(T_net);
+  const auto T = gs.T_wrist_grasp[0].contiguous();
+  for (int64_t g = 0; g < T.size(0); ++g) {
+    Eigen::Matrix4d P;
+    for (int a = 0; a < 4; ++a)
+      for (int b = 0; b < 4; ++b) P(a, b) = T[g][a][b].item<double>();
+    r.T_wrist_grasp.push_back(P);
+  }
+  // Z-only ICP: the hand model's camera-facing vertices against the depth inside the box.
+  Eigen::Vector3d shift = Eigen::Vector3d::Zero();
+  if (!depth) {
+    r.icp_status = "skipped: no depth";
+  } else if (!o.icp) {
+    r.icp_status = "skipped: disabled";
+  } else {
+    const auto opts = at::TensorOptions().dtype(at::kDouble);
+    hand::HandInput hi;
+    hi.pose = at::tensor(std::vector<double>(aa.begin(), aa.end()), opts).reshape({1, 45});
+    hi.shape =
+        at::tensor(std::vector<double>(d.betas.begin(), d.betas.end()), opts).reshape({1, 10});
+    const auto out = hand.forward(hi);  // vertices in the model frame (no global transform)
+    const auto V = out.vertices[0].contiguous();
+    const auto T0 = out.T_out_wrist[0].contiguous();
+    Eigen::Matrix4d T_model_wrist;
+    for (int a = 0; a < 4; ++a)
+      for (int b = 0; b < 4; ++b) T_model_wrist(a, b) = T0[a][b].item<double>();
+    // Vertices in the camera: T_cam_wrist · T_model_wrist⁻¹ · v_model.
+    const Eigen::Matrix4d T_cam_model =
+        r.T_cam_wrist_input * (d.right ? T_model_wrist : mirror(T_model_wrist)).inverse();
+    Eigen::MatrixX3d Vc(V.size(0), 3);
+    const double* vp = V.data_ptr<double>();
+    for (Eigen::Index i = 0; i < Vc.rows(); ++i) {
+      Eigen::Vector4d x(vp[3 * i], vp[3 * i + 1], vp[3 * i + 2], 1.0);
+      if (!d.right) x.x() = -x.x();
+      Vc.row(i) = (T_cam_model * x).head<3>().transpose();
+    }
+    const auto Ft = hand.data().faces.contiguous();
+    Eigen::MatrixX3i F(Ft.size(0), 3);
+    const auto* fp = Ft.data_ptr<int64_t>();
+    for (Eigen::Index i = 0; i < F.rows(); ++i) {
+      F(i, 0) = static_cast<int>(fp[3 * i]);
+      // Mirroring reverses the winding; keep the normals pointing out.
+      F(i, 1) = static_cast<int>(fp[3 * i + (d.right ? 1 : 2)]);
+      F(i, 2) = static_cast<int>(fp[3 * i + (d.right ? 2 : 1)]);
+    }
+    std::vector<Eigen::Vector3d> model_pts, normals;
+    camera_facing(Vc, F, model_pts, normals);
+    const Eigen::Vector3d centre = Vc.colwise().mean().transpose();
+    const auto obs = observed_points(*depth, K, d.box, centre.z(), o.icp_options.max_shift);
+    r.icp = z_only_icp(obs, model_pts, normals, centre, o.icp_options);
+    r.icp_status = r.icp.applied ? "applied" : "refused: " + r.icp.reason;
+    if (r.icp.applied) shift = r.icp.shift * r.icp.ray;
+  }
+  r.T_cam_wrist = r.T_cam_wrist_input;
+  r.T_cam_wrist.topRightCorner<3, 1>() += shift;
+  for (const auto& P : r.T_wrist_grasp) {
+    Eigen::Matrix4d G = grasp_in_camera(d, T_net, P);
+    G.topRightCorner<3, 1>() += shift;
+    r.T_cam_grasp.push_back(G);
+  }
+  return r;
+}
+
+}  // namespace hgf::deploy

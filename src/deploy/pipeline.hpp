@@ -1,0 +1,59 @@
+// One hand of one camera frame through the whole deployment path (paper "Deployment"):
+//   WiLoR crop of the RGB frame (mirrored for a left hand) -> perception + sampling in the wrist
+//   frame -> T_cam_wrist from the WiLoR outputs -> Z-only ICP against the depth inside the box ->
+//   grasps in the camera frame. Frames and the left-hand convention: deploy/frames.hpp.
+#pragma once
+
+#include <torch/torch.h>
+
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "deploy/frames.hpp"
+#include "deploy/icp.hpp"
+#include "deploy/inputs.hpp"
+#include "generative/grasp_sampler.hpp"
+#include "hand/hand_model.hpp"
+#include "model/grasp_model.hpp"
+#include "render/image_io.hpp"
+
+namespace hgf::deploy {
+
+struct InferOptions {
+  generative::SamplerOptions sampler;  // 100 grasps, flow Euler 40 / diffusion EM 100
+  double crop_rescale = 2.0;           // WiLoR's demo value
+  int crop_size = 224;                 // the crop side the training data used (synth default)
+  bool icp = true;                     // Z-only ICP when depth is given
+  ZIcpOptions icp_options;
+};
+
+struct HandResult {
+  HandDetection detection;
+  render::CropBox crop;
+  Eigen::Matrix4d T_cam_wrist_input = Eigen::Matrix4d::Identity();  // from WiLoR, before ICP
+  Eigen::Matrix4d T_cam_wrist = Eigen::Matrix4d::Identity();        // after the ICP shift
+  ZIcpReport icp;
+  std::string icp_status;  // "applied", "skipped: no depth", or the refusal reason
+  std::vector<Eigen::Matrix4d> T_wrist_grasp;  // network frame (right-hand wrist)
+  std::vector<Eigen::Matrix4d> T_cam_grasp;    // real camera frame
+  std::vector<float> contact;                  // [778] probabilities
+  std::vector<float> class_probs;              // [33], index = GRASP id - 1
+};
+
+// The ImageNet-normalised [1, 3, S, S] crop the network sees (mirrored for a left hand).
+torch::Tensor network_crop(const render::Image& rgb, const render::CropBox& crop, int size,
+                           bool mirror);
+
+// Depth pixels inside the box, back-projected (camera frame), keeping those within `window`
+// metres of `ref_depth` along the optical axis (drops background and far clutter).
+std::vector<Eigen::Vector3d> observed_points(const render::DepthImage& depth,
+                                             const render::Intrinsics& K,
+                                             const std::array<double, 4>& box, double ref_depth,
+                                             double window);
+
+HandResult infer_hand(model::GraspModel& m, const hand::HandModel& hand, const render::Image& rgb,
+                      const render::DepthImage* depth, const render::Intrinsics& K,
+                      const HandDetection& d, const InferOptions& o);
+
+}  // namespace hgf::deploy

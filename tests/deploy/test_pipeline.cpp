@@ -1,0 +1,145 @@
+// One hand through the deployment path on a rendered synthetic frame: the sample's crop serves as
+// the camera image, its ground-truth hand becomes a WiLoR-style detection whose depth is off by
+// 6 cm, and the Z-only ICP must bring the wrist back; grasps land at T_cam_wrist · T_wrist_grasp.
+#include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
+
+#include "core/error.hpp"
+#include "data/preview.hpp"
+#include "data/shard.hpp"
+#include "data/synth.hpp"
+#include "deploy/pipeline.hpp"
+#include "hand/procedural.hpp"
+#include "support/scratch.hpp"
+
+namespace hgf {
+namespace {
+
+struct Frame {
+  render::Image rgb{1, 1};
+  render::DepthImage depth;
+  render::Intrinsics K;
+  deploy::HandDetection det;
+  Eigen::Matrix4d T_cam_wrist;
+};
+
+Frame frame_from(const data::Sample& s, int S, const hand::HandModel& hand, double depth_error) {
+  Frame f;
+  f.rgb = render::Image(S, S);
+  f.rgb.rgb = s.rgb;
+  f.depth.width = f.depth.height = S;
+  f.depth.metres = s.depth;
+  const Eigen::Matrix3d K = data::crop_K(s, S);
+  f.K.fx = K(0, 0);
+  f.K.fy = K(1, 1);
+  f.K.cx = K(0, 2);
+  f.K.cy = K(1, 2);
+  f.K.width = f.K.height = S;
+  f.T_cam_wrist = s.T_cam_wrist;
+  auto& d = f.det;
+  d.global_orient = s.T_cam_wrist.topLeftCorner(3, 3);
+  for (size_t k = 0; k < 15; ++k) {
+    const Eigen::Vector3d w(s.hand_pose[3 * k], s.hand_pose[3 * k + 1], s.hand_pose[3 * k + 2]);
+    d.hand_pose[k] = w.norm() < 1e-15
+                         ? Eigen::Matrix3d::Identity()
+                         : Eigen::AngleAxisd(w.norm(), w.normalized()).toRotationMatrix();
+  }
+  for (size_t k = 0; k < 10; ++k) d.betas[k] = s.hand_shape[k];
+  d.cam_t.setZero();
+  const Eigen::Matrix4d J0 = deploy::wrist_pose(d, hand);  // (R, J_0(β)) with cam_t = 0
+  const Eigen::Vector3d p = s.T_cam_wrist.col(3).head(3), j0 = J0.col(3).head(3);
+  // WiLoR's depth error moves the hand along the ray through its centre (the weak-perspective
+  // projection is kept), which is the direction the Z-only ICP corrects along.
+  Eigen::Vector3d centre = Eigen::Vector3d::Zero();
+  for (size_t v = 0; v < 778; ++v)
+    centre += (s.T_cam_wrist * Eigen::Vector4d(s.hand_vertices[3 * v], s.hand_vertices[3 * v + 1],
+                                               s.hand_vertices[3 * v + 2], 1.0))
+                  .head<3>() /
+              778.0;
+  d.cam_t = p - j0 + depth_error * centre.normalized();
+  double x0 = S, y0 = S, x1 = 0, y1 = 0;
+  for (int v = 0; v < S; ++v)
+    for (int u = 0; u < S; ++u)
+      if (s.mask[static_cast<size_t>(v * S + u)] == 1) {
+        x0 = std::min<double>(x0, u), y0 = std::min<double>(y0, v);
+        x1 = std::max<double>(x1, u + 1), y1 = std::max<double>(y1, v + 1);
+      }
+  d.box = {x0, y0, x1, y1};
+  return f;
+}
+
+model::GraspModel tiny_model() {
+  model::ModelConfig c;
+  c.perception.dim = 32;
+  c.perception.heads = 2;
+  c.perception.backbone.image_size = 32;
+  c.perception.backbone.channels = {8, 16};
+  c.dit.dim = 32;
+  c.dit.depth = 1;
+  c.dit.heads = 2;
+  c = model::ModelConfig::from_json(c.to_json(), "test");
+  torch::manual_seed(0);
+  model::GraspModel m(c);
+  torch::NoGradGuard g;
+  for (auto& p : m->parameters()) p.normal_(0, 0.2);
+  return m;
+}
+
+TEST(DeployPipeline, IcpFixesTheWristDepthAndGraspsFollow) {
+  const auto dir = test::scratch_dir("deploy", "pipeline");
+  data::SynthOptions so;
+  so.crop_size = 160;
+  data::SynthRunOptions run;
+  run.samples = 3;
+  run.seed = 8;
+  run.quiet = true;
+  data::run_synth(dir, so, run);
+  const data::Dataset ds(dir);
+  const hand::ProceduralHand hand;
+  auto m = tiny_model();
+  deploy::InferOptions o;
+  o.sampler.grasps = 6;
+  o.sampler.ode.steps = 3;
+  for (int64_t i = 0; i < ds.size(); ++i) {
+    const auto s = ds.get(i);
+    const auto f = frame_from(s, ds.crop_size(), hand, 0.06);
+    // Without the error the detection reproduces the ground-truth wrist pose exactly.
+    const auto exact = frame_from(s, ds.crop_size(), hand, 0.0);
+    EXPECT_LT((deploy::wrist_pose(exact.det, hand) - s.T_cam_wrist).cwiseAbs().maxCoeff(), 1e-9);
+    const auto r = deploy::infer_hand(m, hand, f.rgb, &f.depth, f.K, f.det, o);
+    ASSERT_EQ(r.icp_status, "applied") << r.icp_status;
+    const double before = (r.T_cam_wrist_input.col(3) - s.T_cam_wrist.col(3)).norm();
+    const double after = (r.T_cam_wrist.col(3) - s.T_cam_wrist.col(3)).norm();
+    EXPECT_NEAR(before, 0.06, 1e-9);
+    EXPECT_LT(after, 0.01) << "sample " << i << ": shift " << r.icp.shift;
+    ASSERT_EQ(r.T_cam_grasp.size(), 6u);
+    for (size_t g = 0; g < 6; ++g)
+      EXPECT_LT((r.T_cam_grasp[g] - r.T_cam_wrist * r.T_wrist_grasp[g]).cwiseAbs().maxCoeff(),
+                1e-9);
+    EXPECT_EQ(r.contact.size(), 778u);
+    double sum = 0;
+    for (float p : r.class_probs) sum += p;
+    EXPECT_NEAR(sum, 1.0, 1e-5);
+    // No depth: the ICP is skipped and says so; the WiLoR pose is kept.
+    const auto r2 = deploy::infer_hand(m, hand, f.rgb, nullptr, f.K, f.det, o);
+    EXPECT_EQ(r2.icp_status, "skipped: no depth");
+    EXPECT_TRUE(r2.T_cam_wrist.isApprox(r2.T_cam_wrist_input));
+  }
+  // Image / intrinsics size mismatch.
+  const auto f = frame_from(ds.get(0), ds.crop_size(), hand, 0.0);
+  auto K = f.K;
+  K.width += 1;
+  try {
+    deploy::infer_hand(m, hand, f.rgb, &f.depth, K, f.det, o);
+    ADD_FAILURE();
+  } catch (const Error& e) {
+    EXPECT_NE(
+        std::string(e.what()).find("the RGB image is 160x160 but the intrinsics are for 161x160"),
+        std::string::npos)
+        << e.what();
+  }
+}
+
+}  // namespace
+}  // namespace hgf
