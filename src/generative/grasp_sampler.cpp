@@ -23,7 +23,8 @@ nlohmann::json SamplerOptions::to_json() const {
             {"threshold", guidance.threshold},
             {"weight", guidance.weight},
             {"palm_axis", guidance.palm_axis}}},
-          {"seed", seed}};
+          {"seed", seed},
+          {"time_grid", ode.grid}};
 }
 
 SamplerOptions SamplerOptions::from_json(const nlohmann::json& j, const std::string& where) {
@@ -33,7 +34,7 @@ SamplerOptions SamplerOptions::from_json(const nlohmann::json& j, const std::str
     (void)v;
     static const std::vector<std::string> known = {
         "grasps",     "solver",   "flow_steps", "sde_steps", "probability_flow",
-        "cfg_weight", "guidance", "seed",       "max_rows"};
+        "cfg_weight", "guidance", "seed",       "max_rows",  "time_grid"};
     check(std::find(known.begin(), known.end(), k) != known.end(), where,
           "unknown sampler key '" + k + "'");
   }
@@ -47,6 +48,14 @@ SamplerOptions SamplerOptions::from_json(const nlohmann::json& j, const std::str
   json_get(j, "cfg_weight", o.cfg_weight, where);
   json_get(j, "seed", o.seed, where);
   json_get(j, "max_rows", o.max_rows, where);
+  json_get(j, "time_grid", o.ode.grid, where);
+  if (!o.ode.grid.empty()) {
+    try {
+      ode_time_grid(o.ode);
+    } catch (const Error& e) {
+      throw Error(where + ": time_grid: " + e.what());
+    }
+  }
   if (j.contains("guidance")) {
     const auto& g = j.at("guidance");
     const auto gw = where + ": guidance";

@@ -340,6 +340,11 @@ TEST(GraspSampler, OptionsJsonRoundTripAndErrors) {
   expect_error({{"guidance", {{"threshold", 2.0}}}}, "threshold is a cosine");
   expect_error({{"guidance", {{"palm_axis", {0, 2, 0}}}}}, "unit vector");
   expect_error({{"cfg_weight", "high"}}, "wrong type");
+  expect_error({{"time_grid", {0.0, 0.7, 0.5, 1.0}}},
+               "time_grid: ode.grid: must be strictly increasing");
+  const auto g = generative::SamplerOptions::from_json({{"time_grid", {0.0, 0.1, 0.5, 1.0}}}, "x");
+  EXPECT_EQ(generative::ode_time_grid(g.ode).size(), 4u);
+  EXPECT_EQ(generative::SamplerOptions::from_json(g.to_json(), "x").ode.grid.size(), 4u);
 }
 
 }  // namespace
