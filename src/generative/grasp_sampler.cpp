@@ -81,22 +81,22 @@ SamplerOptions SamplerOptions::from_json(const nlohmann::json& j, const std::str
 }
 
 Field model_field(model::GraspModel& m, const torch::Tensor& y, const torch::Tensor& gamma,
-                  const SamplerOptions& o) {
+                  const SamplerOptions& o, int64_t group) {
   const auto& mc = m->config();
-  return [&m, y, gamma, o, mc](const at::Tensor& p, const at::Tensor& R, double t) {
-    const int64_t N = p.size(0);
-    const auto tt = torch::full({N}, t, p.options());
+  return [&m, y, gamma, o, mc, group](const at::Tensor& p, const at::Tensor& R, double t) {
+    const int64_t N = p.size(0), U = y.size(0);
+    const auto tt = torch::full({U}, t, p.options());
     FieldValue f;
     if (o.cfg_weight == 1.0) {
-      const auto out = m->dit->forward(p, R, tt, y, gamma);
+      const auto out = m->dit->forward(p, R, tt, y, gamma, {}, group);
       f = {out.trans, out.rot};
     } else {
       // [cond; uncond] in one pass: the null condition replaces y (and γ̂) in the second half.
       const auto drop =
-          torch::cat({torch::zeros({N}, torch::kBool), torch::ones({N}, torch::kBool)});
-      const auto out = m->dit->forward(torch::cat({p, p}), torch::cat({R, R}), torch::cat({tt, tt}),
-                                       torch::cat({y, y}),
-                                       gamma.defined() ? torch::cat({gamma, gamma}) : gamma, drop);
+          torch::cat({torch::zeros({U}, torch::kBool), torch::ones({U}, torch::kBool)});
+      const auto out = m->dit->forward(
+          torch::cat({p, p}), torch::cat({R, R}), torch::cat({tt, tt}), torch::cat({y, y}),
+          gamma.defined() ? torch::cat({gamma, gamma}) : gamma, drop, group);
       f = cfg_combine({out.trans.slice(0, 0, N), out.rot.slice(0, 0, N)},
                       {out.trans.slice(0, N), out.rot.slice(0, N)}, o.cfg_weight);
     }
@@ -127,12 +127,12 @@ GraspSet sample_grasps(model::GraspModel& m, const HandInputs& in, const Sampler
   const int64_t hands_per_chunk = std::max<int64_t>(1, o.max_rows / M);
   for (int64_t b0 = 0; b0 < B; b0 += hands_per_chunk) {
     const int64_t b1 = std::min(B, b0 + hands_per_chunk), N = (b1 - b0) * M;
-    // Condition once per hand, repeated over its grasps (never re-encoded per step).
-    const auto y = out.perception.y.slice(0, b0, b1).repeat_interleave(M, 0);
-    const auto gamma = out.perception.gamma.defined()
-                           ? out.perception.gamma.slice(0, b0, b1).repeat_interleave(M, 0)
-                           : torch::Tensor();
-    const auto field = model_field(m, y, gamma, o);
+    // One condition per hand, shared by its M grasps: encoded once, and the DiT computes its
+    // adaLN modulation once per hand and step (group = M).
+    const auto y = out.perception.y.slice(0, b0, b1);
+    const auto gamma =
+        out.perception.gamma.defined() ? out.perception.gamma.slice(0, b0, b1) : torch::Tensor();
+    const auto field = model_field(m, y, gamma, o, M);
     Trajectory traj;
     PoseBatch x;
     if (mc.method == model::Method::Flow) {

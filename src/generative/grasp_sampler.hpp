@@ -45,11 +45,11 @@ struct GraspSet {
 
 GraspSet sample_grasps(model::GraspModel& m, const HandInputs& in, const SamplerOptions& o);
 
-// The sampling field of the model for fixed per-row conditions y, gamma [N, D] (gamma may be
-// undefined): a velocity (flow) or the unscaled score (diffusion) at normalised poses, with
-// classifier-free guidance (one batched DiT pass over [cond; uncond] rows when w != 1) and
-// approach guidance on the rotation component.
+// The sampling field of the model for fixed conditions y, gamma [N / group, D] (gamma may be
+// undefined), each shared by `group` consecutive pose rows: a velocity (flow) or the unscaled
+// score (diffusion) at normalised poses, with classifier-free guidance (one batched DiT pass over
+// [cond; uncond] rows when w != 1) and approach guidance on the rotation component.
 Field model_field(model::GraspModel& m, const torch::Tensor& y, const torch::Tensor& gamma,
-                  const SamplerOptions& o);
+                  const SamplerOptions& o, int64_t group = 1);
 
 }  // namespace hgf::generative

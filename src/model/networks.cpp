@@ -212,8 +212,10 @@ DiTBlockImpl::DiTBlockImpl(int64_t dim, int64_t heads, int64_t mlp_ratio) {
   ada_ = register_module("ada", nn::Sequential(Silu(), zero_linear(dim, 6 * dim)));
 }
 
-torch::Tensor DiTBlockImpl::forward(const torch::Tensor& x, const torch::Tensor& c) {
-  const auto m = ada_->forward(c).chunk(6, 1);
+torch::Tensor DiTBlockImpl::forward(const torch::Tensor& x, const torch::Tensor& c, int64_t group) {
+  auto mod = ada_->forward(c);
+  if (group > 1) mod = mod.repeat_interleave(group, 0);
+  const auto m = mod.chunk(6, 1);
   auto out = x + m[2].unsqueeze(1) * attn_->forward(modulate(n1_->forward(x), m[0], m[1]));
   return out + m[5].unsqueeze(1) * mlp_->forward(modulate(n2_->forward(out), m[3], m[4]));
 }
@@ -241,14 +243,16 @@ DiTImpl::DiTImpl(const DiTOptions& o) : opts_(o) {
 
 DiTOutput DiTImpl::forward(const torch::Tensor& p, const torch::Tensor& R, const torch::Tensor& t,
                            const torch::Tensor& y, const torch::Tensor& gamma,
-                           const torch::Tensor& drop) {
+                           const torch::Tensor& drop, int64_t group) {
   const int64_t B = p.size(0);
+  check(group >= 1 && B % group == 0, "DiT", "the rows of p must be a multiple of group");
+  const int64_t U = B / group;  // condition rows
   check(p.dim() == 2 && p.size(1) == 3, "DiT", "p must be [B, 3]");
   check(R.dim() == 3 && R.size(0) == B && R.size(1) == 3 && R.size(2) == 3, "DiT",
         "R must be [B, 3, 3]");
-  check(t.dim() == 1 && t.size(0) == B, "DiT", "t must be [B]");
-  check(y.dim() == 2 && y.size(0) == B && y.size(1) == opts_.cond_dim, "DiT",
-        "y must be [B, cond_dim]");
+  check(t.dim() == 1 && t.size(0) == U, "DiT", "t must be [B / group]");
+  check(y.dim() == 2 && y.size(0) == U && y.size(1) == opts_.cond_dim, "DiT",
+        "y must be [B / group, cond_dim]");
   auto yy = y;
   auto gg = gamma;
   if (drop.defined()) {
@@ -264,8 +268,10 @@ DiTOutput DiTImpl::forward(const torch::Tensor& p, const torch::Tensor& R, const
   }
   auto x = torch::stack({in_p_->forward(p), in_r_->forward(R.reshape({B, 9}))}, 1) +
            type_emb_;  // [B, 2, d]
-  for (const auto& blk : *blocks_) x = blk->as<DiTBlock>()->forward(x, c);
-  const auto m = final_ada_->forward(c).chunk(2, 1);
+  for (const auto& blk : *blocks_) x = blk->as<DiTBlock>()->forward(x, c, group);
+  auto fm = final_ada_->forward(c);
+  if (group > 1) fm = fm.repeat_interleave(group, 0);
+  const auto m = fm.chunk(2, 1);
   const auto o = out_->forward(modulate(final_norm_->forward(x), m[0], m[1]));  // [B, 2, 3]
   return {o.select(1, 0), o.select(1, 1)};
 }

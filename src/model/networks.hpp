@@ -130,7 +130,9 @@ struct DiTOutput {
 class DiTBlockImpl : public torch::nn::Module {
  public:
   DiTBlockImpl(int64_t dim, int64_t heads, int64_t mlp_ratio);
-  torch::Tensor forward(const torch::Tensor& x, const torch::Tensor& c);  // x [B, T, d], c [B, d]
+  // x [B, T, d], c [B / group, d]: consecutive groups of `group` rows share one condition row, so
+  // the adaLN modulation is computed once per condition (once per hand when sampling).
+  torch::Tensor forward(const torch::Tensor& x, const torch::Tensor& c, int64_t group = 1);
 
  private:
   torch::nn::LayerNorm n1_{nullptr}, n2_{nullptr};
@@ -144,9 +146,11 @@ class DiTImpl : public torch::nn::Module {
   explicit DiTImpl(const DiTOptions& o);
   // p [B, 3] (normalised), R [B, 3, 3], t [B] in [0, 1], y [B, D], gamma [B, D] (or undefined),
   // drop [B] bool: rows whose condition is replaced by the learned null condition (CFG).
+  // group > 1: t, y, gamma and drop have B / group rows, each shared by `group` consecutive rows
+  // of p and R (one condition per hand, M grasps each).
   DiTOutput forward(const torch::Tensor& p, const torch::Tensor& R, const torch::Tensor& t,
                     const torch::Tensor& y, const torch::Tensor& gamma,
-                    const torch::Tensor& drop = {});
+                    const torch::Tensor& drop = {}, int64_t group = 1);
   const DiTOptions& options() const { return opts_; }
 
  private:

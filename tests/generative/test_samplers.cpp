@@ -280,6 +280,23 @@ TEST(Guidance, ClassifierFreeGuidanceMatchesDirectCalls) {
   }
 }
 
+// One condition per hand shared by its grasps (group = M) equals repeating it per grasp row.
+TEST(GraspSampler, GroupedConditionMatchesRepeatedRows) {
+  auto m = random_model(model::Method::Flow);
+  m->eval();
+  torch::NoGradGuard ng;
+  const int64_t U = 3, M = 4, N = U * M;
+  const auto y = torch::randn({U, 32}), p = torch::randn({N, 3});
+  const auto R = so3::random({N}, torch::TensorOptions(), gen(5));
+  const auto drop = torch::tensor({false, true, false});
+  const auto grouped = m->dit->forward(p, R, torch::full({U}, 0.3), y, {}, drop, M);
+  const auto rows = m->dit->forward(p, R, torch::full({N}, 0.3), y.repeat_interleave(M, 0), {},
+                                    drop.repeat_interleave(M, 0));
+  EXPECT_LT(test::max_abs_diff(grouped.trans, rows.trans), 1e-4);
+  EXPECT_LT(test::max_abs_diff(grouped.rot, rows.rot), 1e-4);
+  EXPECT_THROW(m->dit->forward(p, R, torch::full({U}, 0.3), y, {}, {}, 5), Error);
+}
+
 TEST(GraspSampler, ShapesValidRotationsAndSeeds) {
   for (auto method : {model::Method::Flow, model::Method::Diffusion}) {
     auto m = random_model(method);
