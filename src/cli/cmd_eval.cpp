@@ -117,17 +117,11 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
                        {"probability", std::get<0>(top)[k].item<double>()}});
       }
       const auto gripper = labels::default_gripper();
-      const auto T = gs.T_wrist_grasp[0].contiguous();
-      std::vector<Eigen::Matrix4d> poses;
+      const auto poses = eval::to_pose_set(gs.T_wrist_grasp[0]);
       nlohmann::json grasps = nlohmann::json::array();
-      for (int64_t g = 0; g < T.size(0); ++g) {
-        Eigen::Matrix4d P;
-        for (int r = 0; r < 4; ++r)
-          for (int c = 0; c < 4; ++c) P(r, c) = T[g][r][c].item<double>();
-        poses.push_back(P);
+      for (const auto& P : poses)
         grasps.push_back({{"T_wrist_grasp", eval::pose_to_json(P)},
                           {"T_cam_grasp", eval::pose_to_json(s.T_cam_wrist * P)}});
-      }
       const nlohmann::json frames = {
           {"units", "metres, radians"},
           {"T_a_b", "maps b coordinates into frame a (row-major 4x4)"},

@@ -5,6 +5,7 @@
 #include <cmath>
 
 #include "core/error.hpp"
+#include "eval/evaluate.hpp"
 #include "geometry/se3.hpp"
 
 namespace hgf::deploy {
@@ -79,13 +80,7 @@ HandResult infer_hand(model::GraspModel& m, const hand::HandModel& hand, const r
   // Wrist pose (in the mirrored camera for a left hand) and the grasps in the real camera.
   const Eigen::Matrix4d T_net = wrist_pose(d, hand);
   r.T_cam_wrist_input = d.right ? T_net : mirror(T_net);
-  const auto T = gs.T_wrist_grasp[0].contiguous();
-  for (int64_t g = 0; g < T.size(0); ++g) {
-    Eigen::Matrix4d P;
-    for (int a = 0; a < 4; ++a)
-      for (int b = 0; b < 4; ++b) P(a, b) = T[g][a][b].item<double>();
-    r.T_wrist_grasp.push_back(P);
-  }
+  r.T_wrist_grasp = eval::to_pose_set(gs.T_wrist_grasp[0]);
   // Z-only ICP: the hand model's camera-facing vertices against the depth inside the box.
   Eigen::Vector3d shift = Eigen::Vector3d::Zero();
   if (!depth) {

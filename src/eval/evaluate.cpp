@@ -144,9 +144,9 @@ generative::HandInputs hand_inputs(const model::GraspModel& m, const data::Datas
   return in;
 }
 
-namespace {
-PoseSet to_poses(const torch::Tensor& T) {  // [M, 4, 4] double
-  const auto c = T.contiguous();
+PoseSet to_pose_set(const torch::Tensor& T) {
+  check(T.dim() == 3 && T.size(1) == 4 && T.size(2) == 4, "to_pose_set", "poses must be [M, 4, 4]");
+  const auto c = T.to(torch::kDouble).contiguous();
   PoseSet out(static_cast<size_t>(c.size(0)));
   const double* d = c.data_ptr<double>();
   for (size_t k = 0; k < out.size(); ++k)
@@ -155,6 +155,7 @@ PoseSet to_poses(const torch::Tensor& T) {  // [M, 4, 4] double
   return out;
 }
 
+namespace {
 // M draws of the generator's untrained prior, in metres.
 PoseSet prior_poses(model::GraspModel& m, int64_t M, uint64_t seed) {
   torch::NoGradGuard g;
@@ -168,7 +169,7 @@ PoseSet prior_poses(model::GraspModel& m, int64_t M, uint64_t seed) {
     const auto x = generative::sde_prior(M, mc.score, torch::TensorOptions(), gen);
     p = x.p, R = x.R;
   }
-  return to_poses(se3::from_rt(R.to(torch::kDouble), m->denormalize(p).to(torch::kDouble)));
+  return to_pose_set(se3::from_rt(R.to(torch::kDouble), m->denormalize(p).to(torch::kDouble)));
 }
 }  // namespace
 
@@ -204,7 +205,7 @@ EvalResult evaluate(model::GraspModel& m, const data::Dataset& ds, const EvalOpt
       SampleMetrics sm;
       sm.index = chunk[static_cast<size_t>(k)];
       sm.class_id = s.class_id;
-      const auto gen = to_poses(gs.T_wrist_grasp[k]);
+      const auto gen = to_pose_set(gs.T_wrist_grasp[k]);
       sm.emd = emd(gen, s.T_wrist_grasp);
       sm.cov = coverage(gen, s.T_wrist_grasp, o.coverage_radius);
       const float* lp = logits[k].data_ptr<float>();
@@ -430,7 +431,7 @@ void denoising_figure(model::GraspModel& m, const data::Dataset& ds, int64_t i,
   const int K = static_cast<int>(traj.t.size()) - 1;
   for (int q = 0; q <= 4; ++q) {
     const auto k = static_cast<size_t>(q * K / 4);
-    const auto T = to_poses(se3::from_rt(traj.R[k], traj.p[k]));
+    const auto T = to_pose_set(se3::from_rt(traj.R[k], traj.p[k]));
     panels.push_back(data::grasp_panel(s, S, T, widths, gripper, scale,
                                        q == 4 ? contact : std::vector<float>{}));
   }

@@ -73,6 +73,9 @@ void denoising_figure(model::GraspModel& m, const data::Dataset& ds, int64_t i,
                       const generative::SamplerOptions& o, const std::string& path,
                       int64_t grasps = 12);
 
+// Poses [M, 4, 4] float64 (a row of GraspSet::T_wrist_grasp) as Eigen matrices, in one copy.
+PoseSet to_pose_set(const torch::Tensor& T);
+
 // The network inputs of dataset samples (image / cached tokens as the model's variant needs).
 generative::HandInputs hand_inputs(const model::GraspModel& m, const data::Dataset& ds,
                                    const std::vector<int64_t>& indices);
