@@ -50,6 +50,10 @@ add_library(hgf
   deploy/inputs.cpp
   deploy/frames.cpp
   deploy/pipeline.cpp
+  deploy/ranking.cpp
+  deploy/outputs.cpp
+  deploy/reconstructor.cpp
+  deploy/example.cpp
 )
 target_include_directories(hgf PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(hgf PUBLIC ${TORCH_LIBRARIES} Eigen3::Eigen
@@ -61,6 +65,9 @@ target_compile_definitions(hgf PUBLIC HGF_VERSION="${PROJECT_VERSION}")
 # so <torch/torch.h> is parsed once per build instead of once per translation unit.
 target_precompile_headers(hgf PRIVATE core/pch.hpp)
 
-add_executable(hograspflow cli/main.cpp cli/cmd_data.cpp cli/cmd_model.cpp cli/cmd_eval.cpp)
+add_executable(hograspflow cli/main.cpp cli/common.cpp cli/cmd_data.cpp cli/cmd_model.cpp cli/cmd_eval.cpp
+                           cli/cmd_deploy.cpp)
 target_link_libraries(hograspflow PRIVATE hgf hgf_warnings CLI11::CLI11 nlohmann_json::nlohmann_json)
 target_precompile_headers(hograspflow REUSE_FROM hgf)
+# The bundled model and example frame (hograspflow infer without arguments) live in the source tree.
+target_compile_definitions(hograspflow PRIVATE HGF_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

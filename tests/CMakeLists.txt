@@ -24,6 +24,9 @@ add_executable(hgf_tests
   deploy/test_inputs.cpp
   deploy/test_frames.cpp
   deploy/test_pipeline.cpp
+  deploy/test_ranking.cpp
+  deploy/test_depth.cpp
+  deploy/test_reconstructor.cpp
 )
 target_include_directories(hgf_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(hgf_tests PRIVATE hgf hgf_warnings GTest::gtest libzip::zip)
@@ -149,3 +152,86 @@ add_test(NAME cli.eval COMMAND hograspflow eval --model ${cli_model} --data ${cl
 set_tests_properties(cli.eval PROPERTIES PASS_REGULAR_EXPRESSION "TA [0-9.]+ %, CA [0-9.]+ %, EMD [0-9.]+ .* over 4 samples"
                                          FIXTURES_REQUIRED "synth_data;tiny_model")
 hgf_expect_error(cli.ablate_bad_budget "--budget" $<TARGET_FILE:hograspflow> ablate --budget medium)
+
+# Deployment (docs/deployment.md): a rendered example frame, `infer` on it with the tiny model and
+# an independent check of its outputs against the schema, the bundled model on the bundled
+# example, and the bad inputs users meet first (clear message naming the file, non-zero exit).
+set(cli_frame ${CMAKE_CURRENT_BINARY_DIR}/cli_frame)
+set(infer_schema ${CMAKE_SOURCE_DIR}/docs/schemas/infer.schema.json)
+set(validate_infer ${CMAKE_CURRENT_SOURCE_DIR}/tools/validate_infer.py)
+# Debian's interpreter, with the python3-numpy / python3-jsonschema that scripts/setup installs.
+set(debian_python /usr/bin/python3)
+add_test(NAME cli.example COMMAND hograspflow example --out ${cli_frame})
+set_tests_properties(cli.example PROPERTIES PASS_REGULAR_EXPRESSION "right hand\\): wrote .*hands.json"
+                                            FIXTURES_SETUP frame)
+add_test(NAME cli.example_left COMMAND hograspflow example --left --out ${cli_frame}_left)
+set_tests_properties(cli.example_left PROPERTIES PASS_REGULAR_EXPRESSION "left hand\\): wrote"
+                                                 FIXTURES_SETUP frame_left)
+set(infer_frame --rgb ${cli_frame}/rgb.png --intrinsics ${cli_frame}/intrinsics.json
+                --hands ${cli_frame}/hands.json)
+add_test(NAME cli.infer COMMAND hograspflow infer --model ${cli_model} ${infer_frame} --depth ${cli_frame}/depth.png
+                                --extrinsics ${cli_frame}/extrinsics.json --grasps 16 --steps 4
+                                --keep-infeasible --out ${CMAKE_CURRENT_BINARY_DIR}/cli_infer)
+set_tests_properties(cli.infer PROPERTIES PASS_REGULAR_EXPRESSION "hand 0 \\(right\\): ICP applied .*wrote .*grasps.json"
+                                          FIXTURES_REQUIRED "frame;tiny_model" FIXTURES_SETUP inferred)
+add_test(NAME cli.infer_schema COMMAND ${debian_python} ${validate_infer} ${CMAKE_CURRENT_BINARY_DIR}/cli_infer ${infer_schema})
+set_tests_properties(cli.infer_schema PROPERTIES PASS_REGULAR_EXPRESSION "valid: 1 hands, 16 grasps"
+                                                 FIXTURES_REQUIRED inferred)
+add_test(NAME cli.infer_left COMMAND hograspflow infer --model ${cli_model} --rgb ${cli_frame}_left/rgb.png
+                                     --intrinsics ${cli_frame}_left/intrinsics.json --hands ${cli_frame}_left/hands.json
+                                     --grasps 8 --steps 2 --out ${CMAKE_CURRENT_BINARY_DIR}/cli_infer_left)
+set_tests_properties(cli.infer_left PROPERTIES PASS_REGULAR_EXPRESSION "hand 0 \\(left\\): ICP skipped: no depth"
+                                               FIXTURES_REQUIRED "frame_left;tiny_model" FIXTURES_SETUP inferred_left)
+add_test(NAME cli.infer_left_schema COMMAND ${debian_python} ${validate_infer} ${CMAKE_CURRENT_BINARY_DIR}/cli_infer_left ${infer_schema})
+set_tests_properties(cli.infer_left_schema PROPERTIES PASS_REGULAR_EXPRESSION "valid: 1 hands"
+                                                      FIXTURES_REQUIRED inferred_left)
+# Out of the box: the committed model on the committed example frame.
+add_test(NAME cli.infer_bundled COMMAND hograspflow infer --out ${CMAKE_CURRENT_BINARY_DIR}/cli_infer_bundled)
+set_tests_properties(cli.infer_bundled PROPERTIES PASS_REGULAR_EXPRESSION "no frame given: the bundled example.*ICP applied.*wrote"
+                                                  FIXTURES_SETUP inferred_bundled)
+add_test(NAME cli.infer_bundled_schema COMMAND ${debian_python} ${validate_infer} ${CMAKE_CURRENT_BINARY_DIR}/cli_infer_bundled
+                                               ${infer_schema} --min-grasps 10)
+set_tests_properties(cli.infer_bundled_schema PROPERTIES PASS_REGULAR_EXPRESSION "valid: 1 hands"
+                                                         FIXTURES_REQUIRED inferred_bundled)
+# Bad inputs.
+set(bad ${CMAKE_CURRENT_BINARY_DIR}/cli_bad)
+file(MAKE_DIRECTORY ${bad})
+file(WRITE ${bad}/intrinsics_320.json "{\"fx\": 300, \"fy\": 300, \"cx\": 160, \"cy\": 120, \"width\": 320, \"height\": 240}")
+file(WRITE ${bad}/hands_syntax.json "{\"hands\": [{\"box\": [1, 2, 3, 4]")
+file(WRITE ${bad}/hands_nan.json "{\"hands\": [{\"box\": [100, 100, 200, 200], \"global_orient\": [NaN, 0, 0]}]}")
+file(WRITE ${bad}/hands_shape.json "{\"hands\": [{\"box\": [100, 100, 200, 200], \"global_orient\": [0, 0, 0], \"hand_pose\": [[0, 0, 0]], \"betas\": [0, 0, 0, 0, 0, 0, 0, 0, 0, 0], \"cam_t\": [0, 0, 0.5]}]}")
+file(WRITE ${bad}/hands_mm.json "{\"hands\": [{\"box\": [100, 100, 200, 200], \"global_orient\": [0, 0, 0], \"hand_pose\": [0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0], \"betas\": [0, 0, 0, 0, 0, 0, 0, 0, 0, 0], \"cam_t\": [30, -12, 580]}]}")
+file(WRITE ${bad}/hands_none.json "{\"hands\": []}")
+add_test(NAME cli.make_bad_depth COMMAND ${debian_python} -c
+         "import numpy as n; n.save('${bad}/zero.npy', n.zeros((480, 640), n.float32)); n.save('${bad}/mm.npy', n.full((480, 640), 550.0, n.float32))")
+set_tests_properties(cli.make_bad_depth PROPERTIES FIXTURES_SETUP bad_depth)
+function(hgf_infer_error name regex)
+  hgf_expect_error(${name} "${regex}" $<TARGET_FILE:hograspflow> infer --model ${cli_model} ${ARGN}
+                   --out ${CMAKE_CURRENT_BINARY_DIR}/cli_infer_bad)
+  set_tests_properties(${name} PROPERTIES FIXTURES_REQUIRED "frame;tiny_model;bad_depth")
+endfunction()
+hgf_infer_error(cli.infer_missing_rgb "nope.png: image file does not exist"
+                --rgb nope.png --intrinsics ${cli_frame}/intrinsics.json --hands ${cli_frame}/hands.json)
+hgf_infer_error(cli.infer_missing_hands "nope.json: cannot open the file"
+                --rgb ${cli_frame}/rgb.png --intrinsics ${cli_frame}/intrinsics.json --hands nope.json)
+hgf_infer_error(cli.infer_size_mismatch "rgb.png: the image is 640x480 but .*intrinsics_320.json is for 320x240"
+                --rgb ${cli_frame}/rgb.png --intrinsics ${bad}/intrinsics_320.json --hands ${cli_frame}/hands.json)
+hgf_infer_error(cli.infer_hands_syntax "hands_syntax.json: not valid JSON"
+                --rgb ${cli_frame}/rgb.png --intrinsics ${cli_frame}/intrinsics.json --hands ${bad}/hands_syntax.json)
+hgf_infer_error(cli.infer_hands_nan "hands_nan.json: not valid JSON.*NaN or Infinity"
+                --rgb ${cli_frame}/rgb.png --intrinsics ${cli_frame}/intrinsics.json --hands ${bad}/hands_nan.json)
+hgf_infer_error(cli.infer_hands_shape "hands_shape.json: hands\\[0\\].hand_pose: expected 15x3x3 rotation matrices, 15x3 or 45 axis-angle values, got 1x3"
+                --rgb ${cli_frame}/rgb.png --intrinsics ${cli_frame}/intrinsics.json --hands ${bad}/hands_shape.json)
+hgf_infer_error(cli.infer_hands_mm "hands_mm.json: hands\\[0\\].cam_t: is [0-9.]+ m from the camera \\(metres expected; millimetres given\\?\\)"
+                --rgb ${cli_frame}/rgb.png --intrinsics ${cli_frame}/intrinsics.json --hands ${bad}/hands_mm.json)
+hgf_infer_error(cli.infer_no_hands "hands_none.json: lists no hands"
+                --rgb ${cli_frame}/rgb.png --intrinsics ${cli_frame}/intrinsics.json --hands ${bad}/hands_none.json)
+hgf_infer_error(cli.infer_empty_depth "zero.npy: depth has no measurement"
+                ${infer_frame} --depth ${bad}/zero.npy)
+hgf_infer_error(cli.infer_depth_units "mm.npy: depth 550.* exceeds 20.* wrong units"
+                ${infer_frame} --depth ${bad}/mm.npy)
+hgf_expect_error(cli.infer_unwritable "/proc/hgf_no/x: cannot create the output folder"
+                 $<TARGET_FILE:hograspflow> infer --model ${cli_model} ${infer_frame} --out /proc/hgf_no/x)
+set_tests_properties(cli.infer_unwritable PROPERTIES FIXTURES_REQUIRED "frame;tiny_model")
+hgf_infer_error(cli.infer_reconstructor_alone "--reconstructor and --boxes go together"
+                --rgb ${cli_frame}/rgb.png --intrinsics ${cli_frame}/intrinsics.json --reconstructor x.pt)

@@ -6,6 +6,7 @@
 #include <iostream>
 
 #include "cli/commands.hpp"
+#include "cli/common.hpp"
 #include "core/error.hpp"
 #include "core/fs.hpp"
 #include "data/preview.hpp"
@@ -20,61 +21,6 @@ namespace hgf::cli {
 
 namespace sfs = std::filesystem;
 
-namespace {
-
-struct SamplerArgs {
-  std::string file, solver;
-  int64_t grasps = 0, steps = 0;
-  double cfg = std::numeric_limits<double>::quiet_NaN();
-  bool no_guidance = false, probability_flow = false;
-  uint64_t seed = 0;
-};
-
-void add_sampler_args(CLI::App* sub, SamplerArgs& a) {
-  sub->add_option("--sampler", a.file, "sampler options JSON (docs/evaluation.md)");
-  sub->add_option("--grasps", a.grasps, "grasps generated per hand (default 100)")
-      ->check(CLI::Range(int64_t{1}, int64_t{100000}));
-  sub->add_option("--solver", a.solver, "flow ODE solver")->check(CLI::IsMember({"euler", "rk4"}));
-  sub->add_option("--steps", a.steps,
-                  "solver steps (default: flow 40, diffusion 100; sets the one the model uses)")
-      ->check(CLI::Range(int64_t{1}, int64_t{100000}));
-  sub->add_option("--cfg", a.cfg, "classifier-free guidance weight w (1 = conditional only)");
-  sub->add_flag("--no-guidance", a.no_guidance, "disable approach guidance");
-  sub->add_flag("--probability-flow", a.probability_flow,
-                "diffusion: deterministic probability-flow ODE instead of Euler-Maruyama");
-  sub->add_option("--seed", a.seed, "sampling seed");
-}
-
-generative::SamplerOptions sampler_options(const SamplerArgs& a) {
-  generative::SamplerOptions o;
-  if (!a.file.empty()) {
-    std::ifstream in(a.file);
-    check(in.good(), a.file, "cannot open the sampler options");
-    nlohmann::json j;
-    try {
-      j = nlohmann::json::parse(in);
-    } catch (const nlohmann::json::exception& e) {
-      throw Error(a.file + ": not valid JSON (" + e.what() + ")");
-    }
-    o = generative::SamplerOptions::from_json(j, a.file);
-  }
-  if (a.grasps > 0) o.grasps = a.grasps;
-  if (!a.solver.empty()) o.ode.solver = generative::parse_ode_solver(a.solver);
-  if (a.steps > 0) o.ode.steps = o.sde.steps = a.steps;
-  if (std::isfinite(a.cfg)) o.cfg_weight = a.cfg;
-  if (a.no_guidance) o.guidance.enabled = false;
-  if (a.probability_flow) o.sde.probability_flow = true;
-  if (a.seed) o.seed = a.seed;
-  return o;
-}
-
-void make_dir(const std::string& d) {
-  std::error_code ec;
-  sfs::create_directories(d, ec);
-  check(!ec, d, "cannot create the output folder: " + ec.message());
-}
-
-}  // namespace
 
 void add_eval_commands(CLI::App& app, Commands& cmds) {
   {

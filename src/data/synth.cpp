@@ -312,7 +312,7 @@ struct SynthWorld::Impl {
       for (auto& v : o) v += N(0.06);
   }
 
-  Sample generate(int64_t index) const;
+  Sample generate(int64_t index, FullFrame* frame) const;
 };
 
 SynthWorld::SynthWorld(SynthOptions opts, uint64_t seed) : impl_(std::make_unique<Impl>()) {
@@ -336,11 +336,11 @@ const std::vector<ObjectInstance>& SynthWorld::instances() const {
 const SynthOptions& SynthWorld::options() const {
   return impl_->opts;
 }
-Sample SynthWorld::generate(int64_t index) const {
-  return impl_->generate(index);
+Sample SynthWorld::generate(int64_t index, FullFrame* frame) const {
+  return impl_->generate(index, frame);
 }
 
-Sample SynthWorld::Impl::generate(int64_t index) const {
+Sample SynthWorld::Impl::generate(int64_t index, FullFrame* frame) const {
   check(index >= 0, "synth", "sample index must be non-negative");
   const auto& classes = synth_classes();
   const int c = static_cast<int>(index % static_cast<int64_t>(classes.size()));
@@ -590,6 +590,23 @@ Sample SynthWorld::Impl::generate(int64_t index) const {
     s.rgb = std::move(img.rgb);
     s.depth = std::move(img.depth);
     s.mask = std::move(img.mask);
+    if (frame) {
+      // A square render covering the frame's width, cut to its rows (same rays, same light).
+      const int W = cam.width, H = cam.height, top = (W - H) / 2;
+      check(W >= H, "synth", "full frames need width >= height");
+      const auto full =
+          render_crop(scene, cam, {0, static_cast<double>(-top), static_cast<double>(W)}, W, light);
+      frame->cam = cam;
+      const auto rows = [&](const auto& img_rows, size_t ch) {
+        using T = typename std::decay_t<decltype(img_rows)>::value_type;
+        return std::vector<T>(
+            img_rows.begin() + static_cast<long>(static_cast<size_t>(top) * W * ch),
+            img_rows.begin() + static_cast<long>(static_cast<size_t>(top + H) * W * ch));
+      };
+      frame->rgb = rows(full.rgb, 3);
+      frame->depth = rows(full.depth, 1);
+      frame->mask = rows(full.mask, 1);
+    }
     return s;
   }
   throw Error("synth: sample " + std::to_string(index) + " (" +

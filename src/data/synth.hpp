@@ -24,6 +24,7 @@
 #include "labels/antipodal.hpp"
 #include "labels/gripper.hpp"
 #include "labels/primitive.hpp"
+#include "render/camera.hpp"
 
 namespace hgf::data {
 
@@ -65,12 +66,21 @@ struct ObjectInstance {
   SplitTag split = SplitTag::Train;
 };
 
+// The whole camera image a sample's crop was cut from (what a robot's camera would see).
+struct FullFrame {
+  render::Intrinsics cam;
+  std::vector<uint8_t> rgb;   // [H, W, 3]
+  std::vector<float> depth;   // [H, W] metres, 0 = background (nothing hit)
+  std::vector<uint8_t> mask;  // [H, W] 1 hand, 2 object
+};
+
 class SynthWorld {
  public:
   SynthWorld(SynthOptions opts, uint64_t seed);
   ~SynthWorld();
-  // Sample `index` of the run; deterministic in (seed, index, options) and thread-safe.
-  Sample generate(int64_t index) const;
+  // Sample `index` of the run; deterministic in (seed, index, options) and thread-safe. With
+  // `frame`, also renders the full camera image of the same scene.
+  Sample generate(int64_t index, FullFrame* frame = nullptr) const;
   const std::vector<ObjectInstance>& instances() const;
   const SynthOptions& options() const;
 

@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 #include <fstream>
+#include <iterator>
 #include <numbers>
 
 #include "core/error.hpp"
@@ -55,18 +56,27 @@ Eigen::Matrix3d axis_angle(const std::vector<double>& v, size_t at, const std::s
   return Eigen::AngleAxisd(w.norm(), w.normalized()).toRotationMatrix();
 }
 
-HandDetection parse_hand(const nlohmann::json& h, const std::string& where,
-                         const std::optional<std::array<int, 2>>& size) {
+void check_fields(const nlohmann::json& h, const std::string& where, bool boxes_only) {
   check(h.is_object(), where, "must be an object");
-  for (const char* k : {"box", "global_orient", "hand_pose", "betas", "cam_t"})
-    check(h.contains(k), where, std::string("missing field '") + k + "'");
+  const std::vector<std::string> reconstruction = {"global_orient", "hand_pose", "betas", "cam_t"};
+  check(h.contains("box"), where, "missing field 'box'");
+  if (!boxes_only)
+    for (const auto& k : reconstruction) check(h.contains(k), where, "missing field '" + k + "'");
   for (const auto& [k, v] : h.items()) {
     (void)v;
-    static const std::vector<std::string> known = {"is_right",  "box",   "score", "global_orient",
-                                                   "hand_pose", "betas", "cam_t"};
-    check(std::find(known.begin(), known.end(), k) != known.end(), where,
-          "unknown field '" + k + "'");
+    const bool rec =
+        std::find(reconstruction.begin(), reconstruction.end(), k) != reconstruction.end();
+    check(!(boxes_only && rec), where,
+          "field '" + k +
+              "' is computed by the reconstructor; a boxes file holds only is_right, "
+              "box and score");
+    check(rec || k == "is_right" || k == "box" || k == "score", where, "unknown field '" + k + "'");
   }
+}
+
+// is_right, box and score of one hand.
+HandDetection parse_box(const nlohmann::json& h, const std::string& where,
+                        const std::optional<std::array<int, 2>>& size) {
   HandDetection d;
   if (h.contains("is_right")) {
     const auto& r = h["is_right"];
@@ -88,6 +98,13 @@ HandDetection parse_hand(const nlohmann::json& h, const std::string& where,
     d.score = h["score"].get<double>();
     check(d.score >= 0 && d.score <= 1, where + ".score", "must be in [0, 1]");
   }
+  return d;
+}
+
+HandDetection parse_hand(const nlohmann::json& h, const std::string& where,
+                         const std::optional<std::array<int, 2>>& size) {
+  check_fields(h, where, false);
+  HandDetection d = parse_box(h, where, size);
   // global_orient: 3x3, [1, 3, 3] (WiLoR's tensor layout) or axis-angle [3].
   const auto& go = h["global_orient"];
   const auto gw = where + ".global_orient";
@@ -146,16 +163,24 @@ std::array<double, 45> HandDetection::pose_axis_angle() const {
 }
 
 nlohmann::json read_json(const std::string& path) {
-  std::ifstream in(path);
+  std::ifstream in(path, std::ios::binary);
   check(in.good(), path, "cannot open the file");
+  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
   try {
-    return nlohmann::json::parse(in);
+    return nlohmann::json::parse(text);
   } catch (const nlohmann::json::exception& e) {
-    throw Error(path + ": not valid JSON (" + e.what() + ")");
+    // Python's json.dump writes NaN / Infinity for non-finite floats; say so.
+    const bool non_finite =
+        text.find("NaN") != std::string::npos || text.find("Infinity") != std::string::npos;
+    throw Error(path + ": not valid JSON" +
+                (non_finite ? std::string(": NaN or Infinity is not a JSON number (a non-finite "
+                                          "value was written)")
+                            : std::string()) +
+                " (" + e.what() + ")");
   }
 }
 
-HandsFile parse_hands(const nlohmann::json& j, const std::string& where) {
+HandsFile parse_hands(const nlohmann::json& j, const std::string& where, bool boxes_only) {
   check(j.is_object(), where, "the hands file must be a JSON object with a 'hands' list");
   HandsFile f;
   if (j.contains("image_size")) {
@@ -171,14 +196,20 @@ HandsFile parse_hands(const nlohmann::json& j, const std::string& where) {
           "must be positive");
   }
   check(j.contains("hands") && j["hands"].is_array(), where, "missing the 'hands' list");
-  for (size_t k = 0; k < j["hands"].size(); ++k)
-    f.hands.push_back(
-        parse_hand(j["hands"][k], where + ": hands[" + std::to_string(k) + "]", f.image_size));
+  for (size_t k = 0; k < j["hands"].size(); ++k) {
+    const auto hw = where + ": hands[" + std::to_string(k) + "]";
+    if (boxes_only) {
+      check_fields(j["hands"][k], hw, true);
+      f.hands.push_back(parse_box(j["hands"][k], hw, f.image_size));
+    } else {
+      f.hands.push_back(parse_hand(j["hands"][k], hw, f.image_size));
+    }
+  }
   return f;
 }
 
-HandsFile load_hands(const std::string& path) {
-  return parse_hands(read_json(path), path);
+HandsFile load_hands(const std::string& path, bool boxes_only) {
+  return parse_hands(read_json(path), path, boxes_only);
 }
 
 render::Intrinsics parse_intrinsics(const nlohmann::json& j, const std::string& where) {

@@ -45,8 +45,10 @@ struct HandsFile {
   std::vector<HandDetection> hands;
 };
 
-HandsFile parse_hands(const nlohmann::json& j, const std::string& where);
-HandsFile load_hands(const std::string& path);
+// boxes_only: the file gives only is_right, box and score per hand (a TorchScript reconstructor,
+// deploy/reconstructor.hpp, computes the rest); reconstruction fields in it are then an error.
+HandsFile parse_hands(const nlohmann::json& j, const std::string& where, bool boxes_only = false);
+HandsFile load_hands(const std::string& path, bool boxes_only = false);
 
 render::Intrinsics parse_intrinsics(const nlohmann::json& j, const std::string& where);
 render::Intrinsics load_intrinsics(const std::string& path);

@@ -2,6 +2,7 @@
 
 #include <Eigen/LU>
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 
 #include "core/error.hpp"
@@ -30,14 +31,14 @@ torch::Tensor network_crop(const render::Image& rgb, const render::CropBox& crop
 std::vector<Eigen::Vector3d> observed_points(const render::DepthImage& depth,
                                              const render::Intrinsics& K,
                                              const std::array<double, 4>& box, double ref,
-                                             double window) {
+                                             double window, int stride) {
   std::vector<Eigen::Vector3d> pts;
   const int x0 = std::max(0, static_cast<int>(std::floor(box[0])));
   const int y0 = std::max(0, static_cast<int>(std::floor(box[1])));
   const int x1 = std::min(depth.width, static_cast<int>(std::ceil(box[2])));
   const int y1 = std::min(depth.height, static_cast<int>(std::ceil(box[3])));
-  for (int v = y0; v < y1; ++v)
-    for (int u = x0; u < x1; ++u) {
+  for (int v = y0; v < y1; v += stride)
+    for (int u = x0; u < x1; u += stride) {
       const float z = depth.metres[static_cast<size_t>(v) * static_cast<size_t>(depth.width) +
                                    static_cast<size_t>(u)];
       if (!(z > 0) || std::abs(z - ref) > window) continue;
@@ -45,6 +46,32 @@ std::vector<Eigen::Vector3d> observed_points(const render::DepthImage& depth,
     }
   return pts;
 }
+
+std::vector<Eigen::Vector3d> points_near(const render::DepthImage& depth,
+                                         const render::Intrinsics& K, const Eigen::Vector3d& centre,
+                                         double radius, int stride) {
+  // The image rectangle the sphere projects into bounds the pixels visited.
+  const double z_near = std::max(centre.z() - radius, 1e-3);
+  const double ru = radius * K.fx / z_near, rv = radius * K.fy / z_near;
+  const Eigen::Vector2d c = K.project(centre);
+  std::vector<Eigen::Vector3d> pts;
+  for (const auto& p : observed_points(depth, K, {c.x() - ru, c.y() - rv, c.x() + ru, c.y() + rv},
+                                       centre.z(), radius, stride))
+    if ((p - centre).norm() <= radius) pts.push_back(p);
+  return pts;
+}
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double ms_since(Clock::time_point& t) {
+  const auto now = Clock::now();
+  const double ms = std::chrono::duration<double, std::milli>(now - t).count();
+  t = now;
+  return ms;
+}
+
+}  // namespace
 
 HandResult infer_hand(model::GraspModel& m, const hand::HandModel& hand, const render::Image& rgb,
                       const render::DepthImage* depth, const render::Intrinsics& K,
@@ -58,36 +85,40 @@ HandResult infer_hand(model::GraspModel& m, const hand::HandModel& hand, const r
           "the depth image is " + std::to_string(depth->width) + "x" +
               std::to_string(depth->height) + " but the intrinsics are for " +
               std::to_string(K.width) + "x" + std::to_string(K.height));
+  check(m->config().perception.variant != model::Variant::ContactOracle, "infer",
+        "a contact-oracle model needs ground-truth contacts and cannot be deployed");
+  torch::NoGradGuard no_grad;
+  m->eval();
   HandResult r;
   r.detection = d;
+  auto clock = Clock::now();
   r.crop =
       render::wilor_crop(Eigen::Vector4d(d.box[0], d.box[1], d.box[2], d.box[3]), o.crop_rescale);
   // The network input: θ (axis-angle), β and the crop, all of a right hand.
   generative::HandInputs in;
-  in.hand = torch::empty({1, 55});
   const auto aa = d.pose_axis_angle();
-  for (int k = 0; k < 45; ++k) in.hand[0][k] = aa[static_cast<size_t>(k)];
-  for (int k = 0; k < 10; ++k) in.hand[0][45 + k] = d.betas[static_cast<size_t>(k)];
-  if (m->config().perception.variant != model::Variant::HandOnly)
-    in.image = network_crop(rgb, r.crop, o.crop_size, !d.right);
-  check(m->config().perception.variant != model::Variant::ContactOracle, "infer",
-        "a contact-oracle model needs ground-truth contacts and cannot be deployed");
-  const auto gs = generative::sample_grasps(m, in, o.sampler);
+  std::vector<float> hv(aa.begin(), aa.end());
+  hv.insert(hv.end(), d.betas.begin(), d.betas.end());
+  in.hand = torch::tensor(hv).reshape({1, 55});
+  const bool uses_image = m->config().perception.variant != model::Variant::HandOnly;
+  torch::Tensor image;
+  if (uses_image) image = network_crop(rgb, r.crop, o.crop_size, !d.right);
+  r.times.crop = ms_since(clock);
+  if (uses_image) in.tokens = m->perception->backbone_tokens(image);
+  r.times.backbone = ms_since(clock);
+  const auto perception = m->perception->forward(in.hand, {}, {}, in.tokens);
+  r.times.encoder = ms_since(clock);
+  const auto gs = generative::sample_grasps(m, perception, o.sampler);
+  r.T_wrist_grasp = eval::to_pose_set(gs.T_wrist_grasp[0]);
+  r.times.sampling = ms_since(clock);
   const auto probs = torch::sigmoid(gs.perception.contact_logits[0]).contiguous();
   r.contact.assign(probs.data_ptr<float>(), probs.data_ptr<float>() + probs.numel());
   const auto cls = torch::softmax(gs.perception.class_logits[0], 0).contiguous();
   r.class_probs.assign(cls.data_ptr<float>(), cls.data_ptr<float>() + cls.numel());
-  // Wrist pose (in the mirrored camera for a left hand) and the grasps in the real camera.
+  // Wrist pose (in the mirrored camera for a left hand) and the hand mesh in the real camera.
   const Eigen::Matrix4d T_net = wrist_pose(d, hand);
   r.T_cam_wrist_input = d.right ? T_net : mirror(T_net);
-  r.T_wrist_grasp = eval::to_pose_set(gs.T_wrist_grasp[0]);
-  // Z-only ICP: the hand model's camera-facing vertices against the depth inside the box.
-  Eigen::Vector3d shift = Eigen::Vector3d::Zero();
-  if (!depth) {
-    r.icp_status = "skipped: no depth";
-  } else if (!o.icp) {
-    r.icp_status = "skipped: disabled";
-  } else {
+  {
     const auto opts = at::TensorOptions().dtype(at::kDouble);
     hand::HandInput hi;
     hi.pose = at::tensor(std::vector<double>(aa.begin(), aa.end()), opts).reshape({1, 45});
@@ -96,31 +127,39 @@ HandResult infer_hand(model::GraspModel& m, const hand::HandModel& hand, const r
     const auto out = hand.forward(hi);  // vertices in the model frame (no global transform)
     const auto V = out.vertices[0].contiguous();
     const auto T0 = out.T_out_wrist[0].contiguous();
-    Eigen::Matrix4d T_model_wrist;
-    for (int a = 0; a < 4; ++a)
-      for (int b = 0; b < 4; ++b) T_model_wrist(a, b) = T0[a][b].item<double>();
-    // Vertices in the camera: T_cam_wrist · T_model_wrist⁻¹ · v_model.
+    const Eigen::Matrix4d T_model_wrist =
+        Eigen::Map<const Eigen::Matrix<double, 4, 4, Eigen::RowMajor>>(T0.data_ptr<double>());
+    // Vertices in the camera: T_cam_wrist · T_model_wrist⁻¹ · v_model (x mirrored for a left
+    // hand, which mirroring T_model_wrist accounts for).
     const Eigen::Matrix4d T_cam_model =
         r.T_cam_wrist_input * (d.right ? T_model_wrist : mirror(T_model_wrist)).inverse();
-    Eigen::MatrixX3d Vc(V.size(0), 3);
+    r.vertices_cam.resize(V.size(0), 3);
     const double* vp = V.data_ptr<double>();
-    for (Eigen::Index i = 0; i < Vc.rows(); ++i) {
+    for (Eigen::Index i = 0; i < r.vertices_cam.rows(); ++i) {
       Eigen::Vector4d x(vp[3 * i], vp[3 * i + 1], vp[3 * i + 2], 1.0);
       if (!d.right) x.x() = -x.x();
-      Vc.row(i) = (T_cam_model * x).head<3>().transpose();
+      r.vertices_cam.row(i) = (T_cam_model * x).head<3>().transpose();
     }
     const auto Ft = hand.data().faces.contiguous();
-    Eigen::MatrixX3i F(Ft.size(0), 3);
+    r.faces.resize(Ft.size(0), 3);
     const auto* fp = Ft.data_ptr<int64_t>();
-    for (Eigen::Index i = 0; i < F.rows(); ++i) {
-      F(i, 0) = static_cast<int>(fp[3 * i]);
+    for (Eigen::Index i = 0; i < r.faces.rows(); ++i) {
+      r.faces(i, 0) = static_cast<int>(fp[3 * i]);
       // Mirroring reverses the winding; keep the normals pointing out.
-      F(i, 1) = static_cast<int>(fp[3 * i + (d.right ? 1 : 2)]);
-      F(i, 2) = static_cast<int>(fp[3 * i + (d.right ? 2 : 1)]);
+      r.faces(i, 1) = static_cast<int>(fp[3 * i + (d.right ? 1 : 2)]);
+      r.faces(i, 2) = static_cast<int>(fp[3 * i + (d.right ? 2 : 1)]);
     }
+  }
+  // Z-only ICP: the hand model's camera-facing vertices against the depth inside the box.
+  Eigen::Vector3d shift = Eigen::Vector3d::Zero();
+  if (!depth) {
+    r.icp_status = "skipped: no depth";
+  } else if (!o.icp) {
+    r.icp_status = "skipped: disabled";
+  } else {
     std::vector<Eigen::Vector3d> model_pts, normals;
-    camera_facing(Vc, F, model_pts, normals);
-    const Eigen::Vector3d centre = Vc.colwise().mean().transpose();
+    camera_facing(r.vertices_cam, r.faces, model_pts, normals);
+    const Eigen::Vector3d centre = r.vertices_cam.colwise().mean().transpose();
     const auto obs = observed_points(*depth, K, d.box, centre.z(), o.icp_options.max_shift);
     r.icp = z_only_icp(obs, model_pts, normals, centre, o.icp_options);
     r.icp_status = r.icp.applied ? "applied" : "refused: " + r.icp.reason;
@@ -128,11 +167,24 @@ HandResult infer_hand(model::GraspModel& m, const hand::HandModel& hand, const r
   }
   r.T_cam_wrist = r.T_cam_wrist_input;
   r.T_cam_wrist.topRightCorner<3, 1>() += shift;
+  r.vertices_cam.rowwise() += shift.transpose();
   for (const auto& P : r.T_wrist_grasp) {
     Eigen::Matrix4d G = grasp_in_camera(d, T_net, P);
     G.topRightCorner<3, 1>() += shift;
     r.T_cam_grasp.push_back(G);
   }
+  r.times.icp = ms_since(clock);
+  // Ranking: contact vertices and the depth around the hand.
+  std::vector<Eigen::Vector3d> contacts;
+  for (Eigen::Index i = 0; i < r.vertices_cam.rows(); ++i)
+    if (r.contact[static_cast<size_t>(i)] >= o.rank.contact_threshold)
+      contacts.push_back(r.vertices_cam.row(i).transpose());
+  std::vector<Eigen::Vector3d> scene;
+  if (depth)
+    scene = points_near(*depth, K, r.vertices_cam.colwise().mean().transpose(), o.scene_radius,
+                        o.scene_stride);
+  r.ranking = rank_grasps(r.T_cam_grasp, contacts, scene, depth != nullptr, o.gripper, o.rank);
+  r.times.ranking = ms_since(clock);
   return r;
 }
 

@@ -13,6 +13,7 @@
 #include "deploy/frames.hpp"
 #include "deploy/icp.hpp"
 #include "deploy/inputs.hpp"
+#include "deploy/ranking.hpp"
 #include "generative/grasp_sampler.hpp"
 #include "hand/hand_model.hpp"
 #include "model/grasp_model.hpp"
@@ -26,6 +27,16 @@ struct InferOptions {
   int crop_size = 224;                 // the crop side the training data used (synth default)
   bool icp = true;                     // Z-only ICP when depth is given
   ZIcpOptions icp_options;
+  RankOptions rank;
+  labels::Gripper gripper = labels::default_gripper();
+  double scene_radius = 0.3;  // m around the hand: depth points used for widths and collisions
+  int scene_stride = 2;       // every 2nd pixel per axis: a 1.7 mm grid at 0.5 m with f = 600 px
+};
+
+// Wall-clock milliseconds per stage of infer_hand.
+struct StageTimes {
+  double crop = 0, backbone = 0, encoder = 0, sampling = 0, icp = 0, ranking = 0;
+  double total() const { return crop + backbone + encoder + sampling + icp + ranking; }
 };
 
 struct HandResult {
@@ -39,6 +50,10 @@ struct HandResult {
   std::vector<Eigen::Matrix4d> T_cam_grasp;    // real camera frame
   std::vector<float> contact;                  // [778] probabilities
   std::vector<float> class_probs;              // [33], index = GRASP id - 1
+  Eigen::MatrixX3d vertices_cam;               // [778, 3] hand mesh in the camera, after ICP
+  Eigen::MatrixX3i faces;                      // counter-clockwise seen from outside
+  Ranking ranking;                             // scores per grasp + kept order
+  StageTimes times;
 };
 
 // The ImageNet-normalised [1, 3, S, S] crop the network sees (mirrored for a left hand).
@@ -47,10 +62,15 @@ torch::Tensor network_crop(const render::Image& rgb, const render::CropBox& crop
 
 // Depth pixels inside the box, back-projected (camera frame), keeping those within `window`
 // metres of `ref_depth` along the optical axis (drops background and far clutter).
+// Every `stride`-th pixel along each axis.
 std::vector<Eigen::Vector3d> observed_points(const render::DepthImage& depth,
                                              const render::Intrinsics& K,
                                              const std::array<double, 4>& box, double ref_depth,
-                                             double window);
+                                             double window, int stride = 1);
+// Depth points within `radius` metres of `centre` (camera frame), every `stride`-th pixel.
+std::vector<Eigen::Vector3d> points_near(const render::DepthImage& depth,
+                                         const render::Intrinsics& K, const Eigen::Vector3d& centre,
+                                         double radius, int stride = 1);
 
 HandResult infer_hand(model::GraspModel& m, const hand::HandModel& hand, const render::Image& rgb,
                       const render::DepthImage* depth, const render::Intrinsics& K,

@@ -117,9 +117,18 @@ GraspSet sample_grasps(model::GraspModel& m, const HandInputs& in, const Sampler
         "hand must be [B, 55]");
   torch::NoGradGuard no_grad;
   m->eval();
-  const int64_t B = in.hand.size(0), M = o.grasps;
+  return sample_grasps(m, m->perception->forward(in.hand, in.image, in.contact, in.tokens), o);
+}
+
+GraspSet sample_grasps(model::GraspModel& m, const model::PerceptionOutput& perception,
+                       const SamplerOptions& o) {
+  check(perception.y.defined() && perception.y.dim() == 2, "sample_grasps",
+        "the perception output has no condition y [B, D]");
+  torch::NoGradGuard no_grad;
+  m->eval();
+  const int64_t B = perception.y.size(0), M = o.grasps;
   GraspSet out;
-  out.perception = m->perception->forward(in.hand, in.image, in.contact, in.tokens);
+  out.perception = perception;
   const auto& mc = m->config();
   auto gen = at::detail::createCPUGenerator(Rng::mix(o.seed * 0x9e3779b97f4a7c15ULL + 17));
   std::vector<torch::Tensor> poses;

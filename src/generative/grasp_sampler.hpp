@@ -44,6 +44,9 @@ struct GraspSet {
 };
 
 GraspSet sample_grasps(model::GraspModel& m, const HandInputs& in, const SamplerOptions& o);
+// The same from an already computed perception output (deployment times the stages apart).
+GraspSet sample_grasps(model::GraspModel& m, const model::PerceptionOutput& perception,
+                       const SamplerOptions& o);
 
 // The sampling field of the model for fixed conditions y, gamma [N / group, D] (gamma may be
 // undefined), each shared by `group` consecutive pose rows: a velocity (flow) or the unscaled

@@ -1,6 +1,7 @@
 #include "render/image_io.hpp"
 
 #include <stb/stb_image.h>
+#include <zlib.h>
 
 #include <algorithm>
 #include <cmath>
@@ -8,6 +9,8 @@
 #include <memory>
 
 #include "core/error.hpp"
+#include "core/fs.hpp"
+#include "core/npy.hpp"
 
 namespace hgf::render {
 
@@ -45,6 +48,99 @@ DepthImage load_depth_png16(const std::string& path, double unit_m) {
   for (size_t i = 0; i < d.metres.size(); ++i)
     d.metres[i] = static_cast<float>(data.get()[i] * unit_m);
   return d;
+}
+
+DepthImage load_depth_npy(const std::string& path) {
+  const auto a = npy::read_npy(path);
+  check(a.dtype == "f4" || a.dtype == "f8", path,
+        "depth .npy must be float32 or float64 metres, found dtype '" + a.dtype + "'");
+  check(a.shape.size() == 2, path,
+        "depth .npy must be 2-D [H, W], found " + std::to_string(a.shape.size()) + " dimensions");
+  check(a.shape[0] > 0 && a.shape[1] > 0 && a.shape[0] <= 32768 && a.shape[1] <= 32768, path,
+        "depth .npy size is out of range");
+  DepthImage d;
+  d.height = static_cast<int>(a.shape[0]);
+  d.width = static_cast<int>(a.shape[1]);
+  d.metres.assign(a.data.begin(), a.data.end());
+  return d;
+}
+
+DepthImage load_depth(const std::string& path, double png_unit_m) {
+  const auto ext = std::filesystem::path(path).extension().string();
+  DepthImage d;
+  if (ext == ".png" || ext == ".PNG")
+    d = load_depth_png16(path, png_unit_m);
+  else if (ext == ".npy")
+    d = load_depth_npy(path);
+  else
+    throw Error(path + ": unknown depth format '" + ext +
+                "' (expected a 16-bit .png in millimetres or a float .npy in metres)");
+  validate_depth(d, path);
+  return d;
+}
+
+void validate_depth(const DepthImage& d, const std::string& where, double max_m) {
+  check(d.width > 0 && d.height > 0 &&
+            d.metres.size() == static_cast<size_t>(d.width) * static_cast<size_t>(d.height),
+        where, "depth image is empty");
+  size_t measured = 0;
+  for (size_t i = 0; i < d.metres.size(); ++i) {
+    const float z = d.metres[i];
+    const auto px = "pixel (" + std::to_string(i % static_cast<size_t>(d.width)) + ", " +
+                    std::to_string(i / static_cast<size_t>(d.width)) + ")";
+    check(std::isfinite(z), where, "depth is not finite at " + px);
+    check(z >= 0, where, "depth is negative at " + px + " (" + std::to_string(z) + " m)");
+    check(z <= max_m, where,
+          "depth " + std::to_string(z) + " m at " + px + " exceeds " + std::to_string(max_m) +
+              " m: wrong units? (.npy must be metres, .png millimetres)");
+    measured += z > 0;
+  }
+  check(measured > 0, where, "depth has no measurement (every pixel is 0)");
+}
+
+void write_depth_png16(const std::string& path, const DepthImage& d, double unit_m) {
+  check(unit_m > 0 && std::isfinite(unit_m), path, "depth unit must be positive");
+  std::vector<uint8_t> raw;  // per row: filter byte 0, then big-endian 16-bit samples
+  raw.reserve(static_cast<size_t>(d.height) * (2 * static_cast<size_t>(d.width) + 1));
+  for (int y = 0; y < d.height; ++y) {
+    raw.push_back(0);
+    for (int x = 0; x < d.width; ++x) {
+      const double c = std::round(
+          d.metres[static_cast<size_t>(y) * static_cast<size_t>(d.width) + static_cast<size_t>(x)] /
+          unit_m);
+      check(std::isfinite(c) && c >= 0 && c <= 65535, path,
+            "depth at (" + std::to_string(x) + ", " + std::to_string(y) +
+                ") does not fit a 16-bit PNG at this unit");
+      const auto s = static_cast<uint16_t>(c);
+      raw.push_back(static_cast<uint8_t>(s >> 8));
+      raw.push_back(static_cast<uint8_t>(s & 0xff));
+    }
+  }
+  uLongf zn = compressBound(static_cast<uLong>(raw.size()));
+  std::vector<uint8_t> z(zn);
+  check(compress2(z.data(), &zn, raw.data(), static_cast<uLong>(raw.size()), 6) == Z_OK, path,
+        "zlib compression failed");
+  z.resize(zn);
+  std::string out("\x89PNG\r\n\x1a\n", 8);
+  auto be32 = [&](std::string& s, uint32_t x) {
+    for (int k = 3; k >= 0; --k) s.push_back(static_cast<char>((x >> (8 * k)) & 0xff));
+  };
+  auto chunk = [&](const char* type, const std::vector<uint8_t>& data) {
+    be32(out, static_cast<uint32_t>(data.size()));
+    std::string td(type, 4);
+    td.append(data.begin(), data.end());
+    out += td;
+    be32(out, static_cast<uint32_t>(
+                  crc32(0, reinterpret_cast<const Bytef*>(td.data()), static_cast<uInt>(td.size()))));
+  };
+  std::vector<uint8_t> ihdr;
+  for (uint32_t x : {static_cast<uint32_t>(d.width), static_cast<uint32_t>(d.height)})
+    for (int k = 3; k >= 0; --k) ihdr.push_back(static_cast<uint8_t>(x >> (8 * k)));
+  ihdr.insert(ihdr.end(), {16, 0, 0, 0, 0});  // 16-bit greyscale, deflate, no interlace
+  chunk("IHDR", ihdr);
+  chunk("IDAT", z);
+  chunk("IEND", {});
+  fs::write_file_atomic(path, out);
 }
 
 std::vector<uint8_t> crop_rgb(const Image& img, const CropBox& crop, int size) {

@@ -19,6 +19,17 @@ struct DepthImage {
 };
 // A single-channel 16-bit PNG of depth in `unit_m` metres per count (1e-3 = millimetres).
 DepthImage load_depth_png16(const std::string& path, double unit_m = 1e-3);
+// A 2-D float32/float64 NumPy array [H, W] of depth in metres (0 = no measurement).
+DepthImage load_depth_npy(const std::string& path);
+// By extension: ".png" (16-bit, `png_unit_m` metres per count) or ".npy" (metres); then
+// validate_depth. Other extensions are an error.
+DepthImage load_depth(const std::string& path, double png_unit_m = 1e-3);
+// Every value finite, >= 0 and <= max_m (a larger value means the units are wrong, e.g.
+// millimetres stored in a metres .npy), and at least one pixel measured. Errors name `where`.
+void validate_depth(const DepthImage& d, const std::string& where, double max_m = 20.0);
+// Writes a 16-bit single-channel PNG (deflate) of round(depth / unit_m), atomically; values
+// beyond the 16-bit range are an error.
+void write_depth_png16(const std::string& path, const DepthImage& d, double unit_m = 1e-3);
 
 // The crop [x0, x0 + side) x [y0, y0 + side) of `img` resampled to size x size (bilinear; outside
 // the image: black), and the same for depth (nearest neighbour, so no mixed-surface depths).

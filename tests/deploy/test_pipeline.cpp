@@ -9,8 +9,11 @@
 #include "data/preview.hpp"
 #include "data/shard.hpp"
 #include "data/synth.hpp"
+#include "deploy/example.hpp"
 #include "deploy/pipeline.hpp"
+#include "eval/grasp_io.hpp"
 #include "hand/procedural.hpp"
+#include "render/image_io.hpp"
 #include "support/scratch.hpp"
 
 namespace hgf {
@@ -139,6 +142,48 @@ TEST(DeployPipeline, IcpFixesTheWristDepthAndGraspsFollow) {
         std::string::npos)
         << e.what();
   }
+}
+
+// The full-frame example written to disk and read back through the user-facing loaders, as a
+// right hand and mirrored as a left hand: the left-hand path (mirrored crop, mirrored camera,
+// T -> M T M back) must give the mirror image of the right-hand result, and the ICP must undo
+// the 4 cm depth error the example files carry in both.
+TEST(DeployPipeline, MirroredFrameGivesMirroredGrasps) {
+  const auto dir = test::scratch_dir("deploy", "mirror");
+  const data::SynthWorld world(data::SynthOptions{}, 7);
+  data::FullFrame frame;
+  const auto s = world.generate(16, &frame);
+  deploy::write_example(dir + "/right", s, frame, 0.04, false);
+  deploy::write_example(dir + "/left", s, frame, 0.04, true);
+  const hand::ProceduralHand hand;
+  auto m = tiny_model();
+  deploy::InferOptions o;
+  o.sampler.grasps = 8;
+  o.sampler.ode.steps = 3;
+  std::vector<deploy::HandResult> res;
+  for (const char* side : {"/right", "/left"}) {
+    const auto d = dir + side;
+    const auto K = deploy::load_intrinsics(d + "/intrinsics.json");
+    const auto rgb = render::load_rgb(d + "/rgb.png");
+    const auto depth = render::load_depth(d + "/depth.png");
+    const auto hands = deploy::load_hands(d + "/hands.json");
+    ASSERT_EQ(hands.hands.size(), 1u);
+    res.push_back(deploy::infer_hand(m, hand, rgb, &depth, K, hands.hands[0], o));
+    ASSERT_EQ(res.back().icp_status, "applied");
+    const auto truth = deploy::read_json(d + "/ground_truth.json");
+    const auto T_true = eval::pose_from_json(truth["T_cam_wrist"], "truth");
+    EXPECT_NEAR((res.back().T_cam_wrist_input.col(3) - T_true.col(3)).norm(), 0.04, 1e-3);
+    EXPECT_LT((res.back().T_cam_wrist.col(3) - T_true.col(3)).norm(), 0.01) << side;
+  }
+  EXPECT_FALSE(res[1].detection.right);
+  EXPECT_NEAR(res[0].icp.shift, res[1].icp.shift, 2e-3);
+  const Eigen::Matrix4d M = Eigen::Vector4d(-1, 1, 1, 1).asDiagonal();
+  ASSERT_EQ(res[0].T_cam_grasp.size(), res[1].T_cam_grasp.size());
+  for (size_t k = 0; k < res[0].T_cam_grasp.size(); ++k) {
+    const Eigen::Matrix4d mirrored = M * res[0].T_cam_grasp[k] * M;
+    EXPECT_LT((mirrored - res[1].T_cam_grasp[k]).cwiseAbs().maxCoeff(), 5e-3) << k;
+  }
+  EXPECT_LT((M * res[0].T_cam_wrist * M - res[1].T_cam_wrist).cwiseAbs().maxCoeff(), 5e-3);
 }
 
 }  // namespace

@@ -1,0 +1,59 @@
+// End-to-end deployment latency (issue target: <= 200 ms for one hand and 100 grasps on 2 CPU
+// cores with the `small` config): the bundled model (models/hograspflow-small) on the bundled
+// example frame (examples/synthetic-frame), everything after the files are read: crop, backbone,
+// encoder, sampling, Z-only ICP and ranking (widths + collision check). Per-stage medians come
+// out as counters (milliseconds per call). Arguments: flow Euler steps (the bundled
+// sampler.json's, and the paper's 40).
+//   build/bench/bench_infer --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
+#include <benchmark/benchmark.h>
+
+#include <filesystem>
+
+#include "deploy/pipeline.hpp"
+#include "hand/procedural.hpp"
+
+namespace {
+
+std::string src(const std::string& rel) {
+  return (std::filesystem::path(HGF_SOURCE_DIR) / rel).string();
+}
+
+void BM_Infer(benchmark::State& st) {
+  const auto model_dir = src("models/hograspflow-small"), ex = src("examples/synthetic-frame");
+  if (!std::filesystem::exists(model_dir + "/model.safetensors")) {
+    st.SkipWithError("no bundled model");
+    return;
+  }
+  auto m = hgf::model::load_model(model_dir);
+  const hgf::hand::ProceduralHand hand;
+  const auto K = hgf::deploy::load_intrinsics(ex + "/intrinsics.json");
+  const auto rgb = hgf::render::load_rgb(ex + "/rgb.png");
+  const auto depth = hgf::render::load_depth(ex + "/depth.png");
+  const auto det = hgf::deploy::load_hands(ex + "/hands.json").hands.at(0);
+  hgf::deploy::InferOptions o;
+  o.sampler = hgf::generative::SamplerOptions::from_json(
+      hgf::deploy::read_json(model_dir + "/sampler.json"), model_dir + "/sampler.json");
+  o.sampler.ode.steps = st.range(0);
+  o.sampler.ode.grid.clear();
+  hgf::deploy::StageTimes sum;
+  for (auto _ : st) {
+    const auto r = hgf::deploy::infer_hand(m, hand, rgb, &depth, K, det, o);
+    sum.crop += r.times.crop;
+    sum.backbone += r.times.backbone;
+    sum.encoder += r.times.encoder;
+    sum.sampling += r.times.sampling;
+    sum.icp += r.times.icp;
+    sum.ranking += r.times.ranking;
+  }
+  const double n = static_cast<double>(st.iterations());
+  st.counters["crop_ms"] = sum.crop / n;
+  st.counters["backbone_ms"] = sum.backbone / n;
+  st.counters["encoder_ms"] = sum.encoder / n;
+  st.counters["sampling_ms"] = sum.sampling / n;
+  st.counters["icp_ms"] = sum.icp / n;
+  st.counters["ranking_ms"] = sum.ranking / n;
+  st.SetItemsProcessed(st.iterations() * o.sampler.grasps);
+}
+BENCHMARK(BM_Infer)->Arg(20)->Arg(40)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+}  // namespace

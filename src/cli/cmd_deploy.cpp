@@ -1,0 +1,251 @@
+// Deployment sub-commands: `infer` (camera frame -> ranked grasps in the camera / base frame,
+// grasps.json + overlay.png + scene.ply) and `example` (render a synthetic camera frame with its
+// inputs files, as bundled under examples/).
+#include <filesystem>
+#include <iostream>
+
+#include "cli/commands.hpp"
+#include "cli/common.hpp"
+#include "core/error.hpp"
+#include "core/fs.hpp"
+#include "data/synth.hpp"
+#include "data/taxonomy.hpp"
+#include "deploy/example.hpp"
+#include "deploy/outputs.hpp"
+#include "deploy/reconstructor.hpp"
+#include "eval/grasp_io.hpp"
+#include "hand/mano.hpp"
+#include "hand/procedural.hpp"
+
+namespace hgf::cli {
+
+namespace sfs = std::filesystem;
+
+namespace {
+
+// Bundled model and example frame, found from the source tree the binary was built from.
+std::string bundled(const std::string& rel) {
+  return (sfs::path(HGF_SOURCE_DIR) / rel).string();
+}
+const char* kModel = "models/hograspflow-small";
+const char* kExample = "examples/synthetic-frame";
+
+nlohmann::json intrinsics_json(const render::Intrinsics& K) {
+  return {{"fx", K.fx}, {"fy", K.fy},       {"cx", K.cx},
+          {"cy", K.cy}, {"width", K.width}, {"height", K.height}};
+}
+
+}  // namespace
+
+void add_deploy_commands(CLI::App& app, Commands& cmds) {
+  {
+    auto* sub = app.add_subcommand(
+        "infer",
+        "grasps for the hands of one RGB(-D) frame: OUT/grasps.json, overlay.png, scene.ply "
+        "(no arguments: the bundled model on the bundled example frame)");
+    struct Args {
+      std::string model, rgb, depth, intrinsics, hands, boxes, reconstructor, extrinsics, gripper;
+      std::string hand = "procedural", regions, out = "build/infer";
+      double depth_unit = 1e-3;
+      int top_k = 0, draw = 10;
+      bool no_icp = false, no_collision = false, keep_infeasible = false, point_to_plane = false;
+      SamplerArgs s;
+    };
+    auto a = std::make_shared<Args>();
+    sub->add_option("--model", a->model, std::string("model folder (default ") + kModel + ")");
+    sub->add_option("--rgb", a->rgb, "RGB image (PNG/JPEG)");
+    sub->add_option("--depth", a->depth,
+                    "depth aligned with the RGB: 16-bit PNG (--depth-unit per count, default mm) "
+                    "or float .npy in metres");
+    sub->add_option("--depth-unit", a->depth_unit, "metres per count of a 16-bit depth PNG")
+        ->check(CLI::Range(1e-6, 1.0));
+    sub->add_option("--intrinsics", a->intrinsics,
+                    "intrinsics JSON {fx, fy, cx, cy, width, height}");
+    sub->add_option("--hands", a->hands, "hand reconstructions JSON (WiLoR's output convention)");
+    sub->add_option("--boxes", a->boxes,
+                    "hand boxes JSON {hands: [{is_right, box, score}]} for --reconstructor");
+    sub->add_option("--reconstructor", a->reconstructor,
+                    "TorchScript hand reconstructor (tools/export_wilor.md)");
+    sub->add_option("--extrinsics", a->extrinsics, "JSON {T_base_cam: 4x4}: adds T_base_grasp");
+    sub->add_option("--gripper", a->gripper, "gripper JSON (default: Robotiq 2F-85-like)");
+    sub->add_option("--hand", a->hand,
+                    "hand model the network was trained with: procedural or MANO_RIGHT.npz");
+    sub->add_option("--regions", a->regions, "CPF region file for a MANO hand model");
+    sub->add_option("--out", a->out, "output folder");
+    sub->add_option("--top-k", a->top_k, "keep the best K grasps per hand (0: all kept)")
+        ->check(CLI::NonNegativeNumber);
+    sub->add_option("--draw", a->draw, "grasps drawn per hand in overlay.png and scene.ply")
+        ->check(CLI::Range(0, 1000));
+    sub->add_flag("--no-icp", a->no_icp, "do not correct the hand depth with the Z-only ICP");
+    sub->add_flag("--point-to-plane", a->point_to_plane,
+                  "Z-only ICP with the point-to-plane objective");
+    sub->add_flag("--no-collision", a->no_collision, "skip the depth collision check");
+    sub->add_flag("--keep-infeasible", a->keep_infeasible,
+                  "keep colliding / too-wide grasps (flagged, ranked last)");
+    add_sampler_args(sub, a->s);
+    cmds.add(sub, [a] {
+      Args x = *a;
+      const bool example = x.rgb.empty() && x.depth.empty() && x.intrinsics.empty() &&
+                           x.hands.empty() && x.boxes.empty() && x.reconstructor.empty();
+      if (example) {
+        const auto dir = bundled(kExample);
+        std::cout << "no frame given: the bundled example " << dir << "\n";
+        x.rgb = dir + "/rgb.png";
+        x.depth = dir + "/depth.png";
+        x.intrinsics = dir + "/intrinsics.json";
+        x.hands = dir + "/hands.json";
+        if (x.extrinsics.empty()) x.extrinsics = dir + "/extrinsics.json";
+      }
+      if (x.model.empty()) x.model = bundled(kModel);
+      check(!x.rgb.empty(), "infer", "--rgb is required when a frame is given");
+      check(!x.intrinsics.empty(), "infer", "--intrinsics is required when a frame is given");
+      check(x.reconstructor.empty() == x.boxes.empty(), "infer",
+            "--reconstructor and --boxes go together");
+      check(x.hands.empty() != x.reconstructor.empty(), "infer",
+            "give either --hands (reconstructions) or --reconstructor with --boxes");
+      // Everything is read and checked before the network runs and before anything is written.
+      const auto K = deploy::load_intrinsics(x.intrinsics);
+      const auto rgb = render::load_rgb(x.rgb);
+      check(rgb.width == K.width && rgb.height == K.height, x.rgb,
+            "the image is " + std::to_string(rgb.width) + "x" + std::to_string(rgb.height) +
+                " but " + x.intrinsics + " is for " + std::to_string(K.width) + "x" +
+                std::to_string(K.height));
+      std::optional<render::DepthImage> depth;
+      if (!x.depth.empty()) {
+        depth = render::load_depth(x.depth, x.depth_unit);
+        check(depth->width == K.width && depth->height == K.height, x.depth,
+              "the depth image is " + std::to_string(depth->width) + "x" +
+                  std::to_string(depth->height) + " but " + x.intrinsics + " is for " +
+                  std::to_string(K.width) + "x" + std::to_string(K.height));
+      }
+      std::optional<Eigen::Matrix4d> T_base_cam;
+      if (!x.extrinsics.empty()) T_base_cam = deploy::load_extrinsics(x.extrinsics);
+      const auto hf = deploy::load_hands(x.hands.empty() ? x.boxes : x.hands, x.hands.empty());
+      const auto& hands_path = x.hands.empty() ? x.boxes : x.hands;
+      if (hf.image_size)
+        check((*hf.image_size)[0] == K.width && (*hf.image_size)[1] == K.height,
+              hands_path + ": image_size",
+              "is " + std::to_string((*hf.image_size)[0]) + "x" +
+                  std::to_string((*hf.image_size)[1]) + " but the frame is " +
+                  std::to_string(K.width) + "x" + std::to_string(K.height));
+      check(!hf.hands.empty(), hands_path, "lists no hands: nothing to grasp");
+      deploy::InferOptions o;
+      if (!x.gripper.empty()) o.gripper = labels::load_gripper(x.gripper);
+      const auto sampler_file = sfs::path(x.model) / "sampler.json";
+      o.sampler = sampler_options(x.s, sfs::exists(sampler_file)
+                                           ? load_sampler_options(sampler_file.string())
+                                           : generative::SamplerOptions{});
+      o.icp = !x.no_icp;
+      o.icp_options.point_to_plane = x.point_to_plane;
+      o.rank.top_k = x.top_k;
+      o.rank.collision_check = !x.no_collision;
+      o.rank.keep_infeasible = x.keep_infeasible;
+      auto m = model::load_model(x.model);
+      std::unique_ptr<hand::HandModel> hand;
+      if (x.hand == "procedural")
+        hand = std::make_unique<hand::ProceduralHand>();
+      else
+        hand = std::make_unique<hand::ManoModel>(x.hand, x.regions);
+      std::vector<deploy::HandDetection> dets = hf.hands;
+      if (!x.reconstructor.empty())
+        dets = deploy::Reconstructor(x.reconstructor).reconstruct(rgb, K, hf.hands, o.crop_rescale);
+      make_dir(x.out);
+      std::vector<deploy::HandResult> results;
+      nlohmann::json hands = nlohmann::json::array();
+      for (size_t k = 0; k < dets.size(); ++k) {
+        results.push_back(
+            deploy::infer_hand(m, *hand, rgb, depth ? &*depth : nullptr, K, dets[k], o));
+        hands.push_back(deploy::hand_json(results.back(), T_base_cam));
+      }
+      const nlohmann::json out = {
+          {"schema", "hograspflow.infer/1"},
+          {"frames", deploy::frames_json()},
+          {"gripper", deploy::gripper_json(o.gripper)},
+          {"model", x.model},
+          {"hand_model", x.hand},
+          {"inputs",
+           {{"rgb", x.rgb},
+            {"depth", x.depth.empty() ? nlohmann::json(nullptr) : nlohmann::json(x.depth)},
+            {"intrinsics", x.intrinsics},
+            {"hands", x.hands.empty() ? nlohmann::json(nullptr) : nlohmann::json(x.hands)},
+            {"boxes", x.boxes.empty() ? nlohmann::json(nullptr) : nlohmann::json(x.boxes)},
+            {"reconstructor",
+             x.reconstructor.empty() ? nlohmann::json(nullptr) : nlohmann::json(x.reconstructor)},
+            {"extrinsics",
+             x.extrinsics.empty() ? nlohmann::json(nullptr) : nlohmann::json(x.extrinsics)}}},
+          {"intrinsics", intrinsics_json(K)},
+          {"T_base_cam", T_base_cam ? eval::pose_to_json(*T_base_cam) : nlohmann::json(nullptr)},
+          {"sampler", o.sampler.to_json()},
+          {"ranking",
+           {{"contact_sigma", o.rank.contact_sigma},
+            {"contact_threshold", o.rank.contact_threshold},
+            {"max_collision_points", o.rank.max_collision_points},
+            {"collision_check", o.rank.collision_check && depth.has_value()},
+            {"keep_infeasible", o.rank.keep_infeasible},
+            {"top_k", o.rank.top_k}}},
+          {"hands", hands}};
+      fs::write_file_atomic(x.out + "/grasps.json", out.dump(1) + "\n");
+      render::write_png(x.out + "/overlay.png",
+                        deploy::draw_overlay(rgb, K, results, o.gripper, x.draw));
+      deploy::write_scene_ply(x.out + "/scene.ply", rgb, depth ? &*depth : nullptr, K, results,
+                              o.gripper, x.draw);
+      for (size_t k = 0; k < results.size(); ++k) {
+        const auto& r = results[k];
+        const auto& h = hands[k];
+        std::cout << "hand " << k << " (" << (r.detection.right ? "right" : "left") << "): ICP "
+                  << r.icp_status;
+        if (r.icp.applied) std::cout << " (shift " << r.icp.shift * 1000 << " mm)";
+        std::cout << "; type " << h["taxonomy_top"][0]["name"].get<std::string>() << " (p "
+                  << h["taxonomy_top"][0]["probability"].get<double>() << "); kept "
+                  << r.ranking.order.size() << " of " << r.T_cam_grasp.size() << " grasps";
+        if (!r.ranking.order.empty()) {
+          const auto& b = r.ranking.scores[static_cast<size_t>(r.ranking.order[0])];
+          std::cout << "; best score " << b.score << ", width " << b.width * 1000 << " mm";
+        }
+        std::cout << "; " << r.times.total() << " ms\n";
+      }
+      std::cout << "wrote " << x.out << "/grasps.json, overlay.png, scene.ply\n";
+      return 0;
+    });
+  }
+  {
+    auto* sub = app.add_subcommand(
+        "example",
+        "render a synthetic camera frame and its infer inputs: OUT/rgb.png, depth.png, "
+        "intrinsics.json, hands.json, extrinsics.json, ground_truth.json");
+    struct Args {
+      std::string out = "build/example";
+      uint64_t seed = 7;
+      int64_t index = -1;
+      double depth_error = 0.04;
+      bool left = false;
+    };
+    auto a = std::make_shared<Args>();
+    sub->add_option("--out", a->out, "output folder");
+    sub->add_option("--seed", a->seed, "synthetic world seed (7: the bundled model's data)");
+    sub->add_option("--index", a->index, "sample index (default: the first test-split sample)");
+    sub->add_option("--depth-error", a->depth_error,
+                    "metres added to the hand's distance along its ray in hands.json (a WiLoR-like "
+                    "depth bias for the Z-only ICP to correct)")
+        ->check(CLI::Range(-0.2, 0.2));
+    sub->add_flag("--left", a->left, "mirror the frame: a left hand");
+    cmds.add(sub, [a] {
+      const data::SynthWorld world(data::SynthOptions{}, a->seed);
+      int64_t index = a->index;
+      for (int64_t i = 0; index < 0 && i < 10000; ++i)
+        if (world.generate(i).split == data::SplitTag::Test)
+          index = i;
+      check(index >= 0, "example", "no test-split sample in the first 10000");
+      data::FullFrame f;
+      const auto s = world.generate(index, &f);
+      deploy::write_example(a->out, s, f, a->depth_error, a->left);
+      std::cout << "sample " << index << " (" << data::grasp_type_name(s.class_id) << ", "
+                << (a->left ? "left" : "right") << " hand): wrote " << a->out
+                << "/rgb.png, depth.png, intrinsics.json, hands.json, extrinsics.json, "
+                   "ground_truth.json\n";
+      return 0;
+    });
+  }
+}
+
+}  // namespace hgf::cli

@@ -1,0 +1,202 @@
+#include "deploy/outputs.hpp"
+
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <sstream>
+
+#include "core/fs.hpp"
+#include "data/preview.hpp"
+#include "data/taxonomy.hpp"
+#include "eval/grasp_io.hpp"
+
+namespace hgf::deploy {
+
+nlohmann::json frames_json() {
+  return {{"units", "metres, radians"},
+          {"T_a_b", "maps b coordinates into frame a (row-major 4x4, last row 0 0 0 1)"},
+          {"cam", "C: OpenCV camera of the RGB image (x right, y down, z forward)"},
+          {"base", "B: robot base, given by the extrinsics T_base_cam"},
+          {"wrist",
+           "W: MANO root joint of the (right-hand) model, canonical axes (docs/frames.md); for a "
+           "left hand, the mirrored camera's wrist (docs/deployment.md)"},
+          {"grasp", "G: gripper frame (gripper.frame)"}};
+}
+
+nlohmann::json gripper_json(const labels::Gripper& g) {
+  return {{"name", g.name},
+          {"max_opening", g.max_opening},
+          {"frame",
+           "origin at the TCP midway between the finger pads; z = approach (palm to fingertips), "
+           "x = closing axis (fingers at x = +-width/2), y = z cross x (docs/gripper.md)"}};
+}
+
+nlohmann::json hand_json(const HandResult& r, const std::optional<Eigen::Matrix4d>& T_base_cam,
+                         int taxonomy_top) {
+  const auto& d = r.detection;
+  nlohmann::json h;
+  h["is_right"] = d.right;
+  h["box"] = d.box;
+  h["detection_score"] = d.score;
+  h["T_cam_wrist"] = eval::pose_to_json(r.T_cam_wrist);
+  h["T_cam_wrist_input"] = eval::pose_to_json(r.T_cam_wrist_input);
+  if (T_base_cam) h["T_base_wrist"] = eval::pose_to_json(*T_base_cam * r.T_cam_wrist);
+  h["icp"] = {{"status", r.icp_status},
+              {"applied", r.icp.applied},
+              {"shift", r.icp.shift},
+              {"ray", {r.icp.ray.x(), r.icp.ray.y(), r.icp.ray.z()}},
+              {"residual_before", r.icp.residual_before},
+              {"residual", r.icp.residual},
+              {"observed_points", r.icp.observed},
+              {"model_points", r.icp.model},
+              {"inliers", r.icp.inliers},
+              {"iterations", r.icp.iterations},
+              {"converged", r.icp.converged}};
+  std::vector<int> cls(r.class_probs.size());
+  for (size_t k = 0; k < cls.size(); ++k) cls[k] = static_cast<int>(k);
+  std::stable_sort(cls.begin(), cls.end(), [&](int a, int b) {
+    return r.class_probs[static_cast<size_t>(a)] > r.class_probs[static_cast<size_t>(b)];
+  });
+  nlohmann::json tax = nlohmann::json::array();
+  for (int k = 0; k < std::min<int>(taxonomy_top, static_cast<int>(cls.size())); ++k)
+    tax.push_back(
+        {{"id", cls[static_cast<size_t>(k)] + 1},
+         {"name", data::grasp_type_name(cls[static_cast<size_t>(k)] + 1)},
+         {"probability", r.class_probs[static_cast<size_t>(cls[static_cast<size_t>(k)])]}});
+  h["taxonomy_top"] = tax;
+  h["contact"] = r.contact;
+  h["generated"] = r.T_cam_grasp.size();
+  nlohmann::json gs = nlohmann::json::array();
+  int rank = 0;
+  for (const int i : r.ranking.order) {
+    const auto& s = r.ranking.scores[static_cast<size_t>(i)];
+    nlohmann::json g = {
+        {"rank", rank++},
+        {"sample", i},
+        {"T_cam_grasp", eval::pose_to_json(r.T_cam_grasp[static_cast<size_t>(i)])},
+        {"T_wrist_grasp", eval::pose_to_json(r.T_wrist_grasp[static_cast<size_t>(i)])},
+        {"width", s.width},
+        {"width_source", s.width_source},
+        {"score", s.score},
+        {"density", s.density},
+        {"contact_score", s.contact},
+        {"collision_points", s.collision_points},
+        {"colliding", s.colliding},
+        {"too_wide", s.too_wide}};
+    if (T_base_cam)
+      g["T_base_grasp"] = eval::pose_to_json(*T_base_cam * r.T_cam_grasp[static_cast<size_t>(i)]);
+    gs.push_back(std::move(g));
+  }
+  h["kept"] = gs.size();
+  h["grasps"] = std::move(gs);
+  h["timing_ms"] = {{"crop", r.times.crop},       {"backbone", r.times.backbone},
+                    {"encoder", r.times.encoder}, {"sampling", r.times.sampling},
+                    {"icp", r.times.icp},         {"ranking", r.times.ranking},
+                    {"total", r.times.total()}};
+  return h;
+}
+
+render::Image draw_overlay(const render::Image& rgb, const render::Intrinsics& K,
+                           const std::vector<HandResult>& hands, const labels::Gripper& g,
+                           int max_grasps) {
+  render::Image img = rgb;
+  for (const auto& r : hands) {
+    const auto& b = r.detection.box;
+    const std::array<uint8_t, 3> yellow = {250, 210, 40};
+    render::draw_line(img, b[0], b[1], b[2], b[1], yellow, 2);
+    render::draw_line(img, b[2], b[1], b[2], b[3], yellow, 2);
+    render::draw_line(img, b[2], b[3], b[0], b[3], yellow, 2);
+    render::draw_line(img, b[0], b[3], b[0], b[1], yellow, 2);
+    for (Eigen::Index i = 0; i < r.vertices_cam.rows(); ++i) {
+      if (r.contact[static_cast<size_t>(i)] < 0.5 || r.vertices_cam(i, 2) <= 0) continue;
+      const Eigen::Vector2d p = K.project(r.vertices_cam.row(i).transpose());
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx)
+          img.set(static_cast<int>(p.x()) + dx, static_cast<int>(p.y()) + dy, {230, 30, 30});
+    }
+    const int n = std::min<int>(max_grasps, static_cast<int>(r.ranking.order.size()));
+    for (int k = n - 1; k >= 0; --k) {  // best drawn last, on top
+      const auto i = static_cast<size_t>(r.ranking.order[static_cast<size_t>(k)]);
+      if (r.T_cam_grasp[i](2, 3) <= 0) continue;
+      data::draw_gripper(img, r.T_cam_grasp[i], r.ranking.scores[i].width, g, K.K(), 0,
+                         render::palette(k));
+    }
+  }
+  return img;
+}
+
+namespace {
+
+struct Ply {
+  std::vector<Eigen::Vector3d> v;
+  std::vector<std::array<uint8_t, 3>> c;
+  std::vector<std::array<int64_t, 3>> f;
+};
+
+void add_box(Ply& ply, const Eigen::Matrix4d& T, const labels::Box& b, std::array<uint8_t, 3> col) {
+  const auto base = static_cast<int64_t>(ply.v.size());
+  for (int k = 0; k < 8; ++k) {
+    const Eigen::Vector3d corner((k & 1 ? 0.5 : -0.5) * b.size.x(),
+                                 (k & 2 ? 0.5 : -0.5) * b.size.y(),
+                                 (k & 4 ? 0.5 : -0.5) * b.size.z());
+    const Eigen::Vector3d x = b.pose * corner;
+    ply.v.push_back((T * x.homogeneous()).head<3>());
+    ply.c.push_back(col);
+  }
+  // Outward-facing triangles of the 6 faces (corner index bits: x = 1, y = 2, z = 4).
+  constexpr int quads[6][4] = {{0, 2, 3, 1}, {4, 5, 7, 6}, {0, 1, 5, 4},
+                               {2, 6, 7, 3}, {0, 4, 6, 2}, {1, 3, 7, 5}};
+  for (const auto& q : quads) {
+    ply.f.push_back({base + q[0], base + q[1], base + q[2]});
+    ply.f.push_back({base + q[0], base + q[2], base + q[3]});
+  }
+}
+
+}  // namespace
+
+void write_scene_ply(const std::string& path, const render::Image& rgb,
+                     const render::DepthImage* depth, const render::Intrinsics& K,
+                     const std::vector<HandResult>& hands, const labels::Gripper& g, int max_grasps,
+                     int stride) {
+  Ply ply;
+  for (const auto& r : hands) {
+    const auto base = static_cast<int64_t>(ply.v.size());
+    for (Eigen::Index i = 0; i < r.vertices_cam.rows(); ++i) {
+      ply.v.push_back(r.vertices_cam.row(i).transpose());
+      ply.c.push_back(r.contact[static_cast<size_t>(i)] >= 0.5
+                          ? std::array<uint8_t, 3>{230, 40, 40}
+                          : std::array<uint8_t, 3>{225, 180, 150});
+    }
+    for (Eigen::Index i = 0; i < r.faces.rows(); ++i)
+      ply.f.push_back({base + r.faces(i, 0), base + r.faces(i, 1), base + r.faces(i, 2)});
+    const int n = std::min<int>(max_grasps, static_cast<int>(r.ranking.order.size()));
+    for (int k = 0; k < n; ++k) {
+      const auto i = static_cast<size_t>(r.ranking.order[static_cast<size_t>(k)]);
+      for (const auto& b : g.boxes(r.ranking.scores[i].width))
+        add_box(ply, r.T_cam_grasp[i], b, render::palette(k));
+    }
+  }
+  if (depth)
+    for (int v = 0; v < depth->height; v += stride)
+      for (int u = 0; u < depth->width; u += stride) {
+        const size_t p =
+            static_cast<size_t>(v) * static_cast<size_t>(depth->width) + static_cast<size_t>(u);
+        const float z = depth->metres[p];
+        if (!(z > 0)) continue;
+        ply.v.push_back(K.ray(u + 0.5, v + 0.5) * z);
+        ply.c.push_back({rgb.rgb[3 * p], rgb.rgb[3 * p + 1], rgb.rgb[3 * p + 2]});
+      }
+  std::ostringstream o;
+  o << "ply\nformat ascii 1.0\ncomment hograspflow infer scene: camera frame (OpenCV), metres\n"
+    << "element vertex " << ply.v.size()
+    << "\nproperty float x\nproperty float y\nproperty float z\n"
+    << "property uchar red\nproperty uchar green\nproperty uchar blue\n"
+    << "element face " << ply.f.size() << "\nproperty list uchar int vertex_indices\nend_header\n";
+  o.precision(6);
+  for (size_t i = 0; i < ply.v.size(); ++i)
+    o << ply.v[i].x() << ' ' << ply.v[i].y() << ' ' << ply.v[i].z() << ' ' << int{ply.c[i][0]}
+      << ' ' << int{ply.c[i][1]} << ' ' << int{ply.c[i][2]} << '\n';
+  for (const auto& f : ply.f) o << "3 " << f[0] << ' ' << f[1] << ' ' << f[2] << '\n';
+  fs::write_file_atomic(path, o.str());
+}
+
+}  // namespace hgf::deploy

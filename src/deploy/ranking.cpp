@@ -1,0 +1,139 @@
+#include "deploy/ranking.hpp"
+
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numeric>
+
+#include "core/error.hpp"
+
+namespace hgf::deploy {
+
+namespace {
+
+double angle(const Eigen::Matrix3d& R) {
+  return Eigen::AngleAxisd(R).angle();
+}
+
+}  // namespace
+
+double grasp_distance(const Eigen::Matrix4d& a, const Eigen::Matrix4d& b) {
+  const Eigen::Matrix3d Ra = a.topLeftCorner<3, 3>(), Rb = b.topLeftCorner<3, 3>();
+  // The half turn about z swaps the fingers: (x, y, z) -> (-x, -y, z).
+  const Eigen::Matrix3d flip = Eigen::Vector3d(-1, -1, 1).asDiagonal();
+  const double rot = std::min(angle(Ra.transpose() * Rb), angle(Ra.transpose() * Rb * flip));
+  return (a.topRightCorner<3, 1>() - b.topRightCorner<3, 1>()).norm() + rot;
+}
+
+Ranking rank_grasps(const std::vector<Eigen::Matrix4d>& grasps,
+                    const std::vector<Eigen::Vector3d>& contact_vertices,
+                    const std::vector<Eigen::Vector3d>& observed, bool have_depth,
+                    const labels::Gripper& g, const RankOptions& o) {
+  check(o.contact_sigma > 0 && std::isfinite(o.contact_sigma), "rank", "contact_sigma must be > 0");
+  check(o.top_k >= 0, "rank", "top_k must be >= 0");
+  const size_t M = grasps.size();
+  Ranking r;
+  r.scores.resize(M);
+  if (M == 0) return r;
+  // Density: Gaussian kernel with an adaptive (k-th nearest neighbour) bandwidth.
+  std::vector<double> D(M * M, 0.0);
+  for (size_t i = 0; i < M; ++i)
+    for (size_t j = i + 1; j < M; ++j)
+      D[i * M + j] = D[j * M + i] = grasp_distance(grasps[i], grasps[j]);
+  double h = 1.0;
+  if (M > 1) {
+    const size_t k = std::clamp<size_t>(static_cast<size_t>(std::lround(std::sqrt(M))), 1, M - 1);
+    std::vector<double> kth;
+    for (size_t i = 0; i < M; ++i) {
+      std::vector<double> row(D.begin() + static_cast<long>(i * M),
+                              D.begin() + static_cast<long>((i + 1) * M));
+      std::nth_element(row.begin(), row.begin() + static_cast<long>(k),
+                       row.end());  // row[0..] incl. self 0
+      kth.push_back(row[k]);
+    }
+    std::nth_element(kth.begin(), kth.begin() + static_cast<long>(kth.size() / 2), kth.end());
+    h = std::max(kth[kth.size() / 2], 1e-6);
+  }
+  // Leave-one-out: a grasp's own kernel would give every isolated sample a floor of 1/M.
+  double dmax = 0;
+  for (size_t i = 0; i < M; ++i) {
+    double s = 0;
+    for (size_t j = 0; j < M; ++j)
+      if (j != i) s += std::exp(-0.5 * std::pow(D[i * M + j] / h, 2));
+    r.scores[i].density = s;
+    dmax = std::max(dmax, s);
+  }
+  const double half = g.max_opening / 2;
+  const double z_lo = g.finger_tip_depth - g.finger_length, z_hi = g.finger_tip_depth;
+  for (size_t i = 0; i < M; ++i) {
+    auto& s = r.scores[i];
+    s.density = dmax > 0 ? s.density / dmax : 1.0;  // one grasp, or all isolated: uninformative
+    const Eigen::Matrix3d Rt = grasps[i].topLeftCorner<3, 3>().transpose();
+    const Eigen::Vector3d t = grasps[i].topRightCorner<3, 1>();
+    // Contact agreement: nearest contact vertex to the closing segment on either side.
+    double dp = std::numeric_limits<double>::infinity(), dm = dp;
+    for (const auto& c : contact_vertices) {
+      const Eigen::Vector3d q = Rt * (c - t);
+      const double ex = std::max(0.0, std::abs(q.x()) - half);
+      const double d = std::sqrt(ex * ex + q.y() * q.y() + q.z() * q.z());
+      (q.x() >= 0 ? dp : dm) = std::min(q.x() >= 0 ? dp : dm, d);
+    }
+    s.contact = std::isfinite(dp) && std::isfinite(dm)
+                    ? std::exp(-(dp * dp + dm * dm) / (2 * o.contact_sigma * o.contact_sigma))
+                    : 0.0;
+    s.score = s.density * s.contact;
+    if (!have_depth) {
+      s.width = g.max_opening;
+      s.width_source = "max_opening: no depth";
+      continue;
+    }
+    // Width: the object's extent along the closing axis between the fingers.
+    std::vector<Eigen::Vector3d> local;
+    double xmax = -1;
+    for (const auto& p : observed) {
+      const Eigen::Vector3d q = Rt * (p - t);
+      if (q.norm() > 0.25) continue;  // beyond every gripper box
+      local.push_back(q);
+      // Between the fingers, or where the closing fingers would be: the object's half extent.
+      if (std::abs(q.x()) <= half + g.finger_thickness && std::abs(q.y()) <= g.finger_width / 2 &&
+          q.z() >= z_lo && q.z() <= z_hi)
+        xmax = std::max(xmax, std::abs(q.x()));
+    }
+    if (xmax < 0) {
+      s.width = g.max_opening;
+      s.width_source = "max_opening: no depth points between the fingers";
+    } else {
+      const double w = 2 * xmax + 2 * g.collision_margin;
+      s.too_wide = w > g.max_opening;
+      s.width = std::min(w, g.max_opening);
+      s.width_source = s.too_wide ? "max_opening: object wider than the opening" : "depth";
+    }
+    if (!o.collision_check) continue;
+    s.collision_points = 0;
+    for (const auto& b : g.boxes(s.width)) {
+      const Eigen::Matrix3d Rb = b.pose.linear().transpose();
+      const Eigen::Vector3d hs = b.size / 2;
+      for (const auto& q : local) {
+        const Eigen::Vector3d u = Rb * (q - b.pose.translation());
+        s.collision_points +=
+            std::abs(u.x()) <= hs.x() && std::abs(u.y()) <= hs.y() && std::abs(u.z()) <= hs.z();
+      }
+    }
+    s.colliding = s.collision_points > o.max_collision_points;
+  }
+  for (size_t i = 0; i < M; ++i)
+    if (o.keep_infeasible || !(r.scores[i].colliding || r.scores[i].too_wide))
+      r.order.push_back(static_cast<int>(i));
+  std::stable_sort(r.order.begin(), r.order.end(), [&](int a, int b) {
+    const auto &sa = r.scores[static_cast<size_t>(a)], &sb = r.scores[static_cast<size_t>(b)];
+    const bool fa = !(sa.colliding || sa.too_wide), fb = !(sb.colliding || sb.too_wide);
+    if (fa != fb) return fa;
+    return sa.score > sb.score;
+  });
+  if (o.top_k > 0 && r.order.size() > static_cast<size_t>(o.top_k))
+    r.order.resize(static_cast<size_t>(o.top_k));
+  return r;
+}
+
+}  // namespace hgf::deploy

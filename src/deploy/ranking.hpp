@@ -1,0 +1,63 @@
+// Ranking and filtering of generated grasps (camera frame, metres), torch-free.
+//
+// Each grasp G = T_cam_grasp (gripper frame: labels/gripper.hpp) gets
+//   * density: a leave-one-out Gaussian kernel density of G among the generated set, with the EMD's pose
+//     distance |p_a - p_b| + |Log(R_aᵀ R_b)| made symmetric under the gripper's half turn about
+//     its approach axis (a finger swap is the same grasp); bandwidth h = median distance to the
+//     k-th nearest neighbour, k = round(√M); scaled so the densest grasp has 1. High density
+//     is where the taxonomy-conditioned model puts its mass (a mode), not an outlier sample.
+//   * contact: agreement with the predicted contact map (which the taxonomy head shapes): the
+//     labels keep grasps whose two jaws touch the object near two hand contacts, so with d+ and
+//     d- the distances from the contact vertices on either side of the jaw line (x > 0, x < 0 in
+//     G) to the closing segment, contact = exp(-(d+² + d-²) / (2σ²)); 0 when a side has none.
+//   * width, from the depth points between (or under) the fingers: 2 max |x| + 2 margin; wider
+//     than max_opening marks the grasp too wide; with no such points the gripper opens fully
+//     (width_source says which).
+//   * collision: depth points inside the gripper's finger and palm boxes opened to that width;
+//     more than `max_collision_points` marks the grasp as colliding.
+//   score = density · contact (no depth: the same, widths at max_opening, no collision check).
+// Kept: non-colliding grasps whose object fits the opening, best score first, at most top_k.
+#pragma once
+
+#include <Eigen/Core>
+
+#include <string>
+#include <vector>
+
+#include "labels/gripper.hpp"
+
+namespace hgf::deploy {
+
+struct RankOptions {
+  double contact_sigma = 0.015;    // m
+  double contact_threshold = 0.5;  // contact probability that makes a vertex a contact
+  int max_collision_points = 3;    // depth noise tolerated inside the gripper boxes
+  bool collision_check = true;     // needs depth
+  bool keep_infeasible = false;    // keep colliding / too-wide grasps (flagged) in the output
+  int top_k = 0;                   // 0: keep all
+};
+
+struct GraspScore {
+  double density = 0, contact = 0, score = 0;
+  double width = 0;           // m, within [0, max_opening]
+  std::string width_source;   // "depth", "max_opening: no depth", "max_opening: no points ..."
+  int collision_points = -1;  // -1: not checked
+  bool colliding = false, too_wide = false;
+};
+
+struct Ranking {
+  std::vector<GraspScore> scores;  // one per input grasp, input order
+  std::vector<int> order;          // kept grasp indices, best first
+};
+
+// grasps: T_cam_grasp; contact_vertices: hand vertices (camera frame) with predicted contact;
+// observed: depth points near the hand (camera frame), empty without depth.
+Ranking rank_grasps(const std::vector<Eigen::Matrix4d>& grasps,
+                    const std::vector<Eigen::Vector3d>& contact_vertices,
+                    const std::vector<Eigen::Vector3d>& observed, bool have_depth,
+                    const labels::Gripper& gripper, const RankOptions& o = {});
+
+// The symmetric pose distance used by the density (metres + radians).
+double grasp_distance(const Eigen::Matrix4d& a, const Eigen::Matrix4d& b);
+
+}  // namespace hgf::deploy

@@ -1,0 +1,173 @@
+// Ranking of generated grasps against closed forms: the pose distance's half-turn symmetry, the
+// contact agreement exp(-(d+² + d-²) / 2σ²), widths from points between the fingers, and the
+// collision filter on points placed inside the gripper's boxes.
+#include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
+#include <cmath>
+#include <numbers>
+
+#include "core/rng.hpp"
+#include "deploy/ranking.hpp"
+
+namespace hgf {
+namespace {
+
+Eigen::Matrix4d pose(const Eigen::Matrix3d& R, const Eigen::Vector3d& t) {
+  Eigen::Matrix4d T = Eigen::Matrix4d::Identity();
+  T.topLeftCorner<3, 3>() = R;
+  T.topRightCorner<3, 1>() = t;
+  return T;
+}
+
+Eigen::Matrix3d rz(double a) {
+  return Eigen::AngleAxisd(a, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+}
+
+Eigen::Matrix4d random_pose(Rng& rng) {
+  const Eigen::Quaterniond q(rng.normal(), rng.normal(), rng.normal(), rng.normal());
+  return pose(
+      q.normalized().toRotationMatrix(),
+      Eigen::Vector3d(rng.uniform(-0.2, 0.2), rng.uniform(-0.2, 0.2), rng.uniform(0.3, 0.7)));
+}
+
+// Points of G's frame mapped into the camera.
+Eigen::Vector3d in_cam(const Eigen::Matrix4d& G, double x, double y, double z) {
+  return (G * Eigen::Vector4d(x, y, z, 1)).head<3>();
+}
+
+TEST(DeployRanking, DistanceIsSymmetricUnderTheFingerSwap) {
+  Rng rng(3, 0);
+  for (int k = 0; k < 20; ++k) {
+    const auto G = random_pose(rng);
+    Eigen::Matrix4d H = G;
+    H.topLeftCorner<3, 3>() = G.topLeftCorner<3, 3>() * rz(std::numbers::pi);
+    EXPECT_NEAR(deploy::grasp_distance(G, H), 0.0, 1e-7);
+    const double a = rng.uniform(0.01, 1.5);
+    H.topLeftCorner<3, 3>() = G.topLeftCorner<3, 3>() * rz(a);
+    H.topRightCorner<3, 1>() += Eigen::Vector3d(0.03, 0, 0.04);  // |Δp| = 0.05
+    // Closed form: a rotation a < π/2 about z is nearer than the swapped π − a.
+    EXPECT_NEAR(deploy::grasp_distance(G, H), a + 0.05, 1e-9);
+    EXPECT_NEAR(deploy::grasp_distance(H, G), a + 0.05, 1e-9);
+  }
+}
+
+TEST(DeployRanking, DensityRanksTheClusterAboveTheOutlier) {
+  Rng rng(5, 0);
+  const auto G0 = random_pose(rng);
+  std::vector<Eigen::Matrix4d> gs;
+  for (int k = 0; k < 15; ++k) {
+    Eigen::Matrix4d G = G0;
+    G.topLeftCorner<3, 3>() = G0.topLeftCorner<3, 3>() * rz(rng.uniform(-0.05, 0.05));
+    G.topRightCorner<3, 1>() += Eigen::Vector3d(rng.uniform(-0.005, 0.005), 0, 0);
+    gs.push_back(G);
+  }
+  gs.push_back(pose(G0.topLeftCorner<3, 3>() *
+                        Eigen::AngleAxisd(1.2, Eigen::Vector3d::UnitX()).toRotationMatrix(),
+                    G0.topRightCorner<3, 1>() + Eigen::Vector3d(0.1, 0, 0)));
+  // Contacts on both jaws of G0 so the contact term is ~1 everywhere in the cluster.
+  const std::vector<Eigen::Vector3d> contacts = {in_cam(G0, 0.02, 0, 0), in_cam(G0, -0.02, 0, 0)};
+  const auto r = deploy::rank_grasps(gs, contacts, {}, false, labels::default_gripper());
+  double best = 0;
+  for (size_t k = 0; k < 15; ++k) {
+    EXPECT_GT(r.scores[k].density, 5 * r.scores[15].density) << k;
+    best = std::max(best, r.scores[k].density);
+  }
+  EXPECT_DOUBLE_EQ(best, 1.0);
+  EXPECT_EQ(r.order.back(), 15);  // the outlier is ranked last
+  ASSERT_EQ(r.order.size(), gs.size());
+  for (size_t k = 1; k < r.order.size(); ++k)
+    EXPECT_GE(r.scores[static_cast<size_t>(r.order[k - 1])].score,
+              r.scores[static_cast<size_t>(r.order[k])].score);
+}
+
+TEST(DeployRanking, ContactAgreementMatchesTheClosedForm) {
+  Rng rng(7, 0);
+  const auto G = random_pose(rng);
+  const auto g = labels::default_gripper();
+  deploy::RankOptions o;
+  auto contact = [&](const std::vector<Eigen::Vector3d>& c) {
+    return deploy::rank_grasps({G}, c, {}, false, g, o).scores[0].contact;
+  };
+  // On the closing segment: distance 0 on both sides.
+  EXPECT_NEAR(contact({in_cam(G, 0.03, 0, 0), in_cam(G, -0.01, 0, 0)}), 1.0, 1e-12);
+  // Off the segment by dy = 1 cm on one side, dz = 2 cm on the other; the nearest counts.
+  const double dp = 0.01, dm = 0.02, s = o.contact_sigma;
+  EXPECT_NEAR(contact({in_cam(G, 0.02, dp, 0), in_cam(G, 0.02, 0.05, 0), in_cam(G, -0.02, 0, dm)}),
+              std::exp(-(dp * dp + dm * dm) / (2 * s * s)), 1e-12);
+  // Beyond the fingers' reach along x: the excess counts.
+  const double ex = 0.01;
+  EXPECT_NEAR(contact({in_cam(G, g.max_opening / 2 + ex, 0, 0), in_cam(G, -0.01, 0, 0)}),
+              std::exp(-(ex * ex) / (2 * s * s)), 1e-12);
+  // One side without contacts: no two-sided grasp.
+  EXPECT_EQ(contact({in_cam(G, 0.02, 0, 0), in_cam(G, 0.03, 0, 0)}), 0.0);
+  EXPECT_EQ(contact({}), 0.0);
+}
+
+TEST(DeployRanking, WidthComesFromThePointsBetweenTheFingers) {
+  Rng rng(9, 0);
+  const auto G = random_pose(rng);
+  const auto g = labels::default_gripper();
+  const std::vector<Eigen::Vector3d> contacts = {in_cam(G, 0.02, 0, 0), in_cam(G, -0.02, 0, 0)};
+  // A 4 cm wide slab between the fingers (x in [-0.02, 0.02]).
+  std::vector<Eigen::Vector3d> pts;
+  for (int i = 0; i <= 20; ++i)
+    for (int j = -2; j <= 2; ++j) pts.push_back(in_cam(G, -0.02 + 0.002 * i, 0.002 * j, -0.005));
+  auto r = deploy::rank_grasps({G}, contacts, pts, true, g);
+  EXPECT_NEAR(r.scores[0].width, 0.04 + 2 * g.collision_margin, 1e-9);
+  EXPECT_EQ(r.scores[0].width_source, "depth");
+  EXPECT_EQ(r.scores[0].collision_points, 0);
+  EXPECT_FALSE(r.scores[0].colliding);
+  ASSERT_EQ(r.order.size(), 1u);
+  // Wider than the opening: flagged and dropped.
+  pts.push_back(in_cam(G, 0.04, 0, -0.005));  // 8 cm + 2 margins > 8.5 cm
+  pts.push_back(in_cam(G, -0.04, 0, -0.005));
+  r = deploy::rank_grasps({G}, contacts, pts, true, g);
+  EXPECT_TRUE(r.scores[0].too_wide);
+  EXPECT_DOUBLE_EQ(r.scores[0].width, g.max_opening);
+  EXPECT_TRUE(r.order.empty());
+  // Nothing between the fingers / no depth at all: fully open, and said so.
+  r = deploy::rank_grasps({G}, contacts, {in_cam(G, 0, 0, 0.2)}, true, g);
+  EXPECT_DOUBLE_EQ(r.scores[0].width, g.max_opening);
+  EXPECT_EQ(r.scores[0].width_source, "max_opening: no depth points between the fingers");
+  r = deploy::rank_grasps({G}, contacts, {}, false, g);
+  EXPECT_EQ(r.scores[0].width_source, "max_opening: no depth");
+  EXPECT_EQ(r.scores[0].collision_points, -1);
+}
+
+TEST(DeployRanking, PointsInsideTheGripperMarkACollision) {
+  Rng rng(11, 0);
+  const auto G = random_pose(rng);
+  const auto g = labels::default_gripper();
+  const std::vector<Eigen::Vector3d> contacts = {in_cam(G, 0.02, 0, 0), in_cam(G, -0.02, 0, 0)};
+  deploy::RankOptions o;
+  // A patch of points in the middle of the palm box (z below the fingers' base).
+  const double zp = g.finger_tip_depth - g.finger_length - g.palm_size.z() / 2;
+  std::vector<Eigen::Vector3d> pts;
+  for (int i = 0; i < o.max_collision_points + 2; ++i) pts.push_back(in_cam(G, 0.001 * i, 0, zp));
+  auto r = deploy::rank_grasps({G, G}, contacts, pts, true, g, o);
+  EXPECT_EQ(r.scores[0].collision_points, o.max_collision_points + 2);
+  EXPECT_TRUE(r.scores[0].colliding);
+  EXPECT_TRUE(r.order.empty());
+  // Within the noise tolerance: kept.
+  pts.resize(static_cast<size_t>(o.max_collision_points));
+  r = deploy::rank_grasps({G}, contacts, pts, true, g, o);
+  EXPECT_FALSE(r.scores[0].colliding);
+  EXPECT_EQ(r.order.size(), 1u);
+  // keep_infeasible keeps the colliding one, ranked after the feasible one.
+  pts.resize(static_cast<size_t>(o.max_collision_points + 2), in_cam(G, 0, 0, zp));
+  Eigen::Matrix4d far = G;
+  far(0, 3) += 1.0;  // away from the points
+  o.keep_infeasible = true;
+  r = deploy::rank_grasps({G, far}, contacts, pts, true, g, o);
+  ASSERT_EQ(r.order.size(), 2u);
+  EXPECT_EQ(r.order[0], 1);
+  EXPECT_TRUE(r.scores[0].colliding);
+  // top_k.
+  o.top_k = 1;
+  r = deploy::rank_grasps({G, far}, contacts, pts, true, g, o);
+  EXPECT_EQ(r.order.size(), 1u);
+}
+
+}  // namespace
+}  // namespace hgf

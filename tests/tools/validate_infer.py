@@ -1,0 +1,83 @@
+#!/usr/bin/env python3
+"""Checks an `hograspflow infer` output folder independently of the C++ code:
+grasps.json against docs/schemas/infer.schema.json (jsonschema, Draft 7), widths within the
+gripper's range, proper rigid transforms, T_base_grasp = T_base_cam T_cam_grasp and
+T_cam_grasp = T_cam_wrist T_wrist_grasp (right hands), and the PLY / PNG files' structure.
+Usage: validate_infer.py OUT_DIR SCHEMA [--min-grasps N]"""
+import json
+import sys
+
+import jsonschema
+import numpy as np
+
+
+def fail(msg):
+    print("invalid: " + msg)
+    sys.exit(1)
+
+
+def main():
+    out, schema_path = sys.argv[1], sys.argv[2]
+    min_grasps = int(sys.argv[4]) if len(sys.argv) > 4 and sys.argv[3] == "--min-grasps" else 1
+    with open(schema_path) as f:
+        schema = json.load(f)
+    with open(out + "/grasps.json") as f:
+        doc = json.load(f)
+    jsonschema.Draft7Validator.check_schema(schema)
+    errors = sorted(jsonschema.Draft7Validator(schema).iter_errors(doc), key=lambda e: list(e.path))
+    if errors:
+        fail("; ".join("/".join(map(str, e.path)) + ": " + e.message for e in errors[:5]))
+    wmax = doc["gripper"]["max_opening"]
+    T_base_cam = None if doc["T_base_cam"] is None else np.array(doc["T_base_cam"])
+    total = 0
+    for h, hand in enumerate(doc["hands"]):
+        T_cw = np.array(hand["T_cam_wrist"])
+        if len(hand["grasps"]) != hand["kept"]:
+            fail(f"hand {h}: kept = {hand['kept']} but {len(hand['grasps'])} grasps listed")
+        for k, g in enumerate(hand["grasps"]):
+            where = f"hand {h} grasp {k}"
+            if g["rank"] != k:
+                fail(f"{where}: rank {g['rank']}")
+            if not (0 < g["width"] <= wmax + 1e-12):
+                fail(f"{where}: width {g['width']} outside (0, {wmax}]")
+            if k and g["score"] > hand["grasps"][k - 1]["score"] + 1e-12 and not g["colliding"]:
+                fail(f"{where}: scores not in decreasing order")
+            T = np.array(g["T_cam_grasp"])
+            R = T[:3, :3]
+            if np.abs(R.T @ R - np.eye(3)).max() > 1e-6 or np.linalg.det(R) < 0.999:
+                fail(f"{where}: T_cam_grasp is not a rigid transform")
+            if np.abs(T[3] - [0, 0, 0, 1]).max() > 0:
+                fail(f"{where}: last row of T_cam_grasp")
+            if hand["is_right"]:
+                W = T_cw @ np.array(g["T_wrist_grasp"])
+                if np.abs(W - T).max() > 1e-6:
+                    fail(f"{where}: T_cam_grasp != T_cam_wrist T_wrist_grasp")
+            if T_base_cam is not None:
+                if np.abs(T_base_cam @ T - np.array(g["T_base_grasp"])).max() > 1e-6:
+                    fail(f"{where}: T_base_grasp != T_base_cam T_cam_grasp")
+        total += len(hand["grasps"])
+    if total < min_grasps:
+        fail(f"{total} grasps kept, expected at least {min_grasps}")
+    with open(out + "/overlay.png", "rb") as f:
+        if f.read(8) != b"\x89PNG\r\n\x1a\n":
+            fail("overlay.png is not a PNG")
+    with open(out + "/scene.ply") as f:
+        lines = f.read().splitlines()
+    end = lines.index("end_header")
+    nv = int(next(l for l in lines if l.startswith("element vertex")).split()[2])
+    nf = int(next(l for l in lines if l.startswith("element face")).split()[2])
+    body = lines[end + 1:]
+    if len(body) != nv + nf:
+        fail(f"scene.ply: {len(body)} body lines for {nv} vertices + {nf} faces")
+    v = np.array([list(map(float, l.split()[:3])) for l in body[:nv]])
+    f_idx = np.array([list(map(int, l.split()[1:])) for l in body[nv:]]) if nf else np.zeros((0, 3))
+    if nf and (f_idx.min() < 0 or f_idx.max() >= nv):
+        fail("scene.ply: face index out of range")
+    if not np.isfinite(v).all():
+        fail("scene.ply: non-finite vertex")
+    print(f"valid: {len(doc['hands'])} hands, {total} grasps, widths within (0, {wmax}] m, "
+          f"scene.ply {nv} vertices / {nf} faces")
+
+
+if __name__ == "__main__":
+    main()
