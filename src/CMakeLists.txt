@@ -14,6 +14,7 @@ add_library(hgf
   hand/hand_model.cpp
   hand/procedural.cpp
   hand/mano.cpp
+  hand/mano_fields.cpp
   render/raster.cpp
   render/camera.cpp
   render/image_io.cpp
@@ -31,6 +32,7 @@ add_library(hgf
   data/synth.cpp
   data/preview.cpp
   data/hograspnet_label.cpp
+  model/config.cpp
   model/networks.cpp
   generative/paths.cpp
   model/grasp_model.cpp

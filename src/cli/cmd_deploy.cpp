@@ -233,8 +233,7 @@ void add_deploy_commands(CLI::App& app, Commands& cmds) {
       const data::SynthWorld world(data::SynthOptions{}, a->seed);
       int64_t index = a->index;
       for (int64_t i = 0; index < 0 && i < 10000; ++i)
-        if (world.generate(i).split == data::SplitTag::Test)
-          index = i;
+        if (world.generate(i).split == data::SplitTag::Test) index = i;
       check(index >= 0, "example", "no test-split sample in the first 10000");
       data::FullFrame f;
       const auto s = world.generate(index, &f);

@@ -21,7 +21,6 @@ namespace hgf::cli {
 
 namespace sfs = std::filesystem;
 
-
 void add_eval_commands(CLI::App& app, Commands& cmds) {
   {
     auto* sub = app.add_subcommand(

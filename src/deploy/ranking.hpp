@@ -1,11 +1,12 @@
 // Ranking and filtering of generated grasps (camera frame, metres), torch-free.
 //
 // Each grasp G = T_cam_grasp (gripper frame: labels/gripper.hpp) gets
-//   * density: a leave-one-out Gaussian kernel density of G among the generated set, with the EMD's pose
-//     distance |p_a - p_b| + |Log(R_aᵀ R_b)| made symmetric under the gripper's half turn about
-//     its approach axis (a finger swap is the same grasp); bandwidth h = median distance to the
-//     k-th nearest neighbour, k = round(√M); scaled so the densest grasp has 1. High density
-//     is where the taxonomy-conditioned model puts its mass (a mode), not an outlier sample.
+//   * density: a leave-one-out Gaussian kernel density of G among the generated set, with the
+//     EMD's pose distance |p_a - p_b| + |Log(R_aᵀ R_b)| made symmetric under the gripper's half
+//     turn about its approach axis (a finger swap is the same grasp); bandwidth h = median
+//     distance to the k-th nearest neighbour, k = round(√M); scaled so the densest grasp has 1.
+//     High density is where the taxonomy-conditioned model puts its mass (a mode), not an
+//     outlier sample.
 //   * contact: agreement with the predicted contact map (which the taxonomy head shapes): the
 //     labels keep grasps whose two jaws touch the object near two hand contacts, so with d+ and
 //     d- the distances from the contact vertices on either side of the jaw line (x > 0, x < 0 in

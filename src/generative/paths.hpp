@@ -16,16 +16,13 @@
 #pragma once
 
 #include <ATen/ATen.h>
+#include "generative/options.hpp"
 
 namespace hgf::generative {
 
 struct Prior {
   at::Tensor p0;  // [B, 3]
   at::Tensor R0;  // [B, 3, 3]
-};
-struct PriorOptions {
-  double sigma_p = 1.0;  // std of the translation prior in normalised units
-  double rot_eps = 0.0;  // 0: Haar-uniform rotations; > 0: IGSO(3)(rot_eps) around identity
 };
 Prior sample_prior(int64_t B, const PriorOptions& o, const at::TensorOptions& opts,
                    c10::optional<at::Generator> gen = c10::nullopt);
@@ -38,11 +35,6 @@ struct FlowSample {
 FlowSample flow_path(const Prior& x0, const at::Tensor& p1, const at::Tensor& R1,
                      const at::Tensor& t);
 
-struct ScoreOptions {
-  double alpha_p = 1.0;  // σ_t² = α_p t (normalised units)
-  double alpha_q = 2.0;  // ε_t = α_q t / 2
-  double t_min = 1e-3;
-};
 struct ScoreSample {
   at::Tensor p_t, R_t, t;         // [B, 3], [B, 3, 3], [B]
   at::Tensor sigma_p, sigma_r;    // [B]: translation std, √(2 ε_t)

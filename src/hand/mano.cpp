@@ -6,53 +6,29 @@
 
 #include "core/error.hpp"
 #include "core/npy.hpp"
+#include "hand/mano_fields.hpp"
 
 namespace hgf::hand {
 
 namespace {
 
-at::Tensor field(const std::map<std::string, npy::Array>& z, const std::string& path,
-                 const std::string& name, std::vector<int64_t> shape) {
-  const auto it = z.find(name);
-  check(it != z.end(), path, "missing field '" + name + "'");
-  const auto& a = it->second;
-  std::string want = "(", got = "(";
-  for (auto s : shape) want += std::to_string(s) + ",";
-  for (auto s : a.shape) got += std::to_string(s) + ",";
-  check(a.shape == shape, path + ":" + name, "expected shape " + want + ") got " + got + ")");
-  check(a.dtype[0] == 'f' || a.dtype[0] == 'i' || a.dtype[0] == 'u', path + ":" + name,
-        "expected a numeric array, got dtype " + a.dtype);
-  auto t = at::tensor(a.data, at::TensorOptions().dtype(at::kDouble)).view(shape);
-  check(at::isfinite(t).all().item<bool>(), path + ":" + name, "contains NaN or Inf");
-  return t;
+at::Tensor tensor(const npy::Array& a) {
+  return at::tensor(a.data, at::TensorOptions().dtype(at::kDouble)).view(a.shape);
 }
 
 LbsData load(const std::string& path, const std::string& regions_path, FingertipConvention tips) {
-  const auto z = npy::read_npz(path);
+  const auto m = read_mano_npz(path);  // every field checked (hand/mano_fields.hpp)
+  const auto& z = m.arrays;
   LbsData d;
-  d.v_template = field(z, path, "v_template", {kNumVerts, 3});
-  d.shapedirs = field(z, path, "shapedirs", {kNumVerts, 3, kShapeDim});
-  d.posedirs = field(z, path, "posedirs", {kNumVerts, 3, 135});
-  d.J_regressor = field(z, path, "J_regressor", {kNumJoints, kNumVerts});
-  d.weights = field(z, path, "weights", {kNumVerts, kNumJoints});
-  const auto kt = field(z, path, "kintree_table", {2, kNumJoints});
-  const auto f_it = z.find("f");
-  check(f_it != z.end(), path, "missing field 'f'");
-  check(f_it->second.shape.size() == 2 && f_it->second.shape[1] == 3, path + ":f",
-        "expected shape (F, 3)");
-  d.faces = field(z, path, "f", f_it->second.shape).to(at::kLong);
-  check(d.faces.min().item<int64_t>() >= 0 && d.faces.max().item<int64_t>() < kNumVerts,
-        path + ":f", "vertex index out of range [0, 778)");
-  d.hands_components = field(z, path, "hands_components", {kPoseDim, kPoseDim});
-  d.hands_mean = field(z, path, "hands_mean", {kPoseDim});
-  d.parents.assign(kNumJoints, -1);
-  for (int64_t j = 1; j < kNumJoints; ++j) {
-    const double p = kt[0][j].item<double>();
-    check(p >= 0 && p < static_cast<double>(j), path + ":kintree_table",
-          "joint " + std::to_string(j) + " has parent " + std::to_string(p) +
-              "; parents must precede children");
-    d.parents[static_cast<size_t>(j)] = static_cast<int64_t>(p);
-  }
+  d.v_template = tensor(z.at("v_template"));
+  d.shapedirs = tensor(z.at("shapedirs"));
+  d.posedirs = tensor(z.at("posedirs"));
+  d.J_regressor = tensor(z.at("J_regressor"));
+  d.weights = tensor(z.at("weights"));
+  d.faces = tensor(z.at("f")).to(at::kLong);
+  d.hands_components = tensor(z.at("hands_components"));
+  d.hands_mean = tensor(z.at("hands_mean"));
+  d.parents = m.parents;
   if (!regions_path.empty()) d.regions = read_region_file(regions_path);
   d.fingertips = tips == FingertipConvention::Smplx
                      ? std::array<int64_t, 5>{744, 320, 443, 554, 671}

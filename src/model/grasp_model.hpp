@@ -11,26 +11,10 @@
 
 #include "core/safetensors.hpp"
 #include "generative/paths.hpp"
+#include "model/config.hpp"
 #include "model/networks.hpp"
 
 namespace hgf::model {
-
-enum class Method { Flow, Diffusion };      // HOGraspFlow | HOGraspDiff
-Method parse_method(const std::string& s);  // "flow" | "diffusion"
-std::string method_name(Method m);
-
-struct ModelConfig {
-  Method method = Method::Flow;
-  PerceptionOptions perception;
-  DiTOptions dit;
-  generative::PriorOptions prior;
-  generative::ScoreOptions score;
-  std::string t_schedule = "uniform";  // flow training times: uniform | logit-normal (σ = 1)
-  nlohmann::json to_json() const;
-  // Every key optional with the defaults above; unknown keys and wrong types are errors naming
-  // the key (`where` is the file).
-  static ModelConfig from_json(const nlohmann::json& j, const std::string& where);
-};
 
 struct Condition {
   torch::Tensor y, gamma;  // [B, D] each (gamma undefined without codebook)

@@ -8,28 +8,6 @@ namespace hgf::model {
 
 namespace nn = torch::nn;
 
-Variant parse_variant(const std::string& s) {
-  if (s == "hand-only") return Variant::HandOnly;
-  if (s == "image") return Variant::Image;
-  if (s == "image+codebook") return Variant::ImageCodebook;
-  if (s == "contact-oracle") return Variant::ContactOracle;
-  throw Error("variant '" + s + "': expected hand-only, image, image+codebook or contact-oracle");
-}
-
-std::string variant_name(Variant v) {
-  switch (v) {
-    case Variant::HandOnly:
-      return "hand-only";
-    case Variant::Image:
-      return "image";
-    case Variant::ImageCodebook:
-      return "image+codebook";
-    case Variant::ContactOracle:
-      return "contact-oracle";
-  }
-  return "?";
-}
-
 SmallCnnImpl::SmallCnnImpl(const BackboneOptions& o) {
   check(o.kind == "small-cnn", "backbone", "kind '" + o.kind + "' is not available (small-cnn)");
   check(!o.channels.empty(), "backbone", "channels must not be empty");
@@ -162,17 +140,6 @@ PerceptionOutput PerceptionImpl::forward(const torch::Tensor& hand, const torch:
   out.class_logits = cls_->forward(out.y);
   if (codebook_.defined()) out.gamma = torch::softmax(out.class_logits, 1).matmul(codebook_);
   return out;
-}
-
-DiTOptions DiTOptions::small() {
-  return {};
-}
-DiTOptions DiTOptions::base() {
-  DiTOptions o;
-  o.dim = 384;
-  o.depth = 8;
-  o.heads = 6;
-  return o;
 }
 
 torch::Tensor timestep_embedding(const torch::Tensor& t, int64_t dim) {

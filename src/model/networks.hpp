@@ -13,20 +13,10 @@
 
 #include <string>
 
+#include "model/config.hpp"
 #include "model/dinov2.hpp"
 
 namespace hgf::model {
-
-enum class Variant { HandOnly, Image, ImageCodebook, ContactOracle };
-Variant parse_variant(const std::string& s);  // hand-only | image | image+codebook | contact-oracle
-std::string variant_name(Variant v);
-
-struct BackboneOptions {
-  std::string kind = "small-cnn";  // small-cnn (trainable from scratch) | dinov2 (frozen)
-  int64_t image_size = 112;        // crops are resized to this before the backbone
-  std::string path;                // dinov2: Hugging Face folder (config.json + model.safetensors)
-  std::vector<int64_t> channels{32, 64, 96, 128};  // small-cnn: one stride-2 stage each
-};
 
 // A small trainable backbone: stride-2 3x3 conv stages (conv-GELU, twice per stage);
 // tokens are the last stage's cells. image [B, 3, H, W] normalised -> tokens [B, P, C_last].
@@ -70,15 +60,6 @@ class SelfAttentionImpl : public torch::nn::Module {
 };
 TORCH_MODULE(SelfAttention);
 
-struct PerceptionOptions {
-  Variant variant = Variant::ImageCodebook;
-  int64_t dim = 128;  // D
-  int64_t heads = 4;  // fusion self-attention heads
-  int64_t num_vertices = 778;
-  int64_t num_classes = 33;
-  BackboneOptions backbone;
-};
-
 struct PerceptionOutput {
   torch::Tensor y;               // [B, D] hand-object descriptor
   torch::Tensor contact_logits;  // [B, Nv]
@@ -110,17 +91,6 @@ class PerceptionImpl : public torch::nn::Module {
   torch::Tensor codebook_, type_hand_, type_image_;
 };
 TORCH_MODULE(Perception);
-
-struct DiTOptions {
-  int64_t dim = 128;
-  int64_t depth = 4;
-  int64_t heads = 4;
-  int64_t mlp_ratio = 4;
-  int64_t cond_dim = 128;     // D of y and γ̂
-  bool use_gamma = true;      // condition on γ̂ (image+codebook, contact-oracle)
-  static DiTOptions small();  // CPU inference: dim 128, depth 4, heads 4
-  static DiTOptions base();   // GPU training: dim 384, depth 8, heads 6
-};
 
 struct DiTOutput {
   torch::Tensor trans;  // [B, 3] translation component
