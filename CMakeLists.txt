@@ -13,6 +13,16 @@ endif()
 option(HGF_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(HGF_BUILD_BENCH "Build the Google Benchmark binaries under bench/" ON)
 option(HGF_WERROR "Treat warnings in our code as errors" OFF)
+# Sanitizers for our code (the `asan` preset: AddressSanitizer + UndefinedBehaviorSanitizer).
+# LibTorch, HDF5, Embree etc. stay uninstrumented; docs/robustness.md lists the run-time options
+# and suppressions (tests/sanitizers/) with their reasons.
+set(HGF_SANITIZE "" CACHE STRING "Sanitizers for our targets, e.g. address,undefined")
+if(HGF_SANITIZE)
+  # vptr checks need RTTI of every polymorphic class, including LibTorch's uninstrumented ones.
+  add_compile_options(-fsanitize=${HGF_SANITIZE} -fno-sanitize=vptr -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=${HGF_SANITIZE} -fno-sanitize=vptr)
+  message(STATUS "hgf: sanitizers ${HGF_SANITIZE}")
+endif()
 
 # ccache: precompiled headers need the pch_defines/time_macros sloppiness to be cacheable.
 find_program(HGF_CCACHE ccache)

@@ -202,13 +202,19 @@ file(WRITE ${bad}/hands_nan.json "{\"hands\": [{\"box\": [100, 100, 200, 200], \
 file(WRITE ${bad}/hands_shape.json "{\"hands\": [{\"box\": [100, 100, 200, 200], \"global_orient\": [0, 0, 0], \"hand_pose\": [[0, 0, 0]], \"betas\": [0, 0, 0, 0, 0, 0, 0, 0, 0, 0], \"cam_t\": [0, 0, 0.5]}]}")
 file(WRITE ${bad}/hands_mm.json "{\"hands\": [{\"box\": [100, 100, 200, 200], \"global_orient\": [0, 0, 0], \"hand_pose\": [0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0], \"betas\": [0, 0, 0, 0, 0, 0, 0, 0, 0, 0], \"cam_t\": [30, -12, 580]}]}")
 file(WRITE ${bad}/hands_none.json "{\"hands\": []}")
+file(WRITE ${bad}/hands_empty.json "")
+file(WRITE ${bad}/hands_degrees.json "{\"hands\": [{\"box\": [100, 100, 200, 200], \"global_orient\": [30, 0, 0], \"hand_pose\": [0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0], \"betas\": [0, 0, 0, 0, 0, 0, 0, 0, 0, 0], \"cam_t\": [0, 0, 0.5]}]}")
+file(WRITE ${bad}/hands_side.json "{\"hands\": [{\"is_right\": \"yes\", \"box\": [100, 100, 200, 200], \"global_orient\": [0, 0, 0], \"hand_pose\": [0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0], \"betas\": [0, 0, 0, 0, 0, 0, 0, 0, 0, 0], \"cam_t\": [0, 0, 0.5]}]}")
+file(WRITE ${bad}/hands_720p.json "{\"image_size\": [1280, 720], \"hands\": [{\"box\": [100, 100, 200, 200], \"global_orient\": [0, 0, 0], \"hand_pose\": [0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0], \"betas\": [0, 0, 0, 0, 0, 0, 0, 0, 0, 0], \"cam_t\": [0, 0, 0.5]}]}")
+file(WRITE ${bad}/gripper_mm.json "{\"name\": \"g\", \"max_opening\": 85, \"finger\": {\"thickness\": 0.008, \"width\": 0.022, \"length\": 0.045, \"tip_depth\": 0.012}, \"palm\": {\"size\": [0.11, 0.06, 0.05]}, \"collision_margin\": 0.005}")
+# Binary bad inputs: depth arrays, and a copy of the tiny model with its weights cut in half.
 add_test(NAME cli.make_bad_depth COMMAND ${debian_python} -c
-         "import numpy as n; n.save('${bad}/zero.npy', n.zeros((480, 640), n.float32)); n.save('${bad}/mm.npy', n.full((480, 640), 550.0, n.float32))")
-set_tests_properties(cli.make_bad_depth PROPERTIES FIXTURES_SETUP bad_depth)
+         "import numpy as n, shutil, os; n.save('${bad}/zero.npy', n.zeros((480, 640), n.float32)); n.save('${bad}/mm.npy', n.full((480, 640), 550.0, n.float32)); n.save('${bad}/int.npy', n.full((480, 640), 550, n.int16)); d = n.full((480, 640), 0.5, n.float32); d[7, 3] = n.nan; n.save('${bad}/nan.npy', d); shutil.copytree('${cli_model}', '${bad}/model_cut', dirs_exist_ok=True); f = '${bad}/model_cut/model.safetensors'; os.truncate(f, os.path.getsize(f) // 2)")
+set_tests_properties(cli.make_bad_depth PROPERTIES FIXTURES_SETUP bad_depth FIXTURES_REQUIRED tiny_model)
 function(hgf_infer_error name regex)
   hgf_expect_error(${name} "${regex}" $<TARGET_FILE:hograspflow> infer --model ${cli_model} ${ARGN}
                    --out ${CMAKE_CURRENT_BINARY_DIR}/cli_infer_bad)
-  set_tests_properties(${name} PROPERTIES FIXTURES_REQUIRED "frame;tiny_model;bad_depth")
+  set_tests_properties(${name} PROPERTIES FIXTURES_REQUIRED "frame;tiny_model;bad_depth;bad_runs")
 endfunction()
 hgf_infer_error(cli.infer_missing_rgb "nope.png: image file does not exist"
                 --rgb nope.png --intrinsics ${cli_frame}/intrinsics.json --hands ${cli_frame}/hands.json)
@@ -230,8 +236,46 @@ hgf_infer_error(cli.infer_empty_depth "zero.npy: depth has no measurement"
                 ${infer_frame} --depth ${bad}/zero.npy)
 hgf_infer_error(cli.infer_depth_units "mm.npy: depth 550.* exceeds 20.* wrong units"
                 ${infer_frame} --depth ${bad}/mm.npy)
+hgf_infer_error(cli.infer_hands_empty_file "hands_empty.json: not valid JSON"
+                --rgb ${cli_frame}/rgb.png --intrinsics ${cli_frame}/intrinsics.json --hands ${bad}/hands_empty.json)
+hgf_infer_error(cli.infer_hands_degrees "hands_degrees.json: hands\\[0\\].global_orient: axis-angle of norm 30.* rad is out of range \\(at most 2π; degrees given\\?\\)"
+                --rgb ${cli_frame}/rgb.png --intrinsics ${cli_frame}/intrinsics.json --hands ${bad}/hands_degrees.json)
+hgf_infer_error(cli.infer_hands_side "hands_side.json: hands\\[0\\].is_right: must be true/false or 1/0"
+                --rgb ${cli_frame}/rgb.png --intrinsics ${cli_frame}/intrinsics.json --hands ${bad}/hands_side.json)
+hgf_infer_error(cli.infer_hands_image_size "hands_720p.json: image_size: is 1280x720 but the frame is 640x480"
+                --rgb ${cli_frame}/rgb.png --intrinsics ${cli_frame}/intrinsics.json --hands ${bad}/hands_720p.json)
+hgf_infer_error(cli.infer_gripper_mm "gripper_mm.json:max_opening: expected a positive length below 1 m, got 85"
+                ${infer_frame} --gripper ${bad}/gripper_mm.json)
+hgf_infer_error(cli.infer_depth_dtype "int.npy: depth .npy must be float32 or float64 metres, found dtype 'i2'"
+                ${infer_frame} --depth ${bad}/int.npy)
+hgf_infer_error(cli.infer_depth_nan "nan.npy: depth is not finite at pixel \\(3, 7\\)"
+                ${infer_frame} --depth ${bad}/nan.npy)
+hgf_expect_error(cli.infer_model_truncated "model_cut/model.safetensors: "
+                 $<TARGET_FILE:hograspflow> infer --model ${bad}/model_cut ${infer_frame}
+                 --out ${CMAKE_CURRENT_BINARY_DIR}/cli_infer_bad)
+set_tests_properties(cli.infer_model_truncated PROPERTIES FIXTURES_REQUIRED "frame;bad_depth;bad_runs")
+# None of the failed runs above may have left an output behind.
+add_test(NAME robust.no_partial_outputs COMMAND ${CMAKE_COMMAND} -DDIR=${CMAKE_CURRENT_BINARY_DIR}/cli_infer_bad
+                                                -P ${CMAKE_CURRENT_SOURCE_DIR}/expect_no_dir.cmake)
+set_tests_properties(robust.no_partial_outputs PROPERTIES FIXTURES_CLEANUP bad_runs)
 hgf_expect_error(cli.infer_unwritable "/proc/hgf_no/x: cannot create the output folder"
                  $<TARGET_FILE:hograspflow> infer --model ${cli_model} ${infer_frame} --out /proc/hgf_no/x)
 set_tests_properties(cli.infer_unwritable PROPERTIES FIXTURES_REQUIRED "frame;tiny_model")
 hgf_infer_error(cli.infer_reconstructor_alone "--reconstructor and --boxes go together"
                 --rgb ${cli_frame}/rgb.png --intrinsics ${cli_frame}/intrinsics.json --reconstructor x.pt)
+
+# Crash safety and full disks (docs/robustness.md): SIGKILL at random moments, resumed, must end
+# bit-identical to an uninterrupted run; a file-size limit (a full disk) and an unwritable folder
+# must give clear errors and leave earlier artifacts intact.
+add_test(NAME robust.kill_resume_synth COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/kill_resume.sh
+                                               $<TARGET_FILE:hograspflow> ${CMAKE_CURRENT_BINARY_DIR}/kill_synth synth)
+set_tests_properties(robust.kill_resume_synth PROPERTIES PASS_REGULAR_EXPRESSION "after [5-9] kills: 10 shards bit-identical"
+                                                         TIMEOUT 300)
+add_test(NAME robust.kill_resume_train COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/kill_resume.sh
+                                               $<TARGET_FILE:hograspflow> ${CMAKE_CURRENT_BINARY_DIR}/kill_train train
+                                               ${CMAKE_CURRENT_BINARY_DIR}/cli_synth)
+set_tests_properties(robust.kill_resume_train PROPERTIES PASS_REGULAR_EXPRESSION "after [5-9] kills: model.safetensors bit-identical"
+                                                         FIXTURES_REQUIRED synth_data TIMEOUT 300)
+add_test(NAME robust.disk_full COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/disk_full.sh
+                                       $<TARGET_FILE:hograspflow> ${CMAKE_CURRENT_BINARY_DIR}/disk_full)
+set_tests_properties(robust.disk_full PROPERTIES PASS_REGULAR_EXPRESSION "earlier artifacts intact")

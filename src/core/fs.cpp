@@ -1,6 +1,10 @@
 #include "core/fs.hpp"
 
+#include <fcntl.h>
 #include <unistd.h>
+
+#include <cerrno>
+#include <cstring>
 
 #include <filesystem>
 #include <fstream>
@@ -37,11 +41,27 @@ void atomic_write(const std::string& path, const std::function<void(const std::s
 
 void write_file_atomic(const std::string& path, const std::string& bytes) {
   atomic_write(path, [&](const std::string& tmp) {
-    std::ofstream f(tmp, std::ios::binary | std::ios::trunc);
-    check(f.good(), tmp, "cannot open for writing");
-    f.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-    f.flush();
-    check(f.good(), tmp, "write failed (disk full?)");
+    const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+    check(fd >= 0, path, "cannot open " + tmp + " for writing: " + std::strerror(errno));
+    auto fail = [&](const char* what) {
+      const int e = errno;
+      ::close(fd);
+      throw Error(path + ": " + what + " (" + std::strerror(e) + "; disk full?)");
+    };
+    for (size_t off = 0; off < bytes.size();) {
+      const ssize_t w = ::write(fd, bytes.data() + off, bytes.size() - off);
+      if (w < 0) {
+        if (errno == EINTR) continue;
+        fail("write failed");
+      }
+      off += static_cast<size_t>(w);
+    }
+    // On disk before the rename makes it visible: a crash never exposes a partial file.
+    if (::fsync(fd) != 0) fail("fsync failed");
+    if (::close(fd) != 0) {
+      const int e = errno;
+      throw Error(path + ": close failed (" + std::strerror(e) + "; disk full?)");
+    }
   });
 }
 

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <map>
 #include <mutex>
 #include <nlohmann/json.hpp>
@@ -110,6 +111,32 @@ void write_attr(H5::H5File& f, const std::string& name, int64_t value) {
   a.write(H5::PredType::NATIVE_INT64, &value);
 }
 
+// Builds an HDF5 file in memory (core driver, no backing store) and returns its bytes, which the
+// caller writes with fs::write_file_atomic. libhdf5 1.10 crashes in H5Fclose after a failed disk
+// write (found with a file-size limit simulating a full disk), so HDF5 never writes to disk here:
+// a full disk is our writer's clear error instead. Call with hdf5_mutex() held.
+std::string hdf5_image(const std::string& path, const std::function<void(H5::H5File&)>& fill) {
+  try {
+    H5::Exception::dontPrint();
+    H5::FileAccPropList fapl;
+    H5Pset_fapl_core(fapl.getId(), size_t{1} << 20, false);
+    static uint64_t counter = 0;
+    H5::H5File f("hgf-memory-" + std::to_string(++counter) + ".h5", H5F_ACC_TRUNC,
+                 H5::FileCreatPropList::DEFAULT, fapl);
+    fill(f);
+    f.flush(H5F_SCOPE_GLOBAL);
+    const ssize_t n = H5Fget_file_image(f.getId(), nullptr, 0);
+    check(n > 0, path, "HDF5 could not produce the file image");
+    std::string bytes(static_cast<size_t>(n), '\0');
+    check(H5Fget_file_image(f.getId(), bytes.data(), bytes.size()) == n, path,
+          "HDF5 could not produce the file image");
+    f.close();
+    return bytes;
+  } catch (const H5::Exception& e) {
+    throw Error(path + ": HDF5 write failed: " + e.getDetailMsg());
+  }
+}
+
 template <class M>
 void append(std::vector<double>& out, const M& m) {
   for (int r = 0; r < m.rows(); ++r)
@@ -163,11 +190,10 @@ void write_shard(const std::string& path, const std::vector<Sample>& samples,
     offset.push_back(offset.back() + s.num_grasps());
   }
   const hsize_t G = static_cast<hsize_t>(offset.back());
-  fs::atomic_write(path, [&](const std::string& tmp) {
+  std::string bytes;
+  {
     std::lock_guard<std::mutex> lock(hdf5_mutex());
-    try {
-      H5::Exception::dontPrint();
-      H5::H5File f(tmp, H5F_ACC_TRUNC);
+    bytes = hdf5_image(path, [&](H5::H5File& f) {
       write_attr(f, "schema", kShardSchema);
       write_attr(f, "version", kShardVersion);
       write_attr(f, "source", info.source);
@@ -198,11 +224,9 @@ void write_shard(const std::string& path, const std::vector<Sample>& samples,
       write_ds(f, "T_wrist_grasp", T_grasp, {G, 4, 4});
       write_ds(f, "grasp_width", width, {G});
       write_ds(f, "grasp_regions", regions, {G, 2});
-      f.close();
-    } catch (const H5::Exception& e) {
-      throw Error(path + ": HDF5 write failed: " + e.getDetailMsg());
-    }
-  });
+    });
+  }
+  fs::write_file_atomic(path, bytes);
 }
 
 // ------------------------------------------------------------------------------------------
@@ -493,21 +517,18 @@ void write_feature_shard(const std::string& path, const std::vector<float>& toke
                          int64_t P, int64_t C, const std::string& key) {
   check(static_cast<int64_t>(tokens.size()) == N * P * C, path,
         "feature buffer does not match N x P x C");
-  fs::atomic_write(path, [&](const std::string& tmp) {
+  std::string bytes;
+  {
     std::lock_guard<std::mutex> lock(hdf5_mutex());
-    try {
-      H5::Exception::dontPrint();
-      H5::H5File f(tmp, H5F_ACC_TRUNC);
+    bytes = hdf5_image(path, [&](H5::H5File& f) {
       write_attr(f, "schema", "hograspflow-features");
       write_attr(f, "version", kShardVersion);
       write_attr(f, "key", key);
       write_ds(f, "tokens", tokens,
                {static_cast<hsize_t>(N), static_cast<hsize_t>(P), static_cast<hsize_t>(C)}, true);
-      f.close();
-    } catch (const H5::Exception& e) {
-      throw Error(path + ": HDF5 write failed: " + e.getDetailMsg());
-    }
-  });
+    });
+  }
+  fs::write_file_atomic(path, bytes);
 }
 
 struct FeatureShard::Impl {

@@ -343,20 +343,29 @@ void write_checkpoint(const std::string& out, int64_t step, model::GraspModel& m
                       torch::optim::AdamW& opt, const std::vector<torch::Tensor>& ema) {
   const auto name = "ckpt-" + std::to_string(step);
   const auto tmp = sfs::path(out) / (".tmp-" + name), dst = sfs::path(out) / name;
-  sfs::remove_all(tmp);
-  sfs::create_directories(tmp);
-  safetensors::write_safetensors((tmp / "model.safetensors").string(), model::state_dict(*m));
-  safetensors::write_safetensors((tmp / "optimizer.safetensors").string(), optimizer_state(opt));
-  if (!ema.empty()) {
-    safetensors::File f;
-    for (size_t i = 0; i < ema.size(); ++i)
-      f.tensors["ema." + std::to_string(i)] = model::to_safetensor(ema[i]);
-    safetensors::write_safetensors((tmp / "ema.safetensors").string(), f);
+  std::error_code ec;
+  sfs::remove_all(tmp, ec);
+  try {
+    sfs::create_directories(tmp);
+    safetensors::write_safetensors((tmp / "model.safetensors").string(), model::state_dict(*m));
+    safetensors::write_safetensors((tmp / "optimizer.safetensors").string(), optimizer_state(opt));
+    if (!ema.empty()) {
+      safetensors::File f;
+      for (size_t i = 0; i < ema.size(); ++i)
+        f.tensors["ema." + std::to_string(i)] = model::to_safetensor(ema[i]);
+      safetensors::write_safetensors((tmp / "ema.safetensors").string(), f);
+    }
+    fs::write_file_atomic((tmp / "state.json").string(),
+                          nlohmann::json({{"step", step}}).dump() + "\n");
+    sfs::remove_all(dst);
+    sfs::rename(tmp, dst);  // the checkpoint appears whole or not at all
+  } catch (const std::exception& e) {
+    // A full disk or unwritable folder: no half-written checkpoint stays behind, and the
+    // previous checkpoint (still named by `latest`) is untouched.
+    sfs::remove_all(tmp, ec);
+    throw Error(dst.string() +
+                ": cannot write the checkpoint (the previous one is kept): " + e.what());
   }
-  fs::write_file_atomic((tmp / "state.json").string(),
-                        nlohmann::json({{"step", step}}).dump() + "\n");
-  sfs::remove_all(dst);
-  sfs::rename(tmp, dst);  // the checkpoint appears whole or not at all
   fs::write_file_atomic((sfs::path(out) / "latest").string(), name + "\n");
   for (const auto& e : sfs::directory_iterator(out)) {  // keep only the newest
     const auto n = e.path().filename().string();

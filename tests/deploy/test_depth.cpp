@@ -9,6 +9,7 @@
 #include "core/error.hpp"
 #include "render/image_io.hpp"
 #include "support/png16.hpp"
+#include "support/errors.hpp"
 #include "support/scratch.hpp"
 
 namespace hgf {
@@ -37,15 +38,6 @@ void write_npy(const std::string& path, const std::vector<int64_t>& shape,
           static_cast<std::streamsize>(v.size() * sizeof(T)));
 }
 
-std::string error_of(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "";
-}
-
 TEST(DeployDepth, Png16RoundTripsInMillimetres) {
   const auto dir = test::scratch_dir("deploy", "depth_png");
   render::DepthImage d;
@@ -66,7 +58,7 @@ TEST(DeployDepth, Png16RoundTripsInMillimetres) {
   EXPECT_EQ(t.metres[1], 0.f);
   // Beyond 16 bits at this unit: an error, not a wrapped value.
   d.metres[0] = 70.f;
-  EXPECT_NE(error_of([&] { render::write_depth_png16(dir + "/big.png", d); }).find("16-bit"),
+  EXPECT_NE(test::error_of([&] { render::write_depth_png16(dir + "/big.png", d); }).find("16-bit"),
             std::string::npos);
 }
 
@@ -85,7 +77,7 @@ TEST(DeployDepth, NpyInMetres) {
 TEST(DeployDepth, BadDepthNamesFileAndProblem) {
   const auto dir = test::scratch_dir("deploy", "depth_bad");
   auto err = [&](const std::string& file) {
-    return error_of([&] { render::load_depth(dir + "/" + file); });
+    return test::error_of([&] { render::load_depth(dir + "/" + file); });
   };
   write_npy<float>(dir + "/zero.npy", {2, 2}, {0, 0, 0, 0});
   EXPECT_NE(err("zero.npy").find("zero.npy: depth has no measurement"), std::string::npos)

@@ -8,6 +8,7 @@
 
 #include "core/error.hpp"
 #include "deploy/reconstructor.hpp"
+#include "support/errors.hpp"
 #include "support/scratch.hpp"
 
 namespace hgf {
@@ -69,15 +70,6 @@ TEST(DeployReconstructor, CameraFromTheCropAndMirroredLeftHands) {
   EXPECT_TRUE(hands[0].global_orient.isIdentity(1e-12));
 }
 
-std::string error_of(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "";
-}
-
 TEST(DeployReconstructor, NonConformingModulesAreClearErrors) {
   const auto dir = test::scratch_dir("deploy", "reconstructor_bad");
   render::Intrinsics K;
@@ -85,7 +77,7 @@ TEST(DeployReconstructor, NonConformingModulesAreClearErrors) {
   deploy::HandDetection d;
   d.box = {300, 200, 340, 260};
   auto run = [&](const std::string& path) {
-    return error_of([&] { deploy::Reconstructor(path).reconstruct(img, K, {d}); });
+    return test::error_of([&] { deploy::Reconstructor(path).reconstruct(img, K, {d}); });
   };
   EXPECT_NE(run(dir + "/missing.pt").find("does not exist"), std::string::npos);
   {

@@ -66,6 +66,12 @@ done
 [ "$kills" -ge 5 ] || { echo "only $kills kills hit a running process"; exit 1; }
 "$bin" "${cmd[@]}" --out "$work/run" >> "$work/run.log" 2>&1
 [ -e "$work/run/$done_marker" ] || { echo "resumed run did not finish"; exit 1; }
+# The kills must have left work to resume from.
+if [ "$mode" = synth ]; then
+  grep -q "kept shard" "$work/run.log" || { echo "no resumed run kept a shard"; exit 1; }
+else
+  grep -q "resuming from" "$work/run.log" || { echo "no run resumed from a checkpoint"; exit 1; }
+fi
 if [ "$mode" = synth ]; then
   n=0
   for s in "$work"/ref/shard-*.h5; do
