@@ -9,8 +9,8 @@
 #    -fsanitize=fuzzer,address,undefined from the torch-free parser sources only (fast).
 cmake_minimum_required(VERSION 3.22)
 
-set(HGF_FUZZ_TARGETS npy npz safetensors hograspnet_frame infer_json gripper_json mesh image
-                     model_config mano_fields shard)
+# One target per line in targets.txt (scripts/fuzz reads the same list).
+file(STRINGS ${CMAKE_CURRENT_SOURCE_DIR}/targets.txt HGF_FUZZ_TARGETS)
 
 if(CMAKE_CURRENT_SOURCE_DIR STREQUAL CMAKE_SOURCE_DIR)
   project(hograspflow_fuzz LANGUAGES C CXX)

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdio>
 #include <limits>
+#include <memory>
 
 #include "core/error.hpp"
 #include "core/fs.hpp"
@@ -48,8 +49,12 @@ void line_plot(const std::string& path, const std::vector<Series>& series, const
   y0 -= pad;
   y1 += pad;
   const double L = 80, R = 20, T = 40, B = 55, W = o.width - L - R, H = o.height - T - B;
-  cairo_surface_t* surf = cairo_image_surface_create(CAIRO_FORMAT_RGB24, o.width, o.height);
-  cairo_t* cr = cairo_create(surf);
+  // Owned, so an error below (e.g. an unwritable output path) frees the surface too.
+  const std::unique_ptr<cairo_surface_t, void (*)(cairo_surface_t*)> surface(
+      cairo_image_surface_create(CAIRO_FORMAT_RGB24, o.width, o.height), cairo_surface_destroy);
+  cairo_surface_t* surf = surface.get();
+  std::unique_ptr<cairo_t, void (*)(cairo_t*)> context(cairo_create(surf), cairo_destroy);
+  cairo_t* cr = context.get();
   cairo_set_source_rgb(cr, 1, 1, 1);
   cairo_paint(cr);
   auto px = [&](double x) { return L + (x - x0) / (x1 - x0) * W; };
@@ -128,13 +133,12 @@ void line_plot(const std::string& path, const std::vector<Series>& series, const
     cairo_set_source_rgb(cr, 0, 0, 0);
     text(L + W - 118, ly, s.label, 0.0, 0.35);
   }
-  cairo_destroy(cr);
+  context.reset();
   cairo_surface_flush(surf);
   fs::atomic_write(path, [&](const std::string& tmp) {
     check(cairo_surface_write_to_png(surf, tmp.c_str()) == CAIRO_STATUS_SUCCESS, path,
           "cannot write the PNG");
   });
-  cairo_surface_destroy(surf);
 }
 
 }  // namespace hgf::render
