@@ -8,8 +8,8 @@
 
 #include "core/error.hpp"
 #include "render/image_io.hpp"
-#include "support/png16.hpp"
 #include "support/errors.hpp"
+#include "support/png16.hpp"
 #include "support/scratch.hpp"
 
 namespace hgf {
