@@ -30,7 +30,7 @@ struct InferOptions {
   RankOptions rank;
   labels::Gripper gripper = labels::default_gripper();
   double scene_radius = 0.3;  // m around the hand: depth points used for widths and collisions
-  int scene_stride = 2;       // every 2nd pixel per axis: a 1.7 mm grid at 0.5 m with f = 600 px
+  int scene_stride = 1;       // every pixel: a stride of 2 missed the few points of grazing grasps
 };
 
 // Wall-clock milliseconds per stage of infer_hand.
