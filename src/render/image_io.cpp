@@ -130,8 +130,8 @@ void write_depth_png16(const std::string& path, const DepthImage& d, double unit
     std::string td(type, 4);
     td.append(data.begin(), data.end());
     out += td;
-    be32(out, static_cast<uint32_t>(
-                  crc32(0, reinterpret_cast<const Bytef*>(td.data()), static_cast<uInt>(td.size()))));
+    be32(out, static_cast<uint32_t>(crc32(0, reinterpret_cast<const Bytef*>(td.data()),
+                                          static_cast<uInt>(td.size()))));
   };
   std::vector<uint8_t> ihdr;
   for (uint32_t x : {static_cast<uint32_t>(d.width), static_cast<uint32_t>(d.height)})
