@@ -48,6 +48,7 @@ find_package(HDF5 REQUIRED COMPONENTS CXX)
 find_package(ZLIB REQUIRED)
 find_package(LEMON REQUIRED NAMES lemon)  # network simplex for the exact EMD
 find_package(nanoflann REQUIRED)           # k-d tree of the Z-only ICP
+find_package(mujoco REQUIRED)              # simulated grasp execution (src/sim)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(CAIRO REQUIRED IMPORTED_TARGET cairo)
 

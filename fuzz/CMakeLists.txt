@@ -31,7 +31,8 @@ if(CMAKE_CURRENT_SOURCE_DIR STREQUAL CMAKE_SOURCE_DIR)
     ${src}/core/error.cpp ${src}/core/fs.cpp ${src}/core/npy.cpp ${src}/core/safetensors.cpp
     ${src}/data/hograspnet.cpp ${src}/data/shard.cpp
     ${src}/deploy/inputs.cpp ${src}/eval/grasp_io.cpp ${src}/hand/mano_fields.cpp
-    ${src}/labels/gripper.cpp ${src}/labels/mesh.cpp ${src}/model/config.cpp
+    ${src}/labels/gripper.cpp ${src}/labels/mesh.cpp ${src}/labels/primitive.cpp
+    ${src}/model/config.cpp ${src}/sim/options.cpp
     ${src}/render/camera.cpp ${src}/render/image_io.cpp ${src}/render/raster.cpp)
   target_include_directories(hgf_parsers PUBLIC ${src} ${CMAKE_CURRENT_SOURCE_DIR})
   target_include_directories(hgf_parsers SYSTEM PUBLIC ${HDF5_INCLUDE_DIRS})

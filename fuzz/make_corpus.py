@@ -169,6 +169,16 @@ def main(root):
     put(root, "gripper_json", "mm.json", json.dumps(dict(gripper, max_opening=85)))
     put(root, "gripper_json", "missing.json", json.dumps({"name": "g"}))
     put(root, "gripper_json", "palm_short.json", json.dumps(dict(gripper, palm={"size": [1, 2]})))
+    # simulate's JSON: selector byte 0 trial options, 1 primitive description.
+    put(root, "sim_json", "options_ok.json", b"\x00" + json.dumps({"grip_force": 80, "seed": 3}).encode())
+    put(root, "sim_json", "options_unknown.json", b"\x00" + b'{"grip_forse": 80}')
+    put(root, "sim_json", "options_range.json", b"\x00" + b'{"timestep": 1e-9, "close_time": 10}')
+    put(root, "sim_json", "options_seed.json", b"\x00" + b'{"seed": -1}')
+    put(root, "sim_json", "box.json", b"\x01" + b'{"type": "box", "size": [0.04, 0.06, 0.1]}')
+    put(root, "sim_json", "torus.json", b"\x01" + b'{"type": "torus", "major": 0.05, "minor": 0.01}')
+    put(root, "sim_json", "cone.json", b"\x01" + b'{"type": "cone", "radius": 0.1}')
+    put(root, "sim_json", "negative.json", b"\x01" + b'{"type": "sphere", "radius": -1}')
+    put(root, "sim_json", "nested.json", b"\x01" + b'{"type": "box", "size": [[[0.1]]]}')
     # Meshes: selector byte 0 OBJ, 1 PLY.
     obj = ("v -1 -1 -1\nv 1 -1 -1\nv 1 1 -1\nv -1 1 -1\nv 0 0 1\n"
            "f 1 3 2\nf 1 4 3\nf 1 2 5\nf 2 3 5\nf 3 4 5\nf 4 1 5\n")

@@ -25,6 +25,10 @@ add_library(hgf
   labels/gripper.cpp
   labels/antipodal.cpp
   labels/primitive.cpp
+  sim/options.cpp
+  sim/simulator.cpp
+  sim/io.cpp
+  sim/filmstrip.cpp
   data/hograspnet.cpp
   data/taxonomy.cpp
   data/shard.cpp
@@ -47,19 +51,20 @@ add_library(hgf
   eval/baselines.cpp
   eval/grasp_io.cpp
   eval/evaluate.cpp
+  eval/ranking.cpp
+  eval/geometric_peer.cpp
   eval/ablate.cpp
   deploy/icp.cpp
   deploy/inputs.cpp
   deploy/frames.cpp
   deploy/pipeline.cpp
-  deploy/ranking.cpp
   deploy/outputs.cpp
   deploy/reconstructor.cpp
   deploy/example.cpp
 )
 target_include_directories(hgf PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(hgf PUBLIC ${TORCH_LIBRARIES} Eigen3::Eigen
-                          PRIVATE hgf_warnings nanoflann::nanoflann libzip::zip stb embree fcl tinyobjloader::tinyobjloader nlohmann_json::nlohmann_json ZLIB::ZLIB PkgConfig::CAIRO
+                          PRIVATE hgf_warnings mujoco::mujoco nanoflann::nanoflann libzip::zip stb embree fcl tinyobjloader::tinyobjloader nlohmann_json::nlohmann_json ZLIB::ZLIB PkgConfig::CAIRO
                           ${HDF5_CXX_LIBRARIES} ${HDF5_LIBRARIES} ${LEMON_LIBRARIES} ${CMAKE_DL_LIBS})
 target_include_directories(hgf SYSTEM PRIVATE ${HDF5_INCLUDE_DIRS} ${LEMON_INCLUDE_DIRS})
 target_compile_definitions(hgf PUBLIC HGF_VERSION="${PROJECT_VERSION}")
@@ -68,7 +73,7 @@ target_compile_definitions(hgf PUBLIC HGF_VERSION="${PROJECT_VERSION}")
 target_precompile_headers(hgf PRIVATE core/pch.hpp)
 
 add_executable(hograspflow cli/main.cpp cli/common.cpp cli/cmd_data.cpp cli/cmd_model.cpp cli/cmd_eval.cpp
-                           cli/cmd_deploy.cpp)
+                           cli/cmd_deploy.cpp cli/cmd_sim.cpp)
 target_link_libraries(hograspflow PRIVATE hgf hgf_warnings CLI11::CLI11 nlohmann_json::nlohmann_json)
 target_precompile_headers(hograspflow REUSE_FROM hgf)
 # The bundled model and example frame (hograspflow infer without arguments) live in the source tree.

@@ -20,13 +20,15 @@ add_executable(hgf_tests
   model/test_dinov2.cpp
   generative/test_samplers.cpp
   eval/test_eval.cpp
+  eval/test_ranking.cpp
+  eval/test_peer.cpp
   deploy/test_icp.cpp
   deploy/test_inputs.cpp
   deploy/test_frames.cpp
   deploy/test_pipeline.cpp
-  deploy/test_ranking.cpp
   deploy/test_depth.cpp
   deploy/test_reconstructor.cpp
+  sim/test_sim.cpp
 )
 target_include_directories(hgf_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(hgf_tests PRIVATE hgf hgf_warnings GTest::gtest libzip::zip)
@@ -279,3 +281,35 @@ set_tests_properties(robust.kill_resume_train PROPERTIES PASS_REGULAR_EXPRESSION
 add_test(NAME robust.disk_full COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/disk_full.sh
                                        $<TARGET_FILE:hograspflow> ${CMAKE_CURRENT_BINARY_DIR}/disk_full)
 set_tests_properties(robust.disk_full PROPERTIES PASS_REGULAR_EXPRESSION "earlier artifacts intact")
+
+# Simulated grasp execution (docs/simulation.md): a box grasped across its thin side holds, one
+# 5 cm above it misses; results.json and the filmstrip are written; bad inputs are clear errors.
+set(sim_dir ${CMAKE_CURRENT_BINARY_DIR}/cli_sim)
+file(WRITE ${sim_dir}/grasps.json "{\"grasps\": [{\"T_obj_grasp\": [[1,0,0,0],[0,0,-1,0],[0,1,0,0],[0,0,0,1]]}, {\"T_obj_grasp\": [[1,0,0,0],[0,0,-1,0.092],[0,1,0,0],[0,0,0,1]]}]}")
+file(WRITE ${sim_dir}/empty.json "{\"grasps\": []}")
+file(WRITE ${sim_dir}/sheared.json "[[[1,0.3,0,0],[0,0,-1,0],[0,1,0,0],[0,0,0,1]]]")
+file(WRITE ${sim_dir}/bad_options.json "{\"grip_force\": 1000}")
+set(sim_box "{\"type\": \"box\", \"size\": [0.04, 0.06, 0.1]}")
+add_test(NAME cli.simulate_box COMMAND hograspflow simulate --primitive ${sim_box}
+                                       --grasps ${sim_dir}/grasps.json --out ${sim_dir}/out)
+set_tests_properties(cli.simulate_box PROPERTIES PASS_REGULAR_EXPRESSION
+                     "simulated 2 grasps .*: success 50 % \\(success 1, collision 0, missed 1, slipped 0, ejected 0\\)")
+# 150 px of labels + 8 moments x 180 px by 2 trials x (180 + 18) px: 1590 x 396.
+add_test(NAME cli.simulate_filmstrip_is_png COMMAND ${CMAKE_COMMAND} -DFILE=${sim_dir}/out/filmstrip.png
+                                                    -DSIZE=000006360000018c
+                                                    -P ${CMAKE_CURRENT_SOURCE_DIR}/expect_png.cmake)
+set_tests_properties(cli.simulate_filmstrip_is_png PROPERTIES DEPENDS cli.simulate_box)
+hgf_expect_error(cli.simulate_unknown_primitive "unknown primitive 'cone'"
+                 $<TARGET_FILE:hograspflow> simulate --primitive "{\"type\": \"cone\"}" --grasps ${sim_dir}/grasps.json)
+hgf_expect_error(cli.simulate_negative_size "field 'size\\[1\\]'"
+                 $<TARGET_FILE:hograspflow> simulate --primitive "{\"type\": \"box\", \"size\": [0.04, -0.06, 0.1]}"
+                 --grasps ${sim_dir}/grasps.json)
+hgf_expect_error(cli.simulate_empty_grasps "empty.json: the grasp set is empty"
+                 $<TARGET_FILE:hograspflow> simulate --primitive ${sim_box} --grasps ${sim_dir}/empty.json)
+hgf_expect_error(cli.simulate_non_rigid "sheared.json.*(orthonormal|rotation)"
+                 $<TARGET_FILE:hograspflow> simulate --primitive ${sim_box} --grasps ${sim_dir}/sheared.json)
+hgf_expect_error(cli.simulate_bad_options "bad_options.json: field 'grip_force'"
+                 $<TARGET_FILE:hograspflow> simulate --primitive ${sim_box} --grasps ${sim_dir}/grasps.json
+                 --options ${sim_dir}/bad_options.json)
+hgf_expect_error(cli.simulate_two_objects "exactly one of --object and --primitive"
+                 $<TARGET_FILE:hograspflow> simulate --grasps ${sim_dir}/grasps.json)

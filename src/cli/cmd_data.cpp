@@ -59,11 +59,13 @@ void add_data_commands(CLI::App& app, Commands& cmds) {
         "label-hograspnet",
         "PJ-label HOGraspNet frames and write dataset shards (same format as synth)");
     struct Args {
-      std::string root, mano, regions, out = "build/hograspnet";
+      std::string root, mano, regions, out = "build/hograspnet", images = "auto";
       data::HOGraspNetLabelOptions opts;
     };
     auto a = std::make_shared<Args>();
-    sub->add_option("--root", a->root, "HOGraspNet data/ folder (sequences and obj_scanned_models)")
+    sub->add_option("--root", a->root,
+                    "HOGraspNet data/ folder (labeling_data, source_data and/or source_augmented, "
+                    "obj_scanned_models)")
         ->required();
     sub->add_option("--mano", a->mano, "MANO_RIGHT.npz (tools/mano_pkl_to_npz.py), or 'procedural'")
         ->required();
@@ -71,6 +73,10 @@ void add_data_commands(CLI::App& app, Commands& cmds) {
     sub->add_option("--out", a->out, "output folder");
     sub->add_option("--setup", a->opts.split_setup, "official split setup s0..s4")
         ->check(CLI::Range(0, 4));
+    sub->add_option("--images", a->images,
+                    "auto (source_augmented crops where present, else full frames, as the "
+                    "official loader), full, crop (rgb_crop) or aug (rgb_aug)")
+        ->check(CLI::IsMember({"auto", "full", "crop", "aug"}));
     sub->add_option("--contact-threshold", a->opts.contact_threshold,
                     "contact value above which a vertex is in contact")
         ->check(CLI::Range(0.0, 1.0));
@@ -96,10 +102,19 @@ void add_data_commands(CLI::App& app, Commands& cmds) {
       else
         model = std::make_unique<hand::ManoModel>(a->mano, a->regions, hand::HandOptions{},
                                                   hand::FingertipConvention::HOGraspNet);
+      a->opts.images = data::parse_image_source(a->images);
       const auto rep = data::label_hograspnet(a->root, *model, a->out, a->opts);
       std::cout << "labelled " << rep.frames << " frames: wrote " << rep.written << " to " << a->out
-                << " (" << rep.shards.size() << " shards); skipped " << rep.skipped_left
-                << " left-hand and " << rep.skipped_few_grasps << " with too few grasps\n";
+                << " (" << rep.shards.size() << " shards; train " << rep.train << ", val "
+                << rep.val << ", test " << rep.test << "; " << rep.full_images
+                << " from full frames, " << rep.cropped_images << " from 640x480 crops); skipped "
+                << rep.skipped_left << " left-hand and " << rep.skipped_few_grasps
+                << " with too few grasps\n";
+      const bool no_val = rep.val == 0 && a->opts.split_setup != 0;  // s0 defines no val
+      if (rep.written > 0 && (no_val || rep.test == 0))
+        std::cerr << "warning: split s" << a->opts.split_setup << " left "
+                  << (rep.test == 0 ? "test" : "val")
+                  << " empty on this tree (a partial download?); see docs/dataset.md\n";
       return 0;
     });
   }

@@ -133,6 +133,7 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
       eval::EvalOptions e;
       int64_t denoise_index = 0;
       SamplerArgs s;
+      std::string sim_options;
     };
     auto a = std::make_shared<Args>();
     sub->add_option("--model", a->model, "model folder")->required();
@@ -148,11 +149,22 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
         ->check(CLI::PositiveNumber);
     sub->add_option("--denoise-index", a->denoise_index, "sample drawn in denoising.png")
         ->check(CLI::NonNegativeNumber);
+    sub->add_flag("--simulate", a->e.simulate,
+                  "also execute the grasps in MuJoCo: success@1 / @10 / all, labels, baselines "
+                  "(docs/simulation.md)");
+    sub->add_option("--sim-options", a->sim_options, "trial protocol JSON for --simulate");
+    sub->add_option("--sim-max-labels", a->e.sim_max_labels,
+                    "ground-truth labels simulated per sample (evenly spaced)")
+        ->check(CLI::Range(1, 100000));
     add_sampler_args(sub, a->s);
     cmds.add(sub, [a] {
+      auto o = a->e;
+      if (!a->sim_options.empty()) {
+        check(o.simulate, "--sim-options", "needs --simulate");
+        o.sim = sim::load_sim_options(a->sim_options);
+      }
       auto m = model::load_model(a->model);
       const data::Dataset ds(a->data, a->e.split);
-      auto o = a->e;
       o.sampler = sampler_options(a->s);
       const auto r = eval::evaluate(m, ds, o,
                                     model::method_name(m->config().method) + " / " +
@@ -163,8 +175,17 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
       const auto s = r.summary();
       std::cout << "TA " << s["ta_top1"].get<double>() << " %, CA " << s["ca"].get<double>()
                 << " %, EMD " << s["emd"]["mean"].get<double>() << " ± "
-                << s["emd"]["std"].get<double>() << " over " << r.samples.size()
-                << " samples\nwrote " << a->out << "/report.md\n";
+                << s["emd"]["std"].get<double>() << " over " << r.samples.size() << " samples\n";
+      if (o.simulate) {
+        const auto& sm = s["sim"];
+        auto pct = [](const nlohmann::json& v) {
+          return v.is_number() ? std::to_string(v.get<double>()) + " %" : std::string("n/a");
+        };
+        std::cout << "simulated on " << sm["samples"].get<int64_t>() << " samples: success@1 "
+                  << pct(sm["success_at_1"]) << ", @10 " << pct(sm["success_at_10"]) << ", all "
+                  << pct(sm["success_all"]) << "; labels " << pct(sm["labels"]) << "\n";
+      }
+      std::cout << "wrote " << a->out << "/report.md\n";
       return 0;
     });
   }
@@ -203,14 +224,19 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
         "ablate", "train + evaluate the 8 ablation variants on the synthetic benchmark");
     struct Args {
       std::string budget = "smoke", out;
+      bool simulate = true;
     };
     auto a = std::make_shared<Args>();
     sub->add_option("--budget", a->budget, "smoke (minutes) or full (the committed report)")
         ->check(CLI::IsMember({"smoke", "full"}));
     sub->add_option("--out", a->out, "output folder (default build/ablate-<budget>)");
+    sub->add_flag("--simulate,!--no-simulate", a->simulate,
+                  "execute every variant's grasps in MuJoCo (default on; docs/simulation.md)");
     cmds.add(sub, [a] {
       const auto out = a->out.empty() ? "build/ablate-" + a->budget : a->out;
-      const auto md = eval::ablate(eval::ablate_budget(a->budget), out);
+      auto budget = eval::ablate_budget(a->budget);
+      budget.eval.simulate = a->simulate;
+      const auto md = eval::ablate(budget, out);
       std::cout << md << "wrote " << out << "/report.md\n";
       return 0;
     });

@@ -222,6 +222,7 @@ int main(int argc, char** argv) {
   hgf::cli::add_model_commands(app, commands);
   hgf::cli::add_eval_commands(app, commands);
   hgf::cli::add_deploy_commands(app, commands);
+  hgf::cli::add_sim_commands(app, commands);
 
   try {
     app.parse(argc, argv);

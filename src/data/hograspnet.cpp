@@ -123,6 +123,9 @@ HOGraspNetFrame parse_hograspnet_frame(const std::string& text_in, const std::st
   copy(r.at(hand, "mano_xyz_root", "hand."), "hand.mano_xyz_root", f.mano_xyz_root);
   const auto j3 = r.flat(r.at(hand, "3D_pose_per_cam", "hand."), "hand.3D_pose_per_cam", 63);
   for (size_t k = 0; k < 21; ++k) f.joints_3d.emplace_back(j3[3 * k], j3[3 * k + 1], j3[3 * k + 2]);
+  const auto p2 = r.flat(r.at(hand, "projected_2D_pose_per_cam", "hand."),
+                         "hand.projected_2D_pose_per_cam", 42);
+  for (size_t k = 0; k < 21; ++k) f.projected_2d.emplace_back(p2[2 * k], p2[2 * k + 1]);
   f.contact = r.flat(r.at(j, "contact", ""), "contact", 778);
   for (size_t v = 0; v < f.contact.size(); ++v)
     if (f.contact[v] < 0 || f.contact[v] > 1)
@@ -163,25 +166,85 @@ double object_scale(int id) {
   }
 }
 
-Split official_split(int setup, const SequenceId& seq, int trial, const std::string& camera) {
-  static const std::vector<int> s3_objects = {10, 2, 12, 20, 4, 6, 11};
-  static const std::vector<int> s4_grasps = {23, 25, 29, 16};
-  auto in = [](const std::vector<int>& v, int x) {
-    return std::find(v.begin(), v.end(), x) != v.end();
-  };
-  switch (setup) {
+namespace {
+// The official held-out lists (scripts/config.py: _TEST_OBJ_LIST, _TEST_GRASP_LIST).
+const std::set<int> s3_objects = {10, 2, 12, 20, 4, 6, 11};
+const std::set<int> s4_grasps = {23, 25, 29, 16};
+}  // namespace
+
+HOGraspNetCrop hograspnet_crop(const std::vector<Eigen::Vector2d>& kp, int W, int H,
+                               const std::string& where) {
+  check(!kp.empty(), where, "no 2-D hand keypoints to centre the 640x480 crop on");
+  check(W >= kCropWidth && H >= kCropHeight, where,
+        "image is " + std::to_string(W) + "x" + std::to_string(H) +
+            ", smaller than the cropped release's 640x480 box");
+  Eigen::Vector2d lo = kp[0], hi = kp[0];
+  for (const auto& p : kp) {
+    check(p.allFinite(), where, "2-D hand keypoint is not finite");
+    lo = lo.cwiseMin(p);
+    hi = hi.cwiseMax(p);
+  }
+  const Eigen::Vector2d c = 0.5 * (lo + hi);
+  // The official rule in floating point, then int() as the loader's slicing does (x >= 0).
+  double x0 = std::max(0.0, c.x() - kCropWidth / 2.0);
+  double y0 = std::max(0.0, c.y() - kCropHeight / 2.0);
+  if (x0 + kCropWidth > W) x0 = W - kCropWidth;
+  if (y0 + kCropHeight > H) y0 = H - kCropHeight;
+  return {static_cast<int>(x0), static_cast<int>(y0), kCropWidth, kCropHeight};
+}
+
+OfficialSplit::OfficialSplit(int setup, const std::vector<std::string>& sequence_names)
+    : setup_(setup) {
+  check(setup >= 0 && setup <= 4, "official split",
+        "setup must be 0..4 (s0-s4), got " + std::to_string(setup));
+  std::vector<std::string> names = sequence_names;
+  std::sort(names.begin(), names.end());
+  std::vector<int> subjects;
+  std::vector<std::pair<int, int>> train_pairs;
+  for (const auto& n : names) {
+    const auto seq = parse_sequence_name(n);
+    if (std::find(subjects.begin(), subjects.end(), seq.subject) == subjects.end())
+      subjects.push_back(seq.subject);
+    const std::pair<int, int> pair{seq.object, seq.grasp};
+    const bool test =
+        (setup == 3 && s3_objects.count(seq.object)) || (setup == 4 && s4_grasps.count(seq.grasp));
+    if (!test && std::find(train_pairs.begin(), train_pairs.end(), pair) == train_pairs.end())
+      train_pairs.push_back(pair);
+  }
+  std::sort(subjects.begin(), subjects.end());
+  if (setup == 1) {
+    for (size_t i = 0; i < subjects.size(); ++i) {
+      if (i < 10) val_subjects_.push_back(subjects[i]);
+      if (i >= 73) test_subjects_.push_back(subjects[i]);
+    }
+    val_subject_set_.insert(val_subjects_.begin(), val_subjects_.end());
+    test_subject_set_.insert(test_subjects_.begin(), test_subjects_.end());
+  }
+  if (setup == 3 || setup == 4)
+    val_pairs_.assign(train_pairs.begin(), train_pairs.begin() + train_pairs.size() / 5);
+}
+
+SplitTag OfficialSplit::operator()(const SequenceId& seq, int trial,
+                                   const std::string& camera) const {
+  const std::pair<int, int> pair{seq.object, seq.grasp};
+  const bool val_pair = std::find(val_pairs_.begin(), val_pairs_.end(), pair) != val_pairs_.end();
+  switch (setup_) {
     case 0:
-      return trial == 0 ? Split::Test : Split::Train;
+      return trial == 0 ? SplitTag::Test : SplitTag::Train;
     case 1:
-      return seq.subject <= 73 ? Split::Train : Split::Test;
+      return test_subject_set_.count(seq.subject)  ? SplitTag::Test
+             : val_subject_set_.count(seq.subject) ? SplitTag::Val
+                                                   : SplitTag::Train;
     case 2:
-      return camera == "sub3" ? Split::Test : Split::Train;
+      return camera == "sub3" ? SplitTag::Test : camera == "mas" ? SplitTag::Val : SplitTag::Train;
     case 3:
-      return in(s3_objects, seq.object) ? Split::Test : Split::Train;
-    case 4:
-      return in(s4_grasps, seq.grasp) ? Split::Test : Split::Train;
+      return s3_objects.count(seq.object) ? SplitTag::Test
+             : val_pair                   ? SplitTag::Val
+                                          : SplitTag::Train;
     default:
-      throw Error("official_split: setup must be 0..4 (s0-s4), got " + std::to_string(setup));
+      return s4_grasps.count(seq.grasp) ? SplitTag::Test
+             : val_pair                 ? SplitTag::Val
+                                        : SplitTag::Train;
   }
 }
 

@@ -21,40 +21,126 @@ namespace hgf::data {
 
 namespace sfs = std::filesystem;
 
-std::vector<HOGraspNetFrameRef> walk_hograspnet(const std::string& root) {
+ImageSource parse_image_source(const std::string& name) {
+  if (name == "auto") return ImageSource::Auto;
+  if (name == "full") return ImageSource::Full;
+  if (name == "crop") return ImageSource::Crop;
+  if (name == "aug") return ImageSource::Aug;
+  throw Error("--images: expected auto, full, crop or aug, got '" + name + "'");
+}
+
+const char* image_source_name(ImageSource s) {
+  switch (s) {
+    case ImageSource::Auto:
+      return "auto";
+    case ImageSource::Full:
+      return "full";
+    case ImageSource::Crop:
+      return "crop";
+    default:
+      return "aug";
+  }
+}
+
+namespace {
+
+// The pre-release layout put the sequence first ([seq]/trial_[k]/labeling_data/…); say so
+// instead of "not found" when a user points us at such a tree.
+bool looks_sequence_first(const sfs::path& root) {
+  std::error_code ec;
+  for (const auto& e : sfs::directory_iterator(root, ec)) {
+    if (!e.is_directory()) continue;
+    try {
+      parse_sequence_name(e.path().filename().string());
+      return true;
+    } catch (const Error&) {
+    }
+  }
+  return false;
+}
+
+}  // namespace
+
+std::vector<std::string> hograspnet_sequences(const std::string& root) {
   check(sfs::is_directory(root), root, "HOGraspNet data folder does not exist");
-  std::vector<HOGraspNetFrameRef> out;
-  const std::regex trial_re("trial_([0-9]+)");
-  for (const auto& seq : sfs::directory_iterator(root)) {
+  const sfs::path ann = sfs::path(root) / "labeling_data";
+  if (!sfs::is_directory(ann)) {
+    std::string what =
+        "expected folder " + ann.string() +
+        " (annotations: labeling_data/[seq]/trial_[k]/annotation/[cam]/[cam]_[frame].json)";
+    if (looks_sequence_first(root))
+      what +=
+          "; this tree puts the sequence first ([seq]/trial_[k]/labeling_data/…), but the "
+          "dataset ships with the data kind first (docs/dataset.md)";
+    throw Error(root + ": " + what);
+  }
+  std::vector<std::string> out;
+  for (const auto& seq : sfs::directory_iterator(ann)) {
     if (!seq.is_directory()) continue;
     const std::string name = seq.path().filename().string();
     try {
       parse_sequence_name(name);
     } catch (const Error&) {
-      continue;  // obj_scanned_models and other non-sequence folders
+      continue;  // not a sequence folder
     }
-    for (const auto& tr : sfs::directory_iterator(seq.path())) {
+    out.push_back(name);
+  }
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+std::vector<HOGraspNetFrameRef> walk_hograspnet(const std::string& root, ImageSource images) {
+  const auto sequences = hograspnet_sequences(root);
+  const sfs::path r(root), full = r / "source_data", aug = r / "source_augmented";
+  const bool have_full = sfs::is_directory(full), have_aug = sfs::is_directory(aug);
+  switch (images) {
+    case ImageSource::Auto:
+      check(have_full || have_aug, root,
+            "expected folder " + full.string() + " or " + aug.string() +
+                " (at least one image source is required, as the official loader requires)");
+      break;
+    case ImageSource::Full:
+      check(have_full, root, "expected folder " + full.string() + " (--images full)");
+      break;
+    default:
+      check(have_aug, root,
+            "expected folder " + aug.string() + " (--images " + image_source_name(images) + ")");
+  }
+  std::vector<HOGraspNetFrameRef> out;
+  const std::regex trial_re("trial_([0-9]+)");
+  for (const auto& name : sequences) {
+    for (const auto& tr : sfs::directory_iterator(r / "labeling_data" / name)) {
       std::smatch m;
       const std::string tname = tr.path().filename().string();
       if (!tr.is_directory() || !std::regex_match(tname, m, trial_re)) continue;
-      const auto ann = tr.path() / "labeling_data" / "annotation";
+      const auto ann = tr.path() / "annotation";
       if (!sfs::is_directory(ann)) continue;
+      const sfs::path rel = sfs::path(name) / tname;
+      ImageSource src = images;
+      if (src == ImageSource::Auto)
+        src = sfs::is_directory(aug / rel) ? ImageSource::Crop : ImageSource::Full;
+      const sfs::path rgb_dir = src == ImageSource::Full   ? full / rel / "rgb"
+                                : src == ImageSource::Crop ? aug / rel / "rgb_crop"
+                                                           : aug / rel / "rgb_aug";
+      const sfs::path depth_dir =
+          src == ImageSource::Full ? full / rel / "depth" : aug / rel / "depth_crop";
       for (const auto& cam : sfs::directory_iterator(ann)) {
         if (!cam.is_directory()) continue;
         for (const auto& js : sfs::directory_iterator(cam.path())) {
           if (js.path().extension() != ".json") continue;
-          HOGraspNetFrameRef r;
-          r.sequence = name;
-          r.trial = std::stoi(m[1].str());
-          r.camera = cam.path().filename().string();
-          r.frame = js.path().stem().string();
-          r.json = js.path().string();
-          const auto t = tr.path();
-          r.rgb = (t / "source_data" / "rgb" / r.camera / (r.frame + ".jpg")).string();
-          r.depth = (t / "source_data" / "depth" / r.camera / (r.frame + ".png")).string();
-          r.hand_mask = (t / "extra_data" / "hand_mask" / r.camera / (r.frame + ".png")).string();
-          r.obj_mask = (t / "extra_data" / "obj_mask" / r.camera / (r.frame + ".png")).string();
-          out.push_back(std::move(r));
+          HOGraspNetFrameRef f;
+          f.sequence = name;
+          f.trial = std::stoi(m[1].str());
+          f.camera = cam.path().filename().string();
+          f.frame = js.path().stem().string();
+          f.images = src;
+          f.json = js.path().string();
+          f.rgb = (rgb_dir / f.camera / (f.frame + ".jpg")).string();
+          f.depth = (depth_dir / f.camera / (f.frame + ".png")).string();
+          const auto extra = r / "extra_data" / rel;
+          f.hand_mask = (extra / "hand_mask" / f.camera / (f.frame + ".png")).string();
+          f.obj_mask = (extra / "obj_mask" / f.camera / (f.frame + ".png")).string();
+          out.push_back(std::move(f));
         }
       }
     }
@@ -84,9 +170,10 @@ HOGraspNetLabelReport label_hograspnet(const std::string& root, const hand::Hand
                                        const std::string& out_dir,
                                        const HOGraspNetLabelOptions& o) {
   check(o.split_setup >= 0 && o.split_setup <= 4, "label-hograspnet", "split setup must be 0..4");
-  const auto frames = walk_hograspnet(root);
+  const auto frames = walk_hograspnet(root, o.images);
   check(!frames.empty(), root,
-        "no annotation JSON found under [sequence]/trial_[k]/labeling_data/annotation/[cam]/");
+        "no annotation JSON found under labeling_data/[seq]/trial_[k]/annotation/[cam]/");
+  const OfficialSplit split(o.split_setup, hograspnet_sequences(root));
   std::error_code ec;
   sfs::create_directories(out_dir, ec);
   check(!ec, out_dir, "cannot create the output folder: " + ec.message());
@@ -118,8 +205,18 @@ HOGraspNetLabelReport label_hograspnet(const std::string& root, const hand::Hand
   const std::vector<int> regions(regions_t.data_ptr<int>(),
                                  regions_t.data_ptr<int>() + regions_t.numel());
 
+  nlohmann::json split_json = {{"setup", o.split_setup}};
+  if (!split.val_subjects().empty()) split_json["val_subjects"] = split.val_subjects();
+  if (!split.test_subjects().empty()) split_json["test_subjects"] = split.test_subjects();
+  if (!split.val_pairs().empty()) {
+    nlohmann::json pairs = nlohmann::json::array();
+    for (const auto& [obj, grasp] : split.val_pairs()) pairs.push_back({obj, grasp});
+    split_json["val_object_grasp_pairs"] = pairs;
+  }
   ShardInfo info{"hograspnet", o.crop_size,
                  nlohmann::json({{"split_setup", o.split_setup},
+                                 {"split", split_json},
+                                 {"images", image_source_name(o.images)},
                                  {"contact_threshold", o.contact_threshold},
                                  {"match_radius", o.match_radius},
                                  {"gripper", o.gripper.name},
@@ -183,9 +280,7 @@ HOGraspNetLabelReport label_hograspnet(const std::string& root, const hand::Hand
     s.class_id = f.class_id;
     s.object_family = s.object_instance = f.object_id;
     const auto seq = parse_sequence_name(ref.sequence);
-    s.split = official_split(o.split_setup, seq, ref.trial, ref.camera) == Split::Test
-                  ? SplitTag::Test
-                  : SplitTag::Train;
+    s.split = split(seq, ref.trial, ref.camera);
     std::copy(f.mano_pose.begin(), f.mano_pose.end(), s.hand_pose.begin());
     std::copy(f.mano_betas.begin(), f.mano_betas.end(), s.hand_shape.begin());
     s.T_cam_wrist = T_cam_world * T_world_wrist;
@@ -222,38 +317,70 @@ HOGraspNetLabelReport label_hograspnet(const std::string& root, const hand::Hand
       bar.advance(1);
       continue;
     }
-    // Image crop around the projected hand (the deployment crop rule).
-    render::Intrinsics cam;
-    cam.fx = f.K(0, 0);
-    cam.fy = f.K(1, 1);
-    cam.cx = f.K(0, 2);
-    cam.cy = f.K(1, 2);
-    cam.width = f.image_width;
-    cam.height = f.image_height;
-    cam.validate(ref.json + ": calibration.intrinsic");
+    // The image the network crop is taken from: the full frame, or the cropped release's
+    // 640x480 box (same camera, principal point shifted by the box corner).
+    render::Intrinsics full;
+    full.fx = f.K(0, 0);
+    full.fy = f.K(1, 1);
+    full.cx = f.K(0, 2);
+    full.cy = f.K(1, 2);
+    full.width = f.image_width;
+    full.height = f.image_height;
+    full.validate(ref.json + ": calibration.intrinsic");
+    render::Intrinsics cam = full;
+    int ox = 0, oy = 0;
+    if (ref.images != ImageSource::Full) {
+      const auto box = hograspnet_crop(f.projected_2d, f.image_width, f.image_height,
+                                       ref.json + ": hand.projected_2D_pose_per_cam");
+      ox = box.x0;
+      oy = box.y0;
+      cam.cx -= ox;
+      cam.cy -= oy;
+      cam.width = box.width;
+      cam.height = box.height;
+    }
     const auto crop = render::wilor_crop(render::bounding_box(cam, vcam), o.crop_rescale);
     s.K = cam.K();
     s.image_size = {cam.width, cam.height};
     s.crop_box = {crop.x0, crop.y0, crop.side};
+    const std::string kind = ref.images == ImageSource::Full ? "full frame" : "640x480 crop";
+    auto check_size = [&](int w, int ht, const std::string& path) {
+      check(w == cam.width && ht == cam.height, path,
+            "image is " + std::to_string(w) + "x" + std::to_string(ht) + " but a " + kind +
+                " of this annotation is " + std::to_string(cam.width) + "x" +
+                std::to_string(cam.height));
+    };
     const auto rgb = render::load_rgb(ref.rgb);
-    check(rgb.width == cam.width && rgb.height == cam.height, ref.rgb,
-          "image is " + std::to_string(rgb.width) + "x" + std::to_string(rgb.height) +
-              " but the annotation says " + std::to_string(cam.width) + "x" +
-              std::to_string(cam.height));
+    check_size(rgb.width, rgb.height, ref.rgb);
     s.rgb = render::crop_rgb(rgb, crop, o.crop_size);
     const size_t px = static_cast<size_t>(o.crop_size) * static_cast<size_t>(o.crop_size);
-    s.depth = sfs::exists(ref.depth)
-                  ? render::crop_depth(render::load_depth_png16(ref.depth, o.depth_unit_m), crop,
-                                       o.crop_size)
-                  : std::vector<float>(px, 0.f);
+    s.depth.assign(px, 0.f);
+    if (sfs::exists(ref.depth)) {
+      const auto depth = render::load_depth_png16(ref.depth, o.depth_unit_m);
+      check_size(depth.width, depth.height, ref.depth);
+      s.depth = render::crop_depth(depth, crop, o.crop_size);
+    }
+    // Masks (extra_data) are full frames; a crop-sized mask is taken as already cropped.
+    auto mask = [&](const std::string& path, uint8_t label) {
+      const auto m = render::load_rgb(path);
+      render::CropBox box = crop;
+      if (m.width == full.width && m.height == full.height) {
+        box.x0 += ox;
+        box.y0 += oy;
+      } else {
+        check_size(m.width, m.height, path);
+      }
+      return render::crop_mask(m, box, o.crop_size, label);
+    };
     s.mask.assign(px, 0);
-    if (sfs::exists(ref.obj_mask))
-      s.mask = render::crop_mask(render::load_rgb(ref.obj_mask), crop, o.crop_size, 2);
+    if (sfs::exists(ref.obj_mask)) s.mask = mask(ref.obj_mask, 2);
     if (sfs::exists(ref.hand_mask)) {
-      const auto hm = render::crop_mask(render::load_rgb(ref.hand_mask), crop, o.crop_size, 1);
+      const auto hm = mask(ref.hand_mask, 1);
       for (size_t i = 0; i < px; ++i)
         if (hm[i]) s.mask[i] = 1;
     }
+    (ref.images == ImageSource::Full ? rep.full_images : rep.cropped_images) += 1;
+    (s.split == SplitTag::Train ? rep.train : s.split == SplitTag::Val ? rep.val : rep.test) += 1;
     buffer.push_back(std::move(s));
     ++rep.written;
     bar.advance(1);
@@ -265,7 +392,12 @@ HOGraspNetLabelReport label_hograspnet(const std::string& root, const hand::Hand
                             {"frames", rep.frames},
                             {"written", rep.written},
                             {"skipped_left", rep.skipped_left},
-                            {"skipped_few_grasps", rep.skipped_few_grasps}})
+                            {"skipped_few_grasps", rep.skipped_few_grasps},
+                            {"train", rep.train},
+                            {"val", rep.val},
+                            {"test", rep.test},
+                            {"full_images", rep.full_images},
+                            {"cropped_images", rep.cropped_images}})
                 .dump());
   return rep;
 }

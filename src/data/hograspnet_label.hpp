@@ -13,21 +13,41 @@
 
 namespace hgf::data {
 
-// One annotated frame found in the layout (paths may not exist: the reader checks).
+// Which images a frame is read from. The official loader's preference (`Auto`): the cropped
+// release (source_augmented/[seq]/trial_[k]/rgb_crop, depth_crop) when that trial's folder
+// exists, else the full frames (source_data/[seq]/trial_[k]/rgb, depth). `Aug` reads the
+// background-augmented crops (rgb_aug) with depth_crop.
+enum class ImageSource { Auto, Full, Crop, Aug };
+ImageSource parse_image_source(const std::string& name);  // "auto" | "full" | "crop" | "aug"
+const char* image_source_name(ImageSource s);
+
+// One annotated frame found in the layout (image paths may not exist: the labeller checks).
 struct HOGraspNetFrameRef {
   std::string sequence;  // "[date]_S[subject]_obj_[obj]_grasp_[grasp]"
   int trial = 0;
-  std::string camera;  // mas, sub1, sub2, sub3
-  std::string frame;   // "[cam]_[frame]" file stem
+  std::string camera;                      // mas, sub1, sub2, sub3
+  std::string frame;                       // "[cam]_[frame]" file stem
+  ImageSource images = ImageSource::Full;  // resolved: Full, Crop or Aug
   std::string json, rgb, depth, hand_mask, obj_mask;
 };
 
-// Every labeling_data/annotation/[cam]/*.json under ROOT/[sequence]/trial_[k]/, sorted.
-// Folders whose names are not sequence names (e.g. obj_scanned_models) are skipped.
-std::vector<HOGraspNetFrameRef> walk_hograspnet(const std::string& root);
+// The sequence folders under ROOT/labeling_data/, sorted (other names are skipped).
+std::vector<std::string> hograspnet_sequences(const std::string& root);
+
+// The official layout, data kind first (the dataset's docs/data_structure.md):
+//   ROOT/labeling_data/[seq]/trial_[k]/annotation/[cam]/[cam]_[frame].json
+//   ROOT/source_data/[seq]/trial_[k]/{rgb,depth}/[cam]/[cam]_[frame].{jpg,png}      (1920x1080)
+//   ROOT/source_augmented/[seq]/trial_[k]/{rgb_crop,rgb_aug,depth_crop}/[cam]/…     (640x480)
+//   ROOT/extra_data/[seq]/trial_[k]/{hand_mask,obj_mask}/[cam]/[cam]_[frame].png
+//   ROOT/obj_scanned_models/[id]_[name]/[id]_[name].obj
+// Every annotation JSON, sorted. Like the official loader it requires labeling_data/ and at least
+// one image source (the one `images` asks for); a missing kind is an error naming the folder.
+std::vector<HOGraspNetFrameRef> walk_hograspnet(const std::string& root,
+                                                ImageSource images = ImageSource::Auto);
 
 struct HOGraspNetLabelOptions {
   int split_setup = 0;  // official setup s0..s4
+  ImageSource images = ImageSource::Auto;
   int crop_size = 224;
   double crop_rescale = 2.0;
   double contact_threshold = 0.5;  // a vertex is in contact when its contact value exceeds this
@@ -44,6 +64,8 @@ struct HOGraspNetLabelOptions {
 
 struct HOGraspNetLabelReport {
   int64_t frames = 0, written = 0, skipped_left = 0, skipped_few_grasps = 0;
+  int64_t train = 0, val = 0, test = 0;         // written samples per split
+  int64_t full_images = 0, cropped_images = 0;  // written samples per image source
   std::vector<std::string> shards;
 };
 

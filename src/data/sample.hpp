@@ -23,6 +23,10 @@ struct Sample {
   int object_family = 0;    // synth: family index; HOGraspNet: object id 1..30
   int object_instance = 0;  // unique per object instance within the dataset (the split key)
   bool mirrored = false;    // the source hand was a left hand
+  // The object as an analytic solid, for simulating grasps on it (sim/): kind (the value of
+  // labels::Primitive::Kind: 0 box, 1 cylinder, 2 sphere, 3 capsule, 4 torus) and dims (metres,
+  // as labels::Primitive). kind −1: not an analytic solid (e.g. a scanned HOGraspNet mesh).
+  std::array<double, 4> object_shape{-1, 0, 0, 0};
 
   std::array<double, 45> hand_pose{};   // axis-angle, flat hand mean (add_mean = false)
   std::array<double, 10> hand_shape{};  // β
@@ -38,9 +42,11 @@ struct Sample {
   std::vector<std::array<int32_t, 2>> grasp_regions;  // hand region matched by each jaw
 
   // Image crop (square, crop_size^2 pixels) and the full image it was cut from.
-  Eigen::Matrix3d K = Eigen::Matrix3d::Identity();  // full-image intrinsics
-  std::array<int32_t, 2> image_size{};              // full image (width, height)
-  std::array<double, 3> crop_box{};                 // x0, y0, side in full-image pixels
+  // The camera image the network crop was cut from: the full frame, or for HOGraspNet's cropped
+  // release its 640x480 crop (same camera, principal point shifted by the crop corner).
+  Eigen::Matrix3d K = Eigen::Matrix3d::Identity();  // intrinsics of that image
+  std::array<int32_t, 2> image_size{};              // that image's (width, height)
+  std::array<double, 3> crop_box{};                 // x0, y0, side in that image's pixels
   std::vector<uint8_t> rgb;                         // [S, S, 3]
   std::vector<float> depth;   // [S, S] metres along the optical axis, 0 = none
   std::vector<uint8_t> mask;  // [S, S] 0 background, 1 hand, 2 object

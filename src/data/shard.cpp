@@ -50,6 +50,13 @@ void Sample::validate(const std::string& where, int S) const {
   check(T_cam_wrist.allFinite() && T_wrist_obj.allFinite() && K.allFinite(), w,
         "poses and intrinsics must be finite");
   for (const auto& T : T_wrist_grasp) check(T.allFinite(), w, "grasp poses must be finite");
+  const double kind = object_shape[0];
+  check(kind == -1 || (kind == std::floor(kind) && kind >= 0 && kind <= 4), w,
+        "object_shape[0] must be -1 or a primitive kind 0..4");
+  for (int k = 1; k < 4; ++k)
+    check(std::isfinite(object_shape[static_cast<size_t>(k)]) &&
+              object_shape[static_cast<size_t>(k)] >= 0,
+          w, "object_shape dimensions must be finite and non-negative");
 }
 
 namespace {
@@ -159,7 +166,7 @@ void write_shard(const std::string& path, const std::vector<Sample>& samples,
   std::vector<int64_t> index, offset{0};
   std::vector<uint8_t> split, mirrored, rgb, mask;
   std::vector<int32_t> class_id, family, instance, image_size, regions;
-  std::vector<double> pose, shape, T_cam_wrist, T_wrist_obj, K, crop, T_grasp, width;
+  std::vector<double> pose, shape, T_cam_wrist, T_wrist_obj, K, crop, T_grasp, width, obj_shape;
   std::vector<float> verts, contact, pen, depth;
   for (const auto& s : samples) {
     index.push_back(s.index);
@@ -168,6 +175,7 @@ void write_shard(const std::string& path, const std::vector<Sample>& samples,
     class_id.push_back(s.class_id);
     family.push_back(s.object_family);
     instance.push_back(s.object_instance);
+    obj_shape.insert(obj_shape.end(), s.object_shape.begin(), s.object_shape.end());
     pose.insert(pose.end(), s.hand_pose.begin(), s.hand_pose.end());
     shape.insert(shape.end(), s.hand_shape.begin(), s.hand_shape.end());
     append(T_cam_wrist, s.T_cam_wrist);
@@ -207,6 +215,7 @@ void write_shard(const std::string& path, const std::vector<Sample>& samples,
       write_ds(f, "class_id", class_id, {N});
       write_ds(f, "object_family", family, {N});
       write_ds(f, "object_instance", instance, {N});
+      write_ds(f, "object_shape", obj_shape, {N, 4});
       write_ds(f, "hand_pose", pose, {N, 45});
       write_ds(f, "hand_shape", shape, {N, 10});
       write_ds(f, "T_cam_wrist", T_cam_wrist, {N, 4, 4});
@@ -233,6 +242,7 @@ void write_shard(const std::string& path, const std::vector<Sample>& samples,
 struct ShardReader::Impl {
   std::string path;
   ShardInfo info;
+  bool has_object_shape = false;  // version 2
   H5::H5File file;
   int64_t n = 0, num_grasps = 0;
   std::map<std::string, H5::DataSet> ds;
@@ -321,9 +331,10 @@ ShardReader::ShardReader(const std::string& path) : impl_(std::make_unique<Impl>
     if (schema != kShardSchema)
       m.fail("attribute 'schema' is '" + schema + "', expected '" + kShardSchema + "'");
     const int64_t version = m.read_int_attr("version");
-    if (version != kShardVersion)
+    if (version != kShardVersion && version != 1)
       m.fail("schema version " + std::to_string(version) + " is not supported (this build reads " +
-             std::to_string(kShardVersion) + ")");
+             "1 and " + std::to_string(kShardVersion) + ")");
+    m.has_object_shape = version >= 2;
     m.info.source = m.read_str_attr("source");
     m.info.crop_size = static_cast<int>(m.read_int_attr("crop_size"));
     m.info.options_json = m.read_str_attr("options");
@@ -340,6 +351,7 @@ ShardReader::ShardReader(const std::string& path) : impl_(std::make_unique<Impl>
     m.expect("class_id", {N}, I, 4);
     m.expect("object_family", {N}, I, 4);
     m.expect("object_instance", {N}, I, 4);
+    if (m.has_object_shape) m.expect("object_shape", {N, 4}, F, 8);
     m.expect("hand_pose", {N, 45}, F, 8);
     m.expect("hand_shape", {N, 10}, F, 8);
     m.expect("T_cam_wrist", {N, 4, 4}, F, 8);
@@ -418,6 +430,10 @@ Sample ShardReader::read(int64_t i) const {
     s.class_id = m.class_id[r];
     s.object_family = m.read_rows<int32_t>("object_family", r, 1)[0];
     s.object_instance = m.read_rows<int32_t>("object_instance", r, 1)[0];
+    if (m.has_object_shape) {
+      const auto os = m.read_rows<double>("object_shape", r, 1);
+      std::copy(os.begin(), os.end(), s.object_shape.begin());
+    }
     const auto pose = m.read_rows<double>("hand_pose", r, 1);
     std::copy(pose.begin(), pose.end(), s.hand_pose.begin());
     const auto shape = m.read_rows<double>("hand_shape", r, 1);
@@ -522,7 +538,7 @@ void write_feature_shard(const std::string& path, const std::vector<float>& toke
     std::lock_guard<std::mutex> lock(hdf5_mutex());
     bytes = hdf5_image(path, [&](H5::H5File& f) {
       write_attr(f, "schema", "hograspflow-features");
-      write_attr(f, "version", kShardVersion);
+      write_attr(f, "version", 1);  // the feature-cache format, unchanged
       write_attr(f, "key", key);
       write_ds(f, "tokens", tokens,
                {static_cast<hsize_t>(N), static_cast<hsize_t>(P), static_cast<hsize_t>(C)}, true);

@@ -13,7 +13,7 @@
 namespace hgf::data {
 
 inline constexpr const char* kShardSchema = "hograspflow-shard";
-inline constexpr int kShardVersion = 1;
+inline constexpr int kShardVersion = 2;  // 2 added object_shape; 1 is still read
 
 struct ShardInfo {
   std::string source = "synth";  // "synth" | "hograspnet"

@@ -466,6 +466,8 @@ Sample SynthWorld::Impl::generate(int64_t index, FullFrame* frame) const {
     s.class_id = classes[static_cast<size_t>(c)].grasp_id;
     s.object_family = c;
     s.object_instance = inst.id;
+    s.object_shape = {static_cast<double>(inst.shape.kind), inst.shape.dims.x(),
+                      inst.shape.dims.y(), inst.shape.dims.z()};
     s.split = inst.split;
     s.hand_pose = pose;
     s.hand_shape = beta;

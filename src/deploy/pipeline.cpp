@@ -183,7 +183,8 @@ HandResult infer_hand(model::GraspModel& m, const hand::HandModel& hand, const r
   if (depth)
     scene = points_near(*depth, K, r.vertices_cam.colwise().mean().transpose(), o.scene_radius,
                         o.scene_stride);
-  r.ranking = rank_grasps(r.T_cam_grasp, contacts, scene, depth != nullptr, o.gripper, o.rank);
+  r.ranking =
+      eval::rank_grasps(r.T_cam_grasp, contacts, scene, depth != nullptr, o.gripper, o.rank);
   r.times.ranking = ms_since(clock);
   return r;
 }

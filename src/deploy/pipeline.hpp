@@ -13,7 +13,7 @@
 #include "deploy/frames.hpp"
 #include "deploy/icp.hpp"
 #include "deploy/inputs.hpp"
-#include "deploy/ranking.hpp"
+#include "eval/ranking.hpp"
 #include "generative/grasp_sampler.hpp"
 #include "hand/hand_model.hpp"
 #include "model/grasp_model.hpp"
@@ -27,7 +27,7 @@ struct InferOptions {
   int crop_size = 224;                 // the crop side the training data used (synth default)
   bool icp = true;                     // Z-only ICP when depth is given
   ZIcpOptions icp_options;
-  RankOptions rank;
+  eval::RankOptions rank;
   labels::Gripper gripper = labels::default_gripper();
   double scene_radius = 0.3;  // m around the hand: depth points used for widths and collisions
   int scene_stride = 1;       // every pixel: a stride of 2 missed the few points of grazing grasps
@@ -52,7 +52,7 @@ struct HandResult {
   std::vector<float> class_probs;              // [33], index = GRASP id - 1
   Eigen::MatrixX3d vertices_cam;               // [778, 3] hand mesh in the camera, after ICP
   Eigen::MatrixX3i faces;                      // counter-clockwise seen from outside
-  Ranking ranking;                             // scores per grasp + kept order
+  eval::Ranking ranking;                       // scores per grasp + kept order
   StageTimes times;
 };
 

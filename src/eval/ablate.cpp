@@ -110,6 +110,7 @@ EvalResult read_result(const sfs::path& path) {
     if (!j.at("prior_emd").is_null()) s.prior_emd = j.at("prior_emd");
     if (!j.at("template_emd").is_null()) s.template_emd = j.at("template_emd");
     if (j.contains("floor_emd") && !j.at("floor_emd").is_null()) s.floor_emd = j.at("floor_emd");
+    if (j.contains("sim")) s.sim = sample_sim_from_json(j.at("sim"));
     r.samples.push_back(s);
   }
   return r;
@@ -167,6 +168,19 @@ std::string checks(const std::vector<EvalResult>& rs) {
                                          pct(th) + "% (need +10 points), EMD " + num(ea) + " vs " +
                                          num(eh));
     }
+  // Simulated execution: the labels must hold (validating simulator and labels together), and
+  // every model's top-ranked grasp must hold more often than the untrained prior's grasps.
+  if (!rs.empty() && by[rs[0].method + "/" + rs[0].variant]["sim"]["samples"].get<int64_t>() > 0) {
+    const auto& s0 = by[rs[0].method + "/" + rs[0].variant]["sim"];
+    const double lab = s0["labels"].is_number() ? s0["labels"].get<double>() : 0.0;
+    line(lab >= 90, "ground-truth labels hold in simulation: " + pct(lab) + "% (aim ≥ 90%)");
+    for (const auto& r : rs) {
+      const auto& s = by[r.method + "/" + r.variant]["sim"];
+      if (!s["success_at_1"].is_number() || !s["prior"].is_number()) continue;
+      const double a1 = s["success_at_1"], pr = s["prior"];
+      line(a1 > pr, r.name + ": success@1 " + pct(a1) + "% vs untrained prior " + pct(pr) + "%");
+    }
+  }
   md << "\n"
      << (failed ? std::to_string(failed) + " check(s) do not hold; see the numbers above."
                 : std::string("All checks hold."))

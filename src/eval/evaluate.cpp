@@ -15,10 +15,15 @@
 #include "data/preview.hpp"
 #include "data/taxonomy.hpp"
 #include "eval/baselines.hpp"
+#include "eval/geometric_peer.hpp"
+#include "eval/ranking.hpp"
 #include "geometry/se3.hpp"
 #include "hand/procedural.hpp"
+#include "labels/antipodal.hpp"
 #include "labels/gripper.hpp"
+#include "render/camera.hpp"
 #include "render/plot.hpp"
+#include "sim/simulator.hpp"
 #include "train/features.hpp"
 #include "train/trainer.hpp"
 
@@ -32,7 +37,154 @@ nlohmann::json EvalOptions::to_json() const {
           {"hands_per_batch", hands_per_batch},
           {"sampler", sampler.to_json()},
           {"coverage_radius", coverage_radius},
-          {"baselines", baselines}};
+          {"baselines", baselines},
+          {"simulate", simulate},
+          {"sim", simulate ? sim::to_json(sim) : nlohmann::json()},
+          {"sim_max_labels", sim_max_labels}};
+}
+
+namespace {
+
+nlohmann::json sim_counts_json(const SimCounts& c) {
+  nlohmann::json o = nlohmann::json::object();
+  for (int k = 0; k < sim::kNumOutcomes; ++k)
+    o[sim::outcome_name(static_cast<sim::Outcome>(k))] = c.outcomes[static_cast<size_t>(k)];
+  return {{"trials", c.trials}, {"success", c.success}, {"outcomes", o}};
+}
+
+SimCounts sim_counts_from_json(const nlohmann::json& j) {
+  SimCounts c;
+  c.trials = j.at("trials");
+  c.success = j.at("success");
+  for (int k = 0; k < sim::kNumOutcomes; ++k)
+    c.outcomes[static_cast<size_t>(k)] =
+        j.at("outcomes").at(sim::outcome_name(static_cast<sim::Outcome>(k)));
+  return c;
+}
+
+SimCounts count(const std::vector<sim::TrialResult>& r, size_t begin, size_t end) {
+  SimCounts c;
+  for (size_t i = begin; i < end; ++i) {
+    ++c.trials;
+    c.success += r[i].outcome == sim::Outcome::Success;
+    ++c.outcomes[static_cast<size_t>(r[i].outcome)];
+  }
+  return c;
+}
+
+// Simulates one sample's generated grasps (ranked as `infer` ranks them), up to `max_labels` of
+// its labels and the baselines' poses, all in one batch on every core.
+// The sample's observed object points (depth crop pixels labelled object) in the wrist frame.
+std::vector<Eigen::Vector3d> observed_object(const data::Sample& s, int S,
+                                             Eigen::Vector3d& camera) {
+  render::Intrinsics full;
+  full.fx = s.K(0, 0), full.fy = s.K(1, 1), full.cx = s.K(0, 2), full.cy = s.K(1, 2);
+  full.width = s.image_size[0], full.height = s.image_size[1];
+  const auto cam = render::crop_intrinsics(full, {s.crop_box[0], s.crop_box[1], s.crop_box[2]}, S);
+  const Eigen::Matrix4d T_wrist_cam = s.T_cam_wrist.inverse();
+  camera = T_wrist_cam.block<3, 1>(0, 3);
+  std::vector<Eigen::Vector3d> out;
+  for (int v = 0; v < S; ++v)
+    for (int u = 0; u < S; ++u) {
+      const size_t i = static_cast<size_t>(v) * static_cast<size_t>(S) + static_cast<size_t>(u);
+      if (s.mask[i] != 2 || !(s.depth[i] > 0)) continue;
+      const Eigen::Vector3d x = s.depth[i] * cam.ray(u + 0.5, v + 0.5);
+      out.push_back((T_wrist_cam * x.homogeneous()).head<3>());
+    }
+  return out;
+}
+
+// Pads of a grasp that closed on the object (stall width from the trial) at two different
+// regions of the human's contact.
+bool touches_intent(const Eigen::Matrix4d& T_wrist_grasp, const sim::TrialResult& r,
+                    const Eigen::MatrixX3d& verts, const std::vector<bool>& in_contact,
+                    const std::vector<int>& regions) {
+  if (r.outcome == sim::Outcome::Collision || r.outcome == sim::Outcome::Missed) return false;
+  const Eigen::Vector3d o = T_wrist_grasp.block<3, 1>(0, 3), x = T_wrist_grasp.block<3, 1>(0, 0);
+  const std::array<Eigen::Vector3d, 2> jaws = {o - 0.5 * r.width * x, o + 0.5 * r.width * x};
+  return labels::match_contacts(jaws, verts, in_contact, regions).accepted;
+}
+
+SampleSim simulate_sample(const sim::Simulator& simulator, const data::Sample& s, int crop_size,
+                          const PoseSet& generated, const std::vector<float>& contact_prob,
+                          const PoseSet& prior, const PoseSet& thumb_index, int64_t max_labels,
+                          bool peer_baseline, const std::vector<int>& regions) {
+  const Eigen::Matrix4d T_obj_wrist = s.T_wrist_obj.inverse();
+  std::vector<Eigen::Isometry3d> poses;
+  auto add = [&](const PoseSet& set) {
+    for (const auto& T : set) poses.emplace_back(T_obj_wrist * T);
+  };
+  add(generated);
+  const size_t n_gen = poses.size();
+  PoseSet labels;
+  const int64_t G = s.num_grasps(), L = std::min<int64_t>(G, max_labels);
+  for (int64_t k = 0; k < L; ++k) labels.push_back(s.T_wrist_grasp[static_cast<size_t>(k * G / L)]);
+  add(labels);
+  const size_t n_lab = poses.size();
+  add(prior);
+  const size_t n_pri = poses.size();
+  add(thumb_index);
+  const size_t n_thu = poses.size();
+  PoseSet peer;
+  if (peer_baseline) {
+    Eigen::Vector3d camera;
+    for (const auto& g :
+         geometric_grasps(observed_object(s, crop_size, camera), camera, labels::default_gripper()))
+      peer.push_back(g.T_frame_grasp);
+    add(peer);
+  }
+  const auto results = simulator.run_all(poses);
+
+  std::vector<Eigen::Vector3d> contacts;
+  for (size_t v = 0; v < contact_prob.size(); ++v)
+    if (contact_prob[v] >= RankOptions{}.contact_threshold)
+      contacts.emplace_back(s.hand_vertices[3 * v], s.hand_vertices[3 * v + 1],
+                            s.hand_vertices[3 * v + 2]);
+  const auto ranking = rank_grasps(generated, contacts, {}, false, labels::default_gripper());
+  SampleSim out;
+  out.simulated = true;
+  for (size_t k = 0; k < std::min<size_t>(10, ranking.order.size()); ++k) {
+    const auto o = results[static_cast<size_t>(ranking.order[k])].outcome;
+    if (k == 0) out.top1 = o == sim::Outcome::Success;
+    ++out.top10.trials;
+    out.top10.success += o == sim::Outcome::Success;
+    ++out.top10.outcomes[static_cast<size_t>(o)];
+  }
+  out.generated = count(results, 0, n_gen);
+  out.labels = count(results, n_gen, n_lab);
+  out.prior = count(results, n_lab, n_pri);
+  out.thumb_index = count(results, n_pri, n_thu);
+  out.peer = count(results, n_thu, results.size());
+  out.peer_top1 = !peer.empty() && results[n_thu].outcome == sim::Outcome::Success;
+  Eigen::MatrixX3d V(static_cast<Eigen::Index>(s.hand_vertices.size() / 3), 3);
+  for (Eigen::Index v = 0; v < V.rows(); ++v)
+    for (int a = 0; a < 3; ++a) V(v, a) = s.hand_vertices[static_cast<size_t>(v * 3 + a)];
+  std::vector<bool> touched(s.contact.size());
+  for (size_t v = 0; v < touched.size(); ++v) touched[v] = s.contact[v] >= 0.5f;
+  for (size_t k = 0; k < n_gen; ++k)
+    out.intent_generated += touches_intent(generated[k], results[k], V, touched, regions);
+  for (size_t k = 0; k < peer.size(); ++k)
+    out.intent_peer += touches_intent(peer[k], results[n_thu + k], V, touched, regions);
+  return out;
+}
+
+}  // namespace
+
+SampleSim sample_sim_from_json(const nlohmann::json& j) {
+  SampleSim s;
+  if (j.is_null()) return s;
+  s.simulated = true;
+  s.top1 = j.at("top1");
+  s.top10 = sim_counts_from_json(j.at("top10"));
+  s.generated = sim_counts_from_json(j.at("generated"));
+  s.labels = sim_counts_from_json(j.at("labels"));
+  s.prior = sim_counts_from_json(j.at("prior"));
+  s.thumb_index = sim_counts_from_json(j.at("thumb_index"));
+  s.peer_top1 = j.at("peer_top1");
+  s.peer = sim_counts_from_json(j.at("peer"));
+  s.intent_generated = j.at("intent_generated");
+  s.intent_peer = j.at("intent_peer");
+  return s;
 }
 
 nlohmann::json SampleMetrics::to_json() const {
@@ -51,7 +203,18 @@ nlohmann::json SampleMetrics::to_json() const {
       {"contact", {{"tp", contact.tp}, {"fp", contact.fp}, {"fn", contact.fn}, {"tn", contact.tn}}},
       {"prior_emd", num(prior_emd)},
       {"template_emd", num(template_emd)},
-      {"floor_emd", num(floor_emd)}};
+      {"floor_emd", num(floor_emd)},
+      {"sim", sim.simulated ? nlohmann::json({{"top1", sim.top1},
+                                              {"peer_top1", sim.peer_top1},
+                                              {"peer", sim_counts_json(sim.peer)},
+                                              {"intent_generated", sim.intent_generated},
+                                              {"intent_peer", sim.intent_peer},
+                                              {"top10", sim_counts_json(sim.top10)},
+                                              {"generated", sim_counts_json(sim.generated)},
+                                              {"labels", sim_counts_json(sim.labels)},
+                                              {"prior", sim_counts_json(sim.prior)},
+                                              {"thumb_index", sim_counts_json(sim.thumb_index)}})
+                            : nlohmann::json()}};
 }
 
 namespace {
@@ -103,6 +266,59 @@ nlohmann::json EvalResult::summary() const {
       {"prior", stats_json(collect(samples, [](const auto& s) { return s.prior_emd; }))},
       {"thumb_index", stats_json(collect(samples, [](const auto& s) { return s.template_emd; }))},
       {"gt_split_half", stats_json(collect(samples, [](const auto& s) { return s.floor_emd; }))}};
+  // Simulated execution: rates in % over the simulated samples (success@1: share of samples
+  // whose top-ranked grasp held; the others pool the trials).
+  auto sim_block = [](const std::vector<const SampleMetrics*>& v) {
+    SimCounts top10, gen, lab, pri, thu, peer;
+    int64_t ns = 0, held1 = 0, peer_top1 = 0, intent_gen = 0, intent_peer = 0;
+    auto pool = [](SimCounts& a, const SimCounts& b) {
+      a.trials += b.trials;
+      a.success += b.success;
+      for (size_t k = 0; k < a.outcomes.size(); ++k) a.outcomes[k] += b.outcomes[k];
+    };
+    for (const auto* s : v) {
+      if (!s->sim.simulated) continue;
+      ++ns;
+      held1 += s->sim.top1;
+      pool(top10, s->sim.top10);
+      pool(gen, s->sim.generated);
+      pool(lab, s->sim.labels);
+      pool(pri, s->sim.prior);
+      pool(thu, s->sim.thumb_index);
+      pool(peer, s->sim.peer);
+      peer_top1 += s->sim.peer_top1;
+      intent_gen += s->sim.intent_generated;
+      intent_peer += s->sim.intent_peer;
+    }
+    auto share = [](int64_t a, int64_t b) {
+      return b ? nlohmann::json(100.0 * static_cast<double>(a) / static_cast<double>(b))
+               : nlohmann::json();
+    };
+    auto pct = [](const SimCounts& sc) {
+      return sc.trials ? nlohmann::json(100.0 * sc.rate()) : nlohmann::json();
+    };
+    nlohmann::json outcomes = nlohmann::json::object();
+    for (int k = 0; k < sim::kNumOutcomes; ++k)
+      outcomes[sim::outcome_name(static_cast<sim::Outcome>(k))] =
+          gen.outcomes[static_cast<size_t>(k)];
+    return nlohmann::json({{"samples", ns},
+                           {"success_at_1", ns ? nlohmann::json(100.0 * static_cast<double>(held1) /
+                                                                static_cast<double>(ns))
+                                               : nlohmann::json()},
+                           {"success_at_10", pct(top10)},
+                           {"success_all", pct(gen)},
+                           {"labels", pct(lab)},
+                           {"prior", pct(pri)},
+                           {"thumb_index", pct(thu)},
+                           {"peer_at_1", peer.trials ? share(peer_top1, ns) : nlohmann::json()},
+                           {"peer_all", pct(peer)},
+                           {"intent_generated", share(intent_gen, gen.trials)},
+                           {"intent_peer", share(intent_peer, peer.trials)},
+                           {"outcomes", outcomes}});
+  };
+  std::vector<const SampleMetrics*> all;
+  for (const auto& s : samples) all.push_back(&s);
+  j["sim"] = sim_block(all);
   std::map<int, std::vector<const SampleMetrics*>> by_type;
   for (const auto& s : samples) by_type[s.class_id].push_back(&s);
   nlohmann::json pt = nlohmann::json::object();
@@ -122,7 +338,8 @@ nlohmann::json EvalResult::summary() const {
         {"ca", 100.0 * cc.accuracy()},
         {"ta_top1", 100.0 * static_cast<double>(hit) / static_cast<double>(v.size())},
         {"emd", es.mean},
-        {"emd_std", es.std}};
+        {"emd_std", es.std},
+        {"sim", sim_block(v)}};
   }
   j["per_type"] = pt;
   return j;
@@ -189,6 +406,12 @@ EvalResult evaluate(model::GraspModel& m, const data::Dataset& ds, const EvalOpt
   const auto& tips = hand_model.data().fingertips;
   const Eigen::Vector3d palm(o.sampler.guidance.palm_axis[0], o.sampler.guidance.palm_axis[1],
                              o.sampler.guidance.palm_axis[2]);
+  std::map<int, std::unique_ptr<sim::Simulator>> simulators;  // per object instance
+  std::vector<int> regions;  // the procedural hand's region per vertex (what synth labels use)
+  {
+    const auto rt = hand_model.data().regions.to(torch::kInt).contiguous();
+    regions.assign(rt.data_ptr<int>(), rt.data_ptr<int>() + rt.numel());
+  }
   std::optional<Progress> bar;
   if (!quiet) bar.emplace("eval " + name, n, "samples");
   const auto t0 = std::chrono::steady_clock::now();
@@ -212,16 +435,29 @@ EvalResult evaluate(model::GraspModel& m, const data::Dataset& ds, const EvalOpt
       sm.rank = class_rank(std::vector<float>(lp, lp + logits.size(1)), s.class_id - 1);
       const float* pp = probs[k].data_ptr<float>();
       sm.contact = contact_counts(std::vector<float>(pp, pp + probs.size(1)), s.contact);
+      PoseSet prior, thumb;
       if (o.baselines) {
-        sm.prior_emd =
-            emd(prior_poses(m, o.sampler.grasps, static_cast<uint64_t>(sm.index)), s.T_wrist_grasp)
-                .emd;
+        prior = prior_poses(m, o.sampler.grasps, static_cast<uint64_t>(sm.index));
+        sm.prior_emd = emd(prior, s.T_wrist_grasp).emd;
         Eigen::MatrixX3d V(static_cast<Eigen::Index>(s.hand_vertices.size() / 3), 3);
         for (Eigen::Index v = 0; v < V.rows(); ++v)
           for (int a = 0; a < 3; ++a) V(v, a) = s.hand_vertices[static_cast<size_t>(v * 3 + a)];
-        sm.template_emd =
-            emd({thumb_index_grasp(V, tips, palm).T_wrist_grasp}, s.T_wrist_grasp).emd;
+        thumb = {thumb_index_grasp(V, tips, palm).T_wrist_grasp};
+        sm.template_emd = emd(thumb, s.T_wrist_grasp).emd;
         sm.floor_emd = split_half_emd(s.T_wrist_grasp, static_cast<uint64_t>(sm.index));
+      }
+      if (o.simulate && s.object_shape[0] >= 0) {
+        auto& simulator = simulators[s.object_instance];
+        if (!simulator) {
+          labels::Primitive shape;
+          shape.kind = static_cast<labels::Primitive::Kind>(static_cast<int>(s.object_shape[0]));
+          shape.dims = {s.object_shape[1], s.object_shape[2], s.object_shape[3]};
+          simulator = std::make_unique<sim::Simulator>(
+              labels::default_gripper(), sim::SimObject::from_primitive(shape), o.sim);
+        }
+        sm.sim = simulate_sample(*simulator, s, ds.crop_size(), gen,
+                                 std::vector<float>(pp, pp + probs.size(1)), prior, thumb,
+                                 o.sim_max_labels, o.baselines, regions);
       }
       r.samples.push_back(sm);
     }
@@ -399,6 +635,68 @@ void write_report(const std::vector<EvalResult>& results, const EvalOptions& o,
            << fmt(pt[id]["emd"].get<double>(), 3) << " |";
       }
       md << "\n";
+    }
+  }
+  // Simulated execution (docs/simulation.md).
+  const bool any_sim = std::any_of(sums.begin(), sums.end(), [](const auto& s) {
+    return s["sim"]["samples"].template get<int64_t>() > 0;
+  });
+  auto pct = [](const nlohmann::json& v) {
+    return v.is_number() ? fmt(v.get<double>(), 1) : std::string("–");
+  };
+  if (any_sim) {
+    const auto& s0 = sums[0]["sim"];
+    md << "\n## Simulated execution (MuJoCo): success (%)\n\nEach grasp executed on its object "
+          "by a simulated parallel-jaw gripper (close under force control, gravity, lift, shake; "
+          "docs/simulation.md), on "
+       << s0["samples"].get<int64_t>()
+       << " samples whose object is an analytic solid. success@1: the top-ranked generated grasp "
+          "(ranked as `infer` ranks them: density × contact agreement) held; success@10: the "
+          "top 10; all: every generated grasp. Outcomes of all generated grasps: success / "
+          "collision / missed / slipped / ejected.\n\n"
+       << "| model | success@1 ↑ | success@10 ↑ | all ↑ | intent (all) ↑ | outcomes (all) |\n"
+       << "| --- | --- | --- | --- | --- | --- |\n";
+    for (size_t k = 0; k < results.size(); ++k) {
+      const auto& s = sums[k]["sim"];
+      const auto& oc = s["outcomes"];
+      md << "| " << results[k].name << " | " << pct(s["success_at_1"]) << " | "
+         << pct(s["success_at_10"]) << " | " << pct(s["success_all"]) << " | "
+         << pct(s["intent_generated"]) << " | " << oc["success"].get<int64_t>() << " / "
+         << oc["collision"].get<int64_t>() << " / " << oc["missed"].get<int64_t>() << " / "
+         << oc["slipped"].get<int64_t>() << " / " << oc["ejected"].get<int64_t>() << " |\n";
+    }
+    md << "| ground-truth labels (validates the simulator and the labels together) | – | – | "
+       << pct(s0["labels"]) << " | | |\n";
+    if (o.baselines) {
+      md << "| untrained prior | – | – | " << pct(s0["prior"]) << " | | |\n";
+      md << "| thumb–index template (its one grasp) | " << pct(s0["thumb_index"]) << " | – | – "
+         << "| | |\n";
+      md << "| geometry-only peer (GPD-style on the observed object points, no human) | "
+         << pct(s0["peer_at_1"]) << " | – | " << pct(s0["peer_all"]) << " | "
+         << pct(s0["intent_peer"]) << " | |\n";
+    }
+    md << "\nIntent: grasps that closed on the object with their pads at two different regions "
+          "of the human's contact (the labelling rule) — where the human grasped, which a "
+          "geometry-only grasp planner cannot know.\n";
+    if (!types.empty()) {
+      md << "\nPer grasp type, success@1 / all (%):\n\n| model |";
+      for (const auto& id : types) md << " " << id << " |";
+      md << "\n| --- |";
+      for (size_t k = 0; k < types.size(); ++k) md << " --- |";
+      md << "\n";
+      for (size_t k = 0; k < results.size(); ++k) {
+        md << "| " << results[k].name << " |";
+        for (const auto& id : types) {
+          const auto& pt = sums[k]["per_type"];
+          if (!pt.contains(id)) {
+            md << " – |";
+            continue;
+          }
+          md << " " << pct(pt[id]["sim"]["success_at_1"]) << " / "
+             << pct(pt[id]["sim"]["success_all"]) << " |";
+        }
+        md << "\n";
+      }
     }
   }
   md << "\n![EMD histograms](emd_hist.png)\n";

@@ -9,6 +9,7 @@
 #include <torch/torch.h>
 #include <nlohmann/json.hpp>
 
+#include <array>
 #include <limits>
 #include <string>
 #include <vector>
@@ -18,6 +19,7 @@
 #include "eval/metrics.hpp"
 #include "generative/grasp_sampler.hpp"
 #include "model/grasp_model.hpp"
+#include "sim/options.hpp"
 
 namespace hgf::eval {
 
@@ -28,8 +30,40 @@ struct EvalOptions {
   generative::SamplerOptions sampler;
   double coverage_radius = 0.1;  // geodesic cost (m + rad, 1:1) for coverage / precision
   bool baselines = true;         // also score the prior and the thumb–index template
+  // Simulated execution (sim/, docs/simulation.md) of the generated grasps, ranked as `infer`
+  // ranks them (eval/ranking.hpp without depth: density x contact agreement), of up to
+  // `sim_max_labels` ground-truth labels (evenly spaced) and, with baselines, of the prior and
+  // the template, on samples whose object is an analytic solid (Sample::object_shape).
+  // With simulation and baselines, the geometry-only peer (eval/geometric_peer.hpp) on the
+  // sample's observed object points is simulated too, with its intent.
+  bool simulate = false;
+  sim::SimOptions sim;
+  int64_t sim_max_labels = 32;
   nlohmann::json to_json() const;
 };
+
+// Outcomes of simulated grasps of one sample (counts indexed by sim::Outcome).
+struct SimCounts {
+  int64_t trials = 0, success = 0;
+  std::array<int64_t, 5> outcomes{};
+  double rate() const {
+    return trials ? static_cast<double>(success) / static_cast<double>(trials)
+                  : std::numeric_limits<double>::quiet_NaN();
+  }
+};
+
+struct SampleSim {
+  bool simulated = false;  // false: the object is not an analytic solid, or simulation is off
+  bool top1 = false;       // the top-ranked generated grasp held
+  bool peer_top1 = false;  // the geometry-only peer's best grasp held (false if it had none)
+  SimCounts top10, generated, labels, prior, thumb_index, peer;
+  // Intent: grasps that closed on the object with their two pads at two different regions of
+  // the human's true contact (labels::match_contacts), of the generated / peer grasps.
+  int64_t intent_generated = 0, intent_peer = 0;
+};
+
+// The inverse of SampleMetrics::to_json's "sim" entry (null: not simulated).
+SampleSim sample_sim_from_json(const nlohmann::json& j);
 
 struct SampleMetrics {
   int64_t index = 0;  // dataset index within the split
@@ -41,6 +75,7 @@ struct SampleMetrics {
   double prior_emd = std::numeric_limits<double>::quiet_NaN();
   double template_emd = std::numeric_limits<double>::quiet_NaN();
   double floor_emd = std::numeric_limits<double>::quiet_NaN();  // eval/baselines.hpp split_half_emd
+  SampleSim sim;
   nlohmann::json to_json() const;
 };
 
@@ -50,7 +85,9 @@ struct EvalResult {
   std::vector<SampleMetrics> samples;
   double seconds = 0;  // wall time of the whole evaluation
   // Aggregates: ta_top1, ta_top3, ca, contact_precision/recall/f1 (all in %), emd / emd_rotation /
-  // emd_translation {mean, std, median}, coverage, precision (%), per_type, baselines.
+  // emd_translation {mean, std, median}, coverage, precision (%), per_type, baselines, and with
+  // simulation `sim` {samples, success_at_1, success_at_10, success_all, labels, prior,
+  // thumb_index (all %), outcomes of the generated grasps} with success per type.
   nlohmann::json summary() const;
 };
 

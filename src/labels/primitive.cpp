@@ -1,5 +1,8 @@
 #include "labels/primitive.hpp"
 
+#include <nlohmann/json.hpp>
+#include <set>
+
 #include <algorithm>
 #include <cmath>
 #include <sstream>
@@ -103,6 +106,78 @@ std::string Primitive::describe() const {
       break;
   }
   return s.str();
+}
+
+Primitive primitive_from_json(const nlohmann::json& j, const std::string& where) {
+  using K = Primitive::Kind;
+  check(j.is_object(), where,
+        "expected a JSON object such as {\"type\": \"box\", \"size\": "
+        "[0.04, 0.06, 0.1]}");
+  check(j.contains("type") && j["type"].is_string(), where + ": field 'type'",
+        "expected one of box, cylinder, sphere, capsule, torus");
+  const std::string type = j["type"].get<std::string>();
+  Primitive p;
+  std::set<std::string> keys;
+  if (type == "box") {
+    p.kind = K::Box;
+    keys = {"size"};
+  } else if (type == "cylinder" || type == "capsule") {
+    p.kind = type == "cylinder" ? K::Cylinder : K::Capsule;
+    keys = {"radius", "height"};
+  } else if (type == "sphere") {
+    p.kind = K::Sphere;
+    keys = {"radius"};
+  } else if (type == "torus") {
+    p.kind = K::Torus;
+    keys = {"major", "minor"};
+  } else {
+    throw Error(where + ": field 'type': unknown primitive '" + type +
+                "' (known: box, cylinder, sphere, capsule, torus)");
+  }
+  for (const auto& [k, v] : j.items())
+    check(k == "type" || keys.count(k), where + ": field '" + k + "'",
+          "not a parameter of a " + type);
+  auto length = [&](const nlohmann::json& v, const std::string& key) {
+    check(v.is_number(), where + ": field '" + key + "'", "expected a number (metres)");
+    const double x = v.get<double>();
+    check(std::isfinite(x) && x > 0 && x <= 2.0, where + ": field '" + key + "'",
+          "expected a length in (0, 2] m, got " + std::to_string(x));
+    return x;
+  };
+  auto need = [&](const std::string& key) -> const nlohmann::json& {
+    check(j.contains(key), where, "missing field '" + key + "' for a " + type);
+    return j[key];
+  };
+  if (p.kind == K::Box) {
+    const auto& s = need("size");
+    check(s.is_array() && s.size() == 3, where + ": field 'size'", "expected [x, y, z]");
+    for (size_t k = 0; k < 3; ++k)
+      p.dims[static_cast<Eigen::Index>(k)] = length(s[k], "size[" + std::to_string(k) + "]");
+  } else if (p.kind == K::Sphere) {
+    p.dims = {length(need("radius"), "radius"), 0, 0};
+  } else if (p.kind == K::Torus) {
+    p.dims = {length(need("major"), "major"), length(need("minor"), "minor"), 0};
+    check(p.dims.y() < p.dims.x(), where + ": field 'minor'", "must be below 'major'");
+  } else {
+    p.dims = {length(need("radius"), "radius"), length(need("height"), "height"), 0};
+  }
+  return p;
+}
+
+nlohmann::json primitive_to_json(const Primitive& p) {
+  using K = Primitive::Kind;
+  switch (p.kind) {
+    case K::Box:
+      return {{"type", "box"}, {"size", {p.dims.x(), p.dims.y(), p.dims.z()}}};
+    case K::Cylinder:
+      return {{"type", "cylinder"}, {"radius", p.dims.x()}, {"height", p.dims.y()}};
+    case K::Capsule:
+      return {{"type", "capsule"}, {"radius", p.dims.x()}, {"height", p.dims.y()}};
+    case K::Sphere:
+      return {{"type", "sphere"}, {"radius", p.dims.x()}};
+    default:
+      return {{"type", "torus"}, {"major", p.dims.x()}, {"minor", p.dims.y()}};
+  }
 }
 
 }  // namespace hgf::labels

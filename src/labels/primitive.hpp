@@ -4,6 +4,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <nlohmann/json_fwd.hpp>
 
 #include <string>
 
@@ -27,5 +28,13 @@ struct Primitive {
 };
 
 const char* kind_name(Primitive::Kind k);
+
+// The JSON description users give (`simulate --primitive`), metres:
+//   {"type": "box", "size": [x, y, z]} | {"type": "cylinder" | "capsule", "radius", "height"}
+//   | {"type": "sphere", "radius"} | {"type": "torus", "major", "minor"}
+// (capsule height = the straight part). Every key is required and no other is allowed; lengths
+// in (0, 2] m; errors name `where` and the key.
+Primitive primitive_from_json(const nlohmann::json& j, const std::string& where);
+nlohmann::json primitive_to_json(const Primitive& p);
 
 }  // namespace hgf::labels

@@ -141,4 +141,45 @@ void line_plot(const std::string& path, const std::vector<Series>& series, const
   });
 }
 
+void draw_text(Image& img, const std::vector<TextLabel>& labels) {
+  if (img.width <= 0 || img.height <= 0 || labels.empty()) return;
+  // Round-trip through a Cairo surface (BGRx in native byte order) over the image's pixels.
+  const std::unique_ptr<cairo_surface_t, void (*)(cairo_surface_t*)> surface(
+      cairo_image_surface_create(CAIRO_FORMAT_RGB24, img.width, img.height), cairo_surface_destroy);
+  cairo_surface_t* surf = surface.get();
+  check(cairo_surface_status(surf) == CAIRO_STATUS_SUCCESS, "draw_text", "cannot create a surface");
+  cairo_surface_flush(surf);
+  unsigned char* data = cairo_image_surface_get_data(surf);
+  const int stride = cairo_image_surface_get_stride(surf);
+  for (int yy = 0; yy < img.height; ++yy) {
+    auto* row = reinterpret_cast<uint32_t*>(data + static_cast<ptrdiff_t>(yy) * stride);
+    for (int xx = 0; xx < img.width; ++xx) {
+      const uint8_t* p = &img.rgb[(static_cast<size_t>(yy) * img.width + xx) * 3];
+      row[xx] = (uint32_t{p[0]} << 16) | (uint32_t{p[1]} << 8) | p[2];
+    }
+  }
+  cairo_surface_mark_dirty(surf);
+  {
+    std::unique_ptr<cairo_t, void (*)(cairo_t*)> context(cairo_create(surf), cairo_destroy);
+    cairo_t* cr = context.get();
+    cairo_select_font_face(cr, "sans-serif", CAIRO_FONT_SLANT_NORMAL, CAIRO_FONT_WEIGHT_NORMAL);
+    for (const auto& l : labels) {
+      cairo_set_font_size(cr, l.size);
+      cairo_set_source_rgb(cr, l.color[0] / 255.0, l.color[1] / 255.0, l.color[2] / 255.0);
+      cairo_move_to(cr, l.x, l.y);
+      cairo_show_text(cr, l.text.c_str());
+    }
+  }
+  cairo_surface_flush(surf);
+  for (int yy = 0; yy < img.height; ++yy) {
+    const auto* row = reinterpret_cast<const uint32_t*>(data + static_cast<ptrdiff_t>(yy) * stride);
+    for (int xx = 0; xx < img.width; ++xx) {
+      uint8_t* p = &img.rgb[(static_cast<size_t>(yy) * img.width + xx) * 3];
+      p[0] = static_cast<uint8_t>(row[xx] >> 16);
+      p[1] = static_cast<uint8_t>(row[xx] >> 8);
+      p[2] = static_cast<uint8_t>(row[xx]);
+    }
+  }
+}
+
 }  // namespace hgf::render

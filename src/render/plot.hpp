@@ -3,6 +3,7 @@
 #pragma once
 
 #include <array>
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -21,5 +22,16 @@ struct PlotOptions {
 
 // Non-finite points (and non-positive ones on a log axis) are skipped.
 void line_plot(const std::string& path, const std::vector<Series>& series, const PlotOptions& o);
+
+struct Image;
+// Text (Cairo, sans-serif, `size` pixels) with its baseline-left corner at pixel (x, y).
+struct TextLabel {
+  double x = 0, y = 0;
+  std::string text;
+  double size = 12;
+  std::array<uint8_t, 3> color{0, 0, 0};
+};
+// Draws labels onto a rasterised image (filmstrips, panels), all in one pass over its pixels.
+void draw_text(Image& img, const std::vector<TextLabel>& labels);
 
 }  // namespace hgf::render

@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <utility>
 
 #include "core/error.hpp"
 
@@ -49,8 +50,8 @@ nlohmann::json frame_json() {
 
 std::string write_bom(const std::string& name, const std::string& text) {
   const auto dir = std::filesystem::temp_directory_path() /
-                   ("hgf_hogn_" + std::to_string(::getpid())) / "20230101_S12_obj_07_grasp_09" /
-                   "trial_0" / "labeling_data" / "annotation" / "mas";
+                   ("hgf_hogn_" + std::to_string(::getpid())) / "labeling_data" /
+                   "20230101_S12_obj_07_grasp_09" / "trial_0" / "annotation" / "mas";
   std::filesystem::create_directories(dir);
   const auto p = (dir / name).string();
   std::ofstream(p, std::ios::binary) << "\xEF\xBB\xBF" << text;
@@ -71,16 +72,16 @@ TEST(HOGraspNet, ReadsAFrameWithBom) {
   EXPECT_DOUBLE_EQ(f.mano_betas[9], -0.9);
   EXPECT_DOUBLE_EQ(f.mano_xyz_root[2], 500.0);
   EXPECT_EQ(f.joints_2d.size(), 21u);
+  ASSERT_EQ(f.projected_2d.size(), 21u);
+  EXPECT_DOUBLE_EQ(f.projected_2d[20].x(), 120.0);
+  EXPECT_DOUBLE_EQ(f.projected_2d[20].y(), 180.0);
   EXPECT_DOUBLE_EQ(f.joints_3d[20].x(), 20.0);
   ASSERT_EQ(f.contact.size(), 778u);
   EXPECT_DOUBLE_EQ(f.contact[0], 0.75);
-  // The sequence folder two levels up names subject, object and grasp.
-  const auto seq_dir = std::filesystem::path(path)
-                           .parent_path()
-                           .parent_path()
-                           .parent_path()
-                           .parent_path()
-                           .parent_path();
+  // The sequence folder (labeling_data/[seq]/trial_0/annotation/mas/) names subject, object and
+  // grasp.
+  const auto seq_dir =
+      std::filesystem::path(path).parent_path().parent_path().parent_path().parent_path();
   const auto seq = parse_sequence_name(seq_dir.filename().string());
   EXPECT_EQ(seq.subject, 12);
   EXPECT_EQ(seq.object, 7);
@@ -118,23 +119,92 @@ TEST(HOGraspNet, MissingOrGarbledFieldsNameTheField) {
   EXPECT_THROW(read_hograspnet_frame("/nonexistent/x.json"), Error);
 }
 
-TEST(HOGraspNet, SequenceNamesScalesAndSplits) {
+TEST(HOGraspNet, SequenceNamesAndScales) {
   EXPECT_THROW(parse_sequence_name("S12_obj_7"), Error);
+  const auto id = parse_sequence_name("230905_S07_obj_16_grasp_14");
+  EXPECT_EQ(id.date, "230905");
+  EXPECT_EQ(id.subject, 7);
+  EXPECT_EQ(id.object, 16);
+  EXPECT_EQ(id.grasp, 14);
   EXPECT_DOUBLE_EQ(object_scale(11), 0.1035);
   EXPECT_DOUBLE_EQ(object_scale(1), 1.0);
   EXPECT_THROW(object_scale(31), Error);
-  const SequenceId a{"20230101", 74, 10, 23};
-  const SequenceId b{"20230101", 3, 1, 1};
-  EXPECT_EQ(official_split(0, a, 0, "mas"), Split::Test);
-  EXPECT_EQ(official_split(0, a, 1, "mas"), Split::Train);
-  EXPECT_EQ(official_split(1, a, 1, "mas"), Split::Test);
-  EXPECT_EQ(official_split(1, b, 1, "mas"), Split::Train);
-  EXPECT_EQ(official_split(2, b, 1, "sub3"), Split::Test);
-  EXPECT_EQ(official_split(3, a, 1, "mas"), Split::Test);
-  EXPECT_EQ(official_split(3, b, 1, "mas"), Split::Train);
-  EXPECT_EQ(official_split(4, a, 1, "mas"), Split::Test);
-  EXPECT_EQ(official_split(4, b, 1, "mas"), Split::Train);
-  EXPECT_THROW(official_split(5, a, 0, "mas"), Error);
+}
+
+std::string seq_name(int subject, int object, int grasp, const std::string& date = "230101") {
+  char b[64];
+  std::snprintf(b, sizeof b, "%s_S%02d_obj_%02d_grasp_%02d", date.c_str(), subject, object, grasp);
+  return b;
+}
+
+TEST(HOGraspNet, OfficialSplitsHaveDisjointValidationSets) {
+  // s1: 80 subjects with ids 2, 4, ..., 160, listed in reverse: the split goes by position in
+  // the sorted list (the first 10 = ids 2..20 val, positions 11..73 = ids 22..146 train, the
+  // rest test), not by id.
+  std::vector<std::string> names;
+  for (int k = 80; k >= 1; --k) names.push_back(seq_name(2 * k, 1, 1));
+  const OfficialSplit s1(1, names);
+  for (int k = 1; k <= 80; ++k) {
+    const SplitTag want = k <= 10 ? SplitTag::Val : k <= 73 ? SplitTag::Train : SplitTag::Test;
+    EXPECT_EQ(s1({"230101", 2 * k, 1, 1}, 0, "mas"), want) << "subject " << 2 * k;
+  }
+  EXPECT_EQ(s1.val_subjects(), (std::vector<int>{2, 4, 6, 8, 10, 12, 14, 16, 18, 20}));
+  EXPECT_EQ(s1.test_subjects(), (std::vector<int>{148, 150, 152, 154, 156, 158, 160}));
+
+  // s0: trial 0 is the test split; s2: sub3 test, mas val, the other cameras train.
+  const OfficialSplit s0(0, names), s2(2, names);
+  const SequenceId any{"230101", 2, 1, 1};
+  EXPECT_EQ(s0(any, 0, "mas"), SplitTag::Test);
+  EXPECT_EQ(s0(any, 1, "sub3"), SplitTag::Train);
+  EXPECT_EQ(s2(any, 0, "sub3"), SplitTag::Test);
+  EXPECT_EQ(s2(any, 0, "mas"), SplitTag::Val);
+  EXPECT_EQ(s2(any, 0, "sub1"), SplitTag::Train);
+  EXPECT_EQ(s2(any, 0, "sub2"), SplitTag::Train);
+
+  // s3 / s4: (object, grasp) pairs in order of first appearance in the sorted sequence list.
+  // Sorted by name (same date, subject): obj 01 g 01, obj 01 g 23, obj 02 g 05, obj 03 g 02,
+  // obj 05 g 07, obj 08 g 16, obj 08 g 25, obj 09 g 11, obj 10 g 01, obj 13 g 01, obj 14 g 03,
+  // obj 15 g 04, obj 17 g 29; a second subject repeats (3, 2).
+  const std::vector<std::pair<int, int>> pairs = {{17, 29}, {1, 1},  {2, 5},  {3, 2},  {5, 7},
+                                                  {8, 16},  {8, 25}, {9, 11}, {10, 1}, {13, 1},
+                                                  {14, 3},  {15, 4}, {1, 23}};
+  std::vector<std::string> pn;
+  for (const auto& [o, g] : pairs) pn.push_back(seq_name(1, o, g));
+  pn.push_back(seq_name(2, 3, 2));
+  // s3 test objects 02, 10 -> 11 train pairs in order (1,1) (1,23) (3,2) (5,7) (8,16) (8,25)
+  // (9,11) (13,1) (14,3) (15,4) (17,29); val = the first 11/5 = 2.
+  const OfficialSplit s3(3, pn);
+  EXPECT_EQ(s3.val_pairs(), (std::vector<std::pair<int, int>>{{1, 1}, {1, 23}}));
+  EXPECT_EQ(s3({"230101", 1, 2, 5}, 0, "mas"), SplitTag::Test);
+  EXPECT_EQ(s3({"230101", 1, 10, 1}, 0, "mas"), SplitTag::Test);
+  EXPECT_EQ(s3({"230101", 1, 1, 23}, 0, "mas"), SplitTag::Val);
+  EXPECT_EQ(s3({"230101", 1, 3, 2}, 0, "mas"), SplitTag::Train);
+  // s4 test grasps 16, 23, 25, 29 -> 9 train pairs (1,1) (2,5) (3,2) (5,7) (9,11) (10,1)
+  // (13,1) (14,3) (15,4); val = the first 9/5 = 1.
+  const OfficialSplit s4(4, pn);
+  EXPECT_EQ(s4.val_pairs(), (std::vector<std::pair<int, int>>{{1, 1}}));
+  EXPECT_EQ(s4({"230101", 1, 1, 23}, 0, "mas"), SplitTag::Test);
+  EXPECT_EQ(s4({"230101", 1, 8, 16}, 0, "mas"), SplitTag::Test);
+  EXPECT_EQ(s4({"230101", 1, 1, 1}, 0, "mas"), SplitTag::Val);
+  EXPECT_EQ(s4({"230101", 1, 2, 5}, 0, "mas"), SplitTag::Train);
+  EXPECT_THROW(OfficialSplit(5, names), Error);
+  EXPECT_THROW(OfficialSplit(1, {"not_a_sequence"}), Error);
+}
+
+TEST(HOGraspNet, CropBoxIsCentredOnTheKeypointsAndClampedIntoTheFrame) {
+  auto box = [](std::vector<Eigen::Vector2d> kp, int W = 1920, int H = 1080) {
+    const auto b = hograspnet_crop(kp, W, H, "test");
+    return std::array<int, 4>{b.x0, b.y0, b.width, b.height};
+  };
+  // Centre of min/max (not of the mean): (500, 400) -> (180, 160); fractional corners truncate.
+  EXPECT_EQ(box({{400, 300}, {600, 500}, {420, 310}, {430, 320}}),
+            (std::array<int, 4>{180, 160, 640, 480}));
+  EXPECT_EQ(box({{400.9, 300.6}, {600.9, 500.6}}), (std::array<int, 4>{180, 160, 640, 480}));
+  EXPECT_EQ(box({{10, 20}, {50, 60}}), (std::array<int, 4>{0, 0, 640, 480}));  // top-left
+  EXPECT_EQ(box({{1900, 1070}, {1910, 1075}}), (std::array<int, 4>{1280, 600, 640, 480}));
+  EXPECT_EQ(box({{100, 100}}, 640, 480), (std::array<int, 4>{0, 0, 640, 480}));  // exact fit
+  EXPECT_THROW(box({{100, 100}}, 600, 480), Error);
+  EXPECT_THROW(box({}), Error);
 }
 
 }  // namespace

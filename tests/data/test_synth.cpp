@@ -8,6 +8,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <set>
@@ -20,6 +21,7 @@
 #include "hand/mano.hpp"
 #include "hand/procedural.hpp"
 #include "render/camera.hpp"
+#include "support/errors.hpp"
 #include "support/png16.hpp"
 #include "support/scratch.hpp"
 
@@ -188,10 +190,111 @@ TEST(Synth, FixedSeedGivesIdenticalSamplesAndShardFiles) {
 }
 
 // --- HOGraspNet: a fixture in the official layout built from synthetic samples -------------
+// The layout as the dataset ships it (data kind first): labeling_data/[seq]/trial_[k]/annotation,
+// source_data/[seq]/trial_[k]/{rgb,depth}, source_augmented/[seq]/trial_[k]/{rgb_crop,rgb_aug,
+// depth_crop}, extra_data/[seq]/trial_[k]/{hand_mask,obj_mask}.
+
+constexpr int kFullW = 1920, kFullH = 1080;
+
+struct FixtureFrame {
+  std::string seq;
+  int trial = 0;
+  std::string cam = "mas", side = "right", drop_field;
+  Eigen::Vector2d hand_at{960, 540};  // full-image pixel the hand's keypoint box is centred on
+  bool full = true, cropped = false;  // write source_data / source_augmented
+  bool hand_mask = false;
+};
+
+FixtureFrame fixture(const std::string& seq, int trial, const std::string& cam,
+                     const std::string& side = "right") {
+  FixtureFrame f;
+  f.seq = seq;
+  f.trial = trial;
+  f.cam = cam;
+  f.side = side;
+  return f;
+}
+
+// The full frame's pixels: smooth (so JPEG re-encoding of a crop changes them little) and
+// position-dependent (so a shifted crop is caught). Depth in mm, varying in steps of 4 px.
+uint8_t full_rgb(int x, int y, int c) {
+  return static_cast<uint8_t>(c == 0 ? x / 8 : c == 1 ? y / 5 : (x + y) / 12);
+}
+uint16_t full_depth_mm(int x, int y) {
+  return static_cast<uint16_t>(400 + (x / 4 + y / 4) % 64);
+}
+
+// The hand of `s` in camera coordinates, and 21 of its vertices as "keypoints".
+std::vector<Vector3d> hand_in_camera(const Sample& s) {
+  std::vector<Vector3d> v;
+  for (size_t i = 0; i < s.hand_vertices.size() / 3; ++i) {
+    const Vector3d w(s.hand_vertices[3 * i], s.hand_vertices[3 * i + 1],
+                     s.hand_vertices[3 * i + 2]);
+    v.push_back((s.T_cam_wrist * w.homogeneous()).head<3>());
+  }
+  return v;
+}
+
+// Intrinsics that put the hand's keypoint box (~150 px) centred on `at` in a 1920x1080 frame.
+render::Intrinsics fixture_camera(const Sample& s, const Eigen::Vector2d& at) {
+  const auto v = hand_in_camera(s);
+  Eigen::Vector2d lo(1e9, 1e9), hi(-1e9, -1e9);
+  for (size_t k = 0; k < 21; ++k) {
+    const Vector3d& x = v[k * 37];
+    lo = lo.cwiseMin(x.head<2>() / x.z());
+    hi = hi.cwiseMax(x.head<2>() / x.z());
+  }
+  render::Intrinsics c;
+  c.fx = c.fy = 150.0 / (hi - lo).maxCoeff();
+  const Eigen::Vector2d mid = 0.5 * (lo + hi);
+  c.cx = at.x() - c.fx * mid.x();
+  c.cy = at.y() - c.fy * mid.y();
+  c.width = kFullW;
+  c.height = kFullH;
+  return c;
+}
+
+std::vector<Eigen::Vector2d> fixture_keypoints(const Sample& s, const render::Intrinsics& c) {
+  const auto v = hand_in_camera(s);
+  std::vector<Eigen::Vector2d> kp;
+  for (size_t k = 0; k < 21; ++k) kp.push_back(c.project(v[k * 37]));
+  return kp;
+}
+
+// The cropped release's box, derived here from the rule in the dataset's loader (independently
+// of data::hograspnet_crop): centre of the keypoints' min/max, 640x480, shifted inside.
+std::array<int, 2> expected_box(const std::vector<Eigen::Vector2d>& kp) {
+  double xmin = 1e9, xmax = -1e9, ymin = 1e9, ymax = -1e9;
+  for (const auto& p : kp) {
+    xmin = std::min(xmin, p.x()), xmax = std::max(xmax, p.x());
+    ymin = std::min(ymin, p.y()), ymax = std::max(ymax, p.y());
+  }
+  double x0 = (xmin + xmax) / 2 - 320, y0 = (ymin + ymax) / 2 - 240;
+  x0 = x0 < 0 ? 0 : x0 + 640 > kFullW ? kFullW - 640 : x0;
+  y0 = y0 < 0 ? 0 : y0 + 480 > kFullH ? kFullH - 480 : y0;
+  return {static_cast<int>(std::floor(x0)), static_cast<int>(std::floor(y0))};
+}
+
+void write_jpg(const sfs::path& path, int x0, int y0, int w, int h) {
+  sfs::create_directories(path.parent_path());
+  std::vector<uint8_t> rgb(static_cast<size_t>(w * h * 3));
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x)
+      for (int c = 0; c < 3; ++c)
+        rgb[static_cast<size_t>((y * w + x) * 3 + c)] = full_rgb(x0 + x, y0 + y, c);
+  ASSERT_NE(stbi_write_jpg(path.string().c_str(), w, h, 3, rgb.data(), 95), 0);
+}
+
+void write_depth(const sfs::path& path, int x0, int y0, int w, int h) {
+  sfs::create_directories(path.parent_path());
+  std::vector<uint16_t> d(static_cast<size_t>(w * h));
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) d[static_cast<size_t>(y * w + x)] = full_depth_mm(x0 + x, y0 + y);
+  test::write_png16(path.string(), w, h, d);
+}
 
 // Writes sample `s` as one HOGraspNet frame (world frame != wrist frame, lengths in mm).
-void write_frame(const std::string& root, const std::string& seq, int trial, const std::string& cam,
-                 const Sample& s, const std::string& side, const std::string& drop_field = "") {
+void write_frame(const std::string& root, const FixtureFrame& ff, const Sample& s) {
   using nlohmann::json;
   // World frame: an arbitrary rigid transform of the wrist frame.
   const Vector3d w(0.3, -0.2, 0.5);
@@ -200,17 +303,18 @@ void write_frame(const std::string& root, const std::string& seq, int trial, con
   T_world_wrist.translation() = Vector3d(0.1, -0.05, 0.3);
   const Matrix4d T_world_obj = T_world_wrist.matrix() * s.T_wrist_obj;
   const Matrix4d T_cam_world = s.T_cam_wrist * T_world_wrist.inverse().matrix();
-  const auto t = sfs::path(root) / seq / ("trial_" + std::to_string(trial));
-  const std::string frame = cam + "_0";
+  const sfs::path rel = sfs::path(ff.seq) / ("trial_" + std::to_string(ff.trial));
+  const std::string frame = ff.cam + "_0";
+  const auto cam = fixture_camera(s, ff.hand_at);
+  const auto kp = fixture_keypoints(s, cam);
   json j;
   j["actor"] = {{"id", 1}, {"sex", "F"}, {"age", 30}, {"height", 165}, {"handsize", 17}};
-  j["images"] = {{"width", s.image_size[0]},
-                 {"height", s.image_size[1]},
-                 {"file_name", frame + ".jpg"},
-                 {"frame_num", 0}};
+  j["images"] = {
+      {"width", kFullW}, {"height", kFullH}, {"file_name", frame + ".jpg"}, {"frame_num", 0}};
   j["object"] = {{"id", 7}, {"name", "mug"}};
   json K = json::array(), E = json::array(), M = json::array();
-  for (int r = 0; r < 3; ++r) K.push_back({s.K(r, 0), s.K(r, 1), s.K(r, 2)});
+  const Eigen::Matrix3d Km = cam.K();
+  for (int r = 0; r < 3; ++r) K.push_back({Km(r, 0), Km(r, 1), Km(r, 2)});
   for (int r = 0; r < 3; ++r)
     E.push_back(
         {T_cam_world(r, 0), T_cam_world(r, 1), T_cam_world(r, 2), 1000 * T_cam_world(r, 3)});
@@ -219,7 +323,7 @@ void write_frame(const std::string& root, const std::string& seq, int trial, con
                  (r < 3 ? 1000.0 : 1.0) * T_world_obj(r, 3)});
   j["calibration"] = {{"error", 0.5}, {"intrinsic", K}, {"extrinsic", E}};
   json pts = json::array(), j3 = json::array();
-  for (int k = 0; k < 21; ++k) pts.push_back({100.0, 100.0}), j3.push_back({0.0, 0.0, 0.0});
+  for (const auto& p : kp) pts.push_back({p.x(), p.y()}), j3.push_back({0.0, 0.0, 0.0});
   j["annotations"] = {{{"class_id", s.class_id}, {"class_name", "Medium Wrap"}, {"data", pts}}};
   const Eigen::AngleAxisd aa(T_world_wrist.linear());
   const Vector3d rot = aa.angle() * aa.axis();
@@ -228,7 +332,7 @@ void write_frame(const std::string& root, const std::string& seq, int trial, con
                 {"object_name", "mug"},
                 {"object_file", "07_mug.obj"},
                 {"object_mat", M},
-                {"mano_side", side},
+                {"mano_side", ff.side},
                 {"mano_trans", {{rot.x(), rot.y(), rot.z()}}},
                 {"mano_pose", {std::vector<double>(s.hand_pose.begin(), s.hand_pose.end())}},
                 {"mano_betas", {std::vector<double>(s.hand_shape.begin(), s.hand_shape.end())}}}};
@@ -238,20 +342,34 @@ void write_frame(const std::string& root, const std::string& seq, int trial, con
                {"3D_pose_per_cam", j3},
                {"projected_2D_pose_per_cam", pts}};
   j["contact"] = std::vector<double>(s.contact.begin(), s.contact.end());
-  if (!drop_field.empty()) j.erase(drop_field);
-  const auto ann = t / "labeling_data" / "annotation" / cam;
+  if (!ff.drop_field.empty()) j.erase(ff.drop_field);
+  const auto ann = sfs::path(root) / "labeling_data" / rel / "annotation" / ff.cam;
   sfs::create_directories(ann);
   std::ofstream(ann / (frame + ".json"), std::ios::binary) << "\xEF\xBB\xBF" << j.dump();
-  const int W = s.image_size[0], H = s.image_size[1];
-  const auto rgbd = t / "source_data" / "rgb" / cam;
-  sfs::create_directories(rgbd);
-  std::vector<uint8_t> rgb(static_cast<size_t>(W * H * 3));
-  for (size_t i = 0; i < rgb.size(); ++i) rgb[i] = static_cast<uint8_t>((i / 3) % 251);
-  ASSERT_NE(stbi_write_jpg((rgbd / (frame + ".jpg")).string().c_str(), W, H, 3, rgb.data(), 90), 0);
-  const auto dd = t / "source_data" / "depth" / cam;
-  sfs::create_directories(dd);
-  test::write_png16((dd / (frame + ".png")).string(), W, H,
-                    std::vector<uint16_t>(static_cast<size_t>(W * H), 432));
+  if (ff.full) {
+    const auto src = sfs::path(root) / "source_data" / rel;
+    write_jpg(src / "rgb" / ff.cam / (frame + ".jpg"), 0, 0, kFullW, kFullH);
+    write_depth(src / "depth" / ff.cam / (frame + ".png"), 0, 0, kFullW, kFullH);
+  }
+  if (ff.cropped) {
+    const auto box = expected_box(kp);
+    const auto aug = sfs::path(root) / "source_augmented" / rel;
+    write_jpg(aug / "rgb_crop" / ff.cam / (frame + ".jpg"), box[0], box[1], 640, 480);
+    write_jpg(aug / "rgb_aug" / ff.cam / (frame + ".jpg"), box[0], box[1], 640, 480);
+    write_depth(aug / "depth_crop" / ff.cam / (frame + ".png"), box[0], box[1], 640, 480);
+  }
+  if (ff.hand_mask) {
+    // A full-frame pseudo mask: the hand's keypoint box, 255 inside.
+    const auto path =
+        sfs::path(root) / "extra_data" / rel / "hand_mask" / ff.cam / (frame + ".png");
+    sfs::create_directories(path.parent_path());
+    std::vector<uint8_t> m(static_cast<size_t>(kFullW * kFullH), 0);
+    for (int y = 0; y < kFullH; ++y)
+      for (int x = 0; x < kFullW; ++x)
+        if (std::abs(x - ff.hand_at.x()) < 60 && std::abs(y - ff.hand_at.y()) < 40)
+          m[static_cast<size_t>(y * kFullW + x)] = 255;
+    ASSERT_NE(stbi_write_png(path.string().c_str(), kFullW, kFullH, 1, m.data(), kFullW), 0);
+  }
 }
 
 void write_object(const std::string& root, const labels::Primitive& prim) {
@@ -274,16 +392,18 @@ TEST(HOGraspNetLabel, FixtureInTheOfficialLayoutIsLabelledLikeSynth) {
   Sample s2 = s;
   s2.T_cam_wrist = samples()[9].T_cam_wrist;
   write_object(root, prim);
-  write_frame(root, "20230101_S01_obj_07_grasp_03", 0, "mas", s, "right");
-  write_frame(root, "20230101_S01_obj_07_grasp_03", 0, "sub3", s2, "right");
-  write_frame(root, "20230102_S02_obj_07_grasp_03", 1, "mas", s, "right");
-  write_frame(root, "20230102_S02_obj_07_grasp_03", 1, "sub1", s, "left");
-  sfs::create_directories(root + "/not_a_sequence/trial_0");
+  const std::string a = "20230101_S01_obj_07_grasp_03", b = "20230102_S02_obj_07_grasp_03";
+  write_frame(root, fixture(a, 0, "mas"), s);
+  write_frame(root, fixture(a, 0, "sub3"), s2);
+  write_frame(root, fixture(b, 1, "mas"), s);
+  write_frame(root, fixture(b, 1, "sub1", "left"), s);
+  sfs::create_directories(root + "/labeling_data/not_a_sequence/trial_0");
 
   EXPECT_EQ(walk_hograspnet(root).size(), 4u);
+  EXPECT_EQ(hograspnet_sequences(root), (std::vector<std::string>{a, b}));
   const hand::ProceduralHand model;
   HOGraspNetLabelOptions o;
-  o.split_setup = 2;  // unseen camera: sub3 is the test split
+  o.split_setup = 2;  // unseen camera: sub3 is the test split, mas the val split
   o.crop_size = 32;
   o.antipodal.num_points = 200;
   const auto rep = label_hograspnet(root, model, out, o);
@@ -291,14 +411,18 @@ TEST(HOGraspNetLabel, FixtureInTheOfficialLayoutIsLabelledLikeSynth) {
   EXPECT_EQ(rep.skipped_left, 1);
   EXPECT_EQ(rep.skipped_few_grasps, 0);
   ASSERT_EQ(rep.written, 3);
+  EXPECT_EQ(rep.full_images, 3);  // no source_augmented: the full frames
 
   const Dataset ds(out);
   ASSERT_EQ(ds.size(), rep.written);
-  int tests = 0;
+  int tests = 0, vals = 0;
   for (int64_t i = 0; i < ds.size(); ++i) {
     const Sample h = ds.get(i);
     tests += h.split == SplitTag::Test;
+    vals += h.split == SplitTag::Val;
     EXPECT_EQ(h.class_id, 3);
+    EXPECT_EQ(h.image_size[0], kFullW);
+    EXPECT_EQ(h.image_size[1], kFullH);
     // Frames recovered through world, camera, mm and the hand model.
     EXPECT_TRUE(h.T_wrist_obj.isApprox(s.T_wrist_obj, 1e-9));
     for (size_t v = 0; v < h.hand_vertices.size(); ++v)
@@ -307,21 +431,25 @@ TEST(HOGraspNetLabel, FixtureInTheOfficialLayoutIsLabelledLikeSynth) {
       EXPECT_NE(h.grasp_regions[g][0], h.grasp_regions[g][1]);
       for (const auto& p : jaw_points(h, g)) EXPECT_LT(std::abs(prim.sdf(p)), 1.5e-3);
     }
-    // Depth came from the 16-bit PNG in millimetres.
+    // Depth came from the 16-bit PNG in millimetres (the fixture's 400..463 mm pattern).
     const auto nz = std::count_if(h.depth.begin(), h.depth.end(), [](float d) { return d > 0; });
     EXPECT_GT(nz, 0);
     for (float d : h.depth) {
       if (d > 0) {
-        EXPECT_FLOAT_EQ(d, 0.432f);
+        EXPECT_GE(d, 0.4f - 1e-6f);
+        EXPECT_LE(d, 0.463f + 1e-6f);
       }
     }
   }
   EXPECT_EQ(tests, 1);  // the sub3 frame
+  EXPECT_EQ(vals, 2);   // the mas frames
 
   // A garbled frame is an error naming the file and the field.
   const auto bad = tmpdir("hogn_bad/data");
   write_object(bad, prim);
-  write_frame(bad, "20230101_S01_obj_07_grasp_03", 0, "mas", s, "right", "contact");
+  FixtureFrame garbled = fixture(a, 0, "mas");
+  garbled.drop_field = "contact";
+  write_frame(bad, garbled, s);
   try {
     label_hograspnet(bad, model, tmpdir("hogn_bad_out"), o);
     ADD_FAILURE() << "a frame without 'contact' was accepted";
@@ -330,6 +458,126 @@ TEST(HOGraspNetLabel, FixtureInTheOfficialLayoutIsLabelledLikeSynth) {
     EXPECT_NE(m.find("mas_0.json"), std::string::npos) << m;
     EXPECT_NE(m.find("contact"), std::string::npos) << m;
   }
+}
+
+// Expects `f` to throw an hgf::Error whose message contains every one of `parts`.
+void expect_error(const std::function<void()>& f, const std::vector<std::string>& parts) {
+  const std::string m = test::error_of(f);
+  EXPECT_FALSE(m.empty()) << "no error";
+  for (const auto& p : parts) EXPECT_NE(m.find(p), std::string::npos) << m;
+}
+
+TEST(HOGraspNetLabel, MissingKindsAndTheSequenceFirstLayoutAreNamed) {
+  const Sample& s = samples()[1];
+  // Annotations only: no image source at all.
+  const auto only_ann = tmpdir("hogn_noimg/data");
+  FixtureFrame ff = fixture("20230101_S01_obj_07_grasp_03", 0, "mas");
+  ff.full = false;
+  write_frame(only_ann, ff, s);
+  expect_error([&] { walk_hograspnet(only_ann); }, {"source_data", "source_augmented"});
+  // Full frames only, but the crops asked for.
+  const auto full_only = tmpdir("hogn_fullonly/data");
+  write_frame(full_only, fixture("20230101_S01_obj_07_grasp_03", 0, "mas"), s);
+  EXPECT_EQ(walk_hograspnet(full_only, ImageSource::Full).size(), 1u);
+  expect_error([&] { walk_hograspnet(full_only, ImageSource::Crop); },
+               {"source_augmented", "--images crop"});
+  // The sequence-first tree of earlier descriptions: labeling_data is missing, and we say why.
+  const auto old = tmpdir("hogn_old/data");
+  sfs::create_directories(old + "/20230101_S01_obj_07_grasp_03/trial_0/labeling_data/annotation");
+  expect_error([&] { walk_hograspnet(old); }, {"labeling_data", "sequence first"});
+  EXPECT_THROW(parse_image_source("crops"), Error);
+}
+
+// The cropped release: the same frames read from source_augmented's 640x480 crops give the same
+// camera (principal point shifted by the box corner), the same pixels and the same labels as the
+// full frames, including boxes clamped at the image border.
+TEST(HOGraspNetLabel, CroppedReleaseAgreesWithTheFullFrames) {
+  const auto root = tmpdir("hogn_crop/data");
+  const Sample& s = samples()[1];
+  const auto& prim = world().instances()[static_cast<size_t>(s.object_instance)].shape;
+  write_object(root, prim);
+  const std::string seq = "20230101_S01_obj_07_grasp_03";
+  struct Case {
+    std::string cam;
+    Eigen::Vector2d at;
+    std::array<int, 2> box;  // expected corner; -1 = unclamped (check the formula only)
+  };
+  const std::vector<Case> cases = {{"mas", {900.3, 500.7}, {-1, -1}},
+                                   {"sub1", {120, 90}, {0, 0}},  // clamped left and top
+                                   {"sub2", {1820, 1000}, {kFullW - 640, kFullH - 480}}};
+  for (const auto& c : cases) {
+    FixtureFrame ff = fixture(seq, 0, c.cam);
+    ff.hand_at = c.at;
+    ff.cropped = true;
+    ff.hand_mask = true;
+    write_frame(root, ff, s);
+  }
+  const hand::ProceduralHand model;
+  HOGraspNetLabelOptions o;
+  o.crop_size = 48;
+  o.antipodal.num_points = 200;
+  auto label = [&](ImageSource images, const std::string& name) {
+    o.images = images;
+    const auto out = tmpdir(name);
+    const auto rep = label_hograspnet(root, model, out, o);
+    EXPECT_EQ(rep.written, 3);
+    EXPECT_EQ(rep.cropped_images, images == ImageSource::Full ? 0 : 3);
+    const Dataset ds(out);
+    std::vector<Sample> v;
+    for (int64_t i = 0; i < ds.size(); ++i) v.push_back(ds.get(i));
+    return v;
+  };
+  const auto full = label(ImageSource::Full, "hogn_crop_full");
+  const auto crop = label(ImageSource::Auto, "hogn_crop_auto");  // the official preference
+  const auto aug = label(ImageSource::Aug, "hogn_crop_aug");
+  ASSERT_EQ(full.size(), 3u);
+  ASSERT_EQ(crop.size(), 3u);
+  for (size_t i = 0; i < full.size(); ++i) {
+    const Sample &F = full[i], &C = crop[i];
+    const auto& c = cases[i];  // the walk is sorted by path: mas, sub1, sub2
+    const auto box = expected_box(fixture_keypoints(s, fixture_camera(s, c.at)));
+    if (c.box[0] >= 0) {
+      EXPECT_EQ(box, c.box) << c.cam;
+    }
+    EXPECT_EQ(C.image_size[0], 640);
+    EXPECT_EQ(C.image_size[1], 480);
+    // A hand vertex projected with the shifted intrinsics lands where the full-image projection
+    // minus the box offset lands.
+    double worst = 0;
+    for (const auto& x : hand_in_camera(s)) {
+      const Eigen::Vector3d pf = F.K * x, pc = C.K * x;
+      const Eigen::Vector2d uf = pf.head<2>() / pf.z(), uc = pc.head<2>() / pc.z();
+      worst = std::max(worst, (uf - Eigen::Vector2d(box[0], box[1]) - uc).norm());
+    }
+    EXPECT_LT(worst, 0.5) << c.cam;
+    EXPECT_NEAR(C.crop_box[0] + box[0], F.crop_box[0], 1e-9) << c.cam;
+    EXPECT_NEAR(C.crop_box[1] + box[1], F.crop_box[1], 1e-9) << c.cam;
+    EXPECT_NEAR(C.crop_box[2], F.crop_box[2], 1e-9) << c.cam;
+    // Same pixels: depth exactly (lossless PNG, nearest neighbour), RGB up to JPEG re-encoding,
+    // the full-frame mask cropped through the shifted box.
+    EXPECT_EQ(C.depth, F.depth) << c.cam;
+    EXPECT_EQ(C.mask, F.mask) << c.cam;
+    EXPECT_GT(std::count(C.mask.begin(), C.mask.end(), uint8_t{1}), 0) << c.cam;
+    double diff = 0;
+    for (size_t k = 0; k < C.rgb.size(); ++k) diff += std::abs(int(C.rgb[k]) - int(F.rgb[k]));
+    EXPECT_LT(diff / static_cast<double>(C.rgb.size()), 3.0) << c.cam;
+    EXPECT_EQ(aug[i].rgb.size(), C.rgb.size());
+    // Same labels.
+    EXPECT_EQ(C.T_wrist_grasp.size(), F.T_wrist_grasp.size());
+    EXPECT_TRUE(C.T_cam_wrist.isApprox(F.T_cam_wrist, 1e-12));
+  }
+  // A crop of the wrong size names the file.
+  const auto bad = tmpdir("hogn_crop_bad/data");
+  write_object(bad, prim);
+  FixtureFrame ff = fixture(seq, 0, "mas");
+  ff.cropped = true;
+  write_frame(bad, ff, s);
+  const auto crop_path =
+      sfs::path(bad) / "source_augmented" / seq / "trial_0" / "rgb_crop" / "mas" / "mas_0.jpg";
+  write_jpg(crop_path, 0, 0, 320, 240);
+  o.images = ImageSource::Crop;
+  expect_error([&] { label_hograspnet(bad, model, tmpdir("hogn_crop_bad_out"), o); },
+               {"mas_0.jpg", "320x240", "640x480"});
 }
 
 }  // namespace

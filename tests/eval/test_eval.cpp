@@ -235,14 +235,20 @@ TEST(GraspIo, BothLayoutsAndErrors) {
 
 TEST(Ablate, SmokeBudgetEndToEnd) {
   const auto dir = test::scratch_dir("eval", "ablate");
-  const auto checks = eval::ablate(eval::ablate_budget("smoke"), dir, true);
+  auto budget = eval::ablate_budget("smoke");
+  budget.eval.simulate = true;  // as `ablate` runs by default; few labels keep it quick
+  budget.eval.sim_max_labels = 4;
+  const auto checks = eval::ablate(budget, dir, true);
+  EXPECT_NE(checks.find("ground-truth labels hold in simulation"), std::string::npos);
   EXPECT_NE(checks.find("## Checks"), std::string::npos);
   std::ifstream in(dir + "/report.md");
   const std::string md((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
   EXPECT_NE(md.find("| Baseline | TA(%) ↑ | CA(%) ↑ | EMD ↓ |"), std::string::npos);
-  for (const char* row : {"*HOGraspDiff*", "*HOGraspFlow*", "w/o image (hand only)", "w/ image CB",
-                          "w/ Contact (oracle)", "untrained prior", "thumb–index template",
-                          "## Per grasp type", "coverage / precision"})
+  for (const char* row :
+       {"*HOGraspDiff*", "*HOGraspFlow*", "w/o image (hand only)", "w/ image CB",
+        "w/ Contact (oracle)", "untrained prior", "thumb–index template", "## Per grasp type",
+        "coverage / precision", "## Simulated execution (MuJoCo)", "success@1 ↑",
+        "ground-truth labels (validates"})
     EXPECT_NE(md.find(row), std::string::npos) << row;
   std::ifstream mj(dir + "/metrics.json");
   const auto j = nlohmann::json::parse(mj);
@@ -251,6 +257,19 @@ TEST(Ablate, SmokeBudgetEndToEnd) {
     for (const char* k : {"ta_top1", "ta_top3", "ca", "contact_f1", "emd", "emd_rotation",
                           "emd_translation", "coverage", "precision", "per_type", "baselines"})
       EXPECT_TRUE(r.contains(k)) << k;
+  for (const auto& r : j["results"]) {
+    // Every smoke test sample's object is an analytic solid, so all are simulated; counts add up.
+    const auto& s = r["sim"];
+    EXPECT_EQ(s["samples"].get<int64_t>(), 3);
+    int64_t total = 0;
+    for (const auto& [k, v] : s["outcomes"].items()) total += v.get<int64_t>();
+    EXPECT_EQ(total, 3 * budget.eval.sampler.grasps) << r["name"];
+    for (const char* k : {"success_at_1", "success_at_10", "success_all", "labels", "prior"}) {
+      ASSERT_TRUE(s[k].is_number()) << k;
+      EXPECT_GE(s[k].get<double>(), 0.0);
+      EXPECT_LE(s[k].get<double>(), 100.0);
+    }
+  }
   for (const char* png :
        {"emd_hist.png", "emd_hist_flow.png", "emd_hist_diffusion.png", "denoising.png"}) {
     std::ifstream f(dir + "/" + png, std::ios::binary);
@@ -259,7 +278,7 @@ TEST(Ablate, SmokeBudgetEndToEnd) {
     EXPECT_EQ(std::string(sig + 1, 3), "PNG") << png;
   }
   // A second run reuses every evaluation (resumable) and gives the same report.
-  eval::ablate(eval::ablate_budget("smoke"), dir, true);
+  eval::ablate(budget, dir, true);
   std::ifstream in2(dir + "/report.md");
   const std::string md2((std::istreambuf_iterator<char>(in2)), std::istreambuf_iterator<char>());
   EXPECT_EQ(md, md2);

@@ -8,7 +8,7 @@
 #include <numbers>
 
 #include "core/rng.hpp"
-#include "deploy/ranking.hpp"
+#include "eval/ranking.hpp"
 
 namespace hgf {
 namespace {
@@ -42,13 +42,13 @@ TEST(DeployRanking, DistanceIsSymmetricUnderTheFingerSwap) {
     const auto G = random_pose(rng);
     Eigen::Matrix4d H = G;
     H.topLeftCorner<3, 3>() = G.topLeftCorner<3, 3>() * rz(std::numbers::pi);
-    EXPECT_NEAR(deploy::grasp_distance(G, H), 0.0, 1e-7);
+    EXPECT_NEAR(eval::grasp_distance(G, H), 0.0, 1e-7);
     const double a = rng.uniform(0.01, 1.5);
     H.topLeftCorner<3, 3>() = G.topLeftCorner<3, 3>() * rz(a);
     H.topRightCorner<3, 1>() += Eigen::Vector3d(0.03, 0, 0.04);  // |Δp| = 0.05
     // Closed form: a rotation a < π/2 about z is nearer than the swapped π − a.
-    EXPECT_NEAR(deploy::grasp_distance(G, H), a + 0.05, 1e-9);
-    EXPECT_NEAR(deploy::grasp_distance(H, G), a + 0.05, 1e-9);
+    EXPECT_NEAR(eval::grasp_distance(G, H), a + 0.05, 1e-9);
+    EXPECT_NEAR(eval::grasp_distance(H, G), a + 0.05, 1e-9);
   }
 }
 
@@ -67,7 +67,7 @@ TEST(DeployRanking, DensityRanksTheClusterAboveTheOutlier) {
                     G0.topRightCorner<3, 1>() + Eigen::Vector3d(0.1, 0, 0)));
   // Contacts on both jaws of G0 so the contact term is ~1 everywhere in the cluster.
   const std::vector<Eigen::Vector3d> contacts = {in_cam(G0, 0.02, 0, 0), in_cam(G0, -0.02, 0, 0)};
-  const auto r = deploy::rank_grasps(gs, contacts, {}, false, labels::default_gripper());
+  const auto r = eval::rank_grasps(gs, contacts, {}, false, labels::default_gripper());
   double best = 0;
   for (size_t k = 0; k < 15; ++k) {
     EXPECT_GT(r.scores[k].density, 5 * r.scores[15].density) << k;
@@ -85,9 +85,9 @@ TEST(DeployRanking, ContactAgreementMatchesTheClosedForm) {
   Rng rng(7, 0);
   const auto G = random_pose(rng);
   const auto g = labels::default_gripper();
-  deploy::RankOptions o;
+  eval::RankOptions o;
   auto contact = [&](const std::vector<Eigen::Vector3d>& c) {
-    return deploy::rank_grasps({G}, c, {}, false, g, o).scores[0].contact;
+    return eval::rank_grasps({G}, c, {}, false, g, o).scores[0].contact;
   };
   // On the closing segment: distance 0 on both sides.
   EXPECT_NEAR(contact({in_cam(G, 0.03, 0, 0), in_cam(G, -0.01, 0, 0)}), 1.0, 1e-12);
@@ -113,7 +113,7 @@ TEST(DeployRanking, WidthComesFromThePointsBetweenTheFingers) {
   std::vector<Eigen::Vector3d> pts;
   for (int i = 0; i <= 20; ++i)
     for (int j = -2; j <= 2; ++j) pts.push_back(in_cam(G, -0.02 + 0.002 * i, 0.002 * j, -0.005));
-  auto r = deploy::rank_grasps({G}, contacts, pts, true, g);
+  auto r = eval::rank_grasps({G}, contacts, pts, true, g);
   EXPECT_NEAR(r.scores[0].width, 0.04 + 2 * g.collision_margin, 1e-9);
   EXPECT_EQ(r.scores[0].width_source, "depth");
   EXPECT_EQ(r.scores[0].collision_points, 0);
@@ -122,15 +122,15 @@ TEST(DeployRanking, WidthComesFromThePointsBetweenTheFingers) {
   // Wider than the opening: flagged and dropped.
   pts.push_back(in_cam(G, 0.04, 0, -0.005));  // 8 cm + 2 margins > 8.5 cm
   pts.push_back(in_cam(G, -0.04, 0, -0.005));
-  r = deploy::rank_grasps({G}, contacts, pts, true, g);
+  r = eval::rank_grasps({G}, contacts, pts, true, g);
   EXPECT_TRUE(r.scores[0].too_wide);
   EXPECT_DOUBLE_EQ(r.scores[0].width, g.max_opening);
   EXPECT_TRUE(r.order.empty());
   // Nothing between the fingers / no depth at all: fully open, and said so.
-  r = deploy::rank_grasps({G}, contacts, {in_cam(G, 0, 0, 0.2)}, true, g);
+  r = eval::rank_grasps({G}, contacts, {in_cam(G, 0, 0, 0.2)}, true, g);
   EXPECT_DOUBLE_EQ(r.scores[0].width, g.max_opening);
   EXPECT_EQ(r.scores[0].width_source, "max_opening: no depth points between the fingers");
-  r = deploy::rank_grasps({G}, contacts, {}, false, g);
+  r = eval::rank_grasps({G}, contacts, {}, false, g);
   EXPECT_EQ(r.scores[0].width_source, "max_opening: no depth");
   EXPECT_EQ(r.scores[0].collision_points, -1);
 }
@@ -140,18 +140,18 @@ TEST(DeployRanking, PointsInsideTheGripperMarkACollision) {
   const auto G = random_pose(rng);
   const auto g = labels::default_gripper();
   const std::vector<Eigen::Vector3d> contacts = {in_cam(G, 0.02, 0, 0), in_cam(G, -0.02, 0, 0)};
-  deploy::RankOptions o;
+  eval::RankOptions o;
   // A patch of points in the middle of the palm box (z below the fingers' base).
   const double zp = g.finger_tip_depth - g.finger_length - g.palm_size.z() / 2;
   std::vector<Eigen::Vector3d> pts;
   for (int i = 0; i < o.max_collision_points + 2; ++i) pts.push_back(in_cam(G, 0.001 * i, 0, zp));
-  auto r = deploy::rank_grasps({G, G}, contacts, pts, true, g, o);
+  auto r = eval::rank_grasps({G, G}, contacts, pts, true, g, o);
   EXPECT_EQ(r.scores[0].collision_points, o.max_collision_points + 2);
   EXPECT_TRUE(r.scores[0].colliding);
   EXPECT_TRUE(r.order.empty());
   // Within the noise tolerance: kept.
   pts.resize(static_cast<size_t>(o.max_collision_points));
-  r = deploy::rank_grasps({G}, contacts, pts, true, g, o);
+  r = eval::rank_grasps({G}, contacts, pts, true, g, o);
   EXPECT_FALSE(r.scores[0].colliding);
   EXPECT_EQ(r.order.size(), 1u);
   // keep_infeasible keeps the colliding one, ranked after the feasible one.
@@ -159,13 +159,13 @@ TEST(DeployRanking, PointsInsideTheGripperMarkACollision) {
   Eigen::Matrix4d far = G;
   far(0, 3) += 1.0;  // away from the points
   o.keep_infeasible = true;
-  r = deploy::rank_grasps({G, far}, contacts, pts, true, g, o);
+  r = eval::rank_grasps({G, far}, contacts, pts, true, g, o);
   ASSERT_EQ(r.order.size(), 2u);
   EXPECT_EQ(r.order[0], 1);
   EXPECT_TRUE(r.scores[0].colliding);
   // top_k.
   o.top_k = 1;
-  r = deploy::rank_grasps({G, far}, contacts, pts, true, g, o);
+  r = eval::rank_grasps({G, far}, contacts, pts, true, g, o);
   EXPECT_EQ(r.order.size(), 1u);
 }
 

@@ -1,4 +1,4 @@
-#include "deploy/ranking.hpp"
+#include "eval/ranking.hpp"
 
 #include <Eigen/Geometry>
 #include <algorithm>
@@ -8,7 +8,7 @@
 
 #include "core/error.hpp"
 
-namespace hgf::deploy {
+namespace hgf::eval {
 
 namespace {
 
@@ -136,4 +136,4 @@ Ranking rank_grasps(const std::vector<Eigen::Matrix4d>& grasps,
   return r;
 }
 
-}  // namespace hgf::deploy
+}  // namespace hgf::eval

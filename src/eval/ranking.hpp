@@ -27,7 +27,7 @@
 
 #include "labels/gripper.hpp"
 
-namespace hgf::deploy {
+namespace hgf::eval {
 
 struct RankOptions {
   double contact_sigma = 0.015;    // m
@@ -61,4 +61,4 @@ Ranking rank_grasps(const std::vector<Eigen::Matrix4d>& grasps,
 // The symmetric pose distance used by the density (metres + radians).
 double grasp_distance(const Eigen::Matrix4d& a, const Eigen::Matrix4d& b);
 
-}  // namespace hgf::deploy
+}  // namespace hgf::eval
