@@ -26,10 +26,10 @@ struct SimOptions {
   double finger_mass = 0.2;    // kg per finger (lighter fingers rattle on impact)
   double palm_mass = 0.9;      // kg (the base is welded to a kinematic target)
   // Closing: until the fingers stall, at most close_time.
-  double close_time = 1.0;     // s
-  double stall_speed = 0.002;  // m/s: a finger slower than this has stalled...
-  double stall_time = 0.04;    // s: ...for this long
-  double settle_time = 0.1;    // s with gravity on before the lift
+  double close_time = 1.0;    // s
+  double stall_speed = 0.01;  // m/s: a finger that moved less than stall_speed * stall_time
+  double stall_time = 0.04;   // s    within one window of this length has stalled
+  double settle_time = 0.1;   // s with gravity on before the lift
   // Lift along +z (against gravity), minimum-jerk.
   double lift_height = 0.10;  // m
   double lift_time = 0.3;     // s (peak acceleration 5.77 h / T²: 6.4 m/s²)

@@ -189,9 +189,14 @@ struct Simulator::Impl {
       // Gravity acts on the object only, as an applied force, so one model serves every trial
       // and thread; the gripper follows a kinematic target through a weld.
       << "  <option timestep=\"" << num(opt.timestep)
-      << "\" gravity=\"0 0 0\" cone=\"elliptic\" impratio=\"" << num(opt.impratio) << "\"/>\n"
-      << "  <default><geom condim=\"4\" friction=\"" << fr << "\" solref=\""
-      << num(std::max(0.004, 2 * opt.timestep)) << " 1\"/></default>\n";
+      << "\" gravity=\"0 0 0\" cone=\"elliptic\" impratio=\"" << num(opt.impratio)
+      << "\"/>\n"
+      // MuJoCo's soft contacts are mass-normalised: a grip force on a light object (a 4 g card,
+      // a 2 g marble) sinks the pads in by (1 − d)/d · F/(m k), centimetres at the default
+      // impedance d = 0.9–0.95. d from 0.99 to 0.9999 within 1 mm keeps that below a millimetre.
+      << "  <default><geom condim=\"4\" friction=\"" << fr
+      << "\" solimp=\"0.99 0.9999 0.001\" solref=\"" << num(std::max(0.004, 2 * opt.timestep))
+      << " 1\"/></default>\n";
     if (obj.uses_convex_hull()) {
       x << "  <asset><mesh name=\"object\" vertex=\"";
       for (Eigen::Index i = 0; i < obj.mesh.vertices.rows(); ++i)
@@ -398,15 +403,26 @@ TrialResult Simulator::run(const Eigen::Isometry3d& T_obj_grasp, uint64_t trial,
     return speed > o.eject_speed && -v.z() < 0.7 * speed;
   };
 
+  // Gripped: both pads touched the object within the last loss_time (contacts chatter: a pad
+  // pressed on a surface can report no contact for a step or two).
+  double last_l = -1e9, last_r = -1e9;
+  auto gripped = [&] {
+    bool left = false, right = false;
+    touching(left, right);
+    if (left) last_l = d->time;
+    if (right) last_r = d->time;
+    return d->time - last_l <= o.loss_time && d->time - last_r <= o.loss_time;
+  };
+
   // 2. Close under force control until the fingers stall (or meet).
   d->ctrl[0] = d->ctrl[1] = o.grip_force;
-  double stall_since = -1, touched_both_at = -1, lost_at = -1;  // s
+  double stall_since = 0, window_q = 0, touched_both_at = -1, lost_at = -1;  // s, m
   Eigen::Vector3d lost_velocity = Eigen::Vector3d::Zero();
-  bool left = false, right = false;
+  bool held_now = false;
   while (d->time < o.close_time) {
     mj_step(m, d);
-    touching(left, right);
-    if (left && right) {
+    held_now = gripped();
+    if (held_now) {
       touched_both_at = d->time;
       lost_at = -1;
     } else if (touched_both_at >= 0 && lost_at < 0) {
@@ -414,17 +430,18 @@ TrialResult Simulator::run(const Eigen::Isometry3d& T_obj_grasp, uint64_t trial,
       lost_velocity = relative_velocity();
     }
     if (d->qpos[s.fl_qadr] >= s.stroke - 1e-4) break;  // closed on nothing
-    const bool slow = std::abs(d->qvel[s.fl_dadr]) < o.stall_speed;
-    if (slow && d->time > 0.05) {
-      if (stall_since < 0) stall_since = d->time;
-      if (d->time - stall_since >= o.stall_time) break;
-    } else {
-      stall_since = -1;
+    // Stalled: the finger moved less than stall_speed * stall_time over the last window (a
+    // displacement test, so contact vibration does not count as motion).
+    if (d->time - stall_since >= std::max(o.stall_time, m->opt.timestep)) {
+      const double q = d->qpos[s.fl_qadr];
+      if (d->time > 0.05 && std::abs(q - window_q) < o.stall_speed * o.stall_time) break;
+      stall_since = d->time;
+      window_q = q;
     }
   }
   r.width = opening();
   snap("closed");
-  if (!(left && right)) {
+  if (!held_now) {
     // Lost while closing (it was between both pads), flung away by one finger, or never
     // between both pads.
     const bool held = touched_both_at >= 0 && lost_at >= 0;
@@ -481,7 +498,6 @@ TrialResult Simulator::run(const Eigen::Isometry3d& T_obj_grasp, uint64_t trial,
                                {t_shake, "lifted", false},
                                {t_shake + 3 * period, "shaking", false},
                                {t_hold, "shaken", false}};
-  lost_at = -1;
   while (d->time < t_end) {
     const Eigen::Isometry3d T = target(d->time + m->opt.timestep);
     set_pose(d->mocap_pos + 3 * s.mocap, d->mocap_quat + 4 * s.mocap, T);
@@ -491,17 +507,11 @@ TrialResult Simulator::run(const Eigen::Isometry3d& T_obj_grasp, uint64_t trial,
         mk.done = true;
         snap(mk.phase);
       }
-    touching(left, right);
-    if (left && right) {
-      lost_at = -1;
-      continue;
-    }
-    if (lost_at < 0) {
-      lost_at = d->time;
-      lost_velocity = relative_velocity();
-    } else if (d->time - lost_at >= o.loss_time) {
-      r.outcome = flung(lost_velocity) ? Outcome::Ejected : Outcome::Slipped;
-      r.time = lost_at;
+    if (gripped()) continue;
+    {
+      // Lost since the first of the two pads let go.
+      r.outcome = flung(relative_velocity()) ? Outcome::Ejected : Outcome::Slipped;
+      r.time = std::min(last_l, last_r);
       r.final_offset =
           ((body_pose(d, s.palm_body).inverse() * body_pose(d, s.obj_body)).translation() -
            T_hold.translation())
@@ -514,9 +524,7 @@ TrialResult Simulator::run(const Eigen::Isometry3d& T_obj_grasp, uint64_t trial,
   r.final_offset = ((body_pose(d, s.palm_body).inverse() * body_pose(d, s.obj_body)).translation() -
                     T_hold.translation())
                        .norm();
-  touching(left, right);
-  r.outcome =
-      left && right && r.final_offset < o.success_offset ? Outcome::Success : Outcome::Slipped;
+  r.outcome = gripped() && r.final_offset < o.success_offset ? Outcome::Success : Outcome::Slipped;
   snap("end");
   return r;
 }

@@ -54,13 +54,32 @@ TrialResult run(const labels::Primitive& p, const Isometry3d& T, const SimOption
 TEST(Sim, BoxGraspedAcrossItsThinSideAtItsCentreHolds) {
   const auto r = run(kBox, grasp_x_from_above({0, 0, 0}));
   EXPECT_EQ(r.outcome, Outcome::Success) << outcome_name(r.outcome);
-  // The pads stall on the 40 mm faces (soft contacts sink in by well under a millimetre).
-  EXPECT_NEAR(r.width, 0.04, 1.5e-3);
+  // The pads stall on the 40 mm faces (MuJoCo's soft contacts let 100 N sink them in by about a
+  // millimetre each).
+  EXPECT_NEAR(r.width, 0.04, 3e-3);
+  EXPECT_LT(r.width, 0.04);
   EXPECT_LT(r.final_offset, 0.005);
   EXPECT_EQ(r.penetration, 0);
   // The trial ran through every phase: close, settle, lift, shake (6 periods), hold.
   const SimOptions o;
   EXPECT_GT(r.time, o.settle_time + o.lift_time + 6 / o.shake_frequency + o.hold_time);
+}
+
+TEST(Sim, LightThinObjectsAreNotCrushedThrough) {
+  // A 4.8 mm card pinched across its thickness and a 13 mm marble: mass-normalised soft contacts
+  // at the default impedance let 100 N push the pads through such light objects; the scene's
+  // impedance keeps the pads on their surfaces (within a millimetre each).
+  Isometry3d across_z = Isometry3d::Identity();
+  across_z.linear().col(0) = Vector3d(0, 0, 1);
+  across_z.linear().col(2) = Vector3d(0, -1, 0);
+  across_z.linear().col(1) = across_z.linear().col(2).cross(across_z.linear().col(0));
+  across_z.translation() = Vector3d(0, 0.01, 0);
+  const auto card = run(prim(K::Box, {0.05, 0.037, 0.0048}), across_z);
+  EXPECT_EQ(card.outcome, Outcome::Success) << outcome_name(card.outcome);
+  EXPECT_GT(card.width, 0.0048 - 2e-3);
+  const auto marble = run(prim(K::Sphere, {0.013, 0, 0}), grasp_x_from_above({0, 0, 0}));
+  EXPECT_EQ(marble.outcome, Outcome::Success) << outcome_name(marble.outcome);
+  EXPECT_NEAR(marble.width, 0.026, 2e-3);
 }
 
 TEST(Sim, ZeroFrictionSlips) {
@@ -72,14 +91,19 @@ TEST(Sim, ZeroFrictionSlips) {
 
 TEST(Sim, HoldingLimitIsTwoMuTimesTheGripForce) {
   // Two pads with Coulomb friction hold a weight up to 2 μ F: 200 N at μ = 1, F = 100 N, i.e.
-  // 20.4 kg at rest; the shake's 6.3 m/s² peaks lower that to ~12.5 kg. 40 kg slips, 3 kg holds.
+  // 20.4 kg at rest; the lift's and shake's ~6.3 m/s² peaks lower that to ~12.5 kg. 3 kg and
+  // 10 kg (161 N at the peaks) hold; 25 kg (245 N at rest) and 40 kg slip.
   SimOptions o;
   o.friction = 1.0;
   o.grip_force = 100;
   o.mass = 40;
   EXPECT_EQ(run(kBox, grasp_x_from_above({0, 0, 0}), o).outcome, Outcome::Slipped);
-  o.mass = 3;
-  EXPECT_EQ(run(kBox, grasp_x_from_above({0, 0, 0}), o).outcome, Outcome::Success);
+  o.mass = 25;
+  EXPECT_EQ(run(kBox, grasp_x_from_above({0, 0, 0}), o).outcome, Outcome::Slipped);
+  for (double kg : {3.0, 10.0}) {
+    o.mass = kg;
+    EXPECT_EQ(run(kBox, grasp_x_from_above({0, 0, 0}), o).outcome, Outcome::Success) << kg;
+  }
 }
 
 TEST(Sim, FingersStartingInsideTheObjectCollide) {
@@ -119,7 +143,7 @@ TEST(Sim, GraspFiveCentimetresBeyondTheObjectMisses) {
 TEST(Sim, CylinderAcrossItsAxisHoldsAtItsDiameter) {
   const auto r = run(prim(K::Cylinder, {0.03, 0.16, 0}), grasp_x_from_above({0, 0, 0}));
   EXPECT_EQ(r.outcome, Outcome::Success) << outcome_name(r.outcome);
-  EXPECT_NEAR(r.width, 0.06, 1.5e-3);
+  EXPECT_NEAR(r.width, 0.06, 3e-3);
 }
 
 TEST(Sim, MeshObjectsAreCollidedWhereTheyAre) {
@@ -132,7 +156,7 @@ TEST(Sim, MeshObjectsAreCollidedWhereTheyAre) {
   const Simulator sim(labels::default_gripper(), obj, SimOptions{});
   const auto held = sim.run(grasp_x_from_above({0.03, 0, 0}));
   EXPECT_EQ(held.outcome, Outcome::Success) << outcome_name(held.outcome);
-  EXPECT_NEAR(held.width, 0.04, 1.5e-3);
+  EXPECT_NEAR(held.width, 0.04, 3e-3);
   // Mass from the density: 0.04 · 0.06 · 0.1 m³ · 500 kg/m³ = 0.12 kg.
   EXPECT_NEAR(sim.object_mass(), 0.12, 1e-6);
   // At the origin the right pad (x ∈ [42.5, 50.5] mm) is inside the box (x ∈ [10, 50] mm).
