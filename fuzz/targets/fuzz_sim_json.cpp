@@ -1,10 +1,6 @@
 // The JSON inputs of `simulate`: the first byte picks the parser (trial options file, primitive
 // description), the rest is the text.
-#include <fstream>
-#include <nlohmann/json.hpp>
-#include <sstream>
-
-#include "core/error.hpp"
+#include "core/json_get.hpp"
 #include "fuzz_util.hpp"
 #include "labels/primitive.hpp"
 #include "sim/options.hpp"
@@ -19,15 +15,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
       (void)hgf::sim::sim_options_from_json(hgf::sim::to_json(o), "roundtrip");
       return;
     }
-    std::ifstream in(path);
-    std::ostringstream ss;
-    ss << in.rdbuf();
-    nlohmann::json j;
-    try {
-      j = nlohmann::json::parse(ss.str());
-    } catch (const std::exception& e) {
-      throw hgf::Error(std::string("invalid JSON: ") + e.what());
-    }
+    const auto j = hgf::read_json_file(path, "the primitive description");
     const auto p = hgf::labels::primitive_from_json(j, "--primitive");
     (void)p.mesh();
   });

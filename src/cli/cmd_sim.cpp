@@ -1,13 +1,12 @@
 // `simulate`: execute grasps on an object in MuJoCo (sim/) and report the outcomes.
 #include <algorithm>
 #include <filesystem>
-#include <fstream>
 #include <iostream>
-#include <sstream>
 
 #include "cli/commands.hpp"
 #include "core/error.hpp"
 #include "core/fs.hpp"
+#include "core/json_get.hpp"
 #include "core/progress.hpp"
 #include "eval/grasp_io.hpp"
 #include "labels/gripper.hpp"
@@ -20,18 +19,6 @@
 namespace hgf::cli {
 
 namespace {
-
-nlohmann::json read_json(const std::string& path, const std::string& what) {
-  std::ifstream in(path);
-  check(in.good(), path, "cannot open " + what);
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  try {
-    return nlohmann::json::parse(ss.str());
-  } catch (const std::exception& e) {
-    throw Error(path + ": invalid JSON: " + e.what());
-  }
-}
 
 // Up to `n` trials for the filmstrip: the first of each outcome, then the next ones in order.
 std::vector<size_t> pick_for_filmstrip(const std::vector<sim::TrialResult>& r, size_t n) {
@@ -100,7 +87,7 @@ void add_sim_commands(CLI::App& app, Commands& cmds) {
           throw Error("--primitive: invalid JSON: " + std::string(e.what()));
         }
       }()
-                             : read_json(a->primitive, "the primitive description");
+                             : read_json_file(a->primitive, "the primitive description");
       object = sim::SimObject::from_primitive(labels::primitive_from_json(j, where));
     } else {
       object = sim::SimObject::from_mesh(labels::load_mesh(a->object, a->scale),
@@ -114,7 +101,7 @@ void add_sim_commands(CLI::App& app, Commands& cmds) {
     Eigen::Matrix4d T_obj_frame = Eigen::Matrix4d::Identity();
     if (!a->object_pose.empty()) {
       const auto T =
-          eval::pose_from_json(read_json(a->object_pose, "the object pose"), a->object_pose);
+          eval::pose_from_json(read_json_file(a->object_pose, "the object pose"), a->object_pose);
       T_obj_frame = T.inverse();
     } else {
       check(a->key == "T_obj_grasp", "--key " + a->key,

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <functional>
 #include <map>
 #include <memory>
 #include <optional>
@@ -615,8 +616,11 @@ void write_report(const std::vector<EvalResult>& results, const EvalOptions& o,
     for (const auto& [id, _] : sums[0]["per_type"].items()) types.push_back(id);
   std::sort(types.begin(), types.end(),
             [](const auto& a, const auto& b) { return std::stoi(a) < std::stoi(b); });
-  if (!types.empty()) {
-    md << "\n## Per grasp type: CA(%) / EMD\n\n| model |";
+  // One row per result, one column per grasp type; `cell` formats a result's per-type entry.
+  auto per_type_table = [&](const std::string& heading,
+                            const std::function<std::string(const nlohmann::json&)>& cell) {
+    if (types.empty()) return;
+    md << heading << "\n\n| model |";
     for (const auto& id : types)
       md << " " << id << " " << sums[0]["per_type"][id]["name"].get<std::string>()
          << " (n = " << sums[0]["per_type"][id]["samples"].get<int64_t>() << ") |";
@@ -627,16 +631,14 @@ void write_report(const std::vector<EvalResult>& results, const EvalOptions& o,
       md << "| " << results[k].name << " |";
       for (const auto& id : types) {
         const auto& pt = sums[k]["per_type"];
-        if (!pt.contains(id)) {
-          md << " – |";
-          continue;
-        }
-        md << " " << fmt(pt[id]["ca"].get<double>(), 1) << " / "
-           << fmt(pt[id]["emd"].get<double>(), 3) << " |";
+        md << " " << (pt.contains(id) ? cell(pt[id]) : std::string("–")) << " |";
       }
       md << "\n";
     }
-  }
+  };
+  per_type_table("\n## Per grasp type: CA(%) / EMD", [](const nlohmann::json& e) {
+    return fmt(e["ca"].get<double>(), 1) + " / " + fmt(e["emd"].get<double>(), 3);
+  });
   // Simulated execution (docs/simulation.md).
   const bool any_sim = std::any_of(sums.begin(), sums.end(), [](const auto& s) {
     return s["sim"]["samples"].template get<int64_t>() > 0;
@@ -678,26 +680,9 @@ void write_report(const std::vector<EvalResult>& results, const EvalOptions& o,
     md << "\nIntent: grasps that closed on the object with their pads at two different regions "
           "of the human's contact (the labelling rule) — where the human grasped, which a "
           "geometry-only grasp planner cannot know.\n";
-    if (!types.empty()) {
-      md << "\nPer grasp type, success@1 / all (%):\n\n| model |";
-      for (const auto& id : types) md << " " << id << " |";
-      md << "\n| --- |";
-      for (size_t k = 0; k < types.size(); ++k) md << " --- |";
-      md << "\n";
-      for (size_t k = 0; k < results.size(); ++k) {
-        md << "| " << results[k].name << " |";
-        for (const auto& id : types) {
-          const auto& pt = sums[k]["per_type"];
-          if (!pt.contains(id)) {
-            md << " – |";
-            continue;
-          }
-          md << " " << pct(pt[id]["sim"]["success_at_1"]) << " / "
-             << pct(pt[id]["sim"]["success_all"]) << " |";
-        }
-        md << "\n";
-      }
-    }
+    per_type_table("\nPer grasp type, success@1 / all (%):", [&](const nlohmann::json& e) {
+      return pct(e["sim"]["success_at_1"]) + " / " + pct(e["sim"]["success_all"]);
+    });
   }
   md << "\n![EMD histograms](emd_hist.png)\n";
   if (!notes.empty()) md << "\n" << notes << "\n";

@@ -1,11 +1,10 @@
 #include "sim/options.hpp"
 
 #include <cmath>
-#include <fstream>
 #include <nlohmann/json.hpp>
-#include <sstream>
 
 #include "core/error.hpp"
+#include "core/json_get.hpp"
 
 namespace hgf::sim {
 
@@ -91,17 +90,7 @@ SimOptions sim_options_from_json(const nlohmann::json& j, const std::string& whe
 }
 
 SimOptions load_sim_options(const std::string& path) {
-  std::ifstream in(path);
-  check(in.good(), path, "cannot open simulation options");
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  nlohmann::json j;
-  try {
-    j = nlohmann::json::parse(ss.str());
-  } catch (const std::exception& e) {
-    throw Error(path + ": invalid JSON: " + e.what());
-  }
-  return sim_options_from_json(j, path);
+  return sim_options_from_json(read_json_file(path, "simulation options"), path);
 }
 
 nlohmann::json to_json(const SimOptions& o) {
