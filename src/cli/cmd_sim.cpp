@@ -2,6 +2,7 @@
 #include <algorithm>
 #include <filesystem>
 #include <iostream>
+#include <limits>
 
 #include "cli/commands.hpp"
 #include "core/error.hpp"
@@ -110,8 +111,13 @@ void add_sim_commands(CLI::App& app, Commands& cmds) {
     std::vector<Eigen::Isometry3d> grasps;
     for (const auto& T : poses) grasps.emplace_back(T_obj_frame * T);
     const sim::Simulator simulator(gripper, object, opts);  // validates everything first
-    const double convexity = sim::convexity(object.mesh);
-    if (object.uses_convex_hull() && convexity < 0.9)
+    const bool closed = sim::is_closed(object.mesh);
+    const double convexity =
+        closed ? sim::convexity(object.mesh) : std::numeric_limits<double>::quiet_NaN();
+    if (!closed)
+      std::cerr << "warning: " << object.name << " is not a closed, outward-oriented surface: "
+                << "MuJoCo collides the convex hull of its vertices; convexity is unknown\n";
+    if (object.uses_convex_hull() && closed && convexity < 0.9)
       std::cerr << "warning: " << object.name << " is far from convex (convexity " << convexity
                 << "): MuJoCo collides its convex hull, so grasps into its "
                 << "concavities collide or hold on hull faces that are not there\n";

@@ -33,12 +33,12 @@ struct SimOptions {
   // Lift along +z (against gravity), minimum-jerk.
   double lift_height = 0.10;  // m
   double lift_time = 0.3;     // s (peak acceleration 5.77 h / T²: 6.4 m/s²)
-  // Shake: one sine period along each world axis, then about each gripper axis, in an order
-  // and with signs drawn from the trial's seed.
-  double shake_amplitude = 0.0064;  // m  (peak acceleration A (2πf)²: 6.3 m/s² at 5 Hz)
-  double shake_angle = 0.2;         // rad (peak angular acceleration 197 rad/s²)
-  double shake_frequency = 5;       // Hz
-  double hold_time = 0.1;           // s at rest after the shake
+  // Shake: one period of sin(2πu) − ½ sin(4πu) (zero speed and acceleration at its ends) along
+  // each world axis and about each gripper axis, in an order and with signs from the seed.
+  double shake_amplitude = 0.003;  // m  (peak acceleration 2.11 A (2πf)²: 6.2 m/s² at 5 Hz)
+  double shake_angle = 0.1;        // rad (peak angular acceleration 2.11 θ (2πf)²: 208 rad/s²)
+  double shake_frequency = 5;      // Hz
+  double hold_time = 0.1;          // s at rest after the shake
   // Outcome rules.
   double collision_tolerance = 1e-4;  // m: deeper initial interpenetration = `collision`
   double loss_time = 0.03;            // s without contact on both pads = the hold is lost

@@ -7,6 +7,7 @@
 #include <atomic>
 #include <cmath>
 #include <cstring>
+#include <map>
 #include <numbers>
 #include <sstream>
 #include <thread>
@@ -62,7 +63,7 @@ void check_rigid(const Eigen::Matrix4d& T, const std::string& where) {
   check(T.allFinite(), where, "pose has non-finite entries");
   const Eigen::Matrix3d R = T.topLeftCorner<3, 3>();
   const double orth = (R.transpose() * R - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff();
-  check(orth < 1e-6 && R.determinant() > 0, where,
+  check(orth < 1e-4 && R.determinant() > 0, where,
         "not a rigid transform (rotation block not orthonormal with det +1; max |RᵀR − I| = " +
             num(orth) + ")");
   check((T.row(3) - Eigen::RowVector4d(0, 0, 0, 1)).cwiseAbs().maxCoeff() < 1e-9, where,
@@ -110,10 +111,35 @@ void SimObject::validate(const std::string& where) const {
   check(ext.maxCoeff() >= 1e-3 && ext.maxCoeff() <= 2.0, where,
         "object extent " + num(ext.maxCoeff()) + " m is outside [1 mm, 2 m] (check --scale)");
   check(ext.minCoeff() >= 1e-5, where, "the object is flat (extent below 0.01 mm along an axis)");
+  // An open or inconsistently oriented scan is fine for MuJoCo, which collides (and weighs) the
+  // convex hull of the vertices; `is_closed` tells callers whether `convexity` means anything.
+}
+
+bool is_closed(const labels::TriMesh& mesh) {
+  if (mesh.vertices.rows() < 4 || mesh.faces.rows() < 4) return false;
+  // Vertices welded by position (meshes with per-face normals repeat them), then every directed
+  // edge exactly once and its reverse exactly once: no holes, consistent winding.
+  std::map<std::array<int64_t, 3>, int> weld;
+  std::vector<int> id(static_cast<size_t>(mesh.vertices.rows()));
+  for (Eigen::Index v = 0; v < mesh.vertices.rows(); ++v) {
+    std::array<int64_t, 3> key{};
+    for (int a = 0; a < 3; ++a)
+      key[static_cast<size_t>(a)] = std::llround(mesh.vertices(v, a) * 1e7);
+    id[static_cast<size_t>(v)] = weld.emplace(key, static_cast<int>(weld.size())).first->second;
+  }
+  std::map<std::pair<int, int>, int> edges;
+  for (Eigen::Index f = 0; f < mesh.faces.rows(); ++f)
+    for (int k = 0; k < 3; ++k)
+      ++edges[{id[static_cast<size_t>(mesh.faces(f, k))],
+               id[static_cast<size_t>(mesh.faces(f, (k + 1) % 3))]}];
+  for (const auto& [e, n] : edges) {
+    const auto rev = edges.find({e.second, e.first});
+    if (n != 1 || rev == edges.end() || rev->second != 1) return false;
+  }
+  const Eigen::Vector3d ext =
+      mesh.vertices.colwise().maxCoeff() - mesh.vertices.colwise().minCoeff();
   const double vol = mesh.volume();
-  check(std::isfinite(vol) && vol > 1e-3 * ext.prod(), where,
-        "the object mesh does not enclose a volume (signed volume " + num(vol) +
-            " m³): it must be closed and outward-oriented");
+  return std::isfinite(vol) && vol > 1e-3 * ext.prod();
 }
 
 double convexity(const labels::TriMesh& mesh, int chords) {
@@ -347,6 +373,9 @@ TrialResult Simulator::run(const Eigen::Isometry3d& T_obj_grasp, uint64_t trial,
   const SimOptions& o = s.opt;
   const mjModel* m = s.model;
   check_rigid(T_obj_grasp.matrix(), "grasp " + std::to_string(trial));
+  // Within the tolerance of the grasp files (1e-4), projected onto SO(3).
+  Eigen::Isometry3d T_start = T_obj_grasp;
+  T_start.linear() = Eigen::Quaterniond(T_obj_grasp.linear()).normalized().toRotationMatrix();
   DataGuard guard{mj_makeData(m)};
   mjData* d = guard.d;
   check(d != nullptr, "simulator", "MuJoCo could not allocate its data");
@@ -354,10 +383,18 @@ TrialResult Simulator::run(const Eigen::Isometry3d& T_obj_grasp, uint64_t trial,
 
   // Start: object at the origin of O, gripper fully open at the grasp, at rest.
   d->qpos[s.obj_qadr + 3] = 1;
-  set_pose(d->qpos + s.palm_qadr, d->qpos + s.palm_qadr + 3, T_obj_grasp);
-  set_pose(d->mocap_pos + 3 * s.mocap, d->mocap_quat + 4 * s.mocap, T_obj_grasp);
+  set_pose(d->qpos + s.palm_qadr, d->qpos + s.palm_qadr + 3, T_start);
+  set_pose(d->mocap_pos + 3 * s.mocap, d->mocap_quat + 4 * s.mocap, T_start);
   mj_forward(m, d);
 
+  // MuJoCo resets the data by itself when the state blows up; a trial must not go on from there.
+  auto step = [&] {
+    mj_step(m, d);
+    check(d->warning[mjWARN_BADQACC].number == 0 && d->warning[mjWARN_BADQPOS].number == 0 &&
+              d->warning[mjWARN_BADQVEL].number == 0,
+          "grasp " + std::to_string(trial),
+          "the simulation became unstable (MuJoCo reset a bad state); try a smaller timestep");
+  };
   auto opening = [&] { return s.gripper.max_opening - 2 * d->qpos[s.fl_qadr]; };
   auto snap = [&](const char* phase) {
     if (!record) return;
@@ -390,8 +427,8 @@ TrialResult Simulator::run(const Eigen::Isometry3d& T_obj_grasp, uint64_t trial,
   // Object velocity relative to the palm (at the object's origin), world frame.
   auto relative_velocity = [&] {
     mjtNum vo[6], vp[6];
-    mj_objectVelocity(m, d, mjOBJ_BODY, s.obj_body, vo, 0);
-    mj_objectVelocity(m, d, mjOBJ_BODY, s.palm_body, vp, 0);
+    mj_objectVelocity(m, d, mjOBJ_XBODY, s.obj_body, vo, 0);  // at the frame origins
+    mj_objectVelocity(m, d, mjOBJ_XBODY, s.palm_body, vp, 0);
     const Eigen::Vector3d w(vp[0], vp[1], vp[2]), v(vp[3], vp[4], vp[5]);
     const Eigen::Vector3d po(d->xpos + 3 * s.obj_body), pp(d->xpos + 3 * s.palm_body);
     return Eigen::Vector3d(Eigen::Vector3d(vo[3], vo[4], vo[5]) - (v + w.cross(po - pp)));
@@ -420,7 +457,7 @@ TrialResult Simulator::run(const Eigen::Isometry3d& T_obj_grasp, uint64_t trial,
   Eigen::Vector3d lost_velocity = Eigen::Vector3d::Zero();
   bool held_now = false;
   while (d->time < o.close_time) {
-    mj_step(m, d);
+    step();
     held_now = gripped();
     if (held_now) {
       touched_both_at = d->time;
@@ -459,7 +496,7 @@ TrialResult Simulator::run(const Eigen::Isometry3d& T_obj_grasp, uint64_t trial,
   // 3. Gravity on, settle, lift, shake, hold: the target moves, the weld drags the gripper.
   const double weight = s.model->body_mass[s.obj_body] * o.gravity;
   d->xfrc_applied[6 * s.obj_body + 2] = -weight;
-  const Eigen::Isometry3d T0 = T_obj_grasp;
+  const Eigen::Isometry3d T0 = T_start;
   const double t0 = d->time, period = 1.0 / o.shake_frequency;
   const double t_lift = t0 + o.settle_time, t_shake = t_lift + o.lift_time;
   const double t_hold = t_shake + 6 * period, t_end = t_hold + o.hold_time;
@@ -477,7 +514,10 @@ TrialResult Simulator::run(const Eigen::Isometry3d& T_obj_grasp, uint64_t trial,
       const int seg = std::min(5, static_cast<int>((t - t_shake) / period));
       const double u = (t - t_shake - seg * period) / period;
       const int axis = order[static_cast<size_t>(seg)];
-      const double a = sign[static_cast<size_t>(seg)] * std::sin(2 * kPi * u);
+      // sin(2πu) − ½ sin(4πu), scaled to a unit peak: zero offset, speed and acceleration at
+      // both ends of every segment, so the target never jumps in velocity between axes.
+      const double a = sign[static_cast<size_t>(seg)] *
+                       (std::sin(2 * kPi * u) - 0.5 * std::sin(4 * kPi * u)) / 1.2990381056766580;
       if (axis < 3) {
         T.translation()[axis] += o.shake_amplitude * a;
       } else {
@@ -501,7 +541,7 @@ TrialResult Simulator::run(const Eigen::Isometry3d& T_obj_grasp, uint64_t trial,
   while (d->time < t_end) {
     const Eigen::Isometry3d T = target(d->time + m->opt.timestep);
     set_pose(d->mocap_pos + 3 * s.mocap, d->mocap_quat + 4 * s.mocap, T);
-    mj_step(m, d);
+    step();
     for (auto& mk : marks)
       if (!mk.done && d->time >= mk.t) {
         mk.done = true;

@@ -38,13 +38,16 @@ struct SimObject {
   static SimObject from_mesh(labels::TriMesh mesh, const std::string& name);
   // True when MuJoCo collides the convex hull rather than the exact shape.
   bool uses_convex_hull() const;
-  // Geometry checks before anything reaches MuJoCo: finite, non-degenerate triangles, an extent
-  // in [1 mm, 2 m], a closed outward surface (positive volume). Errors name `where`.
+  // Geometry checks before anything reaches MuJoCo: finite vertices, indices in range, an extent
+  // in [1 mm, 2 m], not flat. Errors name `where`.
   void validate(const std::string& where) const;
 };
 
+// A closed, outward-oriented surface (positive enclosed volume): only then is `convexity` defined.
+bool is_closed(const labels::TriMesh& mesh);
 // Fraction of chords between random surface points whose midpoint lies inside the solid: 1 for
-// a convex object, lower the more its convex hull adds (a torus ~0.5). Deterministic.
+// a convex object, lower the more its convex hull adds (a torus ~0.5). Deterministic. Needs a
+// closed mesh (inside tests by ray parity).
 double convexity(const labels::TriMesh& mesh, int chords = 2000);
 
 enum class Outcome { Success, Collision, Missed, Slipped, Ejected };

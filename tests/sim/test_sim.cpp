@@ -163,6 +163,16 @@ TEST(Sim, MeshObjectsAreCollidedWhereTheyAre) {
   EXPECT_EQ(sim.run(grasp_x_from_above({0, 0, 0})).outcome, Outcome::Collision);
 }
 
+TEST(Sim, OpenScansAreCollidedByTheirHull) {
+  // The box mesh without two of its triangles: not closed, still the same hull for MuJoCo.
+  labels::TriMesh open = kBox.mesh();
+  open.faces.conservativeResize(open.faces.rows() - 2, 3);
+  EXPECT_TRUE(is_closed(kBox.mesh()));
+  EXPECT_FALSE(is_closed(open));
+  const Simulator sim(labels::default_gripper(), SimObject::from_mesh(open, "open box"), {});
+  EXPECT_EQ(sim.run(grasp_x_from_above({0, 0, 0})).outcome, Outcome::Success);
+}
+
 TEST(Sim, ConvexityTellsHullsFromShapes) {
   EXPECT_GT(convexity(kBox.mesh()), 0.99);
   EXPECT_GT(convexity(prim(K::Sphere, {0.03, 0, 0}).mesh()), 0.97);
