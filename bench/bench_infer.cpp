@@ -31,7 +31,7 @@ void BM_Infer(benchmark::State& st) {
   const auto depth = hgf::render::load_depth(ex + "/depth.png");
   const auto det = hgf::deploy::load_hands(ex + "/hands.json").hands.at(0);
   hgf::deploy::InferOptions o;
-  o.sampler = hgf::generative::SamplerOptions::from_json(
+  o.sampler = hgf::sampling::SamplerOptions::from_json(
       hgf::deploy::read_json(model_dir + "/sampler.json"), model_dir + "/sampler.json");
   o.sampler.ode.steps = st.range(0);
   o.sampler.ode.grid.clear();

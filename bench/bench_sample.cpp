@@ -10,7 +10,7 @@
 #include <random>
 
 #include "eval/emd.hpp"
-#include "generative/grasp_sampler.hpp"
+#include "sampling/grasp_sampler.hpp"
 
 namespace {
 
@@ -25,8 +25,8 @@ hgf::model::GraspModel small_model(hgf::model::Method method) {
   return m;
 }
 
-hgf::generative::HandInputs one_hand(const hgf::model::GraspModel& m) {
-  hgf::generative::HandInputs in;
+hgf::sampling::HandInputs one_hand(const hgf::model::GraspModel& m) {
+  hgf::sampling::HandInputs in;
   in.hand = torch::randn({1, 55}) * 0.2;
   const auto S = m->config().perception.backbone.image_size;
   in.image = torch::randn({1, 3, S, S});
@@ -37,11 +37,11 @@ void BM_Sample(benchmark::State& st, hgf::model::Method method, hgf::generative:
                double cfg) {
   auto m = small_model(method);
   const auto in = one_hand(m);
-  hgf::generative::SamplerOptions o;
+  hgf::sampling::SamplerOptions o;
   o.grasps = 100;
   o.ode.solver = solver;
   o.cfg_weight = cfg;
-  for (auto _ : st) benchmark::DoNotOptimize(hgf::generative::sample_grasps(m, in, o));
+  for (auto _ : st) benchmark::DoNotOptimize(hgf::sampling::sample_grasps(m, in, o));
   st.SetItemsProcessed(st.iterations() * o.grasps);
 }
 
@@ -57,7 +57,7 @@ void BM_Emd(benchmark::State& st) {
   std::mt19937 rng(1);
   std::normal_distribution<double> N(0, 1);
   auto set = [&](int k) {
-    hgf::eval::PoseSet s;
+    hgf::PoseSet s;
     for (int i = 0; i < k; ++i) {
       Eigen::Matrix4d T = Eigen::Matrix4d::Identity();
       T.topLeftCorner<3, 3>() =

@@ -28,9 +28,9 @@ if(CMAKE_CURRENT_SOURCE_DIR STREQUAL CMAKE_SOURCE_DIR)
   set(src ${CMAKE_CURRENT_SOURCE_DIR}/../src)
   # The torch-free sources the parsers live in.
   add_library(hgf_parsers STATIC
-    ${src}/core/error.cpp ${src}/core/fs.cpp ${src}/core/npy.cpp ${src}/core/safetensors.cpp
+    ${src}/core/error.cpp ${src}/core/fs.cpp ${src}/core/json_io.cpp ${src}/core/npy.cpp ${src}/core/safetensors.cpp
     ${src}/data/hograspnet.cpp ${src}/data/shard.cpp
-    ${src}/deploy/inputs.cpp ${src}/eval/grasp_io.cpp ${src}/hand/mano_fields.cpp
+    ${src}/deploy/inputs.cpp ${src}/eval/grasp_io.cpp ${src}/geometry/pose_io.cpp ${src}/hand/mano_fields.cpp
     ${src}/labels/gripper.cpp ${src}/labels/mesh.cpp ${src}/labels/primitive.cpp
     ${src}/model/config.cpp ${src}/sim/options.cpp
     ${src}/render/camera.cpp ${src}/render/image_io.cpp ${src}/render/raster.cpp)
@@ -60,7 +60,7 @@ else()
     target_link_libraries(fuzz_replay_${t} PRIVATE hgf hgf_warnings)
     target_include_directories(fuzz_replay_${t} SYSTEM PRIVATE ${HDF5_INCLUDE_DIRS})
     target_link_libraries(fuzz_replay_${t} PRIVATE ${HDF5_CXX_LIBRARIES} ${HDF5_LIBRARIES})
-    target_precompile_headers(fuzz_replay_${t} REUSE_FROM hgf)
+    target_precompile_headers(fuzz_replay_${t} REUSE_FROM hgf_core)
     set(dirs ${corpus}/${t})
     if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/regressions/${t})
       list(APPEND dirs ${CMAKE_CURRENT_SOURCE_DIR}/regressions/${t})

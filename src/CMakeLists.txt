@@ -1,80 +1,109 @@
-# The library `hgf`: one target holding every pipeline stage, in the order of src/README.md.
-add_library(hgf
-  core/runtime.cpp
-  core/error.cpp
-  core/fs.cpp
-  core/npy.cpp
-  core/progress.cpp
-  core/safetensors.cpp
-  geometry/rotation.cpp
-  geometry/so3.cpp
-  geometry/se3.cpp
-  geometry/r3so3.cpp
-  geometry/igso3.cpp
-  hand/hand_model.cpp
-  hand/procedural.cpp
-  hand/mano.cpp
-  hand/mano_fields.cpp
-  render/raster.cpp
-  render/camera.cpp
-  render/image_io.cpp
-  render/plot.cpp
-  hand/export.cpp
-  labels/mesh.cpp
-  labels/raycast.cpp
-  labels/gripper.cpp
-  labels/antipodal.cpp
-  labels/primitive.cpp
-  sim/options.cpp
-  sim/simulator.cpp
-  sim/io.cpp
-  sim/filmstrip.cpp
-  data/hograspnet.cpp
-  data/taxonomy.cpp
-  data/shard.cpp
-  data/scene_render.cpp
-  data/synth.cpp
-  data/preview.cpp
-  data/hograspnet_label.cpp
-  model/config.cpp
-  model/networks.cpp
-  generative/paths.cpp
-  model/grasp_model.cpp
-  model/dinov2.cpp
-  generative/samplers.cpp
-  generative/guidance.cpp
-  generative/grasp_sampler.cpp
-  train/trainer.cpp
-  train/features.cpp
-  eval/emd.cpp
-  eval/metrics.cpp
-  eval/baselines.cpp
-  eval/grasp_io.cpp
-  eval/evaluate.cpp
-  eval/ranking.cpp
-  eval/geometric_peer.cpp
-  eval/ablate.cpp
-  deploy/icp.cpp
-  deploy/inputs.cpp
-  deploy/frames.cpp
-  deploy/pipeline.cpp
-  deploy/outputs.cpp
-  deploy/reconstructor.cpp
-  deploy/example.cpp
-)
-target_include_directories(hgf PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(hgf PUBLIC ${TORCH_LIBRARIES} Eigen3::Eigen
-                          PRIVATE hgf_warnings mujoco::mujoco nanoflann::nanoflann libzip::zip stb embree fcl tinyobjloader::tinyobjloader nlohmann_json::nlohmann_json ZLIB::ZLIB PkgConfig::CAIRO
-                          ${HDF5_CXX_LIBRARIES} ${HDF5_LIBRARIES} ${LEMON_LIBRARIES} ${CMAKE_DL_LIBS})
-target_include_directories(hgf SYSTEM PRIVATE ${HDF5_INCLUDE_DIRS} ${LEMON_INCLUDE_DIRS})
-target_compile_definitions(hgf PUBLIC HGF_VERSION="${PROJECT_VERSION}")
-# One precompiled header for torch, reused by every target that links hgf (tests, bench, CLI),
-# so <torch/torch.h> is parsed once per build instead of once per translation unit.
-target_precompile_headers(hgf PRIVATE core/pch.hpp)
+# One static library per pipeline folder, `hgf_<folder>`, linked to the folders below it with
+# PUBLIC dependencies; `hgf` is all of them (what the CLI, the tests and the benchmarks link).
+#
+# The layering is enforced by the build: before a folder's library compiles, cmake/layering.cmake
+# scans its sources, and an #include of a src/ folder that is not among the library's (transitive)
+# dependencies fails the build, naming the file, the include and the folders it may use. The
+# dependency lists below are therefore the one statement of the architecture (src/README.md
+# draws it).
+
+set(HGF_LAYERING_SCRIPT ${PROJECT_SOURCE_DIR}/cmake/layering.cmake)
+
+# hgf_layer(<folder> SOURCES <files relative to src/<folder>> DEPS <folders below>
+#           [PRIVATE_LIBS <third-party targets>])
+function(hgf_layer name)
+  cmake_parse_arguments(L "" "" "SOURCES;DEPS;PRIVATE_LIBS" ${ARGN})
+  set(allowed ${name})
+  foreach(d ${L_DEPS})
+    get_property(below GLOBAL PROPERTY HGF_LAYER_CLOSURE_${d})
+    if(NOT below)
+      message(FATAL_ERROR "hgf_layer(${name}): dependency '${d}' is not defined above it")
+    endif()
+    list(APPEND allowed ${below})
+  endforeach()
+  list(REMOVE_DUPLICATES allowed)
+  set_property(GLOBAL PROPERTY HGF_LAYER_CLOSURE_${name} ${allowed})
+
+  set(srcs)
+  foreach(s ${L_SOURCES})
+    list(APPEND srcs ${CMAKE_CURRENT_SOURCE_DIR}/${name}/${s})
+  endforeach()
+  file(GLOB headers CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${name}/*.hpp)
+  set(stamp ${CMAKE_CURRENT_BINARY_DIR}/layering/${name}.stamp)
+  add_custom_command(
+    OUTPUT ${stamp}
+    COMMAND ${CMAKE_COMMAND} "-DLAYER=${name}" "-DALLOWED=${allowed}"
+            "-DROOT=${CMAKE_CURRENT_SOURCE_DIR}" "-DFILES=${srcs};${headers}" "-DSTAMP=${stamp}"
+            -P ${HGF_LAYERING_SCRIPT}
+    DEPENDS ${srcs} ${headers} ${HGF_LAYERING_SCRIPT}
+    COMMENT "layering: src/${name}"
+    VERBATIM)
+  add_custom_target(hgf_${name}_layering DEPENDS ${stamp})
+
+  add_library(hgf_${name} STATIC ${srcs})
+  add_dependencies(hgf_${name} hgf_${name}_layering)
+  set(deps)
+  foreach(d ${L_DEPS})
+    list(APPEND deps hgf_${d})
+  endforeach()
+  target_link_libraries(hgf_${name} PUBLIC ${deps} PRIVATE hgf_warnings ${L_PRIVATE_LIBS})
+  if(NOT name STREQUAL "core")
+    # One precompiled <torch/torch.h> for every target (~24 s per translation unit otherwise).
+    target_precompile_headers(hgf_${name} REUSE_FROM hgf_core)
+  endif()
+endfunction()
+
+hgf_layer(core
+  SOURCES runtime.cpp error.cpp fs.cpp npy.cpp progress.cpp safetensors.cpp json_io.cpp
+  PRIVATE_LIBS libzip::zip nlohmann_json::nlohmann_json ${CMAKE_DL_LIBS})
+target_include_directories(hgf_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(hgf_core PUBLIC ${TORCH_LIBRARIES} Eigen3::Eigen nlohmann_json::nlohmann_json)
+target_compile_definitions(hgf_core PUBLIC HGF_VERSION="${PROJECT_VERSION}")
+target_precompile_headers(hgf_core PRIVATE core/pch.hpp)
+
+hgf_layer(geometry SOURCES rotation.cpp so3.cpp se3.cpp r3so3.cpp igso3.cpp pose_io.cpp DEPS core)
+# Network-free generative maths: probability paths, ODE/SDE solvers, guidance.
+hgf_layer(generative SOURCES paths.cpp solvers.cpp guidance.cpp DEPS geometry)
+hgf_layer(labels
+  SOURCES mesh.cpp raycast.cpp gripper.cpp antipodal.cpp primitive.cpp
+  DEPS core
+  PRIVATE_LIBS embree fcl tinyobjloader::tinyobjloader)
+hgf_layer(render
+  SOURCES raster.cpp camera.cpp image_io.cpp plot.cpp scene_render.cpp gripper_draw.cpp
+  DEPS labels
+  PRIVATE_LIBS stb ZLIB::ZLIB PkgConfig::CAIRO)
+hgf_layer(hand SOURCES hand_model.cpp procedural.cpp mano.cpp mano_fields.cpp export.cpp
+          DEPS geometry render)
+hgf_layer(sim SOURCES options.cpp simulator.cpp io.cpp filmstrip.cpp DEPS labels render
+          PRIVATE_LIBS mujoco::mujoco)
+hgf_layer(data
+  SOURCES hograspnet.cpp taxonomy.cpp shard.cpp synth.cpp preview.cpp hograspnet_label.cpp
+  DEPS hand labels render
+  PRIVATE_LIBS ${HDF5_CXX_LIBRARIES} ${HDF5_LIBRARIES})
+target_include_directories(hgf_data SYSTEM PRIVATE ${HDF5_INCLUDE_DIRS})
+hgf_layer(model SOURCES config.cpp networks.cpp state_dict.cpp grasp_model.cpp dinov2.cpp
+          DEPS generative PRIVATE_LIBS ZLIB::ZLIB)
+# Model-driven sampling: the trained network's field integrated by the generative solvers.
+hgf_layer(sampling SOURCES grasp_sampler.cpp DEPS model generative)
+hgf_layer(train SOURCES trainer.cpp features.cpp DEPS data model render)
+hgf_layer(eval
+  SOURCES emd.cpp metrics.cpp baselines.cpp grasp_io.cpp evaluate.cpp ranking.cpp
+          geometric_peer.cpp ablate.cpp
+  DEPS sampling train sim data
+  PRIVATE_LIBS ${LEMON_LIBRARIES})
+target_include_directories(hgf_eval SYSTEM PRIVATE ${LEMON_INCLUDE_DIRS})
+hgf_layer(deploy
+  SOURCES icp.cpp inputs.cpp frames.cpp pipeline.cpp outputs.cpp reconstructor.cpp example.cpp
+          infer.cpp
+  DEPS eval sampling data
+  PRIVATE_LIBS nanoflann::nanoflann)
+
+add_library(hgf INTERFACE)
+target_link_libraries(hgf INTERFACE hgf_deploy)
 
 add_executable(hograspflow cli/main.cpp cli/common.cpp cli/cmd_data.cpp cli/cmd_model.cpp cli/cmd_eval.cpp
                            cli/cmd_deploy.cpp cli/cmd_sim.cpp)
 target_link_libraries(hograspflow PRIVATE hgf hgf_warnings CLI11::CLI11 nlohmann_json::nlohmann_json)
-target_precompile_headers(hograspflow REUSE_FROM hgf)
+target_precompile_headers(hograspflow REUSE_FROM hgf_core)
 # The bundled model and example frame (hograspflow infer without arguments) live in the source tree.
 target_compile_definitions(hograspflow PRIVATE HGF_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

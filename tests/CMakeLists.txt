@@ -3,22 +3,31 @@ include(GoogleTest)
 
 add_executable(hgf_tests
   main.cpp
+  core/test_runtime.cpp
+  core/test_npy.cpp
+  core/test_json_io.cpp
+  core/test_safetensors.cpp
+  core/test_progress.cpp
   geometry/test_rotation.cpp
   geometry/test_so3.cpp
   geometry/test_se3.cpp
   geometry/test_r3so3.cpp
   geometry/test_igso3.cpp
-  core/test_runtime.cpp
-  core/test_npy.cpp
+  generative/test_paths.cpp
+  generative/test_solvers.cpp
+  labels/test_labels.cpp
+  labels/test_primitive.cpp
+  render/test_render.cpp
   hand/test_procedural.cpp
   hand/test_mano.cpp
-  labels/test_labels.cpp
+  sim/test_sim.cpp
   data/test_hograspnet.cpp
-  data/test_dataset.cpp
+  data/test_shard.cpp
   data/test_synth.cpp
   model/test_model.cpp
   model/test_dinov2.cpp
-  generative/test_samplers.cpp
+  sampling/test_grasp_sampler.cpp
+  train/test_trainer.cpp
   eval/test_eval.cpp
   eval/test_ranking.cpp
   eval/test_peer.cpp
@@ -28,11 +37,10 @@ add_executable(hgf_tests
   deploy/test_pipeline.cpp
   deploy/test_depth.cpp
   deploy/test_reconstructor.cpp
-  sim/test_sim.cpp
 )
 target_include_directories(hgf_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(hgf_tests PRIVATE hgf hgf_warnings GTest::gtest libzip::zip)
-target_precompile_headers(hgf_tests REUSE_FROM hgf)
+target_precompile_headers(hgf_tests REUSE_FROM hgf_core)
 # One CTest test per GoogleTest case, discovered at build time; each gets a generous timeout
 # so a hang fails loudly instead of eating the CI budget.
 gtest_discover_tests(hgf_tests DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 300)
@@ -44,6 +52,18 @@ function(hgf_expect_error name regex)
   add_test(NAME ${name} COMMAND ${CMAKE_COMMAND} "-DCMD=${ARGN}" "-DREGEX=${regex}"
                                 -P ${CMAKE_CURRENT_SOURCE_DIR}/expect_error.cmake)
 endfunction()
+# The build's layering check (cmake/layering.cmake, run before every src/ folder compiles) on
+# fixture folders: an upward include fails naming the file and the include; a downward one passes.
+set(hgf_layering -P ${PROJECT_SOURCE_DIR}/cmake/layering.cmake)
+hgf_expect_error(layering.rejects_upward_include
+                 "may include only core.*src/core/upward.hpp includes .model/grasp_model.hpp."
+                 ${CMAKE_COMMAND} -DLAYER=core -DALLOWED=core
+                 -DROOT=${CMAKE_CURRENT_SOURCE_DIR}/layering/src
+                 -DFILES=${CMAKE_CURRENT_SOURCE_DIR}/layering/src/core/upward.hpp ${hgf_layering})
+add_test(NAME layering.accepts_downward_include
+         COMMAND ${CMAKE_COMMAND} -DLAYER=model -DALLOWED=core
+                 -DROOT=${CMAKE_CURRENT_SOURCE_DIR}/layering/src
+                 -DFILES=${CMAKE_CURRENT_SOURCE_DIR}/layering/src/model/downward.hpp ${hgf_layering})
 hgf_expect_error(cli.bad_eps "--eps" $<TARGET_FILE:hograspflow> igso3 --eps -1)
 hgf_expect_error(cli.bad_threads "HGF_THREADS: expected a positive integer"
                  ${CMAKE_COMMAND} -E env HGF_THREADS=abc $<TARGET_FILE:hograspflow> --version)

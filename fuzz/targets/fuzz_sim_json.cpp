@@ -1,6 +1,6 @@
 // The JSON inputs of `simulate`: the first byte picks the parser (trial options file, primitive
 // description), the rest is the text.
-#include "core/json_get.hpp"
+#include "core/json_io.hpp"
 #include "fuzz_util.hpp"
 #include "labels/primitive.hpp"
 #include "sim/options.hpp"

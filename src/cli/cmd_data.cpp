@@ -9,7 +9,6 @@
 #include "data/shard.hpp"
 #include "data/synth.hpp"
 #include "hand/mano.hpp"
-#include "hand/procedural.hpp"
 #include "labels/gripper.hpp"
 #include "render/raster.hpp"
 
@@ -96,12 +95,8 @@ void add_data_commands(CLI::App& app, Commands& cmds) {
     sub->add_option("--max-grasps", a->opts.max_grasps, "store at most this many grasps per frame")
         ->check(CLI::Range(1, 100000));
     cmds.add(sub, [a] {
-      std::unique_ptr<hand::HandModel> model;
-      if (a->mano == "procedural")
-        model = std::make_unique<hand::ProceduralHand>();
-      else
-        model = std::make_unique<hand::ManoModel>(a->mano, a->regions, hand::HandOptions{},
-                                                  hand::FingertipConvention::HOGraspNet);
+      const auto model =
+          hand::make_hand_model(a->mano, a->regions, hand::FingertipConvention::HOGraspNet);
       a->opts.images = data::parse_image_source(a->images);
       const auto rep = data::label_hograspnet(a->root, *model, a->out, a->opts);
       std::cout << "labelled " << rep.frames << " frames: wrote " << rep.written << " to " << a->out

@@ -11,11 +11,8 @@
 #include "data/synth.hpp"
 #include "data/taxonomy.hpp"
 #include "deploy/example.hpp"
-#include "deploy/outputs.hpp"
-#include "deploy/reconstructor.hpp"
-#include "eval/grasp_io.hpp"
+#include "deploy/infer.hpp"
 #include "hand/mano.hpp"
-#include "hand/procedural.hpp"
 
 namespace hgf::cli {
 
@@ -29,11 +26,6 @@ std::string bundled(const std::string& rel) {
 }
 const char* kModel = "models/hograspflow-small";
 const char* kExample = "examples/synthetic-frame";
-
-nlohmann::json intrinsics_json(const render::Intrinsics& K) {
-  return {{"fx", K.fx}, {"fy", K.fy},       {"cx", K.cx},
-          {"cy", K.cy}, {"width", K.width}, {"height", K.height}};
-}
 
 }  // namespace
 
@@ -97,98 +89,32 @@ void add_deploy_commands(CLI::App& app, Commands& cmds) {
         if (x.extrinsics.empty()) x.extrinsics = dir + "/extrinsics.json";
       }
       if (x.model.empty()) x.model = bundled(kModel);
-      check(!x.rgb.empty(), "infer", "--rgb is required when a frame is given");
-      check(!x.intrinsics.empty(), "infer", "--intrinsics is required when a frame is given");
       check(x.reconstructor.empty() == x.boxes.empty(), "infer",
             "--reconstructor and --boxes go together");
       check(x.hands.empty() != x.reconstructor.empty(), "infer",
             "give either --hands (reconstructions) or --reconstructor with --boxes");
       // Everything is read and checked before the network runs and before anything is written.
-      const auto K = deploy::load_intrinsics(x.intrinsics);
-      const auto rgb = render::load_rgb(x.rgb);
-      check(rgb.width == K.width && rgb.height == K.height, x.rgb,
-            "the image is " + std::to_string(rgb.width) + "x" + std::to_string(rgb.height) +
-                " but " + x.intrinsics + " is for " + std::to_string(K.width) + "x" +
-                std::to_string(K.height));
-      std::optional<render::DepthImage> depth;
-      if (!x.depth.empty()) {
-        depth = render::load_depth(x.depth, x.depth_unit);
-        check(depth->width == K.width && depth->height == K.height, x.depth,
-              "the depth image is " + std::to_string(depth->width) + "x" +
-                  std::to_string(depth->height) + " but " + x.intrinsics + " is for " +
-                  std::to_string(K.width) + "x" + std::to_string(K.height));
-      }
-      std::optional<Eigen::Matrix4d> T_base_cam;
-      if (!x.extrinsics.empty()) T_base_cam = deploy::load_extrinsics(x.extrinsics);
-      const auto hf = deploy::load_hands(x.hands.empty() ? x.boxes : x.hands, x.hands.empty());
-      const auto& hands_path = x.hands.empty() ? x.boxes : x.hands;
-      if (hf.image_size)
-        check((*hf.image_size)[0] == K.width && (*hf.image_size)[1] == K.height,
-              hands_path + ": image_size",
-              "is " + std::to_string((*hf.image_size)[0]) + "x" +
-                  std::to_string((*hf.image_size)[1]) + " but the frame is " +
-                  std::to_string(K.width) + "x" + std::to_string(K.height));
-      check(!hf.hands.empty(), hands_path, "lists no hands: nothing to grasp");
+      auto frame = deploy::load_frame(
+          {x.rgb, x.depth, x.intrinsics, x.hands, x.boxes, x.extrinsics, x.depth_unit});
       deploy::InferOptions o;
       if (!x.gripper.empty()) o.gripper = labels::load_gripper(x.gripper);
-      const auto sampler_file = sfs::path(x.model) / "sampler.json";
-      o.sampler = sampler_options(x.s, sfs::exists(sampler_file)
-                                           ? load_sampler_options(sampler_file.string())
-                                           : generative::SamplerOptions{});
+      o.sampler = sampler_options(x.s, deploy::model_sampler_options(x.model));
       o.icp = !x.no_icp;
       o.icp_options.point_to_plane = x.point_to_plane;
       o.rank.top_k = x.top_k;
       o.rank.collision_check = !x.no_collision;
       o.rank.keep_infeasible = x.keep_infeasible;
       auto m = model::load_model(x.model);
-      std::unique_ptr<hand::HandModel> hand;
-      if (x.hand == "procedural")
-        hand = std::make_unique<hand::ProceduralHand>();
-      else
-        hand = std::make_unique<hand::ManoModel>(x.hand, x.regions);
-      std::vector<deploy::HandDetection> dets = hf.hands;
+      const auto hand = hand::make_hand_model(x.hand, x.regions);
       if (!x.reconstructor.empty())
-        dets = deploy::Reconstructor(x.reconstructor).reconstruct(rgb, K, hf.hands, o.crop_rescale);
+        frame = deploy::reconstruct_hands(std::move(frame), deploy::Reconstructor(x.reconstructor),
+                                          o.crop_rescale);
       make_dir(x.out);
-      std::vector<deploy::HandResult> results;
-      nlohmann::json hands = nlohmann::json::array();
-      for (size_t k = 0; k < dets.size(); ++k) {
-        results.push_back(
-            deploy::infer_hand(m, *hand, rgb, depth ? &*depth : nullptr, K, dets[k], o));
-        hands.push_back(deploy::hand_json(results.back(), T_base_cam));
-      }
-      const nlohmann::json out = {
-          {"schema", "hograspflow.infer/1"},
-          {"frames", deploy::frames_json()},
-          {"gripper", deploy::gripper_json(o.gripper)},
-          {"model", x.model},
-          {"hand_model", x.hand},
-          {"inputs",
-           {{"rgb", x.rgb},
-            {"depth", x.depth.empty() ? nlohmann::json(nullptr) : nlohmann::json(x.depth)},
-            {"intrinsics", x.intrinsics},
-            {"hands", x.hands.empty() ? nlohmann::json(nullptr) : nlohmann::json(x.hands)},
-            {"boxes", x.boxes.empty() ? nlohmann::json(nullptr) : nlohmann::json(x.boxes)},
-            {"reconstructor",
-             x.reconstructor.empty() ? nlohmann::json(nullptr) : nlohmann::json(x.reconstructor)},
-            {"extrinsics",
-             x.extrinsics.empty() ? nlohmann::json(nullptr) : nlohmann::json(x.extrinsics)}}},
-          {"intrinsics", intrinsics_json(K)},
-          {"T_base_cam", T_base_cam ? eval::pose_to_json(*T_base_cam) : nlohmann::json(nullptr)},
-          {"sampler", o.sampler.to_json()},
-          {"ranking",
-           {{"contact_sigma", o.rank.contact_sigma},
-            {"contact_threshold", o.rank.contact_threshold},
-            {"max_collision_points", o.rank.max_collision_points},
-            {"collision_check", o.rank.collision_check && depth.has_value()},
-            {"keep_infeasible", o.rank.keep_infeasible},
-            {"top_k", o.rank.top_k}}},
-          {"hands", hands}};
-      fs::write_file_atomic(x.out + "/grasps.json", out.dump(1) + "\n");
-      render::write_png(x.out + "/overlay.png",
-                        deploy::draw_overlay(rgb, K, results, o.gripper, x.draw));
-      deploy::write_scene_ply(x.out + "/scene.ply", rgb, depth ? &*depth : nullptr, K, results,
-                              o.gripper, x.draw);
+      const auto results = deploy::infer_frame(m, *hand, frame, o);
+      const auto doc =
+          deploy::infer_document(frame, results, o, {x.model, x.hand, x.reconstructor});
+      deploy::write_infer_outputs(x.out, doc, frame, results, o.gripper, x.draw);
+      const auto& hands = doc["hands"];
       for (size_t k = 0; k < results.size(); ++k) {
         const auto& r = results[k];
         const auto& h = hands[k];

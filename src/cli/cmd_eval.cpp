@@ -48,25 +48,19 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
             "--index " + std::to_string(a->index) + " outside the " + std::to_string(ds.size()) +
                 " samples of split '" + a->split + "'");
       const auto o = sampler_options(a->s);
-      const auto gs = generative::sample_grasps(m, eval::hand_inputs(m, ds, {a->index}), o);
+      const auto gs = sampling::sample_grasps(m, eval::hand_inputs(m, ds, {a->index}), o);
       const auto s = ds.get(a->index);
       make_dir(a->out);
       const auto probs = torch::sigmoid(gs.perception.contact_logits[0]).contiguous();
-      const auto cls = torch::softmax(gs.perception.class_logits[0], 0);
-      const auto top = cls.topk(5);
-      nlohmann::json tax = nlohmann::json::array();
-      for (int k = 0; k < 5; ++k) {
-        const int id = static_cast<int>(std::get<1>(top)[k].item<int64_t>()) + 1;
-        tax.push_back({{"id", id},
-                       {"name", data::grasp_type_name(id)},
-                       {"probability", std::get<0>(top)[k].item<double>()}});
-      }
+      const auto cls = torch::softmax(gs.perception.class_logits[0], 0).contiguous();
+      const auto tax = data::taxonomy_top(
+          std::vector<float>(cls.data_ptr<float>(), cls.data_ptr<float>() + cls.numel()), 5);
       const auto gripper = labels::default_gripper();
-      const auto poses = eval::to_pose_set(gs.T_wrist_grasp[0]);
+      const auto poses = se3::to_pose_set(gs.T_wrist_grasp[0]);
       nlohmann::json grasps = nlohmann::json::array();
       for (const auto& P : poses)
-        grasps.push_back({{"T_wrist_grasp", eval::pose_to_json(P)},
-                          {"T_cam_grasp", eval::pose_to_json(s.T_cam_wrist * P)}});
+        grasps.push_back({{"T_wrist_grasp", pose_to_json(P)},
+                          {"T_cam_grasp", pose_to_json(s.T_cam_wrist * P)}});
       const nlohmann::json frames = {
           {"units", "metres, radians"},
           {"T_a_b", "maps b coordinates into frame a (row-major 4x4)"},
@@ -76,12 +70,12 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
       const nlohmann::json head = {
           {"schema", "hograspflow.grasp_set/1"},
           {"frames", frames},
-          {"gripper", {{"name", gripper.name}, {"max_opening", gripper.max_opening}}},
+          {"gripper", labels::gripper_json(gripper)},
           {"model", a->model},
           {"data", a->data},
           {"split", a->split},
           {"index", a->index},
-          {"T_cam_wrist", eval::pose_to_json(s.T_cam_wrist)},
+          {"T_cam_wrist", pose_to_json(s.T_cam_wrist)},
           {"sampler", o.to_json()}};
       auto out = head;
       out["source"] = "generated";
@@ -96,8 +90,8 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
       gt["grasps"] = nlohmann::json::array();
       for (size_t g = 0; g < s.T_wrist_grasp.size(); ++g)
         gt["grasps"].push_back(
-            {{"T_wrist_grasp", eval::pose_to_json(s.T_wrist_grasp[g])},
-             {"T_cam_grasp", eval::pose_to_json(s.T_cam_wrist * s.T_wrist_grasp[g])},
+            {{"T_wrist_grasp", pose_to_json(s.T_wrist_grasp[g])},
+             {"T_cam_grasp", pose_to_json(s.T_cam_wrist * s.T_wrist_grasp[g])},
              {"width", s.grasp_width[g]}});
       fs::write_file_atomic(a->out + "/ground_truth.json", gt.dump(1) + "\n");
       // Picture: generated (left, with predicted contacts) | ground truth (right, labels).
@@ -111,8 +105,8 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
       const auto right =
           data::grasp_panel(s, S, s.T_wrist_grasp, s.grasp_width, gripper, 2, s.contact);
       render::Image img(left.width * 2 + 6, left.height);
-      data::blit(img, left, 0, 0);
-      data::blit(img, right, left.width + 6, 0);
+      render::blit(img, left, 0, 0);
+      render::blit(img, right, left.width + 6, 0);
       render::write_png(a->out + "/grasps.png", img);
       const auto e = eval::emd(poses, s.T_wrist_grasp);
       std::cout << "sample " << a->index << " (" << data::grasp_type_name(s.class_id)

@@ -7,7 +7,7 @@
 #include "cli/commands.hpp"
 #include "core/error.hpp"
 #include "core/fs.hpp"
-#include "core/json_get.hpp"
+#include "core/json_io.hpp"
 #include "core/progress.hpp"
 #include "eval/grasp_io.hpp"
 #include "labels/gripper.hpp"
@@ -81,13 +81,7 @@ void add_sim_commands(CLI::App& app, Commands& cmds) {
     if (!a->primitive.empty()) {
       const bool literal = a->primitive.find('{') != std::string::npos;
       const std::string where = literal ? "--primitive" : a->primitive;
-      const auto j = literal ? [&] {
-        try {
-          return nlohmann::json::parse(a->primitive);
-        } catch (const std::exception& e) {
-          throw Error("--primitive: invalid JSON: " + std::string(e.what()));
-        }
-      }()
+      const auto j = literal ? parse_json(a->primitive, "--primitive")
                              : read_json_file(a->primitive, "the primitive description");
       object = sim::SimObject::from_primitive(labels::primitive_from_json(j, where));
     } else {
@@ -102,7 +96,7 @@ void add_sim_commands(CLI::App& app, Commands& cmds) {
     Eigen::Matrix4d T_obj_frame = Eigen::Matrix4d::Identity();
     if (!a->object_pose.empty()) {
       const auto T =
-          eval::pose_from_json(read_json_file(a->object_pose, "the object pose"), a->object_pose);
+          pose_from_json(read_json_file(a->object_pose, "the object pose"), a->object_pose);
       T_obj_frame = T.inverse();
     } else {
       check(a->key == "T_obj_grasp", "--key " + a->key,

@@ -4,18 +4,18 @@
 #include <filesystem>
 
 #include "core/error.hpp"
-#include "deploy/inputs.hpp"
+#include "core/json_io.hpp"
 
 namespace hgf::cli {
 
 void add_sampler_args(CLI::App* sub, SamplerArgs& a) {
   sub->add_option("--sampler", a.file, "sampler options JSON (docs/evaluation.md)");
   sub->add_option("--grasps", a.grasps, "grasps generated per hand (default 100)")
-      ->check(CLI::Range(int64_t{1}, int64_t{100000}));
+      ->check(CLI::Range(int64_t{1}, sampling::SamplerOptions::kMaxGrasps));
   sub->add_option("--solver", a.solver, "flow ODE solver")->check(CLI::IsMember({"euler", "rk4"}));
   sub->add_option("--steps", a.steps,
                   "solver steps (default: flow 40, diffusion 100; sets the one the model uses)")
-      ->check(CLI::Range(int64_t{1}, int64_t{100000}));
+      ->check(CLI::Range(int64_t{1}, sampling::SamplerOptions::kMaxSteps));
   sub->add_option("--cfg", a.cfg, "classifier-free guidance weight w (1 = conditional only)");
   sub->add_flag("--no-guidance", a.no_guidance, "disable approach guidance");
   sub->add_flag("--probability-flow", a.probability_flow,
@@ -23,12 +23,12 @@ void add_sampler_args(CLI::App* sub, SamplerArgs& a) {
   sub->add_option("--seed", a.seed, "sampling seed");
 }
 
-generative::SamplerOptions load_sampler_options(const std::string& path) {
-  return generative::SamplerOptions::from_json(deploy::read_json(path), path);
+sampling::SamplerOptions load_sampler_options(const std::string& path) {
+  return sampling::SamplerOptions::from_json(read_json_file(path, "the sampler options"), path);
 }
 
-generative::SamplerOptions sampler_options(const SamplerArgs& a,
-                                           const generative::SamplerOptions& base) {
+sampling::SamplerOptions sampler_options(const SamplerArgs& a,
+                                           const sampling::SamplerOptions& base) {
   auto o = a.file.empty() ? base : load_sampler_options(a.file);
   if (a.grasps > 0) o.grasps = a.grasps;
   if (!a.solver.empty()) o.ode.solver = generative::parse_ode_solver(a.solver);
@@ -40,6 +40,7 @@ generative::SamplerOptions sampler_options(const SamplerArgs& a,
   if (a.no_guidance) o.guidance.enabled = false;
   if (a.probability_flow) o.sde.probability_flow = true;
   if (a.seed) o.seed = a.seed;
+  o.validate("sampler options");
   return o;
 }
 

@@ -6,7 +6,7 @@
 #include <cstdint>
 #include <string>
 
-#include "generative/grasp_sampler.hpp"
+#include "sampling/grasp_sampler.hpp"
 
 namespace hgf::cli {
 
@@ -20,10 +20,10 @@ struct SamplerArgs {
 
 void add_sampler_args(CLI::App* sub, SamplerArgs& a);
 // `base` (defaults, or a model's bundled sampler.json) overridden by the file, then the flags.
-generative::SamplerOptions sampler_options(const SamplerArgs& a,
-                                           const generative::SamplerOptions& base = {});
+sampling::SamplerOptions sampler_options(const SamplerArgs& a,
+                                           const sampling::SamplerOptions& base = {});
 // Reads a sampler options JSON file; errors name the file.
-generative::SamplerOptions load_sampler_options(const std::string& path);
+sampling::SamplerOptions load_sampler_options(const std::string& path);
 
 // Creates the folder (and parents); an hgf::Error naming it when that fails.
 void make_dir(const std::string& d);

@@ -9,6 +9,7 @@
 
 #include "cli/commands.hpp"
 #include "core/error.hpp"
+#include "core/json_io.hpp"
 #include "core/fs.hpp"
 #include "core/runtime.hpp"
 #include "geometry/igso3.hpp"
@@ -68,12 +69,6 @@ int run_igso3(double eps, int64_t n, uint64_t seed) {
   return 0;
 }
 
-std::unique_ptr<hgf::hand::HandModel> make_hand(const std::string& model,
-                                                const std::string& regions) {
-  if (model == "procedural") return std::make_unique<hgf::hand::ProceduralHand>();
-  return std::make_unique<hgf::hand::ManoModel>(model, regions);
-}
-
 // A pose name (flat, fist, pinch) or a JSON file {"pose": [45], "shape": [10],
 // "global_orient": [3], "transl": [3]} (all but "pose" optional; radians, metres).
 hgf::hand::HandInput read_pose(const std::string& spec) {
@@ -81,15 +76,8 @@ hgf::hand::HandInput read_pose(const std::string& spec) {
   if (spec == "flat" || spec == "fist" || spec == "pinch")
     return {
         hgf::hand::ProceduralHand::named_pose(spec).unsqueeze(0), at::zeros({1, 10}, f64), {}, {}};
-  std::ifstream f(spec);
-  hgf::check(f.good(), spec,
-             "cannot open pose file (or unknown pose name; expected flat, fist, pinch)");
-  nlohmann::json j;
-  try {
-    j = nlohmann::json::parse(f);
-  } catch (const std::exception& e) {
-    throw hgf::Error(spec + ": invalid JSON: " + e.what());
-  }
+  const auto j = hgf::read_json_file(
+      spec, "pose file (or unknown pose name; expected flat, fist, pinch)");
   auto vec = [&](const char* key, size_t n, bool required) -> at::Tensor {
     if (!j.contains(key)) {
       hgf::check(!required, spec, std::string("missing field '") + key + "'");
@@ -113,7 +101,7 @@ hgf::hand::HandInput read_pose(const std::string& spec) {
 
 int run_hand(const std::string& model, const std::string& regions, const std::string& pose,
              const std::string& out, const std::string& render) {
-  const auto hand = make_hand(model, regions);
+  const auto hand = hgf::hand::make_hand_model(model, regions);
   if (!out.empty()) {
     const auto res = hand->forward(read_pose(pose));
     hgf::hand::write_mesh(out, res.vertices[0], hand->data().faces, hand->data().regions);
@@ -139,10 +127,7 @@ int run_grasps(const std::string& mesh_path, double scale, const std::string& gr
   const auto res = L::sample_antipodal(caster, g, opts);
   nlohmann::json j;
   j["frame"] = "object (the mesh's coordinates, metres)";
-  j["gripper"] = {
-      {"name", g.name},
-      {"max_opening", g.max_opening},
-      {"frame", "origin at the TCP; z approach (palm -> fingertips); x closing; y = z x x"}};
+  j["gripper"] = L::gripper_json(g);
   j["stats"] = {{"rays", res.stats.rays},
                 {"pairs", res.stats.pairs},
                 {"antipodal", res.stats.antipodal},

@@ -9,6 +9,7 @@
 #include <sstream>
 
 #include "core/error.hpp"
+#include "core/json_io.hpp"
 
 namespace hgf::data {
 
@@ -70,12 +71,7 @@ struct Reader {
 HOGraspNetFrame parse_hograspnet_frame(const std::string& text_in, const std::string& where) {
   std::string text = text_in;
   if (text.rfind("\xEF\xBB\xBF", 0) == 0) text.erase(0, 3);  // UTF-8 BOM
-  json j;
-  try {
-    j = json::parse(text);
-  } catch (const std::exception& e) {
-    throw Error(where + ": invalid JSON: " + e.what());
-  }
+  const json j = parse_json(text, where);
   const Reader r{where};
   HOGraspNetFrame f;
   f.source = where;

@@ -3,29 +3,9 @@
 #include <algorithm>
 
 #include "render/camera.hpp"
+#include "render/gripper_draw.hpp"
 
 namespace hgf::data {
-
-void draw_gripper(render::Image& img, const Eigen::Matrix4d& T, double width,
-                  const labels::Gripper& g, const Eigen::Matrix3d& K, double xo,
-                  std::array<uint8_t, 3> color) {
-  // Gripper frame G: origin at the TCP, z approach, x closing (docs/gripper.md).
-  const double h = 0.5 * width, tip = g.finger_tip_depth, base = tip - g.finger_length;
-  const std::array<Eigen::Vector3d, 6> P = {
-      Eigen::Vector3d(-h, 0, tip), Eigen::Vector3d(-h, 0, base),
-      Eigen::Vector3d(h, 0, base), Eigen::Vector3d(h, 0, tip),
-      Eigen::Vector3d(0, 0, base), Eigen::Vector3d(0, 0, base - 0.04)};
-  std::array<Eigen::Vector2d, 6> uv;
-  for (size_t i = 0; i < P.size(); ++i) {
-    const Eigen::Vector3d x = T.topLeftCorner<3, 3>() * P[i] + T.topRightCorner<3, 1>();
-    if (x.z() <= 1e-3) return;  // behind the camera
-    const Eigen::Vector3d p = K * x;
-    uv[i] = {p.x() / p.z() + xo, p.y() / p.z()};
-  }
-  const std::array<std::pair<int, int>, 4> E = {{{0, 1}, {1, 2}, {2, 3}, {4, 5}}};
-  for (auto [a, b] : E)
-    render::draw_line(img, uv[a].x(), uv[a].y(), uv[b].x(), uv[b].y(), color, 2);
-}
 
 render::Image preview_samples(const std::vector<Sample>& samples, int S,
                               const labels::Gripper& gripper, int max_grasps) {
@@ -56,7 +36,7 @@ render::Image preview_samples(const std::vector<Sample>& samples, int S,
     const int n = std::min<int>(max_grasps, static_cast<int>(s.num_grasps()));
     for (int g = 0; g < n; ++g) {
       const auto gi = static_cast<size_t>(g * s.num_grasps() / std::max(1, n));
-      draw_gripper(img, s.T_cam_wrist * s.T_wrist_grasp[gi], s.grasp_width[gi], gripper, K, 0,
+      render::draw_gripper(img, s.T_cam_wrist * s.T_wrist_grasp[gi], s.grasp_width[gi], gripper, K, 0,
                    render::palette(g));
     }
   }
@@ -104,18 +84,9 @@ render::Image grasp_panel(const Sample& s, int S, const std::vector<Eigen::Matri
         for (int dx = -1; dx <= 1; ++dx) img.set(u + dx, w + dy, {230, 30, 30});
     }
   for (size_t g = 0; g < T_wrist_grasp.size(); ++g)
-    draw_gripper(img, s.T_cam_wrist * T_wrist_grasp[g], g < widths.size() ? widths[g] : 0.0,
+    render::draw_gripper(img, s.T_cam_wrist * T_wrist_grasp[g], g < widths.size() ? widths[g] : 0.0,
                  gripper, K, 0, color ? *color : render::palette(static_cast<int64_t>(g)));
   return img;
-}
-
-void blit(render::Image& dst, const render::Image& src, int x0, int y0) {
-  for (int y = 0; y < src.height; ++y)
-    for (int x = 0; x < src.width; ++x) {
-      const size_t p =
-          3 * (static_cast<size_t>(y) * static_cast<size_t>(src.width) + static_cast<size_t>(x));
-      dst.set(x0 + x, y0 + y, {src.rgb[p], src.rgb[p + 1], src.rgb[p + 2]});
-    }
 }
 
 }  // namespace hgf::data

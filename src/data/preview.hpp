@@ -17,13 +17,6 @@ namespace hgf::data {
 render::Image preview_samples(const std::vector<Sample>& samples, int crop_size,
                               const labels::Gripper& gripper, int max_grasps = 12);
 
-// Draws a gripper (open to `width`) as its skeleton: palm bar, two fingers and a 4 cm line
-// along -z for the approach direction.
-// T_cam_grasp maps the gripper frame into the camera whose intrinsics `cam` project into `img`.
-void draw_gripper(render::Image& img, const Eigen::Matrix4d& T_cam_grasp, double width,
-                  const labels::Gripper& gripper, const Eigen::Matrix3d& K, double x_offset,
-                  std::array<uint8_t, 3> color);
-
 // The intrinsics of a sample's S×S crop (the full-image K rescaled to the crop), optionally
 // magnified by `scale` (the crop drawn `scale` times larger).
 Eigen::Matrix3d crop_K(const Sample& s, int S, double scale = 1.0);
@@ -35,8 +28,5 @@ render::Image grasp_panel(const Sample& s, int S, const std::vector<Eigen::Matri
                           const std::vector<double>& widths, const labels::Gripper& gripper,
                           int scale = 2, const std::vector<float>& contact = {},
                           std::optional<std::array<uint8_t, 3>> color = std::nullopt);
-
-// Copies `src` into `dst` with its top-left corner at (x0, y0) (clipped).
-void blit(render::Image& dst, const render::Image& src, int x0, int y0);
 
 }  // namespace hgf::data

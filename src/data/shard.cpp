@@ -13,6 +13,7 @@
 #include <sstream>
 
 #include "core/error.hpp"
+#include "core/json_io.hpp"
 #include "core/fs.hpp"
 
 namespace hgf::data {
@@ -477,10 +478,8 @@ Dataset::Dataset(const std::string& dir, const std::string& split) : dir_(dir) {
   std::vector<std::string> files;
   const auto manifest = sfs::path(dir) / "manifest.json";
   if (sfs::exists(manifest)) {
-    std::ifstream in(manifest);
-    nlohmann::json j;
+    const auto j = read_json_file(manifest.string(), "the dataset manifest");
     try {
-      j = nlohmann::json::parse(in);
       for (const auto& s : j.at("shards"))
         files.push_back((sfs::path(dir) / s.at("file").get<std::string>()).string());
     } catch (const nlohmann::json::exception& e) {

@@ -17,7 +17,7 @@
 #include "core/fs.hpp"
 #include "core/progress.hpp"
 #include "core/rng.hpp"
-#include "data/scene_render.hpp"
+#include "render/scene_render.hpp"
 #include "data/shard.hpp"
 #include "data/taxonomy.hpp"
 #include "hand/procedural.hpp"
@@ -29,6 +29,9 @@ using Eigen::Isometry3d;
 using Eigen::Matrix3d;
 using Eigen::Vector3d;
 using labels::Primitive;
+using render::Lighting;
+using render::render_crop;
+using render::SceneObject;
 
 const std::vector<SynthClass>& synth_classes() {
   // The paper's per-type table (its Table 2), ids from data/taxonomy.hpp.

@@ -1,5 +1,7 @@
 #include "data/taxonomy.hpp"
 
+#include <algorithm>
+
 #include <array>
 
 #include "core/error.hpp"
@@ -52,6 +54,22 @@ int grasp_type_id(const std::string& name) {
   for (size_t i = 0; i < kNames.size(); ++i)
     if (kNames[i] == name) return static_cast<int>(i) + 1;
   throw Error("grasp taxonomy: unknown grasp type '" + name + "'");
+}
+
+nlohmann::json taxonomy_top(const std::vector<float>& probs, int k) {
+  std::vector<int> cls(probs.size());
+  for (size_t i = 0; i < cls.size(); ++i) cls[i] = static_cast<int>(i);
+  std::stable_sort(cls.begin(), cls.end(), [&](int a, int b) {
+    return probs[static_cast<size_t>(a)] > probs[static_cast<size_t>(b)];
+  });
+  nlohmann::json tax = nlohmann::json::array();
+  for (int i = 0; i < std::min<int>(k, static_cast<int>(cls.size())); ++i) {
+    const int c = cls[static_cast<size_t>(i)];
+    tax.push_back({{"id", c + 1},
+                   {"name", grasp_type_name(c + 1)},
+                   {"probability", probs[static_cast<size_t>(c)]}});
+  }
+  return tax;
 }
 
 }  // namespace hgf::data

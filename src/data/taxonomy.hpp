@@ -4,7 +4,10 @@
 // use these ids (head index = id - 1).
 #pragma once
 
+#include <nlohmann/json.hpp>
+
 #include <string>
+#include <vector>
 
 namespace hgf::data {
 
@@ -14,5 +17,10 @@ inline constexpr int kNumGraspTypes = 33;
 const std::string& grasp_type_name(int id);
 // Inverse lookup (exact, case-sensitive); throws naming the unknown name.
 int grasp_type_id(const std::string& name);
+
+// The k most probable types of a distribution over the 33 head outputs (index = id - 1), as
+// [{"id", "name", "probability"}, ...] in decreasing probability (ties: lower id first). The one
+// writer of taxonomy predictions (infer's grasps.json, sample's grasps.json).
+nlohmann::json taxonomy_top(const std::vector<float>& probs, int k);
 
 }  // namespace hgf::data

@@ -6,7 +6,7 @@
 #include "core/error.hpp"
 #include "core/fs.hpp"
 #include "deploy/frames.hpp"
-#include "eval/grasp_io.hpp"
+#include "geometry/pose_io.hpp"
 #include "hand/procedural.hpp"
 #include "render/image_io.hpp"
 
@@ -104,18 +104,18 @@ void write_example(const std::string& dir, const data::Sample& s, const data::Fu
   T_base_cam.topRightCorner<3, 1>() << 0.45, 0.0, 0.70;
   fs::write_file_atomic(
       dir + "/extrinsics.json",
-      nlohmann::json({{"T_base_cam", eval::pose_to_json(T_base_cam)}}).dump(1) + "\n");
+      nlohmann::json({{"T_base_cam", pose_to_json(T_base_cam)}}).dump(1) + "\n");
   // Ground truth in the frame as written (mirrored for a left hand: T -> M T M).
   auto cam_of = [&](const Eigen::Matrix4d& T) { return left ? Eigen::Matrix4d(Mx * T * Mx) : T; };
   nlohmann::json gt = {{"schema", "hograspflow.example_truth/1"},
                        {"class_id", s.class_id},
                        {"is_right", !left},
                        {"depth_error", depth_error},
-                       {"T_cam_wrist", eval::pose_to_json(cam_of(T_cam_wrist))},
+                       {"T_cam_wrist", pose_to_json(cam_of(T_cam_wrist))},
                        {"grasps", nlohmann::json::array()}};
   for (size_t g = 0; g < s.T_wrist_grasp.size(); ++g)
     gt["grasps"].push_back(
-        {{"T_cam_grasp", eval::pose_to_json(cam_of(T_cam_wrist * s.T_wrist_grasp[g]))},
+        {{"T_cam_grasp", pose_to_json(cam_of(T_cam_wrist * s.T_wrist_grasp[g]))},
          {"width", s.grasp_width[g]}});
   fs::write_file_atomic(dir + "/ground_truth.json", gt.dump(1) + "\n");
 }

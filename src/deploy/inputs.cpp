@@ -8,7 +8,8 @@
 #include <numbers>
 
 #include "core/error.hpp"
-#include "eval/grasp_io.hpp"
+#include "core/json_io.hpp"
+#include "geometry/pose_io.hpp"
 
 namespace hgf::deploy {
 
@@ -163,21 +164,7 @@ std::array<double, 45> HandDetection::pose_axis_angle() const {
 }
 
 nlohmann::json read_json(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  check(in.good(), path, "cannot open the file");
-  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  try {
-    return nlohmann::json::parse(text);
-  } catch (const nlohmann::json::exception& e) {
-    // Python's json.dump writes NaN / Infinity for non-finite floats; say so.
-    const bool non_finite =
-        text.find("NaN") != std::string::npos || text.find("Infinity") != std::string::npos;
-    throw Error(path + ": not valid JSON" +
-                (non_finite ? std::string(": NaN or Infinity is not a JSON number (a non-finite "
-                                          "value was written)")
-                            : std::string()) +
-                " (" + e.what() + ")");
-  }
+  return read_json_file(path, "the file");
 }
 
 HandsFile parse_hands(const nlohmann::json& j, const std::string& where, bool boxes_only) {
@@ -244,7 +231,7 @@ render::Intrinsics load_intrinsics(const std::string& path) {
 Eigen::Matrix4d load_extrinsics(const std::string& path) {
   const auto j = read_json(path);
   check(j.is_object() && j.contains("T_base_cam"), path, "missing field 'T_base_cam' (4x4)");
-  return eval::pose_from_json(j["T_base_cam"], path + ": T_base_cam");
+  return pose_from_json(j["T_base_cam"], path + ": T_base_cam");
 }
 
 }  // namespace hgf::deploy

@@ -5,9 +5,9 @@
 #include <sstream>
 
 #include "core/fs.hpp"
-#include "data/preview.hpp"
+#include "render/gripper_draw.hpp"
 #include "data/taxonomy.hpp"
-#include "eval/grasp_io.hpp"
+#include "geometry/pose_io.hpp"
 
 namespace hgf::deploy {
 
@@ -22,14 +22,6 @@ nlohmann::json frames_json() {
           {"grasp", "G: gripper frame (gripper.frame)"}};
 }
 
-nlohmann::json gripper_json(const labels::Gripper& g) {
-  return {{"name", g.name},
-          {"max_opening", g.max_opening},
-          {"frame",
-           "origin at the TCP midway between the finger pads; z = approach (palm to fingertips), "
-           "x = closing axis (fingers at x = +-width/2), y = z cross x (docs/gripper.md)"}};
-}
-
 nlohmann::json hand_json(const HandResult& r, const std::optional<Eigen::Matrix4d>& T_base_cam,
                          int taxonomy_top) {
   const auto& d = r.detection;
@@ -37,9 +29,9 @@ nlohmann::json hand_json(const HandResult& r, const std::optional<Eigen::Matrix4
   h["is_right"] = d.right;
   h["box"] = d.box;
   h["detection_score"] = d.score;
-  h["T_cam_wrist"] = eval::pose_to_json(r.T_cam_wrist);
-  h["T_cam_wrist_input"] = eval::pose_to_json(r.T_cam_wrist_input);
-  if (T_base_cam) h["T_base_wrist"] = eval::pose_to_json(*T_base_cam * r.T_cam_wrist);
+  h["T_cam_wrist"] = pose_to_json(r.T_cam_wrist);
+  h["T_cam_wrist_input"] = pose_to_json(r.T_cam_wrist_input);
+  if (T_base_cam) h["T_base_wrist"] = pose_to_json(*T_base_cam * r.T_cam_wrist);
   h["icp"] = {{"status", r.icp_status},
               {"applied", r.icp.applied},
               {"shift", r.icp.shift},
@@ -51,18 +43,7 @@ nlohmann::json hand_json(const HandResult& r, const std::optional<Eigen::Matrix4
               {"inliers", r.icp.inliers},
               {"iterations", r.icp.iterations},
               {"converged", r.icp.converged}};
-  std::vector<int> cls(r.class_probs.size());
-  for (size_t k = 0; k < cls.size(); ++k) cls[k] = static_cast<int>(k);
-  std::stable_sort(cls.begin(), cls.end(), [&](int a, int b) {
-    return r.class_probs[static_cast<size_t>(a)] > r.class_probs[static_cast<size_t>(b)];
-  });
-  nlohmann::json tax = nlohmann::json::array();
-  for (int k = 0; k < std::min<int>(taxonomy_top, static_cast<int>(cls.size())); ++k)
-    tax.push_back(
-        {{"id", cls[static_cast<size_t>(k)] + 1},
-         {"name", data::grasp_type_name(cls[static_cast<size_t>(k)] + 1)},
-         {"probability", r.class_probs[static_cast<size_t>(cls[static_cast<size_t>(k)])]}});
-  h["taxonomy_top"] = tax;
+  h["taxonomy_top"] = data::taxonomy_top(r.class_probs, taxonomy_top);
   h["contact"] = r.contact;
   h["generated"] = r.T_cam_grasp.size();
   nlohmann::json gs = nlohmann::json::array();
@@ -72,8 +53,8 @@ nlohmann::json hand_json(const HandResult& r, const std::optional<Eigen::Matrix4
     nlohmann::json g = {
         {"rank", rank++},
         {"sample", i},
-        {"T_cam_grasp", eval::pose_to_json(r.T_cam_grasp[static_cast<size_t>(i)])},
-        {"T_wrist_grasp", eval::pose_to_json(r.T_wrist_grasp[static_cast<size_t>(i)])},
+        {"T_cam_grasp", pose_to_json(r.T_cam_grasp[static_cast<size_t>(i)])},
+        {"T_wrist_grasp", pose_to_json(r.T_wrist_grasp[static_cast<size_t>(i)])},
         {"width", s.width},
         {"width_source", s.width_source},
         {"score", s.score},
@@ -83,7 +64,7 @@ nlohmann::json hand_json(const HandResult& r, const std::optional<Eigen::Matrix4
         {"colliding", s.colliding},
         {"too_wide", s.too_wide}};
     if (T_base_cam)
-      g["T_base_grasp"] = eval::pose_to_json(*T_base_cam * r.T_cam_grasp[static_cast<size_t>(i)]);
+      g["T_base_grasp"] = pose_to_json(*T_base_cam * r.T_cam_grasp[static_cast<size_t>(i)]);
     gs.push_back(std::move(g));
   }
   h["kept"] = gs.size();
@@ -117,7 +98,7 @@ render::Image draw_overlay(const render::Image& rgb, const render::Intrinsics& K
     for (int k = n - 1; k >= 0; --k) {  // best drawn last, on top
       const auto i = static_cast<size_t>(r.ranking.order[static_cast<size_t>(k)]);
       if (r.T_cam_grasp[i](2, 3) <= 0) continue;
-      data::draw_gripper(img, r.T_cam_grasp[i], r.ranking.scores[i].width, g, K.K(), 0,
+      render::draw_gripper(img, r.T_cam_grasp[i], r.ranking.scores[i].width, g, K.K(), 0,
                          render::palette(k));
     }
   }

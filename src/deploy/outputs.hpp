@@ -20,7 +20,6 @@ namespace hgf::deploy {
 
 // The frames and gripper-frame definitions every grasps.json carries.
 nlohmann::json frames_json();
-nlohmann::json gripper_json(const labels::Gripper& g);
 
 // One hand's entry: the kept grasps in rank order, `taxonomy_top` classes.
 nlohmann::json hand_json(const HandResult& r, const std::optional<Eigen::Matrix4d>& T_base_cam,

@@ -6,7 +6,6 @@
 #include <cmath>
 
 #include "core/error.hpp"
-#include "eval/evaluate.hpp"
 #include "geometry/se3.hpp"
 
 namespace hgf::deploy {
@@ -14,18 +13,7 @@ namespace hgf::deploy {
 torch::Tensor network_crop(const render::Image& rgb, const render::CropBox& crop, int S,
                            bool mirror) {
   const auto px = render::crop_rgb(rgb, crop, S);
-  auto t = torch::empty({1, 3, S, S});
-  auto a = t.accessor<float, 4>();
-  constexpr std::array<float, 3> mean = {0.485f, 0.456f, 0.406f}, stdv = {0.229f, 0.224f, 0.225f};
-  for (int y = 0; y < S; ++y)
-    for (int x = 0; x < S; ++x) {
-      const int sx = mirror ? S - 1 - x : x;
-      for (int c = 0; c < 3; ++c)
-        a[0][c][y][x] =
-            (px[static_cast<size_t>((y * S + sx) * 3 + c)] / 255.f - mean[static_cast<size_t>(c)]) /
-            stdv[static_cast<size_t>(c)];
-    }
-  return t;
+  return model::normalize_rgb(px.data(), S, mirror).unsqueeze(0);
 }
 
 std::vector<Eigen::Vector3d> observed_points(const render::DepthImage& depth,
@@ -95,7 +83,7 @@ HandResult infer_hand(model::GraspModel& m, const hand::HandModel& hand, const r
   r.crop =
       render::wilor_crop(Eigen::Vector4d(d.box[0], d.box[1], d.box[2], d.box[3]), o.crop_rescale);
   // The network input: θ (axis-angle), β and the crop, all of a right hand.
-  generative::HandInputs in;
+  sampling::HandInputs in;
   const auto aa = d.pose_axis_angle();
   std::vector<float> hv(aa.begin(), aa.end());
   hv.insert(hv.end(), d.betas.begin(), d.betas.end());
@@ -108,8 +96,8 @@ HandResult infer_hand(model::GraspModel& m, const hand::HandModel& hand, const r
   r.times.backbone = ms_since(clock);
   const auto perception = m->perception->forward(in.hand, {}, {}, in.tokens);
   r.times.encoder = ms_since(clock);
-  const auto gs = generative::sample_grasps(m, perception, o.sampler);
-  r.T_wrist_grasp = eval::to_pose_set(gs.T_wrist_grasp[0]);
+  const auto gs = sampling::sample_grasps(m, perception, o.sampler);
+  r.T_wrist_grasp = se3::to_pose_set(gs.T_wrist_grasp[0]);
   r.times.sampling = ms_since(clock);
   const auto probs = torch::sigmoid(gs.perception.contact_logits[0]).contiguous();
   r.contact.assign(probs.data_ptr<float>(), probs.data_ptr<float>() + probs.numel());

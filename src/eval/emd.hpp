@@ -13,9 +13,9 @@
 #include <cstdint>
 #include <vector>
 
-namespace hgf::eval {
+#include "geometry/pose_io.hpp"
 
-using PoseSet = std::vector<Eigen::Matrix4d>;
+namespace hgf::eval {
 
 struct Transport {
   double cost = 0;  // Σ π_ij C_ij with Σ_j π_ij = 1/n, Σ_i π_ij = 1/m

@@ -346,7 +346,7 @@ nlohmann::json EvalResult::summary() const {
   return j;
 }
 
-generative::HandInputs hand_inputs(const model::GraspModel& m, const data::Dataset& ds,
+sampling::HandInputs hand_inputs(const model::GraspModel& m, const data::Dataset& ds,
                                    const std::vector<int64_t>& idx) {
   const auto& pc = m->config().perception;
   const bool with_image = pc.variant != model::Variant::HandOnly;
@@ -354,23 +354,12 @@ generative::HandInputs hand_inputs(const model::GraspModel& m, const data::Datas
   if (with_image && pc.backbone.kind == "dinov2" && sfs::exists(sfs::path(ds.dir()) / "features"))
     feats = std::make_unique<train::FeatureStore>(ds, train::feature_key(pc.backbone));
   const auto b = train::make_batch(ds, idx, 0, 1, with_image, feats.get());
-  generative::HandInputs in;
+  sampling::HandInputs in;
   in.hand = b.hand;
   in.image = b.image;
   in.tokens = b.tokens;
   if (pc.variant == model::Variant::ContactOracle) in.contact = b.contact;
   return in;
-}
-
-PoseSet to_pose_set(const torch::Tensor& T) {
-  check(T.dim() == 3 && T.size(1) == 4 && T.size(2) == 4, "to_pose_set", "poses must be [M, 4, 4]");
-  const auto c = T.to(torch::kDouble).contiguous();
-  PoseSet out(static_cast<size_t>(c.size(0)));
-  const double* d = c.data_ptr<double>();
-  for (size_t k = 0; k < out.size(); ++k)
-    for (int r = 0; r < 4; ++r)
-      for (int q = 0; q < 4; ++q) out[k](r, q) = d[k * 16 + static_cast<size_t>(r * 4 + q)];
-  return out;
 }
 
 namespace {
@@ -379,15 +368,11 @@ PoseSet prior_poses(model::GraspModel& m, int64_t M, uint64_t seed) {
   torch::NoGradGuard g;
   auto gen = at::detail::createCPUGenerator(Rng::mix(seed ^ 0x5eedULL));
   const auto& mc = m->config();
-  torch::Tensor p, R;
-  if (mc.method == model::Method::Flow) {
-    const auto x = generative::sample_prior(M, mc.prior, torch::TensorOptions(), gen);
-    p = x.p0, R = x.R0;
-  } else {
-    const auto x = generative::sde_prior(M, mc.score, torch::TensorOptions(), gen);
-    p = x.p, R = x.R;
-  }
-  return to_pose_set(se3::from_rt(R.to(torch::kDouble), m->denormalize(p).to(torch::kDouble)));
+  const auto x = mc.method == model::Method::Flow
+                     ? generative::sample_prior(M, mc.prior, torch::TensorOptions(), gen)
+                     : generative::sde_prior(M, mc.score, torch::TensorOptions(), gen);
+  return se3::to_pose_set(
+      se3::from_rt(x.R.to(torch::kDouble), m->denormalize(x.p).to(torch::kDouble)));
 }
 }  // namespace
 
@@ -421,7 +406,7 @@ EvalResult evaluate(model::GraspModel& m, const data::Dataset& ds, const EvalOpt
     const std::vector<int64_t> chunk(idx.begin() + b0, idx.begin() + b1);
     auto so = o.sampler;
     so.seed = o.sampler.seed * 1000003ULL + static_cast<uint64_t>(b0);
-    const auto gs = generative::sample_grasps(m, hand_inputs(m, ds, chunk), so);
+    const auto gs = sampling::sample_grasps(m, hand_inputs(m, ds, chunk), so);
     const auto probs = torch::sigmoid(gs.perception.contact_logits).contiguous();
     const auto logits = gs.perception.class_logits.contiguous();
     for (int64_t k = 0; k < b1 - b0; ++k) {
@@ -429,7 +414,7 @@ EvalResult evaluate(model::GraspModel& m, const data::Dataset& ds, const EvalOpt
       SampleMetrics sm;
       sm.index = chunk[static_cast<size_t>(k)];
       sm.class_id = s.class_id;
-      const auto gen = to_pose_set(gs.T_wrist_grasp[k]);
+      const auto gen = se3::to_pose_set(gs.T_wrist_grasp[k]);
       sm.emd = emd(gen, s.T_wrist_grasp);
       sm.cov = coverage(gen, s.T_wrist_grasp, o.coverage_radius);
       const float* lp = logits[k].data_ptr<float>();
@@ -692,7 +677,7 @@ void write_report(const std::vector<EvalResult>& results, const EvalOptions& o,
 }
 
 void denoising_figure(model::GraspModel& m, const data::Dataset& ds, int64_t i,
-                      const generative::SamplerOptions& o, const std::string& path,
+                      const sampling::SamplerOptions& o, const std::string& path,
                       int64_t grasps) {
   check(i >= 0 && i < ds.size(), ds.dir(),
         "sample index " + std::to_string(i) + " outside [0, " + std::to_string(ds.size()) + ")");
@@ -714,7 +699,7 @@ void denoising_figure(model::GraspModel& m, const data::Dataset& ds, int64_t i,
   const int K = static_cast<int>(traj.t.size()) - 1;
   for (int q = 0; q <= 4; ++q) {
     const auto k = static_cast<size_t>(q * K / 4);
-    const auto T = to_pose_set(se3::from_rt(traj.R[k], traj.p[k]));
+    const auto T = se3::to_pose_set(se3::from_rt(traj.R[k], traj.p[k]));
     panels.push_back(data::grasp_panel(s, S, T, widths, gripper, scale,
                                        q == 4 ? contact : std::vector<float>{}));
   }
@@ -726,7 +711,7 @@ void denoising_figure(model::GraspModel& m, const data::Dataset& ds, int64_t i,
   const int gap = 6, label_h = 22;
   render::Image img(static_cast<int>(panels.size()) * (P + gap), P + label_h);
   for (size_t k = 0; k < panels.size(); ++k)
-    data::blit(img, panels[k], static_cast<int>(k) * (P + gap), label_h);
+    render::blit(img, panels[k], static_cast<int>(k) * (P + gap), label_h);
   // Time ticks: a bar above each panel whose filled length is the panel's t (GT: full, grey).
   for (size_t k = 0; k < panels.size(); ++k) {
     const double frac = k < 5 ? traj.t[static_cast<size_t>(static_cast<int>(k) * K / 4)] : 1.0;

@@ -17,7 +17,7 @@
 #include "data/shard.hpp"
 #include "eval/emd.hpp"
 #include "eval/metrics.hpp"
-#include "generative/grasp_sampler.hpp"
+#include "sampling/grasp_sampler.hpp"
 #include "model/grasp_model.hpp"
 #include "sim/options.hpp"
 
@@ -27,7 +27,7 @@ struct EvalOptions {
   std::string split = "test";
   int64_t max_samples = 0;      // 0: the whole split; else this many, evenly spaced
   int64_t hands_per_batch = 8;  // hands sampled together (rows = hands × grasps)
-  generative::SamplerOptions sampler;
+  sampling::SamplerOptions sampler;
   double coverage_radius = 0.1;  // geodesic cost (m + rad, 1:1) for coverage / precision
   bool baselines = true;         // also score the prior and the thumb–index template
   // Simulated execution (sim/, docs/simulation.md) of the generated grasps, ranked as `infer`
@@ -107,14 +107,11 @@ void write_emd_histogram(const std::vector<EvalResult>& results, const std::stri
 // The denoising process of dataset sample i (paper Fig. 5): panels at t = 0, ¼, ½, ¾, 1 of the
 // sampler's trajectory with `grasps` poses, then the ground truth; predicted contacts in red.
 void denoising_figure(model::GraspModel& m, const data::Dataset& ds, int64_t i,
-                      const generative::SamplerOptions& o, const std::string& path,
+                      const sampling::SamplerOptions& o, const std::string& path,
                       int64_t grasps = 12);
 
-// Poses [M, 4, 4] float64 (a row of GraspSet::T_wrist_grasp) as Eigen matrices, in one copy.
-PoseSet to_pose_set(const torch::Tensor& T);
-
 // The network inputs of dataset samples (image / cached tokens as the model's variant needs).
-generative::HandInputs hand_inputs(const model::GraspModel& m, const data::Dataset& ds,
+sampling::HandInputs hand_inputs(const model::GraspModel& m, const data::Dataset& ds,
                                    const std::vector<int64_t>& indices);
 
 }  // namespace hgf::eval

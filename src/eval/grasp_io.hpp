@@ -8,14 +8,9 @@
 
 #include <string>
 
-#include "eval/emd.hpp"
+#include "geometry/pose_io.hpp"
 
 namespace hgf::eval {
-
-nlohmann::json pose_to_json(const Eigen::Matrix4d& T);
-// Checks shape (4×4 numbers), finiteness, a rotation block with RᵀR = I and det +1 (1e-4) and
-// the last row (0, 0, 0, 1); errors name `where`.
-Eigen::Matrix4d pose_from_json(const nlohmann::json& j, const std::string& where);
 
 // Reads a grasp-set file (either layout); `key` selects the pose of the object layout.
 PoseSet read_pose_set(const std::string& path, const std::string& key = "T_wrist_grasp");

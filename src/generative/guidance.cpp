@@ -31,7 +31,7 @@ at::Tensor apply_approach_guidance(const at::Tensor& w, const at::Tensor& R,
   return w + g.weight * active * approach_gradient(R, g);
 }
 
-FieldValue cfg_combine(const FieldValue& cond, const FieldValue& uncond, double w) {
+r3so3::Tangent cfg_combine(const r3so3::Tangent& cond, const r3so3::Tangent& uncond, double w) {
   return {(1 - w) * uncond.v + w * cond.v, (1 - w) * uncond.w + w * cond.w};
 }
 

@@ -9,7 +9,7 @@
 
 #include <array>
 
-#include "generative/samplers.hpp"
+#include "generative/solvers.hpp"
 
 namespace hgf::generative {
 
@@ -31,6 +31,6 @@ at::Tensor apply_approach_guidance(const at::Tensor& w, const at::Tensor& R,
                                    const ApproachGuidance& g);
 
 // (1 - w) uncond + w cond, both components.
-FieldValue cfg_combine(const FieldValue& cond, const FieldValue& uncond, double w);
+r3so3::Tangent cfg_combine(const r3so3::Tangent& cond, const r3so3::Tangent& uncond, double w);
 
 }  // namespace hgf::generative

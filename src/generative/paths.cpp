@@ -1,54 +1,81 @@
 #include "generative/paths.hpp"
 
+#include <algorithm>
+#include <cmath>
+
 #include "core/error.hpp"
 #include "geometry/igso3.hpp"
 #include "geometry/so3.hpp"
 
 namespace hgf::generative {
 
-Prior sample_prior(int64_t B, const PriorOptions& o, const at::TensorOptions& opts,
-                   c10::optional<at::Generator> gen) {
-  Prior x;
-  x.p0 = at::randn({B, 3}, gen, opts) * o.sigma_p;
+r3so3::Pose sample_prior(int64_t B, const PriorOptions& o, const at::TensorOptions& opts,
+                         c10::optional<at::Generator> gen) {
+  r3so3::Pose x;
+  x.p = at::randn({B, 3}, gen, opts) * o.sigma_p;
   if (o.rot_eps > 0)
-    x.R0 = so3::exp(
+    x.R = so3::exp(
         igso3::sample(at::full({B}, o.rot_eps, opts.dtype(at::kDouble)), gen).to(opts.dtype()));
   else
-    x.R0 = so3::random({B}, opts, gen);
+    x.R = so3::random({B}, opts, gen);
   return x;
 }
 
-FlowSample flow_path(const Prior& x0, const at::Tensor& p1, const at::Tensor& R1,
-                     const at::Tensor& t) {
-  check(t.dim() == 1 && t.size(0) == p1.size(0), "flow_path", "t must be [B]");
+FlowSample flow_path(const r3so3::Pose& x0, const r3so3::Pose& x1, const at::Tensor& t) {
+  check(t.dim() == 1 && t.size(0) == x1.p.size(0), "flow_path", "t must be [B]");
   FlowSample s;
   s.t = t;
   const auto tt = t.unsqueeze(1);
-  s.p_t = (1 - tt) * x0.p0 + tt * p1;
-  s.dp = p1 - x0.p0;
-  s.omega = so3::rminus(R1, x0.R0);  // Log(R0ᵀ R1)
-  s.R_t = so3::rplus(x0.R0, tt * s.omega);
+  // The geodesic of r3so3::interpolate, written out because the targets are its by-products.
+  // ((1 - t) p0 + t p1, not p0 + t (p1 - p0): the form the committed model was trained with.)
+  s.velocity.v = x1.p - x0.p;
+  s.velocity.w = so3::rminus(x1.R, x0.R);  // Log(R0ᵀ R1)
+  s.x_t = {(1 - tt) * x0.p + tt * x1.p, so3::rplus(x0.R, tt * s.velocity.w)};
   return s;
 }
 
-ScoreSample score_perturb(const at::Tensor& p, const at::Tensor& R, const at::Tensor& t,
-                          const ScoreOptions& o, c10::optional<at::Generator> gen) {
+ScoreSchedule::ScoreSchedule(const ScoreOptions& o) : o_(o) {
+  check(o.alpha_p > 0 && o.alpha_q > 0, "score schedule", "alpha_p and alpha_q must be positive");
+}
+double ScoreSchedule::sigma_p(double t) const {
+  return std::sqrt(o_.alpha_p * t);
+}
+double ScoreSchedule::eps(double t) const {
+  return std::clamp(0.5 * o_.alpha_q * t, igso3::kMinEps, igso3::kMaxEps);
+}
+double ScoreSchedule::sigma_r(double t) const {
+  return std::sqrt(2 * eps(t));
+}
+at::Tensor ScoreSchedule::sigma_p(const at::Tensor& t) const {
+  return (o_.alpha_p * t).sqrt();
+}
+at::Tensor ScoreSchedule::eps(const at::Tensor& t) const {
+  return (0.5 * o_.alpha_q * t).clamp(igso3::kMinEps, igso3::kMaxEps);
+}
+at::Tensor ScoreSchedule::sigma_r(const at::Tensor& t) const {
+  return (2 * eps(t)).sqrt();
+}
+
+ScoreSample score_perturb(const r3so3::Pose& x, const at::Tensor& t, const ScoreOptions& o,
+                          c10::optional<at::Generator> gen) {
+  const auto& p = x.p;
+  const auto& R = x.R;
   check(t.dim() == 1 && t.size(0) == p.size(0), "score_perturb", "t must be [B]");
-  check(o.alpha_p > 0 && o.alpha_q > 0, "score_perturb", "alpha_p and alpha_q must be positive");
+  const ScoreSchedule sched(o);
   ScoreSample s;
   s.t = t;
-  s.sigma_p = (o.alpha_p * t).sqrt();
-  const auto eps = (0.5 * o.alpha_q * t).clamp(igso3::kMinEps, igso3::kMaxEps);
+  s.sigma_p = sched.sigma_p(t);
+  const auto eps = sched.eps(t);
   s.sigma_r = (2 * eps).sqrt();
   const auto z = at::randn(p.sizes(), gen, p.options());
   const auto dp = z * s.sigma_p.unsqueeze(1);
-  s.p_t = p + dp;
-  s.score_p = -dp / (s.sigma_p * s.sigma_p).unsqueeze(1);
+  s.x_t.p = p + dp;
+  s.score.v = -dp / (s.sigma_p * s.sigma_p).unsqueeze(1);
   const auto phi = igso3::sample(eps.to(at::kDouble), gen).to(p.dtype());  // body-frame noise
-  s.R_t = so3::rplus(R, phi);
-  s.score_r = igso3::score(phi, eps.to(phi.dtype()));
-  s.target_p = -z;  // σ_p s_p
-  s.target_r = s.score_r * s.sigma_r.unsqueeze(1);
+  s.x_t.R = so3::rplus(R, phi);
+  s.score.w = igso3::score(phi, eps.to(phi.dtype()));
+  s.target.v = -z;  // σ_p s_p
+  s.target.w = s.score.w * s.sigma_r.unsqueeze(1);
   return s;
 }
 

@@ -16,33 +16,50 @@
 #pragma once
 
 #include <ATen/ATen.h>
+
 #include "generative/options.hpp"
+#include "geometry/r3so3.hpp"
 
 namespace hgf::generative {
 
-struct Prior {
-  at::Tensor p0;  // [B, 3]
-  at::Tensor R0;  // [B, 3, 3]
-};
-Prior sample_prior(int64_t B, const PriorOptions& o, const at::TensorOptions& opts,
+// x0 ~ the prior: p [B, 3] ~ N(0, σ_p² I), R [B, 3, 3] Haar-uniform or IGSO(3)(rot_eps).
+r3so3::Pose sample_prior(int64_t B, const PriorOptions& o, const at::TensorOptions& opts,
                    c10::optional<at::Generator> gen = c10::nullopt);
 
 // PathSample of the flow: state at t and the velocity targets.
 struct FlowSample {
-  at::Tensor p_t, R_t, t;  // [B, 3], [B, 3, 3], [B]
-  at::Tensor dp, omega;    // targets [B, 3] (wrist frame), [B, 3] (body frame)
+  r3so3::Pose x_t;          // the state at t: p [B, 3], R [B, 3, 3]
+  at::Tensor t;             // [B]
+  r3so3::Tangent velocity;  // the targets: v = dp/dt [B, 3] (wrist frame), w = ω [B, 3] (body)
 };
-FlowSample flow_path(const Prior& x0, const at::Tensor& p1, const at::Tensor& R1,
-                     const at::Tensor& t);
+FlowSample flow_path(const r3so3::Pose& x0, const r3so3::Pose& x1, const at::Tensor& t);
+
+// HOGraspDiff's variance-exploding noise, the one definition the path (training) and the
+// sampler share:  σ_p(t) = √(α_p t),  ε(t) = clamp(α_q t / 2, igso3::kMinEps, igso3::kMaxEps)
+// (the range in which IGSO(3) is evaluated accurately),  σ_R(t) = √(2 ε(t)).
+class ScoreSchedule {
+ public:
+  explicit ScoreSchedule(const ScoreOptions& o);  // throws unless α_p, α_q > 0
+  double sigma_p(double t) const;
+  double eps(double t) const;
+  double sigma_r(double t) const;
+  at::Tensor sigma_p(const at::Tensor& t) const;  // elementwise, t [B]
+  at::Tensor eps(const at::Tensor& t) const;
+  at::Tensor sigma_r(const at::Tensor& t) const;
+  const ScoreOptions& options() const { return o_; }
+
+ private:
+  ScoreOptions o_;
+};
 
 struct ScoreSample {
-  at::Tensor p_t, R_t, t;         // [B, 3], [B, 3, 3], [B]
-  at::Tensor sigma_p, sigma_r;    // [B]: translation std, √(2 ε_t)
-  at::Tensor target_p, target_r;  // scaled scores σ_p s_p, σ_r s_R, [B, 3]
-  at::Tensor score_p, score_r;    // unscaled scores, [B, 3]
+  r3so3::Pose x_t;               // the perturbed state: p [B, 3], R [B, 3, 3]
+  at::Tensor t;                  // [B]
+  at::Tensor sigma_p, sigma_r;   // [B]: translation std, √(2 ε_t)
+  r3so3::Tangent target, score;  // scaled scores (σ_p s_p, σ_r s_R) and unscaled ones, [B, 3] each
 };
-// Perturbs the clean grasps (p0 = p1_clean, R0 = R1_clean) at times t [B].
-ScoreSample score_perturb(const at::Tensor& p, const at::Tensor& R, const at::Tensor& t,
-                          const ScoreOptions& o, c10::optional<at::Generator> gen = c10::nullopt);
+// Perturbs the clean grasps x (p [B, 3], R [B, 3, 3]) at times t [B].
+ScoreSample score_perturb(const r3so3::Pose& x, const at::Tensor& t, const ScoreOptions& o,
+                          c10::optional<at::Generator> gen = c10::nullopt);
 
 }  // namespace hgf::generative

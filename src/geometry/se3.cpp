@@ -2,6 +2,7 @@
 
 #include <ATen/ATen.h>
 
+#include "core/error.hpp"
 #include "geometry/detail.hpp"
 #include "geometry/so3.hpp"
 
@@ -72,6 +73,17 @@ at::Tensor adjoint(const at::Tensor& T) {
 
 at::Tensor identity(at::IntArrayRef batch, const at::TensorOptions& opts) {
   return at::eye(4, opts).expand(with_tail(batch.vec(), {4, 4})).clone();
+}
+
+PoseSet to_pose_set(const at::Tensor& T) {
+  check(T.dim() == 3 && T.size(1) == 4 && T.size(2) == 4, "to_pose_set", "poses must be [M, 4, 4]");
+  const auto c = T.to(at::kDouble).contiguous();
+  PoseSet out(static_cast<size_t>(c.size(0)));
+  const double* d = c.data_ptr<double>();
+  for (size_t k = 0; k < out.size(); ++k)
+    for (int r = 0; r < 4; ++r)
+      for (int q = 0; q < 4; ++q) out[k](r, q) = d[k * 16 + static_cast<size_t>(r * 4 + q)];
+  return out;
 }
 
 }  // namespace hgf::se3

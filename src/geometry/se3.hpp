@@ -6,6 +6,8 @@
 
 #include <ATen/core/Tensor.h>
 
+#include "geometry/pose_io.hpp"
+
 namespace hgf::se3 {
 
 // From R [..., 3, 3] and p [..., 3] (broadcast) to T [..., 4, 4].
@@ -31,5 +33,8 @@ at::Tensor rminus(const at::Tensor& T1, const at::Tensor& T0);  // Log(T0⁻¹ T
 at::Tensor adjoint(const at::Tensor& T);
 
 at::Tensor identity(at::IntArrayRef batch, const at::TensorOptions& opts);
+
+// Poses [M, 4, 4] (any float dtype) as Eigen float64 matrices, in one copy.
+PoseSet to_pose_set(const at::Tensor& T);
 
 }  // namespace hgf::se3

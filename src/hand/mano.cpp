@@ -7,6 +7,7 @@
 #include "core/error.hpp"
 #include "core/npy.hpp"
 #include "hand/mano_fields.hpp"
+#include "hand/procedural.hpp"
 
 namespace hgf::hand {
 
@@ -126,6 +127,16 @@ HOGraspNetHand to_hograspnet(const HandModel& model, const HandInput& in, double
   h.mano_scale = mano_scale;
   h.mano_xyz_root = out.joints.select(1, 0).reshape({3}) / h.root_unit_m;
   return h;
+}
+
+std::unique_ptr<HandModel> make_hand_model(const std::string& spec, const std::string& regions,
+                                           FingertipConvention tips) {
+  if (spec == "procedural") {
+    check(regions.empty(), regions,
+          "a region file is for a MANO hand model; the procedural hand has its own regions");
+    return std::make_unique<ProceduralHand>();
+  }
+  return std::make_unique<ManoModel>(spec, regions, HandOptions{}, tips);
 }
 
 }  // namespace hgf::hand

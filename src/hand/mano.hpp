@@ -12,6 +12,7 @@
 //   world = verts / mano_scale + mano_xyz_root.
 #pragma once
 
+#include <memory>
 #include <string>
 
 #include "hand/hand_model.hpp"
@@ -33,6 +34,12 @@ class ManoModel : public HandModel {
  private:
   std::string path_;
 };
+
+// The hand model a user names: "procedural" (the bundled ProceduralHand; `regions` must then be
+// empty) or the path of a MANO .npz with an optional CPF region file. The one factory of the CLI,
+// the labeller and the server, so they accept the same names.
+std::unique_ptr<HandModel> make_hand_model(const std::string& spec, const std::string& regions = "",
+                                           FingertipConvention tips = FingertipConvention::Smplx);
 
 // Reads CPF's merged_vertex_assignment.txt: exactly 778 integers in [0, 17).
 at::Tensor read_region_file(const std::string& path);

@@ -5,6 +5,7 @@
 #include <nlohmann/json.hpp>
 
 #include "core/error.hpp"
+#include "core/json_io.hpp"
 
 namespace hgf::labels {
 
@@ -52,14 +53,7 @@ Gripper default_gripper() {
 }
 
 Gripper load_gripper(const std::string& path) {
-  std::ifstream f(path);
-  check(f.good(), path, "cannot open gripper file");
-  nlohmann::json j;
-  try {
-    j = nlohmann::json::parse(f);
-  } catch (const std::exception& e) {
-    throw Error(path + ": invalid JSON: " + e.what());
-  }
+  const auto j = read_json_file(path, "gripper file");
   auto num = [&](const nlohmann::json& o, const char* key, const std::string& ctx) {
     check(o.is_object() && o.contains(key), path, "missing key '" + ctx + key + "'");
     check(o[key].is_number(), path + ":" + ctx + key, "expected a number");
@@ -88,6 +82,14 @@ Gripper load_gripper(const std::string& path) {
   g.collision_margin = num(j, "collision_margin", "");
   g.validate(path);
   return g;
+}
+
+nlohmann::json gripper_json(const labels::Gripper& g) {
+  return {{"name", g.name},
+          {"max_opening", g.max_opening},
+          {"frame",
+           "origin at the TCP midway between the finger pads; z = approach (palm to fingertips), "
+           "x = closing axis (fingers at x = +-width/2), y = z cross x (docs/gripper.md)"}};
 }
 
 }  // namespace hgf::labels

@@ -8,6 +8,7 @@
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <nlohmann/json.hpp>
 
 #include <string>
 #include <vector>
@@ -40,5 +41,8 @@ struct Gripper {
 Gripper load_gripper(const std::string& path);
 // The bundled default, a Robotiq 2F-85-like gripper (85 mm opening).
 Gripper default_gripper();
+
+// The gripper as every output document states it: name, max_opening and the frame G in words.
+nlohmann::json gripper_json(const Gripper& g);
 
 }  // namespace hgf::labels

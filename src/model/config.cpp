@@ -1,9 +1,7 @@
 #include "model/config.hpp"
 
-#include <set>
-
 #include "core/error.hpp"
-#include "core/json_get.hpp"
+#include "core/json_io.hpp"
 
 namespace hgf::model {
 
@@ -71,71 +69,43 @@ nlohmann::json ModelConfig::to_json() const {
       {"score", {{"alpha_p", score.alpha_p}, {"alpha_q", score.alpha_q}, {"t_min", score.t_min}}}};
 }
 
-namespace {
-// Reads j[key] into v if present, checking its type; records the key as known.
-template <class T>
-void get(const nlohmann::json& j, const std::string& key, T& v, const std::string& where,
-         std::set<std::string>& known) {
-  known.insert(key);
-  json_get(j, key, v, where);
-}
-void no_unknown(const nlohmann::json& j, const std::set<std::string>& known,
-                const std::string& where, const std::string& prefix) {
-  for (const auto& [k, v] : j.items())
-    if (!known.count(k)) throw Error(where + ": unknown field '" + prefix + k + "'");
-}
-}  // namespace
-
 ModelConfig ModelConfig::from_json(const nlohmann::json& j, const std::string& where) {
-  check(j.is_object(), where, "model config must be a JSON object");
+  JsonFields f(j, where, "model config");
   ModelConfig c;
-  std::set<std::string> known;
   std::string method = "flow", variant = "image+codebook";
-  get(j, "method", method, where, known);
-  get(j, "variant", variant, where, known);
+  f.get("method", method).get("variant", variant);
   c.method = parse_method(method);
   c.perception.variant = parse_variant(variant);
-  get(j, "dim", c.perception.dim, where, known);
-  get(j, "fusion_heads", c.perception.heads, where, known);
-  get(j, "t_schedule", c.t_schedule, where, known);
+  f.get("dim", c.perception.dim).get("fusion_heads", c.perception.heads);
+  f.get("t_schedule", c.t_schedule);
   check(c.t_schedule == "uniform" || c.t_schedule == "logit-normal", where,
         "field 't_schedule' must be uniform or logit-normal");
-  auto sub = [&](const std::string& key, auto&& fn) {
-    known.insert(key);
-    if (!j.contains(key)) return;
-    check(j[key].is_object(), where, "field '" + key + "' must be an object");
-    std::set<std::string> k2;
-    fn(j[key], k2);
-    no_unknown(j[key], k2, where, key + ".");
-  };
-  sub("backbone", [&](const nlohmann::json& b, std::set<std::string>& k) {
-    get(b, "kind", c.perception.backbone.kind, where, k);
-    get(b, "image_size", c.perception.backbone.image_size, where, k);
-    get(b, "channels", c.perception.backbone.channels, where, k);
-    get(b, "path", c.perception.backbone.path, where, k);
-  });
-  sub("dit", [&](const nlohmann::json& b, std::set<std::string>& k) {
+  if (f.has("backbone")) {
+    auto b = f.child("backbone");
+    auto& bb = c.perception.backbone;
+    b.get("kind", bb.kind).get("image_size", bb.image_size).get("channels", bb.channels);
+    b.get("path", bb.path).finish();
+  }
+  if (f.has("dit")) {
+    auto b = f.child("dit");
     std::string preset;
-    get(b, "preset", preset, where, k);
+    b.get("preset", preset);
     if (preset == "base")
       c.dit = DiTOptions::base();
     else
       check(preset.empty() || preset == "small", where, "field 'dit.preset' must be small or base");
-    get(b, "dim", c.dit.dim, where, k);
-    get(b, "depth", c.dit.depth, where, k);
-    get(b, "heads", c.dit.heads, where, k);
-    get(b, "mlp_ratio", c.dit.mlp_ratio, where, k);
-  });
-  sub("prior", [&](const nlohmann::json& b, std::set<std::string>& k) {
-    get(b, "sigma_p", c.prior.sigma_p, where, k);
-    get(b, "rot_eps", c.prior.rot_eps, where, k);
-  });
-  sub("score", [&](const nlohmann::json& b, std::set<std::string>& k) {
-    get(b, "alpha_p", c.score.alpha_p, where, k);
-    get(b, "alpha_q", c.score.alpha_q, where, k);
-    get(b, "t_min", c.score.t_min, where, k);
-  });
-  no_unknown(j, known, where, "");
+    b.get("dim", c.dit.dim).get("depth", c.dit.depth).get("heads", c.dit.heads);
+    b.get("mlp_ratio", c.dit.mlp_ratio).finish();
+  }
+  if (f.has("prior"))
+    f.child("prior").get("sigma_p", c.prior.sigma_p).get("rot_eps", c.prior.rot_eps).finish();
+  if (f.has("score"))
+    f.child("score")
+        .get("alpha_p", c.score.alpha_p)
+        .get("alpha_q", c.score.alpha_q)
+        .get("t_min", c.score.t_min)
+        .finish();
+  f.finish();
   // Bounds keep a corrupt config from asking for absurd allocations when the model is built.
   check(c.perception.heads >= 1 && c.perception.heads <= 64, where,
         "field 'fusion_heads' must be in 1..64");

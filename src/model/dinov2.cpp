@@ -4,10 +4,11 @@
 #include <fstream>
 
 #include "core/error.hpp"
-#include "core/json_get.hpp"
+#include "core/json_io.hpp"
 #include "core/safetensors.hpp"
 #include "model/grasp_model.hpp"
 #include "model/networks.hpp"
+#include "model/state_dict.hpp"
 
 namespace hgf::model {
 
@@ -201,14 +202,8 @@ torch::Tensor DinoV2Impl::forward(const torch::Tensor& image) {
 
 DinoV2 load_dinov2(const std::string& dir) {
   const std::string cfg_path = dir + "/config.json", w = dir + "/model.safetensors";
-  std::ifstream in(cfg_path);
-  check(in.good(), cfg_path, "cannot open DINOv2 config (expected a Hugging Face model folder)");
-  nlohmann::json j;
-  try {
-    j = nlohmann::json::parse(in);
-  } catch (const nlohmann::json::exception& e) {
-    throw Error(cfg_path + ": not valid JSON: " + e.what());
-  }
+  const auto j =
+      read_json_file(cfg_path, "DINOv2 config (expected a Hugging Face model folder)");
   DinoV2 m(DinoV2Config::from_hf(j, cfg_path));
   auto f = safetensors::read_safetensors(w);
   safetensors::File g;

@@ -1,7 +1,5 @@
 #include "model/grasp_model.hpp"
 
-#include <zlib.h>
-
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -9,7 +7,8 @@
 
 #include "core/error.hpp"
 #include "core/fs.hpp"
-#include "core/json_get.hpp"
+#include "core/json_io.hpp"
+#include "model/state_dict.hpp"
 
 namespace hgf::model {
 
@@ -21,89 +20,6 @@ GraspModelImpl::GraspModelImpl(const ModelConfig& cfg) : cfg_(cfg) {
   dit = register_module("dit", DiT(cfg_.dit));
   p_mean = register_buffer("norm_p_mean", torch::zeros({3}));
   p_std = register_buffer("norm_p_std", torch::ones({1}));
-}
-
-safetensors::Tensor to_safetensor(const torch::Tensor& t0) {
-  const auto t = t0.detach().cpu().contiguous();
-  safetensors::Tensor s;
-  if (t.scalar_type() == at::kFloat)
-    s.dtype = safetensors::DType::F32;
-  else if (t.scalar_type() == at::kDouble)
-    s.dtype = safetensors::DType::F64;
-  else if (t.scalar_type() == at::kLong)
-    s.dtype = safetensors::DType::I64;
-  else
-    throw Error("to_safetensor: unsupported dtype " + std::string(c10::toString(t.scalar_type())));
-  s.shape.assign(t.sizes().begin(), t.sizes().end());
-  s.bytes.assign(static_cast<const char*>(t.data_ptr()),
-                 static_cast<size_t>(t.numel()) * t.element_size());
-  return s;
-}
-
-torch::Tensor from_safetensor(const safetensors::Tensor& s, const std::string& where) {
-  at::ScalarType st;
-  switch (s.dtype) {
-    case safetensors::DType::F32:
-      st = at::kFloat;
-      break;
-    case safetensors::DType::F64:
-      st = at::kDouble;
-      break;
-    case safetensors::DType::I64:
-      st = at::kLong;
-      break;
-    case safetensors::DType::F16:
-      st = at::kHalf;
-      break;
-    case safetensors::DType::BF16:
-      st = at::kBFloat16;
-      break;
-    default:
-      throw Error(where + ": dtype " + safetensors::dtype_name(s.dtype) + " is not used by models");
-  }
-  auto t = torch::empty(s.shape, torch::TensorOptions().dtype(st));
-  std::memcpy(t.data_ptr(), s.bytes.data(), s.bytes.size());
-  return t;
-}
-
-safetensors::File state_dict(const torch::nn::Module& m) {
-  safetensors::File f;
-  for (const auto& p : m.named_parameters(true)) f.tensors[p.key()] = to_safetensor(p.value());
-  for (const auto& b : m.named_buffers(true)) f.tensors[b.key()] = to_safetensor(b.value());
-  return f;
-}
-
-void load_state_dict(torch::nn::Module& m, const safetensors::File& f, const std::string& where) {
-  torch::NoGradGuard g;
-  std::set<std::string> used;
-  auto load = [&](const std::string& name, torch::Tensor& dst) {
-    auto it = f.tensors.find(name);
-    check(it != f.tensors.end(), where,
-          "tensor '" + name + "' is missing (a different model config?)");
-    const auto src = from_safetensor(it->second, where + ": tensor '" + name + "'");
-    check(
-        src.sizes() == dst.sizes(), where + ": tensor '" + name + "'",
-        "shape " + c10::str(src.sizes()) + " does not match the model's " + c10::str(dst.sizes()));
-    check(torch::isfinite(src.to(at::kDouble)).all().item<bool>(),
-          where + ": tensor '" + name + "'", "holds NaN or Inf values (corrupt weights)");
-    dst.copy_(src);
-    used.insert(name);
-  };
-  for (auto& p : m.named_parameters(true)) load(p.key(), p.value());
-  for (auto& b : m.named_buffers(true)) load(b.key(), b.value());
-  for (const auto& [name, t] : f.tensors)
-    check(used.count(name) != 0, where,
-          "tensor '" + name + "' is not part of this model (a different config?)");
-}
-
-uint32_t tensors_crc32(const safetensors::File& f) {
-  uLong c = ::crc32(0L, Z_NULL, 0);
-  for (const auto& [name, t] : f.tensors) {
-    c = ::crc32(c, reinterpret_cast<const Bytef*>(name.data()), static_cast<uInt>(name.size()));
-    c = ::crc32(c, reinterpret_cast<const Bytef*>(t.bytes.data()),
-                static_cast<uInt>(t.bytes.size()));
-  }
-  return static_cast<uint32_t>(c);
 }
 
 void save_model(const GraspModel& m, const std::string& dir) {
@@ -120,15 +36,8 @@ void save_model(const GraspModel& m, const std::string& dir) {
 
 GraspModel load_model(const std::string& dir) {
   const std::string cfg_path = dir + "/config.json", w_path = dir + "/model.safetensors";
-  std::ifstream in(cfg_path);
-  check(in.good(), cfg_path,
-        "cannot open the model config (expected a folder with config.json + model.safetensors)");
-  nlohmann::json j;
-  try {
-    j = nlohmann::json::parse(in);
-  } catch (const nlohmann::json::exception& e) {
-    throw Error(cfg_path + ": not valid JSON: " + e.what());
-  }
+  const auto j = read_json_file(
+      cfg_path, "the model config (expected a folder with config.json + model.safetensors)");
   GraspModel m(ModelConfig::from_json(j, cfg_path));
   const auto f = safetensors::read_safetensors(w_path);
   const auto it = f.metadata.find("crc32");

@@ -9,8 +9,6 @@
 
 #include <string>
 
-#include "core/safetensors.hpp"
-#include "generative/paths.hpp"
 #include "model/config.hpp"
 #include "model/networks.hpp"
 
@@ -36,17 +34,6 @@ class GraspModelImpl : public torch::nn::Module {
 };
 TORCH_MODULE(GraspModel);
 
-// Named tensors <-> safetensors (float32/float64/int64 tensors; contiguous little-endian copies).
-safetensors::Tensor to_safetensor(const torch::Tensor& t);
-torch::Tensor from_safetensor(const safetensors::Tensor& t, const std::string& where);
-safetensors::File state_dict(const torch::nn::Module& m);
-// Copies every parameter and buffer of `m` from `f`; a missing, extra or mis-shaped tensor is an
-// error naming it.
-void load_state_dict(torch::nn::Module& m, const safetensors::File& f, const std::string& where);
-
-// CRC-32 over tensor names and bytes (in name order); stored as metadata "crc32" so a flipped bit
-// anywhere in the weights is caught on load.
-uint32_t tensors_crc32(const safetensors::File& f);
 void save_model(const GraspModel& m, const std::string& dir);  // config.json + model.safetensors
 GraspModel load_model(const std::string& dir);
 

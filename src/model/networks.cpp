@@ -1,5 +1,7 @@
 #include "model/networks.hpp"
 
+#include <array>
+
 #include <cmath>
 
 #include "core/error.hpp"
@@ -208,7 +210,7 @@ DiTImpl::DiTImpl(const DiTOptions& o) : opts_(o) {
   out_ = register_module("out", zero_linear(d, 3));
 }
 
-DiTOutput DiTImpl::forward(const torch::Tensor& p, const torch::Tensor& R, const torch::Tensor& t,
+r3so3::Tangent DiTImpl::forward(const torch::Tensor& p, const torch::Tensor& R, const torch::Tensor& t,
                            const torch::Tensor& y, const torch::Tensor& gamma,
                            const torch::Tensor& drop, int64_t group) {
   const int64_t B = p.size(0);
@@ -241,6 +243,28 @@ DiTOutput DiTImpl::forward(const torch::Tensor& p, const torch::Tensor& R, const
   const auto m = fm.chunk(2, 1);
   const auto o = out_->forward(modulate(final_norm_->forward(x), m[0], m[1]));  // [B, 2, 3]
   return {o.select(1, 0), o.select(1, 1)};
+}
+
+void normalize_rgb_into(const uint8_t* rgb, int S, torch::Tensor out, bool mirror) {
+  check(out.dim() == 3 && out.size(0) == 3 && out.size(1) == S && out.size(2) == S &&
+            out.scalar_type() == torch::kFloat,
+        "normalize_rgb", "the output must be a [3, S, S] float tensor");
+  constexpr std::array<float, 3> mean = {0.485f, 0.456f, 0.406f}, stdv = {0.229f, 0.224f, 0.225f};
+  auto a = out.accessor<float, 3>();
+  for (int y = 0; y < S; ++y)
+    for (int x = 0; x < S; ++x) {
+      const int sx = mirror ? S - 1 - x : x;
+      for (int c = 0; c < 3; ++c)
+        a[c][y][x] = (rgb[static_cast<size_t>((y * S + sx) * 3 + c)] / 255.f -
+                      mean[static_cast<size_t>(c)]) /
+                     stdv[static_cast<size_t>(c)];
+    }
+}
+
+torch::Tensor normalize_rgb(const uint8_t* rgb, int S, bool mirror) {
+  auto t = torch::empty({3, S, S});
+  normalize_rgb_into(rgb, S, t, mirror);
+  return t;
 }
 
 }  // namespace hgf::model

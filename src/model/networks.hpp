@@ -14,6 +14,7 @@
 #include <string>
 
 #include "model/config.hpp"
+#include "geometry/r3so3.hpp"
 #include "model/dinov2.hpp"
 
 namespace hgf::model {
@@ -34,7 +35,7 @@ TORCH_MODULE(SmallCnn);
 
 // GELU and SiLU written with elementary ops. LibTorch 1.13's fused GELU backward returns
 // garbage (1e20-1e35) when the incoming gradient is non-contiguous, e.g. behind a transpose
-// (found by tests/model Training.*; the fused SiLU kernel is avoided for the same reason).
+// (found by tests/train Training.*; the fused SiLU kernel is avoided for the same reason).
 class GeluImpl : public torch::nn::Module {
  public:
   torch::Tensor forward(const torch::Tensor& x);
@@ -92,10 +93,6 @@ class PerceptionImpl : public torch::nn::Module {
 };
 TORCH_MODULE(Perception);
 
-struct DiTOutput {
-  torch::Tensor trans;  // [B, 3] translation component
-  torch::Tensor rot;    // [B, 3] rotation component (body frame)
-};
 
 class DiTBlockImpl : public torch::nn::Module {
  public:
@@ -118,7 +115,9 @@ class DiTImpl : public torch::nn::Module {
   // drop [B] bool: rows whose condition is replaced by the learned null condition (CFG).
   // group > 1: t, y, gamma and drop have B / group rows, each shared by `group` consecutive rows
   // of p and R (one condition per hand, M grasps each).
-  DiTOutput forward(const torch::Tensor& p, const torch::Tensor& R, const torch::Tensor& t,
+  // Returns the R³ × SO(3) tangent: v [B, 3] translation component, w [B, 3] rotation component
+  // (body frame) of a velocity (flow) or a σ-scaled score (diffusion).
+  r3so3::Tangent forward(const torch::Tensor& p, const torch::Tensor& R, const torch::Tensor& t,
                     const torch::Tensor& y, const torch::Tensor& gamma,
                     const torch::Tensor& drop = {}, int64_t group = 1);
   const DiTOptions& options() const { return opts_; }
@@ -136,5 +135,13 @@ TORCH_MODULE(DiT);
 
 // Sinusoidal embedding of t [B] -> [B, dim] (frequencies 1 .. 1000, t scaled by 1000).
 torch::Tensor timestep_embedding(const torch::Tensor& t, int64_t dim);
+
+// The image convention of every backbone (small CNN, DINOv2, the TorchScript reconstructors):
+// an S×S 8-bit RGB crop (row-major, channels interleaved) becomes float (v / 255 - mean) / std
+// per channel with ImageNet's statistics. Written into `out` ([3, S, S] float32, e.g. one image
+// of a batch); `mirror` flips left-right (left hands enter the right-hand network mirrored).
+void normalize_rgb_into(const uint8_t* rgb, int S, torch::Tensor out, bool mirror = false);
+// The same into a new [3, S, S] tensor.
+torch::Tensor normalize_rgb(const uint8_t* rgb, int S, bool mirror = false);
 
 }  // namespace hgf::model

@@ -138,4 +138,13 @@ void write_png(const std::string& path, const Image& img) {
   });
 }
 
+void blit(Image& dst, const Image& src, int x0, int y0) {
+  for (int y = 0; y < src.height; ++y)
+    for (int x = 0; x < src.width; ++x) {
+      const size_t p =
+          3 * (static_cast<size_t>(y) * static_cast<size_t>(src.width) + static_cast<size_t>(x));
+      dst.set(x0 + x, y0 + y, {src.rgb[p], src.rgb[p + 1], src.rgb[p + 2]});
+    }
+}
+
 }  // namespace hgf::render

@@ -40,6 +40,9 @@ void draw_line(Image& img, double x0, double y0, double x1, double y1, std::arra
 // A fixed, distinguishable colour for label i (regions, grasp types...).
 std::array<uint8_t, 3> palette(int64_t i);
 
+// Copies `src` into `dst` with its top-left corner at (x0, y0) (clipped).
+void blit(Image& dst, const Image& src, int x0, int y0);
+
 // Writes a PNG atomically; throws hgf::Error naming the path on failure.
 void write_png(const std::string& path, const Image& img);
 

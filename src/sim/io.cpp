@@ -43,7 +43,7 @@ nlohmann::json results_json(const SimObject& object, double object_mass, double 
            "frame O; the trial's world frame is O at t = 0 with gravity along -z of O; metres, "
            "seconds"},
           {"object", obj},
-          {"gripper", {{"name", gripper.name}, {"max_opening", gripper.max_opening}}},
+          {"gripper", labels::gripper_json(gripper)},
           {"options", to_json(options)},
           {"summary", count_outcomes(results).to_json()},
           {"trials", trials}};

@@ -4,7 +4,7 @@
 #include <nlohmann/json.hpp>
 
 #include "core/error.hpp"
-#include "core/json_get.hpp"
+#include "core/json_io.hpp"
 
 namespace hgf::sim {
 

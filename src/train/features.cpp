@@ -14,18 +14,9 @@ std::string feature_key(const model::BackboneOptions& b) {
 }
 
 torch::Tensor normalized_image(const data::Sample& s, int S) {
-  constexpr std::array<float, 3> mean = {0.485f, 0.456f, 0.406f}, stdv = {0.229f, 0.224f, 0.225f};
   check(static_cast<int64_t>(s.rgb.size()) == 3LL * S * S, "normalized_image",
         "crop size mismatch");
-  auto img = torch::empty({3, S, S});
-  auto a = img.accessor<float, 3>();
-  for (int y = 0; y < S; ++y)
-    for (int x = 0; x < S; ++x)
-      for (int c = 0; c < 3; ++c)
-        a[c][y][x] = (s.rgb[static_cast<size_t>((y * S + x) * 3 + c)] / 255.f -
-                      mean[static_cast<size_t>(c)]) /
-                     stdv[static_cast<size_t>(c)];
-  return img;
+  return model::normalize_rgb(s.rgb.data(), S);
 }
 
 int64_t compute_features(const std::string& data_dir, const model::BackboneOptions& backbone,

@@ -15,10 +15,12 @@
 
 #include "core/error.hpp"
 #include "core/fs.hpp"
-#include "core/json_get.hpp"
+#include "core/json_io.hpp"
 #include "core/progress.hpp"
 #include "core/rng.hpp"
 #include "core/safetensors.hpp"
+#include "generative/paths.hpp"
+#include "model/state_dict.hpp"
 #include "render/plot.hpp"
 
 namespace hgf::train {
@@ -52,38 +54,19 @@ nlohmann::json TrainConfig::to_json() const {
 }
 
 TrainConfig TrainConfig::from_json(const nlohmann::json& j, const std::string& where) {
-  check(j.is_object(), where, "training config must be a JSON object");
+  JsonFields f(j, where, "training config");
   TrainConfig c;
-  std::set<std::string> known = {"model"};
-  if (j.contains("model")) c.model = model::ModelConfig::from_json(j["model"], where + ": model");
-  auto get = [&](const char* key, auto& v) {
-    known.insert(key);
-    json_get(j, key, v, where);
-  };
-  get("steps", c.steps);
-  get("batch", c.batch);
-  get("grasps_per_item", c.grasps_per_item);
-  get("lr", c.lr);
-  get("lr_min", c.lr_min);
-  get("weight_decay", c.weight_decay);
-  get("clip", c.clip);
-  get("warmup", c.warmup);
-  get("lambda_cls", c.lambda_cls);
-  get("lambda_cont", c.lambda_cont);
-  get("lambda_gen", c.lambda_gen);
-  get("contact_pos_weight", c.contact_pos_weight);
-  get("cond_drop", c.cond_drop);
-  get("ema", c.ema);
-  get("log_every", c.log_every);
-  get("val_every", c.val_every);
-  get("ckpt_every", c.ckpt_every);
-  get("val_batches", c.val_batches);
-  get("stop_after", c.stop_after);
-  get("seed", c.seed);
-  get("loader_threads", c.loader_threads);
-  get("prefetch", c.prefetch);
-  for (const auto& [k, v] : j.items())
-    check(known.count(k) != 0, where, "unknown field '" + k + "'");
+  if (f.has("model")) c.model = model::ModelConfig::from_json(f.raw("model"), where + ": model");
+  f.get("steps", c.steps).get("batch", c.batch).get("grasps_per_item", c.grasps_per_item);
+  f.get("lr", c.lr).get("lr_min", c.lr_min).get("weight_decay", c.weight_decay);
+  f.get("clip", c.clip).get("warmup", c.warmup);
+  f.get("lambda_cls", c.lambda_cls).get("lambda_cont", c.lambda_cont);
+  f.get("lambda_gen", c.lambda_gen).get("contact_pos_weight", c.contact_pos_weight);
+  f.get("cond_drop", c.cond_drop).get("ema", c.ema);
+  f.get("log_every", c.log_every).get("val_every", c.val_every).get("ckpt_every", c.ckpt_every);
+  f.get("val_batches", c.val_batches).get("stop_after", c.stop_after).get("seed", c.seed);
+  f.get("loader_threads", c.loader_threads).get("prefetch", c.prefetch);
+  f.finish();
   check(c.steps >= 1 && c.batch >= 1 && c.grasps_per_item >= 1, where,
         "steps, batch and grasps_per_item must be >= 1");
   check(c.lr > 0 && c.lr_min >= 0 && c.lr_min <= c.lr, where, "need lr > 0 and 0 <= lr_min <= lr");
@@ -98,13 +81,7 @@ TrainConfig TrainConfig::from_json(const nlohmann::json& j, const std::string& w
 }
 
 TrainConfig TrainConfig::load(const std::string& path) {
-  std::ifstream in(path);
-  check(in.good(), path, "cannot open the training config");
-  try {
-    return from_json(nlohmann::json::parse(in), path);
-  } catch (const nlohmann::json::exception& e) {
-    throw Error(path + ": not valid JSON: " + e.what());
-  }
+  return from_json(read_json_file(path, "the training config"), path);
 }
 
 double learning_rate(const TrainConfig& c, int64_t step) {
@@ -133,7 +110,6 @@ Batch make_batch(const data::Dataset& ds, const std::vector<int64_t>& idx, uint6
   auto p1 = b.p1.accessor<float, 2>();
   auto R1 = b.R1.accessor<float, 3>();
   Rng rng(seed, 0x6a7c5ULL);
-  constexpr std::array<float, 3> mean = {0.485f, 0.456f, 0.406f}, stdv = {0.229f, 0.224f, 0.225f};
   for (int64_t i = 0; i < B; ++i) {
     const auto s = ds.get(idx[static_cast<size_t>(i)]);
     check(s.num_grasps() > 0, ds.dir(),
@@ -155,14 +131,10 @@ Batch make_batch(const data::Dataset& ds, const std::vector<int64_t>& idx, uint6
     }
     if (features) tokens.push_back(features->tokens(idx[static_cast<size_t>(i)]));
     if (with_image) {
-      const auto slice = b.image[i];
-      auto img = slice.accessor<float, 3>();
-      for (int y = 0; y < S; ++y)
-        for (int x = 0; x < S; ++x)
-          for (int c = 0; c < 3; ++c)
-            img[c][y][x] = (s.rgb[static_cast<size_t>((y * S + x) * 3 + c)] / 255.f -
-                            mean[static_cast<size_t>(c)]) /
-                           stdv[static_cast<size_t>(c)];
+      check(s.rgb.size() == static_cast<size_t>(3 * S * S), ds.dir(),
+            "sample " + std::to_string(s.index) + ": the crop is not " + std::to_string(S) + "x" +
+                std::to_string(S));
+      model::normalize_rgb_into(s.rgb.data(), static_cast<int>(S), b.image[i]);
     }
   }
   if (features) b.tokens = torch::stack(tokens);
@@ -190,14 +162,14 @@ LossParts compute_loss(model::GraspModel& m, const Batch& b, const TrainConfig& 
     // hardest; uniform is the paper's choice.
     const auto t = mc.t_schedule == "logit-normal" ? torch::sigmoid(torch::randn({N}, gen))
                                                    : torch::rand({N}, gen);
-    const auto s = generative::flow_path(x0, p1, b.R1, t);
-    const auto out = m->dit->forward(s.p_t, s.R_t, t, y, gamma, drop);
-    L.gen = torch::mse_loss(out.trans, s.dp) + torch::mse_loss(out.rot, s.omega);
+    const auto s = generative::flow_path(x0, {p1, b.R1}, t);
+    const auto out = m->dit->forward(s.x_t.p, s.x_t.R, t, y, gamma, drop);
+    L.gen = torch::mse_loss(out.v, s.velocity.v) + torch::mse_loss(out.w, s.velocity.w);
   } else {
     const auto t = mc.score.t_min + (1 - mc.score.t_min) * torch::rand({N}, gen);
-    const auto s = generative::score_perturb(p1, b.R1, t, mc.score, gen);
-    const auto out = m->dit->forward(s.p_t, s.R_t, t, y, gamma, drop);
-    L.gen = torch::mse_loss(out.trans, s.target_p) + torch::mse_loss(out.rot, s.target_r);
+    const auto s = generative::score_perturb({p1, b.R1}, t, mc.score, gen);
+    const auto out = m->dit->forward(s.x_t.p, s.x_t.R, t, y, gamma, drop);
+    L.gen = torch::mse_loss(out.v, s.target.v) + torch::mse_loss(out.w, s.target.w);
   }
   L.total = cfg.lambda_cls * L.cls + cfg.lambda_cont * L.contact + cfg.lambda_gen * L.gen;
   return L;
@@ -293,22 +265,42 @@ class Loader {
   std::vector<std::thread> pool_;
 };
 
-std::string param_key(size_t i) {
-  std::ostringstream s;  // (not "p" + to_string: GCC 12 -Wstringop-overflow false positive)
-  s << "p" << i;
+// Checkpoint tensors are keyed by parameter NAME (the module path, "dit.blocks.0.ada.1.weight"):
+// a model whose parameter order or set changed then fails to resume with the name, instead of
+// silently pairing moments with the wrong tensors. Checkpoints of earlier versions keyed by index
+// ("p<i>", "ema.<i>") are still read, by index, as they were written.
+std::string legacy_key(const char* prefix, size_t i) {
+  std::ostringstream s;  // (not prefix + to_string: GCC 12 -Wstringop-overflow false positive)
+  s << prefix << i;
   return s.str();
+}
+
+// Every checkpoint tensor key must belong to a parameter of the model being resumed.
+void check_keys_known(const safetensors::File& f, const std::vector<std::string>& names,
+                      const std::vector<std::string>& suffixes, const std::string& where) {
+  const std::set<std::string> known(names.begin(), names.end());
+  for (const auto& [key, t] : f.tensors) {
+    bool ok = false;
+    for (const auto& sfx : suffixes)
+      if (key.size() > sfx.size() && key.compare(key.size() - sfx.size(), sfx.size(), sfx) == 0 &&
+          known.count(key.substr(0, key.size() - sfx.size())))
+        ok = true;
+    check(ok, where,
+          "tensor '" + key + "' belongs to no parameter of this model (the model changed since "
+                              "the checkpoint was written?)");
+  }
 }
 
 // AdamW moments as named tensors (our own format: LibTorch's optimizer archive keys its state by
 // tensor addresses, which does not survive a process restart reliably).
-safetensors::File optimizer_state(torch::optim::AdamW& opt) {
+safetensors::File optimizer_state(torch::optim::AdamW& opt, const std::vector<std::string>& names) {
   safetensors::File f;
   const auto& params = opt.param_groups().at(0).params();
   for (size_t i = 0; i < params.size(); ++i) {
     const auto it = opt.state().find(c10::guts::to_string(params[i].unsafeGetTensorImpl()));
     if (it == opt.state().end()) continue;
     const auto& st = static_cast<const torch::optim::AdamWParamState&>(*it->second);
-    const auto k = param_key(i);
+    const auto& k = names[i];
     f.tensors[k + ".exp_avg"] = model::to_safetensor(st.exp_avg());
     f.tensors[k + ".exp_avg_sq"] = model::to_safetensor(st.exp_avg_sq());
     f.tensors[k + ".step"] = model::to_safetensor(torch::full({1}, st.step(), torch::kLong));
@@ -316,21 +308,46 @@ safetensors::File optimizer_state(torch::optim::AdamW& opt) {
   return f;
 }
 
-void load_optimizer_state(torch::optim::AdamW& opt, const safetensors::File& f,
-                          const std::string& where) {
+void load_optimizer_state(torch::optim::AdamW& opt, const std::vector<std::string>& names,
+                          const safetensors::File& f, const std::string& where) {
   const auto& params = opt.param_groups().at(0).params();
+  const bool legacy = f.tensors.count("p0.exp_avg") != 0;
+  if (!legacy) check_keys_known(f, names, {".exp_avg", ".exp_avg_sq", ".step"}, where);
   for (size_t i = 0; i < params.size(); ++i) {
-    const auto k = param_key(i);
+    const auto k = legacy ? legacy_key("p", i) : names[i];
     if (!f.tensors.count(k + ".exp_avg")) continue;
+    for (const char* part : {".exp_avg_sq", ".step"})
+      check(f.tensors.count(k + part) != 0, where, "tensor '" + k + part + "' is missing");
     auto st = std::make_unique<torch::optim::AdamWParamState>();
     st->exp_avg(model::from_safetensor(f.tensors.at(k + ".exp_avg"), where));
     st->exp_avg_sq(model::from_safetensor(f.tensors.at(k + ".exp_avg_sq"), where));
-    check(f.tensors.count(k + ".step") != 0, where, "tensor '" + k + ".step' is missing");
     st->step(model::from_safetensor(f.tensors.at(k + ".step"), where).item<int64_t>());
     check(
         st->exp_avg().sizes() == params[i].sizes() && st->exp_avg_sq().sizes() == params[i].sizes(),
-        where, "optimizer state of parameter " + std::to_string(i) + " does not match the model");
+        where, "optimizer state of parameter '" + names[i] + "' does not match the model");
     opt.state()[c10::guts::to_string(params[i].unsafeGetTensorImpl())] = std::move(st);
+  }
+}
+
+safetensors::File ema_state(const std::vector<torch::Tensor>& ema,
+                            const std::vector<std::string>& names) {
+  safetensors::File f;
+  for (size_t i = 0; i < ema.size(); ++i) f.tensors[names[i]] = model::to_safetensor(ema[i]);
+  return f;
+}
+
+void load_ema_state(std::vector<torch::Tensor>& ema, const std::vector<std::string>& names,
+                    const safetensors::File& f, const std::string& where) {
+  const bool legacy = f.tensors.count("ema.0") != 0;
+  if (!legacy) check_keys_known(f, names, {""}, where);
+  for (size_t i = 0; i < ema.size(); ++i) {
+    const auto k = legacy ? legacy_key("ema.", i) : names[i];
+    const auto it = f.tensors.find(k);
+    check(it != f.tensors.end(), where, "the EMA of parameter '" + names[i] + "' is missing");
+    const auto t = model::from_safetensor(it->second, where);
+    check(t.sizes() == ema[i].sizes(), where,
+          "the EMA of parameter '" + names[i] + "' does not match the model");
+    ema[i].copy_(t);
   }
 }
 
@@ -341,6 +358,7 @@ at::Generator step_generator(uint64_t seed, int64_t step) {
 
 void write_checkpoint(const std::string& out, int64_t step, model::GraspModel& m,
                       torch::optim::AdamW& opt, const std::vector<torch::Tensor>& ema) {
+  const auto names = m->named_parameters().keys();
   const auto name = "ckpt-" + std::to_string(step);
   const auto tmp = sfs::path(out) / (".tmp-" + name), dst = sfs::path(out) / name;
   std::error_code ec;
@@ -348,13 +366,10 @@ void write_checkpoint(const std::string& out, int64_t step, model::GraspModel& m
   try {
     sfs::create_directories(tmp);
     safetensors::write_safetensors((tmp / "model.safetensors").string(), model::state_dict(*m));
-    safetensors::write_safetensors((tmp / "optimizer.safetensors").string(), optimizer_state(opt));
-    if (!ema.empty()) {
-      safetensors::File f;
-      for (size_t i = 0; i < ema.size(); ++i)
-        f.tensors["ema." + std::to_string(i)] = model::to_safetensor(ema[i]);
-      safetensors::write_safetensors((tmp / "ema.safetensors").string(), f);
-    }
+    safetensors::write_safetensors((tmp / "optimizer.safetensors").string(),
+                                   optimizer_state(opt, names));
+    if (!ema.empty())
+      safetensors::write_safetensors((tmp / "ema.safetensors").string(), ema_state(ema, names));
     fs::write_file_atomic((tmp / "state.json").string(),
                           nlohmann::json({{"step", step}}).dump() + "\n");
     sfs::remove_all(dst);
@@ -439,18 +454,21 @@ void train(const TrainConfig& cfg, const std::string& data_dir, const std::strin
     std::string name;
     in >> name;
     const auto dir = sfs::path(out_dir) / name;
-    std::ifstream st(dir / "state.json");
-    check(st.good(), dir.string(), "checkpoint is incomplete (no state.json)");
-    start = nlohmann::json::parse(st).at("step").get<int64_t>();
+    check(sfs::exists(dir / "state.json"), dir.string(), "checkpoint is incomplete (no state.json)");
+    const auto state_path = (dir / "state.json").string();
+    const auto state = read_json_file(state_path, "the checkpoint state");
+    check(state.is_object() && state.contains("step") && state["step"].is_number_integer() &&
+              state["step"].get<int64_t>() >= 0,
+          state_path, "field 'step' must be a non-negative integer");
+    start = state["step"].get<int64_t>();
+    const auto names = m->named_parameters().keys();
     model::load_state_dict(*m, safetensors::read_safetensors((dir / "model.safetensors").string()),
                            (dir / "model.safetensors").string());
     const auto opt_path = (dir / "optimizer.safetensors").string();
-    load_optimizer_state(opt, safetensors::read_safetensors(opt_path), opt_path);
+    load_optimizer_state(opt, names, safetensors::read_safetensors(opt_path), opt_path);
     if (!ema.empty()) {
-      const auto f = safetensors::read_safetensors((dir / "ema.safetensors").string());
-      for (size_t i = 0; i < ema.size(); ++i)
-        ema[i].copy_(model::from_safetensor(f.tensors.at("ema." + std::to_string(i)),
-                                            (dir / "ema.safetensors").string()));
+      const auto ema_path = (dir / "ema.safetensors").string();
+      load_ema_state(ema, names, safetensors::read_safetensors(ema_path), ema_path);
     }
     if (!quiet)
       std::fprintf(stderr, "[train] resuming from %s (step %lld)\n", dir.string().c_str(),

@@ -1,5 +1,5 @@
 // The synthetic benchmark and the HOGraspNet labeller. Labels are checked against the analytic
-// object (primitive SDFs, themselves tested against brute force in test_dataset.cpp), rendering
+// object (primitive SDFs, themselves tested against brute force in labels/test_primitive.cpp), rendering
 // against back-projection onto that object, determinism by comparing whole samples and files.
 #include <gtest/gtest.h>
 

@@ -171,7 +171,7 @@ TEST(DeployPipeline, MirroredFrameGivesMirroredGrasps) {
     res.push_back(deploy::infer_hand(m, hand, rgb, &depth, K, hands.hands[0], o));
     ASSERT_EQ(res.back().icp_status, "applied");
     const auto truth = deploy::read_json(d + "/ground_truth.json");
-    const auto T_true = eval::pose_from_json(truth["T_cam_wrist"], "truth");
+    const auto T_true = pose_from_json(truth["T_cam_wrist"], "truth");
     EXPECT_NEAR((res.back().T_cam_wrist_input.col(3) - T_true.col(3)).norm(), 0.04, 1e-3);
     EXPECT_LT((res.back().T_cam_wrist.col(3) - T_true.col(3)).norm(), 0.01) << side;
   }

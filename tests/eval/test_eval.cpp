@@ -22,10 +22,10 @@
 namespace hgf {
 namespace {
 
-eval::PoseSet random_set(int n, unsigned seed, double spread = 0.1) {
+PoseSet random_set(int n, unsigned seed, double spread = 0.1) {
   std::mt19937 rng(seed);
   std::normal_distribution<double> N(0, 1);
-  eval::PoseSet s;
+  PoseSet s;
   for (int k = 0; k < n; ++k) {
     Eigen::Matrix4d T = Eigen::Matrix4d::Identity();
     const Eigen::Quaterniond q(N(rng), N(rng), N(rng), N(rng));
@@ -44,7 +44,7 @@ double cost(const Eigen::Matrix4d& a, const Eigen::Matrix4d& b) {
   return std::sqrt(ang * ang + t * t);
 }
 
-double brute_force_assignment(const eval::PoseSet& a, const eval::PoseSet& b) {
+double brute_force_assignment(const PoseSet& a, const PoseSet& b) {
   std::vector<size_t> perm(a.size());
   std::iota(perm.begin(), perm.end(), 0);
   double best = 1e300;
@@ -56,8 +56,8 @@ double brute_force_assignment(const eval::PoseSet& a, const eval::PoseSet& b) {
   return best;
 }
 
-eval::PoseSet replicate(const eval::PoseSet& s, size_t times) {
-  eval::PoseSet out;
+PoseSet replicate(const PoseSet& s, size_t times) {
+  PoseSet out;
   for (const auto& T : s)
     for (size_t k = 0; k < times; ++k) out.push_back(T);
   return out;
@@ -194,8 +194,8 @@ TEST(GraspIo, BothLayoutsAndErrors) {
   const auto set = random_set(3, 4);
   nlohmann::json bare = nlohmann::json::array(), obj = {{"grasps", nlohmann::json::array()}};
   for (const auto& T : set) {
-    bare.push_back(eval::pose_to_json(T));
-    obj["grasps"].push_back({{"T_cam_grasp", eval::pose_to_json(T)}});
+    bare.push_back(pose_to_json(T));
+    obj["grasps"].push_back({{"T_cam_grasp", pose_to_json(T)}});
   }
   auto write = [&](const std::string& name, const std::string& text) {
     std::ofstream(dir + "/" + name) << text;

@@ -36,7 +36,7 @@ Eigen::Vector3d in_cam(const Eigen::Matrix4d& G, double x, double y, double z) {
   return (G * Eigen::Vector4d(x, y, z, 1)).head<3>();
 }
 
-TEST(DeployRanking, DistanceIsSymmetricUnderTheFingerSwap) {
+TEST(Ranking, DistanceIsSymmetricUnderTheFingerSwap) {
   Rng rng(3, 0);
   for (int k = 0; k < 20; ++k) {
     const auto G = random_pose(rng);
@@ -52,7 +52,7 @@ TEST(DeployRanking, DistanceIsSymmetricUnderTheFingerSwap) {
   }
 }
 
-TEST(DeployRanking, DensityRanksTheClusterAboveTheOutlier) {
+TEST(Ranking, DensityRanksTheClusterAboveTheOutlier) {
   Rng rng(5, 0);
   const auto G0 = random_pose(rng);
   std::vector<Eigen::Matrix4d> gs;
@@ -81,7 +81,7 @@ TEST(DeployRanking, DensityRanksTheClusterAboveTheOutlier) {
               r.scores[static_cast<size_t>(r.order[k])].score);
 }
 
-TEST(DeployRanking, ContactAgreementMatchesTheClosedForm) {
+TEST(Ranking, ContactAgreementMatchesTheClosedForm) {
   Rng rng(7, 0);
   const auto G = random_pose(rng);
   const auto g = labels::default_gripper();
@@ -104,7 +104,7 @@ TEST(DeployRanking, ContactAgreementMatchesTheClosedForm) {
   EXPECT_EQ(contact({}), 0.0);
 }
 
-TEST(DeployRanking, WidthComesFromThePointsBetweenTheFingers) {
+TEST(Ranking, WidthComesFromThePointsBetweenTheFingers) {
   Rng rng(9, 0);
   const auto G = random_pose(rng);
   const auto g = labels::default_gripper();
@@ -135,7 +135,7 @@ TEST(DeployRanking, WidthComesFromThePointsBetweenTheFingers) {
   EXPECT_EQ(r.scores[0].collision_points, -1);
 }
 
-TEST(DeployRanking, PointsInsideTheGripperMarkACollision) {
+TEST(Ranking, PointsInsideTheGripperMarkACollision) {
   Rng rng(11, 0);
   const auto G = random_pose(rng);
   const auto g = labels::default_gripper();

@@ -138,7 +138,7 @@ TEST(Gripper, JsonRoundTripAndErrors) {
       R"({"max_opening": -1, "collision_margin": 0, "finger": {"thickness": 0.01, "width": 0.02,
     "length": 0.05, "tip_depth": 0.01}, "palm": {"size": [0.1, 0.05, 0.04]}})",
       "max_opening");
-  expect_msg("{not json", "invalid JSON");
+  expect_msg("{not json", "not valid JSON");
 }
 
 // Analytic inside tests of the primitives, independent of FCL and Embree.

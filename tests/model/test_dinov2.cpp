@@ -11,6 +11,7 @@
 #include "core/safetensors.hpp"
 #include "data/synth.hpp"
 #include "model/dinov2.hpp"
+#include "model/state_dict.hpp"
 #include "model/grasp_model.hpp"
 #include "train/trainer.hpp"
 

@@ -1,4 +1,4 @@
-#include "generative/samplers.hpp"
+#include "generative/solvers.hpp"
 
 #include <cmath>
 
@@ -40,19 +40,19 @@ std::vector<double> ode_time_grid(const OdeOptions& o) {
 }
 
 namespace {
-void check_state(const PoseBatch& x, const std::string& where) {
+void check_state(const r3so3::Pose& x, const std::string& where) {
   check(x.p.dim() == 2 && x.p.size(1) == 3, where, "p must be [N, 3]");
   check(x.R.dim() == 3 && x.R.size(0) == x.p.size(0) && x.R.size(1) == 3 && x.R.size(2) == 3, where,
         "R must be [N, 3, 3] with the N of p");
 }
-void check_field(const FieldValue& f, const PoseBatch& x, const std::string& where) {
+void check_field(const r3so3::Tangent& f, const r3so3::Pose& x, const std::string& where) {
   check(f.v.sizes() == x.p.sizes() && f.w.sizes() == x.p.sizes(), where,
         "the field must return v and w of shape [N, 3]");
 }
 }  // namespace
 
-PoseBatch integrate_flow(const PoseBatch& x0, const Field& field, const OdeOptions& o,
-                         Trajectory* traj) {
+r3so3::Pose integrate_flow(const r3so3::Pose& x0, const Field& field, const OdeOptions& o,
+                           Trajectory* traj) {
   check_state(x0, "integrate_flow");
   const auto grid = ode_time_grid(o);
   auto p = x0.p, R = x0.R;
@@ -60,7 +60,7 @@ PoseBatch integrate_flow(const PoseBatch& x0, const Field& field, const OdeOptio
   for (size_t k = 0; k + 1 < grid.size(); ++k) {
     const double t = grid[k], h = grid[k + 1] - t;
     if (o.solver == OdeSolver::Euler) {
-      const auto f = field(p, R, t);
+      const auto f = field({p, R}, t);
       check_field(f, {p, R}, "integrate_flow");
       p = p + h * f.v;
       R = so3::rplus(R, h * f.w);
@@ -68,9 +68,9 @@ PoseBatch integrate_flow(const PoseBatch& x0, const Field& field, const OdeOptio
       // RKMK4: solve u' = J_r(u)⁻¹ w(R Exp(u)) for the algebra increment u with classical RK4;
       // the translation is flat, so its stages are plain RK4.
       auto stage = [&](const at::Tensor& dp, const at::Tensor& u, double ts) {
-        const auto f = field(p + dp, so3::rplus(R, u), ts);
+        const auto f = field({p + dp, so3::rplus(R, u)}, ts);
         check_field(f, {p, R}, "integrate_flow");
-        return FieldValue{f.v, at::matmul(so3::rjac_inv(u), f.w.unsqueeze(-1)).squeeze(-1)};
+        return r3so3::Tangent{f.v, at::matmul(so3::rjac_inv(u), f.w.unsqueeze(-1)).squeeze(-1)};
       };
       const auto zero = at::zeros_like(p);
       const auto k1 = stage(zero, zero, t);
@@ -85,13 +85,13 @@ PoseBatch integrate_flow(const PoseBatch& x0, const Field& field, const OdeOptio
   return {p, R};
 }
 
-PoseBatch sde_prior(int64_t N, const ScoreOptions& sched, const at::TensorOptions& opts,
-                    c10::optional<at::Generator> gen) {
+r3so3::Pose sde_prior(int64_t N, const ScoreOptions& sched, const at::TensorOptions& opts,
+                      c10::optional<at::Generator> gen) {
   return {at::randn({N, 3}, gen, opts) * std::sqrt(1 + sched.alpha_p), so3::random({N}, opts, gen)};
 }
 
-PoseBatch reverse_sde(const PoseBatch& xT, const Field& score, const ScoreOptions& sched,
-                      const SdeOptions& o, c10::optional<at::Generator> gen, Trajectory* traj) {
+r3so3::Pose reverse_sde(const r3so3::Pose& xT, const Field& score, const ScoreOptions& sched,
+                        const SdeOptions& o, c10::optional<at::Generator> gen, Trajectory* traj) {
   check_state(xT, "reverse_sde");
   check(o.steps >= 1, "sde.steps", "must be at least 1, got " + std::to_string(o.steps));
   check(sched.alpha_p > 0 && sched.alpha_q > 0 && sched.t_min > 0 && sched.t_min < 1, "reverse_sde",
@@ -104,7 +104,7 @@ PoseBatch reverse_sde(const PoseBatch& xT, const Field& score, const ScoreOption
     const double t = 1.0 - (1.0 - sched.t_min) * static_cast<double>(k) / o.steps;
     const double t_next = 1.0 - (1.0 - sched.t_min) * static_cast<double>(k + 1) / o.steps;
     const double h = t - t_next;
-    const auto s = score(p, R, t);
+    const auto s = score({p, R}, t);
     check_field(s, {p, R}, "reverse_sde");
     auto dp = drift * gp2 * h * s.v;
     auto dr = drift * gr2 * h * s.w;

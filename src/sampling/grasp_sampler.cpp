@@ -1,15 +1,17 @@
-#include "generative/grasp_sampler.hpp"
+#include "sampling/grasp_sampler.hpp"
 
 #include <algorithm>
 #include <cmath>
 
 #include "core/error.hpp"
-#include "core/json_get.hpp"
+#include "core/json_io.hpp"
 #include "core/rng.hpp"
 #include "geometry/se3.hpp"
 #include "geometry/so3.hpp"
 
-namespace hgf::generative {
+namespace hgf::sampling {
+
+using namespace generative;  // the network-free maths this file drives
 
 nlohmann::json SamplerOptions::to_json() const {
   return {{"grasps", grasps},
@@ -22,33 +24,22 @@ nlohmann::json SamplerOptions::to_json() const {
            {{"enabled", guidance.enabled},
             {"threshold", guidance.threshold},
             {"weight", guidance.weight},
-            {"palm_axis", guidance.palm_axis}}},
+            {"palm_axis", guidance.palm_axis},
+            {"approach_axis", guidance.approach_axis}}},
           {"seed", seed},
+          {"max_rows", max_rows},
           {"time_grid", ode.grid}};
 }
 
 SamplerOptions SamplerOptions::from_json(const nlohmann::json& j, const std::string& where) {
-  check(j.is_object(), where, "sampler options must be a JSON object");
+  JsonFields f(j, where, "sampler options");
   SamplerOptions o;
-  for (const auto& [k, v] : j.items()) {
-    (void)v;
-    static const std::vector<std::string> known = {
-        "grasps",     "solver",   "flow_steps", "sde_steps", "probability_flow",
-        "cfg_weight", "guidance", "seed",       "max_rows",  "time_grid"};
-    check(std::find(known.begin(), known.end(), k) != known.end(), where,
-          "unknown sampler key '" + k + "'");
-  }
-  json_get(j, "grasps", o.grasps, where);
   std::string solver = ode_solver_name(o.ode.solver);
-  json_get(j, "solver", solver, where);
+  f.get("grasps", o.grasps).get("solver", solver);
   o.ode.solver = parse_ode_solver(solver);
-  json_get(j, "flow_steps", o.ode.steps, where);
-  json_get(j, "sde_steps", o.sde.steps, where);
-  json_get(j, "probability_flow", o.sde.probability_flow, where);
-  json_get(j, "cfg_weight", o.cfg_weight, where);
-  json_get(j, "seed", o.seed, where);
-  json_get(j, "max_rows", o.max_rows, where);
-  json_get(j, "time_grid", o.ode.grid, where);
+  f.get("flow_steps", o.ode.steps).get("sde_steps", o.sde.steps);
+  f.get("probability_flow", o.sde.probability_flow).get("cfg_weight", o.cfg_weight);
+  f.get("seed", o.seed).get("max_rows", o.max_rows).get("time_grid", o.ode.grid);
   if (!o.ode.grid.empty()) {
     try {
       ode_time_grid(o.ode);
@@ -56,40 +47,50 @@ SamplerOptions SamplerOptions::from_json(const nlohmann::json& j, const std::str
       throw Error(where + ": time_grid: " + e.what());
     }
   }
-  if (j.contains("guidance")) {
-    const auto& g = j.at("guidance");
-    const auto gw = where + ": guidance";
-    check(g.is_object(), gw, "must be an object");
-    json_get(g, "enabled", o.guidance.enabled, gw);
-    json_get(g, "threshold", o.guidance.threshold, gw);
-    json_get(g, "weight", o.guidance.weight, gw);
-    json_get(g, "palm_axis", o.guidance.palm_axis, gw);
-  }
-  check(o.grasps >= 1 && o.grasps <= 100000, where, "grasps must be in [1, 100000]");
-  check(o.ode.steps >= 1 && o.sde.steps >= 1, where, "flow_steps and sde_steps must be >= 1");
-  check(std::isfinite(o.cfg_weight), where, "cfg_weight must be finite");
-  check(std::isfinite(o.guidance.threshold) && o.guidance.threshold >= -1 &&
-            o.guidance.threshold <= 1,
-        where, "guidance.threshold is a cosine and must be in [-1, 1]");
-  check(std::isfinite(o.guidance.weight) && o.guidance.weight >= 0, where,
-        "guidance.weight must be >= 0");
-  const auto& a = o.guidance.palm_axis;
-  check(std::abs(std::hypot(a[0], a[1], a[2]) - 1) < 1e-6, where,
-        "guidance.palm_axis must be a unit vector");
-  check(o.max_rows >= 1, where, "max_rows must be >= 1");
+  if (f.has("guidance"))
+    f.child("guidance")
+        .get("enabled", o.guidance.enabled)
+        .get("threshold", o.guidance.threshold)
+        .get("weight", o.guidance.weight)
+        .get("palm_axis", o.guidance.palm_axis)
+        .get("approach_axis", o.guidance.approach_axis)
+        .finish();
+  f.finish();
+  o.validate(where);
   return o;
+}
+
+void SamplerOptions::validate(const std::string& where) const {
+  const auto in = [](int64_t v, int64_t hi) { return v >= 1 && v <= hi; };
+  check(in(grasps, kMaxGrasps), where,
+        "grasps must be in [1, " + std::to_string(kMaxGrasps) + "], got " + std::to_string(grasps));
+  check(in(ode.steps, kMaxSteps) && in(sde.steps, kMaxSteps), where,
+        "flow_steps and sde_steps must be in [1, " + std::to_string(kMaxSteps) + "]");
+  check(ode.grid.size() <= static_cast<size_t>(kMaxSteps) + 1, where,
+        "time_grid has more than " + std::to_string(kMaxSteps) + " steps");
+  check(std::isfinite(cfg_weight), where, "cfg_weight must be finite");
+  check(std::isfinite(guidance.threshold) && guidance.threshold >= -1 && guidance.threshold <= 1,
+        where, "guidance.threshold is a cosine and must be in [-1, 1]");
+  check(std::isfinite(guidance.weight) && guidance.weight >= 0, where,
+        "guidance.weight must be >= 0");
+  for (const auto& [name, a] : {std::pair{"palm_axis", guidance.palm_axis},
+                                std::pair{"approach_axis", guidance.approach_axis}})
+    check(std::abs(std::hypot(a[0], a[1], a[2]) - 1) < 1e-6, where,
+          std::string("guidance.") + name + " must be a unit vector");
+  check(in(max_rows, kMaxRows), where, "max_rows must be in [1, " + std::to_string(kMaxRows) + "]");
 }
 
 Field model_field(model::GraspModel& m, const torch::Tensor& y, const torch::Tensor& gamma,
                   const SamplerOptions& o, int64_t group) {
   const auto& mc = m->config();
-  return [&m, y, gamma, o, mc, group](const at::Tensor& p, const at::Tensor& R, double t) {
+  return [&m, y, gamma, o, mc, group](const r3so3::Pose& x, double t) {
+    const auto& p = x.p;
+    const auto& R = x.R;
     const int64_t N = p.size(0), U = y.size(0);
     const auto tt = torch::full({U}, t, p.options());
-    FieldValue f;
+    r3so3::Tangent f;
     if (o.cfg_weight == 1.0) {
-      const auto out = m->dit->forward(p, R, tt, y, gamma, {}, group);
-      f = {out.trans, out.rot};
+      f = m->dit->forward(p, R, tt, y, gamma, {}, group);
     } else {
       // [cond; uncond] in one pass: the null condition replaces y (and γ̂) in the second half.
       const auto drop =
@@ -97,15 +98,13 @@ Field model_field(model::GraspModel& m, const torch::Tensor& y, const torch::Ten
       const auto out = m->dit->forward(
           torch::cat({p, p}), torch::cat({R, R}), torch::cat({tt, tt}), torch::cat({y, y}),
           gamma.defined() ? torch::cat({gamma, gamma}) : gamma, drop, group);
-      f = cfg_combine({out.trans.slice(0, 0, N), out.rot.slice(0, 0, N)},
-                      {out.trans.slice(0, N), out.rot.slice(0, N)}, o.cfg_weight);
+      f = cfg_combine({out.v.slice(0, 0, N), out.w.slice(0, 0, N)},
+                      {out.v.slice(0, N), out.w.slice(0, N)}, o.cfg_weight);
     }
     if (mc.method == model::Method::Diffusion) {
       // The network predicts σ-scaled scores (generative/paths.hpp); the solver wants scores.
-      const double sp = std::sqrt(mc.score.alpha_p * t);
-      const double eps = std::clamp(0.5 * mc.score.alpha_q * t, 1e-5, 50.0);
-      const double sr = std::sqrt(2 * eps);
-      f = {f.v / sp, f.w / sr};
+      const ScoreSchedule sched(mc.score);
+      f = {f.v / sched.sigma_p(t), f.w / sched.sigma_r(t)};
     }
     f.w = apply_approach_guidance(f.w, R, o.guidance);
     return f;
@@ -143,10 +142,10 @@ GraspSet sample_grasps(model::GraspModel& m, const model::PerceptionOutput& perc
         out.perception.gamma.defined() ? out.perception.gamma.slice(0, b0, b1) : torch::Tensor();
     const auto field = model_field(m, y, gamma, o, M);
     Trajectory traj;
-    PoseBatch x;
+    r3so3::Pose x;
     if (mc.method == model::Method::Flow) {
-      const auto x0 = sample_prior(N, mc.prior, y.options(), gen);
-      x = integrate_flow({x0.p0, x0.R0}, field, o.ode, o.keep_trajectory ? &traj : nullptr);
+      x = integrate_flow(sample_prior(N, mc.prior, y.options(), gen), field, o.ode,
+                         o.keep_trajectory ? &traj : nullptr);
     } else {
       x = reverse_sde(sde_prior(N, mc.score, y.options(), gen), field, mc.score, o.sde, gen,
                       o.keep_trajectory ? &traj : nullptr);
@@ -178,4 +177,4 @@ GraspSet sample_grasps(model::GraspModel& m, const model::PerceptionOutput& perc
   return out;
 }
 
-}  // namespace hgf::generative
+}  // namespace hgf::sampling

@@ -1,4 +1,4 @@
-#include "data/scene_render.hpp"
+#include "render/scene_render.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -7,10 +7,10 @@
 #include "core/rng.hpp"
 #include "labels/raycast.hpp"
 
-namespace hgf::data {
+namespace hgf::render {
 
-RenderedCrop render_crop(const std::vector<SceneObject>& scene, const render::Intrinsics& cam,
-                         const render::CropBox& crop, int size, const Lighting& light) {
+RenderedCrop render_crop(const std::vector<SceneObject>& scene, const Intrinsics& cam,
+                         const CropBox& crop, int size, const Lighting& light) {
   check(!scene.empty(), "render_crop", "the scene has no objects");
   check(size > 0 && crop.side > 0, "render_crop", "crop size and side must be positive");
   // One Embree scene holding every object in the camera frame; face ranges tell them apart.
@@ -88,4 +88,4 @@ RenderedCrop render_crop(const std::vector<SceneObject>& scene, const render::In
   return out;
 }
 
-}  // namespace hgf::data
+}  // namespace hgf::render

@@ -11,8 +11,9 @@
 //     with α_t = 0 and g² = 2 β). One step back by Δ:
 //       p ← p + g_p² s_p Δ + g_p √Δ z,   R ← R Exp(g_R² s_R Δ + g_R √Δ z'),
 //     and the probability-flow ODE drops the noise and halves the drift.
-// Shapes: N poses, p [N, 3], R [N, 3, 3]; a field returns (v [N, 3] in the parent frame of p,
-// w [N, 3] in the body frame of R).
+// States are r3so3::Pose (p [N, 3], R [N, 3, 3]) and a field returns an r3so3::Tangent
+// (v [N, 3] in the parent frame of p, w [N, 3] in the body frame of R): one R³ × SO(3) type for
+// the solvers, the paths, guidance and the network's output (geometry/r3so3.hpp).
 #pragma once
 
 #include <ATen/ATen.h>
@@ -22,20 +23,12 @@
 #include <vector>
 
 #include "generative/paths.hpp"
+#include "geometry/r3so3.hpp"
 
 namespace hgf::generative {
 
-struct PoseBatch {
-  at::Tensor p;  // [N, 3]
-  at::Tensor R;  // [N, 3, 3]
-};
-
-struct FieldValue {
-  at::Tensor v;  // [N, 3] translation component (parent frame)
-  at::Tensor w;  // [N, 3] rotation component (body frame)
-};
-// A velocity (flow) or an unscaled score (diffusion) at the states (p, R) and time t.
-using Field = std::function<FieldValue(const at::Tensor& p, const at::Tensor& R, double t)>;
+// A velocity (flow) or an unscaled score (diffusion) at the states x and time t.
+using Field = std::function<r3so3::Tangent(const r3so3::Pose& x, double t)>;
 
 // States visited by a solver: t[k] and the poses at that time (including the start and end).
 struct Trajectory {
@@ -57,8 +50,8 @@ struct OdeOptions {
 std::vector<double> ode_time_grid(const OdeOptions& o);
 
 // Integrates dp/dt = v(p, R, t), dR/dt = R [w(p, R, t)]x from x0 at t = 0 to t = 1.
-PoseBatch integrate_flow(const PoseBatch& x0, const Field& field, const OdeOptions& o,
-                         Trajectory* trajectory = nullptr);
+r3so3::Pose integrate_flow(const r3so3::Pose& x0, const Field& field, const OdeOptions& o,
+                           Trajectory* trajectory = nullptr);
 
 struct SdeOptions {
   int64_t steps = 100;            // uniform grid from 1 down to the model's t_min
@@ -66,13 +59,13 @@ struct SdeOptions {
 };
 // The reverse diffusion from xT (at t = 1) to t_min; `score` returns UNSCALED scores
 // (s_p in the parent frame, s_R body frame). `sched` gives α_p, α_q and t_min.
-PoseBatch reverse_sde(const PoseBatch& xT, const Field& score, const ScoreOptions& sched,
-                      const SdeOptions& o, c10::optional<at::Generator> gen = c10::nullopt,
-                      Trajectory* trajectory = nullptr);
+r3so3::Pose reverse_sde(const r3so3::Pose& xT, const Field& score, const ScoreOptions& sched,
+                        const SdeOptions& o, c10::optional<at::Generator> gen = c10::nullopt,
+                        Trajectory* trajectory = nullptr);
 
 // Initial state of the reverse SDE: p ~ N(0, (1 + α_p) I) (unit-variance normalised data plus
 // the t = 1 noise), R Haar-uniform (IGSO(3) at ε = α_q / 2 ≥ 1 is close to uniform).
-PoseBatch sde_prior(int64_t N, const ScoreOptions& sched, const at::TensorOptions& opts,
-                    c10::optional<at::Generator> gen = c10::nullopt);
+r3so3::Pose sde_prior(int64_t N, const ScoreOptions& sched, const at::TensorOptions& opts,
+                      c10::optional<at::Generator> gen = c10::nullopt);
 
 }  // namespace hgf::generative

@@ -1,6 +1,6 @@
 // Grasp generation with a trained GraspModel: the condition (y, γ̂) is encoded once per hand,
 // repeated for its M grasps, and the DiT field (with classifier-free and approach guidance) is
-// integrated by the solvers of samplers.hpp: flow (Euler / RK4) for HOGraspFlow, the reverse SDE
+// integrated by the network-free solvers of generative/solvers.hpp: flow (Euler / RK4) for HOGraspFlow, the reverse SDE
 // (Euler–Maruyama or probability flow) for HOGraspDiff.
 // Output poses are T_wrist_grasp: gripper frame G -> wrist frame W, metres, float64.
 #pragma once
@@ -9,21 +9,25 @@
 #include <nlohmann/json.hpp>
 
 #include "generative/guidance.hpp"
-#include "generative/samplers.hpp"
+#include "generative/solvers.hpp"
 #include "model/grasp_model.hpp"
 
-namespace hgf::generative {
+namespace hgf::sampling {
 
 struct SamplerOptions {
   int64_t grasps = 100;     // M per hand (the paper's EMD protocol)
-  OdeOptions ode;           // flow: Euler, 40 steps (paper)
-  SdeOptions sde;           // diffusion: Euler–Maruyama, 100 steps (paper)
+  generative::OdeOptions ode;           // flow: Euler, 40 steps (paper)
+  generative::SdeOptions sde;           // diffusion: Euler–Maruyama, 100 steps (paper)
   double cfg_weight = 1.0;  // w of (1 - w) f_uncond + w f_cond; 1 = conditional only
-  ApproachGuidance guidance;
+  generative::ApproachGuidance guidance;
   bool keep_trajectory = false;
   uint64_t seed = 0;
   int64_t max_rows = 4096;  // hands are processed in chunks of at most this many poses
+  // One set of limits whichever way the options arrive (CLI flags, sampler JSON, server).
+  static constexpr int64_t kMaxGrasps = 100000, kMaxSteps = 10000, kMaxRows = 1 << 20;
   nlohmann::json to_json() const;
+  // Throws an hgf::Error naming `where` and the offending option.
+  void validate(const std::string& where) const;
   // Every key optional; unknown keys and out-of-range values are errors naming the key.
   static SamplerOptions from_json(const nlohmann::json& j, const std::string& where);
 };
@@ -40,7 +44,7 @@ struct GraspSet {
   torch::Tensor T_wrist_grasp;         // [B, M, 4, 4] float64, metres
   model::PerceptionOutput perception;  // per hand, [B, ...]
   // Rows b * M + m, translations in metres (wrist frame); empty unless keep_trajectory.
-  Trajectory trajectory;
+  generative::Trajectory trajectory;
 };
 
 GraspSet sample_grasps(model::GraspModel& m, const HandInputs& in, const SamplerOptions& o);
@@ -52,7 +56,7 @@ GraspSet sample_grasps(model::GraspModel& m, const model::PerceptionOutput& perc
 // undefined), each shared by `group` consecutive pose rows: a velocity (flow) or the unscaled
 // score (diffusion) at normalised poses, with classifier-free guidance (one batched DiT pass over
 // [cond; uncond] rows when w != 1) and approach guidance on the rotation component.
-Field model_field(model::GraspModel& m, const torch::Tensor& y, const torch::Tensor& gamma,
+generative::Field model_field(model::GraspModel& m, const torch::Tensor& y, const torch::Tensor& gamma,
                   const SamplerOptions& o, int64_t group = 1);
 
-}  // namespace hgf::generative
+}  // namespace hgf::sampling

@@ -14,7 +14,7 @@
 #include "labels/mesh.hpp"
 #include "render/camera.hpp"
 
-namespace hgf::data {
+namespace hgf::render {
 
 struct SceneObject {
   labels::TriMesh mesh;         // in its own frame
@@ -40,7 +40,7 @@ struct RenderedCrop {
   std::vector<uint8_t> mask;  // [S, S] SceneObject::label of the hit, 0 for none
 };
 
-RenderedCrop render_crop(const std::vector<SceneObject>& scene, const render::Intrinsics& cam,
-                         const render::CropBox& crop, int size, const Lighting& light);
+RenderedCrop render_crop(const std::vector<SceneObject>& scene, const Intrinsics& cam,
+                         const CropBox& crop, int size, const Lighting& light);
 
-}  // namespace hgf::data
+}  // namespace hgf::render

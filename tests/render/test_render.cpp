@@ -1,0 +1,120 @@
+// render/: the WiLoR crop rule and crop intrinsics against hand-computed numbers, ray-cast
+// scene rendering against closed-form ray-plane and ray-sphere depths, and the line plot's file.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+
+#include "core/error.hpp"
+#include "labels/primitive.hpp"
+#include "render/camera.hpp"
+#include "render/image_io.hpp"
+#include "render/plot.hpp"
+#include "render/scene_render.hpp"
+#include "support/scratch.hpp"
+
+namespace hgf::render {
+namespace {
+
+namespace sfs = std::filesystem;
+using Eigen::Vector3d;
+
+std::string tmpdir(const std::string& name) {
+  return test::scratch_dir("render", name);
+}
+
+TEST(Camera, WilorCropAndCropIntrinsicsByHand) {
+  const auto c = render::wilor_crop(Eigen::Vector4d(10, 20, 50, 40), 2.0);
+  EXPECT_DOUBLE_EQ(c.side, 80);  // 2 x max(40, 20)
+  EXPECT_DOUBLE_EQ(c.x0, -10);   // centre (30, 30) - 40
+  EXPECT_DOUBLE_EQ(c.y0, -10);
+  render::Intrinsics cam{610, 600, 321, 239, 640, 480};
+  const auto ci = render::crop_intrinsics(cam, c, 224);
+  for (const Vector3d& x : {Vector3d(0.01, -0.02, 0.5), Vector3d(-0.1, 0.05, 0.8)}) {
+    const auto uv = cam.project(x), uvc = ci.project(x);
+    EXPECT_NEAR(uvc.x(), (uv.x() - c.x0) * 224 / 80, 1e-9);
+    EXPECT_NEAR(uvc.y(), (uv.y() - c.y0) * 224 / 80, 1e-9);
+  }
+  EXPECT_THROW(render::wilor_crop(Eigen::Vector4d(5, 0, 1, 1)), Error);
+  EXPECT_THROW(render::bounding_box(cam, {Vector3d(0, 0, -1)}), Error);
+}
+
+SceneObject solid(labels::TriMesh m, const Eigen::Isometry3d& T, uint8_t label) {
+  return {std::move(m), T, label, [](const Vector3d&) { return Vector3d(0.5, 0.5, 0.5); }};
+}
+
+TEST(Render, DepthOfAPlaneAndASphereMatchTheClosedForm) {
+  const render::Intrinsics cam{500, 500, 160, 120, 320, 240};
+  // A crop hanging over the top-left image corner: those pixels must stay empty.
+  const render::CropBox crop{-40, -30, 200};
+  const int S = 64;
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.translation() = Vector3d(0, 0, 0.5);
+  auto img = render_crop({solid(labels::make_box({2, 2, 0.01}), T, 2)}, cam, crop, S, {});
+  int inside = 0;
+  for (int r = 0; r < S; ++r)
+    for (int c = 0; c < S; ++c) {
+      const size_t p = static_cast<size_t>(r * S + c);
+      const double u = crop.x0 + (c + 0.5) * crop.side / S, v = crop.y0 + (r + 0.5) * crop.side / S;
+      if (u < 0 || v < 0) {
+        EXPECT_EQ(img.depth[p], 0.f);
+        EXPECT_EQ(img.mask[p], 0);
+        EXPECT_EQ(img.rgb[3 * p], 0);
+        continue;
+      }
+      ++inside;
+      EXPECT_NEAR(img.depth[p], 0.495, 1e-6);  // the front face z = 0.5 - 0.005
+      EXPECT_EQ(img.mask[p], 2);
+    }
+  EXPECT_GT(inside, S * S / 2);
+
+  // Sphere of radius r at c: t = d.c - sqrt((d.c)^2 - |c|^2 + r^2) along the unit ray d.
+  const double r = 0.05;
+  const Vector3d ctr(0.01, -0.005, 0.4);
+  T.translation() = ctr;
+  const render::CropBox crop2{60, 40, 200};
+  img = render_crop({solid(labels::make_sphere(r, 48, 96), T, 1)}, cam, crop2, S, {});
+  int checked = 0, edge_mismatch = 0;
+  for (int row = 0; row < S; ++row)
+    for (int col = 0; col < S; ++col) {
+      const size_t p = static_cast<size_t>(row * S + col);
+      const double u = crop2.x0 + (col + 0.5) * crop2.side / S,
+                   v = crop2.y0 + (row + 0.5) * crop2.side / S;
+      const Vector3d d = cam.ray(u, v).normalized();
+      const double b = d.dot(ctr), disc = b * b - ctr.squaredNorm() + r * r;
+      EXPECT_EQ(img.mask[p] != 0, img.depth[p] > 0);
+      if (disc > 0.25 * r * r) {  // away from the silhouette, where facets meet the ray steeply
+        if (img.depth[p] == 0) {
+          ++edge_mismatch;
+          continue;
+        }
+        const double z = (b - std::sqrt(disc)) * d.z();
+        EXPECT_NEAR(img.depth[p], z, 5e-4);
+        ++checked;
+      } else if (disc > 1e-5) {
+        if (img.depth[p] == 0) ++edge_mismatch;
+      } else if (disc < -1e-5) {
+        EXPECT_EQ(img.depth[p], 0.f);
+      }
+    }
+  EXPECT_GT(checked, 200);
+  EXPECT_LE(edge_mismatch, checked / 50);
+}
+
+TEST(Plot, LinePlotWritesAPngOfTheRequestedSize) {
+  const auto dir = tmpdir("plot");
+  render::Series a{"a", {0, 1, 2, 3}, {1.0, 0.5, 0.25, 0.125}}, b{"b", {0, 3}, {0.3, std::nan("")}};
+  render::line_plot(dir + "/p.png", {a, b}, {"t", "x", "y", true, 320, 200});
+  const auto img = render::load_rgb(dir + "/p.png");
+  EXPECT_EQ(img.width, 320);
+  EXPECT_EQ(img.height, 200);
+  // Something besides white was drawn.
+  EXPECT_TRUE(std::any_of(img.rgb.begin(), img.rgb.end(), [](uint8_t v) { return v < 128; }));
+  render::line_plot(dir + "/empty.png", {}, {});
+  EXPECT_TRUE(sfs::exists(dir + "/empty.png"));
+  EXPECT_THROW(render::line_plot(dir + "/bad.png", {{"c", {0, 1}, {1}}}, {}), Error);
+  EXPECT_THROW(render::line_plot("/nonexistent-dir/p.png", {a}, {}), Error);
+}
+
+}  // namespace
+}  // namespace hgf::render

@@ -1,0 +1,247 @@
+// train/: the trainer judged by its effect (every loss falls when overfitting one hand), exact
+// resume from checkpoints (keyed by parameter name; earlier index-keyed ones still resume), the
+// exported model, its logs, and config errors that name the field.
+#include "train/trainer.hpp"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+#include "core/error.hpp"
+#include "core/safetensors.hpp"
+#include "data/synth.hpp"
+#include "model/grasp_model.hpp"
+#include "support/errors.hpp"
+#include "support/scratch.hpp"
+#include "support/tiny_model.hpp"
+
+namespace hgf {
+namespace {
+
+namespace sfs = std::filesystem;
+using test::tiny_config;
+
+std::string tmpdir(const std::string& name) {
+  return test::scratch_dir("train", name);
+}
+
+// A small synthetic dataset shared by the training tests.
+const std::string& tiny_data() {
+  static const std::string dir = [] {
+    const auto d = tmpdir("data");
+    data::SynthOptions o;
+    o.crop_size = 32;
+    o.antipodal.num_points = 120;
+    o.antipodal.approaches = 8;
+    data::SynthRunOptions r;
+    r.samples = 24;
+    r.seed = 1;
+    r.quiet = true;
+    data::run_synth(d, o, r);
+    return d;
+  }();
+  return dir;
+}
+
+train::TrainConfig tiny_train(model::Method m, int64_t steps) {
+  train::TrainConfig c;
+  c.model = tiny_config(model::Variant::ImageCodebook, m);
+  c.steps = steps;
+  c.batch = 8;
+  c.grasps_per_item = 4;
+  c.lr = 3e-3;
+  c.warmup = 5;
+  c.val_every = 1000;
+  c.ckpt_every = 1000;
+  c.loader_threads = 2;
+  return c;
+}
+
+TEST(Training, OverfittingOneHandDrivesEveryLossDown) {
+  for (auto method : {model::Method::Flow, model::Method::Diffusion}) {
+    SCOPED_TRACE(model::method_name(method));
+    torch::manual_seed(1);
+    const data::Dataset ds(tiny_data(), "train");
+    auto cfg = tiny_train(method, 80);
+    cfg.cond_drop = 0;
+    model::GraspModel m(cfg.model);
+    auto [mean, stdv] = train::translation_stats(ds);
+    m->p_mean.copy_(mean);
+    m->p_std.copy_(stdv);
+    // One hand and one of its grasps, every step: the conditional field is then deterministic,
+    // so the generative loss can approach zero.
+    auto b = train::make_batch(ds, {0, 0, 0, 0, 0, 0, 0, 0}, 7, 4, true);
+    b.p1.copy_(b.p1[0].expand_as(b.p1));
+    b.R1.copy_(b.R1[0].expand_as(b.R1));
+    torch::optim::AdamW opt(m->parameters(), torch::optim::AdamWOptions(3e-3));
+    std::array<double, 3> first{}, last{};
+    for (int step = 0; step < 100; ++step) {
+      const auto L = train::compute_loss(m, b, cfg, at::detail::createCPUGenerator(step));
+      opt.zero_grad();
+      L.total.backward();
+      torch::nn::utils::clip_grad_norm_(m->parameters(), 1.0);
+      opt.step();
+      const std::array<double, 3> v = {L.cls.item<double>(), L.contact.item<double>(),
+                                       L.gen.item<double>()};
+      for (int k = 0; k < 3; ++k)
+        (step < 10 ? first : last)[static_cast<size_t>(k)] +=
+            step < 10 || step >= 90 ? v[static_cast<size_t>(k)] / 10 : 0;
+    }
+    EXPECT_LT(last[0], 0.1 * first[0]);  // classification of the one hand
+    EXPECT_LT(last[1], 0.5 * first[1]);  // its contacts
+    EXPECT_LT(last[2], 0.5 * first[2]);  // the generative loss
+  }
+}
+
+TEST(Training, RunExportsAModelAndResumesExactly) {
+  auto cfg = tiny_train(model::Method::Flow, 20);
+  cfg.ckpt_every = 5;
+  cfg.val_every = 10;
+  cfg.val_batches = 1;
+  const auto a = tmpdir("run_a"), b = tmpdir("run_b");
+  train::train(cfg, tiny_data(), a, true);
+  auto part = cfg;
+  part.stop_after = 12;  // pauses after 12 steps (checkpoint), then the same command resumes
+  train::train(part, tiny_data(), b, true);
+  EXPECT_FALSE(sfs::exists(b + "/model"));
+  EXPECT_TRUE(sfs::exists(a + "/loss.png"));
+  EXPECT_TRUE(sfs::exists(a + "/summary.md"));
+  EXPECT_TRUE(sfs::exists(b + "/ckpt-12/model.safetensors"));
+  part.stop_after = 0;
+  train::train(part, tiny_data(), b, true);
+  auto ma = model::load_model(a + "/model"), mb = model::load_model(b + "/model");
+  const auto pa = ma->named_parameters(), pb = mb->named_parameters();
+  for (const auto& kv : pa) EXPECT_TRUE(torch::equal(kv.value(), pb[kv.key()])) << kv.key();
+  // Logs: one JSON object per line, with validation entries.
+  std::ifstream log(a + "/train_log.jsonl");
+  int steps = 0, vals = 0;
+  for (std::string line; std::getline(log, line);) {
+    const auto j = nlohmann::json::parse(line);
+    steps += j["event"] == "step";
+    vals += j["event"] == "val";
+  }
+  EXPECT_GE(steps, 2);
+  EXPECT_EQ(vals, 2);
+  // Save -> load gives identical outputs.
+  const auto ds = data::Dataset(tiny_data(), "train");
+  const auto batch = train::make_batch(ds, {0, 1, 2}, 3, 1, true);
+  torch::NoGradGuard g;
+  const auto o1 = ma->perception->forward(batch.hand, batch.image, batch.contact);
+  const auto o2 =
+      model::load_model(a + "/model")->perception->forward(batch.hand, batch.image, batch.contact);
+  EXPECT_TRUE(torch::equal(o1.class_logits, o2.class_logits));
+  // A flipped bit in the weights, or a truncated file, is refused with the file named.
+  const auto w = a + "/model/model.safetensors";
+  std::string bytes;
+  {
+    std::ifstream in(w, std::ios::binary);
+    bytes.assign((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  }
+  for (const auto& bad : {bytes.substr(0, bytes.size() / 2), [&] {
+                            std::string x = bytes;
+                            x[x.size() - 100] = static_cast<char>(x[x.size() - 100] ^ 0x01);
+                            return x;
+                          }()}) {
+    std::ofstream(w, std::ios::binary) << bad;
+    try {
+      model::load_model(a + "/model");
+      ADD_FAILURE() << "corrupt weights accepted";
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find("model.safetensors"), std::string::npos) << e.what();
+    }
+  }
+}
+
+TEST(Training, CheckpointsAreKeyedByParameterNameAndLegacyIndexKeysStillResume) {
+  auto cfg = tiny_train(model::Method::Flow, 10);
+  cfg.ckpt_every = 3;
+  cfg.ema = 0.9;
+  auto part = cfg;
+  part.stop_after = 6;
+  const auto named = tmpdir("ckpt_named"), legacy = tmpdir("ckpt_legacy"), bad = tmpdir("ckpt_bad");
+  train::train(part, tiny_data(), named, true);
+  sfs::copy(named, legacy, sfs::copy_options::recursive | sfs::copy_options::overwrite_existing);
+  sfs::copy(named, bad, sfs::copy_options::recursive | sfs::copy_options::overwrite_existing);
+  // The keys are the module paths of a freshly built model (an independent list of names).
+  const auto names = model::GraspModel(cfg.model)->named_parameters().keys();
+  const auto opt_file = "/ckpt-6/optimizer.safetensors", ema_file = "/ckpt-6/ema.safetensors";
+  const auto opt = safetensors::read_safetensors(named + opt_file);
+  const auto ema = safetensors::read_safetensors(named + ema_file);
+  EXPECT_EQ(ema.tensors.size(), names.size());
+  for (const auto& n : names) {
+    EXPECT_EQ(ema.tensors.count(n), 1u) << n;
+    EXPECT_EQ(opt.tensors.count(n + ".exp_avg"), 1u) << n;
+  }
+  // The same state written the way earlier versions did (by parameter index) resumes to the same
+  // weights.
+  safetensors::File lo, le;
+  for (size_t i = 0; i < names.size(); ++i) {
+    for (const char* part_name : {".exp_avg", ".exp_avg_sq", ".step"})
+      lo.tensors["p" + std::to_string(i) + part_name] = opt.tensors.at(names[i] + part_name);
+    le.tensors["ema." + std::to_string(i)] = ema.tensors.at(names[i]);
+  }
+  safetensors::write_safetensors(legacy + opt_file, lo);
+  safetensors::write_safetensors(legacy + ema_file, le);
+  part.stop_after = 0;
+  train::train(part, tiny_data(), named, true);
+  train::train(part, tiny_data(), legacy, true);
+  auto ma = model::load_model(named + "/model"), mb = model::load_model(legacy + "/model");
+  const auto pb = mb->named_parameters();
+  for (const auto& kv : ma->named_parameters())
+    EXPECT_TRUE(torch::equal(kv.value(), pb[kv.key()])) << kv.key();
+  // A checkpoint whose names do not match the model (a renamed parameter) is refused by name.
+  auto renamed = opt;
+  const auto moved = renamed.tensors.begin()->first;
+  renamed.tensors["nope" + moved] = renamed.tensors.at(moved);
+  renamed.tensors.erase(moved);
+  safetensors::write_safetensors(bad + opt_file, renamed);
+  const auto msg = test::error_of([&] { train::train(part, tiny_data(), bad, true); });
+  EXPECT_NE(msg.find("tensor 'nope" + moved + "' belongs to no parameter of this model"),
+            std::string::npos)
+      << msg;
+}
+
+TEST(Training, ConfigErrorsNameTheField) {
+  EXPECT_THROW(train::TrainConfig::from_json({{"stepz", 3}}, "cfg.json"), Error);
+  try {
+    train::TrainConfig::from_json({{"model", {{"dit", {{"heads", 5}}}}}}, "cfg.json");
+    ADD_FAILURE();
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("dit"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(train::TrainConfig::from_json({{"lr", "fast"}}, "cfg.json"), Error);
+  EXPECT_THROW(model::ModelConfig::from_json({{"variant", "image-only"}}, "cfg.json"), Error);
+  EXPECT_THROW(model::ModelConfig::from_json({{"t_schedule", "cubic"}}, "cfg.json"), Error);
+  EXPECT_EQ(
+      model::ModelConfig::from_json({{"t_schedule", "logit-normal"}}, "c").to_json()["t_schedule"],
+      "logit-normal");
+  // Every model key survives a to_json -> from_json round trip (the artifact's config.json).
+  model::ModelConfig mc;
+  mc.method = model::Method::Diffusion;
+  mc.perception.variant = model::Variant::ContactOracle;
+  mc.perception.backbone = {"dinov2", 224, "/models/dinov2-small", {1, 2}};
+  mc.t_schedule = "logit-normal";
+  mc.dit = model::DiTOptions::base();
+  mc.score.alpha_q = 3;
+  const auto back = model::ModelConfig::from_json(mc.to_json(), "roundtrip");
+  EXPECT_EQ(back.to_json(), model::ModelConfig::from_json(back.to_json(), "again").to_json());
+  EXPECT_EQ(back.perception.backbone.path, "/models/dinov2-small");
+  EXPECT_EQ(back.perception.backbone.kind, "dinov2");
+  EXPECT_EQ(back.dit.dim, 384);
+  EXPECT_EQ(back.t_schedule, "logit-normal");
+  EXPECT_EQ(back.score.alpha_q, 3);
+  EXPECT_EQ(back.method, model::Method::Diffusion);
+  // Learning-rate schedule: warm-up then cosine to lr_min.
+  train::TrainConfig c;
+  c.steps = 100;
+  c.warmup = 10;
+  EXPECT_NEAR(train::learning_rate(c, 0), c.lr / 10, 1e-12);
+  EXPECT_NEAR(train::learning_rate(c, 9), c.lr, 1e-12);
+  EXPECT_NEAR(train::learning_rate(c, 100), c.lr_min, 1e-12);
+  EXPECT_NEAR(train::learning_rate(c, 55), 0.5 * (c.lr + c.lr_min), 1e-12);
+}
+
+}  // namespace
+}  // namespace hgf
