@@ -13,6 +13,7 @@ add_executable(hgf_tests
   geometry/test_se3.cpp
   geometry/test_r3so3.cpp
   geometry/test_igso3.cpp
+  geometry/test_lie_group.cpp
   generative/test_paths.cpp
   generative/test_solvers.cpp
   labels/test_labels.cpp
@@ -82,6 +83,9 @@ file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/pose_ok.json "{\"pose\": [0,0,0.5,0,0,0.3
 add_test(NAME cli.hand_pose_json COMMAND hograspflow hand --pose ${CMAKE_CURRENT_BINARY_DIR}/pose_ok.json
                                          --out ${CMAKE_CURRENT_BINARY_DIR}/posed.obj)
 set_tests_properties(cli.hand_pose_json PROPERTIES PASS_REGULAR_EXPRESSION "778 vertices")
+file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/pose_typo.json "{\"pose\": [0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0], \"shap\": [1,0,0,0,0,0,0,0,0,0]}")
+hgf_expect_error(cli.hand_pose_json_unknown_field "pose_typo.json: unknown field 'shap'"
+                 $<TARGET_FILE:hograspflow> hand --pose ${CMAKE_CURRENT_BINARY_DIR}/pose_typo.json --out x.obj)
 file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/pose_short.json "{\"pose\": [0, 0, 0]}")
 hgf_expect_error(cli.hand_pose_json_short "pose_short.json:pose: expected an array of 45 numbers"
                  $<TARGET_FILE:hograspflow> hand --pose ${CMAKE_CURRENT_BINARY_DIR}/pose_short.json --out x.obj)

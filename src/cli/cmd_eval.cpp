@@ -14,6 +14,7 @@
 #include "eval/ablate.hpp"
 #include "eval/evaluate.hpp"
 #include "eval/grasp_io.hpp"
+#include "eval/report.hpp"
 #include "geometry/se3.hpp"
 #include "labels/gripper.hpp"
 
@@ -59,24 +60,23 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
       const auto poses = se3::to_pose_set(gs.T_wrist_grasp[0]);
       nlohmann::json grasps = nlohmann::json::array();
       for (const auto& P : poses)
-        grasps.push_back({{"T_wrist_grasp", pose_to_json(P)},
-                          {"T_cam_grasp", pose_to_json(s.T_cam_wrist * P)}});
+        grasps.push_back(
+            {{"T_wrist_grasp", pose_to_json(P)}, {"T_cam_grasp", pose_to_json(s.T_cam_wrist * P)}});
       const nlohmann::json frames = {
           {"units", "metres, radians"},
           {"T_a_b", "maps b coordinates into frame a (row-major 4x4)"},
           {"wrist", "W: MANO root joint, model canonical axes (docs/frames.md)"},
           {"cam", "C: OpenCV camera (x right, y down, z forward)"},
           {"grasp", "G: TCP origin, z approach, x closing (docs/gripper.md)"}};
-      const nlohmann::json head = {
-          {"schema", "hograspflow.grasp_set/1"},
-          {"frames", frames},
-          {"gripper", labels::gripper_json(gripper)},
-          {"model", a->model},
-          {"data", a->data},
-          {"split", a->split},
-          {"index", a->index},
-          {"T_cam_wrist", pose_to_json(s.T_cam_wrist)},
-          {"sampler", o.to_json()}};
+      const nlohmann::json head = {{"schema", "hograspflow.grasp_set/1"},
+                                   {"frames", frames},
+                                   {"gripper", labels::gripper_json(gripper)},
+                                   {"model", a->model},
+                                   {"data", a->data},
+                                   {"split", a->split},
+                                   {"index", a->index},
+                                   {"T_cam_wrist", pose_to_json(s.T_cam_wrist)},
+                                   {"sampler", o.to_json()}};
       auto out = head;
       out["source"] = "generated";
       out["taxonomy_top5"] = tax;
@@ -89,10 +89,9 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
       gt["class_id"] = s.class_id;
       gt["grasps"] = nlohmann::json::array();
       for (size_t g = 0; g < s.T_wrist_grasp.size(); ++g)
-        gt["grasps"].push_back(
-            {{"T_wrist_grasp", pose_to_json(s.T_wrist_grasp[g])},
-             {"T_cam_grasp", pose_to_json(s.T_cam_wrist * s.T_wrist_grasp[g])},
-             {"width", s.grasp_width[g]}});
+        gt["grasps"].push_back({{"T_wrist_grasp", pose_to_json(s.T_wrist_grasp[g])},
+                                {"T_cam_grasp", pose_to_json(s.T_cam_wrist * s.T_wrist_grasp[g])},
+                                {"width", s.grasp_width[g]}});
       fs::write_file_atomic(a->out + "/ground_truth.json", gt.dump(1) + "\n");
       // Picture: generated (left, with predicted contacts) | ground truth (right, labels).
       const int S = ds.crop_size();

@@ -28,7 +28,7 @@ sampling::SamplerOptions load_sampler_options(const std::string& path) {
 }
 
 sampling::SamplerOptions sampler_options(const SamplerArgs& a,
-                                           const sampling::SamplerOptions& base) {
+                                         const sampling::SamplerOptions& base) {
   auto o = a.file.empty() ? base : load_sampler_options(a.file);
   if (a.grasps > 0) o.grasps = a.grasps;
   if (!a.solver.empty()) o.ode.solver = generative::parse_ode_solver(a.solver);

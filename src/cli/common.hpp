@@ -21,7 +21,7 @@ struct SamplerArgs {
 void add_sampler_args(CLI::App* sub, SamplerArgs& a);
 // `base` (defaults, or a model's bundled sampler.json) overridden by the file, then the flags.
 sampling::SamplerOptions sampler_options(const SamplerArgs& a,
-                                           const sampling::SamplerOptions& base = {});
+                                         const sampling::SamplerOptions& base = {});
 // Reads a sampler options JSON file; errors name the file.
 sampling::SamplerOptions load_sampler_options(const std::string& path);
 

@@ -9,10 +9,11 @@
 
 #include "cli/commands.hpp"
 #include "core/error.hpp"
-#include "core/json_io.hpp"
 #include "core/fs.hpp"
+#include "core/json_io.hpp"
 #include "core/runtime.hpp"
 #include "geometry/igso3.hpp"
+#include "geometry/pose_io.hpp"
 #include "geometry/so3.hpp"
 #include "hand/export.hpp"
 #include "hand/mano.hpp"
@@ -69,48 +70,19 @@ int run_igso3(double eps, int64_t n, uint64_t seed) {
   return 0;
 }
 
-// A pose name (flat, fist, pinch) or a JSON file {"pose": [45], "shape": [10],
-// "global_orient": [3], "transl": [3]} (all but "pose" optional; radians, metres).
-hgf::hand::HandInput read_pose(const std::string& spec) {
-  const auto f64 = at::TensorOptions().dtype(at::kDouble);
-  if (spec == "flat" || spec == "fist" || spec == "pinch")
-    return {
-        hgf::hand::ProceduralHand::named_pose(spec).unsqueeze(0), at::zeros({1, 10}, f64), {}, {}};
-  const auto j = hgf::read_json_file(
-      spec, "pose file (or unknown pose name; expected flat, fist, pinch)");
-  auto vec = [&](const char* key, size_t n, bool required) -> at::Tensor {
-    if (!j.contains(key)) {
-      hgf::check(!required, spec, std::string("missing field '") + key + "'");
-      return {};
-    }
-    const auto& a = j[key];
-    hgf::check(a.is_array() && a.size() == n, spec + ":" + key,
-               "expected an array of " + std::to_string(n) + " numbers");
-    std::vector<double> v;
-    for (const auto& x : a) {
-      hgf::check(x.is_number(), spec + ":" + key, "expected numbers");
-      v.push_back(x.get<double>());
-    }
-    return at::tensor(v, f64).unsqueeze(0);
-  };
-  hgf::hand::HandInput in{vec("pose", 45, true), vec("shape", 10, false),
-                          vec("global_orient", 3, false), vec("transl", 3, false)};
-  if (!in.shape.defined()) in.shape = at::zeros({1, 10}, f64);
-  return in;
-}
-
 int run_hand(const std::string& model, const std::string& regions, const std::string& pose,
              const std::string& out, const std::string& render) {
   const auto hand = hgf::hand::make_hand_model(model, regions);
   if (!out.empty()) {
-    const auto res = hand->forward(read_pose(pose));
+    const auto res = hand->forward(hgf::hand::read_hand_input(pose));
     hgf::hand::write_mesh(out, res.vertices[0], hand->data().faces, hand->data().regions);
     std::cout << "wrote " << out << " (" << hand->name() << ", " << res.vertices.size(1)
               << " vertices)\n";
   }
   if (!render.empty()) {
     std::vector<at::Tensor> poses;
-    for (const char* n : {"flat", "fist", "pinch"}) poses.push_back(read_pose(n).pose[0]);
+    for (const char* n : {"flat", "fist", "pinch"})
+      poses.push_back(hgf::hand::read_hand_input(n).pose[0]);
     hgf::hand::render_poses(render, *hand, poses);
     std::cout << "wrote " << render << " (flat, fist, pinch; palm and thumb-side views)\n";
   }
@@ -135,13 +107,7 @@ int run_grasps(const std::string& mesh_path, double scale, const std::string& gr
                 {"accepted", res.stats.accepted}};
   nlohmann::json list = nlohmann::json::array();
   for (const auto& gr : res.grasps) {
-    nlohmann::json T = nlohmann::json::array();
-    for (int r = 0; r < 4; ++r) {
-      nlohmann::json row = nlohmann::json::array();
-      for (int c = 0; c < 4; ++c) row.push_back(gr.T_obj_grasp.matrix()(r, c));
-      T.push_back(row);
-    }
-    list.push_back({{"T_obj_grasp", T},
+    list.push_back({{"T_obj_grasp", hgf::pose_to_json(gr.T_obj_grasp.matrix())},
                     {"width", gr.width},
                     {"contacts",
                      {{gr.contacts[0].x(), gr.contacts[0].y(), gr.contacts[0].z()},

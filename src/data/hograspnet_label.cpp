@@ -224,24 +224,14 @@ HOGraspNetLabelReport label_hograspnet(const std::string& root, const hand::Hand
                                  {"mesh_unit_m", o.mesh_unit_m}})
                      .dump()};
   std::vector<Sample> buffer;
-  nlohmann::json shards = nlohmann::json::array();
+  ShardSetWriter set(out_dir, "hograspnet", nlohmann::json::parse(info.options_json));
   auto flush = [&](bool last) {
-    if (buffer.empty() && !last) return;
     if (!buffer.empty()) {
-      char name[32];
-      std::snprintf(name, sizeof name, "shard-%05zu.h5", rep.shards.size());
-      write_shard((sfs::path(out_dir) / name).string(), buffer, info);
-      shards.push_back({{"file", name}, {"samples", buffer.size()}});
-      rep.shards.push_back(name);
+      rep.shards.push_back(set.next_name());
+      set.write(buffer, info);
       buffer.clear();
     }
-    nlohmann::json manifest = {{"schema", kShardSchema},
-                               {"version", kShardVersion},
-                               {"source", "hograspnet"},
-                               {"complete", last},
-                               {"options", nlohmann::json::parse(info.options_json)},
-                               {"shards", shards}};
-    fs::write_file_atomic((sfs::path(out_dir) / "manifest.json").string(), manifest.dump(2) + "\n");
+    if (last) set.finish();
   };
   JsonlLog log((sfs::path(out_dir) / "label_log.jsonl").string());
   Progress bar("label-hograspnet", static_cast<int64_t>(frames.size()), "frames");

@@ -36,8 +36,8 @@ render::Image preview_samples(const std::vector<Sample>& samples, int S,
     const int n = std::min<int>(max_grasps, static_cast<int>(s.num_grasps()));
     for (int g = 0; g < n; ++g) {
       const auto gi = static_cast<size_t>(g * s.num_grasps() / std::max(1, n));
-      render::draw_gripper(img, s.T_cam_wrist * s.T_wrist_grasp[gi], s.grasp_width[gi], gripper, K, 0,
-                   render::palette(g));
+      render::draw_gripper(img, s.T_cam_wrist * s.T_wrist_grasp[gi], s.grasp_width[gi], gripper, K,
+                           0, render::palette(g));
     }
   }
   return img;
@@ -85,7 +85,7 @@ render::Image grasp_panel(const Sample& s, int S, const std::vector<Eigen::Matri
     }
   for (size_t g = 0; g < T_wrist_grasp.size(); ++g)
     render::draw_gripper(img, s.T_cam_wrist * T_wrist_grasp[g], g < widths.size() ? widths[g] : 0.0,
-                 gripper, K, 0, color ? *color : render::palette(static_cast<int64_t>(g)));
+                         gripper, K, 0, color ? *color : render::palette(static_cast<int64_t>(g)));
   return img;
 }
 

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <functional>
@@ -13,8 +14,8 @@
 #include <sstream>
 
 #include "core/error.hpp"
-#include "core/json_io.hpp"
 #include "core/fs.hpp"
+#include "core/json_io.hpp"
 
 namespace hgf::data {
 
@@ -606,6 +607,52 @@ int Dataset::class_id(int64_t i) const {
 }
 int Dataset::crop_size() const {
   return shards_.front()->info().crop_size;
+}
+
+ShardSetWriter::ShardSetWriter(std::string dir, std::string source, nlohmann::json options)
+    : dir_(std::move(dir)), source_(std::move(source)), options_(std::move(options)) {}
+
+std::string ShardSetWriter::shard_name(int64_t k) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "shard-%05lld.h5", static_cast<long long>(k));
+  return buf;
+}
+
+std::string ShardSetWriter::next_path() const {
+  return (std::filesystem::path(dir_) / next_name()).string();
+}
+
+void ShardSetWriter::write(const std::vector<Sample>& samples, const ShardInfo& info,
+                           nlohmann::json entry) {
+  write_shard(next_path(), samples, info);
+  record(static_cast<int64_t>(samples.size()), std::move(entry), false);
+}
+
+void ShardSetWriter::keep(int64_t samples, nlohmann::json entry) {
+  record(samples, std::move(entry), false);
+}
+
+void ShardSetWriter::finish() {
+  record(-1, {}, true);
+}
+
+std::vector<std::string> ShardSetWriter::names() const {
+  std::vector<std::string> out;
+  for (const auto& e : shards_) out.push_back(e.at("file").get<std::string>());
+  return out;
+}
+
+void ShardSetWriter::record(int64_t samples, nlohmann::json entry, bool complete) {
+  if (samples >= 0) {
+    nlohmann::json e = {{"file", next_name()}, {"samples", samples}};
+    for (auto& [key, v] : entry.items()) e[key] = v;
+    shards_.push_back(std::move(e));
+  }
+  const nlohmann::json manifest = {{"schema", kShardSchema}, {"version", kShardVersion},
+                                   {"source", source_},      {"complete", complete},
+                                   {"options", options_},    {"shards", shards_}};
+  fs::write_file_atomic((std::filesystem::path(dir_) / "manifest.json").string(),
+                        manifest.dump(2) + "\n");
 }
 
 }  // namespace hgf::data

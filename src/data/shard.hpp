@@ -8,6 +8,8 @@
 #include <string>
 #include <vector>
 
+#include <nlohmann/json.hpp>
+
 #include "data/sample.hpp"
 
 namespace hgf::data {
@@ -67,6 +69,30 @@ class ShardReader {
  private:
   struct Impl;
   std::unique_ptr<Impl> impl_;
+};
+
+// A dataset folder being written (by `synth` and `label-hograspnet` alike): shards named
+// shard-00000.h5, shard-00001.h5, ... in order, and DIR/manifest.json rewritten atomically after
+// every shard with "complete": false until finish(), so a killed run leaves a readable prefix.
+class ShardSetWriter {
+ public:
+  // `source` ("synth", "hograspnet") and `options` (the run's provenance) go into the manifest.
+  ShardSetWriter(std::string dir, std::string source, nlohmann::json options);
+  static std::string shard_name(int64_t k);
+  std::string next_name() const { return shard_name(static_cast<int64_t>(shards_.size())); }
+  std::string next_path() const;
+  // Writes `samples` as the next shard and records it; `entry` adds fields to its manifest entry.
+  void write(const std::vector<Sample>& samples, const ShardInfo& info,
+             nlohmann::json entry = nlohmann::json::object());
+  // Records the next shard as already on disk (a resumed run kept it).
+  void keep(int64_t samples, nlohmann::json entry = nlohmann::json::object());
+  void finish();  // the manifest says "complete": true
+  std::vector<std::string> names() const;
+
+ private:
+  void record(int64_t samples, nlohmann::json entry, bool complete);
+  std::string dir_, source_;
+  nlohmann::json options_, shards_ = nlohmann::json::array();
 };
 
 // All shards listed in DIR/manifest.json (or every *.h5 in DIR, sorted, if there is none).

@@ -17,11 +17,11 @@
 #include "core/fs.hpp"
 #include "core/progress.hpp"
 #include "core/rng.hpp"
-#include "render/scene_render.hpp"
 #include "data/shard.hpp"
 #include "data/taxonomy.hpp"
 #include "hand/procedural.hpp"
 #include "labels/raycast.hpp"
+#include "render/scene_render.hpp"
 
 namespace hgf::data {
 
@@ -621,14 +621,6 @@ Sample SynthWorld::Impl::generate(int64_t index, FullFrame* frame) const {
 }
 
 // ------------------------------------------------------------------------------------------
-namespace {
-std::string shard_name(int64_t k) {
-  char buf[32];
-  std::snprintf(buf, sizeof buf, "shard-%05lld.h5", static_cast<long long>(k));
-  return buf;
-}
-}  // namespace
-
 void run_synth(const std::string& dir, const SynthOptions& opts, const SynthRunOptions& run) {
   namespace sfs = std::filesystem;
   check(run.samples > 0, "synth", "--samples must be positive");
@@ -648,7 +640,7 @@ void run_synth(const std::string& dir, const SynthOptions& opts, const SynthRunO
   const int64_t nshards = (run.samples + run.shard_size - 1) / run.shard_size;
   JsonlLog log((sfs::path(dir) / "synth_log.jsonl").string());
   Progress bar("synth", run.samples, "samples");
-  nlohmann::json shards = nlohmann::json::array();
+  ShardSetWriter set(dir, "synth", provenance);
   std::map<int, std::array<int64_t, 3>> per_class;  // class -> per split counts
   int64_t total_grasps = 0, min_grasps = INT64_MAX, max_grasps = 0, generated = 0;
   double pen_sum = 0, pen_max = 0, contact_sum = 0;
@@ -665,7 +657,7 @@ void run_synth(const std::string& dir, const SynthOptions& opts, const SynthRunO
   for (int64_t k = 0; k < nshards; ++k) {
     const int64_t first = k * run.shard_size,
                   n = std::min<int64_t>(run.shard_size, run.samples - first);
-    const std::string name = shard_name(k), path = (sfs::path(dir) / name).string();
+    const std::string name = set.next_name(), path = set.next_path();
     std::vector<Sample> samples;
     bool reused = false;
     if (sfs::exists(path)) {
@@ -700,17 +692,13 @@ void run_synth(const std::string& dir, const SynthOptions& opts, const SynthRunO
       for (int i = 0; i < threads; ++i) pool.emplace_back(worker);
       for (auto& th : pool) th.join();
       if (failure) std::rethrow_exception(failure);
-      write_shard(path, samples, info);
+      set.write(samples, info, {{"first_index", first}});
       generated += n;
     } else {
+      set.keep(n, {{"first_index", first}});
       bar.advance(n, "kept " + name);
     }
     for (const auto& s : samples) account(s);
-    shards.push_back({{"file", name}, {"samples", n}, {"first_index", first}});
-    nlohmann::json manifest = {{"schema", kShardSchema}, {"version", kShardVersion},
-                               {"source", "synth"},      {"complete", k + 1 == nshards},
-                               {"options", provenance},  {"shards", shards}};
-    fs::write_file_atomic((sfs::path(dir) / "manifest.json").string(), manifest.dump(2) + "\n");
     const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     log.write(
         nlohmann::json({{"event", "shard"},
@@ -723,6 +711,7 @@ void run_synth(const std::string& dir, const SynthOptions& opts, const SynthRunO
                         {"samples_per_s", el > 0 ? static_cast<double>(generated) / el : 0.0}})
             .dump());
   }
+  set.finish();
   bar.finish();
   const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   std::ostringstream md;

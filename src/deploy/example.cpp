@@ -102,9 +102,8 @@ void write_example(const std::string& dir, const data::Sample& s, const data::Fu
   Eigen::Matrix4d T_base_cam = Eigen::Matrix4d::Identity();
   T_base_cam.topLeftCorner<3, 3>() << 0, -1, 0, -1, 0, 0, 0, 0, -1;
   T_base_cam.topRightCorner<3, 1>() << 0.45, 0.0, 0.70;
-  fs::write_file_atomic(
-      dir + "/extrinsics.json",
-      nlohmann::json({{"T_base_cam", pose_to_json(T_base_cam)}}).dump(1) + "\n");
+  fs::write_file_atomic(dir + "/extrinsics.json",
+                        nlohmann::json({{"T_base_cam", pose_to_json(T_base_cam)}}).dump(1) + "\n");
   // Ground truth in the frame as written (mirrored for a left hand: T -> M T M).
   auto cam_of = [&](const Eigen::Matrix4d& T) { return left ? Eigen::Matrix4d(Mx * T * Mx) : T; };
   nlohmann::json gt = {{"schema", "hograspflow.example_truth/1"},
@@ -114,9 +113,8 @@ void write_example(const std::string& dir, const data::Sample& s, const data::Fu
                        {"T_cam_wrist", pose_to_json(cam_of(T_cam_wrist))},
                        {"grasps", nlohmann::json::array()}};
   for (size_t g = 0; g < s.T_wrist_grasp.size(); ++g)
-    gt["grasps"].push_back(
-        {{"T_cam_grasp", pose_to_json(cam_of(T_cam_wrist * s.T_wrist_grasp[g]))},
-         {"width", s.grasp_width[g]}});
+    gt["grasps"].push_back({{"T_cam_grasp", pose_to_json(cam_of(T_cam_wrist * s.T_wrist_grasp[g]))},
+                            {"width", s.grasp_width[g]}});
   fs::write_file_atomic(dir + "/ground_truth.json", gt.dump(1) + "\n");
 }
 

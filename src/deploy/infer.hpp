@@ -36,9 +36,9 @@ struct Frame {
   std::optional<render::DepthImage> depth;  // aligned with rgb, metres
   render::Intrinsics K;
   std::optional<Eigen::Matrix4d> T_base_cam;  // camera C -> robot base B
-  HandsFile hands;          // reconstructions, or boxes only (boxes_only)
-  bool boxes_only = false;  // the hands need a reconstructor
-  FrameFiles files;         // where it came from (the output document's "inputs")
+  HandsFile hands;                            // reconstructions, or boxes only (boxes_only)
+  bool boxes_only = false;                    // the hands need a reconstructor
+  FrameFiles files;                           // where it came from (the output document's "inputs")
 };
 
 // Reads every file and checks that they agree (image, depth and the hands file's image_size

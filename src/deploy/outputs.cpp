@@ -5,9 +5,9 @@
 #include <sstream>
 
 #include "core/fs.hpp"
-#include "render/gripper_draw.hpp"
 #include "data/taxonomy.hpp"
 #include "geometry/pose_io.hpp"
+#include "render/gripper_draw.hpp"
 
 namespace hgf::deploy {
 
@@ -50,19 +50,18 @@ nlohmann::json hand_json(const HandResult& r, const std::optional<Eigen::Matrix4
   int rank = 0;
   for (const int i : r.ranking.order) {
     const auto& s = r.ranking.scores[static_cast<size_t>(i)];
-    nlohmann::json g = {
-        {"rank", rank++},
-        {"sample", i},
-        {"T_cam_grasp", pose_to_json(r.T_cam_grasp[static_cast<size_t>(i)])},
-        {"T_wrist_grasp", pose_to_json(r.T_wrist_grasp[static_cast<size_t>(i)])},
-        {"width", s.width},
-        {"width_source", s.width_source},
-        {"score", s.score},
-        {"density", s.density},
-        {"contact_score", s.contact},
-        {"collision_points", s.collision_points},
-        {"colliding", s.colliding},
-        {"too_wide", s.too_wide}};
+    nlohmann::json g = {{"rank", rank++},
+                        {"sample", i},
+                        {"T_cam_grasp", pose_to_json(r.T_cam_grasp[static_cast<size_t>(i)])},
+                        {"T_wrist_grasp", pose_to_json(r.T_wrist_grasp[static_cast<size_t>(i)])},
+                        {"width", s.width},
+                        {"width_source", s.width_source},
+                        {"score", s.score},
+                        {"density", s.density},
+                        {"contact_score", s.contact},
+                        {"collision_points", s.collision_points},
+                        {"colliding", s.colliding},
+                        {"too_wide", s.too_wide}};
     if (T_base_cam)
       g["T_base_grasp"] = pose_to_json(*T_base_cam * r.T_cam_grasp[static_cast<size_t>(i)]);
     gs.push_back(std::move(g));
@@ -99,7 +98,7 @@ render::Image draw_overlay(const render::Image& rgb, const render::Intrinsics& K
       const auto i = static_cast<size_t>(r.ranking.order[static_cast<size_t>(k)]);
       if (r.T_cam_grasp[i](2, 3) <= 0) continue;
       render::draw_gripper(img, r.T_cam_grasp[i], r.ranking.scores[i].width, g, K.K(), 0,
-                         render::palette(k));
+                           render::palette(k));
     }
   }
   return img;

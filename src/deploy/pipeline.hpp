@@ -14,18 +14,18 @@
 #include "deploy/icp.hpp"
 #include "deploy/inputs.hpp"
 #include "eval/ranking.hpp"
-#include "sampling/grasp_sampler.hpp"
 #include "hand/hand_model.hpp"
 #include "model/grasp_model.hpp"
 #include "render/image_io.hpp"
+#include "sampling/grasp_sampler.hpp"
 
 namespace hgf::deploy {
 
 struct InferOptions {
   sampling::SamplerOptions sampler;  // 100 grasps, flow Euler 40 / diffusion EM 100
-  double crop_rescale = 2.0;           // WiLoR's demo value
-  int crop_size = 224;                 // the crop side the training data used (synth default)
-  bool icp = true;                     // Z-only ICP when depth is given
+  double crop_rescale = 2.0;         // WiLoR's demo value
+  int crop_size = 224;               // the crop side the training data used (synth default)
+  bool icp = true;                   // Z-only ICP when depth is given
   ZIcpOptions icp_options;
   eval::RankOptions rank;
   labels::Gripper gripper = labels::default_gripper();

@@ -9,6 +9,7 @@
 #include "core/fs.hpp"
 #include "data/synth.hpp"
 #include "eval/baselines.hpp"
+#include "eval/report.hpp"
 
 namespace hgf::eval {
 

@@ -223,15 +223,6 @@ nlohmann::json stats_json(const std::vector<double>& v) {
   const auto s = stats(v);
   return {{"mean", s.mean}, {"std", s.std}, {"median", s.median}, {"n", s.n}};
 }
-template <class F>
-std::vector<double> collect(const std::vector<SampleMetrics>& s, F f) {
-  std::vector<double> v;
-  for (const auto& x : s) {
-    const double y = f(x);
-    if (std::isfinite(y)) v.push_back(y);
-  }
-  return v;
-}
 }  // namespace
 
 nlohmann::json EvalResult::summary() const {
@@ -255,18 +246,21 @@ nlohmann::json EvalResult::summary() const {
   j["contact_precision"] = 100.0 * c.precision();
   j["contact_recall"] = 100.0 * c.recall();
   j["contact_f1"] = 100.0 * c.f1();
-  j["emd"] = stats_json(collect(samples, [](const auto& s) { return s.emd.emd; }));
-  j["emd_rotation"] = stats_json(collect(samples, [](const auto& s) { return s.emd.rotation; }));
+  j["emd"] = stats_json(finite_values(samples, [](const auto& s) { return s.emd.emd; }));
+  j["emd_rotation"] =
+      stats_json(finite_values(samples, [](const auto& s) { return s.emd.rotation; }));
   j["emd_translation"] =
-      stats_json(collect(samples, [](const auto& s) { return s.emd.translation; }));
+      stats_json(finite_values(samples, [](const auto& s) { return s.emd.translation; }));
   j["coverage"] =
-      100.0 * stats(collect(samples, [](const auto& s) { return s.cov.coverage; })).mean;
+      100.0 * stats(finite_values(samples, [](const auto& s) { return s.cov.coverage; })).mean;
   j["precision"] =
-      100.0 * stats(collect(samples, [](const auto& s) { return s.cov.precision; })).mean;
+      100.0 * stats(finite_values(samples, [](const auto& s) { return s.cov.precision; })).mean;
   j["baselines"] = {
-      {"prior", stats_json(collect(samples, [](const auto& s) { return s.prior_emd; }))},
-      {"thumb_index", stats_json(collect(samples, [](const auto& s) { return s.template_emd; }))},
-      {"gt_split_half", stats_json(collect(samples, [](const auto& s) { return s.floor_emd; }))}};
+      {"prior", stats_json(finite_values(samples, [](const auto& s) { return s.prior_emd; }))},
+      {"thumb_index",
+       stats_json(finite_values(samples, [](const auto& s) { return s.template_emd; }))},
+      {"gt_split_half",
+       stats_json(finite_values(samples, [](const auto& s) { return s.floor_emd; }))}};
   // Simulated execution: rates in % over the simulated samples (success@1: share of samples
   // whose top-ranked grasp held; the others pool the trials).
   auto sim_block = [](const std::vector<const SampleMetrics*>& v) {
@@ -347,7 +341,7 @@ nlohmann::json EvalResult::summary() const {
 }
 
 sampling::HandInputs hand_inputs(const model::GraspModel& m, const data::Dataset& ds,
-                                   const std::vector<int64_t>& idx) {
+                                 const std::vector<int64_t>& idx) {
   const auto& pc = m->config().perception;
   const bool with_image = pc.variant != model::Variant::HandOnly;
   std::unique_ptr<train::FeatureStore> feats;
@@ -452,279 +446,6 @@ EvalResult evaluate(model::GraspModel& m, const data::Dataset& ds, const EvalOpt
   r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   if (bar) bar->finish();
   return r;
-}
-
-void write_emd_histogram(const std::vector<EvalResult>& results, const std::string& path,
-                         const std::string& title) {
-  std::vector<std::pair<std::string, std::vector<double>>> sets;
-  for (const auto& r : results)
-    sets.emplace_back(r.name, collect(r.samples, [](const auto& s) { return s.emd.emd; }));
-  if (!results.empty()) {
-    auto pr = collect(results[0].samples, [](const auto& s) { return s.prior_emd; });
-    auto tp = collect(results[0].samples, [](const auto& s) { return s.template_emd; });
-    if (!pr.empty()) sets.emplace_back("untrained prior", pr);
-    if (!tp.empty()) sets.emplace_back("thumb-index template", tp);
-    auto fl = collect(results[0].samples, [](const auto& s) { return s.floor_emd; });
-    if (!fl.empty()) sets.emplace_back("GT split halves (reference)", fl);
-  }
-  double hi = 0;
-  for (const auto& [_, v] : sets)
-    for (double x : v) hi = std::max(hi, x);
-  if (hi <= 0) hi = 1;
-  constexpr int bins = 30;
-  std::vector<render::Series> series;
-  for (const auto& [label, v] : sets) {
-    render::Series s{label, {}, {}};
-    std::vector<double> count(bins, 0.0);
-    for (double x : v)
-      count[static_cast<size_t>(std::min(bins - 1, static_cast<int>(x / hi * bins)))] += 1;
-    for (int b = 0; b < bins; ++b) {
-      const double f =
-          v.empty() ? 0.0 : count[static_cast<size_t>(b)] / static_cast<double>(v.size());
-      s.x.push_back(hi * b / bins);
-      s.y.push_back(f);
-      s.x.push_back(hi * (b + 1) / bins);
-      s.y.push_back(f);
-    }
-    series.push_back(std::move(s));
-  }
-  render::line_plot(path, series,
-                    {title, "EMD per sample (m + rad)", "frequency", false, 900, 500});
-}
-
-namespace {
-std::string fmt(double x, int prec = 2) {
-  return format_fixed(x, prec);
-}
-std::string variant_label(const std::string& v) {
-  if (v == "hand-only") return "w/o image (hand only)";
-  if (v == "image") return "w/ image";
-  if (v == "image+codebook") return "w/ image CB";
-  if (v == "contact-oracle") return "w/ Contact (oracle)";
-  return v;
-}
-std::string method_label(const std::string& m) {
-  return m == "flow" ? "HOGraspFlow" : "HOGraspDiff";
-}
-}  // namespace
-
-void write_report(const std::vector<EvalResult>& results, const EvalOptions& o,
-                  const std::string& out_dir, const std::string& title, const std::string& notes) {
-  std::error_code ec;
-  sfs::create_directories(out_dir, ec);
-  check(!ec, out_dir, "cannot create the report folder: " + ec.message());
-  nlohmann::json metrics = {{"options", o.to_json()}, {"results", nlohmann::json::array()}};
-  std::vector<nlohmann::json> sums;
-  for (const auto& r : results) {
-    sums.push_back(r.summary());
-    metrics["results"].push_back(sums.back());
-  }
-  fs::write_file_atomic((sfs::path(out_dir) / "metrics.json").string(), metrics.dump(2) + "\n");
-  std::ostringstream per;
-  for (const auto& r : results)
-    for (const auto& s : r.samples) {
-      auto j = s.to_json();
-      j["result"] = r.name;
-      per << j.dump() << "\n";
-    }
-  fs::write_file_atomic((sfs::path(out_dir) / "per_sample.jsonl").string(), per.str());
-  write_emd_histogram(results, (sfs::path(out_dir) / "emd_hist.png").string(),
-                      "EMD per sample, split " + o.split);
-
-  std::ostringstream md;
-  md << "# " << title << "\n\n";
-  md << "Split `" << o.split << "`, " << (results.empty() ? 0 : results[0].samples.size())
-     << " samples; " << o.sampler.grasps << " generated grasps per sample against all of its "
-     << "ground-truth grasps. EMD: exact optimal transport with uniform weights, cost "
-     << "sqrt(|Log(R_aᵀR_b)|² + |p_a − p_b|²) in radians and metres (1:1), wrist frame. "
-     << "CA: per-vertex contact accuracy (predicted sigmoid ≥ 0.5 vs label ≥ 0.5); TA: taxonomy "
-     << "accuracy. Flow: " << generative::ode_solver_name(o.sampler.ode.solver) << ", "
-     << o.sampler.ode.steps << " steps; diffusion: "
-     << (o.sampler.sde.probability_flow ? "probability-flow ODE" : "Euler–Maruyama") << ", "
-     << o.sampler.sde.steps << " steps; CFG w = " << o.sampler.cfg_weight << "; approach guidance "
-     << (o.sampler.guidance.enabled ? "θ_thr = " + fmt(o.sampler.guidance.threshold) +
-                                          ", λ_gd = " + fmt(o.sampler.guidance.weight, 4)
-                                    : std::string("off"))
-     << ".\n\n";
-  md << "## Table 1 layout: TA, CA, EMD\n\n| Baseline | TA(%) ↑ | CA(%) ↑ | EMD ↓ |\n| --- | --- | "
-        "--- | --- |\n";
-  for (const std::string method : {"diffusion", "flow"}) {
-    bool any = false;
-    for (size_t k = 0; k < results.size(); ++k) {
-      if (results[k].method != method) continue;
-      if (!any) md << "| *" << method_label(method) << "* | | | |\n";
-      any = true;
-      const auto& s = sums[k];
-      md << "| " << variant_label(results[k].variant) << " | " << fmt(s["ta_top1"].get<double>())
-         << " | " << fmt(s["ca"].get<double>()) << " | " << fmt(s["emd"]["mean"].get<double>(), 3)
-         << " ± " << fmt(s["emd"]["std"].get<double>(), 3) << " |\n";
-    }
-  }
-  if (!results.empty() && o.baselines) {
-    std::map<std::string, bool> seen;
-    for (size_t k = 0; k < results.size(); ++k) {
-      if (seen[results[k].method]) continue;
-      seen[results[k].method] = true;
-      const auto& b = sums[k]["baselines"]["prior"];
-      md << "| untrained prior (" << method_label(results[k].method) << ") | – | – | "
-         << fmt(b["mean"].get<double>(), 3) << " ± " << fmt(b["std"].get<double>(), 3) << " |\n";
-    }
-    const auto& t = sums[0]["baselines"]["thumb_index"];
-    md << "| thumb–index template | – | – | " << fmt(t["mean"].get<double>(), 3) << " ± "
-       << fmt(t["std"].get<double>(), 3) << " |\n";
-    const auto& f = sums[0]["baselines"]["gt_split_half"];
-    md << "| ground truth vs ground truth, split halves (scale reference) | – | – | "
-       << fmt(f["mean"].get<double>(), 3) << " ± " << fmt(f["std"].get<double>(), 3) << " |\n";
-  }
-  md << "\n## All metrics\n\n| model | TA top-3 | contact P / R / F1 (%) | EMD median | EMD rot "
-        "(rad) | EMD trans (m) | coverage / precision (%) @ "
-     << fmt(o.coverage_radius)
-     << " | s / sample |\n| --- | --- | --- | --- | --- | --- | --- | --- |\n";
-  for (size_t k = 0; k < results.size(); ++k) {
-    const auto& s = sums[k];
-    md << "| " << results[k].name << " | " << fmt(s["ta_top3"].get<double>()) << " | "
-       << fmt(s["contact_precision"].get<double>(), 1) << " / "
-       << fmt(s["contact_recall"].get<double>(), 1) << " / "
-       << fmt(s["contact_f1"].get<double>(), 1) << " | " << fmt(s["emd"]["median"].get<double>(), 3)
-       << " | " << fmt(s["emd_rotation"]["mean"].get<double>(), 3) << " | "
-       << fmt(s["emd_translation"]["mean"].get<double>(), 4) << " | "
-       << fmt(s["coverage"].get<double>(), 1) << " / " << fmt(s["precision"].get<double>(), 1)
-       << " | "
-       << fmt(results[k].seconds /
-                  std::max<double>(1.0, static_cast<double>(results[k].samples.size())),
-              3)
-       << " |\n";
-  }
-  // Per-type table (the paper's Table 2 layout): CA and EMD per grasp type.
-  std::vector<std::string> types;
-  if (!sums.empty())
-    for (const auto& [id, _] : sums[0]["per_type"].items()) types.push_back(id);
-  std::sort(types.begin(), types.end(),
-            [](const auto& a, const auto& b) { return std::stoi(a) < std::stoi(b); });
-  // One row per result, one column per grasp type; `cell` formats a result's per-type entry.
-  auto per_type_table = [&](const std::string& heading,
-                            const std::function<std::string(const nlohmann::json&)>& cell) {
-    if (types.empty()) return;
-    md << heading << "\n\n| model |";
-    for (const auto& id : types)
-      md << " " << id << " " << sums[0]["per_type"][id]["name"].get<std::string>()
-         << " (n = " << sums[0]["per_type"][id]["samples"].get<int64_t>() << ") |";
-    md << "\n| --- |";
-    for (size_t k = 0; k < types.size(); ++k) md << " --- |";
-    md << "\n";
-    for (size_t k = 0; k < results.size(); ++k) {
-      md << "| " << results[k].name << " |";
-      for (const auto& id : types) {
-        const auto& pt = sums[k]["per_type"];
-        md << " " << (pt.contains(id) ? cell(pt[id]) : std::string("–")) << " |";
-      }
-      md << "\n";
-    }
-  };
-  per_type_table("\n## Per grasp type: CA(%) / EMD", [](const nlohmann::json& e) {
-    return fmt(e["ca"].get<double>(), 1) + " / " + fmt(e["emd"].get<double>(), 3);
-  });
-  // Simulated execution (docs/simulation.md).
-  const bool any_sim = std::any_of(sums.begin(), sums.end(), [](const auto& s) {
-    return s["sim"]["samples"].template get<int64_t>() > 0;
-  });
-  auto pct = [](const nlohmann::json& v) {
-    return v.is_number() ? fmt(v.get<double>(), 1) : std::string("–");
-  };
-  if (any_sim) {
-    const auto& s0 = sums[0]["sim"];
-    md << "\n## Simulated execution (MuJoCo): success (%)\n\nEach grasp executed on its object "
-          "by a simulated parallel-jaw gripper (close under force control, gravity, lift, shake; "
-          "docs/simulation.md), on "
-       << s0["samples"].get<int64_t>()
-       << " samples whose object is an analytic solid. success@1: the top-ranked generated grasp "
-          "(ranked as `infer` ranks them: density × contact agreement) held; success@10: the "
-          "top 10; all: every generated grasp. Outcomes of all generated grasps: success / "
-          "collision / missed / slipped / ejected.\n\n"
-       << "| model | success@1 ↑ | success@10 ↑ | all ↑ | intent (all) ↑ | outcomes (all) |\n"
-       << "| --- | --- | --- | --- | --- | --- |\n";
-    for (size_t k = 0; k < results.size(); ++k) {
-      const auto& s = sums[k]["sim"];
-      const auto& oc = s["outcomes"];
-      md << "| " << results[k].name << " | " << pct(s["success_at_1"]) << " | "
-         << pct(s["success_at_10"]) << " | " << pct(s["success_all"]) << " | "
-         << pct(s["intent_generated"]) << " | " << oc["success"].get<int64_t>() << " / "
-         << oc["collision"].get<int64_t>() << " / " << oc["missed"].get<int64_t>() << " / "
-         << oc["slipped"].get<int64_t>() << " / " << oc["ejected"].get<int64_t>() << " |\n";
-    }
-    md << "| ground-truth labels (validates the simulator and the labels together) | – | – | "
-       << pct(s0["labels"]) << " | | |\n";
-    if (o.baselines) {
-      md << "| untrained prior | – | – | " << pct(s0["prior"]) << " | | |\n";
-      md << "| thumb–index template (its one grasp) | " << pct(s0["thumb_index"]) << " | – | – "
-         << "| | |\n";
-      md << "| geometry-only peer (GPD-style on the observed object points, no human) | "
-         << pct(s0["peer_at_1"]) << " | – | " << pct(s0["peer_all"]) << " | "
-         << pct(s0["intent_peer"]) << " | |\n";
-    }
-    md << "\nIntent: grasps that closed on the object with their pads at two different regions "
-          "of the human's contact (the labelling rule) — where the human grasped, which a "
-          "geometry-only grasp planner cannot know.\n";
-    per_type_table("\nPer grasp type, success@1 / all (%):", [&](const nlohmann::json& e) {
-      return pct(e["sim"]["success_at_1"]) + " / " + pct(e["sim"]["success_all"]);
-    });
-  }
-  md << "\n![EMD histograms](emd_hist.png)\n";
-  if (!notes.empty()) md << "\n" << notes << "\n";
-  md << "\nMachine-readable: `metrics.json` (aggregates), `per_sample.jsonl` (one line per sample "
-        "and model).\n";
-  fs::write_file_atomic((sfs::path(out_dir) / "report.md").string(), md.str());
-}
-
-void denoising_figure(model::GraspModel& m, const data::Dataset& ds, int64_t i,
-                      const sampling::SamplerOptions& o, const std::string& path,
-                      int64_t grasps) {
-  check(i >= 0 && i < ds.size(), ds.dir(),
-        "sample index " + std::to_string(i) + " outside [0, " + std::to_string(ds.size()) + ")");
-  auto so = o;
-  so.grasps = grasps;
-  so.keep_trajectory = true;
-  const auto gs = sample_grasps(m, hand_inputs(m, ds, {i}), so);
-  const auto s = ds.get(i);
-  const int S = ds.crop_size(), scale = 2, P = S * scale;
-  const auto probs = torch::sigmoid(gs.perception.contact_logits[0]).contiguous();
-  const std::vector<float> contact(probs.data_ptr<float>(),
-                                   probs.data_ptr<float>() + probs.numel());
-  const auto& traj = gs.trajectory;
-  const auto gripper = labels::default_gripper();
-  double width = 0;
-  for (double w : s.grasp_width) width += w / static_cast<double>(s.grasp_width.size());
-  const std::vector<double> widths(static_cast<size_t>(std::max(grasps, s.num_grasps())), width);
-  std::vector<render::Image> panels;
-  const int K = static_cast<int>(traj.t.size()) - 1;
-  for (int q = 0; q <= 4; ++q) {
-    const auto k = static_cast<size_t>(q * K / 4);
-    const auto T = se3::to_pose_set(se3::from_rt(traj.R[k], traj.p[k]));
-    panels.push_back(data::grasp_panel(s, S, T, widths, gripper, scale,
-                                       q == 4 ? contact : std::vector<float>{}));
-  }
-  std::vector<Eigen::Matrix4d> gt;
-  for (int64_t g = 0; g < std::min<int64_t>(grasps, s.num_grasps()); ++g)
-    gt.push_back(s.T_wrist_grasp[static_cast<size_t>(g * s.num_grasps() /
-                                                     std::min<int64_t>(grasps, s.num_grasps()))]);
-  panels.push_back(data::grasp_panel(s, S, gt, s.grasp_width, gripper, scale, s.contact));
-  const int gap = 6, label_h = 22;
-  render::Image img(static_cast<int>(panels.size()) * (P + gap), P + label_h);
-  for (size_t k = 0; k < panels.size(); ++k)
-    render::blit(img, panels[k], static_cast<int>(k) * (P + gap), label_h);
-  // Time ticks: a bar above each panel whose filled length is the panel's t (GT: full, grey).
-  for (size_t k = 0; k < panels.size(); ++k) {
-    const double frac = k < 5 ? traj.t[static_cast<size_t>(static_cast<int>(k) * K / 4)] : 1.0;
-    const double tt = m->config().method == model::Method::Flow ? frac : 1.0 - frac;
-    const int x0 = static_cast<int>(k) * (P + gap);
-    for (int y = 6; y < 16; ++y)
-      for (int x = 0; x < P; ++x)
-        img.set(x0 + x, y,
-                x < tt * P ? (k < 5 ? std::array<uint8_t, 3>{40, 110, 200}
-                                    : std::array<uint8_t, 3>{120, 120, 120})
-                           : std::array<uint8_t, 3>{225, 225, 225});
-  }
-  render::write_png(path, img);
 }
 
 }  // namespace hgf::eval

@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 
 #include <array>
+#include <cmath>
 #include <limits>
 #include <string>
 #include <vector>
@@ -17,8 +18,8 @@
 #include "data/shard.hpp"
 #include "eval/emd.hpp"
 #include "eval/metrics.hpp"
-#include "sampling/grasp_sampler.hpp"
 #include "model/grasp_model.hpp"
+#include "sampling/grasp_sampler.hpp"
 #include "sim/options.hpp"
 
 namespace hgf::eval {
@@ -91,27 +92,22 @@ struct EvalResult {
   nlohmann::json summary() const;
 };
 
+// f over the per-sample metrics, keeping the finite values (NaN marks "not measured").
+template <class F>
+std::vector<double> finite_values(const std::vector<SampleMetrics>& samples, F f) {
+  std::vector<double> v;
+  for (const auto& x : samples) {
+    const double y = f(x);
+    if (std::isfinite(y)) v.push_back(y);
+  }
+  return v;
+}
+
 EvalResult evaluate(model::GraspModel& m, const data::Dataset& ds, const EvalOptions& o,
                     const std::string& name, bool quiet = false);
 
-// report.md, metrics.json, per_sample.jsonl and emd_hist.png in out_dir (created); `notes` is
-// Markdown placed after the tables (e.g. the ablation's checks).
-void write_report(const std::vector<EvalResult>& results, const EvalOptions& o,
-                  const std::string& out_dir, const std::string& title,
-                  const std::string& notes = "");
-
-// EMD histograms (step outlines, one per result, plus the baselines of the first result).
-void write_emd_histogram(const std::vector<EvalResult>& results, const std::string& path,
-                         const std::string& title);
-
-// The denoising process of dataset sample i (paper Fig. 5): panels at t = 0, ¼, ½, ¾, 1 of the
-// sampler's trajectory with `grasps` poses, then the ground truth; predicted contacts in red.
-void denoising_figure(model::GraspModel& m, const data::Dataset& ds, int64_t i,
-                      const sampling::SamplerOptions& o, const std::string& path,
-                      int64_t grasps = 12);
-
 // The network inputs of dataset samples (image / cached tokens as the model's variant needs).
 sampling::HandInputs hand_inputs(const model::GraspModel& m, const data::Dataset& ds,
-                                   const std::vector<int64_t>& indices);
+                                 const std::vector<int64_t>& indices);
 
 }  // namespace hgf::eval

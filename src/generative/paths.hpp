@@ -24,7 +24,7 @@ namespace hgf::generative {
 
 // x0 ~ the prior: p [B, 3] ~ N(0, σ_p² I), R [B, 3, 3] Haar-uniform or IGSO(3)(rot_eps).
 r3so3::Pose sample_prior(int64_t B, const PriorOptions& o, const at::TensorOptions& opts,
-                   c10::optional<at::Generator> gen = c10::nullopt);
+                         c10::optional<at::Generator> gen = c10::nullopt);
 
 // PathSample of the flow: state at t and the velocity targets.
 struct FlowSample {

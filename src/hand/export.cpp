@@ -2,12 +2,15 @@
 
 #include <ATen/ATen.h>
 
+#include <cmath>
 #include <fstream>
 #include <iomanip>
 #include <sstream>
 
 #include "core/error.hpp"
 #include "core/fs.hpp"
+#include "core/json_io.hpp"
+#include "hand/procedural.hpp"
 #include "render/raster.hpp"
 
 namespace hgf::hand {
@@ -79,6 +82,32 @@ void render_poses(const std::string& path, const HandModel& model,
     render::draw(img, mesh, side, k * cell, cell, cell, cell);
   }
   render::write_png(path, img);
+}
+
+HandInput read_hand_input(const std::string& spec) {
+  const auto f64 = at::TensorOptions().dtype(at::kDouble);
+  if (spec == "flat" || spec == "fist" || spec == "pinch")
+    return {ProceduralHand::named_pose(spec).unsqueeze(0), at::zeros({1, 10}, f64), {}, {}};
+  const auto j =
+      read_json_file(spec, "pose file (or unknown pose name; expected flat, fist, pinch)");
+  JsonFields fields(j, spec, "the pose file");
+  auto vec = [&](const char* key, size_t n, bool required) -> at::Tensor {
+    std::vector<double> v;
+    fields.get(key, v);
+    if (!j.contains(key)) {
+      check(!required, spec, std::string("missing field '") + key + "'");
+      return {};
+    }
+    check(v.size() == n, spec + ":" + key,
+          "expected an array of " + std::to_string(n) + " numbers");
+    for (const double x : v) check(std::isfinite(x), spec + ":" + key, "expected finite numbers");
+    return at::tensor(v, f64).unsqueeze(0);
+  };
+  HandInput in{vec("pose", 45, true), vec("shape", 10, false), vec("global_orient", 3, false),
+               vec("transl", 3, false)};
+  fields.finish();
+  if (!in.shape.defined()) in.shape = at::zeros({1, 10}, f64);
+  return in;
 }
 
 }  // namespace hgf::hand

@@ -202,8 +202,7 @@ torch::Tensor DinoV2Impl::forward(const torch::Tensor& image) {
 
 DinoV2 load_dinov2(const std::string& dir) {
   const std::string cfg_path = dir + "/config.json", w = dir + "/model.safetensors";
-  const auto j =
-      read_json_file(cfg_path, "DINOv2 config (expected a Hugging Face model folder)");
+  const auto j = read_json_file(cfg_path, "DINOv2 config (expected a Hugging Face model folder)");
   DinoV2 m(DinoV2Config::from_hf(j, cfg_path));
   auto f = safetensors::read_safetensors(w);
   safetensors::File g;

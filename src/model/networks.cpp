@@ -210,9 +210,10 @@ DiTImpl::DiTImpl(const DiTOptions& o) : opts_(o) {
   out_ = register_module("out", zero_linear(d, 3));
 }
 
-r3so3::Tangent DiTImpl::forward(const torch::Tensor& p, const torch::Tensor& R, const torch::Tensor& t,
-                           const torch::Tensor& y, const torch::Tensor& gamma,
-                           const torch::Tensor& drop, int64_t group) {
+r3so3::Tangent DiTImpl::forward(const torch::Tensor& p, const torch::Tensor& R,
+                                const torch::Tensor& t, const torch::Tensor& y,
+                                const torch::Tensor& gamma, const torch::Tensor& drop,
+                                int64_t group) {
   const int64_t B = p.size(0);
   check(group >= 1 && B % group == 0, "DiT", "the rows of p must be a multiple of group");
   const int64_t U = B / group;  // condition rows

@@ -13,8 +13,8 @@
 
 #include <string>
 
-#include "model/config.hpp"
 #include "geometry/r3so3.hpp"
+#include "model/config.hpp"
 #include "model/dinov2.hpp"
 
 namespace hgf::model {
@@ -93,7 +93,6 @@ class PerceptionImpl : public torch::nn::Module {
 };
 TORCH_MODULE(Perception);
 
-
 class DiTBlockImpl : public torch::nn::Module {
  public:
   DiTBlockImpl(int64_t dim, int64_t heads, int64_t mlp_ratio);
@@ -118,8 +117,8 @@ class DiTImpl : public torch::nn::Module {
   // Returns the R³ × SO(3) tangent: v [B, 3] translation component, w [B, 3] rotation component
   // (body frame) of a velocity (flow) or a σ-scaled score (diffusion).
   r3so3::Tangent forward(const torch::Tensor& p, const torch::Tensor& R, const torch::Tensor& t,
-                    const torch::Tensor& y, const torch::Tensor& gamma,
-                    const torch::Tensor& drop = {}, int64_t group = 1);
+                         const torch::Tensor& y, const torch::Tensor& gamma,
+                         const torch::Tensor& drop = {}, int64_t group = 1);
   const DiTOptions& options() const { return opts_; }
 
  private:

@@ -2,9 +2,8 @@
 
 namespace hgf::render {
 
-void draw_gripper(Image& img, const Eigen::Matrix4d& T, double width,
-                  const labels::Gripper& g, const Eigen::Matrix3d& K, double xo,
-                  std::array<uint8_t, 3> color) {
+void draw_gripper(Image& img, const Eigen::Matrix4d& T, double width, const labels::Gripper& g,
+                  const Eigen::Matrix3d& K, double xo, std::array<uint8_t, 3> color) {
   // Gripper frame G: origin at the TCP, z approach, x closing (docs/gripper.md).
   const double h = 0.5 * width, tip = g.finger_tip_depth, base = tip - g.finger_length;
   const std::array<Eigen::Vector3d, 6> P = {
@@ -19,8 +18,7 @@ void draw_gripper(Image& img, const Eigen::Matrix4d& T, double width,
     uv[i] = {p.x() / p.z() + xo, p.y() / p.z()};
   }
   const std::array<std::pair<int, int>, 4> E = {{{0, 1}, {1, 2}, {2, 3}, {4, 5}}};
-  for (auto [a, b] : E)
-    draw_line(img, uv[a].x(), uv[a].y(), uv[b].x(), uv[b].y(), color, 2);
+  for (auto [a, b] : E) draw_line(img, uv[a].x(), uv[a].y(), uv[b].x(), uv[b].y(), color, 2);
 }
 
 }  // namespace hgf::render

@@ -1,8 +1,8 @@
 // Grasp generation with a trained GraspModel: the condition (y, γ̂) is encoded once per hand,
 // repeated for its M grasps, and the DiT field (with classifier-free and approach guidance) is
-// integrated by the network-free solvers of generative/solvers.hpp: flow (Euler / RK4) for HOGraspFlow, the reverse SDE
-// (Euler–Maruyama or probability flow) for HOGraspDiff.
-// Output poses are T_wrist_grasp: gripper frame G -> wrist frame W, metres, float64.
+// integrated by the network-free solvers of generative/solvers.hpp: flow (Euler / RK4) for
+// HOGraspFlow, the reverse SDE (Euler–Maruyama or probability flow) for HOGraspDiff. Output poses
+// are T_wrist_grasp: gripper frame G -> wrist frame W, metres, float64.
 #pragma once
 
 #include <torch/torch.h>
@@ -15,10 +15,10 @@
 namespace hgf::sampling {
 
 struct SamplerOptions {
-  int64_t grasps = 100;     // M per hand (the paper's EMD protocol)
-  generative::OdeOptions ode;           // flow: Euler, 40 steps (paper)
-  generative::SdeOptions sde;           // diffusion: Euler–Maruyama, 100 steps (paper)
-  double cfg_weight = 1.0;  // w of (1 - w) f_uncond + w f_cond; 1 = conditional only
+  int64_t grasps = 100;        // M per hand (the paper's EMD protocol)
+  generative::OdeOptions ode;  // flow: Euler, 40 steps (paper)
+  generative::SdeOptions sde;  // diffusion: Euler–Maruyama, 100 steps (paper)
+  double cfg_weight = 1.0;     // w of (1 - w) f_uncond + w f_cond; 1 = conditional only
   generative::ApproachGuidance guidance;
   bool keep_trajectory = false;
   uint64_t seed = 0;
@@ -56,7 +56,8 @@ GraspSet sample_grasps(model::GraspModel& m, const model::PerceptionOutput& perc
 // undefined), each shared by `group` consecutive pose rows: a velocity (flow) or the unscaled
 // score (diffusion) at normalised poses, with classifier-free guidance (one batched DiT pass over
 // [cond; uncond] rows when w != 1) and approach guidance on the rotation component.
-generative::Field model_field(model::GraspModel& m, const torch::Tensor& y, const torch::Tensor& gamma,
-                  const SamplerOptions& o, int64_t group = 1);
+generative::Field model_field(model::GraspModel& m, const torch::Tensor& y,
+                              const torch::Tensor& gamma, const SamplerOptions& o,
+                              int64_t group = 1);
 
 }  // namespace hgf::sampling

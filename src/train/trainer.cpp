@@ -286,8 +286,9 @@ void check_keys_known(const safetensors::File& f, const std::vector<std::string>
           known.count(key.substr(0, key.size() - sfx.size())))
         ok = true;
     check(ok, where,
-          "tensor '" + key + "' belongs to no parameter of this model (the model changed since "
-                              "the checkpoint was written?)");
+          "tensor '" + key +
+              "' belongs to no parameter of this model (the model changed since "
+              "the checkpoint was written?)");
   }
 }
 
@@ -415,6 +416,92 @@ void plot_losses(const std::string& out_dir) {
                     {"training losses", "step", "loss (log scale)", true, 800, 480});
 }
 
+// Restores model, optimiser and EMA from OUT/latest when a previous session left one; returns the
+// step to continue from (0 for a fresh run).
+int64_t resume_from_latest(const std::string& out_dir, model::GraspModel& m,
+                           torch::optim::AdamW& opt, std::vector<torch::Tensor>& ema, bool quiet) {
+  int64_t start = 0;
+  const auto latest = sfs::path(out_dir) / "latest";
+  if (sfs::exists(latest)) {
+    std::ifstream in(latest);
+    std::string name;
+    in >> name;
+    const auto dir = sfs::path(out_dir) / name;
+    check(sfs::exists(dir / "state.json"), dir.string(),
+          "checkpoint is incomplete (no state.json)");
+    const auto state_path = (dir / "state.json").string();
+    const auto state = read_json_file(state_path, "the checkpoint state");
+    check(state.is_object() && state.contains("step") && state["step"].is_number_integer() &&
+              state["step"].get<int64_t>() >= 0,
+          state_path, "field 'step' must be a non-negative integer");
+    start = state["step"].get<int64_t>();
+    const auto names = m->named_parameters().keys();
+    model::load_state_dict(*m, safetensors::read_safetensors((dir / "model.safetensors").string()),
+                           (dir / "model.safetensors").string());
+    const auto opt_path = (dir / "optimizer.safetensors").string();
+    load_optimizer_state(opt, names, safetensors::read_safetensors(opt_path), opt_path);
+    if (!ema.empty()) {
+      const auto ema_path = (dir / "ema.safetensors").string();
+      load_ema_state(ema, names, safetensors::read_safetensors(ema_path), ema_path);
+    }
+    if (!quiet)
+      std::fprintf(stderr, "[train] resuming from %s (step %lld)\n", dir.string().c_str(),
+                   static_cast<long long>(start));
+  }
+  return start;
+}
+
+// One step of the exponential moving average of the weights. The decay warms up (as in timm's
+// ModelEmaV2 / TF's num_updates): with a constant 0.999, a 500-step run would export weights that
+// are still 60 % the initialisation.
+void update_ema(std::vector<torch::Tensor>& ema, const torch::nn::Module& m, double decay,
+                int64_t step) {
+  if (ema.empty()) return;
+  torch::NoGradGuard g;
+  const auto ps = m.parameters();
+  const double d =
+      std::min(decay, (1.0 + static_cast<double>(step)) / (10.0 + static_cast<double>(step)));
+  for (size_t i = 0; i < ema.size(); ++i) ema[i].mul_(d).add_(ps[i].detach(), 1 - d);
+}
+
+// Mean total and generative loss over cfg.val_batches fixed validation batches.
+std::pair<double, double> validation_loss(model::GraspModel& m, const data::Dataset& val_ds,
+                                          const TrainConfig& cfg, bool with_image,
+                                          const FeatureStore* feats) {
+  torch::NoGradGuard g;
+  m->eval();
+  double vt = 0, vg = 0;
+  for (int64_t v = 0; v < cfg.val_batches; ++v) {
+    Rng rng(cfg.seed ^ 0x7a1ULL, static_cast<uint64_t>(v));
+    std::vector<int64_t> idx(static_cast<size_t>(cfg.batch));
+    for (auto& i : idx) i = rng.integer(val_ds.size());
+    const auto vb = make_batch(val_ds, idx, 99 + static_cast<uint64_t>(v), cfg.grasps_per_item,
+                               with_image, feats);
+    const auto vl = compute_loss(m, vb, cfg, step_generator(cfg.seed ^ 0x5eedULL, v));
+    vt += vl.total.item<double>();
+    vg += vl.gen.item<double>();
+  }
+  return {vt / static_cast<double>(cfg.val_batches), vg / static_cast<double>(cfg.val_batches)};
+}
+
+void write_summary(const std::string& out_dir, const TrainConfig& cfg, const std::string& data_dir,
+                   int64_t train_size, int64_t val_size, std::map<std::string, double> first,
+                   std::map<std::string, double> last, double el, int64_t start) {
+  std::ostringstream md;
+  md << "# Training run\n\n- method " << model::method_name(cfg.model.method) << ", variant "
+     << model::variant_name(cfg.model.perception.variant) << ", " << cfg.steps << " steps x "
+     << cfg.batch << " hands x " << cfg.grasps_per_item << " grasps\n- data " << data_dir << " ("
+     << train_size << " train, " << val_size << " val)\n";
+  if (!first.empty())
+    for (const char* k : {"total", "cls", "contact", "gen"})
+      md << "- loss " << k << ": first step " << first[k] << ", last step " << last[k] << "\n";
+  md << "- " << el << " s this session, " << (el > 0 ? (cfg.steps - start) * cfg.batch / el : 0.0)
+     << " hands/s\n"
+     << "- exported: model/ (config.json + model.safetensors); curves: loss.png; log: "
+        "train_log.jsonl\n";
+  fs::write_file_atomic((sfs::path(out_dir) / "summary.md").string(), md.str());
+}
+
 }  // namespace
 
 void train(const TrainConfig& cfg, const std::string& data_dir, const std::string& out_dir,
@@ -447,33 +534,7 @@ void train(const TrainConfig& cfg, const std::string& data_dir, const std::strin
   std::vector<torch::Tensor> ema;
   if (cfg.ema > 0)
     for (const auto& p : m->parameters()) ema.push_back(p.detach().clone());
-  int64_t start = 0;
-  const auto latest = sfs::path(out_dir) / "latest";
-  if (sfs::exists(latest)) {
-    std::ifstream in(latest);
-    std::string name;
-    in >> name;
-    const auto dir = sfs::path(out_dir) / name;
-    check(sfs::exists(dir / "state.json"), dir.string(), "checkpoint is incomplete (no state.json)");
-    const auto state_path = (dir / "state.json").string();
-    const auto state = read_json_file(state_path, "the checkpoint state");
-    check(state.is_object() && state.contains("step") && state["step"].is_number_integer() &&
-              state["step"].get<int64_t>() >= 0,
-          state_path, "field 'step' must be a non-negative integer");
-    start = state["step"].get<int64_t>();
-    const auto names = m->named_parameters().keys();
-    model::load_state_dict(*m, safetensors::read_safetensors((dir / "model.safetensors").string()),
-                           (dir / "model.safetensors").string());
-    const auto opt_path = (dir / "optimizer.safetensors").string();
-    load_optimizer_state(opt, names, safetensors::read_safetensors(opt_path), opt_path);
-    if (!ema.empty()) {
-      const auto ema_path = (dir / "ema.safetensors").string();
-      load_ema_state(ema, names, safetensors::read_safetensors(ema_path), ema_path);
-    }
-    if (!quiet)
-      std::fprintf(stderr, "[train] resuming from %s (step %lld)\n", dir.string().c_str(),
-                   static_cast<long long>(start));
-  }
+  const int64_t start = resume_from_latest(out_dir, m, opt, ema, quiet);
   fs::write_file_atomic((sfs::path(out_dir) / "train_config.json").string(),
                         cfg.to_json().dump(2) + "\n");
   JsonlLog log((sfs::path(out_dir) / "train_log.jsonl").string());
@@ -497,15 +558,7 @@ void train(const TrainConfig& cfg, const std::string& data_dir, const std::strin
     const double gnorm =
         cfg.clip > 0 ? torch::nn::utils::clip_grad_norm_(m->parameters(), cfg.clip) : 0.0;
     opt.step();
-    if (!ema.empty()) {
-      torch::NoGradGuard g;
-      const auto ps = m->parameters();
-      // Warm-up of the decay (as in timm's ModelEmaV2 / TF's num_updates): with a constant
-      // 0.999, a 500-step run would export weights that are still 60 % the initialisation.
-      const double d =
-          std::min(cfg.ema, (1.0 + static_cast<double>(step)) / (10.0 + static_cast<double>(step)));
-      for (size_t i = 0; i < ema.size(); ++i) ema[i].mul_(d).add_(ps[i].detach(), 1 - d);
-    }
+    update_ema(ema, *m, cfg.ema, step);
     const double tot = L.total.item<double>();
     check(
         std::isfinite(tot), "train",
@@ -534,24 +587,9 @@ void train(const TrainConfig& cfg, const std::string& data_dir, const std::strin
     }
     if (val_ds.size() > 0 && cfg.val_batches > 0 &&
         ((step + 1) % cfg.val_every == 0 || step + 1 == cfg.steps)) {
-      torch::NoGradGuard g;
-      m->eval();
-      double vt = 0, vg = 0;
-      for (int64_t v = 0; v < cfg.val_batches; ++v) {
-        Rng rng(cfg.seed ^ 0x7a1ULL, static_cast<uint64_t>(v));
-        std::vector<int64_t> idx(static_cast<size_t>(cfg.batch));
-        for (auto& i : idx) i = rng.integer(val_ds.size());
-        const auto vb = make_batch(val_ds, idx, 99 + static_cast<uint64_t>(v), cfg.grasps_per_item,
-                                   with_image, val_feats.get());
-        const auto vl = compute_loss(m, vb, cfg, step_generator(cfg.seed ^ 0x5eedULL, v));
-        vt += vl.total.item<double>();
-        vg += vl.gen.item<double>();
-      }
-      log.write(nlohmann::json({{"event", "val"},
-                                {"step", step},
-                                {"loss", vt / cfg.val_batches},
-                                {"gen", vg / cfg.val_batches}})
-                    .dump());
+      const auto [vt, vg] = validation_loss(m, val_ds, cfg, with_image, val_feats.get());
+      log.write(
+          nlohmann::json({{"event", "val"}, {"step", step}, {"loss", vt}, {"gen", vg}}).dump());
     }
     if ((step + 1) % cfg.ckpt_every == 0 && step + 1 < cfg.steps)
       write_checkpoint(out_dir, step + 1, m, opt, ema);
@@ -577,24 +615,12 @@ void train(const TrainConfig& cfg, const std::string& data_dir, const std::strin
   if (!ema.empty()) {
     torch::NoGradGuard g;
     auto ps = m->parameters();
-    for (size_t i = 0; i < ema.size(); ++i) ps[i].copy_(ema[i]);
+    for (size_t i = 0; i < ema.size(); ++i) ps[i].copy_(ema[i]);  // export the averaged weights
   }
   model::save_model(m, (sfs::path(out_dir) / "model").string());
   plot_losses(out_dir);
   const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  std::ostringstream md;
-  md << "# Training run\n\n- method " << model::method_name(cfg.model.method) << ", variant "
-     << model::variant_name(cfg.model.perception.variant) << ", " << cfg.steps << " steps x "
-     << cfg.batch << " hands x " << cfg.grasps_per_item << " grasps\n- data " << data_dir << " ("
-     << train_ds.size() << " train, " << val_ds.size() << " val)\n";
-  if (!first.empty())
-    for (const char* k : {"total", "cls", "contact", "gen"})
-      md << "- loss " << k << ": first step " << first[k] << ", last step " << last[k] << "\n";
-  md << "- " << el << " s this session, " << (el > 0 ? (cfg.steps - start) * cfg.batch / el : 0.0)
-     << " hands/s\n"
-     << "- exported: model/ (config.json + model.safetensors); curves: loss.png; log: "
-        "train_log.jsonl\n";
-  fs::write_file_atomic((sfs::path(out_dir) / "summary.md").string(), md.str());
+  write_summary(out_dir, cfg, data_dir, train_ds.size(), val_ds.size(), first, last, el, start);
   log.write(
       nlohmann::json({{"event", "done"}, {"step", step}, {"loss", last_total}, {"elapsed_s", el}})
           .dump());

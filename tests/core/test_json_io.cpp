@@ -22,7 +22,8 @@ bool has(const std::string& msg, const std::string& part) {
 
 TEST(JsonIo, ParsesValidTextAndNamesTheProblemOfBrokenText) {
   EXPECT_EQ(parse_json("{\"a\": [1, 2.5, \"x\"]}", "t").at("a").at(1).get<double>(), 2.5);
-  EXPECT_TRUE(has(error_of([] { parse_json("{\"a\": 1", "cam.json"); }), "cam.json: not valid JSON"));
+  EXPECT_TRUE(
+      has(error_of([] { parse_json("{\"a\": 1", "cam.json"); }), "cam.json: not valid JSON"));
   EXPECT_TRUE(has(error_of([] { parse_json("", "e.json"); }), "e.json: not valid JSON"));
   const auto nan = error_of([] { parse_json("{\"fx\": NaN}", "k.json"); });
   EXPECT_TRUE(has(nan, "k.json: not valid JSON: NaN or Infinity is not a JSON number")) << nan;

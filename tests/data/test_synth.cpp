@@ -1,6 +1,7 @@
 // The synthetic benchmark and the HOGraspNet labeller. Labels are checked against the analytic
-// object (primitive SDFs, themselves tested against brute force in labels/test_primitive.cpp), rendering
-// against back-projection onto that object, determinism by comparing whole samples and files.
+// object (primitive SDFs, themselves tested against brute force in labels/test_primitive.cpp),
+// rendering against back-projection onto that object, determinism by comparing whole samples and
+// files.
 #include <gtest/gtest.h>
 
 #include <ATen/ATen.h>

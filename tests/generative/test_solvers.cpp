@@ -48,9 +48,7 @@ TEST(Solvers, ConstantBodyVelocityIntegratesToExp) {
       const auto x0 = random_state(16, 3);
       const auto w = test::rotvecs(st, at::kDouble, 16);
       const auto v = at::randn({16, 3}, gen(4), kF64);
-      const generative::Field f = [&](const Pose&, double) {
-        return Tangent{v, w};
-      };
+      const generative::Field f = [&](const Pose&, double) { return Tangent{v, w}; };
       OdeOptions o;
       o.solver = solver;
       o.steps = 7;
@@ -228,8 +226,7 @@ TEST(Guidance, IncreasesAlignmentOnlyBelowThreshold) {
   const generative::Field f = [&](const Pose& x, double) {
     const auto& p = x.p;
     const auto& R = x.R;
-    return Tangent{at::zeros_like(p),
-                      generative::apply_approach_guidance(at::zeros_like(p), R, g)};
+    return Tangent{at::zeros_like(p), generative::apply_approach_guidance(at::zeros_like(p), R, g)};
   };
   OdeOptions o;
   o.steps = 20;

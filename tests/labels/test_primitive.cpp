@@ -3,6 +3,7 @@
 #include "labels/primitive.hpp"
 
 #include <gtest/gtest.h>
+#include <Eigen/Geometry>
 
 #include <cmath>
 #include <random>

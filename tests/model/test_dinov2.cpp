@@ -11,8 +11,8 @@
 #include "core/safetensors.hpp"
 #include "data/synth.hpp"
 #include "model/dinov2.hpp"
-#include "model/state_dict.hpp"
 #include "model/grasp_model.hpp"
+#include "model/state_dict.hpp"
 #include "train/trainer.hpp"
 
 namespace hgf::model {

@@ -145,7 +145,8 @@ TEST(GraspSampler, OptionsJsonRoundTripAndErrors) {
   expect_error({{"grasp", 3}}, "opts.json: unknown field 'grasp'");
   expect_error({{"guidance", {{"wieght", 1}}}}, "opts.json: unknown field 'guidance.wieght'");
   expect_error({{"flow_steps", 1000000000}}, "flow_steps and sde_steps must be in [1, 10000]");
-  expect_error({{"guidance", {{"approach_axis", {0, 0, 3}}}}}, "approach_axis must be a unit vector");
+  expect_error({{"guidance", {{"approach_axis", {0, 0, 3}}}}},
+               "approach_axis must be a unit vector");
   expect_error({{"grasps", 0}}, "grasps must be in");
   expect_error({{"solver", "heun"}}, "unknown ODE solver");
   expect_error({{"guidance", {{"threshold", 2.0}}}}, "threshold is a cosine");

@@ -1,3 +1,3 @@
 // Fixture of layering.accepts_downward_include: model may include core/.
-#include "core/error.hpp"
 #include <vector>
+#include "core/error.hpp"
