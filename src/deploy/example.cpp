@@ -7,6 +7,7 @@
 #include "core/fs.hpp"
 #include "deploy/frames.hpp"
 #include "geometry/pose_io.hpp"
+#include "geometry/so3_eigen.hpp"
 #include "hand/procedural.hpp"
 #include "render/image_io.hpp"
 
@@ -68,9 +69,7 @@ void write_example(const std::string& dir, const data::Sample& s, const data::Fu
   d.global_orient = T_cam_wrist.topLeftCorner<3, 3>();
   for (size_t k = 0; k < 15; ++k) {
     const Eigen::Vector3d w(s.hand_pose[3 * k], s.hand_pose[3 * k + 1], s.hand_pose[3 * k + 2]);
-    d.hand_pose[k] = w.norm() < 1e-15
-                         ? Eigen::Matrix3d::Identity()
-                         : Eigen::AngleAxisd(w.norm(), w.normalized()).toRotationMatrix();
+    d.hand_pose[k] = so3::exp(w);
   }
   d.betas = s.hand_shape;
   const Eigen::Vector3d j0 = wrist_pose(d, hand).topRightCorner<3, 1>();  // cam_t = 0

@@ -10,6 +10,7 @@
 #include "core/error.hpp"
 #include "core/json_io.hpp"
 #include "geometry/pose_io.hpp"
+#include "geometry/so3_eigen.hpp"
 
 namespace hgf::deploy {
 
@@ -53,8 +54,7 @@ Eigen::Matrix3d axis_angle(const std::vector<double>& v, size_t at, const std::s
   check(w.norm() <= 2 * std::numbers::pi, where,
         "axis-angle of norm " + std::to_string(w.norm()) +
             " rad is out of range (at most 2π; degrees given?)");
-  if (w.norm() < 1e-15) return Eigen::Matrix3d::Identity();
-  return Eigen::AngleAxisd(w.norm(), w.normalized()).toRotationMatrix();
+  return so3::exp(w);
 }
 
 void check_fields(const nlohmann::json& h, const std::string& where, bool boxes_only) {

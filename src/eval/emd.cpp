@@ -10,17 +10,11 @@
 #include <string>
 
 #include "core/error.hpp"
+#include "geometry/so3_eigen.hpp"
 
 namespace hgf::eval {
 
 namespace {
-// |Log(R)| from the trace, with the antisymmetric part for precision near 0 and π.
-double rotation_angle(const Eigen::Matrix3d& R) {
-  const double s =
-      0.5 * Eigen::Vector3d(R(2, 1) - R(1, 2), R(0, 2) - R(2, 0), R(1, 0) - R(0, 1)).norm();
-  const double c = 0.5 * (R.trace() - 1);
-  return std::atan2(s, c);
-}
 void check_set(const PoseSet& s, const char* name) {
   check(!s.empty(), "emd", std::string("grasp set ") + name + " is empty");
   for (size_t k = 0; k < s.size(); ++k)
@@ -38,7 +32,7 @@ PairCosts pair_costs(const PoseSet& a, const PoseSet& b, double rot_weight) {
   for (size_t i = 0; i < n; ++i) {
     const Eigen::Matrix3d RaT = a[i].topLeftCorner<3, 3>().transpose();
     for (size_t j = 0; j < m; ++j) {
-      const double r = rotation_angle(RaT * b[j].topLeftCorner<3, 3>());
+      const double r = so3::angle(RaT * b[j].topLeftCorner<3, 3>());
       const double t = (a[i].topRightCorner<3, 1>() - b[j].topRightCorner<3, 1>()).norm();
       c.rotation[i * m + j] = r;
       c.translation[i * m + j] = t;
