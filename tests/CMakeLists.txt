@@ -83,6 +83,8 @@ file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/pose_ok.json "{\"pose\": [0,0,0.5,0,0,0.3
 add_test(NAME cli.hand_pose_json COMMAND hograspflow hand --pose ${CMAKE_CURRENT_BINARY_DIR}/pose_ok.json
                                          --out ${CMAKE_CURRENT_BINARY_DIR}/posed.obj)
 set_tests_properties(cli.hand_pose_json PROPERTIES PASS_REGULAR_EXPRESSION "778 vertices")
+hgf_expect_error(cli.hand_procedural_regions "regions.txt: a region file is for a MANO hand model"
+                 $<TARGET_FILE:hograspflow> hand --model procedural --regions regions.txt --out x.obj)
 file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/pose_typo.json "{\"pose\": [0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0], \"shap\": [1,0,0,0,0,0,0,0,0,0]}")
 hgf_expect_error(cli.hand_pose_json_unknown_field "pose_typo.json: unknown field 'shap'"
                  $<TARGET_FILE:hograspflow> hand --pose ${CMAKE_CURRENT_BINARY_DIR}/pose_typo.json --out x.obj)
