@@ -319,7 +319,7 @@ set(sim_box "{\"type\": \"box\", \"size\": [0.04, 0.06, 0.1]}")
 add_test(NAME cli.simulate_box COMMAND hograspflow simulate --primitive ${sim_box}
                                        --grasps ${sim_dir}/grasps.json --out ${sim_dir}/out)
 set_tests_properties(cli.simulate_box PROPERTIES PASS_REGULAR_EXPRESSION
-                     "simulated 2 grasps .*: success 50 % \\(success 1, collision 0, missed 1, slipped 0, ejected 0\\)")
+                     "simulated 2 grasps .*: success 50 % \\(success 1, collision 0, missed 1, slipped 0, ejected 0, unstable 0\\)")
 # 150 px of labels + 8 moments x 180 px by 2 trials x (180 + 18) px: 1590 x 396.
 add_test(NAME cli.simulate_filmstrip_is_png COMMAND ${CMAKE_COMMAND} -DFILE=${sim_dir}/out/filmstrip.png
                                                     -DSIZE=000006360000018c

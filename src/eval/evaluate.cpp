@@ -59,9 +59,11 @@ SimCounts sim_counts_from_json(const nlohmann::json& j) {
   SimCounts c;
   c.trials = j.at("trials");
   c.success = j.at("success");
+  // "unstable" is absent from evaluations written before it was an outcome: then a state
+  // MuJoCo reset stopped the whole evaluation, so every stored one had none.
   for (int k = 0; k < sim::kNumOutcomes; ++k)
     c.outcomes[static_cast<size_t>(k)] =
-        j.at("outcomes").at(sim::outcome_name(static_cast<sim::Outcome>(k)));
+        j.at("outcomes").value(sim::outcome_name(static_cast<sim::Outcome>(k)), int64_t{0});
   return c;
 }
 
@@ -102,7 +104,9 @@ std::vector<Eigen::Vector3d> observed_object(const data::Sample& s, int S,
 bool touches_intent(const Eigen::Matrix4d& T_wrist_grasp, const sim::TrialResult& r,
                     const Eigen::MatrixX3d& verts, const std::vector<bool>& in_contact,
                     const std::vector<int>& regions) {
-  if (r.outcome == sim::Outcome::Collision || r.outcome == sim::Outcome::Missed) return false;
+  if (r.outcome == sim::Outcome::Collision || r.outcome == sim::Outcome::Missed ||
+      r.outcome == sim::Outcome::Unstable)
+    return false;
   const Eigen::Vector3d o = T_wrist_grasp.block<3, 1>(0, 3), x = T_wrist_grasp.block<3, 1>(0, 0);
   const std::array<Eigen::Vector3d, 2> jaws = {o - 0.5 * r.width * x, o + 0.5 * r.width * x};
   return labels::match_contacts(jaws, verts, in_contact, regions).accepted;

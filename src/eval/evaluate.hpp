@@ -21,6 +21,7 @@
 #include "model/grasp_model.hpp"
 #include "sampling/grasp_sampler.hpp"
 #include "sim/options.hpp"
+#include "sim/simulator.hpp"
 
 namespace hgf::eval {
 
@@ -50,7 +51,7 @@ struct EvalOptions {
 // Outcomes of simulated grasps of one sample (counts indexed by sim::Outcome).
 struct SimCounts {
   int64_t trials = 0, success = 0;
-  std::array<int64_t, 5> outcomes{};
+  std::array<int64_t, sim::kNumOutcomes> outcomes{};  // indexed by sim::Outcome
   double rate() const {
     return trials ? static_cast<double>(success) / static_cast<double>(trials)
                   : std::numeric_limits<double>::quiet_NaN();

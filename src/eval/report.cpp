@@ -243,7 +243,8 @@ void write_report(const std::vector<EvalResult>& results, const EvalOptions& o,
        << " samples whose object is an analytic solid. success@1: the top-ranked generated grasp "
           "(ranked as `infer` ranks them: density × contact agreement) held; success@10: the "
           "top 10; all: every generated grasp. Outcomes of all generated grasps: success / "
-          "collision / missed / slipped / ejected.\n\n"
+          "collision / missed / slipped / ejected / unstable (MuJoCo reset a state that blew "
+          "up: counted as not held).\n\n"
        << "| model | success@1 ↑ | success@10 ↑ | all ↑ | intent (all) ↑ | outcomes (all) |\n"
        << "| --- | --- | --- | --- | --- | --- |\n";
     for (size_t k = 0; k < results.size(); ++k) {
@@ -253,7 +254,8 @@ void write_report(const std::vector<EvalResult>& results, const EvalOptions& o,
          << pct(s["success_at_10"]) << " | " << pct(s["success_all"]) << " | "
          << pct(s["intent_generated"]) << " | " << oc["success"].get<int64_t>() << " / "
          << oc["collision"].get<int64_t>() << " / " << oc["missed"].get<int64_t>() << " / "
-         << oc["slipped"].get<int64_t>() << " / " << oc["ejected"].get<int64_t>() << " |\n";
+         << oc["slipped"].get<int64_t>() << " / " << oc["ejected"].get<int64_t>() << " / "
+         << oc.value("unstable", int64_t{0}) << " |\n";
     }
     md << "| ground-truth labels (validates the simulator and the labels together) | – | – | "
        << pct(s0["labels"]) << " | | |\n";

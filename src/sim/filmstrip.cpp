@@ -34,8 +34,10 @@ std::array<uint8_t, 3> outcome_color(Outcome o) {
       return {120, 120, 120};
     case Outcome::Slipped:
       return {220, 130, 20};
-    default:
+    case Outcome::Ejected:
       return {150, 40, 160};
+    default:
+      return {20, 20, 20};
   }
 }
 

@@ -54,8 +54,10 @@ const char* outcome_name(Outcome o) {
       return "missed";
     case Outcome::Slipped:
       return "slipped";
-    default:
+    case Outcome::Ejected:
       return "ejected";
+    default:
+      return "unstable";
   }
 }
 
@@ -387,13 +389,18 @@ TrialResult Simulator::run(const Eigen::Isometry3d& T_obj_grasp, uint64_t trial,
   set_pose(d->mocap_pos + 3 * s.mocap, d->mocap_quat + 4 * s.mocap, T_start);
   mj_forward(m, d);
 
-  // MuJoCo resets the data by itself when the state blows up; a trial must not go on from there.
+  // MuJoCo resets the data by itself when the state blows up (NaN or huge accelerations, e.g.
+  // a thin shell squeezed between stiff pads); a trial must not go on from the reset state. It
+  // is the trial's outcome, not an error: one pathological contact must not abort a batch.
   auto step = [&] {
     mj_step(m, d);
-    check(d->warning[mjWARN_BADQACC].number == 0 && d->warning[mjWARN_BADQPOS].number == 0 &&
-              d->warning[mjWARN_BADQVEL].number == 0,
-          "grasp " + std::to_string(trial),
-          "the simulation became unstable (MuJoCo reset a bad state); try a smaller timestep");
+    return d->warning[mjWARN_BADQACC].number == 0 && d->warning[mjWARN_BADQPOS].number == 0 &&
+           d->warning[mjWARN_BADQVEL].number == 0;
+  };
+  auto unstable = [&] {
+    r.outcome = Outcome::Unstable;
+    r.time = d->time;
+    return r;
   };
   auto opening = [&] { return s.gripper.max_opening - 2 * d->qpos[s.fl_qadr]; };
   auto snap = [&](const char* phase) {
@@ -457,7 +464,7 @@ TrialResult Simulator::run(const Eigen::Isometry3d& T_obj_grasp, uint64_t trial,
   Eigen::Vector3d lost_velocity = Eigen::Vector3d::Zero();
   bool held_now = false;
   while (d->time < o.close_time) {
-    step();
+    if (!step()) return unstable();
     held_now = gripped();
     if (held_now) {
       touched_both_at = d->time;
@@ -541,7 +548,7 @@ TrialResult Simulator::run(const Eigen::Isometry3d& T_obj_grasp, uint64_t trial,
   while (d->time < t_end) {
     const Eigen::Isometry3d T = target(d->time + m->opt.timestep);
     set_pose(d->mocap_pos + 3 * s.mocap, d->mocap_quat + 4 * s.mocap, T);
-    step();
+    if (!step()) return unstable();
     for (auto& mk : marks)
       if (!mk.done && d->time >= mk.t) {
         mk.done = true;

@@ -50,9 +50,11 @@ bool is_closed(const labels::TriMesh& mesh);
 // closed mesh (inside tests by ray parity).
 double convexity(const labels::TriMesh& mesh, int chords = 2000);
 
-enum class Outcome { Success, Collision, Missed, Slipped, Ejected };
+// `Unstable`: MuJoCo had to reset a state that blew up, so the trial says nothing about the
+// grasp; it counts as a trial that did not succeed (conservative) and is reported on its own.
+enum class Outcome { Success, Collision, Missed, Slipped, Ejected, Unstable };
 const char* outcome_name(Outcome o);
-inline constexpr int kNumOutcomes = 5;
+inline constexpr int kNumOutcomes = 6;
 
 // One recorded moment of a trial (for the filmstrip): poses in the world frame (= O at t = 0).
 struct TrialFrame {

@@ -296,6 +296,35 @@ TEST(GraspIo, BothLayoutsAndErrors) {
   expect_error(write("row.json", row.dump()), "", "last row");
 }
 
+// Evaluations cached before `unstable` was an outcome have no such key: then an unstable trial
+// stopped the whole evaluation, so each stored count was 0. Written here as such a file has it.
+TEST(SimCounts, CachedEvaluationsWithoutUnstableReadAsZero) {
+  auto counts = [](bool with_unstable, int64_t unstable) {
+    nlohmann::json o = {
+        {"success", 3}, {"collision", 1}, {"missed", 0}, {"slipped", 2}, {"ejected", 0}};
+    if (with_unstable) o["unstable"] = unstable;
+    return nlohmann::json{{"trials", 6 + unstable}, {"success", 3}, {"outcomes", o}};
+  };
+  auto sim = [&](bool with_unstable, int64_t unstable) {
+    const auto c = counts(with_unstable, unstable);
+    return nlohmann::json{{"top1", true},       {"top10", c}, {"generated", c},
+                          {"labels", c},        {"prior", c}, {"thumb_index", c},
+                          {"peer_top1", false}, {"peer", c},  {"intent_generated", 4},
+                          {"intent_peer", 0}};
+  };
+  const auto unstable = static_cast<size_t>(sim::Outcome::Unstable);
+  const auto old = eval::sample_sim_from_json(sim(false, 0));
+  EXPECT_EQ(old.generated.outcomes[unstable], 0);
+  EXPECT_EQ(old.generated.outcomes[static_cast<size_t>(sim::Outcome::Slipped)], 2);
+  EXPECT_DOUBLE_EQ(old.generated.rate(), 0.5);
+  const auto now = eval::sample_sim_from_json(sim(true, 2));
+  EXPECT_EQ(now.generated.outcomes[unstable], 2);
+  // Unstable trials count as trials that did not succeed: 3 of 8.
+  EXPECT_DOUBLE_EQ(now.generated.rate(), 3.0 / 8.0);
+  EXPECT_STREQ(sim::outcome_name(sim::Outcome::Unstable), "unstable");
+  EXPECT_EQ(unstable + 1, static_cast<size_t>(sim::kNumOutcomes));
+}
+
 TEST(Ablate, SmokeBudgetEndToEnd) {
   const auto dir = test::scratch_dir("eval", "ablate");
   auto budget = eval::ablate_budget("smoke");

@@ -277,6 +277,7 @@ TEST(Sim, ResultsAndFilmstrip) {
   EXPECT_EQ(doc["summary"]["trials"], 2);
   EXPECT_EQ(doc["summary"]["success"], 1);
   EXPECT_EQ(doc["summary"]["missed"], 1);
+  EXPECT_EQ(doc["summary"]["unstable"], 0);
   EXPECT_DOUBLE_EQ(doc["summary"]["success_rate"].get<double>(), 0.5);
   EXPECT_EQ(doc["trials"][1]["outcome"], "missed");
   EXPECT_EQ(doc["object"]["collision_model"], "exact primitive");
