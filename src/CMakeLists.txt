@@ -78,17 +78,18 @@ hgf_layer(sim SOURCES options.cpp simulator.cpp io.cpp filmstrip.cpp DEPS labels
           PRIVATE_LIBS mujoco::mujoco)
 hgf_layer(data
   SOURCES hograspnet.cpp taxonomy.cpp shard.cpp synth.cpp preview.cpp hograspnet_label.cpp
+          hand_noise.cpp
   DEPS hand labels render
   PRIVATE_LIBS ${HDF5_CXX_LIBRARIES} ${HDF5_LIBRARIES})
 target_include_directories(hgf_data SYSTEM PRIVATE ${HDF5_INCLUDE_DIRS})
 hgf_layer(model SOURCES config.cpp networks.cpp state_dict.cpp grasp_model.cpp dinov2.cpp
-          DEPS generative PRIVATE_LIBS ZLIB::ZLIB)
+          DEPS generative hand PRIVATE_LIBS ZLIB::ZLIB)
 # Model-driven sampling: the trained network's field integrated by the generative solvers.
 hgf_layer(sampling SOURCES grasp_sampler.cpp DEPS model generative)
 hgf_layer(train SOURCES trainer.cpp features.cpp DEPS data model render)
 hgf_layer(eval
   SOURCES emd.cpp metrics.cpp baselines.cpp grasp_io.cpp evaluate.cpp ranking.cpp
-          geometric_peer.cpp ablate.cpp report.cpp
+          geometric_peer.cpp ablate.cpp report.cpp sweep.cpp
   DEPS sampling train sim data
   PRIVATE_LIBS ${LEMON_LIBRARIES})
 target_include_directories(hgf_eval SYSTEM PRIVATE ${LEMON_INCLUDE_DIRS})

@@ -22,6 +22,7 @@ add_executable(hgf_tests
   hand/test_procedural.cpp
   hand/test_mano.cpp
   sim/test_sim.cpp
+  data/test_hand_noise.cpp
   data/test_hograspnet.cpp
   data/test_shard.cpp
   data/test_synth.cpp
@@ -68,6 +69,15 @@ add_test(NAME layering.accepts_downward_include
 hgf_expect_error(cli.bad_eps "--eps" $<TARGET_FILE:hograspflow> igso3 --eps -1)
 hgf_expect_error(cli.bad_threads "HGF_THREADS: expected a positive integer"
                  ${CMAKE_COMMAND} -E env HGF_THREADS=abc $<TARGET_FILE:hograspflow> --version)
+# Numbers CLI11 would let through: NaN / infinity for a FLOAT, a negative UINT, an overflow.
+hgf_expect_error(cli.nan_option "eval --cfg: 'nan' is not a finite number"
+                 $<TARGET_FILE:hograspflow> eval --model m --data d --cfg nan)
+hgf_expect_error(cli.inf_option "igso3 --eps: 'inf' is not a finite number"
+                 $<TARGET_FILE:hograspflow> igso3 --eps inf)
+hgf_expect_error(cli.negative_seed "synth --seed: '-1' is negative"
+                 $<TARGET_FILE:hograspflow> synth --seed -1 --out nowhere)
+hgf_expect_error(cli.overflowing_seed "synth --seed: '99999999999999999999' does not fit"
+                 $<TARGET_FILE:hograspflow> synth --seed 99999999999999999999 --out nowhere)
 hgf_expect_error(cli.unknown_command "unknown|Extras|not expected" $<TARGET_FILE:hograspflow> frobnicate)
 add_test(NAME cli.hand_ply COMMAND hograspflow hand --pose pinch --out ${CMAKE_CURRENT_BINARY_DIR}/pinch.ply)
 set_tests_properties(cli.hand_ply PROPERTIES PASS_REGULAR_EXPRESSION "778 vertices")

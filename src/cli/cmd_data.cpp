@@ -46,8 +46,17 @@ void add_data_commands(CLI::App& app, Commands& cmds) {
         ->check(CLI::Range(4, 1000));
     auto gp = std::make_shared<std::string>();
     sub->add_option("--gripper", *gp, "gripper JSON (default: Robotiq 2F-85-like)");
-    cmds.add(sub, [a, gp] {
+    sub->add_flag("--drop-hand-collisions", a->opts.drop_hand_collisions,
+                  "drop labels whose open gripper collides with the demonstrating hand (counted "
+                  "in summary.md either way)");
+    auto noise = std::make_shared<std::string>("none");
+    sub->add_option("--hand-noise", *noise,
+                    "the hand the networks read: none (the true hand), wilor (a WiLoR-like "
+                    "estimate, docs/dataset.md) or 2x (twice its errors); default none")
+        ->check(CLI::IsMember({"none", "wilor", "2x"}));
+    cmds.add(sub, [a, gp, noise] {
       if (!gp->empty()) a->opts.gripper = labels::load_gripper(*gp);
+      a->opts.hand_noise = data::hand_noise(*noise);
       data::run_synth(a->out, a->opts, a->run);
       std::cout << "wrote " << a->run.samples << " samples to " << a->out << " (see summary.md)\n";
       return 0;
@@ -94,7 +103,14 @@ void add_data_commands(CLI::App& app, Commands& cmds) {
         ->check(CLI::Range(0, 10000));
     sub->add_option("--max-grasps", a->opts.max_grasps, "store at most this many grasps per frame")
         ->check(CLI::Range(1, 100000));
-    cmds.add(sub, [a] {
+    auto noise = std::make_shared<std::string>("none");
+    sub->add_option("--hand-noise", *noise,
+                    "the hand the networks read: none (the annotation), wilor or 2x "
+                    "(docs/dataset.md); default none")
+        ->check(CLI::IsMember({"none", "wilor", "2x"}));
+    sub->add_option("--noise-seed", a->opts.noise_seed, "seed of the hand noise");
+    cmds.add(sub, [a, noise] {
+      a->opts.hand_noise = data::hand_noise(*noise);
       const auto model =
           hand::make_hand_model(a->mano, a->regions, hand::FingertipConvention::HOGraspNet);
       a->opts.images = data::parse_image_source(a->images);

@@ -15,6 +15,7 @@
 #include "eval/evaluate.hpp"
 #include "eval/grasp_io.hpp"
 #include "eval/report.hpp"
+#include "eval/sweep.hpp"
 #include "geometry/se3.hpp"
 #include "labels/gripper.hpp"
 
@@ -76,6 +77,9 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
                                    {"split", a->split},
                                    {"index", a->index},
                                    {"T_cam_wrist", pose_to_json(s.T_cam_wrist)},
+                                   // The networks read the estimated hand; its wrist is what a
+                                   // deployment would map the grasps with (docs/dataset.md).
+                                   {"T_cam_wrist_estimate", pose_to_json(s.estimate.T_cam_wrist)},
                                    {"sampler", o.to_json()}};
       auto out = head;
       out["source"] = "generated";
@@ -188,6 +192,56 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
                   << pct(sm["success_all"]) << "; labels " << pct(sm["labels"]) << "\n";
       }
       std::cout << "wrote " << a->out << "/report.md\n";
+      return 0;
+    });
+  }
+  {
+    auto* sub = app.add_subcommand(
+        "sweep-guidance",
+        "choose CFG w and approach guidance λ_gd on a split (default val): OUT/sweep.md, .jsonl, "
+        ".png");
+    struct Args {
+      std::string model, data, out = "build/sweep";
+      eval::GuidanceSweepOptions g;
+      SamplerArgs s;
+      std::string sim_options;
+    };
+    auto a = std::make_shared<Args>();
+    sub->add_option("--model", a->model, "model folder")->required();
+    sub->add_option("--data", a->data, "dataset folder")->required();
+    sub->add_option("--split", a->g.eval.split, "split to choose on (default val)")
+        ->check(CLI::IsMember({"train", "val", "test", "all"}));
+    sub->add_option("--out", a->out, "output folder");
+    sub->add_option("--max-samples", a->g.eval.max_samples,
+                    "samples per grid point (evenly spaced; default 40)")
+        ->check(CLI::Range(int64_t{1}, int64_t{100000}));
+    sub->add_option("--cfg-weights", a->g.cfg_weights, "CFG weights w (default 1 1.5 2 3)")
+        ->delimiter(',')
+        ->check(CLI::Range(0.0, 20.0));
+    sub->add_option("--guidance-weights", a->g.guidance_weights,
+                    "approach guidance weights λ_gd (default 0 1e-3 1e-2 3e-2 1e-1)")
+        ->delimiter(',')
+        ->check(CLI::Range(0.0, 10.0));
+    sub->add_flag("--simulate", a->g.eval.simulate,
+                  "also simulate the grasps and choose by success@10 (docs/simulation.md)");
+    sub->add_option("--sim-options", a->sim_options, "trial protocol JSON for --simulate");
+    add_sampler_args(sub, a->s);
+    cmds.add(sub, [a] {
+      auto g = a->g;
+      if (!a->sim_options.empty()) {
+        check(g.eval.simulate, "--sim-options", "needs --simulate");
+        g.eval.sim = sim::load_sim_options(a->sim_options);
+      }
+      auto m = model::load_model(a->model);
+      const data::Dataset ds(a->data, g.eval.split);
+      g.eval.sampler = sampler_options(a->s);
+      const auto s = eval::sweep_guidance(m, ds, g);
+      eval::write_guidance_sweep(s, g, a->out,
+                                 "Guidance sweep of " + a->model + " on " + a->data);
+      const auto& b = s.points[s.best];
+      std::cout << "chosen by " << s.criterion << ": w = " << b.cfg_weight
+                << ", λ_gd = " << b.guidance_weight << " (symmetric EMD " << b.emd_symmetric()
+                << "); wrote " << a->out << "/sweep.md\n";
       return 0;
     });
   }

@@ -1,6 +1,8 @@
 #include "cli/common.hpp"
 
+#include <cerrno>
 #include <cmath>
+#include <cstdlib>
 #include <filesystem>
 
 #include "core/error.hpp"
@@ -42,6 +44,37 @@ sampling::SamplerOptions sampler_options(const SamplerArgs& a,
   if (a.seed) o.seed = a.seed;
   o.validate("sampler options");
   return o;
+}
+
+void check_numeric_options(const CLI::App& app) {
+  for (const CLI::Option* opt : app.get_options()) {
+    if (opt->count() == 0) continue;
+    const std::string type = opt->get_type_name();
+    const bool is_float = type.rfind("FLOAT", 0) == 0, is_uint = type.rfind("UINT", 0) == 0,
+               is_int = !is_uint && type.rfind("INT", 0) == 0;
+    if (!is_float && !is_uint && !is_int) continue;
+    for (const std::string& v : opt->results()) {
+      const std::string where = app.get_name() + " " + opt->get_name();
+      const std::string shown = v.size() > 40 ? v.substr(0, 40) + "..." : v;
+      errno = 0;
+      char* end = nullptr;
+      if (is_float) {
+        const double x = std::strtod(v.c_str(), &end);
+        check(end != v.c_str() && *end == '\0' && std::isfinite(x) && errno != ERANGE, where,
+              "'" + shown + "' is not a finite number");
+      } else {
+        const auto first = v.find_first_not_of(" \t");
+        check(!(is_uint && first != std::string::npos && v[first] == '-'), where,
+              "'" + shown + "' is negative; expected a non-negative integer");
+        if (is_uint)
+          (void)std::strtoull(v.c_str(), &end, 0);
+        else
+          (void)std::strtoll(v.c_str(), &end, 0);
+        check(errno != ERANGE, where, "'" + shown + "' does not fit in a 64-bit integer");
+      }
+    }
+  }
+  for (const CLI::App* sub : app.get_subcommands()) check_numeric_options(*sub);
 }
 
 void make_dir(const std::string& d) {

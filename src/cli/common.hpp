@@ -28,4 +28,11 @@ sampling::SamplerOptions load_sampler_options(const std::string& path);
 // Creates the folder (and parents); an hgf::Error naming it when that fails.
 void make_dir(const std::string& d);
 
+// The numeric options of every parsed (sub)command, checked after CLI11 has parsed them, since
+// its conversions let through what a user would not mean: a FLOAT must be a finite number (CLI11
+// accepts "nan" and "inf", and its range checks pass NaN); an UINT must not be negative (strtoull
+// wraps "-1" to 2^64 - 1) and no integer may overflow (strtoll saturates). Throws hgf::Error
+// naming the command, the option and the value.
+void check_numeric_options(const CLI::App& app);
+
 }  // namespace hgf::cli

@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 
 #include "cli/commands.hpp"
+#include "cli/common.hpp"
 #include "core/error.hpp"
 #include "core/fs.hpp"
 #include "core/json_io.hpp"
@@ -35,37 +36,15 @@ void print_version(const hgf::RuntimeInfo& info) {
 // `hograspflow igso3`: draws IGSO(3)(ε) samples and compares their angle distribution with the
 // analytic density (a live check of the geometry core, printed as JSON).
 int run_igso3(double eps, int64_t n, uint64_t seed) {
-  hgf::check(n >= 100 && n <= 10'000'000, "igso3 --samples",
-             "expected 100..1e7, got " + std::to_string(n));
-  auto gen = at::make_generator<at::CPUGeneratorImpl>(seed);
-  const auto e = at::full({n}, eps, at::kDouble);
-  const auto phi = hgf::igso3::sample(e, gen);
-  const auto w = std::get<0>(at::sort(phi.norm(2, -1)));
-  // Analytic CDF at the sorted samples by trapezoid quadrature of the angle density.
-  const int64_t G = 20000;
-  const double wmax = w[-1].item<double>();
-  const auto grid = at::linspace(0, wmax, G + 1, at::kDouble);
-  const auto pdf = hgf::igso3::angle_density(grid, at::full({1}, eps, at::kDouble));
-  const auto cdf =
-      at::cat({at::zeros({1}, at::kDouble),
-               at::cumsum((pdf.narrow(0, 0, G) + pdf.narrow(0, 1, G)) / 2, 0) * (wmax / G)});
-  const auto idx = at::clamp(at::searchsorted(grid, w), 0, G);
-  const auto F = cdf.index_select(0, idx);
-  const auto emp_hi = at::arange(1, n + 1, at::kDouble) / n;
-  const double ks = at::max(at::abs(emp_hi - F)).item<double>();
-  // Mean rotation angle vs the density's.
-  const double mean_emp = w.mean().item<double>();
-  const double mean_ana = ((grid * pdf).narrow(0, 0, G).sum() * (wmax / G)).item<double>();
-  nlohmann::json out = {
-      {"eps", eps},
-      {"samples", n},
-      {"seed", seed},
-      {"mean_angle_sampled", mean_emp},
-      {"mean_angle_analytic", mean_ana},
-      {"ks_statistic", ks},
-      {"ks_critical_1pct", 1.628 / std::sqrt(static_cast<double>(n))},
-      {"score_at_median",
-       hgf::igso3::score(phi.narrow(0, n / 2, 1), e.narrow(0, 0, 1)).norm().item<double>()}};
+  const auto c = hgf::igso3::check_sampler(eps, n, seed);
+  const nlohmann::json out = {{"eps", c.eps},
+                              {"samples", c.samples},
+                              {"seed", c.seed},
+                              {"mean_angle_sampled", c.mean_angle_sampled},
+                              {"mean_angle_analytic", c.mean_angle_analytic},
+                              {"ks_statistic", c.ks_statistic},
+                              {"ks_critical_1pct", c.ks_critical_1pct},
+                              {"score_at_median", c.score_at_median}};
   std::cout << out.dump(2) << "\n";
   return 0;
 }
@@ -181,6 +160,7 @@ int main(int argc, char** argv) {
     return app.exit(e) == 0 ? 0 : 2;
   }
   try {
+    hgf::cli::check_numeric_options(app);
     const auto info = hgf::init_runtime();
     if (version || app.get_subcommands().empty()) {
       print_version(info);

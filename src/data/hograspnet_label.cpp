@@ -13,6 +13,7 @@
 #include "core/progress.hpp"
 #include "data/hograspnet.hpp"
 #include "data/shard.hpp"
+#include "core/rng.hpp"
 #include "hand/mano.hpp"
 #include "labels/raycast.hpp"
 #include "render/image_io.hpp"
@@ -221,7 +222,9 @@ HOGraspNetLabelReport label_hograspnet(const std::string& root, const hand::Hand
                                  {"match_radius", o.match_radius},
                                  {"gripper", o.gripper.name},
                                  {"length_unit_m", o.length_unit_m},
-                                 {"mesh_unit_m", o.mesh_unit_m}})
+                                 {"mesh_unit_m", o.mesh_unit_m},
+                                 {"hand_noise", o.hand_noise.to_json()},
+                                 {"noise_seed", o.noise_seed}})
                      .dump()};
   std::vector<Sample> buffer;
   ShardSetWriter set(out_dir, "hograspnet", nlohmann::json::parse(info.options_json));
@@ -306,6 +309,14 @@ HOGraspNetLabelReport label_hograspnet(const std::string& root, const hand::Hand
       ++rep.skipped_few_grasps;
       bar.advance(1);
       continue;
+    }
+    {
+      Eigen::Vector3d centre = Eigen::Vector3d::Zero();
+      for (const auto& p : vcam) centre += p / static_cast<double>(vcam.size());
+      Rng noise_rng(o.noise_seed ^ 0x68616e646e6f6973ULL, static_cast<uint64_t>(rep.frames));
+      s.estimate = perturb_hand(o.hand_noise, s.hand_pose, s.hand_shape, s.T_cam_wrist,
+                                fingers_in_contact(s.contact, regions, o.contact_threshold),
+                                centre, noise_rng);
     }
     // The image the network crop is taken from: the full frame, or the cropped release's
     // 640x480 box (same camera, principal point shifted by the box corner).

@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "data/hand_noise.hpp"
 #include "hand/hand_model.hpp"
 #include "labels/antipodal.hpp"
 #include "labels/gripper.hpp"
@@ -58,6 +59,11 @@ struct HOGraspNetLabelOptions {
   double mesh_unit_m = 1e-3;    // unit of the scanned OBJ files (mm)
   double depth_unit_m = 1e-3;   // 16-bit depth PNG counts (mm)
   int shard_size = 256;
+  // The hand the networks read (Sample::estimate): the annotated hand under this noise model
+  // (data/hand_noise.hpp), drawn per written sample from `noise_seed`; the annotation stays the
+  // truth of labels and contacts.
+  HandNoise hand_noise;
+  uint64_t noise_seed = 0;
   labels::Gripper gripper = labels::default_gripper();
   labels::AntipodalOptions antipodal;
 };

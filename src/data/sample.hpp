@@ -36,6 +36,17 @@ struct Sample {
   std::vector<float> contact;                                 // [778] in [0, 1]
   std::array<float, 2> penetration{};  // deepest hand-object interpenetration (m), fraction inside
 
+  // The hand a reconstructor would report for this one (data/hand_noise.hpp): what the networks
+  // read (training, eval, example frames). The true hand above stays the frame of the labels, the
+  // vertices and the contacts. Equal to the true hand in a dataset without hand noise (and in
+  // shards before version 3).
+  struct HandEstimate {
+    std::array<double, 45> hand_pose{};
+    std::array<double, 10> hand_shape{};
+    Eigen::Matrix4d T_cam_wrist = Eigen::Matrix4d::Identity();
+  };
+  HandEstimate estimate;
+
   // Grasps: T_wrist_grasp maps the gripper frame G (docs/gripper.md) into the wrist frame.
   std::vector<Eigen::Matrix4d> T_wrist_grasp;
   std::vector<double> grasp_width;                    // metres between the jaw contacts

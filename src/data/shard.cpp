@@ -16,6 +16,7 @@
 #include "core/error.hpp"
 #include "core/fs.hpp"
 #include "core/json_io.hpp"
+#include "hand/layout.hpp"
 
 namespace hgf::data {
 
@@ -41,8 +42,9 @@ SplitTag parse_split(const std::string& name) {
 void Sample::validate(const std::string& where, int S) const {
   const std::string w = where + ": sample " + std::to_string(index);
   check(class_id >= 1 && class_id <= 33, w, "class_id must be a GRASP id in 1..33");
-  check(hand_vertices.size() == 778 * 3, w, "hand_vertices must hold 778 x 3 values");
-  check(contact.size() == 778, w, "contact must hold 778 values");
+  check(hand_vertices.size() == static_cast<size_t>(hand::kNumVerts) * 3, w,
+        "hand_vertices must hold 778 x 3 values");
+  check(contact.size() == static_cast<size_t>(hand::kNumVerts), w, "contact must hold 778 values");
   for (float c : contact) check(c >= 0 && c <= 1, w, "contact values must lie in [0, 1]");
   check(T_wrist_grasp.size() == grasp_width.size() && grasp_width.size() == grasp_regions.size(), w,
         "T_wrist_grasp, grasp_width and grasp_regions must have one entry per grasp");
@@ -51,6 +53,10 @@ void Sample::validate(const std::string& where, int S) const {
         "rgb, depth and mask must be crop_size x crop_size (x3 for rgb)");
   check(T_cam_wrist.allFinite() && T_wrist_obj.allFinite() && K.allFinite(), w,
         "poses and intrinsics must be finite");
+  check(estimate.T_cam_wrist.allFinite(), w, "estimate.T_cam_wrist must be finite");
+  for (double x : estimate.hand_pose) check(std::isfinite(x), w, "estimate.hand_pose must be finite");
+  for (double x : estimate.hand_shape)
+    check(std::isfinite(x), w, "estimate.hand_shape must be finite");
   for (const auto& T : T_wrist_grasp) check(T.allFinite(), w, "grasp poses must be finite");
   const double kind = object_shape[0];
   check(kind == -1 || (kind == std::floor(kind) && kind >= 0 && kind <= 4), w,
@@ -169,6 +175,7 @@ void write_shard(const std::string& path, const std::vector<Sample>& samples,
   std::vector<uint8_t> split, mirrored, rgb, mask;
   std::vector<int32_t> class_id, family, instance, image_size, regions;
   std::vector<double> pose, shape, T_cam_wrist, T_wrist_obj, K, crop, T_grasp, width, obj_shape;
+  std::vector<double> est_pose, est_shape, est_T_cam_wrist;
   std::vector<float> verts, contact, pen, depth;
   for (const auto& s : samples) {
     index.push_back(s.index);
@@ -181,6 +188,9 @@ void write_shard(const std::string& path, const std::vector<Sample>& samples,
     pose.insert(pose.end(), s.hand_pose.begin(), s.hand_pose.end());
     shape.insert(shape.end(), s.hand_shape.begin(), s.hand_shape.end());
     append(T_cam_wrist, s.T_cam_wrist);
+    est_pose.insert(est_pose.end(), s.estimate.hand_pose.begin(), s.estimate.hand_pose.end());
+    est_shape.insert(est_shape.end(), s.estimate.hand_shape.begin(), s.estimate.hand_shape.end());
+    append(est_T_cam_wrist, s.estimate.T_cam_wrist);
     append(T_wrist_obj, s.T_wrist_obj);
     append(K, s.K);
     verts.insert(verts.end(), s.hand_vertices.begin(), s.hand_vertices.end());
@@ -221,9 +231,12 @@ void write_shard(const std::string& path, const std::vector<Sample>& samples,
       write_ds(f, "hand_pose", pose, {N, 45});
       write_ds(f, "hand_shape", shape, {N, 10});
       write_ds(f, "T_cam_wrist", T_cam_wrist, {N, 4, 4});
+      write_ds(f, "estimate_hand_pose", est_pose, {N, 45});
+      write_ds(f, "estimate_hand_shape", est_shape, {N, 10});
+      write_ds(f, "estimate_T_cam_wrist", est_T_cam_wrist, {N, 4, 4});
       write_ds(f, "T_wrist_obj", T_wrist_obj, {N, 4, 4});
-      write_ds(f, "hand_vertices", verts, {N, 778, 3});
-      write_ds(f, "contact", contact, {N, 778});
+      write_ds(f, "hand_vertices", verts, {N, hsize_t{hand::kNumVerts}, 3});
+      write_ds(f, "contact", contact, {N, hsize_t{hand::kNumVerts}});
       write_ds(f, "penetration", pen, {N, 2});
       write_ds(f, "K", K, {N, 3, 3});
       write_ds(f, "image_size", image_size, {N, 2});
@@ -245,6 +258,7 @@ struct ShardReader::Impl {
   std::string path;
   ShardInfo info;
   bool has_object_shape = false;  // version 2
+  bool has_estimate = false;      // version 3
   H5::H5File file;
   int64_t n = 0, num_grasps = 0;
   std::map<std::string, H5::DataSet> ds;
@@ -333,10 +347,11 @@ ShardReader::ShardReader(const std::string& path) : impl_(std::make_unique<Impl>
     if (schema != kShardSchema)
       m.fail("attribute 'schema' is '" + schema + "', expected '" + kShardSchema + "'");
     const int64_t version = m.read_int_attr("version");
-    if (version != kShardVersion && version != 1)
+    if (version < 1 || version > kShardVersion)
       m.fail("schema version " + std::to_string(version) + " is not supported (this build reads " +
-             "1 and " + std::to_string(kShardVersion) + ")");
+             "1 to " + std::to_string(kShardVersion) + ")");
     m.has_object_shape = version >= 2;
+    m.has_estimate = version >= 3;
     m.info.source = m.read_str_attr("source");
     m.info.crop_size = static_cast<int>(m.read_int_attr("crop_size"));
     m.info.options_json = m.read_str_attr("options");
@@ -357,9 +372,14 @@ ShardReader::ShardReader(const std::string& path) : impl_(std::make_unique<Impl>
     m.expect("hand_pose", {N, 45}, F, 8);
     m.expect("hand_shape", {N, 10}, F, 8);
     m.expect("T_cam_wrist", {N, 4, 4}, F, 8);
+    if (m.has_estimate) {
+      m.expect("estimate_hand_pose", {N, 45}, F, 8);
+      m.expect("estimate_hand_shape", {N, 10}, F, 8);
+      m.expect("estimate_T_cam_wrist", {N, 4, 4}, F, 8);
+    }
     m.expect("T_wrist_obj", {N, 4, 4}, F, 8);
-    m.expect("hand_vertices", {N, 778, 3}, F, 4);
-    m.expect("contact", {N, 778}, F, 4);
+    m.expect("hand_vertices", {N, hsize_t{hand::kNumVerts}, 3}, F, 4);
+    m.expect("contact", {N, hsize_t{hand::kNumVerts}}, F, 4);
     m.expect("penetration", {N, 2}, F, 4);
     m.expect("K", {N, 3, 3}, F, 8);
     m.expect("image_size", {N, 2}, I, 4);
@@ -441,6 +461,15 @@ Sample ShardReader::read(int64_t i) const {
     const auto shape = m.read_rows<double>("hand_shape", r, 1);
     std::copy(shape.begin(), shape.end(), s.hand_shape.begin());
     fill(s.T_cam_wrist, m.read_rows<double>("T_cam_wrist", r, 1));
+    if (m.has_estimate) {
+      const auto ep = m.read_rows<double>("estimate_hand_pose", r, 1);
+      std::copy(ep.begin(), ep.end(), s.estimate.hand_pose.begin());
+      const auto es = m.read_rows<double>("estimate_hand_shape", r, 1);
+      std::copy(es.begin(), es.end(), s.estimate.hand_shape.begin());
+      fill(s.estimate.T_cam_wrist, m.read_rows<double>("estimate_T_cam_wrist", r, 1));
+    } else {
+      s.estimate = {s.hand_pose, s.hand_shape, s.T_cam_wrist};  // before version 3: exact hands
+    }
     fill(s.T_wrist_obj, m.read_rows<double>("T_wrist_obj", r, 1));
     fill(s.K, m.read_rows<double>("K", r, 1));
     s.hand_vertices = m.read_rows<float>("hand_vertices", r, 1);

@@ -15,7 +15,7 @@
 namespace hgf::data {
 
 inline constexpr const char* kShardSchema = "hograspflow-shard";
-inline constexpr int kShardVersion = 2;  // 2 added object_shape; 1 is still read
+inline constexpr int kShardVersion = 3;  // 3 added the estimated hand, 2 object_shape; all read
 
 struct ShardInfo {
   std::string source = "synth";  // "synth" | "hograspnet"

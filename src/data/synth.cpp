@@ -18,6 +18,7 @@
 #include "core/progress.hpp"
 #include "core/rng.hpp"
 #include "data/shard.hpp"
+#include "geometry/so3_eigen.hpp"
 #include "data/taxonomy.hpp"
 #include "hand/procedural.hpp"
 #include "labels/raycast.hpp"
@@ -64,6 +65,13 @@ std::string SynthOptions::to_json() const {
                       {"antipodal_points", antipodal.num_points},
                       {"antipodal_approaches", antipodal.approaches},
                       {"friction", antipodal.friction}};
+  // Written only when set, so datasets made before these options keep matching their shards'
+  // stored options (a resumed run keeps them); the manifest states the noise level either way.
+  if (hand_noise.enabled()) j["hand_noise"] = hand_noise.to_json();
+  if (drop_hand_collisions) {
+    j["drop_hand_collisions"] = true;
+    j["hand_collision_points"] = hand_collision_points;
+  }
   return j.dump();
 }
 
@@ -71,9 +79,21 @@ namespace {
 
 constexpr int kFingers = 5;  // index, middle, ring, little, thumb
 // MANO joint ids per finger (proximal -> distal) and first region (three per finger).
-constexpr std::array<std::array<int, 3>, kFingers> kJoints = {
-    {{1, 2, 3}, {4, 5, 6}, {10, 11, 12}, {7, 8, 9}, {13, 14, 15}}};
-constexpr std::array<int, kFingers> kRegion0 = {3, 6, 9, 12, 0};
+constexpr const auto& kJoints = kFingerJoints;  // data/hand_noise.hpp
+constexpr const auto& kRegion0 = kFingerRegion0;
+
+// How many hand vertices (wrist frame, [778, 3]) lie inside the open gripper at T_wrist_grasp.
+int64_t hand_points_in_gripper(const labels::Gripper& g, const Eigen::Matrix4d& T_wrist_grasp,
+                               double width, const Eigen::MatrixX3d& verts) {
+  const Eigen::Matrix3d Rt = T_wrist_grasp.topLeftCorner<3, 3>().transpose();
+  const Vector3d t = T_wrist_grasp.topRightCorner<3, 1>();
+  std::vector<Vector3d> local;
+  for (Eigen::Index i = 0; i < verts.rows(); ++i) {
+    const Vector3d q = Rt * (verts.row(i).transpose() - t);
+    if (q.norm() < 0.25) local.push_back(q);  // beyond every gripper box otherwise
+  }
+  return g.points_inside(width, local);
+}
 
 Vector3d unit(double x, double y, double z) {
   return Vector3d(x, y, z).normalized();
@@ -343,6 +363,58 @@ Sample SynthWorld::generate(int64_t index, FullFrame* frame) const {
   return impl_->generate(index, frame);
 }
 
+int64_t SynthWorld::hand_collisions(const Sample& s) const {
+  Eigen::MatrixX3d V(static_cast<Eigen::Index>(s.hand_vertices.size() / 3), 3);
+  for (Eigen::Index v = 0; v < V.rows(); ++v)
+    for (int a = 0; a < 3; ++a) V(v, a) = s.hand_vertices[static_cast<size_t>(v * 3 + a)];
+  int64_t n = 0;
+  for (int64_t g = 0; g < s.num_grasps(); ++g)
+    n += hand_points_in_gripper(impl_->opts.gripper, s.T_wrist_grasp[static_cast<size_t>(g)],
+                                s.grasp_width[static_cast<size_t>(g)],
+                                V) > impl_->opts.hand_collision_points;
+  return n;
+}
+
+std::vector<SynthWorld::EstimateError> SynthWorld::estimate_errors(
+    const std::vector<Sample>& samples) const {
+  std::vector<EstimateError> out(samples.size());
+  if (samples.empty()) return out;
+  const auto B = static_cast<int64_t>(samples.size());
+  const auto f64 = at::TensorOptions().dtype(at::kDouble);
+  std::vector<double> pt, st, pe, se;
+  for (const auto& s : samples) {
+    pt.insert(pt.end(), s.hand_pose.begin(), s.hand_pose.end());
+    st.insert(st.end(), s.hand_shape.begin(), s.hand_shape.end());
+    pe.insert(pe.end(), s.estimate.hand_pose.begin(), s.estimate.hand_pose.end());
+    se.insert(se.end(), s.estimate.hand_shape.begin(), s.estimate.hand_shape.end());
+  }
+  auto run = [&](std::vector<double>& p, std::vector<double>& b) {
+    return impl_->hand.forward({at::from_blob(p.data(), {B, 45}, f64).clone(),
+                                at::from_blob(b.data(), {B, 10}, f64).clone(), {}, {}});
+  };
+  const auto T = run(pt, st), E = run(pe, se);
+  auto rows = [](const at::Tensor& x) {  // [n, 3] double -> Eigen
+    const auto c = x.contiguous();
+    const double* d = c.data_ptr<double>();
+    Eigen::MatrixX3d m(c.size(0), 3);
+    for (int64_t i = 0; i < c.size(0); ++i)
+      for (int a = 0; a < 3; ++a) m(i, a) = d[3 * i + a];
+    return m;
+  };
+  for (int64_t i = 0; i < B; ++i) {
+    const auto& s = samples[static_cast<size_t>(i)];
+    auto& e = out[static_cast<size_t>(i)];
+    e.pa_mpjpe = procrustes_error(rows(T.keypoints[i]), rows(E.keypoints[i]));
+    e.pa_mpvpe = procrustes_error(rows(T.vertices[i]), rows(E.vertices[i]));
+    e.rotation = so3::angle(s.T_cam_wrist.topLeftCorner<3, 3>().transpose() *
+                            s.estimate.T_cam_wrist.topLeftCorner<3, 3>());
+    e.translation =
+        (s.T_cam_wrist.topRightCorner<3, 1>() - s.estimate.T_cam_wrist.topRightCorner<3, 1>())
+            .norm();
+  }
+  return out;
+}
+
 Sample SynthWorld::Impl::generate(int64_t index, FullFrame* frame) const {
   check(index >= 0, "synth", "sample index must be non-negative");
   const auto& classes = synth_classes();
@@ -514,6 +586,10 @@ Sample SynthWorld::Impl::generate(int64_t index, FullFrame* frame) const {
                                             T_wrist_obj * gr.contacts[1]};
       const auto m = labels::match_contacts(jaws, verts, in_contact, regions, opts.match_radius);
       if (!m.accepted) continue;
+      if (opts.drop_hand_collisions &&
+          hand_points_in_gripper(opts.gripper, (T_wrist_obj * gr.T_obj_grasp).matrix(), gr.width,
+                                 verts) > opts.hand_collision_points)
+        continue;
       kept.push_back(g);
       kept_regions.push_back({m.jaws[0].region, m.jaws[1].region});
     }
@@ -547,6 +623,12 @@ Sample SynthWorld::Impl::generate(int64_t index, FullFrame* frame) const {
       vc[static_cast<size_t>(i)] = T_cam_wrist * Vector3d(verts.row(i).transpose());
     const auto crop = render::wilor_crop(render::bounding_box(cam, vc), opts.crop_rescale);
     s.T_cam_wrist = T_cam_wrist.matrix();
+    {
+      // Its own stream: the true sample does not depend on the noise level.
+      Rng noise_rng(seed ^ 0x68616e646e6f6973ULL, static_cast<uint64_t>(index) + 1);
+      s.estimate = perturb_hand(opts.hand_noise, s.hand_pose, s.hand_shape, s.T_cam_wrist,
+                                fingers_in_contact(s.contact, regions), centre_c, noise_rng);
+    }
     s.K = cam.K();
     s.image_size = {cam.width, cam.height};
     s.crop_box = {crop.x0, crop.y0, crop.side};
@@ -640,10 +722,17 @@ void run_synth(const std::string& dir, const SynthOptions& opts, const SynthRunO
   const int64_t nshards = (run.samples + run.shard_size - 1) / run.shard_size;
   JsonlLog log((sfs::path(dir) / "synth_log.jsonl").string());
   Progress bar("synth", run.samples, "samples");
-  ShardSetWriter set(dir, "synth", provenance);
+  // The manifest always states the hand the networks read (the shards' stored options name it
+  // only when noise is on, so older datasets keep matching).
+  nlohmann::json manifest_options = provenance;
+  manifest_options["hand_noise"] = opts.hand_noise.to_json();
+  manifest_options["drop_hand_collisions"] = opts.drop_hand_collisions;
+  ShardSetWriter set(dir, "synth", manifest_options);
   std::map<int, std::array<int64_t, 3>> per_class;  // class -> per split counts
   int64_t total_grasps = 0, min_grasps = INT64_MAX, max_grasps = 0, generated = 0;
   double pen_sum = 0, pen_max = 0, contact_sum = 0;
+  std::array<std::vector<double>, 4> est_err;  // PA-MPJPE, PA-MPVPE, rotation, translation
+  int64_t hand_colliding = 0;  // stored grasps colliding with the hand
   auto account = [&](const Sample& s) {
     per_class[s.class_id][static_cast<size_t>(s.split)]++;
     total_grasps += s.num_grasps();
@@ -699,6 +788,14 @@ void run_synth(const std::string& dir, const SynthOptions& opts, const SynthRunO
       bar.advance(n, "kept " + name);
     }
     for (const auto& s : samples) account(s);
+    for (const auto& s : samples) hand_colliding += world.hand_collisions(s);
+    if (opts.hand_noise.enabled())
+      for (const auto& e : world.estimate_errors(samples)) {
+        est_err[0].push_back(e.pa_mpjpe);
+        est_err[1].push_back(e.pa_mpvpe);
+        est_err[2].push_back(e.rotation);
+        est_err[3].push_back(e.translation);
+      }
     const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     log.write(
         nlohmann::json({{"event", "shard"},
@@ -730,6 +827,39 @@ void run_synth(const std::string& dir, const SynthOptions& opts, const SynthRunO
      << " mm, worst " << 1000 * pen_max << " mm"
      << "\n- generated " << generated << " samples in " << el << " s ("
      << (el > 0 ? generated / el : 0.0) << " samples/s, " << threads << " threads)\n";
+  // The estimated hands against the true ones, in the metrics the reconstruction papers publish
+  // (docs/dataset.md, "Estimated hands", gives WiLoR's figures next to these).
+  auto mean = [](const std::vector<double>& v) {
+    double t = 0;
+    for (double x : v) t += x;
+    return v.empty() ? 0.0 : t / static_cast<double>(v.size());
+  };
+  auto median = [](std::vector<double> v) {
+    if (v.empty()) return 0.0;
+    std::nth_element(v.begin(), v.begin() + static_cast<long>(v.size() / 2), v.end());
+    return v[v.size() / 2];
+  };
+  md << "- stored grasps whose open gripper collides with the demonstrating hand (> "
+     << opts.hand_collision_points << " hand vertices inside the finger or palm boxes): "
+     << hand_colliding << " of " << total_grasps << " ("
+     << (total_grasps ? 100.0 * static_cast<double>(hand_colliding) / total_grasps : 0.0)
+     << " %); " << (opts.drop_hand_collisions ? "such labels were dropped" : "kept (not dropped)")
+     << "\n";
+  const auto& hn = opts.hand_noise;
+  md << "- estimated hands (what the networks read): noise `" << hn.level << "`";
+  if (hn.enabled())
+    md << " (σ joints " << hn.joint_sigma * 180 / std::numbers::pi << "°, ×" << hn.contact_factor
+       << " on fingers touching the object; σ orientation " << hn.orient_sigma * 180 / std::numbers::pi
+       << "°; σ β " << hn.shape_sigma << "; σ depth " << 100 * hn.depth_sigma
+       << " % of the hand's distance); measured over the " << est_err[0].size()
+       << " samples: PA-MPJPE " << 1000 * mean(est_err[0]) << " mm, PA-MPVPE "
+       << 1000 * mean(est_err[1]) << " mm, wrist rotation error mean "
+       << mean(est_err[2]) * 180 / std::numbers::pi << "° (median "
+       << median(est_err[2]) * 180 / std::numbers::pi << "°), wrist translation error mean "
+       << 1000 * mean(est_err[3]) << " mm (median " << 1000 * median(est_err[3]) << " mm)";
+  else
+    md << " (the true hand)";
+  md << "\n";
   fs::write_file_atomic((sfs::path(dir) / "summary.md").string(), md.str());
   log.write(nlohmann::json({{"event", "done"},
                             {"samples", run.samples},
@@ -737,7 +867,13 @@ void run_synth(const std::string& dir, const SynthOptions& opts, const SynthRunO
                             {"elapsed_s", el},
                             {"grasps_mean", total_grasps / N},
                             {"penetration_mean_m", pen_sum / N},
-                            {"penetration_max_m", pen_max}})
+                            {"penetration_max_m", pen_max},
+                            {"hand_noise", opts.hand_noise.to_json()},
+                            {"grasps_colliding_with_hand", hand_colliding},
+                            {"estimate_pa_mpjpe_m", mean(est_err[0])},
+                            {"estimate_pa_mpvpe_m", mean(est_err[1])},
+                            {"estimate_rotation_rad", mean(est_err[2])},
+                            {"estimate_translation_m", mean(est_err[3])}})
                 .dump());
 }
 

@@ -20,6 +20,7 @@
 #include <string>
 #include <vector>
 
+#include "data/hand_noise.hpp"
 #include "data/sample.hpp"
 #include "labels/antipodal.hpp"
 #include "labels/gripper.hpp"
@@ -39,6 +40,14 @@ struct SynthOptions {
   int max_grasps = 64;               // at most this many stored (a seeded subset)
   int max_attempts = 50;             // redraws before giving up with an error
   int instances_per_family = 12;     // instance k: 0..8 train, 9 val, 10..11 test
+  // Labels whose open gripper (fingers and palm at the grasp's width + margin) holds more than
+  // `hand_collision_points` hand vertices collide with the demonstrating hand. Dropped when
+  // `drop_hand_collisions`; counted either way (summary.md), so the effect is measured first.
+  bool drop_hand_collisions = false;
+  int hand_collision_points = 0;
+  // The hand the networks read (Sample::estimate): the true hand under this noise model
+  // (data/hand_noise.hpp); labels, contacts and the rendered image stay the true hand's.
+  HandNoise hand_noise;
   labels::Gripper gripper = labels::default_gripper();
   labels::AntipodalOptions antipodal = [] {
     labels::AntipodalOptions o;
@@ -83,6 +92,17 @@ class SynthWorld {
   Sample generate(int64_t index, FullFrame* frame = nullptr) const;
   const std::vector<ObjectInstance>& instances() const;
   const SynthOptions& options() const;
+
+  // How far each sample's estimated hand is from its true hand, in the reconstruction papers'
+  // metrics (docs/dataset.md compares them with WiLoR's): PA-MPJPE over the 21 keypoints and
+  // PA-MPVPE over the 778 vertices (Procrustes-aligned, metres), the wrist rotation error
+  // (radians) and the wrist translation error (metres, camera frame).
+  struct EstimateError {
+    double pa_mpjpe = 0, pa_mpvpe = 0, rotation = 0, translation = 0;
+  };
+  std::vector<EstimateError> estimate_errors(const std::vector<Sample>& samples) const;
+  // How many of a sample's stored grasps collide with its true hand (the rule above).
+  int64_t hand_collisions(const Sample& s) const;
 
  private:
   struct Impl;

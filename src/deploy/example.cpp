@@ -63,15 +63,18 @@ void write_example(const std::string& dir, const data::Sample& s, const data::Fu
                                                                   {"height", K.height}})
                                                           .dump(1) +
                                                       "\n");
-  // WiLoR's outputs of the true hand: T_cam_wrist = (R, J_0(β) + cam_t) in the right-hand scene.
+  // WiLoR's outputs: the sample's estimated hand (data/hand_noise.hpp; the true hand in a dataset
+  // without hand noise), T_cam_wrist = (R, J_0(β) + cam_t) in the right-hand scene.
   const hand::ProceduralHand hand;
+  const auto& est = s.estimate;
   HandDetection d;
-  d.global_orient = T_cam_wrist.topLeftCorner<3, 3>();
+  d.global_orient = est.T_cam_wrist.topLeftCorner<3, 3>();
   for (size_t k = 0; k < 15; ++k) {
-    const Eigen::Vector3d w(s.hand_pose[3 * k], s.hand_pose[3 * k + 1], s.hand_pose[3 * k + 2]);
+    const Eigen::Vector3d w(est.hand_pose[3 * k], est.hand_pose[3 * k + 1],
+                            est.hand_pose[3 * k + 2]);
     d.hand_pose[k] = so3::exp(w);
   }
-  d.betas = s.hand_shape;
+  d.betas = est.hand_shape;
   const Eigen::Vector3d j0 = wrist_pose(d, hand).topRightCorner<3, 1>();  // cam_t = 0
   Eigen::Vector3d centre = Eigen::Vector3d::Zero();
   const size_t nv = s.hand_vertices.size() / 3;
@@ -82,7 +85,7 @@ void write_example(const std::string& dir, const data::Sample& s, const data::Fu
               static_cast<double>(nv);
   // WiLoR's depth error keeps the projection: a shift along the ray through the hand centre.
   Eigen::Vector3d cam_t =
-      T_cam_wrist.topRightCorner<3, 1>() - j0 + depth_error * centre.normalized();
+      est.T_cam_wrist.topRightCorner<3, 1>() - j0 + depth_error * centre.normalized();
   if (left) cam_t.x() = -cam_t.x();
   nlohmann::json pose = nlohmann::json::array();
   for (const auto& R : d.hand_pose) pose.push_back(matrix3(R));
@@ -94,7 +97,7 @@ void write_example(const std::string& dir, const data::Sample& s, const data::Fu
                                    {"score", 1.0},
                                    {"global_orient", {matrix3(d.global_orient)}},
                                    {"hand_pose", pose},
-                                   {"betas", s.hand_shape},
+                                   {"betas", est.hand_shape},
                                    {"cam_t", {cam_t.x(), cam_t.y(), cam_t.z()}}}}}};
   fs::write_file_atomic(dir + "/hands.json", hands.dump(1) + "\n");
   // A camera 0.7 m above the base origin, looking straight down (camera x = -y_base, y = -x_base).

@@ -7,6 +7,7 @@
 
 #include "core/error.hpp"
 #include "geometry/se3.hpp"
+#include "hand/layout.hpp"
 
 namespace hgf::deploy {
 
@@ -87,8 +88,8 @@ HandResult infer_hand(model::GraspModel& m, const hand::HandModel& hand, const r
   const auto aa = d.pose_axis_angle();
   std::vector<float> hv(aa.begin(), aa.end());
   hv.insert(hv.end(), d.betas.begin(), d.betas.end());
-  in.hand = torch::tensor(hv).reshape({1, 55});
-  const bool uses_image = m->config().perception.variant != model::Variant::HandOnly;
+  in.hand = torch::tensor(hv).reshape({1, hand::kHandInputDim});
+  const bool uses_image = m->config().perception.uses_image();
   torch::Tensor image;
   if (uses_image) image = network_crop(rgb, r.crop, o.crop_size, !d.right);
   r.times.crop = ms_since(clock);

@@ -32,6 +32,11 @@ AblateBudget ablate_budget(const std::string& name) {
   t.model.perception.backbone.channels = {24, 48, 72, 96};
   t.ema = 0.999;
   t.seed = 0;
+  // The committed ablation's networks: the linear taxonomy head and the image-keeping oracle
+  // (model/config.hpp; the paper's versions are the defaults of new configs). Stated here so
+  // cached runs of this budget keep resuming with the networks they hold.
+  t.model.perception.taxonomy_head = "linear";
+  t.model.perception.oracle_conditioning = "image";
   if (name == "smoke") {
     b.samples = 48;
     t.steps = 12;

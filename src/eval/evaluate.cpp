@@ -400,7 +400,7 @@ nlohmann::json EvalResult::summary() const {
 sampling::HandInputs hand_inputs(const model::GraspModel& m, const data::Dataset& ds,
                                  const std::vector<int64_t>& idx) {
   const auto& pc = m->config().perception;
-  const bool with_image = pc.variant != model::Variant::HandOnly;
+  const bool with_image = pc.uses_image();
   std::unique_ptr<train::FeatureStore> feats;
   if (with_image && pc.backbone.kind == "dinov2" && sfs::exists(sfs::path(ds.dir()) / "features"))
     feats = std::make_unique<train::FeatureStore>(ds, train::feature_key(pc.backbone));
@@ -424,6 +424,34 @@ PoseSet prior_poses(model::GraspModel& m, int64_t M, uint64_t seed) {
                      : generative::sde_prior(M, mc.score, torch::TensorOptions(), gen);
   return se3::to_pose_set(
       se3::from_rt(x.R.to(torch::kDouble), m->denormalize(x.p).to(torch::kDouble)));
+}
+// The hand the thumb–index template is placed on: the estimated hand a deployed template would
+// see (its own wrist frame, like the networks' grasps); the stored true vertices when the
+// estimate is the truth.
+Eigen::MatrixX3d template_vertices(const hand::HandModel& hand_model, const data::Sample& s) {
+  Eigen::MatrixX3d V(static_cast<Eigen::Index>(s.hand_vertices.size() / 3), 3);
+  if (s.estimate.hand_pose == s.hand_pose && s.estimate.hand_shape == s.hand_shape) {
+    for (Eigen::Index v = 0; v < V.rows(); ++v)
+      for (int a = 0; a < 3; ++a) V(v, a) = s.hand_vertices[static_cast<size_t>(v * 3 + a)];
+    return V;
+  }
+  const auto f64 = torch::TensorOptions().dtype(torch::kDouble);
+  auto pose = s.estimate.hand_pose;
+  auto shape = s.estimate.hand_shape;
+  const auto out = hand_model.forward({torch::from_blob(pose.data(), {1, 45}, f64).clone(),
+                                       torch::from_blob(shape.data(), {1, 10}, f64).clone(),
+                                       {},
+                                       {}});
+  // Into the estimate's wrist frame (the model's output frame may be offset, e.g. MANO's J0).
+  const auto T = out.T_out_wrist[0].contiguous();
+  const auto X = (out.vertices[0] - T.slice(0, 0, 3).select(1, 3))
+                     .matmul(T.slice(0, 0, 3).slice(1, 0, 3))
+                     .contiguous();  // R⁻¹ (x - t), row form: (x - t) R
+  check(X.size(0) == V.rows(), "eval", "the hand model's vertex count differs from the dataset's");
+  const double* x = X.data_ptr<double>();
+  for (Eigen::Index v = 0; v < V.rows(); ++v)
+    for (int a = 0; a < 3; ++a) V(v, a) = x[v * 3 + a];
+  return V;
 }
 }  // namespace
 
@@ -483,10 +511,7 @@ EvalResult evaluate(model::GraspModel& m, const data::Dataset& ds, const EvalOpt
         prior = prior_poses(m, o.sampler.grasps, static_cast<uint64_t>(sm.index));
         sm.prior_emd = emd(prior, s.T_wrist_grasp).emd;
         sm.prior_emd_sym = emd(prior, s.T_wrist_grasp, 1.0, sym).emd;
-        Eigen::MatrixX3d V(static_cast<Eigen::Index>(s.hand_vertices.size() / 3), 3);
-        for (Eigen::Index v = 0; v < V.rows(); ++v)
-          for (int a = 0; a < 3; ++a) V(v, a) = s.hand_vertices[static_cast<size_t>(v * 3 + a)];
-        thumb = {thumb_index_grasp(V, tips, palm).T_wrist_grasp};
+        thumb = {thumb_index_grasp(template_vertices(hand_model, s), tips, palm).T_wrist_grasp};
         sm.template_emd = emd(thumb, s.T_wrist_grasp).emd;
         sm.template_emd_sym = emd(thumb, s.T_wrist_grasp, 1.0, sym).emd;
         sm.floor_emd = split_half_emd(s.T_wrist_grasp, static_cast<uint64_t>(sm.index));

@@ -101,16 +101,7 @@ Ranking rank_grasps(const std::vector<Eigen::Matrix4d>& grasps,
       s.width_source = s.too_wide ? "max_opening: object wider than the opening" : "depth";
     }
     if (!o.collision_check) continue;
-    s.collision_points = 0;
-    for (const auto& b : g.boxes(s.width)) {
-      const Eigen::Matrix3d Rb = b.pose.linear().transpose();
-      const Eigen::Vector3d hs = b.size / 2;
-      for (const auto& q : local) {
-        const Eigen::Vector3d u = Rb * (q - b.pose.translation());
-        s.collision_points +=
-            std::abs(u.x()) <= hs.x() && std::abs(u.y()) <= hs.y() && std::abs(u.z()) <= hs.z();
-      }
-    }
+    s.collision_points = static_cast<int>(g.points_inside(s.width, local));
     s.colliding = s.collision_points > o.max_collision_points;
   }
   for (size_t i = 0; i < M; ++i)

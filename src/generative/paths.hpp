@@ -2,12 +2,12 @@
 // tiny result structs (after facebookresearch/flow_matching). Poses are (p [B, 3], R [B, 3, 3]);
 // p is in normalised wrist-frame units (model/grasp_model.hpp stores the statistics).
 //
-// HOGraspFlow (flow matching, decoupled; paper Eq. 8-9):
+// HOGraspFlow (flow matching, decoupled; paper Eq. 6-7):
 //   p_t = (1 - t) p0 + t p1,   R_t = R0 Exp(t ω),  ω = Log(R0ᵀ R1)   (body frame of R_t)
 //   targets: dp/dt = p1 - p0, expressed in the WRIST frame (not the paper's R0 body frame: the
 //   wrist frame is the frame the condition lives in, and the choice makes the translation field
 //   independent of the rotation sample); dR/dt = R_t [ω]x, i.e. body velocity ω (constant).
-// HOGraspDiff (score matching with IGSO(3); paper Eq. 3-5):
+// HOGraspDiff (score matching with IGSO(3); paper Eq. 2-4):
 //   p_t = p0 + Δp, Δp ~ N(0, σ_t² I), σ_t² = α_p t;   R_t = R0 ΔR, ΔR ~ IGSO(3)(ε_t = α_q t / 2)
 //   scores: ∇_p log = -Δp / σ_t²;  body-frame rotational score = igso3::score(Log ΔR, ε_t)
 //   targets are SCALED scores σ_t·s_p and σ_R·s_R with σ_R² = 2 ε_t (the small-ε variance of the

@@ -1,6 +1,6 @@
 // Solvers on R³ × SO(3), independent of any network (they integrate a Field given as a
 // function), after facebookresearch/flow_matching's solver / path split:
-//   * integrate_flow: the flow ODE from t = 0 (prior) to t = 1 (data). Euler is paper Eq. (9):
+//   * integrate_flow: the flow ODE from t = 0 (prior) to t = 1 (data). Euler is paper Eq. (7):
 //     p += Δt v, R ← R Exp(Δt ω). RK4 is the Munthe-Kaas method RKMK4: stages are combined in the
 //     Lie algebra (u = Σ b_i k_i with k_i = J_r(u_i)⁻¹ ω_i, the dexp⁻¹ correction of a body
 //     velocity) and the update is applied with Exp, so every state stays exactly on SO(3).

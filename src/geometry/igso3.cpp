@@ -300,4 +300,33 @@ at::Tensor sample(const at::Tensor& eps, c10::optional<at::Generator> gen) {
   return (axis * w.unsqueeze(-1)).to(out_type(eps));
 }
 
+SamplerCheck check_sampler(double eps, int64_t n, uint64_t seed) {
+  check(n >= 100 && n <= 10'000'000, "igso3 --samples", "expected 100..1e7, got " + std::to_string(n));
+  auto gen = at::make_generator<at::CPUGeneratorImpl>(seed);
+  const auto e = at::full({n}, eps, at::kDouble);
+  const auto phi = sample(e, gen);
+  const auto w = std::get<0>(at::sort(phi.norm(2, -1)));
+  // Analytic CDF at the sorted samples by trapezoid quadrature of the angle density.
+  const int64_t G = 20000;
+  const double wmax = w[-1].item<double>();
+  const auto grid = at::linspace(0, wmax, G + 1, at::kDouble);
+  const auto pdf = angle_density(grid, at::full({1}, eps, at::kDouble));
+  const auto cdf =
+      at::cat({at::zeros({1}, at::kDouble),
+               at::cumsum((pdf.narrow(0, 0, G) + pdf.narrow(0, 1, G)) / 2, 0) * (wmax / G)});
+  const auto idx = at::clamp(at::searchsorted(grid, w), 0, G);
+  const auto F = cdf.index_select(0, idx);
+  const auto emp_hi = at::arange(1, n + 1, at::kDouble) / static_cast<double>(n);
+  SamplerCheck r;
+  r.eps = eps;
+  r.samples = n;
+  r.seed = seed;
+  r.ks_statistic = at::max(at::abs(emp_hi - F)).item<double>();
+  r.ks_critical_1pct = 1.628 / std::sqrt(static_cast<double>(n));
+  r.mean_angle_sampled = w.mean().item<double>();
+  r.mean_angle_analytic = ((grid * pdf).narrow(0, 0, G).sum() * (wmax / G)).item<double>();
+  r.score_at_median = score(phi.narrow(0, n / 2, 1), e.narrow(0, 0, 1)).norm().item<double>();
+  return r;
+}
+
 }  // namespace hgf::igso3

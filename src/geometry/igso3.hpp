@@ -1,5 +1,5 @@
 // IGSO(3)(ε): the isotropic Gaussian on SO(3), i.e. the heat kernel, used by HOGraspDiff's
-// rotational score matching (paper Eq. 3-5) and as an optional flow-matching prior.
+// rotational score matching (paper Eq. 2-4) and as an optional flow-matching prior.
 //
 // Density with respect to the normalised Haar measure, as a function of the rotation angle
 // ω ∈ [0, π] (Nikolayev & Savyolova 1997; Leach et al. 2022):
@@ -52,5 +52,19 @@ at::Tensor score(const at::Tensor& phi, const at::Tensor& eps);
 at::Tensor sample_angle(const at::Tensor& eps, c10::optional<at::Generator> gen = c10::nullopt);
 // Rotation vectors [..., 3] of IGSO(3)(ε) samples: a uniform axis times sample_angle.
 at::Tensor sample(const at::Tensor& eps, c10::optional<at::Generator> gen = c10::nullopt);
+
+// The sampler against the density (what `hograspflow igso3` prints): n samples at ε, the
+// one-sided Kolmogorov–Smirnov statistic of their angles against the trapezoid-integrated
+// angle density (20 000 intervals up to the largest sample) and its 1 % critical value
+// 1.628/√n, the sampled and analytic mean angles, and |score| at the median sample.
+struct SamplerCheck {
+  double eps = 0;
+  int64_t samples = 0;
+  uint64_t seed = 0;
+  double mean_angle_sampled = 0, mean_angle_analytic = 0;
+  double ks_statistic = 0, ks_critical_1pct = 0, score_at_median = 0;
+};
+// Throws unless 100 <= n <= 1e7.
+SamplerCheck check_sampler(double eps, int64_t n, uint64_t seed);
 
 }  // namespace hgf::igso3

@@ -24,7 +24,7 @@ at::Tensor act(const at::Tensor& T, const at::Tensor& x);        // R x + p, x [
 at::Tensor exp(const at::Tensor& xi);
 at::Tensor log(const at::Tensor& T);
 
-// T ⊕ ξ = T Exp(ξ) (body frame). This is the paper's group product Eq. (6): the translation
+// T ⊕ ξ = T Exp(ξ) (body frame). This is the paper's group product Eq. (4): the translation
 // moves by R_t Jl(Log ΔR) Δp and the rotation by q_t ⊗ Δq.
 at::Tensor rplus(const at::Tensor& T, const at::Tensor& xi);
 at::Tensor rminus(const at::Tensor& T1, const at::Tensor& T0);  // Log(T0⁻¹ T1)

@@ -20,13 +20,10 @@
 #include <string>
 #include <vector>
 
+#include "hand/layout.hpp"
+
 namespace hgf::hand {
 
-inline constexpr int64_t kNumVerts = 778;
-inline constexpr int64_t kNumJoints = 16;
-inline constexpr int64_t kNumKeypoints = 21;
-inline constexpr int64_t kPoseDim = 45;
-inline constexpr int64_t kShapeDim = 10;
 // CPF's A-MANO layout: per finger three regions proximal -> distal (0-2 thumb, 3-5 index,
 // 6-8 middle, 9-11 ring, 12-14 little) and two palm regions (15, 16). The paper says "16
 // regions"; the published assignment file has 17 ids, which is what we use.

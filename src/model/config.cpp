@@ -54,6 +54,8 @@ nlohmann::json ModelConfig::to_json() const {
       {"variant", variant_name(p.variant)},
       {"dim", p.dim},
       {"fusion_heads", p.heads},
+      {"taxonomy_head", p.taxonomy_head},
+      {"oracle_conditioning", p.oracle_conditioning},
       {"backbone",
        {{"kind", p.backbone.kind},
         {"image_size", p.backbone.image_size},
@@ -77,6 +79,16 @@ ModelConfig ModelConfig::from_json(const nlohmann::json& j, const std::string& w
   c.method = parse_method(method);
   c.perception.variant = parse_variant(variant);
   f.get("dim", c.perception.dim).get("fusion_heads", c.perception.heads);
+  // Absent in model folders written before these switches existed: their networks are the
+  // linear head and the image-keeping oracle, so absence means those (docs/training.md).
+  c.perception.taxonomy_head = "linear";
+  c.perception.oracle_conditioning = "image";
+  f.get("taxonomy_head", c.perception.taxonomy_head)
+      .get("oracle_conditioning", c.perception.oracle_conditioning);
+  check(c.perception.taxonomy_head == "mlp" || c.perception.taxonomy_head == "linear", where,
+        "field 'taxonomy_head' must be mlp or linear");
+  check(c.perception.oracle_conditioning == "paper" || c.perception.oracle_conditioning == "image",
+        where, "field 'oracle_conditioning' must be paper or image");
   f.get("t_schedule", c.t_schedule);
   check(c.t_schedule == "uniform" || c.t_schedule == "logit-normal", where,
         "field 't_schedule' must be uniform or logit-normal");

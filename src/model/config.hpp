@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "generative/options.hpp"
+#include "hand/layout.hpp"
 
 namespace hgf::model {
 
@@ -28,9 +29,19 @@ struct PerceptionOptions {
   Variant variant = Variant::ImageCodebook;
   int64_t dim = 128;  // D
   int64_t heads = 4;  // fusion self-attention heads
-  int64_t num_vertices = 778;
+  int64_t num_vertices = hand::kNumVerts;
   int64_t num_classes = 33;
   BackboneOptions backbone;
+  // The taxonomy head f_gr: "mlp" (the paper: Linear(D, 2D), GELU, Linear(2D, K)) or "linear"
+  // (one Linear(D, K), this project's first choice).
+  std::string taxonomy_head = "mlp";
+  // The contact oracle's conditioning: "paper" (y = f_enc(θ, β, c), the image branch removed, as
+  // the paper defines it) or "image" (c concatenated to [θ, β] and the image branch kept).
+  std::string oracle_conditioning = "paper";
+  bool uses_image() const {  // whether the perception reads the image (or cached tokens)
+    return variant != Variant::HandOnly &&
+           !(variant == Variant::ContactOracle && oracle_conditioning == "paper");
+  }
 };
 
 struct DiTOptions {

@@ -57,10 +57,11 @@ torch::Tensor SelfAttentionImpl::forward(const torch::Tensor& x) {
 
 PerceptionImpl::PerceptionImpl(const PerceptionOptions& o) : opts_(o) {
   const int64_t D = o.dim;
-  const int64_t in = 55 + (o.variant == Variant::ContactOracle ? o.num_vertices : 0);
+  const int64_t in =
+      hand::kHandInputDim + (o.variant == Variant::ContactOracle ? o.num_vertices : 0);
   enc_ =
       register_module("enc", nn::Sequential(nn::Linear(in, 2 * D), Gelu(), nn::Linear(2 * D, D)));
-  if (o.variant != Variant::HandOnly) {
+  if (o.uses_image()) {
     int64_t token_dim = 0;
     if (o.backbone.kind == "dinov2") {
       check(!o.backbone.path.empty(), "backbone",
@@ -85,7 +86,11 @@ PerceptionImpl::PerceptionImpl(const PerceptionOptions& o) : opts_(o) {
   }
   dec_ = register_module(
       "dec", nn::Sequential(nn::Linear(D, 2 * D), Gelu(), nn::Linear(2 * D, o.num_vertices)));
-  cls_ = register_module("cls", nn::Linear(D, o.num_classes));
+  if (o.taxonomy_head == "mlp")
+    cls_mlp_ = register_module(
+        "cls", nn::Sequential(nn::Linear(D, 2 * D), Gelu(), nn::Linear(2 * D, o.num_classes)));
+  else
+    cls_ = register_module("cls", nn::Linear(D, o.num_classes));
   if (o.variant == Variant::ImageCodebook || o.variant == Variant::ContactOracle)
     codebook_ = register_parameter("codebook", torch::randn({o.num_classes, D}) * 0.02);
 }
@@ -111,7 +116,7 @@ torch::Tensor PerceptionImpl::backbone_tokens(const torch::Tensor& image) {
 PerceptionOutput PerceptionImpl::forward(const torch::Tensor& hand, const torch::Tensor& image,
                                          const torch::Tensor& contact,
                                          const torch::Tensor& cached) {
-  check(hand.dim() == 2 && hand.size(1) == 55, "Perception",
+  check(hand.dim() == 2 && hand.size(1) == hand::kHandInputDim, "Perception",
         "hand must be [B, 55] = [theta, beta]");
   const int64_t B = hand.size(0);
   torch::Tensor in = hand;
@@ -123,8 +128,8 @@ PerceptionOutput PerceptionImpl::forward(const torch::Tensor& hand, const torch:
   }
   const auto h = enc_->forward(in);  // [B, D]
   PerceptionOutput out;
-  if (opts_.variant == Variant::HandOnly) {
-    out.y = h;
+  if (!opts_.uses_image()) {
+    out.y = h;  // hand only, or the paper's contact oracle y = f_enc(θ, β, c)
   } else {
     const auto tokens = cached.defined() ? cached : backbone_tokens(image);  // [B, P, C]
     check(tokens.dim() == 3 && tokens.size(0) == B, "Perception",
@@ -139,7 +144,7 @@ PerceptionOutput PerceptionImpl::forward(const torch::Tensor& hand, const torch:
     out.y = x.select(1, 0);
   }
   out.contact_logits = dec_->forward(out.y);
-  out.class_logits = cls_->forward(out.y);
+  out.class_logits = cls_mlp_ ? cls_mlp_->forward(out.y) : cls_->forward(out.y);
   if (codebook_.defined()) out.gamma = torch::softmax(out.class_logits, 1).matmul(codebook_);
   return out;
 }

@@ -85,7 +85,8 @@ class PerceptionImpl : public torch::nn::Module {
   torch::nn::Sequential enc_{nullptr}, dec_{nullptr};
   SmallCnn backbone_{nullptr};
   DinoV2 dino_{nullptr};
-  torch::nn::Linear adapter_{nullptr}, cls_{nullptr};
+  torch::nn::Linear adapter_{nullptr}, cls_{nullptr};  // cls_: taxonomy_head "linear"
+  torch::nn::Sequential cls_mlp_{nullptr};             // taxonomy_head "mlp" (both named "cls")
   SelfAttention attn_{nullptr};
   torch::nn::LayerNorm norm1_{nullptr}, norm2_{nullptr};
   torch::nn::Sequential ffn_{nullptr};

@@ -8,6 +8,7 @@
 #include "core/rng.hpp"
 #include "geometry/se3.hpp"
 #include "geometry/so3.hpp"
+#include "hand/layout.hpp"
 
 namespace hgf::sampling {
 
@@ -112,7 +113,8 @@ Field model_field(model::GraspModel& m, const torch::Tensor& y, const torch::Ten
 }
 
 GraspSet sample_grasps(model::GraspModel& m, const HandInputs& in, const SamplerOptions& o) {
-  check(in.hand.defined() && in.hand.dim() == 2 && in.hand.size(1) == 55, "sample_grasps",
+  check(in.hand.defined() && in.hand.dim() == 2 && in.hand.size(1) == hand::kHandInputDim,
+        "sample_grasps",
         "hand must be [B, 55]");
   torch::NoGradGuard no_grad;
   m->eval();

@@ -1,5 +1,6 @@
 #include "train/trainer.hpp"
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -20,6 +21,7 @@
 #include "core/rng.hpp"
 #include "core/safetensors.hpp"
 #include "generative/paths.hpp"
+#include "hand/layout.hpp"
 #include "model/state_dict.hpp"
 #include "render/plot.hpp"
 
@@ -42,6 +44,7 @@ nlohmann::json TrainConfig::to_json() const {
           {"lambda_gen", lambda_gen},
           {"contact_pos_weight", contact_pos_weight},
           {"cond_drop", cond_drop},
+          {"background_augment", background_augment},
           {"ema", ema},
           {"log_every", log_every},
           {"val_every", val_every},
@@ -63,6 +66,7 @@ TrainConfig TrainConfig::from_json(const nlohmann::json& j, const std::string& w
   f.get("lambda_cls", c.lambda_cls).get("lambda_cont", c.lambda_cont);
   f.get("lambda_gen", c.lambda_gen).get("contact_pos_weight", c.contact_pos_weight);
   f.get("cond_drop", c.cond_drop).get("ema", c.ema);
+  f.get("background_augment", c.background_augment);
   f.get("log_every", c.log_every).get("val_every", c.val_every).get("ckpt_every", c.ckpt_every);
   f.get("val_batches", c.val_batches).get("stop_after", c.stop_after).get("seed", c.seed);
   f.get("loader_threads", c.loader_threads).get("prefetch", c.prefetch);
@@ -72,6 +76,8 @@ TrainConfig TrainConfig::from_json(const nlohmann::json& j, const std::string& w
   check(c.lr > 0 && c.lr_min >= 0 && c.lr_min <= c.lr, where, "need lr > 0 and 0 <= lr_min <= lr");
   check(c.cond_drop >= 0 && c.cond_drop < 1, where, "field 'cond_drop' must be in [0, 1)");
   check(c.ema >= 0 && c.ema < 1, where, "field 'ema' must be in [0, 1)");
+  check(c.background_augment >= 0 && c.background_augment <= 1, where,
+        "field 'background_augment' must be in [0, 1]");
   check(c.clip >= 0 && c.warmup >= 0, where, "clip and warmup must be non-negative");
   check(c.log_every >= 1 && c.val_every >= 1 && c.ckpt_every >= 1 && c.val_batches >= 0, where,
         "log_every, val_every, ckpt_every must be >= 1");
@@ -91,14 +97,39 @@ double learning_rate(const TrainConfig& c, int64_t step) {
   return c.lr_min + 0.5 * (c.lr - c.lr_min) * (1 + std::cos(M_PI * a));
 }
 
+void augment_background(std::vector<uint8_t>& rgb, const std::vector<uint8_t>& mask, int S,
+                        Rng& rng) {
+  const auto px = static_cast<size_t>(S) * static_cast<size_t>(S);
+  check(rgb.size() == 3 * px && mask.size() == px, "augment_background",
+        "rgb and mask must be S x S (x3)");
+  double a[3], b[3];
+  for (auto& c : a) c = 255.0 * rng.uniform();
+  for (auto& c : b) c = 255.0 * rng.uniform();
+  const double angle = 2.0 * M_PI * rng.uniform(), noise = 40.0 * rng.uniform();
+  const double dx = std::cos(angle), dy = std::sin(angle);
+  for (int y = 0; y < S; ++y)
+    for (int x = 0; x < S; ++x) {
+      const auto p = static_cast<size_t>(y) * static_cast<size_t>(S) + static_cast<size_t>(x);
+      if (mask[p] != 0) continue;
+      // Position along the gradient direction, in [0, 1].
+      const double u =
+          std::clamp(0.5 + ((x + 0.5) / S - 0.5) * dx + ((y + 0.5) / S - 0.5) * dy, 0.0, 1.0);
+      for (int c = 0; c < 3; ++c) {
+        const double v = a[c] + (b[c] - a[c]) * u + noise * (rng.uniform() - 0.5);
+        rgb[3 * p + static_cast<size_t>(c)] =
+            static_cast<uint8_t>(std::clamp(std::lround(v), 0L, 255L));
+      }
+    }
+}
+
 Batch make_batch(const data::Dataset& ds, const std::vector<int64_t>& idx, uint64_t seed, int64_t k,
-                 bool with_image, const FeatureStore* features) {
+                 bool with_image, const FeatureStore* features, double background_augment) {
   if (features) with_image = false;
   const auto B = static_cast<int64_t>(idx.size());
   const int S = ds.crop_size();
   Batch b;
-  b.hand = torch::empty({B, 55});
-  b.contact = torch::empty({B, 778});
+  b.hand = torch::empty({B, hand::kHandInputDim});
+  b.contact = torch::empty({B, hand::kNumVerts});
   b.cls = torch::empty({B}, torch::kLong);
   b.p1 = torch::empty({B * k, 3});
   b.R1 = torch::empty({B * k, 3, 3});
@@ -110,15 +141,17 @@ Batch make_batch(const data::Dataset& ds, const std::vector<int64_t>& idx, uint6
   auto p1 = b.p1.accessor<float, 2>();
   auto R1 = b.R1.accessor<float, 3>();
   Rng rng(seed, 0x6a7c5ULL);
+  Rng aug(seed, 0xba59a06ULL);  // background augmentation: its own stream
   for (int64_t i = 0; i < B; ++i) {
     const auto s = ds.get(idx[static_cast<size_t>(i)]);
     check(s.num_grasps() > 0, ds.dir(),
           "sample " + std::to_string(s.index) + " has no grasps to train on");
-    for (int c = 0; c < 45; ++c)
-      hand[i][c] = static_cast<float>(s.hand_pose[static_cast<size_t>(c)]);
-    for (int c = 0; c < 10; ++c)
-      hand[i][45 + c] = static_cast<float>(s.hand_shape[static_cast<size_t>(c)]);
-    for (int v = 0; v < 778; ++v) con[i][v] = s.contact[static_cast<size_t>(v)];
+    // The networks read the estimated hand (data/hand_noise.hpp); labels stay the true hand's.
+    for (int64_t c = 0; c < hand::kPoseDim; ++c)
+      hand[i][c] = static_cast<float>(s.estimate.hand_pose[static_cast<size_t>(c)]);
+    for (int64_t c = 0; c < hand::kShapeDim; ++c)
+      hand[i][hand::kPoseDim + c] = static_cast<float>(s.estimate.hand_shape[static_cast<size_t>(c)]);
+    for (int64_t v = 0; v < hand::kNumVerts; ++v) con[i][v] = s.contact[static_cast<size_t>(v)];
     b.cls[i] = s.class_id - 1;
     for (int64_t g = 0; g < k; ++g) {
       const auto& T = s.T_wrist_grasp[static_cast<size_t>(rng.integer(s.num_grasps()))];
@@ -134,7 +167,18 @@ Batch make_batch(const data::Dataset& ds, const std::vector<int64_t>& idx, uint6
       check(s.rgb.size() == static_cast<size_t>(3 * S * S), ds.dir(),
             "sample " + std::to_string(s.index) + ": the crop is not " + std::to_string(S) + "x" +
                 std::to_string(S));
-      model::normalize_rgb_into(s.rgb.data(), static_cast<int>(S), b.image[i]);
+      // Without a hand-object mask (all zero: e.g. HOGraspNet frames without their masks) the
+      // whole crop would count as background: such crops are never augmented.
+      const bool has_mask =
+          s.mask.size() == static_cast<size_t>(S) * static_cast<size_t>(S) &&
+          std::any_of(s.mask.begin(), s.mask.end(), [](uint8_t v) { return v != 0; });
+      if (background_augment > 0 && has_mask && aug.uniform() < background_augment) {
+        auto rgb = s.rgb;
+        augment_background(rgb, s.mask, static_cast<int>(S), aug);
+        model::normalize_rgb_into(rgb.data(), static_cast<int>(S), b.image[i]);
+      } else {
+        model::normalize_rgb_into(s.rgb.data(), static_cast<int>(S), b.image[i]);
+      }
     }
   }
   if (features) b.tokens = torch::stack(tokens);
@@ -217,7 +261,7 @@ class Loader {
           std::exception_ptr err;
           try {
             b = make_batch(ds_, indices(s), cfg_.seed * 1000003ULL + static_cast<uint64_t>(s),
-                           cfg_.grasps_per_item, with_image_, features_);
+                           cfg_.grasps_per_item, with_image_, features_, cfg_.background_augment);
           } catch (...) {
             err = std::current_exception();
           }
@@ -512,7 +556,7 @@ void train(const TrainConfig& cfg, const std::string& data_dir, const std::strin
   const data::Dataset train_ds(data_dir, "train");
   check(train_ds.size() > 0, data_dir, "the train split is empty");
   const data::Dataset val_ds(data_dir, "val");
-  const bool with_image = cfg.model.perception.variant != model::Variant::HandOnly;
+  const bool with_image = cfg.model.perception.uses_image();
   // A frozen DINOv2 reads cached tokens when `hograspflow features` has run for this backbone.
   std::unique_ptr<FeatureStore> train_feats, val_feats;
   if (with_image && cfg.model.perception.backbone.kind == "dinov2" &&
@@ -520,6 +564,9 @@ void train(const TrainConfig& cfg, const std::string& data_dir, const std::strin
     const auto key = feature_key(cfg.model.perception.backbone);
     train_feats = std::make_unique<FeatureStore>(train_ds, key);
     if (val_ds.size() > 0) val_feats = std::make_unique<FeatureStore>(val_ds, key);
+    check(cfg.background_augment == 0, data_dir,
+          "background_augment needs the images, but this run reads cached DINOv2 tokens "
+          "(DATA/features): set background_augment to 0 or remove the cache");
   }
   torch::manual_seed(cfg.seed);
   model::GraspModel m(cfg.model);
@@ -534,6 +581,19 @@ void train(const TrainConfig& cfg, const std::string& data_dir, const std::strin
   std::vector<torch::Tensor> ema;
   if (cfg.ema > 0)
     for (const auto& p : m->parameters()) ema.push_back(p.detach().clone());
+  // A run resumes only with the model it was started with: a changed architecture switch would
+  // otherwise load (same shapes) or fail deep inside the checkpoint reader.
+  {
+    const auto prev = sfs::path(out_dir) / "train_config.json";
+    if (sfs::exists(sfs::path(out_dir) / "latest") && sfs::exists(prev)) {
+      const auto j = read_json_file(prev.string(), "the run's training config");
+      check(j.is_object() && j.contains("model"), prev.string(), "has no 'model' block");
+      const auto was = model::ModelConfig::from_json(j["model"], prev.string()).to_json();
+      check(was == cfg.model.to_json(), out_dir,
+            "this run was started with a different model config (" + prev.string() +
+                "); continue it with that config or train into a new --out");
+    }
+  }
   const int64_t start = resume_from_latest(out_dir, m, opt, ema, quiet);
   fs::write_file_atomic((sfs::path(out_dir) / "train_config.json").string(),
                         cfg.to_json().dump(2) + "\n");

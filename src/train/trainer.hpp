@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "core/rng.hpp"
 #include "data/shard.hpp"
 #include "model/grasp_model.hpp"
 #include "train/features.hpp"
@@ -26,6 +27,10 @@ struct TrainConfig {
   double lambda_cls = 0.1, lambda_cont = 0.1, lambda_gen = 1.0;
   double contact_pos_weight = 5.0;  // w1 of the weighted BCE
   double cond_drop = 0.2;           // classifier-free guidance: P(condition -> null)
+  // Background augmentation (paper, "with ground-truth HOI masks"): with this probability a
+  // training crop's background pixels (mask 0) are replaced by a random gradient with noise;
+  // hand and object pixels are kept. 0: off (the committed runs); validation never augments.
+  double background_augment = 0.0;
   double ema = 0.0;                 // EMA decay of the weights (0: off); exported if on
   int64_t log_every = 10, val_every = 200, ckpt_every = 200, val_batches = 4;
   int64_t stop_after = 0;  // > 0: checkpoint and return after this many steps (time-sliced runs)
@@ -47,9 +52,16 @@ struct Batch {
   torch::Tensor R1;       // [B*k, 3, 3]
   torch::Tensor item;     // [B*k] int64: which hand each grasp belongs to
 };
-// With `features`, cached tokens replace the image.
+// With `features`, cached tokens replace the image. `background_augment`: the probability of
+// augment_background per crop (its own random stream: the grasps drawn do not change with it).
 Batch make_batch(const data::Dataset& ds, const std::vector<int64_t>& indices, uint64_t seed,
-                 int64_t k, bool with_image, const FeatureStore* features = nullptr);
+                 int64_t k, bool with_image, const FeatureStore* features = nullptr,
+                 double background_augment = 0.0);
+
+// Replaces the background pixels (mask == 0) of an S×S RGB crop by a random two-colour
+// gradient with per-pixel noise drawn from `rng`; hand (1) and object (2) pixels are untouched.
+void augment_background(std::vector<uint8_t>& rgb, const std::vector<uint8_t>& mask, int S,
+                        Rng& rng);
 
 struct LossParts {
   torch::Tensor total, cls, contact, gen;

@@ -18,6 +18,9 @@ inline void expect_same_sample(const Sample& a, const Sample& b) {
   EXPECT_EQ(a.hand_shape, b.hand_shape);
   EXPECT_TRUE(a.T_cam_wrist == b.T_cam_wrist);
   EXPECT_TRUE(a.T_wrist_obj == b.T_wrist_obj);
+  EXPECT_EQ(a.estimate.hand_pose, b.estimate.hand_pose);
+  EXPECT_EQ(a.estimate.hand_shape, b.estimate.hand_shape);
+  EXPECT_TRUE(a.estimate.T_cam_wrist == b.estimate.T_cam_wrist);
   EXPECT_EQ(a.hand_vertices, b.hand_vertices);
   EXPECT_EQ(a.contact, b.contact);
   EXPECT_EQ(a.penetration, b.penetration);

@@ -36,6 +36,9 @@ Sample random_sample(int64_t idx, int S, int grasps, std::mt19937_64& rng) {
   for (auto& v : s.hand_pose) v = U(rng);
   for (auto& v : s.hand_shape) v = U(rng);
   s.T_cam_wrist = Eigen::Matrix4d::Random();
+  for (auto& v : s.estimate.hand_pose) v = U(rng);
+  for (auto& v : s.estimate.hand_shape) v = U(rng);
+  s.estimate.T_cam_wrist = Eigen::Matrix4d::Random();
   s.T_wrist_obj = Eigen::Matrix4d::Random();
   for (int i = 0; i < 778 * 3; ++i) s.hand_vertices.push_back(static_cast<float>(U(rng)));
   for (int i = 0; i < 778; ++i) s.contact.push_back(static_cast<float>(0.5 + 0.5 * U(rng)));

@@ -109,6 +109,37 @@ TEST(Synth, GraspsTouchTheObjectWithTwoDifferentInContactRegions) {
   }
 }
 
+TEST(Synth, DroppingHandCollisionsLeavesNoLabelInsideTheHand) {
+  auto o = small_options();
+  o.drop_hand_collisions = true;
+  o.min_grasps = 1;  // the filter removes many labels; keep samples to check
+  const SynthWorld w(o, 11);
+  const auto gripper = labels::default_gripper();
+  int64_t checked = 0;
+  for (int64_t i = 0; i < 4; ++i) {
+    const auto s = w.generate(i);
+    EXPECT_EQ(w.hand_collisions(s), 0);
+    // Written out: no hand vertex inside a finger or the palm box of any stored grasp.
+    for (size_t g = 0; g < s.T_wrist_grasp.size(); ++g) {
+      const Matrix4d Tinv = s.T_wrist_grasp[g].inverse();
+      for (const auto& b : gripper.boxes(s.grasp_width[g]))
+        for (int v = 0; v < 778; ++v) {
+          const Vector3d hv(s.hand_vertices[3 * v], s.hand_vertices[3 * v + 1],
+                            s.hand_vertices[3 * v + 2]);
+          const Vector3d q = b.pose.inverse() * (Tinv * hv.homogeneous()).head<3>();
+          EXPECT_FALSE((q.array().abs() <= (b.size / 2).array()).all()) << g << " " << v;
+        }
+      ++checked;
+    }
+  }
+  EXPECT_GT(checked, 0);
+  // Without the filter the same rule counts (and keeps) colliding labels: the jaws sit within
+  // 15 mm of the human's contacts, so some fingers of the gripper meet the hand.
+  int64_t colliding = 0;
+  for (const auto& s : samples()) colliding += world().hand_collisions(s);
+  EXPECT_GT(colliding, 0);
+}
+
 TEST(Synth, ContactsAndPenetrationFollowTheObjectDistance) {
   const auto opts = small_options();
   for (const auto& s : samples()) {

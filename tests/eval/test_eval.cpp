@@ -17,6 +17,7 @@
 #include "eval/emd.hpp"
 #include "eval/grasp_io.hpp"
 #include "eval/metrics.hpp"
+#include "eval/sweep.hpp"
 #include "support/scratch.hpp"
 
 namespace hgf {
@@ -387,6 +388,35 @@ TEST(Ablate, SmokeBudgetEndToEnd) {
   EXPECT_EQ(nlohmann::json::parse(again[0])["format"], 2);
   for (size_t k = 1; k < lines.size(); ++k) EXPECT_EQ(again[k], lines[k]) << k;
   EXPECT_THROW(eval::ablate_budget("medium"), Error);
+
+  // Guidance chosen on the validation split: a 2 x 2 grid of (w, λ_gd) on the smoke run.
+  auto m = model::load_model(dir + "/runs/flow-image-codebook/model");
+  const data::Dataset val(dir + "/data", "val");
+  eval::GuidanceSweepOptions g;
+  g.cfg_weights = {1.0, 2.0};
+  g.guidance_weights = {0.0, 0.05};
+  g.eval.max_samples = 2;
+  g.eval.sampler = budget.eval.sampler;
+  const auto sw = eval::sweep_guidance(m, val, g, true);
+  ASSERT_EQ(sw.points.size(), 4u);
+  size_t best = 0;
+  for (size_t k = 0; k < 4; ++k)
+    if (sw.points[k].emd_symmetric() < sw.points[best].emd_symmetric()) best = k;
+  EXPECT_EQ(sw.best, best);
+  EXPECT_EQ(sw.points[3].cfg_weight, 2.0);
+  EXPECT_EQ(sw.points[3].guidance_weight, 0.05);
+  // The grid point (w = 1, λ = 0) is a plain evaluation with guidance off.
+  auto e = g.eval;
+  e.sampler.cfg_weight = 1.0;
+  e.sampler.guidance.enabled = false;
+  const auto direct = eval::evaluate(m, val, e, "direct", true).summary();
+  EXPECT_DOUBLE_EQ(sw.points[0].emd_symmetric(), direct["emd_symmetric"]["mean"].get<double>());
+  const auto sdir = test::scratch_dir("eval", "sweep");
+  eval::write_guidance_sweep(sw, g, sdir, "smoke sweep");
+  for (const char* f : {"sweep.md", "sweep.jsonl", "sweep.png"})
+    EXPECT_TRUE(std::filesystem::exists(sdir + "/" + f)) << f;
+  g.cfg_weights.clear();
+  EXPECT_THROW(eval::sweep_guidance(m, val, g, true), Error);
 }
 
 }  // namespace

@@ -57,6 +57,18 @@ TEST_P(Igso3Eps, SampledAnglesPassKolmogorovSmirnov) {
   EXPECT_LT(D, 1.628 / std::sqrt(static_cast<double>(n))) << "ε = " << e;  // 1% level
 }
 
+TEST_P(Igso3Eps, SamplerCheckAgreesWithTheDensity) {
+  const double e = GetParam();
+  const auto c = igso3::check_sampler(e, 20000, 11);
+  EXPECT_LT(c.ks_statistic, c.ks_critical_1pct) << "ε = " << e;
+  // Mean angle: Simpson over [0, π] here, the check's trapezoid up to its largest sample there.
+  const double mean = simpson(
+      [&](const at::Tensor& w) { return w * igso3::angle_density(w, eps_t(e)); }, kPi, 200000);
+  EXPECT_NEAR(c.mean_angle_analytic, mean, 2e-3 * std::max(mean, 1e-2)) << "ε = " << e;
+  EXPECT_NEAR(c.mean_angle_sampled, mean, 0.02 * mean) << "ε = " << e;
+  EXPECT_THROW(igso3::check_sampler(e, 10, 1), Error);
+}
+
 TEST_P(Igso3Eps, ScoreMatchesFiniteDifferenceOfLogDensity) {
   const double e = GetParam();
   const double sigma = std::min(std::sqrt(2 * e), 2.5);

@@ -1,4 +1,4 @@
-// The decoupled R³ × SO(3) operations of the paper's flow matching (Eq. 7-8).
+// The decoupled R³ × SO(3) operations of the paper's flow matching (Eq. 6-7).
 #include "geometry/r3so3.hpp"
 
 #include "geometry/so3.hpp"
@@ -24,7 +24,7 @@ TEST(R3So3, RminusInvertsRplusInBothFrames) {
     HGF_EXPECT_CLOSE(g.p, g1.p, 1e-12);
     HGF_EXPECT_CLOSE(g.R, g1.R, 1e-12);
   }
-  // Paper Eq. (7): Δp = R0ᵀ (p1 - p0) in the body frame of g0.
+  // Paper Eq. (6): Δp = R0ᵀ (p1 - p0) in the body frame of g0.
   const auto body = r3so3::rminus(g1, g0, TranslationFrame::Body);
   HGF_EXPECT_CLOSE(body.v, so3::act(g0.R.transpose(-1, -2), g1.p - g0.p), 1e-14);
 }

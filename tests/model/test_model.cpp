@@ -2,6 +2,9 @@
 // gradients behind the transposes against finite differences.
 #include <gtest/gtest.h>
 
+#include <set>
+#include <string>
+
 #include "core/error.hpp"
 #include "geometry/so3.hpp"
 #include "model/grasp_model.hpp"
@@ -45,6 +48,60 @@ TEST(Networks, ShapesForEveryVariantAndZeroInitialisedDiT) {
   EXPECT_THROW(m->perception->forward(torch::randn({2, 54}), torch::randn({2, 3, 32, 32}),
                                       torch::rand({2, 778})),
                Error);
+}
+
+TEST(Networks, TaxonomyHeadAndOracleConditioningSwitches) {
+  torch::manual_seed(1);
+  auto names = [](const model::ModelConfig& c) {
+    std::set<std::string> n;
+    for (const auto& kv : model::GraspModel(c)->named_parameters()) n.insert(kv.key());
+    return n;
+  };
+  auto c = tiny_config(model::Variant::ImageCodebook);
+  EXPECT_EQ(c.perception.taxonomy_head, "mlp");  // the paper's classifier MLP by default
+  auto n = names(c);
+  EXPECT_TRUE(n.count("perception.cls.0.weight") && n.count("perception.cls.2.weight"));
+  EXPECT_FALSE(n.count("perception.cls.weight"));
+  c.perception.taxonomy_head = "linear";
+  n = names(c);
+  EXPECT_TRUE(n.count("perception.cls.weight"));
+  EXPECT_FALSE(n.count("perception.cls.0.weight"));
+  // The paper's oracle has no image branch: y does not depend on the image at all.
+  const auto hand = torch::randn({2, 55}), contact = torch::rand({2, 778});
+  const auto i1 = torch::randn({2, 3, 32, 32}), i2 = torch::randn({2, 3, 32, 32});
+  auto oc = tiny_config(model::Variant::ContactOracle);
+  EXPECT_EQ(oc.perception.oracle_conditioning, "paper");
+  EXPECT_FALSE(oc.perception.uses_image());
+  EXPECT_FALSE(names(oc).count("perception.adapter.weight"));
+  {
+    model::GraspModel m(oc);
+    torch::NoGradGuard g;
+    EXPECT_TRUE(torch::equal(m->perception->forward(hand, i1, contact).y,
+                             m->perception->forward(hand, {}, contact).y));
+    EXPECT_TRUE(m->perception->forward(hand, i2, contact).gamma.defined());  // codebook kept
+  }
+  oc.perception.oracle_conditioning = "image";
+  EXPECT_TRUE(oc.perception.uses_image());
+  {
+    model::GraspModel m(oc);
+    torch::NoGradGuard g;
+    EXPECT_FALSE(torch::equal(m->perception->forward(hand, i1, contact).y,
+                              m->perception->forward(hand, i2, contact).y));
+  }
+  // A config without the keys is a model folder from before them: linear head, image oracle.
+  auto j = tiny_config(model::Variant::ContactOracle).to_json();
+  j.erase("taxonomy_head");
+  j.erase("oracle_conditioning");
+  const auto legacy = model::ModelConfig::from_json(j, "legacy");
+  EXPECT_EQ(legacy.perception.taxonomy_head, "linear");
+  EXPECT_EQ(legacy.perception.oracle_conditioning, "image");
+  j["taxonomy_head"] = "transformer";
+  try {
+    model::ModelConfig::from_json(j, "cfg.json");
+    ADD_FAILURE();
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("taxonomy_head"), std::string::npos) << e.what();
+  }
 }
 
 TEST(Networks, PerceptionGradientsAreSaneBehindTransposes) {

@@ -154,6 +154,67 @@ TEST(Training, RunExportsAModelAndResumesExactly) {
   }
 }
 
+TEST(Training, BackgroundAugmentationKeepsHandAndObjectPixels) {
+  const int S = 16;
+  std::vector<uint8_t> rgb(3 * S * S), mask(S * S);
+  for (size_t p = 0; p < mask.size(); ++p) {
+    mask[p] = static_cast<uint8_t>(p % 5 == 0 ? 1 : p % 7 == 0 ? 2 : 0);
+    for (int c = 0; c < 3; ++c) rgb[3 * p + static_cast<size_t>(c)] = static_cast<uint8_t>(p + c);
+  }
+  auto a = rgb, b = rgb;
+  Rng r1(3, 4), r2(3, 4);
+  train::augment_background(a, mask, S, r1);
+  train::augment_background(b, mask, S, r2);
+  EXPECT_EQ(a, b);  // deterministic for a seed
+  int changed = 0, background = 0;
+  for (size_t p = 0; p < mask.size(); ++p)
+    for (size_t c = 0; c < 3; ++c) {
+      if (mask[p] != 0) {
+        EXPECT_EQ(a[3 * p + c], rgb[3 * p + c]) << p;
+      } else {
+        ++background;
+        changed += a[3 * p + c] != rgb[3 * p + c];
+      }
+    }
+  EXPECT_GT(changed, background * 9 / 10);
+  EXPECT_THROW(train::augment_background(a, std::vector<uint8_t>(3), S, r1), Error);
+  // In a batch: the same grasps are drawn with and without it; hand and object pixels agree.
+  const auto ds = data::Dataset(tiny_data(), "train");
+  const auto plain = train::make_batch(ds, {0, 1}, 5, 2, true, nullptr, 0.0);
+  const auto aug = train::make_batch(ds, {0, 1}, 5, 2, true, nullptr, 1.0);
+  EXPECT_TRUE(torch::equal(plain.p1, aug.p1));
+  EXPECT_FALSE(torch::equal(plain.image, aug.image));
+  const auto s0 = ds.get(0);
+  const int C = ds.crop_size();
+  const auto keep = torch::from_blob(const_cast<uint8_t*>(s0.mask.data()), {C, C}, torch::kUInt8)
+                        .ne(0)
+                        .unsqueeze(0)
+                        .expand({3, C, C});
+  EXPECT_TRUE(torch::equal(plain.image[0].masked_select(keep), aug.image[0].masked_select(keep)));
+}
+
+TEST(Training, ResumingWithAnotherModelConfigIsRefused) {
+  auto cfg = tiny_train(model::Method::Flow, 10);
+  cfg.ckpt_every = 3;
+  cfg.stop_after = 4;
+  const auto dir = tmpdir("run_switch");
+  train::train(cfg, tiny_data(), dir, true);
+  auto other = cfg;
+  other.stop_after = 0;
+  other.model.perception.taxonomy_head =
+      cfg.model.perception.taxonomy_head == "mlp" ? "linear" : "mlp";
+  try {
+    train::train(other, tiny_data(), dir, true);
+    ADD_FAILURE() << "a run resumed with a different architecture";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("different model config"), std::string::npos)
+        << e.what();
+  }
+  cfg.stop_after = 0;
+  train::train(cfg, tiny_data(), dir, true);  // the same config still resumes
+  EXPECT_TRUE(sfs::exists(dir + "/model/config.json"));
+}
+
 TEST(Training, CheckpointsAreKeyedByParameterNameAndLegacyIndexKeysStillResume) {
   auto cfg = tiny_train(model::Method::Flow, 10);
   cfg.ckpt_every = 3;
