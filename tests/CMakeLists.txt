@@ -22,6 +22,7 @@ add_executable(hgf_tests
   hand/test_procedural.cpp
   hand/test_mano.cpp
   sim/test_sim.cpp
+  data/test_hand_noise.cpp
   data/test_hograspnet.cpp
   data/test_shard.cpp
   data/test_synth.cpp
@@ -40,7 +41,10 @@ add_executable(hgf_tests
   deploy/test_reconstructor.cpp
 )
 target_include_directories(hgf_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(hgf_tests PRIVATE hgf hgf_warnings GTest::gtest libzip::zip)
+target_link_libraries(hgf_tests PRIVATE hgf hgf_warnings GTest::gtest libzip::zip
+                                        ${HDF5_CXX_LIBRARIES} ${HDF5_LIBRARIES})
+# test_shard edits a shard with HDF5 to make an older format version.
+target_include_directories(hgf_tests SYSTEM PRIVATE ${HDF5_INCLUDE_DIRS})
 target_precompile_headers(hgf_tests REUSE_FROM hgf_core)
 # One CTest test per GoogleTest case, discovered at build time; each gets a generous timeout
 # so a hang fails loudly instead of eating the CI budget.
@@ -68,6 +72,15 @@ add_test(NAME layering.accepts_downward_include
 hgf_expect_error(cli.bad_eps "--eps" $<TARGET_FILE:hograspflow> igso3 --eps -1)
 hgf_expect_error(cli.bad_threads "HGF_THREADS: expected a positive integer"
                  ${CMAKE_COMMAND} -E env HGF_THREADS=abc $<TARGET_FILE:hograspflow> --version)
+# Numbers CLI11 would let through: NaN / infinity for a FLOAT, a negative UINT, an overflow.
+hgf_expect_error(cli.nan_option "eval --cfg: 'nan' is not a finite number"
+                 $<TARGET_FILE:hograspflow> eval --model m --data d --cfg nan)
+hgf_expect_error(cli.inf_option "sample --cfg: '-inf' is not a finite number"
+                 $<TARGET_FILE:hograspflow> sample --model m --data d --cfg -inf)
+hgf_expect_error(cli.negative_seed "synth --seed: '-1' is negative"
+                 $<TARGET_FILE:hograspflow> synth --seed -1 --out nowhere)
+hgf_expect_error(cli.overflowing_seed "synth --seed: '99999999999999999999' does not fit"
+                 $<TARGET_FILE:hograspflow> synth --seed 99999999999999999999 --out nowhere)
 hgf_expect_error(cli.unknown_command "unknown|Extras|not expected" $<TARGET_FILE:hograspflow> frobnicate)
 add_test(NAME cli.hand_ply COMMAND hograspflow hand --pose pinch --out ${CMAKE_CURRENT_BINARY_DIR}/pinch.ply)
 set_tests_properties(cli.hand_ply PROPERTIES PASS_REGULAR_EXPRESSION "778 vertices")
@@ -180,6 +193,7 @@ add_test(NAME cli.eval COMMAND hograspflow eval --model ${cli_model} --data ${cl
 set_tests_properties(cli.eval PROPERTIES PASS_REGULAR_EXPRESSION "TA [0-9.]+ %, CA [0-9.]+ %, EMD [0-9.]+ .* over 4 samples"
                                          FIXTURES_REQUIRED "synth_data;tiny_model")
 hgf_expect_error(cli.ablate_bad_budget "--budget" $<TARGET_FILE:hograspflow> ablate --budget medium)
+hgf_expect_error(cli.ablate_bad_hand_noise "--hand-noise" $<TARGET_FILE:hograspflow> ablate --hand-noise 3x)
 
 # Deployment (docs/deployment.md): a rendered example frame, `infer` on it with the tiny model and
 # an independent check of its outputs against the schema, the bundled model on the bundled

@@ -15,7 +15,7 @@
 namespace hgf::data {
 
 inline constexpr const char* kShardSchema = "hograspflow-shard";
-inline constexpr int kShardVersion = 2;  // 2 added object_shape; 1 is still read
+inline constexpr int kShardVersion = 3;  // 3 added the estimated hand, 2 object_shape; all read
 
 struct ShardInfo {
   std::string source = "synth";  // "synth" | "hograspnet"
@@ -107,6 +107,9 @@ class Dataset {
   // Which shard file (name within dir) and row sample i comes from (e.g. for feature caches).
   std::pair<std::string, int64_t> location(int64_t i) const;
   std::vector<std::string> shard_files() const;  // names within dir, in order
+  // Where the samples come from ("synth" | "hograspnet", ShardInfo::source of the first shard):
+  // it says which hand model their vertices and regions are of.
+  std::string source() const;
 
  private:
   std::string dir_;

@@ -17,21 +17,26 @@ namespace hgf::eval {
 namespace sfs = std::filesystem;
 
 nlohmann::json AblateBudget::to_json() const {
-  return {{"budget", name},
-          {"samples", samples},
-          {"data_seed", data_seed},
-          {"train", train.to_json()},
-          {"eval", eval.to_json()}};
+  return {{"budget", name},           {"samples", samples},
+          {"data_seed", data_seed},   {"hand_noise", data::hand_noise(hand_noise).to_json()},
+          {"train", train.to_json()}, {"eval", eval.to_json()}};
 }
 
-AblateBudget ablate_budget(const std::string& name) {
+AblateBudget ablate_budget(const std::string& name, const std::string& hand_noise) {
   AblateBudget b;
   b.name = name;
+  data::hand_noise(hand_noise);  // an unknown level is an error here, before any work
+  b.hand_noise = hand_noise;
   auto& t = b.train;
   t.model.perception.backbone.image_size = 96;
   t.model.perception.backbone.channels = {24, 48, 72, 96};
   t.ema = 0.999;
   t.seed = 0;
+  // The committed ablation's networks: the linear taxonomy head and the image-keeping oracle
+  // (model/config.hpp's defaults; configs/small.json uses the paper's). Stated here so cached
+  // runs of this budget keep resuming with the networks they hold if the defaults change.
+  t.model.perception.taxonomy_head = "linear";
+  t.model.perception.oracle_conditioning = "image";
   if (name == "smoke") {
     b.samples = 48;
     t.steps = 12;
@@ -229,7 +234,9 @@ std::string ablate(const AblateBudget& b, const std::string& out_dir, bool quiet
   so.samples = b.samples;
   so.seed = b.data_seed;
   so.quiet = quiet;
-  data::run_synth(data_dir.string(), data::SynthOptions{}, so);
+  data::SynthOptions synth;
+  synth.hand_noise = data::hand_noise(b.hand_noise);
+  data::run_synth(data_dir.string(), synth, so);
   const data::Dataset test(data_dir.string(), b.eval.split);
   std::vector<EvalResult> results;
   for (const std::string method : {"diffusion", "flow"})
@@ -254,8 +261,13 @@ std::string ablate(const AblateBudget& b, const std::string& out_dir, bool quiet
   const auto md = checks(results);
   std::ostringstream notes;
   notes << "## Setup\n\nBudget `" << b.name << "`: " << b.samples << " synthetic samples (seed "
-        << b.data_seed << "; split by object instance), " << b.train.steps << " steps × "
-        << b.train.batch << " hands × " << b.train.grasps_per_item
+        << b.data_seed << "; split by object instance; the networks read "
+        << (b.hand_noise == "none" ? std::string("the true hand")
+                                   : "the hand estimate at `--hand-noise " + b.hand_noise +
+                                         "` (docs/dataset.md, \"Estimated hands\"; labels, "
+                                         "contacts and the wrist frame stay the true hand's)")
+        << "), " << b.train.steps << " steps × " << b.train.batch << " hands × "
+        << b.train.grasps_per_item
         << " grasps per run, the same seed for every run; the full configuration is in "
         << "`ablate_config.json`. Histograms per method: `emd_hist_flow.png`, "
         << "`emd_hist_diffusion.png`; the denoising process of one test sample (flow, "
@@ -263,7 +275,9 @@ std::string ablate(const AblateBudget& b, const std::string& out_dir, bool quiet
         << "last panel: ground truth with the labelled contacts).\n\n"
         << md;
   write_report(results, b.eval, out_dir,
-               "Ablation on the synthetic benchmark (budget " + b.name + ")", notes.str());
+               "Ablation on the synthetic benchmark (budget " + b.name +
+                   (b.hand_noise == "none" ? "" : ", hand noise " + b.hand_noise) + ")",
+               notes.str());
   for (const std::string method : {"flow", "diffusion"}) {
     std::vector<EvalResult> sub;
     for (const auto& r : results)

@@ -19,11 +19,15 @@ struct AblateBudget {
   std::string name;
   int64_t samples = 0;  // synthetic samples generated (all splits)
   uint64_t data_seed = 0;
+  // The hand the networks read (data/hand_noise.hpp): "none" (the true hand, the committed
+  // report) or an estimate at "wilor" / "2x" noise; labels and contacts stay the true hand's.
+  std::string hand_noise = "none";
   train::TrainConfig train;  // shared by the 8 runs; method and variant are set per run
   EvalOptions eval;
   nlohmann::json to_json() const;
 };
-AblateBudget ablate_budget(const std::string& name);  // "smoke" | "full"
+// `name`: "smoke" | "full"; `hand_noise`: "none" | "wilor" | "2x".
+AblateBudget ablate_budget(const std::string& name, const std::string& hand_noise = "none");
 
 // Runs everything into out_dir: data/, runs/<method>-<variant>/, eval/<method>-<variant>.jsonl,
 // report.md + metrics.json + emd_hist_{flow,diffusion}.png + denoising.png, ablate_config.json.

@@ -35,6 +35,11 @@ struct EvalOptions {
   // label when within both thresholds, each on its own.
   double near_translation = 0.02;                                // m
   double near_rotation = 20.0 * 3.14159265358979323846 / 180.0;  // rad (20°)
+  // The hand model of the dataset's hands (hand::make_hand_model: "procedural", or a MANO .npz
+  // with `hand_regions`, the CPF region file): its fingertips place the thumb–index template,
+  // its regions decide intent, and an estimated hand is posed with it. A HOGraspNet dataset
+  // needs its MANO model; the procedural hand is refused for one.
+  std::string hand_model = "procedural", hand_regions;
   bool baselines = true;  // also score the prior and the thumb–index template
   // Simulated execution (sim/, docs/simulation.md) of the generated grasps, ranked as `infer`
   // ranks them (eval/ranking.hpp without depth: density x contact agreement), of up to

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "generative/options.hpp"
+#include "hand/layout.hpp"
 
 namespace hgf::model {
 
@@ -28,9 +29,21 @@ struct PerceptionOptions {
   Variant variant = Variant::ImageCodebook;
   int64_t dim = 128;  // D
   int64_t heads = 4;  // fusion self-attention heads
-  int64_t num_vertices = 778;
+  int64_t num_vertices = hand::kNumVerts;
   int64_t num_classes = 33;
   BackboneOptions backbone;
+  // The taxonomy head f_gr: "mlp" (the paper: Linear(D, 2D), GELU, Linear(2D, K)) or "linear"
+  // (one Linear(D, K), this project's first choice).
+  // Default = what a config without the key means (model folders written before the switch):
+  // one value whichever way a config is built; configs/small.json states the paper's.
+  std::string taxonomy_head = "linear";
+  // The contact oracle's conditioning: "paper" (y = f_enc(θ, β, c), the image branch removed, as
+  // the paper defines it) or "image" (c concatenated to [θ, β] and the image branch kept).
+  std::string oracle_conditioning = "image";  // default: as taxonomy_head's
+  bool uses_image() const {  // whether the perception reads the image (or cached tokens)
+    return variant != Variant::HandOnly &&
+           !(variant == Variant::ContactOracle && oracle_conditioning == "paper");
+  }
 };
 
 struct DiTOptions {

@@ -1,5 +1,6 @@
 // Dataset shards: field-by-field equality for write/read round trips, and clear errors for
 // truncated or foreign files.
+#include <H5Cpp.h>
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -36,6 +37,9 @@ Sample random_sample(int64_t idx, int S, int grasps, std::mt19937_64& rng) {
   for (auto& v : s.hand_pose) v = U(rng);
   for (auto& v : s.hand_shape) v = U(rng);
   s.T_cam_wrist = Eigen::Matrix4d::Random();
+  for (auto& v : s.estimate.hand_pose) v = U(rng);
+  for (auto& v : s.estimate.hand_shape) v = U(rng);
+  s.estimate.T_cam_wrist = Eigen::Matrix4d::Random();
   s.T_wrist_obj = Eigen::Matrix4d::Random();
   for (int i = 0; i < 778 * 3; ++i) s.hand_vertices.push_back(static_cast<float>(U(rng)));
   for (int i = 0; i < 778; ++i) s.contact.push_back(static_cast<float>(0.5 + 0.5 * U(rng)));
@@ -74,6 +78,34 @@ TEST(Shard, WriteReadRoundTripIsBitExact) {
   EXPECT_EQ(Dataset(dir, "all").size(), 5);
   expect_same_sample(Dataset(dir, "val").get(0), samples[1]);
   EXPECT_THROW(Dataset(dir, "holdout"), Error);
+}
+
+// A version-2 shard (before the estimated hand): made here from a version-3 one by the two
+// changes the format history says (version attribute 2, no estimate_* datasets). Its samples
+// read with the estimate equal to the true hand, the hand the networks always read then.
+TEST(Shard, Version2ShardsReadTheTrueHandAsTheEstimate) {
+  const auto dir = tmpdir("version2");
+  std::mt19937_64 rng(4);
+  std::vector<Sample> samples = {random_sample(0, 16, 3, rng), random_sample(1, 16, 2, rng)};
+  const auto path = dir + "/v2.h5";
+  write_shard(path, samples, {"synth", 16, "{}"});
+  {
+    H5::H5File f(path, H5F_ACC_RDWR);
+    const int64_t v2 = 2;
+    f.openAttribute("version").write(H5::PredType::NATIVE_INT64, &v2);
+    for (const char* name : {"estimate_hand_pose", "estimate_hand_shape", "estimate_T_cam_wrist"})
+      f.unlink(name);
+  }
+  const ShardReader r(path);
+  for (int64_t i = 0; i < 2; ++i) {
+    const auto s = r.read(i);
+    const auto& want = samples[static_cast<size_t>(i)];
+    ASSERT_NE(want.estimate.hand_pose, want.hand_pose);  // else the test could not tell
+    EXPECT_EQ(s.hand_pose, want.hand_pose);
+    EXPECT_EQ(s.estimate.hand_pose, want.hand_pose);
+    EXPECT_EQ(s.estimate.hand_shape, want.hand_shape);
+    EXPECT_TRUE(s.estimate.T_cam_wrist == want.T_cam_wrist);
+  }
 }
 
 TEST(Shard, TruncatedOrForeignFilesGiveClearErrors) {

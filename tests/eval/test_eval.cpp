@@ -12,12 +12,16 @@
 #include <random>
 
 #include "core/error.hpp"
+#include "data/synth.hpp"
 #include "eval/ablate.hpp"
 #include "eval/baselines.hpp"
 #include "eval/emd.hpp"
 #include "eval/grasp_io.hpp"
 #include "eval/metrics.hpp"
+#include "eval/sweep.hpp"
+#include "support/errors.hpp"
 #include "support/scratch.hpp"
+#include "support/tiny_model.hpp"
 
 namespace hgf {
 namespace {
@@ -325,6 +329,46 @@ TEST(SimCounts, CachedEvaluationsWithoutUnstableReadAsZero) {
   EXPECT_EQ(unstable + 1, static_cast<size_t>(sim::kNumOutcomes));
 }
 
+// A dataset labelled from HOGraspNet holds MANO hands: evaluating it with the procedural hand's
+// fingertips and regions would score the template and intent on the wrong vertices, so it is
+// refused with the option to pass; a named hand model file that is not there names itself.
+TEST(Evaluate, MANOHandDataNeedsItsHandModel) {
+  const std::string dir = test::scratch_dir("eval", "mano_source");
+  data::SynthRunOptions so;
+  so.samples = 2;
+  so.seed = 3;
+  so.quiet = true;
+  data::run_synth(dir + "/synth", data::SynthOptions{}, so);
+  const data::Dataset synth(dir + "/synth", "all");
+  EXPECT_EQ(synth.source(), "synth");
+  std::filesystem::create_directories(dir + "/hgn");
+  data::write_shard(dir + "/hgn/shard-00000.h5", {synth.get(0), synth.get(1)},
+                    data::ShardInfo{"hograspnet", synth.crop_size(), "{}"});
+  const data::Dataset ds(dir + "/hgn", "all");
+  EXPECT_EQ(ds.source(), "hograspnet");
+  model::GraspModel m(test::tiny_config(model::Variant::HandOnly));
+  eval::EvalOptions o;
+  o.split = "all";
+  const auto err = test::error_of([&] { eval::evaluate(m, ds, o, "mano", true); });
+  EXPECT_NE(err.find("MANO hands"), std::string::npos) << err;
+  EXPECT_NE(err.find("--hand"), std::string::npos) << err;
+  o.hand_model = dir + "/MANO_RIGHT.npz";
+  const auto missing = test::error_of([&] { eval::evaluate(m, ds, o, "mano", true); });
+  EXPECT_NE(missing.find("MANO_RIGHT.npz"), std::string::npos) << missing;
+}
+
+// The hand-noise level travels into the budget's stated configuration (its dataset follows from
+// it); an unknown level is refused before any work.
+TEST(Ablate, HandNoiseIsPartOfTheBudget) {
+  EXPECT_EQ(eval::ablate_budget("full").to_json()["hand_noise"]["level"], "none");
+  const auto b = eval::ablate_budget("full", "wilor");
+  EXPECT_EQ(b.hand_noise, "wilor");
+  const auto j = b.to_json()["hand_noise"];
+  EXPECT_EQ(j["level"], "wilor");
+  EXPECT_GT(j["joint_sigma"].get<double>(), 0.0);
+  EXPECT_THROW(eval::ablate_budget("full", "3x"), Error);
+}
+
 TEST(Ablate, SmokeBudgetEndToEnd) {
   const auto dir = test::scratch_dir("eval", "ablate");
   auto budget = eval::ablate_budget("smoke");
@@ -410,6 +454,35 @@ TEST(Ablate, SmokeBudgetEndToEnd) {
   EXPECT_EQ(nlohmann::json::parse(again[0])["format"], 2);
   for (size_t k = 1; k < lines.size(); ++k) EXPECT_EQ(again[k], lines[k]) << k;
   EXPECT_THROW(eval::ablate_budget("medium"), Error);
+
+  // Guidance chosen on the validation split: a 2 x 2 grid of (w, λ_gd) on the smoke run.
+  auto m = model::load_model(dir + "/runs/flow-image-codebook/model");
+  const data::Dataset val(dir + "/data", "val");
+  eval::GuidanceSweepOptions g;
+  g.cfg_weights = {1.0, 2.0};
+  g.guidance_weights = {0.0, 0.05};
+  g.eval.max_samples = 2;
+  g.eval.sampler = budget.eval.sampler;
+  const auto sw = eval::sweep_guidance(m, val, g, true);
+  ASSERT_EQ(sw.points.size(), 4u);
+  size_t best = 0;
+  for (size_t k = 0; k < 4; ++k)
+    if (sw.points[k].emd_symmetric() < sw.points[best].emd_symmetric()) best = k;
+  EXPECT_EQ(sw.best, best);
+  EXPECT_EQ(sw.points[3].cfg_weight, 2.0);
+  EXPECT_EQ(sw.points[3].guidance_weight, 0.05);
+  // The grid point (w = 1, λ = 0) is a plain evaluation with guidance off.
+  auto e = g.eval;
+  e.sampler.cfg_weight = 1.0;
+  e.sampler.guidance.enabled = false;
+  const auto direct = eval::evaluate(m, val, e, "direct", true).summary();
+  EXPECT_DOUBLE_EQ(sw.points[0].emd_symmetric(), direct["emd_symmetric"]["mean"].get<double>());
+  const auto sdir = test::scratch_dir("eval", "sweep");
+  eval::write_guidance_sweep(sw, g, sdir, "smoke sweep");
+  for (const char* f : {"sweep.md", "sweep.jsonl", "sweep.png"})
+    EXPECT_TRUE(std::filesystem::exists(sdir + "/" + f)) << f;
+  g.cfg_weights.clear();
+  EXPECT_THROW(eval::sweep_guidance(m, val, g, true), Error);
 }
 
 }  // namespace

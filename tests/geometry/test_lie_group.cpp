@@ -222,8 +222,8 @@ TEST_P(LieGroup, AutogradThroughRplusMatchesFiniteDifferences) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Groups, LieGroup, ::testing::Values(0, 1, 2),
-                         [](const ::testing::TestParamInfo<int>& info) {
-                           return group_of(info.param).name;
+                         [](const ::testing::TestParamInfo<int>& p) {
+                           return group_of(p.param).name;
                          });
 
 }  // namespace

@@ -68,7 +68,7 @@ INSTANTIATE_TEST_SUITE_P(States, Se3Property,
                                   state_name(std::get<1>(p_info.param));
                          });
 
-TEST(Se3, RplusIsPaperEq6) {
+TEST(Se3, RplusIsPaperEq4) {
   // g ∘ Δg = (p + R Jl(Log ΔR) Δp, R ΔR).
   auto gen = at::make_generator<at::CPUGeneratorImpl>(9);
   const auto o = at::TensorOptions().dtype(at::kDouble);

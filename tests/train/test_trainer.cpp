@@ -5,6 +5,8 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -152,6 +154,112 @@ TEST(Training, RunExportsAModelAndResumesExactly) {
       EXPECT_NE(std::string(e.what()).find("model.safetensors"), std::string::npos) << e.what();
     }
   }
+}
+
+// With estimated hands the networks' input is the estimate (θ, β as stored beside the truth)
+// while the supervision stays the true hand's: its contacts and its grasps in its wrist frame.
+TEST(Training, BatchesReadTheEstimatedHandAndTheTrueLabels) {
+  data::SynthOptions o;
+  o.crop_size = 32;
+  o.antipodal.num_points = 120;
+  o.antipodal.approaches = 8;
+  o.hand_noise = data::hand_noise("wilor");
+  data::SynthRunOptions r;
+  r.samples = 4;
+  r.seed = 1;
+  r.quiet = true;
+  const auto dir = tmpdir("estimated");
+  data::run_synth(dir, o, r);
+  const data::Dataset ds(dir, "all");
+  const int64_t k = 3;
+  const auto b = train::make_batch(ds, {0, 1}, 5, k, false);
+  for (int64_t i = 0; i < 2; ++i) {
+    const auto s = ds.get(i);
+    double moved = 0;
+    for (int64_t c = 0; c < 45; ++c) {
+      const auto u = static_cast<size_t>(c);
+      EXPECT_FLOAT_EQ(b.hand[i][c].item<float>(), static_cast<float>(s.estimate.hand_pose[u]));
+      moved = std::max(moved, std::abs(s.estimate.hand_pose[u] - s.hand_pose[u]));
+    }
+    EXPECT_GT(moved, 1e-3) << "the estimate equals the truth: the test would not see a swap";
+    for (int64_t c = 0; c < 10; ++c)
+      EXPECT_FLOAT_EQ(b.hand[i][45 + c].item<float>(),
+                      static_cast<float>(s.estimate.hand_shape[static_cast<size_t>(c)]));
+    for (int64_t v = 0; v < 778; ++v)
+      ASSERT_FLOAT_EQ(b.contact[i][v].item<float>(), s.contact[static_cast<size_t>(v)]);
+    // Every grasp drawn for hand i is one of its true labels (translation in the true wrist
+    // frame).
+    for (int64_t g = 0; g < b.item.size(0); ++g) {
+      if (b.item[g].item<int64_t>() != i) continue;
+      double best = 1e9;
+      for (const auto& T : s.T_wrist_grasp)
+        best = std::min(best, (Eigen::Vector3d(b.p1[g][0].item<float>(), b.p1[g][1].item<float>(),
+                                               b.p1[g][2].item<float>()) -
+                               T.block<3, 1>(0, 3))
+                                  .norm());
+      EXPECT_LT(best, 1e-6);
+    }
+  }
+}
+
+TEST(Training, BackgroundAugmentationKeepsHandAndObjectPixels) {
+  const int S = 16;
+  std::vector<uint8_t> rgb(3 * S * S), mask(S * S);
+  for (size_t p = 0; p < mask.size(); ++p) {
+    mask[p] = static_cast<uint8_t>(p % 5 == 0 ? 1 : p % 7 == 0 ? 2 : 0);
+    for (int c = 0; c < 3; ++c) rgb[3 * p + static_cast<size_t>(c)] = static_cast<uint8_t>(p + c);
+  }
+  auto a = rgb, b = rgb;
+  Rng r1(3, 4), r2(3, 4);
+  train::augment_background(a, mask, S, r1);
+  train::augment_background(b, mask, S, r2);
+  EXPECT_EQ(a, b);  // deterministic for a seed
+  int changed = 0, background = 0;
+  for (size_t p = 0; p < mask.size(); ++p)
+    for (size_t c = 0; c < 3; ++c) {
+      if (mask[p] != 0) {
+        EXPECT_EQ(a[3 * p + c], rgb[3 * p + c]) << p;
+      } else {
+        ++background;
+        changed += a[3 * p + c] != rgb[3 * p + c];
+      }
+    }
+  EXPECT_GT(changed, background * 9 / 10);
+  EXPECT_THROW(train::augment_background(a, std::vector<uint8_t>(3), S, r1), Error);
+  // In a batch: the same grasps are drawn with and without it; hand and object pixels agree.
+  const auto ds = data::Dataset(tiny_data(), "train");
+  const auto plain = train::make_batch(ds, {0, 1}, 5, 2, true, nullptr, 0.0);
+  const auto aug = train::make_batch(ds, {0, 1}, 5, 2, true, nullptr, 1.0);
+  EXPECT_TRUE(torch::equal(plain.p1, aug.p1));
+  EXPECT_FALSE(torch::equal(plain.image, aug.image));
+  const auto s0 = ds.get(0);
+  const int C = ds.crop_size();
+  const auto keep = torch::from_blob(const_cast<uint8_t*>(s0.mask.data()), {C, C}, torch::kUInt8)
+                        .ne(0)
+                        .unsqueeze(0)
+                        .expand({3, C, C});
+  EXPECT_TRUE(torch::equal(plain.image[0].masked_select(keep), aug.image[0].masked_select(keep)));
+}
+
+TEST(Training, ResumingWithAnotherModelConfigIsRefused) {
+  auto cfg = tiny_train(model::Method::Flow, 10);
+  cfg.ckpt_every = 3;
+  cfg.stop_after = 4;
+  const auto dir = tmpdir("run_switch");
+  train::train(cfg, tiny_data(), dir, true);
+  auto other = cfg;
+  other.stop_after = 0;
+  other.model.perception.taxonomy_head =
+      cfg.model.perception.taxonomy_head == "mlp" ? "linear" : "mlp";
+  try {
+    train::train(other, tiny_data(), dir, true);
+    ADD_FAILURE() << "a run resumed with a different architecture";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("different model config"), std::string::npos) << e.what();
+  }
+  cfg.stop_after = 0;
+  train::train(cfg, tiny_data(), dir, true);  // the same config still resumes
+  EXPECT_TRUE(sfs::exists(dir + "/model/config.json"));
 }
 
 TEST(Training, CheckpointsAreKeyedByParameterNameAndLegacyIndexKeysStillResume) {
