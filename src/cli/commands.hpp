@@ -15,9 +15,9 @@ struct Commands {
   void add(CLI::App* sub, std::function<int()> run) { list.emplace_back(sub, std::move(run)); }
 };
 
-void add_data_commands(CLI::App& app, Commands& cmds);    // synth, show, label-hograspnet
-void add_model_commands(CLI::App& app, Commands& cmds);   // train, features
-void add_eval_commands(CLI::App& app, Commands& cmds);    // sample, eval, sweep-guidance, emd, ablate
+void add_data_commands(CLI::App& app, Commands& cmds);   // synth, show, label-hograspnet
+void add_model_commands(CLI::App& app, Commands& cmds);  // train, features
+void add_eval_commands(CLI::App& app, Commands& cmds);  // sample, eval, sweep-guidance, emd, ablate
 void add_deploy_commands(CLI::App& app, Commands& cmds);  // infer, example
 void add_sim_commands(CLI::App& app, Commands& cmds);     // simulate
 

@@ -17,11 +17,6 @@ Eigen::Vector3d normal3(Rng& rng, double sigma) {
   const double x = rng.normal(), y = rng.normal(), z = rng.normal();
   return sigma * Eigen::Vector3d(x, y, z);
 }
-
-Eigen::Vector3d log_vec(const Eigen::Matrix3d& R) {
-  const Eigen::AngleAxisd aa(R);
-  return aa.angle() * aa.axis();
-}
 }  // namespace
 
 nlohmann::json HandNoise::to_json() const {
@@ -85,7 +80,7 @@ Sample::HandEstimate perturb_hand(const HandNoise& noise, const std::array<doubl
   for (size_t j = 1; j <= 15; ++j) {
     const size_t o = 3 * (j - 1);
     const Eigen::Vector3d w(pose[o], pose[o + 1], pose[o + 2]);
-    const Eigen::Vector3d we = log_vec(so3::exp(w) * so3::exp(normal3(rng, sigma[j])));
+    const Eigen::Vector3d we = so3::log(so3::exp(w) * so3::exp(normal3(rng, sigma[j])));
     for (size_t a = 0; a < 3; ++a) e.hand_pose[o + a] = we[static_cast<Eigen::Index>(a)];
   }
   for (auto& b : e.hand_shape) b += noise.shape_sigma * rng.normal();

@@ -20,6 +20,7 @@
 #include <nlohmann/json.hpp>
 
 #include <array>
+#include <cstdint>
 #include <string>
 
 #include "core/rng.hpp"
@@ -37,6 +38,10 @@ struct HandNoise {
   bool enabled() const { return level != "none"; }
   nlohmann::json to_json() const;
 };
+
+// The estimates' own random stream ("handnois" in ASCII), xor-ed into a dataset's seed, so the
+// true samples are identical at every noise level (synth, label-hograspnet).
+inline constexpr uint64_t kHandNoiseStream = 0x68616e646e6f6973ULL;
 
 // "none", "wilor" or "2x"; anything else is an error naming the allowed values.
 HandNoise hand_noise(const std::string& level);

@@ -11,9 +11,9 @@
 #include "core/error.hpp"
 #include "core/fs.hpp"
 #include "core/progress.hpp"
+#include "core/rng.hpp"
 #include "data/hograspnet.hpp"
 #include "data/shard.hpp"
-#include "core/rng.hpp"
 #include "hand/mano.hpp"
 #include "labels/raycast.hpp"
 #include "render/image_io.hpp"
@@ -313,10 +313,10 @@ HOGraspNetLabelReport label_hograspnet(const std::string& root, const hand::Hand
     {
       Eigen::Vector3d centre = Eigen::Vector3d::Zero();
       for (const auto& p : vcam) centre += p / static_cast<double>(vcam.size());
-      Rng noise_rng(o.noise_seed ^ 0x68616e646e6f6973ULL, static_cast<uint64_t>(rep.frames));
+      Rng noise_rng(o.noise_seed ^ kHandNoiseStream, static_cast<uint64_t>(rep.frames));
       s.estimate = perturb_hand(o.hand_noise, s.hand_pose, s.hand_shape, s.T_cam_wrist,
-                                fingers_in_contact(s.contact, regions, o.contact_threshold),
-                                centre, noise_rng);
+                                fingers_in_contact(s.contact, regions, o.contact_threshold), centre,
+                                noise_rng);
     }
     // The image the network crop is taken from: the full frame, or the cropped release's
     // 640x480 box (same camera, principal point shifted by the box corner).

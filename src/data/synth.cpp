@@ -142,8 +142,7 @@ std::array<double, 45> pose_at(const Template& t, const RestFrame& rf,
   }
   const double st = s[4];
   const Vector3d d = slerp_dir(t.thumb_open_dir, t.thumb_closed_dir, st);
-  const Eigen::AngleAxisd cmc(rot_between(rf.thumb_dir, d));
-  const Vector3d w = cmc.angle() * cmc.axis();
+  const Vector3d w = so3::log(rot_between(rf.thumb_dir, d));
   for (int c = 0; c < 3; ++c) p[3 * 12 + static_cast<size_t>(c)] = w(c);
   for (int k = 0; k < 2; ++k) {
     const double a = t.thumb_open_flex[static_cast<size_t>(k)] +
@@ -632,7 +631,7 @@ Sample SynthWorld::Impl::generate(int64_t index, FullFrame* frame) const {
     s.T_cam_wrist = T_cam_wrist.matrix();
     {
       // Its own stream: the true sample does not depend on the noise level.
-      Rng noise_rng(seed ^ 0x68616e646e6f6973ULL, static_cast<uint64_t>(index) + 1);
+      Rng noise_rng(seed ^ kHandNoiseStream, static_cast<uint64_t>(index) + 1);
       s.estimate = perturb_hand(opts.hand_noise, s.hand_pose, s.hand_shape, s.T_cam_wrist,
                                 fingers_in_contact(s.contact, regions), centre_c, noise_rng);
     }

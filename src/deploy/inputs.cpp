@@ -156,8 +156,7 @@ HandDetection parse_hand(const nlohmann::json& h, const std::string& where,
 std::array<double, 45> HandDetection::pose_axis_angle() const {
   std::array<double, 45> out{};
   for (size_t k = 0; k < 15; ++k) {
-    const Eigen::AngleAxisd aa(hand_pose[k]);
-    const Eigen::Vector3d w = aa.angle() * aa.axis();
+    const Eigen::Vector3d w = so3::log(hand_pose[k]);
     for (int a = 0; a < 3; ++a) out[3 * k + static_cast<size_t>(a)] = w[a];
   }
   return out;

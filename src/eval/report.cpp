@@ -255,7 +255,7 @@ void write_report(const std::vector<EvalResult>& results, const EvalOptions& o,
          << pct(s["intent_generated"]) << " | " << oc["success"].get<int64_t>() << " / "
          << oc["collision"].get<int64_t>() << " / " << oc["missed"].get<int64_t>() << " / "
          << oc["slipped"].get<int64_t>() << " / " << oc["ejected"].get<int64_t>() << " / "
-         << oc.value("unstable", int64_t{0}) << " |\n";
+         << oc["unstable"].get<int64_t>() << " |\n";
     }
     md << "| ground-truth labels (validates the simulator and the labels together) | – | – | "
        << pct(s0["labels"]) << " | | |\n";

@@ -41,8 +41,8 @@ GuidanceSweep sweep_guidance(model::GraspModel& m, const data::Dataset& ds,
       e.sampler.validate("sweep-guidance (w = " + format_fixed(w, 3) +
                          ", λ_gd = " + std::to_string(lambda) + ")");
       // The same sampler seed at every point: the grid differs only in the guidance.
-      const auto r = evaluate(m, ds, e,
-                              "w " + format_fixed(w, 2) + ", λ_gd " + std::to_string(lambda), quiet);
+      const auto r =
+          evaluate(m, ds, e, "w " + format_fixed(w, 2) + ", λ_gd " + std::to_string(lambda), quiet);
       out.points.push_back({w, lambda, r.summary()});
     }
   auto better = [&](const SweepPoint& a, const SweepPoint& b) {
@@ -79,7 +79,8 @@ void write_guidance_sweep(const GuidanceSweep& s, const GuidanceSweepOptions& o,
      << o.eval.sampler.grasps << " grasps each, the same sampler seed at every point. CFG w: "
      << "(1 − w) f_uncond + w f_cond (w = 1: the conditional field alone, no unconditional "
         "pass); λ_gd: the approach guidance step (0: off). Chosen by "
-     << s.criterion << ".\n\n| w | λ_gd | symmetric EMD ↓ | EMD ↓ | coverage / precision (%) near ↑ |"
+     << s.criterion
+     << ".\n\n| w | λ_gd | symmetric EMD ↓ | EMD ↓ | coverage / precision (%) near ↑ |"
      << (sim ? " success@10 (%) ↑ |" : "") << "\n| --- | --- | --- | --- | --- |"
      << (sim ? " --- |" : "") << "\n";
   for (size_t k = 0; k < s.points.size(); ++k) {

@@ -301,7 +301,8 @@ at::Tensor sample(const at::Tensor& eps, c10::optional<at::Generator> gen) {
 }
 
 SamplerCheck check_sampler(double eps, int64_t n, uint64_t seed) {
-  check(n >= 100 && n <= 10'000'000, "igso3 --samples", "expected 100..1e7, got " + std::to_string(n));
+  check(n >= 100 && n <= 10'000'000, "igso3 --samples",
+        "expected 100..1e7, got " + std::to_string(n));
   auto gen = at::make_generator<at::CPUGeneratorImpl>(seed);
   const auto e = at::full({n}, eps, at::kDouble);
   const auto phi = sample(e, gen);

@@ -16,6 +16,13 @@ inline Eigen::Matrix3d exp(const Eigen::Vector3d& w) {
   return Eigen::AngleAxisd(n, w / n).toRotationMatrix();
 }
 
+// Log(R) as a rotation vector (angle in [0, π] times the unit axis), through Eigen's
+// angle-axis: the inverse of exp above.
+inline Eigen::Vector3d log(const Eigen::Matrix3d& R) {
+  const Eigen::AngleAxisd aa(R);
+  return aa.angle() * aa.axis();
+}
+
 // |Log(R)| in [0, π], as atan2 of the antisymmetric part and the trace: accurate near 0 and π,
 // where acos((tr R - 1) / 2) loses half the digits.
 inline double angle(const Eigen::Matrix3d& R) {

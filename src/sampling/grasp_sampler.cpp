@@ -114,8 +114,7 @@ Field model_field(model::GraspModel& m, const torch::Tensor& y, const torch::Ten
 
 GraspSet sample_grasps(model::GraspModel& m, const HandInputs& in, const SamplerOptions& o) {
   check(in.hand.defined() && in.hand.dim() == 2 && in.hand.size(1) == hand::kHandInputDim,
-        "sample_grasps",
-        "hand must be [B, 55]");
+        "sample_grasps", "hand must be [B, 55]");
   torch::NoGradGuard no_grad;
   m->eval();
   return sample_grasps(m, m->perception->forward(in.hand, in.image, in.contact, in.tokens), o);

@@ -150,7 +150,8 @@ Batch make_batch(const data::Dataset& ds, const std::vector<int64_t>& idx, uint6
     for (int64_t c = 0; c < hand::kPoseDim; ++c)
       hand[i][c] = static_cast<float>(s.estimate.hand_pose[static_cast<size_t>(c)]);
     for (int64_t c = 0; c < hand::kShapeDim; ++c)
-      hand[i][hand::kPoseDim + c] = static_cast<float>(s.estimate.hand_shape[static_cast<size_t>(c)]);
+      hand[i][hand::kPoseDim + c] =
+          static_cast<float>(s.estimate.hand_shape[static_cast<size_t>(c)]);
     for (int64_t v = 0; v < hand::kNumVerts; ++v) con[i][v] = s.contact[static_cast<size_t>(v)];
     b.cls[i] = s.class_id - 1;
     for (int64_t g = 0; g < k; ++g) {

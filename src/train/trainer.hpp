@@ -31,7 +31,7 @@ struct TrainConfig {
   // training crop's background pixels (mask 0) are replaced by a random gradient with noise;
   // hand and object pixels are kept. 0: off (the committed runs); validation never augments.
   double background_augment = 0.0;
-  double ema = 0.0;                 // EMA decay of the weights (0: off); exported if on
+  double ema = 0.0;  // EMA decay of the weights (0: off); exported if on
   int64_t log_every = 10, val_every = 200, ckpt_every = 200, val_batches = 4;
   int64_t stop_after = 0;  // > 0: checkpoint and return after this many steps (time-sliced runs)
   uint64_t seed = 0;

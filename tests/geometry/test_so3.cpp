@@ -2,6 +2,10 @@
 // differences for every Jacobian, and autograd checked by finite differences.
 #include "geometry/so3.hpp"
 
+#include <random>
+
+#include "geometry/so3_eigen.hpp"
+
 #include "core/error.hpp"
 #include "support/helpers.hpp"
 
@@ -187,6 +191,26 @@ TEST(So3, RejectsBadInput) {
   EXPECT_THROW(so3::exp(at::zeros({4, 2}, at::kDouble)), Error);
   EXPECT_THROW(so3::log(at::zeros({4, 3}, at::kDouble)), Error);
   EXPECT_THROW(so3::exp(at::zeros({4, 3}, at::kInt)), Error);
+}
+
+// The Eigen Log (torch-free code) against the tensor Log, and as the inverse of the Eigen Exp, on
+// random rotation vectors of every angle below π.
+TEST(So3Eigen, LogMatchesTheTensorLogAndInvertsExp) {
+  std::mt19937_64 rng(3);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  for (int k = 0; k < 200; ++k) {
+    Eigen::Vector3d w(u(rng), u(rng), u(rng));
+    w *= (3.1 * (k + 0.5) / 200.0) / w.norm();
+    const Eigen::Matrix3d R = so3::exp(w);
+    const Eigen::Vector3d l = so3::log(R);
+    EXPECT_LT((l - w).norm(), 1e-9) << k;
+    const auto t = so3::log(at::tensor({R(0, 0), R(0, 1), R(0, 2), R(1, 0), R(1, 1), R(1, 2),
+                                        R(2, 0), R(2, 1), R(2, 2)},
+                                       at::kDouble)
+                                .reshape({1, 3, 3}));
+    for (int a = 0; a < 3; ++a) EXPECT_NEAR(t[0][a].item<double>(), l[a], 1e-9) << k;
+  }
+  EXPECT_LT(so3::log(Eigen::Matrix3d::Identity()).norm(), 1e-15);
 }
 
 }  // namespace

@@ -116,12 +116,12 @@ TEST(Gripper, PointsInsideTheBoxesFollowTheFrameDrawing) {
   const double w = 0.04, half = (w + g.collision_margin) / 2;
   const double zc = g.finger_tip_depth - g.finger_length / 2;  // finger box centre along z
   const std::vector<Eigen::Vector3d> pts = {
-      {0, 0, 0},                                     // the TCP, between the pads: free
-      {half + g.finger_thickness / 2, 0, zc},        // inside the +x finger
-      {-half - g.finger_thickness / 2, 0.005, zc},   // inside the -x finger
-      {half + g.finger_thickness / 2, 0.02, zc},     // beside it (finger width 22 mm)
+      {0, 0, 0},                                    // the TCP, between the pads: free
+      {half + g.finger_thickness / 2, 0, zc},       // inside the +x finger
+      {-half - g.finger_thickness / 2, 0.005, zc},  // inside the -x finger
+      {half + g.finger_thickness / 2, 0.02, zc},    // beside it (finger width 22 mm)
       {0, 0, g.finger_tip_depth - g.finger_length - g.palm_size.z() / 2},  // palm centre
-      {0, 0, g.finger_tip_depth + 0.001}};           // beyond the fingertips: free
+      {0, 0, g.finger_tip_depth + 0.001}};  // beyond the fingertips: free
   EXPECT_EQ(g.points_inside(w, pts), 3);
   EXPECT_EQ(g.points_inside(w, {pts[0]}), 0);
   EXPECT_EQ(g.points_inside(w, {pts[1]}), 1);
