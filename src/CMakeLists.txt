@@ -89,7 +89,7 @@ hgf_layer(sampling SOURCES grasp_sampler.cpp DEPS model generative)
 hgf_layer(train SOURCES trainer.cpp features.cpp DEPS data model render)
 hgf_layer(eval
   SOURCES emd.cpp metrics.cpp baselines.cpp grasp_io.cpp evaluate.cpp ranking.cpp
-          geometric_peer.cpp ablate.cpp report.cpp sweep.cpp
+          geometric_peer.cpp ablate.cpp report.cpp sweep.cpp noise_curve.cpp
   DEPS sampling train sim data
   PRIVATE_LIBS ${LEMON_LIBRARIES})
 target_include_directories(hgf_eval SYSTEM PRIVATE ${LEMON_INCLUDE_DIRS})

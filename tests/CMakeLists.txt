@@ -15,6 +15,7 @@ add_executable(hgf_tests
   geometry/test_igso3.cpp
   geometry/test_lie_group.cpp
   generative/test_paths.cpp
+  generative/test_coupling.cpp
   generative/test_solvers.cpp
   labels/test_labels.cpp
   labels/test_primitive.cpp
@@ -33,6 +34,7 @@ add_executable(hgf_tests
   eval/test_eval.cpp
   eval/test_ranking.cpp
   eval/test_peer.cpp
+  eval/test_noise_curve.cpp
   deploy/test_icp.cpp
   deploy/test_inputs.cpp
   deploy/test_frames.cpp
@@ -194,6 +196,8 @@ set_tests_properties(cli.eval PROPERTIES PASS_REGULAR_EXPRESSION "TA [0-9.]+ %, 
                                          FIXTURES_REQUIRED "synth_data;tiny_model")
 hgf_expect_error(cli.ablate_bad_budget "--budget" $<TARGET_FILE:hograspflow> ablate --budget medium)
 hgf_expect_error(cli.ablate_bad_hand_noise "--hand-noise" $<TARGET_FILE:hograspflow> ablate --hand-noise 3x)
+hgf_expect_error(cli.ablate_bad_variant "unknown variant 'flow/hands'" $<TARGET_FILE:hograspflow> ablate --variants flow/hands --out ${CMAKE_CURRENT_BINARY_DIR}/ablate_bad_variant)
+hgf_expect_error(cli.noise_curve_one_folder "at least two" $<TARGET_FILE:hograspflow> noise-curve ${CMAKE_CURRENT_BINARY_DIR} --out ${CMAKE_CURRENT_BINARY_DIR}/noise_curve_bad)
 
 # Deployment (docs/deployment.md): a rendered example frame, `infer` on it with the tiny model and
 # an independent check of its outputs against the schema, the bundled model on the bundled

@@ -1,6 +1,7 @@
 // Sampling and evaluation sub-commands: `sample` (grasps for one dataset sample), `eval` (the
-// paper's metrics on a split, report + plots), `emd` (between two grasp files) and `ablate` (the
-// 8-variant ablation on the synthetic benchmark).
+// paper's metrics on a split, report + plots), `emd` (between two grasp files), `ablate` (the
+// 8-variant ablation on the synthetic benchmark) and `noise-curve` (ablations at several
+// hand-noise levels as curves).
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -15,6 +16,7 @@
 #include "eval/ablate.hpp"
 #include "eval/evaluate.hpp"
 #include "eval/grasp_io.hpp"
+#include "eval/noise_curve.hpp"
 #include "eval/report.hpp"
 #include "eval/sweep.hpp"
 #include "geometry/se3.hpp"
@@ -285,6 +287,7 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
         "ablate", "train + evaluate the 8 ablation variants on the synthetic benchmark");
     struct Args {
       std::string budget = "smoke", out, hand_noise = "none";
+      std::vector<std::string> variants;
       bool simulate = true;
     };
     auto a = std::make_shared<Args>();
@@ -297,6 +300,10 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
     sub->add_option("--out", a->out,
                     "output folder (default build/ablate-<budget>, build/ablate-<budget>-<noise> "
                     "with --hand-noise)");
+    sub->add_option("--variants", a->variants,
+                    "only these of the 8, comma-separated <method>/<conditioning> (e.g. "
+                    "flow/hand-only,flow/image+codebook); default all")
+        ->delimiter(',');
     sub->add_flag("--simulate,!--no-simulate", a->simulate,
                   "execute every variant's grasps in MuJoCo (default on; docs/simulation.md)");
     cmds.add(sub, [a] {
@@ -306,8 +313,28 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
                            : "build/ablate-" + a->budget + "-" + a->hand_noise;
       auto budget = eval::ablate_budget(a->budget, a->hand_noise);
       budget.eval.simulate = a->simulate;
-      const auto md = eval::ablate(budget, out);
+      const auto md = eval::ablate(budget, out, false, a->variants);
       std::cout << md << "wrote " << out << "/report.md\n";
+      return 0;
+    });
+  }
+  {
+    auto* sub = app.add_subcommand(
+        "noise-curve", "metrics against the hand-noise level, from ablations at several levels");
+    struct Args {
+      std::vector<std::string> ablations;
+      std::string out;
+    };
+    auto a = std::make_shared<Args>();
+    sub->add_option("ablations", a->ablations,
+                    "ablation folders (`ablate --hand-noise none|wilor|2x`), same budget")
+        ->required();
+    sub->add_option("--out", a->out, "output folder (report.md, curve.json, one PNG per metric)")
+        ->required();
+    cmds.add(sub, [a] {
+      const auto curve = eval::read_noise_curve(a->ablations);
+      eval::write_noise_curve(curve, a->out);
+      std::cout << "wrote " << a->out << "/report.md\n";
       return 0;
     });
   }

@@ -1,5 +1,6 @@
 #include "eval/ablate.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -80,6 +81,20 @@ AblateBudget ablate_budget(const std::string& name, const std::string& hand_nois
 }
 
 namespace {
+
+// The folder name of a variant's run and evaluation ("flow/image+codebook" → flow-image-codebook).
+std::string run_tag(const std::string& name) {
+  auto t = name;
+  for (auto& c : t)
+    if (c == '/' || c == '+') c = '-';
+  return t;
+}
+
+std::string join(const std::vector<std::string>& v) {
+  std::string s;
+  for (const auto& x : v) s += (s.empty() ? "" : ", ") + x;
+  return s;
+}
 
 bool file_exists(const sfs::path& p) {
   std::error_code ec;
@@ -224,7 +239,26 @@ std::string checks(const std::vector<EvalResult>& rs) {
 
 }  // namespace
 
-std::string ablate(const AblateBudget& b, const std::string& out_dir, bool quiet) {
+std::vector<std::string> ablation_variants() {
+  std::vector<std::string> v;
+  for (const std::string method : {"diffusion", "flow"})
+    for (const std::string variant : {"hand-only", "image", "image+codebook", "contact-oracle"})
+      v.push_back(method + "/" + variant);
+  return v;
+}
+
+std::string ablate(const AblateBudget& b, const std::string& out_dir, bool quiet,
+                   const std::vector<std::string>& variants) {
+  // The subset in report order, checked before any work.
+  const auto all = ablation_variants();
+  std::vector<std::string> chosen;
+  for (const auto& v : variants) {
+    auto known = std::find(all.begin(), all.end(), v) != all.end();
+    check(known, "--variants", "unknown variant '" + v + "' (expected one of " + join(all) + ")");
+  }
+  for (const auto& v : all)
+    if (variants.empty() || std::find(variants.begin(), variants.end(), v) != variants.end())
+      chosen.push_back(v);
   const sfs::path out(out_dir), data_dir = out / "data";
   std::error_code ec;
   sfs::create_directories(out / "eval", ec);
@@ -239,25 +273,25 @@ std::string ablate(const AblateBudget& b, const std::string& out_dir, bool quiet
   data::run_synth(data_dir.string(), synth, so);
   const data::Dataset test(data_dir.string(), b.eval.split);
   std::vector<EvalResult> results;
-  for (const std::string method : {"diffusion", "flow"})
-    for (const std::string variant : {"hand-only", "image", "image+codebook", "contact-oracle"}) {
-      auto tc = b.train;
-      tc.model.method = model::parse_method(method);
-      tc.model.perception.variant = model::parse_variant(variant);
-      tc.model = model::ModelConfig::from_json(tc.model.to_json(), "ablate " + variant);
-      const auto tag = method + "-" + (variant == "image+codebook" ? "image-codebook" : variant);
-      const auto run = out / "runs" / tag;
-      const auto res = out / "eval" / (tag + ".jsonl");
-      if (file_exists(res))
-        if (auto cached = read_result(res)) {
-          results.push_back(std::move(*cached));
-          continue;
-        }
-      train::train(tc, data_dir.string(), run.string(), quiet);
-      auto m = model::load_model((run / "model").string());
-      results.push_back(evaluate(m, test, b.eval, method + " / " + variant, quiet));
-      write_result(results.back(), res);
-    }
+  for (const auto& name : chosen) {
+    const auto slash = name.find('/');
+    const auto method = name.substr(0, slash), variant = name.substr(slash + 1);
+    auto tc = b.train;
+    tc.model.method = model::parse_method(method);
+    tc.model.perception.variant = model::parse_variant(variant);
+    tc.model = model::ModelConfig::from_json(tc.model.to_json(), "ablate " + variant);
+    const auto run = out / "runs" / run_tag(name);
+    const auto res = out / "eval" / (run_tag(name) + ".jsonl");
+    if (file_exists(res))
+      if (auto cached = read_result(res)) {
+        results.push_back(std::move(*cached));
+        continue;
+      }
+    train::train(tc, data_dir.string(), run.string(), quiet);
+    auto m = model::load_model((run / "model").string());
+    results.push_back(evaluate(m, test, b.eval, method + " / " + variant, quiet));
+    write_result(results.back(), res);
+  }
   const auto md = checks(results);
   std::ostringstream notes;
   notes << "## Setup\n\nBudget `" << b.name << "`: " << b.samples << " synthetic samples (seed "
@@ -269,11 +303,18 @@ std::string ablate(const AblateBudget& b, const std::string& out_dir, bool quiet
         << "), " << b.train.steps << " steps × " << b.train.batch << " hands × "
         << b.train.grasps_per_item
         << " grasps per run, the same seed for every run; the full configuration is in "
-        << "`ablate_config.json`. Histograms per method: `emd_hist_flow.png`, "
-        << "`emd_hist_diffusion.png`; the denoising process of one test sample (flow, "
-        << "image+codebook): `denoising.png` (bars above the panels: progress from noise to data; "
-        << "last panel: ground truth with the labelled contacts).\n\n"
-        << md;
+        << "`ablate_config.json`.";
+  const bool denoise =
+      std::find(chosen.begin(), chosen.end(), "flow/image+codebook") != chosen.end();
+  if (chosen.size() < all.size())
+    notes << " This report holds " << chosen.size() << " of the " << all.size()
+          << " variants (`ablate --variants " << join(chosen) << "`).";
+  notes << " Histograms per method: `emd_hist_<method>.png`";
+  if (denoise)
+    notes << "; the denoising process of one test sample (flow, image+codebook): `denoising.png` "
+             "(bars above the panels: progress from noise to data; last panel: ground truth with "
+             "the labelled contacts)";
+  notes << ".\n\n" << md;
   write_report(results, b.eval, out_dir,
                "Ablation on the synthetic benchmark (budget " + b.name +
                    (b.hand_noise == "none" ? "" : ", hand noise " + b.hand_noise) + ")",
@@ -282,12 +323,15 @@ std::string ablate(const AblateBudget& b, const std::string& out_dir, bool quiet
     std::vector<EvalResult> sub;
     for (const auto& r : results)
       if (r.method == method) sub.push_back(r);
+    if (sub.empty()) continue;
     write_emd_histogram(
         sub, (out / ("emd_hist_" + method + ".png")).string(),
         "EMD per test sample, " + std::string(method == "flow" ? "HOGraspFlow" : "HOGraspDiff"));
   }
-  auto m = model::load_model((out / "runs" / "flow-image-codebook" / "model").string());
-  denoising_figure(m, test, 0, b.eval.sampler, (out / "denoising.png").string());
+  if (denoise) {
+    auto m = model::load_model((out / "runs" / "flow-image-codebook" / "model").string());
+    denoising_figure(m, test, 0, b.eval.sampler, (out / "denoising.png").string());
+  }
   return md;
 }
 

@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 
 #include <string>
+#include <vector>
 
 #include "eval/evaluate.hpp"
 #include "train/trainer.hpp"
@@ -29,9 +30,15 @@ struct AblateBudget {
 // `name`: "smoke" | "full"; `hand_noise`: "none" | "wilor" | "2x".
 AblateBudget ablate_budget(const std::string& name, const std::string& hand_noise = "none");
 
+// The 8 variants as "<method>/<variant>", in report order (diffusion first, as in the paper).
+std::vector<std::string> ablation_variants();
+
 // Runs everything into out_dir: data/, runs/<method>-<variant>/, eval/<method>-<variant>.jsonl,
 // report.md + metrics.json + emd_hist_{flow,diffusion}.png + denoising.png, ablate_config.json.
-// Returns the Markdown of the checks.
-std::string ablate(const AblateBudget& b, const std::string& out_dir, bool quiet = false);
+// `variants` (names from ablation_variants(); empty = all 8) limits the runs and the report to a
+// subset, e.g. the two rows of the noise-level curve; a subset reuses and extends the same
+// folder, so running the rest later completes it. Returns the Markdown of the checks.
+std::string ablate(const AblateBudget& b, const std::string& out_dir, bool quiet = false,
+                   const std::vector<std::string>& variants = {});
 
 }  // namespace hgf::eval

@@ -2,6 +2,10 @@
 // parsed (and fuzzed) without LibTorch.
 #pragma once
 
+#include <string>
+
+#include "core/error.hpp"
+
 namespace hgf::generative {
 
 struct PriorOptions {
@@ -9,10 +13,47 @@ struct PriorOptions {
   double rot_eps = 0.0;  // 0: Haar-uniform rotations; > 0: IGSO(3)(rot_eps) around identity
 };
 
+// How a path moves translation and rotation together.
+//   Decoupled: R³ × SO(3), p and R each on their own geodesic (paper Eq. 6-7 for the flow; ours
+//     for the diffusion too): p_t = p_0 + Δp in the wrist frame.
+//   SE3: the group product of paper Eq. (4), g_t = g_0 ∘ Exp(ξ), ξ = (Δp, φ) a body twist, so
+//     the translation moves by R_0 J_l(φ) Δp and depends on the rotation (se3::rplus). The
+//     paper's HOGraspDiff; for the flow, the coupled form the paper argues against (Eq. 5).
+enum class Coupling { Decoupled, SE3 };
+inline Coupling parse_coupling(const std::string& s, const std::string& where) {
+  if (s == "decoupled") return Coupling::Decoupled;
+  if (s == "se3") return Coupling::SE3;
+  throw Error(where + ": unknown coupling '" + s + "' (expected decoupled or se3)");
+}
+inline std::string coupling_name(Coupling c) {
+  return c == Coupling::SE3 ? "se3" : "decoupled";
+}
+
+struct FlowOptions {
+  Coupling coupling = Coupling::Decoupled;
+};
+
+// What HOGraspDiff's network regresses.
+//   Scaled (ours): σ-scaled scores σ_p s_p, σ_R s_R, so every t contributes O(1) (the
+//     σ²-weighted score-matching loss); the sampler divides by σ.
+//   Raw (the paper's L_score): the scores themselves, unweighted; they grow as 1/σ(t) near the
+//     data, which the paper names as the cause of the flow-vs-diffusion gap.
+enum class ScoreTarget { Scaled, Raw };
+inline ScoreTarget parse_score_target(const std::string& s, const std::string& where) {
+  if (s == "scaled") return ScoreTarget::Scaled;
+  if (s == "raw") return ScoreTarget::Raw;
+  throw Error(where + ": unknown score target '" + s + "' (expected scaled or raw)");
+}
+inline std::string score_target_name(ScoreTarget t) {
+  return t == ScoreTarget::Raw ? "raw" : "scaled";
+}
+
 struct ScoreOptions {
   double alpha_p = 1.0;  // σ_t² = α_p t (normalised units)
   double alpha_q = 2.0;  // ε_t = α_q t / 2
   double t_min = 1e-3;
+  ScoreTarget target = ScoreTarget::Scaled;
+  Coupling coupling = Coupling::Decoupled;
 };
 
 }  // namespace hgf::generative

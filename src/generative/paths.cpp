@@ -5,6 +5,7 @@
 
 #include "core/error.hpp"
 #include "geometry/igso3.hpp"
+#include "geometry/se3.hpp"
 #include "geometry/so3.hpp"
 
 namespace hgf::generative {
@@ -21,11 +22,20 @@ r3so3::Pose sample_prior(int64_t B, const PriorOptions& o, const at::TensorOptio
   return x;
 }
 
-FlowSample flow_path(const r3so3::Pose& x0, const r3so3::Pose& x1, const at::Tensor& t) {
+FlowSample flow_path(const r3so3::Pose& x0, const r3so3::Pose& x1, const at::Tensor& t,
+                     Coupling coupling) {
   check(t.dim() == 1 && t.size(0) == x1.p.size(0), "flow_path", "t must be [B]");
   FlowSample s;
   s.t = t;
   const auto tt = t.unsqueeze(1);
+  if (coupling == Coupling::SE3) {
+    // g_t = g0 Exp(t ξ): the body twist is constant along its one-parameter subgroup.
+    const auto T0 = se3::from_rt(x0.R, x0.p);
+    const auto xi = se3::rminus(se3::from_rt(x1.R, x1.p), T0);  // [B, 6] = (ρ, ω)
+    s.velocity = {xi.slice(1, 0, 3), xi.slice(1, 3, 6)};
+    s.x_t = r3so3::from_matrix(se3::rplus(T0, tt * xi));
+    return s;
+  }
   // The geodesic of r3so3::interpolate, written out because the targets are its by-products.
   // ((1 - t) p0 + t p1, not p0 + t (p1 - p0): the form the committed model was trained with.)
   s.velocity.v = x1.p - x0.p;
@@ -55,6 +65,14 @@ at::Tensor ScoreSchedule::eps(const at::Tensor& t) const {
 at::Tensor ScoreSchedule::sigma_r(const at::Tensor& t) const {
   return (2 * eps(t)).sqrt();
 }
+r3so3::Tangent ScoreSchedule::scores(const r3so3::Tangent& out, const at::Tensor& t) const {
+  if (o_.target == ScoreTarget::Raw) return out;
+  return {out.v / sigma_p(t).unsqueeze(-1), out.w / sigma_r(t).unsqueeze(-1)};
+}
+r3so3::Tangent ScoreSchedule::scores(const r3so3::Tangent& out, double t) const {
+  if (o_.target == ScoreTarget::Raw) return out;
+  return {out.v / sigma_p(t), out.w / sigma_r(t)};
+}
 
 ScoreSample score_perturb(const r3so3::Pose& x, const at::Tensor& t, const ScoreOptions& o,
                           c10::optional<at::Generator> gen) {
@@ -69,13 +87,21 @@ ScoreSample score_perturb(const r3so3::Pose& x, const at::Tensor& t, const Score
   s.sigma_r = (2 * eps).sqrt();
   const auto z = at::randn(p.sizes(), gen, p.options());
   const auto dp = z * s.sigma_p.unsqueeze(1);
-  s.x_t.p = p + dp;
   s.score.v = -dp / (s.sigma_p * s.sigma_p).unsqueeze(1);
   const auto phi = igso3::sample(eps.to(at::kDouble), gen).to(p.dtype());  // body-frame noise
-  s.x_t.R = so3::rplus(R, phi);
+  if (o.coupling == Coupling::SE3) {
+    s.x_t = r3so3::from_matrix(se3::rplus(se3::from_rt(R, p), at::cat({dp, phi}, 1)));
+  } else {
+    s.x_t.p = p + dp;
+    s.x_t.R = so3::rplus(R, phi);
+  }
   s.score.w = igso3::score(phi, eps.to(phi.dtype()));
-  s.target.v = -z;  // σ_p s_p
-  s.target.w = s.score.w * s.sigma_r.unsqueeze(1);
+  if (o.target == ScoreTarget::Raw) {
+    s.target = s.score;
+  } else {
+    s.target.v = -z;  // σ_p s_p
+    s.target.w = s.score.w * s.sigma_r.unsqueeze(1);
+  }
   return s;
 }
 

@@ -3,6 +3,7 @@
 #include <cmath>
 
 #include "core/error.hpp"
+#include "geometry/se3.hpp"
 #include "geometry/so3.hpp"
 
 namespace hgf::generative {
@@ -49,11 +50,21 @@ void check_field(const r3so3::Tangent& f, const r3so3::Pose& x, const std::strin
   check(f.v.sizes() == x.p.sizes() && f.w.sizes() == x.p.sizes(), where,
         "the field must return v and w of shape [N, 3]");
 }
+// x ⊕ (dv, dw): decoupled (p + dv, R Exp(dw)), or the SE(3) product x ∘ Exp(dv, dw) whose
+// translation moves by R J_l(dw) dv (paper Eq. 4).
+r3so3::Pose step(const r3so3::Pose& x, const at::Tensor& dv, const at::Tensor& dw, Coupling c) {
+  if (c == Coupling::SE3)
+    return r3so3::from_matrix(se3::rplus(se3::from_rt(x.R, x.p), at::cat({dv, dw}, 1)));
+  return {x.p + dv, so3::rplus(x.R, dw)};
+}
 }  // namespace
 
 r3so3::Pose integrate_flow(const r3so3::Pose& x0, const Field& field, const OdeOptions& o,
-                           Trajectory* traj) {
+                           Trajectory* traj, Coupling coupling) {
   check_state(x0, "integrate_flow");
+  check(coupling == Coupling::Decoupled || o.solver == OdeSolver::Euler, "ode.solver",
+        "rk4 integrates the decoupled flow only; a model trained with the SE(3)-coupled flow "
+        "samples with euler");
   const auto grid = ode_time_grid(o);
   auto p = x0.p, R = x0.R;
   if (traj) traj->push(grid[0], p, R);
@@ -62,8 +73,9 @@ r3so3::Pose integrate_flow(const r3so3::Pose& x0, const Field& field, const OdeO
     if (o.solver == OdeSolver::Euler) {
       const auto f = field({p, R}, t);
       check_field(f, {p, R}, "integrate_flow");
-      p = p + h * f.v;
-      R = so3::rplus(R, h * f.w);
+      const auto x = step({p, R}, h * f.v, h * f.w, coupling);
+      p = x.p;
+      R = x.R;
     } else {
       // RKMK4: solve u' = J_r(u)⁻¹ w(R Exp(u)) for the algebra increment u with classical RK4;
       // the translation is flat, so its stages are plain RK4.
@@ -112,8 +124,9 @@ r3so3::Pose reverse_sde(const r3so3::Pose& xT, const Field& score, const ScoreOp
       dp = dp + std::sqrt(gp2 * h) * at::randn(p.sizes(), gen, p.options());
       dr = dr + std::sqrt(gr2 * h) * at::randn(p.sizes(), gen, p.options());
     }
-    p = p + dp;
-    R = so3::rplus(R, dr);
+    const auto x = step({p, R}, dp, dr, sched.coupling);
+    p = x.p;
+    R = x.R;
     if (traj) traj->push(t_next, p, R);
   }
   return {p, R};

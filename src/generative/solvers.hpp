@@ -49,16 +49,19 @@ struct OdeOptions {
 // The time grid a solver uses; throws on a malformed grid (naming it).
 std::vector<double> ode_time_grid(const OdeOptions& o);
 
-// Integrates dp/dt = v(p, R, t), dR/dt = R [w(p, R, t)]x from x0 at t = 0 to t = 1.
+// Integrates dp/dt = v(p, R, t), dR/dt = R [w(p, R, t)]x from x0 at t = 0 to t = 1; with
+// Coupling::SE3, (v, w) is a body twist, dg/dt = g [ξ]^ (Euler only: an error for rk4).
 r3so3::Pose integrate_flow(const r3so3::Pose& x0, const Field& field, const OdeOptions& o,
-                           Trajectory* trajectory = nullptr);
+                           Trajectory* trajectory = nullptr,
+                           Coupling coupling = Coupling::Decoupled);
 
 struct SdeOptions {
   int64_t steps = 100;            // uniform grid from 1 down to the model's t_min
   bool probability_flow = false;  // deterministic ODE with the same marginals
 };
 // The reverse diffusion from xT (at t = 1) to t_min; `score` returns UNSCALED scores
-// (s_p in the parent frame, s_R body frame). `sched` gives α_p, α_q and t_min.
+// (s_p in the parent frame, s_R body frame; with sched.coupling = SE3 the pair is a body twist
+// and each step is applied by the SE(3) product, paper Eq. 4). `sched` gives α_p, α_q, t_min.
 r3so3::Pose reverse_sde(const r3so3::Pose& xT, const Field& score, const ScoreOptions& sched,
                         const SdeOptions& o, c10::optional<at::Generator> gen = c10::nullopt,
                         Trajectory* trajectory = nullptr);

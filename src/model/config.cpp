@@ -49,26 +49,31 @@ std::string method_name(Method m) {
 
 nlohmann::json ModelConfig::to_json() const {
   const auto& p = perception;
-  return {
-      {"method", method_name(method)},
-      {"variant", variant_name(p.variant)},
-      {"dim", p.dim},
-      {"fusion_heads", p.heads},
-      {"taxonomy_head", p.taxonomy_head},
-      {"oracle_conditioning", p.oracle_conditioning},
-      {"backbone",
-       {{"kind", p.backbone.kind},
-        {"image_size", p.backbone.image_size},
-        {"channels", p.backbone.channels},
-        {"path", p.backbone.path}}},
-      {"dit",
-       {{"dim", dit.dim},
-        {"depth", dit.depth},
-        {"heads", dit.heads},
-        {"mlp_ratio", dit.mlp_ratio}}},
-      {"prior", {{"sigma_p", prior.sigma_p}, {"rot_eps", prior.rot_eps}}},
-      {"t_schedule", t_schedule},
-      {"score", {{"alpha_p", score.alpha_p}, {"alpha_q", score.alpha_q}, {"t_min", score.t_min}}}};
+  return {{"method", method_name(method)},
+          {"variant", variant_name(p.variant)},
+          {"dim", p.dim},
+          {"fusion_heads", p.heads},
+          {"taxonomy_head", p.taxonomy_head},
+          {"oracle_conditioning", p.oracle_conditioning},
+          {"backbone",
+           {{"kind", p.backbone.kind},
+            {"image_size", p.backbone.image_size},
+            {"channels", p.backbone.channels},
+            {"path", p.backbone.path}}},
+          {"dit",
+           {{"dim", dit.dim},
+            {"depth", dit.depth},
+            {"heads", dit.heads},
+            {"mlp_ratio", dit.mlp_ratio}}},
+          {"prior", {{"sigma_p", prior.sigma_p}, {"rot_eps", prior.rot_eps}}},
+          {"t_schedule", t_schedule},
+          {"flow", {{"coupling", generative::coupling_name(flow.coupling)}}},
+          {"score",
+           {{"alpha_p", score.alpha_p},
+            {"alpha_q", score.alpha_q},
+            {"t_min", score.t_min},
+            {"target", generative::score_target_name(score.target)},
+            {"coupling", generative::coupling_name(score.coupling)}}}};
 }
 
 ModelConfig ModelConfig::from_json(const nlohmann::json& j, const std::string& where) {
@@ -109,12 +114,25 @@ ModelConfig ModelConfig::from_json(const nlohmann::json& j, const std::string& w
   }
   if (f.has("prior"))
     f.child("prior").get("sigma_p", c.prior.sigma_p).get("rot_eps", c.prior.rot_eps).finish();
-  if (f.has("score"))
+  // "target" and "coupling" are absent in model folders written before the paper's HOGraspDiff
+  // switches existed; those models were trained scaled and decoupled, the defaults.
+  if (f.has("score")) {
+    std::string target = "scaled", coupling = "decoupled";
     f.child("score")
         .get("alpha_p", c.score.alpha_p)
         .get("alpha_q", c.score.alpha_q)
         .get("t_min", c.score.t_min)
+        .get("target", target)
+        .get("coupling", coupling)
         .finish();
+    c.score.target = generative::parse_score_target(target, where + ": field 'score.target'");
+    c.score.coupling = generative::parse_coupling(coupling, where + ": field 'score.coupling'");
+  }
+  if (f.has("flow")) {
+    std::string coupling = "decoupled";
+    f.child("flow").get("coupling", coupling).finish();
+    c.flow.coupling = generative::parse_coupling(coupling, where + ": field 'flow.coupling'");
+  }
   f.finish();
   // Bounds keep a corrupt config from asking for absurd allocations when the model is built.
   check(c.perception.heads >= 1 && c.perception.heads <= 64, where,

@@ -66,7 +66,8 @@ struct ModelConfig {
   PerceptionOptions perception;
   DiTOptions dit;
   generative::PriorOptions prior;
-  generative::ScoreOptions score;
+  generative::FlowOptions flow;        // HOGraspFlow's path (decoupled; or the SE(3)-coupled test)
+  generative::ScoreOptions score;      // HOGraspDiff's noise, target and coupling
   std::string t_schedule = "uniform";  // flow training times: uniform | logit-normal (σ = 1)
   nlohmann::json to_json() const;
   // Every key optional with the defaults above; unknown keys and wrong types are errors naming

@@ -103,9 +103,9 @@ Field model_field(model::GraspModel& m, const torch::Tensor& y, const torch::Ten
                       {out.v.slice(0, N), out.w.slice(0, N)}, o.cfg_weight);
     }
     if (mc.method == model::Method::Diffusion) {
-      // The network predicts σ-scaled scores (generative/paths.hpp); the solver wants scores.
-      const ScoreSchedule sched(mc.score);
-      f = {f.v / sched.sigma_p(t), f.w / sched.sigma_r(t)};
+      // The network predicts σ-scaled (or raw) scores (generative/paths.hpp); the solver wants
+      // scores.
+      f = ScoreSchedule(mc.score).scores(f, t);
     }
     f.w = apply_approach_guidance(f.w, R, o.guidance);
     return f;
@@ -146,7 +146,7 @@ GraspSet sample_grasps(model::GraspModel& m, const model::PerceptionOutput& perc
     r3so3::Pose x;
     if (mc.method == model::Method::Flow) {
       x = integrate_flow(sample_prior(N, mc.prior, y.options(), gen), field, o.ode,
-                         o.keep_trajectory ? &traj : nullptr);
+                         o.keep_trajectory ? &traj : nullptr, mc.flow.coupling);
     } else {
       x = reverse_sde(sde_prior(N, mc.score, y.options(), gen), field, mc.score, o.sde, gen,
                       o.keep_trajectory ? &traj : nullptr);

@@ -207,7 +207,7 @@ LossParts compute_loss(model::GraspModel& m, const Batch& b, const TrainConfig& 
     // hardest; uniform is the paper's choice.
     const auto t = mc.t_schedule == "logit-normal" ? torch::sigmoid(torch::randn({N}, gen))
                                                    : torch::rand({N}, gen);
-    const auto s = generative::flow_path(x0, {p1, b.R1}, t);
+    const auto s = generative::flow_path(x0, {p1, b.R1}, t, mc.flow.coupling);
     const auto out = m->dit->forward(s.x_t.p, s.x_t.R, t, y, gamma, drop);
     L.gen = torch::mse_loss(out.v, s.velocity.v) + torch::mse_loss(out.w, s.velocity.w);
   } else {

@@ -483,6 +483,19 @@ TEST(Ablate, SmokeBudgetEndToEnd) {
     EXPECT_TRUE(std::filesystem::exists(sdir + "/" + f)) << f;
   g.cfg_weights.clear();
   EXPECT_THROW(eval::sweep_guidance(m, val, g, true), Error);
+
+  // A subset reuses the cached evaluations and reports only its rows, in report order; an
+  // unknown name is refused before any work, listing the names there are.
+  eval::ablate(budget, dir, true, {"flow/hand-only", "diffusion/image"});
+  std::ifstream ms(dir + "/metrics.json");
+  const auto sub = nlohmann::json::parse(ms);
+  ASSERT_EQ(sub["results"].size(), 2u);
+  EXPECT_EQ(sub["results"][0]["name"], "diffusion / image");
+  EXPECT_EQ(sub["results"][1]["name"], "flow / hand-only");
+  EXPECT_EQ(sub["results"][1]["ta_top1"], j["results"][4]["ta_top1"]);
+  const auto bad = test::error_of([&] { eval::ablate(budget, dir, true, {"flow/hands"}); });
+  EXPECT_NE(bad.find("'flow/hands'"), std::string::npos) << bad;
+  EXPECT_NE(bad.find("flow/image+codebook"), std::string::npos) << bad;
 }
 
 }  // namespace

@@ -62,39 +62,43 @@ train::TrainConfig tiny_train(model::Method m, int64_t steps) {
 }
 
 TEST(Training, OverfittingOneHandDrivesEveryLossDown) {
-  for (auto method : {model::Method::Flow, model::Method::Diffusion}) {
-    SCOPED_TRACE(model::method_name(method));
-    torch::manual_seed(1);
-    const data::Dataset ds(tiny_data(), "train");
-    auto cfg = tiny_train(method, 80);
-    cfg.cond_drop = 0;
-    model::GraspModel m(cfg.model);
-    auto [mean, stdv] = train::translation_stats(ds);
-    m->p_mean.copy_(mean);
-    m->p_std.copy_(stdv);
-    // One hand and one of its grasps, every step: the conditional field is then deterministic,
-    // so the generative loss can approach zero.
-    auto b = train::make_batch(ds, {0, 0, 0, 0, 0, 0, 0, 0}, 7, 4, true);
-    b.p1.copy_(b.p1[0].expand_as(b.p1));
-    b.R1.copy_(b.R1[0].expand_as(b.R1));
-    torch::optim::AdamW opt(m->parameters(), torch::optim::AdamWOptions(3e-3));
-    std::array<double, 3> first{}, last{};
-    for (int step = 0; step < 100; ++step) {
-      const auto L = train::compute_loss(m, b, cfg, at::detail::createCPUGenerator(step));
-      opt.zero_grad();
-      L.total.backward();
-      torch::nn::utils::clip_grad_norm_(m->parameters(), 1.0);
-      opt.step();
-      const std::array<double, 3> v = {L.cls.item<double>(), L.contact.item<double>(),
-                                       L.gen.item<double>()};
-      for (int k = 0; k < 3; ++k)
-        (step < 10 ? first : last)[static_cast<size_t>(k)] +=
-            step < 10 || step >= 90 ? v[static_cast<size_t>(k)] / 10 : 0;
+  // Both methods, decoupled and SE(3)-coupled (paper Eq. 4-5; generative/options.hpp).
+  for (auto method : {model::Method::Flow, model::Method::Diffusion})
+    for (auto coupling : {generative::Coupling::Decoupled, generative::Coupling::SE3}) {
+      SCOPED_TRACE(model::method_name(method) + " " + generative::coupling_name(coupling));
+      torch::manual_seed(1);
+      const data::Dataset ds(tiny_data(), "train");
+      auto cfg = tiny_train(method, 80);
+      cfg.cond_drop = 0;
+      cfg.model.flow.coupling = coupling;
+      cfg.model.score.coupling = coupling;
+      model::GraspModel m(cfg.model);
+      auto [mean, stdv] = train::translation_stats(ds);
+      m->p_mean.copy_(mean);
+      m->p_std.copy_(stdv);
+      // One hand and one of its grasps, every step: the conditional field is then deterministic,
+      // so the generative loss can approach zero.
+      auto b = train::make_batch(ds, {0, 0, 0, 0, 0, 0, 0, 0}, 7, 4, true);
+      b.p1.copy_(b.p1[0].expand_as(b.p1));
+      b.R1.copy_(b.R1[0].expand_as(b.R1));
+      torch::optim::AdamW opt(m->parameters(), torch::optim::AdamWOptions(3e-3));
+      std::array<double, 3> first{}, last{};
+      for (int step = 0; step < 100; ++step) {
+        const auto L = train::compute_loss(m, b, cfg, at::detail::createCPUGenerator(step));
+        opt.zero_grad();
+        L.total.backward();
+        torch::nn::utils::clip_grad_norm_(m->parameters(), 1.0);
+        opt.step();
+        const std::array<double, 3> v = {L.cls.item<double>(), L.contact.item<double>(),
+                                         L.gen.item<double>()};
+        for (int k = 0; k < 3; ++k)
+          (step < 10 ? first : last)[static_cast<size_t>(k)] +=
+              step < 10 || step >= 90 ? v[static_cast<size_t>(k)] / 10 : 0;
+      }
+      EXPECT_LT(last[0], 0.1 * first[0]);  // classification of the one hand
+      EXPECT_LT(last[1], 0.5 * first[1]);  // its contacts
+      EXPECT_LT(last[2], 0.5 * first[2]);  // the generative loss
     }
-    EXPECT_LT(last[0], 0.1 * first[0]);  // classification of the one hand
-    EXPECT_LT(last[1], 0.5 * first[1]);  // its contacts
-    EXPECT_LT(last[2], 0.5 * first[2]);  // the generative loss
-  }
 }
 
 TEST(Training, RunExportsAModelAndResumesExactly) {
