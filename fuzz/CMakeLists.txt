@@ -28,7 +28,8 @@ if(CMAKE_CURRENT_SOURCE_DIR STREQUAL CMAKE_SOURCE_DIR)
   set(src ${CMAKE_CURRENT_SOURCE_DIR}/../src)
   # The torch-free sources the parsers live in.
   add_library(hgf_parsers STATIC
-    ${src}/core/error.cpp ${src}/core/fs.cpp ${src}/core/json_io.cpp ${src}/core/npy.cpp ${src}/core/safetensors.cpp
+    ${src}/core/error.cpp ${src}/core/fs.cpp ${src}/core/json_io.cpp ${src}/core/limits.cpp ${src}/core/npy.cpp
+    ${src}/core/safetensors.cpp
     ${src}/data/hograspnet.cpp ${src}/data/shard.cpp
     ${src}/deploy/inputs.cpp ${src}/eval/grasp_io.cpp ${src}/geometry/pose_io.cpp ${src}/hand/mano_fields.cpp
     ${src}/labels/gripper.cpp ${src}/labels/mesh.cpp ${src}/labels/primitive.cpp

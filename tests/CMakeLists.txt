@@ -8,6 +8,8 @@ add_executable(hgf_tests
   core/test_json_io.cpp
   core/test_safetensors.cpp
   core/test_progress.cpp
+  core/test_limits.cpp
+  core/test_fs.cpp
   geometry/test_rotation.cpp
   geometry/test_so3.cpp
   geometry/test_se3.cpp
@@ -20,6 +22,7 @@ add_executable(hgf_tests
   labels/test_labels.cpp
   labels/test_primitive.cpp
   render/test_render.cpp
+  render/test_image_files.cpp
   hand/test_procedural.cpp
   hand/test_mano.cpp
   sim/test_sim.cpp
@@ -37,6 +40,7 @@ add_executable(hgf_tests
   eval/test_noise_curve.cpp
   deploy/test_icp.cpp
   deploy/test_inputs.cpp
+  deploy/test_strict_files.cpp
   deploy/test_frames.cpp
   deploy/test_pipeline.cpp
   deploy/test_depth.cpp
@@ -72,8 +76,10 @@ add_test(NAME layering.accepts_downward_include
                  -DROOT=${CMAKE_CURRENT_SOURCE_DIR}/layering/src
                  -DFILES=${CMAKE_CURRENT_SOURCE_DIR}/layering/src/model/downward.hpp ${hgf_layering})
 hgf_expect_error(cli.bad_eps "--eps" $<TARGET_FILE:hograspflow> igso3 --eps -1)
-hgf_expect_error(cli.bad_threads "HGF_THREADS: expected a positive integer"
+hgf_expect_error(cli.bad_threads "HGF_THREADS: expected a thread count in 1..256, got 'abc'"
                  ${CMAKE_COMMAND} -E env HGF_THREADS=abc $<TARGET_FILE:hograspflow> --version)
+hgf_expect_error(cli.too_many_threads "HGF_THREADS: expected a thread count in 1..256, got '1000'"
+                 ${CMAKE_COMMAND} -E env HGF_THREADS=1000 $<TARGET_FILE:hograspflow> --version)
 # Numbers CLI11 would let through: NaN / infinity for a FLOAT, a negative UINT, an overflow.
 hgf_expect_error(cli.nan_option "eval --cfg: 'nan' is not a finite number"
                  $<TARGET_FILE:hograspflow> eval --model m --data d --cfg nan)
@@ -150,6 +156,11 @@ set_tests_properties(cli.train_tiny PROPERTIES PASS_REGULAR_EXPRESSION "trained 
 hgf_expect_error(cli.train_bad_config "tiny_bad.json: unknown field 'stepz'"
                  $<TARGET_FILE:hograspflow> train --config ${CMAKE_CURRENT_BINARY_DIR}/tiny_bad.json --data x)
 file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/tiny_bad.json "{\"stepz\": 3}")
+# An error quoting a 3000-character key is cut to one line of at most 1000 characters.
+string(REPEAT "x" 3000 hgf_long_key)
+file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/long_key.json "{\"${hgf_long_key}\": 3}")
+hgf_expect_error(cli.error_is_one_line "unknown field 'x+… \\([0-9]+ more characters\\)"
+                 $<TARGET_FILE:hograspflow> train --config ${CMAKE_CURRENT_BINARY_DIR}/long_key.json --data x)
 hgf_expect_error(cli.train_missing_data "nope: dataset folder does not exist"
                  $<TARGET_FILE:hograspflow> train --data nope --steps 1)
 add_test(NAME configs.small_parses COMMAND hograspflow train --config ${CMAKE_SOURCE_DIR}/configs/small.json --data nope)

@@ -102,6 +102,17 @@ int run_grasps(const std::string& mesh_path, double scale, const std::string& gr
 
 }  // namespace
 
+// An error is one readable line: a library's multi-line message (LibTorch appends its C++
+// backtrace) keeps its first line, and a message longer than 1000 characters (one that quotes
+// a whole input) is cut with the count of what was left out.
+static std::string one_line(const std::string& what) {
+  std::string s = what.substr(0, what.find('\n'));
+  constexpr size_t kMax = 1000;
+  if (s.size() > kMax)
+    s = s.substr(0, kMax) + "… (" + std::to_string(s.size() - kMax) + " more characters)";
+  return s;
+}
+
 int main(int argc, char** argv) {
   CLI::App app{
       "hograspflow: one RGB(-D) frame of a hand holding an object -> 6-DoF parallel-jaw grasps"};
@@ -176,10 +187,10 @@ int main(int argc, char** argv) {
       return run_hand(hand_model, hand_regions, hand_pose, hand_out, hand_render);
     }
   } catch (const hgf::Error& e) {
-    std::cerr << "error: " << e.what() << "\n";
+    std::cerr << "error: " << one_line(e.what()) << "\n";
     return 1;
   } catch (const std::exception& e) {
-    std::cerr << "error: " << e.what() << "\n";
+    std::cerr << "error: " << one_line(e.what()) << "\n";
     return 1;
   }
   return 0;

@@ -1,6 +1,7 @@
 #include "core/fs.hpp"
 
 #include <fcntl.h>
+#include <signal.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -63,6 +64,74 @@ void write_file_atomic(const std::string& path, const std::string& bytes) {
       throw Error(path + ": close failed (" + std::strerror(e) + "; disk full?)");
     }
   });
+}
+
+namespace {
+
+// ".<name>.tmp.<pid>" → pid (0 if the name is not one of ours).
+long temporary_pid(const std::string& file) {
+  const auto at = file.rfind(".tmp.");
+  if (file.size() < 2 || file[0] != '.' || at == std::string::npos || at == 0) return 0;
+  const auto digits = file.substr(at + 5);
+  if (digits.empty() || digits.size() > 10 ||
+      digits.find_first_not_of("0123456789") != std::string::npos)
+    return 0;
+  return std::stol(digits);
+}
+
+std::string temporary_name(const std::string& dir, const std::string& name) {
+  std::ostringstream s;
+  s << dir << "/." << name << ".staged.tmp." << ::getpid();
+  return s.str();
+}
+
+}  // namespace
+
+int clean_stale_temporaries(const std::string& dir) {
+  namespace stdfs = std::filesystem;
+  std::error_code ec;
+  int removed = 0;
+  for (stdfs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
+    const long pid = temporary_pid(it->path().filename().string());
+    // kill(pid, 0) fails with ESRCH only when no such process exists.
+    if (pid <= 0 || pid == ::getpid() || ::kill(static_cast<pid_t>(pid), 0) == 0 || errno != ESRCH)
+      continue;
+    std::error_code rm;
+    if (it->is_regular_file(rm) && stdfs::remove(it->path(), rm)) ++removed;
+  }
+  return removed;
+}
+
+void write_files_together(const std::string& dir, const std::vector<OutputFile>& files) {
+  namespace stdfs = std::filesystem;
+  std::error_code ec;
+  stdfs::create_directories(dir, ec);
+  check(!ec, dir, "cannot create the output folder: " + ec.message());
+  clean_stale_temporaries(dir);
+  std::vector<std::string> staged;
+  auto discard = [&] {
+    for (const auto& t : staged) {
+      std::error_code rm;
+      stdfs::remove(t, rm);
+    }
+  };
+  try {
+    for (const auto& f : files) {
+      staged.push_back(temporary_name(dir, f.name));
+      f.write(staged.back());
+    }
+  } catch (...) {
+    discard();
+    throw;
+  }
+  for (size_t k = 0; k < files.size(); ++k) {
+    stdfs::rename(staged[k], stdfs::path(dir) / files[k].name, ec);
+    if (ec) {
+      discard();
+      throw Error(dir + "/" + files[k].name +
+                  ": cannot move the finished file into place: " + ec.message());
+    }
+  }
 }
 
 }  // namespace hgf::fs

@@ -4,6 +4,7 @@
 
 #include <functional>
 #include <string>
+#include <vector>
 
 namespace hgf::fs {
 
@@ -14,5 +15,21 @@ void atomic_write(const std::string& path, const std::function<void(const std::s
 
 // atomic_write of a byte string.
 void write_file_atomic(const std::string& path, const std::string& bytes);
+
+// The outputs of one run, committed together: every file is first written to its temporary name
+// in `dir` (created if needed); only when all succeeded are they renamed into place, in the
+// order given — put the file that refers to the others (e.g. grasps.json) last, so a reader who
+// finds the new one finds the new others beside it. If any write fails, every temporary is
+// removed and the folder keeps the previous run's files untouched. Temporaries left by killed
+// runs (".<name>.tmp.<pid>" of a process that no longer exists) are removed first.
+struct OutputFile {
+  std::string name;                               // file name inside dir
+  std::function<void(const std::string&)> write;  // writes the file at the given path
+};
+void write_files_together(const std::string& dir, const std::vector<OutputFile>& files);
+
+// Removes the temporaries of atomic_write in `dir` whose writing process no longer exists;
+// returns how many were removed. Files of other naming are never touched.
+int clean_stale_temporaries(const std::string& dir);
 
 }  // namespace hgf::fs

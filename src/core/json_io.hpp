@@ -20,12 +20,13 @@
 #include <type_traits>
 
 #include "core/error.hpp"
+#include "core/limits.hpp"
 
 namespace hgf {
 
 struct JsonLimits {
-  std::size_t max_bytes = std::size_t{256} << 20;  // 256 MiB: far above any file we read
-  int max_depth = 64;                              // our deepest format nests 5 levels
+  std::size_t max_bytes = limits::kMaxJsonBytes;  // 256 MiB: far above any file we read
+  int max_depth = limits::kMaxJsonDepth;          // our deepest format nests 5 levels
 };
 
 // Parses `text`; errors are prefixed with `where`.

@@ -13,6 +13,7 @@
 
 #include "core/error.hpp"
 #include "core/fs.hpp"
+#include "core/limits.hpp"
 
 namespace hgf::npy {
 
@@ -276,7 +277,25 @@ std::map<std::string, Array> read_npz(const std::string& path) {
             "cannot stat archive member " + std::to_string(k));
       std::string name = st.name;
       if (name.size() < 4 || name.substr(name.size() - 4) != ".npy") continue;
-      check(st.size < (uint64_t{1} << 34), path + ":" + name, "member too large");
+      // The sizes a zip header declares are checked against the limit and against what the
+      // archive really stores before the member's buffer is allocated: a 243-byte file must not
+      // make us allocate the 4 GB its header claims.
+      check(st.size <= limits::kMaxArrayBytes, path + ":" + name,
+            "declares " + std::to_string(st.size) + " bytes, above the limit of " +
+                std::to_string(limits::kMaxArrayBytes) + " per array");
+      constexpr zip_uint64_t kNeed = ZIP_STAT_SIZE | ZIP_STAT_COMP_SIZE | ZIP_STAT_COMP_METHOD;
+      check((st.valid & kNeed) == kNeed, path + ":" + name,
+            "the archive does not state the member's sizes");
+      check(st.comp_method == ZIP_CM_STORE || st.comp_method == ZIP_CM_DEFLATE, path + ":" + name,
+            "compression method " + std::to_string(st.comp_method) +
+                " (numpy writes stored or deflate members)");
+      const bool stored = st.comp_method == ZIP_CM_STORE;
+      check(stored ? st.comp_size == st.size
+                   : static_cast<double>(st.size) <=
+                         limits::kMaxDeflateRatio * static_cast<double>(st.comp_size) + 1024,
+            path + ":" + name,
+            "declares " + std::to_string(st.size) + " bytes but stores " +
+                std::to_string(st.comp_size) + " (corrupt archive)");
       std::string buf(static_cast<size_t>(st.size), '\0');
       zip_file_t* f = zip_fopen_index(z, static_cast<zip_uint64_t>(k), 0);
       check(f != nullptr, path + ":" + name, std::string("cannot open member: ") + zip_strerror(z));

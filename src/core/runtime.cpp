@@ -11,6 +11,7 @@
 #include <torch/version.h>
 
 #include "core/error.hpp"
+#include "core/limits.hpp"
 
 namespace hgf {
 
@@ -21,8 +22,9 @@ int threads_from_env(std::string& source) {
   if (env != nullptr && *env != '\0') {
     char* end = nullptr;
     const long n = std::strtol(env, &end, 10);
-    check(end != nullptr && *end == '\0' && n > 0 && n <= 1024, "HGF_THREADS",
-          std::string("expected a positive integer thread count, got '") + env + "'");
+    check(end != nullptr && *end == '\0' && n > 0 && n <= limits::kMaxThreads, "HGF_THREADS",
+          std::string("expected a thread count in 1..") + std::to_string(limits::kMaxThreads) +
+              ", got '" + env + "'");
     source = "HGF_THREADS";
     return static_cast<int>(n);
   }

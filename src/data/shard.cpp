@@ -11,6 +11,7 @@
 #include <map>
 #include <mutex>
 #include <nlohmann/json.hpp>
+#include <set>
 #include <sstream>
 
 #include "core/error.hpp"
@@ -510,9 +511,19 @@ Dataset::Dataset(const std::string& dir, const std::string& split) : dir_(dir) {
   const auto manifest = sfs::path(dir) / "manifest.json";
   if (sfs::exists(manifest)) {
     const auto j = read_json_file(manifest.string(), "the dataset manifest");
+    std::set<std::string> seen;
     try {
-      for (const auto& s : j.at("shards"))
-        files.push_back((sfs::path(dir) / s.at("file").get<std::string>()).string());
+      for (const auto& s : j.at("shards")) {
+        // A shard is a plain file name inside the dataset folder: no folders, no "..", no
+        // absolute path, and each one once (twice would count its samples twice).
+        const auto name = s.at("file").get<std::string>();
+        const auto where = manifest.string() + ": shards[" + std::to_string(seen.size()) + "]";
+        check(!name.empty() && name.find('/') == std::string::npos &&
+                  name.find('\\') == std::string::npos && name != "." && name != "..",
+              where, "file '" + name + "' must be a file name inside the dataset folder");
+        check(seen.insert(name).second, where, "file '" + name + "' is listed twice");
+        files.push_back((sfs::path(dir) / name).string());
+      }
     } catch (const nlohmann::json::exception& e) {
       throw Error(manifest.string() + ": field 'shards': " + e.what());
     }

@@ -7,6 +7,7 @@
 #include "core/json_io.hpp"
 #include "deploy/outputs.hpp"
 #include "geometry/pose_io.hpp"
+#include "render/image_io.hpp"
 #include "render/raster.hpp"
 
 namespace hgf::deploy {
@@ -53,6 +54,12 @@ Frame load_frame(const FrameFiles& files) {
   Frame f;
   f.files = files;
   f.K = load_intrinsics(files.intrinsics);
+  // The image's size from its header first: an image of the wrong size (or a huge one) is
+  // refused before its pixels are decoded.
+  const auto wh = render::image_size(files.rgb);
+  check(wh[0] == f.K.width && wh[1] == f.K.height, files.rgb,
+        "the image is " + size_text(wh[0], wh[1]) + " but " + files.intrinsics + " is for " +
+            size_text(f.K.width, f.K.height));
   f.rgb = render::load_rgb(files.rgb);
   if (!files.depth.empty()) f.depth = render::load_depth(files.depth, files.depth_unit);
   if (!files.extrinsics.empty()) f.T_base_cam = load_extrinsics(files.extrinsics);
@@ -131,13 +138,19 @@ nlohmann::json infer_document(const Frame& frame, const std::vector<HandResult>&
 void write_infer_outputs(const std::string& dir, const nlohmann::json& document, const Frame& frame,
                          const std::vector<HandResult>& results, const labels::Gripper& gripper,
                          int draw) {
-  std::error_code ec;
-  sfs::create_directories(dir, ec);
-  check(!ec, dir, "cannot create the output folder: " + ec.message());
   const auto* depth = frame.depth ? &*frame.depth : nullptr;
-  fs::write_file_atomic(dir + "/grasps.json", document.dump(1) + "\n");
-  render::write_png(dir + "/overlay.png", draw_overlay(frame.rgb, frame.K, results, gripper, draw));
-  write_scene_ply(dir + "/scene.ply", frame.rgb, depth, frame.K, results, gripper, draw);
+  // All three or none, grasps.json (which describes the others) last.
+  fs::write_files_together(
+      dir, {{"overlay.png",
+             [&](const std::string& p) {
+               render::write_png(p, draw_overlay(frame.rgb, frame.K, results, gripper, draw));
+             }},
+            {"scene.ply",
+             [&](const std::string& p) {
+               write_scene_ply(p, frame.rgb, depth, frame.K, results, gripper, draw);
+             }},
+            {"grasps.json",
+             [&](const std::string& p) { fs::write_file_atomic(p, document.dump(1) + "\n"); }}});
 }
 
 }  // namespace hgf::deploy

@@ -4,11 +4,13 @@
 #include <algorithm>
 #include <cmath>
 #include <fstream>
+#include <initializer_list>
 #include <iterator>
 #include <numbers>
 
 #include "core/error.hpp"
 #include "core/json_io.hpp"
+#include "core/limits.hpp"
 #include "geometry/pose_io.hpp"
 #include "geometry/so3_eigen.hpp"
 
@@ -35,6 +37,21 @@ std::vector<double> numbers(const nlohmann::json& j, size_t n, const std::string
   return v;
 }
 
+// The top level of a file is as strict as its entries: a misspelt "focal_lenght" is an error,
+// not a silently absent focal length.
+void only_fields(const nlohmann::json& j, std::initializer_list<const char*> allowed,
+                 const std::string& where) {
+  for (const auto& item : j.items()) {
+    bool known = false;
+    std::string list;
+    for (const char* a : allowed) {
+      known = known || item.key() == a;
+      list += (list.empty() ? "" : ", ") + std::string(a);
+    }
+    check(known, where, "unknown field '" + item.key() + "' (expected " + list + ")");
+  }
+}
+
 Eigen::Matrix3d rotation_matrix(const nlohmann::json& j, const std::string& where) {
   check(j.is_array() && j.size() == 3 && j[0].is_array(), where,
         "expected a 3x3 rotation matrix, got " + dims(j));
@@ -43,10 +60,9 @@ Eigen::Matrix3d rotation_matrix(const nlohmann::json& j, const std::string& wher
     const auto row = numbers(j[static_cast<size_t>(r)], 3, where + "[" + std::to_string(r) + "]");
     for (int c = 0; c < 3; ++c) R(r, c) = row[static_cast<size_t>(c)];
   }
-  check((R.transpose() * R - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff() < 1e-3 &&
-            R.determinant() > 0,
-        where, "is not a rotation matrix (RᵀR = I and det = +1 to 1e-3)");
-  return R;
+  // WiLoR's float32 matrices are rotations to ~1e-6; 1e-3 (docs/deployment.md) refuses anything
+  // that is not one, and the projection makes the accepted ones exact.
+  return checked_rotation(R, 1e-3, where, "");
 }
 
 Eigen::Matrix3d axis_angle(const std::vector<double>& v, size_t at, const std::string& where) {
@@ -168,6 +184,7 @@ nlohmann::json read_json(const std::string& path) {
 
 HandsFile parse_hands(const nlohmann::json& j, const std::string& where, bool boxes_only) {
   check(j.is_object(), where, "the hands file must be a JSON object with a 'hands' list");
+  only_fields(j, {"hands", "image_size", "focal_length"}, where);
   HandsFile f;
   if (j.contains("image_size")) {
     const auto s = numbers(j["image_size"], 2, where + ": image_size");
@@ -182,6 +199,9 @@ HandsFile parse_hands(const nlohmann::json& j, const std::string& where, bool bo
           "must be positive");
   }
   check(j.contains("hands") && j["hands"].is_array(), where, "missing the 'hands' list");
+  check(static_cast<int64_t>(j["hands"].size()) <= limits::kMaxHandsPerFrame, where + ": hands",
+        "lists " + std::to_string(j["hands"].size()) + " hands, above the limit of " +
+            std::to_string(limits::kMaxHandsPerFrame) + " per frame");
   for (size_t k = 0; k < j["hands"].size(); ++k) {
     const auto hw = where + ": hands[" + std::to_string(k) + "]";
     if (boxes_only) {
@@ -200,6 +220,7 @@ HandsFile load_hands(const std::string& path, bool boxes_only) {
 
 render::Intrinsics parse_intrinsics(const nlohmann::json& j, const std::string& where) {
   check(j.is_object(), where, "intrinsics must be an object {fx, fy, cx, cy, width, height}");
+  only_fields(j, {"fx", "fy", "cx", "cy", "width", "height"}, where);
   render::Intrinsics c;
   auto get = [&](const char* k) {
     check(j.contains(k), where, std::string("missing field '") + k + "'");
@@ -230,6 +251,7 @@ render::Intrinsics load_intrinsics(const std::string& path) {
 Eigen::Matrix4d load_extrinsics(const std::string& path) {
   const auto j = read_json(path);
   check(j.is_object() && j.contains("T_base_cam"), path, "missing field 'T_base_cam' (4x4)");
+  only_fields(j, {"T_base_cam"}, path);
   return pose_from_json(j["T_base_cam"], path + ": T_base_cam");
 }
 

@@ -10,6 +10,7 @@
 #include <string>
 
 #include "core/error.hpp"
+#include "core/limits.hpp"
 #include "geometry/so3_eigen.hpp"
 
 namespace hgf::eval {
@@ -37,9 +38,22 @@ double rotation_distance(const Eigen::Matrix3d& Ra, const Eigen::Matrix3d& Rb, S
   return std::min(r, so3::angle(F));
 }
 
+namespace {
+// The transport problem's size, bounded before its n·m costs and arcs are allocated.
+void check_pairs(double n, double m, const std::string& where) {
+  check(n * m <= static_cast<double>(limits::kMaxEmdPairs), where,
+        "between " + std::to_string(static_cast<int64_t>(n)) + " and " +
+            std::to_string(static_cast<int64_t>(m)) +
+            " grasps: " + std::to_string(static_cast<int64_t>(n * m)) +
+            " pose pairs, above the limit of " + std::to_string(limits::kMaxEmdPairs) +
+            " (4096 × 4096; docs/robustness.md, \"Limits\"): subsample the sets");
+}
+}  // namespace
+
 PairCosts pair_costs(const PoseSet& a, const PoseSet& b, double rot_weight, Symmetry sym) {
   PairCosts c;
   const size_t n = a.size(), m = b.size();
+  check_pairs(static_cast<double>(n), static_cast<double>(m), "emd");
   c.total.resize(n * m);
   c.rotation.resize(n * m);
   c.translation.resize(n * m);
@@ -57,7 +71,9 @@ PairCosts pair_costs(const PoseSet& a, const PoseSet& b, double rot_weight, Symm
 }
 
 Transport optimal_transport(const std::vector<double>& C, int64_t n, int64_t m) {
-  check(n > 0 && m > 0 && C.size() == static_cast<size_t>(n * m), "optimal_transport",
+  check(n > 0 && m > 0, "optimal_transport", "cost matrix must be [n, m] with n, m > 0");
+  check_pairs(static_cast<double>(n), static_cast<double>(m), "optimal_transport");
+  check(C.size() == static_cast<size_t>(n * m), "optimal_transport",
         "cost matrix must be [n, m] with n, m > 0");
   double cmax = 0;
   for (double c : C) {

@@ -7,6 +7,7 @@
 #include <numeric>
 
 #include "core/error.hpp"
+#include "core/limits.hpp"
 #include "eval/emd.hpp"
 
 namespace hgf::eval {
@@ -27,7 +28,10 @@ Ranking rank_grasps(const std::vector<Eigen::Matrix4d>& grasps,
   Ranking r;
   r.scores.resize(M);
   if (M == 0) return r;
-  // Density: Gaussian kernel with an adaptive (k-th nearest neighbour) bandwidth.
+  // Density: Gaussian kernel with an adaptive (k-th nearest neighbour) bandwidth, from all M²
+  // pair distances (checked against the memory budget before they are allocated).
+  limits::check_memory(8.0 * static_cast<double>(M) * static_cast<double>(M), "rank",
+                       "the pair distances of " + std::to_string(M) + " grasps");
   std::vector<double> D(M * M, 0.0);
   for (size_t i = 0; i < M; ++i)
     for (size_t j = i + 1; j < M; ++j)

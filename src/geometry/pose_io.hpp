@@ -14,8 +14,14 @@ namespace hgf {
 using PoseSet = std::vector<Eigen::Matrix4d>;
 
 nlohmann::json pose_to_json(const Eigen::Matrix4d& T);
-// Checks shape (4x4 numbers), finiteness, a rotation block with RᵀR = I and det +1 (1e-4) and
-// the last row (0, 0, 0, 1); errors name `where`.
+// A rotation read from a file: within `tolerance` (max |RᵀR - I|) and with det > 0 it is
+// projected onto SO(3) (the polar factor U Vᵀ of its SVD; an exact rotation comes back bit for
+// bit); otherwise "<where>: <what> is not a rotation matrix (max |RᵀR - I| = …, det = …; …)".
+Eigen::Matrix3d checked_rotation(const Eigen::Matrix3d& R, double tolerance,
+                                 const std::string& where, const std::string& what);
+// Checks shape (4x4 numbers), finiteness, a rotation block with RᵀR = I and det +1 (to
+// limits::kRotationTolerance; within it the block is projected onto SO(3)), a translation of
+// at most limits::kMaxTranslation metres, and the last row (0, 0, 0, 1); errors name `where`.
 Eigen::Matrix4d pose_from_json(const nlohmann::json& j, const std::string& where);
 
 }  // namespace hgf

@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <fstream>
+#include <initializer_list>
 #include <nlohmann/json.hpp>
 
 #include "core/error.hpp"
@@ -74,6 +75,20 @@ Gripper load_gripper(const std::string& path) {
   };
   Gripper g;
   check(j.is_object(), path, "expected a JSON object");
+  // Every level is strict: a misspelt "collision_margn" must not leave the default in place.
+  auto only = [&](const nlohmann::json& o, std::initializer_list<const char*> keys,
+                  const std::string& ctx) {
+    if (!o.is_object()) return;
+    for (const auto& item : o.items()) {
+      bool known = false;
+      for (const char* k : keys) known = known || item.key() == k;
+      check(known, path, "unknown key '" + ctx + item.key() + "'");
+    }
+  };
+  only(j, {"name", "max_opening", "finger", "palm", "collision_margin"}, "");
+  if (j.contains("finger"))
+    only(j["finger"], {"thickness", "width", "length", "tip_depth"}, "finger.");
+  if (j.contains("palm")) only(j["palm"], {"size"}, "palm.");
   if (j.contains("name")) {
     check(j["name"].is_string(), path + ":name", "expected a string");
     g.name = j["name"].get<std::string>();

@@ -4,6 +4,7 @@
 
 #include <Eigen/Geometry>
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
 #include <fstream>
 #include <numbers>
@@ -253,12 +254,98 @@ void compute_vertex_normals(TriMesh& m) {
   }
 }
 
+namespace {
+
+// tinyobjloader reads "v nan" and "v abc" as 0 and truncates "f 1.5 2 3": every vertex and face
+// record is checked here first, naming the line.
+void check_obj_records(const std::string& path) {
+  std::ifstream in(path);
+  hgf::check(in.good(), path, "cannot open the mesh file");
+  std::string line;
+  int64_t lineno = 0;
+  while (std::getline(in, line)) {
+    ++lineno;
+    if (const auto hash = line.find('#'); hash != std::string::npos) line.resize(hash);
+    std::istringstream ls(line);
+    std::string tag;
+    ls >> tag;
+    const auto where = path + ":" + std::to_string(lineno);
+    if (tag == "v") {
+      std::string tok;
+      int n = 0;
+      while (ls >> tok) {
+        char* end = nullptr;
+        const double x = std::strtod(tok.c_str(), &end);
+        hgf::check(end != tok.c_str() && *end == '\0' && std::isfinite(x), where,
+                   "vertex coordinate '" + tok + "' is not a finite number");
+        ++n;
+      }
+      hgf::check(
+          n == 3 || n == 4 || n == 6 || n == 7, where,
+          "a vertex needs x y z (optionally w or r g b), found " + std::to_string(n) + " numbers");
+    } else if (tag == "f") {
+      std::string tok;
+      int n = 0;
+      while (ls >> tok) {
+        // i, i/t, i/t/n or i//n: each present index a non-zero integer.
+        std::stringstream parts(tok);
+        std::string idx;
+        bool first = true;
+        while (std::getline(parts, idx, '/')) {
+          if (idx.empty() && !first) continue;
+          char* end = nullptr;
+          const long v = std::strtol(idx.c_str(), &end, 10);
+          hgf::check(!idx.empty() && *end == '\0' && v != 0, where,
+                     "face index '" + tok + "' is not a non-zero integer");
+          first = false;
+        }
+        ++n;
+      }
+      hgf::check(n >= 3, where, "a face needs at least 3 vertices, found " + std::to_string(n));
+    }
+  }
+}
+
+}  // namespace
+
+void validate_object_mesh(TriMesh& m, const std::string& where) {
+  m.check(where);
+  const Eigen::Vector3d lo = m.vertices.colwise().minCoeff(), hi = m.vertices.colwise().maxCoeff();
+  const double extent = (hi - lo).norm();
+  hgf::check(extent >= 1e-3 && extent <= 10.0, where,
+             "the mesh spans " + std::to_string(extent) +
+                 " m; an object must span 1 mm to 10 m (wrong --scale or units?)");
+  // Triangles without area (coincident or collinear vertices) are dropped: ray casting and
+  // collision checks must not see them.
+  std::vector<Eigen::Vector3i> kept;
+  for (Eigen::Index i = 0; i < m.faces.rows(); ++i) {
+    const Eigen::Vector3d a = m.vertices.row(m.faces(i, 0)), b = m.vertices.row(m.faces(i, 1)),
+                          c = m.vertices.row(m.faces(i, 2));
+    if ((b - a).cross(c - a).norm() > 1e-12 * extent * extent)
+      kept.push_back(m.faces.row(i).transpose());
+  }
+  hgf::check(!kept.empty(), where, "every triangle of the mesh is degenerate (no area)");
+  if (static_cast<Eigen::Index>(kept.size()) < m.faces.rows()) {
+    m.faces.resize(static_cast<Eigen::Index>(kept.size()), 3);
+    for (size_t i = 0; i < kept.size(); ++i)
+      m.faces.row(static_cast<Eigen::Index>(i)) = kept[i].transpose();
+    compute_vertex_normals(m);
+  }
+  // Outward faces (counter-clockwise seen from outside) give a positive volume; an inside-out
+  // mesh would make every surface normal point inwards and every label fail.
+  const double box = (hi - lo).prod(), vol = m.volume();
+  hgf::check(!(vol < 0 && -vol > 1e-3 * box), where,
+             "the mesh is inside out (signed volume " + std::to_string(vol) +
+                 " m³ < 0): its faces are wound clockwise seen from outside; reverse them");
+}
+
 TriMesh load_mesh(const std::string& path, double scale) {
   hgf::check(std::isfinite(scale) && scale > 0, path,
              "mesh scale must be positive, got " + std::to_string(scale));
   const auto ext = path.size() >= 4 ? path.substr(path.size() - 4) : "";
   Builder b;
   if (ext == ".obj" || ext == ".OBJ") {
+    check_obj_records(path);
     tinyobj::ObjReader reader;
     tinyobj::ObjReaderConfig cfg;
     cfg.triangulate = true;
@@ -282,6 +369,7 @@ TriMesh load_mesh(const std::string& path, double scale) {
   TriMesh m = b.done();
   m.check(path);
   compute_vertex_normals(m);
+  validate_object_mesh(m, path);
   return m;
 }
 

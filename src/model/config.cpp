@@ -2,6 +2,7 @@
 
 #include "core/error.hpp"
 #include "core/json_io.hpp"
+#include "core/limits.hpp"
 
 namespace hgf::model {
 
@@ -159,6 +160,26 @@ ModelConfig ModelConfig::from_json(const nlohmann::json& j, const std::string& w
   check(c.score.alpha_p > 0 && c.score.alpha_q > 0 && c.score.t_min > 0 && c.score.t_min < 1, where,
         "field 'score': alpha_p, alpha_q > 0 and 0 < t_min < 1");
   c.dit.cond_dim = c.perception.dim;
+  // Each size is bounded above; their product must be too. A lower bound on the parameter count
+  // from the dominant terms: per DiT block QKV + projection (4 d²), the MLP (2 r d²) and the
+  // adaLN modulation (6 d · cond); the fusion attention (4 dim²); the CNN's 3×3 convolutions.
+  {
+    const double d = static_cast<double>(c.dit.dim), depth = static_cast<double>(c.dit.depth),
+                 r = static_cast<double>(c.dit.mlp_ratio),
+                 pd = static_cast<double>(c.perception.dim);
+    double params = depth * ((4 + 2 * r) * d * d + 6 * d * pd) + 4 * pd * pd;
+    double cin = 3;
+    if (c.perception.backbone.kind == "small-cnn")
+      for (const auto w : ch) {
+        params += 9 * cin * static_cast<double>(w);
+        cin = static_cast<double>(w);
+      }
+    check(params <= static_cast<double>(limits::kMaxModelParameters), where,
+          "fields 'dit' and 'dim' describe a model of at least " +
+              std::to_string(static_cast<int64_t>(params)) + " parameters (" +
+              limits::format_bytes(4 * params) + " of float32), above the limit of " +
+              std::to_string(limits::kMaxModelParameters) + " (docs/robustness.md, \"Limits\")");
+  }
   c.dit.use_gamma = c.perception.variant == Variant::ImageCodebook ||
                     c.perception.variant == Variant::ContactOracle;
   return c;

@@ -38,8 +38,29 @@ GraspModel load_model(const std::string& dir) {
   const std::string cfg_path = dir + "/config.json", w_path = dir + "/model.safetensors";
   const auto j = read_json_file(
       cfg_path, "the model config (expected a folder with config.json + model.safetensors)");
-  GraspModel m(ModelConfig::from_json(j, cfg_path));
+  const auto cfg = ModelConfig::from_json(j, cfg_path);
   const auto f = safetensors::read_safetensors(w_path);
+  // config.json must describe the network the weights were saved from: a method or variant
+  // edited in the folder would otherwise load (the shapes agree) and sample the wrong maths.
+  if (const auto meta = f.metadata.find("config"); meta != f.metadata.end()) {
+    const auto embedded =
+        ModelConfig::from_json(parse_json(meta->second, w_path + ": metadata 'config'"),
+                               w_path + ": metadata 'config'")
+            .to_json();
+    const auto folder = cfg.to_json();
+    if (embedded != folder) {
+      const auto diff = nlohmann::json::diff(embedded, folder);
+      const std::string field = diff.empty() ? "" : diff[0].value("path", std::string());
+      const nlohmann::json::json_pointer ptr(field);
+      throw Error(cfg_path + ": disagrees with the config embedded in " + w_path + " (at '" +
+                  field + "': the weights were saved with " +
+                  (embedded.contains(ptr) ? embedded.at(ptr).dump() : std::string("nothing")) +
+                  ", config.json says " +
+                  (folder.contains(ptr) ? folder.at(ptr).dump() : std::string("nothing")) +
+                  "); restore config.json or export the model again");
+    }
+  }
+  GraspModel m(cfg);
   const auto it = f.metadata.find("crc32");
   check(it != f.metadata.end(), w_path,
         "metadata 'crc32' is missing (not written by hograspflow?)");

@@ -6,23 +6,125 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <fstream>
 #include <memory>
 
 #include "core/error.hpp"
 #include "core/fs.hpp"
+#include "core/limits.hpp"
 #include "core/npy.hpp"
 
 namespace hgf::render {
 
+namespace {
+
+uint32_t be32(const std::string& b, size_t at) {
+  return (uint32_t{static_cast<uint8_t>(b[at])} << 24) |
+         (uint32_t{static_cast<uint8_t>(b[at + 1])} << 16) |
+         (uint32_t{static_cast<uint8_t>(b[at + 2])} << 8) |
+         uint32_t{static_cast<uint8_t>(b[at + 3])};
+}
+
+// Every chunk of a PNG inside the file and matching its CRC, from IHDR to IEND (stb_image
+// decodes a corrupt or cut file without a word).
+void check_png(const std::string& b, const std::string& path) {
+  size_t pos = 8;
+  bool first = true;
+  while (true) {
+    check(pos + 12 <= b.size(), path,
+          "truncated PNG (no IEND chunk; the file ends at byte " + std::to_string(b.size()) + ")");
+    const uint32_t len = be32(b, pos);
+    const std::string type = b.substr(pos + 4, 4);
+    check(len <= 0x7fffffffu && pos + 12 + len <= b.size(), path,
+          "truncated PNG (chunk '" + type + "' at byte " + std::to_string(pos) +
+              " runs past the end of the file)");
+    check(!first || type == "IHDR", path, "not a valid PNG (the first chunk is not IHDR)");
+    const auto crc = static_cast<uint32_t>(
+        crc32(0, reinterpret_cast<const Bytef*>(b.data() + pos + 4), static_cast<uInt>(len + 4)));
+    check(crc == be32(b, pos + 8 + len), path,
+          "PNG chunk '" + type + "' at byte " + std::to_string(pos) +
+              " fails its CRC (corrupt file)");
+    pos += 12 + len;
+    if (type == "IEND") return;
+    first = false;
+  }
+}
+
+// A JPEG's entropy-coded data stuffs every 0xFF byte as FF 00, so a file cut inside its last
+// scan has no end-of-image marker (FF D9) after the last start-of-scan marker (FF DA).
+void check_jpeg(const std::string& b, const std::string& path) {
+  const auto sos = b.rfind(std::string("\xFF\xDA", 2));
+  check(sos != std::string::npos, path, "not a valid JPEG (no start-of-scan marker)");
+  check(b.find(std::string("\xFF\xD9", 2), sos + 2) != std::string::npos, path,
+        "truncated JPEG (no end-of-image marker after the last scan)");
+}
+
+struct EncodedImage {
+  std::string bytes;
+  int width = 0, height = 0;
+};
+
+// Reads an image file and checks it before anything is decoded: a regular file within the size
+// limit, an intact PNG or JPEG container (other formats stb reads are taken as they are), and
+// the size its header declares within the pixel limit.
+EncodedImage read_image_file(const std::string& path, const std::string& what) {
+  std::error_code ec;
+  check(std::filesystem::exists(path, ec), path, what + " does not exist");
+  check(std::filesystem::is_regular_file(path, ec), path,
+        what + " is not a regular file (a folder, device or FIFO?)");
+  const auto size = std::filesystem::file_size(path, ec);
+  check(!ec, path, "cannot read the " + what + ": " + ec.message());
+  check(size <= limits::kMaxImageFileBytes, path,
+        "the " + what + " is " + limits::format_bytes(static_cast<double>(size)) +
+            ", above the limit of " +
+            limits::format_bytes(static_cast<double>(limits::kMaxImageFileBytes)));
+  EncodedImage e;
+  {
+    std::ifstream in(path, std::ios::binary);
+    check(in.good(), path, "cannot open the " + what);
+    e.bytes.resize(static_cast<size_t>(size));
+    in.read(e.bytes.data(), static_cast<std::streamsize>(size));
+    check(in.gcount() == static_cast<std::streamsize>(size), path, "cannot read the " + what);
+  }
+  const auto& b = e.bytes;
+  if (b.size() >= 8 && b.compare(0, 8, "\x89PNG\r\n\x1a\n", 8) == 0)
+    check_png(b, path);
+  else if (b.size() >= 3 && b.compare(0, 3, "\xFF\xD8\xFF", 3) == 0)
+    check_jpeg(b, path);
+  int n = 0;
+  check(stbi_info_from_memory(reinterpret_cast<const stbi_uc*>(b.data()),
+                              static_cast<int>(b.size()), &e.width, &e.height, &n) != 0,
+        path,
+        "cannot decode the " + what + ": " +
+            (stbi_failure_reason() ? stbi_failure_reason() : "unknown format"));
+  check(e.width > 0 && e.height > 0 && e.width <= limits::kMaxImageSide &&
+            e.height <= limits::kMaxImageSide &&
+            int64_t{e.width} * int64_t{e.height} <= limits::kMaxImagePixels,
+        path,
+        "the " + what + " declares " + std::to_string(e.width) + "x" + std::to_string(e.height) +
+            " pixels, above the limit of " + std::to_string(limits::kMaxImagePixels) +
+            " pixels and " + std::to_string(limits::kMaxImageSide) + " per side");
+  return e;
+}
+
+}  // namespace
+
+std::array<int, 2> image_size(const std::string& path) {
+  const auto e = read_image_file(path, "image file");
+  return {e.width, e.height};
+}
+
 Image load_rgb(const std::string& path) {
-  check(std::filesystem::is_regular_file(path), path, "image file does not exist");
+  const auto e = read_image_file(path, "image file");
   int w = 0, h = 0, n = 0;
-  std::unique_ptr<unsigned char, void (*)(void*)> data(stbi_load(path.c_str(), &w, &h, &n, 3),
-                                                       stbi_image_free);
+  std::unique_ptr<unsigned char, void (*)(void*)> data(
+      stbi_load_from_memory(reinterpret_cast<const stbi_uc*>(e.bytes.data()),
+                            static_cast<int>(e.bytes.size()), &w, &h, &n, 3),
+      stbi_image_free);
   check(data != nullptr, path,
         std::string("cannot decode image: ") +
             (stbi_failure_reason() ? stbi_failure_reason() : "unknown"));
-  check(w > 0 && h > 0 && w <= 32768 && h <= 32768, path, "image size is out of range");
+  check(w == e.width && h == e.height, path, "the decoded size differs from the header's");
   Image img(w, h);
   std::copy(data.get(), data.get() + static_cast<size_t>(w) * static_cast<size_t>(h) * 3,
             img.rgb.begin());
@@ -30,13 +132,15 @@ Image load_rgb(const std::string& path) {
 }
 
 DepthImage load_depth_png16(const std::string& path, double unit_m) {
-  check(std::filesystem::is_regular_file(path), path, "depth file does not exist");
   check(unit_m > 0 && std::isfinite(unit_m), path, "depth unit must be positive");
-  int w = 0, h = 0, n = 0;
-  check(stbi_is_16_bit(path.c_str()) != 0, path,
+  const auto e = read_image_file(path, "depth file");
+  const auto* bytes = reinterpret_cast<const stbi_uc*>(e.bytes.data());
+  const int len = static_cast<int>(e.bytes.size());
+  check(stbi_is_16_bit_from_memory(bytes, len) != 0, path,
         "depth PNG must be 16-bit single-channel (millimetres)");
-  std::unique_ptr<stbi_us, void (*)(void*)> data(stbi_load_16(path.c_str(), &w, &h, &n, 1),
-                                                 stbi_image_free);
+  int w = 0, h = 0, n = 0;
+  std::unique_ptr<stbi_us, void (*)(void*)> data(
+      stbi_load_16_from_memory(bytes, len, &w, &h, &n, 1), stbi_image_free);
   check(data != nullptr, path,
         std::string("cannot decode depth PNG: ") +
             (stbi_failure_reason() ? stbi_failure_reason() : "unknown"));
@@ -84,15 +188,20 @@ void validate_depth(const DepthImage& d, const std::string& where, double max_m)
             d.metres.size() == static_cast<size_t>(d.width) * static_cast<size_t>(d.height),
         where, "depth image is empty");
   size_t measured = 0;
+  // The message (and its pixel text) is built only for the pixel that fails.
+  auto px = [&](size_t i) {
+    return "pixel (" + std::to_string(i % static_cast<size_t>(d.width)) + ", " +
+           std::to_string(i / static_cast<size_t>(d.width)) + ")";
+  };
   for (size_t i = 0; i < d.metres.size(); ++i) {
     const float z = d.metres[i];
-    const auto px = "pixel (" + std::to_string(i % static_cast<size_t>(d.width)) + ", " +
-                    std::to_string(i / static_cast<size_t>(d.width)) + ")";
-    check(std::isfinite(z), where, "depth is not finite at " + px);
-    check(z >= 0, where, "depth is negative at " + px + " (" + std::to_string(z) + " m)");
-    check(z <= max_m, where,
-          "depth " + std::to_string(z) + " m at " + px + " exceeds " + std::to_string(max_m) +
-              " m: wrong units? (.npy must be metres, .png millimetres)");
+    if (!std::isfinite(z)) throw Error(where + ": depth is not finite at " + px(i));
+    if (z < 0)
+      throw Error(where + ": depth is negative at " + px(i) + " (" + std::to_string(z) + " m)");
+    if (z > max_m)
+      throw Error(where + ": depth " + std::to_string(z) + " m at " + px(i) + " exceeds " +
+                  std::to_string(max_m) +
+                  " m: wrong units? (.npy must be metres, .png millimetres)");
     measured += z > 0;
   }
   check(measured > 0, where, "depth has no measurement (every pixel is 0)");

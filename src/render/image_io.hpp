@@ -2,6 +2,7 @@
 // resampling of a square crop. Errors name the file.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -11,7 +12,13 @@
 
 namespace hgf::render {
 
+// Every image reader checks the file before decoding it: a regular file within the size limit,
+// an intact PNG (every chunk's CRC, IHDR to IEND) or JPEG (an end-of-image marker after the last
+// scan), and the pixel count its header declares within core/limits.hpp; errors name the file.
 Image load_rgb(const std::string& path);  // any 8-bit image stb decodes; grey is expanded to RGB
+// The (width, height) an image file declares, after the same checks, without decoding it (so a
+// frame's size is compared with its intrinsics before the pixels are allocated).
+std::array<int, 2> image_size(const std::string& path);
 
 struct DepthImage {
   int width = 0, height = 0;

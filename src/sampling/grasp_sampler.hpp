@@ -8,6 +8,7 @@
 #include <torch/torch.h>
 #include <nlohmann/json.hpp>
 
+#include "core/limits.hpp"
 #include "generative/guidance.hpp"
 #include "generative/solvers.hpp"
 #include "model/grasp_model.hpp"
@@ -24,7 +25,8 @@ struct SamplerOptions {
   uint64_t seed = 0;
   int64_t max_rows = 4096;  // hands are processed in chunks of at most this many poses
   // One set of limits whichever way the options arrive (CLI flags, sampler JSON, server).
-  static constexpr int64_t kMaxGrasps = 100000, kMaxSteps = 10000, kMaxRows = 1 << 20;
+  static constexpr int64_t kMaxGrasps = limits::kMaxGrasps, kMaxSteps = limits::kMaxSteps,
+                           kMaxRows = 1 << 20;
   nlohmann::json to_json() const;
   // Throws an hgf::Error naming `where` and the offending option.
   void validate(const std::string& where) const;

@@ -2,13 +2,16 @@
 // gradients behind the transposes against finite differences.
 #include <gtest/gtest.h>
 
+#include <fstream>
 #include <set>
 #include <string>
 
 #include "core/error.hpp"
 #include "geometry/so3.hpp"
 #include "model/grasp_model.hpp"
+#include "support/errors.hpp"
 #include "support/helpers.hpp"
+#include "support/scratch.hpp"
 #include "support/tiny_model.hpp"
 
 namespace hgf {
@@ -127,6 +130,25 @@ TEST(Networks, PerceptionGradientsAreSaneBehindTransposes) {
   const auto h = 1e-6;
   const auto fd = (g->forward(x.detach() + h) - g->forward(x.detach() - h)) / (2 * h);
   EXPECT_LT((x.grad() - fd).abs().max().item<double>(), 1e-6);
+}
+
+// The folder's config.json must match the config embedded in the weights: a method edited in the
+// folder keeps every tensor shape, so only this check stops a flow model sampling as diffusion.
+TEST(Networks, AFolderWhoseConfigDisagreesWithItsWeightsIsRefused) {
+  const auto dir = test::scratch_dir("model", "mixed");
+  model::GraspModel m(tiny_config(model::Variant::ImageCodebook, model::Method::Flow));
+  model::save_model(m, dir);
+  EXPECT_NO_THROW(model::load_model(dir));
+  auto cfg = m->config().to_json();
+  cfg["method"] = "diffusion";
+  std::ofstream(dir + "/config.json") << cfg.dump(2);
+  const auto e = test::error_of([&] { model::load_model(dir); });
+  EXPECT_EQ(e.rfind(dir + "/config.json: disagrees with the config embedded in " + dir +
+                        "/model.safetensors (at '/method': the weights were saved with "
+                        "\"flow\", config.json says \"diffusion\")",
+                    0),
+            0u)
+      << e;
 }
 
 }  // namespace

@@ -1,0 +1,157 @@
+// Strict parsing of the files users bring from other tools (#17): unknown top-level fields,
+// poses in millimetres, rotations near and far from SO(3), OBJ records tinyobjloader would read
+// as 0, meshes at a wrong scale, degenerate or inside-out, and dataset manifests naming a shard
+// twice or outside the folder. Each expectation is derived here (a rotation's orthonormality,
+// a tetrahedron's faces), not taken from the code's output.
+#include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
+#include <filesystem>
+#include <fstream>
+
+#include "data/shard.hpp"
+#include "deploy/inputs.hpp"
+#include "geometry/pose_io.hpp"
+#include "labels/gripper.hpp"
+#include "labels/mesh.hpp"
+#include "support/errors.hpp"
+#include "support/scratch.hpp"
+
+namespace hgf {
+namespace {
+
+std::string put(const std::string& dir, const std::string& name, const std::string& text) {
+  const auto p = dir + "/" + name;
+  std::ofstream(p) << text;
+  return p;
+}
+
+TEST(StrictFiles, UnknownTopLevelFieldsAreErrorsInEveryDeploymentFile) {
+  const auto dir = test::scratch_dir("strict", "fields");
+  auto e = test::error_of(
+      [&] { deploy::load_hands(put(dir, "h.json", R"({"focal_lenght": 600, "hands": []})")); });
+  EXPECT_EQ(e, dir +
+                   "/h.json: unknown field 'focal_lenght' (expected hands, image_size, "
+                   "focal_length)");
+  e = test::error_of([&] {
+    deploy::load_intrinsics(put(
+        dir, "k.json",
+        R"({"fx": 600, "fy": 600, "cx": 320, "cy": 240, "width": 640, "height": 480, "k1": 0.1})"));
+  });
+  EXPECT_NE(e.find("k.json: unknown field 'k1'"), std::string::npos) << e;
+  e = test::error_of([&] {
+    deploy::load_extrinsics(
+        put(dir, "x.json",
+            R"({"T_base_cam": [[1,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,0,1]], "T_cam_base": 1})"));
+  });
+  EXPECT_NE(e.find("x.json: unknown field 'T_cam_base'"), std::string::npos) << e;
+  e = test::error_of([&] {
+    labels::load_gripper(put(dir, "g.json",
+                             R"({"max_opening": 0.085, "collision_margn": 0.005,
+      "finger": {"thickness": 0.008, "width": 0.022, "length": 0.045, "tip_depth": 0.012},
+      "palm": {"size": [0.11, 0.06, 0.05]}})"));
+  });
+  EXPECT_NE(e.find("unknown key 'collision_margn'"), std::string::npos) << e;
+  e = test::error_of([&] {
+    labels::load_gripper(put(dir, "g2.json",
+                             R"({"max_opening": 0.085, "collision_margin": 0.005,
+      "finger": {"thickness": 0.008, "width": 0.022, "length": 0.045, "tipdepth": 0.012},
+      "palm": {"size": [0.11, 0.06, 0.05]}})"));
+  });
+  EXPECT_NE(e.find("unknown key 'finger.tipdepth'"), std::string::npos) << e;
+}
+
+nlohmann::json pose_json(const Eigen::Matrix3d& R, const Eigen::Vector3d& t) {
+  Eigen::Matrix4d T = Eigen::Matrix4d::Identity();
+  T.topLeftCorner<3, 3>() = R;
+  T.topRightCorner<3, 1>() = t;
+  return pose_to_json(T);
+}
+
+TEST(StrictFiles, PosesAreMetresAndTheirRotationsExact) {
+  const Eigen::Matrix3d R = Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, 2, 3).normalized()).matrix();
+  // A translation in millimetres (450 mm read as 450 m) is refused.
+  auto e = test::error_of([&] {
+    pose_from_json(pose_json(R, {450, 0, 700}), "ext.json: T_base_cam");
+  });
+  EXPECT_NE(e.find("ext.json: T_base_cam: the translation is 832.165849 m long"), std::string::npos)
+      << e;
+  // A rotation rounded or sheared within 1e-4 comes back as an exact rotation, close to it.
+  Eigen::Matrix3d S = R;
+  S(0, 1) += 2e-5;
+  const auto T = pose_from_json(pose_json(S, {0.1, 0.2, 0.3}), "p");
+  const Eigen::Matrix3d Q = T.topLeftCorner<3, 3>();
+  EXPECT_LT((Q.transpose() * Q - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff(), 1e-14);
+  EXPECT_NEAR(Q.determinant(), 1.0, 1e-14);
+  EXPECT_LT((Q - R).cwiseAbs().maxCoeff(), 3e-5);
+  // An exact rotation is kept bit for bit.
+  const auto E = pose_from_json(pose_json(Eigen::Matrix3d::Identity(), {0, 0, 0}), "p");
+  EXPECT_TRUE((E == Eigen::Matrix4d::Identity()));
+  // A shear of 1e-3 is beyond the tolerance.
+  S = R;
+  S(0, 1) += 1e-3;
+  e = test::error_of([&] { pose_from_json(pose_json(S, {0, 0, 0}), "p"); });
+  EXPECT_NE(e.find("p: the rotation block is not a rotation matrix (max |RᵀR - I| = "),
+            std::string::npos)
+      << e;
+}
+
+// The corner tetrahedron (0, a e_x, a e_y, a e_z), a = 0.1 m, volume a³ / 6. Outward faces:
+// (v1 v3 v2) has normal (v3 - v1) x (v2 - v1) = -a² e_z, and likewise for the others.
+std::string tetra_obj(bool inside_out, const std::string& extra = "") {
+  std::string s = "v 0 0 0\nv 0.1 0 0\nv 0 0.1 0\nv 0 0 0.1\n";
+  s += inside_out ? "f 1 2 3\nf 1 4 2\nf 1 3 4\nf 2 4 3\n" : "f 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n";
+  return s + extra;
+}
+
+TEST(StrictFiles, ObjRecordsAndMeshGeometryAreCheckedBeforeUse) {
+  const auto dir = test::scratch_dir("strict", "mesh");
+  const auto ok = labels::load_mesh(put(dir, "ok.obj", tetra_obj(false)));
+  // The corner tetrahedron: a³ / 6 (tinyobjloader stores float32 coordinates).
+  EXPECT_NEAR(ok.volume(), 0.1 * 0.1 * 0.1 / 6, 1e-10);
+  for (const auto& [text, message] : std::vector<std::pair<std::string, std::string>>{
+           {"v 0 0 nan\n", "ok2.obj:5: vertex coordinate 'nan' is not a finite number"},
+           {"v 0 abc 0\n", "ok2.obj:5: vertex coordinate 'abc' is not a finite number"},
+           {"v 0 0\n", "ok2.obj:5: a vertex needs x y z (optionally w or r g b), found 2"},
+           {"f 1.5 2 3\n", "ok2.obj:5: face index '1.5' is not a non-zero integer"},
+           {"f 1/x 2 3\n", "ok2.obj:5: face index '1/x' is not a non-zero integer"},
+           {"f 1 2\n", "ok2.obj:5: a face needs at least 3 vertices"}}) {
+    // The bad record goes after the 4 vertices (line 5), before the faces.
+    std::string obj = tetra_obj(false);
+    obj.insert(obj.find("f "), text);
+    const auto e = test::error_of([&] { labels::load_mesh(put(dir, "ok2.obj", obj)); });
+    EXPECT_NE(e.find(message), std::string::npos) << text << " -> " << e;
+  }
+  // Texture and normal indices are fine.
+  std::string tn =
+      "v 0 0 0\nv 0.1 0 0\nv 0 0.1 0\nv 0 0 0.1\nvt 0 0\nvn 0 0 1\n"
+      "f 1/1/1 3/1/1 2/1/1\nf 1//1 2//1 4//1\nf 1 4 3\nf -3 -2 -1\n";
+  EXPECT_EQ(labels::load_mesh(put(dir, "tn.obj", tn)).faces.rows(), 4);
+  // A wrong scale (the Embree assertion of #17) and a mesh the size of a building.
+  auto e = test::error_of([&] { labels::load_mesh(dir + "/ok.obj", 1e-200); });
+  EXPECT_NE(e.find("an object must span 1 mm to 10 m"), std::string::npos) << e;
+  e = test::error_of([&] { labels::load_mesh(dir + "/ok.obj", 1000.0); });
+  EXPECT_NE(e.find("the mesh spans 173.2"), std::string::npos) << e;
+  // Coincident vertices make a zero-area triangle: dropped, the 4 real ones kept.
+  const auto deg = labels::load_mesh(put(dir, "deg.obj", tetra_obj(false, "v 0 0 0\nf 1 5 2\n")));
+  EXPECT_EQ(deg.faces.rows(), 4);
+  // Inside out: every face reversed.
+  e = test::error_of([&] { labels::load_mesh(put(dir, "inv.obj", tetra_obj(true))); });
+  EXPECT_NE(e.find("inv.obj: the mesh is inside out"), std::string::npos) << e;
+}
+
+TEST(StrictFiles, ManifestsListEachShardOnceInsideTheFolder) {
+  const auto dir = test::scratch_dir("strict", "manifest");
+  put(dir, "manifest.json",
+      R"({"shards": [{"file": "shard-00000.h5"}, {"file": "shard-00000.h5"}]})");
+  auto e = test::error_of([&] { data::Dataset(dir, "train"); });
+  EXPECT_EQ(e, dir + "/manifest.json: shards[1]: file 'shard-00000.h5' is listed twice");
+  put(dir, "manifest.json", R"({"shards": [{"file": "../elsewhere.h5"}]})");
+  e = test::error_of([&] { data::Dataset(dir, "train"); });
+  EXPECT_EQ(e, dir +
+                   "/manifest.json: shards[0]: file '../elsewhere.h5' must be a file name "
+                   "inside the dataset folder");
+}
+
+}  // namespace
+}  // namespace hgf

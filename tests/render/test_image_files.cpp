@@ -1,0 +1,125 @@
+// Image files are checked before they are decoded (#17): a PNG with a broken chunk CRC or cut
+// short, a JPEG cut inside its scan, a header declaring 16000 × 16000 pixels, a folder. The
+// corrupt files are made here from intact ones written by stb_image_write, and the PNG header
+// is re-signed with zlib's own crc32, so only the property under test is wrong.
+#include <gtest/gtest.h>
+#include <stb/stb_image_write.h>
+#include <zlib.h>
+
+#include <cstdint>
+#include <filesystem>
+#include <fstream>
+#include <string>
+#include <vector>
+
+#include "render/image_io.hpp"
+#include "support/errors.hpp"
+#include "support/scratch.hpp"
+
+namespace hgf {
+namespace {
+
+std::string read(const std::string& p) {
+  std::ifstream in(p, std::ios::binary);
+  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+}
+void write(const std::string& p, const std::string& b) {
+  std::ofstream(p, std::ios::binary).write(b.data(), static_cast<std::streamsize>(b.size()));
+}
+void put_be32(std::string& b, size_t at, uint32_t v) {
+  for (int k = 0; k < 4; ++k) b[at + static_cast<size_t>(k)] = static_cast<char>(v >> (24 - 8 * k));
+}
+
+// A 32 × 24 RGB image of noise (so the compressed data is not trivially short).
+std::vector<uint8_t> noise(int w, int h) {
+  std::vector<uint8_t> px(static_cast<size_t>(w * h * 3));
+  uint32_t s = 12345;
+  for (auto& v : px) v = static_cast<uint8_t>((s = s * 1664525u + 1013904223u) >> 24);
+  return px;
+}
+
+TEST(ImageFiles, CorruptAndTruncatedContainersAreRefusedBeforeDecoding) {
+  const auto dir = test::scratch_dir("image_files", "containers");
+  const int w = 32, h = 24;
+  const auto px = noise(w, h);
+  const auto png = dir + "/ok.png", jpg = dir + "/ok.jpg";
+  ASSERT_NE(stbi_write_png(png.c_str(), w, h, 3, px.data(), w * 3), 0);
+  ASSERT_NE(stbi_write_jpg(jpg.c_str(), w, h, 3, px.data(), 90), 0);
+  // The intact files load, with their size.
+  EXPECT_EQ(render::load_rgb(png).width, w);
+  EXPECT_EQ(render::load_rgb(jpg).height, h);
+  EXPECT_EQ(render::image_size(png), (std::array<int, 2>{w, h}));
+
+  // One flipped bit in the pixel data: the IDAT chunk's CRC no longer matches.
+  auto b = read(png);
+  const auto idat = b.find("IDAT");
+  ASSERT_NE(idat, std::string::npos);
+  b[idat + 10] = static_cast<char>(b[idat + 10] ^ 0x01);
+  write(dir + "/crc.png", b);
+  auto e = test::error_of([&] { render::load_rgb(dir + "/crc.png"); });
+  EXPECT_NE(e.find(dir + "/crc.png: PNG chunk 'IDAT' at byte " + std::to_string(idat - 4) +
+                   " fails its CRC"),
+            std::string::npos)
+      << e;
+  // Cut in half, and cut just before IEND.
+  const auto full = read(png);
+  write(dir + "/half.png", full.substr(0, full.size() / 2));
+  e = test::error_of([&] { render::load_rgb(dir + "/half.png"); });
+  EXPECT_NE(e.find("truncated PNG"), std::string::npos) << e;
+  write(dir + "/noiend.png", full.substr(0, full.size() - 12));
+  e = test::error_of([&] { render::load_rgb(dir + "/noiend.png"); });
+  EXPECT_NE(e.find("truncated PNG (no IEND chunk"), std::string::npos) << e;
+
+  // A JPEG cut inside its scan data has no end-of-image marker.
+  const auto j = read(jpg);
+  write(dir + "/cut.jpg", j.substr(0, j.size() * 3 / 4));
+  e = test::error_of([&] { render::load_rgb(dir + "/cut.jpg"); });
+  EXPECT_EQ(e, dir + "/cut.jpg: truncated JPEG (no end-of-image marker after the last scan)");
+
+  // A folder where a file is expected.
+  e = test::error_of([&] { render::load_rgb(dir); });
+  EXPECT_NE(e.find("is not a regular file"), std::string::npos) << e;
+}
+
+TEST(ImageFiles, HeadersDeclaringHugeImagesAreRefusedBeforeTheirPixelsAreAllocated) {
+  const auto dir = test::scratch_dir("image_files", "huge");
+  const auto px = noise(4, 4);
+  const auto png = dir + "/small.png";
+  ASSERT_NE(stbi_write_png(png.c_str(), 4, 4, 3, px.data(), 12), 0);
+  // IHDR: length (4) 'IHDR' width height ...; rewrite the size and re-sign the chunk.
+  auto b = read(png);
+  ASSERT_EQ(b.substr(12, 4), "IHDR");
+  put_be32(b, 16, 16000);
+  put_be32(b, 20, 16000);
+  put_be32(b, 8 + 4 + 4 + 13,
+           static_cast<uint32_t>(crc32(0, reinterpret_cast<const Bytef*>(b.data() + 12), 17)));
+  write(dir + "/huge.png", b);
+  for (const auto& e : {test::error_of([&] { render::image_size(dir + "/huge.png"); }),
+                        test::error_of([&] { render::load_rgb(dir + "/huge.png"); }),
+                        test::error_of([&] { render::load_depth(dir + "/huge.png"); })})
+    EXPECT_NE(e.find("huge.png: the "), std::string::npos) << e;
+  const auto e = test::error_of([&] { render::load_rgb(dir + "/huge.png"); });
+  EXPECT_NE(e.find("declares 16000x16000 pixels, above the limit of 67108864 pixels"),
+            std::string::npos)
+      << e;
+}
+
+TEST(ImageFiles, DepthPngsGetTheSameChecks) {
+  const auto dir = test::scratch_dir("image_files", "depth");
+  render::DepthImage d;
+  d.width = 8;
+  d.height = 6;
+  d.metres.assign(48, 0.5f);
+  const auto path = dir + "/depth.png";
+  render::write_depth_png16(path, d);
+  EXPECT_FLOAT_EQ(render::load_depth(path).metres[7], 0.5f);
+  auto b = read(path);
+  const auto at = b.find("IDAT") + 6;
+  b[at] = static_cast<char>(b[at] ^ 0x10);
+  write(dir + "/bad.png", b);
+  const auto e = test::error_of([&] { render::load_depth(dir + "/bad.png"); });
+  EXPECT_NE(e.find("PNG chunk 'IDAT'"), std::string::npos) << e;
+}
+
+}  // namespace
+}  // namespace hgf
