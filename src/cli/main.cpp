@@ -108,8 +108,10 @@ int run_grasps(const std::string& mesh_path, double scale, const std::string& gr
 static std::string one_line(const std::string& what) {
   std::string s = what.substr(0, what.find('\n'));
   constexpr size_t kMax = 1000;
+  size_t cut = kMax;
+  while (cut > 0 && cut < s.size() && (static_cast<unsigned char>(s[cut]) & 0xC0) == 0x80) --cut;
   if (s.size() > kMax)
-    s = s.substr(0, kMax) + "… (" + std::to_string(s.size() - kMax) + " more characters)";
+    s = s.substr(0, cut) + "… (" + std::to_string(s.size() - cut) + " more characters)";
   return s;
 }
 

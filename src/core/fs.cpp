@@ -124,6 +124,8 @@ void write_files_together(const std::string& dir, const std::vector<OutputFile>&
     discard();
     throw;
   }
+  // Renames within one folder do not fail in practice once every file is written; if one did,
+  // the files renamed before it would already be in place (named in the error).
   for (size_t k = 0; k < files.size(); ++k) {
     stdfs::rename(staged[k], stdfs::path(dir) / files[k].name, ec);
     if (ec) {

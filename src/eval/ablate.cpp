@@ -273,7 +273,15 @@ std::string ablate(const AblateBudget& b, const std::string& out_dir, bool quiet
   data::run_synth(data_dir.string(), synth, so);
   const data::Dataset test(data_dir.string(), b.eval.split);
   std::vector<EvalResult> results;
-  for (const auto& name : chosen) {
+  for (const auto& name : all) {
+    const auto res = out / "eval" / (run_tag(name) + ".jsonl");
+    if (std::find(chosen.begin(), chosen.end(), name) == chosen.end()) {
+      // Not asked for: reported when an earlier run of this folder evaluated it, so a subset
+      // run never shrinks the report and the rest can be added later.
+      if (file_exists(res))
+        if (auto cached = read_result(res)) results.push_back(std::move(*cached));
+      continue;
+    }
     const auto slash = name.find('/');
     const auto method = name.substr(0, slash), variant = name.substr(slash + 1);
     auto tc = b.train;
@@ -281,7 +289,6 @@ std::string ablate(const AblateBudget& b, const std::string& out_dir, bool quiet
     tc.model.perception.variant = model::parse_variant(variant);
     tc.model = model::ModelConfig::from_json(tc.model.to_json(), "ablate " + variant);
     const auto run = out / "runs" / run_tag(name);
-    const auto res = out / "eval" / (run_tag(name) + ".jsonl");
     if (file_exists(res))
       if (auto cached = read_result(res)) {
         results.push_back(std::move(*cached));
@@ -304,11 +311,13 @@ std::string ablate(const AblateBudget& b, const std::string& out_dir, bool quiet
         << b.train.grasps_per_item
         << " grasps per run, the same seed for every run; the full configuration is in "
         << "`ablate_config.json`.";
+  std::vector<std::string> reported;
+  for (const auto& r : results) reported.push_back(r.method + "/" + r.variant);
   const bool denoise =
-      std::find(chosen.begin(), chosen.end(), "flow/image+codebook") != chosen.end();
-  if (chosen.size() < all.size())
-    notes << " This report holds " << chosen.size() << " of the " << all.size()
-          << " variants (`ablate --variants " << join(chosen) << "`).";
+      std::find(reported.begin(), reported.end(), "flow/image+codebook") != reported.end();
+  if (reported.size() < all.size())
+    notes << " This report holds " << reported.size() << " of the " << all.size() << " variants ("
+          << join(reported) << "; `ablate --variants` adds the others).";
   notes << " Histograms per method: `emd_hist_<method>.png`";
   if (denoise)
     notes << "; the denoising process of one test sample (flow, image+codebook): `denoising.png` "

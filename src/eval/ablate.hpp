@@ -35,9 +35,10 @@ std::vector<std::string> ablation_variants();
 
 // Runs everything into out_dir: data/, runs/<method>-<variant>/, eval/<method>-<variant>.jsonl,
 // report.md + metrics.json + emd_hist_{flow,diffusion}.png + denoising.png, ablate_config.json.
-// `variants` (names from ablation_variants(); empty = all 8) limits the runs and the report to a
-// subset, e.g. the two rows of the noise-level curve; a subset reuses and extends the same
-// folder, so running the rest later completes it. Returns the Markdown of the checks.
+// `variants` (names from ablation_variants(); empty = all 8) limits the runs to a subset, e.g.
+// the two rows of the noise-level curve; the report holds every variant the folder has an
+// evaluation of, so a subset never shrinks it and running the rest later completes it.
+// Returns the Markdown of the checks.
 std::string ablate(const AblateBudget& b, const std::string& out_dir, bool quiet = false,
                    const std::vector<std::string>& variants = {});
 

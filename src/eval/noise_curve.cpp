@@ -114,26 +114,36 @@ NoiseCurve read_noise_curve(const std::vector<std::string>& ablation_dirs) {
             "the same hand-noise level '" + l.level + "' as " + o.dir + " (one folder per level)");
     c.levels.push_back(std::move(l));
   }
-  // Same budget apart from the noise: compare every configuration leaf both folders record.
-  std::map<std::string, nlohmann::json> ref;
-  flatten(c.levels[0].config, "", ref);
+  // Same budget apart from the noise: every configuration leaf is compared across all the folders
+  // that record it (the first one recording it is the reference), so two newer folders are
+  // compared on keys an older one lacks.
+  std::vector<std::map<std::string, nlohmann::json>> flat(c.levels.size());
+  std::set<std::string> keys;
+  for (size_t i = 0; i < c.levels.size(); ++i) {
+    flatten(c.levels[i].config, "", flat[i]);
+    for (const auto& [k, v] : flat[i])
+      if (k.rfind("hand_noise", 0) != 0) keys.insert(k);
+  }
   std::set<std::string> unrecorded;
-  for (size_t i = 1; i < c.levels.size(); ++i) {
-    std::map<std::string, nlohmann::json> f;
-    flatten(c.levels[i].config, "", f);
-    for (const auto& [k, v] : f) {
-      if (k.rfind("hand_noise", 0) == 0) continue;
-      const auto it = ref.find(k);
-      if (it == ref.end()) {
+  for (const auto& k : keys) {
+    const nlohmann::json* ref = nullptr;
+    size_t ref_i = 0;
+    for (size_t i = 0; i < c.levels.size(); ++i) {
+      const auto it = flat[i].find(k);
+      if (it == flat[i].end()) {
         unrecorded.insert(k);
         continue;
       }
-      check(it->second == v, c.levels[i].dir + "/ablate_config.json",
-            "field '" + k + "' is " + v.dump() + " but " + it->second.dump() + " in " +
-                c.levels[0].dir + " (a noise curve compares one budget at several noise levels)");
+      if (!ref) {
+        ref = &it->second;
+        ref_i = i;
+        continue;
+      }
+      check(*ref == it->second, c.levels[i].dir + "/ablate_config.json",
+            "field '" + k + "' is " + it->second.dump() + " but " + ref->dump() + " in " +
+                c.levels[ref_i].dir +
+                " (a noise curve compares one budget at several noise levels)");
     }
-    for (const auto& [k, v] : ref)
-      if (k.rfind("hand_noise", 0) != 0 && !f.count(k)) unrecorded.insert(k);
   }
   c.unrecorded.assign(unrecorded.begin(), unrecorded.end());
   std::stable_sort(c.levels.begin(), c.levels.end(),

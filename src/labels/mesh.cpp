@@ -7,6 +7,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <fstream>
+#include <map>
 #include <numbers>
 #include <sstream>
 #include <vector>
@@ -332,9 +333,19 @@ void validate_object_mesh(TriMesh& m, const std::string& where) {
     compute_vertex_normals(m);
   }
   // Outward faces (counter-clockwise seen from outside) give a positive volume; an inside-out
-  // mesh would make every surface normal point inwards and every label fail.
+  // mesh would make every surface normal point inwards and every label fail. The signed volume
+  // means this only for a closed mesh (every edge shared by exactly two faces); an open scan or
+  // sheet is not judged.
+  std::map<std::pair<int, int>, int> edges;
+  for (Eigen::Index i = 0; i < m.faces.rows(); ++i)
+    for (int k = 0; k < 3; ++k) {
+      const int a = m.faces(i, k), b = m.faces(i, (k + 1) % 3);
+      ++edges[{std::min(a, b), std::max(a, b)}];
+    }
+  bool closed = true;
+  for (const auto& [e, count] : edges) closed = closed && count == 2;
   const double box = (hi - lo).prod(), vol = m.volume();
-  hgf::check(!(vol < 0 && -vol > 1e-3 * box), where,
+  hgf::check(!(closed && vol < 0 && -vol > 1e-3 * box), where,
              "the mesh is inside out (signed volume " + std::to_string(vol) +
                  " m³ < 0): its faces are wound clockwise seen from outside; reverse them");
 }

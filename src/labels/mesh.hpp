@@ -28,8 +28,8 @@ struct TriMesh {
 TriMesh load_mesh(const std::string& path, double scale = 1.0);
 // The geometry checks of every loaded object (after TriMesh::check): an extent of 1 mm to 10 m
 // (catches a wrong --scale before it reaches Embree or MuJoCo), zero-area triangles dropped
-// (refused if none remain), and not inside out (signed volume < 0 beyond 0.1 % of the bounding
-// box). Errors name `where`.
+// (refused if none remain), and, for a closed mesh, not inside out (signed volume < 0 beyond
+// 0.1 % of the bounding box; an open surface is not judged). Errors name `where`.
 void validate_object_mesh(TriMesh& m, const std::string& where);
 // Recomputes area-weighted vertex normals from the faces.
 void compute_vertex_normals(TriMesh& m);

@@ -43,11 +43,14 @@ GraspModel load_model(const std::string& dir) {
   // config.json must describe the network the weights were saved from: a method or variant
   // edited in the folder would otherwise load (the shapes agree) and sample the wrong maths.
   if (const auto meta = f.metadata.find("config"); meta != f.metadata.end()) {
-    const auto embedded =
-        ModelConfig::from_json(parse_json(meta->second, w_path + ": metadata 'config'"),
-                               w_path + ": metadata 'config'")
-            .to_json();
-    const auto folder = cfg.to_json();
+    auto embedded = ModelConfig::from_json(parse_json(meta->second, w_path + ": metadata 'config'"),
+                                           w_path + ": metadata 'config'")
+                        .to_json();
+    auto folder = cfg.to_json();
+    // The DINOv2 folder is a path on the machine that trained; moving the model and editing it
+    // is legitimate.
+    embedded["backbone"].erase("path");
+    folder["backbone"].erase("path");
     if (embedded != folder) {
       const auto diff = nlohmann::json::diff(embedded, folder);
       const std::string field = diff.empty() ? "" : diff[0].value("path", std::string());

@@ -50,13 +50,52 @@ void check_png(const std::string& b, const std::string& path) {
   }
 }
 
-// A JPEG's entropy-coded data stuffs every 0xFF byte as FF 00, so a file cut inside its last
-// scan has no end-of-image marker (FF D9) after the last start-of-scan marker (FF DA).
+// Walks a JPEG's markers from SOI to EOI: segments are skipped by their length, and a scan's
+// entropy-coded data (which stuffs every 0xFF data byte as FF 00, and may hold restart markers
+// FF D0-D7) runs to the next marker. A file that ends inside a segment or a scan is truncated;
+// whatever follows EOI (a Motion Photo's video, a camera's trailer) is ignored.
 void check_jpeg(const std::string& b, const std::string& path) {
-  const auto sos = b.rfind(std::string("\xFF\xDA", 2));
-  check(sos != std::string::npos, path, "not a valid JPEG (no start-of-scan marker)");
-  check(b.find(std::string("\xFF\xD9", 2), sos + 2) != std::string::npos, path,
-        "truncated JPEG (no end-of-image marker after the last scan)");
+  const size_t n = b.size();
+  auto byte = [&](size_t i) { return static_cast<uint8_t>(b[i]); };
+  size_t pos = 2;  // after SOI
+  bool scanned = false;
+  while (true) {
+    // Fill bytes (FF FF ...) may precede a marker.
+    while (pos < n && byte(pos) == 0xFF && pos + 1 < n && byte(pos + 1) == 0xFF) ++pos;
+    check(pos + 1 < n, path,
+          scanned ? "truncated JPEG (no end-of-image marker after the last scan)"
+                  : "truncated JPEG (the file ends before its first scan)");
+    check(byte(pos) == 0xFF, path,
+          "not a valid JPEG (expected a marker at byte " + std::to_string(pos) + ")");
+    const uint8_t m = byte(pos + 1);
+    pos += 2;
+    if (m == 0xD9) {
+      check(scanned, path, "not a valid JPEG (end-of-image before any scan)");
+      return;
+    }
+    if (m == 0x01 || (m >= 0xD0 && m <= 0xD7)) continue;  // markers without a length
+    check(pos + 2 <= n, path, "truncated JPEG (a segment header runs past the end of the file)");
+    const size_t len = (size_t{byte(pos)} << 8) | byte(pos + 1);
+    check(len >= 2 && pos + len <= n, path,
+          "truncated JPEG (the segment at byte " + std::to_string(pos - 2) +
+              " runs past the end of the file)");
+    pos += len;
+    if (m != 0xDA) continue;
+    scanned = true;
+    // Entropy-coded data: up to the first marker that is not a stuffed byte or a restart.
+    while (true) {
+      check(pos + 1 < n, path, "truncated JPEG (no end-of-image marker after the last scan)");
+      if (byte(pos) == 0xFF) {
+        const uint8_t next = byte(pos + 1);
+        if (next == 0x00 || (next >= 0xD0 && next <= 0xD7)) {
+          pos += 2;
+          continue;
+        }
+        if (next != 0xFF) break;  // a real marker: back to the segment loop
+      }
+      ++pos;
+    }
+  }
 }
 
 struct EncodedImage {

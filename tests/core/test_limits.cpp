@@ -60,7 +60,7 @@ TEST(Limits, EmdRefusesSetsWhoseTransportProblemIsTooLarge) {
       << e;
   const auto t = test::error_of([] { eval::optimal_transport({}, 5000, 5000); });
   EXPECT_NE(t.find("25000000 pose pairs"), std::string::npos) << t;
-  // The largest set the docs promise still works (small ones obviously do).
+  // Sets inside the limit are computed as before.
   const PoseSet b(3, Eigen::Matrix4d::Identity());
   EXPECT_NEAR(eval::emd(b, b).emd, 0.0, 1e-12);
 }

@@ -135,6 +135,12 @@ TEST(StrictFiles, ObjRecordsAndMeshGeometryAreCheckedBeforeUse) {
   // Coincident vertices make a zero-area triangle: dropped, the 4 real ones kept.
   const auto deg = labels::load_mesh(put(dir, "deg.obj", tetra_obj(false, "v 0 0 0\nf 1 5 2\n")));
   EXPECT_EQ(deg.faces.rows(), 4);
+  // An open surface (three faces of the tetrahedron, whichever way wound) is not judged.
+  EXPECT_EQ(labels::load_mesh(put(dir, "open.obj",
+                                  "v 0 0 0\nv 0.1 0 0\nv 0 0.1 0\nv 0 0 0.1\n"
+                                  "f 1 2 3\nf 1 4 2\nf 1 3 4\n"))
+                .faces.rows(),
+            3);
   // Inside out: every face reversed.
   e = test::error_of([&] { labels::load_mesh(put(dir, "inv.obj", tetra_obj(true))); });
   EXPECT_NE(e.find("inv.obj: the mesh is inside out"), std::string::npos) << e;

@@ -484,15 +484,20 @@ TEST(Ablate, SmokeBudgetEndToEnd) {
   g.cfg_weights.clear();
   EXPECT_THROW(eval::sweep_guidance(m, val, g, true), Error);
 
-  // A subset reuses the cached evaluations and reports only its rows, in report order; an
-  // unknown name is refused before any work, listing the names there are.
+  // A subset reuses the cached evaluations; the report keeps every variant the folder has an
+  // evaluation of (here all but the one whose cache is removed), in report order; an unknown
+  // name is refused before any work, listing the names there are.
+  std::filesystem::remove(dir + "/eval/diffusion-hand-only.jsonl");
   eval::ablate(budget, dir, true, {"flow/hand-only", "diffusion/image"});
   std::ifstream ms(dir + "/metrics.json");
   const auto sub = nlohmann::json::parse(ms);
-  ASSERT_EQ(sub["results"].size(), 2u);
+  ASSERT_EQ(sub["results"].size(), 7u);
   EXPECT_EQ(sub["results"][0]["name"], "diffusion / image");
-  EXPECT_EQ(sub["results"][1]["name"], "flow / hand-only");
-  EXPECT_EQ(sub["results"][1]["ta_top1"], j["results"][4]["ta_top1"]);
+  EXPECT_EQ(sub["results"][3]["name"], "flow / hand-only");
+  EXPECT_EQ(sub["results"][3]["ta_top1"], j["results"][4]["ta_top1"]);
+  std::ifstream rs(dir + "/report.md");
+  const std::string rmd((std::istreambuf_iterator<char>(rs)), std::istreambuf_iterator<char>());
+  EXPECT_NE(rmd.find("This report holds 7 of the 8 variants"), std::string::npos);
   const auto bad = test::error_of([&] { eval::ablate(budget, dir, true, {"flow/hands"}); });
   EXPECT_NE(bad.find("'flow/hands'"), std::string::npos) << bad;
   EXPECT_NE(bad.find("flow/image+codebook"), std::string::npos) << bad;

@@ -110,6 +110,17 @@ TEST(NoiseCurve, RefusesFoldersThatCannotBeCompared) {
   auto e = test::error_of([&] { read_noise_curve({none, other}); });
   EXPECT_NE(e.find(other + "/ablate_config.json"), std::string::npos) << e;
   EXPECT_NE(e.find("train.steps"), std::string::npos) << e;
+  // Two folders differing in a key a third, older one does not record: still refused.
+  const auto w2 = folder(root + "/e", "wilor", one), x2 = folder(root + "/e", "2x", one);
+  {
+    auto cfg = json::parse(std::ifstream(x2 + "/ablate_config.json"));
+    cfg["eval"]["hand_model"] = "mano";
+    write(x2 + "/ablate_config.json", cfg.dump());
+  }
+  e = test::error_of([&] { read_noise_curve({none, w2, x2}); });
+  EXPECT_NE(e.find(x2 + "/ablate_config.json: field 'eval.hand_model' is \"mano\""),
+            std::string::npos)
+      << e;
   // The same level twice.
   const auto again = folder(root + "/c", "none", one);
   e = test::error_of([&] { read_noise_curve({none, again}); });

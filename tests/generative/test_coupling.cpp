@@ -74,7 +74,9 @@ TEST(Coupling, Se3ScorePerturbationIsTheGroupProductOfEq4) {
   generative::ScoreOptions o;
   o.coupling = Coupling::SE3;
   const auto s = generative::score_perturb({p, R}, t, o, gen);
-  // Recover the draws: Δp from the Gaussian score (s_p = -Δp / σ²), φ from the rotations.
+  // Recover the draws: Δp from the Gaussian score (s_p = -Δp / σ²), φ from the rotations. Not
+  // circular: were the score in another frame (or the product missing J_l), the recovered Δp
+  // would not rebuild x_t through the independent matrix exponential below.
   const auto sig2 = (o.alpha_p * t).unsqueeze(1);
   const auto dp = -s.score.v * sig2;
   const auto phi = so3::rminus(s.x_t.R, R);

@@ -140,6 +140,10 @@ TEST(Networks, AFolderWhoseConfigDisagreesWithItsWeightsIsRefused) {
   model::save_model(m, dir);
   EXPECT_NO_THROW(model::load_model(dir));
   auto cfg = m->config().to_json();
+  // A moved model whose backbone path was edited still loads.
+  cfg["backbone"]["path"] = "/elsewhere/dinov2";
+  std::ofstream(dir + "/config.json") << cfg.dump(2);
+  EXPECT_NO_THROW(model::load_model(dir));
   cfg["method"] = "diffusion";
   std::ofstream(dir + "/config.json") << cfg.dump(2);
   const auto e = test::error_of([&] { model::load_model(dir); });

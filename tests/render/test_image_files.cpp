@@ -76,6 +76,10 @@ TEST(ImageFiles, CorruptAndTruncatedContainersAreRefusedBeforeDecoding) {
   e = test::error_of([&] { render::load_rgb(dir + "/cut.jpg"); });
   EXPECT_EQ(e, dir + "/cut.jpg: truncated JPEG (no end-of-image marker after the last scan)");
 
+  // Data after the end-of-image marker (a Motion Photo's video, a camera trailer, even one with
+  // marker-like bytes) is not part of the image.
+  write(dir + "/trailer.jpg", j + std::string("\xFF\xDA\x00\x08video", 9));
+  EXPECT_EQ(render::load_rgb(dir + "/trailer.jpg").width, w);
   // A folder where a file is expected.
   e = test::error_of([&] { render::load_rgb(dir); });
   EXPECT_NE(e.find("is not a regular file"), std::string::npos) << e;
