@@ -287,6 +287,8 @@ hgf_infer_error(cli.infer_hands_shape "hands_shape.json: hands\\[0\\].hand_pose:
                 --rgb ${cli_frame}/rgb.png --intrinsics ${cli_frame}/intrinsics.json --hands ${bad}/hands_shape.json)
 hgf_infer_error(cli.infer_hands_mm "hands_mm.json: hands\\[0\\].cam_t: is [0-9.]+ m from the camera \\(metres expected; millimetres given\\?\\)"
                 --rgb ${cli_frame}/rgb.png --intrinsics ${cli_frame}/intrinsics.json --hands ${bad}/hands_mm.json)
+hgf_infer_error(cli.infer_too_many_grasps "infer --grasps: ranking the pair distances of 30000 grasps needs 6.7 GiB, above the 4.0 GiB memory budget"
+                --rgb ${cli_frame}/rgb.png --intrinsics ${cli_frame}/intrinsics.json --hands ${cli_frame}/hands.json --grasps 30000)
 hgf_infer_error(cli.infer_no_hands "hands_none.json: lists no hands"
                 --rgb ${cli_frame}/rgb.png --intrinsics ${cli_frame}/intrinsics.json --hands ${bad}/hands_none.json)
 hgf_infer_error(cli.infer_empty_depth "zero.npy: depth has no measurement"

@@ -108,6 +108,15 @@ void write_files_together(const std::string& dir, const std::vector<OutputFile>&
   stdfs::create_directories(dir, ec);
   check(!ec, dir, "cannot create the output folder: " + ec.message());
   clean_stale_temporaries(dir);
+  // A target that exists as anything but a regular file (a folder, say) would fail its rename
+  // after the others were moved: refused before anything is written.
+  for (const auto& f : files) {
+    const auto target = stdfs::path(dir) / f.name;
+    std::error_code st;
+    const auto s = stdfs::symlink_status(target, st);
+    check(!stdfs::exists(s) || stdfs::is_regular_file(s), target.string(),
+          "exists and is not a regular file; cannot replace it");
+  }
   std::vector<std::string> staged;
   auto discard = [&] {
     for (const auto& t : staged) {

@@ -6,6 +6,7 @@
 #include <cmath>
 
 #include "core/error.hpp"
+#include "core/limits.hpp"
 #include "geometry/se3.hpp"
 #include "hand/layout.hpp"
 
@@ -76,6 +77,11 @@ HandResult infer_hand(model::GraspModel& m, const hand::HandModel& hand, const r
               std::to_string(K.width) + "x" + std::to_string(K.height));
   check(m->config().perception.variant != model::Variant::ContactOracle, "infer",
         "a contact-oracle model needs ground-truth contacts and cannot be deployed");
+  // Ranking compares every pair of the hand's grasps: refuse before sampling, not after.
+  const double M = static_cast<double>(o.sampler.grasps);
+  limits::check_memory(
+      8.0 * M * M, "infer --grasps",
+      "ranking the pair distances of " + std::to_string(o.sampler.grasps) + " grasps");
   torch::NoGradGuard no_grad;
   m->eval();
   HandResult r;

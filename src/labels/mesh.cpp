@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <map>
 #include <numbers>
@@ -353,6 +354,13 @@ void validate_object_mesh(TriMesh& m, const std::string& where) {
 TriMesh load_mesh(const std::string& path, double scale) {
   hgf::check(std::isfinite(scale) && scale > 0, path,
              "mesh scale must be positive, got " + std::to_string(scale));
+  // A folder, FIFO or link to /dev/zero is refused before anything is read.
+  {
+    std::error_code ec;
+    hgf::check(std::filesystem::exists(path, ec), path, "mesh file does not exist");
+    hgf::check(std::filesystem::is_regular_file(path, ec), path,
+               "the mesh file is not a regular file (a folder, device or FIFO?)");
+  }
   const auto ext = path.size() >= 4 ? path.substr(path.size() - 4) : "";
   Builder b;
   if (ext == ".obj" || ext == ".OBJ") {

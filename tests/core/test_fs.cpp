@@ -50,6 +50,12 @@ TEST(Fs, OutputsAreCommittedTogetherOrNotAtAll) {
   EXPECT_EQ(names(dir), (std::set<std::string>{"a.txt", "b.txt"}));  // no temporaries left
   fs::write_files_together(dir, {text("a.txt", "new a"), text("b.txt", "new b")});
   EXPECT_EQ(read(dir + "/a.txt") + read(dir + "/b.txt"), "new anew b");
+  // A target that is a folder is refused before anything moves: a.txt keeps "new a".
+  sfs::create_directories(dir + "/c.txt");
+  EXPECT_THROW(fs::write_files_together(dir, {text("a.txt", "third a"), text("c.txt", "c")}),
+               Error);
+  EXPECT_EQ(read(dir + "/a.txt"), "new a");
+  EXPECT_EQ(names(dir), (std::set<std::string>{"a.txt", "b.txt", "c.txt"}));
 }
 
 TEST(Fs, TemporariesOfKilledRunsAreCleanedAndNothingElse) {

@@ -141,6 +141,9 @@ TEST(StrictFiles, ObjRecordsAndMeshGeometryAreCheckedBeforeUse) {
                                   "f 1 2 3\nf 1 4 2\nf 1 3 4\n"))
                 .faces.rows(),
             3);
+  // A folder (or FIFO, or a link to /dev/zero) where a mesh file is expected.
+  e = test::error_of([&] { labels::load_mesh(dir); });
+  EXPECT_NE(e.find("the mesh file is not a regular file"), std::string::npos) << e;
   // Inside out: every face reversed.
   e = test::error_of([&] { labels::load_mesh(put(dir, "inv.obj", tetra_obj(true))); });
   EXPECT_NE(e.find("inv.obj: the mesh is inside out"), std::string::npos) << e;
