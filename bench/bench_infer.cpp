@@ -3,7 +3,7 @@
 // example frame (examples/synthetic-frame), everything after the files are read: crop, backbone,
 // encoder, sampling, Z-only ICP and ranking (widths + collision check). Per-stage medians come
 // out as counters (milliseconds per call). Arguments: flow Euler steps (the bundled
-// sampler.json's, and the paper's 40).
+// sampler.json's, and the paper's 40) and the DiT kernels (1 fused, 0 the autograd modules).
 //   build/bench/bench_infer --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
 #include <benchmark/benchmark.h>
 
@@ -34,6 +34,9 @@ void BM_Infer(benchmark::State& st) {
   o.sampler = hgf::sampling::SamplerOptions::from_json(
       hgf::deploy::read_json(model_dir + "/sampler.json"), model_dir + "/sampler.json");
   o.sampler.ode.steps = st.range(0);
+  // Second argument: 1 = the fused DiT kernels (the default), 0 = the autograd modules.
+  o.sampler.dit_kernels =
+      st.range(1) ? hgf::sampling::DiTKernels::Fused : hgf::sampling::DiTKernels::Modules;
   o.sampler.ode.grid.clear();
   hgf::deploy::StageTimes sum;
   for (auto _ : st) {
@@ -54,6 +57,12 @@ void BM_Infer(benchmark::State& st) {
   st.counters["ranking_ms"] = sum.ranking / n;
   st.SetItemsProcessed(st.iterations() * o.sampler.grasps);
 }
-BENCHMARK(BM_Infer)->Arg(20)->Arg(40)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_Infer)
+    ->Args({20, 1})
+    ->Args({20, 0})
+    ->Args({40, 1})
+    ->Args({40, 0})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 
 }  // namespace

@@ -2,7 +2,10 @@
 // small) for 1 hand x 100 grasps, HOGraspFlow with 40 Euler steps (and RK4), HOGraspDiff with 100
 // Euler-Maruyama steps, CFG on (w = 1.5, two DiT rows per grasp) and off; the EMD of two
 // 100-grasp sets; and the perception encoding alone. Weights are random (latency does not depend
-// on them), with adaLN-Zero broken so the field is not identically zero.
+// on them), with adaLN-Zero broken so the field is not identically zero. Each sampler runs with
+// the fused DiT kernels (the default) and the autograd modules side by side (issue #18), and
+// BM_DiT times one DiT evaluation of B rows (100: one hand; 200: one hand with CFG; 1600: 16
+// hands) both ways; BM_SampleHands the loop for 1, 4 and 16 hands of 100 grasps (grasps/s).
 //   build/bench/bench_sample --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
 #include <benchmark/benchmark.h>
 
@@ -33,16 +36,54 @@ hgf::sampling::HandInputs one_hand(const hgf::model::GraspModel& m) {
   return in;
 }
 
+using hgf::sampling::DiTKernels;
+
 void BM_Sample(benchmark::State& st, hgf::model::Method method, hgf::generative::OdeSolver solver,
-               double cfg) {
+               double cfg, DiTKernels kernels) {
   auto m = small_model(method);
   const auto in = one_hand(m);
   hgf::sampling::SamplerOptions o;
   o.grasps = 100;
   o.ode.solver = solver;
   o.cfg_weight = cfg;
+  o.dit_kernels = kernels;
   for (auto _ : st) benchmark::DoNotOptimize(hgf::sampling::sample_grasps(m, in, o));
   st.SetItemsProcessed(st.iterations() * o.grasps);
+}
+
+// Several hands of one frame in one loop: grasps/s at 1, 4 and 16 hands.
+void BM_SampleHands(benchmark::State& st, DiTKernels kernels) {
+  auto m = small_model(hgf::model::Method::Flow);
+  const int64_t hands = st.range(0);
+  hgf::sampling::HandInputs in;
+  in.hand = torch::randn({hands, 55}) * 0.2;
+  const auto S = m->config().perception.backbone.image_size;
+  in.image = torch::randn({hands, 3, S, S});
+  hgf::sampling::SamplerOptions o;
+  o.grasps = 100;
+  o.dit_kernels = kernels;
+  for (auto _ : st) benchmark::DoNotOptimize(hgf::sampling::sample_grasps(m, in, o));
+  st.SetItemsProcessed(st.iterations() * o.grasps * hands);
+}
+
+// One DiT evaluation of B rows (one condition per 100 rows), as the sampler calls it.
+void BM_DiT(benchmark::State& st, DiTKernels kernels) {
+  auto m = small_model(hgf::model::Method::Flow);
+  const int64_t B = st.range(0), group = 100, U = B / group;
+  auto& dit = m->dit;
+  const auto D = dit->options().cond_dim;
+  const auto p = torch::randn({B, 3});
+  const auto R = std::get<0>(torch::linalg_qr(torch::randn({B, 3, 3})));
+  const auto t = torch::rand({U}), y = torch::randn({U, D}), g = torch::randn({U, D});
+  hgf::model::DiTWorkspace ws;
+  torch::NoGradGuard ng;
+  for (auto _ : st) {
+    if (kernels == DiTKernels::Fused)
+      benchmark::DoNotOptimize(dit->forward_fused(p, R, t, y, g, {}, group, ws));
+    else
+      benchmark::DoNotOptimize(dit->forward(p, R, t, y, g, {}, group));
+  }
+  st.SetItemsProcessed(st.iterations() * B);
 }
 
 void BM_Perception(benchmark::State& st) {
@@ -73,14 +114,38 @@ void BM_Emd(benchmark::State& st) {
 
 using hgf::generative::OdeSolver;
 using hgf::model::Method;
-BENCHMARK_CAPTURE(BM_Sample, flow_euler40, Method::Flow, OdeSolver::Euler, 1.0)
+constexpr auto kF = DiTKernels::Fused;
+constexpr auto kM = DiTKernels::Modules;
+BENCHMARK_CAPTURE(BM_Sample, flow_euler40, Method::Flow, OdeSolver::Euler, 1.0, kF)
     ->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(BM_Sample, flow_euler40_cfg, Method::Flow, OdeSolver::Euler, 1.5)
+BENCHMARK_CAPTURE(BM_Sample, flow_euler40_modules, Method::Flow, OdeSolver::Euler, 1.0, kM)
     ->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(BM_Sample, flow_rk4_40, Method::Flow, OdeSolver::RK4, 1.0)
+BENCHMARK_CAPTURE(BM_Sample, flow_euler40_cfg, Method::Flow, OdeSolver::Euler, 1.5, kF)
     ->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(BM_Sample, diffusion_em100, Method::Diffusion, OdeSolver::Euler, 1.0)
+BENCHMARK_CAPTURE(BM_Sample, flow_euler40_cfg_modules, Method::Flow, OdeSolver::Euler, 1.5, kM)
     ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_Sample, flow_rk4_40, Method::Flow, OdeSolver::RK4, 1.0, kF)
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_Sample, diffusion_em100, Method::Diffusion, OdeSolver::Euler, 1.0, kF)
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_Sample, diffusion_em100_modules, Method::Diffusion, OdeSolver::Euler, 1.0, kM)
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_SampleHands, fused, kF)
+    ->Arg(1)
+    ->Arg(4)
+    ->Arg(16)
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_SampleHands, modules, kM)
+    ->Arg(1)
+    ->Arg(4)
+    ->Arg(16)
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_DiT, fused, kF)->Arg(100)->Arg(200)->Arg(1600)->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(BM_DiT, modules, kM)
+    ->Arg(100)
+    ->Arg(200)
+    ->Arg(1600)
+    ->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_Perception)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_Emd)->Args({100, 100})->Args({100, 64})->Unit(benchmark::kMillisecond);
 

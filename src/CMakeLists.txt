@@ -82,7 +82,7 @@ hgf_layer(data
   DEPS hand labels render
   PRIVATE_LIBS ${HDF5_CXX_LIBRARIES} ${HDF5_LIBRARIES})
 target_include_directories(hgf_data SYSTEM PRIVATE ${HDF5_INCLUDE_DIRS})
-hgf_layer(model SOURCES config.cpp networks.cpp state_dict.cpp grasp_model.cpp dinov2.cpp
+hgf_layer(model SOURCES config.cpp networks.cpp networks_fused.cpp state_dict.cpp grasp_model.cpp dinov2.cpp
           DEPS generative hand PRIVATE_LIBS ZLIB::ZLIB)
 # Model-driven sampling: the trained network's field integrated by the generative solvers.
 hgf_layer(sampling SOURCES grasp_sampler.cpp DEPS model generative)

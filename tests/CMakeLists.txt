@@ -32,6 +32,7 @@ add_executable(hgf_tests
   data/test_synth.cpp
   model/test_model.cpp
   model/test_dinov2.cpp
+  model/test_dit_fused.cpp
   sampling/test_grasp_sampler.cpp
   train/test_trainer.cpp
   eval/test_eval.cpp
@@ -118,6 +119,12 @@ add_test(NAME cli.grasps_cube COMMAND hograspflow grasps --mesh ${CMAKE_CURRENT_
                                       --points 50 --out ${CMAKE_CURRENT_BINARY_DIR}/cube_grasps.json)
 set_tests_properties(cli.grasps_cube PROPERTIES PASS_REGULAR_EXPRESSION "wrote .*: [1-9][0-9]* grasps")
 hgf_expect_error(cli.grasps_missing_mesh "nope.obj" $<TARGET_FILE:hograspflow> grasps --mesh nope.obj)
+# A flat sheet (two triangles, both sides): no surfaces face each other, so no grasp exists.
+file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/sheet.obj
+     "v 0 0 0\nv 0.05 0 0\nv 0.05 0.05 0\nv 0 0.05 0\nf 1 2 3\nf 1 3 4\n")
+hgf_expect_error(cli.grasps_flat_mesh "sheet.obj: no grasp found: no two surfaces face each other"
+                 $<TARGET_FILE:hograspflow> grasps --mesh ${CMAKE_CURRENT_BINARY_DIR}/sheet.obj
+                 --points 50 --out ${CMAKE_CURRENT_BINARY_DIR}/sheet_grasps.json)
 add_test(NAME cli.hand_render COMMAND hograspflow hand --render ${CMAKE_CURRENT_BINARY_DIR}/hands.png)
 set_tests_properties(cli.hand_render PROPERTIES PASS_REGULAR_EXPRESSION "wrote .*hands.png")
 add_test(NAME cli.hand_render_is_png COMMAND ${CMAKE_COMMAND} -DFILE=${CMAKE_CURRENT_BINARY_DIR}/hands.png
@@ -287,6 +294,9 @@ hgf_infer_error(cli.infer_hands_shape "hands_shape.json: hands\\[0\\].hand_pose:
                 --rgb ${cli_frame}/rgb.png --intrinsics ${cli_frame}/intrinsics.json --hands ${bad}/hands_shape.json)
 hgf_infer_error(cli.infer_hands_mm "hands_mm.json: hands\\[0\\].cam_t: is [0-9.]+ m from the camera \\(metres expected; millimetres given\\?\\)"
                 --rgb ${cli_frame}/rgb.png --intrinsics ${cli_frame}/intrinsics.json --hands ${bad}/hands_mm.json)
+# A sign check says what it wants (CLI11's NonNegativeNumber printed DBL_MAX in 309 digits).
+hgf_infer_error(cli.infer_negative_top_k "--top-k: must be >= 0, got -1"
+                --rgb ${cli_frame}/rgb.png --intrinsics ${cli_frame}/intrinsics.json --hands ${cli_frame}/hands.json --top-k -1)
 hgf_infer_error(cli.infer_too_many_grasps "infer --grasps: ranking the pair distances of 30000 grasps needs 6.7 GiB, above the 4.0 GiB memory budget"
                 --rgb ${cli_frame}/rgb.png --intrinsics ${cli_frame}/intrinsics.json --hands ${cli_frame}/hands.json --grasps 30000)
 hgf_infer_error(cli.infer_no_hands "hands_none.json: lists no hands"

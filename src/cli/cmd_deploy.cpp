@@ -65,7 +65,7 @@ void add_deploy_commands(CLI::App& app, Commands& cmds) {
     sub->add_option("--regions", a->regions, "CPF region file for a MANO hand model");
     sub->add_option("--out", a->out, "output folder");
     sub->add_option("--top-k", a->top_k, "keep the best K grasps per hand (0: all kept)")
-        ->check(CLI::NonNegativeNumber);
+        ->check(non_negative());
     sub->add_option("--draw", a->draw, "grasps drawn per hand in overlay.png and scene.ply")
         ->check(CLI::Range(0, 1000));
     sub->add_flag("--no-icp", a->no_icp, "do not correct the hand depth with the Z-only ICP");

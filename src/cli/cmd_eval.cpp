@@ -42,8 +42,7 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
     sub->add_option("--data", a->data, "dataset folder")->required();
     sub->add_option("--split", a->split, "split the index counts in")
         ->check(CLI::IsMember({"train", "val", "test", "all"}));
-    sub->add_option("--index", a->index, "sample index within the split")
-        ->check(CLI::NonNegativeNumber);
+    sub->add_option("--index", a->index, "sample index within the split")->check(non_negative());
     sub->add_option("--out", a->out, "output folder");
     add_sampler_args(sub, a->s);
     cmds.add(sub, [a] {
@@ -144,19 +143,19 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
     sub->add_option("--out", a->out, "report folder");
     sub->add_option("--max-samples", a->e.max_samples,
                     "evaluate this many (evenly spaced); 0 = all")
-        ->check(CLI::NonNegativeNumber);
+        ->check(non_negative());
     sub->add_option("--coverage-radius", a->e.coverage_radius,
                     "geodesic radius (m + rad) for coverage / precision")
-        ->check(CLI::PositiveNumber);
+        ->check(positive());
     sub->add_option("--near-translation", a->e.near_translation,
                     "coverage / precision 'near': translation within this many metres (and the "
                     "rotation within --near-rotation-deg)")
-        ->check(CLI::PositiveNumber);
+        ->check(positive());
     sub->add_option("--near-rotation-deg", a->near_rotation_deg,
                     "coverage / precision 'near': rotation within this many degrees")
         ->check(CLI::Range(0.0, 180.0));
     sub->add_option("--denoise-index", a->denoise_index, "sample drawn in denoising.png")
-        ->check(CLI::NonNegativeNumber);
+        ->check(non_negative());
     sub->add_flag("--simulate", a->e.simulate,
                   "also execute the grasps in MuJoCo: success@1 / @10 / all, labels, baselines "
                   "(docs/simulation.md)");
@@ -257,16 +256,23 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
     struct Args {
       std::string a, b, key = "T_wrist_grasp";
       bool json = false;
+      int hand = -1;
     };
     auto a = std::make_shared<Args>();
-    sub->add_option("A", a->a, "first grasp file")->required();
+    sub->add_option("A", a->a,
+                    "first grasp file: a list of 4x4 poses, {\"grasps\": [...]} or infer's "
+                    "grasps.json")
+        ->required();
     sub->add_option("B", a->b, "second grasp file")->required();
     sub->add_option("--key", a->key,
                     "pose key in {\"grasps\": [...]} files (T_wrist_grasp, T_cam_grasp)");
+    sub->add_option("--hand", a->hand,
+                    "which hand of an infer grasps.json (0-based; needed when it lists several)")
+        ->check(CLI::Range(0, 63));
     sub->add_flag("--json", a->json, "print JSON");
     cmds.add(sub, [a] {
-      const auto e =
-          eval::emd(eval::read_pose_set(a->a, a->key), eval::read_pose_set(a->b, a->key));
+      const auto e = eval::emd(eval::read_pose_set(a->a, a->key, a->hand),
+                               eval::read_pose_set(a->b, a->key, a->hand));
       if (a->json)
         std::cout << nlohmann::json({{"emd", e.emd},
                                      {"rotation", e.rotation},

@@ -5,6 +5,7 @@
 #include <limits>
 
 #include "cli/commands.hpp"
+#include "cli/common.hpp"
 #include "core/error.hpp"
 #include "core/fs.hpp"
 #include "core/json_io.hpp"
@@ -45,13 +46,13 @@ void add_sim_commands(CLI::App& app, Commands& cmds) {
     std::string object, primitive, grasps, key = "T_obj_grasp", object_pose, gripper, options;
     std::string out = "build/simulate";
     double scale = 1.0;
-    int threads = 0, filmstrip = 6;
+    int threads = 0, filmstrip = 6, hand = -1;
     int64_t seed = -1;
   };
   auto a = std::make_shared<Args>();
   sub->add_option("--object", a->object, "object mesh (.obj / .ply), collided by its convex hull");
   sub->add_option("--scale", a->scale, "multiplies the mesh coordinates into metres")
-      ->check(CLI::PositiveNumber);
+      ->check(positive());
   sub->add_option("--primitive", a->primitive,
                   "analytic object as JSON text or file, e.g. '{\"type\": \"cylinder\", "
                   "\"radius\": 0.03, \"height\": 0.16}' (box: size [x,y,z]; sphere: radius; "
@@ -63,12 +64,15 @@ void add_sim_commands(CLI::App& app, Commands& cmds) {
   sub->add_option("--key", a->key,
                   "pose key in the grasp file; without --object-pose it must be in the object "
                   "frame (T_obj_grasp)");
+  sub->add_option("--hand", a->hand,
+                  "which hand of infer's grasps.json (0-based; needed when it lists several)")
+      ->check(CLI::Range(0, 63));
   sub->add_option("--object-pose", a->object_pose,
                   "JSON 4x4 T_frame_obj: the object in the frame of --key (e.g. T_cam_obj for "
                   "T_cam_grasp); grasps become T_obj_grasp = T_frame_obj^-1 T_frame_grasp");
   sub->add_option("--gripper", a->gripper, "gripper JSON (default: Robotiq 2F-85-like)");
   sub->add_option("--options", a->options, "trial protocol JSON (docs/simulation.md)");
-  sub->add_option("--seed", a->seed, "overrides the options' seed")->check(CLI::NonNegativeNumber);
+  sub->add_option("--seed", a->seed, "overrides the options' seed")->check(non_negative());
   sub->add_option("--threads", a->threads, "worker threads (0: all cores)")
       ->check(CLI::Range(0, 256));
   sub->add_option("--filmstrip", a->filmstrip, "trials drawn in filmstrip.png (0: none)")
@@ -92,7 +96,7 @@ void add_sim_commands(CLI::App& app, Commands& cmds) {
         a->gripper.empty() ? labels::default_gripper() : labels::load_gripper(a->gripper);
     auto opts = a->options.empty() ? sim::SimOptions{} : sim::load_sim_options(a->options);
     if (a->seed >= 0) opts.seed = static_cast<uint64_t>(a->seed);
-    const auto poses = eval::read_pose_set(a->grasps, a->key);
+    const auto poses = eval::read_pose_set(a->grasps, a->key, a->hand);
     Eigen::Matrix4d T_obj_frame = Eigen::Matrix4d::Identity();
     if (!a->object_pose.empty()) {
       const auto T =

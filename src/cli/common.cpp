@@ -25,6 +25,29 @@ void add_sampler_args(CLI::App* sub, SamplerArgs& a) {
   sub->add_option("--seed", a.seed, "sampling seed");
 }
 
+namespace {
+CLI::Validator sign_check(bool strict) {
+  return CLI::Validator(
+      [strict](std::string& s) -> std::string {
+        char* end = nullptr;
+        const double v = std::strtod(s.c_str(), &end);
+        if (end == s.c_str() || *end != '\0') return "'" + s.substr(0, 40) + "' is not a number";
+        if (strict ? v > 0 : v >= 0) return "";
+        return "must be " + std::string(strict ? "> 0" : ">= 0") + ", got " + s.substr(0, 40);
+      },
+      strict ? "POSITIVE" : "NONNEGATIVE");
+}
+}  // namespace
+
+const CLI::Validator& non_negative() {
+  static const CLI::Validator v = sign_check(false);
+  return v;
+}
+const CLI::Validator& positive() {
+  static const CLI::Validator v = sign_check(true);
+  return v;
+}
+
 sampling::SamplerOptions load_sampler_options(const std::string& path) {
   return sampling::SamplerOptions::from_json(read_json_file(path, "the sampler options"), path);
 }

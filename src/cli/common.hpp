@@ -19,6 +19,11 @@ struct SamplerArgs {
 };
 
 void add_sampler_args(CLI::App* sub, SamplerArgs& a);
+
+// ">= 0" and "> 0" checks for numeric options. CLI11's NonNegativeNumber / PositiveNumber are
+// ranges up to DBL_MAX, which their message prints as a 309-digit number.
+const CLI::Validator& non_negative();
+const CLI::Validator& positive();
 // `base` (defaults, or a model's bundled sampler.json) overridden by the file, then the flags.
 sampling::SamplerOptions sampler_options(const SamplerArgs& a,
                                          const sampling::SamplerOptions& base = {});

@@ -76,6 +76,23 @@ int run_grasps(const std::string& mesh_path, double scale, const std::string& gr
   const L::Gripper g = gripper_path.empty() ? L::default_gripper() : L::load_gripper(gripper_path);
   const L::RayCaster caster(mesh);
   const auto res = L::sample_antipodal(caster, g, opts);
+  // An empty set is a failure of this object with this gripper, not a result: say which stage
+  // removed every candidate.
+  if (res.grasps.empty()) {
+    const auto& st = res.stats;
+    std::string why;
+    if (st.pairs == 0)
+      why = "no two surfaces face each other within the gripper's " +
+            std::to_string(g.max_opening) + " m opening (a flat or open mesh, or one too large?)";
+    else if (st.antipodal == 0)
+      why = "none of the " + std::to_string(st.pairs) +
+            " opposite surface pairs lies inside both friction cones (friction " +
+            std::to_string(opts.friction) + ")";
+    else
+      why = "all " + std::to_string(st.tried) + " gripper poses of the " +
+            std::to_string(st.antipodal) + " antipodal pairs collide with the object";
+    throw hgf::Error(mesh_path + ": no grasp found: " + why);
+  }
   nlohmann::json j;
   j["frame"] = "object (the mesh's coordinates, metres)";
   j["gripper"] = L::gripper_json(g);

@@ -32,4 +32,9 @@ void write_files_together(const std::string& dir, const std::vector<OutputFile>&
 // returns how many were removed. Files of other naming are never touched.
 int clean_stale_temporaries(const std::string& dir);
 
+// Refuses, before anything is opened, an input path that is missing ("<path>: <what> does not
+// exist") or not a regular file ("<path>: <what> is not a regular file (a folder, device or
+// FIFO?)"): reading a FIFO blocks forever and a link to /dev/zero never ends.
+void check_regular_file(const std::string& path, const std::string& what);
+
 }  // namespace hgf::fs

@@ -1,5 +1,7 @@
 #include "core/json_io.hpp"
 
+#include <cmath>
+
 #include <sys/stat.h>
 
 #include <fstream>
@@ -77,13 +79,36 @@ JsonFields::JsonFields(const nlohmann::json& j, std::string where, const std::st
 }
 
 JsonFields JsonFields::child(const std::string& key) {
-  read_.insert(key);
+  asked(key);
   return JsonFields(j_.at(key), where_, prefix_ + key, prefix_ + key + ".");
 }
 
 void JsonFields::finish() const {
-  for (const auto& [k, v] : j_.items())
-    if (!read_.count(k)) throw Error(where_ + ": unknown field '" + prefix_ + k + "'");
+  for (const auto& [k, v] : j_.items()) {
+    if (read_.count(k)) continue;
+    std::string expected;
+    for (const auto& e : order_) expected += (expected.empty() ? "" : ", ") + prefix_ + e;
+    throw Error(where_ + ": unknown field '" + prefix_ + k + "' (expected " + expected + ")");
+  }
+}
+
+std::string json_integer_error(const nlohmann::json& v, long double lo, long double hi) {
+  const std::string kind = lo == 0 ? "a non-negative integer" : "an integer";
+  long double x = 0;
+  if (v.is_number_unsigned()) {
+    x = static_cast<long double>(v.get<uint64_t>());
+  } else if (v.is_number_integer()) {
+    x = static_cast<long double>(v.get<int64_t>());
+  } else if (v.is_number_float()) {
+    const double d = v.get<double>();
+    if (!std::isfinite(d) || d != std::floor(d)) return "must be " + kind + ", got " + v.dump();
+    x = static_cast<long double>(d);
+  } else {
+    return "has the wrong type (expected " + kind + ", got " + std::string(v.type_name()) + ")";
+  }
+  if (x < lo) return "must be " + kind + ", got " + v.dump();
+  if (x > hi) return "is too large, got " + v.dump();
+  return "";
 }
 
 }  // namespace hgf

@@ -15,9 +15,11 @@
 #include <nlohmann/json.hpp>
 
 #include <cstddef>
+#include <limits>
 #include <set>
 #include <string>
 #include <type_traits>
+#include <vector>
 
 #include "core/error.hpp"
 #include "core/limits.hpp"
@@ -36,15 +38,36 @@ nlohmann::json parse_json(const std::string& text, const std::string& where,
 nlohmann::json read_json_file(const std::string& path, const std::string& what,
                               const JsonLimits& limits = {});
 
+// A JSON number as the integer type I, or "" with the reason it is not one. nlohmann's own
+// conversion truncates 1.5 to 1 and wraps -1 to 2^64 - 1 for an unsigned field; a count, a
+// seed or a step number given that way is a mistake to report, not to round. An integral float
+// (1e3, 1000.0, as Python or a spreadsheet writes it) is accepted.
+std::string json_integer_error(const nlohmann::json& v, long double lo, long double hi);
+
+// v as T; `field` names it in "<where>: field '<field>' ..." errors.
+template <class T>
+std::decay_t<T> json_as(const nlohmann::json& v, const std::string& where,
+                        const std::string& field) {
+  using U = std::decay_t<T>;
+  if constexpr (std::is_integral_v<U> && !std::is_same_v<U, bool>) {
+    const auto why = json_integer_error(v, static_cast<long double>(std::numeric_limits<U>::min()),
+                                        static_cast<long double>(std::numeric_limits<U>::max()));
+    if (!why.empty()) throw Error(where + ": field '" + field + "' " + why);
+    return v.is_number_float() ? static_cast<U>(v.get<double>()) : v.get<U>();
+  } else {
+    try {
+      return v.get<U>();
+    } catch (const nlohmann::json::exception&) {
+      throw Error(where + ": field '" + field + "' has the wrong type");
+    }
+  }
+}
+
 // j[key] into v when present (absent: v unchanged); a wrong type names the field.
 template <class T>
 void json_get(const nlohmann::json& j, const std::string& key, T& v, const std::string& where) {
   if (!j.contains(key)) return;
-  try {
-    v = j.at(key).get<std::decay_t<T>>();
-  } catch (const nlohmann::json::exception&) {
-    throw Error(where + ": field '" + key + "' has the wrong type");
-  }
+  v = json_as<T>(j.at(key), where, key);
 }
 
 // Strict reader of one JSON object: records every field it is asked for, so that finish() can
@@ -58,30 +81,31 @@ class JsonFields {
   bool has(const std::string& key) const { return j_.contains(key); }
   template <class T>
   JsonFields& get(const std::string& key, T& v) {
-    read_.insert(key);
+    asked(key);
     if (!j_.contains(key)) return *this;
-    try {
-      v = j_.at(key).get<std::decay_t<T>>();
-    } catch (const nlohmann::json::exception&) {
-      throw Error(where_ + ": field '" + prefix_ + key + "' has the wrong type");
-    }
+    v = json_as<T>(j_.at(key), where_, prefix_ + key);
     return *this;
   }
   // The value under `key` as it is, for a parser of its own; call only when has(key).
   const nlohmann::json& raw(const std::string& key) {
-    read_.insert(key);
+    asked(key);
     return j_.at(key);
   }
   // The reader of the object under `key` (which must be an object); call only when has(key).
   JsonFields child(const std::string& key);
-  // Throws "<where>: unknown field '<prefix><key>'" for the first field never asked for.
+  // Throws "<where>: unknown field '<prefix><key>' (expected <the fields asked for>)" for the
+  // first field never asked for.
   void finish() const;
   const std::string& where() const { return where_; }
 
  private:
+  void asked(const std::string& key) {
+    if (read_.insert(key).second) order_.push_back(key);
+  }
   const nlohmann::json& j_;
   std::string where_, prefix_;
   std::set<std::string> read_;
+  std::vector<std::string> order_;  // the fields asked for, in the order the reader asked
 };
 
 }  // namespace hgf

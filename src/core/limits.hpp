@@ -35,6 +35,10 @@ inline constexpr int64_t kMaxHandsPerFrame = 64;
 inline constexpr int64_t kMaxGrasps = 100000;  // generated per hand (sampler, CLI, server)
 inline constexpr int64_t kMaxSteps = 10000;    // ODE / SDE steps
 inline constexpr int kMaxThreads = 256;        // HGF_THREADS, server workers × threads
+// Sampler weights: classifier-free guidance uses w of 1-10 in the literature and approach
+// guidance a few units; beyond these the velocity field overflows float32 within a step.
+inline constexpr double kMaxCfgWeight = 100.0;       // |w|
+inline constexpr double kMaxGuidanceWeight = 100.0;  // guidance.weight
 // Grasp-set sizes of one EMD: the transport problem has |A|·|B| arcs (cost matrix, network
 // simplex arcs ~ 48 bytes each and super-linear time); 4096 × 4096 is the largest allowed.
 inline constexpr int64_t kMaxEmdPairs = int64_t{16} << 20;

@@ -39,10 +39,6 @@ struct HandNoise {
   nlohmann::json to_json() const;
 };
 
-// The estimates' own random stream ("handnois" in ASCII), xor-ed into a dataset's seed, so the
-// true samples are identical at every noise level (synth, label-hograspnet).
-inline constexpr uint64_t kHandNoiseStream = 0x68616e646e6f6973ULL;
-
 // "none", "wilor" or "2x"; anything else is an error naming the allowed values.
 HandNoise hand_noise(const std::string& level);
 

@@ -313,7 +313,7 @@ HOGraspNetLabelReport label_hograspnet(const std::string& root, const hand::Hand
     {
       Eigen::Vector3d centre = Eigen::Vector3d::Zero();
       for (const auto& p : vcam) centre += p / static_cast<double>(vcam.size());
-      Rng noise_rng(o.noise_seed ^ kHandNoiseStream, static_cast<uint64_t>(rep.frames));
+      Rng noise_rng = Rng::of(o.noise_seed, stream::kHandNoise, static_cast<uint64_t>(rep.frames));
       s.estimate = perturb_hand(o.hand_noise, s.hand_pose, s.hand_shape, s.T_cam_wrist,
                                 fingers_in_contact(s.contact, regions, o.contact_threshold), centre,
                                 noise_rng);

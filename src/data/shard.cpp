@@ -11,6 +11,7 @@
 #include <map>
 #include <mutex>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <set>
 #include <sstream>
 
@@ -339,7 +340,7 @@ struct ShardReader::Impl {
 ShardReader::ShardReader(const std::string& path) : impl_(std::make_unique<Impl>()) {
   auto& m = *impl_;
   m.path = path;
-  check(std::filesystem::is_regular_file(path), path, "shard file does not exist");
+  fs::check_regular_file(path, "the shard file");
   std::lock_guard<std::mutex> lock(hdf5_mutex());
   try {
     H5::Exception::dontPrint();
@@ -508,24 +509,52 @@ Dataset::Dataset(const std::string& dir, const std::string& split) : dir_(dir) {
   namespace sfs = std::filesystem;
   check(sfs::is_directory(dir), dir, "dataset folder does not exist");
   std::vector<std::string> files;
+  // What the manifest says of each shard, checked against the shard itself below.
+  std::vector<std::optional<int64_t>> declared_samples, declared_first;
   const auto manifest = sfs::path(dir) / "manifest.json";
   if (sfs::exists(manifest)) {
-    const auto j = read_json_file(manifest.string(), "the dataset manifest");
+    const std::string mpath = manifest.string();
+    const auto j = read_json_file(mpath, "the dataset manifest");
+    JsonFields top(j, mpath, "the dataset manifest");
+    std::string schema = kShardSchema, source;
+    int version = kShardVersion;
+    bool complete = true;  // absent in manifests older than resumable runs
+    top.get("schema", schema).get("version", version).get("source", source);
+    top.get("complete", complete);
+    check(schema == kShardSchema, mpath,
+          "schema is '" + schema + "', expected '" + std::string(kShardSchema) + "'");
+    check(version >= 1 && version <= kShardVersion, mpath,
+          "version " + std::to_string(version) + " is not one this build reads (1 to " +
+              std::to_string(kShardVersion) + ")");
+    check(complete, mpath,
+          "the dataset is incomplete (complete: false): its writer was stopped; run the same "
+          "synth / label-hograspnet command again to finish it");
+    if (top.has("options"))
+      check(top.raw("options").is_object(), mpath, "field 'options' must be an object");
+    check(top.has("shards") && top.raw("shards").is_array(), mpath, "missing the 'shards' list");
+    top.finish();
     std::set<std::string> seen;
-    try {
-      for (const auto& s : j.at("shards")) {
-        // A shard is a plain file name inside the dataset folder: no folders, no "..", no
-        // absolute path, and each one once (twice would count its samples twice).
-        const auto name = s.at("file").get<std::string>();
-        const auto where = manifest.string() + ": shards[" + std::to_string(seen.size()) + "]";
-        check(!name.empty() && name.find('/') == std::string::npos &&
-                  name.find('\\') == std::string::npos && name != "." && name != "..",
-              where, "file '" + name + "' must be a file name inside the dataset folder");
-        check(seen.insert(name).second, where, "file '" + name + "' is listed twice");
-        files.push_back((sfs::path(dir) / name).string());
-      }
-    } catch (const nlohmann::json::exception& e) {
-      throw Error(manifest.string() + ": field 'shards': " + e.what());
+    for (const auto& s : j.at("shards")) {
+      const auto where = mpath + ": shards[" + std::to_string(seen.size()) + "]";
+      JsonFields e(s, where, "a shard entry");
+      std::string name;
+      std::optional<int64_t> samples, first;
+      check(e.has("file"), where, "missing field 'file'");
+      e.get("file", name);
+      if (e.has("samples")) e.get("samples", samples.emplace());
+      if (e.has("first_index")) e.get("first_index", first.emplace());
+      e.finish();
+      // A shard is a plain file name inside the dataset folder: no folders, no "..", no
+      // absolute path, and each one once (twice would count its samples twice).
+      check(!name.empty() && name.find('/') == std::string::npos &&
+                name.find('\\') == std::string::npos && name != "." && name != "..",
+            where, "file '" + name + "' must be a file name inside the dataset folder");
+      check(seen.insert(name).second, where, "file '" + name + "' is listed twice");
+      check(!samples || *samples >= 0, where, "samples must be non-negative");
+      check(!first || *first >= 0, where, "first_index must be non-negative");
+      files.push_back((sfs::path(dir) / name).string());
+      declared_samples.push_back(samples);
+      declared_first.push_back(first);
     }
   } else {
     for (const auto& e : sfs::directory_iterator(dir))
@@ -535,15 +564,28 @@ Dataset::Dataset(const std::string& dir, const std::string& split) : dir_(dir) {
   check(!files.empty(), dir, "no shards found (expected manifest.json or *.h5 files)");
   const bool all = split == "all";
   const SplitTag want = all ? SplitTag::Train : parse_split(split);
-  for (const auto& f : files) {
+  int64_t next_first = 0;  // shards hold consecutive sample indices in the manifest's order
+  for (size_t k = 0; k < files.size(); ++k) {
+    const auto& f = files[k];
     auto r = std::make_shared<ShardReader>(f);
     if (!shards_.empty())
       check(r->info().crop_size == shards_.front()->info().crop_size, f,
             "crop_size differs from the dataset's other shards");
-    const auto k = static_cast<int32_t>(shards_.size());
+    if (k < declared_samples.size()) {
+      const auto where = manifest.string() + ": shards[" + std::to_string(k) + "]";
+      check(!declared_samples[k] || *declared_samples[k] == r->size(), where,
+            "declares " + std::to_string(declared_samples[k].value_or(0)) + " samples but " + f +
+                " holds " + std::to_string(r->size()));
+      check(!declared_first[k] || *declared_first[k] == next_first, where,
+            "first_index " + std::to_string(declared_first[k].value_or(0)) +
+                " does not follow the previous shards (expected " + std::to_string(next_first) +
+                "): a shard is missing or out of order");
+    }
+    next_first += r->size();
+    const auto shard = static_cast<int32_t>(shards_.size());
     for (int64_t i = 0; i < r->size(); ++i)
       if (all || r->split(i) == want) {
-        rows_.push_back({k, i});
+        rows_.push_back({shard, i});
         class_ids_.push_back(r->class_id(i));
       }
     shards_.push_back(std::move(r));

@@ -188,6 +188,7 @@ struct SynthWorld::Impl {
     auto g = std::make_shared<InstanceGrasps>();
     const labels::RayCaster caster(meshes[static_cast<size_t>(id)]);
     auto o = opts.antipodal;
+    // Frozen with the catalogue's stream below: changing either changes every dataset.
     o.seed = Rng::mix(seed + static_cast<uint64_t>(id));
     auto res = labels::sample_antipodal(caster, opts.gripper, o);
     g->grasps = std::move(res.grasps);
@@ -197,7 +198,7 @@ struct SynthWorld::Impl {
   }
 
   void make_catalogue() {
-    Rng rng(seed, 0xca7a1096ULL);
+    Rng rng(seed, 0xca7a1096ULL);  // frozen: see grasps_of
     const auto& classes = synth_classes();
     const int K = opts.instances_per_family;
     for (size_t fam = 0; fam < classes.size(); ++fam) {
@@ -334,6 +335,48 @@ struct SynthWorld::Impl {
       for (auto& v : o) v += N(0.06);
   }
 
+  // One attempt's hand: the template, rest geometry and shape that pose_at needs.
+  struct PosedHand {
+    Template t;
+    RestFrame rf;
+    at::Tensor shape;  // [1, 10] double
+  };
+  // Vertices [B, 778, 3] (wrist frame, double) for B per-finger closing fractions.
+  at::Tensor vertices(const PosedHand& h, const std::vector<std::array<double, kFingers>>& s) const;
+  // Geometry of the hand of shape `shape` at rest (zero pose), for the thumb parametrisation.
+  RestFrame rest_frame(const at::Tensor& shape) const;
+  // Step 2: moves the object along `push` (wrist frame) until the open hand no longer
+  // penetrates it (bisection on the shift). False when 0.2 m does not clear it.
+  bool clear_open_hand(const PosedHand& h, const Primitive& prim, const Vector3d& push,
+                       Isometry3d& T_wrist_obj) const;
+  // Step 3: closes every finger until it touches: pass 1 on a uniform grid, pass 2 inside the
+  // interval where each finger first penetrated. Returns the closing fraction per finger.
+  std::array<double, kFingers> close_fingers(const PosedHand& h, const Primitive& prim,
+                                             const Isometry3d& T_obj_wrist) const;
+  // Step 4: the posed vertices `v` ([778, 3] double, wrist frame) into s.hand_vertices,
+  // s.contact and s.penetration, `verts` and `in_contact`. False when the grasp is not
+  // plausible (too few contacts, one region, too deep).
+  bool record_contacts(const double* v, const Primitive& prim, const Isometry3d& T_obj_wrist,
+                       Sample& s, Eigen::MatrixX3d& verts, std::vector<bool>& in_contact) const;
+  // Step 5: the instance's antipodal grasps kept by region-conditioned contact matching, a
+  // random subset of at most max_grasps into s. False when fewer than min_grasps survive.
+  bool select_labels(const ObjectInstance& inst, const Isometry3d& T_wrist_obj,
+                     const Eigen::MatrixX3d& verts, const std::vector<bool>& in_contact, Rng& rng,
+                     Sample& s) const;
+  struct View {
+    render::Intrinsics cam;
+    Isometry3d T_cam_wrist;
+    render::CropBox crop;
+  };
+  // Step 6: camera intrinsics, a random wrist pose in view, the WiLoR-style crop, and the
+  // estimated hand (its own noise stream) into s.
+  View place_camera(int64_t index, const Eigen::MatrixX3d& verts, Rng& rng, Sample& s) const;
+  // Step 7: renders the crop (and the full frame when `frame`) under random light and skin.
+  void render_sample(const ObjectInstance& inst, const Isometry3d& T_wrist_obj,
+                     const Eigen::MatrixX3d& verts, const View& view, Rng& rng, Sample& s,
+                     FullFrame* frame) const;
+
+  // Step 1 (object instance, hand shape, template and placement) and the attempts loop.
   Sample generate(int64_t index, FullFrame* frame) const;
 };
 
@@ -416,127 +459,305 @@ std::vector<SynthWorld::EstimateError> SynthWorld::estimate_errors(
   return out;
 }
 
+at::Tensor SynthWorld::Impl::vertices(const PosedHand& h,
+                                      const std::vector<std::array<double, kFingers>>& s) const {
+  std::vector<double> poses;
+  for (const auto& si : s) {
+    const auto p = pose_at(h.t, h.rf, si);
+    poses.insert(poses.end(), p.begin(), p.end());
+  }
+  const auto B = static_cast<int64_t>(s.size());
+  const auto pose =
+      at::from_blob(poses.data(), {B, 45}, at::TensorOptions().dtype(at::kDouble)).clone();
+  return hand.forward({pose, h.shape.expand({B, 10}), {}, {}}).vertices.contiguous();
+}
+
+RestFrame SynthWorld::Impl::rest_frame(const at::Tensor& shape) const {
+  const auto out =
+      hand.forward({at::zeros({1, 45}, at::TensorOptions().dtype(at::kDouble)), shape, {}, {}});
+  const auto J = out.joints[0].contiguous();
+  auto jp = [&](int j) {
+    return Vector3d(J[j][0].item<double>(), J[j][1].item<double>(), J[j][2].item<double>());
+  };
+  RestFrame rf;
+  rf.cmc = jp(13);
+  rf.thumb_dir = (jp(14) - rf.cmc).normalized();
+  rf.thumb_flex_axis = rf.thumb_dir.cross(Vector3d::UnitY()).normalized();
+  return rf;
+}
+
+bool SynthWorld::Impl::clear_open_hand(const PosedHand& h, const Primitive& prim,
+                                       const Vector3d& push, Isometry3d& T_wrist_obj) const {
+  const auto V0 = vertices(h, {std::array<double, kFingers>{}});
+  const double* v0 = V0.data_ptr<double>();
+  auto max_pen = [&](double shift) {
+    const Isometry3d T = (Eigen::Translation3d(shift * push) * T_wrist_obj).inverse();
+    double pen = 0;
+    for (int64_t i = 0; i < hand::kNumVerts; ++i) {
+      const double* v = v0 + 3 * i;
+      pen = std::max(pen, -prim.sdf(T * Vector3d(v[0], v[1], v[2])));
+    }
+    return pen;
+  };
+  if (max_pen(0) <= 0) return true;
+  double lo = 0, hi = 0.02;
+  while (max_pen(hi) > 0 && hi < 0.2) hi *= 2;
+  if (max_pen(hi) > 0) return false;
+  for (int it = 0; it < 24; ++it) (max_pen(0.5 * (lo + hi)) > 0 ? lo : hi) = 0.5 * (lo + hi);
+  T_wrist_obj = Eigen::Translation3d(hi * push) * T_wrist_obj;
+  return true;
+}
+
+std::array<double, kFingers> SynthWorld::Impl::close_fingers(const PosedHand& h,
+                                                             const Primitive& prim,
+                                                             const Isometry3d& T_obj_wrist) const {
+  constexpr int kS = 16;  // closing grid per pass
+  auto finger_pen = [&](const at::Tensor& V, int64_t b, int f) {
+    const double* base = V.data_ptr<double>() + b * hand::kNumVerts * 3;
+    double pen = 0;
+    for (int64_t i = 0; i < hand::kNumVerts; ++i) {
+      const int r = regions[static_cast<size_t>(i)];
+      if (r < kRegion0[static_cast<size_t>(f)] || r >= kRegion0[static_cast<size_t>(f)] + 3)
+        continue;
+      const double* v = base + 3 * i;
+      pen = std::max(pen, -prim.sdf(T_obj_wrist * Vector3d(v[0], v[1], v[2])));
+    }
+    return pen;
+  };
+  std::vector<std::array<double, kFingers>> grid(kS);
+  for (int i = 0; i < kS; ++i) grid[static_cast<size_t>(i)].fill(static_cast<double>(i) / (kS - 1));
+  const auto V1 = vertices(h, grid);
+  std::array<double, kFingers> lo{}, hi{}, final_s{};
+  std::array<bool, kFingers> refine{};
+  for (int f = 0; f < kFingers; ++f) {
+    int bad = -1;
+    for (int i = 0; i < kS && bad < 0; ++i)
+      if (finger_pen(V1, i, f) > opts.penetration_tol) bad = i;
+    const auto ff = static_cast<size_t>(f);
+    if (bad < 0) {
+      final_s[ff] = 1.0;
+    } else if (bad == 0) {
+      final_s[ff] = 0.0;
+    } else {
+      lo[ff] = grid[static_cast<size_t>(bad - 1)][0];
+      hi[ff] = grid[static_cast<size_t>(bad)][0];
+      refine[ff] = true;
+      final_s[ff] = lo[ff];
+    }
+  }
+  std::vector<std::array<double, kFingers>> grid2(kS);
+  for (int i = 0; i < kS; ++i)
+    for (size_t f = 0; f < kFingers; ++f)
+      grid2[static_cast<size_t>(i)][f] =
+          refine[f] ? lo[f] + (hi[f] - lo[f]) * (i + 1) / kS : final_s[f];
+  const auto V2 = vertices(h, grid2);
+  for (int f = 0; f < kFingers; ++f) {
+    const auto ff = static_cast<size_t>(f);
+    if (!refine[ff]) continue;
+    for (int i = 0; i < kS; ++i) {
+      if (finger_pen(V2, i, f) > opts.penetration_tol) break;
+      final_s[ff] = grid2[static_cast<size_t>(i)][ff];
+    }
+  }
+  return final_s;
+}
+
+bool SynthWorld::Impl::record_contacts(const double* v, const Primitive& prim,
+                                       const Isometry3d& T_obj_wrist, Sample& s,
+                                       Eigen::MatrixX3d& verts,
+                                       std::vector<bool>& in_contact) const {
+  s.hand_vertices.resize(hand::kNumVerts * 3);
+  s.contact.resize(hand::kNumVerts);
+  verts.resize(hand::kNumVerts, 3);
+  in_contact.assign(hand::kNumVerts, false);
+  std::vector<int> contact_regions;
+  double pen_max = 0;
+  int inside = 0, ncontact = 0;
+  for (int64_t i = 0; i < hand::kNumVerts; ++i) {
+    const auto ii = static_cast<size_t>(i);
+    for (int k = 0; k < 3; ++k) {
+      verts(i, k) = v[3 * i + k];
+      s.hand_vertices[3 * ii + static_cast<size_t>(k)] = static_cast<float>(v[3 * i + k]);
+    }
+    const double d = prim.sdf(T_obj_wrist * Vector3d(v[3 * i], v[3 * i + 1], v[3 * i + 2]));
+    pen_max = std::max(pen_max, -d);
+    inside += d < 0;
+    in_contact[ii] = d < opts.contact_threshold;
+    s.contact[ii] = in_contact[ii] ? 1.f : 0.f;
+    if (in_contact[ii]) {
+      ++ncontact;
+      contact_regions.push_back(regions[ii]);
+    }
+  }
+  std::sort(contact_regions.begin(), contact_regions.end());
+  contact_regions.erase(std::unique(contact_regions.begin(), contact_regions.end()),
+                        contact_regions.end());
+  if (ncontact < 10 || contact_regions.size() < 2 || pen_max > opts.max_penetration) return false;
+  s.penetration = {static_cast<float>(pen_max), static_cast<float>(inside) / hand::kNumVerts};
+  return true;
+}
+
+bool SynthWorld::Impl::select_labels(const ObjectInstance& inst, const Isometry3d& T_wrist_obj,
+                                     const Eigen::MatrixX3d& verts,
+                                     const std::vector<bool>& in_contact, Rng& rng,
+                                     Sample& s) const {
+  const auto ig = grasps_of(inst.id);
+  const Eigen::MatrixX3d stored_verts = opts.drop_hand_collisions
+                                            ? Eigen::MatrixX3d(verts.cast<float>().cast<double>())
+                                            : Eigen::MatrixX3d();
+  std::vector<size_t> kept;
+  std::vector<std::array<int32_t, 2>> kept_regions;
+  for (size_t g = 0; g < ig->grasps.size(); ++g) {
+    const auto& gr = ig->grasps[g];
+    const std::array<Vector3d, 2> jaws = {T_wrist_obj * gr.contacts[0],
+                                          T_wrist_obj * gr.contacts[1]};
+    const auto m = labels::match_contacts(jaws, verts, in_contact, regions, opts.match_radius);
+    if (!m.accepted) continue;
+    // On the vertices as stored (float), so the summary's count of the stored labels
+    // (hand_collisions, which reads those) is 0 exactly when this rule is on.
+    if (opts.drop_hand_collisions &&
+        hand_points_in_gripper(opts.gripper, (T_wrist_obj * gr.T_obj_grasp).matrix(), gr.width,
+                               stored_verts) > opts.hand_collision_points)
+      continue;
+    kept.push_back(g);
+    kept_regions.push_back({m.jaws[0].region, m.jaws[1].region});
+  }
+  if (static_cast<int>(kept.size()) < opts.min_grasps) return false;
+  std::vector<size_t> order(kept.size());
+  for (size_t i = 0; i < order.size(); ++i) order[i] = i;
+  for (size_t i = order.size(); i > 1; --i)
+    std::swap(order[i - 1], order[static_cast<size_t>(rng.integer(static_cast<int64_t>(i)))]);
+  order.resize(std::min(order.size(), static_cast<size_t>(opts.max_grasps)));
+  std::sort(order.begin(), order.end());
+  for (size_t i : order) {
+    const auto& gr = ig->grasps[kept[i]];
+    s.T_wrist_grasp.push_back((T_wrist_obj * gr.T_obj_grasp).matrix());
+    s.grasp_width.push_back(gr.width);
+    s.grasp_regions.push_back(kept_regions[i]);
+  }
+  return true;
+}
+
+SynthWorld::Impl::View SynthWorld::Impl::place_camera(int64_t index, const Eigen::MatrixX3d& verts,
+                                                      Rng& rng, Sample& s) const {
+  View view;
+  auto& cam = view.cam;
+  cam.fx = cam.fy = rng.uniform(520, 680);
+  cam.cx = 320 + rng.uniform(-4, 4);
+  cam.cy = 240 + rng.uniform(-4, 4);
+  const Vector3d centre_w = verts.colwise().mean().transpose();
+  Isometry3d& T_cam_wrist = view.T_cam_wrist;
+  T_cam_wrist = Isometry3d::Identity();
+  T_cam_wrist.linear() = random_rotation(rng);
+  const double depth = rng.uniform(0.35, 0.6);
+  const Vector3d centre_c = depth * cam.ray(rng.uniform(200, 440), rng.uniform(150, 330));
+  T_cam_wrist.translation() = centre_c - T_cam_wrist.linear() * centre_w;
+  std::vector<Vector3d> vc(hand::kNumVerts);
+  for (int64_t i = 0; i < hand::kNumVerts; ++i)
+    vc[static_cast<size_t>(i)] = T_cam_wrist * Vector3d(verts.row(i).transpose());
+  view.crop = render::wilor_crop(render::bounding_box(cam, vc), opts.crop_rescale);
+  s.T_cam_wrist = T_cam_wrist.matrix();
+  {
+    // Its own stream: the true sample does not depend on the noise level.
+    Rng noise_rng = Rng::of(seed, stream::kHandNoise, static_cast<uint64_t>(index) + 1);
+    s.estimate = perturb_hand(opts.hand_noise, s.hand_pose, s.hand_shape, s.T_cam_wrist,
+                              fingers_in_contact(s.contact, regions), centre_c, noise_rng);
+  }
+  s.K = cam.K();
+  s.image_size = {cam.width, cam.height};
+  s.crop_box = {view.crop.x0, view.crop.y0, view.crop.side};
+  return view;
+}
+
+void SynthWorld::Impl::render_sample(const ObjectInstance& inst, const Isometry3d& T_wrist_obj,
+                                     const Eigen::MatrixX3d& verts, const View& view, Rng& rng,
+                                     Sample& s, FullFrame* frame) const {
+  const auto& cam = view.cam;
+  labels::TriMesh hand_mesh;
+  hand_mesh.vertices = verts;
+  hand_mesh.faces.resize(faces.size(0), 3);
+  for (int64_t i = 0; i < faces.size(0); ++i)
+    for (int k = 0; k < 3; ++k)
+      hand_mesh.faces(i, k) = static_cast<int>(faces[i][k].item<int64_t>());
+  labels::compute_vertex_normals(hand_mesh);
+  static const std::array<Vector3d, 5> skins = {
+      Vector3d(0.87, 0.68, 0.55), Vector3d(0.76, 0.55, 0.42), Vector3d(0.55, 0.38, 0.28),
+      Vector3d(0.95, 0.80, 0.70), Vector3d(0.40, 0.27, 0.20)};
+  const Vector3d skin = jitter_color(skins[static_cast<size_t>(rng.integer(5))], rng, 0.05);
+  const Vector3d ca = jitter_color(Vector3d(inst.color_a.data()), rng, 0.04);
+  const Vector3d cb = jitter_color(Vector3d(inst.color_b.data()), rng, 0.04);
+  const double ps = inst.pattern_scale;
+  const int pattern = inst.pattern;
+  std::vector<SceneObject> scene(2);
+  scene[0] = {hand_mesh, view.T_cam_wrist, 1, [skin](const Vector3d&) { return skin; }};
+  scene[1] = {meshes[static_cast<size_t>(inst.id)], view.T_cam_wrist * T_wrist_obj, 2,
+              [=](const Vector3d& p) -> Vector3d {
+                auto cell = [&](double x) { return static_cast<int64_t>(std::floor(x / ps)); };
+                switch (pattern) {
+                  case 1:
+                    return (cell(p.z()) & 1) ? cb : ca;
+                  case 2:
+                    return ((cell(p.x()) + cell(p.y()) + cell(p.z())) & 1) ? cb : ca;
+                  case 3:
+                    return std::abs(p.z()) < ps ? cb : ca;
+                  default:
+                    return ca;
+                }
+              }};
+  Lighting light;
+  light.direction = Vector3d(rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(0.3, 1.0));
+  light.ambient = rng.uniform(0.25, 0.45);
+  light.diffuse = rng.uniform(0.5, 0.8);
+  light.specular = rng.uniform(0.0, 0.25);
+  light.background = {Vector3d(rng.uniform(), rng.uniform(), rng.uniform()),
+                      Vector3d(rng.uniform(), rng.uniform(), rng.uniform())};
+  light.background_noise = rng.uniform(0.0, 0.06);
+  light.noise_seed = rng.next();
+  auto img = render_crop(scene, cam, view.crop, opts.crop_size, light);
+  s.rgb = std::move(img.rgb);
+  s.depth = std::move(img.depth);
+  s.mask = std::move(img.mask);
+  if (!frame) return;
+  // A square render covering the frame's width, cut to its rows (same rays, same light).
+  const int W = cam.width, H = cam.height, top = (W - H) / 2;
+  check(W >= H, "synth", "full frames need width >= height");
+  const auto full =
+      render_crop(scene, cam, {0, static_cast<double>(-top), static_cast<double>(W)}, W, light);
+  frame->cam = cam;
+  const auto rows = [&](const auto& img_rows, size_t ch) {
+    using T = typename std::decay_t<decltype(img_rows)>::value_type;
+    return std::vector<T>(
+        img_rows.begin() + static_cast<long>(static_cast<size_t>(top) * W * ch),
+        img_rows.begin() + static_cast<long>(static_cast<size_t>(top + H) * W * ch));
+  };
+  frame->rgb = rows(full.rgb, 3);
+  frame->depth = rows(full.depth, 1);
+  frame->mask = rows(full.mask, 1);
+}
+
 Sample SynthWorld::Impl::generate(int64_t index, FullFrame* frame) const {
   check(index >= 0, "synth", "sample index must be non-negative");
   const auto& classes = synth_classes();
   const int c = static_cast<int>(index % static_cast<int64_t>(classes.size()));
-  Rng rng(seed, static_cast<uint64_t>(index) + 1);
-  const auto f64 = at::TensorOptions().dtype(at::kDouble);
-  constexpr int kS = 16;  // closing grid per pass
-
+  Rng rng = Rng::of(seed, stream::kSynthSample, static_cast<uint64_t>(index) + 1);
   for (int attempt = 0; attempt < opts.max_attempts; ++attempt) {
+    // 1. Object instance, hand shape, finger template and object placement.
     const int k = static_cast<int>(rng.integer(opts.instances_per_family));
     const ObjectInstance& inst = instances[static_cast<size_t>(c * opts.instances_per_family + k)];
     std::array<double, 10> beta{};
     for (auto& b : beta) b = std::clamp(0.6 * rng.normal(), -1.8, 1.8);
-    const at::Tensor shape = at::from_blob(beta.data(), {1, 10}, f64).clone();
-
-    // Rest geometry for the thumb parametrisation.
-    RestFrame rf;
-    {
-      const auto out = hand.forward({at::zeros({1, 45}, f64), shape, {}, {}});
-      const auto J = out.joints[0].contiguous();
-      auto jp = [&](int j) {
-        return Vector3d(J[j][0].item<double>(), J[j][1].item<double>(), J[j][2].item<double>());
-      };
-      rf.cmc = jp(13);
-      rf.thumb_dir = (jp(14) - rf.cmc).normalized();
-      rf.thumb_flex_axis = rf.thumb_dir.cross(Vector3d::UnitY()).normalized();
-    }
-    Template t;
+    PosedHand h;
+    h.shape = at::from_blob(beta.data(), {1, 10}, at::TensorOptions().dtype(at::kDouble)).clone();
+    h.rf = rest_frame(h.shape);
     Isometry3d T_wrist_obj;
     Vector3d push;
-    place(c, inst, rf, rng, t, T_wrist_obj, push);
+    place(c, inst, h.rf, rng, h.t, T_wrist_obj, push);
     const Primitive& prim = inst.shape;
-
-    // Vertices for a batch of per-finger closing fractions.
-    auto vertices = [&](const std::vector<std::array<double, kFingers>>& s) {
-      std::vector<double> poses;
-      for (const auto& si : s) {
-        const auto p = pose_at(t, rf, si);
-        poses.insert(poses.end(), p.begin(), p.end());
-      }
-      const auto B = static_cast<int64_t>(s.size());
-      const auto pose = at::from_blob(poses.data(), {B, 45}, f64).clone();
-      return hand.forward({pose, shape.expand({B, 10}), {}, {}}).vertices.contiguous();
-    };
-
-    // Push the object out of the open hand along `push` (bisection on the shift).
-    const auto V0 = vertices({std::array<double, kFingers>{}});
-    const double* v0 = V0.data_ptr<double>();
-    auto max_pen = [&](double shift) {
-      const Isometry3d T = (Eigen::Translation3d(shift * push) * T_wrist_obj).inverse();
-      double pen = 0;
-      for (int64_t i = 0; i < hand::kNumVerts; ++i) {
-        const double* v = v0 + 3 * i;
-        pen = std::max(pen, -prim.sdf(T * Vector3d(v[0], v[1], v[2])));
-      }
-      return pen;
-    };
-    if (max_pen(0) > 0) {
-      double lo = 0, hi = 0.02;
-      while (max_pen(hi) > 0 && hi < 0.2) hi *= 2;
-      if (max_pen(hi) > 0) continue;
-      for (int it = 0; it < 24; ++it) (max_pen(0.5 * (lo + hi)) > 0 ? lo : hi) = 0.5 * (lo + hi);
-      T_wrist_obj = Eigen::Translation3d(hi * push) * T_wrist_obj;
-    }
-    const Isometry3d T_ow = T_wrist_obj.inverse();
-
-    // Close every finger until it touches: pass 1 on a uniform grid, pass 2 inside the interval
-    // where each finger first penetrated.
-    auto finger_pen = [&](const at::Tensor& V, int64_t b, int f) {
-      const double* base = V.data_ptr<double>() + b * hand::kNumVerts * 3;
-      double pen = 0;
-      for (int64_t i = 0; i < hand::kNumVerts; ++i) {
-        const int r = regions[static_cast<size_t>(i)];
-        if (r < kRegion0[static_cast<size_t>(f)] || r >= kRegion0[static_cast<size_t>(f)] + 3)
-          continue;
-        const double* v = base + 3 * i;
-        pen = std::max(pen, -prim.sdf(T_ow * Vector3d(v[0], v[1], v[2])));
-      }
-      return pen;
-    };
-    std::vector<std::array<double, kFingers>> grid(kS);
-    for (int i = 0; i < kS; ++i)
-      grid[static_cast<size_t>(i)].fill(static_cast<double>(i) / (kS - 1));
-    const auto V1 = vertices(grid);
-    std::array<double, kFingers> lo{}, hi{}, final_s{};
-    std::array<bool, kFingers> refine{};
-    for (int f = 0; f < kFingers; ++f) {
-      int bad = -1;
-      for (int i = 0; i < kS && bad < 0; ++i)
-        if (finger_pen(V1, i, f) > opts.penetration_tol) bad = i;
-      const auto ff = static_cast<size_t>(f);
-      if (bad < 0) {
-        final_s[ff] = 1.0;
-      } else if (bad == 0) {
-        final_s[ff] = 0.0;
-      } else {
-        lo[ff] = grid[static_cast<size_t>(bad - 1)][0];
-        hi[ff] = grid[static_cast<size_t>(bad)][0];
-        refine[ff] = true;
-        final_s[ff] = lo[ff];
-      }
-    }
-    std::vector<std::array<double, kFingers>> grid2(kS);
-    for (int i = 0; i < kS; ++i)
-      for (size_t f = 0; f < kFingers; ++f)
-        grid2[static_cast<size_t>(i)][f] =
-            refine[f] ? lo[f] + (hi[f] - lo[f]) * (i + 1) / kS : final_s[f];
-    const auto V2 = vertices(grid2);
-    for (int f = 0; f < kFingers; ++f) {
-      const auto ff = static_cast<size_t>(f);
-      if (!refine[ff]) continue;
-      for (int i = 0; i < kS; ++i) {
-        if (finger_pen(V2, i, f) > opts.penetration_tol) break;
-        final_s[ff] = grid2[static_cast<size_t>(i)][ff];
-      }
-    }
-    const auto pose = pose_at(t, rf, final_s);
-    const auto V = vertices({final_s});
-    const double* v = V.data_ptr<double>();
-
-    // Contacts and interpenetration.
+    // 2-3. Clear the open hand, then close the fingers onto the object.
+    if (!clear_open_hand(h, prim, push, T_wrist_obj)) continue;
+    const Isometry3d T_obj_wrist = T_wrist_obj.inverse();
+    const auto closing = close_fingers(h, prim, T_obj_wrist);
+    // 4. Contacts and interpenetration.
     Sample s;
     s.index = index;
     s.class_id = classes[static_cast<size_t>(c)].grasp_id;
@@ -545,161 +766,17 @@ Sample SynthWorld::Impl::generate(int64_t index, FullFrame* frame) const {
     s.object_shape = {static_cast<double>(inst.shape.kind), inst.shape.dims.x(),
                       inst.shape.dims.y(), inst.shape.dims.z()};
     s.split = inst.split;
-    s.hand_pose = pose;
+    s.hand_pose = pose_at(h.t, h.rf, closing);
     s.hand_shape = beta;
     s.T_wrist_obj = T_wrist_obj.matrix();
-    s.hand_vertices.resize(hand::kNumVerts * 3);
-    s.contact.resize(hand::kNumVerts);
-    Eigen::MatrixX3d verts(hand::kNumVerts, 3);
-    std::vector<bool> in_contact(hand::kNumVerts);
-    std::vector<int> contact_regions;
-    double pen_max = 0;
-    int inside = 0, ncontact = 0;
-    for (int64_t i = 0; i < hand::kNumVerts; ++i) {
-      const auto ii = static_cast<size_t>(i);
-      for (int k2 = 0; k2 < 3; ++k2) {
-        verts(i, k2) = v[3 * i + k2];
-        s.hand_vertices[3 * ii + static_cast<size_t>(k2)] = static_cast<float>(v[3 * i + k2]);
-      }
-      const double d = prim.sdf(T_ow * Vector3d(v[3 * i], v[3 * i + 1], v[3 * i + 2]));
-      pen_max = std::max(pen_max, -d);
-      inside += d < 0;
-      in_contact[ii] = d < opts.contact_threshold;
-      s.contact[ii] = in_contact[ii] ? 1.f : 0.f;
-      if (in_contact[ii]) {
-        ++ncontact;
-        contact_regions.push_back(regions[ii]);
-      }
-    }
-    std::sort(contact_regions.begin(), contact_regions.end());
-    contact_regions.erase(std::unique(contact_regions.begin(), contact_regions.end()),
-                          contact_regions.end());
-    if (ncontact < 10 || contact_regions.size() < 2 || pen_max > opts.max_penetration) continue;
-    s.penetration = {static_cast<float>(pen_max), static_cast<float>(inside) / hand::kNumVerts};
-
-    // PJ labels: the instance's antipodal grasps, kept by region-conditioned contact matching.
-    const auto ig = grasps_of(inst.id);
-    const Eigen::MatrixX3d stored_verts = opts.drop_hand_collisions
-                                              ? Eigen::MatrixX3d(verts.cast<float>().cast<double>())
-                                              : Eigen::MatrixX3d();
-    std::vector<size_t> kept;
-    std::vector<std::array<int32_t, 2>> kept_regions;
-    for (size_t g = 0; g < ig->grasps.size(); ++g) {
-      const auto& gr = ig->grasps[g];
-      const std::array<Vector3d, 2> jaws = {T_wrist_obj * gr.contacts[0],
-                                            T_wrist_obj * gr.contacts[1]};
-      const auto m = labels::match_contacts(jaws, verts, in_contact, regions, opts.match_radius);
-      if (!m.accepted) continue;
-      // On the vertices as stored (float), so the summary's count of the stored labels
-      // (hand_collisions, which reads those) is 0 exactly when this rule is on.
-      if (opts.drop_hand_collisions &&
-          hand_points_in_gripper(opts.gripper, (T_wrist_obj * gr.T_obj_grasp).matrix(), gr.width,
-                                 stored_verts) > opts.hand_collision_points)
-        continue;
-      kept.push_back(g);
-      kept_regions.push_back({m.jaws[0].region, m.jaws[1].region});
-    }
-    if (static_cast<int>(kept.size()) < opts.min_grasps) continue;
-    std::vector<size_t> order(kept.size());
-    for (size_t i = 0; i < order.size(); ++i) order[i] = i;
-    for (size_t i = order.size(); i > 1; --i)
-      std::swap(order[i - 1], order[static_cast<size_t>(rng.integer(static_cast<int64_t>(i)))]);
-    order.resize(std::min(order.size(), static_cast<size_t>(opts.max_grasps)));
-    std::sort(order.begin(), order.end());
-    for (size_t i : order) {
-      const auto& gr = ig->grasps[kept[i]];
-      s.T_wrist_grasp.push_back((T_wrist_obj * gr.T_obj_grasp).matrix());
-      s.grasp_width.push_back(gr.width);
-      s.grasp_regions.push_back(kept_regions[i]);
-    }
-
-    // Camera, crop and rendering.
-    render::Intrinsics cam;
-    cam.fx = cam.fy = rng.uniform(520, 680);
-    cam.cx = 320 + rng.uniform(-4, 4);
-    cam.cy = 240 + rng.uniform(-4, 4);
-    const Vector3d centre_w = verts.colwise().mean().transpose();
-    Isometry3d T_cam_wrist = Isometry3d::Identity();
-    T_cam_wrist.linear() = random_rotation(rng);
-    const double depth = rng.uniform(0.35, 0.6);
-    const Vector3d centre_c = depth * cam.ray(rng.uniform(200, 440), rng.uniform(150, 330));
-    T_cam_wrist.translation() = centre_c - T_cam_wrist.linear() * centre_w;
-    std::vector<Vector3d> vc(hand::kNumVerts);
-    for (int64_t i = 0; i < hand::kNumVerts; ++i)
-      vc[static_cast<size_t>(i)] = T_cam_wrist * Vector3d(verts.row(i).transpose());
-    const auto crop = render::wilor_crop(render::bounding_box(cam, vc), opts.crop_rescale);
-    s.T_cam_wrist = T_cam_wrist.matrix();
-    {
-      // Its own stream: the true sample does not depend on the noise level.
-      Rng noise_rng(seed ^ kHandNoiseStream, static_cast<uint64_t>(index) + 1);
-      s.estimate = perturb_hand(opts.hand_noise, s.hand_pose, s.hand_shape, s.T_cam_wrist,
-                                fingers_in_contact(s.contact, regions), centre_c, noise_rng);
-    }
-    s.K = cam.K();
-    s.image_size = {cam.width, cam.height};
-    s.crop_box = {crop.x0, crop.y0, crop.side};
-
-    labels::TriMesh hand_mesh;
-    hand_mesh.vertices = verts;
-    hand_mesh.faces.resize(faces.size(0), 3);
-    for (int64_t i = 0; i < faces.size(0); ++i)
-      for (int k2 = 0; k2 < 3; ++k2)
-        hand_mesh.faces(i, k2) = static_cast<int>(faces[i][k2].item<int64_t>());
-    labels::compute_vertex_normals(hand_mesh);
-    static const std::array<Vector3d, 5> skins = {
-        Vector3d(0.87, 0.68, 0.55), Vector3d(0.76, 0.55, 0.42), Vector3d(0.55, 0.38, 0.28),
-        Vector3d(0.95, 0.80, 0.70), Vector3d(0.40, 0.27, 0.20)};
-    const Vector3d skin = jitter_color(skins[static_cast<size_t>(rng.integer(5))], rng, 0.05);
-    const Vector3d ca = jitter_color(Vector3d(inst.color_a.data()), rng, 0.04);
-    const Vector3d cb = jitter_color(Vector3d(inst.color_b.data()), rng, 0.04);
-    const double ps = inst.pattern_scale;
-    const int pattern = inst.pattern;
-    std::vector<SceneObject> scene(2);
-    scene[0] = {hand_mesh, T_cam_wrist, 1, [skin](const Vector3d&) { return skin; }};
-    scene[1] = {meshes[static_cast<size_t>(inst.id)], T_cam_wrist * T_wrist_obj, 2,
-                [=](const Vector3d& p) -> Vector3d {
-                  auto cell = [&](double x) { return static_cast<int64_t>(std::floor(x / ps)); };
-                  switch (pattern) {
-                    case 1:
-                      return (cell(p.z()) & 1) ? cb : ca;
-                    case 2:
-                      return ((cell(p.x()) + cell(p.y()) + cell(p.z())) & 1) ? cb : ca;
-                    case 3:
-                      return std::abs(p.z()) < ps ? cb : ca;
-                    default:
-                      return ca;
-                  }
-                }};
-    Lighting light;
-    light.direction = Vector3d(rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(0.3, 1.0));
-    light.ambient = rng.uniform(0.25, 0.45);
-    light.diffuse = rng.uniform(0.5, 0.8);
-    light.specular = rng.uniform(0.0, 0.25);
-    light.background = {Vector3d(rng.uniform(), rng.uniform(), rng.uniform()),
-                        Vector3d(rng.uniform(), rng.uniform(), rng.uniform())};
-    light.background_noise = rng.uniform(0.0, 0.06);
-    light.noise_seed = rng.next();
-    auto img = render_crop(scene, cam, crop, opts.crop_size, light);
-    s.rgb = std::move(img.rgb);
-    s.depth = std::move(img.depth);
-    s.mask = std::move(img.mask);
-    if (frame) {
-      // A square render covering the frame's width, cut to its rows (same rays, same light).
-      const int W = cam.width, H = cam.height, top = (W - H) / 2;
-      check(W >= H, "synth", "full frames need width >= height");
-      const auto full =
-          render_crop(scene, cam, {0, static_cast<double>(-top), static_cast<double>(W)}, W, light);
-      frame->cam = cam;
-      const auto rows = [&](const auto& img_rows, size_t ch) {
-        using T = typename std::decay_t<decltype(img_rows)>::value_type;
-        return std::vector<T>(
-            img_rows.begin() + static_cast<long>(static_cast<size_t>(top) * W * ch),
-            img_rows.begin() + static_cast<long>(static_cast<size_t>(top + H) * W * ch));
-      };
-      frame->rgb = rows(full.rgb, 3);
-      frame->depth = rows(full.depth, 1);
-      frame->mask = rows(full.mask, 1);
-    }
+    const auto V = vertices(h, {closing});
+    Eigen::MatrixX3d verts;
+    std::vector<bool> in_contact;
+    if (!record_contacts(V.data_ptr<double>(), prim, T_obj_wrist, s, verts, in_contact)) continue;
+    // 5. Grasp labels; 6. camera, crop and estimated hand; 7. rendering.
+    if (!select_labels(inst, T_wrist_obj, verts, in_contact, rng, s)) continue;
+    const View view = place_camera(index, verts, rng, s);
+    render_sample(inst, T_wrist_obj, verts, view, rng, s, frame);
     return s;
   }
   throw Error("synth: sample " + std::to_string(index) + " (" +

@@ -423,7 +423,7 @@ namespace {
 // M draws of the generator's untrained prior, in metres.
 PoseSet prior_poses(model::GraspModel& m, int64_t M, uint64_t seed) {
   torch::NoGradGuard g;
-  auto gen = at::detail::createCPUGenerator(Rng::mix(seed ^ 0x5eedULL));
+  auto gen = at::detail::createCPUGenerator(Rng::derive(seed, stream::kEvalPrior, 0));
   const auto& mc = m->config();
   const auto x = mc.method == model::Method::Flow
                      ? generative::sample_prior(M, mc.prior, torch::TensorOptions(), gen)
@@ -498,7 +498,7 @@ EvalResult evaluate(model::GraspModel& m, const data::Dataset& ds, const EvalOpt
     const int64_t b1 = std::min(n, b0 + o.hands_per_batch);
     const std::vector<int64_t> chunk(idx.begin() + b0, idx.begin() + b1);
     auto so = o.sampler;
-    so.seed = o.sampler.seed * 1000003ULL + static_cast<uint64_t>(b0);
+    so.seed = Rng::derive(o.sampler.seed, stream::kEvalHands, static_cast<uint64_t>(b0));
     const auto gs = sampling::sample_grasps(m, hand_inputs(m, ds, chunk), so);
     const auto probs = torch::sigmoid(gs.perception.contact_logits).contiguous();
     const auto logits = gs.perception.class_logits.contiguous();

@@ -41,7 +41,7 @@ std::vector<PeerGrasp> geometric_grasps(const std::vector<Eigen::Vector3d>& all,
   }
   const double half_open = g.max_opening / 2, tip = g.finger_tip_depth;
   const double fz0 = tip - g.finger_length, pz0 = fz0 - g.palm_size.z();
-  Rng rng(o.seed, 0x9e0);
+  Rng rng = Rng::of(o.seed, stream::kPeer, 0);
   std::vector<PeerGrasp> out;
   std::vector<Eigen::Vector3d> q(n);
   for (int s = 0; s < o.seeds; ++s) {

@@ -5,6 +5,7 @@
 #include <string>
 
 #include "core/error.hpp"
+#include "core/names.hpp"
 
 namespace hgf::generative {
 
@@ -20,13 +21,13 @@ struct PriorOptions {
 //     the translation moves by R_0 J_l(φ) Δp and depends on the rotation (se3::rplus). The
 //     paper's HOGraspDiff; for the flow, the coupled form the paper argues against (Eq. 5).
 enum class Coupling { Decoupled, SE3 };
+inline constexpr NameTable<Coupling, 2> kCouplings = {
+    {{"decoupled", Coupling::Decoupled}, {"se3", Coupling::SE3}}};
 inline Coupling parse_coupling(const std::string& s, const std::string& where) {
-  if (s == "decoupled") return Coupling::Decoupled;
-  if (s == "se3") return Coupling::SE3;
-  throw Error(where + ": unknown coupling '" + s + "' (expected decoupled or se3)");
+  return parse_name(s, kCouplings, where, "coupling");
 }
 inline std::string coupling_name(Coupling c) {
-  return c == Coupling::SE3 ? "se3" : "decoupled";
+  return name_of(c, kCouplings);
 }
 
 struct FlowOptions {
@@ -39,13 +40,13 @@ struct FlowOptions {
 //   Raw (the paper's L_score): the scores themselves, unweighted; they grow as 1/σ(t) near the
 //     data, which the paper names as the cause of the flow-vs-diffusion gap.
 enum class ScoreTarget { Scaled, Raw };
+inline constexpr NameTable<ScoreTarget, 2> kScoreTargets = {
+    {{"scaled", ScoreTarget::Scaled}, {"raw", ScoreTarget::Raw}}};
 inline ScoreTarget parse_score_target(const std::string& s, const std::string& where) {
-  if (s == "scaled") return ScoreTarget::Scaled;
-  if (s == "raw") return ScoreTarget::Raw;
-  throw Error(where + ": unknown score target '" + s + "' (expected scaled or raw)");
+  return parse_name(s, kScoreTargets, where, "score target");
 }
 inline std::string score_target_name(ScoreTarget t) {
-  return t == ScoreTarget::Raw ? "raw" : "scaled";
+  return name_of(t, kScoreTargets);
 }
 
 struct ScoreOptions {

@@ -3,6 +3,7 @@
 #include <cmath>
 
 #include "core/error.hpp"
+#include "core/names.hpp"
 #include "geometry/se3.hpp"
 #include "geometry/so3.hpp"
 
@@ -14,13 +15,16 @@ void Trajectory::push(double tk, const at::Tensor& pk, const at::Tensor& Rk) {
   R.push_back(Rk.detach().clone());
 }
 
-OdeSolver parse_ode_solver(const std::string& s) {
-  if (s == "euler") return OdeSolver::Euler;
-  if (s == "rk4") return OdeSolver::RK4;
-  throw Error("solver: unknown ODE solver '" + s + "' (expected euler or rk4)");
+namespace {
+constexpr NameTable<OdeSolver, 2> kSolvers = {
+    {{"euler", OdeSolver::Euler}, {"rk4", OdeSolver::RK4}}};
+}  // namespace
+
+OdeSolver parse_ode_solver(const std::string& s, const std::string& where) {
+  return parse_name(s, kSolvers, where, "ODE solver");
 }
 std::string ode_solver_name(OdeSolver s) {
-  return s == OdeSolver::Euler ? "euler" : "rk4";
+  return name_of(s, kSolvers);
 }
 
 std::vector<double> ode_time_grid(const OdeOptions& o) {

@@ -38,7 +38,8 @@ struct Trajectory {
 };
 
 enum class OdeSolver { Euler, RK4 };
-OdeSolver parse_ode_solver(const std::string& s);  // "euler" | "rk4"
+OdeSolver parse_ode_solver(const std::string& s,
+                           const std::string& where = "solver");  // euler | rk4
 std::string ode_solver_name(OdeSolver s);
 
 struct OdeOptions {

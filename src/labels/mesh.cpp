@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "core/error.hpp"
+#include "core/fs.hpp"
 
 namespace hgf::labels {
 
@@ -165,8 +166,16 @@ void read_ply(const std::string& path, double scale, Builder& b) {
              "unsupported PLY format '" + format + "' (ascii or binary_little_endian)");
   auto value = [&](const std::string& t) {
     if (!ascii) return ply_binary_value(f, t, path);
-    double v = 0;
-    hgf::check(static_cast<bool>(f >> v), path, "truncated ASCII PLY data");
+    // Read as a word first: `>>` into a double fails alike on the end of the file and on a
+    // word that is no number ("nan", "1,5"), and the two need different messages.
+    std::string word;
+    hgf::check(static_cast<bool>(f >> word), path, "truncated ASCII PLY data");
+    char* end = nullptr;
+    const double v = std::strtod(word.c_str(), &end);
+    hgf::check(end != word.c_str() && *end == '\0', path,
+               "ASCII PLY value '" + word.substr(0, 40) + "' is not a number");
+    hgf::check(std::isfinite(v), path,
+               "ASCII PLY value '" + word.substr(0, 40) + "' is not finite");
     return v;
   };
   bool have_vertices = false;
@@ -355,12 +364,7 @@ TriMesh load_mesh(const std::string& path, double scale) {
   hgf::check(std::isfinite(scale) && scale > 0, path,
              "mesh scale must be positive, got " + std::to_string(scale));
   // A folder, FIFO or link to /dev/zero is refused before anything is read.
-  {
-    std::error_code ec;
-    hgf::check(std::filesystem::exists(path, ec), path, "mesh file does not exist");
-    hgf::check(std::filesystem::is_regular_file(path, ec), path,
-               "the mesh file is not a regular file (a folder, device or FIFO?)");
-  }
+  hgf::fs::check_regular_file(path, "the mesh file");
   const auto ext = path.size() >= 4 ? path.substr(path.size() - 4) : "";
   Builder b;
   if (ext == ".obj" || ext == ".OBJ") {

@@ -3,29 +3,25 @@
 #include "core/error.hpp"
 #include "core/json_io.hpp"
 #include "core/limits.hpp"
+#include "core/names.hpp"
 
 namespace hgf::model {
 
-Variant parse_variant(const std::string& s) {
-  if (s == "hand-only") return Variant::HandOnly;
-  if (s == "image") return Variant::Image;
-  if (s == "image+codebook") return Variant::ImageCodebook;
-  if (s == "contact-oracle") return Variant::ContactOracle;
-  throw Error("variant '" + s + "': expected hand-only, image, image+codebook or contact-oracle");
-}
+namespace {
+constexpr NameTable<Variant, 4> kVariants = {{{"hand-only", Variant::HandOnly},
+                                              {"image", Variant::Image},
+                                              {"image+codebook", Variant::ImageCodebook},
+                                              {"contact-oracle", Variant::ContactOracle}}};
+// flow is HOGraspFlow, diffusion HOGraspDiff.
+constexpr NameTable<Method, 2> kMethods = {
+    {{"flow", Method::Flow}, {"diffusion", Method::Diffusion}}};
+}  // namespace
 
+Variant parse_variant(const std::string& s, const std::string& where) {
+  return parse_name(s, kVariants, where, "variant");
+}
 std::string variant_name(Variant v) {
-  switch (v) {
-    case Variant::HandOnly:
-      return "hand-only";
-    case Variant::Image:
-      return "image";
-    case Variant::ImageCodebook:
-      return "image+codebook";
-    case Variant::ContactOracle:
-      return "contact-oracle";
-  }
-  return "?";
+  return name_of(v, kVariants);
 }
 
 DiTOptions DiTOptions::small() {
@@ -39,13 +35,11 @@ DiTOptions DiTOptions::base() {
   return o;
 }
 
-Method parse_method(const std::string& s) {
-  if (s == "flow") return Method::Flow;
-  if (s == "diffusion") return Method::Diffusion;
-  throw Error("method '" + s + "': expected flow (HOGraspFlow) or diffusion (HOGraspDiff)");
+Method parse_method(const std::string& s, const std::string& where) {
+  return parse_name(s, kMethods, where, "method");
 }
 std::string method_name(Method m) {
-  return m == Method::Flow ? "flow" : "diffusion";
+  return name_of(m, kMethods);
 }
 
 nlohmann::json ModelConfig::to_json() const {
@@ -82,8 +76,8 @@ ModelConfig ModelConfig::from_json(const nlohmann::json& j, const std::string& w
   ModelConfig c;
   std::string method = "flow", variant = "image+codebook";
   f.get("method", method).get("variant", variant);
-  c.method = parse_method(method);
-  c.perception.variant = parse_variant(variant);
+  c.method = parse_method(method, where + ": field 'method'");
+  c.perception.variant = parse_variant(variant, where + ": field 'variant'");
   f.get("dim", c.perception.dim).get("fusion_heads", c.perception.heads);
   // Absent in model folders written before these switches existed: their networks are the
   // linear head and the image-keeping oracle, which are the struct's defaults (docs/training.md).

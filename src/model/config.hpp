@@ -15,7 +15,8 @@
 namespace hgf::model {
 
 enum class Variant { HandOnly, Image, ImageCodebook, ContactOracle };
-Variant parse_variant(const std::string& s);  // hand-only | image | image+codebook | contact-oracle
+// hand-only | image | image+codebook | contact-oracle; `where` names the field in the error.
+Variant parse_variant(const std::string& s, const std::string& where = "variant");
 std::string variant_name(Variant v);
 
 struct BackboneOptions {
@@ -57,8 +58,8 @@ struct DiTOptions {
   static DiTOptions base();   // GPU training: dim 384, depth 8, heads 6
 };
 
-enum class Method { Flow, Diffusion };      // HOGraspFlow | HOGraspDiff
-Method parse_method(const std::string& s);  // "flow" | "diffusion"
+enum class Method { Flow, Diffusion };  // HOGraspFlow | HOGraspDiff
+Method parse_method(const std::string& s, const std::string& where = "method");  // flow | diffusion
 std::string method_name(Method m);
 
 struct ModelConfig {

@@ -186,8 +186,18 @@ DiTBlockImpl::DiTBlockImpl(int64_t dim, int64_t heads, int64_t mlp_ratio) {
   ada_ = register_module("ada", nn::Sequential(Silu(), zero_linear(dim, 6 * dim)));
 }
 
+torch::Tensor DiTBlockImpl::modulation(const torch::Tensor& c) {
+  return ada_->forward(c);
+}
+
+DiTBlockImpl::Weights DiTBlockImpl::weights() const {
+  const auto p = named_parameters(true);
+  return {p["attn.qkv.weight"], p["attn.qkv.bias"], p["attn.proj.weight"], p["attn.proj.bias"],
+          p["mlp.0.weight"],    p["mlp.0.bias"],    p["mlp.2.weight"],     p["mlp.2.bias"]};
+}
+
 torch::Tensor DiTBlockImpl::forward(const torch::Tensor& x, const torch::Tensor& c, int64_t group) {
-  auto mod = ada_->forward(c);
+  auto mod = modulation(c);
   if (group > 1) mod = mod.repeat_interleave(group, 0);
   const auto m = mod.chunk(6, 1);
   auto out = x + m[2].unsqueeze(1) * attn_->forward(modulate(n1_->forward(x), m[0], m[1]));
@@ -215,19 +225,21 @@ DiTImpl::DiTImpl(const DiTOptions& o) : opts_(o) {
   out_ = register_module("out", zero_linear(d, 3));
 }
 
-r3so3::Tangent DiTImpl::forward(const torch::Tensor& p, const torch::Tensor& R,
-                                const torch::Tensor& t, const torch::Tensor& y,
-                                const torch::Tensor& gamma, const torch::Tensor& drop,
-                                int64_t group) {
+void DiTImpl::check_inputs(const torch::Tensor& p, const torch::Tensor& R, const torch::Tensor& t,
+                           const torch::Tensor& y, int64_t group) const {
+  check(p.dim() == 2 && p.size(1) == 3, "DiT", "p must be [B, 3]");
   const int64_t B = p.size(0);
   check(group >= 1 && B % group == 0, "DiT", "the rows of p must be a multiple of group");
   const int64_t U = B / group;  // condition rows
-  check(p.dim() == 2 && p.size(1) == 3, "DiT", "p must be [B, 3]");
   check(R.dim() == 3 && R.size(0) == B && R.size(1) == 3 && R.size(2) == 3, "DiT",
         "R must be [B, 3, 3]");
   check(t.dim() == 1 && t.size(0) == U, "DiT", "t must be [B / group]");
   check(y.dim() == 2 && y.size(0) == U && y.size(1) == opts_.cond_dim, "DiT",
         "y must be [B / group, cond_dim]");
+}
+
+torch::Tensor DiTImpl::condition(const torch::Tensor& t, const torch::Tensor& y,
+                                 const torch::Tensor& gamma, const torch::Tensor& drop) {
   auto yy = y;
   auto gg = gamma;
   if (drop.defined()) {
@@ -241,6 +253,16 @@ r3so3::Tangent DiTImpl::forward(const torch::Tensor& p, const torch::Tensor& R,
           "gamma must be [B, cond_dim] for this config");
     c = c + proj_g_->forward(gg);
   }
+  return c;
+}
+
+r3so3::Tangent DiTImpl::forward(const torch::Tensor& p, const torch::Tensor& R,
+                                const torch::Tensor& t, const torch::Tensor& y,
+                                const torch::Tensor& gamma, const torch::Tensor& drop,
+                                int64_t group) {
+  check_inputs(p, R, t, y, group);
+  const int64_t B = p.size(0);
+  const auto c = condition(t, y, gamma, drop);
   auto x = torch::stack({in_p_->forward(p), in_r_->forward(R.reshape({B, 9}))}, 1) +
            type_emb_;  // [B, 2, d]
   for (const auto& blk : *blocks_) x = blk->as<DiTBlock>()->forward(x, c, group);

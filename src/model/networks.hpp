@@ -100,6 +100,13 @@ class DiTBlockImpl : public torch::nn::Module {
   // x [B, T, d], c [B / group, d]: consecutive groups of `group` rows share one condition row, so
   // the adaLN modulation is computed once per condition (once per hand when sampling).
   torch::Tensor forward(const torch::Tensor& x, const torch::Tensor& c, int64_t group = 1);
+  // The adaLN modulation (shift, scale, gate) x 2 for condition rows c [U, d] -> [U, 6d].
+  torch::Tensor modulation(const torch::Tensor& c);
+  // The weights the fused inference path reads (views of the parameters, [out, in] layout).
+  struct Weights {
+    torch::Tensor qkv_w, qkv_b, proj_w, proj_b, fc1_w, fc1_b, fc2_w, fc2_b;
+  };
+  Weights weights() const;
 
  private:
   torch::nn::LayerNorm n1_{nullptr}, n2_{nullptr};
@@ -107,6 +114,13 @@ class DiTBlockImpl : public torch::nn::Module {
   torch::nn::Sequential mlp_{nullptr}, ada_{nullptr};
 };
 TORCH_MODULE(DiTBlock);
+
+// Buffers of DiTImpl::forward_fused, grown on demand and reused from one call to the next (one
+// per sampling loop; not shared between threads).
+struct DiTWorkspace {
+  torch::Tensor x, h, qkv, att, out,
+      hidden;  // [2B, d], [2B, d], [2B, 3d], [2B, d], [2B, d], [2B, F]
+};
 
 class DiTImpl : public torch::nn::Module {
  public:
@@ -120,9 +134,25 @@ class DiTImpl : public torch::nn::Module {
   r3so3::Tangent forward(const torch::Tensor& p, const torch::Tensor& R, const torch::Tensor& t,
                          const torch::Tensor& y, const torch::Tensor& gamma,
                          const torch::Tensor& drop = {}, int64_t group = 1);
+  // The same function for inference (no autograd; float32 on the CPU), in far fewer passes over
+  // memory (networks_fused.cpp): the two tokens of every row stored token-major so each linear
+  // layer is one matrix product over all 2B tokens; LayerNorm fused with the adaLN modulation,
+  // the gated residuals with the next LayerNorm, bias with GELU; the 2-token attention in closed
+  // form (a softmax over two scores is the sigmoid of their difference); every buffer in `ws`.
+  // Agrees with forward() to float rounding (tests/model/test_dit_fused.cpp: <= 1e-5 relative).
+  // Other devices and dtypes take forward().
+  r3so3::Tangent forward_fused(const torch::Tensor& p, const torch::Tensor& R,
+                               const torch::Tensor& t, const torch::Tensor& y,
+                               const torch::Tensor& gamma, const torch::Tensor& drop, int64_t group,
+                               DiTWorkspace& ws);
   const DiTOptions& options() const { return opts_; }
 
  private:
+  // c = TimeEmbed(t) + Proj(y) + Proj(γ̂), with dropped rows replaced by the null condition.
+  torch::Tensor condition(const torch::Tensor& t, const torch::Tensor& y,
+                          const torch::Tensor& gamma, const torch::Tensor& drop);
+  void check_inputs(const torch::Tensor& p, const torch::Tensor& R, const torch::Tensor& t,
+                    const torch::Tensor& y, int64_t group) const;
   DiTOptions opts_;
   torch::nn::Linear in_p_{nullptr}, in_r_{nullptr}, proj_y_{nullptr}, proj_g_{nullptr};
   torch::nn::Sequential time_mlp_{nullptr}, final_ada_{nullptr};

@@ -1,7 +1,10 @@
 #include "render/camera.hpp"
 
 #include <cmath>
+#include <cstdio>
 #include <limits>
+#include <numbers>
+#include <tuple>
 
 #include "core/error.hpp"
 
@@ -27,6 +30,21 @@ void Intrinsics::validate(const std::string& where) const {
   check(finite, where, "intrinsics must be finite numbers");
   check(fx > 0 && fy > 0, where, "focal lengths fx, fy must be positive pixels");
   check(width > 0 && height > 0, where, "image width and height must be positive");
+  // A focal length of 1e300 or 1e-300 pixels is finite and positive but no camera: every ray
+  // would be the optical axis (or the image plane). Bound the fields of view instead of the
+  // numbers, which scale with the resolution.
+  for (const auto& [name, f, side] : {std::tuple{"fx", fx, width}, std::tuple{"fy", fy, height}}) {
+    const double fov = 2 * std::atan(0.5 * side / f) * 180 / std::numbers::pi;
+    if (fov >= kMinFovDeg && fov <= kMaxFovDeg) continue;
+    char msg[256];
+    std::snprintf(msg, sizeof msg,
+                  "%s = %g pixels gives a field of view of %.3g degrees over %d pixels; a camera "
+                  "has %g to %g degrees (%s in [%.3g, %.3g] pixels)",
+                  name, f, fov, side, kMinFovDeg, kMaxFovDeg, name,
+                  0.5 * side / std::tan(0.5 * kMaxFovDeg * std::numbers::pi / 180),
+                  0.5 * side / std::tan(0.5 * kMinFovDeg * std::numbers::pi / 180));
+    throw Error(where + ": " + msg);
+  }
 }
 
 CropBox wilor_crop(const Eigen::Vector4d& box, double rescale) {

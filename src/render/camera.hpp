@@ -20,7 +20,10 @@ struct Intrinsics {
   Eigen::Vector2d project(const Eigen::Vector3d& x_cam) const;
   // Unit-free ray direction (z = 1) through pixel coordinates (u, v).
   Eigen::Vector3d ray(double u, double v) const;
-  void validate(const std::string& where) const;  // positive focal lengths and size, finite
+  // Finite, positive size, and focal lengths giving a field of view a camera has
+  // (kMinFovDeg..kMaxFovDeg along each axis).
+  void validate(const std::string& where) const;
+  static constexpr double kMinFovDeg = 0.1, kMaxFovDeg = 175.0;
 };
 
 // A square crop of the full image: top-left corner (x0, y0) and side, in full-image pixels; it may

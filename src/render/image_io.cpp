@@ -107,10 +107,8 @@ struct EncodedImage {
 // limit, an intact PNG or JPEG container (other formats stb reads are taken as they are), and
 // the size its header declares within the pixel limit.
 EncodedImage read_image_file(const std::string& path, const std::string& what) {
+  fs::check_regular_file(path, what);
   std::error_code ec;
-  check(std::filesystem::exists(path, ec), path, what + " does not exist");
-  check(std::filesystem::is_regular_file(path, ec), path,
-        what + " is not a regular file (a folder, device or FIFO?)");
   const auto size = std::filesystem::file_size(path, ec);
   check(!ec, path, "cannot read the " + what + ": " + ec.message());
   check(size <= limits::kMaxImageFileBytes, path,
@@ -226,7 +224,7 @@ void validate_depth(const DepthImage& d, const std::string& where, double max_m)
   check(d.width > 0 && d.height > 0 &&
             d.metres.size() == static_cast<size_t>(d.width) * static_cast<size_t>(d.height),
         where, "depth image is empty");
-  size_t measured = 0;
+  size_t measured = 0, near = 0;
   // The message (and its pixel text) is built only for the pixel that fails.
   auto px = [&](size_t i) {
     return "pixel (" + std::to_string(i % static_cast<size_t>(d.width)) + ", " +
@@ -242,8 +240,15 @@ void validate_depth(const DepthImage& d, const std::string& where, double max_m)
                   std::to_string(max_m) +
                   " m: wrong units? (.npy must be metres, .png millimetres)");
     measured += z > 0;
+    near += z > 0 && z < kMinPlausibleDepth;
   }
   check(measured > 0, where, "depth has no measurement (every pixel is 0)");
+  // Depth cameras measure from about 0.1 m: a frame whose typical depth is below 1 cm is in the
+  // wrong unit (an .npy in millimetres divided once too often, --depth-unit off by 1000).
+  check(2 * near <= measured, where,
+        std::to_string(near) + " of the " + std::to_string(measured) +
+            " measured pixels are nearer than " + std::to_string(kMinPlausibleDepth) +
+            " m: wrong units? (.npy must be metres, .png counts of --depth-unit metres)");
 }
 
 void write_depth_png16(const std::string& path, const DepthImage& d, double unit_m) {

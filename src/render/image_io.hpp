@@ -32,7 +32,10 @@ DepthImage load_depth_npy(const std::string& path);
 // validate_depth. Other extensions are an error.
 DepthImage load_depth(const std::string& path, double png_unit_m = 1e-3);
 // Every value finite, >= 0 and <= max_m (a larger value means the units are wrong, e.g.
-// millimetres stored in a metres .npy), and at least one pixel measured. Errors name `where`.
+// millimetres stored in a metres .npy), at least one pixel measured, and at most half of the
+// measured pixels nearer than kMinPlausibleDepth (else the unit is wrong the other way). Errors
+// name `where`.
+inline constexpr double kMinPlausibleDepth = 0.01;  // m
 void validate_depth(const DepthImage& d, const std::string& where, double max_m = 20.0);
 // Writes a 16-bit single-channel PNG (deflate) of round(depth / unit_m), atomically; values
 // beyond the 16-bit range are an error.

@@ -5,6 +5,7 @@
 
 #include "core/error.hpp"
 #include "core/json_io.hpp"
+#include "core/names.hpp"
 #include "core/rng.hpp"
 #include "geometry/se3.hpp"
 #include "geometry/so3.hpp"
@@ -13,6 +14,18 @@
 namespace hgf::sampling {
 
 using namespace generative;  // the network-free maths this file drives
+
+namespace {
+constexpr NameTable<DiTKernels, 2> kDiTKernels = {
+    {{"fused", DiTKernels::Fused}, {"modules", DiTKernels::Modules}}};
+}  // namespace
+
+DiTKernels parse_dit_kernels(const std::string& s, const std::string& where) {
+  return parse_name(s, kDiTKernels, where, "DiT kernels");
+}
+std::string dit_kernels_name(DiTKernels k) {
+  return name_of(k, kDiTKernels);
+}
 
 nlohmann::json SamplerOptions::to_json() const {
   return {{"grasps", grasps},
@@ -29,6 +42,7 @@ nlohmann::json SamplerOptions::to_json() const {
             {"approach_axis", guidance.approach_axis}}},
           {"seed", seed},
           {"max_rows", max_rows},
+          {"dit_kernels", dit_kernels_name(dit_kernels)},
           {"time_grid", ode.grid}};
 }
 
@@ -37,10 +51,13 @@ SamplerOptions SamplerOptions::from_json(const nlohmann::json& j, const std::str
   SamplerOptions o;
   std::string solver = ode_solver_name(o.ode.solver);
   f.get("grasps", o.grasps).get("solver", solver);
-  o.ode.solver = parse_ode_solver(solver);
+  o.ode.solver = parse_ode_solver(solver, where + ": field 'solver'");
   f.get("flow_steps", o.ode.steps).get("sde_steps", o.sde.steps);
   f.get("probability_flow", o.sde.probability_flow).get("cfg_weight", o.cfg_weight);
   f.get("seed", o.seed).get("max_rows", o.max_rows).get("time_grid", o.ode.grid);
+  std::string kernels = dit_kernels_name(o.dit_kernels);
+  f.get("dit_kernels", kernels);
+  o.dit_kernels = parse_dit_kernels(kernels, where + ": field 'dit_kernels'");
   if (!o.ode.grid.empty()) {
     try {
       ode_time_grid(o.ode);
@@ -69,11 +86,16 @@ void SamplerOptions::validate(const std::string& where) const {
         "flow_steps and sde_steps must be in [1, " + std::to_string(kMaxSteps) + "]");
   check(ode.grid.size() <= static_cast<size_t>(kMaxSteps) + 1, where,
         "time_grid has more than " + std::to_string(kMaxSteps) + " steps");
-  check(std::isfinite(cfg_weight), where, "cfg_weight must be finite");
+  check(std::isfinite(cfg_weight) && std::abs(cfg_weight) <= limits::kMaxCfgWeight, where,
+        "cfg_weight must be finite and at most " + std::to_string(int(limits::kMaxCfgWeight)) +
+            " in magnitude (1 = conditional only), got " + std::to_string(cfg_weight));
   check(std::isfinite(guidance.threshold) && guidance.threshold >= -1 && guidance.threshold <= 1,
         where, "guidance.threshold is a cosine and must be in [-1, 1]");
-  check(std::isfinite(guidance.weight) && guidance.weight >= 0, where,
-        "guidance.weight must be >= 0");
+  check(std::isfinite(guidance.weight) && guidance.weight >= 0 &&
+            guidance.weight <= limits::kMaxGuidanceWeight,
+        where,
+        "guidance.weight must be in [0, " + std::to_string(int(limits::kMaxGuidanceWeight)) +
+            "], got " + std::to_string(guidance.weight));
   for (const auto& [name, a] : {std::pair{"palm_axis", guidance.palm_axis},
                                 std::pair{"approach_axis", guidance.approach_axis}})
     check(std::abs(std::hypot(a[0], a[1], a[2]) - 1) < 1e-6, where,
@@ -84,21 +106,29 @@ void SamplerOptions::validate(const std::string& where) const {
 Field model_field(model::GraspModel& m, const torch::Tensor& y, const torch::Tensor& gamma,
                   const SamplerOptions& o, int64_t group) {
   const auto& mc = m->config();
-  return [&m, y, gamma, o, mc, group](const r3so3::Pose& x, double t) {
+  // One workspace per field (one sampling loop), reused by every step.
+  auto ws = std::make_shared<model::DiTWorkspace>();
+  return [&m, y, gamma, o, mc, group, ws](const r3so3::Pose& x, double t) {
     const auto& p = x.p;
     const auto& R = x.R;
     const int64_t N = p.size(0), U = y.size(0);
     const auto tt = torch::full({U}, t, p.options());
+    auto dit = [&](const torch::Tensor& pp, const torch::Tensor& RR, const torch::Tensor& t_,
+                   const torch::Tensor& y_, const torch::Tensor& g_, const torch::Tensor& drop) {
+      return o.dit_kernels == DiTKernels::Fused
+                 ? m->dit->forward_fused(pp, RR, t_, y_, g_, drop, group, *ws)
+                 : m->dit->forward(pp, RR, t_, y_, g_, drop, group);
+    };
     r3so3::Tangent f;
     if (o.cfg_weight == 1.0) {
-      f = m->dit->forward(p, R, tt, y, gamma, {}, group);
+      f = dit(p, R, tt, y, gamma, {});
     } else {
       // [cond; uncond] in one pass: the null condition replaces y (and γ̂) in the second half.
       const auto drop =
           torch::cat({torch::zeros({U}, torch::kBool), torch::ones({U}, torch::kBool)});
-      const auto out = m->dit->forward(
-          torch::cat({p, p}), torch::cat({R, R}), torch::cat({tt, tt}), torch::cat({y, y}),
-          gamma.defined() ? torch::cat({gamma, gamma}) : gamma, drop, group);
+      const auto out =
+          dit(torch::cat({p, p}), torch::cat({R, R}), torch::cat({tt, tt}), torch::cat({y, y}),
+              gamma.defined() ? torch::cat({gamma, gamma}) : gamma, drop);
       f = cfg_combine({out.v.slice(0, 0, N), out.w.slice(0, 0, N)},
                       {out.v.slice(0, N), out.w.slice(0, N)}, o.cfg_weight);
     }
@@ -108,6 +138,13 @@ Field model_field(model::GraspModel& m, const torch::Tensor& y, const torch::Ten
       f = ScoreSchedule(mc.score).scores(f, t);
     }
     f.w = apply_approach_guidance(f.w, R, o.guidance);
+    // A diverging solve would otherwise surface as LibTorch's SVD failure in the next step's
+    // projection onto SO(3), naming nothing the user set.
+    check(torch::isfinite(f.v).all().item<bool>() && torch::isfinite(f.w).all().item<bool>(),
+          "sample_grasps",
+          "the velocity field is not finite at t = " + std::to_string(t) + " (cfg_weight " +
+              std::to_string(o.cfg_weight) + ", guidance.weight " +
+              std::to_string(o.guidance.weight) + "): lower the weights or use more solver steps");
     return f;
   };
 }
@@ -130,7 +167,7 @@ GraspSet sample_grasps(model::GraspModel& m, const model::PerceptionOutput& perc
   GraspSet out;
   out.perception = perception;
   const auto& mc = m->config();
-  auto gen = at::detail::createCPUGenerator(Rng::mix(o.seed * 0x9e3779b97f4a7c15ULL + 17));
+  auto gen = at::detail::createCPUGenerator(Rng::derive(o.seed, stream::kSampler, 0));
   std::vector<torch::Tensor> poses;
   std::vector<Trajectory> trajs;
   const int64_t hands_per_chunk = std::max<int64_t>(1, o.max_rows / M);

@@ -15,6 +15,13 @@
 
 namespace hgf::sampling {
 
+// How the DiT is evaluated while sampling: `fused` (model::DiTImpl::forward_fused, the default:
+// the same function in fewer passes over memory) or `modules` (the autograd modules training
+// uses; the reference). They agree to float rounding.
+enum class DiTKernels { Fused, Modules };
+DiTKernels parse_dit_kernels(const std::string& s, const std::string& where = "dit_kernels");
+std::string dit_kernels_name(DiTKernels k);
+
 struct SamplerOptions {
   int64_t grasps = 100;        // M per hand (the paper's EMD protocol)
   generative::OdeOptions ode;  // flow: Euler, 40 steps (paper)
@@ -24,6 +31,7 @@ struct SamplerOptions {
   bool keep_trajectory = false;
   uint64_t seed = 0;
   int64_t max_rows = 4096;  // hands are processed in chunks of at most this many poses
+  DiTKernels dit_kernels = DiTKernels::Fused;
   // One set of limits whichever way the options arrive (CLI flags, sampler JSON, server).
   static constexpr int64_t kMaxGrasps = limits::kMaxGrasps, kMaxSteps = limits::kMaxSteps,
                            kMaxRows = 1 << 20;

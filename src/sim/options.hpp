@@ -44,7 +44,7 @@ struct SimOptions {
   double loss_time = 0.03;            // s without contact on both pads = the hold is lost
   double eject_speed = 0.5;           // m/s object speed relative to the palm at loss: `ejected`
   double success_offset = 0.02;       // m: largest object displacement in the gripper frame
-  uint64_t seed = 0;                  // trial i uses seed + i
+  uint64_t seed = 0;                  // trial i draws stream kSimTrial at index i
 };
 
 SimOptions sim_options_from_json(const nlohmann::json& j, const std::string& where);

@@ -164,8 +164,8 @@ double convexity(const labels::TriMesh& mesh, int chords) {
   }
   if (tri.empty()) return 0;
   const labels::RayCaster caster(mesh);
-  Rng rng(0x5eed, 17);
-  size_t last = 0;  // the triangle of the latest sample
+  Rng rng = Rng::of(0, stream::kSimSurface, 0);  // the same points for a mesh every time
+  size_t last = 0;                               // the triangle of the latest sample
   auto sample = [&] {
     const double u = rng.uniform() * total;
     const size_t i = static_cast<size_t>(std::lower_bound(cdf.begin(), cdf.end(), u) - cdf.begin());
@@ -511,7 +511,7 @@ TrialResult Simulator::run(const Eigen::Isometry3d& T_obj_grasp, uint64_t trial,
   // x, y, z; axes 3-5 rotate about the gripper's x, y, z at the TCP.
   std::array<int, 6> order = {0, 1, 2, 3, 4, 5};
   std::array<double, 6> sign{};
-  Rng rng(o.seed, trial);
+  Rng rng = Rng::of(o.seed, stream::kSimTrial, static_cast<uint64_t>(trial));
   for (int i = 5; i > 0; --i) std::swap(order[i], order[rng.integer(i + 1)]);
   for (auto& v : sign) v = rng.uniform() < 0.5 ? -1.0 : 1.0;
   auto target = [&](double t) {

@@ -81,7 +81,8 @@ class Simulator {
   Simulator(const Simulator&) = delete;
   Simulator& operator=(const Simulator&) = delete;
 
-  // One trial; `trial` indexes the seed (options.seed + trial). Thread-safe (own MuJoCo data).
+  // One trial; `trial` indexes its random stream (Rng::of(options.seed, stream::kSimTrial,
+  // trial)). Thread-safe (own MuJoCo data).
   TrialResult run(const Eigen::Isometry3d& T_obj_grasp, uint64_t trial = 0,
                   bool record = false) const;
   // Every grasp, trial i = grasp i, on `threads` threads (0 = the hardware's thread count);

@@ -17,6 +17,7 @@
 #include "core/error.hpp"
 #include "core/fs.hpp"
 #include "core/json_io.hpp"
+#include "core/limits.hpp"
 #include "core/progress.hpp"
 #include "core/rng.hpp"
 #include "core/safetensors.hpp"
@@ -73,6 +74,26 @@ TrainConfig TrainConfig::from_json(const nlohmann::json& j, const std::string& w
   f.finish();
   check(c.steps >= 1 && c.batch >= 1 && c.grasps_per_item >= 1, where,
         "steps, batch and grasps_per_item must be >= 1");
+  // Bounded before anything is allocated: batch × grasps_per_item rows go through the DiT at
+  // once, and a batch holds its crops (train() checks their bytes against the memory budget).
+  check(c.steps <= kMaxSteps, where,
+        "steps must be at most " + std::to_string(kMaxSteps) + ", got " + std::to_string(c.steps));
+  check(c.batch <= kMaxBatch && c.grasps_per_item <= kMaxGraspsPerItem, where,
+        "batch must be at most " + std::to_string(kMaxBatch) + " and grasps_per_item at most " +
+            std::to_string(kMaxGraspsPerItem) + ", got " + std::to_string(c.batch) + " and " +
+            std::to_string(c.grasps_per_item));
+  check(c.batch * c.grasps_per_item <= kMaxRows, where,
+        "batch x grasps_per_item = " + std::to_string(c.batch * c.grasps_per_item) +
+            " grasp rows per step, above the limit of " + std::to_string(kMaxRows));
+  for (const auto& [name, v] :
+       {std::pair{"lr", c.lr}, std::pair{"lr_min", c.lr_min},
+        std::pair{"weight_decay", c.weight_decay}, std::pair{"clip", c.clip},
+        std::pair{"lambda_cls", c.lambda_cls}, std::pair{"lambda_cont", c.lambda_cont},
+        std::pair{"lambda_gen", c.lambda_gen},
+        std::pair{"contact_pos_weight", c.contact_pos_weight}})
+    check(std::isfinite(v) && v >= 0 && v <= kMaxWeight, where,
+          std::string("field '") + name + "' must be in [0, " + std::to_string(int(kMaxWeight)) +
+              "], got " + std::to_string(v));
   check(c.lr > 0 && c.lr_min >= 0 && c.lr_min <= c.lr, where, "need lr > 0 and 0 <= lr_min <= lr");
   check(c.cond_drop >= 0 && c.cond_drop < 1, where, "field 'cond_drop' must be in [0, 1)");
   check(c.ema >= 0 && c.ema < 1, where, "field 'ema' must be in [0, 1)");
@@ -83,6 +104,9 @@ TrainConfig TrainConfig::from_json(const nlohmann::json& j, const std::string& w
         "log_every, val_every, ckpt_every must be >= 1");
   check(c.loader_threads >= 1 && c.prefetch >= 1, where,
         "loader_threads and prefetch must be >= 1");
+  check(c.loader_threads <= limits::kMaxThreads && c.prefetch <= kMaxPrefetch, where,
+        "loader_threads must be at most " + std::to_string(limits::kMaxThreads) +
+            " and prefetch at most " + std::to_string(kMaxPrefetch));
   return c;
 }
 
@@ -140,8 +164,8 @@ Batch make_batch(const data::Dataset& ds, const std::vector<int64_t>& idx, uint6
   auto con = b.contact.accessor<float, 2>();
   auto p1 = b.p1.accessor<float, 2>();
   auto R1 = b.R1.accessor<float, 3>();
-  Rng rng(seed, 0x6a7c5ULL);
-  Rng aug(seed, 0xba59a06ULL);  // background augmentation: its own stream
+  Rng rng = Rng::of(seed, stream::kBatchGrasps, 0);
+  Rng aug = Rng::of(seed, stream::kBatchBackground, 0);  // its own stream: on/off keeps labels
   for (int64_t i = 0; i < B; ++i) {
     const auto s = ds.get(idx[static_cast<size_t>(i)]);
     check(s.num_grasps() > 0, ds.dir(),
@@ -261,7 +285,8 @@ class Loader {
           Batch b;
           std::exception_ptr err;
           try {
-            b = make_batch(ds_, indices(s), cfg_.seed * 1000003ULL + static_cast<uint64_t>(s),
+            b = make_batch(ds_, indices(s),
+                           Rng::derive(cfg_.seed, stream::kTrainBatch, static_cast<uint64_t>(s)),
                            cfg_.grasps_per_item, with_image_, features_, cfg_.background_augment);
           } catch (...) {
             err = std::current_exception();
@@ -281,7 +306,7 @@ class Loader {
     for (auto& t : pool_) t.join();
   }
   std::vector<int64_t> indices(int64_t step) const {
-    Rng rng(cfg_.seed, static_cast<uint64_t>(step) + 17);
+    Rng rng = Rng::of(cfg_.seed, stream::kTrainIndices, static_cast<uint64_t>(step));
     std::vector<int64_t> idx(static_cast<size_t>(cfg_.batch));
     for (auto& i : idx) i = rng.integer(ds_.size());
     return idx;
@@ -397,9 +422,8 @@ void load_ema_state(std::vector<torch::Tensor>& ema, const std::vector<std::stri
   }
 }
 
-at::Generator step_generator(uint64_t seed, int64_t step) {
-  auto g = at::detail::createCPUGenerator(Rng::mix(seed * 7919ULL + static_cast<uint64_t>(step)));
-  return g;
+at::Generator step_generator(uint64_t seed, uint64_t stream, int64_t step) {
+  return at::detail::createCPUGenerator(Rng::derive(seed, stream, static_cast<uint64_t>(step)));
 }
 
 void write_checkpoint(const std::string& out, int64_t step, model::GraspModel& m,
@@ -517,12 +541,13 @@ std::pair<double, double> validation_loss(model::GraspModel& m, const data::Data
   m->eval();
   double vt = 0, vg = 0;
   for (int64_t v = 0; v < cfg.val_batches; ++v) {
-    Rng rng(cfg.seed ^ 0x7a1ULL, static_cast<uint64_t>(v));
+    Rng rng = Rng::of(cfg.seed, stream::kValIndices, static_cast<uint64_t>(v));
     std::vector<int64_t> idx(static_cast<size_t>(cfg.batch));
     for (auto& i : idx) i = rng.integer(val_ds.size());
-    const auto vb = make_batch(val_ds, idx, 99 + static_cast<uint64_t>(v), cfg.grasps_per_item,
-                               with_image, feats);
-    const auto vl = compute_loss(m, vb, cfg, step_generator(cfg.seed ^ 0x5eedULL, v));
+    const auto vb =
+        make_batch(val_ds, idx, Rng::derive(cfg.seed, stream::kValBatch, static_cast<uint64_t>(v)),
+                   cfg.grasps_per_item, with_image, feats);
+    const auto vl = compute_loss(m, vb, cfg, step_generator(cfg.seed, stream::kValNoise, v));
     vt += vl.total.item<double>();
     vg += vl.gen.item<double>();
   }
@@ -551,13 +576,28 @@ void write_summary(const std::string& out_dir, const TrainConfig& cfg, const std
 
 void train(const TrainConfig& cfg, const std::string& data_dir, const std::string& out_dir,
            bool quiet) {
-  std::error_code ec;
-  sfs::create_directories(out_dir, ec);
-  check(!ec, out_dir, "cannot create the run folder: " + ec.message());
   const data::Dataset train_ds(data_dir, "train");
   check(train_ds.size() > 0, data_dir, "the train split is empty");
   const data::Dataset val_ds(data_dir, "val");
   const bool with_image = cfg.model.perception.uses_image();
+  {
+    // The batches in flight (prefetched, being built, in use): float crops (and their uint8
+    // source), the hand's per-vertex contacts, and the grasp rows with their network
+    // activations (~64 floats each at the default widths, an underestimate for larger DiTs).
+    const double S = train_ds.crop_size();
+    const double item = (with_image ? 3 * S * S * 5 : 0) + 2.0 * hand::kNumVerts * 4 +
+                        static_cast<double>(cfg.grasps_per_item) * 64 * 4 * cfg.model.dit.depth;
+    limits::check_memory(item * static_cast<double>(cfg.batch) *
+                             static_cast<double>(cfg.prefetch + cfg.loader_threads + 1),
+                         "train",
+                         "batch " + std::to_string(cfg.batch) + " x " +
+                             std::to_string(cfg.grasps_per_item) + " grasps of " +
+                             std::to_string(train_ds.crop_size()) + "-pixel crops");
+  }
+  // Created only once the inputs are known good, so a refused run leaves nothing behind.
+  std::error_code ec;
+  sfs::create_directories(out_dir, ec);
+  check(!ec, out_dir, "cannot create the run folder: " + ec.message());
   // A frozen DINOv2 reads cached tokens when `hograspflow features` has run for this backbone.
   std::unique_ptr<FeatureStore> train_feats, val_feats;
   if (with_image && cfg.model.perception.backbone.kind == "dinov2" &&
@@ -613,7 +653,7 @@ void train(const TrainConfig& cfg, const std::string& data_dir, const std::strin
     const double lr = learning_rate(cfg, step);
     for (auto& g : opt.param_groups()) static_cast<torch::optim::AdamWOptions&>(g.options()).lr(lr);
     const Batch b = loader.get(step);
-    const auto L = compute_loss(m, b, cfg, step_generator(cfg.seed, step));
+    const auto L = compute_loss(m, b, cfg, step_generator(cfg.seed, stream::kTrainNoise, step));
     opt.zero_grad();
     L.total.backward();
     const double gnorm =

@@ -37,6 +37,12 @@ struct TrainConfig {
   uint64_t seed = 0;
   int loader_threads = 2, prefetch = 4;
   nlohmann::json to_json() const;
+  // Limits of a config (docs/robustness.md, "Limits"): far above the paper's runs (batch 256),
+  // far below what exhausts a machine.
+  static constexpr int64_t kMaxSteps = 1'000'000'000, kMaxBatch = 65536, kMaxGraspsPerItem = 4096,
+                           kMaxRows = int64_t{1} << 20;
+  static constexpr int kMaxPrefetch = 1024;
+  static constexpr double kMaxWeight = 1e6;  // lr, loss weights, weight decay, clip
   static TrainConfig from_json(const nlohmann::json& j, const std::string& where);
   static TrainConfig load(const std::string& path);
 };

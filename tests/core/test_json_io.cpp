@@ -92,12 +92,12 @@ TEST(JsonIo, StrictFieldsNameUnknownAndMistypedFields) {
               JsonFields g(j, "cfg.json");
               g.get("steps", steps).finish();
             }),
-            "cfg.json: unknown field 'opt'");
+            "cfg.json: unknown field 'opt' (expected steps)");
   EXPECT_EQ(error_of([&] {
               JsonFields g(j, "cfg.json");
               g.get("steps", steps).child("opt").get("lr", lr).finish();
             }),
-            "cfg.json: unknown field 'opt.betas'");
+            "cfg.json: unknown field 'opt.betas' (expected opt.lr)");
   EXPECT_EQ(error_of([&] {
               std::string s;
               JsonFields(j, "cfg.json").get("steps", s);
@@ -108,6 +108,31 @@ TEST(JsonIo, StrictFieldsNameUnknownAndMistypedFields) {
               JsonFields(j, "cfg.json").child("opt").get("lr", s);
             }),
             "cfg.json: field 'opt.lr' has the wrong type");
+  // Integers: nlohmann alone would truncate 1.5 to 1 and wrap -1 to 2^64 - 1.
+  const auto n = parse_json(
+      R"({"half": 1.5, "neg": -1, "big": 1099511627776, "sci": 1e3, "str": "7", "inf": 1e308})",
+      "c");
+  int32_t i32 = 0;
+  uint64_t u64 = 0;
+  int64_t i64 = 0;
+  JsonFields(n, "n.json").get("sci", i32);
+  EXPECT_EQ(i32, 1000);  // an integral float is an integer
+  JsonFields(n, "n.json").get("big", i64);
+  EXPECT_EQ(i64, int64_t{1} << 40);
+  JsonFields(n, "n.json").get("neg", i64);
+  EXPECT_EQ(i64, -1);
+  EXPECT_EQ(error_of([&] { JsonFields(n, "n.json").get("half", i32); }),
+            "n.json: field 'half' must be an integer, got 1.5");
+  EXPECT_EQ(error_of([&] { JsonFields(n, "n.json").get("neg", u64); }),
+            "n.json: field 'neg' must be a non-negative integer, got -1");
+  EXPECT_EQ(error_of([&] { JsonFields(n, "n.json").get("big", i32); }),
+            "n.json: field 'big' is too large, got 1099511627776");
+  EXPECT_EQ(error_of([&] { JsonFields(n, "n.json").get("inf", i64); }),
+            "n.json: field 'inf' is too large, got 1e+308");
+  EXPECT_EQ(error_of([&] { JsonFields(n, "n.json").get("str", i32); }),
+            "n.json: field 'str' has the wrong type (expected an integer, got string)");
+  EXPECT_EQ(error_of([&] { json_get(n, "half", u64, "n.json"); }),
+            "n.json: field 'half' must be a non-negative integer, got 1.5");
   EXPECT_EQ(error_of([] { JsonFields(nlohmann::json::array(), "cfg.json", "training config"); }),
             "cfg.json: training config must be a JSON object");
   EXPECT_EQ(error_of([] { JsonFields(parse_json(R"({"opt": 3})", "c"), "cfg.json").child("opt"); }),

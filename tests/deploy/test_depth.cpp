@@ -88,6 +88,14 @@ TEST(DeployDepth, BadDepthNamesFileAndProblem) {
   EXPECT_NE(err("neg.npy").find("negative"), std::string::npos);
   write_npy<float>(dir + "/mm.npy", {1, 2}, {512.f, 600.f});
   EXPECT_NE(err("mm.npy").find("wrong units"), std::string::npos) << err("mm.npy");
+  // The other way: metres scaled by 1e-6 (sub-micrometre depths) is a unit error too; 2 of 3
+  // measured pixels below 1 cm is the majority rule's first refusal, 1 of 2 still passes.
+  write_npy<float>(dir + "/um.npy", {1, 4}, {0.5e-6f, 0.6e-6f, 0.f, 0.7f});
+  EXPECT_NE(err("um.npy").find("um.npy: 2 of the 3 measured pixels are nearer than 0.01"),
+            std::string::npos)
+      << err("um.npy");
+  write_npy<float>(dir + "/half.npy", {1, 2}, {0.005f, 0.7f});
+  EXPECT_NO_THROW(render::load_depth(dir + "/half.npy"));
   write_npy<float>(dir + "/3d.npy", {1, 2, 1}, {0.5f, 0.5f});
   EXPECT_NE(err("3d.npy").find("must be 2-D"), std::string::npos) << err("3d.npy");
   {

@@ -150,6 +150,21 @@ TEST(DeployInputs, IntrinsicsAndExtrinsicsFiles) {
                R"({"fx": 600, "fy": 600, "cx": 320, "cy": 240, "width": 640.5, "height": 480})"),
          "positive integers", K);
   expect(write("k5.json", "{\"fx\": 600,"), "k5.json: not valid JSON", K);
+  // Finite and positive but no camera: the field of view, 2 atan(W / 2 f), is bounded. By hand:
+  // 640 px over 175 degrees needs f >= 320 / tan(87.5°) = 13.97 px; over 0.1 degrees, f <= 320 /
+  // tan(0.05°) = 366693 px.
+  expect(write("k6.json",
+               R"({"fx": 1e300, "fy": 600, "cx": 320, "cy": 240, "width": 640, "height": 480})"),
+         "k6.json: fx = 1e+300 pixels gives a field of view of 3.67e-296 degrees", K);
+  expect(write("k7.json",
+               R"({"fx": 600, "fy": 1e-300, "cx": 320, "cy": 240, "width": 640, "height": 480})"),
+         "k7.json: fy = 1e-300 pixels gives a field of view of 180 degrees over 480 pixels", K);
+  expect(write("k8.json",
+               R"({"fx": 13.9, "fy": 600, "cx": 320, "cy": 240, "width": 640, "height": 480})"),
+         "(fx in [14, 3.67e+05] pixels)", K);
+  EXPECT_NO_THROW(
+      K(write("k9.json",
+              R"({"fx": 14.0, "fy": 270000, "cx": 320, "cy": 240, "width": 640, "height": 480})")));
   const auto T = deploy::load_extrinsics(
       write("e.json", R"({"T_base_cam": [[1,0,0,0.1],[0,1,0,0.2],[0,0,1,0.3],[0,0,0,1]]})"));
   EXPECT_DOUBLE_EQ(T(2, 3), 0.3);

@@ -7,9 +7,14 @@
 #include <fstream>
 
 #include "core/error.hpp"
+#include "deploy/infer.hpp"
+#include "deploy/pipeline.hpp"
 #include "deploy/reconstructor.hpp"
+#include "hand/procedural.hpp"
+#include "render/raster.hpp"
 #include "support/errors.hpp"
 #include "support/scratch.hpp"
+#include "support/tiny_model.hpp"
 
 namespace hgf {
 namespace {
@@ -113,6 +118,72 @@ TEST(DeployReconstructor, NonConformingModulesAreClearErrors) {
   EXPECT_NE(run(dir + "/notrot.pt").find("hand_pose[0]: is not a rotation matrix"),
             std::string::npos)
       << run(dir + "/notrot.pt");
+}
+
+// A frame whose hands file lists boxes only, read from disk like the CLI's --boxes: infer_frame
+// refuses it naming the file; after reconstruct_hands every box is a hand whose wrist pose is
+// the reconstructor's (computed here from its camera, not read from the result), one result
+// per box in the file's order, and grasps in the camera frame follow that wrist.
+TEST(DeployReconstructor, ABoxesOnlyFrameIsReconstructedThenInferred) {
+  const auto dir = test::scratch_dir("deploy", "boxes_only");
+  render::Intrinsics K;
+  render::write_png(dir + "/rgb.png", half_bright(K.width, K.height));
+  std::ofstream(dir + "/intrinsics.json")
+      << R"({"fx": 600, "fy": 600, "cx": 320, "cy": 240, "width": 640, "height": 480})";
+  std::ofstream(dir + "/boxes.json") << R"({"hands": [
+      {"is_right": true, "box": [300, 200, 340, 260], "score": 0.9},
+      {"is_right": false, "box": [100, 150, 180, 250], "score": 0.8}]})";
+  deploy::FrameFiles files;
+  files.rgb = dir + "/rgb.png";
+  files.intrinsics = dir + "/intrinsics.json";
+  files.boxes = dir + "/boxes.json";
+  const auto frame = deploy::load_frame(files);
+  ASSERT_TRUE(frame.boxes_only);
+  ASSERT_EQ(frame.hands.hands.size(), 2u);
+
+  torch::manual_seed(0);
+  model::GraspModel m(test::tiny_config(model::Variant::HandOnly));
+  const hand::ProceduralHand hand;
+  deploy::InferOptions o;
+  o.sampler.grasps = 4;
+  o.sampler.ode.steps = 2;
+  const auto refused = test::error_of([&] { deploy::infer_frame(m, hand, frame, o); });
+  EXPECT_NE(refused.find(dir + "/boxes.json"), std::string::npos) << refused;
+  EXPECT_NE(refused.find("a reconstructor is needed"), std::string::npos) << refused;
+
+  const deploy::Reconstructor rec(make_module(dir + "/good.pt", kGood));
+  const double rescale = 2.0;
+  const auto done = deploy::reconstruct_hands(frame, rec, rescale);
+  EXPECT_FALSE(done.boxes_only);
+  ASSERT_EQ(done.hands.hands.size(), 2u);
+  const auto results = deploy::infer_frame(m, hand, done, o);
+  ASSERT_EQ(results.size(), 2u);
+  for (size_t k = 0; k < 2; ++k) {
+    const auto& d = done.hands.hands[k];
+    EXPECT_EQ(d.right, k == 0);
+    // The camera by hand (WiLoR's crop-to-full conversion, kGood's pred_cam (4, 0.01, -0.02)):
+    // crop side b = rescale · max(box sides), centre c, t = (2 (c - c0) / (s b) ± tx, ..., 2 f /
+    // (s b)); a mirrored (left) crop flips tx.
+    const auto& bx = frame.hands.hands[k].box;
+    const double b = rescale * std::max(bx[2] - bx[0], bx[3] - bx[1]), sb = 4.0 * b;
+    const double cu = 0.5 * (bx[0] + bx[2]), cv = 0.5 * (bx[1] + bx[3]);
+    EXPECT_NEAR(d.cam_t.z(), 2 * 600 / sb, 1e-9);
+    EXPECT_NEAR(d.cam_t.x(), 2 * (cu - 320) / sb + (k == 0 ? 0.01 : -0.01), 1e-9);
+    EXPECT_NEAR(d.cam_t.y(), 2 * (cv - 240) / sb - 0.02, 1e-9);
+    // A left hand lives in the mirrored camera (deploy/frames.hpp): both its wrist and its
+    // grasps come back through the reflection M = diag(-1, 1, 1).
+    Eigen::Matrix4d M = Eigen::Matrix4d::Identity();
+    if (k == 1) M(0, 0) = -1;
+    const auto& r = results[k];
+    EXPECT_LT((r.T_cam_wrist_input - M * deploy::wrist_pose(d, hand) * M).cwiseAbs().maxCoeff(),
+              1e-9);
+    EXPECT_EQ(r.icp_status, "skipped: no depth");
+    ASSERT_EQ(r.T_cam_grasp.size(), 4u);
+    for (size_t g = 0; g < 4; ++g)
+      EXPECT_LT(
+          (r.T_cam_grasp[g] - r.T_cam_wrist * M * r.T_wrist_grasp[g] * M).cwiseAbs().maxCoeff(),
+          1e-9);
+  }
 }
 
 }  // namespace

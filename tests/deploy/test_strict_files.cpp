@@ -8,8 +8,11 @@
 #include <Eigen/Geometry>
 #include <filesystem>
 #include <fstream>
+#include <functional>
+#include <nlohmann/json.hpp>
 
 #include "data/shard.hpp"
+#include "data/synth.hpp"
 #include "deploy/inputs.hpp"
 #include "geometry/pose_io.hpp"
 #include "labels/gripper.hpp"
@@ -160,6 +163,88 @@ TEST(StrictFiles, ManifestsListEachShardOnceInsideTheFolder) {
   EXPECT_EQ(e, dir +
                    "/manifest.json: shards[0]: file '../elsewhere.h5' must be a file name "
                    "inside the dataset folder");
+}
+
+// A real two-shard dataset whose manifest is then edited: every claim it makes (schema,
+// version, completeness, per-shard sample counts and first indices, field names) is checked
+// against the shards themselves.
+TEST(StrictFiles, ManifestClaimsAreCheckedAgainstTheShards) {
+  const auto dir = test::scratch_dir("strict", "manifest_claims");
+  data::SynthOptions so;
+  so.crop_size = 32;
+  so.instances_per_family = 4;
+  so.antipodal.num_points = 150;
+  so.antipodal.approaches = 12;
+  so.min_grasps = 1;
+  data::SynthRunOptions run;
+  run.samples = 3;
+  run.shard_size = 2;
+  run.quiet = true;
+  data::run_synth(dir, so, run);
+  EXPECT_EQ(data::Dataset(dir, "all").size(), 3);
+  const auto path = dir + "/manifest.json";
+  const auto good = [&] {
+    std::ifstream in(path);
+    return nlohmann::json::parse(in);
+  }();
+  ASSERT_EQ(good["shards"].size(), 2u);  // 2 + 1 samples
+  auto refused = [&](const std::function<void(nlohmann::json&)>& edit) {
+    auto j = good;
+    edit(j);
+    std::ofstream(path) << j.dump();
+    return test::error_of([&] { data::Dataset(dir, "all"); });
+  };
+  auto e = refused([](auto& j) { j["shards"][1]["samples"] = 1000; });
+  EXPECT_EQ(e, path + ": shards[1]: declares 1000 samples but " + dir + "/shard-00001.h5 holds 1");
+  e = refused([](auto& j) { j["shards"][1]["first_index"] = 5; });
+  EXPECT_EQ(e, path +
+                   ": shards[1]: first_index 5 does not follow the previous shards (expected 2): "
+                   "a shard is missing or out of order");
+  e = refused([](auto& j) { j["shards"][0]["samples"] = -1; });
+  EXPECT_EQ(e, path + ": shards[0]: samples must be non-negative");
+  e = refused([](auto& j) { j["shards"][0]["samples"] = 1.5; });
+  EXPECT_EQ(e, path + ": shards[0]: field 'samples' must be an integer, got 1.5");
+  e = refused([](auto& j) { j["version"] = 99; });
+  EXPECT_NE(e.find("manifest.json: version 99 is not one this build reads (1 to "),
+            std::string::npos)
+      << e;
+  e = refused([](auto& j) { j["complete"] = false; });
+  EXPECT_NE(e.find("manifest.json: the dataset is incomplete (complete: false)"), std::string::npos)
+      << e;
+  e = refused([](auto& j) { j["sharts"] = j["shards"]; });
+  EXPECT_NE(e.find("manifest.json: unknown field 'sharts'"), std::string::npos) << e;
+  e = refused([](auto& j) { j["shards"][0]["checksum"] = 1; });
+  EXPECT_EQ(e,
+            path + ": shards[0]: unknown field 'checksum' (expected file, samples, first_index)");
+  e = refused([](auto& j) { j["schema"] = "other"; });
+  EXPECT_NE(e.find("schema is 'other'"), std::string::npos) << e;
+  // Restored, it reads again.
+  std::ofstream(path) << good.dump();
+  EXPECT_EQ(data::Dataset(dir, "all").size(), 3);
+}
+
+// ASCII PLY values that are words, not numbers, are named as such (not "truncated"); a real
+// end of data still is.
+TEST(StrictFiles, AsciiPlyValuesAreNumbers) {
+  const auto dir = test::scratch_dir("strict", "ply");
+  auto ply = [&](const std::string& name, const std::string& v3) {
+    return put(dir, name,
+               "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\n"
+               "property float z\nelement face 4\nproperty list uchar int vertex_indices\n"
+               "end_header\n0 0 0\n0.1 0 0\n0 0.1 0\n" +
+                   v3 + "\n3 0 2 1\n3 0 1 3\n3 0 3 2\n3 1 2 3\n");
+  };
+  EXPECT_EQ(labels::load_mesh(ply("ok.ply", "0 0 0.1")).faces.rows(), 4);
+  auto e = test::error_of([&] { labels::load_mesh(ply("nan.ply", "0 nan 0.1")); });
+  EXPECT_EQ(e, dir + "/nan.ply: ASCII PLY value 'nan' is not finite");
+  e = test::error_of([&] { labels::load_mesh(ply("comma.ply", "0 0 0,1")); });
+  EXPECT_EQ(e, dir + "/comma.ply: ASCII PLY value '0,1' is not a number");
+  e = test::error_of([&] {
+    labels::load_mesh(put(dir, "short.ply",
+                          "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\n"
+                          "property float y\nproperty float z\nend_header\n0 0 0\n0.1 0"));
+  });
+  EXPECT_NE(e.find("truncated ASCII PLY data"), std::string::npos) << e;
 }
 
 }  // namespace

@@ -12,6 +12,7 @@
 #include <random>
 
 #include "core/error.hpp"
+#include "core/limits.hpp"
 #include "data/synth.hpp"
 #include "eval/ablate.hpp"
 #include "eval/baselines.hpp"
@@ -298,6 +299,35 @@ TEST(GraspIo, BothLayoutsAndErrors) {
   auto row = bare;
   row[2][3][3] = 2.0;
   expect_error(write("row.json", row.dump()), "", "last row");
+  // infer's grasps.json: the grasps of one hand, chosen by --hand when there are several.
+  nlohmann::json doc = {{"schema", "hograspflow.infer/1"}, {"hands", nlohmann::json::array()}};
+  doc["hands"].push_back(obj);
+  const auto one = write("infer1.json", doc.dump());
+  const auto c = eval::read_pose_set(one, "T_cam_grasp");
+  ASSERT_EQ(c.size(), 3u);
+  EXPECT_TRUE(c[2].isApprox(set[2], 1e-15));
+  nlohmann::json second = {{"grasps", nlohmann::json::array()}};
+  second["grasps"].push_back({{"T_cam_grasp", pose_to_json(set[0])}});
+  doc["hands"].push_back(second);
+  const auto two = write("infer2.json", doc.dump());
+  expect_error(two, "T_cam_grasp",
+               "infer2.json: the infer document lists 2 hands: choose one with --hand");
+  const auto d = eval::read_pose_set(two, "T_cam_grasp", 1);
+  ASSERT_EQ(d.size(), 1u);
+  EXPECT_TRUE(d[0].isApprox(set[0], 1e-15));
+  EXPECT_NE(test::error_of([&] {
+              eval::read_pose_set(two, "T_cam_grasp", 2);
+            }).find("--hand 2 is out of range (2 hands)"),
+            std::string::npos);
+  EXPECT_NE(test::error_of([&] {
+              eval::read_pose_set(dir + "/obj.json", "T_cam_grasp", 0);
+            }).find("is not an infer document"),
+            std::string::npos);
+  // More grasps than a hand may have: refused before any pose is parsed.
+  nlohmann::json many = nlohmann::json::array();
+  for (int64_t k = 0; k <= limits::kMaxGrasps; ++k) many.push_back(nullptr);
+  expect_error(write("many.json", many.dump()), "",
+               "many.json: lists 100001 grasps, above the limit of 100000");
 }
 
 // Evaluations cached before `unstable` was an outcome have no such key: then an unstable trial

@@ -8,9 +8,12 @@
 
 #include <array>
 #include <cmath>
+#include <limits>
 
 #include "core/error.hpp"
 #include "geometry/so3.hpp"
+#include "hand/layout.hpp"
+#include "support/errors.hpp"
 #include "support/helpers.hpp"
 
 namespace hgf {
@@ -39,6 +42,27 @@ model::GraspModel random_model(model::Method method) {
   torch::NoGradGuard ng;
   for (auto& p : m->parameters()) p.normal_(0, 0.3);
   return m;
+}
+
+// A field that stops being finite (here a weight set to infinity, as a diverging solve does) is
+// an error naming the sampler's weights, not LibTorch's SVD failure a step later.
+TEST(GraspSampler, ANonFiniteFieldIsAClearError) {
+  auto m = random_model(model::Method::Flow);
+  {
+    torch::NoGradGuard ng;
+    m->dit->parameters().back().fill_(std::numeric_limits<float>::infinity());
+  }
+  sampling::SamplerOptions o;
+  o.grasps = 4;
+  o.ode.steps = 2;
+  const auto e = test::error_of([&] {
+    sampling::HandInputs in;
+    in.hand = torch::zeros({1, hand::kHandInputDim});
+    sampling::sample_grasps(m, in, o);
+  });
+  EXPECT_NE(e.find("sample_grasps: the velocity field is not finite at t = 0"), std::string::npos)
+      << e;
+  EXPECT_NE(e.find("lower the weights or use more solver steps"), std::string::npos) << e;
 }
 
 TEST(Guidance, ClassifierFreeGuidanceMatchesDirectCalls) {
@@ -148,7 +172,15 @@ TEST(GraspSampler, OptionsJsonRoundTripAndErrors) {
   expect_error({{"guidance", {{"approach_axis", {0, 0, 3}}}}},
                "approach_axis must be a unit vector");
   expect_error({{"grasps", 0}}, "grasps must be in");
-  expect_error({{"solver", "heun"}}, "unknown ODE solver");
+  expect_error({{"solver", "heun"}},
+               "opts.json: field 'solver': unknown ODE solver 'heun' (expected euler or rk4)");
+  // Counts, steps and seeds are integers: nlohmann alone would truncate 1.5 and wrap -1.
+  expect_error({{"grasps", 1.5}}, "opts.json: field 'grasps' must be an integer, got 1.5");
+  expect_error({{"seed", -1}}, "opts.json: field 'seed' must be a non-negative integer, got -1");
+  expect_error({{"flow_steps", 2.5}}, "field 'flow_steps' must be an integer, got 2.5");
+  // Weights far beyond use overflow float32 within a step: bounded, with the number.
+  expect_error({{"cfg_weight", 1e308}}, "cfg_weight must be finite and at most 100 in magnitude");
+  expect_error({{"guidance", {{"weight", 1e9}}}}, "guidance.weight must be in [0, 100]");
   expect_error({{"guidance", {{"threshold", 2.0}}}}, "threshold is a cosine");
   expect_error({{"guidance", {{"palm_axis", {0, 2, 0}}}}}, "unit vector");
   expect_error({{"cfg_weight", "high"}}, "wrong type");

@@ -170,7 +170,18 @@ TEST(Sim, OpenScansAreCollidedByTheirHull) {
   EXPECT_TRUE(is_closed(kBox.mesh()));
   EXPECT_FALSE(is_closed(open));
   const Simulator sim(labels::default_gripper(), SimObject::from_mesh(open, "open box"), {});
-  EXPECT_EQ(sim.run(grasp_x_from_above({0, 0, 0})).outcome, Outcome::Success);
+  const Simulator closed(labels::default_gripper(), SimObject::from_mesh(kBox.mesh(), "box"), {});
+  // Same hull, same physics: trial by trial (each trial its own shake order) the open scan
+  // does what the closed mesh does, and a centred grasp of the box holds in nearly all of them
+  // (a mesh hull meets the pads at fewer contact points than the analytic box, so one shake
+  // order in ~20 slips).
+  int held = 0;
+  for (uint64_t trial = 0; trial < 8; ++trial) {
+    const auto o = sim.run(grasp_x_from_above({0, 0, 0}), trial).outcome;
+    EXPECT_EQ(o, closed.run(grasp_x_from_above({0, 0, 0}), trial).outcome) << trial;
+    held += o == Outcome::Success;
+  }
+  EXPECT_GE(held, 6);
 }
 
 TEST(Sim, ConvexityTellsHullsFromShapes) {

@@ -324,6 +324,27 @@ TEST(Training, ConfigErrorsNameTheField) {
     EXPECT_NE(std::string(e.what()).find("dit"), std::string::npos) << e.what();
   }
   EXPECT_THROW(train::TrainConfig::from_json({{"lr", "fast"}}, "cfg.json"), Error);
+  // Sizes and numbers a run could not survive are refused while parsing, naming the field and
+  // the limit, before any folder or allocation exists.
+  auto err = [](const nlohmann::json& j) {
+    return test::error_of([&] { train::TrainConfig::from_json(j, "cfg.json"); });
+  };
+  EXPECT_EQ(err({{"batch", 1e9}}),
+            "cfg.json: batch must be at most 65536 and grasps_per_item at most 4096, got "
+            "1000000000 and 4");
+  EXPECT_NE(err({{"grasps_per_item", 10000000}}).find("grasps_per_item at most 4096"),
+            std::string::npos);
+  EXPECT_EQ(err({{"batch", 4096}, {"grasps_per_item", 4096}}),
+            "cfg.json: batch x grasps_per_item = 16777216 grasp rows per step, above the limit "
+            "of 1048576");
+  EXPECT_NE(err({{"lr", 1e300}}).find("cfg.json: field 'lr' must be in [0, 1000000]"),
+            std::string::npos);
+  EXPECT_EQ(err({{"steps", 2.5}}), "cfg.json: field 'steps' must be an integer, got 2.5");
+  EXPECT_EQ(err({{"seed", -1}}), "cfg.json: field 'seed' must be a non-negative integer, got -1");
+  EXPECT_EQ(test::error_of([] {
+              model::ModelConfig::from_json({{"method", "flwo"}}, "m.json");
+            }),
+            "m.json: field 'method': unknown method 'flwo' (expected flow or diffusion)");
   EXPECT_THROW(model::ModelConfig::from_json({{"variant", "image-only"}}, "cfg.json"), Error);
   EXPECT_THROW(model::ModelConfig::from_json({{"t_schedule", "cubic"}}, "cfg.json"), Error);
   EXPECT_EQ(

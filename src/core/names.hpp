@@ -1,0 +1,37 @@
+// Enumerations spelt as words in configs, options and the CLI: one table of (name, value) pairs
+// per enum gives both directions, so the parser, the writer and the error's list of allowed
+// names cannot drift apart.
+#pragma once
+
+#include <array>
+#include <string>
+#include <utility>
+
+#include "core/error.hpp"
+
+namespace hgf {
+
+template <class E, std::size_t N>
+using NameTable = std::array<std::pair<const char*, E>, N>;
+
+// The value named `s`, or hgf::Error "<where>: unknown <what> '<s>' (expected a, b or c)".
+template <class E, std::size_t N>
+E parse_name(const std::string& s, const NameTable<E, N>& names, const std::string& where,
+             const std::string& what) {
+  std::string expected;
+  for (std::size_t i = 0; i < N; ++i) {
+    if (s == names[i].first) return names[i].second;
+    expected += (i == 0 ? "" : i + 1 == N ? " or " : ", ") + std::string(names[i].first);
+  }
+  throw Error(where + ": unknown " + what + " '" + s + "' (expected " + expected + ")");
+}
+
+// The name of `v` (every value of the enum is in its table).
+template <class E, std::size_t N>
+std::string name_of(E v, const NameTable<E, N>& names) {
+  for (const auto& [n, e] : names)
+    if (e == v) return n;
+  return "?";
+}
+
+}  // namespace hgf

@@ -1,0 +1,144 @@
+// The fused inference path of the DiT (issue #18) against the autograd modules training uses, a
+// second implementation of the same function: random weights (adaLN-Zero broken, so every
+// block and the output layer matter), random poses, times, conditions, for DiT shapes across
+// what the config allows (width, heads, depth, MLP ratio, with and without γ̂), one condition
+// per row or shared by groups, CFG's dropped rows, and a workspace reused across calls of
+// growing and shrinking size. Agreement: <= 1e-5 relative to the field's magnitude at a trained
+// network's weight scale; at a harsh scale, where float32 itself errs by more, as accurate as the
+// modules against a float64 evaluation.
+#include <gtest/gtest.h>
+#include <torch/torch.h>
+
+#include <cmath>
+#include <tuple>
+
+#include "geometry/so3.hpp"
+#include "model/networks.hpp"
+
+namespace hgf {
+namespace {
+
+struct Case {
+  int64_t dim, heads, depth, mlp_ratio;
+  bool gamma;
+};
+
+// Weights of a trained network's scale: each weight matrix N(0, 1 / fan_in) (variance kept from
+// layer to layer), biases and embeddings N(0, 0.1) -- or, `harsh`, every parameter N(0, 0.3),
+// where activations grow block after block and float32 itself loses digits.
+model::DiT random_dit(const Case& c, int64_t cond_dim, bool harsh) {
+  model::DiTOptions o;
+  o.dim = c.dim;
+  o.heads = c.heads;
+  o.depth = c.depth;
+  o.mlp_ratio = c.mlp_ratio;
+  o.cond_dim = cond_dim;
+  o.use_gamma = c.gamma;
+  torch::manual_seed(static_cast<uint64_t>(c.dim * 7 + c.heads * 3 + c.depth));
+  model::DiT dit(o);
+  torch::NoGradGuard g;
+  for (auto& p : dit->parameters()) {
+    if (harsh)
+      p.normal_(0, 0.3);
+    else if (p.dim() == 2 && p.size(0) > 1)
+      p.normal_(0, 1.0 / std::sqrt(static_cast<double>(p.size(1))));
+    else
+      p.normal_(0, 0.1);
+  }
+  dit->eval();
+  return dit;
+}
+
+double rel_diff(const torch::Tensor& a, const torch::Tensor& ref) {
+  return (a.to(torch::kDouble) - ref.to(torch::kDouble)).abs().max().item<double>() /
+         (1.0 + ref.abs().max().item<double>());
+}
+
+// Two float32 implementations, and the truth: the modules in float64.
+TEST(DiTFused, MatchesTheModulesForEveryShape) {
+  const std::vector<Case> cases = {
+      {32, 4, 2, 4, true},   // tests' tiny model
+      {48, 3, 1, 2, false},  // odd head width, hand-only (no γ̂)
+      {64, 1, 3, 4, true},   // one head
+      {128, 4, 4, 4, true},  // the bundled small model
+      {96, 6, 2, 1, false},  // MLP ratio 1
+      {384, 6, 8, 4, true},  // the base (GPU) model
+  };
+  const int64_t D = 40;
+  auto f64 = [](const torch::Tensor& x) { return x.defined() ? x.to(torch::kDouble) : x; };
+  for (const bool harsh : {false, true}) {
+    for (const auto& c : cases) {
+      auto dit = random_dit(c, D, harsh);
+      auto truth_dit = random_dit(c, D, harsh);
+      truth_dit->to(torch::kDouble);
+      model::DiTWorkspace ws;
+      torch::NoGradGuard g;
+      // B rows with `group` rows per condition, some conditions dropped (CFG's null rows).
+      for (const auto& [B, group] :
+           {std::pair<int64_t, int64_t>{12, 4}, {5, 1}, {64, 16}, {3, 3}}) {
+        const int64_t U = B / group;
+        const auto p = torch::randn({B, 3});
+        const auto R = so3::exp(torch::randn({B, 3}));
+        const auto t = torch::rand({U});
+        const auto y = torch::randn({U, D});
+        const auto gamma = c.gamma ? torch::randn({U, D}) : torch::Tensor();
+        const auto drop = torch::rand({U}) < 0.5;
+        for (const auto& dr : {torch::Tensor(), drop}) {
+          const auto ref = dit->forward(p, R, t, y, gamma, dr, group);
+          const auto fused = dit->forward_fused(p, R, t, y, gamma, dr, group, ws);
+          const auto truth =
+              truth_dit->forward(f64(p), f64(R), f64(t), f64(y), f64(gamma), dr, group);
+          ASSERT_EQ(fused.v.sizes(), ref.v.sizes());
+          ASSERT_EQ(fused.w.sizes(), ref.w.sizes());
+          EXPECT_GT(ref.v.abs().max().item<double>(), 1e-3);  // not trivially 0
+          const std::string what = std::to_string(c.dim) + "/" + std::to_string(c.heads) + "/" +
+                                   std::to_string(c.depth) + " B " + std::to_string(B) +
+                                   (harsh ? " harsh" : "");
+          for (const auto& [name, a, b, tr] : {std::tuple{"v", fused.v, ref.v, truth.v},
+                                               std::tuple{"w", fused.w, ref.w, truth.w}}) {
+            if (!harsh) {
+              // The issue's bound: the same velocities to 1e-5 relative.
+              EXPECT_LT(rel_diff(a, b), 1e-5) << name << " " << what;
+            }
+            // Always: the fused path is as accurate as the modules against float64 (with
+            // N(0, 0.3) weights float32 itself errs by up to ~2e-4 here, both paths alike).
+            EXPECT_LT(rel_diff(a, tr), std::max(1e-5, 1.5 * rel_diff(b, tr)))
+                << name << " " << what;
+          }
+        }
+      }
+    }
+  }
+}
+
+TEST(DiTFused, ResultsDoNotAliasTheWorkspace) {
+  auto dit = random_dit({32, 4, 2, 4, true}, 16, true);
+  model::DiTWorkspace ws;
+  torch::NoGradGuard g;
+  const auto p = torch::randn({6, 3});
+  const auto R = so3::exp(torch::randn({6, 3}));
+  const auto t = torch::rand({2}), y = torch::randn({2, 16}), gamma = torch::randn({2, 16});
+  const auto first = dit->forward_fused(p, R, t, y, gamma, {}, 3, ws);
+  const auto v = first.v.clone();
+  // A second call reuses (and overwrites) every buffer; the first result must stay intact.
+  dit->forward_fused(torch::randn({6, 3}), R, t, y, gamma, {}, 3, ws);
+  EXPECT_TRUE(torch::equal(first.v, v));
+}
+
+TEST(DiTFused, OtherDtypesTakeTheModules) {
+  auto dit = random_dit({32, 4, 1, 4, false}, 16, true);
+  dit->to(torch::kDouble);
+  model::DiTWorkspace ws;
+  torch::NoGradGuard g;
+  const auto opts = torch::TensorOptions().dtype(torch::kDouble);
+  const auto p = torch::randn({4, 3}, opts);
+  const auto R = so3::exp(torch::randn({4, 3}, opts));
+  const auto t = torch::rand({4}, opts), y = torch::randn({4, 16}, opts);
+  const auto ref = dit->forward(p, R, t, y, {}, {}, 1);
+  const auto fused = dit->forward_fused(p, R, t, y, {}, {}, 1, ws);
+  EXPECT_TRUE(torch::equal(fused.v, ref.v));
+  EXPECT_FALSE(ws.x.defined());  // the fused buffers were never touched
+}
+
+}  // namespace
+}  // namespace hgf
