@@ -267,7 +267,8 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
     sub->add_option("--key", a->key,
                     "pose key in {\"grasps\": [...]} files (T_wrist_grasp, T_cam_grasp)");
     sub->add_option("--hand", a->hand,
-                    "which hand of an infer grasps.json (0-based; needed when it lists several)")
+                    "which hand of an infer grasps.json (0-based; needed when it lists several; "
+                    "a plain grasp file ignores it)")
         ->check(CLI::Range(0, 63));
     sub->add_flag("--json", a->json, "print JSON");
     cmds.add(sub, [a] {

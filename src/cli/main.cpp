@@ -83,11 +83,12 @@ int run_grasps(const std::string& mesh_path, double scale, const std::string& gr
     std::string why;
     if (st.pairs == 0)
       why = "no two surfaces face each other within the gripper's " +
-            std::to_string(g.max_opening) + " m opening (a flat or open mesh, or one too large?)";
+            hgf::format_number(g.max_opening) +
+            " m opening (a flat or open mesh, or one too large?)";
     else if (st.antipodal == 0)
       why = "none of the " + std::to_string(st.pairs) +
             " opposite surface pairs lies inside both friction cones (friction " +
-            std::to_string(opts.friction) + ")";
+            hgf::format_number(opts.friction) + ")";
     else
       why = "all " + std::to_string(st.tried) + " gripper poses of the " +
             std::to_string(st.antipodal) + " antipodal pairs collide with the object";

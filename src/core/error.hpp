@@ -16,4 +16,8 @@ class Error : public std::runtime_error {
 // field name; keep `what` a full sentence that says what was expected and what was found.
 void check(bool ok, const std::string& where, const std::string& what);
 
+// A number for a message: six significant digits ("1e+308", "0.0001", "1.5"), never the 309
+// digits of std::to_string(1e308) nor the "0.000000" of a small value.
+std::string format_number(double v);
+
 }  // namespace hgf

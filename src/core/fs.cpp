@@ -147,7 +147,9 @@ void write_files_together(const std::string& dir, const std::vector<OutputFile>&
 
 void check_regular_file(const std::string& path, const std::string& what) {
   std::error_code ec;
-  check(std::filesystem::exists(path, ec), path, what + " does not exist");
+  const bool exists = std::filesystem::exists(path, ec);
+  check(!ec, path, what + " cannot be read (" + ec.message() + ")");  // e.g. permission denied
+  check(exists, path, what + " does not exist");
   check(std::filesystem::is_regular_file(path, ec), path,
         what + " is not a regular file (a folder, device or FIFO?)");
 }

@@ -26,9 +26,9 @@ E parse_name(const std::string& s, const NameTable<E, N>& names, const std::stri
   throw Error(where + ": unknown " + what + " '" + s + "' (expected " + expected + ")");
 }
 
-// The name of `v` (every value of the enum is in its table).
+// The name of `v` (every value of the enum is in its table; a static string).
 template <class E, std::size_t N>
-std::string name_of(E v, const NameTable<E, N>& names) {
+const char* name_of(E v, const NameTable<E, N>& names) {
   for (const auto& [n, e] : names)
     if (e == v) return n;
   return "?";

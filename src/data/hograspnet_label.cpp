@@ -10,6 +10,7 @@
 
 #include "core/error.hpp"
 #include "core/fs.hpp"
+#include "core/names.hpp"
 #include "core/progress.hpp"
 #include "core/rng.hpp"
 #include "data/hograspnet.hpp"
@@ -22,25 +23,19 @@ namespace hgf::data {
 
 namespace sfs = std::filesystem;
 
+namespace {
+constexpr NameTable<ImageSource, 4> kImageSources = {{{"auto", ImageSource::Auto},
+                                                      {"full", ImageSource::Full},
+                                                      {"crop", ImageSource::Crop},
+                                                      {"aug", ImageSource::Aug}}};
+}  // namespace
+
 ImageSource parse_image_source(const std::string& name) {
-  if (name == "auto") return ImageSource::Auto;
-  if (name == "full") return ImageSource::Full;
-  if (name == "crop") return ImageSource::Crop;
-  if (name == "aug") return ImageSource::Aug;
-  throw Error("--images: expected auto, full, crop or aug, got '" + name + "'");
+  return parse_name(name, kImageSources, "--images", "image source");
 }
 
 const char* image_source_name(ImageSource s) {
-  switch (s) {
-    case ImageSource::Auto:
-      return "auto";
-    case ImageSource::Full:
-      return "full";
-    case ImageSource::Crop:
-      return "crop";
-    default:
-      return "aug";
-  }
+  return name_of(s, kImageSources);
 }
 
 namespace {

@@ -18,27 +18,22 @@
 #include "core/error.hpp"
 #include "core/fs.hpp"
 #include "core/json_io.hpp"
+#include "core/names.hpp"
 #include "hand/layout.hpp"
 
 namespace hgf::data {
 
+namespace {
+constexpr NameTable<SplitTag, 3> kSplits = {
+    {{"train", SplitTag::Train}, {"val", SplitTag::Val}, {"test", SplitTag::Test}}};
+}  // namespace
+
 const char* split_name(SplitTag s) {
-  switch (s) {
-    case SplitTag::Train:
-      return "train";
-    case SplitTag::Val:
-      return "val";
-    case SplitTag::Test:
-      return "test";
-  }
-  return "?";
+  return name_of(s, kSplits);
 }
 
 SplitTag parse_split(const std::string& name) {
-  if (name == "train") return SplitTag::Train;
-  if (name == "val") return SplitTag::Val;
-  if (name == "test") return SplitTag::Test;
-  throw Error("split '" + name + "': expected train, val or test");
+  return parse_name(name, kSplits, "split", "split");
 }
 
 void Sample::validate(const std::string& where, int S) const {

@@ -102,9 +102,10 @@ bool file_exists(const sfs::path& p) {
 }
 
 // Version of the cached per-variant evaluations (eval/<tag>.jsonl); 2 added the finger-swap
-// symmetric and near-threshold metrics. An older cache is evaluated again (the trained run is
-// reused), since its generated grasps were not stored.
-constexpr int kResultFormat = 2;
+// symmetric and near-threshold metrics; 3 the sampler's and the simulator's derived random
+// streams (core/rng.hpp) and the fused DiT kernels. An older cache is evaluated again (the
+// trained run is reused), since its generated grasps were not stored.
+constexpr int kResultFormat = 3;
 
 std::optional<EvalResult> read_result(const sfs::path& path) {
   std::ifstream in(path);

@@ -19,7 +19,6 @@ PoseSet read_pose_set(const std::string& path, const std::string& key, int hand)
   };
   if (j.is_array()) {
     bounded(j, path);
-    check(hand < 0, path, "is a bare list of poses: it has no hands to choose from");
     for (size_t k = 0; k < j.size(); ++k)
       out.push_back(pose_from_json(j[k], path + ": pose " + std::to_string(k)));
     check(!out.empty(), path, "the grasp set is empty");
@@ -42,7 +41,6 @@ PoseSet read_pose_set(const std::string& path, const std::string& key, int hand)
           "has no 'grasps' list");
     list = &hj["grasps"];
   } else {
-    check(hand < 0, path, "is not an infer document: it has no hands to choose from");
     check(j.is_object() && j.contains("grasps") && j["grasps"].is_array(), path,
           "expected a list of 4x4 poses, an object with a 'grasps' list or infer's grasps.json");
     list = &j["grasps"];

@@ -3,7 +3,8 @@
 //   or an object {"grasps": [{"<key>": 4×4, ...}, ...], ...} where key names the frame, e.g.
 //   "T_wrist_grasp" or "T_cam_grasp" (gripper frame G -> that frame, metres);
 //   or infer's grasps.json (schema "hograspflow.infer/1"), whose hands each hold such a list:
-//   `hand` picks one (-1: the file must hold exactly one hand).
+//   `hand` picks one (-1: the file must hold exactly one hand); the other layouts ignore it, so
+//   `emd infer/grasps.json ground_truth.json --hand 1` compares hand 1 with a plain set.
 #pragma once
 
 #include <nlohmann/json.hpp>

@@ -137,7 +137,7 @@ class DiTImpl : public torch::nn::Module {
   // The same function for inference (no autograd; float32 on the CPU), in far fewer passes over
   // memory (networks_fused.cpp): the two tokens of every row stored token-major so each linear
   // layer is one matrix product over all 2B tokens; LayerNorm fused with the adaLN modulation,
-  // the gated residuals with the next LayerNorm, bias with GELU; the 2-token attention in closed
+  // the gated residuals with the next LayerNorm; GELU in place; the 2-token attention in closed
   // form (a softmax over two scores is the sigmoid of their difference); every buffer in `ws`.
   // Agrees with forward() to float rounding (tests/model/test_dit_fused.cpp: <= 1e-5 relative).
   // Other devices and dtypes take forward().

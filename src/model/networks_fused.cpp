@@ -2,10 +2,10 @@
 // into a few loops around the matrix products (issue #18). Layout: the 2B tokens of B rows are
 // stored token-major, X = [translation tokens of rows 0..B-1; rotation tokens of rows 0..B-1]
 // ([2B, d], row-major), so a linear layer is one product over all tokens and token k of row n
-// is X[k B + n]. Row n uses condition row n / group.
-#include <ATen/Parallel.h>
-
-#include <algorithm>
+// is X[k B + n]. Row n uses condition row n / group. The loops run on the calling thread and
+// the products thread inside OpenBLAS: at::parallel_for is an inline template that runs
+// serially unless its translation unit is compiled with OpenMP, and the shared precompiled
+// header is not (so a row-split of the products gained nothing; measured, docs/deployment.md).
 #include <cmath>
 
 #include "core/error.hpp"
@@ -22,26 +22,11 @@ torch::Tensor grow(torch::Tensor& t, int64_t rows, int64_t cols) {
   return t.narrow(0, 0, rows * cols).view({rows, cols});
 }
 
-// out = a @ w^T + b for w [out, in] (nn::Linear's layout) into a reused buffer. OpenBLAS runs a
-// product this small (a few hundred rows) on one thread, so the rows are split over the
-// intra-op threads here, one single-threaded product per block of rows.
+// out = a @ w^T + b for w [out, in] (nn::Linear's layout): one BLAS product into a reused
+// buffer, on the weights' data without autograd (they are parameters that require grad).
 void linear_into(torch::Tensor& out, const torch::Tensor& a, const torch::Tensor& w,
                  const torch::Tensor& b) {
-  const int64_t rows = a.size(0), threads = at::get_num_threads();
-  const auto wt = w.t();
-  if (threads <= 1 || rows < 64) {
-    at::addmm_out(out, b, a, wt);
-    return;
-  }
-  const int64_t chunk = (rows + threads - 1) / threads;
-  at::parallel_for(0, threads, 1, [&](int64_t k0, int64_t k1) {
-    for (int64_t k = k0; k < k1; ++k) {
-      const int64_t r0 = k * chunk, n = std::min(chunk, rows - r0);
-      if (n <= 0) continue;
-      auto o = out.narrow(0, r0, n);
-      at::addmm_out(o, b, a.narrow(0, r0, n), wt);
-    }
-  });
+  at::addmm_out(out, b.detach(), a, w.detach().t());
 }
 
 // Rows [r0, r1) of X: out = LN(X) (1 + scale_u) + shift_u, LayerNorm without affine (eps 1e-6,
@@ -75,9 +60,6 @@ void gated_add(float* X, const float* Y, int64_t r0, int64_t r1, int64_t d, int6
   }
 }
 
-// Grain of the row loops: enough rows that a task outweighs its scheduling.
-constexpr int64_t kGrain = 32;
-
 }  // namespace
 
 r3so3::Tangent DiTImpl::forward_fused(const torch::Tensor& p, const torch::Tensor& R,
@@ -97,8 +79,9 @@ r3so3::Tangent DiTImpl::forward_fused(const torch::Tensor& p, const torch::Tenso
   auto X = grow(ws.x, N2, d);
   {
     auto Xp = X.narrow(0, 0, B), Xr = X.narrow(0, B, B);
-    linear_into(Xp, p.contiguous(), in_p_->weight, in_p_->bias + type_emb_[0][0]);
-    linear_into(Xr, R.reshape({B, 9}).contiguous(), in_r_->weight, in_r_->bias + type_emb_[0][1]);
+    linear_into(Xp, p.contiguous(), in_p_->weight, in_p_->bias.detach() + type_emb_[0][0].detach());
+    linear_into(Xr, R.reshape({B, 9}).contiguous(), in_r_->weight,
+                in_r_->bias.detach() + type_emb_[0][1].detach());
   }
   auto Hn = grow(ws.h, N2, d), QKV = grow(ws.qkv, N2, 3 * d), A = grow(ws.att, N2, d),
        O = grow(ws.out, N2, d), Fh = grow(ws.hidden, N2, F);
@@ -114,14 +97,12 @@ r3so3::Tangent DiTImpl::forward_fused(const torch::Tensor& p, const torch::Tenso
     const int64_t ld = 6 * d;
     const auto w = blk.weights();
     // Attention: h = modulate(LN(x), shift1, scale1); qkv = h Wqkv^T + b (one product).
-    at::parallel_for(0, N2, kGrain, [&](int64_t r0, int64_t r1) {
-      norm_modulate(x, h, r0, r1, d, B, group, mod, ld, 0);
-    });
+    norm_modulate(x, h, 0, N2, d, B, group, mod, ld, 0);
     linear_into(QKV, Hn, w.qkv_w, w.qkv_b);
     // Two tokens per row: token i attends to j in {0, 1} with weights softmax(s_i0, s_i1), i.e.
     // a_i0 = sigmoid(s_i0 - s_i1), a_i1 = 1 - a_i0, per head.
-    at::parallel_for(0, B, kGrain / 2, [&](int64_t n0, int64_t n1) {
-      for (int64_t n = n0; n < n1; ++n) {
+    {
+      for (int64_t n = 0; n < B; ++n) {
         const float* row[2] = {qkv + n * 3 * d, qkv + (B + n) * 3 * d};
         float* out[2] = {a + n * d, a + (B + n) * d};
         for (int64_t hh = 0; hh < H; ++hh) {
@@ -143,30 +124,25 @@ r3so3::Tangent DiTImpl::forward_fused(const torch::Tensor& p, const torch::Tenso
           }
         }
       }
-    });
+    }
     linear_into(O, A, w.proj_w, w.proj_b);
     // x += gate1 · attention; then the MLP's input h = modulate(LN(x), shift2, scale2).
-    at::parallel_for(0, N2, kGrain, [&](int64_t r0, int64_t r1) {
-      gated_add(x, o, r0, r1, d, B, group, mod, ld, 2 * d);
-      norm_modulate(x, h, r0, r1, d, B, group, mod, ld, 3 * d);
-    });
+    gated_add(x, o, 0, N2, d, B, group, mod, ld, 2 * d);
+    norm_modulate(x, h, 0, N2, d, B, group, mod, ld, 3 * d);
     linear_into(Fh, Hn, w.fc1_w, w.fc1_b);
     // The exact (erf) GELU in place with ATen's vectorised kernel: a scalar std::erf loop cost
     // more than every matrix product of the block. (LibTorch 1.13's bug is in this kernel's
     // backward, which inference never runs.)
     at::gelu_(Fh);
     linear_into(O, Fh, w.fc2_w, w.fc2_b);
-    at::parallel_for(0, N2, kGrain, [&](int64_t r0, int64_t r1) {
-      gated_add(x, o, r0, r1, d, B, group, mod, ld, 5 * d);
-    });
+    gated_add(x, o, 0, N2, d, B, group, mod, ld, 5 * d);
   }
   // Final layer: modulate(LN(x), shift, scale) Wout^T + b; token 0 gives v, token 1 gives w.
   const auto fm_t = final_ada_->forward(c).contiguous();  // [U, 2d]
   const float* fm = fm_t.data_ptr<float>();
-  at::parallel_for(0, N2, kGrain, [&](int64_t r0, int64_t r1) {
-    norm_modulate(x, h, r0, r1, d, B, group, fm, 2 * d, 0);
-  });
-  const auto out = at::addmm(out_->bias, Hn, out_->weight.t());  // [2B, 3], its own storage
+  norm_modulate(x, h, 0, N2, d, B, group, fm, 2 * d, 0);
+  const auto out =
+      at::addmm(out_->bias.detach(), Hn, out_->weight.detach().t());  // [2B, 3], its own storage
   return {out.narrow(0, 0, B), out.narrow(0, B, B)};
 }
 

@@ -238,7 +238,7 @@ void validate_depth(const DepthImage& d, const std::string& where, double max_m)
     if (z > max_m)
       throw Error(where + ": depth " + std::to_string(z) + " m at " + px(i) + " exceeds " +
                   std::to_string(max_m) +
-                  " m: wrong units? (.npy must be metres, .png millimetres)");
+                  " m: wrong units? (.npy must be metres, .png counts of --depth-unit metres)");
     measured += z > 0;
     near += z > 0 && z < kMinPlausibleDepth;
   }
@@ -247,7 +247,7 @@ void validate_depth(const DepthImage& d, const std::string& where, double max_m)
   // wrong unit (an .npy in millimetres divided once too often, --depth-unit off by 1000).
   check(2 * near <= measured, where,
         std::to_string(near) + " of the " + std::to_string(measured) +
-            " measured pixels are nearer than " + std::to_string(kMinPlausibleDepth) +
+            " measured pixels are nearer than " + format_number(kMinPlausibleDepth) +
             " m: wrong units? (.npy must be metres, .png counts of --depth-unit metres)");
 }
 

@@ -88,14 +88,14 @@ void SamplerOptions::validate(const std::string& where) const {
         "time_grid has more than " + std::to_string(kMaxSteps) + " steps");
   check(std::isfinite(cfg_weight) && std::abs(cfg_weight) <= limits::kMaxCfgWeight, where,
         "cfg_weight must be finite and at most " + std::to_string(int(limits::kMaxCfgWeight)) +
-            " in magnitude (1 = conditional only), got " + std::to_string(cfg_weight));
+            " in magnitude (1 = conditional only), got " + format_number(cfg_weight));
   check(std::isfinite(guidance.threshold) && guidance.threshold >= -1 && guidance.threshold <= 1,
         where, "guidance.threshold is a cosine and must be in [-1, 1]");
   check(std::isfinite(guidance.weight) && guidance.weight >= 0 &&
             guidance.weight <= limits::kMaxGuidanceWeight,
         where,
         "guidance.weight must be in [0, " + std::to_string(int(limits::kMaxGuidanceWeight)) +
-            "], got " + std::to_string(guidance.weight));
+            "], got " + format_number(guidance.weight));
   for (const auto& [name, a] : {std::pair{"palm_axis", guidance.palm_axis},
                                 std::pair{"approach_axis", guidance.approach_axis}})
     check(std::abs(std::hypot(a[0], a[1], a[2]) - 1) < 1e-6, where,
@@ -142,9 +142,9 @@ Field model_field(model::GraspModel& m, const torch::Tensor& y, const torch::Ten
     // projection onto SO(3), naming nothing the user set.
     check(torch::isfinite(f.v).all().item<bool>() && torch::isfinite(f.w).all().item<bool>(),
           "sample_grasps",
-          "the velocity field is not finite at t = " + std::to_string(t) + " (cfg_weight " +
-              std::to_string(o.cfg_weight) + ", guidance.weight " +
-              std::to_string(o.guidance.weight) + "): lower the weights or use more solver steps");
+          "the velocity field is not finite at t = " + format_number(t) + " (cfg_weight " +
+              format_number(o.cfg_weight) + ", guidance.weight " +
+              format_number(o.guidance.weight) + "): lower the weights or use more solver steps");
     return f;
   };
 }

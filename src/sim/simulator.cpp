@@ -13,6 +13,7 @@
 #include <thread>
 
 #include "core/error.hpp"
+#include "core/names.hpp"
 #include "core/progress.hpp"
 #include "core/rng.hpp"
 #include "labels/raycast.hpp"
@@ -44,21 +45,17 @@ double min_jerk(double u) {
 
 }  // namespace
 
+namespace {
+constexpr NameTable<Outcome, kNumOutcomes> kOutcomes = {{{"success", Outcome::Success},
+                                                         {"collision", Outcome::Collision},
+                                                         {"missed", Outcome::Missed},
+                                                         {"slipped", Outcome::Slipped},
+                                                         {"ejected", Outcome::Ejected},
+                                                         {"unstable", Outcome::Unstable}}};
+}  // namespace
+
 const char* outcome_name(Outcome o) {
-  switch (o) {
-    case Outcome::Success:
-      return "success";
-    case Outcome::Collision:
-      return "collision";
-    case Outcome::Missed:
-      return "missed";
-    case Outcome::Slipped:
-      return "slipped";
-    case Outcome::Ejected:
-      return "ejected";
-    default:
-      return "unstable";
-  }
+  return name_of(o, kOutcomes);
 }
 
 void check_rigid(const Eigen::Matrix4d& T, const std::string& where) {

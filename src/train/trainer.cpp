@@ -72,46 +72,48 @@ TrainConfig TrainConfig::from_json(const nlohmann::json& j, const std::string& w
   f.get("val_batches", c.val_batches).get("stop_after", c.stop_after).get("seed", c.seed);
   f.get("loader_threads", c.loader_threads).get("prefetch", c.prefetch);
   f.finish();
-  check(c.steps >= 1 && c.batch >= 1 && c.grasps_per_item >= 1, where,
-        "steps, batch and grasps_per_item must be >= 1");
-  // Bounded before anything is allocated: batch × grasps_per_item rows go through the DiT at
-  // once, and a batch holds its crops (train() checks their bytes against the memory budget).
-  check(c.steps <= kMaxSteps, where,
-        "steps must be at most " + std::to_string(kMaxSteps) + ", got " + std::to_string(c.steps));
-  check(c.batch <= kMaxBatch && c.grasps_per_item <= kMaxGraspsPerItem, where,
-        "batch must be at most " + std::to_string(kMaxBatch) + " and grasps_per_item at most " +
-            std::to_string(kMaxGraspsPerItem) + ", got " + std::to_string(c.batch) + " and " +
-            std::to_string(c.grasps_per_item));
-  check(c.batch * c.grasps_per_item <= kMaxRows, where,
-        "batch x grasps_per_item = " + std::to_string(c.batch * c.grasps_per_item) +
-            " grasp rows per step, above the limit of " + std::to_string(kMaxRows));
-  for (const auto& [name, v] :
-       {std::pair{"lr", c.lr}, std::pair{"lr_min", c.lr_min},
-        std::pair{"weight_decay", c.weight_decay}, std::pair{"clip", c.clip},
-        std::pair{"lambda_cls", c.lambda_cls}, std::pair{"lambda_cont", c.lambda_cont},
-        std::pair{"lambda_gen", c.lambda_gen},
-        std::pair{"contact_pos_weight", c.contact_pos_weight}})
-    check(std::isfinite(v) && v >= 0 && v <= kMaxWeight, where,
-          std::string("field '") + name + "' must be in [0, " + std::to_string(int(kMaxWeight)) +
-              "], got " + std::to_string(v));
-  check(c.lr > 0 && c.lr_min >= 0 && c.lr_min <= c.lr, where, "need lr > 0 and 0 <= lr_min <= lr");
-  check(c.cond_drop >= 0 && c.cond_drop < 1, where, "field 'cond_drop' must be in [0, 1)");
-  check(c.ema >= 0 && c.ema < 1, where, "field 'ema' must be in [0, 1)");
-  check(c.background_augment >= 0 && c.background_augment <= 1, where,
-        "field 'background_augment' must be in [0, 1]");
-  check(c.clip >= 0 && c.warmup >= 0, where, "clip and warmup must be non-negative");
-  check(c.log_every >= 1 && c.val_every >= 1 && c.ckpt_every >= 1 && c.val_batches >= 0, where,
-        "log_every, val_every, ckpt_every must be >= 1");
-  check(c.loader_threads >= 1 && c.prefetch >= 1, where,
-        "loader_threads and prefetch must be >= 1");
-  check(c.loader_threads <= limits::kMaxThreads && c.prefetch <= kMaxPrefetch, where,
-        "loader_threads must be at most " + std::to_string(limits::kMaxThreads) +
-            " and prefetch at most " + std::to_string(kMaxPrefetch));
+  c.validate(where);
   return c;
 }
 
 TrainConfig TrainConfig::load(const std::string& path) {
   return from_json(read_json_file(path, "the training config"), path);
+}
+
+void TrainConfig::validate(const std::string& where) const {
+  check(steps >= 1 && batch >= 1 && grasps_per_item >= 1, where,
+        "steps, batch and grasps_per_item must be >= 1");
+  // Bounded before anything is allocated: batch × grasps_per_item rows go through the DiT at
+  // once, and a batch holds its crops (train() checks their bytes against the memory budget).
+  check(steps <= kMaxSteps, where,
+        "steps must be at most " + std::to_string(kMaxSteps) + ", got " + std::to_string(steps));
+  check(batch <= kMaxBatch && grasps_per_item <= kMaxGraspsPerItem, where,
+        "batch must be at most " + std::to_string(kMaxBatch) + " and grasps_per_item at most " +
+            std::to_string(kMaxGraspsPerItem) + ", got " + std::to_string(batch) + " and " +
+            std::to_string(grasps_per_item));
+  check(batch * grasps_per_item <= kMaxRows, where,
+        "batch x grasps_per_item = " + std::to_string(batch * grasps_per_item) +
+            " grasp rows per step, above the limit of " + std::to_string(kMaxRows));
+  for (const auto& [name, v] :
+       {std::pair{"lr", lr}, std::pair{"lr_min", lr_min}, std::pair{"weight_decay", weight_decay},
+        std::pair{"clip", clip}, std::pair{"lambda_cls", lambda_cls},
+        std::pair{"lambda_cont", lambda_cont}, std::pair{"lambda_gen", lambda_gen},
+        std::pair{"contact_pos_weight", contact_pos_weight}})
+    check(std::isfinite(v) && v >= 0 && v <= kMaxWeight, where,
+          std::string("field '") + name + "' must be in [0, " + format_number(kMaxWeight) +
+              "], got " + format_number(v));
+  check(lr > 0 && lr_min >= 0 && lr_min <= lr, where, "need lr > 0 and 0 <= lr_min <= lr");
+  check(cond_drop >= 0 && cond_drop < 1, where, "field 'cond_drop' must be in [0, 1)");
+  check(ema >= 0 && ema < 1, where, "field 'ema' must be in [0, 1)");
+  check(background_augment >= 0 && background_augment <= 1, where,
+        "field 'background_augment' must be in [0, 1]");
+  check(clip >= 0 && warmup >= 0, where, "clip and warmup must be non-negative");
+  check(log_every >= 1 && val_every >= 1 && ckpt_every >= 1 && val_batches >= 0, where,
+        "log_every, val_every, ckpt_every must be >= 1");
+  check(loader_threads >= 1 && prefetch >= 1, where, "loader_threads and prefetch must be >= 1");
+  check(loader_threads <= limits::kMaxThreads && prefetch <= kMaxPrefetch, where,
+        "loader_threads must be at most " + std::to_string(limits::kMaxThreads) +
+            " and prefetch at most " + std::to_string(kMaxPrefetch));
 }
 
 double learning_rate(const TrainConfig& c, int64_t step) {
@@ -422,6 +424,10 @@ void load_ema_state(std::vector<torch::Tensor>& ema, const std::vector<std::stri
   }
 }
 
+// The random streams of training (core/rng.hpp): 2 since the one derivation Rng::of / derive
+// (2026-12-17); 1, the older ad-hoc seeds, is what a checkpoint without the field was made with.
+constexpr int kStreamsVersion = 2;
+
 at::Generator step_generator(uint64_t seed, uint64_t stream, int64_t step) {
   return at::detail::createCPUGenerator(Rng::derive(seed, stream, static_cast<uint64_t>(step)));
 }
@@ -440,8 +446,9 @@ void write_checkpoint(const std::string& out, int64_t step, model::GraspModel& m
                                    optimizer_state(opt, names));
     if (!ema.empty())
       safetensors::write_safetensors((tmp / "ema.safetensors").string(), ema_state(ema, names));
-    fs::write_file_atomic((tmp / "state.json").string(),
-                          nlohmann::json({{"step", step}}).dump() + "\n");
+    fs::write_file_atomic(
+        (tmp / "state.json").string(),
+        nlohmann::json({{"step", step}, {"streams", kStreamsVersion}}).dump() + "\n");
     sfs::remove_all(dst);
     sfs::rename(tmp, dst);  // the checkpoint appears whole or not at all
   } catch (const std::exception& e) {
@@ -504,6 +511,13 @@ int64_t resume_from_latest(const std::string& out_dir, model::GraspModel& m,
               state["step"].get<int64_t>() >= 0,
           state_path, "field 'step' must be a non-negative integer");
     start = state["step"].get<int64_t>();
+    // A resumed run is the uninterrupted run only with the same random streams.
+    check(state.value("streams", 1) == kStreamsVersion, state_path,
+          "was written by a build with other random streams (field 'streams' " +
+              std::to_string(state.value("streams", 1)) + ", this build " +
+              std::to_string(kStreamsVersion) +
+              "): resumed here it would not match an uninterrupted run; resume it with that "
+              "build or train into a new --out");
     const auto names = m->named_parameters().keys();
     model::load_state_dict(*m, safetensors::read_safetensors((dir / "model.safetensors").string()),
                            (dir / "model.safetensors").string());
@@ -576,6 +590,7 @@ void write_summary(const std::string& out_dir, const TrainConfig& cfg, const std
 
 void train(const TrainConfig& cfg, const std::string& data_dir, const std::string& out_dir,
            bool quiet) {
+  cfg.validate("training config");
   const data::Dataset train_ds(data_dir, "train");
   check(train_ds.size() > 0, data_dir, "the train split is empty");
   const data::Dataset val_ds(data_dir, "val");

@@ -44,6 +44,9 @@ struct TrainConfig {
   static constexpr int kMaxPrefetch = 1024;
   static constexpr double kMaxWeight = 1e6;  // lr, loss weights, weight decay, clip
   static TrainConfig from_json(const nlohmann::json& j, const std::string& where);
+  // The bounds above and the ranges of every field; from_json and train() call it, so a config
+  // built in code (ablate, tests) is held to the same limits as a file.
+  void validate(const std::string& where) const;
   static TrainConfig load(const std::string& path);
 };
 

@@ -319,11 +319,9 @@ TEST(GraspIo, BothLayoutsAndErrors) {
               eval::read_pose_set(two, "T_cam_grasp", 2);
             }).find("--hand 2 is out of range (2 hands)"),
             std::string::npos);
-  EXPECT_NE(test::error_of([&] {
-              eval::read_pose_set(dir + "/obj.json", "T_cam_grasp", 0);
-            }).find("is not an infer document"),
-            std::string::npos);
-  // More grasps than a hand may have: refused before any pose is parsed.
+  // The plain layouts have no hands: --hand does not concern them.
+  EXPECT_EQ(eval::read_pose_set(dir + "/obj.json", "T_cam_grasp", 1).size(), 3u);
+  // More grasps than a hand may have: refused before any pose is read.
   nlohmann::json many = nlohmann::json::array();
   for (int64_t k = 0; k <= limits::kMaxGrasps; ++k) many.push_back(nullptr);
   expect_error(write("many.json", many.dump()), "",
@@ -468,7 +466,7 @@ TEST(Ablate, SmokeBudgetEndToEnd) {
   }
   ASSERT_GT(lines.size(), 1u);
   auto head = nlohmann::json::parse(lines[0]);
-  EXPECT_EQ(head["format"], 2);
+  EXPECT_EQ(head["format"], 3);
   head.erase("format");
   {
     std::ofstream c(cache);
@@ -481,7 +479,7 @@ TEST(Ablate, SmokeBudgetEndToEnd) {
     for (std::string l; std::getline(c, l);) again.push_back(l);
   }
   ASSERT_EQ(again.size(), lines.size());
-  EXPECT_EQ(nlohmann::json::parse(again[0])["format"], 2);
+  EXPECT_EQ(nlohmann::json::parse(again[0])["format"], 3);
   for (size_t k = 1; k < lines.size(); ++k) EXPECT_EQ(again[k], lines[k]) << k;
   EXPECT_THROW(eval::ablate_budget("medium"), Error);
 

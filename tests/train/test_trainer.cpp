@@ -313,6 +313,14 @@ TEST(Training, CheckpointsAreKeyedByParameterNameAndLegacyIndexKeysStillResume) 
   EXPECT_NE(msg.find("tensor 'nope" + moved + "' belongs to no parameter of this model"),
             std::string::npos)
       << msg;
+  // A checkpoint of the older random streams (its state.json has no 'streams', as before them)
+  // would resume into a run that matches no uninterrupted one: refused, naming the file.
+  safetensors::write_safetensors(bad + opt_file, opt);
+  std::ofstream(bad + "/ckpt-6/state.json") << R"({"step": 6})";
+  const auto old = test::error_of([&] { train::train(part, tiny_data(), bad, true); });
+  EXPECT_NE(old.find("ckpt-6/state.json: was written by a build with other random streams"),
+            std::string::npos)
+      << old;
 }
 
 TEST(Training, ConfigErrorsNameTheField) {
@@ -337,7 +345,7 @@ TEST(Training, ConfigErrorsNameTheField) {
   EXPECT_EQ(err({{"batch", 4096}, {"grasps_per_item", 4096}}),
             "cfg.json: batch x grasps_per_item = 16777216 grasp rows per step, above the limit "
             "of 1048576");
-  EXPECT_NE(err({{"lr", 1e300}}).find("cfg.json: field 'lr' must be in [0, 1000000]"),
+  EXPECT_NE(err({{"lr", 1e300}}).find("cfg.json: field 'lr' must be in [0, 1e+06], got 1e+300"),
             std::string::npos);
   EXPECT_EQ(err({{"steps", 2.5}}), "cfg.json: field 'steps' must be an integer, got 2.5");
   EXPECT_EQ(err({{"seed", -1}}), "cfg.json: field 'seed' must be a non-negative integer, got -1");
