@@ -51,6 +51,9 @@ find_package(nanoflann REQUIRED)           # k-d tree of the Z-only ICP
 find_package(mujoco REQUIRED)              # simulated grasp execution (src/sim)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(CAIRO REQUIRED IMPORTED_TARGET cairo)
+# The grasp server (src/serve). Debian builds the library with TLS, zlib and brotli support,
+# which change its class layouts: the .pc file's defines must reach every file including it.
+pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
 
 # Warnings for our targets only (third-party headers come in as system includes).
 add_library(hgf_warnings INTERFACE)
@@ -61,6 +64,7 @@ if(HGF_WERROR)
 endif()
 
 add_subdirectory(src)
+add_subdirectory(tools)  # the grasp server's C++ example client
 
 if(HGF_BUILD_TESTS)
   enable_testing()

@@ -95,16 +95,30 @@ hgf_layer(eval
 target_include_directories(hgf_eval SYSTEM PRIVATE ${LEMON_INCLUDE_DIRS})
 hgf_layer(deploy
   SOURCES icp.cpp inputs.cpp frames.cpp pipeline.cpp outputs.cpp reconstructor.cpp example.cpp
-          infer.cpp
+          infer.cpp viewer.cpp
   DEPS eval sampling data
   PRIVATE_LIBS nanoflann::nanoflann)
 
+# The grasp server: deployment behind HTTP. GET /v1/schema serves the infer document's schema,
+# compiled in from docs/ (re-generated when the file changes).
+hgf_layer(serve SOURCES admission.cpp metrics.cpp request.cpp server.cpp DEPS deploy
+          PRIVATE_LIBS PkgConfig::HTTPLIB)
+set(hgf_infer_schema_file ${PROJECT_SOURCE_DIR}/docs/schemas/infer.schema.json)
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${hgf_infer_schema_file})
+file(READ ${hgf_infer_schema_file} HGF_INFER_SCHEMA)
+configure_file(serve/schema.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/generated/infer_schema.cpp @ONLY)
+target_sources(hgf_serve PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated/infer_schema.cpp)
+
 add_library(hgf INTERFACE)
-target_link_libraries(hgf INTERFACE hgf_deploy)
+target_link_libraries(hgf INTERFACE hgf_serve)
 
 add_executable(hograspflow cli/main.cpp cli/common.cpp cli/cmd_data.cpp cli/cmd_model.cpp cli/cmd_eval.cpp
-                           cli/cmd_deploy.cpp cli/cmd_sim.cpp)
+                           cli/cmd_deploy.cpp cli/cmd_sim.cpp cli/cmd_serve.cpp)
 target_link_libraries(hograspflow PRIVATE hgf hgf_warnings CLI11::CLI11 nlohmann_json::nlohmann_json)
 target_precompile_headers(hograspflow REUSE_FROM hgf_core)
-# The bundled model and example frame (hograspflow infer without arguments) live in the source tree.
-target_compile_definitions(hograspflow PRIVATE HGF_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+# The bundled model and example frame (hograspflow infer without arguments) live in the source tree;
+# the viewer inlines the pinned three.js that scripts/setup installs with npm.
+set(HGF_THREE_DIR ${CMAKE_BINARY_DIR}/third_party/node_modules/three CACHE PATH
+    "the npm package three (viewer.html), installed by scripts/setup")
+target_compile_definitions(hograspflow PRIVATE HGF_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+                                               HGF_THREE_DIR="${HGF_THREE_DIR}")

@@ -57,6 +57,19 @@ target_precompile_headers(hgf_tests REUSE_FROM hgf_core)
 # so a hang fails loudly instead of eating the CI budget.
 gtest_discover_tests(hgf_tests DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 300)
 
+# The front ends' tests, in their own binary: the grasp server's talk HTTP to it (with the
+# client of the library the server uses, whose defines the other tests need not see) and run the
+# CLI on the same inputs; the viewer's open viewer.html in headless Chromium.
+add_executable(hgf_frontend_tests main.cpp serve/test_serve.cpp deploy/test_viewer.cpp)
+target_include_directories(hgf_frontend_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(hgf_frontend_tests PRIVATE hgf hgf_warnings GTest::gtest PkgConfig::HTTPLIB)
+target_precompile_headers(hgf_frontend_tests REUSE_FROM hgf_core)
+add_dependencies(hgf_frontend_tests hograspflow)
+target_compile_definitions(hgf_frontend_tests PRIVATE
+  HGF_CLI_PATH="$<TARGET_FILE:hograspflow>" HGF_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  HGF_THREE_DIR="${HGF_THREE_DIR}")
+gtest_discover_tests(hgf_frontend_tests DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 300)
+
 # The CLI's contract: exit codes and error messages.
 add_test(NAME cli.version COMMAND hograspflow --version)
 set_tests_properties(cli.version PROPERTIES PASS_REGULAR_EXPRESSION "threads +[0-9]+")
@@ -235,12 +248,21 @@ set(infer_frame --rgb ${cli_frame}/rgb.png --intrinsics ${cli_frame}/intrinsics.
                 --hands ${cli_frame}/hands.json)
 add_test(NAME cli.infer COMMAND hograspflow infer --model ${cli_model} ${infer_frame} --depth ${cli_frame}/depth.png
                                 --extrinsics ${cli_frame}/extrinsics.json --grasps 16 --steps 4
-                                --keep-infeasible --out ${CMAKE_CURRENT_BINARY_DIR}/cli_infer)
+                                --keep-infeasible --viewer --out ${CMAKE_CURRENT_BINARY_DIR}/cli_infer)
 set_tests_properties(cli.infer PROPERTIES PASS_REGULAR_EXPRESSION "hand 0 \\(right\\): ICP applied .*wrote .*grasps.json"
                                           FIXTURES_REQUIRED "frame;tiny_model" FIXTURES_SETUP inferred)
 add_test(NAME cli.infer_schema COMMAND ${debian_python} ${validate_infer} ${CMAKE_CURRENT_BINARY_DIR}/cli_infer ${infer_schema})
 set_tests_properties(cli.infer_schema PROPERTIES PASS_REGULAR_EXPRESSION "valid: 1 hands, 16 grasps"
                                                  FIXTURES_REQUIRED inferred)
+# overlay.png is the 640x480 frame with the hand's 480x480 inset beside it; --viewer wrote the page.
+add_test(NAME cli.infer_overlay_inset COMMAND ${CMAKE_COMMAND} -DFILE=${CMAKE_CURRENT_BINARY_DIR}/cli_infer/overlay.png
+                                              -DSIZE=00000460000001e0 -P ${CMAKE_CURRENT_SOURCE_DIR}/expect_png.cmake)
+set_tests_properties(cli.infer_overlay_inset PROPERTIES FIXTURES_REQUIRED inferred)
+add_test(NAME cli.infer_viewer_written COMMAND ${debian_python} -c
+         "import sys; s = open(sys.argv[1]).read(); assert 'window.viewerState' in s and 'data:text/javascript;base64,' in s; print('viewer.html', len(s), 'bytes')"
+         ${CMAKE_CURRENT_BINARY_DIR}/cli_infer/viewer.html)
+set_tests_properties(cli.infer_viewer_written PROPERTIES PASS_REGULAR_EXPRESSION "viewer.html [0-9]+ bytes"
+                                                        FIXTURES_REQUIRED inferred)
 add_test(NAME cli.infer_left COMMAND hograspflow infer --model ${cli_model} --rgb ${cli_frame}_left/rgb.png
                                      --intrinsics ${cli_frame}_left/intrinsics.json --hands ${cli_frame}_left/hands.json
                                      --grasps 8 --steps 2 --out ${CMAKE_CURRENT_BINARY_DIR}/cli_infer_left)

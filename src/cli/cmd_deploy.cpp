@@ -3,6 +3,7 @@
 // inputs files, as bundled under examples/).
 #include <filesystem>
 #include <iostream>
+#include <optional>
 
 #include "cli/commands.hpp"
 #include "cli/common.hpp"
@@ -12,6 +13,7 @@
 #include "data/taxonomy.hpp"
 #include "deploy/example.hpp"
 #include "deploy/infer.hpp"
+#include "deploy/viewer.hpp"
 #include "hand/mano.hpp"
 
 namespace hgf::cli {
@@ -34,6 +36,7 @@ void add_deploy_commands(CLI::App& app, Commands& cmds) {
     auto* sub = app.add_subcommand(
         "infer",
         "grasps for the hands of one RGB(-D) frame: OUT/grasps.json, overlay.png, scene.ply "
+        "(and viewer.html with --viewer) "
         "(no arguments: the bundled model on the bundled example frame)");
     struct Args {
       std::string model, rgb, depth, intrinsics, hands, boxes, reconstructor, extrinsics, gripper;
@@ -41,6 +44,7 @@ void add_deploy_commands(CLI::App& app, Commands& cmds) {
       double depth_unit = 1e-3;
       int top_k = 0, draw = 10;
       bool no_icp = false, no_collision = false, keep_infeasible = false, point_to_plane = false;
+      bool viewer = false;
       SamplerArgs s;
     };
     auto a = std::make_shared<Args>();
@@ -74,6 +78,9 @@ void add_deploy_commands(CLI::App& app, Commands& cmds) {
     sub->add_flag("--no-collision", a->no_collision, "skip the depth collision check");
     sub->add_flag("--keep-infeasible", a->keep_infeasible,
                   "keep colliding / too-wide grasps (flagged, ranked last)");
+    sub->add_flag("--viewer", a->viewer,
+                  "also write viewer.html: an interactive 3D view (point cloud, hand, the --draw "
+                  "best grasps) that opens from disk with no network");
     add_sampler_args(sub, a->s);
     cmds.add(sub, [a] {
       Args x = *a;
@@ -104,6 +111,8 @@ void add_deploy_commands(CLI::App& app, Commands& cmds) {
       o.rank.top_k = x.top_k;
       o.rank.collision_check = !x.no_collision;
       o.rank.keep_infeasible = x.keep_infeasible;
+      std::optional<deploy::ViewerAssets> viewer;
+      if (x.viewer) viewer = deploy::load_viewer_assets(HGF_THREE_DIR);
       auto m = model::load_model(x.model);
       const auto hand = hand::make_hand_model(x.hand, x.regions);
       if (!x.reconstructor.empty())
@@ -113,7 +122,8 @@ void add_deploy_commands(CLI::App& app, Commands& cmds) {
       const auto results = deploy::infer_frame(m, *hand, frame, o);
       const auto doc =
           deploy::infer_document(frame, results, o, {x.model, x.hand, x.reconstructor});
-      deploy::write_infer_outputs(x.out, doc, frame, results, o.gripper, x.draw);
+      deploy::write_infer_outputs(x.out, doc, frame, results, o.gripper, x.draw,
+                                  viewer ? &*viewer : nullptr);
       const auto& hands = doc["hands"];
       for (size_t k = 0; k < results.size(); ++k) {
         const auto& r = results[k];
@@ -130,7 +140,8 @@ void add_deploy_commands(CLI::App& app, Commands& cmds) {
         }
         std::cout << "; " << r.times.total() << " ms\n";
       }
-      std::cout << "wrote " << x.out << "/grasps.json, overlay.png, scene.ply\n";
+      std::cout << "wrote " << x.out << "/grasps.json, overlay.png, scene.ply"
+                << (viewer ? ", viewer.html" : "") << "\n";
       return 0;
     });
   }

@@ -20,5 +20,6 @@ void add_model_commands(CLI::App& app, Commands& cmds);  // train, features
 void add_eval_commands(CLI::App& app, Commands& cmds);  // sample, eval, sweep-guidance, emd, ablate
 void add_deploy_commands(CLI::App& app, Commands& cmds);  // infer, example
 void add_sim_commands(CLI::App& app, Commands& cmds);     // simulate
+void add_serve_commands(CLI::App& app, Commands& cmds);   // serve
 
 }  // namespace hgf::cli

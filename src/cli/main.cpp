@@ -12,6 +12,7 @@
 #include "core/error.hpp"
 #include "core/fs.hpp"
 #include "core/json_io.hpp"
+#include "core/message.hpp"
 #include "core/runtime.hpp"
 #include "geometry/igso3.hpp"
 #include "geometry/pose_io.hpp"
@@ -120,19 +121,6 @@ int run_grasps(const std::string& mesh_path, double scale, const std::string& gr
 
 }  // namespace
 
-// An error is one readable line: a library's multi-line message (LibTorch appends its C++
-// backtrace) keeps its first line, and a message longer than 1000 characters (one that quotes
-// a whole input) is cut with the count of what was left out.
-static std::string one_line(const std::string& what) {
-  std::string s = what.substr(0, what.find('\n'));
-  constexpr size_t kMax = 1000;
-  size_t cut = kMax;
-  while (cut > 0 && cut < s.size() && (static_cast<unsigned char>(s[cut]) & 0xC0) == 0x80) --cut;
-  if (s.size() > kMax)
-    s = s.substr(0, cut) + "… (" + std::to_string(s.size() - cut) + " more characters)";
-  return s;
-}
-
 int main(int argc, char** argv) {
   CLI::App app{
       "hograspflow: one RGB(-D) frame of a hand holding an object -> 6-DoF parallel-jaw grasps"};
@@ -184,6 +172,7 @@ int main(int argc, char** argv) {
   hgf::cli::add_eval_commands(app, commands);
   hgf::cli::add_deploy_commands(app, commands);
   hgf::cli::add_sim_commands(app, commands);
+  hgf::cli::add_serve_commands(app, commands);
 
   try {
     app.parse(argc, argv);
@@ -207,10 +196,10 @@ int main(int argc, char** argv) {
       return run_hand(hand_model, hand_regions, hand_pose, hand_out, hand_render);
     }
   } catch (const hgf::Error& e) {
-    std::cerr << "error: " << one_line(e.what()) << "\n";
+    std::cerr << "error: " << hgf::one_line(e.what()) << "\n";
     return 1;
   } catch (const std::exception& e) {
-    std::cerr << "error: " << one_line(e.what()) << "\n";
+    std::cerr << "error: " << hgf::one_line(e.what()) << "\n";
     return 1;
   }
   return 0;

@@ -6,6 +6,7 @@
 #include "core/fs.hpp"
 #include "core/json_io.hpp"
 #include "deploy/outputs.hpp"
+#include "deploy/viewer.hpp"
 #include "geometry/pose_io.hpp"
 #include "render/image_io.hpp"
 #include "render/raster.hpp"
@@ -137,20 +138,26 @@ nlohmann::json infer_document(const Frame& frame, const std::vector<HandResult>&
 
 void write_infer_outputs(const std::string& dir, const nlohmann::json& document, const Frame& frame,
                          const std::vector<HandResult>& results, const labels::Gripper& gripper,
-                         int draw) {
+                         int draw, const ViewerAssets* viewer) {
   const auto* depth = frame.depth ? &*frame.depth : nullptr;
-  // All three or none, grasps.json (which describes the others) last.
-  fs::write_files_together(
-      dir, {{"overlay.png",
-             [&](const std::string& p) {
-               render::write_png(p, draw_overlay(frame.rgb, frame.K, results, gripper, draw));
-             }},
-            {"scene.ply",
-             [&](const std::string& p) {
-               write_scene_ply(p, frame.rgb, depth, frame.K, results, gripper, draw);
-             }},
-            {"grasps.json",
-             [&](const std::string& p) { fs::write_file_atomic(p, document.dump(1) + "\n"); }}});
+  // All or none, grasps.json (which describes the others) last.
+  std::vector<fs::OutputFile> files = {
+      {"overlay.png",
+       [&](const std::string& p) {
+         render::write_png(p, draw_overlay(frame.rgb, frame.K, results, gripper, draw));
+       }},
+      {"scene.ply", [&](const std::string& p) {
+         write_scene_ply(p, frame.rgb, depth, frame.K, results, gripper, draw);
+       }}};
+  if (viewer)
+    files.push_back({"viewer.html", [&](const std::string& p) {
+                       fs::write_file_atomic(
+                           p, viewer_html(document, frame, results, gripper, draw, *viewer));
+                     }});
+  files.push_back({"grasps.json", [&](const std::string& p) {
+                     fs::write_file_atomic(p, document.dump(1) + "\n");
+                   }});
+  fs::write_files_together(dir, files);
 }
 
 }  // namespace hgf::deploy

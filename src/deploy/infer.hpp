@@ -67,10 +67,12 @@ struct InferProvenance {
 // The hograspflow.infer/1 document (grasps.json; schema in docs/deployment.md).
 nlohmann::json infer_document(const Frame& frame, const std::vector<HandResult>& results,
                               const InferOptions& o, const InferProvenance& provenance);
-// grasps.json (the document), overlay.png and scene.ply in `dir` (created), each atomically;
-// `draw` grasps per hand in the pictures.
+struct ViewerAssets;  // deploy/viewer.hpp
+
+// grasps.json (the document), overlay.png and scene.ply in `dir` (created), and viewer.html when
+// `viewer` is given, all committed together; `draw` grasps per hand in the pictures.
 void write_infer_outputs(const std::string& dir, const nlohmann::json& document, const Frame& frame,
                          const std::vector<HandResult>& results, const labels::Gripper& gripper,
-                         int draw);
+                         int draw, const ViewerAssets* viewer = nullptr);
 
 }  // namespace hgf::deploy

@@ -2,12 +2,15 @@
 
 #include <Eigen/Geometry>
 #include <algorithm>
+#include <cmath>
 #include <sstream>
 
+#include "core/error.hpp"
 #include "core/fs.hpp"
 #include "data/taxonomy.hpp"
 #include "geometry/pose_io.hpp"
 #include "render/gripper_draw.hpp"
+#include "render/plot.hpp"
 
 namespace hgf::deploy {
 
@@ -75,9 +78,12 @@ nlohmann::json hand_json(const HandResult& r, const std::optional<Eigen::Matrix4
   return h;
 }
 
-render::Image draw_overlay(const render::Image& rgb, const render::Intrinsics& K,
-                           const std::vector<HandResult>& hands, const labels::Gripper& g,
-                           int max_grasps) {
+namespace {
+
+// The frame with every hand's box, contacts and best grasps, at the frame's own scale.
+render::Image draw_full_frame(const render::Image& rgb, const render::Intrinsics& K,
+                              const std::vector<HandResult>& hands, const labels::Gripper& g,
+                              int max_grasps) {
   render::Image img = rgb;
   for (const auto& r : hands) {
     const auto& b = r.detection.box;
@@ -102,6 +108,100 @@ render::Image draw_overlay(const render::Image& rgb, const render::Intrinsics& K
     }
   }
   return img;
+}
+
+// One hand's inset: a square around its box (1.5x the box's longer side) magnified to `side`
+// pixels, bilinear, with the contacts and the best `top` grasps drawn through the magnified
+// camera (K' = S K, S scales about the square's corner) and numbered by rank from 1.
+render::Image draw_inset(const render::Image& rgb, const render::Intrinsics& K, const HandResult& r,
+                         const labels::Gripper& g, int side, int top) {
+  const auto& b = r.detection.box;
+  const double cx = 0.5 * (b[0] + b[2]), cy = 0.5 * (b[1] + b[3]);
+  const double half = std::max(16.0, 0.75 * std::max(b[2] - b[0], b[3] - b[1]));
+  const double x0 = cx - half, y0 = cy - half, s = side / (2 * half);
+  render::Image img(side, side, {40, 42, 48});
+  for (int y = 0; y < side; ++y)
+    for (int x = 0; x < side; ++x) {
+      const double u = x0 + (x + 0.5) / s - 0.5, v = y0 + (y + 0.5) / s - 0.5;
+      const int iu = static_cast<int>(std::floor(u)), iv = static_cast<int>(std::floor(v));
+      if (iu < 0 || iv < 0 || iu + 1 >= rgb.width || iv + 1 >= rgb.height) continue;
+      const double fu = u - iu, fv = v - iv;
+      std::array<uint8_t, 3> c{};
+      for (int ch = 0; ch < 3; ++ch) {
+        const auto at = [&](int uu, int vv) {
+          return rgb.rgb[3 * (static_cast<size_t>(vv) * static_cast<size_t>(rgb.width) +
+                              static_cast<size_t>(uu)) +
+                         static_cast<size_t>(ch)];
+        };
+        const double top_row = (1 - fu) * at(iu, iv) + fu * at(iu + 1, iv);
+        const double bottom_row = (1 - fu) * at(iu, iv + 1) + fu * at(iu + 1, iv + 1);
+        c[static_cast<size_t>(ch)] =
+            static_cast<uint8_t>(std::lround((1 - fv) * top_row + fv * bottom_row));
+      }
+      img.set(x, y, c);
+    }
+  Eigen::Matrix3d Kc = K.K();
+  Kc.row(0) = s * (Kc.row(0) - x0 * Kc.row(2));
+  Kc.row(1) = s * (Kc.row(1) - y0 * Kc.row(2));
+  for (Eigen::Index i = 0; i < r.vertices_cam.rows(); ++i) {
+    const Eigen::Vector3d x = r.vertices_cam.row(i).transpose();
+    if (r.contact[static_cast<size_t>(i)] < 0.5 || x.z() <= 0) continue;
+    const Eigen::Vector3d p = Kc * x;
+    for (int dy = -1; dy <= 1; ++dy)
+      for (int dx = -1; dx <= 1; ++dx)
+        img.set(static_cast<int>(p.x() / p.z()) + dx, static_cast<int>(p.y() / p.z()) + dy,
+                {230, 30, 30});
+  }
+  const int n = std::min<int>(top, static_cast<int>(r.ranking.order.size()));
+  std::vector<render::TextLabel> labels;
+  for (int k = n - 1; k >= 0; --k) {
+    const auto i = static_cast<size_t>(r.ranking.order[static_cast<size_t>(k)]);
+    const Eigen::Matrix4d& T = r.T_cam_grasp[i];
+    if (T(2, 3) <= 0) continue;
+    render::draw_gripper(img, T, r.ranking.scores[i].width, g, Kc, 0, render::palette(k));
+    // The number beside the palm end of the approach line, where it does not cover the fingers.
+    const Eigen::Vector3d palm =
+        (T * Eigen::Vector4d(0, 0, g.finger_tip_depth - g.finger_length - 0.04, 1)).head<3>();
+    if (palm.z() <= 1e-3) continue;
+    const Eigen::Vector3d p = Kc * palm;
+    labels.push_back({p.x() / p.z() + 3, p.y() / p.z() - 3, std::to_string(k + 1),
+                      std::max(12.0, side / 28.0), render::palette(k)});
+  }
+  labels.push_back({8,
+                    8 + std::max(12.0, side / 30.0),
+                    "hand crop x" + format_number(std::round(s * 10) / 10) + ", best " +
+                        std::to_string(n) + " grasps by rank",
+                    std::max(12.0, side / 30.0),
+                    {240, 240, 240}});
+  render::draw_text(img, labels);
+  return img;
+}
+
+}  // namespace
+
+render::Image draw_overlay(const render::Image& rgb, const render::Intrinsics& K,
+                           const std::vector<HandResult>& hands, const labels::Gripper& g,
+                           int max_grasps) {
+  const auto full = draw_full_frame(rgb, K, hands, g, max_grasps);
+  if (hands.empty()) return full;
+  // Beside the frame, one square inset per hand, stacked: the frame's height shared among them.
+  const int side = std::max(64, rgb.height / static_cast<int>(hands.size()));
+  render::Image out(rgb.width + side, std::max(rgb.height, side * static_cast<int>(hands.size())),
+                    {30, 32, 38});
+  for (int y = 0; y < full.height; ++y)
+    std::copy_n(&full.rgb[3 * static_cast<size_t>(y) * static_cast<size_t>(full.width)],
+                3 * static_cast<size_t>(full.width),
+                &out.rgb[3 * static_cast<size_t>(y) * static_cast<size_t>(out.width)]);
+  for (size_t k = 0; k < hands.size(); ++k) {
+    const auto inset = draw_inset(rgb, K, hands[k], g, side, std::min(5, max_grasps));
+    for (int y = 0; y < side; ++y)
+      std::copy_n(&inset.rgb[3 * static_cast<size_t>(y) * static_cast<size_t>(side)],
+                  3 * static_cast<size_t>(side),
+                  &out.rgb[3 * ((static_cast<size_t>(y) + k * static_cast<size_t>(side)) *
+                                    static_cast<size_t>(out.width) +
+                                static_cast<size_t>(rgb.width))]);
+  }
+  return out;
 }
 
 namespace {

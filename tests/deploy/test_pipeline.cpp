@@ -14,6 +14,7 @@
 #include "eval/grasp_io.hpp"
 #include "hand/procedural.hpp"
 #include "render/image_io.hpp"
+#include "support/random_model.hpp"
 #include "support/scratch.hpp"
 
 namespace hgf {
@@ -72,22 +73,7 @@ Frame frame_from(const data::Sample& s, int S, const hand::HandModel& hand, doub
   return f;
 }
 
-model::GraspModel tiny_model() {
-  model::ModelConfig c;
-  c.perception.dim = 32;
-  c.perception.heads = 2;
-  c.perception.backbone.image_size = 32;
-  c.perception.backbone.channels = {8, 16};
-  c.dit.dim = 32;
-  c.dit.depth = 1;
-  c.dit.heads = 2;
-  c = model::ModelConfig::from_json(c.to_json(), "test");
-  torch::manual_seed(0);
-  model::GraspModel m(c);
-  torch::NoGradGuard g;
-  for (auto& p : m->parameters()) p.normal_(0, 0.2);
-  return m;
-}
+model::GraspModel tiny_model() { return test::random_tiny_model(); }
 
 TEST(DeployPipeline, IcpFixesTheWristDepthAndGraspsFollow) {
   const auto dir = test::scratch_dir("deploy", "pipeline");

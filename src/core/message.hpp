@@ -1,0 +1,14 @@
+// What a user is shown of an error: the CLI prints it after "error: ", the grasp server returns
+// it in a 400 reply, so both show the same line for the same input.
+#pragma once
+
+#include <string>
+
+namespace hgf {
+
+// An error message as one readable line: a library's multi-line message (LibTorch appends its
+// C++ backtrace) keeps its first line, and a message longer than 1000 characters (one that
+// quotes a whole input) is cut at a UTF-8 boundary with the count of what was left out.
+std::string one_line(const std::string& what);
+
+}  // namespace hgf
