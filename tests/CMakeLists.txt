@@ -225,6 +225,21 @@ add_test(NAME cli.eval COMMAND hograspflow eval --model ${cli_model} --data ${cl
                                --out ${CMAKE_CURRENT_BINARY_DIR}/cli_eval)
 set_tests_properties(cli.eval PROPERTIES PASS_REGULAR_EXPRESSION "TA [0-9.]+ %, CA [0-9.]+ %, EMD [0-9.]+ .* over 4 samples"
                                          FIXTURES_REQUIRED "synth_data;tiny_model")
+# sweep-steps end to end on the tiny model: simulated success@10 per (solver, steps), the
+# choice, and a sampler.json that the sampler then reads.
+add_test(NAME cli.sweep_steps COMMAND hograspflow sweep-steps --model ${cli_model} --data ${cli_data}
+                                      --split all --max-samples 2 --grasps 12 --solvers euler,rk4
+                                      --step-counts 1,2 --reference-steps 2
+                                      --out ${CMAKE_CURRENT_BINARY_DIR}/cli_sweep_steps
+                                      --write-sampler ${CMAKE_CURRENT_BINARY_DIR}/cli_sweep_steps/sampler.json)
+set_tests_properties(cli.sweep_steps PROPERTIES
+  PASS_REGULAR_EXPRESSION "chosen by the fewest DiT passes whose success@10 .*: (euler|rk4) [12] steps; wrote .*wrote .*sampler.json"
+  FIXTURES_REQUIRED "synth_data;tiny_model" FIXTURES_SETUP swept_steps)
+add_test(NAME cli.sweep_steps_sampler_is_read COMMAND hograspflow sample --model ${cli_model} --data ${cli_data}
+                                      --index 0 --sampler ${CMAKE_CURRENT_BINARY_DIR}/cli_sweep_steps/sampler.json
+                                      --out ${CMAKE_CURRENT_BINARY_DIR}/cli_sweep_steps/sample)
+set_tests_properties(cli.sweep_steps_sampler_is_read PROPERTIES FIXTURES_REQUIRED "synth_data;tiny_model;swept_steps")
+hgf_expect_error(cli.sweep_steps_bad_solver "--solvers" $<TARGET_FILE:hograspflow> sweep-steps --model m --data d --solvers euler,rk5)
 hgf_expect_error(cli.ablate_bad_budget "--budget" $<TARGET_FILE:hograspflow> ablate --budget medium)
 hgf_expect_error(cli.ablate_bad_hand_noise "--hand-noise" $<TARGET_FILE:hograspflow> ablate --hand-noise 3x)
 hgf_expect_error(cli.ablate_bad_variant "unknown variant 'flow/hands'" $<TARGET_FILE:hograspflow> ablate --variants flow/hands --out ${CMAKE_CURRENT_BINARY_DIR}/ablate_bad_variant)

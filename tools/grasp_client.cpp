@@ -2,7 +2,7 @@
 // grasps of each hand in the camera frame. Deliberately small and free of the project's
 // libraries (cpp-httplib and nlohmann-json only), as a robot program would embed it.
 //
-//   build/tools/grasp_client --url 127.0.0.1:8080 --rgb rgb.png --depth depth.png \
+//   build/tools/grasp_client --url 127.0.0.1:8080 --rgb rgb.png --depth depth.png
 //       --intrinsics K.json --hands hands.json [--extrinsics E.json] [--options '{"top_k": 5}']
 //       [--token TOKEN]
 //

@@ -252,6 +252,68 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
     });
   }
   {
+    auto* sub = app.add_subcommand(
+        "sweep-steps",
+        "choose the ODE solver and step count by simulated success@10 against 40 Euler steps: "
+        "OUT/steps.md, .jsonl, .png (--write-sampler: the chosen setting into a sampler.json)");
+    struct Args {
+      std::string model, data, out = "build/sweep-steps", sim_options, write_sampler;
+      eval::StepsSweepOptions g;
+      bool no_simulate = false;
+      SamplerArgs s;
+    };
+    auto a = std::make_shared<Args>();
+    sub->add_option("--model", a->model, "model folder (a flow model)")->required();
+    sub->add_option("--data", a->data, "dataset folder")->required();
+    sub->add_option("--split", a->g.eval.split, "split (default test)")
+        ->check(CLI::IsMember({"train", "val", "test", "all"}));
+    sub->add_option("--out", a->out, "output folder");
+    sub->add_option("--max-samples", a->g.eval.max_samples,
+                    "samples per point (evenly spaced; default 120)")
+        ->check(CLI::Range(int64_t{1}, int64_t{100000}));
+    sub->add_option("--solvers", a->g.solvers, "ODE solvers (default euler,rk4)")
+        ->delimiter(',')
+        ->check(CLI::IsMember({"euler", "rk4"}));
+    sub->add_option("--step-counts", a->g.steps, "step counts (default 4,6,8,10,20,40)")
+        ->delimiter(',')
+        ->check(CLI::Range(int64_t{1}, sampling::SamplerOptions::kMaxSteps));
+    sub->add_option("--reference-steps", a->g.reference_steps,
+                    "Euler steps of the reference (default 40, the paper's)")
+        ->check(CLI::Range(int64_t{1}, sampling::SamplerOptions::kMaxSteps));
+    sub->add_flag("--no-simulate", a->no_simulate,
+                  "no MuJoCo trials: choose by symmetric EMD (within 1 % of the reference)");
+    sub->add_option("--sim-options", a->sim_options, "trial protocol JSON");
+    sub->add_option("--write-sampler", a->write_sampler,
+                    "write the sampler options with the chosen solver and steps here (e.g. the "
+                    "model's sampler.json)");
+    add_sampler_args(sub, a->s);
+    cmds.add(sub, [a] {
+      auto g = a->g;
+      g.eval.simulate = !a->no_simulate;
+      if (!a->sim_options.empty()) {
+        check(g.eval.simulate, "--sim-options", "cannot go with --no-simulate");
+        g.eval.sim = sim::load_sim_options(a->sim_options);
+      }
+      auto m = model::load_model(a->model);
+      const data::Dataset ds(a->data, g.eval.split);
+      g.eval.sampler = sampler_options(a->s, deploy::model_sampler_options(a->model));
+      const auto s = eval::sweep_steps(m, ds, g);
+      eval::write_steps_sweep(s, g, a->out, "Solver steps of " + a->model + " on " + a->data);
+      const auto& c = s.points[s.chosen];
+      std::cout << "chosen by " << s.criterion << ": " << c.solver << " " << c.steps
+                << " steps; wrote " << a->out << "/steps.md\n";
+      if (!a->write_sampler.empty()) {
+        auto o = g.eval.sampler;
+        o.ode.solver = generative::parse_ode_solver(c.solver);
+        o.ode.steps = c.steps;
+        o.ode.grid.clear();
+        fs::write_file_atomic(a->write_sampler, o.to_json().dump(1) + "\n");
+        std::cout << "wrote " << a->write_sampler << "\n";
+      }
+      return 0;
+    });
+  }
+  {
     auto* sub = app.add_subcommand("emd", "EMD between two grasp-set JSON files (same frame)");
     struct Args {
       std::string a, b, key = "T_wrist_grasp";

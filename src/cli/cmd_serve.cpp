@@ -2,9 +2,11 @@
 // stop it gracefully: no new connection is accepted, every accepted request is answered, and the
 // process exits 0.
 #include <fcntl.h>
+#include <pthread.h>
 #include <signal.h>
 #include <unistd.h>
 
+#include <cerrno>
 #include <filesystem>
 #include <iostream>
 #include <thread>
@@ -43,6 +45,7 @@ void add_serve_commands(CLI::App& app, Commands& cmds) {
     std::string token_file, ready_file;
     int port = 8080, workers = 1, queue = 4, threads = 0;
     double max_body_mb = 64, timeout = 60;
+    int64_t max_grasp_steps = 200000;
     SamplerArgs s;
   };
   auto a = std::make_shared<Args>();
@@ -75,6 +78,10 @@ void add_serve_commands(CLI::App& app, Commands& cmds) {
   sub->add_option("--timeout", a->timeout,
                   "seconds a request may wait and compute (503 while waiting, 504 computing)")
       ->check(CLI::Range(0.001, 3600.0));
+  sub->add_option("--max-grasp-steps", a->max_grasp_steps,
+                  "largest sampling work of one hand a request may ask: grasps x steps x DiT "
+                  "passes per step (RKMK4 4, CFG x2); 400 above (default 200000, ~10 s here)")
+      ->check(CLI::Range(int64_t{1}, int64_t{1} << 40));
   sub->add_option("--token-file", a->token_file,
                   "file holding a bearer token every route but /healthz then requires");
   sub->add_option("--ready-file", a->ready_file,
@@ -97,34 +104,52 @@ void add_serve_commands(CLI::App& app, Commands& cmds) {
     o.threads = a->threads > 0 ? a->threads : std::max(1, init_runtime().threads / a->workers);
     o.max_body_bytes = static_cast<std::size_t>(a->max_body_mb * 1024 * 1024);
     o.timeout_s = a->timeout;
+    o.max_grasp_steps = a->max_grasp_steps;
     o.three_dir = HGF_THREE_DIR;
     if (!a->token_file.empty()) o.token = serve::read_token_file(a->token_file);
-    serve::GraspServer server(o);
-    const int port = server.bind();
-
+    // SIGTERM / SIGINT: blocked here, before the model load and the server start any thread (they
+    // inherit the mask), so only the stopper thread below takes them: a signal during the load
+    // waits, and none interrupts the accept loop. The handler writes one byte to a pipe
+    // (async-signal-safe); the stopper reads it and stops the server.
+    sigset_t stop_signals;
+    sigemptyset(&stop_signals);
+    sigaddset(&stop_signals, SIGTERM);
+    sigaddset(&stop_signals, SIGINT);
+    ::pthread_sigmask(SIG_BLOCK, &stop_signals, nullptr);
+    ::signal(SIGPIPE, SIG_IGN);  // a client that hangs up must not end the process
     check(::pipe2(g_signal_pipe, O_CLOEXEC) == 0, "serve", "cannot create the signal pipe");
     struct sigaction sa {};
     sa.sa_handler = on_stop_signal;
+    sa.sa_flags = SA_RESTART;
     sigemptyset(&sa.sa_mask);
     ::sigaction(SIGTERM, &sa, nullptr);
     ::sigaction(SIGINT, &sa, nullptr);
-    ::signal(SIGPIPE, SIG_IGN);  // a client that hangs up must not end the process
-    std::thread stopper([&server] {
+
+    serve::GraspServer server(o);
+    const int port = server.bind();
+    std::thread stopper([&server, stop_signals] {
+      ::pthread_sigmask(SIG_UNBLOCK, &stop_signals, nullptr);
       char b = 0;
       while (::read(g_signal_pipe[0], &b, 1) < 0 && errno == EINTR) {
       }
       if (b == 1) std::cerr << "serve: stopping (answering the requests already accepted)\n";
       server.stop();
     });
+    // However run() ends (stopped, or an error), the stopper is woken and joined.
+    struct JoinStopper {
+      std::thread& t;
+      ~JoinStopper() {
+        const char wake = 2;
+        [[maybe_unused]] const auto n = ::write(g_signal_pipe[1], &wake, 1);
+        t.join();
+      }
+    } join_stopper{stopper};
 
     std::cout << "serving " << o.model << " on http://" << o.bind << ":" << port << " ("
               << o.workers << " worker(s) x " << o.threads << " thread(s), queue " << o.queue
               << (o.token.empty() ? "" : ", bearer token required") << ")" << std::endl;
     if (!a->ready_file.empty()) fs::write_file_atomic(a->ready_file, std::to_string(port) + "\n");
     server.run();
-    const char wake = 2;  // run() ended by itself: release the stopper thread
-    [[maybe_unused]] const auto n = ::write(g_signal_pipe[1], &wake, 1);
-    stopper.join();
     std::cout << "serve: stopped" << std::endl;
     return 0;
   });

@@ -50,11 +50,17 @@ std::string data_url(const std::string& js) {
   return "data:text/javascript;base64," + base64(js.data(), js.size());
 }
 
-// JSON inside <script>: "</" would end the element early; "<\/" is the same JSON string.
-std::string script_safe(std::string s) {
-  for (size_t at = s.find("</"); at != std::string::npos; at = s.find("</", at + 3))
-    s.replace(at, 2, "<\\/");
-  return s;
+// JSON inside <script>: a "</script" or "<!--" in a string would end or change the element;
+// every '<' (only ever inside a JSON string) is written as the escape \u003c instead.
+std::string script_safe(const std::string& json) {
+  std::string out;
+  out.reserve(json.size());
+  for (char c : json)
+    if (c == '<')
+      out += "\\u003c";
+    else
+      out += c;
+  return out;
 }
 
 nlohmann::json scene_json(const nlohmann::json& document, const Frame& frame,
@@ -279,19 +285,20 @@ controls.update();
 
 // Side panel: per hand the taxonomy top-5 and the grasp list; a click selects a grasp.
 const side = document.getElementById('side');
+const fix = (v, d) => (typeof v === 'number' && isFinite(v) ? v.toFixed(d) : '–');
 const esc = (s) => String(s).replace(/[&<>"]/g, (c) => ({ '&': '&amp;', '<': '&lt;', '>': '&gt;', '"': '&quot;' }[c]));
 let html = '<h1>hograspflow</h1><div class="legend">' + esc(data.model) + '<br>camera frame C at the origin (x red, y green, z blue)' +
   (data.T_base_cam ? '; robot base B from T_base_cam' : '') + '. Drag to orbit, scroll to zoom, right-drag to pan; click a grasp.</div>';
 data.hands.forEach((h, k) => {
   html += `<h2>hand ${k} (${h.is_right ? 'right' : 'left'}): ${h.kept} of ${h.generated} grasps kept</h2><table>` +
     '<tr><th class="l">GRASP type</th><th>p</th></tr>' +
-    h.taxonomy_top.map((t) => `<tr><td class="l">${esc(t.name)}</td><td>${t.probability.toFixed(3)}</td></tr>`).join('') +
+    h.taxonomy_top.map((t) => `<tr><td class="l">${esc(t.name)}</td><td>${fix(t.probability, 3)}</td></tr>`).join('') +
     '</table><table><tr><th>rank</th><th>score</th><th>width mm</th><th class="l">width from</th><th>collisions</th></tr>';
   h.grasps.forEach((g, i) => {
     const c = scoreColour(g.score).getHexString();
     const flags = (g.colliding ? ' colliding' : '') + (g.too_wide ? ' too wide' : '');
     html += `<tr class="g" data-hand="${k}" data-index="${i}"><td><span class="swatch" style="background:#${c}"></span>${g.rank}</td>` +
-      `<td>${g.score.toFixed(3)}</td><td>${(1000 * g.width).toFixed(1)}</td><td class="l">${esc(g.width_source.split(':')[0])}</td>` +
+      `<td>${fix(g.score, 3)}</td><td>${fix(1000 * g.width, 1)}</td><td class="l">${esc(g.width_source.split(':')[0])}</td>` +
       `<td class="${flags ? 'bad' : ''}">${g.collision_points < 0 ? 'not checked' : g.collision_points}${flags}</td></tr>`;
   });
   html += '</table>';
@@ -372,7 +379,8 @@ std::string viewer_html(const nlohmann::json& document, const Frame& frame,
   std::string page = kPage;
   // The data first: the import map's base64 cannot contain the other placeholder.
   replace_once(page, "@DATA@",
-               script_safe(scene_json(document, frame, results, gripper, draw, stride).dump()));
+               script_safe(scene_json(document, frame, results, gripper, draw, stride)
+                               .dump(-1, ' ', false, nlohmann::json::error_handler_t::replace)));
   replace_once(page, "@IMPORTMAP@", imports.dump());
   return page;
 }

@@ -45,7 +45,8 @@ nlohmann::json EvalOptions::to_json() const {
           {"baselines", baselines},
           {"simulate", simulate},
           {"sim", simulate ? sim::to_json(sim) : nlohmann::json()},
-          {"sim_max_labels", sim_max_labels}};
+          {"sim_max_labels", sim_max_labels},
+          {"sim_ranked_only", sim_ranked_only}};
 }
 
 namespace {
@@ -117,13 +118,28 @@ bool touches_intent(const Eigen::Matrix4d& T_wrist_grasp, const sim::TrialResult
 SampleSim simulate_sample(const sim::Simulator& simulator, const data::Sample& s, int crop_size,
                           const PoseSet& generated, const std::vector<float>& contact_prob,
                           const PoseSet& prior, const PoseSet& thumb_index, int64_t max_labels,
-                          bool peer_baseline, const std::vector<int>& regions) {
+                          bool peer_baseline, const std::vector<int>& regions, bool ranked_only) {
   const Eigen::Matrix4d T_obj_wrist = s.T_wrist_obj.inverse();
+  // The ranking infer makes (without depth), before any trial: it only decides which grasps
+  // count for success@1 / @10.
+  std::vector<Eigen::Vector3d> contacts;
+  for (size_t v = 0; v < contact_prob.size(); ++v)
+    if (contact_prob[v] >= RankOptions{}.contact_threshold)
+      contacts.emplace_back(s.hand_vertices[3 * v], s.hand_vertices[3 * v + 1],
+                            s.hand_vertices[3 * v + 2]);
+  const auto ranking = rank_grasps(generated, contacts, {}, false, labels::default_gripper());
+  const size_t top = std::min<size_t>(10, ranking.order.size());
+  // simulated[k]: the generated grasp of the k-th trial; every one, or the ranked top 10.
+  std::vector<size_t> simulated;
+  if (ranked_only)
+    for (size_t k = 0; k < top; ++k) simulated.push_back(static_cast<size_t>(ranking.order[k]));
+  else
+    for (size_t k = 0; k < generated.size(); ++k) simulated.push_back(k);
   std::vector<Eigen::Isometry3d> poses;
   auto add = [&](const PoseSet& set) {
     for (const auto& T : set) poses.emplace_back(T_obj_wrist * T);
   };
-  add(generated);
+  for (size_t k : simulated) poses.emplace_back(T_obj_wrist * generated[k]);
   const size_t n_gen = poses.size();
   PoseSet labels;
   const int64_t G = s.num_grasps(), L = std::min<int64_t>(G, max_labels);
@@ -144,22 +160,17 @@ SampleSim simulate_sample(const sim::Simulator& simulator, const data::Sample& s
   }
   const auto results = simulator.run_all(poses);
 
-  std::vector<Eigen::Vector3d> contacts;
-  for (size_t v = 0; v < contact_prob.size(); ++v)
-    if (contact_prob[v] >= RankOptions{}.contact_threshold)
-      contacts.emplace_back(s.hand_vertices[3 * v], s.hand_vertices[3 * v + 1],
-                            s.hand_vertices[3 * v + 2]);
-  const auto ranking = rank_grasps(generated, contacts, {}, false, labels::default_gripper());
   SampleSim out;
   out.simulated = true;
-  for (size_t k = 0; k < std::min<size_t>(10, ranking.order.size()); ++k) {
-    const auto o = results[static_cast<size_t>(ranking.order[k])].outcome;
+  for (size_t k = 0; k < top; ++k) {
+    // Trial of the k-th ranked grasp: trial k when only those were simulated.
+    const auto o = results[ranked_only ? k : static_cast<size_t>(ranking.order[k])].outcome;
     if (k == 0) out.top1 = o == sim::Outcome::Success;
     ++out.top10.trials;
     out.top10.success += o == sim::Outcome::Success;
     ++out.top10.outcomes[static_cast<size_t>(o)];
   }
-  out.generated = count(results, 0, n_gen);
+  if (!ranked_only) out.generated = count(results, 0, n_gen);  // else: no trials, null rates
   out.labels = count(results, n_gen, n_lab);
   out.prior = count(results, n_lab, n_pri);
   out.thumb_index = count(results, n_pri, n_thu);
@@ -170,8 +181,9 @@ SampleSim simulate_sample(const sim::Simulator& simulator, const data::Sample& s
     for (int a = 0; a < 3; ++a) V(v, a) = s.hand_vertices[static_cast<size_t>(v * 3 + a)];
   std::vector<bool> touched(s.contact.size());
   for (size_t v = 0; v < touched.size(); ++v) touched[v] = s.contact[v] >= 0.5f;
-  for (size_t k = 0; k < n_gen; ++k)
-    out.intent_generated += touches_intent(generated[k], results[k], V, touched, regions);
+  if (!ranked_only)
+    for (size_t k = 0; k < n_gen; ++k)
+      out.intent_generated += touches_intent(generated[k], results[k], V, touched, regions);
   for (size_t k = 0; k < peer.size(); ++k)
     out.intent_peer += touches_intent(peer[k], results[n_thu + k], V, touched, regions);
   return out;
@@ -540,7 +552,7 @@ EvalResult evaluate(model::GraspModel& m, const data::Dataset& ds, const EvalOpt
         }
         sm.sim = simulate_sample(*simulator, s, ds.crop_size(), gen,
                                  std::vector<float>(pp, pp + probs.size(1)), prior, thumb,
-                                 o.sim_max_labels, o.baselines, regions);
+                                 o.sim_max_labels, o.baselines, regions, o.sim_ranked_only);
       }
       r.samples.push_back(sm);
     }

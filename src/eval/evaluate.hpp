@@ -50,6 +50,9 @@ struct EvalOptions {
   bool simulate = false;
   sim::SimOptions sim;
   int64_t sim_max_labels = 32;
+  // Simulate only the 10 best-ranked generated grasps (all success@1 and @10 need), not every
+  // generated grasp: ~10x cheaper; "success_all" and the intent are then not reported (null).
+  bool sim_ranked_only = false;
   nlohmann::json to_json() const;
 };
 

@@ -2,6 +2,7 @@
 
 #include <Eigen/Geometry>
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 #include <numeric>
@@ -17,6 +18,89 @@ double grasp_distance(const Eigen::Matrix4d& a, const Eigen::Matrix4d& b) {
       rotation_distance(a.topLeftCorner<3, 3>(), b.topLeftCorner<3, 3>(), Symmetry::FingerSwap);
   return (a.topRightCorner<3, 1>() - b.topRightCorner<3, 1>()).norm() + rot;
 }
+
+namespace {
+
+// How far from the TCP anything the width or the collision check looks at can be: the region
+// between the fingers and the corners of the gripper's boxes opened fully (plus the margin).
+double gripper_reach(const labels::Gripper& g) {
+  double r = 0;
+  const double half = g.max_opening / 2;
+  for (double z : {g.finger_tip_depth - g.finger_length, g.finger_tip_depth})
+    r = std::max(r, Eigen::Vector3d(half + g.finger_thickness, g.finger_width / 2, z).norm());
+  for (const auto& b : g.boxes(g.max_opening))
+    for (int k = 0; k < 8; ++k) {
+      const Eigen::Vector3d corner((k & 1 ? 0.5 : -0.5) * b.size.x(),
+                                   (k & 2 ? 0.5 : -0.5) * b.size.y(),
+                                   (k & 4 ? 0.5 : -0.5) * b.size.z());
+      r = std::max(r, (b.pose * corner).norm());
+    }
+  return r * (1 + 1e-9) + 1e-9;
+}
+
+// The observed points bucketed in a uniform grid (counting sort by cell), so that each grasp
+// visits the points of the cells around it instead of every point of the scene.
+class PointGrid {
+ public:
+  PointGrid(const std::vector<Eigen::Vector3d>& points, double cell) {
+    if (points.empty()) return;
+    Eigen::Vector3d hi = points[0];
+    lo_ = points[0];
+    for (const auto& p : points) lo_ = lo_.cwiseMin(p), hi = hi.cwiseMax(p);
+    // Cells of the reach (a query spans at most 3 per axis), coarser for a scene so wide that
+    // the grid would be large.
+    cell_ = cell;
+    for (;;) {
+      for (int a = 0; a < 3; ++a) dims_[a] = static_cast<int64_t>((hi[a] - lo_[a]) / cell_) + 1;
+      if (dims_[0] * dims_[1] * dims_[2] <= (int64_t{1} << 20)) break;
+      cell_ *= 2;
+    }
+    std::vector<int64_t> cell_of(points.size());
+    start_.assign(static_cast<size_t>(dims_[0] * dims_[1] * dims_[2] + 1), 0);
+    for (size_t i = 0; i < points.size(); ++i) {
+      cell_of[i] = index(coords(points[i]));
+      ++start_[static_cast<size_t>(cell_of[i]) + 1];
+    }
+    for (size_t c = 1; c < start_.size(); ++c) start_[c] += start_[c - 1];
+    sorted_.resize(points.size());
+    std::vector<int64_t> fill(start_.begin(), start_.end() - 1);
+    for (size_t i = 0; i < points.size(); ++i)
+      sorted_[static_cast<size_t>(fill[static_cast<size_t>(cell_of[i])]++)] = points[i];
+  }
+  // f(p) for every point of the cells that meet the cube [c - r, c + r] (a superset of the ball).
+  template <class F>
+  void near(const Eigen::Vector3d& c, double r, F&& f) const {
+    if (sorted_.empty()) return;
+    const auto a = coords(c - Eigen::Vector3d::Constant(r)),
+               b = coords(c + Eigen::Vector3d::Constant(r));
+    for (int64_t z = a[2]; z <= b[2]; ++z)
+      for (int64_t y = a[1]; y <= b[1]; ++y) {
+        const auto row = index({a[0], y, z});
+        for (auto k = start_[static_cast<size_t>(row)];
+             k < start_[static_cast<size_t>(row + b[0] - a[0] + 1)]; ++k)
+          f(sorted_[static_cast<size_t>(k)]);
+      }
+  }
+
+ private:
+  std::array<int64_t, 3> coords(const Eigen::Vector3d& p) const {
+    std::array<int64_t, 3> c{};
+    for (int a = 0; a < 3; ++a)
+      c[static_cast<size_t>(a)] = std::clamp<int64_t>(
+          static_cast<int64_t>(std::floor((p[a] - lo_[a]) / cell_)), 0, dims_[a] - 1);
+    return c;
+  }
+  int64_t index(const std::array<int64_t, 3>& c) const {
+    return (c[2] * dims_[1] + c[1]) * dims_[0] + c[0];
+  }
+  double cell_ = 1;
+  Eigen::Vector3d lo_ = Eigen::Vector3d::Zero();
+  std::array<int64_t, 3> dims_{1, 1, 1};
+  std::vector<int64_t> start_;  // points of cell c: sorted_[start_[c], start_[c + 1])
+  std::vector<Eigen::Vector3d> sorted_;
+};
+
+}  // namespace
 
 Ranking rank_grasps(const std::vector<Eigen::Matrix4d>& grasps,
                     const std::vector<Eigen::Vector3d>& contact_vertices,
@@ -61,6 +145,8 @@ Ranking rank_grasps(const std::vector<Eigen::Matrix4d>& grasps,
   }
   const double half = g.max_opening / 2;
   const double z_lo = g.finger_tip_depth - g.finger_length, z_hi = g.finger_tip_depth;
+  const double reach = gripper_reach(g);
+  const PointGrid grid(have_depth ? observed : std::vector<Eigen::Vector3d>{}, reach);
   for (size_t i = 0; i < M; ++i) {
     auto& s = r.scores[i];
     s.density = dmax > 0 ? s.density / dmax : 1.0;  // one grasp, or all isolated: uninformative
@@ -86,15 +172,15 @@ Ranking rank_grasps(const std::vector<Eigen::Matrix4d>& grasps,
     // Width: the object's extent along the closing axis between the fingers.
     std::vector<Eigen::Vector3d> local;
     double xmax = -1;
-    for (const auto& p : observed) {
+    grid.near(t, reach, [&](const Eigen::Vector3d& p) {
       const Eigen::Vector3d q = Rt * (p - t);
-      if (q.norm() > 0.25) continue;  // beyond every gripper box
+      if (q.squaredNorm() > reach * reach) return;  // beyond every gripper box
       local.push_back(q);
       // Between the fingers, or where the closing fingers would be: the object's half extent.
       if (std::abs(q.x()) <= half + g.finger_thickness && std::abs(q.y()) <= g.finger_width / 2 &&
           q.z() >= z_lo && q.z() <= z_hi)
         xmax = std::max(xmax, std::abs(q.x()));
-    }
+    });
     if (xmax < 0) {
       s.width = g.max_opening;
       s.width_source = "max_opening: no depth points between the fingers";

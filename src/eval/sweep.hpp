@@ -45,4 +45,52 @@ GuidanceSweep sweep_guidance(model::GraspModel& m, const data::Dataset& ds,
 void write_guidance_sweep(const GuidanceSweep& s, const GuidanceSweepOptions& o,
                           const std::string& out_dir, const std::string& title);
 
+// The number of solver steps chosen by quality, not habit (issue #18): one evaluate() per
+// (solver, steps) point with the same samples and sampler seed, simulated (the 10 best-ranked
+// grasps of every sample: success@1 / @10) with the EMDs beside; the chosen point is the
+// cheapest — fewest DiT passes per grasp, steps × (1 for Euler, 4 for RKMK4) — whose symmetric
+// EMD is within 1 % of the reference's (40 Euler steps, the paper's) and, with simulation, whose
+// success@10 is within noise of it: at most 2 standard errors of the difference of two binomial
+// rates below. (Success@10 alone cannot choose: the best-ranked grasps hold with 2 steps while
+// the set's spread over the modes is still unconverged.) Writes steps.md, steps.jsonl and steps.png
+// / steps_emd.png (success@10 and symmetric EMD against DiT passes, one line per solver).
+struct StepsSweepOptions {
+  std::vector<std::string> solvers{"euler", "rk4"};
+  std::vector<int64_t> steps{4, 6, 8, 10, 20, 40};
+  std::string reference_solver = "euler";
+  int64_t reference_steps = 40;
+  EvalOptions eval = [] {
+    EvalOptions e;
+    e.split = "test";
+    e.max_samples = 120;
+    e.baselines = false;  // the prior and the template do not depend on the sampler
+    e.simulate = true;
+    e.sim_max_labels = 1;  // the labels do not depend on the sampler either
+    e.sim_ranked_only = true;
+    return e;
+  }();
+};
+
+struct StepsPoint {
+  std::string solver;
+  int64_t steps = 0;
+  int64_t passes() const;  // DiT passes per grasp
+  nlohmann::json summary;  // EvalResult::summary() of the point
+  double seconds = 0;      // wall-clock of the point's evaluation (sampling + simulation)
+};
+
+struct StepsSweep {
+  std::vector<StepsPoint> points;  // solver-major, in the options' order
+  size_t reference = 0, chosen = 0;
+  double noise = 0;  // success@10 points (%): 2 standard errors of the difference at the reference
+  std::string criterion;
+};
+
+// Throws for an empty list, an unknown solver or steps outside the sampler's limits.
+StepsSweep sweep_steps(model::GraspModel& m, const data::Dataset& ds, const StepsSweepOptions& o,
+                       bool quiet = false);
+
+void write_steps_sweep(const StepsSweep& s, const StepsSweepOptions& o, const std::string& out_dir,
+                       const std::string& title);
+
 }  // namespace hgf::eval

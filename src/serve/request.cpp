@@ -15,7 +15,7 @@ namespace sfs = std::filesystem;
 
 namespace {
 
-bool starts_with(const std::string& s, const std::string& prefix) {
+bool starts_with(std::string_view s, std::string_view prefix) {
   return s.size() >= prefix.size() && s.compare(0, prefix.size(), prefix) == 0;
 }
 
@@ -46,7 +46,7 @@ std::string file_name(const Part& p) {
   return p.name + ".json";
 }
 
-void write_part(const std::string& path, const std::string& content) {
+void write_part(const std::string& path, std::string_view content) {
   std::ofstream f(path, std::ios::binary);
   f.write(content.data(), static_cast<std::streamsize>(content.size()));
   f.close();
@@ -132,7 +132,7 @@ InferRequest read_infer_request(const std::vector<Part>& parts,
   r.options = defaults;
   deploy::FrameFiles files, shown;
   if (const auto* p = part("options"))
-    apply_options(parse_json(p->content, "options"), r.options, files.depth_unit);
+    apply_options(parse_json(std::string(p->content), "options"), r.options, files.depth_unit);
   shown.depth_unit = files.depth_unit;
   const auto store = [&](const std::string& name, std::string& path, std::string& name_shown) {
     const auto* p = part(name);

@@ -15,14 +15,18 @@
 #pragma once
 
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "deploy/infer.hpp"
 
 namespace hgf::serve {
 
+// One part of the form. `content` views the request body's bytes (no copy of an upload); it
+// must outlive read_infer_request.
 struct Part {
-  std::string name, filename, content_type, content;
+  std::string name, filename, content_type;
+  std::string_view content;
 };
 
 struct InferRequest {

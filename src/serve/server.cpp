@@ -52,6 +52,8 @@ void ServeOptions::validate() const {
             std::to_string(workers) + " x " + std::to_string(threads));
   check(max_body_bytes >= 1024 && max_body_bytes <= (std::size_t{1} << 30), "serve --max-body-mb",
         "the request size limit must be between 1 KiB and 1 GiB");
+  check(max_grasp_steps >= 1, "serve --max-grasp-steps",
+        "must be at least 1, got " + std::to_string(max_grasp_steps));
   check(timeout_s > 0 && timeout_s <= 3600, "serve --timeout",
         "must be in (0, 3600] seconds, got " + format_number(timeout_s));
   infer.sampler.validate("serve: sampler options");
@@ -109,9 +111,15 @@ class Scratch {
   std::string path_;
 };
 
+// Every reply's JSON text. Messages may quote request bytes (a part name, a path) that are not
+// UTF-8, which nlohmann's dump would throw on: they are replaced by U+FFFD instead.
+std::string json_text(const nlohmann::json& j) {
+  return j.dump(1, ' ', false, nlohmann::json::error_handler_t::replace) + "\n";
+}
+
 void json_reply(httplib::Response& res, int status, const nlohmann::json& j) {
   res.status = status;
-  res.set_content(j.dump(1) + "\n", "application/json");
+  res.set_content(json_text(j), "application/json");
 }
 
 void error_reply(httplib::Response& res, int status, const std::string& message) {
@@ -159,6 +167,34 @@ struct GraspServer::Impl {
     return "other";
   }
 
+  // One request's sampling work, bounded so that no request holds a worker for long: grasps x
+  // solver steps x DiT passes per step (4 for RKMK4, twice with CFG's unconditional rows).
+  void check_work(const sampling::SamplerOptions& so) const {
+    const bool flow = models[0]->config().method == model::Method::Flow;
+    const int64_t steps = flow ? so.ode.steps : so.sde.steps;
+    const int64_t per_step = (flow && so.ode.solver == generative::OdeSolver::RK4 ? 4 : 1) *
+                             (so.cfg_weight != 1 ? 2 : 1);
+    const long double work = static_cast<long double>(so.grasps) * steps * per_step;
+    check(work <= static_cast<long double>(o.max_grasp_steps), "options",
+          "grasps x steps x passes per step = " + std::to_string(so.grasps) + " x " +
+              std::to_string(steps) + " x " + std::to_string(per_step) +
+              " is above this server's limit of " + std::to_string(o.max_grasp_steps) +
+              " per hand (serve --max-grasp-steps)");
+  }
+
+  // The bodies of replies the library makes itself (404, 413, 400 for a malformed request).
+  void library_error(const httplib::Request& req, httplib::Response& res) const {
+    if (res.status == 413)
+      error_reply(res, 413,
+                  "request body over the limit of " + std::to_string(o.max_body_bytes) +
+                      " bytes (--max-body-mb)");
+    else if (res.status == 404)
+      error_reply(res, 404,
+                  "no route " + req.method + " " + req.path.substr(0, 200) + " (" + kRoutes + ")");
+    else
+      error_reply(res, res.status, "malformed HTTP request");
+  }
+
   bool authorised(const httplib::Request& req) const {
     if (o.token.empty()) return true;
     const std::string h = req.get_header_value("Authorization");
@@ -203,12 +239,14 @@ struct GraspServer::Impl {
       // library's threads start with the process default.
       if (at::get_num_threads() != o.threads) at::set_num_threads(o.threads);
       const auto slot = static_cast<size_t>(ticket->slot());
+      if (o.on_admitted) o.on_admitted();
       Scratch scratch;
       scratch_path = scratch.path();
       std::vector<Part> parts;
       for (const auto& [name, f] : req.files)
         parts.push_back({name, f.filename, f.content_type, f.content});
       auto r = read_infer_request(parts, o.infer, recs[slot].has_value(), scratch.path());
+      check_work(r.options.sampler);
       if (r.frame.boxes_only)
         r.frame =
             deploy::reconstruct_hands(std::move(r.frame), *recs[slot], r.options.crop_rescale);
@@ -230,8 +268,7 @@ struct GraspServer::Impl {
       if (with_viewer)
         doc["viewer_html"] =
             deploy::viewer_html(doc, r.frame, results, r.options.gripper, 10, *viewer);
-      res.status = 200;
-      res.set_content(doc.dump(1) + "\n", "application/json");
+      json_reply(res, 200, doc);
       deploy::StageTimes sum;
       for (const auto& h : results) {
         sum.crop += h.times.crop, sum.backbone += h.times.backbone;
@@ -287,16 +324,23 @@ struct GraspServer::Impl {
     // body like ours.
     http.set_error_handler([this](const httplib::Request& req, httplib::Response& res) {
       if (!res.body.empty()) return;
-      if (res.status == 413)
-        error_reply(res, 413,
-                    "request body over the limit of " + std::to_string(o.max_body_bytes) +
-                        " bytes (--max-body-mb)");
-      else if (res.status == 404)
-        error_reply(
-            res, 404,
-            "no route " + req.method + " " + req.path.substr(0, 200) + " (" + kRoutes + ")");
-      else
-        error_reply(res, res.status, "malformed HTTP request");
+      try {
+        library_error(req, res);
+      } catch (...) {  // the library calls this outside its own try: nothing may escape
+        res.status = 500;
+        res.set_content("{\"error\": \"internal error\", \"status\": 500}\n", "application/json");
+      }
+    });
+    // A POST must declare its length: a chunked body (or one without Content-Length) would be
+    // buffered by the library before any size check.
+    http.set_pre_routing_handler([](const httplib::Request& req, httplib::Response& res) {
+      if (req.method != "POST" ||
+          (req.has_header("Content-Length") && !req.has_header("Transfer-Encoding")))
+        return httplib::Server::HandlerResponse::Unhandled;
+      res.set_header("Connection", "close");
+      error_reply(res, 411,
+                  "a POST needs a Content-Length (chunked transfer encoding is not accepted)");
+      return httplib::Server::HandlerResponse::Handled;
     });
     http.set_exception_handler(
         [](const httplib::Request&, httplib::Response& res, std::exception_ptr ep) {
@@ -355,6 +399,7 @@ GraspServer::GraspServer(const ServeOptions& o) : impl_(std::make_unique<Impl>(o
           {"queue", o.queue},
           {"max_body_bytes", o.max_body_bytes},
           {"timeout_s", o.timeout_s},
+          {"max_grasp_steps", o.max_grasp_steps},
           {"token_required", !o.token.empty()},
           {"viewer", s.viewer ? nlohmann::json(s.viewer->version) : nlohmann::json(nullptr)},
           {"form_fields", form_fields()},

@@ -18,6 +18,8 @@
 #pragma once
 
 #include <cstddef>
+#include <cstdint>
+#include <functional>
 #include <memory>
 #include <string>
 
@@ -40,6 +42,12 @@ struct ServeOptions {
   double timeout_s = 60;                               // per request: waiting + computing
   std::string token;      // bearer token required on every route but /healthz
   std::string three_dir;  // the npm package three, for ?viewer=1 (deploy/viewer.hpp)
+  // Sampling work of one hand: grasps x steps x DiT passes per step (RKMK4 4, CFG x2); about
+  // 10 s of one worker for the bundled model here (100 grasps x 20 Euler steps is 2000).
+  int64_t max_grasp_steps = 200000;
+  // Called by the worker that admitted a request, before it reads the parts (tests hold a
+  // worker with it).
+  std::function<void()> on_admitted;
   // Throws hgf::Error naming the option out of range.
   void validate() const;
 };

@@ -169,5 +169,50 @@ TEST(Ranking, PointsInsideTheGripperMarkACollision) {
   EXPECT_EQ(r.order.size(), 1u);
 }
 
+// Widths and collisions against the definition, brute force over every observed point of a
+// cluttered scene: each grasp's nearby points are found through a grid of the points, which
+// must not lose any point that is between the fingers or inside a gripper box.
+TEST(Ranking, WidthsAndCollisionsEqualABruteForceOverEveryPoint) {
+  Rng rng(21, 0);
+  const auto g = labels::default_gripper();
+  std::vector<Eigen::Matrix4d> grasps;
+  for (int i = 0; i < 60; ++i) grasps.push_back(random_pose(rng));
+  // Points around the grasps, densest near them; some far away (a wide scene).
+  std::vector<Eigen::Vector3d> pts;
+  for (int i = 0; i < 6000; ++i) {
+    const auto& G = grasps[static_cast<size_t>(rng.integer(60))];
+    pts.push_back(in_cam(G, 0.06 * rng.normal(), 0.04 * rng.normal(), 0.05 * rng.normal()));
+  }
+  for (int i = 0; i < 500; ++i)
+    pts.emplace_back(rng.uniform(-3, 3), rng.uniform(-3, 3), rng.uniform(0.2, 6));
+  const std::vector<Eigen::Vector3d> contacts = {Eigen::Vector3d(0, 0, 0.5)};
+  const auto r = eval::rank_grasps(grasps, contacts, pts, true, g);
+  const double half = g.max_opening / 2;
+  int collided = 0, measured = 0;
+  for (size_t i = 0; i < grasps.size(); ++i) {
+    const Eigen::Matrix3d Rt = grasps[i].topLeftCorner<3, 3>().transpose();
+    const Eigen::Vector3d t = grasps[i].topRightCorner<3, 1>();
+    std::vector<Eigen::Vector3d> local;
+    double xmax = -1;
+    for (const auto& p : pts) {
+      const Eigen::Vector3d q = Rt * (p - t);
+      local.push_back(q);
+      if (std::abs(q.x()) <= half + g.finger_thickness && std::abs(q.y()) <= g.finger_width / 2 &&
+          q.z() >= g.finger_tip_depth - g.finger_length && q.z() <= g.finger_tip_depth)
+        xmax = std::max(xmax, std::abs(q.x()));
+    }
+    const double width =
+        xmax < 0 ? g.max_opening : std::min(2 * xmax + 2 * g.collision_margin, g.max_opening);
+    const auto& s = r.scores[i];
+    EXPECT_DOUBLE_EQ(s.width, width) << "grasp " << i;
+    EXPECT_EQ(s.collision_points, g.points_inside(width, local)) << "grasp " << i;
+    collided += s.collision_points > 0;
+    measured += xmax >= 0;
+  }
+  // The scene exercises both: grasps with points between the fingers and inside the boxes.
+  EXPECT_GT(collided, 10);
+  EXPECT_GT(measured, 10);
+}
+
 }  // namespace
 }  // namespace hgf

@@ -12,8 +12,10 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <condition_variable>
 #include <filesystem>
 #include <fstream>
+#include <mutex>
 #include <sstream>
 #include <thread>
 
@@ -456,35 +458,95 @@ TEST(ServeService, ViewerOneAddsTheViewerPageToTheSameDocument) {
 }
 
 TEST(ServeService, OversizeBodiesAre413AndAFullQueueIs503WithRetryAfter) {
+  // One worker, no queue, and a hook that holds the worker once it has admitted a request until
+  // the test lets it go: the order of events does not depend on timing.
+  std::mutex mu;
+  std::condition_variable cv;
+  bool admitted = false, release = false;
   auto o = options(1);
   o.max_body_bytes = 4 << 20;  // the example frame is ~0.5 MiB
   o.queue = 0;
+  o.on_admitted = [&] {
+    std::unique_lock<std::mutex> lock(mu);
+    admitted = true;
+    cv.notify_all();
+    cv.wait(lock, [&] { return release; });
+  };
   Running srv(o);
   auto c = srv.client();
   const auto big = c.Post("/v1/infer", frame_form("", {{"options", std::string(5 << 20, ' ')}}));
   ASSERT_TRUE(big);
   EXPECT_EQ(big->status, 413);
   EXPECT_NE(big->body.find("over the limit of 4194304 bytes"), std::string::npos) << big->body;
+  // A body without a declared length (chunked) is refused before it is read.
+  const auto chunked = c.Post(
+      "/v1/infer",
+      [](size_t, httplib::DataSink& sink) {
+        sink.write("abc", 3);
+        sink.done();
+        return true;
+      },
+      "multipart/form-data; boundary=x");
+  ASSERT_TRUE(chunked);
+  EXPECT_EQ(chunked->status, 411);
 
-  // One worker, no queue: while a slow request computes, the next is refused at once.
-  std::atomic<int> slow_status{0};
-  std::thread slow([&] {
+  std::atomic<int> first_status{0};
+  std::thread first([&] {
     auto c2 = srv.client();
-    const auto r = c2.Post("/v1/infer", frame_form(R"({"grasps": 3000, "steps": 400})"));
-    slow_status = r ? r->status : -1;
+    const auto r = c2.Post("/v1/infer", frame_form(R"({"grasps": 4, "steps": 2})"));
+    first_status = r ? r->status : -1;
   });
-  for (int i = 0; i < 3000; ++i) {
-    const auto m = c.Get("/metrics");
-    if (m && m->body.find("hgf_in_flight 1\n") != std::string::npos) break;
-    std::this_thread::sleep_for(5ms);
+  {
+    std::unique_lock<std::mutex> lock(mu);
+    ASSERT_TRUE(cv.wait_for(lock, 60s, [&] { return admitted; }));
   }
+  // The worker is held: the next request is refused at once, and /metrics still answers.
   const auto busy = c.Post("/v1/infer", frame_form(R"({"grasps": 4, "steps": 2})"));
   ASSERT_TRUE(busy);
   EXPECT_EQ(busy->status, 503) << busy->body;
   EXPECT_EQ(busy->get_header_value("Retry-After"), "1");
   EXPECT_NE(busy->body.find("server busy"), std::string::npos);
-  slow.join();
-  EXPECT_EQ(slow_status, 200);
+  const auto m = c.Get("/metrics");
+  ASSERT_TRUE(m);
+  EXPECT_NE(m->body.find("hgf_in_flight 1\n"), std::string::npos);
+  {
+    std::lock_guard<std::mutex> lock(mu);
+    release = true;
+  }
+  cv.notify_all();
+  first.join();
+  EXPECT_EQ(first_status, 200);
+}
+
+TEST(ServeService, HostileRequestsGetWholeJsonRepliesAndTheServerStaysUp) {
+  auto o = options(1);
+  o.max_grasp_steps = 10000;
+  Running srv(o);
+  auto c = srv.client();
+  // A path that is not UTF-8 once decoded, and one whose cut would split a character.
+  for (const std::string& path : {std::string("/%FF%FE"), "/" + std::string(199, 'a') + "%C3%A9"}) {
+    const auto r = c.Get(path.c_str());
+    ASSERT_TRUE(r) << path;
+    EXPECT_EQ(r->status, 404);
+    EXPECT_NO_THROW((void)nlohmann::json::parse(r->body)) << r->body;
+  }
+  // A part name that is not UTF-8.
+  auto form = frame_form("");
+  form.push_back({std::string("\xff\xfe"), "x", "", ""});
+  const auto bad_name = c.Post("/v1/infer", form);
+  ASSERT_TRUE(bad_name);
+  EXPECT_EQ(bad_name->status, 400);
+  EXPECT_NE(
+      nlohmann::json::parse(bad_name->body)["error"].get<std::string>().find("unknown form field"),
+      std::string::npos);
+  // More sampling work than the server allows per hand.
+  const auto work = c.Post("/v1/infer", frame_form(R"({"grasps": 1000, "steps": 20})"));
+  ASSERT_TRUE(work);
+  EXPECT_EQ(work->status, 400);
+  EXPECT_NE(work->body.find("above this server's limit of 10000"), std::string::npos) << work->body;
+  const auto ok = c.Post("/v1/infer", frame_form(R"({"grasps": 4, "steps": 2})"));
+  ASSERT_TRUE(ok);
+  EXPECT_EQ(ok->status, 200);
 }
 
 TEST(ServeService, TheTokenIsRequiredEverywhereButHealthz) {
@@ -516,8 +578,10 @@ TEST(ServeService, SigtermLetsTheRequestInFlightFinishAndExitsZero) {
   const auto ready = fx.dir + "/ready";
   sfs::remove(ready);
   const std::string cli = HGF_CLI_PATH;
-  std::vector<std::string> args = {cli, "serve",     "--model", fx.model,       "--port",
-                                   "0", "--threads", "1",       "--ready-file", ready};
+  // 3000 grasps x 300 steps: a request that computes for seconds, above the default work limit.
+  std::vector<std::string> args = {cli,      "serve",        "--model",           fx.model,
+                                   "--port", "0",            "--threads",         "1",
+                                   "--ready-file", ready,    "--max-grasp-steps", "1000000"};
   std::vector<char*> argv;
   for (auto& s : args) argv.push_back(s.data());
   argv.push_back(nullptr);
@@ -530,11 +594,15 @@ TEST(ServeService, SigtermLetsTheRequestInFlightFinishAndExitsZero) {
   c.set_read_timeout(120, 0);
   std::atomic<int> status{0};
   std::atomic<size_t> grasps{0};
+  std::atomic<int64_t> replied_at{0};
+  std::string body;
   std::thread request([&] {
     httplib::Client c2("127.0.0.1", port);
     c2.set_read_timeout(120, 0);
     const auto r = c2.Post("/v1/infer", frame_form(R"({"grasps": 3000, "steps": 300})"));
+    replied_at = std::chrono::steady_clock::now().time_since_epoch().count();
     status = r ? r->status : -1;
+    if (r) body = r->body.substr(0, 1000);
     if (r && r->status == 200) grasps = nlohmann::json::parse(r->body)["hands"][0]["generated"];
   });
   bool in_flight = false;
@@ -543,10 +611,13 @@ TEST(ServeService, SigtermLetsTheRequestInFlightFinishAndExitsZero) {
     in_flight = m && m->body.find("hgf_in_flight 1\n") != std::string::npos;
     if (!in_flight) std::this_thread::sleep_for(5ms);
   }
-  EXPECT_TRUE(in_flight);
+  ASSERT_TRUE(in_flight);
+  const int64_t signalled_at = std::chrono::steady_clock::now().time_since_epoch().count();
   ASSERT_EQ(::kill(pid, SIGTERM), 0);
   request.join();
-  EXPECT_EQ(status, 200);
+  // The request was still computing when the signal came, and got its whole reply.
+  EXPECT_GT(replied_at.load(), signalled_at);
+  EXPECT_EQ(status, 200) << body;
   EXPECT_EQ(grasps, 3000u);
   int wstatus = 0;
   ASSERT_EQ(::waitpid(pid, &wstatus, 0), pid);
