@@ -64,9 +64,10 @@ add_executable(hgf_frontend_tests main.cpp serve/test_serve.cpp deploy/test_view
 target_include_directories(hgf_frontend_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(hgf_frontend_tests PRIVATE hgf hgf_warnings GTest::gtest PkgConfig::HTTPLIB)
 target_precompile_headers(hgf_frontend_tests REUSE_FROM hgf_core)
-add_dependencies(hgf_frontend_tests hograspflow)
+add_dependencies(hgf_frontend_tests hograspflow grasp_client)
 target_compile_definitions(hgf_frontend_tests PRIVATE
   HGF_CLI_PATH="$<TARGET_FILE:hograspflow>" HGF_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  HGF_GRASP_CLIENT_PATH="$<TARGET_FILE:grasp_client>"
   HGF_THREE_DIR="${HGF_THREE_DIR}")
 gtest_discover_tests(hgf_frontend_tests DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 300)
 

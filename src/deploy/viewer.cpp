@@ -377,7 +377,8 @@ std::string viewer_html(const nlohmann::json& document, const Frame& frame,
        {{"three", data_url(assets.three)},
         {"three/addons/controls/OrbitControls.js", data_url(assets.orbit_controls)}}}};
   std::string page = kPage;
-  // The data first: the import map's base64 cannot contain the other placeholder.
+  // replace_once takes the first occurrence, which is the template's own either way: the import
+  // map's placeholder precedes the data element in the page, and base64 has no '@'.
   replace_once(page, "@DATA@",
                script_safe(scene_json(document, frame, results, gripper, draw, stride)
                                .dump(-1, ' ', false, nlohmann::json::error_handler_t::replace)));

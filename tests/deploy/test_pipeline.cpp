@@ -73,7 +73,9 @@ Frame frame_from(const data::Sample& s, int S, const hand::HandModel& hand, doub
   return f;
 }
 
-model::GraspModel tiny_model() { return test::random_tiny_model(); }
+model::GraspModel tiny_model() {
+  return test::random_tiny_model();
+}
 
 TEST(DeployPipeline, IcpFixesTheWristDepthAndGraspsFollow) {
   const auto dir = test::scratch_dir("deploy", "pipeline");

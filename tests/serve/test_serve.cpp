@@ -269,15 +269,20 @@ httplib::MultipartFormDataItems frame_form(
 
 // Runs the CLI in `cwd` (so that its messages name files as the server names parts); returns
 // its exit status and what it printed.
-std::pair<int, std::string> run_cli(const std::string& cwd, const std::string& args) {
-  const std::string cmd =
-      "cd '" + cwd + "' && HGF_THREADS=1 '" + std::string(HGF_CLI_PATH) + "' " + args + " 2>&1";
+// Runs a shell command in `cwd`; returns its exit status and what it printed (stdout + stderr).
+std::pair<int, std::string> run_in(const std::string& cwd, const std::string& command) {
+  const std::string cmd = "cd '" + cwd + "' && " + command + " 2>&1";
   FILE* p = ::popen(cmd.c_str(), "r");
   std::string out;
   char buf[4096];
   for (size_t n; (n = std::fread(buf, 1, sizeof buf, p)) > 0;) out.append(buf, n);
   const int status = ::pclose(p);
   return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
+}
+
+// The CLI in `cwd`, so that its messages name files as the server names parts.
+std::pair<int, std::string> run_cli(const std::string& cwd, const std::string& args) {
+  return run_in(cwd, "HGF_THREADS=1 '" + std::string(HGF_CLI_PATH) + "' " + args);
 }
 
 // Equal JSON up to float rounding, leaving out the wall-clock timings and the input paths.
@@ -478,7 +483,9 @@ TEST(ServeService, OversizeBodiesAre413AndAFullQueueIs503WithRetryAfter) {
   ASSERT_TRUE(big);
   EXPECT_EQ(big->status, 413);
   EXPECT_NE(big->body.find("over the limit of 4194304 bytes"), std::string::npos) << big->body;
-  // A body without a declared length (chunked) is refused before it is read.
+  // A body without a declared length (chunked) is refused before it is read. The server closes
+  // the connection with the body unread, so the client sees either the 411 or, when the kernel's
+  // reset overtakes the reply, a broken connection; never a 200, and the server stays up.
   const auto chunked = c.Post(
       "/v1/infer",
       [](size_t, httplib::DataSink& sink) {
@@ -487,8 +494,10 @@ TEST(ServeService, OversizeBodiesAre413AndAFullQueueIs503WithRetryAfter) {
         return true;
       },
       "multipart/form-data; boundary=x");
-  ASSERT_TRUE(chunked);
-  EXPECT_EQ(chunked->status, 411);
+  if (chunked) EXPECT_EQ(chunked->status, 411) << chunked->body;
+  const auto health = c.Get("/healthz");
+  ASSERT_TRUE(health);
+  EXPECT_EQ(health->status, 200);
 
   std::atomic<int> first_status{0};
   std::thread first([&] {
@@ -549,6 +558,44 @@ TEST(ServeService, HostileRequestsGetWholeJsonRepliesAndTheServerStaysUp) {
   EXPECT_EQ(ok->status, 200);
 }
 
+// The two example clients against a running server: tools/client.py saves the reply document
+// (the one a direct request gets) and prints the best grasps; the C++ client prints them too, and
+// both exit 1 with the server's message on an error reply.
+TEST(ServeClients, ThePythonAndCppClientsGetTheDocumentAndReportErrors) {
+  const auto& fx = fixture();
+  Running srv(options(1));
+  const std::string url = "127.0.0.1:" + std::to_string(srv.port);
+  const std::string files =
+      " --rgb rgb.png --depth depth.png --intrinsics intrinsics.json --hands hands.json"
+      " --extrinsics extrinsics.json";
+  const std::string opts = R"( --options '{"grasps": 6, "steps": 2, "seed": 4}')";
+  const std::string client_py =
+      "/usr/bin/python3 '" + std::string(HGF_SOURCE_DIR) + "/tools/client.py' --url http://" + url;
+  const auto out = fx.dir + "/client_reply.json";
+  const auto [rc_py, text_py] = run_in(fx.frame, client_py + files + opts + " --out '" + out + "'");
+  ASSERT_EQ(rc_py, 0) << text_py;
+  EXPECT_NE(text_py.find("hand 0 (right)"), std::string::npos) << text_py;
+  auto c = srv.client();
+  const auto direct = c.Post("/v1/infer", frame_form(R"({"grasps": 6, "steps": 2, "seed": 4})"));
+  ASSERT_TRUE(direct);
+  expect_same_json(nlohmann::json::parse(direct->body), nlohmann::json::parse(slurp(out)),
+                   "client.py --out");
+  const auto [rc_cpp, text_cpp] =
+      run_in(fx.frame, "'" + std::string(HGF_GRASP_CLIENT_PATH) + "' --url " + url + files + opts);
+  EXPECT_EQ(rc_cpp, 0) << text_cpp;
+  EXPECT_NE(text_cpp.find("hand 0:"), std::string::npos) << text_cpp;
+  EXPECT_NE(text_cpp.find("#0 score"), std::string::npos) << text_cpp;
+  // An error reply: exit status 1 and the server's message, from both.
+  const std::string bad = " --rgb rgb.png --intrinsics hands.json --hands hands.json";
+  for (const auto& client :
+       {client_py, "'" + std::string(HGF_GRASP_CLIENT_PATH) + "' --url " + url}) {
+    const auto [rc_bad, text_bad] = run_in(fx.frame, client + bad);
+    EXPECT_EQ(rc_bad, 1) << text_bad;
+    EXPECT_NE(text_bad.find("HTTP 400: intrinsics.json: unknown field"), std::string::npos)
+        << text_bad;
+  }
+}
+
 TEST(ServeService, TheTokenIsRequiredEverywhereButHealthz) {
   auto o = options(1);
   o.token = "let-me-in";
@@ -579,9 +626,18 @@ TEST(ServeService, SigtermLetsTheRequestInFlightFinishAndExitsZero) {
   sfs::remove(ready);
   const std::string cli = HGF_CLI_PATH;
   // 3000 grasps x 300 steps: a request that computes for seconds, above the default work limit.
-  std::vector<std::string> args = {cli,      "serve",        "--model",           fx.model,
-                                   "--port", "0",            "--threads",         "1",
-                                   "--ready-file", ready,    "--max-grasp-steps", "1000000"};
+  std::vector<std::string> args = {cli,
+                                   "serve",
+                                   "--model",
+                                   fx.model,
+                                   "--port",
+                                   "0",
+                                   "--threads",
+                                   "1",
+                                   "--ready-file",
+                                   ready,
+                                   "--max-grasp-steps",
+                                   "1000000"};
   std::vector<char*> argv;
   for (auto& s : args) argv.push_back(s.data());
   argv.push_back(nullptr);
