@@ -1,14 +1,22 @@
 // Training throughput of the `small` config (configs/small.json model, batch 32 x 4 grasps):
 // one optimiser step (perception + DiT forward/backward + AdamW) on a synthetic batch, for flow
-// and diffusion, with the peak resident memory of the process as a counter.
+// and diffusion, with the peak resident memory of the process as a counter; and the gradient
+// all-reduce of a data-parallel step (two ranks over loopback Gloo, as two threads here).
+// One process x 2 threads against 2 ranks x 1 thread, end to end: bench/train_scaling.py.
 //   build/bench/bench_train --benchmark_repetitions=3 --benchmark_report_aggregates_only=true
 #include <benchmark/benchmark.h>
 #include <sys/resource.h>
 
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
 #include <unistd.h>
+
 #include <filesystem>
+#include <thread>
 
 #include "data/synth.hpp"
+#include "train/distributed.hpp"
 #include "train/trainer.hpp"
 
 namespace {
@@ -57,6 +65,54 @@ void BM_MakeBatch(benchmark::State& st) {
   st.SetItemsProcessed(st.iterations() * 32);
 }
 
+int free_port() {
+  const int s = ::socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  socklen_t len = sizeof a;
+  ::bind(s, reinterpret_cast<sockaddr*>(&a), sizeof a);
+  ::getsockname(s, reinterpret_cast<sockaddr*>(&a), &len);
+  ::close(s);
+  return ntohs(a.sin_port);
+}
+
+// The default model's gradients averaged over 2 ranks (25 MB buckets, as train() does): the
+// communication a data-parallel step adds. Both ranks are threads of this process, each with its
+// own Gloo group over loopback; the peer runs exactly the benchmark's fixed iteration count.
+void BM_GradientAllReduce(benchmark::State& st) {
+  hgf::Launch l;
+  l.world = 2;
+  l.launcher = "bench";
+  l.master_addr = "127.0.0.1";
+  l.master_port = free_port();
+  const auto grads = [] {
+    hgf::model::GraspModel m(hgf::train::TrainConfig{}.model);
+    std::vector<torch::Tensor> ps;
+    for (auto& p : m->parameters()) {
+      p.mutable_grad() = torch::randn_like(p);
+      ps.push_back(p);
+    }
+    return ps;
+  };
+  const int64_t n = st.max_iterations;
+  std::thread peer([&] {
+    auto pl = l;
+    pl.rank = 1;
+    hgf::train::Communicator c(pl, 120);
+    const auto ps = grads();
+    for (int64_t i = 0; i < n; ++i) c.average_gradients(ps, int64_t{25} << 20, "bench");
+  });
+  hgf::train::Communicator c(l, 120);
+  const auto ps = grads();
+  double bytes = 0;
+  for (const auto& p : ps) bytes += static_cast<double>(p.numel()) * 4;
+  for (auto _ : st) c.average_gradients(ps, int64_t{25} << 20, "bench");
+  peer.join();
+  st.counters["grad_MB"] = bytes / 1e6;
+  st.SetBytesProcessed(st.iterations() * static_cast<int64_t>(bytes));
+}
+
 BENCHMARK_CAPTURE(BM_TrainStep, flow, hgf::model::Method::Flow)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
@@ -64,5 +120,6 @@ BENCHMARK_CAPTURE(BM_TrainStep, diffusion, hgf::model::Method::Diffusion)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 BENCHMARK(BM_MakeBatch)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_GradientAllReduce)->Iterations(40)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 }  // namespace

@@ -55,6 +55,7 @@ endfunction()
 
 hgf_layer(core
   SOURCES runtime.cpp error.cpp fs.cpp npy.cpp progress.cpp safetensors.cpp json_io.cpp limits.cpp
+          launch.cpp
   PRIVATE_LIBS libzip::zip nlohmann_json::nlohmann_json ${CMAKE_DL_LIBS})
 target_include_directories(hgf_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(hgf_core PUBLIC ${TORCH_LIBRARIES} Eigen3::Eigen nlohmann_json::nlohmann_json)
@@ -86,7 +87,7 @@ hgf_layer(model SOURCES config.cpp networks.cpp networks_fused.cpp state_dict.cp
           DEPS generative hand PRIVATE_LIBS ZLIB::ZLIB)
 # Model-driven sampling: the trained network's field integrated by the generative solvers.
 hgf_layer(sampling SOURCES grasp_sampler.cpp DEPS model generative)
-hgf_layer(train SOURCES trainer.cpp features.cpp DEPS data model render)
+hgf_layer(train SOURCES trainer.cpp features.cpp distributed.cpp DEPS data model render)
 hgf_layer(eval
   SOURCES emd.cpp metrics.cpp baselines.cpp grasp_io.cpp evaluate.cpp ranking.cpp
           geometric_peer.cpp ablate.cpp report.cpp sweep.cpp noise_curve.cpp

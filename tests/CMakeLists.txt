@@ -10,6 +10,7 @@ add_executable(hgf_tests
   core/test_progress.cpp
   core/test_limits.cpp
   core/test_fs.cpp
+  core/test_launch.cpp
   geometry/test_rotation.cpp
   geometry/test_so3.cpp
   geometry/test_se3.cpp
@@ -418,3 +419,12 @@ hgf_expect_error(cli.simulate_bad_options "bad_options.json: field 'grip_force'"
                  --options ${sim_dir}/bad_options.json)
 hgf_expect_error(cli.simulate_two_objects "exactly one of --object and --primitive"
                  $<TARGET_FILE:hograspflow> simulate --grasps ${sim_dir}/grasps.json)
+
+# Data-parallel training: ranks of the CLI started by the tests (by hand and through torchrun).
+add_executable(hgf_distributed_tests main.cpp train/test_distributed.cpp)
+target_include_directories(hgf_distributed_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(hgf_distributed_tests PRIVATE hgf hgf_warnings GTest::gtest)
+target_precompile_headers(hgf_distributed_tests REUSE_FROM hgf_core)
+add_dependencies(hgf_distributed_tests hograspflow)
+target_compile_definitions(hgf_distributed_tests PRIVATE HGF_CLI_PATH="$<TARGET_FILE:hograspflow>")
+gtest_discover_tests(hgf_distributed_tests DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 400)

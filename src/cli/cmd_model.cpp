@@ -4,6 +4,7 @@
 
 #include "cli/commands.hpp"
 #include "core/error.hpp"
+#include "core/launch.hpp"
 #include "train/trainer.hpp"
 
 namespace hgf::cli {
@@ -39,8 +40,9 @@ void add_model_commands(CLI::App& app, Commands& cmds) {
       "train", "train perception + denoiser on a dataset folder; exports RUN/model/");
   struct Args {
     std::string config, data, out = "build/run";
-    int64_t steps = 0;
+    int64_t steps = 0, accumulate = 0;
     std::string method, variant;
+    double dist_timeout = 300;
   };
   auto a = std::make_shared<Args>();
   sub->add_option("--config", a->config,
@@ -55,17 +57,33 @@ void add_model_commands(CLI::App& app, Commands& cmds) {
   sub->add_option("--variant", a->variant,
                   "override: hand-only, image, image+codebook, contact-oracle")
       ->check(CLI::IsMember({"hand-only", "image", "image+codebook", "contact-oracle"}));
+  sub->add_option("--accumulate", a->accumulate,
+                  "override: micro-batches per rank and step (the batch is split into world size "
+                  "x accumulate equal parts)")
+      ->check(CLI::Range(int64_t{1}, train::TrainConfig::kMaxBatch));
+  sub->add_option("--dist-timeout", a->dist_timeout,
+                  "seconds a data-parallel rank waits for the others (rendezvous and each "
+                  "all-reduce) before failing; ranks come from torchrun's or Slurm's environment")
+      ->check(CLI::Range(1.0, 86400.0));
   cmds.add(sub, [a] {
     train::TrainConfig cfg;
     if (!a->config.empty()) cfg = train::TrainConfig::load(a->config);
     if (a->steps > 0) cfg.steps = a->steps;
+    if (a->accumulate > 0) {
+      cfg.accumulate = a->accumulate;
+      cfg.validate("--accumulate");
+    }
     if (!a->method.empty()) cfg.model.method = model::parse_method(a->method);
     if (!a->variant.empty()) {
       cfg.model.perception.variant = model::parse_variant(a->variant);
       cfg.model = model::ModelConfig::from_json(cfg.model.to_json(),
                                                 "--variant");  // re-derive dependent fields
     }
-    train::train(cfg, a->data, a->out);
+    train::DataParallelOptions parallel;
+    parallel.launch = launch_from_env();
+    parallel.timeout_s = a->dist_timeout;
+    train::train(cfg, a->data, a->out, false, parallel);
+    if (parallel.launch.rank != 0) return 0;  // rank 0 reports for the job
     std::cout << "trained " << cfg.steps << " steps; model in " << a->out << "/model (see "
               << a->out << "/summary.md)\n";
     return 0;

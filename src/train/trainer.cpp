@@ -25,6 +25,7 @@
 #include "hand/layout.hpp"
 #include "model/state_dict.hpp"
 #include "render/plot.hpp"
+#include "train/distributed.hpp"
 
 namespace hgf::train {
 
@@ -54,7 +55,8 @@ nlohmann::json TrainConfig::to_json() const {
           {"stop_after", stop_after},
           {"seed", seed},
           {"loader_threads", loader_threads},
-          {"prefetch", prefetch}};
+          {"prefetch", prefetch},
+          {"accumulate", accumulate}};
 }
 
 TrainConfig TrainConfig::from_json(const nlohmann::json& j, const std::string& where) {
@@ -71,6 +73,7 @@ TrainConfig TrainConfig::from_json(const nlohmann::json& j, const std::string& w
   f.get("log_every", c.log_every).get("val_every", c.val_every).get("ckpt_every", c.ckpt_every);
   f.get("val_batches", c.val_batches).get("stop_after", c.stop_after).get("seed", c.seed);
   f.get("loader_threads", c.loader_threads).get("prefetch", c.prefetch);
+  f.get("accumulate", c.accumulate);
   f.finish();
   c.validate(where);
   return c;
@@ -111,6 +114,9 @@ void TrainConfig::validate(const std::string& where) const {
   check(log_every >= 1 && val_every >= 1 && ckpt_every >= 1 && val_batches >= 0, where,
         "log_every, val_every, ckpt_every must be >= 1");
   check(loader_threads >= 1 && prefetch >= 1, where, "loader_threads and prefetch must be >= 1");
+  check(accumulate >= 1 && accumulate <= kMaxBatch && batch % accumulate == 0, where,
+        "field 'accumulate' must be in [1, " + std::to_string(kMaxBatch) + "] and divide batch (" +
+            std::to_string(batch) + "), got " + std::to_string(accumulate));
   check(loader_threads <= limits::kMaxThreads && prefetch <= kMaxPrefetch, where,
         "loader_threads must be at most " + std::to_string(limits::kMaxThreads) +
             " and prefetch at most " + std::to_string(kMaxPrefetch));
@@ -270,31 +276,52 @@ extern "C" void on_sigint(int) {
   g_interrupted = true;
 }
 
-// Batches of steps [from, to), built by background threads in any order, handed out in order.
+// How a step's batch is split (TrainConfig::accumulate): `parts` = world × accumulate equal
+// parts of batch / parts hands; this rank trains on parts [first, first + local). Part p of step
+// s draws from its own random streams, counter s·parts + p, and from its own contiguous block
+// [p·n/parts, (p+1)·n/parts) of the n training samples. With one part that is exactly the
+// single-process run (counter s, all samples), so its results stay bit-identical.
+struct Split {
+  int64_t parts = 1, first = 0, local = 1, per_part = 1;
+  uint64_t counter(int64_t step, int64_t a) const {
+    return static_cast<uint64_t>(step) * static_cast<uint64_t>(parts) +
+           static_cast<uint64_t>(first + a);
+  }
+};
+
+// Batches of this rank's parts of steps [from, to), built by background threads in any order,
+// handed out in order.
 class Loader {
  public:
-  Loader(const data::Dataset& ds, const TrainConfig& cfg, bool with_image, int64_t from,
-         const FeatureStore* features)
-      : ds_(ds), cfg_(cfg), with_image_(with_image), features_(features), next_(from) {
+  Loader(const data::Dataset& ds, const TrainConfig& cfg, const Split& split, bool with_image,
+         int64_t from, const FeatureStore* features)
+      : ds_(ds),
+        cfg_(cfg),
+        split_(split),
+        with_image_(with_image),
+        features_(features),
+        next_(from * split.local) {
+    const int64_t end = cfg.steps * split.local;
     for (int w = 0; w < cfg.loader_threads; ++w)
-      pool_.emplace_back([this, w, from] {
-        for (int64_t s = from + w; s < cfg_.steps; s += cfg_.loader_threads) {
+      pool_.emplace_back([this, w, from, end] {
+        for (int64_t j = from * split_.local + w; j < end; j += cfg_.loader_threads) {
           {
             std::unique_lock<std::mutex> lock(mu_);
-            cv_.wait(lock, [&] { return stop_ || s < next_ + cfg_.prefetch; });
+            cv_.wait(lock, [&] { return stop_ || j < next_ + cfg_.prefetch; });
             if (stop_) return;
           }
+          const int64_t step = j / split_.local, a = j % split_.local;
           Batch b;
           std::exception_ptr err;
           try {
-            b = make_batch(ds_, indices(s),
-                           Rng::derive(cfg_.seed, stream::kTrainBatch, static_cast<uint64_t>(s)),
+            b = make_batch(ds_, indices(step, a),
+                           Rng::derive(cfg_.seed, stream::kTrainBatch, split_.counter(step, a)),
                            cfg_.grasps_per_item, with_image_, features_, cfg_.background_augment);
           } catch (...) {
             err = std::current_exception();
           }
           std::lock_guard<std::mutex> lock(mu_);
-          ready_[s] = {std::move(b), err};
+          ready_[j] = {std::move(b), err};
           cv_.notify_all();
         }
       });
@@ -307,18 +334,21 @@ class Loader {
     cv_.notify_all();
     for (auto& t : pool_) t.join();
   }
-  std::vector<int64_t> indices(int64_t step) const {
-    Rng rng = Rng::of(cfg_.seed, stream::kTrainIndices, static_cast<uint64_t>(step));
-    std::vector<int64_t> idx(static_cast<size_t>(cfg_.batch));
-    for (auto& i : idx) i = rng.integer(ds_.size());
+  std::vector<int64_t> indices(int64_t step, int64_t a) const {
+    Rng rng = Rng::of(cfg_.seed, stream::kTrainIndices, split_.counter(step, a));
+    const int64_t n = ds_.size(), p = split_.first + a;
+    const int64_t lo = p * n / split_.parts, hi = (p + 1) * n / split_.parts;
+    std::vector<int64_t> idx(static_cast<size_t>(split_.per_part));
+    for (auto& i : idx) i = lo + rng.integer(hi - lo);
     return idx;
   }
-  Batch get(int64_t step) {
+  Batch get(int64_t step, int64_t a) {
+    const int64_t j = step * split_.local + a;
     std::unique_lock<std::mutex> lock(mu_);
-    cv_.wait(lock, [&] { return ready_.count(step) != 0; });
-    auto [b, err] = std::move(ready_[step]);
-    ready_.erase(step);
-    next_ = step + 1;
+    cv_.wait(lock, [&] { return ready_.count(j) != 0; });
+    auto [b, err] = std::move(ready_[j]);
+    ready_.erase(j);
+    next_ = j + 1;
     cv_.notify_all();
     if (err) std::rethrow_exception(err);
     return b;
@@ -327,6 +357,7 @@ class Loader {
  private:
   const data::Dataset& ds_;
   const TrainConfig& cfg_;
+  Split split_;
   bool with_image_;
   const FeatureStore* features_;
   int64_t next_;
@@ -432,7 +463,7 @@ at::Generator step_generator(uint64_t seed, uint64_t stream, int64_t step) {
   return at::detail::createCPUGenerator(Rng::derive(seed, stream, static_cast<uint64_t>(step)));
 }
 
-void write_checkpoint(const std::string& out, int64_t step, model::GraspModel& m,
+void write_checkpoint(const std::string& out, int64_t step, int64_t parts, model::GraspModel& m,
                       torch::optim::AdamW& opt, const std::vector<torch::Tensor>& ema) {
   const auto names = m->named_parameters().keys();
   const auto name = "ckpt-" + std::to_string(step);
@@ -448,7 +479,8 @@ void write_checkpoint(const std::string& out, int64_t step, model::GraspModel& m
       safetensors::write_safetensors((tmp / "ema.safetensors").string(), ema_state(ema, names));
     fs::write_file_atomic(
         (tmp / "state.json").string(),
-        nlohmann::json({{"step", step}, {"streams", kStreamsVersion}}).dump() + "\n");
+        nlohmann::json({{"step", step}, {"streams", kStreamsVersion}, {"parts", parts}}).dump() +
+            "\n");
     sfs::remove_all(dst);
     sfs::rename(tmp, dst);  // the checkpoint appears whole or not at all
   } catch (const std::exception& e) {
@@ -494,7 +526,7 @@ void plot_losses(const std::string& out_dir) {
 
 // Restores model, optimiser and EMA from OUT/latest when a previous session left one; returns the
 // step to continue from (0 for a fresh run).
-int64_t resume_from_latest(const std::string& out_dir, model::GraspModel& m,
+int64_t resume_from_latest(const std::string& out_dir, int64_t parts, model::GraspModel& m,
                            torch::optim::AdamW& opt, std::vector<torch::Tensor>& ema, bool quiet) {
   int64_t start = 0;
   const auto latest = sfs::path(out_dir) / "latest";
@@ -518,6 +550,15 @@ int64_t resume_from_latest(const std::string& out_dir, model::GraspModel& m,
               std::to_string(kStreamsVersion) +
               "): resumed here it would not match an uninterrupted run; resume it with that "
               "build or train into a new --out");
+    // The parts of a step choose the random streams and sample blocks (Split): resumed with
+    // another world × accumulate it would silently become another run.
+    check(state.contains("parts") ? state["parts"].is_number_integer() : true, state_path,
+          "field 'parts' must be an integer");
+    const int64_t was = state.value("parts", int64_t{1});
+    check(was == parts, state_path,
+          "was written by a run whose steps had " + std::to_string(was) +
+              " parts (world size x accumulate), this one has " + std::to_string(parts) +
+              ": resume it with the same product, or train into a new --out");
     const auto names = m->named_parameters().keys();
     model::load_state_dict(*m, safetensors::read_safetensors((dir / "model.safetensors").string()),
                            (dir / "model.safetensors").string());
@@ -548,13 +589,16 @@ void update_ema(std::vector<torch::Tensor>& ema, const torch::nn::Module& m, dou
 }
 
 // Mean total and generative loss over cfg.val_batches fixed validation batches.
+// With several ranks, rank r computes the batches v ≡ r (mod world) and the sums are reduced:
+// the same batches, the same result (to summation order) as one process.
 std::pair<double, double> validation_loss(model::GraspModel& m, const data::Dataset& val_ds,
                                           const TrainConfig& cfg, bool with_image,
-                                          const FeatureStore* feats) {
+                                          const FeatureStore* feats, Communicator& comm,
+                                          int64_t step) {
   torch::NoGradGuard g;
   m->eval();
   double vt = 0, vg = 0;
-  for (int64_t v = 0; v < cfg.val_batches; ++v) {
+  for (int64_t v = comm.rank(); v < cfg.val_batches; v += comm.world()) {
     Rng rng = Rng::of(cfg.seed, stream::kValIndices, static_cast<uint64_t>(v));
     std::vector<int64_t> idx(static_cast<size_t>(cfg.batch));
     for (auto& i : idx) i = rng.integer(val_ds.size());
@@ -565,17 +609,28 @@ std::pair<double, double> validation_loss(model::GraspModel& m, const data::Data
     vt += vl.total.item<double>();
     vg += vl.gen.item<double>();
   }
+  if (comm.world() > 1) {
+    std::vector<torch::Tensor> sums{torch::tensor({vt, vg}, torch::kDouble)};
+    comm.all_reduce_sum(sums, "the validation loss reduce after step " + std::to_string(step));
+    vt = sums[0][0].item<double>(), vg = sums[0][1].item<double>();
+  }
   return {vt / static_cast<double>(cfg.val_batches), vg / static_cast<double>(cfg.val_batches)};
 }
 
 void write_summary(const std::string& out_dir, const TrainConfig& cfg, const std::string& data_dir,
                    int64_t train_size, int64_t val_size, std::map<std::string, double> first,
-                   std::map<std::string, double> last, double el, int64_t start) {
+                   std::map<std::string, double> last, double el, int64_t start, int world,
+                   double allreduce_s) {
   std::ostringstream md;
   md << "# Training run\n\n- method " << model::method_name(cfg.model.method) << ", variant "
      << model::variant_name(cfg.model.perception.variant) << ", " << cfg.steps << " steps x "
      << cfg.batch << " hands x " << cfg.grasps_per_item << " grasps\n- data " << data_dir << " ("
      << train_size << " train, " << val_size << " val)\n";
+  if (world > 1 || cfg.accumulate > 1)
+    md << "- data parallel: " << world << " rank(s) x " << cfg.accumulate << " micro-batch(es) of "
+       << cfg.batch / (world * cfg.accumulate) << " hands per step; gradient all-reduce "
+       << (cfg.steps > start ? 1000 * allreduce_s / static_cast<double>(cfg.steps - start) : 0.0)
+       << " ms per step\n";
   if (!first.empty())
     for (const char* k : {"total", "cls", "contact", "gen"})
       md << "- loss " << k << ": first step " << first[k] << ", last step " << last[k] << "\n";
@@ -589,12 +644,32 @@ void write_summary(const std::string& out_dir, const TrainConfig& cfg, const std
 }  // namespace
 
 void train(const TrainConfig& cfg, const std::string& data_dir, const std::string& out_dir,
-           bool quiet) {
+           bool quiet, const DataParallelOptions& parallel) {
   cfg.validate("training config");
+  const Launch& launch = parallel.launch;
+  check(launch.world >= 1 && launch.rank >= 0 && launch.rank < launch.world, "train",
+        "rank " + std::to_string(launch.rank) + " is not in a world of " +
+            std::to_string(launch.world));
+  Split split;
+  split.parts = launch.world * cfg.accumulate;
+  split.local = cfg.accumulate;
+  split.first = launch.rank * cfg.accumulate;
+  check(cfg.batch % split.parts == 0, "training config",
+        "batch (" + std::to_string(cfg.batch) +
+            ") must be a multiple of world size x accumulate (" + std::to_string(launch.world) +
+            " x " + std::to_string(cfg.accumulate) +
+            "): every part of a step has the same number of hands");
+  split.per_part = cfg.batch / split.parts;
+  check(parallel.bucket_bytes >= 1024, "train", "the all-reduce bucket must be >= 1 KiB");
   const data::Dataset train_ds(data_dir, "train");
   check(train_ds.size() > 0, data_dir, "the train split is empty");
+  check(train_ds.size() >= split.parts, data_dir,
+        "the train split has " + std::to_string(train_ds.size()) + " samples, fewer than the " +
+            std::to_string(split.parts) + " parts (world size x accumulate) a step is split into");
   const data::Dataset val_ds(data_dir, "val");
   const bool with_image = cfg.model.perception.uses_image();
+  const bool lead = launch.rank == 0;  // writes logs, checkpoints and the model
+  quiet = quiet || !lead;
   {
     // The batches in flight (prefetched, being built, in use): float crops (and their uint8
     // source), the hand's per-vertex contacts, and the grasp rows with their network
@@ -602,17 +677,25 @@ void train(const TrainConfig& cfg, const std::string& data_dir, const std::strin
     const double S = train_ds.crop_size();
     const double item = (with_image ? 3 * S * S * 5 : 0) + 2.0 * hand::kNumVerts * 4 +
                         static_cast<double>(cfg.grasps_per_item) * 64 * 4 * cfg.model.dit.depth;
-    limits::check_memory(item * static_cast<double>(cfg.batch) *
-                             static_cast<double>(cfg.prefetch + cfg.loader_threads + 1),
-                         "train",
-                         "batch " + std::to_string(cfg.batch) + " x " +
-                             std::to_string(cfg.grasps_per_item) + " grasps of " +
-                             std::to_string(train_ds.crop_size()) + "-pixel crops");
+    limits::check_memory(
+        item * static_cast<double>(split.per_part) *
+            static_cast<double>(cfg.prefetch + cfg.loader_threads + 1),
+        "train",
+        "batch " +
+            (split.parts == 1
+                 ? std::to_string(cfg.batch)
+                 : std::to_string(split.per_part) + " hands per part (" +
+                       std::to_string(cfg.batch) + " / " + std::to_string(split.parts) + ")") +
+            " x " + std::to_string(cfg.grasps_per_item) + " grasps of " +
+            std::to_string(train_ds.crop_size()) + "-pixel crops");
   }
   // Created only once the inputs are known good, so a refused run leaves nothing behind.
+  // The other ranks find it made by rank 0 (a shared file system) or wait for it below.
   std::error_code ec;
-  sfs::create_directories(out_dir, ec);
+  if (lead) sfs::create_directories(out_dir, ec);
   check(!ec, out_dir, "cannot create the run folder: " + ec.message());
+  // Joins the other ranks (no-op alone); the group's timeout bounds every collective below.
+  Communicator comm(launch, parallel.timeout_s);
   // A frozen DINOv2 reads cached tokens when `hograspflow features` has run for this backbone.
   std::unique_ptr<FeatureStore> train_feats, val_feats;
   if (with_image && cfg.model.perception.backbone.kind == "dinov2" &&
@@ -650,84 +733,134 @@ void train(const TrainConfig& cfg, const std::string& data_dir, const std::strin
                 "); continue it with that config or train into a new --out");
     }
   }
-  const int64_t start = resume_from_latest(out_dir, m, opt, ema, quiet);
-  fs::write_file_atomic((sfs::path(out_dir) / "train_config.json").string(),
-                        cfg.to_json().dump(2) + "\n");
-  JsonlLog log((sfs::path(out_dir) / "train_log.jsonl").string());
+  const int64_t start = resume_from_latest(out_dir, split.parts, m, opt, ema, quiet);
+  if (comm.world() > 1) {
+    // Every rank must continue from the same step: a rank that sees another run folder (no
+    // shared file system, a stale copy) would silently train something else.
+    std::vector<torch::Tensor> s0{torch::tensor({start}, torch::kLong)};
+    comm.broadcast(s0, 0, "the resume-step check");
+    const int64_t s_lead = s0[0].item<int64_t>();
+    check(s_lead == start, out_dir,
+          launch.describe() + " resumes from step " + std::to_string(start) + " but rank 0 from " +
+              std::to_string(s_lead) +
+              ": every rank must see the same run folder (a shared file system)");
+    // Rank 0's weights for all (identical already when seeded alike; this makes it certain).
+    torch::NoGradGuard g;
+    std::vector<torch::Tensor> ws;
+    for (const auto& p : m->parameters()) ws.push_back(p.detach());
+    for (const auto& b : m->buffers()) ws.push_back(b.detach());
+    comm.broadcast(ws, 0, "the initial weight broadcast");
+  }
+  if (lead)
+    fs::write_file_atomic((sfs::path(out_dir) / "train_config.json").string(),
+                          cfg.to_json().dump(2) + "\n");
+  std::unique_ptr<JsonlLog> log_file;
+  if (lead)
+    log_file = std::make_unique<JsonlLog>((sfs::path(out_dir) / "train_log.jsonl").string());
+  const auto log_line = [&](const std::string& line) {
+    if (log_file) log_file->write(line);
+  };
   g_interrupted = false;
   auto old_handler = std::signal(SIGINT, on_sigint);
-  Loader loader(train_ds, cfg, with_image, start, train_feats.get());
-  Progress bar("train", cfg.steps - start, "steps");
+  Loader loader(train_ds, cfg, split, with_image, start, train_feats.get());
+  const auto params = m->parameters();
+  double allreduce_s = 0;
+  bool stop_all = false;  // an interrupt seen by any rank, agreed through the step's reduce
+  std::unique_ptr<Progress> bar;
+  if (lead) bar = std::make_unique<Progress>("train", cfg.steps - start, "steps");
   const auto t0 = std::chrono::steady_clock::now();
   double last_total = 0;
   std::map<std::string, double> first, last;
   int64_t step = start;
   for (; step < cfg.steps; ++step) {
-    if (g_interrupted || (cfg.stop_after > 0 && step - start >= cfg.stop_after)) break;
+    if ((comm.world() == 1 ? g_interrupted.load() : stop_all) ||
+        (cfg.stop_after > 0 && step - start >= cfg.stop_after))
+      break;
     m->train();
     const double lr = learning_rate(cfg, step);
     for (auto& g : opt.param_groups()) static_cast<torch::optim::AdamWOptions&>(g.options()).lr(lr);
-    const Batch b = loader.get(step);
-    const auto L = compute_loss(m, b, cfg, step_generator(cfg.seed, stream::kTrainNoise, step));
     opt.zero_grad();
-    L.total.backward();
-    const double gnorm =
-        cfg.clip > 0 ? torch::nn::utils::clip_grad_norm_(m->parameters(), cfg.clip) : 0.0;
+    // This rank's parts: the mean over all parts of the per-part losses is the loss of the
+    // whole batch (equal parts), so its gradient is the mean of the parts' gradients.
+    double sums[4] = {0, 0, 0, 0};
+    for (int64_t a = 0; a < split.local; ++a) {
+      const Batch b = loader.get(step, a);
+      const auto L = compute_loss(
+          m, b, cfg, step_generator(cfg.seed, stream::kTrainNoise, split.counter(step, a)));
+      (split.local == 1 ? L.total : L.total / static_cast<double>(split.local)).backward();
+      sums[0] += L.total.item<double>(), sums[1] += L.cls.item<double>();
+      sums[2] += L.contact.item<double>(), sums[3] += L.gen.item<double>();
+    }
+    if (comm.world() > 1) {
+      // Each rank holds the mean of its parts' gradients; their mean over ranks is the mean
+      // over all parts.
+      allreduce_s += comm.average_gradients(
+          params, parallel.bucket_bytes, "step " + std::to_string(step) + "'s gradient all-reduce");
+      std::vector<torch::Tensor> v{torch::tensor(
+          {sums[0], sums[1], sums[2], sums[3], g_interrupted ? 1.0 : 0.0}, torch::kDouble)};
+      comm.all_reduce_sum(v, "step " + std::to_string(step) + "'s loss reduce");
+      for (int i = 0; i < 4; ++i) sums[i] = v[0][i].item<double>();
+      stop_all = v[0][4].item<double>() > 0;
+    }
+    const double inv = 1.0 / static_cast<double>(split.parts);
+    for (auto& x : sums) x = split.parts == 1 ? x : x * inv;
+    const double gnorm = cfg.clip > 0 ? torch::nn::utils::clip_grad_norm_(params, cfg.clip) : 0.0;
     opt.step();
     update_ema(ema, *m, cfg.ema, step);
-    const double tot = L.total.item<double>();
+    const double tot = sums[0];
     check(
         std::isfinite(tot), "train",
         "loss became " + std::to_string(tot) + " at step " + std::to_string(step) + " (lower lr?)");
-    last = {{"total", tot},
-            {"cls", L.cls.item<double>()},
-            {"contact", L.contact.item<double>()},
-            {"gen", L.gen.item<double>()}};
+    last = {{"total", tot}, {"cls", sums[1]}, {"contact", sums[2]}, {"gen", sums[3]}};
     if (first.empty()) first = last;
     last_total = tot;
     if (step % cfg.log_every == 0 || step + 1 == cfg.steps) {
       const double el =
           std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-      log.write(nlohmann::json(
-                    {{"event", "step"},
-                     {"step", step},
-                     {"loss", tot},
-                     {"cls", last["cls"]},
-                     {"contact", last["contact"]},
-                     {"gen", last["gen"]},
-                     {"lr", lr},
-                     {"grad_norm", gnorm},
-                     {"samples_per_s",
-                      el > 0 ? static_cast<double>((step - start + 1) * cfg.batch) / el : 0.0}})
-                    .dump());
+      nlohmann::json j({{"event", "step"},
+                        {"step", step},
+                        {"loss", tot},
+                        {"cls", last["cls"]},
+                        {"contact", last["contact"]},
+                        {"gen", last["gen"]},
+                        {"lr", lr},
+                        {"grad_norm", gnorm},
+                        {"samples_per_s",
+                         el > 0 ? static_cast<double>((step - start + 1) * cfg.batch) / el : 0.0}});
+      if (comm.world() > 1)
+        j["allreduce_s_per_step"] = allreduce_s / static_cast<double>(step - start + 1);
+      log_line(j.dump());
     }
     if (val_ds.size() > 0 && cfg.val_batches > 0 &&
         ((step + 1) % cfg.val_every == 0 || step + 1 == cfg.steps)) {
-      const auto [vt, vg] = validation_loss(m, val_ds, cfg, with_image, val_feats.get());
-      log.write(
+      const auto [vt, vg] =
+          validation_loss(m, val_ds, cfg, with_image, val_feats.get(), comm, step);
+      log_line(
           nlohmann::json({{"event", "val"}, {"step", step}, {"loss", vt}, {"gen", vg}}).dump());
     }
-    if ((step + 1) % cfg.ckpt_every == 0 && step + 1 < cfg.steps)
-      write_checkpoint(out_dir, step + 1, m, opt, ema);
+    if (lead && (step + 1) % cfg.ckpt_every == 0 && step + 1 < cfg.steps)
+      write_checkpoint(out_dir, step + 1, split.parts, m, opt, ema);
     char note[96];
     std::snprintf(note, sizeof note, "loss %.4f (gen %.4f) lr %.1e", tot, last["gen"], lr);
-    bar.advance(1, note);
+    if (bar) bar->advance(1, note);
   }
   std::signal(SIGINT, old_handler);
-  write_checkpoint(out_dir, step, m, opt, ema);
-  if (step < cfg.steps && !g_interrupted) {
-    bar.finish("paused");
-    plot_losses(out_dir);
-    log.write(nlohmann::json({{"event", "paused"}, {"step", step}}).dump());
+  if (lead) write_checkpoint(out_dir, step, split.parts, m, opt, ema);
+  const bool interrupted = comm.world() == 1 ? g_interrupted.load() : stop_all;
+  if (step < cfg.steps && !interrupted) {
+    if (bar) bar->finish("paused");
+    if (lead) plot_losses(out_dir);
+    log_line(nlohmann::json({{"event", "paused"}, {"step", step}}).dump());
     return;
   }
   if (step < cfg.steps) {
-    bar.finish("interrupted");
-    log.write(nlohmann::json({{"event", "interrupted"}, {"step", step}}).dump());
+    if (bar) bar->finish("interrupted");
+    log_line(nlohmann::json({{"event", "interrupted"}, {"step", step}}).dump());
     throw Error("train: interrupted at step " + std::to_string(step) + "; checkpoint written to " +
                 out_dir + " (run the same command again to resume)");
   }
-  bar.finish();
+  if (bar) bar->finish();
+  if (!lead) return;  // rank 0 exports; the others hold the same weights
   if (!ema.empty()) {
     torch::NoGradGuard g;
     auto ps = m->parameters();
@@ -736,8 +869,9 @@ void train(const TrainConfig& cfg, const std::string& data_dir, const std::strin
   model::save_model(m, (sfs::path(out_dir) / "model").string());
   plot_losses(out_dir);
   const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  write_summary(out_dir, cfg, data_dir, train_ds.size(), val_ds.size(), first, last, el, start);
-  log.write(
+  write_summary(out_dir, cfg, data_dir, train_ds.size(), val_ds.size(), first, last, el, start,
+                comm.world(), allreduce_s);
+  log_line(
       nlohmann::json({{"event", "done"}, {"step", step}, {"loss", last_total}, {"elapsed_s", el}})
           .dump());
 }

@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "core/launch.hpp"
 #include "core/rng.hpp"
 #include "data/shard.hpp"
 #include "model/grasp_model.hpp"
@@ -36,6 +37,12 @@ struct TrainConfig {
   int64_t stop_after = 0;  // > 0: checkpoint and return after this many steps (time-sliced runs)
   uint64_t seed = 0;
   int loader_threads = 2, prefetch = 4;
+  // Micro-batches per rank and step: the step's `batch` hands are split into world × accumulate
+  // equal parts, each part's gradient computed on its own and averaged (docs/training.md,
+  // "Training on GPUs and clusters"). Runs with the same batch and the same number of parts
+  // train the same weights (to float rounding) whatever the split between ranks and
+  // accumulation; 1 part is the single-process run of before.
+  int64_t accumulate = 1;
   nlohmann::json to_json() const;
   // Limits of a config (docs/robustness.md, "Limits"): far above the paper's runs (batch 256),
   // far below what exhausts a machine.
@@ -79,10 +86,22 @@ struct LossParts {
 LossParts compute_loss(model::GraspModel& m, const Batch& b, const TrainConfig& cfg,
                        at::Generator gen);
 
+// Where train() runs: one process (the default), or one rank of a data-parallel job launched
+// by torchrun or Slurm (launch_from_env). Each rank trains on its parts of every step's batch,
+// reading its own contiguous block of the training samples (so, apart from the shards at the
+// blocks' edges, its own shards); gradients are averaged over ranks in buckets; rank 0 alone
+// writes logs, checkpoints and the exported model, and every rank resumes from the same
+// checkpoint (the run folder must be on a file system all ranks see).
+struct DataParallelOptions {
+  Launch launch;
+  double timeout_s = 300;                    // rendezvous and every collective
+  int64_t bucket_bytes = int64_t{25} << 20;  // gradient all-reduce bucket (DDP's default)
+};
+
 // Trains into `out_dir` (resuming from its latest checkpoint if any): train_log.jsonl, summary.md,
 // ckpt-<step>/, latest, and the exported model/ (config.json + model.safetensors).
 void train(const TrainConfig& cfg, const std::string& data_dir, const std::string& out_dir,
-           bool quiet = false);
+           bool quiet = false, const DataParallelOptions& parallel = {});
 
 // Translation statistics of the training split (mean [3], scalar std), for the normaliser.
 std::pair<torch::Tensor, torch::Tensor> translation_stats(const data::Dataset& ds,

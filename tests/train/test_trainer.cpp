@@ -348,6 +348,10 @@ TEST(Training, ConfigErrorsNameTheField) {
   EXPECT_NE(err({{"lr", 1e300}}).find("cfg.json: field 'lr' must be in [0, 1e+06], got 1e+300"),
             std::string::npos);
   EXPECT_EQ(err({{"steps", 2.5}}), "cfg.json: field 'steps' must be an integer, got 2.5");
+  // The parts of a step must split the batch evenly (train() checks world x accumulate).
+  EXPECT_EQ(err({{"batch", 32}, {"accumulate", 3}}),
+            "cfg.json: field 'accumulate' must be in [1, 65536] and divide batch (32), got 3");
+  EXPECT_NE(err({{"accumulate", 0}}).find("field 'accumulate'"), std::string::npos);
   EXPECT_EQ(err({{"seed", -1}}), "cfg.json: field 'seed' must be a non-negative integer, got -1");
   EXPECT_EQ(test::error_of([] {
               model::ModelConfig::from_json({{"method", "flwo"}}, "m.json");
