@@ -37,6 +37,13 @@ endif()
 # via -DTorch_DIR=/path/to/libtorch/share/cmake/Torch.
 find_package(Torch REQUIRED)
 message(STATUS "hgf: LibTorch ${Torch_VERSION} from ${Torch_DIR}")
+# c10d's ProcessGroupGloo.hpp (src/train/distributed.cpp) includes Gloo's headers, which Debian's
+# libtorch-dev does not ship: without them the build would stop deep inside c10d.
+find_path(HGF_GLOO_INCLUDE_DIR gloo/algorithm.h HINTS ${TORCH_INCLUDE_DIRS})
+if(NOT HGF_GLOO_INCLUDE_DIR)
+  message(FATAL_ERROR "hgf: Gloo's headers (gloo/algorithm.h) not found: install libgloo-dev "
+                      "(scripts/setup does), or point HGF_GLOO_INCLUDE_DIR at them")
+endif()
 find_package(nlohmann_json 3 REQUIRED)
 find_package(CLI11 CONFIG REQUIRED)
 find_package(libzip REQUIRED)

@@ -88,6 +88,7 @@ hgf_layer(model SOURCES config.cpp networks.cpp networks_fused.cpp state_dict.cp
 # Model-driven sampling: the trained network's field integrated by the generative solvers.
 hgf_layer(sampling SOURCES grasp_sampler.cpp DEPS model generative)
 hgf_layer(train SOURCES trainer.cpp features.cpp distributed.cpp DEPS data model render)
+target_include_directories(hgf_train SYSTEM PRIVATE ${HGF_GLOO_INCLUDE_DIR})  # c10d's Gloo
 hgf_layer(eval
   SOURCES emd.cpp metrics.cpp baselines.cpp grasp_io.cpp evaluate.cpp ranking.cpp
           geometric_peer.cpp ablate.cpp report.cpp sweep.cpp noise_curve.cpp

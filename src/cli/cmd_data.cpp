@@ -1,10 +1,12 @@
 // Data sub-commands: `synth` (the synthetic benchmark), `label-hograspnet` (HOGraspNet to the
 // same shards), `show` (pictures of dataset samples).
+#include <filesystem>
 #include <iostream>
 
 #include "cli/commands.hpp"
 #include "cli/common.hpp"
 #include "core/error.hpp"
+#include "core/launch.hpp"
 #include "data/hograspnet_label.hpp"
 #include "data/preview.hpp"
 #include "data/shard.hpp"
@@ -55,10 +57,33 @@ void add_data_commands(CLI::App& app, Commands& cmds) {
                     "the hand the networks read: none (the true hand), wilor (a WiLoR-like "
                     "estimate, docs/dataset.md) or 2x (twice its errors); default none")
         ->check(CLI::IsMember({"none", "wilor", "2x"}));
-    cmds.add(sub, [a, gp, noise] {
+    auto* rank = sub->add_option("--rank", a->run.rank,
+                                 "this process's rank in a parallel run (with --world; default: "
+                                 "torchrun's RANK or Slurm's SLURM_PROCID, else 0)")
+                     ->check(CLI::Range(0, kMaxWorld - 1));
+    auto* world = sub->add_option("--world", a->run.world,
+                                  "number of ranks of a parallel run, each writing every "
+                                  "world-th shard; the last to finish writes the manifest")
+                      ->check(CLI::Range(1, kMaxWorld));
+    rank->needs(world);
+    world->needs(rank);
+    cmds.add(sub, [a, gp, noise, world] {
       if (!gp->empty()) a->opts.gripper = labels::load_gripper(*gp);
       a->opts.hand_noise = data::hand_noise(*noise);
+      if (world->count() == 0) {
+        const auto l = launch_from_env();
+        a->run.rank = l.rank;
+        a->run.world = l.world;
+      }
       data::run_synth(a->out, a->opts, a->run);
+      if (a->run.world > 1) {
+        const bool complete = std::filesystem::exists(a->out + "/manifest.json");
+        std::cout << "rank " << a->run.rank << " of " << a->run.world << ": wrote its shards to "
+                  << a->out
+                  << (complete ? "; every rank is done: manifest.json and summary.md written\n"
+                               : "; manifest.json follows when the last rank finishes\n");
+        return 0;
+      }
       std::cout << "wrote " << a->run.samples << " samples to " << a->out << " (see summary.md)\n";
       return 0;
     });

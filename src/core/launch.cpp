@@ -39,9 +39,13 @@ Launch launch_from_env(const std::function<const char*(const char*)>& env_in) {
   if (env("WORLD_SIZE") || env("RANK")) {
     l.launcher = "torchrun";
     rank_var = "RANK", world_var = "WORLD_SIZE", local_var = "LOCAL_RANK";
-  } else if (env("SLURM_NTASKS") || env("SLURM_PROCID")) {
+  } else if (env("SLURM_STEP_NUM_TASKS")) {
+    // srun sets SLURM_STEP_NUM_TASKS for the tasks of a job step. SLURM_NTASKS and
+    // SLURM_PROCID alone are not a launch: an sbatch or salloc shell has them too (PROCID 0 of
+    // NTASKS), and a plain `hograspflow train` typed there is one process, not rank 0 of N
+    // waiting forever for the others.
     l.launcher = "slurm";
-    rank_var = "SLURM_PROCID", world_var = "SLURM_NTASKS", local_var = "SLURM_LOCALID";
+    rank_var = "SLURM_PROCID", world_var = "SLURM_STEP_NUM_TASKS", local_var = "SLURM_LOCALID";
   } else {
     return l;
   }

@@ -1,9 +1,9 @@
 // Where this process sits in a multi-process job, as its launcher says in the environment:
 // torchrun's contract (RANK, WORLD_SIZE, LOCAL_RANK, MASTER_ADDR, MASTER_PORT) or Slurm's
-// (SLURM_PROCID, SLURM_NTASKS, SLURM_LOCALID, with MASTER_ADDR / MASTER_PORT set by the batch
-// script, docs/training.md). Read once, strictly: a variable that is set must be well formed,
-// and a half-set contract (RANK without WORLD_SIZE) is an error naming the missing variable,
-// never a silent single-process run.
+// (SLURM_PROCID, SLURM_STEP_NUM_TASKS, SLURM_LOCALID of an srun step, with MASTER_ADDR /
+// MASTER_PORT set by the batch script, docs/training.md). Read once, strictly: a variable that is
+// set must be well formed, and a half-set contract (RANK without WORLD_SIZE) is an error naming the
+// missing variable, never a silent single-process run.
 #pragma once
 
 #include <functional>
@@ -27,12 +27,14 @@ struct Launch {
   std::string describe() const;
 };
 
-// The largest world size accepted (a sanity bound on WORLD_SIZE / SLURM_NTASKS).
+// The largest world size accepted (a sanity bound on WORLD_SIZE / SLURM_STEP_NUM_TASKS).
 inline constexpr int kMaxWorld = 65536;
 
 // Reads the launcher's variables through `env` (std::getenv by default; tests pass a map).
-// Precedence: WORLD_SIZE/RANK (torchrun, also set by hand), else SLURM_NTASKS/SLURM_PROCID,
-// else a single process. Throws hgf::Error naming the variable on any malformed value.
+// Precedence: WORLD_SIZE/RANK (torchrun, also set by hand), else an srun step's
+// SLURM_STEP_NUM_TASKS/SLURM_PROCID, else a single process (also in an sbatch or salloc shell,
+// which has SLURM_NTASKS and SLURM_PROCID but is no step of several tasks). Throws hgf::Error
+// naming the variable on any malformed value.
 Launch launch_from_env(const std::function<const char*(const char*)>& env = {});
 
 }  // namespace hgf

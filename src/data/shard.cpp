@@ -552,8 +552,15 @@ Dataset::Dataset(const std::string& dir, const std::string& split) : dir_(dir) {
       declared_first.push_back(first);
     }
   } else {
-    for (const auto& e : sfs::directory_iterator(dir))
+    for (const auto& e : sfs::directory_iterator(dir)) {
+      // A parallel synth run writes its manifest when its last rank finishes: until then its
+      // shards are not a dataset (read as one, they would be a silent subset).
+      check(e.path().filename().string().rfind("synth_part.rank-", 0) != 0, dir,
+            "is a parallel synth run that has not finished (" + e.path().filename().string() +
+                " but no manifest.json): run the missing ranks, or any rank again, to complete "
+                "it");
       if (e.path().extension() == ".h5") files.push_back(e.path().string());
+    }
     std::sort(files.begin(), files.end());
   }
   check(!files.empty(), dir, "no shards found (expected manifest.json or *.h5 files)");

@@ -15,6 +15,8 @@
 
 #include "core/error.hpp"
 #include "core/fs.hpp"
+#include "core/json_io.hpp"
+#include "core/launch.hpp"
 #include "core/progress.hpp"
 #include "core/rng.hpp"
 #include "data/shard.hpp"
@@ -786,92 +788,27 @@ Sample SynthWorld::Impl::generate(int64_t index, FullFrame* frame) const {
 }
 
 // ------------------------------------------------------------------------------------------
-void run_synth(const std::string& dir, const SynthOptions& opts, const SynthRunOptions& run) {
-  namespace sfs = std::filesystem;
-  check(run.samples > 0, "synth", "--samples must be positive");
-  check(run.shard_size > 0, "synth", "--shard-size must be positive");
-  std::error_code ec;
-  sfs::create_directories(dir, ec);
-  check(!ec && sfs::is_directory(dir), dir, "cannot create the output folder: " + ec.message());
-  const SynthWorld world(opts, run.seed);
-  nlohmann::json provenance = nlohmann::json::parse(opts.to_json());
-  provenance["seed"] = run.seed;
-  provenance["samples"] = run.samples;
-  provenance["shard_size"] = run.shard_size;
-  const std::string prov = provenance.dump();
-  ShardInfo info{"synth", opts.crop_size, prov};
-  const int threads =
-      run.threads > 0 ? run.threads : std::max(1u, std::thread::hardware_concurrency());
-  const int64_t nshards = (run.samples + run.shard_size - 1) / run.shard_size;
-  JsonlLog log((sfs::path(dir) / "synth_log.jsonl").string());
-  Progress bar("synth", run.samples, "samples");
-  // The manifest always states the hand the networks read (the shards' stored options name it
-  // only when noise is on, so older datasets keep matching).
-  nlohmann::json manifest_options = provenance;
-  manifest_options["hand_noise"] = opts.hand_noise.to_json();
-  manifest_options["drop_hand_collisions"] = opts.drop_hand_collisions;
-  ShardSetWriter set(dir, "synth", manifest_options);
+namespace {
+
+// What summary.md and the final log line report, accumulated shard by shard.
+struct SynthStats {
   std::map<int, std::array<int64_t, 3>> per_class;  // class -> per split counts
-  int64_t total_grasps = 0, min_grasps = INT64_MAX, max_grasps = 0, generated = 0;
+  int64_t total_grasps = 0, min_grasps = INT64_MAX, max_grasps = 0;
   double pen_sum = 0, pen_max = 0, contact_sum = 0;
   std::array<std::vector<double>, 4> est_err;  // PA-MPJPE, PA-MPVPE, rotation, translation
   int64_t hand_colliding = 0;                  // stored grasps colliding with the hand
-  auto account = [&](const Sample& s) {
-    per_class[s.class_id][static_cast<size_t>(s.split)]++;
-    total_grasps += s.num_grasps();
-    min_grasps = std::min(min_grasps, s.num_grasps());
-    max_grasps = std::max(max_grasps, s.num_grasps());
-    pen_sum += s.penetration[0];
-    pen_max = std::max(pen_max, static_cast<double>(s.penetration[0]));
-    for (float c : s.contact) contact_sum += c;
-  };
-  const auto t0 = std::chrono::steady_clock::now();
-  for (int64_t k = 0; k < nshards; ++k) {
-    const int64_t first = k * run.shard_size,
-                  n = std::min<int64_t>(run.shard_size, run.samples - first);
-    const std::string name = set.next_name(), path = set.next_path();
-    std::vector<Sample> samples;
-    bool reused = false;
-    if (sfs::exists(path)) {
-      try {
-        ShardReader r(path);
-        if (r.size() == n && r.info().options_json == prov) {
-          for (int64_t i = 0; i < n; ++i) samples.push_back(r.read(i));
-          reused = true;
-        }
-      } catch (const Error&) {
-        // An unreadable leftover is regenerated below.
-      }
+
+  void add(const SynthWorld& world, const SynthOptions& opts, const std::vector<Sample>& samples) {
+    for (const auto& s : samples) {
+      per_class[s.class_id][static_cast<size_t>(s.split)]++;
+      total_grasps += s.num_grasps();
+      min_grasps = std::min(min_grasps, s.num_grasps());
+      max_grasps = std::max(max_grasps, s.num_grasps());
+      pen_sum += s.penetration[0];
+      pen_max = std::max(pen_max, static_cast<double>(s.penetration[0]));
+      for (float c : s.contact) contact_sum += c;
+      hand_colliding += world.hand_collisions(s);
     }
-    if (!reused) {
-      samples.assign(static_cast<size_t>(n), Sample{});
-      std::atomic<int64_t> next{0};
-      std::exception_ptr failure;
-      std::mutex fail_mu;
-      auto worker = [&] {
-        for (int64_t i; (i = next++) < n;) {
-          try {
-            samples[static_cast<size_t>(i)] = world.generate(first + i);
-            bar.advance(1);
-          } catch (...) {
-            std::lock_guard<std::mutex> lock(fail_mu);
-            if (!failure) failure = std::current_exception();
-            next = n;
-          }
-        }
-      };
-      std::vector<std::thread> pool;
-      for (int i = 0; i < threads; ++i) pool.emplace_back(worker);
-      for (auto& th : pool) th.join();
-      if (failure) std::rethrow_exception(failure);
-      set.write(samples, info, {{"first_index", first}});
-      generated += n;
-    } else {
-      set.keep(n, {{"first_index", first}});
-      bar.advance(n, "kept " + name);
-    }
-    for (const auto& s : samples) account(s);
-    for (const auto& s : samples) hand_colliding += world.hand_collisions(s);
     if (opts.hand_noise.enabled())
       for (const auto& e : world.estimate_errors(samples)) {
         est_err[0].push_back(e.pa_mpjpe);
@@ -879,27 +816,24 @@ void run_synth(const std::string& dir, const SynthOptions& opts, const SynthRunO
         est_err[2].push_back(e.rotation);
         est_err[3].push_back(e.translation);
       }
-    const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    log.write(
-        nlohmann::json({{"event", "shard"},
-                        {"file", name},
-                        {"samples", n},
-                        {"reused", reused},
-                        {"done", first + n},
-                        {"total", run.samples},
-                        {"elapsed_s", el},
-                        {"samples_per_s", el > 0 ? static_cast<double>(generated) / el : 0.0}})
-            .dump());
   }
-  set.finish();
-  bar.finish();
-  const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+};
+
+// summary.md and the log's "done" line. `made_by`: how the samples were generated, e.g. "4
+// threads" or "2 ranks".
+void write_synth_summary(const std::string& dir, const SynthOptions& opts,
+                         const SynthRunOptions& run, const SynthStats& st, int64_t generated,
+                         double el, const std::string& made_by, JsonlLog& log) {
+  namespace sfs = std::filesystem;
+  const auto& [per_class, total_grasps, min_grasps, max_grasps, pen_sum, pen_max, contact_sum,
+               est_err, hand_colliding] = st;
   std::ostringstream md;
   md.precision(3);
   md << "# Synthetic benchmark: " << run.samples << " samples, seed " << run.seed << "\n\n"
      << "| GRASP id | type | object family | train | val | test |\n|---|---|---|---|---|---|\n";
   for (const auto& sc : synth_classes()) {
-    const auto cnt = per_class[sc.grasp_id];
+    const auto it = per_class.find(sc.grasp_id);
+    const auto cnt = it == per_class.end() ? std::array<int64_t, 3>{0, 0, 0} : it->second;
     md << "| " << sc.grasp_id << " | " << grasp_type_name(sc.grasp_id) << " | " << sc.family
        << " | " << cnt[0] << " | " << cnt[1] << " | " << cnt[2] << " |\n";
   }
@@ -909,7 +843,7 @@ void run_synth(const std::string& dir, const SynthOptions& opts, const SynthRunO
      << "\n- hand-object interpenetration: mean of the deepest vertex " << 1000 * pen_sum / N
      << " mm, worst " << 1000 * pen_max << " mm"
      << "\n- generated " << generated << " samples in " << el << " s ("
-     << (el > 0 ? generated / el : 0.0) << " samples/s, " << threads << " threads)\n";
+     << (el > 0 ? static_cast<double>(generated) / el : 0.0) << " samples/s, " << made_by << ")\n";
   // The estimated hands against the true ones, in the metrics the reconstruction papers publish
   // (docs/dataset.md, "Estimated hands", gives WiLoR's figures next to these).
   auto mean = [](const std::vector<double>& v) {
@@ -958,6 +892,198 @@ void run_synth(const std::string& dir, const SynthOptions& opts, const SynthRunO
                             {"estimate_rotation_rad", mean(est_err[2])},
                             {"estimate_translation_m", mean(est_err[3])}})
                 .dump());
+}
+
+// The part of a parallel run a rank writes when its shards are done
+// (DIR/synth_part.rank-R-of-W.json).
+std::string part_path(const std::string& dir, int rank, int world) {
+  return (std::filesystem::path(dir) /
+          ("synth_part.rank-" + std::to_string(rank) + "-of-" + std::to_string(world) + ".json"))
+      .string();
+}
+
+constexpr const char* kPartSchema = "hograspflow.synth-part/1";
+
+}  // namespace
+
+void run_synth(const std::string& dir, const SynthOptions& opts, const SynthRunOptions& run) {
+  namespace sfs = std::filesystem;
+  check(run.samples > 0, "synth", "--samples must be positive");
+  check(run.shard_size > 0, "synth", "--shard-size must be positive");
+  check(run.world >= 1 && run.world <= kMaxWorld && run.rank >= 0 && run.rank < run.world, "synth",
+        "--rank must be in [0, --world) and --world in [1, " + std::to_string(kMaxWorld) +
+            "], got rank " + std::to_string(run.rank) + " of " + std::to_string(run.world));
+  const bool parallel = run.world > 1;
+  std::error_code ec;
+  sfs::create_directories(dir, ec);
+  check(!ec && sfs::is_directory(dir), dir, "cannot create the output folder: " + ec.message());
+  const SynthWorld world(opts, run.seed);
+  // The provenance leaves out rank and world: the shards of a parallel run are those of a
+  // single process, and either can resume the other's.
+  nlohmann::json provenance = nlohmann::json::parse(opts.to_json());
+  provenance["seed"] = run.seed;
+  provenance["samples"] = run.samples;
+  provenance["shard_size"] = run.shard_size;
+  const std::string prov = provenance.dump();
+  ShardInfo info{"synth", opts.crop_size, prov};
+  const int threads =
+      run.threads > 0 ? run.threads : std::max(1u, std::thread::hardware_concurrency());
+  const int64_t nshards = (run.samples + run.shard_size - 1) / run.shard_size;
+  // Rank r of W writes shards k ≡ r (mod W), its own log, and at the end its part file; the
+  // last rank to finish sees every part and writes manifest.json and summary.md. Its own part
+  // and a stale manifest are removed first, so the manifest never describes a half-redone set.
+  const std::string rank_tag =
+      parallel ? ".rank-" + std::to_string(run.rank) + "-of-" + std::to_string(run.world) : "";
+  if (parallel) {
+    sfs::remove(part_path(dir, run.rank, run.world), ec);
+    sfs::remove(sfs::path(dir) / "manifest.json", ec);
+  }
+  JsonlLog log((sfs::path(dir) / ("synth_log" + rank_tag + ".jsonl")).string());
+  int64_t mine = 0;
+  for (int64_t k = run.rank; k < nshards; k += run.world)
+    mine += std::min<int64_t>(run.shard_size, run.samples - k * run.shard_size);
+  Progress bar(parallel
+                   ? "synth[" + std::to_string(run.rank) + "/" + std::to_string(run.world) + "]"
+                   : std::string("synth"),
+               mine, "samples");
+  // The manifest always states the hand the networks read (the shards' stored options name it
+  // only when noise is on, so older datasets keep matching).
+  nlohmann::json manifest_options = provenance;
+  manifest_options["hand_noise"] = opts.hand_noise.to_json();
+  manifest_options["drop_hand_collisions"] = opts.drop_hand_collisions;
+  ShardSetWriter set(dir, "synth", manifest_options);
+  nlohmann::json my_shards = nlohmann::json::array();  // parallel: this rank's manifest entries
+  SynthStats stats;
+  int64_t generated = 0;
+  const auto t0 = std::chrono::steady_clock::now();
+  for (int64_t k = run.rank; k < nshards; k += run.world) {
+    const int64_t first = k * run.shard_size,
+                  n = std::min<int64_t>(run.shard_size, run.samples - first);
+    const std::string name = ShardSetWriter::shard_name(k), path = (sfs::path(dir) / name).string();
+    std::vector<Sample> samples;
+    bool reused = false;
+    if (sfs::exists(path)) {
+      try {
+        ShardReader r(path);
+        if (r.size() == n && r.info().options_json == prov) {
+          for (int64_t i = 0; i < n; ++i) samples.push_back(r.read(i));
+          reused = true;
+        }
+      } catch (const Error&) {
+        // An unreadable leftover is regenerated below.
+      }
+    }
+    const nlohmann::json entry = {{"first_index", first}};
+    if (!reused) {
+      samples.assign(static_cast<size_t>(n), Sample{});
+      std::atomic<int64_t> next{0};
+      std::exception_ptr failure;
+      std::mutex fail_mu;
+      auto worker = [&] {
+        for (int64_t i; (i = next++) < n;) {
+          try {
+            samples[static_cast<size_t>(i)] = world.generate(first + i);
+            bar.advance(1);
+          } catch (...) {
+            std::lock_guard<std::mutex> lock(fail_mu);
+            if (!failure) failure = std::current_exception();
+            next = n;
+          }
+        }
+      };
+      std::vector<std::thread> pool;
+      for (int i = 0; i < threads; ++i) pool.emplace_back(worker);
+      for (auto& th : pool) th.join();
+      if (failure) std::rethrow_exception(failure);
+      if (parallel)
+        write_shard(path, samples, info);
+      else
+        set.write(samples, info, entry);
+      generated += n;
+    } else {
+      if (!parallel) set.keep(n, entry);
+      bar.advance(n, "kept " + name);
+    }
+    if (parallel) my_shards.push_back({{"file", name}, {"samples", n}, {"first_index", first}});
+    if (!parallel) stats.add(world, opts, samples);
+    const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    log.write(
+        nlohmann::json({{"event", "shard"},
+                        {"file", name},
+                        {"samples", n},
+                        {"reused", reused},
+                        {"done", first + n},
+                        {"total", run.samples},
+                        {"elapsed_s", el},
+                        {"samples_per_s", el > 0 ? static_cast<double>(generated) / el : 0.0}})
+            .dump());
+  }
+  bar.finish();
+  const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  if (!parallel) {
+    set.finish();
+    write_synth_summary(dir, opts, run, stats, generated, el, std::to_string(threads) + " threads",
+                        log);
+    return;
+  }
+  // This rank's part, then the merge if every rank's part is there.
+  fs::write_file_atomic(part_path(dir, run.rank, run.world),
+                        nlohmann::json({{"schema", kPartSchema},
+                                        {"rank", run.rank},
+                                        {"world", run.world},
+                                        {"provenance", prov},
+                                        {"shards", my_shards},
+                                        {"generated", generated},
+                                        {"elapsed_s", el}})
+                                .dump() +
+                            "\n");
+  int64_t generated_all = 0;
+  double el_max = 0;
+  std::map<int64_t, nlohmann::json> entries;  // shard index -> manifest entry
+  for (int r = 0; r < run.world; ++r) {
+    const auto p = part_path(dir, r, run.world);
+    if (!sfs::exists(p)) {
+      log.write(nlohmann::json({{"event", "waiting"}, {"missing_rank", r}}).dump());
+      return;  // that rank's own finish will merge
+    }
+    const auto j = read_json_file(p, "a synth rank's part");
+    check(j.is_object() && j.value("schema", "") == kPartSchema, p,
+          "is not a synth part file (field 'schema' must be " + std::string(kPartSchema) + ")");
+    // A part of another run in the same folder (other seed or options): that rank must redo it.
+    if (!j.contains("provenance") || j["provenance"] != prov) {
+      log.write(nlohmann::json({{"event", "waiting"}, {"stale_rank", r}}).dump());
+      return;
+    }
+    check(j.contains("shards") && j["shards"].is_array(), p, "field 'shards' must be an array");
+    for (const auto& e : j["shards"]) {
+      check(e.is_object() && e.contains("first_index") && e["first_index"].is_number_integer(), p,
+            "every shard entry needs an integer 'first_index'");
+      entries[e["first_index"].get<int64_t>() / run.shard_size] = e;
+    }
+    generated_all += j.value("generated", int64_t{0});
+    el_max = std::max(el_max, j.value("elapsed_s", 0.0));
+  }
+  check(static_cast<int64_t>(entries.size()) == nshards, dir,
+        "the ranks' parts list " + std::to_string(entries.size()) + " shards, expected " +
+            std::to_string(nshards));
+  // The summary over all shards, read back (each rank only saw its own).
+  for (const auto& [k, e] : entries) {
+    const auto name = e.at("file").get<std::string>();
+    check(name == ShardSetWriter::shard_name(k), dir,
+          "a rank's part names shard " + name + " for shard " + std::to_string(k));
+    ShardReader r((sfs::path(dir) / name).string());
+    check(r.size() == e.at("samples").get<int64_t>() && r.info().options_json == prov, name,
+          "does not match its rank's part (re-run that rank)");
+    std::vector<Sample> samples;
+    for (int64_t i = 0; i < r.size(); ++i) samples.push_back(r.read(i));
+    stats.add(world, opts, samples);
+    set.keep(r.size(), {{"first_index", e.at("first_index")}});
+  }
+  set.finish();
+  write_synth_summary(dir, opts, run, stats, generated_all, el_max,
+                      std::to_string(run.world) + " ranks x " + std::to_string(threads) +
+                          " threads; time of the slowest rank",
+                      log);
 }
 
 }  // namespace hgf::data

@@ -115,10 +115,17 @@ struct SynthRunOptions {
   int shard_size = 256;
   int threads = 0;  // 0: all cores
   bool quiet = false;
+  // One rank of a parallel run (torchrun's / Slurm's contract, or --rank / --world): it writes
+  // shards k ≡ rank (mod world) of the same set a single process writes, and the last rank to
+  // finish writes the manifest and summary (no communication between ranks: the run folder on a
+  // shared file system is the meeting point).
+  int rank = 0, world = 1;
 };
 
 // Writes DIR/shard-NNNNN.h5, DIR/manifest.json, DIR/synth_log.jsonl and DIR/summary.md. Complete
-// shards of an earlier run with the same settings are kept (a killed run resumes).
+// shards of an earlier run with the same settings are kept (a killed run resumes). A rank of a
+// parallel run writes synth_log.rank-R-of-W.jsonl and synth_part.rank-R-of-W.json instead, and
+// manifest.json + summary.md when it is the last to finish.
 void run_synth(const std::string& dir, const SynthOptions& opts, const SynthRunOptions& run);
 
 }  // namespace hgf::data

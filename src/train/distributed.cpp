@@ -9,6 +9,7 @@
 #include <torch/csrc/distributed/c10d/ProcessGroupGloo.hpp>
 #include <torch/csrc/distributed/c10d/TCPStore.hpp>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 
@@ -160,6 +161,37 @@ double Communicator::average_gradients(const std::vector<at::Tensor>& params, in
     }
   }
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+void Communicator::require_agreement(const std::vector<Fact>& facts, const std::string& what) {
+  if (!impl_ || facts.empty()) return;
+  const auto n = static_cast<int64_t>(facts.size());
+  auto mine = torch::empty({n}, torch::kLong);
+  for (int64_t i = 0; i < n; ++i) mine[i] = facts[static_cast<size_t>(i)].value;
+  std::vector<at::Tensor> lead{mine.clone()};
+  broadcast(lead, 0, what);
+  const auto differs = lead[0].ne(mine).to(torch::kLong);
+  std::vector<at::Tensor> count{differs.clone()};
+  all_reduce_sum(count, what);
+  std::string here, elsewhere;
+  int64_t worst = 0;
+  for (int64_t i = 0; i < n; ++i) {
+    const auto& f = facts[static_cast<size_t>(i)];
+    if (differs[i].item<int64_t>() != 0)
+      here += std::string(here.empty() ? "" : "; ") + f.name + " is " + std::to_string(f.value) +
+              " here but " + std::to_string(lead[0][i].item<int64_t>()) + " on rank 0";
+    const int64_t c = count[0][i].item<int64_t>();
+    if (c > 0) elsewhere += std::string(elsewhere.empty() ? "" : ", ") + f.name;
+    worst = std::max(worst, c);
+  }
+  const std::string advice =
+      ": every rank must run the same command on the same data and run folder (a shared file "
+      "system, docs/training.md)";
+  if (!here.empty()) throw Error(launch_.describe() + ": " + what + " failed: " + here + advice);
+  if (!elsewhere.empty())
+    throw Error(launch_.describe() + ": " + what + " failed: " + std::to_string(worst) +
+                (worst == 1 ? " rank differs" : " ranks differ") + " from rank 0 in " + elsewhere +
+                " (its log names the values)" + advice);
 }
 
 }  // namespace hgf::train

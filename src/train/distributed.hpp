@@ -46,6 +46,18 @@ class Communicator {
   double average_gradients(const std::vector<at::Tensor>& params, int64_t bucket_bytes,
                            const std::string& what);
 
+  // Something every rank must have alike (a config digest, a split's size, the resume step).
+  struct Fact {
+    std::string name;  // for the message: "the training config (digest)", "the train split size"
+    int64_t value = 0;
+  };
+  // Compares every rank's facts with rank 0's (a broadcast, then a sum of the mismatches, so
+  // all ranks learn the outcome together and none is left waiting in a later collective). On
+  // any mismatch every rank throws: a differing rank names the fact with both values, rank 0
+  // and the agreeing ranks name the facts some other rank got wrong. `what` is the check's
+  // name in messages. A no-op alone.
+  void require_agreement(const std::vector<Fact>& facts, const std::string& what);
+
  private:
   struct Impl;
   Launch launch_;

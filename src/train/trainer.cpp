@@ -10,6 +10,7 @@
 #include <fstream>
 #include <map>
 #include <mutex>
+#include <optional>
 #include <set>
 #include <sstream>
 #include <thread>
@@ -272,7 +273,7 @@ std::pair<torch::Tensor, torch::Tensor> translation_stats(const data::Dataset& d
 namespace {
 
 std::atomic<bool> g_interrupted{false};
-extern "C" void on_sigint(int) {
+extern "C" void on_sigint(int) {  // SIGINT and SIGTERM
   g_interrupted = true;
 }
 
@@ -641,6 +642,21 @@ void write_summary(const std::string& out_dir, const TrainConfig& cfg, const std
   fs::write_file_atomic((sfs::path(out_dir) / "summary.md").string(), md.str());
 }
 
+// A 63-bit FNV-1a digest: enough to tell two ranks' configs apart (not a security hash).
+int64_t digest(const std::string& text) {
+  uint64_t h = 1469598103934665603ull;
+  for (unsigned char c : text) h = (h ^ c) * 1099511628211ull;
+  return static_cast<int64_t>(h >> 1);
+}
+
+// The bytes of DIR/NAME ("" when it cannot be read: the digests then still compare).
+std::string read_text(const std::string& dir, const std::string& name) {
+  std::ifstream in(sfs::path(dir) / name, std::ios::binary);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
 }  // namespace
 
 void train(const TrainConfig& cfg, const std::string& data_dir, const std::string& out_dir,
@@ -707,6 +723,17 @@ void train(const TrainConfig& cfg, const std::string& data_dir, const std::strin
           "background_augment needs the images, but this run reads cached DINOv2 tokens "
           "(DATA/features): set background_augment to 0 or remove the cache");
   }
+  // The ranks must train one model on one dataset: a rank started with another config file or
+  // data copy would otherwise join the reductions with other shapes (an opaque Gloo error) or,
+  // worse, the same shapes (a silently wrong run).
+  comm.require_agreement(
+      {{"the training config (digest of its JSON)", digest(cfg.to_json().dump())},
+       {"the parts of a step (world size x accumulate)", split.parts},
+       {"the dataset manifest (digest)", digest(read_text(data_dir, "manifest.json"))},
+       {"the train split size", train_ds.size()},
+       {"the val split size", val_ds.size()},
+       {"the use of cached DINOv2 tokens (DATA/features)", train_feats ? 1 : 0}},
+      "the check that all ranks were started alike");
   torch::manual_seed(cfg.seed);
   model::GraspModel m(cfg.model);
   {
@@ -734,16 +761,10 @@ void train(const TrainConfig& cfg, const std::string& data_dir, const std::strin
     }
   }
   const int64_t start = resume_from_latest(out_dir, split.parts, m, opt, ema, quiet);
+  // Every rank must continue from the same step: a rank that sees another run folder (no
+  // shared file system, a stale copy) would silently train something else.
+  comm.require_agreement({{"the step resumed from", start}}, "the resume-step check");
   if (comm.world() > 1) {
-    // Every rank must continue from the same step: a rank that sees another run folder (no
-    // shared file system, a stale copy) would silently train something else.
-    std::vector<torch::Tensor> s0{torch::tensor({start}, torch::kLong)};
-    comm.broadcast(s0, 0, "the resume-step check");
-    const int64_t s_lead = s0[0].item<int64_t>();
-    check(s_lead == start, out_dir,
-          launch.describe() + " resumes from step " + std::to_string(start) + " but rank 0 from " +
-              std::to_string(s_lead) +
-              ": every rank must see the same run folder (a shared file system)");
     // Rank 0's weights for all (identical already when seeded alike; this makes it certain).
     torch::NoGradGuard g;
     std::vector<torch::Tensor> ws;
@@ -761,7 +782,19 @@ void train(const TrainConfig& cfg, const std::string& data_dir, const std::strin
     if (log_file) log_file->write(line);
   };
   g_interrupted = false;
-  auto old_handler = std::signal(SIGINT, on_sigint);
+  // SIGTERM too: what Slurm sends before a preemption or the time limit (then SIGKILL after
+  // KillWait) and torchrun's agent on shutdown; the step ends, is checkpointed, and the run
+  // resumes with the same command.
+  // Restored however the loop ends (a NaN loss or a failed collective throws).
+  struct Handlers {
+    void (*old_int)(int) = std::signal(SIGINT, on_sigint);
+    void (*old_term)(int) = std::signal(SIGTERM, on_sigint);
+    ~Handlers() {
+      std::signal(SIGINT, old_int);
+      std::signal(SIGTERM, old_term);
+    }
+  };
+  std::optional<Handlers> handlers(std::in_place);
   Loader loader(train_ds, cfg, split, with_image, start, train_feats.get());
   const auto params = m->parameters();
   double allreduce_s = 0;
@@ -844,8 +877,15 @@ void train(const TrainConfig& cfg, const std::string& data_dir, const std::strin
     std::snprintf(note, sizeof note, "loss %.4f (gen %.4f) lr %.1e", tot, last["gen"], lr);
     if (bar) bar->advance(1, note);
   }
-  std::signal(SIGINT, old_handler);
+  handlers.reset();
   if (lead) write_checkpoint(out_dir, step, split.parts, m, opt, ema);
+  if (comm.world() > 1) {
+    // No rank leaves before rank 0's checkpoint is written: an interrupted rank exits 1, and
+    // a launcher that ends the job on a failed task (srun --kill-on-bad-exit, torchrun) would
+    // otherwise kill rank 0 mid-write and lose the steps since the last periodic checkpoint.
+    std::vector<torch::Tensor> b{torch::zeros({1})};
+    comm.all_reduce_sum(b, "the barrier after the step-" + std::to_string(step) + " checkpoint");
+  }
   const bool interrupted = comm.world() == 1 ? g_interrupted.load() : stop_all;
   if (step < cfg.steps && !interrupted) {
     if (bar) bar->finish("paused");

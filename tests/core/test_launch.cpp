@@ -73,6 +73,7 @@ TEST(Launch, TorchrunContract) {
 TEST(Launch, SlurmContract) {
   const auto l = read({{"SLURM_PROCID", "5"},
                        {"SLURM_NTASKS", "8"},
+                       {"SLURM_STEP_NUM_TASKS", "8"},
                        {"SLURM_LOCALID", "1"},
                        {"MASTER_ADDR", "node01"},
                        {"MASTER_PORT", "12345"}});
@@ -81,6 +82,19 @@ TEST(Launch, SlurmContract) {
   EXPECT_EQ(l.world, 8);
   EXPECT_EQ(l.local_rank, 1);
   EXPECT_EQ(l.master_addr, "node01");
+  // The step's task count is the world, not the job's (a step of 4 tasks in a job of 8).
+  EXPECT_EQ(read({{"SLURM_PROCID", "1"},
+                  {"SLURM_NTASKS", "8"},
+                  {"SLURM_STEP_NUM_TASKS", "4"},
+                  {"MASTER_ADDR", "node01"},
+                  {"MASTER_PORT", "12345"}})
+                .world,
+            4);
+  // An sbatch or salloc shell (job variables, no srun step) is one process: a plain
+  // `hograspflow train` typed there must not wait for 7 ranks that will never come.
+  const auto shell = read({{"SLURM_PROCID", "0"}, {"SLURM_NTASKS", "8"}, {"SLURM_LOCALID", "0"}});
+  EXPECT_FALSE(shell.distributed());
+  EXPECT_EQ(shell.launcher, "none");
 }
 
 TEST(Launch, MalformedOrHalfSetContractsNameTheVariable) {
@@ -115,8 +129,12 @@ TEST(Launch, MalformedOrHalfSetContractsNameTheVariable) {
     EXPECT_NE(e.find(std::string("environment variable ") + missing), std::string::npos)
         << missing << ": " << e;
   }
-  EXPECT_NE(error_of({{"SLURM_PROCID", "0"}}).find("SLURM_NTASKS"), std::string::npos);
-  EXPECT_NE(error_of({{"SLURM_PROCID", "0"}, {"SLURM_NTASKS", "2"}}).find("MASTER_ADDR"),
+  EXPECT_NE(error_of({{"SLURM_STEP_NUM_TASKS", "2"}}).find("environment variable SLURM_PROCID"),
+            std::string::npos);
+  EXPECT_NE(error_of({{"SLURM_PROCID", "0"}, {"SLURM_STEP_NUM_TASKS", "2"}}).find("MASTER_ADDR"),
+            std::string::npos);
+  EXPECT_NE(error_of({{"SLURM_PROCID", "2"}, {"SLURM_STEP_NUM_TASKS", "2"}})
+                .find("environment variable SLURM_PROCID"),
             std::string::npos);
 }
 

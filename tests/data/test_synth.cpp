@@ -13,6 +13,7 @@
 #include <map>
 #include <nlohmann/json.hpp>
 #include <set>
+#include <sstream>
 
 #include "core/error.hpp"
 #include "data/hograspnet_label.hpp"
@@ -219,6 +220,60 @@ TEST(Synth, FixedSeedGivesIdenticalSamplesAndShardFiles) {
   std::ofstream(a + "/shard-00001.h5", std::ios::binary) << good1.substr(0, good1.size() / 3);
   run_synth(a, small_options(), run);
   EXPECT_EQ(bytes(a + "/shard-00001.h5"), good1);
+}
+
+// Two ranks (run one after the other: they do not talk) write the shards, manifest and summary
+// of one process; the manifest appears only once the last rank is done.
+TEST(Synth, ParallelRanksWriteTheDatasetOfOneProcess) {
+  SynthRunOptions run;
+  run.samples = 5;
+  run.seed = 3;
+  run.shard_size = 2;  // shards 0, 1, 2 (the last of 1 sample): rank 0 writes 0 and 2
+  run.threads = 1;
+  const auto one = tmpdir("one_process"), par = tmpdir("two_ranks");
+  run_synth(one, small_options(), run);
+  run.world = 2;
+  run.rank = 1;
+  run_synth(par, small_options(), run);
+  EXPECT_FALSE(sfs::exists(par + "/manifest.json"));
+  EXPECT_TRUE(sfs::exists(par + "/synth_part.rank-1-of-2.json"));
+  EXPECT_NE(test::error_of([&] { Dataset d(par); }).find("has not finished"), std::string::npos);
+  EXPECT_TRUE(sfs::exists(par + "/shard-00001.h5"));
+  EXPECT_FALSE(sfs::exists(par + "/shard-00000.h5"));
+  run.rank = 0;
+  run_synth(par, small_options(), run);
+  auto bytes = [](const std::string& p) {
+    std::ifstream in(p, std::ios::binary);
+    return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  };
+  for (const char* f : {"/shard-00000.h5", "/shard-00001.h5", "/shard-00002.h5"})
+    EXPECT_EQ(bytes(one + f), bytes(par + f)) << f;
+  EXPECT_EQ(nlohmann::json::parse(bytes(one + "/manifest.json")),
+            nlohmann::json::parse(bytes(par + "/manifest.json")));
+  // The summary agrees but for the line saying how the samples were made.
+  const auto without_timing = [](const std::string& md) {
+    std::string out;
+    std::istringstream in(md);
+    for (std::string line; std::getline(in, line);)
+      if (line.rfind("- generated ", 0) != 0) out += line + "\n";
+    return out;
+  };
+  EXPECT_EQ(without_timing(bytes(one + "/summary.md")), without_timing(bytes(par + "/summary.md")));
+  EXPECT_NE(bytes(par + "/summary.md").find("2 ranks"), std::string::npos);
+  EXPECT_EQ(Dataset(par).size(), 5);
+  // A rank run again keeps its shards and merges again; the result is unchanged.
+  const auto manifest = bytes(par + "/manifest.json");
+  run.rank = 1;
+  run_synth(par, small_options(), run);
+  EXPECT_EQ(bytes(par + "/manifest.json"), manifest);
+  // A part from another run (another seed) is not merged: its rank must redo it.
+  run.seed = 4;
+  run.rank = 0;
+  run_synth(par, small_options(), run);
+  EXPECT_FALSE(sfs::exists(par + "/manifest.json"));
+  // Out-of-range ranks are refused by name.
+  run.rank = 2;
+  EXPECT_THROW(run_synth(par, small_options(), run), Error);
 }
 
 // --- HOGraspNet: a fixture in the official layout built from synthetic samples -------------

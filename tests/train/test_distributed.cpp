@@ -12,10 +12,16 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <ATen/ATen.h>
+
+#include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <iostream>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
@@ -23,8 +29,10 @@
 
 #include "core/safetensors.hpp"
 #include "data/synth.hpp"
+#include "support/errors.hpp"
 #include "support/scratch.hpp"
 #include "support/tiny_model.hpp"
+#include "train/distributed.hpp"
 #include "train/trainer.hpp"
 
 namespace hgf {
@@ -50,17 +58,23 @@ int free_port() {
   return ntohs(a.sin_port);
 }
 
-// A shell command started in the background, its output to `log`.
+// A shell command started in the background, its output to `log`. The launch variables this
+// test process may have inherited (a CI job under Slurm or torchrun) are cleared first, so each
+// child sees only the ones its command sets.
+const char* const kClearLaunch =
+    "unset RANK WORLD_SIZE LOCAL_RANK MASTER_ADDR MASTER_PORT TORCHELASTIC_USE_AGENT_STORE "
+    "TORCHELASTIC_RESTART_COUNT SLURM_PROCID SLURM_NTASKS SLURM_STEP_NUM_TASKS SLURM_LOCALID; ";
 struct Child {
   pid_t pid = -1;
   std::string log;
   Child(const std::string& command, const std::string& log_path) : log(log_path) {
+    const std::string full = kClearLaunch + command;
     pid = ::fork();
     if (pid == 0) {  // only exec-safe calls between fork and exec
       const int fd = ::open(log_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
       ::dup2(fd, 1);
       ::dup2(fd, 2);
-      ::execl("/bin/sh", "sh", "-c", command.c_str(), static_cast<char*>(nullptr));
+      ::execl("/bin/sh", "sh", "-c", full.c_str(), static_cast<char*>(nullptr));
       ::_exit(127);
     }
   }
@@ -85,6 +99,88 @@ struct Child {
     return s.str();
   }
 };
+
+// Runs body(rank, communicator) on two ranks as threads of this process over loopback; returns
+// each rank's error message ("" when it threw none).
+std::vector<std::string> on_two_threads(
+    const std::function<void(int, train::Communicator&)>& body) {
+  const int port = free_port();
+  std::vector<std::string> errors(2);
+  std::vector<std::thread> ranks;
+  for (int r = 0; r < 2; ++r)
+    ranks.emplace_back([&, r] {
+      Launch l;
+      l.rank = r, l.world = 2, l.local_rank = r, l.launcher = "torchrun";
+      l.master_addr = "127.0.0.1", l.master_port = port;
+      try {
+        train::Communicator comm(l, 30);
+        body(r, comm);
+      } catch (const std::exception& e) {
+        errors[static_cast<size_t>(r)] = e.what();
+      }
+    });
+  for (auto& t : ranks) t.join();
+  return errors;
+}
+
+// Gradients of several sizes in 1 KiB buckets (several tensors share one, a 4000-byte one is a
+// bucket of its own) become (g0 + g1) / 2 computed here element by element; a parameter without
+// a gradient is skipped on both ranks.
+TEST(Communicator, AveragesGradientsAcrossSeveralBuckets) {
+  const std::vector<int64_t> sizes{3, 100, 1000, 7, 64, 255};
+  const auto grad_of = [](int rank, size_t t, int64_t i) {
+    return static_cast<float>((rank + 1) * std::sin(0.37 * static_cast<double>(i) + t) +
+                              0.1 * rank);
+  };
+  std::vector<std::vector<at::Tensor>> params(2);
+  const auto errors = on_two_threads([&](int r, train::Communicator& comm) {
+    auto& ps = params[static_cast<size_t>(r)];
+    for (size_t t = 0; t < sizes.size(); ++t) {
+      // tensor 2 is 2-D: the copy back keeps the gradient's shape
+      auto p = (t == 2 ? at::zeros({10, 100}) : at::zeros({sizes[t]})).set_requires_grad(true);
+      if (t != 3) {  // parameter 3 has no gradient
+        auto g = at::empty({sizes[t]});
+        for (int64_t i = 0; i < sizes[t]; ++i) g[i] = grad_of(r, t, i);
+        p.mutable_grad() = g.view(p.sizes());
+      }
+      ps.push_back(p);
+    }
+    comm.average_gradients(ps, 1024, "the test's gradient average");
+  });
+  ASSERT_EQ(errors, std::vector<std::string>(2, "")) << errors[0] << " / " << errors[1];
+  for (int r = 0; r < 2; ++r)
+    for (size_t t = 0; t < sizes.size(); ++t) {
+      const auto& g = params[static_cast<size_t>(r)][t].grad();
+      if (t == 3) {
+        EXPECT_FALSE(g.defined());
+        continue;
+      }
+      EXPECT_EQ(g.sizes(), params[static_cast<size_t>(r)][t].sizes());
+      const auto flat = g.reshape({-1});
+      ASSERT_EQ(flat.numel(), sizes[t]);
+      for (int64_t i = 0; i < sizes[t]; ++i)
+        ASSERT_EQ(flat[i].item<float>(), (grad_of(0, t, i) + grad_of(1, t, i)) * 0.5f)
+            << "rank " << r << " tensor " << t << " element " << i;
+    }
+}
+
+// All ranks learn of a mismatch together: the differing rank names the fact and both values,
+// rank 0 names the fact another rank got wrong; facts alike pass.
+TEST(Communicator, RequireAgreementFailsOnEveryRank) {
+  const auto errors = on_two_threads([&](int r, train::Communicator& comm) {
+    comm.require_agreement({{"the alpha", 7}, {"the beta", 9}}, "the test's first check");
+    comm.require_agreement({{"the alpha", 7}, {"the beta", r == 0 ? 9 : 10}},
+                           "the test's second check");
+  });
+  EXPECT_NE(errors[1].find("rank 1 of 2"), std::string::npos) << errors[1];
+  EXPECT_NE(errors[1].find("the test's second check failed: the beta is 10 here but 9 on rank 0"),
+            std::string::npos)
+      << errors[1];
+  EXPECT_EQ(errors[1].find("the alpha"), std::string::npos) << errors[1];
+  EXPECT_NE(errors[0].find("rank 0 of 2"), std::string::npos) << errors[0];
+  EXPECT_NE(errors[0].find("1 rank differs from rank 0 in the beta"), std::string::npos)
+      << errors[0];
+}
 
 const std::string& tiny_data() {
   static const std::string dir = [] {
@@ -139,8 +235,9 @@ void run_two_ranks(const std::string& config, const std::string& out, bool slurm
   std::vector<std::unique_ptr<Child>> ranks;
   for (int r = 0; r < 2; ++r) {
     const auto rs = std::to_string(r);
-    const std::string env = slurm ? "SLURM_PROCID=" + rs + " SLURM_NTASKS=2 SLURM_LOCALID=" + rs
-                                  : "RANK=" + rs + " WORLD_SIZE=2 LOCAL_RANK=" + rs;
+    const std::string env =
+        slurm ? "SLURM_PROCID=" + rs + " SLURM_NTASKS=2 SLURM_STEP_NUM_TASKS=2 SLURM_LOCALID=" + rs
+              : "RANK=" + rs + " WORLD_SIZE=2 LOCAL_RANK=" + rs;
     ranks.push_back(
         std::make_unique<Child>(env + " MASTER_ADDR=127.0.0.1 MASTER_PORT=" + std::to_string(port) +
                                     " " + cli() + train_args(config, out),
@@ -177,6 +274,39 @@ double max_weight_difference(const std::string& run_a, const std::string& run_b)
   return worst;
 }
 
+// The step and validation lines of a run's train_log.jsonl, by event and step.
+std::map<std::pair<std::string, int64_t>, nlohmann::json> log_lines(const std::string& run) {
+  std::map<std::pair<std::string, int64_t>, nlohmann::json> out;
+  std::ifstream log(run + "/train_log.jsonl");
+  for (std::string line; std::getline(log, line);) {
+    const auto j = nlohmann::json::parse(line);
+    const std::string ev = j.value("event", "");
+    if (ev == "step" || ev == "val") out[{ev, j["step"].get<int64_t>()}] = j;
+  }
+  return out;
+}
+
+// Each step's losses and gradient norm, and each validation, as the reference logged them.
+void expect_same_curves(const std::string& ref, const std::string& run) {
+  const auto a = log_lines(ref), b = log_lines(run);
+  EXPECT_EQ(a.size(), b.size());
+  for (const auto& [key, ja] : a) {
+    const auto it = b.find(key);
+    if (it == b.end()) {
+      ADD_FAILURE() << key.first << " " << key.second << " missing from " << run;
+      continue;
+    }
+    for (const char* k : {"loss", "cls", "contact", "gen", "grad_norm", "lr"}) {
+      if (!ja.contains(k)) continue;
+      const double x = ja[k].get<double>(), y = it->second[k].get<double>();
+      // The reduced loss is a sum over ranks of per-rank means: the order of additions
+      // differs from the one process's, so equal to rounding, not bit for bit.
+      EXPECT_NEAR(x, y, 1e-6 * std::max(1.0, std::abs(x)))
+          << key.first << " " << key.second << " " << k;
+    }
+  }
+}
+
 // The single-process reference every data-parallel run is compared with: 12 steps, each batch
 // in the two parts two ranks would take.
 const std::string& reference_run() {
@@ -191,11 +321,12 @@ const std::string& reference_run() {
 TEST(DataParallel, TwoRanksEqualOneProcessOverTheSameGlobalBatch) {
   const auto two = tmpdir("two_ranks");
   run_two_ranks(config_file("c12", 12), two);
-  // Tolerance: float rounding of the summation order; measured 0 here (the two sums are the
-  // same additions, and a halving commutes with rounding).
+  // Bit for bit: each part's gradient is computed alone in both runs, and the two-term sum
+  // g0 + g1 then halved is the same rounding whichever rank adds first.
   const double diff = max_weight_difference(reference_run(), two);
   std::cout << "max |w(2 ranks) - w(1 process, accumulate 2)| = " << diff << "\n";
-  EXPECT_LE(diff, 1e-6);
+  EXPECT_EQ(diff, 0.0);
+  expect_same_curves(reference_run(), two);
   // The runs are not trivially equal: one process over the whole batch at once (one part)
   // draws other noise and grasps, and ends elsewhere.
   const auto whole = tmpdir("one_part");
@@ -219,7 +350,7 @@ TEST(DataParallel, TwoRanksEqualOneProcessOverTheSameGlobalBatch) {
 TEST(DataParallel, SlurmLaunchEqualsOneProcess) {
   const auto out = tmpdir("slurm");
   run_two_ranks(config_file("c12", 12), out, true);
-  EXPECT_LE(max_weight_difference(reference_run(), out), 1e-6);
+  EXPECT_EQ(max_weight_difference(reference_run(), out), 0.0);
 }
 
 TEST(DataParallel, TorchrunLaunchEqualsOneProcess) {
@@ -234,7 +365,7 @@ TEST(DataParallel, TorchrunLaunchEqualsOneProcess) {
       out + ".log");
   ASSERT_EQ(c.wait(300), 0) << c.output()
                             << "\n(torchrun is Debian's python3-torch; scripts/setup installs it)";
-  EXPECT_LE(max_weight_difference(reference_run(), out), 1e-6);
+  EXPECT_EQ(max_weight_difference(reference_run(), out), 0.0);
 }
 
 TEST(DataParallel, ResumedTwoRankRunEqualsTheUninterruptedOne) {
@@ -249,7 +380,8 @@ TEST(DataParallel, ResumedTwoRankRunEqualsTheUninterruptedOne) {
     EXPECT_NE(c.output().find("parts"), std::string::npos) << c.output();
   }
   run_two_ranks(config_file("c12", 12), out);
-  EXPECT_LE(max_weight_difference(reference_run(), out), 1e-6);
+  EXPECT_EQ(max_weight_difference(reference_run(), out), 0.0);
+  expect_same_curves(reference_run(), out);
 }
 
 TEST(DataParallel, AKilledRankMakesTheOtherFailWithinTheTimeout) {
@@ -261,7 +393,7 @@ TEST(DataParallel, AKilledRankMakesTheOtherFailWithinTheTimeout) {
     ranks.push_back(std::make_unique<Child>(
         "RANK=" + std::to_string(r) + " WORLD_SIZE=2 MASTER_ADDR=127.0.0.1 MASTER_PORT=" +
             std::to_string(port) + " " + cli() + "train --config '" + cfg + "' --data '" +
-            tiny_data() + "' --out '" + out + "' --dist-timeout 20",
+            tiny_data() + "' --out '" + out + "' --dist-timeout 120",
         out + ".rank" + std::to_string(r) + ".log"));
   // Wait until the ranks train together (rank 0 has logged steps), then kill rank 1.
   const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(120);
@@ -279,15 +411,17 @@ TEST(DataParallel, AKilledRankMakesTheOtherFailWithinTheTimeout) {
   const int rc = ranks[0]->wait(60);
   const double took = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   EXPECT_EQ(rc, 1) << ranks[0]->output();  // a clear error, not a hang (-1) or a crash (>128)
-  EXPECT_LT(took, 25.0);
+  // Far inside the 120 s timeout: the closed socket is noticed at once (measured < 2 s), the
+  // bound only leaves room for a loaded machine.
+  EXPECT_LT(took, 20.0);
   const auto text = ranks[0]->output();
   EXPECT_NE(text.find("rank 0 of 2"), std::string::npos) << text;
   EXPECT_NE(text.find("another rank stopped"), std::string::npos) << text;
 }
 
-// Ctrl-C reaching one rank stops both after the same step, with its checkpoint written.
-TEST(DataParallel, AnInterruptOnOneRankStopsAllAtTheSameStep) {
-  const auto out = tmpdir("interrupted");
+// A signal reaching one rank stops both after the same step, with its checkpoint written.
+void interrupt_one_rank(int sig, const std::string& folder) {
+  const auto out = tmpdir(folder);
   const int port = free_port();
   const auto cfg = config_file("c_long", 100000);
   std::vector<std::unique_ptr<Child>> ranks;
@@ -306,7 +440,7 @@ TEST(DataParallel, AnInterruptOnOneRankStopsAllAtTheSameStep) {
     ASSERT_LT(std::chrono::steady_clock::now(), until) << ranks[0]->output();
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
   }
-  ::kill(ranks[1]->pid, SIGINT);
+  ::kill(ranks[1]->pid, sig);
   std::string step_of[2];
   for (int r = 0; r < 2; ++r) {
     EXPECT_EQ(ranks[static_cast<size_t>(r)]->wait(60), 1)
@@ -323,6 +457,17 @@ TEST(DataParallel, AnInterruptOnOneRankStopsAllAtTheSameStep) {
   EXPECT_EQ(name, "ckpt-" + step_of[0]);
 }
 
+// Ctrl-C (SIGINT) in one rank's terminal.
+TEST(DataParallel, AnInterruptOnOneRankStopsAllAtTheSameStep) {
+  interrupt_one_rank(SIGINT, "interrupted");
+}
+
+// SIGTERM: what Slurm sends before a preemption or the time limit, and torchrun's agent on
+// shutdown.
+TEST(DataParallel, ATerminationOnOneRankStopsAllAtTheSameStepWithACheckpoint) {
+  interrupt_one_rank(SIGTERM, "terminated");
+}
+
 // A rank whose peer never starts gives up after the timeout, naming the rendezvous.
 TEST(DataParallel, AMissingRankIsAnErrorAfterTheTimeout) {
   const auto out = tmpdir("alone");
@@ -332,6 +477,34 @@ TEST(DataParallel, AMissingRankIsAnErrorAfterTheTimeout) {
           out + ".log");
   EXPECT_EQ(c.wait(60), 1) << c.output();
   EXPECT_NE(c.output().find("ranks must start"), std::string::npos) << c.output();
+}
+
+// A rank started with another config file (here another learning rate) stops both ranks at
+// once, each saying what differs, before any step is trained.
+TEST(DataParallel, RanksStartedWithDifferentConfigsBothRefuse) {
+  const auto out = tmpdir("mismatch");
+  const auto other = tmpdir("configs") + "/c12_lr.json";
+  {
+    auto j = nlohmann::json::parse(std::ifstream(config_file("c12", 12)));
+    j["lr"] = 1e-3;
+    std::ofstream(other) << j.dump(2);
+  }
+  const int port = free_port();
+  std::vector<std::unique_ptr<Child>> ranks;
+  for (int r = 0; r < 2; ++r)
+    ranks.push_back(std::make_unique<Child>(
+        "RANK=" + std::to_string(r) +
+            " WORLD_SIZE=2 MASTER_ADDR=127.0.0.1 MASTER_PORT=" + std::to_string(port) + " " +
+            cli() + train_args(r == 0 ? config_file("c12", 12) : other, out),
+        out + ".rank" + std::to_string(r) + ".log"));
+  for (int r = 0; r < 2; ++r)
+    EXPECT_EQ(ranks[static_cast<size_t>(r)]->wait(120), 1)
+        << ranks[static_cast<size_t>(r)]->output();
+  const auto r0 = ranks[0]->output(), r1 = ranks[1]->output();
+  EXPECT_NE(r1.find("rank 1 of 2"), std::string::npos) << r1;
+  EXPECT_NE(r1.find("the training config (digest of its JSON) is "), std::string::npos) << r1;
+  EXPECT_NE(r0.find("1 rank differs from rank 0 in the training config"), std::string::npos) << r0;
+  EXPECT_FALSE(sfs::exists(out + "/train_log.jsonl"));
 }
 
 }  // namespace
