@@ -17,6 +17,34 @@
 
 namespace hgf::cli {
 
+namespace {
+
+// --rank R --world W of a parallel dataset run (data/rank_parts.hpp), each needing the other.
+// Returns --world, whose count says whether they were given.
+CLI::Option* add_rank_options(CLI::App* sub, int& rank, int& world, const std::string& unit) {
+  auto* r = sub->add_option("--rank", rank,
+                            "this process's rank in a parallel run (with --world; default: "
+                            "torchrun's RANK or an srun step's SLURM_PROCID, else 0)")
+                ->check(CLI::Range(0, kMaxWorld - 1));
+  auto* w = sub->add_option("--world", world,
+                            "number of ranks of a parallel run, each writing every world-th " +
+                                unit + "; the last to finish writes the manifest")
+                ->check(CLI::Range(1, kMaxWorld));
+  r->needs(w);
+  w->needs(r);
+  return w;
+}
+
+// Without --rank/--world: the launcher's (core/launch.hpp), else a single process.
+void rank_from_env(const CLI::Option* world_option, int& rank, int& world) {
+  if (world_option->count() > 0) return;
+  const auto l = launch_from_env();
+  rank = l.rank;
+  world = l.world;
+}
+
+}  // namespace
+
 void add_data_commands(CLI::App& app, Commands& cmds) {
   {
     auto* sub =
@@ -57,24 +85,11 @@ void add_data_commands(CLI::App& app, Commands& cmds) {
                     "the hand the networks read: none (the true hand), wilor (a WiLoR-like "
                     "estimate, docs/dataset.md) or 2x (twice its errors); default none")
         ->check(CLI::IsMember({"none", "wilor", "2x"}));
-    auto* rank = sub->add_option("--rank", a->run.rank,
-                                 "this process's rank in a parallel run (with --world; default: "
-                                 "torchrun's RANK or Slurm's SLURM_PROCID, else 0)")
-                     ->check(CLI::Range(0, kMaxWorld - 1));
-    auto* world = sub->add_option("--world", a->run.world,
-                                  "number of ranks of a parallel run, each writing every "
-                                  "world-th shard; the last to finish writes the manifest")
-                      ->check(CLI::Range(1, kMaxWorld));
-    rank->needs(world);
-    world->needs(rank);
+    auto* world = add_rank_options(sub, a->run.rank, a->run.world, "shard");
     cmds.add(sub, [a, gp, noise, world] {
       if (!gp->empty()) a->opts.gripper = labels::load_gripper(*gp);
       a->opts.hand_noise = data::hand_noise(*noise);
-      if (world->count() == 0) {
-        const auto l = launch_from_env();
-        a->run.rank = l.rank;
-        a->run.world = l.world;
-      }
+      rank_from_env(world, a->run.rank, a->run.world);
       data::run_synth(a->out, a->opts, a->run);
       if (a->run.world > 1) {
         const bool complete = std::filesystem::exists(a->out + "/manifest.json");
@@ -135,12 +150,24 @@ void add_data_commands(CLI::App& app, Commands& cmds) {
                     "(docs/dataset.md); default none")
         ->check(CLI::IsMember({"none", "wilor", "2x"}));
     sub->add_option("--noise-seed", a->opts.noise_seed, "seed of the hand noise");
-    cmds.add(sub, [a, noise] {
+    sub->add_option("--shard-size", a->opts.shard_size,
+                    "frames per block: block b of the sorted frames is shard b (fewer samples "
+                    "where frames are skipped)")
+        ->check(CLI::Range(1, 100000));
+    auto* world =
+        add_rank_options(sub, a->opts.rank, a->opts.world, "block of --shard-size frames");
+    cmds.add(sub, [a, noise, world] {
+      rank_from_env(world, a->opts.rank, a->opts.world);
       a->opts.hand_noise = data::hand_noise(*noise);
       const auto model =
           hand::make_hand_model(a->mano, a->regions, hand::FingertipConvention::HOGraspNet);
       a->opts.images = data::parse_image_source(a->images);
       const auto rep = data::label_hograspnet(a->root, *model, a->out, a->opts);
+      if (a->opts.world > 1)
+        std::cout << "rank " << a->opts.rank << " of " << a->opts.world << ": "
+                  << (rep.manifest_written
+                          ? "every rank is done, manifest.json written; all ranks together "
+                          : "manifest.json follows when the last rank finishes; this rank ");
       std::cout << "labelled " << rep.frames << " frames: wrote " << rep.written << " to " << a->out
                 << " (" << rep.shards.size() << " shards; train " << rep.train << ", val "
                 << rep.val << ", test " << rep.test << "; " << rep.full_images
@@ -148,7 +175,7 @@ void add_data_commands(CLI::App& app, Commands& cmds) {
                 << rep.skipped_left << " left-hand and " << rep.skipped_few_grasps
                 << " with too few grasps\n";
       const bool no_val = rep.val == 0 && a->opts.split_setup != 0;  // s0 defines no val
-      if (rep.written > 0 && (no_val || rep.test == 0))
+      if (rep.manifest_written && rep.written > 0 && (no_val || rep.test == 0))
         std::cerr << "warning: split s" << a->opts.split_setup << " left "
                   << (rep.test == 0 ? "test" : "val")
                   << " empty on this tree (a partial download?); see docs/dataset.md\n";

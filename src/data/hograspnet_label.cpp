@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <filesystem>
+#include <initializer_list>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <regex>
@@ -14,6 +15,7 @@
 #include "core/progress.hpp"
 #include "core/rng.hpp"
 #include "data/hograspnet.hpp"
+#include "data/rank_parts.hpp"
 #include "data/shard.hpp"
 #include "hand/mano.hpp"
 #include "labels/raycast.hpp"
@@ -155,6 +157,37 @@ Eigen::Matrix4d to_eigen(const at::Tensor& T) {
   return m;
 }
 
+// The counts of a report (a log line, and a rank's part of a parallel run).
+nlohmann::json report_json(const HOGraspNetLabelReport& r) {
+  return {{"event", "done"},
+          {"frames", r.frames},
+          {"written", r.written},
+          {"skipped_left", r.skipped_left},
+          {"skipped_few_grasps", r.skipped_few_grasps},
+          {"train", r.train},
+          {"val", r.val},
+          {"test", r.test},
+          {"full_images", r.full_images},
+          {"cropped_images", r.cropped_images}};
+}
+
+void add_report(HOGraspNetLabelReport& to, const nlohmann::json& j, const std::string& where) {
+  for (auto [key, field] : std::initializer_list<std::pair<const char*, int64_t*>>{
+           {"frames", &to.frames},
+           {"written", &to.written},
+           {"skipped_left", &to.skipped_left},
+           {"skipped_few_grasps", &to.skipped_few_grasps},
+           {"train", &to.train},
+           {"val", &to.val},
+           {"test", &to.test},
+           {"full_images", &to.full_images},
+           {"cropped_images", &to.cropped_images}}) {
+    check(j.contains(key) && j[key].is_number_integer() && j[key].get<int64_t>() >= 0, where,
+          std::string("field '") + key + "' must be a non-negative integer");
+    *field += j[key].get<int64_t>();
+  }
+}
+
 struct ObjectData {
   labels::TriMesh mesh;  // metres, object frame
   std::vector<labels::Grasp> grasps;
@@ -170,9 +203,11 @@ HOGraspNetLabelReport label_hograspnet(const std::string& root, const hand::Hand
   check(!frames.empty(), root,
         "no annotation JSON found under labeling_data/[seq]/trial_[k]/annotation/[cam]/");
   const OfficialSplit split(o.split_setup, hograspnet_sequences(root));
+  check(o.shard_size > 0, "label-hograspnet", "--shard-size must be positive");
   std::error_code ec;
   sfs::create_directories(out_dir, ec);
   check(!ec, out_dir, "cannot create the output folder: " + ec.message());
+  begin_rank(out_dir, "label", o.rank, o.world, "label-hograspnet");
   HOGraspNetLabelReport rep;
   std::map<int, std::shared_ptr<ObjectData>> objects;
   auto object = [&](const HOGraspNetFrame& f, const std::string& where) {
@@ -221,19 +256,49 @@ HOGraspNetLabelReport label_hograspnet(const std::string& root, const hand::Hand
                                  {"hand_noise", o.hand_noise.to_json()},
                                  {"noise_seed", o.noise_seed}})
                      .dump()};
+  // Frames are labelled in blocks of shard_size: block b (frames [b·S, (b+1)·S) of the sorted
+  // walk) becomes shard b, with fewer samples where frames were skipped and no file where all
+  // were. A parallel run's rank r takes the blocks b ≡ r (mod W), so its shards are those a
+  // single process writes.
+  const bool parallel = o.world > 1;
+  const int64_t nframes = static_cast<int64_t>(frames.size()), S = o.shard_size;
+  const int64_t nblocks = (nframes + S - 1) / S;
+  int64_t mine = 0;
+  for (int64_t b = o.rank; b < nblocks; b += o.world) mine += std::min(S, nframes - b * S);
+  const std::string rank_tag =
+      parallel ? ".rank-" + std::to_string(o.rank) + "-of-" + std::to_string(o.world) : "";
   std::vector<Sample> buffer;
   ShardSetWriter set(out_dir, "hograspnet", nlohmann::json::parse(info.options_json));
-  auto flush = [&](bool last) {
-    if (!buffer.empty()) {
-      rep.shards.push_back(set.next_name());
-      set.write(buffer, info);
-      buffer.clear();
-    }
-    if (last) set.finish();
+  nlohmann::json my_shards = nlohmann::json::array();  // parallel: this rank's shards
+  auto flush = [&](int64_t block) {
+    if (buffer.empty()) return;
+    const auto name = ShardSetWriter::shard_name(block);
+    rep.shards.push_back(name);
+    write_shard((sfs::path(out_dir) / name).string(), buffer, info);
+    const auto n = static_cast<int64_t>(buffer.size());
+    if (parallel)
+      my_shards.push_back({{"file", name}, {"samples", n}, {"block", block}});
+    else
+      set.keep(n, {{"file", name}});
+    buffer.clear();
   };
-  JsonlLog log((sfs::path(out_dir) / "label_log.jsonl").string());
-  Progress bar("label-hograspnet", static_cast<int64_t>(frames.size()), "frames");
-  for (const auto& ref : frames) {
+  JsonlLog log((sfs::path(out_dir) / ("label_log" + rank_tag + ".jsonl")).string());
+  Progress bar(
+      parallel ? "label-hograspnet[" + std::to_string(o.rank) + "/" + std::to_string(o.world) + "]"
+               : std::string("label-hograspnet"),
+      mine, "frames");
+  int64_t open_block = -1;  // the block whose samples `buffer` holds
+  for (int64_t fi = 0; fi < nframes; ++fi) {
+    const int64_t block = fi / S;
+    if (block != open_block) {
+      if (open_block >= 0) flush(open_block);
+      open_block = block;
+    }
+    if (block % o.world != o.rank) {
+      fi = (block + 1) * S - 1;  // the next block
+      continue;
+    }
+    const auto& ref = frames[static_cast<size_t>(fi)];
     ++rep.frames;
     const HOGraspNetFrame f = read_hograspnet_frame(ref.json);
     if (f.mano_side != "right") {
@@ -264,7 +329,7 @@ HOGraspNetLabelReport label_hograspnet(const std::string& root, const hand::Hand
     const auto od = object(f, ref.json);
 
     Sample s;
-    s.index = rep.frames - 1;
+    s.index = fi;
     s.class_id = f.class_id;
     s.object_family = s.object_instance = f.object_id;
     const auto seq = parse_sequence_name(ref.sequence);
@@ -308,7 +373,7 @@ HOGraspNetLabelReport label_hograspnet(const std::string& root, const hand::Hand
     {
       Eigen::Vector3d centre = Eigen::Vector3d::Zero();
       for (const auto& p : vcam) centre += p / static_cast<double>(vcam.size());
-      Rng noise_rng = Rng::of(o.noise_seed, stream::kHandNoise, static_cast<uint64_t>(rep.frames));
+      Rng noise_rng = Rng::of(o.noise_seed, stream::kHandNoise, static_cast<uint64_t>(fi + 1));
       s.estimate = perturb_hand(o.hand_noise, s.hand_pose, s.hand_shape, s.T_cam_wrist,
                                 fingers_in_contact(s.contact, regions, o.contact_threshold), centre,
                                 noise_rng);
@@ -380,22 +445,61 @@ HOGraspNetLabelReport label_hograspnet(const std::string& root, const hand::Hand
     buffer.push_back(std::move(s));
     ++rep.written;
     bar.advance(1);
-    if (static_cast<int>(buffer.size()) >= o.shard_size) flush(false);
   }
-  flush(true);
+  if (open_block >= 0) flush(open_block);
   bar.finish();
-  log.write(nlohmann::json({{"event", "done"},
-                            {"frames", rep.frames},
-                            {"written", rep.written},
-                            {"skipped_left", rep.skipped_left},
-                            {"skipped_few_grasps", rep.skipped_few_grasps},
-                            {"train", rep.train},
-                            {"val", rep.val},
-                            {"test", rep.test},
-                            {"full_images", rep.full_images},
-                            {"cropped_images", rep.cropped_images}})
-                .dump());
-  return rep;
+  if (!parallel) {
+    set.finish();
+    rep.manifest_written = true;
+    log.write(report_json(rep).dump());
+    return rep;
+  }
+  // This rank's part; the rank that finds every part present sums the reports and writes the
+  // manifest (shards in block order).
+  auto mine_json = report_json(rep);
+  mine_json["shards"] = my_shards;
+  write_rank_part(out_dir, "label", o.rank, o.world, info.options_json, mine_json);
+  std::string waiting;
+  const auto parts = read_rank_parts(out_dir, "label", o.world, info.options_json, waiting);
+  if (!parts) {
+    log.write(nlohmann::json({{"event", "waiting"}, {"reason", waiting}}).dump());
+    return rep;
+  }
+  HOGraspNetLabelReport all;
+  std::map<int64_t, nlohmann::json> blocks;
+  for (int r = 0; r < o.world; ++r) {
+    const auto& j = (*parts)[static_cast<size_t>(r)];
+    const auto where = rank_part_path(out_dir, "label", r, o.world);
+    add_report(all, j, where);
+    check(j.contains("shards") && j["shards"].is_array(), where, "field 'shards' must be an array");
+    for (const auto& e : j["shards"]) {
+      check(e.is_object() && e.contains("block") && e["block"].is_number_integer() &&
+                e.contains("file") && e["file"].is_string() && e.contains("samples") &&
+                e["samples"].is_number_integer(),
+            where, "every shard entry needs 'file', integer 'samples' and 'block'");
+      const auto b = e["block"].get<int64_t>();
+      check(b >= 0 && b < nblocks && b % o.world == r &&
+                e["file"].get<std::string>() == ShardSetWriter::shard_name(b) &&
+                blocks.emplace(b, e).second,
+            where,
+            "lists shard " + e["file"].get<std::string>() + " of block " + std::to_string(b) +
+                ", which is not one of rank " + std::to_string(r) + "'s blocks");
+    }
+  }
+  for (const auto& [b, e] : blocks) {
+    const auto name = e["file"].get<std::string>();
+    const ShardReader reader((sfs::path(out_dir) / name).string());
+    check(reader.size() == e["samples"].get<int64_t>() &&
+              reader.info().options_json == info.options_json,
+          (sfs::path(out_dir) / name).string(),
+          "does not match its rank's part (re-run that rank)");
+    set.keep(reader.size(), {{"file", name}});
+    all.shards.push_back(name);
+  }
+  set.finish();
+  all.manifest_written = true;
+  log.write(report_json(all).dump());
+  return all;
 }
 
 }  // namespace hgf::data

@@ -66,6 +66,9 @@ struct HOGraspNetLabelOptions {
   uint64_t noise_seed = 0;
   labels::Gripper gripper = labels::default_gripper();
   labels::AntipodalOptions antipodal;
+  // One rank of a parallel run (data/rank_parts.hpp): frames are labelled in blocks of
+  // shard_size, block b written as shard b, and rank r takes the blocks b ≡ r (mod world).
+  int rank = 0, world = 1;
 };
 
 struct HOGraspNetLabelReport {
@@ -73,6 +76,9 @@ struct HOGraspNetLabelReport {
   int64_t train = 0, val = 0, test = 0;         // written samples per split
   int64_t full_images = 0, cropped_images = 0;  // written samples per image source
   std::vector<std::string> shards;
+  // Whether this call completed the dataset (always alone; in a parallel run, when this rank
+  // was the last to finish, and then the counts are those of every rank).
+  bool manifest_written = false;
 };
 
 // Right-hand frames are labelled with `model` (a right MANO model). Left-hand frames are counted

@@ -19,6 +19,7 @@
 #include "core/fs.hpp"
 #include "core/json_io.hpp"
 #include "core/names.hpp"
+#include "data/rank_parts.hpp"
 #include "hand/layout.hpp"
 
 namespace hgf::data {
@@ -555,8 +556,9 @@ Dataset::Dataset(const std::string& dir, const std::string& split) : dir_(dir) {
     for (const auto& e : sfs::directory_iterator(dir)) {
       // A parallel synth run writes its manifest when its last rank finishes: until then its
       // shards are not a dataset (read as one, they would be a silent subset).
-      check(e.path().filename().string().rfind("synth_part.rank-", 0) != 0, dir,
-            "is a parallel synth run that has not finished (" + e.path().filename().string() +
+      check(!is_rank_part_name(e.path().filename().string()), dir,
+            "is a parallel run (synth or label-hograspnet) that has not finished (" +
+                e.path().filename().string() +
                 " but no manifest.json): run the missing ranks, or any rank again, to complete "
                 "it");
       if (e.path().extension() == ".h5") files.push_back(e.path().string());

@@ -19,6 +19,7 @@
 #include "core/launch.hpp"
 #include "core/progress.hpp"
 #include "core/rng.hpp"
+#include "data/rank_parts.hpp"
 #include "data/shard.hpp"
 #include "data/taxonomy.hpp"
 #include "geometry/so3_eigen.hpp"
@@ -894,26 +895,16 @@ void write_synth_summary(const std::string& dir, const SynthOptions& opts,
                 .dump());
 }
 
-// The part of a parallel run a rank writes when its shards are done
-// (DIR/synth_part.rank-R-of-W.json).
-std::string part_path(const std::string& dir, int rank, int world) {
-  return (std::filesystem::path(dir) /
-          ("synth_part.rank-" + std::to_string(rank) + "-of-" + std::to_string(world) + ".json"))
-      .string();
-}
-
-constexpr const char* kPartSchema = "hograspflow.synth-part/1";
-
 }  // namespace
 
 void run_synth(const std::string& dir, const SynthOptions& opts, const SynthRunOptions& run) {
   namespace sfs = std::filesystem;
   check(run.samples > 0, "synth", "--samples must be positive");
   check(run.shard_size > 0, "synth", "--shard-size must be positive");
-  check(run.world >= 1 && run.world <= kMaxWorld && run.rank >= 0 && run.rank < run.world, "synth",
-        "--rank must be in [0, --world) and --world in [1, " + std::to_string(kMaxWorld) +
-            "], got rank " + std::to_string(run.rank) + " of " + std::to_string(run.world));
   const bool parallel = run.world > 1;
+  check(run.world >= 1 && run.rank >= 0 && run.rank < run.world, "synth",
+        "--rank must be in [0, --world), got rank " + std::to_string(run.rank) + " of " +
+            std::to_string(run.world));
   std::error_code ec;
   sfs::create_directories(dir, ec);
   check(!ec && sfs::is_directory(dir), dir, "cannot create the output folder: " + ec.message());
@@ -934,10 +925,7 @@ void run_synth(const std::string& dir, const SynthOptions& opts, const SynthRunO
   // and a stale manifest are removed first, so the manifest never describes a half-redone set.
   const std::string rank_tag =
       parallel ? ".rank-" + std::to_string(run.rank) + "-of-" + std::to_string(run.world) : "";
-  if (parallel) {
-    sfs::remove(part_path(dir, run.rank, run.world), ec);
-    sfs::remove(sfs::path(dir) / "manifest.json", ec);
-  }
+  begin_rank(dir, "synth", run.rank, run.world, "synth");
   JsonlLog log((sfs::path(dir) / ("synth_log" + rank_tag + ".jsonl")).string());
   int64_t mine = 0;
   for (int64_t k = run.rank; k < nshards; k += run.world)
@@ -1027,33 +1015,20 @@ void run_synth(const std::string& dir, const SynthOptions& opts, const SynthRunO
     return;
   }
   // This rank's part, then the merge if every rank's part is there.
-  fs::write_file_atomic(part_path(dir, run.rank, run.world),
-                        nlohmann::json({{"schema", kPartSchema},
-                                        {"rank", run.rank},
-                                        {"world", run.world},
-                                        {"provenance", prov},
-                                        {"shards", my_shards},
-                                        {"generated", generated},
-                                        {"elapsed_s", el}})
-                                .dump() +
-                            "\n");
+  write_rank_part(dir, "synth", run.rank, run.world, prov,
+                  {{"shards", my_shards}, {"generated", generated}, {"elapsed_s", el}});
+  std::string waiting;
+  const auto parts = read_rank_parts(dir, "synth", run.world, prov, waiting);
+  if (!parts) {  // the last rank to finish merges
+    log.write(nlohmann::json({{"event", "waiting"}, {"reason", waiting}}).dump());
+    return;
+  }
   int64_t generated_all = 0;
   double el_max = 0;
   std::map<int64_t, nlohmann::json> entries;  // shard index -> manifest entry
   for (int r = 0; r < run.world; ++r) {
-    const auto p = part_path(dir, r, run.world);
-    if (!sfs::exists(p)) {
-      log.write(nlohmann::json({{"event", "waiting"}, {"missing_rank", r}}).dump());
-      return;  // that rank's own finish will merge
-    }
-    const auto j = read_json_file(p, "a synth rank's part");
-    check(j.is_object() && j.value("schema", "") == kPartSchema, p,
-          "is not a synth part file (field 'schema' must be " + std::string(kPartSchema) + ")");
-    // A part of another run in the same folder (other seed or options): that rank must redo it.
-    if (!j.contains("provenance") || j["provenance"] != prov) {
-      log.write(nlohmann::json({{"event", "waiting"}, {"stale_rank", r}}).dump());
-      return;
-    }
+    const auto& j = (*parts)[static_cast<size_t>(r)];
+    const auto p = rank_part_path(dir, "synth", r, run.world);
     check(j.contains("shards") && j["shards"].is_array(), p, "field 'shards' must be an array");
     for (const auto& e : j["shards"]) {
       check(e.is_object() && e.contains("first_index") && e["first_index"].is_number_integer(), p,

@@ -547,6 +547,59 @@ TEST(HOGraspNetLabel, FixtureInTheOfficialLayoutIsLabelledLikeSynth) {
   }
 }
 
+// Two ranks (one after the other: they do not talk) label the blocks of frames a single process
+// labels: the same shard files, manifest and counts; the manifest appears with the last rank.
+TEST(HOGraspNetLabel, ParallelRanksWriteTheShardsOfOneProcess) {
+  const auto root = tmpdir("hogn_par/data");
+  const Sample& s = samples()[1];
+  write_object(root, world().instances()[static_cast<size_t>(s.object_instance)].shape);
+  const std::string a = "20230101_S01_obj_07_grasp_03", b = "20230102_S02_obj_07_grasp_03";
+  write_frame(root, fixture(a, 0, "mas"), s);
+  write_frame(root, fixture(a, 0, "sub3"), s);
+  write_frame(root, fixture(b, 1, "mas"), s);
+  write_frame(root, fixture(b, 1, "sub1", "left"), s);  // block 1 = {b/mas, b/sub1}: one skipped
+  write_frame(root, fixture(b, 1, "sub2", "left"), s);
+  const hand::ProceduralHand model;
+  HOGraspNetLabelOptions o;
+  o.split_setup = 2;
+  o.crop_size = 32;
+  o.antipodal.num_points = 200;
+  o.shard_size = 2;  // blocks {0,1} {2,3} {4}: block 2 holds a left hand only, so no shard 2
+  o.hand_noise = hand_noise("wilor");
+  const auto one = tmpdir("hogn_par_one"), par = tmpdir("hogn_par_two");
+  const auto single = label_hograspnet(root, model, one, o);
+  EXPECT_TRUE(single.manifest_written);
+  EXPECT_EQ(single.shards, (std::vector<std::string>{"shard-00000.h5", "shard-00001.h5"}));
+  EXPECT_EQ(single.written, 3);
+  o.world = 2;
+  o.rank = 1;
+  const auto r1 = label_hograspnet(root, model, par, o);
+  EXPECT_FALSE(r1.manifest_written);
+  EXPECT_EQ(r1.frames, 2);  // block 1
+  EXPECT_NE(test::error_of([&] { Dataset d(par); }).find("has not finished"), std::string::npos);
+  o.rank = 0;
+  const auto all = label_hograspnet(root, model, par, o);
+  ASSERT_TRUE(all.manifest_written);
+  for (auto [x, y] :
+       std::vector<std::pair<int64_t, int64_t>>{{single.frames, all.frames},
+                                                {single.written, all.written},
+                                                {single.skipped_left, all.skipped_left},
+                                                {single.train, all.train},
+                                                {single.val, all.val},
+                                                {single.test, all.test},
+                                                {single.full_images, all.full_images}})
+    EXPECT_EQ(x, y);
+  EXPECT_EQ(all.shards, single.shards);
+  auto bytes = [](const std::string& p) {
+    std::ifstream in(p, std::ios::binary);
+    return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  };
+  for (const auto& f : single.shards) EXPECT_EQ(bytes(one + "/" + f), bytes(par + "/" + f)) << f;
+  EXPECT_EQ(nlohmann::json::parse(bytes(one + "/manifest.json")),
+            nlohmann::json::parse(bytes(par + "/manifest.json")));
+  EXPECT_EQ(Dataset(par).size(), 3);
+}
+
 // Expects `f` to throw an hgf::Error whose message contains every one of `parts`.
 void expect_error(const std::function<void()>& f, const std::vector<std::string>& parts) {
   const std::string m = test::error_of(f);
