@@ -55,7 +55,7 @@ endfunction()
 
 hgf_layer(core
   SOURCES runtime.cpp error.cpp fs.cpp npy.cpp progress.cpp safetensors.cpp json_io.cpp limits.cpp
-          launch.cpp
+          launch.cpp device.cpp
   PRIVATE_LIBS libzip::zip nlohmann_json::nlohmann_json ${CMAKE_DL_LIBS})
 target_include_directories(hgf_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(hgf_core PUBLIC ${TORCH_LIBRARIES} Eigen3::Eigen nlohmann_json::nlohmann_json)

@@ -11,6 +11,7 @@ add_executable(hgf_tests
   core/test_limits.cpp
   core/test_fs.cpp
   core/test_launch.cpp
+  core/test_device.cpp
   geometry/test_rotation.cpp
   geometry/test_so3.cpp
   geometry/test_se3.cpp
@@ -172,7 +173,8 @@ hgf_expect_error(cli.label_hograspnet_missing "HOGraspNet data folder does not e
 file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/tiny_train.json
      "{\"model\": {\"dim\": 32, \"backbone\": {\"image_size\": 32, \"channels\": [8, 16]}, \"dit\": {\"dim\": 32, \"depth\": 1}}, \"batch\": 4, \"grasps_per_item\": 2, \"val_every\": 5, \"ckpt_every\": 5}")
 add_test(NAME cli.train_tiny COMMAND hograspflow train --config ${CMAKE_CURRENT_BINARY_DIR}/tiny_train.json
-                                      --data ${CMAKE_CURRENT_BINARY_DIR}/cli_synth --out ${CMAKE_CURRENT_BINARY_DIR}/cli_run --steps 8)
+                                      --data ${CMAKE_CURRENT_BINARY_DIR}/cli_synth --out ${CMAKE_CURRENT_BINARY_DIR}/cli_run --steps 8
+                                      --device auto)
 set_tests_properties(cli.train_tiny PROPERTIES PASS_REGULAR_EXPRESSION "trained 8 steps; model in"
                                                FIXTURES_REQUIRED synth_data FIXTURES_SETUP tiny_model)
 hgf_expect_error(cli.train_bad_config "tiny_bad.json: unknown field 'stepz'"
@@ -183,6 +185,11 @@ string(REPEAT "x" 3000 hgf_long_key)
 file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/long_key.json "{\"${hgf_long_key}\": 3}")
 hgf_expect_error(cli.error_is_one_line "unknown field 'x+… \\([0-9]+ more characters\\)"
                  $<TARGET_FILE:hograspflow> train --config ${CMAKE_CURRENT_BINARY_DIR}/long_key.json --data x)
+# --device: CUDA asked of a LibTorch without it (Debian's) or a GPU index not visible, a typo.
+hgf_expect_error(cli.train_device_unavailable "train --device: 'cuda:999' (asks for CUDA|is GPU 999)"
+                 $<TARGET_FILE:hograspflow> train --data nope --device cuda:999)
+hgf_expect_error(cli.train_device_typo "train --device: must be cpu, cuda, cuda:N or auto, got 'gpu'"
+                 $<TARGET_FILE:hograspflow> train --data nope --device gpu)
 hgf_expect_error(cli.train_missing_data "nope: dataset folder does not exist"
                  $<TARGET_FILE:hograspflow> train --data nope --steps 1)
 add_test(NAME configs.small_parses COMMAND hograspflow train --config ${CMAKE_SOURCE_DIR}/configs/small.json --data nope)

@@ -1,7 +1,9 @@
 // Data sub-commands: `synth` (the synthetic benchmark), `label-hograspnet` (HOGraspNet to the
 // same shards), `show` (pictures of dataset samples).
 #include <filesystem>
+#include <fstream>
 #include <iostream>
+#include <nlohmann/json.hpp>
 
 #include "cli/commands.hpp"
 #include "cli/common.hpp"
@@ -38,9 +40,18 @@ CLI::Option* add_rank_options(CLI::App* sub, int& rank, int& world, const std::s
 // Without --rank/--world: the launcher's (core/launch.hpp), else a single process.
 void rank_from_env(const CLI::Option* world_option, int& rank, int& world) {
   if (world_option->count() > 0) return;
-  const auto l = launch_from_env();
+  const auto l = launch_from_env({}, /*rendezvous=*/false);  // the folder is the meeting point
   rank = l.rank;
   world = l.world;
+}
+
+// Whether DIR/manifest.json says the set is complete (a merging rank's manifest is not, until
+// its last shard is listed).
+bool manifest_complete(const std::string& dir) {
+  std::ifstream in(std::filesystem::path(dir) / "manifest.json");
+  if (!in) return false;
+  const auto j = nlohmann::json::parse(in, nullptr, /*allow_exceptions=*/false);
+  return j.is_object() && j.value("complete", false) == true;
 }
 
 }  // namespace
@@ -92,7 +103,7 @@ void add_data_commands(CLI::App& app, Commands& cmds) {
       rank_from_env(world, a->run.rank, a->run.world);
       data::run_synth(a->out, a->opts, a->run);
       if (a->run.world > 1) {
-        const bool complete = std::filesystem::exists(a->out + "/manifest.json");
+        const bool complete = manifest_complete(a->out);
         std::cout << "rank " << a->run.rank << " of " << a->run.world << ": wrote its shards to "
                   << a->out
                   << (complete ? "; every rank is done: manifest.json and summary.md written\n"

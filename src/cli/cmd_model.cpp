@@ -3,6 +3,7 @@
 #include <iostream>
 
 #include "cli/commands.hpp"
+#include "core/device.hpp"
 #include "core/error.hpp"
 #include "core/launch.hpp"
 #include "train/trainer.hpp"
@@ -43,6 +44,7 @@ void add_model_commands(CLI::App& app, Commands& cmds) {
     int64_t steps = 0, accumulate = 0;
     std::string method, variant;
     double dist_timeout = 300;
+    std::string device = "cpu";
   };
   auto a = std::make_shared<Args>();
   sub->add_option("--config", a->config,
@@ -65,6 +67,9 @@ void add_model_commands(CLI::App& app, Commands& cmds) {
                   "seconds a data-parallel rank waits for the others (rendezvous and each "
                   "all-reduce) before failing; ranks come from torchrun's or Slurm's environment")
       ->check(CLI::Range(1.0, 86400.0));
+  sub->add_option("--device", a->device,
+                  "cpu (default), cuda (the rank's own GPU: cuda:LOCAL_RANK), cuda:N, or auto "
+                  "(CUDA when this LibTorch has it and a GPU is visible, else cpu)");
   cmds.add(sub, [a] {
     train::TrainConfig cfg;
     if (!a->config.empty()) cfg = train::TrainConfig::load(a->config);
@@ -82,6 +87,7 @@ void add_model_commands(CLI::App& app, Commands& cmds) {
     train::DataParallelOptions parallel;
     parallel.launch = launch_from_env();
     parallel.timeout_s = a->dist_timeout;
+    parallel.device = resolve_device(a->device, parallel.launch.local_rank, "train");
     train::train(cfg, a->data, a->out, false, parallel);
     if (parallel.launch.rank != 0) return 0;  // rank 0 reports for the job
     std::cout << "trained " << cfg.steps << " steps; model in " << a->out << "/model (see "

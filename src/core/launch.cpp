@@ -29,7 +29,7 @@ std::string Launch::describe() const {
          ", store " + master_addr + ":" + std::to_string(master_port) + ")";
 }
 
-Launch launch_from_env(const std::function<const char*(const char*)>& env_in) {
+Launch launch_from_env(const std::function<const char*(const char*)>& env_in, bool rendezvous) {
   const auto env = [&](const char* k) -> const char* {
     const char* v = env_in ? env_in(k) : std::getenv(k);
     return v && *v ? v : nullptr;  // an empty variable counts as unset, as in torchrun
@@ -56,7 +56,7 @@ Launch launch_from_env(const std::function<const char*(const char*)>& env_in) {
   l.world = parse_int(world_var, env(world_var), 1, kMaxWorld);
   l.rank = parse_int(rank_var, env(rank_var), 0, l.world - 1);
   l.local_rank = env(local_var) ? parse_int(local_var, env(local_var), 0, l.world - 1) : 0;
-  if (!l.distributed()) return l;
+  if (!l.distributed() || !rendezvous) return l;
   for (const char* v : {"MASTER_ADDR", "MASTER_PORT"})
     check(env(v) != nullptr, std::string("environment variable ") + v,
           "is not set: a " + std::to_string(l.world) + "-process " + l.launcher +

@@ -35,6 +35,9 @@ inline constexpr int kMaxWorld = 65536;
 // SLURM_STEP_NUM_TASKS/SLURM_PROCID, else a single process (also in an sbatch or salloc shell,
 // which has SLURM_NTASKS and SLURM_PROCID but is no step of several tasks). Throws hgf::Error
 // naming the variable on any malformed value.
-Launch launch_from_env(const std::function<const char*(const char*)>& env = {});
+// `rendezvous`: whether the caller meets the other ranks (train does: MASTER_ADDR/MASTER_PORT are
+// required for a world > 1); synth and label-hograspnet only need their rank and world.
+Launch launch_from_env(const std::function<const char*(const char*)>& env = {},
+                       bool rendezvous = true);
 
 }  // namespace hgf

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <filesystem>
+#include <functional>
 #include <initializer_list>
 #include <map>
 #include <nlohmann/json.hpp>
@@ -207,7 +208,9 @@ HOGraspNetLabelReport label_hograspnet(const std::string& root, const hand::Hand
   std::error_code ec;
   sfs::create_directories(out_dir, ec);
   check(!ec, out_dir, "cannot create the output folder: " + ec.message());
-  begin_rank(out_dir, "label", o.rank, o.world, "label-hograspnet");
+  check(o.world >= 1 && o.rank >= 0 && o.rank < o.world, "label-hograspnet",
+        "--rank must be in [0, --world), got rank " + std::to_string(o.rank) + " of " +
+            std::to_string(o.world));
   HOGraspNetLabelReport rep;
   std::map<int, std::shared_ptr<ObjectData>> objects;
   auto object = [&](const HOGraspNetFrame& f, const std::string& where) {
@@ -267,6 +270,19 @@ HOGraspNetLabelReport label_hograspnet(const std::string& root, const hand::Hand
   for (int64_t b = o.rank; b < nblocks; b += o.world) mine += std::min(S, nframes - b * S);
   const std::string rank_tag =
       parallel ? ".rank-" + std::to_string(o.rank) + "-of-" + std::to_string(o.world) : "";
+  // What the ranks must share beyond the shards' options: the blocks (shard size) and the
+  // frames they cut (a rank walking a partial copy of the tree must not merge). std::hash is
+  // enough: every rank runs this same binary.
+  std::string walk;
+  for (const auto& f : frames)
+    walk += sfs::path(f.json).lexically_relative(root).generic_string() + "\n";
+  const std::string part_prov =
+      nlohmann::json({{"options", info.options_json},
+                      {"shard_size", S},
+                      {"frames", nframes},
+                      {"walk_hash", std::to_string(std::hash<std::string>{}(walk))}})
+          .dump();
+  begin_rank(out_dir, "label", o.rank, o.world, "label-hograspnet", part_prov);
   std::vector<Sample> buffer;
   ShardSetWriter set(out_dir, "hograspnet", nlohmann::json::parse(info.options_json));
   nlohmann::json my_shards = nlohmann::json::array();  // parallel: this rank's shards
@@ -458,9 +474,9 @@ HOGraspNetLabelReport label_hograspnet(const std::string& root, const hand::Hand
   // manifest (shards in block order).
   auto mine_json = report_json(rep);
   mine_json["shards"] = my_shards;
-  write_rank_part(out_dir, "label", o.rank, o.world, info.options_json, mine_json);
+  write_rank_part(out_dir, "label", o.rank, o.world, part_prov, mine_json);
   std::string waiting;
-  const auto parts = read_rank_parts(out_dir, "label", o.world, info.options_json, waiting);
+  const auto parts = read_rank_parts(out_dir, "label", o.world, part_prov, waiting);
   if (!parts) {
     log.write(nlohmann::json({{"event", "waiting"}, {"reason", waiting}}).dump());
     return rep;
@@ -486,6 +502,9 @@ HOGraspNetLabelReport label_hograspnet(const std::string& root, const hand::Hand
                 ", which is not one of rank " + std::to_string(r) + "'s blocks");
     }
   }
+  check(all.frames == nframes, out_dir,
+        "the ranks' parts cover " + std::to_string(all.frames) + " frames, the walk has " +
+            std::to_string(nframes) + " (re-run the ranks)");
   for (const auto& [b, e] : blocks) {
     const auto name = e["file"].get<std::string>();
     const ShardReader reader((sfs::path(out_dir) / name).string());

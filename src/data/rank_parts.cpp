@@ -28,19 +28,20 @@ bool is_rank_part_name(const std::string& file_name) {
 }
 
 void begin_rank(const std::string& dir, const std::string& tool, int rank, int world,
-                const std::string& what) {
+                const std::string& what, const std::string& provenance) {
   check(world >= 1 && world <= kMaxWorld && rank >= 0 && rank < world, what,
         "--rank must be in [0, --world) and --world in [1, " + std::to_string(kMaxWorld) +
             "], got rank " + std::to_string(rank) + " of " + std::to_string(world));
   if (world == 1) return;
   std::error_code ec;
-  std::filesystem::remove(rank_part_path(dir, tool, rank, world), ec);
   std::filesystem::remove(std::filesystem::path(dir) / "manifest.json", ec);
+  write_rank_part(dir, tool, rank, world, provenance, {{"finished", false}});
 }
 
 void write_rank_part(const std::string& dir, const std::string& tool, int rank, int world,
                      const std::string& provenance, const nlohmann::json& body) {
   nlohmann::json j = body;
+  if (!j.contains("finished")) j["finished"] = true;
   j["schema"] = kPartSchema;
   j["tool"] = tool;
   j["rank"] = rank;
@@ -67,6 +68,10 @@ std::optional<std::vector<nlohmann::json>> read_rank_parts(const std::string& di
           p,
           "fields 'tool', 'rank' and 'world' must be " + tool + ", " + std::to_string(r) + " and " +
               std::to_string(world));
+    if (!j.value("finished", false)) {
+      waiting = "rank " + std::to_string(r) + " has not finished";
+      return std::nullopt;
+    }
     // A part left by another run in this folder (another seed or options): that rank must
     // run again; it is not an error of the one merging.
     if (!j.contains("provenance") || j["provenance"] != provenance) {

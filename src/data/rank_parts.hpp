@@ -20,13 +20,14 @@ std::string rank_part_path(const std::string& dir, const std::string& tool, int 
 bool is_rank_part_name(const std::string& file_name);
 
 // Checks rank and world (rank in [0, world), world in [1, kMaxWorld]; `what` names the command)
-// and, for world > 1, removes this rank's old part and any manifest: a manifest must never
-// describe a set being redone.
+// and, for world > 1, removes any manifest (it must never describe a set being redone) and
+// writes this rank's part as unfinished: a folder whose ranks were all killed is still refused
+// as a dataset, never read as the subset of shards that happen to be there.
 void begin_rank(const std::string& dir, const std::string& tool, int rank, int world,
-                const std::string& what);
+                const std::string& what, const std::string& provenance);
 
-// Writes this rank's part (atomically): `provenance` is the run's identity (a part of another
-// run is never merged), `body` the tool's fields (shards, counts).
+// Writes this rank's part, finished (atomically): `provenance` is the run's identity (a part of
+// another run is never merged), `body` the tool's fields (shards, counts).
 void write_rank_part(const std::string& dir, const std::string& tool, int rank, int world,
                      const std::string& provenance, const nlohmann::json& body);
 

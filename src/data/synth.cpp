@@ -925,7 +925,7 @@ void run_synth(const std::string& dir, const SynthOptions& opts, const SynthRunO
   // and a stale manifest are removed first, so the manifest never describes a half-redone set.
   const std::string rank_tag =
       parallel ? ".rank-" + std::to_string(run.rank) + "-of-" + std::to_string(run.world) : "";
-  begin_rank(dir, "synth", run.rank, run.world, "synth");
+  begin_rank(dir, "synth", run.rank, run.world, "synth", prov);
   JsonlLog log((sfs::path(dir) / ("synth_log" + rank_tag + ".jsonl")).string());
   int64_t mine = 0;
   for (int64_t k = run.rank; k < nshards; k += run.world)

@@ -8,6 +8,7 @@
 #include <csignal>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <map>
 #include <mutex>
 #include <optional>
@@ -222,18 +223,23 @@ Batch make_batch(const data::Dataset& ds, const std::vector<int64_t>& idx, uint6
 LossParts compute_loss(model::GraspModel& m, const Batch& b, const TrainConfig& cfg,
                        at::Generator gen) {
   const auto& mc = m->config();
+  // The networks run where the batch's hand is (to_device); the probability path (prior, times,
+  // noise, interpolation) stays on the CPU with `gen`, a CPU generator, and its results cross
+  // over: a step draws the same numbers on every device, and on the CPU nothing moves.
+  const auto dev = b.hand.device();
+  const auto on = [&](const torch::Tensor& t) { return dev.is_cpu() ? t : t.to(dev); };
   const auto perc = m->perception->forward(b.hand, b.image, b.contact, b.tokens);
   LossParts L;
   L.cls = torch::nn::functional::cross_entropy(perc.class_logits, b.cls);
   L.contact = torch::nn::functional::binary_cross_entropy_with_logits(
       perc.contact_logits, b.contact,
       torch::nn::functional::BinaryCrossEntropyWithLogitsFuncOptions().pos_weight(
-          torch::full({1}, cfg.contact_pos_weight)));
+          torch::full({1}, cfg.contact_pos_weight, b.contact.options())));
   const auto y = perc.y.index_select(0, b.item);
   const auto gamma = perc.gamma.defined() ? perc.gamma.index_select(0, b.item) : torch::Tensor();
   const int64_t N = b.p1.size(0);
-  const auto drop = torch::rand({N}, gen) < cfg.cond_drop;
-  const auto p1 = m->normalize(b.p1);
+  const auto drop = on(torch::rand({N}, gen) < cfg.cond_drop);
+  const auto p1 = dev.is_cpu() ? m->normalize(b.p1) : m->normalize(b.p1.to(dev)).cpu();
   if (mc.method == model::Method::Flow) {
     const auto x0 = generative::sample_prior(N, mc.prior, p1.options(), gen);
     // Logit-normal times (Esser et al. 2024) weight the middle of the path, where the field is
@@ -241,16 +247,24 @@ LossParts compute_loss(model::GraspModel& m, const Batch& b, const TrainConfig& 
     const auto t = mc.t_schedule == "logit-normal" ? torch::sigmoid(torch::randn({N}, gen))
                                                    : torch::rand({N}, gen);
     const auto s = generative::flow_path(x0, {p1, b.R1}, t, mc.flow.coupling);
-    const auto out = m->dit->forward(s.x_t.p, s.x_t.R, t, y, gamma, drop);
-    L.gen = torch::mse_loss(out.v, s.velocity.v) + torch::mse_loss(out.w, s.velocity.w);
+    const auto out = m->dit->forward(on(s.x_t.p), on(s.x_t.R), on(t), y, gamma, drop);
+    L.gen = torch::mse_loss(out.v, on(s.velocity.v)) + torch::mse_loss(out.w, on(s.velocity.w));
   } else {
     const auto t = mc.score.t_min + (1 - mc.score.t_min) * torch::rand({N}, gen);
     const auto s = generative::score_perturb({p1, b.R1}, t, mc.score, gen);
-    const auto out = m->dit->forward(s.x_t.p, s.x_t.R, t, y, gamma, drop);
-    L.gen = torch::mse_loss(out.v, s.target.v) + torch::mse_loss(out.w, s.target.w);
+    const auto out = m->dit->forward(on(s.x_t.p), on(s.x_t.R), on(t), y, gamma, drop);
+    L.gen = torch::mse_loss(out.v, on(s.target.v)) + torch::mse_loss(out.w, on(s.target.w));
   }
   L.total = cfg.lambda_cls * L.cls + cfg.lambda_cont * L.contact + cfg.lambda_gen * L.gen;
   return L;
+}
+
+Batch to_device(Batch b, const torch::Device& dev) {
+  if (dev.is_cpu()) return b;
+  // Pinned host memory lets the copy run asynchronously with the step's other work.
+  for (auto* t : {&b.hand, &b.image, &b.tokens, &b.contact, &b.cls, &b.item})
+    if (t->defined()) *t = t->pin_memory().to(dev, /*non_blocking=*/true);
+  return b;  // p1, R1 stay: the probability path is drawn on the CPU (compute_loss)
 }
 
 std::pair<torch::Tensor, torch::Tensor> translation_stats(const data::Dataset& ds,
@@ -424,8 +438,9 @@ void load_optimizer_state(torch::optim::AdamW& opt, const std::vector<std::strin
     for (const char* part : {".exp_avg_sq", ".step"})
       check(f.tensors.count(k + part) != 0, where, "tensor '" + k + part + "' is missing");
     auto st = std::make_unique<torch::optim::AdamWParamState>();
-    st->exp_avg(model::from_safetensor(f.tensors.at(k + ".exp_avg"), where));
-    st->exp_avg_sq(model::from_safetensor(f.tensors.at(k + ".exp_avg_sq"), where));
+    const auto dev = params[i].device();
+    st->exp_avg(model::from_safetensor(f.tensors.at(k + ".exp_avg"), where).to(dev));
+    st->exp_avg_sq(model::from_safetensor(f.tensors.at(k + ".exp_avg_sq"), where).to(dev));
     st->step(model::from_safetensor(f.tensors.at(k + ".step"), where).item<int64_t>());
     check(
         st->exp_avg().sizes() == params[i].sizes() && st->exp_avg_sq().sizes() == params[i].sizes(),
@@ -598,14 +613,16 @@ std::pair<double, double> validation_loss(model::GraspModel& m, const data::Data
                                           int64_t step) {
   torch::NoGradGuard g;
   m->eval();
+  const auto dev = m->parameters().front().device();
   double vt = 0, vg = 0;
   for (int64_t v = comm.rank(); v < cfg.val_batches; v += comm.world()) {
     Rng rng = Rng::of(cfg.seed, stream::kValIndices, static_cast<uint64_t>(v));
     std::vector<int64_t> idx(static_cast<size_t>(cfg.batch));
     for (auto& i : idx) i = rng.integer(val_ds.size());
-    const auto vb =
+    const auto vb = to_device(
         make_batch(val_ds, idx, Rng::derive(cfg.seed, stream::kValBatch, static_cast<uint64_t>(v)),
-                   cfg.grasps_per_item, with_image, feats);
+                   cfg.grasps_per_item, with_image, feats),
+        dev);
     const auto vl = compute_loss(m, vb, cfg, step_generator(cfg.seed, stream::kValNoise, v));
     vt += vl.total.item<double>();
     vg += vl.gen.item<double>();
@@ -621,12 +638,13 @@ std::pair<double, double> validation_loss(model::GraspModel& m, const data::Data
 void write_summary(const std::string& out_dir, const TrainConfig& cfg, const std::string& data_dir,
                    int64_t train_size, int64_t val_size, std::map<std::string, double> first,
                    std::map<std::string, double> last, double el, int64_t start, int world,
-                   double allreduce_s) {
+                   double allreduce_s, const std::string& device) {
   std::ostringstream md;
   md << "# Training run\n\n- method " << model::method_name(cfg.model.method) << ", variant "
      << model::variant_name(cfg.model.perception.variant) << ", " << cfg.steps << " steps x "
      << cfg.batch << " hands x " << cfg.grasps_per_item << " grasps\n- data " << data_dir << " ("
-     << train_size << " train, " << val_size << " val)\n";
+     << train_size << " train, " << val_size << " val)\n- device " << device
+     << (world > 1 ? " (rank 0's)" : "") << "\n";
   if (world > 1 || cfg.accumulate > 1)
     md << "- data parallel: " << world << " rank(s) x " << cfg.accumulate << " micro-batch(es) of "
        << cfg.batch / (world * cfg.accumulate) << " hands per step; gradient all-reduce "
@@ -640,6 +658,19 @@ void write_summary(const std::string& out_dir, const TrainConfig& cfg, const std
      << "- exported: model/ (config.json + model.safetensors); curves: loss.png; log: "
         "train_log.jsonl\n";
   fs::write_file_atomic((sfs::path(out_dir) / "summary.md").string(), md.str());
+}
+
+// Every rank learns whether any failed (`local_error` non-empty): the failed one throws its own
+// error, the others one naming how many failed. Alone, a no-op (nothing was caught).
+void fail_together(Communicator& comm, const std::string& local_error, const std::string& what) {
+  if (comm.world() == 1) return;
+  std::vector<torch::Tensor> n{torch::tensor({local_error.empty() ? int64_t{0} : int64_t{1}})};
+  comm.all_reduce_sum(n, what);
+  if (!local_error.empty()) throw Error(local_error);
+  const auto k = n[0][0].item<int64_t>();
+  check(k == 0, comm.launch().describe(),
+        std::to_string(k) + (k == 1 ? " other rank" : " other ranks") + " failed while " + what +
+            " (its log has the error); stopping with it");
 }
 
 // A 63-bit FNV-1a digest: enough to tell two ranks' configs apart (not a security hash).
@@ -677,6 +708,8 @@ void train(const TrainConfig& cfg, const std::string& data_dir, const std::strin
             "): every part of a step has the same number of hands");
   split.per_part = cfg.batch / split.parts;
   check(parallel.bucket_bytes >= 1024, "train", "the all-reduce bucket must be >= 1 KiB");
+  check(parallel.device == "cpu" || parallel.device.rfind("cuda:", 0) == 0, "train",
+        "device '" + parallel.device + "' is not resolved (core/device.hpp: cpu or cuda:N)");
   const data::Dataset train_ds(data_dir, "train");
   check(train_ds.size() > 0, data_dir, "the train split is empty");
   check(train_ds.size() >= split.parts, data_dir,
@@ -713,27 +746,46 @@ void train(const TrainConfig& cfg, const std::string& data_dir, const std::strin
   // Joins the other ranks (no-op alone); the group's timeout bounds every collective below.
   Communicator comm(launch, parallel.timeout_s);
   // A frozen DINOv2 reads cached tokens when `hograspflow features` has run for this backbone.
-  std::unique_ptr<FeatureStore> train_feats, val_feats;
-  if (with_image && cfg.model.perception.backbone.kind == "dinov2" &&
-      sfs::exists(sfs::path(data_dir) / "features")) {
-    const auto key = feature_key(cfg.model.perception.backbone);
-    train_feats = std::make_unique<FeatureStore>(train_ds, key);
-    if (val_ds.size() > 0) val_feats = std::make_unique<FeatureStore>(val_ds, key);
-    check(cfg.background_augment == 0, data_dir,
-          "background_augment needs the images, but this run reads cached DINOv2 tokens "
-          "(DATA/features): set background_augment to 0 or remove the cache");
-  }
+  const bool token_cache = with_image && cfg.model.perception.backbone.kind == "dinov2" &&
+                           sfs::exists(sfs::path(data_dir) / "features");
   // The ranks must train one model on one dataset: a rank started with another config file or
   // data copy would otherwise join the reductions with other shapes (an opaque Gloo error) or,
-  // worse, the same shapes (a silently wrong run).
+  // worse, the same shapes (a silently wrong run). The loader's speed settings may differ per
+  // host and are left out.
+  auto shared_config = cfg.to_json();
+  for (const char* k : {"loader_threads", "prefetch"}) shared_config.erase(k);
   comm.require_agreement(
-      {{"the training config (digest of its JSON)", digest(cfg.to_json().dump())},
+      {{"the training config (digest of its JSON)", digest(shared_config.dump())},
        {"the parts of a step (world size x accumulate)", split.parts},
        {"the dataset manifest (digest)", digest(read_text(data_dir, "manifest.json"))},
        {"the train split size", train_ds.size()},
        {"the val split size", val_ds.size()},
-       {"the use of cached DINOv2 tokens (DATA/features)", train_feats ? 1 : 0}},
+       {"the use of cached DINOv2 tokens (DATA/features)", token_cache ? 1 : 0},
+       {"the device kind (0 cpu, 1 cuda)", parallel.device == "cpu" ? 0 : 1}},
       "the check that all ranks were started alike");
+  // What can fail on one rank alone from here to the resume-step check (its own copy of the
+  // token cache, of the run folder) is reported on every rank together (fail_together), so no
+  // rank waits out the collective timeout for one that already stopped.
+  std::string local_error;
+  const auto guarded = [&](const std::function<void()>& f) {
+    if (comm.world() == 1) return f();  // alone, errors propagate as they always have
+    if (!local_error.empty()) return;
+    try {
+      f();
+    } catch (const std::exception& e) {
+      local_error = e.what();
+    }
+  };
+  std::unique_ptr<FeatureStore> train_feats, val_feats;
+  if (token_cache)
+    guarded([&] {
+      const auto key = feature_key(cfg.model.perception.backbone);
+      train_feats = std::make_unique<FeatureStore>(train_ds, key);
+      if (val_ds.size() > 0) val_feats = std::make_unique<FeatureStore>(val_ds, key);
+      check(cfg.background_augment == 0, data_dir,
+            "background_augment needs the images, but this run reads cached DINOv2 tokens "
+            "(DATA/features): set background_augment to 0 or remove the cache");
+    });
   torch::manual_seed(cfg.seed);
   model::GraspModel m(cfg.model);
   {
@@ -742,6 +794,10 @@ void train(const TrainConfig& cfg, const std::string& data_dir, const std::strin
     m->p_mean.copy_(mean);
     m->p_std.copy_(stdv);
   }
+  // Initialised on the CPU (the same weights on every device), then moved; the optimiser and
+  // the EMA are made from the moved parameters.
+  const torch::Device dev(parallel.device);
+  if (!dev.is_cpu()) m->to(dev);
   torch::optim::AdamW opt(m->parameters(),
                           torch::optim::AdamWOptions(cfg.lr).weight_decay(cfg.weight_decay));
   std::vector<torch::Tensor> ema;
@@ -749,7 +805,8 @@ void train(const TrainConfig& cfg, const std::string& data_dir, const std::strin
     for (const auto& p : m->parameters()) ema.push_back(p.detach().clone());
   // A run resumes only with the model it was started with: a changed architecture switch would
   // otherwise load (same shapes) or fail deep inside the checkpoint reader.
-  {
+  int64_t start = 0;
+  guarded([&] {
     const auto prev = sfs::path(out_dir) / "train_config.json";
     if (sfs::exists(sfs::path(out_dir) / "latest") && sfs::exists(prev)) {
       const auto j = read_json_file(prev.string(), "the run's training config");
@@ -759,8 +816,9 @@ void train(const TrainConfig& cfg, const std::string& data_dir, const std::strin
             "this run was started with a different model config (" + prev.string() +
                 "); continue it with that config or train into a new --out");
     }
-  }
-  const int64_t start = resume_from_latest(out_dir, split.parts, m, opt, ema, quiet);
+    start = resume_from_latest(out_dir, split.parts, m, opt, ema, quiet);
+  });
+  fail_together(comm, local_error, "preparing the run (token cache, resume)");
   // Every rank must continue from the same step: a rank that sees another run folder (no
   // shared file system, a stale copy) would silently train something else.
   comm.require_agreement({{"the step resumed from", start}}, "the resume-step check");
@@ -817,7 +875,7 @@ void train(const TrainConfig& cfg, const std::string& data_dir, const std::strin
     // whole batch (equal parts), so its gradient is the mean of the parts' gradients.
     double sums[4] = {0, 0, 0, 0};
     for (int64_t a = 0; a < split.local; ++a) {
-      const Batch b = loader.get(step, a);
+      const Batch b = to_device(loader.get(step, a), dev);
       const auto L = compute_loss(
           m, b, cfg, step_generator(cfg.seed, stream::kTrainNoise, split.counter(step, a)));
       (split.local == 1 ? L.total : L.total / static_cast<double>(split.local)).backward();
@@ -877,7 +935,6 @@ void train(const TrainConfig& cfg, const std::string& data_dir, const std::strin
     std::snprintf(note, sizeof note, "loss %.4f (gen %.4f) lr %.1e", tot, last["gen"], lr);
     if (bar) bar->advance(1, note);
   }
-  handlers.reset();
   if (lead) write_checkpoint(out_dir, step, split.parts, m, opt, ema);
   if (comm.world() > 1) {
     // No rank leaves before rank 0's checkpoint is written: an interrupted rank exits 1, and
@@ -886,6 +943,7 @@ void train(const TrainConfig& cfg, const std::string& data_dir, const std::strin
     std::vector<torch::Tensor> b{torch::zeros({1})};
     comm.all_reduce_sum(b, "the barrier after the step-" + std::to_string(step) + " checkpoint");
   }
+  handlers.reset();  // a second signal during that write is taken as the first was
   const bool interrupted = comm.world() == 1 ? g_interrupted.load() : stop_all;
   if (step < cfg.steps && !interrupted) {
     if (bar) bar->finish("paused");
@@ -910,7 +968,7 @@ void train(const TrainConfig& cfg, const std::string& data_dir, const std::strin
   plot_losses(out_dir);
   const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   write_summary(out_dir, cfg, data_dir, train_ds.size(), val_ds.size(), first, last, el, start,
-                comm.world(), allreduce_s);
+                comm.world(), allreduce_s, parallel.device);
   log_line(
       nlohmann::json({{"event", "done"}, {"step", step}, {"loss", last_total}, {"elapsed_s", el}})
           .dump());

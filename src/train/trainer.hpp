@@ -85,6 +85,9 @@ struct LossParts {
 // Losses of one batch; `gen` seeds the prior / noise / t / condition drop draws.
 LossParts compute_loss(model::GraspModel& m, const Batch& b, const TrainConfig& cfg,
                        at::Generator gen);
+// The batch's network inputs on `dev` (pinned, non-blocking); p1 and R1, the probability path's
+// inputs, stay on the CPU (compute_loss draws the path there). On the CPU, the batch unchanged.
+Batch to_device(Batch b, const torch::Device& dev);
 
 // Where train() runs: one process (the default), or one rank of a data-parallel job launched
 // by torchrun or Slurm (launch_from_env). Each rank trains on its parts of every step's batch,
@@ -94,6 +97,11 @@ LossParts compute_loss(model::GraspModel& m, const Batch& b, const TrainConfig& 
 // checkpoint (the run folder must be on a file system all ranks see).
 struct DataParallelOptions {
   Launch launch;
+  // Where the model and the batches live: "cpu" or "cuda:N" (core/device.hpp resolves
+  // --device). On CUDA the loaders still build batches on the CPU; they cross to the device at
+  // the loader boundary (pinned, non-blocking), and the random streams of the probability path
+  // are drawn on the CPU as before, so a step's noise does not depend on the device.
+  std::string device = "cpu";
   double timeout_s = 300;                    // rendezvous and every collective
   int64_t bucket_bytes = int64_t{25} << 20;  // gradient all-reduce bucket (DDP's default)
 };

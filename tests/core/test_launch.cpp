@@ -133,6 +133,15 @@ TEST(Launch, MalformedOrHalfSetContractsNameTheVariable) {
             std::string::npos);
   EXPECT_NE(error_of({{"SLURM_PROCID", "0"}, {"SLURM_STEP_NUM_TASKS", "2"}}).find("MASTER_ADDR"),
             std::string::npos);
+  // Without a rendezvous (synth, label-hograspnet) rank and world suffice.
+  const auto no_store = launch_from_env(
+      [](const char* k) -> const char* {
+        const std::string key = k;
+        return key == "SLURM_PROCID" ? "1" : key == "SLURM_STEP_NUM_TASKS" ? "4" : nullptr;
+      },
+      false);
+  EXPECT_EQ(no_store.rank, 1);
+  EXPECT_EQ(no_store.world, 4);
   EXPECT_NE(error_of({{"SLURM_PROCID", "2"}, {"SLURM_STEP_NUM_TASKS", "2"}})
                 .find("environment variable SLURM_PROCID"),
             std::string::npos);

@@ -17,6 +17,7 @@
 
 #include "core/error.hpp"
 #include "data/hograspnet_label.hpp"
+#include "data/rank_parts.hpp"
 #include "data/sample_checks.hpp"
 #include "data/shard.hpp"
 #include "data/synth.hpp"
@@ -271,6 +272,16 @@ TEST(Synth, ParallelRanksWriteTheDatasetOfOneProcess) {
   run.rank = 0;
   run_synth(par, small_options(), run);
   EXPECT_FALSE(sfs::exists(par + "/manifest.json"));
+  // Every rank killed before it finished: the folder holds shards but no finished part, and is
+  // still refused, never read as the subset of shards that happen to be there.
+  const auto killed = tmpdir("two_ranks_killed");
+  begin_rank(killed, "synth", 0, 2, "synth", "a run");
+  begin_rank(killed, "synth", 1, 2, "synth", "a run");
+  sfs::copy_file(par + "/shard-00000.h5", killed + "/shard-00000.h5");
+  EXPECT_NE(test::error_of([&] { Dataset d(killed); }).find("has not finished"), std::string::npos);
+  std::string waiting;
+  EXPECT_FALSE(read_rank_parts(killed, "synth", 2, "a run", waiting));
+  EXPECT_EQ(waiting, "rank 0 has not finished");
   // Out-of-range ranks are refused by name.
   run.rank = 2;
   EXPECT_THROW(run_synth(par, small_options(), run), Error);
@@ -556,26 +567,27 @@ TEST(HOGraspNetLabel, ParallelRanksWriteTheShardsOfOneProcess) {
   const std::string a = "20230101_S01_obj_07_grasp_03", b = "20230102_S02_obj_07_grasp_03";
   write_frame(root, fixture(a, 0, "mas"), s);
   write_frame(root, fixture(a, 0, "sub3"), s);
-  write_frame(root, fixture(b, 1, "mas"), s);
-  write_frame(root, fixture(b, 1, "sub1", "left"), s);  // block 1 = {b/mas, b/sub1}: one skipped
-  write_frame(root, fixture(b, 1, "sub2", "left"), s);
+  write_frame(root, fixture(b, 1, "mas", "left"), s);  // block 1 = {b/mas, b/sub1}: left hands
+  write_frame(root, fixture(b, 1, "sub1", "left"), s);
+  write_frame(root, fixture(b, 1, "sub2"), s);
   const hand::ProceduralHand model;
   HOGraspNetLabelOptions o;
   o.split_setup = 2;
   o.crop_size = 32;
   o.antipodal.num_points = 200;
-  o.shard_size = 2;  // blocks {0,1} {2,3} {4}: block 2 holds a left hand only, so no shard 2
+  o.shard_size = 2;  // blocks {0,1} {2,3} {4}: block 1 is all left hands, so there is no shard 1
   o.hand_noise = hand_noise("wilor");
   const auto one = tmpdir("hogn_par_one"), par = tmpdir("hogn_par_two");
   const auto single = label_hograspnet(root, model, one, o);
   EXPECT_TRUE(single.manifest_written);
-  EXPECT_EQ(single.shards, (std::vector<std::string>{"shard-00000.h5", "shard-00001.h5"}));
+  EXPECT_EQ(single.shards, (std::vector<std::string>{"shard-00000.h5", "shard-00002.h5"}));
   EXPECT_EQ(single.written, 3);
   o.world = 2;
   o.rank = 1;
   const auto r1 = label_hograspnet(root, model, par, o);
   EXPECT_FALSE(r1.manifest_written);
   EXPECT_EQ(r1.frames, 2);  // block 1
+  EXPECT_EQ(r1.written, 0);
   EXPECT_NE(test::error_of([&] { Dataset d(par); }).find("has not finished"), std::string::npos);
   o.rank = 0;
   const auto all = label_hograspnet(root, model, par, o);
@@ -584,6 +596,8 @@ TEST(HOGraspNetLabel, ParallelRanksWriteTheShardsOfOneProcess) {
        std::vector<std::pair<int64_t, int64_t>>{{single.frames, all.frames},
                                                 {single.written, all.written},
                                                 {single.skipped_left, all.skipped_left},
+                                                {single.skipped_few_grasps, all.skipped_few_grasps},
+                                                {single.cropped_images, all.cropped_images},
                                                 {single.train, all.train},
                                                 {single.val, all.val},
                                                 {single.test, all.test},
@@ -598,6 +612,11 @@ TEST(HOGraspNetLabel, ParallelRanksWriteTheShardsOfOneProcess) {
   EXPECT_EQ(nlohmann::json::parse(bytes(one + "/manifest.json")),
             nlohmann::json::parse(bytes(par + "/manifest.json")));
   EXPECT_EQ(Dataset(par).size(), 3);
+  // Ranks started with another shard size (other blocks) do not merge with these parts.
+  o.shard_size = 3;
+  const auto other = label_hograspnet(root, model, par, o);
+  EXPECT_FALSE(other.manifest_written);
+  EXPECT_FALSE(sfs::exists(par + "/manifest.json"));
 }
 
 // Expects `f` to throw an hgf::Error whose message contains every one of `parts`.

@@ -289,6 +289,7 @@ std::map<std::pair<std::string, int64_t>, nlohmann::json> log_lines(const std::s
 // Each step's losses and gradient norm, and each validation, as the reference logged them.
 void expect_same_curves(const std::string& ref, const std::string& run) {
   const auto a = log_lines(ref), b = log_lines(run);
+  ASSERT_GE(a.size(), 12u) << ref;  // 12 steps and 3 validations
   EXPECT_EQ(a.size(), b.size());
   for (const auto& [key, ja] : a) {
     const auto it = b.find(key);
@@ -505,6 +506,31 @@ TEST(DataParallel, RanksStartedWithDifferentConfigsBothRefuse) {
   EXPECT_NE(r1.find("the training config (digest of its JSON) is "), std::string::npos) << r1;
   EXPECT_NE(r0.find("1 rank differs from rank 0 in the training config"), std::string::npos) << r0;
   EXPECT_FALSE(sfs::exists(out + "/train_log.jsonl"));
+}
+
+// A rank that cannot resume (its copy of the run folder names a checkpoint it does not hold)
+// stops the other at once, each saying why, instead of leaving it to the collective timeout.
+TEST(DataParallel, ARankThatCannotResumeStopsTheOtherAtOnce) {
+  const auto good = tmpdir("resume_good"), stale = tmpdir("resume_stale");
+  sfs::create_directories(stale);
+  std::ofstream(stale + "/latest") << "ckpt-99\n";
+  const int port = free_port();
+  std::vector<std::unique_ptr<Child>> ranks;
+  for (int r = 0; r < 2; ++r)
+    ranks.push_back(std::make_unique<Child>(
+        "RANK=" + std::to_string(r) +
+            " WORLD_SIZE=2 MASTER_ADDR=127.0.0.1 MASTER_PORT=" + std::to_string(port) + " " +
+            cli() + "train --config '" + config_file("c12", 12) + "' --data '" + tiny_data() +
+            "' --out '" + (r == 0 ? good : stale) + "' --dist-timeout 120",
+        good + ".rank" + std::to_string(r) + ".log"));
+  const auto t0 = std::chrono::steady_clock::now();
+  for (auto& c : ranks) EXPECT_EQ(c->wait(100), 1) << c->output();
+  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), 60.0);
+  EXPECT_NE(ranks[1]->output().find("ckpt-99: checkpoint is incomplete"), std::string::npos)
+      << ranks[1]->output();
+  EXPECT_NE(ranks[0]->output().find("1 other rank failed while preparing the run"),
+            std::string::npos)
+      << ranks[0]->output();
 }
 
 }  // namespace
