@@ -229,6 +229,20 @@ std::string train_args(const std::string& config, const std::string& out) {
          "' --dist-timeout 30";
 }
 
+// Two ranks started with torchrun's variables set by hand, rank r running `hograspflow ARGS(r)`,
+// their output to LOG_STEM.rank<r>.log.
+std::vector<std::unique_ptr<Child>> start_two_ranks(const std::function<std::string(int)>& args,
+                                                    const std::string& log_stem) {
+  const int port = free_port();
+  std::vector<std::unique_ptr<Child>> ranks;
+  for (int r = 0; r < 2; ++r)
+    ranks.push_back(std::make_unique<Child>("RANK=" + std::to_string(r) +
+                                                " WORLD_SIZE=2 MASTER_ADDR=127.0.0.1 MASTER_PORT=" +
+                                                std::to_string(port) + " " + cli() + args(r),
+                                            log_stem + ".rank" + std::to_string(r) + ".log"));
+  return ranks;
+}
+
 // Two ranks with torchrun's environment (or Slurm's) set by hand; both must exit 0.
 void run_two_ranks(const std::string& config, const std::string& out, bool slurm = false) {
   const int port = free_port();
@@ -387,15 +401,13 @@ TEST(DataParallel, ResumedTwoRankRunEqualsTheUninterruptedOne) {
 
 TEST(DataParallel, AKilledRankMakesTheOtherFailWithinTheTimeout) {
   const auto out = tmpdir("killed");
-  const int port = free_port();
   const auto cfg = config_file("c_long", 100000);
-  std::vector<std::unique_ptr<Child>> ranks;
-  for (int r = 0; r < 2; ++r)
-    ranks.push_back(std::make_unique<Child>(
-        "RANK=" + std::to_string(r) + " WORLD_SIZE=2 MASTER_ADDR=127.0.0.1 MASTER_PORT=" +
-            std::to_string(port) + " " + cli() + "train --config '" + cfg + "' --data '" +
-            tiny_data() + "' --out '" + out + "' --dist-timeout 120",
-        out + ".rank" + std::to_string(r) + ".log"));
+  auto ranks = start_two_ranks(
+      [&](int) {
+        return "train --config '" + cfg + "' --data '" + tiny_data() + "' --out '" + out +
+               "' --dist-timeout 120";
+      },
+      out);
   // Wait until the ranks train together (rank 0 has logged steps), then kill rank 1.
   const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(120);
   for (;;) {
@@ -423,15 +435,13 @@ TEST(DataParallel, AKilledRankMakesTheOtherFailWithinTheTimeout) {
 // A signal reaching one rank stops both after the same step, with its checkpoint written.
 void interrupt_one_rank(int sig, const std::string& folder) {
   const auto out = tmpdir(folder);
-  const int port = free_port();
   const auto cfg = config_file("c_long", 100000);
-  std::vector<std::unique_ptr<Child>> ranks;
-  for (int r = 0; r < 2; ++r)
-    ranks.push_back(std::make_unique<Child>(
-        "RANK=" + std::to_string(r) + " WORLD_SIZE=2 MASTER_ADDR=127.0.0.1 MASTER_PORT=" +
-            std::to_string(port) + " " + cli() + "train --config '" + cfg + "' --data '" +
-            tiny_data() + "' --out '" + out + "' --dist-timeout 20",
-        out + ".rank" + std::to_string(r) + ".log"));
+  auto ranks = start_two_ranks(
+      [&](int) {
+        return "train --config '" + cfg + "' --data '" + tiny_data() + "' --out '" + out +
+               "' --dist-timeout 20";
+      },
+      out);
   const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(120);
   for (;;) {
     std::ifstream log(out + "/train_log.jsonl");
@@ -490,14 +500,8 @@ TEST(DataParallel, RanksStartedWithDifferentConfigsBothRefuse) {
     j["lr"] = 1e-3;
     std::ofstream(other) << j.dump(2);
   }
-  const int port = free_port();
-  std::vector<std::unique_ptr<Child>> ranks;
-  for (int r = 0; r < 2; ++r)
-    ranks.push_back(std::make_unique<Child>(
-        "RANK=" + std::to_string(r) +
-            " WORLD_SIZE=2 MASTER_ADDR=127.0.0.1 MASTER_PORT=" + std::to_string(port) + " " +
-            cli() + train_args(r == 0 ? config_file("c12", 12) : other, out),
-        out + ".rank" + std::to_string(r) + ".log"));
+  auto ranks = start_two_ranks(
+      [&](int r) { return train_args(r == 0 ? config_file("c12", 12) : other, out); }, out);
   for (int r = 0; r < 2; ++r)
     EXPECT_EQ(ranks[static_cast<size_t>(r)]->wait(120), 1)
         << ranks[static_cast<size_t>(r)]->output();
@@ -514,15 +518,12 @@ TEST(DataParallel, ARankThatCannotResumeStopsTheOtherAtOnce) {
   const auto good = tmpdir("resume_good"), stale = tmpdir("resume_stale");
   sfs::create_directories(stale);
   std::ofstream(stale + "/latest") << "ckpt-99\n";
-  const int port = free_port();
-  std::vector<std::unique_ptr<Child>> ranks;
-  for (int r = 0; r < 2; ++r)
-    ranks.push_back(std::make_unique<Child>(
-        "RANK=" + std::to_string(r) +
-            " WORLD_SIZE=2 MASTER_ADDR=127.0.0.1 MASTER_PORT=" + std::to_string(port) + " " +
-            cli() + "train --config '" + config_file("c12", 12) + "' --data '" + tiny_data() +
-            "' --out '" + (r == 0 ? good : stale) + "' --dist-timeout 120",
-        good + ".rank" + std::to_string(r) + ".log"));
+  auto ranks = start_two_ranks(
+      [&](int r) {
+        return "train --config '" + config_file("c12", 12) + "' --data '" + tiny_data() +
+               "' --out '" + (r == 0 ? good : stale) + "' --dist-timeout 120";
+      },
+      good);
   const auto t0 = std::chrono::steady_clock::now();
   for (auto& c : ranks) EXPECT_EQ(c->wait(100), 1) << c->output();
   EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), 60.0);
