@@ -30,7 +30,7 @@ if(CMAKE_CURRENT_SOURCE_DIR STREQUAL CMAKE_SOURCE_DIR)
   add_library(hgf_parsers STATIC
     ${src}/core/error.cpp ${src}/core/fs.cpp ${src}/core/json_io.cpp ${src}/core/limits.cpp ${src}/core/npy.cpp
     ${src}/core/safetensors.cpp
-    ${src}/data/hograspnet.cpp ${src}/data/shard.cpp
+    ${src}/data/hograspnet.cpp ${src}/data/shard.cpp ${src}/data/rank_parts.cpp
     ${src}/deploy/inputs.cpp ${src}/eval/grasp_io.cpp ${src}/geometry/pose_io.cpp ${src}/hand/mano_fields.cpp
     ${src}/labels/gripper.cpp ${src}/labels/mesh.cpp ${src}/labels/primitive.cpp
     ${src}/model/config.cpp ${src}/sim/options.cpp
