@@ -166,6 +166,12 @@ hgf_expect_error(cli.show_missing "nope: dataset folder does not exist"
 hgf_expect_error(cli.synth_bad_samples "--samples" $<TARGET_FILE:hograspflow> synth --samples 0)
 hgf_expect_error(cli.synth_unwritable "cannot create the output folder"
                  $<TARGET_FILE:hograspflow> synth --out /proc/hgf_no/x --samples 1)
+# A data command under srun needs only its rank and world (no MASTER_ADDR: no rendezvous).
+add_test(NAME cli.synth_rank_from_slurm COMMAND hograspflow synth --out ${CMAKE_CURRENT_BINARY_DIR}/cli_synth_rank
+                                                 --samples 2 --shard-size 1)
+set_tests_properties(cli.synth_rank_from_slurm PROPERTIES
+                     ENVIRONMENT "SLURM_PROCID=1;SLURM_STEP_NUM_TASKS=2;MASTER_ADDR=;MASTER_PORT="
+                     PASS_REGULAR_EXPRESSION "rank 1 of 2: wrote its shards to .*manifest.json follows when the last rank finishes")
 hgf_expect_error(cli.label_hograspnet_missing "HOGraspNet data folder does not exist"
                  $<TARGET_FILE:hograspflow> label-hograspnet --root nope --mano procedural)
 

@@ -673,11 +673,10 @@ void fail_together(Communicator& comm, const std::string& local_error, const std
             " (its log has the error); stopping with it");
 }
 
-// A 63-bit FNV-1a digest: enough to tell two ranks' configs apart (not a security hash).
+// A digest to tell two ranks' texts apart: std::hash suffices, every rank runs this binary
+// (label-hograspnet's parts do the same).
 int64_t digest(const std::string& text) {
-  uint64_t h = 1469598103934665603ull;
-  for (unsigned char c : text) h = (h ^ c) * 1099511628211ull;
-  return static_cast<int64_t>(h >> 1);
+  return static_cast<int64_t>(std::hash<std::string>{}(text) >> 1);
 }
 
 // The bytes of DIR/NAME ("" when it cannot be read: the digests then still compare).

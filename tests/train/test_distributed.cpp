@@ -28,9 +28,9 @@
 #include <thread>
 
 #include "core/safetensors.hpp"
-#include "data/synth.hpp"
 #include "support/errors.hpp"
 #include "support/scratch.hpp"
+#include "support/tiny_data.hpp"
 #include "support/tiny_model.hpp"
 #include "train/distributed.hpp"
 #include "train/trainer.hpp"
@@ -183,19 +183,7 @@ TEST(Communicator, RequireAgreementFailsOnEveryRank) {
 }
 
 const std::string& tiny_data() {
-  static const std::string dir = [] {
-    const auto d = tmpdir("data");
-    data::SynthOptions o;
-    o.crop_size = 32;
-    o.antipodal.num_points = 120;
-    o.antipodal.approaches = 8;
-    data::SynthRunOptions r;
-    r.samples = 24;
-    r.seed = 1;
-    r.quiet = true;
-    data::run_synth(d, o, r);
-    return d;
-  }();
+  static const std::string dir = test::write_tiny_dataset(tmpdir("data"));
   return dir;
 }
 
@@ -399,25 +387,35 @@ TEST(DataParallel, ResumedTwoRankRunEqualsTheUninterruptedOne) {
   expect_same_curves(reference_run(), out);
 }
 
-TEST(DataParallel, AKilledRankMakesTheOtherFailWithinTheTimeout) {
-  const auto out = tmpdir("killed");
+// Two ranks on a run of 100 000 steps into OUT, returned once they train together (rank 0 has
+// logged steps); empty (with a test failure) if they do not within two minutes.
+std::vector<std::unique_ptr<Child>> start_long_run(const std::string& out, int timeout_s) {
   const auto cfg = config_file("c_long", 100000);
   auto ranks = start_two_ranks(
       [&](int) {
         return "train --config '" + cfg + "' --data '" + tiny_data() + "' --out '" + out +
-               "' --dist-timeout 120";
+               "' --dist-timeout " + std::to_string(timeout_s);
       },
       out);
-  // Wait until the ranks train together (rank 0 has logged steps), then kill rank 1.
   const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(120);
   for (;;) {
     std::ifstream log(out + "/train_log.jsonl");
     int lines = 0;
     for (std::string l; std::getline(log, l);) ++lines;
-    if (lines >= 3) break;
-    ASSERT_LT(std::chrono::steady_clock::now(), until) << ranks[0]->output();
+    if (lines >= 3) return ranks;
+    if (std::chrono::steady_clock::now() > until) {
+      ADD_FAILURE() << "the ranks did not start training: " << ranks[0]->output();
+      for (auto& c : ranks) c->wait(0);  // killed
+      return {};
+    }
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
   }
+}
+
+TEST(DataParallel, AKilledRankMakesTheOtherFailWithinTheTimeout) {
+  const auto out = tmpdir("killed");
+  auto ranks = start_long_run(out, 120);
+  ASSERT_EQ(ranks.size(), 2u);
   ::kill(ranks[1]->pid, SIGKILL);
   ranks[1]->wait(10);
   const auto t0 = std::chrono::steady_clock::now();
@@ -435,22 +433,8 @@ TEST(DataParallel, AKilledRankMakesTheOtherFailWithinTheTimeout) {
 // A signal reaching one rank stops both after the same step, with its checkpoint written.
 void interrupt_one_rank(int sig, const std::string& folder) {
   const auto out = tmpdir(folder);
-  const auto cfg = config_file("c_long", 100000);
-  auto ranks = start_two_ranks(
-      [&](int) {
-        return "train --config '" + cfg + "' --data '" + tiny_data() + "' --out '" + out +
-               "' --dist-timeout 20";
-      },
-      out);
-  const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(120);
-  for (;;) {
-    std::ifstream log(out + "/train_log.jsonl");
-    int lines = 0;
-    for (std::string l; std::getline(log, l);) ++lines;
-    if (lines >= 3) break;
-    ASSERT_LT(std::chrono::steady_clock::now(), until) << ranks[0]->output();
-    std::this_thread::sleep_for(std::chrono::milliseconds(100));
-  }
+  auto ranks = start_long_run(out, 20);
+  ASSERT_EQ(ranks.size(), 2u);
   ::kill(ranks[1]->pid, sig);
   std::string step_of[2];
   for (int r = 0; r < 2; ++r) {
@@ -510,6 +494,23 @@ TEST(DataParallel, RanksStartedWithDifferentConfigsBothRefuse) {
   EXPECT_NE(r1.find("the training config (digest of its JSON) is "), std::string::npos) << r1;
   EXPECT_NE(r0.find("1 rank differs from rank 0 in the training config"), std::string::npos) << r0;
   EXPECT_FALSE(sfs::exists(out + "/train_log.jsonl"));
+}
+
+// The loader's speed settings are per host: ranks may differ in them (they are left out of the
+// agreement) and the run is still the one-process run, bit for bit.
+TEST(DataParallel, RanksMayDifferInLoaderSpeedSettings) {
+  const auto out = tmpdir("loader_threads");
+  const auto other = tmpdir("configs") + "/c12_threads.json";
+  {
+    auto j = nlohmann::json::parse(std::ifstream(config_file("c12", 12)));
+    j["loader_threads"] = 2;
+    j["prefetch"] = 1;
+    std::ofstream(other) << j.dump(2);
+  }
+  auto ranks = start_two_ranks(
+      [&](int r) { return train_args(r == 0 ? config_file("c12", 12) : other, out); }, out);
+  for (auto& c : ranks) ASSERT_EQ(c->wait(240), 0) << c->output();
+  EXPECT_EQ(max_weight_difference(reference_run(), out), 0.0);
 }
 
 // A rank that cannot resume (its copy of the run folder names a checkpoint it does not hold)

@@ -17,6 +17,7 @@
 #include "model/grasp_model.hpp"
 #include "support/errors.hpp"
 #include "support/scratch.hpp"
+#include "support/tiny_data.hpp"
 #include "support/tiny_model.hpp"
 
 namespace hgf {
@@ -31,19 +32,7 @@ std::string tmpdir(const std::string& name) {
 
 // A small synthetic dataset shared by the training tests.
 const std::string& tiny_data() {
-  static const std::string dir = [] {
-    const auto d = tmpdir("data");
-    data::SynthOptions o;
-    o.crop_size = 32;
-    o.antipodal.num_points = 120;
-    o.antipodal.approaches = 8;
-    data::SynthRunOptions r;
-    r.samples = 24;
-    r.seed = 1;
-    r.quiet = true;
-    data::run_synth(d, o, r);
-    return d;
-  }();
+  static const std::string dir = test::write_tiny_dataset(tmpdir("data"));
   return dir;
 }
 
