@@ -8,6 +8,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <map>
 #include <numbers>
 #include <sstream>
@@ -206,7 +207,14 @@ void read_ply(const std::string& path, double scale, Builder& b) {
         hgf::check(cnt >= 0 && cnt < 64, path,
                    e.name + " " + std::to_string(i) + ": bad list length");
         std::vector<int> idx(static_cast<size_t>(cnt));
-        for (auto& x : idx) x = static_cast<int>(value(pr.type));
+        for (auto& x : idx) {
+          // Checked before the cast: a double outside int's range has no int (undefined).
+          const double v = value(pr.type);
+          hgf::check(v >= 0 && v <= std::numeric_limits<int>::max() && v == std::floor(v), path,
+                     e.name + " " + std::to_string(i) + ": list value " + format_number(v) +
+                         " is not a vertex index (an integer in [0, 2^31))");
+          x = static_cast<int>(v);
+        }
         if (e.name == "face" && !face_done) {
           hgf::check(idx.size() >= 3, path,
                      "face " + std::to_string(i) + " has fewer than 3 vertices");

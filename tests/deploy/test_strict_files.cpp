@@ -245,6 +245,19 @@ TEST(StrictFiles, AsciiPlyValuesAreNumbers) {
                           "property float y\nproperty float z\nend_header\n0 0 0\n0.1 0"));
   });
   EXPECT_NE(e.find("truncated ASCII PLY data"), std::string::npos) << e;
+  // Face indices beyond int (a fuzzer's find: the cast was undefined), fractional or negative.
+  for (const char* bad : {"3 0 2 777777777777777777777", "3 0 2 1.5", "3 0 -2 1"}) {
+    e = test::error_of([&] {
+      labels::load_mesh(put(dir, "index.ply",
+                            "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n"
+                            "property float y\nproperty float z\nelement face 1\n"
+                            "property list uchar int vertex_indices\nend_header\n0 0 0\n"
+                            "0.1 0 0\n0 0.1 0\n" +
+                                std::string(bad) + "\n"));
+    });
+    EXPECT_NE(e.find("face 0: list value"), std::string::npos) << bad << ": " << e;
+    EXPECT_NE(e.find("is not a vertex index"), std::string::npos) << bad << ": " << e;
+  }
 }
 
 }  // namespace
