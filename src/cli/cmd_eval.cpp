@@ -194,8 +194,10 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
           return v.is_number() ? std::to_string(v.get<double>()) + " %" : std::string("n/a");
         };
         std::cout << "simulated on " << sm["samples"].get<int64_t>() << " samples: success@1 "
-                  << pct(sm["success_at_1"]) << ", @10 " << pct(sm["success_at_10"]) << ", all "
-                  << pct(sm["success_all"]) << "; labels " << pct(sm["labels"]) << "\n";
+                  << pct(sm["success_at_1"]) << ", @10 " << pct(sm["success_at_10"])
+                  << " (ranked with depth: @1 " << pct(sm["success_at_1_depth"]) << ", @10 "
+                  << pct(sm["success_at_10_depth"]) << "), all " << pct(sm["success_all"])
+                  << "; labels " << pct(sm["labels"]) << "\n";
       }
       std::cout << "wrote " << a->out << "/report.md\n";
       return 0;

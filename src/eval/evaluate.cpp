@@ -49,6 +49,25 @@ nlohmann::json EvalOptions::to_json() const {
           {"sim_ranked_only", sim_ranked_only}};
 }
 
+std::vector<Eigen::Vector3d> crop_points(const data::Sample& s, int S, int only_label,
+                                         Eigen::Vector3d& camera) {
+  render::Intrinsics full;
+  full.fx = s.K(0, 0), full.fy = s.K(1, 1), full.cx = s.K(0, 2), full.cy = s.K(1, 2);
+  full.width = s.image_size[0], full.height = s.image_size[1];
+  const auto cam = render::crop_intrinsics(full, {s.crop_box[0], s.crop_box[1], s.crop_box[2]}, S);
+  const Eigen::Matrix4d T_wrist_cam = s.T_cam_wrist.inverse();
+  camera = T_wrist_cam.block<3, 1>(0, 3);
+  std::vector<Eigen::Vector3d> out;
+  for (int v = 0; v < S; ++v)
+    for (int u = 0; u < S; ++u) {
+      const size_t i = static_cast<size_t>(v) * static_cast<size_t>(S) + static_cast<size_t>(u);
+      if ((only_label >= 0 && s.mask[i] != only_label) || !(s.depth[i] > 0)) continue;
+      const Eigen::Vector3d x = s.depth[i] * cam.ray(u + 0.5, v + 0.5);
+      out.push_back((T_wrist_cam * x.homogeneous()).head<3>());
+    }
+  return out;
+}
+
 namespace {
 
 nlohmann::json sim_counts_json(const SimCounts& c) {
@@ -80,26 +99,11 @@ SimCounts count(const std::vector<sim::TrialResult>& r, size_t begin, size_t end
   return c;
 }
 
-// Simulates one sample's generated grasps (ranked as `infer` ranks them), up to `max_labels` of
-// its labels and the baselines' poses, all in one batch on every core.
-// The sample's observed object points (depth crop pixels labelled object) in the wrist frame.
+// The observed object points (depth crop pixels labelled object), what the geometry-only peer
+// plans on.
 std::vector<Eigen::Vector3d> observed_object(const data::Sample& s, int S,
                                              Eigen::Vector3d& camera) {
-  render::Intrinsics full;
-  full.fx = s.K(0, 0), full.fy = s.K(1, 1), full.cx = s.K(0, 2), full.cy = s.K(1, 2);
-  full.width = s.image_size[0], full.height = s.image_size[1];
-  const auto cam = render::crop_intrinsics(full, {s.crop_box[0], s.crop_box[1], s.crop_box[2]}, S);
-  const Eigen::Matrix4d T_wrist_cam = s.T_cam_wrist.inverse();
-  camera = T_wrist_cam.block<3, 1>(0, 3);
-  std::vector<Eigen::Vector3d> out;
-  for (int v = 0; v < S; ++v)
-    for (int u = 0; u < S; ++u) {
-      const size_t i = static_cast<size_t>(v) * static_cast<size_t>(S) + static_cast<size_t>(u);
-      if (s.mask[i] != 2 || !(s.depth[i] > 0)) continue;
-      const Eigen::Vector3d x = s.depth[i] * cam.ray(u + 0.5, v + 0.5);
-      out.push_back((T_wrist_cam * x.homogeneous()).head<3>());
-    }
-  return out;
+  return crop_points(s, S, 2, camera);
 }
 
 // Pads of a grasp that closed on the object (stall width from the trial) at two different
@@ -120,21 +124,38 @@ SampleSim simulate_sample(const sim::Simulator& simulator, const data::Sample& s
                           const PoseSet& prior, const PoseSet& thumb_index, int64_t max_labels,
                           bool peer_baseline, const std::vector<int>& regions, bool ranked_only) {
   const Eigen::Matrix4d T_obj_wrist = s.T_wrist_obj.inverse();
-  // The ranking infer makes (without depth), before any trial: it only decides which grasps
-  // count for success@1 / @10.
+  // The rankings infer makes, before any trial: they only decide which grasps count for
+  // success@1 / @10. Without depth (an RGB frame), and with the sample's depth crop as the
+  // RGB-D frame's points around the hand (the hand's and the object's: infer's collision and
+  // width checks see both).
   std::vector<Eigen::Vector3d> contacts;
   for (size_t v = 0; v < contact_prob.size(); ++v)
     if (contact_prob[v] >= RankOptions{}.contact_threshold)
       contacts.emplace_back(s.hand_vertices[3 * v], s.hand_vertices[3 * v + 1],
                             s.hand_vertices[3 * v + 2]);
-  const auto ranking = rank_grasps(generated, contacts, {}, false, labels::default_gripper());
+  const auto& gripper = labels::default_gripper();
+  const auto ranking = rank_grasps(generated, contacts, {}, false, gripper);
+  Eigen::Vector3d camera_unused;
+  const auto ranking_depth =
+      rank_grasps(generated, contacts, crop_points(s, crop_size, -1, camera_unused), true, gripper);
   const size_t top = std::min<size_t>(10, ranking.order.size());
-  // simulated[k]: the generated grasp of the k-th trial; every one, or the ranked top 10.
+  const size_t top_depth = std::min<size_t>(10, ranking_depth.order.size());
+  // simulated[k]: the generated grasp of the k-th trial; every one, or the union of the two
+  // rankings' top 10. trial_of[g]: the trial of generated grasp g.
   std::vector<size_t> simulated;
-  if (ranked_only)
-    for (size_t k = 0; k < top; ++k) simulated.push_back(static_cast<size_t>(ranking.order[k]));
-  else
-    for (size_t k = 0; k < generated.size(); ++k) simulated.push_back(k);
+  std::vector<size_t> trial_of(generated.size(), generated.size());
+  auto simulate_grasp = [&](size_t g) {
+    if (trial_of[g] != generated.size()) return;
+    trial_of[g] = simulated.size();
+    simulated.push_back(g);
+  };
+  if (ranked_only) {
+    for (size_t k = 0; k < top; ++k) simulate_grasp(static_cast<size_t>(ranking.order[k]));
+    for (size_t k = 0; k < top_depth; ++k)
+      simulate_grasp(static_cast<size_t>(ranking_depth.order[k]));
+  } else {
+    for (size_t k = 0; k < generated.size(); ++k) simulate_grasp(k);
+  }
   std::vector<Eigen::Isometry3d> poses;
   auto add = [&](const PoseSet& set) {
     for (const auto& T : set) poses.emplace_back(T_obj_wrist * T);
@@ -162,14 +183,18 @@ SampleSim simulate_sample(const sim::Simulator& simulator, const data::Sample& s
 
   SampleSim out;
   out.simulated = true;
-  for (size_t k = 0; k < top; ++k) {
-    // Trial of the k-th ranked grasp: trial k when only those were simulated.
-    const auto o = results[ranked_only ? k : static_cast<size_t>(ranking.order[k])].outcome;
-    if (k == 0) out.top1 = o == sim::Outcome::Success;
-    ++out.top10.trials;
-    out.top10.success += o == sim::Outcome::Success;
-    ++out.top10.outcomes[static_cast<size_t>(o)];
-  }
+  out.has_depth_ranking = true;
+  auto tally = [&](const Ranking& r, size_t n, bool& top1, SimCounts& top10) {
+    for (size_t k = 0; k < n; ++k) {
+      const auto o = results[trial_of[static_cast<size_t>(r.order[k])]].outcome;
+      if (k == 0) top1 = o == sim::Outcome::Success;
+      ++top10.trials;
+      top10.success += o == sim::Outcome::Success;
+      ++top10.outcomes[static_cast<size_t>(o)];
+    }
+  };
+  tally(ranking, top, out.top1, out.top10);
+  tally(ranking_depth, top_depth, out.top1_depth, out.top10_depth);
   if (!ranked_only) out.generated = count(results, 0, n_gen);  // else: no trials, null rates
   out.labels = count(results, n_gen, n_lab);
   out.prior = count(results, n_lab, n_pri);
@@ -205,11 +230,33 @@ SampleSim sample_sim_from_json(const nlohmann::json& j) {
   s.peer = sim_counts_from_json(j.at("peer"));
   s.intent_generated = j.at("intent_generated");
   s.intent_peer = j.at("intent_peer");
+  if (j.contains("top10_depth")) {
+    s.has_depth_ranking = true;
+    s.top1_depth = j.at("top1_depth");
+    s.top10_depth = sim_counts_from_json(j.at("top10_depth"));
+  }
   return s;
 }
 
 nlohmann::json SampleMetrics::to_json() const {
   auto num = [](double x) { return std::isfinite(x) ? nlohmann::json(x) : nlohmann::json(); };
+  nlohmann::json sim_json;
+  if (sim.simulated) {
+    sim_json = {{"top1", sim.top1},
+                {"peer_top1", sim.peer_top1},
+                {"peer", sim_counts_json(sim.peer)},
+                {"intent_generated", sim.intent_generated},
+                {"intent_peer", sim.intent_peer},
+                {"top10", sim_counts_json(sim.top10)},
+                {"generated", sim_counts_json(sim.generated)},
+                {"labels", sim_counts_json(sim.labels)},
+                {"prior", sim_counts_json(sim.prior)},
+                {"thumb_index", sim_counts_json(sim.thumb_index)}};
+    if (sim.has_depth_ranking) {
+      sim_json["top1_depth"] = sim.top1_depth;
+      sim_json["top10_depth"] = sim_counts_json(sim.top10_depth);
+    }
+  }
   return {
       {"index", index},
       {"class_id", class_id},
@@ -235,17 +282,7 @@ nlohmann::json SampleMetrics::to_json() const {
       {"prior_emd_symmetric", num(prior_emd_sym)},
       {"template_emd_symmetric", num(template_emd_sym)},
       {"floor_emd_symmetric", num(floor_emd_sym)},
-      {"sim", sim.simulated ? nlohmann::json({{"top1", sim.top1},
-                                              {"peer_top1", sim.peer_top1},
-                                              {"peer", sim_counts_json(sim.peer)},
-                                              {"intent_generated", sim.intent_generated},
-                                              {"intent_peer", sim.intent_peer},
-                                              {"top10", sim_counts_json(sim.top10)},
-                                              {"generated", sim_counts_json(sim.generated)},
-                                              {"labels", sim_counts_json(sim.labels)},
-                                              {"prior", sim_counts_json(sim.prior)},
-                                              {"thumb_index", sim_counts_json(sim.thumb_index)}})
-                            : nlohmann::json()}};
+      {"sim", sim_json}};
 }
 
 SampleMetrics SampleMetrics::from_json(const nlohmann::json& j) {
@@ -336,8 +373,9 @@ nlohmann::json EvalResult::summary() const {
   // Simulated execution: rates in % over the simulated samples (success@1: share of samples
   // whose top-ranked grasp held; the others pool the trials).
   auto sim_block = [](const std::vector<const SampleMetrics*>& v) {
-    SimCounts top10, gen, lab, pri, thu, peer;
+    SimCounts top10, top10_depth, gen, lab, pri, thu, peer;
     int64_t ns = 0, held1 = 0, peer_top1 = 0, intent_gen = 0, intent_peer = 0;
+    int64_t n_depth = 0, held1_depth = 0;  // samples with the depth ranking measured
     auto pool = [](SimCounts& a, const SimCounts& b) {
       a.trials += b.trials;
       a.success += b.success;
@@ -348,6 +386,11 @@ nlohmann::json EvalResult::summary() const {
       ++ns;
       held1 += s->sim.top1;
       pool(top10, s->sim.top10);
+      if (s->sim.has_depth_ranking) {
+        ++n_depth;
+        held1_depth += s->sim.top1_depth;
+        pool(top10_depth, s->sim.top10_depth);
+      }
       pool(gen, s->sim.generated);
       pool(lab, s->sim.labels);
       pool(pri, s->sim.prior);
@@ -368,20 +411,26 @@ nlohmann::json EvalResult::summary() const {
     for (int k = 0; k < sim::kNumOutcomes; ++k)
       outcomes[sim::outcome_name(static_cast<sim::Outcome>(k))] =
           gen.outcomes[static_cast<size_t>(k)];
-    return nlohmann::json({{"samples", ns},
-                           {"success_at_1", ns ? nlohmann::json(100.0 * static_cast<double>(held1) /
-                                                                static_cast<double>(ns))
-                                               : nlohmann::json()},
-                           {"success_at_10", pct(top10)},
-                           {"success_all", pct(gen)},
-                           {"labels", pct(lab)},
-                           {"prior", pct(pri)},
-                           {"thumb_index", pct(thu)},
-                           {"peer_at_1", peer.trials ? share(peer_top1, ns) : nlohmann::json()},
-                           {"peer_all", pct(peer)},
-                           {"intent_generated", share(intent_gen, gen.trials)},
-                           {"intent_peer", share(intent_peer, peer.trials)},
-                           {"outcomes", outcomes}});
+    return nlohmann::json(
+        {{"samples", ns},
+         {"success_at_1",
+          ns ? nlohmann::json(100.0 * static_cast<double>(held1) / static_cast<double>(ns))
+             : nlohmann::json()},
+         {"success_at_10", pct(top10)},
+         // Ranked with the depth crop: only when every simulated sample has
+         // it (a mix would compare different sample sets).
+         {"success_at_1_depth",
+          n_depth && n_depth == ns ? share(held1_depth, ns) : nlohmann::json()},
+         {"success_at_10_depth", n_depth && n_depth == ns ? pct(top10_depth) : nlohmann::json()},
+         {"success_all", pct(gen)},
+         {"labels", pct(lab)},
+         {"prior", pct(pri)},
+         {"thumb_index", pct(thu)},
+         {"peer_at_1", peer.trials ? share(peer_top1, ns) : nlohmann::json()},
+         {"peer_all", pct(peer)},
+         {"intent_generated", share(intent_gen, gen.trials)},
+         {"intent_peer", share(intent_peer, peer.trials)},
+         {"outcomes", outcomes}});
   };
   std::vector<const SampleMetrics*> all;
   for (const auto& s : samples) all.push_back(&s);

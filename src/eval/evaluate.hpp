@@ -42,7 +42,9 @@ struct EvalOptions {
   std::string hand_model = "procedural", hand_regions;
   bool baselines = true;  // also score the prior and the thumb–index template
   // Simulated execution (sim/, docs/simulation.md) of the generated grasps, ranked as `infer`
-  // ranks them (eval/ranking.hpp without depth: density x contact agreement), of up to
+  // ranks them, twice: without depth (eval/ranking.hpp: density x contact agreement) and with
+  // the sample's depth crop as infer's RGB-D frame (the same score; grasps whose open gripper
+  // holds depth points, or whose object does not fit the opening, dropped), of up to
   // `sim_max_labels` ground-truth labels (evenly spaced) and, with baselines, of the prior and
   // the template, on samples whose object is an analytic solid (Sample::object_shape).
   // With simulation and baselines, the geometry-only peer (eval/geometric_peer.hpp) on the
@@ -68,13 +70,25 @@ struct SimCounts {
 
 struct SampleSim {
   bool simulated = false;  // false: the object is not an analytic solid, or simulation is off
-  bool top1 = false;       // the top-ranked generated grasp held
+  bool top1 = false;       // the top-ranked generated grasp held (ranked without depth)
   bool peer_top1 = false;  // the geometry-only peer's best grasp held (false if it had none)
   SimCounts top10, generated, labels, prior, thumb_index, peer;
+  // The same two with the ranking that uses the depth crop (EvalOptions::simulate); false /
+  // absent (has_depth_ranking) in evaluations stored before it was measured. No trials in
+  // top10_depth: every generated grasp was ranked out.
+  bool has_depth_ranking = false, top1_depth = false;
+  SimCounts top10_depth;
   // Intent: grasps that closed on the object with their two pads at two different regions of
   // the human's true contact (labels::match_contacts), of the generated / peer grasps.
   int64_t intent_generated = 0, intent_peer = 0;
 };
+
+// A sample's depth crop pixels (S x S, data::Sample::depth) back-projected into its (true) wrist
+// frame: every pixel with depth when only_label < 0 (hand and object: synthetic frames have no
+// background geometry), else those whose mask is only_label (1 hand, 2 object). `camera`: the
+// camera centre in the wrist frame.
+std::vector<Eigen::Vector3d> crop_points(const data::Sample& s, int S, int only_label,
+                                         Eigen::Vector3d& camera);
 
 // The inverse of SampleMetrics::to_json's "sim" entry (null: not simulated).
 SampleSim sample_sim_from_json(const nlohmann::json& j);
@@ -111,7 +125,8 @@ struct EvalResult {
   // emd_translation / emd_symmetric / emd_symmetric_rotation {mean, std, median}, coverage,
   // precision, coverage_symmetric, precision_symmetric, coverage_near, precision_near (%),
   // per_type, baselines (each with a *_symmetric twin), and with
-  // simulation `sim` {samples, success_at_1, success_at_10, success_all, labels, prior,
+  // simulation `sim` {samples, success_at_1, success_at_10, success_at_1_depth,
+  // success_at_10_depth (null when not measured), success_all, labels, prior,
   // thumb_index (all %), outcomes of the generated grasps} with success per type.
   nlohmann::json summary() const;
 };

@@ -236,35 +236,54 @@ void write_report(const std::vector<EvalResult>& results, const EvalOptions& o,
   };
   if (any_sim) {
     const auto& s0 = sums[0]["sim"];
+    // The RGB-D ranking's columns when some evaluation measured it (older cached ones did not).
+    const bool any_depth = std::any_of(sums.begin(), sums.end(), [](const auto& s) {
+      return s["sim"].contains("success_at_1_depth") && s["sim"]["success_at_1_depth"].is_number();
+    });
     md << "\n## Simulated execution (MuJoCo): success (%)\n\nEach grasp executed on its object "
           "by a simulated parallel-jaw gripper (close under force control, gravity, lift, shake; "
           "docs/simulation.md), on "
        << s0["samples"].get<int64_t>()
        << " samples whose object is an analytic solid. success@1: the top-ranked generated grasp "
-          "(ranked as `infer` ranks them: density × contact agreement) held; success@10: the "
-          "top 10; all: every generated grasp. Outcomes of all generated grasps: success / "
+          "(ranked as `infer` ranks them on an RGB frame: density × contact agreement) held; "
+          "success@10: the top 10; all: every generated grasp. ";
+    if (any_depth)
+      md << "RGB-D: the same ranked as `infer` ranks them on an RGB-D frame, the sample's depth "
+            "crop (hand and object points) as the frame's depth: grasps whose open gripper holds "
+            "more than 3 depth points, or whose object does not fit the opening, are dropped "
+            "before the top 10 are taken (eval/ranking.hpp). ";
+    md << "Outcomes of all generated grasps: success / "
           "collision / missed / slipped / ejected / unstable (MuJoCo reset a state that blew "
-          "up: counted as not held).\n\n"
-       << "| model | success@1 ↑ | success@10 ↑ | all ↑ | intent (all) ↑ | outcomes (all) |\n"
-       << "| --- | --- | --- | --- | --- | --- |\n";
+          "up: counted as not held).\n\n";
+    const std::string dash_depth = any_depth ? "– | – | " : "";
+    if (any_depth)
+      md << "| model | success@1 ↑ | success@10 ↑ | RGB-D success@1 ↑ | RGB-D success@10 ↑ | "
+            "all ↑ | intent (all) ↑ | outcomes (all) |\n"
+         << "| --- | --- | --- | --- | --- | --- | --- | --- |\n";
+    else
+      md << "| model | success@1 ↑ | success@10 ↑ | all ↑ | intent (all) ↑ | outcomes (all) |\n"
+         << "| --- | --- | --- | --- | --- | --- |\n";
     for (size_t k = 0; k < results.size(); ++k) {
       const auto& s = sums[k]["sim"];
       const auto& oc = s["outcomes"];
       md << "| " << results[k].name << " | " << pct(s["success_at_1"]) << " | "
-         << pct(s["success_at_10"]) << " | " << pct(s["success_all"]) << " | "
-         << pct(s["intent_generated"]) << " | " << oc["success"].get<int64_t>() << " / "
-         << oc["collision"].get<int64_t>() << " / " << oc["missed"].get<int64_t>() << " / "
-         << oc["slipped"].get<int64_t>() << " / " << oc["ejected"].get<int64_t>() << " / "
-         << oc["unstable"].get<int64_t>() << " |\n";
+         << pct(s["success_at_10"]) << " | ";
+      if (any_depth)
+        md << pct(s.value("success_at_1_depth", nlohmann::json())) << " | "
+           << pct(s.value("success_at_10_depth", nlohmann::json())) << " | ";
+      md << pct(s["success_all"]) << " | " << pct(s["intent_generated"]) << " | "
+         << oc["success"].get<int64_t>() << " / " << oc["collision"].get<int64_t>() << " / "
+         << oc["missed"].get<int64_t>() << " / " << oc["slipped"].get<int64_t>() << " / "
+         << oc["ejected"].get<int64_t>() << " / " << oc["unstable"].get<int64_t>() << " |\n";
     }
     md << "| ground-truth labels (validates the simulator and the labels together) | – | – | "
-       << pct(s0["labels"]) << " | | |\n";
+       << dash_depth << pct(s0["labels"]) << " | | |\n";
     if (o.baselines) {
-      md << "| untrained prior | – | – | " << pct(s0["prior"]) << " | | |\n";
-      md << "| thumb–index template (its one grasp) | " << pct(s0["thumb_index"]) << " | – | – "
-         << "| | |\n";
+      md << "| untrained prior | – | – | " << dash_depth << pct(s0["prior"]) << " | | |\n";
+      md << "| thumb–index template (its one grasp) | " << pct(s0["thumb_index"]) << " | – | "
+         << dash_depth << "– | | |\n";
       md << "| geometry-only peer (GPD-style on the observed object points, no human) | "
-         << pct(s0["peer_at_1"]) << " | – | " << pct(s0["peer_all"]) << " | "
+         << pct(s0["peer_at_1"]) << " | – | " << dash_depth << pct(s0["peer_all"]) << " | "
          << pct(s0["intent_peer"]) << " | |\n";
     }
     md << "\nIntent: grasps that closed on the object with their pads at two different regions "

@@ -17,9 +17,12 @@
 #include "eval/ablate.hpp"
 #include "eval/baselines.hpp"
 #include "eval/emd.hpp"
+#include "eval/evaluate.hpp"
 #include "eval/grasp_io.hpp"
 #include "eval/metrics.hpp"
 #include "eval/sweep.hpp"
+#include "hand/procedural.hpp"
+#include "labels/primitive.hpp"
 #include "support/errors.hpp"
 #include "support/scratch.hpp"
 #include "support/tiny_model.hpp"
@@ -349,12 +352,127 @@ TEST(SimCounts, CachedEvaluationsWithoutUnstableReadAsZero) {
   EXPECT_EQ(old.generated.outcomes[unstable], 0);
   EXPECT_EQ(old.generated.outcomes[static_cast<size_t>(sim::Outcome::Slipped)], 2);
   EXPECT_DOUBLE_EQ(old.generated.rate(), 0.5);
+  EXPECT_FALSE(old.has_depth_ranking);  // stored before the RGB-D ranking was measured
   const auto now = eval::sample_sim_from_json(sim(true, 2));
   EXPECT_EQ(now.generated.outcomes[unstable], 2);
   // Unstable trials count as trials that did not succeed: 3 of 8.
   EXPECT_DOUBLE_EQ(now.generated.rate(), 3.0 / 8.0);
   EXPECT_STREQ(sim::outcome_name(sim::Outcome::Unstable), "unstable");
   EXPECT_EQ(unstable + 1, static_cast<size_t>(sim::kNumOutcomes));
+}
+
+// Distance from p to the triangle abc: to its plane when the projection falls inside, else to
+// the nearest edge segment.
+double triangle_distance(const Eigen::Vector3d& p, const Eigen::Vector3d& a,
+                         const Eigen::Vector3d& b, const Eigen::Vector3d& c) {
+  auto segment = [&](const Eigen::Vector3d& u, const Eigen::Vector3d& v) {
+    const double t =
+        std::clamp((p - u).dot(v - u) / std::max((v - u).squaredNorm(), 1e-30), 0.0, 1.0);
+    return (p - (u + t * (v - u))).norm();
+  };
+  const Eigen::Vector3d n = (b - a).cross(c - a);
+  if (n.squaredNorm() > 1e-30) {
+    const Eigen::Vector3d q = p - (p - a).dot(n) / n.squaredNorm() * n;
+    const bool inside = (b - a).cross(q - a).dot(n) >= 0 && (c - b).cross(q - b).dot(n) >= 0 &&
+                        (a - c).cross(q - c).dot(n) >= 0;
+    if (inside) return (p - q).norm();
+  }
+  return std::min({segment(a, b), segment(b, c), segment(c, a)});
+}
+
+// The depth crop the RGB-D ranking sees, back-projected into the wrist frame, checked against
+// the scene it was rendered from: object pixels on the analytic solid's surface (its signed
+// distance, in the object frame), hand pixels on the hand mesh (nearest vertex), and the camera
+// centre where T_cam_wrist puts it.
+TEST(Evaluate, CropPointsLieOnTheObjectAndTheHand) {
+  const std::string dir = test::scratch_dir("eval", "crop_points");
+  data::SynthRunOptions so;
+  so.samples = 6;
+  so.seed = 11;
+  so.quiet = true;
+  data::run_synth(dir, data::SynthOptions{}, so);
+  const data::Dataset ds(dir, "all");
+  std::vector<std::array<int64_t, 3>> faces;
+  {
+    const auto f = hand::ProceduralHand().data().faces.to(torch::kLong).contiguous();
+    const auto* p = f.data_ptr<int64_t>();
+    for (int64_t k = 0; k < f.size(0); ++k) faces.push_back({p[3 * k], p[3 * k + 1], p[3 * k + 2]});
+  }
+  int solids = 0;
+  for (int64_t i = 0; i < ds.size(); ++i) {
+    const auto s = ds.get(i);
+    Eigen::Vector3d camera;
+    const auto all = eval::crop_points(s, ds.crop_size(), -1, camera);
+    const auto object = eval::crop_points(s, ds.crop_size(), 2, camera);
+    const auto hand = eval::crop_points(s, ds.crop_size(), 1, camera);
+    EXPECT_LT((camera - s.T_cam_wrist.inverse().block<3, 1>(0, 3)).norm(), 1e-12);
+    ASSERT_FALSE(object.empty()) << i;
+    ASSERT_FALSE(hand.empty()) << i;
+    EXPECT_EQ(all.size(), object.size() + hand.size()) << "no background depth in synth";
+    // Hand pixels: distance to the hand mesh (brute force over its triangles).
+    auto vertex = [&](int64_t v) {
+      const auto k = static_cast<size_t>(3 * v);
+      return Eigen::Vector3d(s.hand_vertices[k], s.hand_vertices[k + 1], s.hand_vertices[k + 2]);
+    };
+    std::vector<std::array<Eigen::Vector3d, 3>> tris;
+    for (const auto& f : faces) tris.push_back({vertex(f[0]), vertex(f[1]), vertex(f[2])});
+    std::vector<double> d_hand;
+    for (const auto& p : hand) {
+      double best = 1e9;
+      for (const auto& t : tris) best = std::min(best, triangle_distance(p, t[0], t[1], t[2]));
+      d_hand.push_back(best);
+    }
+    std::sort(d_hand.begin(), d_hand.end());
+    EXPECT_LT(d_hand[d_hand.size() / 2], 0.001) << i;
+    EXPECT_LT(d_hand[d_hand.size() * 9 / 10], 0.004) << i;
+    if (s.object_shape[0] < 0) continue;
+    ++solids;
+    labels::Primitive shape;
+    shape.kind = static_cast<labels::Primitive::Kind>(static_cast<int>(s.object_shape[0]));
+    shape.dims = {s.object_shape[1], s.object_shape[2], s.object_shape[3]};
+    const Eigen::Matrix4d T_obj_wrist = s.T_wrist_obj.inverse();
+    std::vector<double> d_obj;
+    for (const auto& p : object)
+      d_obj.push_back(std::abs(shape.sdf((T_obj_wrist * p.homogeneous()).head<3>())));
+    std::sort(d_obj.begin(), d_obj.end());
+    EXPECT_LT(d_obj[d_obj.size() / 2], 0.001) << i;
+    EXPECT_LT(d_obj[d_obj.size() * 9 / 10], 0.004) << i;
+  }
+  EXPECT_GT(solids, 0);
+}
+
+// success@1 / @10 of the RGB-D ranking: pooled by hand over the samples that measured it, and
+// null when only some did (cached evaluations from before it would compare other samples).
+TEST(EvalResult, DepthRankedSuccessIsPooledOnlyWhenEverySampleHasIt) {
+  auto sample = [](bool depth, bool top1, int64_t trials, int64_t success) {
+    eval::SampleMetrics m;
+    m.class_id = 2;
+    m.sim.simulated = true;
+    m.sim.top1 = !top1;
+    m.sim.top10.trials = 10;
+    m.sim.has_depth_ranking = depth;
+    m.sim.top1_depth = top1;
+    m.sim.top10_depth.trials = trials;
+    m.sim.top10_depth.success = success;
+    return m;
+  };
+  eval::EvalResult r;
+  r.samples = {sample(true, true, 10, 9), sample(true, false, 4, 1), sample(true, true, 10, 10)};
+  auto s = r.summary()["sim"];
+  EXPECT_DOUBLE_EQ(s["success_at_1_depth"].get<double>(), 100.0 * 2 / 3);
+  EXPECT_DOUBLE_EQ(s["success_at_10_depth"].get<double>(), 100.0 * 20 / 24);
+  EXPECT_DOUBLE_EQ(s["success_at_1"].get<double>(), 100.0 * 1 / 3);
+  // The JSON round trip keeps the depth ranking's fields.
+  const auto back = eval::SampleMetrics::from_json(r.samples[1].to_json());
+  EXPECT_TRUE(back.sim.has_depth_ranking);
+  EXPECT_FALSE(back.sim.top1_depth);
+  EXPECT_EQ(back.sim.top10_depth.trials, 4);
+  EXPECT_EQ(back.sim.top10_depth.success, 1);
+  r.samples.push_back(sample(false, true, 0, 0));
+  s = r.summary()["sim"];
+  EXPECT_TRUE(s["success_at_1_depth"].is_null());
+  EXPECT_TRUE(s["success_at_10_depth"].is_null());
+  EXPECT_FALSE(eval::SampleMetrics::from_json(r.samples[3].to_json()).sim.has_depth_ranking);
 }
 
 // A dataset labelled from HOGraspNet holds MANO hands: evaluating it with the procedural hand's
@@ -413,7 +531,7 @@ TEST(Ablate, SmokeBudgetEndToEnd) {
        {"*HOGraspDiff*", "*HOGraspFlow*", "w/o image (hand only)", "w/ image CB",
         "w/ Contact (oracle)", "untrained prior", "thumb–index template", "## Per grasp type",
         "coverage / precision", "2 cm & 20°", "## Simulated execution (MuJoCo)", "success@1 ↑",
-        "ground-truth labels (validates"})
+        "RGB-D success@10 ↑", "ground-truth labels (validates"})
     EXPECT_NE(md.find(row), std::string::npos) << row;
   std::ifstream mj(dir + "/metrics.json");
   const auto j = nlohmann::json::parse(mj);
@@ -438,7 +556,8 @@ TEST(Ablate, SmokeBudgetEndToEnd) {
     int64_t total = 0;
     for (const auto& [k, v] : s["outcomes"].items()) total += v.get<int64_t>();
     EXPECT_EQ(total, 3 * budget.eval.sampler.grasps) << r["name"];
-    for (const char* k : {"success_at_1", "success_at_10", "success_all", "labels", "prior"}) {
+    for (const char* k : {"success_at_1", "success_at_10", "success_at_1_depth",
+                          "success_at_10_depth", "success_all", "labels", "prior"}) {
       ASSERT_TRUE(s[k].is_number()) << k;
       EXPECT_GE(s[k].get<double>(), 0.0);
       EXPECT_LE(s[k].get<double>(), 100.0);
