@@ -40,7 +40,7 @@ void add_deploy_commands(CLI::App& app, Commands& cmds) {
         "(no arguments: the bundled model on the bundled example frame)");
     struct Args {
       std::string model, rgb, depth, intrinsics, hands, boxes, reconstructor, extrinsics, gripper;
-      std::string hand = "procedural", regions, out = "build/infer";
+      std::string hand = "procedural", regions, out = "build/infer", device = "cpu";
       double depth_unit = 1e-3;
       int top_k = 0, draw = 10;
       bool no_icp = false, no_collision = false, keep_infeasible = false, point_to_plane = false;
@@ -49,6 +49,7 @@ void add_deploy_commands(CLI::App& app, Commands& cmds) {
     };
     auto a = std::make_shared<Args>();
     sub->add_option("--model", a->model, std::string("model folder (default ") + kModel + ")");
+    add_device_option(sub, a->device);
     sub->add_option("--rgb", a->rgb, "RGB image (PNG/JPEG)");
     sub->add_option("--depth", a->depth,
                     "depth aligned with the RGB: 16-bit PNG (--depth-unit per count, default mm) "
@@ -113,7 +114,7 @@ void add_deploy_commands(CLI::App& app, Commands& cmds) {
       o.rank.keep_infeasible = x.keep_infeasible;
       std::optional<deploy::ViewerAssets> viewer;
       if (x.viewer) viewer = deploy::load_viewer_assets(HGF_THREE_DIR);
-      auto m = model::load_model(x.model);
+      auto m = model::load_model(x.model, command_device(x.device, "infer"));
       const auto hand = hand::make_hand_model(x.hand, x.regions);
       if (!x.reconstructor.empty())
         frame = deploy::reconstruct_hands(std::move(frame), deploy::Reconstructor(x.reconstructor),

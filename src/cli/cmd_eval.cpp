@@ -32,13 +32,14 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
         "sample",
         "generate grasps for one dataset sample: OUT/grasps.json, ground_truth.json, grasps.png");
     struct Args {
-      std::string model, data, split = "test", out = "build/sample";
+      std::string model, data, split = "test", out = "build/sample", device = "cpu";
       int64_t index = 0;
       SamplerArgs s;
     };
     auto a = std::make_shared<Args>();
     sub->add_option("--model", a->model, "model folder (config.json + model.safetensors)")
         ->required();
+    add_device_option(sub, a->device);
     sub->add_option("--data", a->data, "dataset folder")->required();
     sub->add_option("--split", a->split, "split the index counts in")
         ->check(CLI::IsMember({"train", "val", "test", "all"}));
@@ -46,7 +47,7 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
     sub->add_option("--out", a->out, "output folder");
     add_sampler_args(sub, a->s);
     cmds.add(sub, [a] {
-      auto m = model::load_model(a->model);
+      auto m = model::load_model(a->model, command_device(a->device, "sample"));
       const data::Dataset ds(a->data, a->split);
       check(a->index < ds.size(), a->data,
             "--index " + std::to_string(a->index) + " outside the " + std::to_string(ds.size()) +
@@ -128,7 +129,7 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
     auto* sub = app.add_subcommand(
         "eval", "evaluate a model on a split: OUT/report.md, metrics.json, plots");
     struct Args {
-      std::string model, data, out = "build/eval";
+      std::string model, data, out = "build/eval", device = "cpu";
       eval::EvalOptions e;
       int64_t denoise_index = 0;
       double near_rotation_deg = 20.0;
@@ -137,6 +138,7 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
     };
     auto a = std::make_shared<Args>();
     sub->add_option("--model", a->model, "model folder")->required();
+    add_device_option(sub, a->device);
     sub->add_option("--data", a->data, "dataset folder")->required();
     sub->add_option("--split", a->e.split, "split to evaluate")
         ->check(CLI::IsMember({"train", "val", "test", "all"}));
@@ -175,7 +177,7 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
         check(o.simulate, "--sim-options", "needs --simulate");
         o.sim = sim::load_sim_options(a->sim_options);
       }
-      auto m = model::load_model(a->model);
+      auto m = model::load_model(a->model, command_device(a->device, "eval"));
       const data::Dataset ds(a->data, a->e.split);
       o.sampler = sampler_options(a->s);
       const auto r = eval::evaluate(m, ds, o,
@@ -209,13 +211,14 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
         "choose CFG w and approach guidance λ_gd on a split (default val): OUT/sweep.md, .jsonl, "
         ".png");
     struct Args {
-      std::string model, data, out = "build/sweep";
+      std::string model, data, out = "build/sweep", device = "cpu";
       eval::GuidanceSweepOptions g;
       SamplerArgs s;
       std::string sim_options;
     };
     auto a = std::make_shared<Args>();
     sub->add_option("--model", a->model, "model folder")->required();
+    add_device_option(sub, a->device);
     sub->add_option("--data", a->data, "dataset folder")->required();
     sub->add_option("--split", a->g.eval.split, "split to choose on (default val)")
         ->check(CLI::IsMember({"train", "val", "test", "all"}));
@@ -240,7 +243,7 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
         check(g.eval.simulate, "--sim-options", "needs --simulate");
         g.eval.sim = sim::load_sim_options(a->sim_options);
       }
-      auto m = model::load_model(a->model);
+      auto m = model::load_model(a->model, command_device(a->device, "sweep-guidance"));
       const data::Dataset ds(a->data, g.eval.split);
       // On top of the model's sampler.json (what infer runs), since the choice goes into it.
       g.eval.sampler = sampler_options(a->s, deploy::model_sampler_options(a->model));
@@ -260,12 +263,14 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
         "OUT/steps.md, .jsonl, .png (--write-sampler: the chosen setting into a sampler.json)");
     struct Args {
       std::string model, data, out = "build/sweep-steps", sim_options, write_sampler;
+      std::string device = "cpu";
       eval::StepsSweepOptions g;
       bool no_simulate = false;
       SamplerArgs s;
     };
     auto a = std::make_shared<Args>();
     sub->add_option("--model", a->model, "model folder (a flow model)")->required();
+    add_device_option(sub, a->device);
     sub->add_option("--data", a->data, "dataset folder")->required();
     sub->add_option("--split", a->g.eval.split, "split (default test)")
         ->check(CLI::IsMember({"train", "val", "test", "all"}));
@@ -296,7 +301,7 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
         check(g.eval.simulate, "--sim-options", "cannot go with --no-simulate");
         g.eval.sim = sim::load_sim_options(a->sim_options);
       }
-      auto m = model::load_model(a->model);
+      auto m = model::load_model(a->model, command_device(a->device, "sweep-steps"));
       const data::Dataset ds(a->data, g.eval.split);
       g.eval.sampler = sampler_options(a->s, deploy::model_sampler_options(a->model));
       const auto s = eval::sweep_steps(m, ds, g);

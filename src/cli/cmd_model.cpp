@@ -3,6 +3,7 @@
 #include <iostream>
 
 #include "cli/commands.hpp"
+#include "cli/common.hpp"
 #include "core/device.hpp"
 #include "core/error.hpp"
 #include "core/launch.hpp"
@@ -18,6 +19,7 @@ void add_model_commands(CLI::App& app, Commands& cmds) {
       std::string data;
       model::BackboneOptions backbone;
       int batch = 16;
+      std::string device = "cpu";
     };
     auto a = std::make_shared<Args>();
     a->backbone.kind = "dinov2";
@@ -30,8 +32,10 @@ void add_model_commands(CLI::App& app, Commands& cmds) {
                     "crop side fed to DINOv2 (multiple of 14)")
         ->check(CLI::Range(14, 1022));
     sub->add_option("--batch", a->batch, "images per forward pass")->check(CLI::Range(1, 4096));
+    add_device_option(sub, a->device);
     cmds.add(sub, [a] {
-      const auto n = train::compute_features(a->data, a->backbone, a->batch);
+      const auto n = train::compute_features(a->data, a->backbone, a->batch, false,
+                                             command_device(a->device, "features"));
       std::cout << "cached features of " << n << " samples in " << a->data << "/features (key "
                 << train::feature_key(a->backbone) << ")\n";
       return 0;

@@ -42,7 +42,7 @@ void add_serve_commands(CLI::App& app, Commands& cmds) {
       "/healthz, /metrics (docs/deployment.md, \"Grasp server\")");
   struct Args {
     std::string model, hand = "procedural", regions, reconstructor, gripper, bind = "127.0.0.1";
-    std::string token_file, ready_file;
+    std::string token_file, ready_file, device = "cpu";
     int port = 8080, workers = 1, queue = 4, threads = 0;
     double max_body_mb = 64, timeout = 60;
     int64_t max_grasp_steps = 200000;
@@ -50,6 +50,7 @@ void add_serve_commands(CLI::App& app, Commands& cmds) {
   };
   auto a = std::make_shared<Args>();
   sub->add_option("--model", a->model, "model folder (default models/hograspflow-small)");
+  add_device_option(sub, a->device);
   sub->add_option("--hand", a->hand,
                   "hand model the network was trained with: procedural or MANO_RIGHT.npz");
   sub->add_option("--regions", a->regions, "CPF region file for a MANO hand model");
@@ -92,6 +93,7 @@ void add_serve_commands(CLI::App& app, Commands& cmds) {
     o.model = a->model.empty()
                   ? (std::filesystem::path(HGF_SOURCE_DIR) / "models/hograspflow-small").string()
                   : a->model;
+    o.device = command_device(a->device, "serve");
     o.hand = a->hand;
     o.regions = a->regions;
     o.reconstructor = a->reconstructor;

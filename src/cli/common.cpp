@@ -5,10 +5,23 @@
 #include <cstdlib>
 #include <filesystem>
 
+#include "core/device.hpp"
 #include "core/error.hpp"
 #include "core/json_io.hpp"
+#include "core/launch.hpp"
 
 namespace hgf::cli {
+
+void add_device_option(CLI::App* sub, std::string& device) {
+  sub->add_option("--device", device,
+                  "cpu (default), cuda (cuda:LOCAL_RANK under a launcher, else cuda:0), cuda:N, or "
+                  "auto (CUDA when this LibTorch has it and a GPU is visible, else cpu)");
+}
+
+std::string command_device(const std::string& spec, const std::string& command) {
+  // Only the local rank matters here (one process per GPU on a node): no rendezvous.
+  return resolve_device(spec, launch_from_env({}, false).local_rank, command);
+}
 
 void add_sampler_args(CLI::App* sub, SamplerArgs& a) {
   sub->add_option("--sampler", a.file, "sampler options JSON (docs/evaluation.md)");

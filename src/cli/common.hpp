@@ -30,6 +30,12 @@ sampling::SamplerOptions sampler_options(const SamplerArgs& a,
 // Reads a sampler options JSON file; errors name the file.
 sampling::SamplerOptions load_sampler_options(const std::string& path);
 
+// --device for a single-process command (sample, eval, sweeps, infer, serve, features): the
+// words of train's (core/device.hpp); "cuda" is cuda:LOCAL_RANK when a launcher set it, else
+// cuda:0. command_device resolves it, errors naming the command.
+void add_device_option(CLI::App* sub, std::string& device);
+std::string command_device(const std::string& spec, const std::string& command);
+
 // Creates the folder (and parents); an hgf::Error naming it when that fails.
 void make_dir(const std::string& d);
 

@@ -94,10 +94,11 @@ HandResult infer_hand(model::GraspModel& m, const hand::HandModel& hand, const r
   const auto aa = d.pose_axis_angle();
   std::vector<float> hv(aa.begin(), aa.end());
   hv.insert(hv.end(), d.betas.begin(), d.betas.end());
-  in.hand = torch::tensor(hv).reshape({1, hand::kHandInputDim});
+  // Built on the host and moved once to the model's device (--device).
+  in.hand = torch::tensor(hv).reshape({1, hand::kHandInputDim}).to(m->device());
   const bool uses_image = m->config().perception.uses_image();
   torch::Tensor image;
-  if (uses_image) image = network_crop(rgb, r.crop, o.crop_size, !d.right);
+  if (uses_image) image = network_crop(rgb, r.crop, o.crop_size, !d.right).to(m->device());
   r.times.crop = ms_since(clock);
   if (uses_image) in.tokens = m->perception->backbone_tokens(image);
   r.times.backbone = ms_since(clock);

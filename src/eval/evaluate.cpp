@@ -489,8 +489,8 @@ PoseSet prior_poses(model::GraspModel& m, int64_t M, uint64_t seed) {
   const auto x = mc.method == model::Method::Flow
                      ? generative::sample_prior(M, mc.prior, torch::TensorOptions(), gen)
                      : generative::sde_prior(M, mc.score, torch::TensorOptions(), gen);
-  return se3::to_pose_set(
-      se3::from_rt(x.R.to(torch::kDouble), m->denormalize(x.p).to(torch::kDouble)));
+  return se3::to_pose_set(se3::from_rt(
+      x.R.to(torch::kDouble), m->denormalize(x.p.to(m->device())).to(torch::kCPU, torch::kDouble)));
 }
 // The hand the thumb–index template is placed on: the estimated hand a deployed template would
 // see (its own wrist frame, like the networks' grasps); the stored true vertices when the

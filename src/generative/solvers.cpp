@@ -125,8 +125,10 @@ r3so3::Pose reverse_sde(const r3so3::Pose& xT, const Field& score, const ScoreOp
     auto dp = drift * gp2 * h * s.v;
     auto dr = drift * gr2 * h * s.w;
     if (!o.probability_flow) {
-      dp = dp + std::sqrt(gp2 * h) * at::randn(p.sizes(), gen, p.options());
-      dr = dr + std::sqrt(gr2 * h) * at::randn(p.sizes(), gen, p.options());
+      // Drawn on the CPU (gen is a CPU generator) and moved: the same noise on every device.
+      const auto host = p.options().device(at::kCPU);
+      dp = dp + std::sqrt(gp2 * h) * at::randn(p.sizes(), gen, host).to(p.device());
+      dr = dr + std::sqrt(gr2 * h) * at::randn(p.sizes(), gen, host).to(p.device());
     }
     const auto x = step({p, R}, dp, dr, sched.coupling);
     p = x.p;

@@ -34,7 +34,7 @@ void save_model(const GraspModel& m, const std::string& dir) {
   fs::write_file_atomic(dir + "/config.json", m->config().to_json().dump(2) + "\n");
 }
 
-GraspModel load_model(const std::string& dir) {
+GraspModel load_model(const std::string& dir, const std::string& device) {
   const std::string cfg_path = dir + "/config.json", w_path = dir + "/model.safetensors";
   const auto j = read_json_file(
       cfg_path, "the model config (expected a folder with config.json + model.safetensors)");
@@ -70,6 +70,7 @@ GraspModel load_model(const std::string& dir) {
   check(it->second == std::to_string(tensors_crc32(f)), w_path,
         "tensor data fails its CRC-32 check (corrupt or modified file)");
   load_state_dict(*m, f, w_path);
+  if (device != "cpu") m->to(torch::Device(device));
   m->eval();
   return m;
 }

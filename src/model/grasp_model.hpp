@@ -28,6 +28,8 @@ class GraspModelImpl : public torch::nn::Module {
   torch::Tensor p_mean, p_std;  // buffers [3], [1]
   torch::Tensor normalize(const torch::Tensor& p) const { return (p - p_mean) / p_std; }
   torch::Tensor denormalize(const torch::Tensor& p) const { return p * p_std + p_mean; }
+  // Where the weights live (--device moves the whole model; core/device.hpp).
+  torch::Device device() const { return p_mean.device(); }
 
  private:
   ModelConfig cfg_;
@@ -35,6 +37,8 @@ class GraspModelImpl : public torch::nn::Module {
 TORCH_MODULE(GraspModel);
 
 void save_model(const GraspModel& m, const std::string& dir);  // config.json + model.safetensors
-GraspModel load_model(const std::string& dir);
+// `device`: "cpu" or a resolved "cuda:N" (core/device.hpp resolve_device); the weights are read
+// on the host and moved there.
+GraspModel load_model(const std::string& dir, const std::string& device = "cpu");
 
 }  // namespace hgf::model

@@ -55,6 +55,11 @@ torch::Tensor SelfAttentionImpl::forward(const torch::Tensor& x) {
   return proj_->forward(a.matmul(v).transpose(1, 2).reshape({B, T, d}));
 }
 
+PerceptionOutput PerceptionOutput::to(const torch::Device& device) const {
+  auto move = [&](const torch::Tensor& t) { return t.defined() ? t.to(device) : t; };
+  return {move(y), move(contact_logits), move(class_logits), move(gamma)};
+}
+
 PerceptionImpl::PerceptionImpl(const PerceptionOptions& o) : opts_(o) {
   const int64_t D = o.dim;
   const int64_t in =

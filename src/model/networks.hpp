@@ -66,6 +66,8 @@ struct PerceptionOutput {
   torch::Tensor contact_logits;  // [B, Nv]
   torch::Tensor class_logits;    // [B, K]
   torch::Tensor gamma;           // [B, D] codebook mixture; undefined unless the variant has it
+  // The same on `device` (undefined fields stay undefined).
+  PerceptionOutput to(const torch::Device& device) const;
 };
 
 class PerceptionImpl : public torch::nn::Module {

@@ -113,19 +113,20 @@ Field model_field(model::GraspModel& m, const torch::Tensor& y, const torch::Ten
     const auto& R = x.R;
     const int64_t N = p.size(0), U = y.size(0);
     const auto tt = torch::full({U}, t, p.options());
+    // The fused kernels are CPU loops; on a GPU the modules compute the same velocities.
+    const bool fused = o.dit_kernels == DiTKernels::Fused && p.is_cpu();
     auto dit = [&](const torch::Tensor& pp, const torch::Tensor& RR, const torch::Tensor& t_,
                    const torch::Tensor& y_, const torch::Tensor& g_, const torch::Tensor& drop) {
-      return o.dit_kernels == DiTKernels::Fused
-                 ? m->dit->forward_fused(pp, RR, t_, y_, g_, drop, group, *ws)
-                 : m->dit->forward(pp, RR, t_, y_, g_, drop, group);
+      return fused ? m->dit->forward_fused(pp, RR, t_, y_, g_, drop, group, *ws)
+                   : m->dit->forward(pp, RR, t_, y_, g_, drop, group);
     };
     r3so3::Tangent f;
     if (o.cfg_weight == 1.0) {
       f = dit(p, R, tt, y, gamma, {});
     } else {
       // [cond; uncond] in one pass: the null condition replaces y (and γ̂) in the second half.
-      const auto drop =
-          torch::cat({torch::zeros({U}, torch::kBool), torch::ones({U}, torch::kBool)});
+      const auto flags = torch::TensorOptions().dtype(torch::kBool).device(p.device());
+      const auto drop = torch::cat({torch::zeros({U}, flags), torch::ones({U}, flags)});
       const auto out =
           dit(torch::cat({p, p}), torch::cat({R, R}), torch::cat({tt, tt}), torch::cat({y, y}),
               gamma.defined() ? torch::cat({gamma, gamma}) : gamma, drop);
@@ -154,7 +155,12 @@ GraspSet sample_grasps(model::GraspModel& m, const HandInputs& in, const Sampler
         "sample_grasps", "hand must be [B, 55]");
   torch::NoGradGuard no_grad;
   m->eval();
-  return sample_grasps(m, m->perception->forward(in.hand, in.image, in.contact, in.tokens), o);
+  // Inputs come from the host (loaders, frames): moved to the model's device here, once.
+  const auto dev = m->device();
+  auto move = [&](const torch::Tensor& t) { return t.defined() ? t.to(dev) : t; };
+  return sample_grasps(
+      m, m->perception->forward(move(in.hand), move(in.image), move(in.contact), move(in.tokens)),
+      o);
 }
 
 GraspSet sample_grasps(model::GraspModel& m, const model::PerceptionOutput& perception,
@@ -165,7 +171,8 @@ GraspSet sample_grasps(model::GraspModel& m, const model::PerceptionOutput& perc
   m->eval();
   const int64_t B = perception.y.size(0), M = o.grasps;
   GraspSet out;
-  out.perception = perception;
+  const auto dev = m->device();
+  out.perception = perception.to(dev);
   const auto& mc = m->config();
   auto gen = at::detail::createCPUGenerator(Rng::derive(o.seed, stream::kSampler, 0));
   std::vector<torch::Tensor> poses;
@@ -181,25 +188,31 @@ GraspSet sample_grasps(model::GraspModel& m, const model::PerceptionOutput& perc
     const auto field = model_field(m, y, gamma, o, M);
     Trajectory traj;
     r3so3::Pose x;
+    // The prior is drawn on the CPU (the generator is a CPU one) and moved: every device starts
+    // from the same numbers, and on the CPU nothing moves.
+    const auto host = y.options().device(torch::kCPU);
+    auto on_device = [&](r3so3::Pose x0) { return r3so3::Pose{x0.p.to(dev), x0.R.to(dev)}; };
     if (mc.method == model::Method::Flow) {
-      x = integrate_flow(sample_prior(N, mc.prior, y.options(), gen), field, o.ode,
+      x = integrate_flow(on_device(sample_prior(N, mc.prior, host, gen)), field, o.ode,
                          o.keep_trajectory ? &traj : nullptr, mc.flow.coupling);
     } else {
-      x = reverse_sde(sde_prior(N, mc.score, y.options(), gen), field, mc.score, o.sde, gen,
+      x = reverse_sde(on_device(sde_prior(N, mc.score, host, gen)), field, mc.score, o.sde, gen,
                       o.keep_trajectory ? &traj : nullptr);
     }
-    const auto R = so3::orthonormalize(x.R.to(torch::kDouble));
-    const auto p = m->denormalize(x.p).to(torch::kDouble);
+    // Results go back to the host, where every caller reads them.
+    const auto R = so3::orthonormalize(x.R.to(torch::kCPU, torch::kDouble));
+    const auto p = m->denormalize(x.p).to(torch::kCPU, torch::kDouble);
     check(torch::isfinite(p).all().item<bool>(), "sample_grasps",
           "the sampler produced non-finite poses (corrupt weights?)");
     poses.push_back(se3::from_rt(R, p).reshape({b1 - b0, M, 4, 4}));
     if (o.keep_trajectory) {
-      for (auto& pk : traj.p) pk = m->denormalize(pk).to(torch::kDouble);
-      for (auto& Rk : traj.R) Rk = Rk.to(torch::kDouble);
+      for (auto& pk : traj.p) pk = m->denormalize(pk).to(torch::kCPU, torch::kDouble);
+      for (auto& Rk : traj.R) Rk = Rk.to(torch::kCPU, torch::kDouble);
       trajs.push_back(std::move(traj));
     }
   }
   out.T_wrist_grasp = torch::cat(poses, 0);
+  out.perception = out.perception.to(torch::kCPU);
   if (o.keep_trajectory && !trajs.empty()) {
     out.trajectory.t = trajs[0].t;
     for (size_t k = 0; k < trajs[0].t.size(); ++k) {

@@ -50,6 +50,7 @@ struct HandInputs {
   torch::Tensor tokens;   // [B, P, C] cached backbone tokens or undefined
 };
 
+// On the CPU whatever the model's device (inputs are moved to it, results back).
 struct GraspSet {
   torch::Tensor T_wrist_grasp;         // [B, M, 4, 4] float64, metres
   model::PerceptionOutput perception;  // per hand, [B, ...]

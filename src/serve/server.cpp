@@ -364,7 +364,7 @@ GraspServer::GraspServer(const ServeOptions& o) : impl_(std::make_unique<Impl>(o
   o.validate();
   auto& s = *impl_;
   for (int w = 0; w < o.workers; ++w) {
-    s.models.push_back(model::load_model(o.model));
+    s.models.push_back(model::load_model(o.model, o.device));
     s.models.back()->eval();
     if (o.reconstructor.empty())
       s.recs.emplace_back();
@@ -394,6 +394,7 @@ GraspServer::GraspServer(const ServeOptions& o) : impl_(std::make_unique<Impl>(o
             {"libtorch", info.torch},
             {"httplib", CPPHTTPLIB_VERSION},
             {"blas", info.blas}}},
+          {"device", o.device},
           {"workers", o.workers},
           {"threads_per_worker", o.threads},
           {"queue", o.queue},

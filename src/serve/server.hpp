@@ -29,6 +29,7 @@ namespace hgf::serve {
 
 struct ServeOptions {
   std::string model;                // model folder (config.json + model.safetensors)
+  std::string device = "cpu";       // resolved: "cpu" or "cuda:N" (core/device.hpp)
   std::string hand = "procedural";  // hand model the network was trained with, or MANO .npz
   std::string regions;              // CPF regions for a MANO hand model
   std::string reconstructor;        // TorchScript reconstructor: lets requests send boxes

@@ -20,7 +20,7 @@ torch::Tensor normalized_image(const data::Sample& s, int S) {
 }
 
 int64_t compute_features(const std::string& data_dir, const model::BackboneOptions& backbone,
-                         int batch, bool quiet) {
+                         int batch, bool quiet, const std::string& device) {
   check(backbone.kind == "dinov2", "features",
         "only a frozen dinov2 backbone has cacheable features");
   check(batch >= 1, "features", "batch must be >= 1");
@@ -28,6 +28,8 @@ int64_t compute_features(const std::string& data_dir, const model::BackboneOptio
   model::PerceptionOptions po;
   po.backbone = backbone;
   model::Perception perception(po);
+  const torch::Device dev(device);
+  perception->to(dev);
   perception->eval();
   const auto key = feature_key(backbone);
   const auto out_dir = sfs::path(data_dir) / "features";
@@ -59,7 +61,8 @@ int64_t compute_features(const std::string& data_dir, const model::BackboneOptio
       std::vector<torch::Tensor> imgs;
       for (size_t k = b; k < std::min(idx.size(), b + static_cast<size_t>(batch)); ++k)
         imgs.push_back(normalized_image(ds.get(idx[k]), ds.crop_size()));
-      const auto t = perception->backbone_tokens(torch::stack(imgs)).contiguous();
+      const auto t =
+          perception->backbone_tokens(torch::stack(imgs).to(dev)).to(torch::kCPU).contiguous();
       P = t.size(1);
       C = t.size(2);
       all.insert(all.end(), t.data_ptr<float>(), t.data_ptr<float>() + t.numel());

@@ -19,8 +19,10 @@ std::string feature_key(const model::BackboneOptions& b);  // "dinov2:<path>@<im
 
 // Writes DIR/features/<shard>.h5 for every shard of the dataset (all splits); existing files with
 // the same key and size are kept (resumable). Returns the number of samples encoded.
+// `device`: where the backbone runs ("cpu" or a resolved "cuda:N"); the tokens come back to the
+// host and are stored as float32 either way.
 int64_t compute_features(const std::string& data_dir, const model::BackboneOptions& backbone,
-                         int batch = 16, bool quiet = false);
+                         int batch = 16, bool quiet = false, const std::string& device = "cpu");
 
 class FeatureStore {
  public:
