@@ -199,8 +199,8 @@ hgf_expect_error(cli.train_device_typo "train --device: must be cpu, cuda, cuda:
 # --device on the other commands: refused before any work, naming the command.
 hgf_expect_error(cli.sample_device_unavailable "sample --device: 'cuda:999' (asks for CUDA|is GPU 999)"
                  $<TARGET_FILE:hograspflow> sample --model nope --data nope --device cuda:999)
-hgf_expect_error(cli.eval_device_unavailable "eval --device: 'cuda' (asks for CUDA|is GPU 0)"
-                 $<TARGET_FILE:hograspflow> eval --model nope --data nope --device cuda)
+hgf_expect_error(cli.eval_device_unavailable "eval --device: 'cuda:999' (asks for CUDA|is GPU 999)"
+                 $<TARGET_FILE:hograspflow> eval --model nope --data nope --device cuda:999)
 hgf_expect_error(cli.infer_device_typo "infer --device: must be cpu, cuda, cuda:N or auto, got 'gpu'"
                  $<TARGET_FILE:hograspflow> infer --device gpu)
 hgf_expect_error(cli.serve_device_typo "serve --device: must be cpu, cuda, cuda:N or auto, got 'cuda:x'"
@@ -222,14 +222,20 @@ add_test(NAME cli.sample COMMAND hograspflow sample --model ${cli_model} --data 
                                  --grasps 12 --steps 4 --out ${CMAKE_CURRENT_BINARY_DIR}/cli_sample)
 set_tests_properties(cli.sample PROPERTIES PASS_REGULAR_EXPRESSION "12 grasps; predicted type .*EMD to the"
                                            FIXTURES_REQUIRED "synth_data;tiny_model" FIXTURES_SETUP sampled)
-# --device auto on this machine (no GPU, or a CPU LibTorch) is the CPU: the same grasps, to the bit.
+# An explicit --device cpu is the default path: the same grasps, to the byte. --device auto
+# samples on a GPU where this LibTorch has CUDA and one is visible (the CPU here); its
+# grasps.json must then name 12 grasps (GPU arithmetic is not bit-equal to the CPU's).
+add_test(NAME cli.sample_device_cpu COMMAND hograspflow sample --model ${cli_model} --data ${cli_data} --index 0
+                                 --grasps 12 --steps 4 --device cpu --out ${CMAKE_CURRENT_BINARY_DIR}/cli_sample_cpu)
+set_tests_properties(cli.sample_device_cpu PROPERTIES FIXTURES_REQUIRED "synth_data;tiny_model"
+                                                      FIXTURES_SETUP sampled_cpu)
+add_test(NAME cli.sample_device_cpu_same COMMAND ${CMAKE_COMMAND} -E compare_files
+                 ${CMAKE_CURRENT_BINARY_DIR}/cli_sample/grasps.json ${CMAKE_CURRENT_BINARY_DIR}/cli_sample_cpu/grasps.json)
+set_tests_properties(cli.sample_device_cpu_same PROPERTIES FIXTURES_REQUIRED "sampled;sampled_cpu")
 add_test(NAME cli.sample_device_auto COMMAND hograspflow sample --model ${cli_model} --data ${cli_data} --index 0
                                  --grasps 12 --steps 4 --device auto --out ${CMAKE_CURRENT_BINARY_DIR}/cli_sample_auto)
-set_tests_properties(cli.sample_device_auto PROPERTIES FIXTURES_REQUIRED "synth_data;tiny_model"
-                                                       FIXTURES_SETUP sampled_auto)
-add_test(NAME cli.sample_device_auto_same COMMAND ${CMAKE_COMMAND} -E compare_files
-                 ${CMAKE_CURRENT_BINARY_DIR}/cli_sample/grasps.json ${CMAKE_CURRENT_BINARY_DIR}/cli_sample_auto/grasps.json)
-set_tests_properties(cli.sample_device_auto_same PROPERTIES FIXTURES_REQUIRED "sampled;sampled_auto")
+set_tests_properties(cli.sample_device_auto PROPERTIES PASS_REGULAR_EXPRESSION "12 grasps; predicted type"
+                                                       FIXTURES_REQUIRED "synth_data;tiny_model")
 add_test(NAME cli.emd COMMAND hograspflow emd ${CMAKE_CURRENT_BINARY_DIR}/cli_sample/grasps.json
                               ${CMAKE_CURRENT_BINARY_DIR}/cli_sample/ground_truth.json --key T_cam_grasp --json)
 set_tests_properties(cli.emd PROPERTIES PASS_REGULAR_EXPRESSION "\"emd\":[0-9.e-]+.*\"n\":12"

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <cctype>
 #include <filesystem>
 #include <string>
 #include <system_error>
@@ -13,15 +14,17 @@
 
 namespace {
 
-// Names of this process's scratch entries: hgf_<suite>_<pid> or hgf_<suite>_<pid>_<rest>.
+// Names of this process's scratch entries: hgf_<suite>_<pid> or hgf_<suite>_<pid>_<rest>, the
+// suite made of letters and underscores (so another process's pid cannot match).
 bool ours(const std::string& name, const std::string& pid) {
   if (name.rfind("hgf_", 0) != 0) return false;
   const std::string tag = "_" + pid;
-  for (size_t at = name.find(tag); at != std::string::npos; at = name.find(tag, at + 1)) {
-    const size_t end = at + tag.size();
-    if (end == name.size() || name[end] == '_' || name[end] == '.') return true;
-  }
-  return false;
+  const size_t at = name.find(tag, 4);
+  if (at == std::string::npos || at == 4) return false;
+  for (size_t i = 4; i < at; ++i)
+    if (!(std::isalpha(static_cast<unsigned char>(name[i])) || name[i] == '_')) return false;
+  const size_t end = at + tag.size();
+  return end == name.size() || name[end] == '_';
 }
 
 void remove_scratch() {
@@ -32,7 +35,10 @@ void remove_scratch() {
   const std::string pid = std::to_string(::getpid());
   for (auto it = sfs::directory_iterator(tmp, ec); !ec && it != sfs::directory_iterator();
        it.increment(ec))
-    if (ours(it->path().filename().string(), pid)) sfs::remove_all(it->path(), ec);
+    if (ours(it->path().filename().string(), pid)) {
+      std::error_code rm;  // one that cannot go does not stop the others
+      sfs::remove_all(it->path(), rm);
+    }
 }
 
 }  // namespace

@@ -19,6 +19,8 @@ void add_device_option(CLI::App* sub, std::string& device) {
 }
 
 std::string command_device(const std::string& spec, const std::string& command) {
+  // The default needs no launcher: a malformed RANK must not fail a CPU command.
+  if (spec == "cpu") return spec;
   // Only the local rank matters here (one process per GPU on a node): no rendezvous.
   return resolve_device(spec, launch_from_env({}, false).local_rank, command);
 }

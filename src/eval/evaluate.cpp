@@ -140,21 +140,23 @@ SampleSim simulate_sample(const sim::Simulator& simulator, const data::Sample& s
       rank_grasps(generated, contacts, crop_points(s, crop_size, -1, camera_unused), true, gripper);
   const size_t top = std::min<size_t>(10, ranking.order.size());
   const size_t top_depth = std::min<size_t>(10, ranking_depth.order.size());
-  // simulated[k]: the generated grasp of the k-th trial; every one, or the union of the two
-  // rankings' top 10. trial_of[g]: the trial of generated grasp g.
+  // simulated[k]: the generated grasp of the k-th generated trial, every one, or the RGB
+  // ranking's top 10; trial_of[g]: the trial (index into the batch) of generated grasp g. In
+  // ranked-only mode the depth ranking's top 10 not already simulated go last, after the
+  // baselines, so that every other trial keeps the batch position (and so the shake seed,
+  // sim/simulator.cpp) it had before the depth ranking was measured.
   std::vector<size_t> simulated;
   std::vector<size_t> trial_of(generated.size(), generated.size());
-  auto simulate_grasp = [&](size_t g) {
+  auto simulate_grasp = [&](size_t g, std::vector<size_t>& list, size_t first) {
     if (trial_of[g] != generated.size()) return;
-    trial_of[g] = simulated.size();
-    simulated.push_back(g);
+    trial_of[g] = first + list.size();
+    list.push_back(g);
   };
   if (ranked_only) {
-    for (size_t k = 0; k < top; ++k) simulate_grasp(static_cast<size_t>(ranking.order[k]));
-    for (size_t k = 0; k < top_depth; ++k)
-      simulate_grasp(static_cast<size_t>(ranking_depth.order[k]));
+    for (size_t k = 0; k < top; ++k)
+      simulate_grasp(static_cast<size_t>(ranking.order[k]), simulated, 0);
   } else {
-    for (size_t k = 0; k < generated.size(); ++k) simulate_grasp(k);
+    for (size_t k = 0; k < generated.size(); ++k) simulate_grasp(k, simulated, 0);
   }
   std::vector<Eigen::Isometry3d> poses;
   auto add = [&](const PoseSet& set) {
@@ -179,6 +181,11 @@ SampleSim simulate_sample(const sim::Simulator& simulator, const data::Sample& s
       peer.push_back(g.T_frame_grasp);
     add(peer);
   }
+  const size_t n_peer = poses.size();
+  std::vector<size_t> depth_extra;
+  for (size_t k = 0; k < top_depth; ++k)
+    simulate_grasp(static_cast<size_t>(ranking_depth.order[k]), depth_extra, n_peer);
+  for (size_t k : depth_extra) poses.emplace_back(T_obj_wrist * generated[k]);
   const auto results = simulator.run_all(poses);
 
   SampleSim out;
@@ -199,7 +206,7 @@ SampleSim simulate_sample(const sim::Simulator& simulator, const data::Sample& s
   out.labels = count(results, n_gen, n_lab);
   out.prior = count(results, n_lab, n_pri);
   out.thumb_index = count(results, n_pri, n_thu);
-  out.peer = count(results, n_thu, results.size());
+  out.peer = count(results, n_thu, n_peer);
   out.peer_top1 = !peer.empty() && results[n_thu].outcome == sim::Outcome::Success;
   Eigen::MatrixX3d V(static_cast<Eigen::Index>(s.hand_vertices.size() / 3), 3);
   for (Eigen::Index v = 0; v < V.rows(); ++v)

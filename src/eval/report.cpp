@@ -249,9 +249,12 @@ void write_report(const std::vector<EvalResult>& results, const EvalOptions& o,
           "success@10: the top 10; all: every generated grasp. ";
     if (any_depth)
       md << "RGB-D: the same ranked as `infer` ranks them on an RGB-D frame, the sample's depth "
-            "crop (hand and object points) as the frame's depth: grasps whose open gripper holds "
-            "more than 3 depth points, or whose object does not fit the opening, are dropped "
-            "before the top 10 are taken (eval/ranking.hpp). ";
+            "crop (its hand and object pixels, not infer's full-resolution sphere around the "
+            "hand) as the frame's depth: grasps whose open gripper holds more than "
+         << RankOptions{}.max_collision_points
+         << " depth points, or whose object does not fit the opening, are dropped before the "
+            "top 10 are taken (eval/ranking.hpp); a sample with none left counts as a failure at "
+            "@1 and adds no trials at @10. ";
     md << "Outcomes of all generated grasps: success / "
           "collision / missed / slipped / ejected / unstable (MuJoCo reset a state that blew "
           "up: counted as not held).\n\n";
@@ -282,9 +285,11 @@ void write_report(const std::vector<EvalResult>& results, const EvalOptions& o,
       md << "| untrained prior | – | – | " << dash_depth << pct(s0["prior"]) << " | | |\n";
       md << "| thumb–index template (its one grasp) | " << pct(s0["thumb_index"]) << " | – | "
          << dash_depth << "– | | |\n";
+      // The peer plans on the depth points: its best grasp is an RGB-D success@1.
       md << "| geometry-only peer (GPD-style on the observed object points, no human) | "
-         << pct(s0["peer_at_1"]) << " | – | " << dash_depth << pct(s0["peer_all"]) << " | "
-         << pct(s0["intent_peer"]) << " | |\n";
+         << (any_depth ? "– | – | " + pct(s0["peer_at_1"]) + " | – | "
+                       : pct(s0["peer_at_1"]) + " | – | ")
+         << pct(s0["peer_all"]) << " | " << pct(s0["intent_peer"]) << " | |\n";
     }
     md << "\nIntent: grasps that closed on the object with their pads at two different regions "
           "of the human's contact (the labelling rule) — where the human grasped, which a "

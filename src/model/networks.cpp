@@ -57,7 +57,12 @@ torch::Tensor SelfAttentionImpl::forward(const torch::Tensor& x) {
 
 PerceptionOutput PerceptionOutput::to(const torch::Device& device) const {
   auto move = [&](const torch::Tensor& t) { return t.defined() ? t.to(device) : t; };
-  return {move(y), move(contact_logits), move(class_logits), move(gamma)};
+  PerceptionOutput o;
+  o.y = move(y);
+  o.contact_logits = move(contact_logits);
+  o.class_logits = move(class_logits);
+  o.gamma = move(gamma);
+  return o;
 }
 
 PerceptionImpl::PerceptionImpl(const PerceptionOptions& o) : opts_(o) {
