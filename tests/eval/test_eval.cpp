@@ -361,6 +361,15 @@ TEST(SimCounts, CachedEvaluationsWithoutUnstableReadAsZero) {
   EXPECT_EQ(unstable + 1, static_cast<size_t>(sim::kNumOutcomes));
 }
 
+// A synthetic dataset with the default options, no progress bar.
+void synth_quietly(const std::string& dir, int64_t samples, uint64_t seed) {
+  data::SynthRunOptions so;
+  so.samples = samples;
+  so.seed = seed;
+  so.quiet = true;
+  data::run_synth(dir, data::SynthOptions{}, so);
+}
+
 // Distance from p to the triangle abc: to its plane when the projection falls inside, else to
 // the nearest edge segment.
 double triangle_distance(const Eigen::Vector3d& p, const Eigen::Vector3d& a,
@@ -382,15 +391,11 @@ double triangle_distance(const Eigen::Vector3d& p, const Eigen::Vector3d& a,
 
 // The depth crop the RGB-D ranking sees, back-projected into the wrist frame, checked against
 // the scene it was rendered from: object pixels on the analytic solid's surface (its signed
-// distance, in the object frame), hand pixels on the hand mesh (nearest vertex), and the camera
+// distance, in the object frame), hand pixels on the hand mesh (nearest triangle), and the camera
 // centre where T_cam_wrist puts it.
 TEST(Evaluate, CropPointsLieOnTheObjectAndTheHand) {
   const std::string dir = test::scratch_dir("eval", "crop_points");
-  data::SynthRunOptions so;
-  so.samples = 6;
-  so.seed = 11;
-  so.quiet = true;
-  data::run_synth(dir, data::SynthOptions{}, so);
+  synth_quietly(dir, 6, 11);
   const data::Dataset ds(dir, "all");
   std::vector<std::array<int64_t, 3>> faces;
   {
@@ -480,11 +485,7 @@ TEST(EvalResult, DepthRankedSuccessIsPooledOnlyWhenEverySampleHasIt) {
 // refused with the option to pass; a named hand model file that is not there names itself.
 TEST(Evaluate, MANOHandDataNeedsItsHandModel) {
   const std::string dir = test::scratch_dir("eval", "mano_source");
-  data::SynthRunOptions so;
-  so.samples = 2;
-  so.seed = 3;
-  so.quiet = true;
-  data::run_synth(dir + "/synth", data::SynthOptions{}, so);
+  synth_quietly(dir + "/synth", 2, 3);
   const data::Dataset synth(dir + "/synth", "all");
   EXPECT_EQ(synth.source(), "synth");
   std::filesystem::create_directories(dir + "/hgn");
