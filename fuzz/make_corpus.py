@@ -221,6 +221,62 @@ def main(root):
     for k in range(4):
         put(root, "shard", f"ops_{k}.bin", bytes(rng.integers(0, 256, 64, dtype=np.uint8)))
     put(root, "shard", "valid.bin", b"")
+    hostile_json(root)
+
+
+def hostile_json(root):
+    """The JSON classes of issue #17 for every JSON-reading target: nesting far past the limit
+    (arrays, objects, and both inside a valid document), duplicate keys at the top level and in a
+    nested object, a huge number, and a long string. Each JSON target gets them behind its own
+    selector byte (None: the target reads the whole input)."""
+    deep_arr = "[" * 100000 + "]" * 100000
+    deep_obj = '{"a":' * 100000 + "1" + "}" * 100000
+    docs = {
+        "deep_array": deep_arr,
+        "deep_object": deep_obj,
+        "deep_unclosed": "[" * 200000,
+        "long_string": '{"name": "' + "x" * 100000 + '"}',
+        "huge_number": '{"dim": 1' + "0" * 400 + "}",
+    }
+    dup = {
+        "hograspnet_frame": [None],
+        "infer_json": [b"\x00", b"\x01", b"\x02", b"\x03"],
+        "gripper_json": [None],
+        "model_config": [None],
+        "sim_json": [b"\x00", b"\x01"],
+    }
+    # A duplicate key whose second value differs (and is worse): the reader must refuse it rather
+    # than let the last one win.
+    dup_docs = {
+        ("infer_json", 0): '{"hands": [{"betas": [0,0,0,0,0,0,0,0,0,0], "betas": [1]}], "hands": []}',
+        ("infer_json", 1): '{"boxes": [{"box": [1, 2, 3, 4], "box": [5, 6, 7, 8]}]}',
+        ("infer_json", 2): '{"fx": 600, "fy": 600, "cx": 320, "cy": 240, "width": 640, '
+                           '"height": 480, "fx": 6000}',
+        ("infer_json", 3): '{"T_base_camera": [[1,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,0,1]], '
+                           '"T_base_camera": 1}',
+        ("sim_json", 0): '{"grip_force": 80, "grip_force": -80}',
+        ("sim_json", 1): '{"type": "sphere", "radius": 0.03, "radius": 30}',
+        ("gripper_json", None): '{"name": "g", "name": "h", "max_opening": 0.08}',
+        ("hograspnet_frame", None): '{"images": {"width": 640}, "images": {"width": 1}}',
+        ("model_config", None): '{"dim": 64, "dim": 65, "dit": {"depth": 1, "depth": 2}}',
+    }
+    for target, selectors in dup.items():
+        for sel in selectors:
+            tag = "" if sel is None else "_%d" % sel[0]
+            prefix = b"" if sel is None else sel
+            for name, doc in docs.items():
+                put(root, target, "hostile_" + name + tag + ".json", prefix + doc.encode())
+            key = (target, None if sel is None else sel[0])
+            put(root, target, "hostile_duplicate_key" + tag + ".json",
+                prefix + dup_docs[key].encode())
+    # The safetensors header is JSON too: a deeply nested one and one with a duplicate tensor.
+    for name, h in {"deep": deep_arr, "duplicate": '{"a": {"dtype": "F32", "shape": [1], '
+                    '"data_offsets": [0, 4]}, "a": {"dtype": "F32", "shape": [2], '
+                    '"data_offsets": [0, 8]}}'}.items():
+        hb = h.encode()
+        hb += b" " * (-len(hb) % 8)
+        put(root, "safetensors", "hostile_" + name + ".safetensors",
+            struct.pack("<Q", len(hb)) + hb + b"\x00" * 8)
 
 
 if __name__ == "__main__":
