@@ -286,19 +286,84 @@ HOGraspNetLabelReport label_hograspnet(const std::string& root, const hand::Hand
   std::vector<Sample> buffer;
   ShardSetWriter set(out_dir, "hograspnet", nlohmann::json::parse(info.options_json));
   nlohmann::json my_shards = nlohmann::json::array();  // parallel: this rank's shards
-  auto flush = [&](int64_t block) {
-    if (buffer.empty()) return;
-    const auto name = ShardSetWriter::shard_name(block);
+  JsonlLog log((sfs::path(out_dir) / ("label_log" + rank_tag + ".jsonl")).string());
+  // Resuming: a block's shard stores (attribute `resume`) the block's identity — the shards'
+  // options, the block size and index, and a hash of the frames it cut from the walk — and the
+  // counts its labelling added to the report. A shard whose identity matches is kept as it is and
+  // its counts are added back, so a killed run (or one rank of a parallel run) redoes only the
+  // blocks it had not finished. A block all of whose frames were skipped has no shard and is
+  // labelled again.
+  auto block_identity = [&](int64_t block) {
+    std::string cut;
+    for (int64_t i = block * S; i < std::min(nframes, (block + 1) * S); ++i)
+      cut +=
+          sfs::path(frames[static_cast<size_t>(i)].json).lexically_relative(root).generic_string() +
+          "\n";
+    return nlohmann::json({{"options", info.options_json},
+                           {"shard_size", S},
+                           {"block", block},
+                           {"frames_hash", std::to_string(std::hash<std::string>{}(cut))}})
+        .dump();
+  };
+  HOGraspNetLabelReport at_block_start;  // the report when the open block began
+  auto counts_since = [](const HOGraspNetLabelReport& now, const HOGraspNetLabelReport& then) {
+    auto a = report_json(now), b = report_json(then);
+    a.erase("event");
+    for (auto& [key, v] : a.items()) v = v.get<int64_t>() - b[key].get<int64_t>();
+    return a;
+  };
+  auto record = [&](int64_t block, const std::string& name, int64_t n, bool reused) {
     rep.shards.push_back(name);
-    write_shard((sfs::path(out_dir) / name).string(), buffer, info);
-    const auto n = static_cast<int64_t>(buffer.size());
     if (parallel)
       my_shards.push_back({{"file", name}, {"samples", n}, {"block", block}});
     else
       set.keep(n, {{"file", name}});
+    log.write(
+        nlohmann::json({{"event", "shard"}, {"file", name}, {"samples", n}, {"reused", reused}})
+            .dump());
+  };
+  auto flush = [&](int64_t block) {
+    if (buffer.empty()) return;
+    const auto name = ShardSetWriter::shard_name(block);
+    ShardInfo with_resume = info;
+    with_resume.resume = nlohmann::json({{"identity", block_identity(block)},
+                                         {"counts", counts_since(rep, at_block_start)}})
+                             .dump();
+    write_shard((sfs::path(out_dir) / name).string(), buffer, with_resume);
+    record(block, name, static_cast<int64_t>(buffer.size()), false);
     buffer.clear();
   };
-  JsonlLog log((sfs::path(out_dir) / ("label_log" + rank_tag + ".jsonl")).string());
+  // The finished shard of `block` from an earlier run of these same options, if there is one:
+  // its counts are added to the report and it is recorded as written.
+  auto keep_finished = [&](int64_t block) {
+    const auto name = ShardSetWriter::shard_name(block);
+    const auto path = (sfs::path(out_dir) / name).string();
+    if (!sfs::exists(path)) return false;
+    nlohmann::json stored;
+    int64_t n = 0;
+    try {
+      const ShardReader r(path);
+      if (r.info().options_json != info.options_json || r.info().resume.empty()) return false;
+      stored = nlohmann::json::parse(r.info().resume);
+      n = r.size();
+    } catch (const std::exception&) {
+      return false;  // an unreadable leftover (a kill mid-write leaves none: writes are atomic)
+    }
+    if (!stored.is_object() || !stored.contains("identity") ||
+        stored["identity"] != block_identity(block) || !stored.contains("counts") ||
+        !stored["counts"].is_object())
+      return false;
+    HOGraspNetLabelReport counts;
+    try {
+      add_report(counts, stored["counts"], path);
+    } catch (const Error&) {
+      return false;  // counts we cannot trust: label the block again
+    }
+    if (counts.written != n) return false;
+    add_report(rep, stored["counts"], path);
+    record(block, name, n, true);
+    return true;
+  };
   Progress bar(
       parallel ? "label-hograspnet[" + std::to_string(o.rank) + "/" + std::to_string(o.world) + "]"
                : std::string("label-hograspnet"),
@@ -306,11 +371,18 @@ HOGraspNetLabelReport label_hograspnet(const std::string& root, const hand::Hand
   int64_t open_block = -1;  // the block whose samples `buffer` holds
   for (int64_t fi = 0; fi < nframes; ++fi) {
     const int64_t block = fi / S;
+    const bool mine_block = block % o.world == o.rank;
     if (block != open_block) {
       if (open_block >= 0) flush(open_block);
       open_block = block;
+      at_block_start = rep;
+      if (mine_block && keep_finished(block)) {
+        bar.advance(std::min(S, nframes - block * S), "kept " + ShardSetWriter::shard_name(block));
+        fi = (block + 1) * S - 1;
+        continue;
+      }
     }
-    if (block % o.world != o.rank) {
+    if (!mine_block) {
       fi = (block + 1) * S - 1;  // the next block
       continue;
     }

@@ -218,6 +218,7 @@ void write_shard(const std::string& path, const std::vector<Sample>& samples,
       write_attr(f, "source", info.source);
       write_attr(f, "crop_size", info.crop_size);
       write_attr(f, "options", info.options_json);
+      if (!info.resume.empty()) write_attr(f, "resume", info.resume);
       write_attr(f, "quaternion_order", "wxyz (not stored; poses are 4x4 matrices)");
       write_attr(f, "units", "metres, radians; pixels for K and crop_box");
       write_ds(f, "index", index, {N});
@@ -354,6 +355,7 @@ ShardReader::ShardReader(const std::string& path) : impl_(std::make_unique<Impl>
     m.info.source = m.read_str_attr("source");
     m.info.crop_size = static_cast<int>(m.read_int_attr("crop_size"));
     m.info.options_json = m.read_str_attr("options");
+    if (m.file.attrExists("resume")) m.info.resume = m.read_str_attr("resume");
     if (m.info.crop_size <= 0 || m.info.crop_size > 4096)
       m.fail("attribute 'crop_size' is out of range");
     m.ds["index"] = m.file.openDataSet("index");

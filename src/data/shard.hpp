@@ -21,6 +21,10 @@ struct ShardInfo {
   std::string source = "synth";  // "synth" | "hograspnet"
   int crop_size = 224;
   std::string options_json = "{}";  // generator settings, for provenance
+  // What a resumed run compares before it keeps this shard instead of remaking it (optional
+  // attribute `resume`; empty: none stored). label-hograspnet stores its block's identity and
+  // counts here (data/hograspnet_label.cpp); synth compares options and size instead.
+  std::string resume;
 };
 
 // Writes all samples to `path` atomically (temp file + rename). Validates every sample first.

@@ -15,6 +15,8 @@
 #include <set>
 #include <sstream>
 
+#include <sys/stat.h>
+
 #include "core/error.hpp"
 #include "data/hograspnet_label.hpp"
 #include "data/rank_parts.hpp"
@@ -617,6 +619,75 @@ TEST(HOGraspNetLabel, ParallelRanksWriteTheShardsOfOneProcess) {
   const auto other = label_hograspnet(root, model, par, o);
   EXPECT_FALSE(other.manifest_written);
   EXPECT_FALSE(sfs::exists(par + "/manifest.json"));
+}
+
+// A run resumed in the folder of a finished (or killed) one keeps the shards of blocks whose
+// frames and options are unchanged — the files themselves, not relabelled copies — relabels the
+// rest, and reports the counts of the whole set, as a run from scratch does.
+TEST(HOGraspNetLabel, ResumeKeepsFinishedBlocksAndRelabelsChangedOnes) {
+  const auto root = tmpdir("hogn_resume/data");
+  const Sample& s = samples()[1];
+  write_object(root, world().instances()[static_cast<size_t>(s.object_instance)].shape);
+  const std::string a = "20230101_S01_obj_07_grasp_03", b = "20230102_S02_obj_07_grasp_03";
+  write_frame(root, fixture(a, 0, "mas"), s);
+  write_frame(root, fixture(a, 0, "sub3"), s);
+  write_frame(root, fixture(b, 1, "mas"), s);
+  const hand::ProceduralHand model;
+  HOGraspNetLabelOptions o;
+  o.split_setup = 2;
+  o.crop_size = 32;
+  o.antipodal.num_points = 200;
+  o.shard_size = 2;  // blocks {a/mas, a/sub3} and {b/mas}
+  const auto out = tmpdir("hogn_resume_out");
+  const auto first = label_hograspnet(root, model, out, o);
+  ASSERT_EQ(first.shards, (std::vector<std::string>{"shard-00000.h5", "shard-00001.h5"}));
+  auto bytes = [](const std::string& p) {
+    std::ifstream in(p, std::ios::binary);
+    return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  };
+  // A shard rewritten by an atomic rename gets a new inode; a kept one keeps its own.
+  auto inode = [](const std::string& p) {
+    struct stat st {};
+    EXPECT_EQ(::stat(p.c_str(), &st), 0) << p;
+    return st.st_ino;
+  };
+  const std::string s0 = out + "/shard-00000.h5", s1 = out + "/shard-00001.h5";
+  const std::string shard0 = bytes(s0);
+  const auto ino1 = inode(s1);
+  // Killed before block 0 was written: only that block is labelled again.
+  sfs::remove(s0);
+  sfs::remove(out + "/manifest.json");
+  const auto resumed = label_hograspnet(root, model, out, o);
+  EXPECT_TRUE(resumed.manifest_written);
+  EXPECT_EQ(bytes(s0), shard0);
+  EXPECT_EQ(inode(s1), ino1);
+  for (auto [x, y] : std::vector<std::pair<int64_t, int64_t>>{
+           {first.frames, resumed.frames},
+           {first.written, resumed.written},
+           {first.skipped_left, resumed.skipped_left},
+           {first.skipped_few_grasps, resumed.skipped_few_grasps},
+           {first.train, resumed.train},
+           {first.val, resumed.val},
+           {first.test, resumed.test},
+           {first.full_images, resumed.full_images},
+           {first.cropped_images, resumed.cropped_images}})
+    EXPECT_EQ(x, y);
+  EXPECT_EQ(resumed.shards, first.shards);
+  EXPECT_EQ(Dataset(out).size(), first.written);
+  // A new frame in block 1 changes its cut of the walk: block 1 is relabelled, block 0 kept.
+  write_frame(root, fixture(b, 1, "sub1"), s);
+  const auto ino0 = inode(s0);
+  const auto grown = label_hograspnet(root, model, out, o);
+  EXPECT_EQ(inode(s0), ino0);
+  EXPECT_NE(inode(s1), ino1);
+  EXPECT_EQ(grown.frames, first.frames + 1);
+  EXPECT_EQ(ShardReader(s1).size(), 2);
+  // Other options (a wider match radius) are another dataset: every block is relabelled.
+  o.match_radius *= 1.5;
+  const auto ino1b = inode(s1);
+  label_hograspnet(root, model, out, o);
+  EXPECT_NE(inode(s0), ino0);
+  EXPECT_NE(inode(s1), ino1b);
 }
 
 // Expects `f` to throw an hgf::Error whose message contains every one of `parts`.
