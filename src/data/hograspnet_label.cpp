@@ -258,7 +258,8 @@ HOGraspNetLabelReport label_hograspnet(const std::string& root, const hand::Hand
                                  {"mesh_unit_m", o.mesh_unit_m},
                                  {"hand_noise", o.hand_noise.to_json()},
                                  {"noise_seed", o.noise_seed}})
-                     .dump()};
+                     .dump(),
+                 /*resume=*/""};  // per block, set when the block's shard is written
   // Frames are labelled in blocks of shard_size: block b (frames [b·S, (b+1)·S) of the sorted
   // walk) becomes shard b, with fewer samples where frames were skipped and no file where all
   // were. A parallel run's rank r takes the blocks b ≡ r (mod W), so its shards are those a

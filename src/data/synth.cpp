@@ -916,7 +916,7 @@ void run_synth(const std::string& dir, const SynthOptions& opts, const SynthRunO
   provenance["samples"] = run.samples;
   provenance["shard_size"] = run.shard_size;
   const std::string prov = provenance.dump();
-  ShardInfo info{"synth", opts.crop_size, prov};
+  ShardInfo info{"synth", opts.crop_size, prov, /*resume=*/""};
   const int threads =
       run.threads > 0 ? run.threads : std::max(1u, std::thread::hardware_concurrency());
   const int64_t nshards = (run.samples + run.shard_size - 1) / run.shard_size;

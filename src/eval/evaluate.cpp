@@ -119,6 +119,34 @@ bool touches_intent(const Eigen::Matrix4d& T_wrist_grasp, const sim::TrialResult
   return labels::match_contacts(jaws, verts, in_contact, regions).accepted;
 }
 
+}  // namespace
+
+TrialPlan plan_trials(size_t n_generated, const std::vector<int>& rgb_order,
+                      const std::vector<int>& depth_order, size_t top_k, bool ranked_only,
+                      size_t baselines) {
+  TrialPlan p;
+  p.trial_of.assign(n_generated, n_generated);
+  auto simulate = [&](int g, std::vector<size_t>& list, size_t first) {
+    const auto k = static_cast<size_t>(g);
+    check(g >= 0 && k < n_generated, "eval --simulate", "a ranking names a grasp out of range");
+    if (p.trial_of[k] != n_generated) return;
+    p.trial_of[k] = first + list.size();
+    list.push_back(k);
+  };
+  if (ranked_only) {
+    for (size_t k = 0; k < std::min(top_k, rgb_order.size()); ++k)
+      simulate(rgb_order[k], p.before, 0);
+  } else {
+    for (size_t k = 0; k < n_generated; ++k) simulate(static_cast<int>(k), p.before, 0);
+  }
+  const size_t first_after = p.before.size() + baselines;
+  for (size_t k = 0; k < std::min(top_k, depth_order.size()); ++k)
+    simulate(depth_order[k], p.after, first_after);
+  return p;
+}
+
+namespace {
+
 SampleSim simulate_sample(const sim::Simulator& simulator, const data::Sample& s, int crop_size,
                           const PoseSet& generated, const std::vector<float>& contact_prob,
                           const PoseSet& prior, const PoseSet& thumb_index, int64_t max_labels,
@@ -140,52 +168,35 @@ SampleSim simulate_sample(const sim::Simulator& simulator, const data::Sample& s
       rank_grasps(generated, contacts, crop_points(s, crop_size, -1, camera_unused), true, gripper);
   const size_t top = std::min<size_t>(10, ranking.order.size());
   const size_t top_depth = std::min<size_t>(10, ranking_depth.order.size());
-  // simulated[k]: the generated grasp of the k-th generated trial, every one, or the RGB
-  // ranking's top 10; trial_of[g]: the trial (index into the batch) of generated grasp g. In
-  // ranked-only mode the depth ranking's top 10 not already simulated go last, after the
-  // baselines, so that every other trial keeps the batch position (and so the shake seed,
-  // sim/simulator.cpp) it had before the depth ranking was measured.
-  std::vector<size_t> simulated;
-  std::vector<size_t> trial_of(generated.size(), generated.size());
-  auto simulate_grasp = [&](size_t g, std::vector<size_t>& list, size_t first) {
-    if (trial_of[g] != generated.size()) return;
-    trial_of[g] = first + list.size();
-    list.push_back(g);
-  };
-  if (ranked_only) {
-    for (size_t k = 0; k < top; ++k)
-      simulate_grasp(static_cast<size_t>(ranking.order[k]), simulated, 0);
-  } else {
-    for (size_t k = 0; k < generated.size(); ++k) simulate_grasp(k, simulated, 0);
-  }
   std::vector<Eigen::Isometry3d> poses;
   auto add = [&](const PoseSet& set) {
     for (const auto& T : set) poses.emplace_back(T_obj_wrist * T);
   };
-  for (size_t k : simulated) poses.emplace_back(T_obj_wrist * generated[k]);
-  const size_t n_gen = poses.size();
   PoseSet labels;
   const int64_t G = s.num_grasps(), L = std::min<int64_t>(G, max_labels);
   for (int64_t k = 0; k < L; ++k) labels.push_back(s.T_wrist_grasp[static_cast<size_t>(k * G / L)]);
-  add(labels);
-  const size_t n_lab = poses.size();
-  add(prior);
-  const size_t n_pri = poses.size();
-  add(thumb_index);
-  const size_t n_thu = poses.size();
   PoseSet peer;
   if (peer_baseline) {
     Eigen::Vector3d camera;
     for (const auto& g :
          geometric_grasps(observed_object(s, crop_size, camera), camera, labels::default_gripper()))
       peer.push_back(g.T_frame_grasp);
-    add(peer);
   }
+  const auto plan =
+      plan_trials(generated.size(), ranking.order, ranking_depth.order, 10, ranked_only,
+                  labels.size() + prior.size() + thumb_index.size() + peer.size());
+  const auto& trial_of = plan.trial_of;
+  for (size_t k : plan.before) poses.emplace_back(T_obj_wrist * generated[k]);
+  const size_t n_gen = poses.size();
+  add(labels);
+  const size_t n_lab = poses.size();
+  add(prior);
+  const size_t n_pri = poses.size();
+  add(thumb_index);
+  const size_t n_thu = poses.size();
+  add(peer);
   const size_t n_peer = poses.size();
-  std::vector<size_t> depth_extra;
-  for (size_t k = 0; k < top_depth; ++k)
-    simulate_grasp(static_cast<size_t>(ranking_depth.order[k]), depth_extra, n_peer);
-  for (size_t k : depth_extra) poses.emplace_back(T_obj_wrist * generated[k]);
+  for (size_t k : plan.after) poses.emplace_back(T_obj_wrist * generated[k]);
   const auto results = simulator.run_all(poses);
 
   SampleSim out;

@@ -90,6 +90,21 @@ struct SampleSim {
 std::vector<Eigen::Vector3d> crop_points(const data::Sample& s, int S, int only_label,
                                          Eigen::Vector3d& camera);
 
+// Which generated grasps one sample's simulation runs, and where in the batch (eval --simulate).
+// The batch is: `before` (generated grasps), then `baselines` poses (labels, prior,
+// thumb–index, peer), then `after` (generated grasps). Full mode simulates every generated
+// grasp, in order, before the baselines; ranked-only mode only the RGB ranking's top
+// `top_k` before them. The depth ranking's top `top_k` not already in the batch go after the
+// baselines, so adding the depth ranking moved no other trial (a trial's shake seed is its
+// batch position, sim/simulator.cpp).
+struct TrialPlan {
+  std::vector<size_t> before, after;  // generated grasp indices
+  std::vector<size_t> trial_of;       // per generated grasp: its batch index; n_generated if none
+};
+TrialPlan plan_trials(size_t n_generated, const std::vector<int>& rgb_order,
+                      const std::vector<int>& depth_order, size_t top_k, bool ranked_only,
+                      size_t baselines);
+
 // The inverse of SampleMetrics::to_json's "sim" entry (null: not simulated).
 SampleSim sample_sim_from_json(const nlohmann::json& j);
 

@@ -72,6 +72,61 @@ PoseSet replicate(const PoseSet& s, size_t times) {
   return out;
 }
 
+// eval --simulate's batch layout, against the rules stated for it: full mode runs every
+// generated grasp at its own index; ranked-only mode runs the RGB top k first, in rank order;
+// the depth top k not yet in the batch follow the baselines, in rank order; every ranked grasp
+// maps to a trial that runs it; and the depth ranking moves no other trial.
+TEST(TrialPlan, MatchesTheStatedBatchLayout) {
+  std::mt19937 rng(11);
+  for (int rep = 0; rep < 200; ++rep) {
+    const size_t n = 1 + rng() % 40, base = rng() % 7, k = 1 + rng() % 12;
+    auto ranking = [&] {  // a random ranking of a random subset (ranking drops grasps)
+      std::vector<int> o(n);
+      std::iota(o.begin(), o.end(), 0);
+      std::shuffle(o.begin(), o.end(), rng);
+      o.resize(rng() % (n + 1));
+      return o;
+    };
+    const auto rgb = ranking(), depth = ranking();
+    for (const bool ranked_only : {false, true}) {
+      const auto p = eval::plan_trials(n, rgb, depth, k, ranked_only, base);
+      ASSERT_EQ(p.trial_of.size(), n);
+      std::vector<size_t> before;
+      if (ranked_only) {
+        for (size_t j = 0; j < std::min(k, rgb.size()); ++j) before.push_back(rgb[j]);
+      } else {
+        for (size_t g = 0; g < n; ++g) before.push_back(g);
+      }
+      EXPECT_EQ(p.before, before);
+      std::vector<size_t> after;
+      for (size_t j = 0; j < std::min(k, depth.size()); ++j)
+        if (std::find(before.begin(), before.end(), size_t(depth[j])) == before.end())
+          after.push_back(depth[j]);
+      EXPECT_EQ(p.after, after);
+      // The batch as the simulator sees it: generated grasp g, or -1 for a baseline.
+      std::vector<long> batch(before.begin(), before.end());
+      batch.insert(batch.end(), base, -1);
+      batch.insert(batch.end(), after.begin(), after.end());
+      for (size_t g = 0; g < n; ++g) {
+        const bool run = std::find(batch.begin(), batch.end(), long(g)) != batch.end();
+        if (!run) {
+          EXPECT_EQ(p.trial_of[g], n);
+          continue;
+        }
+        ASSERT_LT(p.trial_of[g], batch.size());
+        EXPECT_EQ(batch[p.trial_of[g]], long(g));
+      }
+      for (const auto* order : {&rgb, &depth})
+        for (size_t j = 0; j < std::min(k, order->size()); ++j)
+          EXPECT_LT(p.trial_of[static_cast<size_t>((*order)[j])], batch.size());
+      const auto no_depth = eval::plan_trials(n, rgb, {}, k, ranked_only, base);
+      EXPECT_EQ(no_depth.before, p.before);
+      EXPECT_TRUE(no_depth.after.empty());
+    }
+  }
+  EXPECT_THROW(eval::plan_trials(3, {0, 3}, {}, 10, true, 0), Error);
+}
+
 TEST(Emd, EqualSizesMatchBruteForce) {
   for (unsigned seed = 0; seed < 5; ++seed) {
     const auto a = random_set(6, seed), b = random_set(6, 100 + seed);
@@ -490,7 +545,7 @@ TEST(Evaluate, MANOHandDataNeedsItsHandModel) {
   EXPECT_EQ(synth.source(), "synth");
   std::filesystem::create_directories(dir + "/hgn");
   data::write_shard(dir + "/hgn/shard-00000.h5", {synth.get(0), synth.get(1)},
-                    data::ShardInfo{"hograspnet", synth.crop_size(), "{}"});
+                    data::ShardInfo{"hograspnet", synth.crop_size(), "{}", /*resume=*/""});
   const data::Dataset ds(dir + "/hgn", "all");
   EXPECT_EQ(ds.source(), "hograspnet");
   model::GraspModel m(test::tiny_config(model::Variant::HandOnly));
