@@ -85,6 +85,16 @@ hgf_layer(data
 target_include_directories(hgf_data SYSTEM PRIVATE ${HDF5_INCLUDE_DIRS})
 hgf_layer(model SOURCES config.cpp networks.cpp networks_fused.cpp state_dict.cpp grasp_model.cpp dinov2.cpp
           DEPS generative hand PRIVATE_LIBS ZLIB::ZLIB)
+# The fused DiT splits a pass's rows over threads with an OpenMP region (networks_fused.cpp's
+# header says why): that one file is compiled with OpenMP, so it cannot reuse the shared
+# precompiled header (built without it). Without OpenMP it compiles to one thread per pass.
+find_package(OpenMP COMPONENTS CXX)
+if(OpenMP_CXX_FOUND)
+  set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/model/networks_fused.cpp
+                              PROPERTIES SKIP_PRECOMPILE_HEADERS ON COMPILE_OPTIONS "${OpenMP_CXX_FLAGS}")
+  # The runtime only: the imported target would add -fopenmp to every file of the layer.
+  target_link_libraries(hgf_model PRIVATE ${OpenMP_CXX_LIBRARIES})
+endif()
 # Model-driven sampling: the trained network's field integrated by the generative solvers.
 hgf_layer(sampling SOURCES grasp_sampler.cpp DEPS model generative)
 hgf_layer(train SOURCES trainer.cpp features.cpp distributed.cpp DEPS data model render)

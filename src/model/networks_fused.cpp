@@ -2,11 +2,24 @@
 // into a few loops around the matrix products (issue #18). Layout: the 2B tokens of B rows are
 // stored token-major, X = [translation tokens of rows 0..B-1; rotation tokens of rows 0..B-1]
 // ([2B, d], row-major), so a linear layer is one product over all tokens and token k of row n
-// is X[k B + n]. Row n uses condition row n / group. The loops run on the calling thread and
-// the products thread inside OpenBLAS: at::parallel_for is an inline template that runs
-// serially unless its translation unit is compiled with OpenMP, and the shared precompiled
-// header is not (so a row-split of the products gained nothing; measured, docs/deployment.md).
+// is X[k B + n]. Row n uses condition row n / group.
+//
+// Threads: the rows are split into one contiguous chunk per thread, and each thread runs every
+// block on its chunk (its own buffers, single-threaded products), so the threads meet once per
+// pass instead of once per product, and the elementwise loops run in parallel too. The split
+// is an OpenMP region: this file is compiled with -fopenmp and without the shared precompiled
+// header (src/CMakeLists.txt), because ATen's at::parallel_for is an inline template that runs
+// serially in a translation unit built without OpenMP. Inside the region OpenBLAS's OpenMP
+// build runs each product on its calling thread. Rows are independent, so the result does not
+// depend on the split (tests/model/test_dit_fused.cpp checks 1 against several threads).
+#ifdef _OPENMP
+#include <omp.h>
+#endif
+#include <torch/torch.h>
+
+#include <algorithm>
 #include <cmath>
+#include <exception>
 
 #include "core/error.hpp"
 #include "model/networks.hpp"
@@ -29,12 +42,18 @@ void linear_into(torch::Tensor& out, const torch::Tensor& a, const torch::Tensor
   at::addmm_out(out, b.detach(), a, w.detach().t());
 }
 
-// Rows [r0, r1) of X: out = LN(X) (1 + scale_u) + shift_u, LayerNorm without affine (eps 1e-6,
-// as the modules), shift/scale of the row's condition u = (r mod B) / group read from `mod`
-// [U, ld] at column offsets shift_off and shift_off + d.
-void norm_modulate(const float* X, float* out, int64_t r0, int64_t r1, int64_t d, int64_t B,
-                   int64_t group, const float* mod, int64_t ld, int64_t shift_off) {
-  for (int64_t r = r0; r < r1; ++r) {
+// The condition row of token r of a chunk of Bc rows whose first row is n0 (token-major: token k
+// of the chunk's row j is r = k Bc + j).
+inline int64_t condition_row(int64_t r, int64_t Bc, int64_t n0, int64_t group) {
+  return (n0 + r % Bc) / group;
+}
+
+// Tokens [0, 2Bc) of a chunk: out = LN(X) (1 + scale_u) + shift_u, LayerNorm without affine
+// (eps 1e-6, as the modules), shift/scale of the token's condition u read from `mod` [U, ld] at
+// column offsets shift_off and shift_off + d.
+void norm_modulate(const float* X, float* out, int64_t d, int64_t Bc, int64_t n0, int64_t group,
+                   const float* mod, int64_t ld, int64_t shift_off) {
+  for (int64_t r = 0; r < 2 * Bc; ++r) {
     const float* x = X + r * d;
     double mean = 0, sq = 0;
     for (int64_t i = 0; i < d; ++i) mean += x[i];
@@ -42,23 +61,115 @@ void norm_modulate(const float* X, float* out, int64_t r0, int64_t r1, int64_t d
     for (int64_t i = 0; i < d; ++i) sq += (x[i] - mean) * (x[i] - mean);
     const auto rstd = static_cast<float>(1.0 / std::sqrt(sq / static_cast<double>(d) + 1e-6));
     const auto m = static_cast<float>(mean);
-    const float* shift = mod + ((r % B) / group) * ld + shift_off;
+    const float* shift = mod + condition_row(r, Bc, n0, group) * ld + shift_off;
     const float* scale = shift + d;
     float* o = out + r * d;
     for (int64_t i = 0; i < d; ++i) o[i] = (x[i] - m) * rstd * (1 + scale[i]) + shift[i];
   }
 }
 
-// Rows [r0, r1): X += gate_u * Y (the gated residual of adaLN-Zero).
-void gated_add(float* X, const float* Y, int64_t r0, int64_t r1, int64_t d, int64_t B,
-               int64_t group, const float* mod, int64_t ld, int64_t gate_off) {
-  for (int64_t r = r0; r < r1; ++r) {
-    const float* g = mod + ((r % B) / group) * ld + gate_off;
+// Tokens [0, 2Bc): X += gate_u * Y (the gated residual of adaLN-Zero).
+void gated_add(float* X, const float* Y, int64_t d, int64_t Bc, int64_t n0, int64_t group,
+               const float* mod, int64_t ld, int64_t gate_off) {
+  for (int64_t r = 0; r < 2 * Bc; ++r) {
+    const float* g = mod + condition_row(r, Bc, n0, group) * ld + gate_off;
     float* x = X + r * d;
     const float* y = Y + r * d;
     for (int64_t i = 0; i < d; ++i) x[i] += g[i] * y[i];
   }
 }
+
+// Two tokens per row: token i attends to j in {0, 1} with weights softmax(s_i0, s_i1), i.e.
+// a_i0 = sigmoid(s_i0 - s_i1), a_i1 = 1 - a_i0, per head. qkv [2Bc, 3d], a [2Bc, d].
+void two_token_attention(const float* qkv, float* a, int64_t Bc, int64_t d, int64_t H) {
+  const int64_t hd = d / H;
+  const float inv_sqrt = 1.0f / std::sqrt(static_cast<float>(hd));
+  for (int64_t n = 0; n < Bc; ++n) {
+    const float* row[2] = {qkv + n * 3 * d, qkv + (Bc + n) * 3 * d};
+    float* out[2] = {a + n * d, a + (Bc + n) * d};
+    for (int64_t hh = 0; hh < H; ++hh) {
+      const int64_t off = hh * hd;
+      const float* k0 = row[0] + d + off;
+      const float* k1 = row[1] + d + off;
+      const float* v0 = row[0] + 2 * d + off;
+      const float* v1 = row[1] + 2 * d + off;
+      for (int i = 0; i < 2; ++i) {
+        const float* q = row[i] + off;
+        float s0 = 0, s1 = 0;
+        for (int64_t e = 0; e < hd; ++e) {
+          s0 += q[e] * k0[e];
+          s1 += q[e] * k1[e];
+        }
+        const float a0 = 1.0f / (1.0f + std::exp((s1 - s0) * inv_sqrt)), a1 = 1.0f - a0;
+        float* dst = out[i] + off;
+        for (int64_t e = 0; e < hd; ++e) dst[e] = a0 * v0[e] + a1 * v1[e];
+      }
+    }
+  }
+}
+
+// What every chunk reads: the weights (detached) and each block's modulation of the U
+// conditions, computed once per pass before the chunks split.
+struct FusedPass {
+  int64_t d, H, F, group;
+  torch::Tensor in_p_w, in_p_b, in_r_w, in_r_b, out_w, out_b;  // input biases include type_emb
+  std::vector<DiTBlockImpl::Weights> blocks;
+  std::vector<torch::Tensor> mods;  // per block [U, 6d]: shift1 scale1 gate1 shift2 scale2 gate2
+  torch::Tensor final_mod;          // [U, 2d]: shift, scale
+};
+
+// Rows [n0, n0 + Bc) of the pass: p [Bc, 3], R [Bc, 9]; writes v and w [Bc, 3] (row-major
+// views of the pass's outputs). Uses only this thread's buffers `ws`.
+void run_chunk(const FusedPass& P, const torch::Tensor& p, const torch::Tensor& R, int64_t n0,
+               DiTWorkspace& ws, torch::Tensor v, torch::Tensor w) {
+  const int64_t Bc = p.size(0), d = P.d, N2 = 2 * Bc;
+  // Tokens: X[k Bc + j] = in_k(row j) + type_emb[k].
+  auto X = grow(ws.x, N2, d);
+  {
+    auto Xp = X.narrow(0, 0, Bc), Xr = X.narrow(0, Bc, Bc);
+    linear_into(Xp, p, P.in_p_w, P.in_p_b);
+    linear_into(Xr, R, P.in_r_w, P.in_r_b);
+  }
+  auto Hn = grow(ws.h, N2, d), QKV = grow(ws.qkv, N2, 3 * d), A = grow(ws.att, N2, d),
+       O = grow(ws.out, N2, d), Fh = grow(ws.hidden, N2, P.F);
+  float *x = X.data_ptr<float>(), *h = Hn.data_ptr<float>(), *a = A.data_ptr<float>(),
+        *o = O.data_ptr<float>();
+  const int64_t ld = 6 * d;
+  for (size_t b = 0; b < P.blocks.size(); ++b) {
+    const auto& wb = P.blocks[b];
+    const float* mod = P.mods[b].data_ptr<float>();
+    // Attention: h = modulate(LN(x), shift1, scale1); qkv = h Wqkv^T + b (one product).
+    norm_modulate(x, h, d, Bc, n0, P.group, mod, ld, 0);
+    linear_into(QKV, Hn, wb.qkv_w, wb.qkv_b);
+    two_token_attention(QKV.data_ptr<float>(), a, Bc, d, P.H);
+    linear_into(O, A, wb.proj_w, wb.proj_b);
+    // x += gate1 · attention; then the MLP's input h = modulate(LN(x), shift2, scale2).
+    gated_add(x, o, d, Bc, n0, P.group, mod, ld, 2 * d);
+    norm_modulate(x, h, d, Bc, n0, P.group, mod, ld, 3 * d);
+    linear_into(Fh, Hn, wb.fc1_w, wb.fc1_b);
+    // The exact (erf) GELU in place with ATen's vectorised kernel: a scalar std::erf loop cost
+    // more than every matrix product of the block. (LibTorch 1.13's bug is in this kernel's
+    // backward, which inference never runs.)
+    at::gelu_(Fh);
+    linear_into(O, Fh, wb.fc2_w, wb.fc2_b);
+    gated_add(x, o, d, Bc, n0, P.group, mod, ld, 5 * d);
+  }
+  // Final layer: modulate(LN(x), shift, scale) Wout^T + b; token 0 gives v, token 1 gives w.
+  norm_modulate(x, h, d, Bc, n0, P.group, P.final_mod.data_ptr<float>(), 2 * d, 0);
+  linear_into(v, Hn.narrow(0, 0, Bc), P.out_w, P.out_b);
+  linear_into(w, Hn.narrow(0, Bc, Bc), P.out_w, P.out_b);
+}
+
+// Buffers of the chunks after the first (which uses the caller's): one set per OpenMP thread,
+// kept for the thread's life so a sampling loop allocates them once.
+DiTWorkspace& thread_workspace() {
+  static thread_local DiTWorkspace ws;
+  return ws;
+}
+
+// Rows per chunk below which one thread does the pass: a product of fewer rows does not repay
+// the threads' meeting (B = 100 rows splits in two).
+constexpr int64_t kMinChunkRows = 32;
 
 }  // namespace
 
@@ -71,79 +182,59 @@ r3so3::Tangent DiTImpl::forward_fused(const torch::Tensor& p, const torch::Tenso
     return forward(p, R, t, y, gamma, drop, group);
   check_inputs(p, R, t, y, group);
   torch::NoGradGuard no_grad;
-  const int64_t B = p.size(0), d = opts_.dim, H = opts_.heads, hd = d / H, F = opts_.mlp_ratio * d,
-                N2 = 2 * B;
+  const int64_t B = p.size(0);
   const auto c = condition(t, y, gamma, drop).contiguous();  // [U, d]
-
-  // Tokens: X[k B + n] = in_k(row n) + type_emb[k].
-  auto X = grow(ws.x, N2, d);
-  {
-    auto Xp = X.narrow(0, 0, B), Xr = X.narrow(0, B, B);
-    linear_into(Xp, p.contiguous(), in_p_->weight, in_p_->bias.detach() + type_emb_[0][0].detach());
-    linear_into(Xr, R.reshape({B, 9}).contiguous(), in_r_->weight,
-                in_r_->bias.detach() + type_emb_[0][1].detach());
-  }
-  auto Hn = grow(ws.h, N2, d), QKV = grow(ws.qkv, N2, 3 * d), A = grow(ws.att, N2, d),
-       O = grow(ws.out, N2, d), Fh = grow(ws.hidden, N2, F);
-  float *x = X.data_ptr<float>(), *h = Hn.data_ptr<float>(), *a = A.data_ptr<float>(),
-        *o = O.data_ptr<float>();
-  const float* qkv = QKV.data_ptr<float>();
-  const float inv_sqrt = 1.0f / std::sqrt(static_cast<float>(hd));
-
+  FusedPass P;
+  P.d = opts_.dim;
+  P.H = opts_.heads;
+  P.F = opts_.mlp_ratio * opts_.dim;
+  P.group = group;
+  P.in_p_w = in_p_->weight.detach();
+  P.in_p_b = in_p_->bias.detach() + type_emb_[0][0].detach();
+  P.in_r_w = in_r_->weight.detach();
+  P.in_r_b = in_r_->bias.detach() + type_emb_[0][1].detach();
+  P.out_w = out_->weight.detach();
+  P.out_b = out_->bias.detach();
   for (const auto& blk_any : *blocks_) {
     auto& blk = *blk_any->as<DiTBlock>();
-    const auto mod_t = blk.modulation(c).contiguous();  // [U, 6d]: shift1 scale1 gate1 shift2 ...
-    const float* mod = mod_t.data_ptr<float>();
-    const int64_t ld = 6 * d;
-    const auto w = blk.weights();
-    // Attention: h = modulate(LN(x), shift1, scale1); qkv = h Wqkv^T + b (one product).
-    norm_modulate(x, h, 0, N2, d, B, group, mod, ld, 0);
-    linear_into(QKV, Hn, w.qkv_w, w.qkv_b);
-    // Two tokens per row: token i attends to j in {0, 1} with weights softmax(s_i0, s_i1), i.e.
-    // a_i0 = sigmoid(s_i0 - s_i1), a_i1 = 1 - a_i0, per head.
-    {
-      for (int64_t n = 0; n < B; ++n) {
-        const float* row[2] = {qkv + n * 3 * d, qkv + (B + n) * 3 * d};
-        float* out[2] = {a + n * d, a + (B + n) * d};
-        for (int64_t hh = 0; hh < H; ++hh) {
-          const int64_t off = hh * hd;
-          const float* k0 = row[0] + d + off;
-          const float* k1 = row[1] + d + off;
-          const float* v0 = row[0] + 2 * d + off;
-          const float* v1 = row[1] + 2 * d + off;
-          for (int i = 0; i < 2; ++i) {
-            const float* q = row[i] + off;
-            float s0 = 0, s1 = 0;
-            for (int64_t e = 0; e < hd; ++e) {
-              s0 += q[e] * k0[e];
-              s1 += q[e] * k1[e];
-            }
-            const float a0 = 1.0f / (1.0f + std::exp((s1 - s0) * inv_sqrt)), a1 = 1.0f - a0;
-            float* dst = out[i] + off;
-            for (int64_t e = 0; e < hd; ++e) dst[e] = a0 * v0[e] + a1 * v1[e];
-          }
-        }
-      }
-    }
-    linear_into(O, A, w.proj_w, w.proj_b);
-    // x += gate1 · attention; then the MLP's input h = modulate(LN(x), shift2, scale2).
-    gated_add(x, o, 0, N2, d, B, group, mod, ld, 2 * d);
-    norm_modulate(x, h, 0, N2, d, B, group, mod, ld, 3 * d);
-    linear_into(Fh, Hn, w.fc1_w, w.fc1_b);
-    // The exact (erf) GELU in place with ATen's vectorised kernel: a scalar std::erf loop cost
-    // more than every matrix product of the block. (LibTorch 1.13's bug is in this kernel's
-    // backward, which inference never runs.)
-    at::gelu_(Fh);
-    linear_into(O, Fh, w.fc2_w, w.fc2_b);
-    gated_add(x, o, 0, N2, d, B, group, mod, ld, 5 * d);
+    auto wb = blk.weights();
+    for (auto* t_ :
+         {&wb.qkv_w, &wb.qkv_b, &wb.proj_w, &wb.proj_b, &wb.fc1_w, &wb.fc1_b, &wb.fc2_w, &wb.fc2_b})
+      *t_ = t_->detach();
+    P.blocks.push_back(wb);
+    P.mods.push_back(blk.modulation(c).contiguous());
   }
-  // Final layer: modulate(LN(x), shift, scale) Wout^T + b; token 0 gives v, token 1 gives w.
-  const auto fm_t = final_ada_->forward(c).contiguous();  // [U, 2d]
-  const float* fm = fm_t.data_ptr<float>();
-  norm_modulate(x, h, 0, N2, d, B, group, fm, 2 * d, 0);
-  const auto out =
-      at::addmm(out_->bias.detach(), Hn, out_->weight.detach().t());  // [2B, 3], its own storage
-  return {out.narrow(0, 0, B), out.narrow(0, B, B)};
+  P.final_mod = final_ada_->forward(c).contiguous();
+  const auto pc = p.contiguous(), Rc = R.reshape({B, 9}).contiguous();
+  auto v = torch::empty({B, 3}, torch::kFloat), w = torch::empty({B, 3}, torch::kFloat);
+  int64_t chunks = 1;
+#ifdef _OPENMP
+  if (!omp_in_parallel())
+    chunks = std::max<int64_t>(1, std::min<int64_t>(at::get_num_threads(), B / kMinChunkRows));
+#endif
+  if (chunks == 1) {
+    run_chunk(P, pc, Rc, 0, ws, v, w);
+    return {v, w};
+  }
+  std::exception_ptr failure;
+#ifdef _OPENMP
+#pragma omp parallel for num_threads(chunks) schedule(static, 1)
+#endif
+  for (int64_t k = 0; k < chunks; ++k) {
+    const int64_t n0 = k * B / chunks, n1 = (k + 1) * B / chunks;
+    try {
+      run_chunk(P, pc.narrow(0, n0, n1 - n0), Rc.narrow(0, n0, n1 - n0), n0,
+                k == 0 ? ws : thread_workspace(), v.narrow(0, n0, n1 - n0),
+                w.narrow(0, n0, n1 - n0));
+    } catch (...) {
+#ifdef _OPENMP
+#pragma omp critical(hgf_fused_failure)
+#endif
+      if (!failure) failure = std::current_exception();
+    }
+  }
+  if (failure) std::rethrow_exception(failure);
+  return {v, w};
 }
 
 }  // namespace hgf::model

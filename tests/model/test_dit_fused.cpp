@@ -111,6 +111,42 @@ TEST(DiTFused, MatchesTheModulesForEveryShape) {
   }
 }
 
+// forward_fused splits a pass's rows into one chunk per thread (networks_fused.cpp). Rows are
+// independent, so every thread count gives the one-thread result, chunk edges falling inside a
+// condition's group or not, and each agrees with the modules.
+TEST(DiTFused, SplittingTheRowsOverThreadsChangesNothing) {
+  const int restore = at::get_num_threads();
+  const int64_t D = 24;
+  auto dit = random_dit({128, 4, 2, 4, true}, D, false);
+  torch::NoGradGuard g;
+  for (const auto& [B, group] :
+       {std::pair<int64_t, int64_t>{99, 3}, {100, 100}, {257, 1}, {64, 16}, {40, 8}}) {
+    const int64_t U = B / group;
+    const auto p = torch::randn({B, 3});
+    const auto R = so3::exp(torch::randn({B, 3}));
+    const auto t = torch::rand({U}), y = torch::randn({U, D}), gamma = torch::randn({U, D});
+    const auto drop = torch::rand({U}) < 0.3;
+    const auto ref = dit->forward(p, R, t, y, gamma, drop, group);
+    at::set_num_threads(1);
+    model::DiTWorkspace ws1;
+    const auto one = dit->forward_fused(p, R, t, y, gamma, drop, group, ws1);
+    for (const int threads : {2, 3, 4}) {
+      at::set_num_threads(threads);
+      model::DiTWorkspace ws;
+      for (int call = 0; call < 2; ++call) {  // the second reuses every thread's buffers
+        const auto many = dit->forward_fused(p, R, t, y, gamma, drop, group, ws);
+        const std::string what = "B " + std::to_string(B) + " group " + std::to_string(group) +
+                                 " threads " + std::to_string(threads);
+        EXPECT_LT(rel_diff(many.v, one.v), 1e-6) << what;
+        EXPECT_LT(rel_diff(many.w, one.w), 1e-6) << what;
+        EXPECT_LT(rel_diff(many.v, ref.v), 1e-5) << what;
+        EXPECT_LT(rel_diff(many.w, ref.w), 1e-5) << what;
+      }
+    }
+  }
+  at::set_num_threads(restore);
+}
+
 TEST(DiTFused, ResultsDoNotAliasTheWorkspace) {
   auto dit = random_dit({32, 4, 2, 4, true}, 16, true);
   model::DiTWorkspace ws;
