@@ -24,6 +24,16 @@
 #include "core/error.hpp"
 #include "model/networks.hpp"
 
+// Vectorised sums (OpenMP's simd construct; without OpenMP, plain loops).
+#ifdef _OPENMP
+#define HGF_PRAGMA(x) _Pragma(#x)
+#define HGF_SIMD_REDUCE(v) HGF_PRAGMA(omp simd reduction(+ : v))
+#define HGF_SIMD_REDUCE2(a, b) HGF_PRAGMA(omp simd reduction(+ : a, b))
+#else
+#define HGF_SIMD_REDUCE(v)
+#define HGF_SIMD_REDUCE2(a, b)
+#endif
+
 namespace hgf::model {
 
 namespace {
@@ -55,9 +65,13 @@ void norm_modulate(const float* X, float* out, int64_t d, int64_t Bc, int64_t n0
                    const float* mod, int64_t ld, int64_t shift_off) {
   for (int64_t r = 0; r < 2 * Bc; ++r) {
     const float* x = X + r * d;
+    // The reductions in double (as before), vectorised: `omp simd` lets the compiler reorder
+    // the sums, which a plain loop must not do without -ffast-math.
     double mean = 0, sq = 0;
+    HGF_SIMD_REDUCE(mean)
     for (int64_t i = 0; i < d; ++i) mean += x[i];
     mean /= static_cast<double>(d);
+    HGF_SIMD_REDUCE(sq)
     for (int64_t i = 0; i < d; ++i) sq += (x[i] - mean) * (x[i] - mean);
     const auto rstd = static_cast<float>(1.0 / std::sqrt(sq / static_cast<double>(d) + 1e-6));
     const auto m = static_cast<float>(mean);
@@ -96,6 +110,7 @@ void two_token_attention(const float* qkv, float* a, int64_t Bc, int64_t d, int6
       for (int i = 0; i < 2; ++i) {
         const float* q = row[i] + off;
         float s0 = 0, s1 = 0;
+        HGF_SIMD_REDUCE2(s0, s1)
         for (int64_t e = 0; e < hd; ++e) {
           s0 += q[e] * k0[e];
           s1 += q[e] * k1[e];
