@@ -87,12 +87,19 @@ hgf_layer(model SOURCES config.cpp networks.cpp networks_fused.cpp state_dict.cp
           DEPS generative hand PRIVATE_LIBS ZLIB::ZLIB)
 # The fused DiT splits a pass's rows over threads with an OpenMP region (networks_fused.cpp's
 # header says why): that one file is compiled with OpenMP, so it cannot reuse the shared
-# precompiled header (built without it). Without OpenMP it compiles to one thread per pass.
-find_package(OpenMP COMPONENTS CXX)
+# precompiled header (built without it). GCC only: its libgomp is the runtime LibTorch and
+# OpenBLAS use (clang's libomp would be a second one). Off, or without OpenMP, the file compiles
+# to one thread per pass (the products still thread inside BLAS). With an official LibTorch 2.x,
+# which bundles its own libgomp, turn it off if the two runtimes disagree (docs/deployment.md).
+option(HGF_FUSED_OPENMP "split the fused DiT's rows over threads with OpenMP (GCC)" ON)
+if(HGF_FUSED_OPENMP AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  find_package(OpenMP COMPONENTS CXX)
+endif()
 if(OpenMP_CXX_FOUND)
+  get_target_property(hgf_omp_flags OpenMP::OpenMP_CXX INTERFACE_COMPILE_OPTIONS)
   set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/model/networks_fused.cpp
-                              PROPERTIES SKIP_PRECOMPILE_HEADERS ON COMPILE_OPTIONS "${OpenMP_CXX_FLAGS}")
-  # The runtime only: the imported target would add -fopenmp to every file of the layer.
+                              PROPERTIES SKIP_PRECOMPILE_HEADERS ON COMPILE_OPTIONS "${hgf_omp_flags}")
+  # The runtime only: linking the imported target would add -fopenmp to every file of the layer.
   target_link_libraries(hgf_model PRIVATE ${OpenMP_CXX_LIBRARIES})
 endif()
 # Model-driven sampling: the trained network's field integrated by the generative solvers.

@@ -27,6 +27,10 @@ namespace hgf::data {
 namespace sfs = std::filesystem;
 
 namespace {
+// Part of a resumed block's identity: bump it when the labelling of a frame changes, so shards
+// of an older labeller are relabelled rather than kept.
+constexpr int kLabellerVersion = 1;
+
 constexpr NameTable<ImageSource, 4> kImageSources = {{{"auto", ImageSource::Auto},
                                                       {"full", ImageSource::Full},
                                                       {"crop", ImageSource::Crop},
@@ -274,9 +278,12 @@ HOGraspNetLabelReport label_hograspnet(const std::string& root, const hand::Hand
   // What the ranks must share beyond the shards' options: the blocks (shard size) and the
   // frames they cut (a rank walking a partial copy of the tree must not merge). std::hash is
   // enough: every rank runs this same binary.
+  std::vector<std::string> rel_paths;
   std::string walk;
-  for (const auto& f : frames)
-    walk += sfs::path(f.json).lexically_relative(root).generic_string() + "\n";
+  for (const auto& f : frames) {
+    rel_paths.push_back(sfs::path(f.json).lexically_relative(root).generic_string());
+    walk += rel_paths.back() + "\n";
+  }
   const std::string part_prov =
       nlohmann::json({{"options", info.options_json},
                       {"shard_size", S},
@@ -288,29 +295,54 @@ HOGraspNetLabelReport label_hograspnet(const std::string& root, const hand::Hand
   ShardSetWriter set(out_dir, "hograspnet", nlohmann::json::parse(info.options_json));
   nlohmann::json my_shards = nlohmann::json::array();  // parallel: this rank's shards
   JsonlLog log((sfs::path(out_dir) / ("label_log" + rank_tag + ".jsonl")).string());
-  // Resuming: a block's shard stores (attribute `resume`) the block's identity — the shards'
-  // options, the block size and index, and a hash of the frames it cut from the walk — and the
-  // counts its labelling added to the report. A shard whose identity matches is kept as it is and
-  // its counts are added back, so a killed run (or one rank of a parallel run) redoes only the
-  // blocks it had not finished. A block all of whose frames were skipped has no shard and is
-  // labelled again.
+  // Resuming: a block's shard stores (attribute `resume`) the block's identity — every input of
+  // its labelling: the shards' options, the settings not recorded there (crop, grasp counts,
+  // depth unit, gripper, antipodal sampler), a digest of the hand model, the labelling version,
+  // the block size and index, and a hash of the annotation paths the block cut from the walk —
+  // and the counts its labelling added to the report. A shard whose identity matches is kept as
+  // it is and its counts are added back, so a killed run (or one rank of a parallel run) redoes
+  // only the blocks it had not finished. A block all of whose frames were skipped has no shard
+  // and is labelled again. Annotation files edited in place (same paths) are not detected.
+  const auto& md = model.data();
+  std::string hand_digest;
+  for (const auto* t : {&md.v_template, &md.shapedirs, &md.J_regressor, &md.weights, &md.regions}) {
+    const auto c = t->to(at::kDouble).contiguous();
+    hand_digest.append(reinterpret_cast<const char*>(c.data_ptr<double>()),
+                       static_cast<size_t>(c.numel()) * sizeof(double));
+  }
+  const nlohmann::json settings = {
+      {"labeller_version", kLabellerVersion},
+      {"crop_size", o.crop_size},
+      {"crop_rescale", o.crop_rescale},
+      {"min_grasps", o.min_grasps},
+      {"max_grasps", o.max_grasps},
+      {"depth_unit_m", o.depth_unit_m},
+      {"gripper", labels::gripper_json(o.gripper)},
+      {"antipodal",
+       {{"num_points", o.antipodal.num_points},
+        {"rays_per_point", o.antipodal.rays_per_point},
+        {"cone", o.antipodal.cone},
+        {"friction", o.antipodal.friction},
+        {"approaches", o.antipodal.approaches},
+        {"min_width", o.antipodal.min_width}}},
+      {"hand_model", std::to_string(std::hash<std::string>{}(hand_digest))}};
+  auto block_frames = [&](int64_t block) { return std::min(S, nframes - block * S); };
   auto block_identity = [&](int64_t block) {
     std::string cut;
-    for (int64_t i = block * S; i < std::min(nframes, (block + 1) * S); ++i)
-      cut +=
-          sfs::path(frames[static_cast<size_t>(i)].json).lexically_relative(root).generic_string() +
-          "\n";
+    for (int64_t i = block * S; i < block * S + block_frames(block); ++i)
+      cut += rel_paths[static_cast<size_t>(i)] + "\n";
     return nlohmann::json({{"options", info.options_json},
+                           {"settings", settings},
                            {"shard_size", S},
                            {"block", block},
                            {"frames_hash", std::to_string(std::hash<std::string>{}(cut))}})
         .dump();
   };
-  HOGraspNetLabelReport at_block_start;  // the report when the open block began
-  auto counts_since = [](const HOGraspNetLabelReport& now, const HOGraspNetLabelReport& then) {
-    auto a = report_json(now), b = report_json(then);
+  nlohmann::json at_block_start = report_json(rep);  // the counts when the open block began
+  auto counts_since = [&at_block_start](const HOGraspNetLabelReport& now) {
+    auto a = report_json(now);
     a.erase("event");
-    for (auto& [key, v] : a.items()) v = v.get<int64_t>() - b[key].get<int64_t>();
+    for (auto& [key, v] : a.items()) v = v.get<int64_t>() - at_block_start[key].get<int64_t>();
     return a;
   };
   auto record = [&](int64_t block, const std::string& name, int64_t n, bool reused) {
@@ -327,9 +359,8 @@ HOGraspNetLabelReport label_hograspnet(const std::string& root, const hand::Hand
     if (buffer.empty()) return;
     const auto name = ShardSetWriter::shard_name(block);
     ShardInfo with_resume = info;
-    with_resume.resume = nlohmann::json({{"identity", block_identity(block)},
-                                         {"counts", counts_since(rep, at_block_start)}})
-                             .dump();
+    with_resume.resume =
+        nlohmann::json({{"identity", block_identity(block)}, {"counts", counts_since(rep)}}).dump();
     write_shard((sfs::path(out_dir) / name).string(), buffer, with_resume);
     record(block, name, static_cast<int64_t>(buffer.size()), false);
     buffer.clear();
@@ -344,7 +375,9 @@ HOGraspNetLabelReport label_hograspnet(const std::string& root, const hand::Hand
     int64_t n = 0;
     try {
       const ShardReader r(path);
-      if (r.info().options_json != info.options_json || r.info().resume.empty()) return false;
+      if (r.info().options_json != info.options_json || r.info().crop_size != info.crop_size ||
+          r.info().resume.empty())
+        return false;
       stored = nlohmann::json::parse(r.info().resume);
       n = r.size();
     } catch (const std::exception&) {
@@ -360,7 +393,7 @@ HOGraspNetLabelReport label_hograspnet(const std::string& root, const hand::Hand
     } catch (const Error&) {
       return false;  // counts we cannot trust: label the block again
     }
-    if (counts.written != n) return false;
+    if (counts.written != n || counts.frames != block_frames(block)) return false;
     add_report(rep, stored["counts"], path);
     record(block, name, n, true);
     return true;
@@ -376,9 +409,9 @@ HOGraspNetLabelReport label_hograspnet(const std::string& root, const hand::Hand
     if (block != open_block) {
       if (open_block >= 0) flush(open_block);
       open_block = block;
-      at_block_start = rep;
+      at_block_start = report_json(rep);
       if (mine_block && keep_finished(block)) {
-        bar.advance(std::min(S, nframes - block * S), "kept " + ShardSetWriter::shard_name(block));
+        bar.advance(block_frames(block), "kept " + ShardSetWriter::shard_name(block));
         fi = (block + 1) * S - 1;
         continue;
       }

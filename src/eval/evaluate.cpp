@@ -166,8 +166,9 @@ SampleSim simulate_sample(const sim::Simulator& simulator, const data::Sample& s
   Eigen::Vector3d camera_unused;
   const auto ranking_depth =
       rank_grasps(generated, contacts, crop_points(s, crop_size, -1, camera_unused), true, gripper);
-  const size_t top = std::min<size_t>(10, ranking.order.size());
-  const size_t top_depth = std::min<size_t>(10, ranking_depth.order.size());
+  constexpr size_t kTopK = 10;  // success@10's grasps: planned, simulated and tallied alike
+  const size_t top = std::min(kTopK, ranking.order.size());
+  const size_t top_depth = std::min(kTopK, ranking_depth.order.size());
   std::vector<Eigen::Isometry3d> poses;
   auto add = [&](const PoseSet& set) {
     for (const auto& T : set) poses.emplace_back(T_obj_wrist * T);
@@ -183,7 +184,7 @@ SampleSim simulate_sample(const sim::Simulator& simulator, const data::Sample& s
       peer.push_back(g.T_frame_grasp);
   }
   const auto plan =
-      plan_trials(generated.size(), ranking.order, ranking_depth.order, 10, ranked_only,
+      plan_trials(generated.size(), ranking.order, ranking_depth.order, kTopK, ranked_only,
                   labels.size() + prior.size() + thumb_index.size() + peer.size());
   const auto& trial_of = plan.trial_of;
   for (size_t k : plan.before) poses.emplace_back(T_obj_wrist * generated[k]);

@@ -15,6 +15,7 @@
 #ifdef _OPENMP
 #include <omp.h>
 #endif
+#include <ATen/ThreadLocalState.h>
 #include <torch/torch.h>
 
 #include <algorithm>
@@ -23,6 +24,7 @@
 
 #include "core/error.hpp"
 #include "model/networks.hpp"
+#include "model/networks_fused.hpp"
 
 // Vectorised sums (OpenMP's simd construct; without OpenMP, plain loops).
 #ifdef _OPENMP
@@ -182,11 +184,17 @@ DiTWorkspace& thread_workspace() {
   return ws;
 }
 
-// Rows per chunk below which one thread does the pass: a product of fewer rows does not repay
-// the threads' meeting (B = 100 rows splits in two).
-constexpr int64_t kMinChunkRows = 32;
-
 }  // namespace
+
+int64_t fused_row_chunks(int64_t rows) {
+#ifdef _OPENMP
+  if (omp_in_parallel()) return 1;
+  return std::max<int64_t>(1, std::min<int64_t>(at::get_num_threads(), rows / kFusedMinChunkRows));
+#else
+  (void)rows;
+  return 1;
+#endif
+}
 
 r3so3::Tangent DiTImpl::forward_fused(const torch::Tensor& p, const torch::Tensor& R,
                                       const torch::Tensor& t, const torch::Tensor& y,
@@ -222,22 +230,22 @@ r3so3::Tangent DiTImpl::forward_fused(const torch::Tensor& p, const torch::Tenso
   P.final_mod = final_ada_->forward(c).contiguous();
   const auto pc = p.contiguous(), Rc = R.reshape({B, 9}).contiguous();
   auto v = torch::empty({B, 3}, torch::kFloat), w = torch::empty({B, 3}, torch::kFloat);
-  int64_t chunks = 1;
-#ifdef _OPENMP
-  if (!omp_in_parallel())
-    chunks = std::max<int64_t>(1, std::min<int64_t>(at::get_num_threads(), B / kMinChunkRows));
-#endif
+  const int64_t chunks = fused_row_chunks(B);
   if (chunks == 1) {
     run_chunk(P, pc, Rc, 0, ws, v, w);
     return {v, w};
   }
   std::exception_ptr failure;
+  // The workers start with their own thread-local state: they get the caller's (grad mode,
+  // inference mode, dispatch keys), as at::parallel_for's workers do.
+  const at::ThreadLocalState caller_state;
 #ifdef _OPENMP
 #pragma omp parallel for num_threads(chunks) schedule(static, 1)
 #endif
   for (int64_t k = 0; k < chunks; ++k) {
     const int64_t n0 = k * B / chunks, n1 = (k + 1) * B / chunks;
     try {
+      const at::ThreadLocalStateGuard state(caller_state);
       run_chunk(P, pc.narrow(0, n0, n1 - n0), Rc.narrow(0, n0, n1 - n0), n0,
                 k == 0 ? ws : thread_workspace(), v.narrow(0, n0, n1 - n0),
                 w.narrow(0, n0, n1 - n0));

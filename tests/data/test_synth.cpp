@@ -682,12 +682,22 @@ TEST(HOGraspNetLabel, ResumeKeepsFinishedBlocksAndRelabelsChangedOnes) {
   EXPECT_NE(inode(s1), ino1);
   EXPECT_EQ(grown.frames, first.frames + 1);
   EXPECT_EQ(ShardReader(s1).size(), 2);
-  // Other options (a wider match radius) are another dataset: every block is relabelled.
+  // Other settings are another dataset: every block is relabelled, whether the setting is in
+  // the shards' options (the match radius) or only in the labelling (grasps per frame, crop).
+  auto relabels_all = [&](const char* what) {
+    const auto i0 = inode(s0), i1 = inode(s1);
+    label_hograspnet(root, model, out, o);
+    EXPECT_NE(inode(s0), i0) << what;
+    EXPECT_NE(inode(s1), i1) << what;
+  };
   o.match_radius *= 1.5;
-  const auto ino1b = inode(s1);
-  label_hograspnet(root, model, out, o);
-  EXPECT_NE(inode(s0), ino0);
-  EXPECT_NE(inode(s1), ino1b);
+  relabels_all("match_radius");
+  o.max_grasps = 3;
+  relabels_all("max_grasps");
+  EXPECT_LE(ShardReader(s0).read(0).num_grasps(), 3);
+  o.crop_size = 24;
+  relabels_all("crop_size");
+  EXPECT_EQ(Dataset(out).size(), grown.written);
 }
 
 // Expects `f` to throw an hgf::Error whose message contains every one of `parts`.

@@ -122,6 +122,12 @@ TEST(TrialPlan, MatchesTheStatedBatchLayout) {
       const auto no_depth = eval::plan_trials(n, rgb, {}, k, ranked_only, base);
       EXPECT_EQ(no_depth.before, p.before);
       EXPECT_TRUE(no_depth.after.empty());
+      // Adding the depth ranking moved no trial of the batch without it.
+      for (size_t g = 0; g < n; ++g) {
+        if (no_depth.trial_of[g] != n) {
+          EXPECT_EQ(p.trial_of[g], no_depth.trial_of[g]);
+        }
+      }
     }
   }
   EXPECT_THROW(eval::plan_trials(3, {0, 3}, {}, 10, true, 0), Error);

@@ -14,6 +14,7 @@
 
 #include "geometry/so3.hpp"
 #include "model/networks.hpp"
+#include "model/networks_fused.hpp"
 
 namespace hgf {
 namespace {
@@ -120,7 +121,7 @@ TEST(DiTFused, SplittingTheRowsOverThreadsChangesNothing) {
   auto dit = random_dit({128, 4, 2, 4, true}, D, false);
   torch::NoGradGuard g;
   for (const auto& [B, group] :
-       {std::pair<int64_t, int64_t>{99, 3}, {100, 100}, {257, 1}, {64, 16}, {40, 8}}) {
+       {std::pair<int64_t, int64_t>{99, 3}, {100, 100}, {257, 1}, {64, 16}, {130, 5}}) {
     const int64_t U = B / group;
     const auto p = torch::randn({B, 3});
     const auto R = so3::exp(torch::randn({B, 3}));
@@ -132,6 +133,13 @@ TEST(DiTFused, SplittingTheRowsOverThreadsChangesNothing) {
     const auto one = dit->forward_fused(p, R, t, y, gamma, drop, group, ws1);
     for (const int threads : {2, 3, 4}) {
       at::set_num_threads(threads);
+      // The split must really happen (a build without OpenMP runs one chunk: nothing to test).
+      if (model::fused_row_chunks(B) == 1) {
+        at::set_num_threads(restore);
+        GTEST_SKIP() << "forward_fused does not split rows in this build (no OpenMP)";
+      }
+      EXPECT_EQ(model::fused_row_chunks(B),
+                std::min<int64_t>(threads, B / model::kFusedMinChunkRows));
       model::DiTWorkspace ws;
       for (int call = 0; call < 2; ++call) {  // the second reuses every thread's buffers
         const auto many = dit->forward_fused(p, R, t, y, gamma, drop, group, ws);
@@ -142,6 +150,12 @@ TEST(DiTFused, SplittingTheRowsOverThreadsChangesNothing) {
         EXPECT_LT(rel_diff(many.v, ref.v), 1e-5) << what;
         EXPECT_LT(rel_diff(many.w, ref.w), 1e-5) << what;
       }
+      // The workers run under the caller's autograd state (no grad here): an input that
+      // requires grad must not make their out= products fail.
+      const auto pg = p.clone().requires_grad_();
+      model::DiTWorkspace wsg;
+      const auto with_grad = dit->forward_fused(pg, R, t, y, gamma, drop, group, wsg);
+      EXPECT_LT(rel_diff(with_grad.v, one.v), 1e-6);
     }
   }
   at::set_num_threads(restore);
