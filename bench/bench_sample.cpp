@@ -10,6 +10,7 @@
 #include <benchmark/benchmark.h>
 
 #include <Eigen/Geometry>
+#include <array>
 #include <random>
 
 #include "eval/emd.hpp"
@@ -84,6 +85,37 @@ void BM_DiT(benchmark::State& st, DiTKernels kernels) {
       benchmark::DoNotOptimize(dit->forward(p, R, t, y, g, {}, group));
   }
   st.SetItemsProcessed(st.iterations() * B);
+  // The pass's matrix products (2B tokens; QKV, projection and the two MLP layers per block; the
+  // input, modulation and output layers are < 1 % of it): the achieved rate of the whole pass.
+  const auto& o = dit->options();
+  const double d = static_cast<double>(o.dim), F = static_cast<double>(o.mlp_ratio * o.dim);
+  const double flops = static_cast<double>(o.depth) * 2.0 * (2.0 * static_cast<double>(B)) *
+                       (3 * d * d + d * d + 2 * d * F);
+  st.counters["GFLOP/s"] =
+      benchmark::Counter(flops * 1e-9, benchmark::Counter::kIsIterationInvariantRate);
+}
+
+// The four products of one DiT block of the bundled model (width 128, MLP 512) at B rows = 2B
+// tokens, as forward_fused calls them (addmm into a reused buffer): the sgemm rate this machine
+// reaches on the loop's shapes, to read BM_DiT's rate against. Run with HGF_THREADS=1 at half
+// the rows to see what one chunk of the threaded pass gets.
+void BM_DiTGemms(benchmark::State& st) {
+  const int64_t M = 2 * st.range(0), d = 128, F = 512;
+  const std::array<std::pair<int64_t, int64_t>, 4> shapes = {{{d, 3 * d}, {d, d}, {d, F}, {F, d}}};
+  std::vector<torch::Tensor> a, w, b, out;
+  double flops = 0;
+  for (const auto& [k, n] : shapes) {
+    a.push_back(torch::randn({M, k}));
+    w.push_back(torch::randn({n, k}));
+    b.push_back(torch::randn({n}));
+    out.push_back(torch::empty({M, n}));
+    flops += 2.0 * static_cast<double>(M * k * n);
+  }
+  torch::NoGradGuard ng;
+  for (auto _ : st)
+    for (size_t i = 0; i < shapes.size(); ++i) at::addmm_out(out[i], b[i], a[i], w[i].t());
+  st.counters["GFLOP/s"] =
+      benchmark::Counter(flops * 1e-9, benchmark::Counter::kIsIterationInvariantRate);
 }
 
 void BM_Perception(benchmark::State& st) {
@@ -146,6 +178,7 @@ BENCHMARK_CAPTURE(BM_DiT, modules, kM)
     ->Arg(200)
     ->Arg(1600)
     ->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_DiTGemms)->Arg(50)->Arg(100)->Arg(800)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_Perception)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_Emd)->Args({100, 100})->Args({100, 64})->Unit(benchmark::kMillisecond);
 

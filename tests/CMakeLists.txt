@@ -50,7 +50,7 @@ add_executable(hgf_tests
   deploy/test_reconstructor.cpp
 )
 target_include_directories(hgf_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(hgf_tests PRIVATE hgf hgf_warnings GTest::gtest libzip::zip
+target_link_libraries(hgf_tests PRIVATE hgf hgf_warnings GTest::gtest libzip::zip ZLIB::ZLIB
                                         ${HDF5_CXX_LIBRARIES} ${HDF5_LIBRARIES})
 # test_shard edits a shard with HDF5 to make an older format version.
 target_include_directories(hgf_tests SYSTEM PRIVATE ${HDF5_INCLUDE_DIRS})
@@ -97,6 +97,13 @@ hgf_expect_error(cli.bad_threads "HGF_THREADS: expected a thread count in 1..256
                  ${CMAKE_COMMAND} -E env HGF_THREADS=abc $<TARGET_FILE:hograspflow> --version)
 hgf_expect_error(cli.too_many_threads "HGF_THREADS: expected a thread count in 1..256, got '1000'"
                  ${CMAKE_COMMAND} -E env HGF_THREADS=1000 $<TARGET_FILE:hograspflow> --version)
+# Within 1..256 but far beyond the hardware (OpenMP's barriers then spin for minutes): refused
+# above 4 per hardware thread, so only where 256 is beyond that.
+cmake_host_system_information(RESULT hgf_cores QUERY NUMBER_OF_LOGICAL_CORES)
+if(hgf_cores LESS 64)
+  hgf_expect_error(cli.threads_beyond_hardware "HGF_THREADS: asks for 256 threads; this machine has"
+                   ${CMAKE_COMMAND} -E env HGF_THREADS=256 $<TARGET_FILE:hograspflow> --version)
+endif()
 # Numbers CLI11 would let through: NaN / infinity for a FLOAT, a negative UINT, an overflow.
 hgf_expect_error(cli.nan_option "eval --cfg: 'nan' is not a finite number"
                  $<TARGET_FILE:hograspflow> eval --model m --data d --cfg nan)

@@ -19,7 +19,7 @@ void atomic_write(const std::string& path, const std::function<void(const std::s
   namespace stdfs = std::filesystem;
   const stdfs::path target(path);
   const auto dir = target.has_parent_path() ? target.parent_path() : stdfs::path(".");
-  check(stdfs::is_directory(dir), path, "output directory does not exist: " + dir.string());
+  check_output_target(path);
   // (Built with a stream: GCC 12 warns falsely on the equivalent chain of string +.)
   std::ostringstream name;
   name << '.' << target.filename().string() << ".tmp." << ::getpid();
@@ -145,6 +145,23 @@ void write_files_together(const std::string& dir, const std::vector<OutputFile>&
   }
 }
 
+void check_output_target(const std::string& path) {
+  namespace stdfs = std::filesystem;
+  const stdfs::path target(path);
+  const auto dir = target.has_parent_path() ? target.parent_path() : stdfs::path(".");
+  std::error_code ec;
+  const auto st = stdfs::status(dir, ec);
+  check(stdfs::is_directory(st), path,
+        stdfs::exists(st) ? "the output folder " + dir.string() + " is a file, not a folder"
+        : ec == std::errc::not_a_directory
+            ? "a part of the output folder " + dir.string() + " is a file, not a folder"
+            : "output directory does not exist: " + dir.string());
+  std::error_code ts;
+  const auto tst = stdfs::symlink_status(target, ts);
+  check(!stdfs::exists(tst) || stdfs::is_regular_file(tst), path,
+        "exists and is not a regular file; cannot replace it");
+}
+
 void check_regular_file(const std::string& path, const std::string& what) {
   std::error_code ec;
   const bool exists = std::filesystem::exists(path, ec);
@@ -152,6 +169,24 @@ void check_regular_file(const std::string& path, const std::string& what) {
   check(exists, path, what + " does not exist");
   check(std::filesystem::is_regular_file(path, ec), path,
         what + " is not a regular file (a folder, device or FIFO?)");
+}
+
+std::string read_input_file(const std::string& path, const std::string& what,
+                            std::size_t max_bytes) {
+  check_regular_file(path, what);
+  std::error_code ec;
+  const auto size = std::filesystem::file_size(path, ec);
+  check(!ec, path, what + " cannot be read (" + ec.message() + ")");
+  check(size <= max_bytes, path,
+        what + " is " + std::to_string(size) + " bytes, above the limit of " +
+            std::to_string(max_bytes) + " (docs/robustness.md, Limits)");
+  std::ifstream in(path, std::ios::binary);
+  check(in.good(), path, what + " cannot be opened (" + std::strerror(errno) + ")");
+  std::string bytes(static_cast<std::size_t>(size), '\0');
+  in.read(bytes.data(), static_cast<std::streamsize>(size));
+  check(static_cast<std::size_t>(in.gcount()) == size, path,
+        what + " changed size while it was read");
+  return bytes;
 }
 
 }  // namespace hgf::fs

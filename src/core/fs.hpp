@@ -2,6 +2,7 @@
 // goes through atomic_write, so a kill leaves either the old file or the new one, never half.
 #pragma once
 
+#include <cstddef>
 #include <functional>
 #include <string>
 #include <vector>
@@ -32,9 +33,19 @@ void write_files_together(const std::string& dir, const std::vector<OutputFile>&
 // returns how many were removed. Files of other naming are never touched.
 int clean_stale_temporaries(const std::string& dir);
 
+// What atomic_write checks before it writes, for callers that must know before a long run:
+// the folder of `path` exists and is a folder, and `path` is absent or a regular file.
+void check_output_target(const std::string& path);
+
 // Refuses, before anything is opened, an input path that is missing ("<path>: <what> does not
 // exist") or not a regular file ("<path>: <what> is not a regular file (a folder, device or
 // FIFO?)"): reading a FIFO blocks forever and a link to /dev/zero never ends.
 void check_regular_file(const std::string& path, const std::string& what);
+
+// The whole of an input file: check_regular_file, then its size against `max_bytes` ("<path>:
+// <what> is N bytes, above the limit of M"), both before a byte is read, then the bytes. Every
+// reader of a user's file that reads it whole goes through here.
+std::string read_input_file(const std::string& path, const std::string& what,
+                            std::size_t max_bytes);
 
 }  // namespace hgf::fs

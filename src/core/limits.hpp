@@ -19,6 +19,9 @@ inline constexpr int64_t kMaxImagePixels = int64_t{1} << 26;  // 67 M: 8192 × 8
                                                               // 200 MB); 16 k × 16 k is refused
 inline constexpr int kMaxImageSide = 32768;
 inline constexpr std::size_t kMaxArrayBytes = std::size_t{1} << 30;  // one .npy / .npz member
+// A safetensors file: the largest model's weights (kMaxModelParameters float32) with a training
+// checkpoint's two optimiser moments and EMA copy.
+inline constexpr std::size_t kMaxWeightsFileBytes = std::size_t{4} << 30;
 // deflate cannot expand more than 1032:1; a member declaring more than this times its
 // compressed size is corrupt (or a zip bomb) and is refused before its buffer is allocated.
 inline constexpr double kMaxDeflateRatio = 1100.0;
@@ -30,11 +33,18 @@ inline constexpr double kMaxTranslation = 20.0;
 // is then projected onto SO(3), so every rotation used downstream is exact.
 inline constexpr double kRotationTolerance = 1e-4;
 
+// Hands read from files (hands.json, HOGraspNet annotations): MANO shape coefficients are
+// standard normal, so ±10 is far outside any hand; an axis-angle joint rotation beyond 2π is
+// degrees (or garbage) given as radians.
+inline constexpr double kMaxShapeCoefficient = 10.0;
+inline constexpr double kMaxJointAngle = 6.283185307179586;
+
 // A frame and its work.
 inline constexpr int64_t kMaxHandsPerFrame = 64;
 inline constexpr int64_t kMaxGrasps = 100000;  // generated per hand (sampler, CLI, server)
 inline constexpr int64_t kMaxSteps = 10000;    // ODE / SDE steps
 inline constexpr int kMaxThreads = 256;        // HGF_THREADS, server workers × threads
+inline constexpr int kMaxThreadsPerCore = 4;   // HGF_THREADS per hardware thread
 // Sampler weights: classifier-free guidance uses w of 1-10 in the literature and approach
 // guidance a few units; beyond these the velocity field overflows float32 within a step.
 inline constexpr double kMaxCfgWeight = 100.0;       // |w|

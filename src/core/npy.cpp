@@ -132,11 +132,9 @@ T load(const char* p, bool swap) {
 }
 
 std::string read_file(const std::string& path) {
-  std::ifstream f(path, std::ios::binary);
-  check(f.good(), path, "cannot open file");
-  std::ostringstream ss;
-  ss << f.rdbuf();
-  return ss.str();
+  // The header is at most a few KB beyond the array's bytes.
+  return fs::read_input_file(path, "the .npy file",
+                             limits::kMaxArrayBytes + (std::size_t{1} << 20));
 }
 
 }  // namespace
@@ -260,6 +258,7 @@ Array read_npy(const std::string& path) {
 std::map<std::string, Array> read_npz(const std::string& path) {
   check(std::filesystem::exists(path), path, "file not found");
   int err = 0;
+  fs::check_regular_file(path, "the .npz file");
   zip_t* z = zip_open(path.c_str(), ZIP_RDONLY | ZIP_CHECKCONS, &err);
   if (z == nullptr) {
     zip_error_t ze;

@@ -3,6 +3,7 @@
 #include <dlfcn.h>
 #include <malloc.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <fstream>
 #include <thread>
@@ -25,6 +26,14 @@ int threads_from_env(std::string& source) {
     check(end != nullptr && *end == '\0' && n > 0 && n <= limits::kMaxThreads, "HGF_THREADS",
           std::string("expected a thread count in 1..") + std::to_string(limits::kMaxThreads) +
               ", got '" + env + "'");
+    // Threads beyond the hardware's only wait on each other, and OpenMP's spinning barriers
+    // then turn a 1 s frame into minutes (measured: 48 threads on 2 cores). A few times the
+    // hardware is allowed (a cgroup may hide cores); beyond that it is refused.
+    const unsigned hw = std::max(1u, std::thread::hardware_concurrency());
+    check(n <= static_cast<long>(limits::kMaxThreadsPerCore * hw), "HGF_THREADS",
+          "asks for " + std::to_string(n) + " threads; this machine has " + std::to_string(hw) +
+              " hardware threads and at most " + std::to_string(limits::kMaxThreadsPerCore) +
+              " per hardware thread are allowed (more only wait on each other)");
     source = "HGF_THREADS";
     return static_cast<int>(n);
   }

@@ -8,6 +8,7 @@
 
 #include "core/error.hpp"
 #include "core/fs.hpp"
+#include "core/limits.hpp"
 
 namespace hgf::safetensors {
 
@@ -168,10 +169,8 @@ File parse_safetensors(const std::string& bytes, const std::string& where) {
 }
 
 File read_safetensors(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  check(in.good(), path, "cannot open file");
-  const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  return parse_safetensors(bytes, path);
+  return parse_safetensors(
+      fs::read_input_file(path, "the safetensors file", limits::kMaxWeightsFileBytes), path);
 }
 
 std::string to_bytes(const File& f) {

@@ -9,7 +9,10 @@
 #include <sstream>
 
 #include "core/error.hpp"
+#include "core/fs.hpp"
 #include "core/json_io.hpp"
+#include "core/limits.hpp"
+#include "geometry/pose_io.hpp"
 
 namespace hgf::data {
 
@@ -91,8 +94,26 @@ HOGraspNetFrame parse_hograspnet_frame(const std::string& text_in, const std::st
   for (int i = 0; i < 9; ++i) f.K(i / 3, i % 3) = K[static_cast<size_t>(i)];
   if (f.K(0, 0) <= 0 || f.K(1, 1) <= 0)
     r.fail("calibration.intrinsic", "focal lengths must be positive");
+  // All nine entries are read: a pinhole K has no skew and the last row (0, 0, 1); a transposed
+  // K (cx, cy in the last row) fails here instead of moving every projection.
+  if (std::abs(f.K(0, 1)) > 1e-6 * f.K(0, 0) || std::abs(f.K(1, 0)) > 1e-9 ||
+      std::abs(f.K(2, 0)) > 1e-9 || std::abs(f.K(2, 1)) > 1e-9 || std::abs(f.K(2, 2) - 1) > 1e-9)
+    r.fail("calibration.intrinsic",
+           "is not a pinhole matrix [[fx, 0, cx], [0, fy, cy], [0, 0, 1]] (row-major; "
+           "transposed?)");
+  if (f.K(0, 2) < 0 || f.K(0, 2) > f.image_width || f.K(1, 2) < 0 || f.K(1, 2) > f.image_height)
+    r.fail("calibration.intrinsic", "the principal point (" + format_number(f.K(0, 2)) + ", " +
+                                        format_number(f.K(1, 2)) + ") lies outside the " +
+                                        std::to_string(f.image_width) + "x" +
+                                        std::to_string(f.image_height) + " image");
   const auto E = r.flat(r.at(cal, "extrinsic", "calibration."), "calibration.extrinsic", 12);
   for (int i = 0; i < 12; ++i) f.extrinsic(i / 4, i % 4) = E[static_cast<size_t>(i)];
+  // Rotations as every pose file's (geometry/pose_io.hpp): within limits::kRotationTolerance
+  // projected onto SO(3), beyond it refused. Translations are checked once their unit is known
+  // (label_hograspnet: --length-unit).
+  f.extrinsic.leftCols<3>() =
+      checked_rotation(f.extrinsic.leftCols<3>(), limits::kRotationTolerance, where,
+                       "calibration.extrinsic's rotation block");
   const auto& ann = r.first(j, "annotations");
   f.class_id =
       r.integer(r.at(ann, "class_id", "annotations[0]."), "annotations[0].class_id", 1, 33);
@@ -103,6 +124,11 @@ HOGraspNetFrame parse_hograspnet_frame(const std::string& text_in, const std::st
   f.object_file = r.str(r.at(mesh, "object_file", "Mesh[0]."), "Mesh[0].object_file");
   const auto M = r.flat(r.at(mesh, "object_mat", "Mesh[0]."), "Mesh[0].object_mat", 16);
   for (int i = 0; i < 16; ++i) f.object_mat(i / 4, i % 4) = M[static_cast<size_t>(i)];
+  if ((f.object_mat.row(3) - Eigen::RowVector4d(0, 0, 0, 1)).cwiseAbs().maxCoeff() > 1e-9)
+    r.fail("Mesh[0].object_mat", "the last row must be (0, 0, 0, 1) (row-major 4x4; transposed?)");
+  f.object_mat.topLeftCorner<3, 3>() =
+      checked_rotation(f.object_mat.topLeftCorner<3, 3>(), limits::kRotationTolerance, where,
+                       "Mesh[0].object_mat's rotation block");
   f.mano_side = r.str(r.at(mesh, "mano_side", "Mesh[0]."), "Mesh[0].mano_side");
   if (f.mano_side != "right" && f.mano_side != "left")
     r.fail("Mesh[0].mano_side", "expected 'right' or 'left'");
@@ -113,9 +139,23 @@ HOGraspNetFrame parse_hograspnet_frame(const std::string& text_in, const std::st
   copy(r.at(mesh, "mano_trans", "Mesh[0]."), "Mesh[0].mano_trans", f.mano_trans);
   copy(r.at(mesh, "mano_pose", "Mesh[0]."), "Mesh[0].mano_pose", f.mano_pose);
   copy(r.at(mesh, "mano_betas", "Mesh[0]."), "Mesh[0].mano_betas", f.mano_betas);
+  // The hand limits of every hand file (core/limits.hpp): axis-angle joint rotations and MANO
+  // shape coefficients of a plausible size.
+  for (size_t k = 0; k < f.mano_pose.size(); ++k)
+    if (std::abs(f.mano_pose[k]) > limits::kMaxJointAngle)
+      r.fail("Mesh[0].mano_pose", "entry " + std::to_string(k) + " = " +
+                                      format_number(f.mano_pose[k]) +
+                                      " rad is beyond 2π (axis-angle radians expected)");
+  for (size_t k = 0; k < f.mano_betas.size(); ++k)
+    if (std::abs(f.mano_betas[k]) > limits::kMaxShapeCoefficient)
+      r.fail("Mesh[0].mano_betas",
+             "entry " + std::to_string(k) + " = " + format_number(f.mano_betas[k]) +
+                 " is beyond ±10 standard deviations of the MANO shape space");
   const auto& hand = r.at(j, "hand", "");
   f.mano_scale = r.num(r.at(hand, "mano_scale", "hand."), "hand.mano_scale");
-  if (f.mano_scale <= 0) r.fail("hand.mano_scale", "must be positive");
+  if (f.mano_scale < 1e-3 || f.mano_scale > 1e3)
+    r.fail("hand.mano_scale",
+           "is " + format_number(f.mano_scale) + "; expected a scale in [0.001, 1000]");
   copy(r.at(hand, "mano_xyz_root", "hand."), "hand.mano_xyz_root", f.mano_xyz_root);
   const auto j3 = r.flat(r.at(hand, "3D_pose_per_cam", "hand."), "hand.3D_pose_per_cam", 63);
   for (size_t k = 0; k < 21; ++k) f.joints_3d.emplace_back(j3[3 * k], j3[3 * k + 1], j3[3 * k + 2]);
@@ -130,11 +170,19 @@ HOGraspNetFrame parse_hograspnet_frame(const std::string& text_in, const std::st
 }
 
 HOGraspNetFrame read_hograspnet_frame(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  check(in.good(), path, "cannot open annotation file");
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return parse_hograspnet_frame(ss.str(), path);
+  return parse_hograspnet_frame(
+      fs::read_input_file(path, "the annotation file", limits::kMaxJsonBytes), path);
+}
+
+int parse_name_number(const std::string& digits, const std::string& folder,
+                      const std::string& field) {
+  const bool ok =
+      !digits.empty() && digits.size() <= 9 &&
+      std::all_of(digits.begin(), digits.end(), [](char c) { return c >= '0' && c <= '9'; });
+  check(ok, folder,
+        "the " + field + " number '" + digits.substr(0, 20) +
+            "' is not a number of at most 9 digits");
+  return std::stoi(digits);
 }
 
 SequenceId parse_sequence_name(const std::string& name) {
@@ -142,7 +190,9 @@ SequenceId parse_sequence_name(const std::string& name) {
   std::smatch m;
   check(std::regex_match(name, m, re), name,
         "not a HOGraspNet sequence name ([date]_S[subject]_obj_[obj]_grasp_[grasp])");
-  return {m[1].str(), std::stoi(m[2].str()), std::stoi(m[3].str()), std::stoi(m[4].str())};
+  return {m[1].str(), parse_name_number(m[2].str(), name, "subject"),
+          parse_name_number(m[3].str(), name, "object"),
+          parse_name_number(m[4].str(), name, "grasp")};
 }
 
 double object_scale(int id) {

@@ -47,6 +47,12 @@ struct HOGraspNetFrame {
 HOGraspNetFrame parse_hograspnet_frame(const std::string& text, const std::string& where);
 HOGraspNetFrame read_hograspnet_frame(const std::string& path);
 
+// A number in a HOGraspNet folder name (subject, object, grasp, trial): decimal digits, at most
+// 9 of them; anything else is an error naming the folder and the field (std::stoi would throw
+// a bare "stoi" or wrap).
+int parse_name_number(const std::string& digits, const std::string& folder,
+                      const std::string& field);
+
 // "[date]_S[subject]_obj_[obj]_grasp_[grasp]" (the sequence folder name).
 struct SequenceId {
   std::string date;

@@ -12,6 +12,7 @@
 
 #include "core/error.hpp"
 #include "core/fs.hpp"
+#include "core/limits.hpp"
 #include "core/names.hpp"
 #include "core/progress.hpp"
 #include "core/rng.hpp"
@@ -133,7 +134,7 @@ std::vector<HOGraspNetFrameRef> walk_hograspnet(const std::string& root, ImageSo
           if (js.path().extension() != ".json") continue;
           HOGraspNetFrameRef f;
           f.sequence = name;
-          f.trial = std::stoi(m[1].str());
+          f.trial = parse_name_number(m[1].str(), tr.path().string(), "trial");
           f.camera = cam.path().filename().string();
           f.frame = js.path().stem().string();
           f.images = src;
@@ -191,6 +192,17 @@ void add_report(HOGraspNetLabelReport& to, const nlohmann::json& j, const std::s
           std::string("field '") + key + "' must be a non-negative integer");
     *field += j[key].get<int64_t>();
   }
+}
+
+// A labelling that wrote nothing is an error, not an empty dataset: every frame was skipped, which
+// almost always means a wrong unit or a broken object mesh rather than data without grasps.
+void require_samples(const HOGraspNetLabelReport& r, const std::string& root) {
+  check(r.written > 0, root,
+        "no frame was labelled: of " + std::to_string(r.frames) + " frames, " +
+            std::to_string(r.skipped_left) + " are left hands and " +
+            std::to_string(r.skipped_few_grasps) +
+            " had fewer accepted grasps than --min-grasps (check --length-unit and --mesh-unit, "
+            "and that the object meshes are closed and outward-facing)");
 }
 
 struct ObjectData {
@@ -460,6 +472,22 @@ HOGraspNetLabelReport label_hograspnet(const std::string& root, const hand::Hand
     std::copy(f.mano_betas.begin(), f.mano_betas.end(), s.hand_shape.begin());
     s.T_cam_wrist = T_cam_world * T_world_wrist;
     s.T_wrist_obj = T_wrist_obj;
+    // Units, once they are applied: the hand in front of the camera at a working distance, and
+    // the object in the hand. A wrong --length-unit (or a translation in other units) fails here
+    // naming the fields, not later as a projection "behind the camera" or "0 grasps".
+    {
+      const double z = s.T_cam_wrist(2, 3), reach = T_wrist_obj.block<3, 1>(0, 3).norm();
+      check(z > 0.05 && z < limits::kMaxTranslation, ref.json,
+            "the wrist is at depth " + format_number(z) +
+                " m in the camera (calibration.extrinsic with Mesh[0].mano_trans / "
+                "hand.mano_xyz_root, "
+                "in units of --length-unit " +
+                format_number(o.length_unit_m) +
+                " m); expected 0.05 to 20 m in front of the camera");
+      check(reach < 1.0, ref.json,
+            "the object (Mesh[0].object_mat) is " + format_number(reach) +
+                " m from the wrist; a held object is within 1 m (check --length-unit)");
+    }
     const auto V = out.vertices[0].contiguous();
     const double* v = V.data_ptr<double>();
     Eigen::MatrixX3d verts(hand::kNumVerts, 3);
@@ -571,6 +599,7 @@ HOGraspNetLabelReport label_hograspnet(const std::string& root, const hand::Hand
   if (open_block >= 0) flush(open_block);
   bar.finish();
   if (!parallel) {
+    require_samples(rep, root);
     set.finish();
     rep.manifest_written = true;
     log.write(report_json(rep).dump());
@@ -621,6 +650,7 @@ HOGraspNetLabelReport label_hograspnet(const std::string& root, const hand::Hand
     set.keep(reader.size(), {{"file", name}});
     all.shards.push_back(name);
   }
+  require_samples(all, root);
   set.finish();
   all.manifest_written = true;
   log.write(report_json(all).dump());

@@ -12,6 +12,7 @@
 #include <mutex>
 #include <nlohmann/json.hpp>
 #include <optional>
+#include <regex>
 #include <set>
 #include <sstream>
 
@@ -703,7 +704,10 @@ int Dataset::crop_size() const {
 }
 
 ShardSetWriter::ShardSetWriter(std::string dir, std::string source, nlohmann::json options)
-    : dir_(std::move(dir)), source_(std::move(source)), options_(std::move(options)) {}
+    : dir_(std::move(dir)), source_(std::move(source)), options_(std::move(options)) {
+  // Temporaries a killed writer left (ours only: ".<name>.tmp.<dead pid>").
+  fs::clean_stale_temporaries(dir_);
+}
 
 std::string ShardSetWriter::shard_name(int64_t k) {
   char buf[32];
@@ -727,6 +731,21 @@ void ShardSetWriter::keep(int64_t samples, nlohmann::json entry) {
 
 void ShardSetWriter::finish() {
   record(-1, {}, true);
+  // Shards of an earlier run in this folder that the finished manifest does not list (a run
+  // with more samples, or another --shard-size) would sit beside the set as if they were part
+  // of it: removed. Only files named as this writer names shards are touched.
+  const auto listed = names();
+  const std::regex ours(R"(shard-[0-9]{5,}\.h5)");
+  std::error_code ec;
+  for (std::filesystem::directory_iterator it(dir_, ec), end; !ec && it != end; it.increment(ec)) {
+    const auto name = it->path().filename().string();
+    std::error_code st;
+    if (!std::regex_match(name, ours) || !it->is_regular_file(st) ||
+        std::find(listed.begin(), listed.end(), name) != listed.end())
+      continue;
+    std::error_code rm;
+    std::filesystem::remove(it->path(), rm);
+  }
 }
 
 std::vector<std::string> ShardSetWriter::names() const {

@@ -153,7 +153,7 @@ HandDetection parse_hand(const nlohmann::json& h, const std::string& where,
   }
   const auto b = numbers(h["betas"], 10, where + ".betas");
   for (size_t k = 0; k < 10; ++k) {
-    check(std::abs(b[k]) <= 10, where + ".betas",
+    check(std::abs(b[k]) <= limits::kMaxShapeCoefficient, where + ".betas",
           "entry " + std::to_string(k) + " = " + std::to_string(b[k]) +
               " is beyond ±10 standard deviations of the MANO shape space");
     d.betas[k] = b[k];
@@ -190,6 +190,9 @@ HandsFile parse_hands(const nlohmann::json& j, const std::string& where, bool bo
     const auto s = numbers(j["image_size"], 2, where + ": image_size");
     check(s[0] >= 1 && s[1] >= 1 && s[0] == std::floor(s[0]) && s[1] == std::floor(s[1]),
           where + ": image_size", "must be two positive integers [width, height]");
+    check(s[0] <= limits::kMaxImageSide && s[1] <= limits::kMaxImageSide, where + ": image_size",
+          "is " + format_number(s[0]) + "x" + format_number(s[1]) + ", above the limit of " +
+              std::to_string(limits::kMaxImageSide) + " pixels a side");
     f.image_size = std::array<int, 2>{static_cast<int>(s[0]), static_cast<int>(s[1])};
   }
   if (j.contains("focal_length")) {
@@ -197,6 +200,11 @@ HandsFile parse_hands(const nlohmann::json& j, const std::string& where, bool bo
     f.focal_length = j["focal_length"].get<double>();
     check(std::isfinite(*f.focal_length) && *f.focal_length > 0, where + ": focal_length",
           "must be positive");
+    // A focal length of more than 1000 image sides is a field of view under 0.06°: the unit or
+    // the field is wrong (pixels expected).
+    check(*f.focal_length <= 1000.0 * limits::kMaxImageSide, where + ": focal_length",
+          "is " + format_number(*f.focal_length) + " px, above the limit of " +
+              format_number(1000.0 * limits::kMaxImageSide) + " (pixels expected)");
   }
   check(j.contains("hands") && j["hands"].is_array(), where, "missing the 'hands' list");
   check(static_cast<int64_t>(j["hands"].size()) <= limits::kMaxHandsPerFrame, where + ": hands",

@@ -5,6 +5,7 @@
 #include <filesystem>
 
 #include "core/error.hpp"
+#include "core/fs.hpp"
 #include "deploy/pipeline.hpp"
 
 namespace hgf::deploy {
@@ -17,7 +18,7 @@ struct Reconstructor::State {
 
 Reconstructor::Reconstructor(const std::string& path) : s_(std::make_unique<State>()) {
   s_->path = path;
-  check(std::filesystem::is_regular_file(path), path, "reconstructor file does not exist");
+  fs::check_regular_file(path, "the reconstructor file");
   try {
     s_->module = torch::jit::load(path, torch::kCPU);
   } catch (const std::exception& e) {

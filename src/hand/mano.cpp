@@ -3,8 +3,11 @@
 #include <ATen/ATen.h>
 
 #include <fstream>
+#include <sstream>
 
 #include "core/error.hpp"
+#include "core/fs.hpp"
+#include "core/limits.hpp"
 #include "core/npy.hpp"
 #include "hand/mano_fields.hpp"
 #include "hand/procedural.hpp"
@@ -40,8 +43,7 @@ LbsData load(const std::string& path, const std::string& regions_path, Fingertip
 }  // namespace
 
 at::Tensor read_region_file(const std::string& path) {
-  std::ifstream f(path);
-  check(f.good(), path, "cannot open region file");
+  std::istringstream f(fs::read_input_file(path, "the region file", limits::kMaxJsonBytes));
   std::vector<int64_t> v;
   std::string tok;
   while (f >> tok) {

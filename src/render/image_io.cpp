@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <fstream>
 #include <memory>
+#include <vector>
 
 #include "core/error.hpp"
 #include "core/fs.hpp"
@@ -25,11 +26,63 @@ uint32_t be32(const std::string& b, size_t at) {
          uint32_t{static_cast<uint8_t>(b[at + 3])};
 }
 
-// Every chunk of a PNG inside the file and matching its CRC, from IHDR to IEND (stb_image
-// decodes a corrupt or cut file without a word).
+// The bytes of a PNG's filtered scanlines: one filter byte per row plus the row's packed
+// samples, for each of Adam7's seven passes when interlaced.
+uint64_t png_raw_bytes(uint32_t w, uint32_t h, int bit_depth, int color_type, bool interlaced) {
+  const int channels = color_type == 2 ? 3 : color_type == 4 ? 2 : color_type == 6 ? 4 : 1;
+  auto rows = [&](uint64_t pw, uint64_t ph) {
+    if (pw == 0 || ph == 0) return uint64_t{0};
+    return ph * (1 + (pw * static_cast<uint64_t>(channels * bit_depth) + 7) / 8);
+  };
+  if (!interlaced) return rows(w, h);
+  static constexpr int pass[7][4] = {{0, 0, 8, 8}, {4, 0, 8, 8}, {0, 4, 4, 8}, {2, 0, 4, 4},
+                                     {0, 2, 2, 4}, {1, 0, 2, 2}, {0, 1, 1, 2}};
+  uint64_t total = 0;
+  for (const auto& p : pass) {
+    const uint64_t pw = w > static_cast<uint32_t>(p[0]) ? (w - p[0] + p[2] - 1) / p[2] : 0;
+    const uint64_t ph = h > static_cast<uint32_t>(p[1]) ? (h - p[1] + p[3] - 1) / p[3] : 0;
+    total += rows(pw, ph);
+  }
+  return total;
+}
+
+// Inflates the IDAT stream (into a scratch buffer, nothing kept) and requires it to end, with
+// its checksum, after exactly the scanline bytes the header implies: stb_image decodes a
+// corrupt deflate stream whose chunk CRCs are right (the CRCs were computed over bad bytes)
+// without a word.
+void check_png_stream(const std::string& idat, uint64_t expected, const std::string& path) {
+  z_stream z{};
+  check(inflateInit(&z) == Z_OK, path, "cannot start zlib");
+  z.next_in = reinterpret_cast<Bytef*>(const_cast<char*>(idat.data()));
+  z.avail_in = static_cast<uInt>(idat.size());
+  std::vector<Bytef> scratch(std::size_t{1} << 16);
+  uint64_t produced = 0;
+  int rc = Z_OK;
+  while (rc == Z_OK && produced <= expected) {
+    z.next_out = scratch.data();
+    z.avail_out = static_cast<uInt>(scratch.size());
+    rc = inflate(&z, Z_NO_FLUSH);
+    produced += scratch.size() - z.avail_out;
+    if (rc == Z_BUF_ERROR && z.avail_in == 0) break;  // input ended before the stream did
+  }
+  inflateEnd(&z);
+  check(rc == Z_STREAM_END && produced == expected, path,
+        rc == Z_STREAM_END ? "PNG image data holds " + std::to_string(produced) +
+                                 " bytes of scanlines, the "
+                                 "header implies " +
+                                 std::to_string(expected) + " (corrupt file)"
+                           : "PNG image data is not a valid deflate stream (corrupt file)");
+}
+
+// Every chunk of a PNG inside the file and matching its CRC, from IHDR to IEND, and the image
+// data a complete deflate stream of the header's size (stb_image decodes a corrupt or cut file
+// without a word).
 void check_png(const std::string& b, const std::string& path) {
   size_t pos = 8;
   bool first = true;
+  std::string idat;
+  uint64_t expected = 0;
+  bool within_limits = false;  // beyond them the header check that follows refuses the file
   while (true) {
     check(pos + 12 <= b.size(), path,
           "truncated PNG (no IEND chunk; the file ends at byte " + std::to_string(b.size()) + ")");
@@ -44,8 +97,21 @@ void check_png(const std::string& b, const std::string& path) {
     check(crc == be32(b, pos + 8 + len), path,
           "PNG chunk '" + type + "' at byte " + std::to_string(pos) +
               " fails its CRC (corrupt file)");
+    if (type == "IHDR" && len >= 13) {
+      const uint32_t w = be32(b, pos + 8), h = be32(b, pos + 12);
+      within_limits = w <= static_cast<uint32_t>(limits::kMaxImageSide) &&
+                      h <= static_cast<uint32_t>(limits::kMaxImageSide) &&
+                      uint64_t{w} * h <= static_cast<uint64_t>(limits::kMaxImagePixels);
+      expected = png_raw_bytes(w, h, static_cast<uint8_t>(b[pos + 16]),
+                               static_cast<uint8_t>(b[pos + 17]), b[pos + 20] != 0);
+    }
+    if (type == "IDAT") idat.append(b, pos + 8, len);
     pos += 12 + len;
-    if (type == "IEND") return;
+    if (type == "IEND") {
+      check(!idat.empty(), path, "PNG has no image data (no IDAT chunk)");
+      if (within_limits) check_png_stream(idat, expected, path);
+      return;
+    }
     first = false;
   }
 }

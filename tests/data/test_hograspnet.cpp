@@ -10,6 +10,7 @@
 #include <utility>
 
 #include "core/error.hpp"
+#include "support/errors.hpp"
 
 namespace hgf::data {
 namespace {
@@ -119,8 +120,58 @@ TEST(HOGraspNet, MissingOrGarbledFieldsNameTheField) {
   EXPECT_THROW(read_hograspnet_frame("/nonexistent/x.json"), Error);
 }
 
+// The annotation's matrices and hand values get the checks of every pose and hand file: a
+// pinhole K read whole, rotations within tolerance (then exact), the last row of a 4x4, MANO
+// values of a plausible size.
+TEST(HOGraspNet, PosesCamerasAndHandValuesAreChecked) {
+  auto expect = [](nlohmann::json j, const std::string& frag) {
+    const auto e = test::error_of([&] { parse_hograspnet_frame(j.dump(), "frame.json"); });
+    EXPECT_NE(e.find(frag), std::string::npos) << frag << " | " << e;
+  };
+  auto j = frame_json();
+  j["calibration"]["intrinsic"] = {{900.0, 0.0, 0.0}, {0.0, 901.0, 0.0}, {960.0, 540.0, 1.0}};
+  expect(j, "calibration.intrinsic': is not a pinhole matrix");  // transposed K
+  j = frame_json();
+  j["calibration"]["intrinsic"][0][1] = 5.0;  // skew
+  expect(j, "is not a pinhole matrix");
+  j = frame_json();
+  j["calibration"]["intrinsic"][0][2] = 1e7;
+  expect(j, "the principal point (1e+07, 540) lies outside the 1920x1080 image");
+  j = frame_json();
+  j["calibration"]["extrinsic"][0][1] = 1e-3;  // sheared beyond the 1e-4 tolerance
+  expect(j, "calibration.extrinsic's rotation block is not a rotation matrix");
+  j = frame_json();
+  j["calibration"]["extrinsic"] = {{1, 0, 0, 0.1}, {0, 1, 0, 0.2}, {0, 0, -1, 0.3}};  // det -1
+  expect(j, "calibration.extrinsic's rotation block is not a rotation matrix");
+  j = frame_json();
+  j["Mesh"][0]["object_mat"][3] = {0.1, 0, 0, 1};
+  expect(j, "Mesh[0].object_mat': the last row must be (0, 0, 0, 1)");
+  j = frame_json();
+  j["Mesh"][0]["object_mat"][0][0] = 2.0;  // scaled
+  expect(j, "Mesh[0].object_mat's rotation block is not a rotation matrix");
+  j = frame_json();
+  j["Mesh"][0]["mano_pose"][0][7] = 30.0;
+  expect(j, "Mesh[0].mano_pose': entry 7 = 30 rad is beyond 2π");
+  j = frame_json();
+  j["Mesh"][0]["mano_betas"][0][2] = 1e30;
+  expect(j, "Mesh[0].mano_betas': entry 2 = 1e+30 is beyond ±10 standard deviations");
+  j = frame_json();
+  j["hand"]["mano_scale"] = 1e30;
+  expect(j, "hand.mano_scale': is 1e+30");
+  // Within the tolerance a rotation is made exact, as pose files are.
+  j = frame_json();
+  j["calibration"]["extrinsic"][0][1] = 1e-6;
+  const auto f = parse_hograspnet_frame(j.dump(), "frame.json");
+  const Eigen::Matrix3d R = f.extrinsic.leftCols<3>();
+  EXPECT_LT((R.transpose() * R - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff(), 1e-14);
+}
+
 TEST(HOGraspNet, SequenceNamesAndScales) {
   EXPECT_THROW(parse_sequence_name("S12_obj_7"), Error);
+  // Numbers too long for an int name the folder and field instead of a bare "stoi".
+  EXPECT_EQ(test::error_of([] { parse_sequence_name("230905_S99999999999_obj_16_grasp_14"); }),
+            "230905_S99999999999_obj_16_grasp_14: the subject number '99999999999' is not a "
+            "number of at most 9 digits");
   const auto id = parse_sequence_name("230905_S07_obj_16_grasp_14");
   EXPECT_EQ(id.date, "230905");
   EXPECT_EQ(id.subject, 7);

@@ -700,6 +700,37 @@ TEST(HOGraspNetLabel, ResumeKeepsFinishedBlocksAndRelabelsChangedOnes) {
   EXPECT_EQ(Dataset(out).size(), grown.written);
 }
 
+// Wrong units and a labelling that keeps nothing are errors naming the file and the option, not
+// "0 grasps" or an empty dataset with exit 0.
+TEST(HOGraspNetLabel, WrongUnitsAndEmptyResultsAreErrors) {
+  const auto root = tmpdir("hogn_units/data");
+  const Sample& s = samples()[1];
+  write_object(root, world().instances()[static_cast<size_t>(s.object_instance)].shape);
+  write_frame(root, fixture("20230101_S01_obj_07_grasp_03", 0, "mas"), s);
+  const hand::ProceduralHand model;
+  HOGraspNetLabelOptions o;
+  o.split_setup = 2;
+  o.crop_size = 32;
+  o.antipodal.num_points = 200;
+  auto error = [&](const std::string& out) {
+    return test::error_of([&] { label_hograspnet(root, model, tmpdir(out), o); });
+  };
+  o.length_unit_m = 1.0;  // millimetre translations read as metres: the wrist 1000x too far
+  auto e = error("hogn_units_m");
+  EXPECT_NE(e.find("mas_0.json: the wrist is at depth"), std::string::npos) << e;
+  EXPECT_NE(e.find("--length-unit 1 m"), std::string::npos) << e;
+  o.length_unit_m = 1e-6;  // the other way: the wrist at the camera
+  e = error("hogn_units_um");
+  EXPECT_NE(e.find("expected 0.05 to 20 m in front of the camera"), std::string::npos) << e;
+  o.length_unit_m = 1e-3;
+  o.min_grasps = 100000;  // every frame skipped
+  e = error("hogn_units_empty");
+  EXPECT_NE(e.find("no frame was labelled: of 1 frames, 0 are left hands and 1 had fewer"),
+            std::string::npos)
+      << e;
+  EXPECT_FALSE(sfs::exists(tmpdir("hogn_units_empty") + "/manifest.json"));
+}
+
 // Expects `f` to throw an hgf::Error whose message contains every one of `parts`.
 void expect_error(const std::function<void()>& f, const std::vector<std::string>& parts) {
   const std::string m = test::error_of(f);

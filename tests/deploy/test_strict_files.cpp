@@ -4,6 +4,9 @@
 // twice or outside the folder. Each expectation is derived here (a rotation's orthonormality,
 // a tetrahedron's faces), not taken from the code's output.
 #include <gtest/gtest.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 #include <Eigen/Geometry>
 #include <filesystem>
@@ -11,10 +14,14 @@
 #include <functional>
 #include <nlohmann/json.hpp>
 
+#include "core/npy.hpp"
+#include "core/safetensors.hpp"
+#include "data/hograspnet.hpp"
 #include "data/shard.hpp"
 #include "data/synth.hpp"
 #include "deploy/inputs.hpp"
 #include "geometry/pose_io.hpp"
+#include "hand/mano.hpp"
 #include "labels/gripper.hpp"
 #include "labels/mesh.hpp"
 #include "support/errors.hpp"
@@ -152,6 +159,38 @@ TEST(StrictFiles, ObjRecordsAndMeshGeometryAreCheckedBeforeUse) {
   EXPECT_NE(e.find("inv.obj: the mesh is inside out"), std::string::npos) << e;
 }
 
+// Every reader of a whole user file (depth .npy, weights, HOGraspNet annotations, MANO region
+// files, .npz archives) goes through fs::read_input_file or check_regular_file: a FIFO (which
+// blocks forever), a link to /dev/zero (which never ends) and a folder are refused by name
+// before anything is read, and a file above its limit by its size.
+TEST(StrictFiles, WholeFileReadersRefuseFifosDevicesAndFolders) {
+  const auto dir = test::scratch_dir("strict", "nonregular");
+  const std::string fifo = dir + "/in.fifo", zero = dir + "/zero", folder = dir + "/folder";
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  std::filesystem::create_symlink("/dev/zero", zero);
+  std::filesystem::create_directories(folder);
+  const std::vector<std::pair<std::string, std::function<void(const std::string&)>>> readers = {
+      {"the .npy file", [](const std::string& p) { npy::read_npy(p); }},
+      {"the .npz file", [](const std::string& p) { npy::read_npz(p); }},
+      {"the safetensors file", [](const std::string& p) { safetensors::read_safetensors(p); }},
+      {"the annotation file", [](const std::string& p) { data::read_hograspnet_frame(p); }},
+      {"the region file", [](const std::string& p) { hand::read_region_file(p); }},
+  };
+  for (const auto& [what, read] : readers)
+    for (const auto& path : {fifo, zero, folder})
+      EXPECT_EQ(test::error_of([&] { read(path); }),
+                path + ": " + what + " is not a regular file (a folder, device or FIFO?)")
+          << what << " " << path;
+  // Size before contents: a sparse 2 GB "annotation" is refused without reading it.
+  const auto big = dir + "/big.json";
+  { std::ofstream(big).put('{'); }
+  std::filesystem::resize_file(big, std::uintmax_t{2} << 30);
+  const auto e = test::error_of([&] { data::read_hograspnet_frame(big); });
+  EXPECT_NE(e.find(big + ": the annotation file is 2147483648 bytes, above the limit of"),
+            std::string::npos)
+      << e;
+}
+
 TEST(StrictFiles, ManifestsListEachShardOnceInsideTheFolder) {
   const auto dir = test::scratch_dir("strict", "manifest");
   put(dir, "manifest.json",
@@ -163,6 +202,41 @@ TEST(StrictFiles, ManifestsListEachShardOnceInsideTheFolder) {
   EXPECT_EQ(e, dir +
                    "/manifest.json: shards[0]: file '../elsewhere.h5' must be a file name "
                    "inside the dataset folder");
+}
+
+// A dataset folder holds the finished set and nothing beside it: a rerun with fewer samples
+// removes the shards the new manifest does not list (only files named as shards are touched),
+// and the temporaries of a killed writer (".<name>.tmp.<dead pid>") go when the next one starts.
+TEST(StrictFiles, DatasetFoldersHoldOnlyTheFinishedSet) {
+  const auto dir = test::scratch_dir("strict", "dataset_folder");
+  data::SynthOptions so;
+  so.crop_size = 32;
+  so.instances_per_family = 4;
+  so.antipodal.num_points = 150;
+  so.antipodal.approaches = 12;
+  so.min_grasps = 1;
+  data::SynthRunOptions run;
+  run.samples = 5;
+  run.shard_size = 2;
+  run.quiet = true;
+  data::run_synth(dir, so, run);
+  ASSERT_TRUE(std::filesystem::exists(dir + "/shard-00002.h5"));
+  const pid_t child = fork();
+  if (child == 0) _exit(0);
+  int status = 0;
+  ASSERT_EQ(waitpid(child, &status, 0), child);  // the pid now names no process
+  const auto stale = dir + "/.manifest.json.tmp." + std::to_string(child);
+  const auto notes = dir + "/notes.txt", other = dir + "/shard-extra.h5";
+  for (const auto& p : {stale, notes, other}) std::ofstream(p) << "x";
+  run.samples = 2;
+  data::run_synth(dir, so, run);
+  EXPECT_EQ(data::Dataset(dir, "all").size(), 2);
+  EXPECT_TRUE(std::filesystem::exists(dir + "/shard-00000.h5"));
+  EXPECT_FALSE(std::filesystem::exists(dir + "/shard-00001.h5"));
+  EXPECT_FALSE(std::filesystem::exists(dir + "/shard-00002.h5"));
+  EXPECT_FALSE(std::filesystem::exists(stale));
+  EXPECT_TRUE(std::filesystem::exists(notes));  // not ours
+  EXPECT_TRUE(std::filesystem::exists(other));  // not a shard name
 }
 
 // A real two-shard dataset whose manifest is then edited: every claim it makes (schema,

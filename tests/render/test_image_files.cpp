@@ -61,6 +61,42 @@ TEST(ImageFiles, CorruptAndTruncatedContainersAreRefusedBeforeDecoding) {
                    " fails its CRC"),
             std::string::npos)
       << e;
+  // The same flip with the CRC recomputed over the bad bytes (what a broken encoder writes):
+  // the chunks check out, the deflate stream does not. And a stream that ends early, intact.
+  auto recrc = [&](std::string bytes) {
+    const auto at = bytes.find("IDAT");
+    const uint32_t len = (uint32_t{static_cast<uint8_t>(bytes[at - 4])} << 24) |
+                         (uint32_t{static_cast<uint8_t>(bytes[at - 3])} << 16) |
+                         (uint32_t{static_cast<uint8_t>(bytes[at - 2])} << 8) |
+                         uint32_t{static_cast<uint8_t>(bytes[at - 1])};
+    const auto crc = static_cast<uint32_t>(
+        crc32(0, reinterpret_cast<const Bytef*>(bytes.data() + at), static_cast<uInt>(len + 4)));
+    for (int k = 0; k < 4; ++k)
+      bytes[at + 4 + len + static_cast<size_t>(k)] = static_cast<char>(crc >> (24 - 8 * k));
+    return bytes;
+  };
+  write(dir + "/deflate.png", recrc(b));
+  e = test::error_of([&] { render::load_rgb(dir + "/deflate.png"); });
+  EXPECT_NE(e.find("deflate.png: PNG image data"), std::string::npos) << e;
+  EXPECT_NE(e.find("(corrupt file)"), std::string::npos) << e;
+  {
+    // A stream that is valid but holds one row too few: re-encode the pixels of h - 1 rows
+    // under the h-row header.
+    const auto shorter = dir + "/short_src.png";
+    ASSERT_NE(stbi_write_png(shorter.c_str(), w, h - 1, 3, px.data(), w * 3), 0);
+    auto s = read(shorter);
+    s[16 + 4 + 3] = static_cast<char>(h);  // IHDR height (big-endian, < 256)
+    const auto ihdr_crc =
+        static_cast<uint32_t>(crc32(0, reinterpret_cast<const Bytef*>(s.data() + 12), 17));
+    for (int k = 0; k < 4; ++k)
+      s[29 + static_cast<size_t>(k)] = static_cast<char>(ihdr_crc >> (24 - 8 * k));
+    write(dir + "/short.png", s);
+    e = test::error_of([&] { render::load_rgb(dir + "/short.png"); });
+    EXPECT_NE(e.find("short.png: PNG image data holds " + std::to_string((h - 1) * (1 + 3 * w)) +
+                     " bytes of scanlines, the header implies " + std::to_string(h * (1 + 3 * w))),
+              std::string::npos)
+        << e;
+  }
   // Cut in half, and cut just before IEND.
   const auto full = read(png);
   write(dir + "/half.png", full.substr(0, full.size() / 2));
