@@ -3,6 +3,7 @@
 #include <tiny_obj_loader.h>
 
 #include <Eigen/Geometry>
+#include <cerrno>
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
@@ -313,9 +314,13 @@ void check_obj_records(const std::string& path) {
         while (std::getline(parts, idx, '/')) {
           if (idx.empty() && !first) continue;
           char* end = nullptr;
+          errno = 0;
           const long v = std::strtol(idx.c_str(), &end, 10);
           hgf::check(!idx.empty() && *end == '\0' && v != 0, where,
                      "face index '" + tok + "' is not a non-zero integer");
+          // tinyobjloader reads indices as int and wraps larger ones onto real vertices.
+          hgf::check(errno != ERANGE && v >= -2147483647L && v <= 2147483647L, where,
+                     "face index '" + tok + "' is out of range");
           first = false;
         }
         ++n;

@@ -125,6 +125,8 @@ TEST(StrictFiles, ObjRecordsAndMeshGeometryAreCheckedBeforeUse) {
            {"v 0 0\n", "ok2.obj:5: a vertex needs x y z (optionally w or r g b), found 2"},
            {"f 1.5 2 3\n", "ok2.obj:5: face index '1.5' is not a non-zero integer"},
            {"f 1/x 2 3\n", "ok2.obj:5: face index '1/x' is not a non-zero integer"},
+           {"f 18446744073709551617 2 3\n",  // 2^64 + 1: wrapped onto vertex 1 before
+            "ok2.obj:5: face index '18446744073709551617' is out of range"},
            {"f 1 2\n", "ok2.obj:5: a face needs at least 3 vertices"}}) {
     // The bad record goes after the 4 vertices (line 5), before the faces.
     std::string obj = tetra_obj(false);
