@@ -98,9 +98,9 @@ hgf_expect_error(cli.bad_threads "HGF_THREADS: expected a thread count in 1..256
 hgf_expect_error(cli.too_many_threads "HGF_THREADS: expected a thread count in 1..256, got '1000'"
                  ${CMAKE_COMMAND} -E env HGF_THREADS=1000 $<TARGET_FILE:hograspflow> --version)
 # Within 1..256 but far beyond the hardware (OpenMP's barriers then spin for minutes): refused
-# above 4 per hardware thread, so only where 256 is beyond that.
+# above 8 per hardware thread, so only where 256 is beyond that.
 cmake_host_system_information(RESULT hgf_cores QUERY NUMBER_OF_LOGICAL_CORES)
-if(hgf_cores LESS 64)
+if(hgf_cores LESS 32)
   hgf_expect_error(cli.threads_beyond_hardware "HGF_THREADS: asks for 256 threads; this machine has"
                    ${CMAKE_COMMAND} -E env HGF_THREADS=256 $<TARGET_FILE:hograspflow> --version)
 endif()

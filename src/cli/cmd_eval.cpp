@@ -301,8 +301,14 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
         check(g.eval.simulate, "--sim-options", "cannot go with --no-simulate");
         g.eval.sim = sim::load_sim_options(a->sim_options);
       }
-      // Checked before the sweep, so a bad path fails now, not after the report is written.
-      if (!a->write_sampler.empty()) fs::check_output_target(a->write_sampler);
+      // Checked before the sweep, so a bad path fails now, not after the report is written. The
+      // report folder is made first: the sampler file may go inside it (as in the docs).
+      if (!a->write_sampler.empty()) {
+        std::error_code ec;
+        std::filesystem::create_directories(a->out, ec);
+        check(!ec, a->out, "cannot create the output folder: " + ec.message());
+        fs::check_output_target(a->write_sampler);
+      }
       auto m = model::load_model(a->model, command_device(a->device, "sweep-steps"));
       const data::Dataset ds(a->data, g.eval.split);
       g.eval.sampler = sampler_options(a->s, deploy::model_sampler_options(a->model));

@@ -44,7 +44,7 @@ inline constexpr int64_t kMaxHandsPerFrame = 64;
 inline constexpr int64_t kMaxGrasps = 100000;  // generated per hand (sampler, CLI, server)
 inline constexpr int64_t kMaxSteps = 10000;    // ODE / SDE steps
 inline constexpr int kMaxThreads = 256;        // HGF_THREADS, server workers × threads
-inline constexpr int kMaxThreadsPerCore = 4;   // HGF_THREADS per hardware thread
+inline constexpr int kMaxThreadsPerCore = 8;   // HGF_THREADS per hardware thread
 // Sampler weights: classifier-free guidance uses w of 1-10 in the literature and approach
 // guidance a few units; beyond these the velocity field overflows float32 within a step.
 inline constexpr double kMaxCfgWeight = 100.0;       // |w|

@@ -27,8 +27,9 @@ int threads_from_env(std::string& source) {
           std::string("expected a thread count in 1..") + std::to_string(limits::kMaxThreads) +
               ", got '" + env + "'");
     // Threads beyond the hardware's only wait on each other, and OpenMP's spinning barriers
-    // then turn a 1 s frame into minutes (measured: 48 threads on 2 cores). A few times the
-    // hardware is allowed (a cgroup may hide cores); beyond that it is refused.
+    // then turn a 1 s frame into minutes (measured on 2 cores: 16 threads 1.5 s, 32 2 s, 48
+    // minutes). A few times the hardware is allowed (a cgroup may hide cores); beyond that it
+    // is refused.
     const unsigned hw = std::max(1u, std::thread::hardware_concurrency());
     check(n <= static_cast<long>(limits::kMaxThreadsPerCore * hw), "HGF_THREADS",
           "asks for " + std::to_string(n) + " threads; this machine has " + std::to_string(hw) +

@@ -162,6 +162,23 @@ HOGraspNetFrame parse_hograspnet_frame(const std::string& text_in, const std::st
   const auto p2 = r.flat(r.at(hand, "projected_2D_pose_per_cam", "hand."),
                          "hand.projected_2D_pose_per_cam", 42);
   for (size_t k = 0; k < 21; ++k) f.projected_2d.emplace_back(p2[2 * k], p2[2 * k + 1]);
+  // `mano_trans` is the global rotation (axis-angle, despite its name): at most 2π like every
+  // joint. The root in millimetres within 100 m; keypoints within ten image sizes of the image.
+  for (const double x : f.mano_trans)
+    if (std::abs(x) > limits::kMaxJointAngle)
+      r.fail("Mesh[0].mano_trans",
+             "value " + format_number(x) + " rad is beyond 2π (the global rotation, axis-angle)");
+  for (const double x : f.mano_xyz_root)
+    if (std::abs(x) > 1e5)
+      r.fail("hand.mano_xyz_root", "value " + format_number(x) + " is beyond 100 m in millimetres");
+  const double reach = 10.0 * std::max(f.image_width, f.image_height);
+  for (const auto& [name, pts] : {std::pair<const char*, const std::vector<Eigen::Vector2d>*>{
+                                      "annotations[0].data", &f.joints_2d},
+                                  {"hand.projected_2D_pose_per_cam", &f.projected_2d}})
+    for (const auto& q : *pts)
+      if (q.cwiseAbs().maxCoeff() > reach)
+        r.fail(name, "keypoint (" + format_number(q.x()) + ", " + format_number(q.y()) +
+                         ") lies more than ten image sizes outside the image");
   f.contact = r.flat(r.at(j, "contact", ""), "contact", 778);
   for (size_t v = 0; v < f.contact.size(); ++v)
     if (f.contact[v] < 0 || f.contact[v] > 1)
@@ -183,6 +200,11 @@ int parse_name_number(const std::string& digits, const std::string& folder,
         "the " + field + " number '" + digits.substr(0, 20) +
             "' is not a number of at most 9 digits");
   return std::stoi(digits);
+}
+
+bool is_sequence_name(const std::string& name) {
+  static const std::regex re(R"(^(\d+)_S(\d+)_obj_(\d+)_grasp_(\d+)$)");
+  return std::regex_match(name, re);
 }
 
 SequenceId parse_sequence_name(const std::string& name) {

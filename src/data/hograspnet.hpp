@@ -59,6 +59,9 @@ struct SequenceId {
   int subject = 0, object = 0, grasp = 0;
 };
 SequenceId parse_sequence_name(const std::string& name);
+// Whether a folder name has the sequence pattern ([date]_S[subject]_obj_[obj]_grasp_[grasp]);
+// parse_sequence_name may still refuse its numbers.
+bool is_sequence_name(const std::string& name);
 
 // Object mesh scale of the official table: 1 except ids 5, 11, 13, 16.
 double object_scale(int object_id);

@@ -54,11 +54,7 @@ bool looks_sequence_first(const sfs::path& root) {
   std::error_code ec;
   for (const auto& e : sfs::directory_iterator(root, ec)) {
     if (!e.is_directory()) continue;
-    try {
-      parse_sequence_name(e.path().filename().string());
-      return true;
-    } catch (const Error&) {
-    }
+    if (is_sequence_name(e.path().filename().string())) return true;
   }
   return false;
 }
@@ -82,11 +78,8 @@ std::vector<std::string> hograspnet_sequences(const std::string& root) {
   for (const auto& seq : sfs::directory_iterator(ann)) {
     if (!seq.is_directory()) continue;
     const std::string name = seq.path().filename().string();
-    try {
-      parse_sequence_name(name);
-    } catch (const Error&) {
-      continue;  // not a sequence folder
-    }
+    if (!is_sequence_name(name)) continue;  // not a sequence folder
+    parse_sequence_name(name);              // one with numbers too long is an error, not skipped
     out.push_back(name);
   }
   std::sort(out.begin(), out.end());

@@ -722,6 +722,17 @@ TEST(HOGraspNetLabel, WrongUnitsAndEmptyResultsAreErrors) {
   o.length_unit_m = 1e-6;  // the other way: the wrist at the camera
   e = error("hogn_units_um");
   EXPECT_NE(e.find("expected 0.05 to 20 m in front of the camera"), std::string::npos) << e;
+  // A folder with the sequence pattern but numbers too long for an int is an error naming it
+  // (neither a bare "stoi" nor a silent skip); a folder of another name is not a sequence.
+  const auto seqs = tmpdir("hogn_units_seq");
+  sfs::create_directories(seqs + "/labeling_data/notes");
+  sfs::create_directories(seqs + "/labeling_data/20230101_S01_obj_07_grasp_03");
+  EXPECT_EQ(hograspnet_sequences(seqs), (std::vector<std::string>{"20230101_S01_obj_07_grasp_03"}));
+  sfs::create_directories(seqs + "/labeling_data/20230101_S99999999999_obj_07_grasp_03");
+  e = test::error_of([&] { hograspnet_sequences(seqs); });
+  EXPECT_EQ(e,
+            "20230101_S99999999999_obj_07_grasp_03: the subject number '99999999999' is not a "
+            "number of at most 9 digits");
   o.length_unit_m = 1e-3;
   o.min_grasps = 100000;  // every frame skipped
   e = error("hogn_units_empty");
