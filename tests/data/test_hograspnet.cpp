@@ -163,7 +163,8 @@ TEST(HOGraspNet, PosesCamerasAndHandValuesAreChecked) {
   expect(j, "Mesh[0].mano_trans': value 30 rad is beyond 2π");
   j = frame_json();
   j["hand"]["projected_2D_pose_per_cam"][3][0] = 1e30;
-  expect(j, "hand.projected_2D_pose_per_cam': keypoint (1e+30, 197) lies more than ten image sizes");
+  expect(j,
+         "hand.projected_2D_pose_per_cam': keypoint (1e+30, 197) lies more than ten image sizes");
   // Within the tolerance a rotation is made exact, as pose files are.
   j = frame_json();
   j["calibration"]["extrinsic"][0][1] = 1e-6;

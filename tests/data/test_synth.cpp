@@ -560,6 +560,21 @@ TEST(HOGraspNetLabel, FixtureInTheOfficialLayoutIsLabelledLikeSynth) {
   }
 }
 
+// Every count of two labelling reports is equal.
+void expect_same_counts(const HOGraspNetLabelReport& a, const HOGraspNetLabelReport& b) {
+  for (auto [x, y] :
+       std::vector<std::pair<int64_t, int64_t>>{{a.frames, b.frames},
+                                                {a.written, b.written},
+                                                {a.skipped_left, b.skipped_left},
+                                                {a.skipped_few_grasps, b.skipped_few_grasps},
+                                                {a.train, b.train},
+                                                {a.val, b.val},
+                                                {a.test, b.test},
+                                                {a.full_images, b.full_images},
+                                                {a.cropped_images, b.cropped_images}})
+    EXPECT_EQ(x, y);
+}
+
 // Two ranks (one after the other: they do not talk) label the blocks of frames a single process
 // labels: the same shard files, manifest and counts; the manifest appears with the last rank.
 TEST(HOGraspNetLabel, ParallelRanksWriteTheShardsOfOneProcess) {
@@ -594,17 +609,7 @@ TEST(HOGraspNetLabel, ParallelRanksWriteTheShardsOfOneProcess) {
   o.rank = 0;
   const auto all = label_hograspnet(root, model, par, o);
   ASSERT_TRUE(all.manifest_written);
-  for (auto [x, y] :
-       std::vector<std::pair<int64_t, int64_t>>{{single.frames, all.frames},
-                                                {single.written, all.written},
-                                                {single.skipped_left, all.skipped_left},
-                                                {single.skipped_few_grasps, all.skipped_few_grasps},
-                                                {single.cropped_images, all.cropped_images},
-                                                {single.train, all.train},
-                                                {single.val, all.val},
-                                                {single.test, all.test},
-                                                {single.full_images, all.full_images}})
-    EXPECT_EQ(x, y);
+  expect_same_counts(single, all);
   EXPECT_EQ(all.shards, single.shards);
   auto bytes = [](const std::string& p) {
     std::ifstream in(p, std::ios::binary);
@@ -661,17 +666,7 @@ TEST(HOGraspNetLabel, ResumeKeepsFinishedBlocksAndRelabelsChangedOnes) {
   EXPECT_TRUE(resumed.manifest_written);
   EXPECT_EQ(bytes(s0), shard0);
   EXPECT_EQ(inode(s1), ino1);
-  for (auto [x, y] : std::vector<std::pair<int64_t, int64_t>>{
-           {first.frames, resumed.frames},
-           {first.written, resumed.written},
-           {first.skipped_left, resumed.skipped_left},
-           {first.skipped_few_grasps, resumed.skipped_few_grasps},
-           {first.train, resumed.train},
-           {first.val, resumed.val},
-           {first.test, resumed.test},
-           {first.full_images, resumed.full_images},
-           {first.cropped_images, resumed.cropped_images}})
-    EXPECT_EQ(x, y);
+  expect_same_counts(first, resumed);
   EXPECT_EQ(resumed.shards, first.shards);
   EXPECT_EQ(Dataset(out).size(), first.written);
   // A new frame in block 1 changes its cut of the walk: block 1 is relabelled, block 0 kept.

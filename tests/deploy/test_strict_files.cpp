@@ -206,11 +206,8 @@ TEST(StrictFiles, ManifestsListEachShardOnceInsideTheFolder) {
                    "inside the dataset folder");
 }
 
-// A dataset folder holds the finished set and nothing beside it: a rerun with fewer samples
-// removes the shards the new manifest does not list (only files named as shards are touched),
-// and the temporaries of a killed writer (".<name>.tmp.<dead pid>") go when the next one starts.
-TEST(StrictFiles, DatasetFoldersHoldOnlyTheFinishedSet) {
-  const auto dir = test::scratch_dir("strict", "dataset_folder");
+// A small synthetic dataset in `dir`: `samples` samples in shards of 2.
+void synth_small(const std::string& dir, int64_t samples) {
   data::SynthOptions so;
   so.crop_size = 32;
   so.instances_per_family = 4;
@@ -218,10 +215,18 @@ TEST(StrictFiles, DatasetFoldersHoldOnlyTheFinishedSet) {
   so.antipodal.approaches = 12;
   so.min_grasps = 1;
   data::SynthRunOptions run;
-  run.samples = 5;
+  run.samples = samples;
   run.shard_size = 2;
   run.quiet = true;
   data::run_synth(dir, so, run);
+}
+
+// A dataset folder holds the finished set and nothing beside it: a rerun with fewer samples
+// removes the shards the new manifest does not list (only files named as shards are touched),
+// and the temporaries of a killed writer (".<name>.tmp.<dead pid>") go when the next one starts.
+TEST(StrictFiles, DatasetFoldersHoldOnlyTheFinishedSet) {
+  const auto dir = test::scratch_dir("strict", "dataset_folder");
+  synth_small(dir, 5);
   ASSERT_TRUE(std::filesystem::exists(dir + "/shard-00002.h5"));
   const pid_t child = fork();
   if (child == 0) _exit(0);
@@ -230,8 +235,7 @@ TEST(StrictFiles, DatasetFoldersHoldOnlyTheFinishedSet) {
   const auto stale = dir + "/.manifest.json.tmp." + std::to_string(child);
   const auto notes = dir + "/notes.txt", other = dir + "/shard-extra.h5";
   for (const auto& p : {stale, notes, other}) std::ofstream(p) << "x";
-  run.samples = 2;
-  data::run_synth(dir, so, run);
+  synth_small(dir, 2);
   EXPECT_EQ(data::Dataset(dir, "all").size(), 2);
   EXPECT_TRUE(std::filesystem::exists(dir + "/shard-00000.h5"));
   EXPECT_FALSE(std::filesystem::exists(dir + "/shard-00001.h5"));
@@ -246,17 +250,7 @@ TEST(StrictFiles, DatasetFoldersHoldOnlyTheFinishedSet) {
 // against the shards themselves.
 TEST(StrictFiles, ManifestClaimsAreCheckedAgainstTheShards) {
   const auto dir = test::scratch_dir("strict", "manifest_claims");
-  data::SynthOptions so;
-  so.crop_size = 32;
-  so.instances_per_family = 4;
-  so.antipodal.num_points = 150;
-  so.antipodal.approaches = 12;
-  so.min_grasps = 1;
-  data::SynthRunOptions run;
-  run.samples = 3;
-  run.shard_size = 2;
-  run.quiet = true;
-  data::run_synth(dir, so, run);
+  synth_small(dir, 3);
   EXPECT_EQ(data::Dataset(dir, "all").size(), 3);
   const auto path = dir + "/manifest.json";
   const auto good = [&] {
