@@ -120,7 +120,7 @@ hgf_layer(deploy
 
 # The grasp server: deployment behind HTTP. GET /v1/schema serves the infer document's schema,
 # compiled in from docs/ (re-generated when the file changes).
-hgf_layer(serve SOURCES admission.cpp metrics.cpp request.cpp server.cpp DEPS deploy
+hgf_layer(serve SOURCES admission.cpp connections.cpp metrics.cpp request.cpp server.cpp DEPS deploy
           PRIVATE_LIBS PkgConfig::HTTPLIB)
 set(hgf_infer_schema_file ${PROJECT_SOURCE_DIR}/docs/schemas/infer.schema.json)
 set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${hgf_infer_schema_file})

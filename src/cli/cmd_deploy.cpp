@@ -107,6 +107,7 @@ void add_deploy_commands(CLI::App& app, Commands& cmds) {
       deploy::InferOptions o;
       if (!x.gripper.empty()) o.gripper = labels::load_gripper(x.gripper);
       o.sampler = sampler_options(x.s, deploy::model_sampler_options(x.model));
+      deploy::check_rank_memory(o.sampler.grasps, "infer --grasps");
       o.icp = !x.no_icp;
       o.icp_options.point_to_plane = x.point_to_plane;
       o.rank.top_k = x.top_k;

@@ -43,8 +43,8 @@ void add_serve_commands(CLI::App& app, Commands& cmds) {
   struct Args {
     std::string model, hand = "procedural", regions, reconstructor, gripper, bind = "127.0.0.1";
     std::string token_file, ready_file, device = "cpu";
-    int port = 8080, workers = 1, queue = 4, threads = 0;
-    double max_body_mb = 64, timeout = 60;
+    int port = 8080, workers = 1, queue = 4, threads = 0, connections = 32;
+    double max_body_mb = 64, timeout = 60, read_timeout = 10;
     int64_t max_grasp_steps = 200000;
     SamplerArgs s;
   };
@@ -79,6 +79,13 @@ void add_serve_commands(CLI::App& app, Commands& cmds) {
   sub->add_option("--timeout", a->timeout,
                   "seconds a request may wait and compute (503 while waiting, 504 computing)")
       ->check(CLI::Range(0.001, 3600.0));
+  sub->add_option("--read-timeout", a->read_timeout,
+                  "seconds a client has to send a request's line and headers (its body: this plus "
+                  "1 s per 256 KiB; reading the reply likewise); the connection is closed beyond")
+      ->check(CLI::Range(0.001, 3600.0));
+  sub->add_option("--connections", a->connections,
+                  "connections read or answered at once beyond the workers and the queue")
+      ->check(CLI::Range(1, 1024));
   sub->add_option("--max-grasp-steps", a->max_grasp_steps,
                   "largest sampling work of one hand a request may ask: grasps x steps x DiT "
                   "passes per step (RKMK4 4, CFG x2); 400 above (default 200000, ~10 s here)")
@@ -106,6 +113,8 @@ void add_serve_commands(CLI::App& app, Commands& cmds) {
     o.threads = a->threads > 0 ? a->threads : std::max(1, init_runtime().threads / a->workers);
     o.max_body_bytes = static_cast<std::size_t>(a->max_body_mb * 1024 * 1024);
     o.timeout_s = a->timeout;
+    o.read_timeout_s = a->read_timeout;
+    o.connections = a->connections;
     o.max_grasp_steps = a->max_grasp_steps;
     o.three_dir = HGF_THREE_DIR;
     if (!a->token_file.empty()) o.token = serve::read_token_file(a->token_file);
@@ -147,10 +156,11 @@ void add_serve_commands(CLI::App& app, Commands& cmds) {
       }
     } join_stopper{stopper};
 
+    // The ready file first: "serving" is printed only once a waiting script can connect.
+    if (!a->ready_file.empty()) fs::write_file_atomic(a->ready_file, std::to_string(port) + "\n");
     std::cout << "serving " << o.model << " on http://" << o.bind << ":" << port << " ("
               << o.workers << " worker(s) x " << o.threads << " thread(s), queue " << o.queue
               << (o.token.empty() ? "" : ", bearer token required") << ")" << std::endl;
-    if (!a->ready_file.empty()) fs::write_file_atomic(a->ready_file, std::to_string(port) + "\n");
     server.run();
     std::cout << "serve: stopped" << std::endl;
     return 0;

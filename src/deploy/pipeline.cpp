@@ -63,6 +63,12 @@ double ms_since(Clock::time_point& t) {
 
 }  // namespace
 
+void check_rank_memory(int64_t grasps, const std::string& where) {
+  const double M = static_cast<double>(grasps);
+  limits::check_memory(8.0 * M * M, where,
+                       "ranking the pair distances of " + std::to_string(grasps) + " grasps");
+}
+
 HandResult infer_hand(model::GraspModel& m, const hand::HandModel& hand, const render::Image& rgb,
                       const render::DepthImage* depth, const render::Intrinsics& K,
                       const HandDetection& d, const InferOptions& o) {
@@ -77,11 +83,8 @@ HandResult infer_hand(model::GraspModel& m, const hand::HandModel& hand, const r
               std::to_string(K.width) + "x" + std::to_string(K.height));
   check(m->config().perception.variant != model::Variant::ContactOracle, "infer",
         "a contact-oracle model needs ground-truth contacts and cannot be deployed");
-  // Ranking compares every pair of the hand's grasps: refuse before sampling, not after.
-  const double M = static_cast<double>(o.sampler.grasps);
-  limits::check_memory(
-      8.0 * M * M, "infer --grasps",
-      "ranking the pair distances of " + std::to_string(o.sampler.grasps) + " grasps");
+  // Before sampling, not after (callers check it first, naming their option).
+  check_rank_memory(o.sampler.grasps, "InferOptions: sampler.grasps");
   torch::NoGradGuard no_grad;
   m->eval();
   HandResult r;

@@ -33,6 +33,10 @@ struct InferOptions {
   int scene_stride = 1;       // every pixel: a stride of 2 missed the few points of grazing grasps
 };
 
+// Ranking compares every pair of a hand's grasps (8 bytes each): refuses, naming `where` (the
+// option as its caller spells it), a count whose matrix is above limits::kMemoryBudget.
+void check_rank_memory(int64_t grasps, const std::string& where);
+
 // Wall-clock milliseconds per stage of infer_hand.
 struct StageTimes {
   double crop = 0, backbone = 0, encoder = 0, sampling = 0, icp = 0, ranking = 0;

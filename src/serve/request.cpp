@@ -69,6 +69,8 @@ void apply_options(const nlohmann::json& j, deploy::InferOptions& o, double& dep
   f.get("depth_unit", depth_unit);
   f.finish();
   s.grasps = grasps;
+  s.validate(where);
+  deploy::check_rank_memory(grasps, where + ": field 'grasps'");
   s.ode.solver = generative::parse_ode_solver(solver, where + ": field 'solver'");
   if (f.has("steps")) {
     check(steps >= 1, where, "steps must be at least 1, got " + std::to_string(steps));

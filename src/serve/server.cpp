@@ -26,6 +26,7 @@
 #include "hand/mano.hpp"
 #include "model/grasp_model.hpp"
 #include "serve/admission.hpp"
+#include "serve/connections.hpp"
 #include "serve/metrics.hpp"
 #include "serve/request.hpp"
 #include "serve/schema.hpp"
@@ -56,6 +57,10 @@ void ServeOptions::validate() const {
         "must be at least 1, got " + std::to_string(max_grasp_steps));
   check(timeout_s > 0 && timeout_s <= 3600, "serve --timeout",
         "must be in (0, 3600] seconds, got " + format_number(timeout_s));
+  check(read_timeout_s > 0 && read_timeout_s <= 3600, "serve --read-timeout",
+        "must be in (0, 3600] seconds, got " + format_number(read_timeout_s));
+  check(connections >= 1 && connections <= 1024, "serve --connections",
+        "must be in 1..1024, got " + std::to_string(connections));
   infer.sampler.validate("serve: sampler options");
 }
 
@@ -134,6 +139,45 @@ struct Timeout : Error {
 const char* const kRoutes =
     "POST /v1/infer, GET /v1/schema, GET /v1/model, GET /healthz, GET /metrics";
 
+// A declared length above the limit by more than this is refused before a byte of the body is
+// read (the connection is closed unread); below it, the library reads and drops the body first,
+// so that a client still sending it gets the 413 rather than a broken connection.
+constexpr uint64_t kMaxBodyDrainBytes = uint64_t{64} << 20;
+
+// Set by the pre-routing handler on a request whose Content-Type it refuses (see there).
+const char* const kRefusedHeader = "X-Hgf-Refused";
+
+std::string peer_of(const httplib::Request& req) {
+  return ConnectionDeadlines::peer_key(req.remote_addr, req.remote_port);
+}
+
+bool all_digits(const std::string& s) {
+  return !s.empty() && std::all_of(s.begin(), s.end(), [](char c) { return c >= '0' && c <= '9'; });
+}
+
+// What is wrong with a multipart/form-data Content-Type, or "" if nothing: RFC 2046 allows a
+// boundary of 1 to 70 characters of a small set, and the library takes everything after
+// "boundary=" as the boundary, so it must also be the last parameter.
+std::string boundary_problem(const std::string& content_type) {
+  const auto at = content_type.find("boundary=");
+  if (at == std::string::npos)
+    return "Content-Type: multipart/form-data without a boundary parameter (expected "
+           "'multipart/form-data; boundary=...')";
+  std::string b = content_type.substr(at + 9);
+  if (b.size() >= 2 && b.front() == '"' && b.back() == '"') b = b.substr(1, b.size() - 2);
+  const auto allowed = [](char c) {
+    return (c >= '0' && c <= '9') || (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') ||
+           std::string_view("'()+_,-./:=? ").find(c) != std::string_view::npos;
+  };
+  if (b.empty() || b.size() > 70 || !std::all_of(b.begin(), b.end(), allowed) || b.back() == ' ')
+    return "Content-Type: the multipart boundary must be 1 to 70 characters of those RFC 2046 "
+           "allows (letters, digits, '()+_,-./:=? and inner spaces) and the last parameter; got "
+           "'" +
+           b.substr(0, 80) +
+           (b.size() > 80 ? "...' (" + std::to_string(b.size()) + " bytes)" : "'");
+  return "";
+}
+
 }  // namespace
 
 struct GraspServer::Impl {
@@ -148,6 +192,7 @@ struct GraspServer::Impl {
   std::optional<deploy::ViewerAssets> viewer;  // three.js for ?viewer=1, when installed
   std::string viewer_missing;                  // why not, for the 400 of a ?viewer=1 request
   std::mutex log_mu;
+  std::unique_ptr<ConnectionDeadlines> deadlines;  // from bind(), when the port is known
   bool bound = false;
   // stop() may come before run() has started listening (a signal right after start-up): the
   // two flags make either order end the loop (both sequentially consistent).
@@ -191,8 +236,20 @@ struct GraspServer::Impl {
     else if (res.status == 404)
       error_reply(res, 404,
                   "no route " + req.method + " " + req.path.substr(0, 200) + " (" + kRoutes + ")");
+    else if (res.status == 414)
+      error_reply(res, 414,
+                  "the request line is over the limit of " +
+                      std::to_string(CPPHTTPLIB_REQUEST_URI_MAX_LENGTH) + " bytes");
+    else if (res.status == 400 && req.method == "POST" && req.is_multipart_form_data())
+      error_reply(res, 400,
+                  "the multipart/form-data body does not parse with the boundary its "
+                  "Content-Type names: every part must begin with a line '--' + boundary, and "
+                  "the body must end with '--' + boundary + '--'");
     else
-      error_reply(res, res.status, "malformed HTTP request");
+      error_reply(res, res.status,
+                  "malformed HTTP request: the request line or a header does not follow "
+                  "HTTP/1.1, or a header line is over " +
+                      std::to_string(CPPHTTPLIB_HEADER_MAX_LENGTH) + " bytes");
   }
 
   bool authorised(const httplib::Request& req) const {
@@ -209,6 +266,7 @@ struct GraspServer::Impl {
                                    std::chrono::duration<double>(o.timeout_s));
     std::string scratch_path;
     try {
+      check(!req.has_header(kRefusedHeader), "request", req.get_header_value(kRefusedHeader));
       bool with_viewer = false;
       for (const auto& [key, value] : req.params) {
         check(key == "viewer", "request",
@@ -295,32 +353,46 @@ struct GraspServer::Impl {
   void routes() {
     // The token is checked in the handlers, after the body was read (at most the size limit):
     // refusing before it would make the server stop reading mid-upload, and a client still
-    // sending sees a broken connection instead of the 401.
+    // sending sees a broken connection instead of the 401. Every handler also tells the
+    // connection deadlines that the request is computing, then how long its reply is.
     using Handler = std::function<void(const httplib::Request&, httplib::Response&)>;
-    const auto guarded = [this](Handler h) {
-      return [this, h](const httplib::Request& req, httplib::Response& res) {
-        if (authorised(req)) return h(req, res);
-        res.set_header("WWW-Authenticate", "Bearer");
-        error_reply(res, 401, "missing or wrong bearer token (Authorization: Bearer <token>)");
+    const auto tracked = [this](bool guarded, bool takes_query, Handler h) {
+      return [this, guarded, takes_query, h](const httplib::Request& req, httplib::Response& res) {
+        if (deadlines) deadlines->computing(peer_of(req));
+        if (guarded && !authorised(req)) {
+          res.set_header("WWW-Authenticate", "Bearer");
+          error_reply(res, 401, "missing or wrong bearer token (Authorization: Bearer <token>)");
+        } else if (!takes_query && !req.params.empty()) {
+          error_reply(res, 400,
+                      "unknown query parameter '" + req.params.begin()->first.substr(0, 100) +
+                          "' (" + req.method + " " + req.path + " takes none)");
+        } else {
+          h(req, res);
+        }
+        if (deadlines) deadlines->replying(peer_of(req), res.body.size());
       };
     };
-    http.Post("/v1/infer", guarded([this](const httplib::Request& req, httplib::Response& res) {
+    http.Post("/v1/infer",
+              tracked(true, true, [this](const httplib::Request& req, httplib::Response& res) {
                 infer(req, res);
               }));
-    http.Get("/v1/schema", guarded([](const httplib::Request&, httplib::Response& res) {
+    http.Get("/v1/schema",
+             tracked(true, false, [](const httplib::Request&, httplib::Response& res) {
                res.set_content(kInferSchema, "application/schema+json");
              }));
-    http.Get("/v1/model", guarded([this](const httplib::Request&, httplib::Response& res) {
+    http.Get("/v1/model",
+             tracked(true, false, [this](const httplib::Request&, httplib::Response& res) {
                res.set_content(model_body, "application/json");
              }));
-    http.Get("/healthz", [](const httplib::Request&, httplib::Response& res) {
-      json_reply(res, 200, {{"status", "ok"}});
-    });
-    http.Get("/metrics", guarded([this](const httplib::Request&, httplib::Response& res) {
+    http.Get("/healthz", tracked(false, false, [](const httplib::Request&, httplib::Response& res) {
+               json_reply(res, 200, {{"status", "ok"}});
+             }));
+    http.Get("/metrics",
+             tracked(true, false, [this](const httplib::Request&, httplib::Response& res) {
                res.set_content(metrics.render(admission.waiting(), admission.in_flight()),
                                "text/plain; version=0.0.4");
              }));
-    // Replies the library makes itself (404, 413, 400 for a malformed request line) get a JSON
+    // Replies the library makes itself (404, 413, 414, 400 for a malformed request) get a JSON
     // body like ours.
     http.set_error_handler([this](const httplib::Request& req, httplib::Response& res) {
       if (!res.body.empty()) return;
@@ -331,16 +403,50 @@ struct GraspServer::Impl {
         res.set_content("{\"error\": \"internal error\", \"status\": 500}\n", "application/json");
       }
     });
-    // A POST must declare its length: a chunked body (or one without Content-Length) would be
-    // buffered by the library before any size check.
-    http.set_pre_routing_handler([](const httplib::Request& req, httplib::Response& res) {
-      if (req.method != "POST" ||
-          (req.has_header("Content-Length") && !req.has_header("Transfer-Encoding")))
-        return httplib::Server::HandlerResponse::Unhandled;
-      res.set_header("Connection", "close");
-      error_reply(res, 411,
-                  "a POST needs a Content-Length (chunked transfer encoding is not accepted)");
-      return httplib::Server::HandlerResponse::Handled;
+    // Runs once the request line and headers are read, before the body: the declared length is
+    // checked here (the library would otherwise read, or skip, whatever length is declared:
+    // "-1" parses as 2^64 - 1), and the body's deadline starts.
+    http.set_pre_routing_handler([this](const httplib::Request& req, httplib::Response& res) {
+      using R = httplib::Server::HandlerResponse;
+      const auto refuse = [&](int status, const std::string& why) {
+        error_reply(res, status, why);
+        return R::Handled;
+      };
+      const size_t lengths = req.get_header_value_count("Content-Length");
+      if (lengths > 1) return refuse(400, "more than one Content-Length header");
+      uint64_t body = 0;
+      if (lengths == 1) {
+        const std::string v = req.get_header_value("Content-Length");
+        if (!all_digits(v) || v.size() > 19)
+          return refuse(400, "Content-Length '" + v.substr(0, 40) +
+                                 "' is not a byte count (decimal digits, below 10^19)");
+        body = std::stoull(v);
+        if (body > o.max_body_bytes + kMaxBodyDrainBytes)
+          return refuse(413, "request body of " + v + " bytes is over the limit of " +
+                                 std::to_string(o.max_body_bytes) + " bytes (--max-body-mb)");
+      }
+      // A body must declare its length: a chunked one (or a POST without Content-Length) would
+      // be buffered by the library before any size check.
+      if (req.has_header("Transfer-Encoding") || (req.method == "POST" && lengths == 0))
+        return refuse(411,
+                      "a POST needs a Content-Length (chunked transfer encoding is not accepted)");
+      // A multipart body whose boundary the library cannot use: it would refuse it before
+      // reading the body, and a client still sending it would see a broken connection instead
+      // of the 400. So the request is re-labelled as opaque bytes (the object is the library's
+      // own, non-const; only its const view reaches us), read whole, and refused by the route
+      // with the reason. A client's own header of that name is dropped first.
+      auto& headers = const_cast<httplib::Request&>(req).headers;
+      headers.erase(kRefusedHeader);
+      if (req.is_multipart_form_data()) {
+        const std::string why = boundary_problem(req.get_header_value("Content-Type"));
+        if (!why.empty()) {
+          headers.erase("Content-Type");
+          headers.emplace("Content-Type", "application/octet-stream");
+          headers.emplace(kRefusedHeader, why);
+        }
+      }
+      if (deadlines) deadlines->headers_read(peer_of(req), body);
+      return R::Unhandled;
     });
     http.set_exception_handler(
         [](const httplib::Request&, httplib::Response& res, std::exception_ptr ep) {
@@ -354,6 +460,7 @@ struct GraspServer::Impl {
           error_reply(res, 500, "internal error: " + one_line(what));
         });
     http.set_logger([this](const httplib::Request& req, const httplib::Response& res) {
+      if (deadlines && !req.remote_addr.empty()) deadlines->answered(peer_of(req));
       metrics.count_request(endpoint(req.path), res.status);
       log(req, res);
     });
@@ -400,6 +507,8 @@ GraspServer::GraspServer(const ServeOptions& o) : impl_(std::make_unique<Impl>(o
           {"queue", o.queue},
           {"max_body_bytes", o.max_body_bytes},
           {"timeout_s", o.timeout_s},
+          {"read_timeout_s", o.read_timeout_s},
+          {"connections", o.connections},
           {"max_grasp_steps", o.max_grasp_steps},
           {"token_required", !o.token.empty()},
           {"viewer", s.viewer ? nlohmann::json(s.viewer->version) : nlohmann::json(nullptr)},
@@ -407,15 +516,22 @@ GraspServer::GraspServer(const ServeOptions& o) : impl_(std::make_unique<Impl>(o
           {"option_fields", option_fields()}}
           .dump(1) +
       "\n";
-  // The HTTP library's thread pool: the workers, the waiting requests, and a few more so that
-  // /healthz, /metrics and the 503s of a full queue are answered while every worker computes.
-  const size_t pool = static_cast<size_t>(o.workers + o.queue + 4);
+  // The HTTP library's thread pool: one thread per open connection, so the workers, the waiting
+  // requests, and `connections` more being read or answered (/healthz, /metrics, the 503s of a
+  // full queue, slow senders until their deadline).
+  const size_t pool = static_cast<size_t>(o.workers + o.queue + o.connections);
   s.http.new_task_queue = [pool] { return new httplib::ThreadPool(pool); };
   s.http.set_payload_max_length(o.max_body_bytes);
-  s.http.set_read_timeout(30, 0);
-  s.http.set_write_timeout(30, 0);
-  // Idle keep-alive connections hold a pool thread: let them go quickly.
-  s.http.set_keep_alive_timeout(2);
+  // Per read and write: ConnectionDeadlines bounds the whole request and reply; these are the
+  // fallback where it cannot watch (no /proc), a little longer so as not to pre-empt it.
+  const auto per_read = static_cast<time_t>(std::ceil(o.read_timeout_s)) + 5;
+  s.http.set_read_timeout(per_read, 0);
+  s.http.set_write_timeout(per_read, 0);
+  // One request per connection (every reply says "Connection: close"): the library does not
+  // honour a handler's "Connection: close", so after a request it could not parse it would read
+  // the rest as the next request and answer that too; and an idle keep-alive connection would
+  // hold a pool thread. A new local connection costs far less than one inference.
+  s.http.set_keep_alive_max_count(1);
   s.routes();
 }
 
@@ -431,6 +547,9 @@ int GraspServer::bind() {
   check(port > 0, "serve",
         "cannot listen on " + s.o.bind + ":" + std::to_string(s.o.port) +
             " (address in use, or not an address of this machine?)");
+  ConnectionDeadlines::Options d;
+  d.head_s = s.o.read_timeout_s;
+  s.deadlines = std::make_unique<ConnectionDeadlines>(port, d);
   s.bound = true;
   return port;
 }

@@ -41,6 +41,11 @@ struct ServeOptions {
   int threads = 1;                  // intra-op threads per worker
   std::size_t max_body_bytes = std::size_t{64} << 20;  // 413 above
   double timeout_s = 60;                               // per request: waiting + computing
+  // Sending a request: its line and headers within this, its body within this plus 1 s per
+  // 256 KiB; reading the reply likewise (the connection is closed past it: slowloris).
+  double read_timeout_s = 10;
+  // Connections read or answered at once beyond the workers and the queue (one thread each).
+  int connections = 32;
   std::string token;      // bearer token required on every route but /healthz
   std::string three_dir;  // the npm package three, for ?viewer=1 (deploy/viewer.hpp)
   // Sampling work of one hand: grasps x steps x DiT passes per step (RKMK4 4, CFG x2); about

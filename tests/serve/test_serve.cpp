@@ -4,12 +4,15 @@
 // class, and the HTTP behaviour the docs promise (413, 503 with Retry-After, 401, graceful
 // SIGTERM).
 #include <gtest/gtest.h>
+#include <netinet/in.h>
 #include <signal.h>
 #include <spawn.h>
+#include <sys/socket.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <atomic>
+#include <cerrno>
 #include <chrono>
 #include <cmath>
 #include <condition_variable>
@@ -425,6 +428,13 @@ TEST(ServeService, EachBadInputClassIsA400CarryingTheCliMessage) {
   EXPECT_EQ(q->status, 400);
   EXPECT_NE(q->body.find("unknown query parameter 'debug'"), std::string::npos) << q->body;
   // The server is still up and answers a good request after all of them.
+  // Grasps whose ranking needs more memory than the budget: named as the option, not the flag.
+  const auto rank = c.Post("/v1/infer", frame_form(R"({"grasps": 30000, "steps": 1})"));
+  ASSERT_TRUE(rank);
+  EXPECT_EQ(rank->status, 400);
+  EXPECT_NE(rank->body.find("options: field 'grasps': ranking the pair distances of 30000 grasps"),
+            std::string::npos)
+      << rank->body;
   const auto ok = c.Post("/v1/infer", frame_form(R"({"grasps": 4, "steps": 2})"));
   ASSERT_TRUE(ok);
   EXPECT_EQ(ok->status, 200);
@@ -594,6 +604,186 @@ TEST(ServeClients, ThePythonAndCppClientsGetTheDocumentAndReportErrors) {
     EXPECT_NE(text_bad.find("HTTP 400: intrinsics.json: unknown field"), std::string::npos)
         << text_bad;
   }
+}
+
+// ---- raw HTTP: what a client library would never send ---------------------------------
+
+// A TCP connection to the server that sends bytes as given.
+class RawConnection {
+ public:
+  explicit RawConnection(int port) : fd_(::socket(AF_INET, SOCK_STREAM, 0)) {
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_port = htons(static_cast<uint16_t>(port));
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    connected_ = ::connect(fd_, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0;
+    timeval tv{0, 10000};  // reads wait at most 10 ms, so that a test can poll
+    ::setsockopt(fd_, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+  }
+  ~RawConnection() { ::close(fd_); }
+  bool connected() const { return connected_; }
+  bool send(const std::string& s) {
+    return ::send(fd_, s.data(), s.size(), MSG_NOSIGNAL) == static_cast<ssize_t>(s.size());
+  }
+  // Appends what arrives to received(); false once the server has closed the connection.
+  bool poll() {
+    char buf[4096];
+    const ssize_t n = ::recv(fd_, buf, sizeof buf, 0);
+    if (n > 0) received_.append(buf, static_cast<size_t>(n));
+    return n != 0 && !(n < 0 && errno != EAGAIN && errno != EWOULDBLOCK);
+  }
+  // Everything until the server closes (at most `limit`); false if it is still open then.
+  bool read_to_end(std::chrono::duration<double> limit) {
+    const auto end = std::chrono::steady_clock::now() + limit;
+    while (std::chrono::steady_clock::now() < end)
+      if (!poll()) return true;
+    return false;
+  }
+  const std::string& received() const { return received_; }
+
+ private:
+  int fd_;
+  bool connected_ = false;
+  std::string received_;
+};
+
+size_t count_of(const std::string& s, const std::string& what) {
+  size_t n = 0;
+  for (size_t at = s.find(what); at != std::string::npos; at = s.find(what, at + 1)) ++n;
+  return n;
+}
+
+// Requests no HTTP client library would send, each answered at once with one whole reply and
+// the connection closed: lengths that are not byte counts (the library would read or skip
+// 2^64 - 1 bytes for "-1"), boundaries it cannot use, a body that does not match its boundary,
+// a header line over the library's limit (once answered twice: the rest was read as a second
+// request), and query parameters a route does not take.
+TEST(ServeService, MalformedRequestsGetOneReplyNamingWhatIsWrong) {
+  Running srv(options(1));
+  const auto& d = fixture().frame;
+  const std::string part =
+      "--B\r\nContent-Disposition: form-data; name=\"rgb\"; filename=\"rgb.png\"\r\n\r\n" +
+      slurp(d + "/rgb.png") + "\r\n";
+  struct Case {
+    std::string name, head, body;
+    int status;
+    std::string message;
+  };
+  const auto post = [](const std::string& length, const std::string& type,
+                       const std::string& extra = "") {
+    return "POST /v1/infer HTTP/1.1\r\nHost: x\r\nContent-Type: " + type +
+           "\r\nContent-Length: " + length + "\r\n" + extra + "\r\n";
+  };
+  const std::string mp = "multipart/form-data; boundary=B";
+  const std::vector<Case> cases = {
+      {"length -1", post("-1", mp), "xxxx", 400, "Content-Length '-1' is not a byte count"},
+      {"length 2^64", post("18446744073709551616", mp), "xxxx", 400, "is not a byte count"},
+      {"length with letters", post("12abc", mp), "xxxx", 400, "'12abc' is not a byte count"},
+      {"length 10 GB", post("10000000000", mp), "xxxx", 413,
+       "request body of 10000000000 bytes is over the limit of 67108864 bytes"},
+      {"two lengths", post("4", mp, "Content-Length: 5\r\n"), "xxxx", 400,
+       "more than one Content-Length header"},
+      {"no boundary", post(std::to_string(part.size() + 7), "multipart/form-data"),
+       part + "--B--\r\n", 400, "multipart/form-data without a boundary parameter"},
+      {"boundary of 71 characters",
+       post(std::to_string(part.size() + 7),
+            "multipart/form-data; boundary=" + std::string(71, 'b')),
+       part + "--B--\r\n", 400, "the multipart boundary must be 1 to 70 characters"},
+      {"body with another boundary",
+       post(std::to_string(part.size() + 7), "multipart/form-data; boundary=C"), part + "--B--\r\n",
+       400, "does not parse with the boundary its Content-Type names"},
+      {"body without its closing line", post(std::to_string(part.size()), mp), part, 400,
+       "does not parse with the boundary"},
+      {"header line of 100 KB",
+       "POST /v1/infer HTTP/1.1\r\nContent-Type: multipart/form-data; boundary=" +
+           std::string(100000, 'b') + "\r\nContent-Length: 4\r\n\r\n",
+       "xxxx", 400, "malformed HTTP request"},
+      {"query parameter on GET", "GET /v1/model?foo=1 HTTP/1.1\r\nHost: x\r\n\r\n", "", 400,
+       "unknown query parameter 'foo' (GET /v1/model takes none)"},
+  };
+  for (const auto& c : cases) {
+    RawConnection conn(srv.port);
+    ASSERT_TRUE(conn.connected());
+    conn.send(c.head);
+    conn.send(c.body);  // may fail once the server has answered and closed: that is allowed
+    ASSERT_TRUE(conn.read_to_end(15s)) << c.name << ": the connection is still open";
+    const auto& r = conn.received();
+    EXPECT_EQ(r.rfind("HTTP/1.1 " + std::to_string(c.status) + " ", 0), 0u) << c.name << "\n" << r;
+    EXPECT_EQ(count_of(r, "HTTP/1.1 "), 1u) << c.name << "\n" << r.substr(0, 2000);
+    EXPECT_NE(r.find(c.message), std::string::npos) << c.name << "\n" << r.substr(0, 2000);
+    const auto body_at = r.find("\r\n\r\n");
+    ASSERT_NE(body_at, std::string::npos) << c.name;
+    EXPECT_NO_THROW((void)nlohmann::json::parse(r.substr(body_at + 4))) << c.name;
+  }
+  auto client = srv.client();
+  const auto health = client.Get("/healthz");
+  ASSERT_TRUE(health);
+  EXPECT_EQ(health->status, 200);
+}
+
+// Slow senders (slowloris): more connections than the server has threads, each sending its
+// headers (or its body) one byte at a time. Each is closed at its deadline (--read-timeout for
+// the headers; that plus its length at 256 KiB/s for a body), and /healthz is answered while
+// they are open.
+TEST(ServeService, SlowSendersAreCutOffAtTheirDeadlineAndTheServerStaysUp) {
+  auto o = options(1);
+  o.read_timeout_s = 1;
+  o.queue = 1;
+  o.connections = 2;  // 1 worker + 1 queued + 2: four threads for ten slow connections
+  Running srv(o);
+  std::vector<std::unique_ptr<RawConnection>> slow;
+  std::vector<std::chrono::steady_clock::time_point> opened;
+  for (int i = 0; i < 10; ++i) {
+    slow.push_back(std::make_unique<RawConnection>(srv.port));
+    opened.push_back(std::chrono::steady_clock::now());
+    ASSERT_TRUE(slow.back()->connected());
+    slow.back()->send(i % 2 ? "GET /healthz HTTP/1.1\r\nHost: x\r\nX-Slow: "
+                            : "POST /v1/infer HTTP/1.1\r\nHost: x\r\nContent-Type: "
+                              "multipart/form-data; boundary=B\r\nContent-Length: 1000\r\n\r\n"
+                              "--B\r\nContent-Disposition: form-data; name=\"options\"\r\n\r\n");
+  }
+  const auto t0 = std::chrono::steady_clock::now();
+  std::atomic<int> health_status{0};
+  std::atomic<double> health_s{-1};
+  std::thread health([&] {
+    auto c = srv.client();
+    const auto r = c.Get("/healthz");
+    health_status = r ? r->status : -1;
+    health_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  });
+  // A byte to each connection every ~0.1 s (ten polls of 10 ms): far within the per-read
+  // timeout (read timeout + 5 s), so only the deadline can end them.
+  std::vector<double> open_for(slow.size(), -1);
+  while (std::chrono::steady_clock::now() - t0 < 20s) {
+    bool open = false;
+    for (size_t i = 0; i < slow.size(); ++i) {
+      if (open_for[i] >= 0) continue;
+      slow[i]->send("a");
+      if (slow[i]->poll())
+        open = true;
+      else
+        open_for[i] =
+            std::chrono::duration<double>(std::chrono::steady_clock::now() - opened[i]).count();
+    }
+    if (!open) break;
+  }
+  health.join();
+  EXPECT_EQ(health_status, 200);
+  // Four threads, ten slow connections: /healthz waits for two rounds of them to be cut.
+  EXPECT_LT(health_s.load(), 6.0);
+  for (size_t i = 0; i < slow.size(); ++i) {
+    // Headers: 1 s; the body of 1000 bytes: 1 s + 4 ms; from when a thread reads them (six wait
+    // for one), checked every 0.1 s. Cut, not answered: the library never saw a whole request.
+    EXPECT_GE(open_for[i], 0.9) << "connection " << i;
+    EXPECT_LT(open_for[i], 8.0) << "connection " << i;
+    EXPECT_EQ(slow[i]->received().find("HTTP/1.1 "), std::string::npos)
+        << "connection " << i << ": " << slow[i]->received();
+  }
+  // A request sent at a normal pace is still answered.
+  auto c = srv.client();
+  const auto ok = c.Post("/v1/infer", frame_form(R"({"grasps": 4, "steps": 2})"));
+  ASSERT_TRUE(ok);
+  EXPECT_EQ(ok->status, 200) << ok->body;
 }
 
 TEST(ServeService, TheTokenIsRequiredEverywhereButHealthz) {
