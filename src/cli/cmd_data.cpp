@@ -142,13 +142,13 @@ void add_data_commands(CLI::App& app, Commands& cmds) {
         ->check(CLI::Range(0.0, 1.0));
     sub->add_option("--length-unit", a->opts.length_unit_m,
                     "metres per unit of extrinsic / object_mat translations")
-        ->check(positive());
+        ->check(CLI::Range(1e-6, 1.0));
     sub->add_option("--mesh-unit", a->opts.mesh_unit_m,
                     "metres per unit of the scanned object OBJ files")
-        ->check(positive());
+        ->check(CLI::Range(1e-6, 1.0));
     sub->add_option("--depth-unit", a->opts.depth_unit_m,
                     "metres per count of the 16-bit depth PNGs")
-        ->check(positive());
+        ->check(CLI::Range(1e-6, 1.0));
     sub->add_option("--crop-size", a->opts.crop_size, "crop side in pixels")
         ->check(CLI::Range(16, 1024));
     sub->add_option("--min-grasps", a->opts.min_grasps, "skip frames with fewer accepted grasps")

@@ -62,9 +62,13 @@ struct Reader {
       fail(field, "expected " + std::to_string(n) + " numbers, got " + std::to_string(out.size()));
     return out;
   }
-  const json& first(const json& o, const std::string& key) const {
+  // The one entry of an array a frame holds one of (the hand-object mesh, the grasp
+  // annotation): a second would be dropped without a word, so it is an error.
+  const json& only(const json& o, const std::string& key) const {
     const auto& a = at(o, key, "");
-    if (!a.is_array() || a.empty()) fail(key, "expected a non-empty array");
+    if (!a.is_array() || a.size() != 1)
+      fail(key, "expected an array of one entry (one hand and object per frame), got " +
+                    (a.is_array() ? std::to_string(a.size()) + " entries" : a.type_name()));
     return a[0];
   }
 };
@@ -90,6 +94,9 @@ HOGraspNetFrame parse_hograspnet_frame(const std::string& text_in, const std::st
   f.object_name = r.str(r.at(obj, "name", "object."), "object.name");
   const auto& cal = r.at(j, "calibration", "");
   f.calibration_error = r.num(r.at(cal, "error", "calibration."), "calibration.error");
+  if (f.calibration_error < 0)
+    r.fail("calibration.error", "is " + format_number(f.calibration_error) +
+                                    "; a calibration residual is at least 0");
   const auto K = r.flat(r.at(cal, "intrinsic", "calibration."), "calibration.intrinsic", 9);
   for (int i = 0; i < 9; ++i) f.K(i / 3, i % 3) = K[static_cast<size_t>(i)];
   if (f.K(0, 0) <= 0 || f.K(1, 1) <= 0)
@@ -114,13 +121,13 @@ HOGraspNetFrame parse_hograspnet_frame(const std::string& text_in, const std::st
   f.extrinsic.leftCols<3>() =
       checked_rotation(f.extrinsic.leftCols<3>(), limits::kRotationTolerance, where,
                        "calibration.extrinsic's rotation block");
-  const auto& ann = r.first(j, "annotations");
+  const auto& ann = r.only(j, "annotations");
   f.class_id =
       r.integer(r.at(ann, "class_id", "annotations[0]."), "annotations[0].class_id", 1, 33);
   f.class_name = r.str(r.at(ann, "class_name", "annotations[0]."), "annotations[0].class_name");
   const auto j2 = r.flat(r.at(ann, "data", "annotations[0]."), "annotations[0].data", 42);
   for (size_t k = 0; k < 21; ++k) f.joints_2d.emplace_back(j2[2 * k], j2[2 * k + 1]);
-  const auto& mesh = r.first(j, "Mesh");
+  const auto& mesh = r.only(j, "Mesh");
   f.object_file = r.str(r.at(mesh, "object_file", "Mesh[0]."), "Mesh[0].object_file");
   const auto M = r.flat(r.at(mesh, "object_mat", "Mesh[0]."), "Mesh[0].object_mat", 16);
   for (int i = 0; i < 16; ++i) f.object_mat(i / 4, i % 4) = M[static_cast<size_t>(i)];

@@ -3,9 +3,11 @@
 #include <ATen/ATen.h>
 
 #include <algorithm>
+#include <cmath>
 #include <filesystem>
 #include <functional>
 #include <initializer_list>
+#include <limits>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <regex>
@@ -203,12 +205,79 @@ struct ObjectData {
   std::vector<labels::Grasp> grasps;
 };
 
+// Cross-checks of one frame's fields, once their units are applied, so that a field in the
+// wrong unit (a root or an object_mat in metres among millimetres) is an error naming it rather
+// than a frame skipped for "too few grasps" or labelled wrongly:
+//   - the hand, projected with calibration.intrinsic, lies where its 2-D keypoints
+//     (hand.projected_2D_pose_per_cam) are: its centroid within the keypoints' box diagonal
+//     (at least 30 px) of theirs;
+//   - the object touches the hand where the contact map says: the nearest in-contact vertex is
+//     within 3 cm of the object's bounding box (a lower bound of the distance to its surface, so
+//     a concave object is never refused for it).
+void check_frame_consistency(const HOGraspNetFrame& f, const std::string& where,
+                             const std::vector<Eigen::Vector3d>& vcam,
+                             const Eigen::MatrixX3d& verts_wrist, const Eigen::Matrix4d& T_wrist_obj,
+                             const labels::TriMesh& mesh, const HOGraspNetLabelOptions& o) {
+  if (!f.projected_2d.empty()) {
+    Eigen::Vector2d lo = f.projected_2d[0], hi = lo, kp = Eigen::Vector2d::Zero();
+    for (const auto& q : f.projected_2d) {
+      lo = lo.cwiseMin(q), hi = hi.cwiseMax(q);
+      kp += q / static_cast<double>(f.projected_2d.size());
+    }
+    Eigen::Vector2d c = Eigen::Vector2d::Zero();
+    int n = 0;
+    for (const auto& x : vcam) {
+      if (x.z() <= 0) continue;
+      const Eigen::Vector3d p = f.K * x;
+      c += p.head<2>() / p.z();
+      ++n;
+    }
+    check(n > 0, where, "the hand lies behind the camera (calibration.extrinsic)");
+    c /= n;
+    const double tolerance = std::max(30.0, (hi - lo).norm()), off = (c - kp).norm();
+    check(off <= tolerance, where,
+          "the hand (Mesh[0].mano_* and hand.mano_xyz_root through calibration.extrinsic and "
+          "intrinsic) projects " + format_number(off) +
+              " px from its 2-D keypoints (hand.projected_2D_pose_per_cam), beyond " +
+              format_number(tolerance) +
+              " px: a field in other units than the rest (--length-unit " +
+              format_number(o.length_unit_m) + " m)?");
+  }
+  double nearest = std::numeric_limits<double>::infinity();
+  if (mesh.vertices.rows() > 0) {
+    const Eigen::Vector3d lo = mesh.vertices.colwise().minCoeff().transpose();
+    const Eigen::Vector3d hi = mesh.vertices.colwise().maxCoeff().transpose();
+    const Eigen::Matrix4d T_obj_wrist = T_wrist_obj.inverse();
+    for (int i = 0; i < verts_wrist.rows(); ++i) {
+      if (!(f.contact[static_cast<size_t>(i)] > o.contact_threshold)) continue;
+      const Eigen::Vector3d p =
+          (T_obj_wrist * verts_wrist.row(i).transpose().homogeneous()).head<3>();
+      nearest = std::min(nearest, (p - p.cwiseMax(lo).cwiseMin(hi)).norm());
+    }
+  }
+  check(!std::isfinite(nearest) || nearest <= 0.03, where,
+        "the object (Mesh[0].object_mat, " + f.object_file + ") is " + format_number(nearest) +
+            " m from the nearest hand vertex the contact map puts in contact; a touched object "
+            "is within 3 cm (a translation in other units than the rest? --length-unit " +
+            format_number(o.length_unit_m) + " m, --mesh-unit " + format_number(o.mesh_unit_m) +
+            " m)");
+}
+
 }  // namespace
 
 HOGraspNetLabelReport label_hograspnet(const std::string& root, const hand::HandModel& model,
                                        const std::string& out_dir,
                                        const HOGraspNetLabelOptions& o) {
   check(o.split_setup >= 0 && o.split_setup <= 4, "label-hograspnet", "split setup must be 0..4");
+  // Units: metres per count or per unit, from a micrometre to a metre (mm is 1e-3); beyond that
+  // the unit is not a length unit at all (1e30 made every depth 10^27 m).
+  for (const auto& [flag, unit] : {std::pair<const char*, double>{"--length-unit", o.length_unit_m},
+                                   {"--mesh-unit", o.mesh_unit_m},
+                                   {"--depth-unit", o.depth_unit_m}})
+    check(std::isfinite(unit) && unit >= 1e-6 && unit <= 1.0,
+          std::string("label-hograspnet ") + flag,
+          "must be in [1e-06, 1] metres per unit (1e-3: millimetres), got " +
+              format_number(unit));
   const auto frames = walk_hograspnet(root, o.images);
   check(!frames.empty(), root,
         "no annotation JSON found under labeling_data/[seq]/trial_[k]/annotation/[cam]/");
@@ -495,6 +564,7 @@ HOGraspNetLabelReport label_hograspnet(const std::string& root, const hand::Hand
         s.hand_vertices[static_cast<size_t>(3 * i + k)] = static_cast<float>(x(k));
     }
     s.contact.assign(f.contact.begin(), f.contact.end());
+    check_frame_consistency(f, ref.json, vcam, verts, T_wrist_obj, od->mesh, o);
     std::vector<bool> in_contact(hand::kNumVerts);
     for (size_t i = 0; i < in_contact.size(); ++i)
       in_contact[i] = f.contact[i] > o.contact_threshold;
@@ -554,14 +624,20 @@ HOGraspNetLabelReport label_hograspnet(const std::string& root, const hand::Hand
                 " of this annotation is " + std::to_string(cam.width) + "x" +
                 std::to_string(cam.height));
     };
-    const auto rgb = render::load_rgb(ref.rgb);
-    check_size(rgb.width, rgb.height, ref.rgb);
-    s.rgb = render::crop_rgb(rgb, crop, o.crop_size);
+    // Sizes from the headers, before the pixels are decoded.
+    const auto rgb_file = render::read_image(ref.rgb, "image file");
+    check_size(rgb_file.width, rgb_file.height, ref.rgb);
+    s.rgb = render::crop_rgb(render::decode_rgb(rgb_file), crop, o.crop_size);
     const size_t px = static_cast<size_t>(o.crop_size) * static_cast<size_t>(o.crop_size);
     s.depth.assign(px, 0.f);
     if (sfs::exists(ref.depth)) {
-      const auto depth = render::load_depth_png16(ref.depth, o.depth_unit_m);
-      check_size(depth.width, depth.height, ref.depth);
+      const auto depth_file = render::read_image(ref.depth, "depth file");
+      check_size(depth_file.width, depth_file.height, ref.depth);
+      const auto depth = render::decode_depth_png16(depth_file, o.depth_unit_m);
+      // The checks of every depth file (render/image_io.hpp): finite, within 20 m once
+      // --depth-unit is applied (a frame of 65535s, or a wrong unit, fails here), measured.
+      render::validate_depth(depth, ref.depth + " (with --depth-unit " +
+                                        format_number(o.depth_unit_m) + " m)");
       s.depth = render::crop_depth(depth, crop, o.crop_size);
     }
     // Masks (extra_data) are full frames; a crop-sized mask is taken as already cropped.

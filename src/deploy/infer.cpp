@@ -57,12 +57,15 @@ Frame load_frame(const FrameFiles& files) {
   f.K = load_intrinsics(files.intrinsics);
   // The image's size from its header first: an image of the wrong size (or a huge one) is
   // refused before its pixels are decoded.
-  const auto wh = render::image_size(files.rgb);
-  check(wh[0] == f.K.width && wh[1] == f.K.height, files.rgb,
-        "the image is " + size_text(wh[0], wh[1]) + " but " + files.intrinsics + " is for " +
-            size_text(f.K.width, f.K.height));
-  f.rgb = render::load_rgb(files.rgb);
-  if (!files.depth.empty()) f.depth = render::load_depth(files.depth, files.depth_unit);
+  const auto rgb = render::read_image(files.rgb, "image file");
+  check(rgb.width == f.K.width && rgb.height == f.K.height, files.rgb,
+        "the image is " + size_text(rgb.width, rgb.height) + " but " + files.intrinsics +
+            " is for " + size_text(f.K.width, f.K.height));
+  f.rgb = render::decode_rgb(rgb);
+  if (!files.depth.empty()) {
+    const render::ExpectedSize frame{f.K.width, f.K.height, files.intrinsics};
+    f.depth = render::load_depth(files.depth, files.depth_unit, &frame);
+  }
   if (!files.extrinsics.empty()) f.T_base_cam = load_extrinsics(files.extrinsics);
   f.boxes_only = files.hands.empty();
   f.hands = load_hands(f.boxes_only ? files.boxes : files.hands, f.boxes_only);

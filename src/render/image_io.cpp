@@ -164,24 +164,24 @@ void check_jpeg(const std::string& b, const std::string& path) {
   }
 }
 
-struct EncodedImage {
-  std::string bytes;
-  int width = 0, height = 0;
-};
+}  // namespace
 
 // Reads an image file and checks it before anything is decoded: a regular file within the size
 // limit, an intact PNG or JPEG container (other formats stb reads are taken as they are), and
 // the size its header declares within the pixel limit.
-EncodedImage read_image_file(const std::string& path, const std::string& what) {
+ImageFile read_image(const std::string& path, const std::string& what) {
   fs::check_regular_file(path, what);
   std::error_code ec;
   const auto size = std::filesystem::file_size(path, ec);
   check(!ec, path, "cannot read the " + what + ": " + ec.message());
+  check(size > 0, path, "the " + what + " is empty (0 bytes)");
   check(size <= limits::kMaxImageFileBytes, path,
         "the " + what + " is " + limits::format_bytes(static_cast<double>(size)) +
             ", above the limit of " +
             limits::format_bytes(static_cast<double>(limits::kMaxImageFileBytes)));
-  EncodedImage e;
+  ImageFile e;
+  e.path = path;
+  e.what = what;
   {
     std::ifstream in(path, std::ios::binary);
     check(in.good(), path, "cannot open the " + what);
@@ -190,7 +190,8 @@ EncodedImage read_image_file(const std::string& path, const std::string& what) {
     check(in.gcount() == static_cast<std::streamsize>(size), path, "cannot read the " + what);
   }
   const auto& b = e.bytes;
-  if (b.size() >= 8 && b.compare(0, 8, "\x89PNG\r\n\x1a\n", 8) == 0)
+  e.png = b.size() >= 8 && b.compare(0, 8, "\x89PNG\r\n\x1a\n", 8) == 0;
+  if (e.png)
     check_png(b, path);
   else if (b.size() >= 3 && b.compare(0, 3, "\xFF\xD8\xFF", 3) == 0)
     check_jpeg(b, path);
@@ -198,8 +199,8 @@ EncodedImage read_image_file(const std::string& path, const std::string& what) {
   check(stbi_info_from_memory(reinterpret_cast<const stbi_uc*>(b.data()),
                               static_cast<int>(b.size()), &e.width, &e.height, &n) != 0,
         path,
-        "cannot decode the " + what + ": " +
-            (stbi_failure_reason() ? stbi_failure_reason() : "unknown format"));
+        "cannot decode the " + what + ": not a PNG, JPEG or other image format stb reads (" +
+            (stbi_failure_reason() ? stbi_failure_reason() : "unknown format") + ")");
   check(e.width > 0 && e.height > 0 && e.width <= limits::kMaxImageSide &&
             e.height <= limits::kMaxImageSide &&
             int64_t{e.width} * int64_t{e.height} <= limits::kMaxImagePixels,
@@ -210,33 +211,28 @@ EncodedImage read_image_file(const std::string& path, const std::string& what) {
   return e;
 }
 
-}  // namespace
-
-std::array<int, 2> image_size(const std::string& path) {
-  const auto e = read_image_file(path, "image file");
-  return {e.width, e.height};
-}
-
-Image load_rgb(const std::string& path) {
-  const auto e = read_image_file(path, "image file");
+Image decode_rgb(const ImageFile& e) {
   int w = 0, h = 0, n = 0;
-  std::unique_ptr<unsigned char, void (*)(void*)> data(
+  std::unique_ptr<stbi_uc, void (*)(void*)> data(
       stbi_load_from_memory(reinterpret_cast<const stbi_uc*>(e.bytes.data()),
                             static_cast<int>(e.bytes.size()), &w, &h, &n, 3),
       stbi_image_free);
-  check(data != nullptr, path,
+  check(data != nullptr, e.path,
         std::string("cannot decode image: ") +
             (stbi_failure_reason() ? stbi_failure_reason() : "unknown"));
-  check(w == e.width && h == e.height, path, "the decoded size differs from the header's");
+  check(w == e.width && h == e.height, e.path, "the decoded size differs from the header's");
   Image img(w, h);
   std::copy(data.get(), data.get() + static_cast<size_t>(w) * static_cast<size_t>(h) * 3,
             img.rgb.begin());
   return img;
 }
 
-DepthImage load_depth_png16(const std::string& path, double unit_m) {
+Image load_rgb(const std::string& path) { return decode_rgb(read_image(path, "image file")); }
+
+DepthImage decode_depth_png16(const ImageFile& e, double unit_m) {
+  const auto& path = e.path;
   check(unit_m > 0 && std::isfinite(unit_m), path, "depth unit must be positive");
-  const auto e = read_image_file(path, "depth file");
+  check(e.png, path, "the depth file is not a PNG (a 16-bit single-channel PNG is expected)");
   const auto* bytes = reinterpret_cast<const stbi_uc*>(e.bytes.data());
   const int len = static_cast<int>(e.bytes.size());
   check(stbi_is_16_bit_from_memory(bytes, len) != 0, path,
@@ -257,6 +253,10 @@ DepthImage load_depth_png16(const std::string& path, double unit_m) {
   return d;
 }
 
+DepthImage load_depth_png16(const std::string& path, double unit_m) {
+  return decode_depth_png16(read_image(path, "depth file"), unit_m);
+}
+
 DepthImage load_depth_npy(const std::string& path) {
   const auto a = npy::read_npy(path);
   check(a.dtype == "f4" || a.dtype == "f8", path,
@@ -272,16 +272,27 @@ DepthImage load_depth_npy(const std::string& path) {
   return d;
 }
 
-DepthImage load_depth(const std::string& path, double png_unit_m) {
+DepthImage load_depth(const std::string& path, double png_unit_m, const ExpectedSize* expected) {
   const auto ext = std::filesystem::path(path).extension().string();
+  const auto check_size = [&](int w, int h) {
+    if (expected)
+      check(w == expected->width && h == expected->height, path,
+            "the depth image is " + std::to_string(w) + "x" + std::to_string(h) + " but " +
+                expected->source + " is for " + std::to_string(expected->width) + "x" +
+                std::to_string(expected->height));
+  };
   DepthImage d;
-  if (ext == ".png" || ext == ".PNG")
-    d = load_depth_png16(path, png_unit_m);
-  else if (ext == ".npy")
+  if (ext == ".png" || ext == ".PNG") {
+    const auto file = read_image(path, "depth file");
+    check_size(file.width, file.height);
+    d = decode_depth_png16(file, png_unit_m);
+  } else if (ext == ".npy") {
     d = load_depth_npy(path);
-  else
+  } else {
     throw Error(path + ": unknown depth format '" + ext +
                 "' (expected a 16-bit .png in millimetres or a float .npy in metres)");
+  }
+  check_size(d.width, d.height);
   validate_depth(d, path);
   return d;
 }

@@ -16,9 +16,17 @@ namespace hgf::render {
 // an intact PNG (every chunk's CRC, IHDR to IEND) or JPEG (an end-of-image marker after the last
 // scan), and the pixel count its header declares within core/limits.hpp; errors name the file.
 Image load_rgb(const std::string& path);  // any 8-bit image stb decodes; grey is expanded to RGB
-// The (width, height) an image file declares, after the same checks, without decoding it (so a
-// frame's size is compared with its intrinsics before the pixels are allocated).
-std::array<int, 2> image_size(const std::string& path);
+
+// An image file read and checked as above, not yet decoded: so that a frame's size is compared
+// with its intrinsics from the header, before the pixels are allocated, and the file is read and
+// checked once. `what` names the file in messages ("image file", "depth file").
+struct ImageFile {
+  std::string path, what, bytes;
+  int width = 0, height = 0;  // as the header declares
+  bool png = false;
+};
+ImageFile read_image(const std::string& path, const std::string& what = "image file");
+Image decode_rgb(const ImageFile& f);
 
 struct DepthImage {
   int width = 0, height = 0;
@@ -26,11 +34,19 @@ struct DepthImage {
 };
 // A single-channel 16-bit PNG of depth in `unit_m` metres per count (1e-3 = millimetres).
 DepthImage load_depth_png16(const std::string& path, double unit_m = 1e-3);
+DepthImage decode_depth_png16(const ImageFile& f, double unit_m);
 // A 2-D float32/float64 NumPy array [H, W] of depth in metres (0 = no measurement).
 DepthImage load_depth_npy(const std::string& path);
 // By extension: ".png" (16-bit, `png_unit_m` metres per count) or ".npy" (metres); then
-// validate_depth. Other extensions are an error.
-DepthImage load_depth(const std::string& path, double png_unit_m = 1e-3);
+// validate_depth. Other extensions are an error. With `expected` (the intrinsics' width and
+// height, and the file they came from), a depth image of another size is refused, a PNG from
+// its header before it is decoded.
+struct ExpectedSize {
+  int width = 0, height = 0;
+  std::string source;  // named in the message
+};
+DepthImage load_depth(const std::string& path, double png_unit_m = 1e-3,
+                      const ExpectedSize* expected = nullptr);
 // Every value finite, >= 0 and <= max_m (a larger value means the units are wrong, e.g.
 // millimetres stored in a metres .npy), at least one pixel measured, and at most half of the
 // measured pixels nearer than kMinPlausibleDepth (else the unit is wrong the other way). Errors

@@ -737,6 +737,88 @@ TEST(HOGraspNetLabel, WrongUnitsAndEmptyResultsAreErrors) {
   EXPECT_FALSE(sfs::exists(tmpdir("hogn_units_empty") + "/manifest.json"));
 }
 
+// One field in other units than the rest of its frame, which the depth and reach checks let
+// through: each is an error naming the fields (it was a frame skipped as "too few grasps", or
+// labelled wrongly). And depth that cannot be right: a frame of 65535 counts (65.5 m at mm), a
+// unit of 1e30.
+TEST(HOGraspNetLabel, FieldsInOtherUnitsThanTheRestAreErrorsNamingThem) {
+  const Sample& s = samples()[1];
+  const hand::ProceduralHand model;
+  HOGraspNetLabelOptions o;
+  o.split_setup = 2;
+  o.crop_size = 32;
+  o.antipodal.num_points = 200;
+  const std::string ann_rel =
+      "/labeling_data/20230101_S01_obj_07_grasp_03/trial_0/annotation/mas/mas_0.json";
+  // A fresh root with the frame, its annotation edited by `edit`.
+  const auto root_with = [&](const std::string& name,
+                             const std::function<void(nlohmann::json&)>& edit) {
+    const auto root = tmpdir("hogn_mixed_" + name + "/data");
+    write_object(root, world().instances()[static_cast<size_t>(s.object_instance)].shape);
+    write_frame(root, fixture("20230101_S01_obj_07_grasp_03", 0, "mas"), s);
+    std::ifstream in(root + ann_rel, std::ios::binary);
+    std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    auto j = nlohmann::json::parse(text.substr(3));  // after the BOM
+    edit(j);
+    std::ofstream(root + ann_rel, std::ios::binary) << j.dump();
+    return root;
+  };
+  const auto error = [&](const std::string& root) {
+    return test::error_of([&] { label_hograspnet(root, model, root + "_out", o); });
+  };
+  // The unedited frame labels (so what follows fails for the edit alone).
+  EXPECT_NO_THROW(label_hograspnet(root_with("none", [](nlohmann::json&) {}), model,
+                                   tmpdir("hogn_mixed_none_out"), o));
+  // The hand's root in metres (the rest in mm): the hand moves off its keypoints.
+  auto e = error(root_with("root_m", [](nlohmann::json& j) {
+    for (auto& x : j["hand"]["mano_xyz_root"][0]) x = x.get<double>() / 1000;
+  }));
+  EXPECT_NE(e.find("mas_0.json: the hand (Mesh[0].mano_* and hand.mano_xyz_root"),
+            std::string::npos)
+      << e;
+  EXPECT_NE(e.find("px from its 2-D keypoints (hand.projected_2D_pose_per_cam)"), std::string::npos)
+      << e;
+  // The object's translation in metres: it leaves the hand's contacts.
+  e = error(root_with("object_m", [](nlohmann::json& j) {
+    for (int r = 0; r < 3; ++r) {
+      auto& x = j["Mesh"][0]["object_mat"][r][3];
+      x = x.get<double>() / 1000;
+    }
+  }));
+  EXPECT_NE(e.find("mas_0.json: the object (Mesh[0].object_mat, 07_mug.obj) is "),
+            std::string::npos)
+      << e;
+  EXPECT_NE(e.find("m from the nearest hand vertex the contact map puts in contact"),
+            std::string::npos)
+      << e;
+  // A negative calibration residual, and a second mesh entry.
+  e = error(root_with("calib", [](nlohmann::json& j) { j["calibration"]["error"] = -1; }));
+  EXPECT_NE(e.find("field 'calibration.error': is -1; a calibration residual is at least 0"),
+            std::string::npos)
+      << e;
+  e = error(root_with("two_meshes", [](nlohmann::json& j) { j["Mesh"].push_back(j["Mesh"][0]); }));
+  EXPECT_NE(e.find("field 'Mesh': expected an array of one entry (one hand and object per "
+                   "frame), got 2 entries"),
+            std::string::npos)
+      << e;
+  // Depth of 65535 counts everywhere: 65.5 m at millimetres.
+  const auto saturated = root_with("depth_65535", [](nlohmann::json&) {});
+  const auto depth_png =
+      saturated + "/source_data/20230101_S01_obj_07_grasp_03/trial_0/depth/mas/mas_0.png";
+  ASSERT_TRUE(sfs::exists(depth_png));
+  test::write_png16(depth_png, kFullW, kFullH,
+                    std::vector<uint16_t>(static_cast<size_t>(kFullW * kFullH), 65535));
+  e = error(saturated);
+  EXPECT_NE(e.find("mas_0.png (with --depth-unit 0.001 m): depth 65.535"), std::string::npos) << e;
+  EXPECT_NE(e.find("wrong units?"), std::string::npos) << e;
+  // A depth unit that is no length unit.
+  o.depth_unit_m = 1e30;
+  e = error(root_with("unit", [](nlohmann::json&) {}));
+  EXPECT_NE(e.find("label-hograspnet --depth-unit: must be in [1e-06, 1] metres per unit"),
+            std::string::npos)
+      << e;
+}
+
 // Expects `f` to throw an hgf::Error whose message contains every one of `parts`.
 void expect_error(const std::function<void()>& f, const std::vector<std::string>& parts) {
   const std::string m = test::error_of(f);

@@ -14,6 +14,7 @@
 
 #include "render/image_io.hpp"
 #include "support/errors.hpp"
+#include "support/png16.hpp"
 #include "support/scratch.hpp"
 
 namespace hgf {
@@ -48,7 +49,8 @@ TEST(ImageFiles, CorruptAndTruncatedContainersAreRefusedBeforeDecoding) {
   // The intact files load, with their size.
   EXPECT_EQ(render::load_rgb(png).width, w);
   EXPECT_EQ(render::load_rgb(jpg).height, h);
-  EXPECT_EQ(render::image_size(png), (std::array<int, 2>{w, h}));
+  const auto file = render::read_image(png);
+  EXPECT_EQ((std::array<int, 2>{file.width, file.height}), (std::array<int, 2>{w, h}));
 
   // One flipped bit in the pixel data: the IDAT chunk's CRC no longer matches.
   auto b = read(png);
@@ -134,7 +136,7 @@ TEST(ImageFiles, HeadersDeclaringHugeImagesAreRefusedBeforeTheirPixelsAreAllocat
   put_be32(b, 8 + 4 + 4 + 13,
            static_cast<uint32_t>(crc32(0, reinterpret_cast<const Bytef*>(b.data() + 12), 17)));
   write(dir + "/huge.png", b);
-  for (const auto& e : {test::error_of([&] { render::image_size(dir + "/huge.png"); }),
+  for (const auto& e : {test::error_of([&] { render::read_image(dir + "/huge.png"); }),
                         test::error_of([&] { render::load_rgb(dir + "/huge.png"); }),
                         test::error_of([&] { render::load_depth(dir + "/huge.png"); })})
     EXPECT_NE(e.find("huge.png: the "), std::string::npos) << e;
@@ -142,6 +144,21 @@ TEST(ImageFiles, HeadersDeclaringHugeImagesAreRefusedBeforeTheirPixelsAreAllocat
   EXPECT_NE(e.find("declares 16000x16000 pixels, above the limit of 67108864 pixels"),
             std::string::npos)
       << e;
+  // A depth PNG of another size than the frame's is refused from its header, naming both.
+  test::write_png16(dir + "/1024.png", 1024, 768, std::vector<uint16_t>(1024 * 768, 500));
+  const render::ExpectedSize frame{640, 480, "intrinsics.json"};
+  const auto size = test::error_of([&] { render::load_depth(dir + "/1024.png", 1e-3, &frame); });
+  EXPECT_NE(size.find("1024.png: the depth image is 1024x768 but intrinsics.json is for 640x480"),
+            std::string::npos)
+      << size;
+  // An empty file says so (stb's last guess was "no SOI", a JPEG's start marker).
+  write(dir + "/empty.png", "");
+  for (const auto& empty : {test::error_of([&] { render::load_rgb(dir + "/empty.png"); }),
+                        test::error_of([&] { render::load_depth(dir + "/empty.png"); })})
+    EXPECT_NE(empty.find("empty.png: the "), std::string::npos) << empty;
+  EXPECT_NE(test::error_of([&] { render::load_depth(dir + "/empty.png"); })
+                .find("the depth file is empty (0 bytes)"),
+            std::string::npos);
 }
 
 TEST(ImageFiles, DepthPngsGetTheSameChecks) {
