@@ -136,11 +136,21 @@ hgf_expect_error(cli.hand_pose_json_unknown_field "pose_typo.json: unknown field
 file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/pose_short.json "{\"pose\": [0, 0, 0]}")
 hgf_expect_error(cli.hand_pose_json_short "pose_short.json:pose: expected an array of 45 numbers"
                  $<TARGET_FILE:hograspflow> hand --pose ${CMAKE_CURRENT_BINARY_DIR}/pose_short.json --out x.obj)
+# The limits of every hand file: 30 rad is degrees or garbage, a translation of 500 is millimetres.
+file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/pose_30rad.json "{\"pose\": [0,0,0,30,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0]}")
+hgf_expect_error(cli.hand_pose_json_degrees "pose_30rad.json:pose: rotation 1 has an angle of 30 rad, beyond 2π"
+                 $<TARGET_FILE:hograspflow> hand --pose ${CMAKE_CURRENT_BINARY_DIR}/pose_30rad.json --out x.obj)
+file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/pose_mm.json "{\"pose\": [0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0], \"transl\": [0, 0, 500]}")
+hgf_expect_error(cli.hand_pose_json_millimetres "pose_mm.json:transl: is 500 m from the origin, beyond 20 m .metres expected"
+                 $<TARGET_FILE:hograspflow> hand --pose ${CMAKE_CURRENT_BINARY_DIR}/pose_mm.json --out x.obj)
 file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/cube_mm.obj
      "v -20 -20 -20\nv 20 -20 -20\nv 20 20 -20\nv -20 20 -20\nv -20 -20 20\nv 20 -20 20\nv 20 20 20\nv -20 20 20\nf 1 4 3\nf 1 3 2\nf 5 6 7\nf 5 7 8\nf 1 2 6\nf 1 6 5\nf 2 3 7\nf 2 7 6\nf 3 4 8\nf 3 8 7\nf 4 1 5\nf 4 5 8\n")
 add_test(NAME cli.grasps_cube COMMAND hograspflow grasps --mesh ${CMAKE_CURRENT_BINARY_DIR}/cube_mm.obj --scale 0.001
                                       --points 50 --out ${CMAKE_CURRENT_BINARY_DIR}/cube_grasps.json)
 set_tests_properties(cli.grasps_cube PROPERTIES PASS_REGULAR_EXPRESSION "wrote .*: [1-9][0-9]* grasps")
+hgf_expect_error(cli.grasps_too_much_work "sample_antipodal: points x rays per point x approaches = 1000000 x 2 x 24 gripper poses to check, above the limit of 2000000"
+                 $<TARGET_FILE:hograspflow> grasps --mesh ${CMAKE_CURRENT_BINARY_DIR}/cube_mm.obj --scale 0.001
+                 --points 1000000 --out ${CMAKE_CURRENT_BINARY_DIR}/never_grasps.json)
 hgf_expect_error(cli.grasps_missing_mesh "nope.obj" $<TARGET_FILE:hograspflow> grasps --mesh nope.obj)
 # A flat sheet (two triangles, both sides): no surfaces face each other, so no grasp exists.
 file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/sheet.obj
@@ -193,10 +203,10 @@ set_tests_properties(cli.train_tiny PROPERTIES PASS_REGULAR_EXPRESSION "trained 
 hgf_expect_error(cli.train_bad_config "tiny_bad.json: unknown field 'stepz'"
                  $<TARGET_FILE:hograspflow> train --config ${CMAKE_CURRENT_BINARY_DIR}/tiny_bad.json --data x)
 file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/tiny_bad.json "{\"stepz\": 3}")
-# An error quoting a 3000-character key is cut to one line of at most 1000 characters.
+# An error quoting a 3000-character key quotes its first 40 bytes and its length.
 string(REPEAT "x" 3000 hgf_long_key)
 file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/long_key.json "{\"${hgf_long_key}\": 3}")
-hgf_expect_error(cli.error_is_one_line "unknown field 'x+… \\([0-9]+ more characters\\)"
+hgf_expect_error(cli.error_is_one_line "unknown field 'x+…' \\(3000 bytes\\) \\(expected"
                  $<TARGET_FILE:hograspflow> train --config ${CMAKE_CURRENT_BINARY_DIR}/long_key.json --data x)
 # --device: CUDA asked of a LibTorch without it (Debian's) or a GPU index not visible, a typo.
 hgf_expect_error(cli.train_device_unavailable "train --device: 'cuda:999' (asks for CUDA|is GPU 999)"
@@ -257,6 +267,10 @@ file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/grasps_bad.json "[[[1, 0, 0, 0], [0, 1, 0
 hgf_expect_error(cli.emd_bad_pose "grasps_bad.json: pose 0: a pose must be a 4x4 array"
                  $<TARGET_FILE:hograspflow> emd ${CMAKE_CURRENT_BINARY_DIR}/grasps_bad.json
                  ${CMAKE_CURRENT_BINARY_DIR}/grasps_bad.json)
+file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/grasps_typo.json "{\"grasps\": [{\"T_obj_grasp\": [[1,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,0,1]]}], \"grasp\": []}")
+hgf_expect_error(cli.emd_unknown_field "grasps_typo.json: unknown field 'grasp' .expected frame, gripper, stats, grasps"
+                 $<TARGET_FILE:hograspflow> emd ${CMAKE_CURRENT_BINARY_DIR}/grasps_typo.json
+                 ${CMAKE_CURRENT_BINARY_DIR}/grasps_typo.json --key T_obj_grasp)
 hgf_expect_error(cli.sample_out_of_range "--index 99 outside the"
                  $<TARGET_FILE:hograspflow> sample --model ${cli_model} --data ${cli_data} --index 99)
 set_tests_properties(cli.sample_out_of_range PROPERTIES FIXTURES_REQUIRED "synth_data;tiny_model")
@@ -383,6 +397,12 @@ hgf_infer_error(cli.infer_negative_top_k "--top-k: must be >= 0, got -1"
                 --rgb ${cli_frame}/rgb.png --intrinsics ${cli_frame}/intrinsics.json --hands ${cli_frame}/hands.json --top-k -1)
 hgf_infer_error(cli.infer_too_many_grasps "infer --grasps: ranking the pair distances of 30000 grasps needs 6.7 GiB, above the 4.0 GiB memory budget"
                 --rgb ${cli_frame}/rgb.png --intrinsics ${cli_frame}/intrinsics.json --hands ${cli_frame}/hands.json --grasps 30000)
+file(WRITE ${bad}/hands_box_far.json "{\"hands\": [{\"box\": [314, 227, 1e30, 334], \"global_orient\": [0, 0, 0], \"hand_pose\": [0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0], \"betas\": [0, 0, 0, 0, 0, 0, 0, 0, 0, 0], \"cam_t\": [0.03, -0.01, 0.58]}]}")
+hgf_infer_error(cli.infer_box_far_outside "hands_box_far.json: hands\\[0\\].box: \\[314, 227, 1e\\+30, 334\\] must overlap the 640x480 image and extend at most one image size beyond it"
+                --rgb ${cli_frame}/rgb.png --intrinsics ${cli_frame}/intrinsics.json --hands ${bad}/hands_box_far.json)
+file(WRITE ${bad}/intrinsics_huge.json "{\"fx\": 300, \"fy\": 300, \"cx\": 160, \"cy\": 120, \"width\": 18446744073709551616, \"height\": 480}")
+hgf_infer_error(cli.infer_intrinsics_huge "intrinsics_huge.json: width x height is 1.84467e\\+19x480, above the limit of 32768 pixels a side"
+                --rgb ${cli_frame}/rgb.png --intrinsics ${bad}/intrinsics_huge.json --hands ${cli_frame}/hands.json)
 hgf_infer_error(cli.infer_no_hands "hands_none.json: lists no hands"
                 --rgb ${cli_frame}/rgb.png --intrinsics ${cli_frame}/intrinsics.json --hands ${bad}/hands_none.json)
 hgf_infer_error(cli.infer_empty_depth "zero.npy: depth has no measurement"

@@ -16,14 +16,30 @@ std::string format_number(double v) {
   return buf;
 }
 
+namespace {
+// The largest cut <= max that does not split a UTF-8 character of s.
+size_t utf8_cut(const std::string& s, size_t max) {
+  size_t cut = max;
+  while (cut > 0 && cut < s.size() && (static_cast<unsigned char>(s[cut]) & 0xC0) == 0x80) --cut;
+  return cut;
+}
+}  // namespace
+
 std::string one_line(const std::string& what) {
   std::string s = what.substr(0, what.find('\n'));
   constexpr size_t kMax = 1000;
-  size_t cut = kMax;
-  while (cut > 0 && cut < s.size() && (static_cast<unsigned char>(s[cut]) & 0xC0) == 0x80) --cut;
-  if (s.size() > kMax)
+  if (s.size() > kMax) {
+    const size_t cut = utf8_cut(s, kMax);
     s = s.substr(0, cut) + "… (" + std::to_string(s.size() - cut) + " more characters)";
+  }
   return s;
+}
+
+std::string quoted_input(const std::string& text, size_t max) {
+  std::string q = "'";
+  if (text.size() <= max) return q.append(text).append("'");
+  q.append(text, 0, utf8_cut(text, max));
+  return q.append("…' (").append(std::to_string(text.size())).append(" bytes)");
 }
 
 }  // namespace hgf

@@ -110,13 +110,7 @@ void write_files_together(const std::string& dir, const std::vector<OutputFile>&
   clean_stale_temporaries(dir);
   // A target that exists as anything but a regular file (a folder, say) would fail its rename
   // after the others were moved: refused before anything is written.
-  for (const auto& f : files) {
-    const auto target = stdfs::path(dir) / f.name;
-    std::error_code st;
-    const auto s = stdfs::symlink_status(target, st);
-    check(!stdfs::exists(s) || stdfs::is_regular_file(s), target.string(),
-          "exists and is not a regular file; cannot replace it");
-  }
+  for (const auto& f : files) check_output_target((stdfs::path(dir) / f.name).string());
   std::vector<std::string> staged;
   auto discard = [&] {
     for (const auto& t : staged) {
@@ -156,6 +150,10 @@ void check_output_target(const std::string& path) {
         : ec == std::errc::not_a_directory
             ? "a part of the output folder " + dir.string() + " is a file, not a folder"
             : "output directory does not exist: " + dir.string());
+  // Checked here so that the message names the file asked for, not the temporary that would be
+  // written first (".x.png.staged.tmp.123: cannot write PNG").
+  check(::access(dir.c_str(), W_OK | X_OK) == 0, path,
+        "the output folder " + dir.string() + " is not writable (" + std::strerror(errno) + ")");
   std::error_code ts;
   const auto tst = stdfs::symlink_status(target, ts);
   check(!stdfs::exists(tst) || stdfs::is_regular_file(tst), path,

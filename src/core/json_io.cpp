@@ -1,5 +1,7 @@
 #include "core/json_io.hpp"
 
+#include "core/message.hpp"
+
 #include <cmath>
 
 #include <sys/stat.h>
@@ -88,7 +90,8 @@ void JsonFields::finish() const {
     if (read_.count(k)) continue;
     std::string expected;
     for (const auto& e : order_) expected += (expected.empty() ? "" : ", ") + prefix_ + e;
-    throw Error(where_ + ": unknown field '" + prefix_ + k + "' (expected " + expected + ")");
+    throw Error(where_ + ": unknown field " + quoted_input(prefix_ + k) + " (expected " + expected +
+                ")");
   }
 }
 

@@ -49,6 +49,12 @@ inline constexpr int kMaxThreadsPerCore = 8;   // HGF_THREADS per hardware threa
 // guidance a few units; beyond these the velocity field overflows float32 within a step.
 inline constexpr double kMaxCfgWeight = 100.0;       // |w|
 inline constexpr double kMaxGuidanceWeight = 100.0;  // guidance.weight
+// Antipodal labelling of one object (`grasps`, label-hograspnet): the gripper poses it may
+// collision-check, surface points x rays per point x approaches (the default is 400 x 2 x 24 =
+// 19 200; about 1 ms each on a scanned mesh here), and the faces of one object mesh (its BVH
+// and ray-casting structure).
+inline constexpr int64_t kMaxAntipodalPoses = 2000000;
+inline constexpr int64_t kMaxMeshFaces = 4000000;
 // Grasp-set sizes of one EMD: the transport problem has |A|·|B| arcs (cost matrix, network
 // simplex arcs ~ 48 bytes each and super-linear time); 4096 × 4096 is the largest allowed.
 inline constexpr int64_t kMaxEmdPairs = int64_t{16} << 20;

@@ -11,4 +11,9 @@ namespace hgf {
 // quotes a whole input) is cut at a UTF-8 boundary with the count of what was left out.
 std::string one_line(const std::string& what);
 
+// A piece of input quoted in a message: 'text', or, beyond `max` bytes, its first ones (cut at a
+// UTF-8 boundary) and its length: 'xxxx…' (1000 bytes). Every message that quotes a token of a
+// file (a key, a number, an index) goes through it, so an error line stays readable.
+std::string quoted_input(const std::string& text, size_t max = 40);
+
 }  // namespace hgf

@@ -105,12 +105,21 @@ void write_ds(H5::H5File& f, const std::string& name, const std::vector<T>& data
   H5::DSetCreatPropList plist;
   // No modification times in object headers: the same samples give a byte-identical file.
   H5Pset_obj_track_times(plist.getId(), false);
-  if (compress && dims[0] > 0) {
+  if (dims[0] > 0) {
+    // Every dataset is chunked and each chunk carries a Fletcher-32 checksum, which HDF5 checks
+    // on every read: a flipped bit is an error naming the shard and the sample, not a silently
+    // different pose. Images: one sample per chunk (random access reads exactly one); the rest:
+    // rows in chunks of about 64 KiB.
     std::vector<hsize_t> chunk = dims;
-    chunk[0] = 1;  // one sample per chunk: random access reads exactly one
+    hsize_t row_bytes = sizeof(T);
+    for (size_t k = 1; k < dims.size(); ++k) row_bytes *= dims[k];
+    chunk[0] = compress ? 1 : std::clamp<hsize_t>(65536 / row_bytes, 1, dims[0]);
     plist.setChunk(static_cast<int>(chunk.size()), chunk.data());
-    plist.setShuffle();
-    plist.setDeflate(1);
+    if (compress) {
+      plist.setShuffle();
+      plist.setDeflate(1);
+    }
+    plist.setFletcher32();
   }
   H5::DataSet ds = f.createDataSet(name, h5type<T>(), space, plist);
   if (!data.empty()) ds.write(data.data(), h5type<T>());

@@ -45,6 +45,18 @@ void check_frame(const Frame& f) {
           "is " + size_text((*f.hands.image_size)[0], (*f.hands.image_size)[1]) +
               " but the frame is " + frame);
   check(!f.hands.hands.empty(), hands_path, "lists no hands: nothing to grasp");
+  // A box may run past the image's edge (a hand partly outside it), but not by more than the
+  // image's own size, and it must overlap the image: [314, 227, 1e30, 334] is no detection.
+  for (size_t k = 0; k < f.hands.hands.size(); ++k) {
+    const auto& b = f.hands.hands[k].box;
+    const double W = K.width, H = K.height;
+    check(b[0] >= -W && b[1] >= -H && b[2] <= 2 * W && b[3] <= 2 * H && b[2] > 0 && b[3] > 0 &&
+              b[0] < W && b[1] < H,
+          hands_path + ": hands[" + std::to_string(k) + "].box",
+          "[" + format_number(b[0]) + ", " + format_number(b[1]) + ", " + format_number(b[2]) +
+              ", " + format_number(b[3]) + "] must overlap the " + frame +
+              " image and extend at most one image size beyond it");
+  }
 }
 
 Frame load_frame(const FrameFiles& files) {

@@ -11,6 +11,7 @@
 #include "core/error.hpp"
 #include "core/json_io.hpp"
 #include "core/limits.hpp"
+#include "core/message.hpp"
 #include "geometry/pose_io.hpp"
 #include "geometry/so3_eigen.hpp"
 
@@ -48,7 +49,7 @@ void only_fields(const nlohmann::json& j, std::initializer_list<const char*> all
       known = known || item.key() == a;
       list += (list.empty() ? "" : ", ") + std::string(a);
     }
-    check(known, where, "unknown field '" + item.key() + "' (expected " + list + ")");
+    check(known, where, "unknown field " + quoted_input(item.key()) + " (expected " + list + ")");
   }
 }
 
@@ -84,10 +85,11 @@ void check_fields(const nlohmann::json& h, const std::string& where, bool boxes_
     const bool rec =
         std::find(reconstruction.begin(), reconstruction.end(), k) != reconstruction.end();
     check(!(boxes_only && rec), where,
-          "field '" + k +
-              "' is computed by the reconstructor; a boxes file holds only is_right, "
+          "field " + quoted_input(k) +
+              " is computed by the reconstructor; a boxes file holds only is_right, "
               "box and score");
-    check(rec || k == "is_right" || k == "box" || k == "score", where, "unknown field '" + k + "'");
+    check(rec || k == "is_right" || k == "box" || k == "score", where,
+          "unknown field " + quoted_input(k));
   }
 }
 
@@ -244,6 +246,9 @@ render::Intrinsics parse_intrinsics(const nlohmann::json& j, const std::string& 
   const double w = get("width"), h = get("height");
   check(w >= 1 && h >= 1 && w == std::floor(w) && h == std::floor(h), where,
         "width and height must be positive integers");
+  check(w <= limits::kMaxImageSide && h <= limits::kMaxImageSide, where,
+        "width x height is " + format_number(w) + "x" + format_number(h) + ", above the limit of " +
+            std::to_string(limits::kMaxImageSide) + " pixels a side");
   c.width = static_cast<int>(w);
   c.height = static_cast<int>(h);
   c.validate(where);

@@ -10,6 +10,7 @@
 #include "core/error.hpp"
 #include "core/fs.hpp"
 #include "core/json_io.hpp"
+#include "core/limits.hpp"
 #include "hand/procedural.hpp"
 #include "render/raster.hpp"
 
@@ -91,20 +92,42 @@ HandInput read_hand_input(const std::string& spec) {
   const auto j =
       read_json_file(spec, "pose file (or unknown pose name; expected flat, fist, pinch)");
   JsonFields fields(j, spec, "the pose file");
-  auto vec = [&](const char* key, size_t n, bool required) -> at::Tensor {
+  // The limits of every hand file (core/limits.hpp): axis-angle rotations of at most 2π per
+  // joint (degrees are refused), shape coefficients within ±10 standard deviations, and a
+  // translation in metres within kMaxTranslation (millimetres are refused).
+  enum class Kind { AxisAngles, Shape, Metres };
+  auto vec = [&](const char* key, size_t n, bool required, Kind kind) -> at::Tensor {
     std::vector<double> v;
     fields.get(key, v);
     if (!j.contains(key)) {
       check(!required, spec, std::string("missing field '") + key + "'");
       return {};
     }
-    check(v.size() == n, spec + ":" + key,
-          "expected an array of " + std::to_string(n) + " numbers");
-    for (const double x : v) check(std::isfinite(x), spec + ":" + key, "expected finite numbers");
+    const std::string where = spec + ":" + key;
+    check(v.size() == n, where, "expected an array of " + std::to_string(n) + " numbers");
+    for (const double x : v) check(std::isfinite(x), where, "expected finite numbers");
+    for (size_t k = 0; k < n; k += kind == Kind::Shape ? 1 : 3) {
+      const double size = kind == Kind::Shape
+                              ? std::abs(v[k])
+                              : std::sqrt(v[k] * v[k] + v[k + 1] * v[k + 1] + v[k + 2] * v[k + 2]);
+      if (kind == Kind::AxisAngles)
+        check(size <= limits::kMaxJointAngle, where,
+              "rotation " + std::to_string(k / 3) + " has an angle of " + format_number(size) +
+                  " rad, beyond 2π (axis-angle radians expected; degrees given?)");
+      else if (kind == Kind::Shape)
+        check(size <= limits::kMaxShapeCoefficient, where,
+              "entry " + std::to_string(k) + " = " + format_number(v[k]) +
+                  " is beyond ±10 standard deviations of the MANO shape space");
+      else
+        check(size <= limits::kMaxTranslation, where,
+              "is " + format_number(size) + " m from the origin, beyond " +
+                  format_number(limits::kMaxTranslation) + " m (metres expected; millimetres?)");
+    }
     return at::tensor(v, f64).unsqueeze(0);
   };
-  HandInput in{vec("pose", 45, true), vec("shape", 10, false), vec("global_orient", 3, false),
-               vec("transl", 3, false)};
+  HandInput in{vec("pose", 45, true, Kind::AxisAngles), vec("shape", 10, false, Kind::Shape),
+               vec("global_orient", 3, false, Kind::AxisAngles),
+               vec("transl", 3, false, Kind::Metres)};
   fields.finish();
   if (!in.shape.defined()) in.shape = at::zeros({1, 10}, f64);
   return in;

@@ -8,6 +8,7 @@
 #include "core/error.hpp"
 #include "core/fs.hpp"
 #include "core/limits.hpp"
+#include "core/message.hpp"
 #include "core/npy.hpp"
 #include "hand/mano_fields.hpp"
 #include "hand/procedural.hpp"
@@ -55,7 +56,7 @@ at::Tensor read_region_file(const std::string& path) {
       used = 0;
     }
     check(used == tok.size(), path,
-          "entry " + std::to_string(v.size()) + " is not an integer: '" + tok + "'");
+          "entry " + std::to_string(v.size()) + " is not an integer: " + quoted_input(tok));
     check(x >= 0 && x < kNumRegions, path,
           "entry " + std::to_string(v.size()) + " = " + tok + " is outside [0, 17)");
     v.push_back(x);

@@ -10,6 +10,7 @@
 #include <random>
 
 #include "core/error.hpp"
+#include "core/limits.hpp"
 
 namespace hgf::labels {
 
@@ -76,6 +77,13 @@ AntipodalResult sample_antipodal(const RayCaster& caster, const Gripper& gripper
   gripper.validate("sample_antipodal(gripper)");
   check(o.num_points > 0 && o.rays_per_point > 0 && o.approaches > 0, "sample_antipodal",
         "num_points, rays_per_point and approaches must be positive");
+  const long double poses =
+      static_cast<long double>(o.num_points) * o.rays_per_point * o.approaches;
+  check(poses <= limits::kMaxAntipodalPoses, "sample_antipodal",
+        "points x rays per point x approaches = " + std::to_string(o.num_points) + " x " +
+            std::to_string(o.rays_per_point) + " x " + std::to_string(o.approaches) +
+            " gripper poses to check, above the limit of " +
+            std::to_string(limits::kMaxAntipodalPoses) + " (fewer --points or --approaches)");
   check(o.friction > 0 && o.cone >= 0 && o.cone < std::numbers::pi / 2, "sample_antipodal",
         "friction must be > 0 and cone in [0, π/2)");
   const TriMesh& m = caster.mesh();

@@ -3,6 +3,7 @@
 #include <tiny_obj_loader.h>
 
 #include <Eigen/Geometry>
+#include <array>
 #include <cerrno>
 #include <cmath>
 #include <cstdlib>
@@ -12,11 +13,14 @@
 #include <limits>
 #include <map>
 #include <numbers>
+#include <set>
 #include <sstream>
 #include <vector>
 
 #include "core/error.hpp"
 #include "core/fs.hpp"
+#include "core/limits.hpp"
+#include "core/message.hpp"
 
 namespace hgf::labels {
 
@@ -175,9 +179,8 @@ void read_ply(const std::string& path, double scale, Builder& b) {
     char* end = nullptr;
     const double v = std::strtod(word.c_str(), &end);
     hgf::check(end != word.c_str() && *end == '\0', path,
-               "ASCII PLY value '" + word.substr(0, 40) + "' is not a number");
-    hgf::check(std::isfinite(v), path,
-               "ASCII PLY value '" + word.substr(0, 40) + "' is not finite");
+               "ASCII PLY value " + quoted_input(word) + " is not a number");
+    hgf::check(std::isfinite(v), path, "ASCII PLY value " + quoted_input(word) + " is not finite");
     return v;
   };
   bool have_vertices = false;
@@ -297,7 +300,7 @@ void check_obj_records(const std::string& path) {
         char* end = nullptr;
         const double x = std::strtod(tok.c_str(), &end);
         hgf::check(end != tok.c_str() && *end == '\0' && std::isfinite(x), where,
-                   "vertex coordinate '" + tok + "' is not a finite number");
+                   "vertex coordinate " + quoted_input(tok) + " is not a finite number");
         ++n;
       }
       hgf::check(
@@ -317,10 +320,10 @@ void check_obj_records(const std::string& path) {
           errno = 0;
           const long v = std::strtol(idx.c_str(), &end, 10);
           hgf::check(!idx.empty() && *end == '\0' && v != 0, where,
-                     "face index '" + tok + "' is not a non-zero integer");
+                     "face index " + quoted_input(tok) + " is not a non-zero integer");
           // tinyobjloader reads indices as int and wraps larger ones onto real vertices.
           hgf::check(errno != ERANGE && v >= -2147483647L && v <= 2147483647L, where,
-                     "face index '" + tok + "' is out of range");
+                     "face index " + quoted_input(tok) + " is out of range");
           first = false;
         }
         ++n;
@@ -349,6 +352,29 @@ void validate_object_mesh(TriMesh& m, const std::string& where) {
       kept.push_back(m.faces.row(i).transpose());
   }
   hgf::check(!kept.empty(), where, "every triangle of the mesh is degenerate (no area)");
+  // A face repeated (the same three corners, in the same turning order; the opposite order is
+  // the other side of a sheet and is kept) adds nothing to the surface but costs every
+  // collision query: coincident triangles cannot be separated by a bounding-volume tree, and
+  // 200 000 copies of a cube's faces made one object take hours. Repeats are dropped.
+  {
+    std::set<std::array<double, 9>> seen;
+    std::vector<Eigen::Vector3i> unique;
+    unique.reserve(kept.size());
+    for (const auto& f : kept) {
+      std::array<Eigen::Vector3d, 3> p = {m.vertices.row(f[0]), m.vertices.row(f[1]),
+                                          m.vertices.row(f[2])};
+      const auto less = [](const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
+        return std::lexicographical_compare(a.data(), a.data() + 3, b.data(), b.data() + 3);
+      };
+      // The rotation of the corners that starts at the smallest keeps the turning order.
+      const int first = less(p[1], p[0]) ? (less(p[2], p[1]) ? 2 : 1) : (less(p[2], p[0]) ? 2 : 0);
+      std::array<double, 9> key;
+      for (int k = 0; k < 3; ++k)
+        for (int c = 0; c < 3; ++c) key[static_cast<size_t>(3 * k + c)] = p[(first + k) % 3][c];
+      if (seen.insert(key).second) unique.push_back(f);
+    }
+    kept.swap(unique);
+  }
   if (static_cast<Eigen::Index>(kept.size()) < m.faces.rows()) {
     m.faces.resize(static_cast<Eigen::Index>(kept.size()), 3);
     for (size_t i = 0; i < kept.size(); ++i)
@@ -359,14 +385,34 @@ void validate_object_mesh(TriMesh& m, const std::string& where) {
   // mesh would make every surface normal point inwards and every label fail. The signed volume
   // means this only for a closed mesh (every edge shared by exactly two faces); an open scan or
   // sheet is not judged.
-  std::map<std::pair<int, int>, int> edges;
+  // Per undirected edge: the faces that share it, and the sum of the directions they run it in
+  // (+1 from the smaller index, -1 towards it).
+  std::map<std::pair<int, int>, std::pair<int, int>> edges;
   for (Eigen::Index i = 0; i < m.faces.rows(); ++i)
     for (int k = 0; k < 3; ++k) {
       const int a = m.faces(i, k), b = m.faces(i, (k + 1) % 3);
-      ++edges[{std::min(a, b), std::max(a, b)}];
+      auto& e = edges[{std::min(a, b), std::max(a, b)}];
+      ++e.first;
+      e.second += a < b ? 1 : -1;
     }
   bool closed = true;
-  for (const auto& [e, count] : edges) closed = closed && count == 2;
+  int64_t shared = 0, same_way = 0;
+  std::pair<int, int> first_bad{-1, -1};
+  for (const auto& [e, use] : edges) {
+    closed = closed && use.first == 2;
+    if (use.first != 2) continue;
+    ++shared;
+    // Two faces of one consistent winding run a shared edge in opposite directions; one face
+    // flipped runs it the same way as its neighbour, and its normal points the wrong way.
+    if (use.second != 0 && ++same_way == 1) first_bad = e;
+  }
+  hgf::check(same_way == 0, where,
+             "the faces are wound inconsistently: " + std::to_string(same_way) + " of the " +
+                 std::to_string(shared) +
+                 " edges shared by two faces run the same way in both (first: vertices " +
+                 std::to_string(first_bad.first + 1) + " and " +
+                 std::to_string(first_bad.second + 1) +
+                 ", 1-based), so some normals point inwards; orient the faces consistently");
   const double box = (hi - lo).prod(), vol = m.volume();
   hgf::check(!(closed && vol < 0 && -vol > 1e-3 * box), where,
              "the mesh is inside out (signed volume " + std::to_string(vol) +
@@ -402,6 +448,9 @@ TriMesh load_mesh(const std::string& path, double scale) {
   } else {
     throw Error(path + ": unknown mesh format (expected .obj or .ply)");
   }
+  hgf::check(static_cast<int64_t>(b.f.size()) <= limits::kMaxMeshFaces, path,
+             "the mesh has " + std::to_string(b.f.size()) + " triangles, above the limit of " +
+                 std::to_string(limits::kMaxMeshFaces) + " (decimate it)");
   TriMesh m = b.done();
   m.check(path);
   compute_vertex_normals(m);

@@ -5,6 +5,7 @@
 
 #include "core/error.hpp"
 #include "core/json_io.hpp"
+#include "core/message.hpp"
 
 namespace hgf::sim {
 
@@ -80,7 +81,7 @@ SimOptions sim_options_from_json(const nlohmann::json& j, const std::string& whe
     if (!f) {
       std::string known = "seed";
       for (const auto& k : kFields) known += std::string(", ") + k.key;
-      throw Error(where + ": unknown field '" + key + "' (known: " + known + ")");
+      throw Error(where + ": unknown field " + quoted_input(key) + " (known: " + known + ")");
     }
     check(value.is_number(), where + ": field '" + key + "'", "expected a number");
     o.*(f->member) = value.get<double>();

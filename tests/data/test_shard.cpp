@@ -13,6 +13,7 @@
 #include "data/sample_checks.hpp"
 #include "data/shard.hpp"
 #include "render/image_io.hpp"
+#include "support/errors.hpp"
 #include "support/scratch.hpp"
 
 namespace hgf::data {
@@ -129,6 +130,21 @@ TEST(Shard, TruncatedOrForeignFilesGiveClearErrors) {
   std::ofstream(dir + "/text.h5") << "not hdf5";
   EXPECT_THROW(ShardReader(dir + "/text.h5"), Error);
   EXPECT_THROW(ShardReader(dir + "/missing.h5"), Error);
+  // One flipped bit in a stored pose (found by its value): every chunk carries a Fletcher-32
+  // checksum, so the read is an error naming the shard and the sample, not a different pose.
+  auto marked = random_sample(3, 16, 2, rng);
+  const double mark = 0.123456789012345;
+  marked.T_wrist_obj(0, 1) = mark;
+  write_shard(dir + "/marked.h5", {marked}, {"synth", 16, "{}"});
+  std::ifstream min(dir + "/marked.h5", std::ios::binary);
+  std::string mb((std::istreambuf_iterator<char>(min)), std::istreambuf_iterator<char>());
+  const auto at = mb.find(std::string(reinterpret_cast<const char*>(&mark), sizeof mark));
+  ASSERT_NE(at, std::string::npos);
+  EXPECT_EQ(ShardReader(dir + "/marked.h5").read(0).T_wrist_obj(0, 1), mark);
+  mb[at + 3] = static_cast<char>(mb[at + 3] ^ 0x10);
+  std::ofstream(dir + "/flipped.h5", std::ios::binary) << mb;
+  const auto flipped = test::error_of([&] { ShardReader(dir + "/flipped.h5").read(0); });
+  EXPECT_NE(flipped.find("flipped.h5: cannot read sample 0"), std::string::npos) << flipped;
   // A sample that violates the schema is refused before anything is written.
   auto s = random_sample(1, 16, 1, rng);
   s.contact.pop_back();

@@ -14,6 +14,7 @@
 #include <functional>
 #include <nlohmann/json.hpp>
 
+#include "core/fs.hpp"
 #include "core/npy.hpp"
 #include "core/safetensors.hpp"
 #include "data/hograspnet.hpp"
@@ -159,6 +160,29 @@ TEST(StrictFiles, ObjRecordsAndMeshGeometryAreCheckedBeforeUse) {
   // Inside out: every face reversed.
   e = test::error_of([&] { labels::load_mesh(put(dir, "inv.obj", tetra_obj(true))); });
   EXPECT_NE(e.find("inv.obj: the mesh is inside out"), std::string::npos) << e;
+  // One face reversed: its three edges run the same way as in its neighbours (it was "no grasp
+  // found: none of the pairs lies inside both friction cones").
+  e = test::error_of([&] {
+    labels::load_mesh(put(dir, "flip.obj",
+                          "v 0 0 0\nv 0.1 0 0\nv 0 0.1 0\nv 0 0 0.1\n"
+                          "f 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 4 3\n"));
+  });
+  EXPECT_NE(e.find("flip.obj: the faces are wound inconsistently: 3 of the 6 edges shared by two "
+                   "faces run the same way in both"),
+            std::string::npos)
+      << e;
+  // A face repeated 1000 times (in the same turning order, by other vertex indices too) is one
+  // face: coincident triangles made collision queries take hours.
+  std::string repeated = tetra_obj(false) + "v 0 0 0\n";
+  for (int k = 0; k < 500; ++k) repeated += "f 1 3 2\nf 3 2 5\n";
+  EXPECT_EQ(labels::load_mesh(put(dir, "rep.obj", repeated)).faces.rows(), 4);
+  // A token of 1000 digits is quoted by its start and its length, not whole.
+  std::string long_token = tetra_obj(false);
+  long_token.insert(long_token.find("f "), "v 0 0 " + std::string(1000, '1') + "x\n");
+  e = test::error_of([&] { labels::load_mesh(put(dir, "long.obj", long_token)); });
+  EXPECT_NE(e.find("long.obj:5: vertex coordinate '1111"), std::string::npos) << e;
+  EXPECT_NE(e.find("…' (1001 bytes) is not a finite number"), std::string::npos) << e;
+  EXPECT_LT(e.size(), 200u) << e;
 }
 
 // Every reader of a whole user file (depth .npy, weights, HOGraspNet annotations, MANO region
@@ -204,6 +228,20 @@ TEST(StrictFiles, ManifestsListEachShardOnceInsideTheFolder) {
   EXPECT_EQ(e, dir +
                    "/manifest.json: shards[0]: file '../elsewhere.h5' must be a file name "
                    "inside the dataset folder");
+}
+
+// An output folder that cannot be written to (/proc/self refuses new files even to root) is
+// named with the file asked for, before a temporary is made: the message used to name the
+// temporary (".overlay.png.staged.tmp.27399: cannot write PNG").
+TEST(StrictFiles, UnwritableOutputFoldersAreNamedWithTheFileAskedFor) {
+  auto e = test::error_of([] { fs::write_file_atomic("/proc/self/out.json", "{}"); });
+  EXPECT_EQ(e.rfind("/proc/self/out.json: the output folder /proc/self is not writable", 0), 0u)
+      << e;
+  e = test::error_of([] {
+    fs::write_files_together(
+        "/proc/self", {{"a.json", [](const std::string& p) { fs::write_file_atomic(p, "{}"); }}});
+  });
+  EXPECT_EQ(e.rfind("/proc/self/a.json: the output folder /proc/self is not writable", 0), 0u) << e;
 }
 
 // A small synthetic dataset in `dir`: `samples` samples in shards of 2.
