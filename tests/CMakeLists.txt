@@ -228,7 +228,7 @@ hgf_expect_error(cli.train_missing_data "nope: dataset folder does not exist"
                  $<TARGET_FILE:hograspflow> train --data nope --steps 1)
 add_test(NAME configs.small_parses COMMAND hograspflow train --config ${CMAKE_SOURCE_DIR}/configs/small.json --data nope)
 set_tests_properties(configs.small_parses PROPERTIES WILL_FAIL FALSE PASS_REGULAR_EXPRESSION "nope: dataset folder does not exist")
-hgf_expect_error(cli.features_missing_model "config.json: cannot open DINOv2 config"
+hgf_expect_error(cli.features_missing_model "config.json: DINOv2 config .expected a Hugging Face model folder. does not exist"
                  $<TARGET_FILE:hograspflow> features --data ${CMAKE_CURRENT_BINARY_DIR}/cli_synth --dinov2 nope)
 set_tests_properties(cli.features_missing_model PROPERTIES FIXTURES_REQUIRED synth_data)
 
@@ -261,7 +261,7 @@ add_test(NAME cli.emd_self COMMAND hograspflow emd ${CMAKE_CURRENT_BINARY_DIR}/c
                                    ${CMAKE_CURRENT_BINARY_DIR}/cli_sample/grasps.json)
 set_tests_properties(cli.emd_self PROPERTIES PASS_REGULAR_EXPRESSION "EMD [0-9.e-]+ .*between 12 and 12"
                                              FIXTURES_REQUIRED sampled)
-hgf_expect_error(cli.emd_missing "nope.json: cannot open the grasp file"
+hgf_expect_error(cli.emd_missing "nope.json: the grasp file does not exist"
                  $<TARGET_FILE:hograspflow> emd nope.json nope.json)
 file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/grasps_bad.json "[[[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0]]]")
 hgf_expect_error(cli.emd_bad_pose "grasps_bad.json: pose 0: a pose must be a 4x4 array"
@@ -274,7 +274,7 @@ hgf_expect_error(cli.emd_unknown_field "grasps_typo.json: unknown field 'grasp' 
 hgf_expect_error(cli.sample_out_of_range "--index 99 outside the"
                  $<TARGET_FILE:hograspflow> sample --model ${cli_model} --data ${cli_data} --index 99)
 set_tests_properties(cli.sample_out_of_range PROPERTIES FIXTURES_REQUIRED "synth_data;tiny_model")
-hgf_expect_error(cli.sample_missing_model "nope/config.json: cannot open the model config"
+hgf_expect_error(cli.sample_missing_model "nope/config.json: the model config .expected a folder with config.json . model.safetensors. does not exist"
                  $<TARGET_FILE:hograspflow> sample --model nope --data ${cli_data})
 file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/sampler_bad.json "{\"solver\": \"euler\", \"grasps\": -3}")
 hgf_expect_error(cli.eval_bad_sampler "sampler_bad.json: grasps must be in"
@@ -380,7 +380,7 @@ function(hgf_infer_error name regex)
 endfunction()
 hgf_infer_error(cli.infer_missing_rgb "nope.png: image file does not exist"
                 --rgb nope.png --intrinsics ${cli_frame}/intrinsics.json --hands ${cli_frame}/hands.json)
-hgf_infer_error(cli.infer_missing_hands "nope.json: cannot open the file"
+hgf_infer_error(cli.infer_missing_hands "nope.json: the file does not exist"
                 --rgb ${cli_frame}/rgb.png --intrinsics ${cli_frame}/intrinsics.json --hands nope.json)
 hgf_infer_error(cli.infer_size_mismatch "rgb.png: the image is 640x480 but .*intrinsics_320.json is for 320x240"
                 --rgb ${cli_frame}/rgb.png --intrinsics ${bad}/intrinsics_320.json --hands ${cli_frame}/hands.json)

@@ -1,13 +1,9 @@
 #include "core/json_io.hpp"
 
+#include "core/fs.hpp"
 #include "core/message.hpp"
 
 #include <cmath>
-
-#include <sys/stat.h>
-
-#include <fstream>
-#include <iterator>
 #include <vector>
 
 namespace hgf {
@@ -59,16 +55,9 @@ nlohmann::json parse_json(const std::string& text, const std::string& where,
 
 nlohmann::json read_json_file(const std::string& path, const std::string& what,
                               const JsonLimits& limits) {
-  struct stat st {};
-  check(::stat(path.c_str(), &st) == 0, path, "cannot open " + what);
-  check(S_ISREG(st.st_mode), path, what + " is not a regular file");
-  check(static_cast<std::size_t>(st.st_size) <= limits.max_bytes, path,
-        what + " is " + std::to_string(st.st_size) + " bytes, above the limit of " +
-            std::to_string(limits.max_bytes));
-  std::ifstream in(path, std::ios::binary);
-  check(in.good(), path, "cannot open " + what);
-  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  return parse_json(text, path, limits);
+  // The one reader of whole files (fs::read_input_file): a missing file, a folder, a FIFO or a
+  // device and a file above the limit get the same messages as for every other input.
+  return parse_json(fs::read_input_file(path, what, limits.max_bytes), path, limits);
 }
 
 JsonFields::JsonFields(const nlohmann::json& j, std::string where, const std::string& what,

@@ -56,18 +56,19 @@ TEST(JsonIo, FilesMustBeRegularAndWithinTheSizeLimit) {
   std::ofstream(path) << "{\"a\": 1}";
   EXPECT_EQ(read_json_file(path, "the file").at("a").get<int>(), 1);
   EXPECT_EQ(error_of([&] { read_json_file(dir + "/none.json", "the hands file"); }),
-            dir + "/none.json: cannot open the hands file");
+            dir + "/none.json: the hands file does not exist");
   EXPECT_EQ(error_of([&] { read_json_file(dir, "the config"); }),
-            dir + ": the config is not a regular file");
+            dir + ": the config is not a regular file (a folder, device or FIFO?)");
   EXPECT_EQ(error_of([] { read_json_file("/dev/zero", "the config"); }),
-            "/dev/zero: the config is not a regular file");
+            "/dev/zero: the config is not a regular file (a folder, device or FIFO?)");
   const auto fifo = dir + "/fifo.json";
   ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
-  EXPECT_EQ(error_of([&] { read_json_file(fifo, "x"); }), fifo + ": x is not a regular file");
+  EXPECT_EQ(error_of([&] { read_json_file(fifo, "x"); }),
+            fifo + ": x is not a regular file (a folder, device or FIFO?)");
   JsonLimits lim;
   lim.max_bytes = 4;
   EXPECT_EQ(error_of([&] { read_json_file(path, "the file", lim); }),
-            path + ": the file is 8 bytes, above the limit of 4");
+            path + ": the file is 8 bytes, above the limit of 4 (docs/robustness.md, Limits)");
 }
 
 TEST(JsonIo, StrictFieldsNameUnknownAndMistypedFields) {

@@ -137,7 +137,7 @@ TEST(DeployInputs, IntrinsicsAndExtrinsicsFiles) {
     }
   };
   auto K = [](const std::string& p) { deploy::load_intrinsics(p); };
-  expect(dir + "/none.json", "none.json: cannot open the file", K);
+  expect(dir + "/none.json", "none.json: the file does not exist", K);
   expect(write("k1.json", R"({"fx": 600, "fy": 600, "cx": 320, "cy": 240, "width": 640})"),
          "k1.json: missing field 'height'", K);
   expect(write("k2.json",
