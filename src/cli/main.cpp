@@ -10,6 +10,7 @@
 #include "cli/commands.hpp"
 #include "cli/common.hpp"
 #include "core/error.hpp"
+#include "core/limits.hpp"
 #include "core/fs.hpp"
 #include "core/json_io.hpp"
 #include "core/message.hpp"
@@ -95,6 +96,11 @@ int run_grasps(const std::string& mesh_path, double scale, const std::string& gr
             std::to_string(st.antipodal) + " antipodal pairs collide with the object";
     throw hgf::Error(mesh_path + ": no grasp found: " + why);
   }
+  // What the grasp readers (emd, simulate) accept: a larger file could be written but not read.
+  hgf::check(static_cast<int64_t>(res.grasps.size()) <= hgf::limits::kMaxGrasps, mesh_path,
+             std::to_string(res.grasps.size()) + " grasps found, above the limit of " +
+                 std::to_string(hgf::limits::kMaxGrasps) +
+                 " a grasp file may hold (fewer --points or --approaches)");
   nlohmann::json j;
   j["frame"] = "object (the mesh's coordinates, metres)";
   j["gripper"] = L::gripper_json(g);

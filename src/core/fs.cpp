@@ -152,8 +152,11 @@ void check_output_target(const std::string& path) {
             : "output directory does not exist: " + dir.string());
   // Checked here so that the message names the file asked for, not the temporary that would be
   // written first (".x.png.staged.tmp.123: cannot write PNG").
-  check(::access(dir.c_str(), W_OK | X_OK) == 0, path,
-        "the output folder " + dir.string() + " is not writable (" + std::strerror(errno) + ")");
+  // (The result and errno first: the message's arguments may be evaluated before the call.)
+  const bool writable = ::access(dir.c_str(), W_OK | X_OK) == 0;
+  const int why = errno;
+  check(writable, path,
+        "the output folder " + dir.string() + " is not writable (" + std::strerror(why) + ")");
   std::error_code ts;
   const auto tst = stdfs::symlink_status(target, ts);
   check(!stdfs::exists(tst) || stdfs::is_regular_file(tst), path,

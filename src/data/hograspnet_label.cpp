@@ -376,7 +376,10 @@ HOGraspNetLabelReport label_hograspnet(const std::string& root, const hand::Hand
   // and the counts its labelling added to the report. A shard whose identity matches is kept as
   // it is and its counts are added back, so a killed run (or one rank of a parallel run) redoes
   // only the blocks it had not finished. A block all of whose frames were skipped has no shard
-  // and is labelled again. Annotation files edited in place (same paths) are not detected.
+  // and is labelled again. Each frame enters the identity by its annotation's path and content
+// and by the size and modification time of its images and masks, so an annotation edited in
+// place, or another --root with the same layout, is labelled again rather than taken from a
+// shard of other data. (The scanned object meshes are not in it.)
   const auto& md = model.data();
   std::string hand_digest;
   for (const auto* t : {&md.v_template, &md.shapedirs, &md.J_regressor, &md.weights, &md.regions}) {
@@ -401,10 +404,27 @@ HOGraspNetLabelReport label_hograspnet(const std::string& root, const hand::Hand
         {"min_width", o.antipodal.min_width}}},
       {"hand_model", std::to_string(std::hash<std::string>{}(hand_digest))}};
   auto block_frames = [&](int64_t block) { return std::min(S, nframes - block * S); };
+  // One frame's part of its block's identity (see above).
+  auto fingerprint = [&](const HOGraspNetFrameRef& f, const std::string& rel) {
+    std::string p = rel + "\n" +
+                    std::to_string(std::hash<std::string>{}(fs::read_input_file(
+                        f.json, "the annotation file", limits::kMaxJsonBytes)));
+    for (const auto* image : {&f.rgb, &f.depth, &f.hand_mask, &f.obj_mask}) {
+      std::error_code err;
+      const auto size = sfs::file_size(*image, err);
+      if (err) {
+        p += " -";
+        continue;
+      }
+      const auto when = sfs::last_write_time(*image, err).time_since_epoch().count();
+      p += " " + std::to_string(size) + "@" + std::to_string(err ? 0 : when);
+    }
+    return p + "\n";
+  };
   auto block_identity = [&](int64_t block) {
     std::string cut;
     for (int64_t i = block * S; i < block * S + block_frames(block); ++i)
-      cut += rel_paths[static_cast<size_t>(i)] + "\n";
+      cut += fingerprint(frames[static_cast<size_t>(i)], rel_paths[static_cast<size_t>(i)]);
     return nlohmann::json({{"options", info.options_json},
                            {"settings", settings},
                            {"shard_size", S},

@@ -322,7 +322,18 @@ struct ShardReader::Impl {
     if (elems == 0) return out;
     file_space.selectHyperslab(H5S_SELECT_SET, cnt.data(), off.data());
     H5::DataSpace mem(static_cast<int>(cnt.size()), cnt.data());
-    d.read(out.data(), h5type<T>(), mem, file_space);
+    try {
+      d.read(out.data(), h5type<T>(), mem, file_space);
+    } catch (const H5::Exception& e) {
+      // The chunk's Fletcher-32 checksum, its deflate stream or the file's structure failed:
+      // the library says only "H5Dread failed", so the dataset is named here.
+      const std::string rows = count == 1 ? "row " + std::to_string(row)
+                                          : "rows " + std::to_string(row) + " to " +
+                                                std::to_string(row + count - 1);
+      fail("dataset '" + name + "', " + rows +
+           ": cannot be read, a checksum or the compression fails (corrupt file; " +
+           e.getDetailMsg() + ")");
+    }
     return out;
   }
 

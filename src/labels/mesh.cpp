@@ -285,7 +285,7 @@ void check_obj_records(const std::string& path) {
   std::ifstream in(path);
   hgf::check(in.good(), path, "cannot open the mesh file");
   std::string line;
-  int64_t lineno = 0;
+  int64_t lineno = 0, triangles = 0;
   while (std::getline(in, line)) {
     ++lineno;
     if (const auto hash = line.find('#'); hash != std::string::npos) line.resize(hash);
@@ -329,6 +329,11 @@ void check_obj_records(const std::string& path) {
         ++n;
       }
       hgf::check(n >= 3, where, "a face needs at least 3 vertices, found " + std::to_string(n));
+      // Counted here, before tinyobjloader builds the whole mesh in memory.
+      triangles += n - 2;
+      hgf::check(triangles <= limits::kMaxMeshFaces, where,
+                 "the mesh has more than " + std::to_string(limits::kMaxMeshFaces) +
+                     " triangles, the limit (decimate it)");
     }
   }
 }

@@ -46,43 +46,96 @@ uint64_t png_raw_bytes(uint32_t w, uint32_t h, int bit_depth, int color_type, bo
   return total;
 }
 
-// Inflates the IDAT stream (into a scratch buffer, nothing kept) and requires it to end, with
-// its checksum, after exactly the scanline bytes the header implies: stb_image decodes a
-// corrupt deflate stream whose chunk CRCs are right (the CRCs were computed over bad bytes)
-// without a word.
-void check_png_stream(const std::string& idat, uint64_t expected, const std::string& path) {
+// Inflates a PNG's image data and requires the stream to end, with its checksum, after exactly
+// the scanline bytes the header implies: stb_image decodes a corrupt deflate stream whose chunk
+// CRCs are right (the CRCs were computed over bad bytes) without a word. Into `out` when given
+// (the filtered scanlines, `expected` bytes), else through a scratch buffer.
+void inflate_png_stream(const std::string& idat, uint64_t expected, const std::string& path,
+                        std::vector<uint8_t>* out) {
   z_stream z{};
   check(inflateInit(&z) == Z_OK, path, "cannot start zlib");
   z.next_in = reinterpret_cast<Bytef*>(const_cast<char*>(idat.data()));
   z.avail_in = static_cast<uInt>(idat.size());
   std::vector<Bytef> scratch(std::size_t{1} << 16);
+  if (out) out->assign(static_cast<size_t>(expected) + 1, 0);  // one spare byte: a longer stream
   uint64_t produced = 0;
   int rc = Z_OK;
   while (rc == Z_OK && produced <= expected) {
-    z.next_out = scratch.data();
-    z.avail_out = static_cast<uInt>(scratch.size());
+    Bytef* dst = out ? out->data() + produced : scratch.data();
+    const uint64_t room = out ? expected + 1 - produced : scratch.size();
+    z.next_out = dst;
+    z.avail_out = static_cast<uInt>(std::min<uint64_t>(room, uint64_t{1} << 30));
+    const uInt before = z.avail_out;
     rc = inflate(&z, Z_NO_FLUSH);
-    produced += scratch.size() - z.avail_out;
+    produced += before - z.avail_out;
     if (rc == Z_BUF_ERROR && z.avail_in == 0) break;  // input ended before the stream did
+    if (out && produced > expected) break;
   }
   inflateEnd(&z);
   check(rc == Z_STREAM_END && produced == expected, path,
-        rc == Z_STREAM_END ? "PNG image data holds " + std::to_string(produced) +
-                                 " bytes of scanlines, the "
-                                 "header implies " +
-                                 std::to_string(expected) + " (corrupt file)"
-                           : "PNG image data is not a valid deflate stream (corrupt file)");
+        rc == Z_STREAM_END || produced > expected
+            ? "PNG image data holds " + std::string(produced > expected ? "more than " : "") +
+                  std::to_string(produced) +
+                  " bytes of scanlines, the "
+                  "header implies " +
+                  std::to_string(expected) + " (corrupt file)"
+            : "PNG image data is not a valid deflate stream (corrupt file)");
+  if (out) out->resize(static_cast<size_t>(expected));
+}
+
+// Undoes the five PNG row filters (None, Sub, Up, Average, Paeth; PNG spec 1.2, section 6) in
+// place over `rows` scanlines of `row_bytes` sample bytes each, every one preceded by its
+// filter byte; `bpp` is the bytes per complete pixel. Returns the unfiltered samples, rows
+// packed without their filter bytes.
+std::vector<uint8_t> unfilter_png(std::vector<uint8_t>& raw, size_t rows, size_t row_bytes,
+                                  size_t bpp, const std::string& path) {
+  std::vector<uint8_t> px(rows * row_bytes);
+  const uint8_t* prev = nullptr;  // the row above, unfiltered (none for the first)
+  for (size_t y = 0; y < rows; ++y) {
+    const uint8_t filter = raw[y * (row_bytes + 1)];
+    const uint8_t* in = raw.data() + y * (row_bytes + 1) + 1;
+    uint8_t* cur = px.data() + y * row_bytes;
+    check(filter <= 4, path,
+          "PNG row " + std::to_string(y) + " has filter type " + std::to_string(filter) +
+              " (0-4 exist; corrupt file)");
+    for (size_t i = 0; i < row_bytes; ++i) {
+      const int a = i >= bpp ? cur[i - bpp] : 0, b = prev ? prev[i] : 0,
+                c = i >= bpp && prev ? prev[i - bpp] : 0;
+      int pred = 0;
+      switch (filter) {
+        case 1:
+          pred = a;
+          break;
+        case 2:
+          pred = b;
+          break;
+        case 3:
+          pred = (a + b) / 2;
+          break;
+        case 4: {
+          const int p = a + b - c, pa = std::abs(p - a), pb = std::abs(p - b), pc = std::abs(p - c);
+          pred = pa <= pb && pa <= pc ? a : pb <= pc ? b : c;
+          break;
+        }
+        default:
+          break;
+      }
+      cur[i] = static_cast<uint8_t>(in[i] + pred);
+    }
+    prev = cur;
+  }
+  return px;
 }
 
 // Every chunk of a PNG inside the file and matching its CRC, from IHDR to IEND, and the image
 // data a complete deflate stream of the header's size (stb_image decodes a corrupt or cut file
 // without a word).
-void check_png(const std::string& b, const std::string& path) {
+void check_png(ImageFile& e) {
+  const std::string& b = e.bytes;
+  const std::string& path = e.path;
   size_t pos = 8;
   bool first = true;
-  std::string idat;
-  uint64_t expected = 0;
-  bool within_limits = false;  // beyond them the header check that follows refuses the file
+  std::string& idat = e.idat;
   while (true) {
     check(pos + 12 <= b.size(), path,
           "truncated PNG (no IEND chunk; the file ends at byte " + std::to_string(b.size()) + ")");
@@ -98,18 +151,14 @@ void check_png(const std::string& b, const std::string& path) {
           "PNG chunk '" + type + "' at byte " + std::to_string(pos) +
               " fails its CRC (corrupt file)");
     if (type == "IHDR" && len >= 13) {
-      const uint32_t w = be32(b, pos + 8), h = be32(b, pos + 12);
-      within_limits = w <= static_cast<uint32_t>(limits::kMaxImageSide) &&
-                      h <= static_cast<uint32_t>(limits::kMaxImageSide) &&
-                      uint64_t{w} * h <= static_cast<uint64_t>(limits::kMaxImagePixels);
-      expected = png_raw_bytes(w, h, static_cast<uint8_t>(b[pos + 16]),
-                               static_cast<uint8_t>(b[pos + 17]), b[pos + 20] != 0);
+      e.bit_depth = static_cast<uint8_t>(b[pos + 16]);
+      e.color_type = static_cast<uint8_t>(b[pos + 17]);
+      e.interlaced = b[pos + 20] != 0;
     }
     if (type == "IDAT") idat.append(b, pos + 8, len);
     pos += 12 + len;
     if (type == "IEND") {
       check(!idat.empty(), path, "PNG has no image data (no IDAT chunk)");
-      if (within_limits) check_png_stream(idat, expected, path);
       return;
     }
     first = false;
@@ -192,7 +241,7 @@ ImageFile read_image(const std::string& path, const std::string& what) {
   const auto& b = e.bytes;
   e.png = b.size() >= 8 && b.compare(0, 8, "\x89PNG\r\n\x1a\n", 8) == 0;
   if (e.png)
-    check_png(b, path);
+    check_png(e);
   else if (b.size() >= 3 && b.compare(0, 3, "\xFF\xD8\xFF", 3) == 0)
     check_jpeg(b, path);
   int n = 0;
@@ -211,7 +260,52 @@ ImageFile read_image(const std::string& path, const std::string& what) {
   return e;
 }
 
+namespace {
+
+int png_channels(int color_type) {
+  return color_type == 2 ? 3 : color_type == 4 ? 2 : color_type == 6 ? 4 : 1;
+}
+
+// The layouts decoded here, in one pass over the inflated stream: 8- or 16-bit grey, grey +
+// alpha, RGB and RGBA, not interlaced (what cameras and our writers produce). Others (palette,
+// fewer than 8 bits, Adam7) are checked by inflating the stream, then decoded by stb_image.
+bool direct_png(const ImageFile& e) {
+  return e.png && !e.interlaced && (e.bit_depth == 8 || e.bit_depth == 16) &&
+         (e.color_type == 0 || e.color_type == 2 || e.color_type == 4 || e.color_type == 6);
+}
+
+uint64_t png_expected(const ImageFile& e) {
+  return png_raw_bytes(static_cast<uint32_t>(e.width), static_cast<uint32_t>(e.height),
+                       e.bit_depth, e.color_type, e.interlaced);
+}
+
+// The unfiltered samples of a direct_png file: rows of width x channels samples of
+// bit_depth / 8 bytes each (16-bit samples big-endian, as stored).
+std::vector<uint8_t> png_samples(const ImageFile& e) {
+  std::vector<uint8_t> raw;
+  inflate_png_stream(e.idat, png_expected(e), e.path, &raw);
+  const size_t bpp = static_cast<size_t>(png_channels(e.color_type) * e.bit_depth / 8);
+  return unfilter_png(raw, static_cast<size_t>(e.height), static_cast<size_t>(e.width) * bpp,
+                      bpp, e.path);
+}
+
+}  // namespace
+
 Image decode_rgb(const ImageFile& e) {
+  Image img(e.width, e.height);
+  if (direct_png(e)) {
+    // As stb_image converts: grey is replicated, alpha dropped, 16 bits cut to their high byte.
+    const auto px = png_samples(e);
+    const int ch = png_channels(e.color_type), step = e.bit_depth / 8;
+    const size_t n = static_cast<size_t>(e.width) * static_cast<size_t>(e.height);
+    for (size_t i = 0; i < n; ++i) {
+      const uint8_t* p = px.data() + i * static_cast<size_t>(ch * step);
+      for (int c = 0; c < 3; ++c)
+        img.rgb[3 * i + static_cast<size_t>(c)] = p[(ch >= 3 ? c : 0) * step];
+    }
+    return img;
+  }
+  if (e.png) inflate_png_stream(e.idat, png_expected(e), e.path, nullptr);
   int w = 0, h = 0, n = 0;
   std::unique_ptr<stbi_uc, void (*)(void*)> data(
       stbi_load_from_memory(reinterpret_cast<const stbi_uc*>(e.bytes.data()),
@@ -221,7 +315,6 @@ Image decode_rgb(const ImageFile& e) {
         std::string("cannot decode image: ") +
             (stbi_failure_reason() ? stbi_failure_reason() : "unknown"));
   check(w == e.width && h == e.height, e.path, "the decoded size differs from the header's");
-  Image img(w, h);
   std::copy(data.get(), data.get() + static_cast<size_t>(w) * static_cast<size_t>(h) * 3,
             img.rgb.begin());
   return img;
@@ -233,21 +326,29 @@ DepthImage decode_depth_png16(const ImageFile& e, double unit_m) {
   const auto& path = e.path;
   check(unit_m > 0 && std::isfinite(unit_m), path, "depth unit must be positive");
   check(e.png, path, "the depth file is not a PNG (a 16-bit single-channel PNG is expected)");
+  check(e.bit_depth == 16, path, "depth PNG must be 16-bit single-channel (millimetres)");
+  check(e.color_type == 0, path,
+        "depth PNG must have one channel, found " + std::to_string(png_channels(e.color_type)));
+  DepthImage d;
+  d.width = e.width;
+  d.height = e.height;
+  d.metres.resize(static_cast<size_t>(e.width) * static_cast<size_t>(e.height));
+  if (direct_png(e)) {
+    const auto px = png_samples(e);
+    for (size_t i = 0; i < d.metres.size(); ++i)
+      d.metres[i] = static_cast<float>((uint32_t{px[2 * i]} << 8 | px[2 * i + 1]) * unit_m);
+    return d;
+  }
+  inflate_png_stream(e.idat, png_expected(e), path, nullptr);  // interlaced: stb decodes it
   const auto* bytes = reinterpret_cast<const stbi_uc*>(e.bytes.data());
   const int len = static_cast<int>(e.bytes.size());
-  check(stbi_is_16_bit_from_memory(bytes, len) != 0, path,
-        "depth PNG must be 16-bit single-channel (millimetres)");
   int w = 0, h = 0, n = 0;
   std::unique_ptr<stbi_us, void (*)(void*)> data(
       stbi_load_16_from_memory(bytes, len, &w, &h, &n, 1), stbi_image_free);
   check(data != nullptr, path,
         std::string("cannot decode depth PNG: ") +
             (stbi_failure_reason() ? stbi_failure_reason() : "unknown"));
-  check(n == 1, path, "depth PNG must have one channel, found " + std::to_string(n));
-  DepthImage d;
-  d.width = w;
-  d.height = h;
-  d.metres.resize(static_cast<size_t>(w) * static_cast<size_t>(h));
+  check(w == e.width && h == e.height, path, "the decoded size differs from the header's");
   for (size_t i = 0; i < d.metres.size(); ++i)
     d.metres[i] = static_cast<float>(data.get()[i] * unit_m);
   return d;

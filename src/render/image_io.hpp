@@ -24,6 +24,11 @@ struct ImageFile {
   std::string path, what, bytes;
   int width = 0, height = 0;  // as the header declares
   bool png = false;
+  // A PNG's layout from IHDR and its image data (the IDAT chunks joined), so that decoding
+  // inflates the stream once, checking it as it goes.
+  int bit_depth = 0, color_type = 0;
+  bool interlaced = false;
+  std::string idat;
 };
 ImageFile read_image(const std::string& path, const std::string& what = "image file");
 Image decode_rgb(const ImageFile& f);

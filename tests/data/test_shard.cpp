@@ -144,7 +144,10 @@ TEST(Shard, TruncatedOrForeignFilesGiveClearErrors) {
   mb[at + 3] = static_cast<char>(mb[at + 3] ^ 0x10);
   std::ofstream(dir + "/flipped.h5", std::ios::binary) << mb;
   const auto flipped = test::error_of([&] { ShardReader(dir + "/flipped.h5").read(0); });
-  EXPECT_NE(flipped.find("flipped.h5: cannot read sample 0"), std::string::npos) << flipped;
+  EXPECT_NE(flipped.find("flipped.h5: dataset 'T_wrist_obj', row 0: cannot be read, a checksum "
+                         "or the compression fails (corrupt file"),
+            std::string::npos)
+      << flipped;
   // A sample that violates the schema is refused before anything is written.
   auto s = random_sample(1, 16, 1, rng);
   s.contact.pop_back();

@@ -7,6 +7,7 @@
 #include <ATen/ATen.h>
 #include <stb/stb_image_write.h>
 
+#include <chrono>
 #include <filesystem>
 #include <fstream>
 #include <functional>
@@ -677,6 +678,24 @@ TEST(HOGraspNetLabel, ResumeKeepsFinishedBlocksAndRelabelsChangedOnes) {
   EXPECT_NE(inode(s1), ino1);
   EXPECT_EQ(grown.frames, first.frames + 1);
   EXPECT_EQ(ShardReader(s1).size(), 2);
+  // An annotation edited in place (same path; here one byte of white space, so the labels stay
+  // valid), or an image rewritten: its block is labelled again, the other kept.
+  {
+    const auto ann = root + "/labeling_data/" + b + "/trial_1/annotation/mas/mas_0.json";
+    std::string text = bytes(ann);
+    std::ofstream(ann, std::ios::binary) << text << " ";
+    const auto k0 = inode(s0), k1 = inode(s1);
+    label_hograspnet(root, model, out, o);
+    EXPECT_EQ(inode(s0), k0);
+    EXPECT_NE(inode(s1), k1);
+    const auto img = root + "/source_data/" + a + "/trial_0/rgb/mas/mas_0.jpg";
+    ASSERT_TRUE(sfs::exists(img));
+    sfs::last_write_time(img, sfs::last_write_time(img) + std::chrono::seconds(5));
+    const auto j0 = inode(s0), j1 = inode(s1);
+    label_hograspnet(root, model, out, o);
+    EXPECT_NE(inode(s0), j0);
+    EXPECT_EQ(inode(s1), j1);
+  }
   // Other settings are another dataset: every block is relabelled, whether the setting is in
   // the shards' options (the match radius) or only in the labelling (grasps per frame, crop).
   auto relabels_all = [&](const char* what) {

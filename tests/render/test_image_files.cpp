@@ -3,10 +3,12 @@
 // corrupt files are made here from intact ones written by stb_image_write, and the PNG header
 // is re-signed with zlib's own crc32, so only the property under test is wrong.
 #include <gtest/gtest.h>
+#include <stb/stb_image.h>
 #include <stb/stb_image_write.h>
 #include <zlib.h>
 
 #include <cstdint>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <string>
@@ -37,6 +39,127 @@ std::vector<uint8_t> noise(int w, int h) {
   uint32_t s = 12345;
   for (auto& v : px) v = static_cast<uint8_t>((s = s * 1664525u + 1013904223u) >> 24);
   return px;
+}
+
+// A PNG of `channels` samples of `depth` bits per pixel, each row filtered with
+// filters[y % filters.size()] (PNG spec 1.2, section 6: the filter predicts from the unfiltered
+// neighbours a, b, c) and deflated by zlib: an encoder of the test's own, so the decoder under
+// test is compared with stb_image on every filter type at both depths.
+std::string encode_png(int w, int h, int channels, int depth, const std::vector<uint8_t>& samples,
+                       const std::vector<int>& filters) {
+  const size_t bpp = static_cast<size_t>(channels * depth / 8), row = static_cast<size_t>(w) * bpp;
+  std::vector<uint8_t> raw;
+  for (int y = 0; y < h; ++y) {
+    const int f = filters[static_cast<size_t>(y) % filters.size()];
+    raw.push_back(static_cast<uint8_t>(f));
+    const uint8_t* cur = samples.data() + static_cast<size_t>(y) * row;
+    const uint8_t* prev = y > 0 ? cur - row : nullptr;
+    for (size_t i = 0; i < row; ++i) {
+      const int a = i >= bpp ? cur[i - bpp] : 0, b = prev ? prev[i] : 0,
+                c = i >= bpp && prev ? prev[i - bpp] : 0;
+      const int p = a + b - c, pa = std::abs(p - a), pb = std::abs(p - b), pc = std::abs(p - c);
+      const int pred[5] = {0, a, b, (a + b) / 2, pa <= pb && pa <= pc ? a : pb <= pc ? b : c};
+      raw.push_back(static_cast<uint8_t>(cur[i] - pred[f]));
+    }
+  }
+  uLongf zn = compressBound(static_cast<uLong>(raw.size()));
+  std::string z(zn, '\0');
+  EXPECT_EQ(compress(reinterpret_cast<Bytef*>(z.data()), &zn, raw.data(),
+                     static_cast<uLong>(raw.size())),
+            Z_OK);
+  z.resize(zn);
+  const auto chunk = [](const std::string& type, const std::string& data) {
+    std::string c(4, '\0');
+    put_be32(c, 0, static_cast<uint32_t>(data.size()));
+    c += type + data + std::string(4, '\0');
+    put_be32(c, c.size() - 4,
+             static_cast<uint32_t>(crc32(0, reinterpret_cast<const Bytef*>(c.data() + 4),
+                                         static_cast<uInt>(type.size() + data.size()))));
+    return c;
+  };
+  std::string ihdr(13, '\0');
+  put_be32(ihdr, 0, static_cast<uint32_t>(w));
+  put_be32(ihdr, 4, static_cast<uint32_t>(h));
+  ihdr[8] = static_cast<char>(depth);
+  ihdr[9] = static_cast<char>(channels == 1 ? 0 : channels == 2 ? 4 : channels == 3 ? 2 : 6);
+  return "\x89PNG\r\n\x1a\n" + chunk("IHDR", ihdr) + chunk("IDAT", z) + chunk("IEND", "");
+}
+
+// The PNG decoder (one inflation, the five row filters undone here) against stb_image, an
+// independent implementation, on every layout it decodes itself: grey, grey + alpha, RGB and
+// RGBA at 8 and 16 bits, each with every filter type and all five mixed; decode_rgb converts as
+// stb does (grey replicated, alpha dropped, 16 bits to their high byte), and a 16-bit grey PNG
+// read as depth gives stb's 16-bit samples.
+TEST(ImageFiles, PngDecodingMatchesStbImageForEveryLayoutAndFilter) {
+  const auto dir = test::scratch_dir("image_files", "png_decoder");
+  const int w = 19, h = 11;
+  uint32_t seed = 777;
+  for (const int depth : {8, 16})
+    for (const int channels : {1, 2, 3, 4})
+      for (const auto& filters : std::vector<std::vector<int>>{
+               {0}, {1}, {2}, {3}, {4}, {0, 1, 2, 3, 4}}) {
+        // Noise over a gradient: every predictor matters, and sums wrap around 255.
+        std::vector<uint8_t> samples(static_cast<size_t>(w * h * channels * depth / 8));
+        for (size_t i = 0; i < samples.size(); ++i)
+          samples[i] = static_cast<uint8_t>(3 * i + ((seed = seed * 1664525u + 1013904223u) >> 28));
+        const auto path = dir + "/d" + std::to_string(depth) + "c" + std::to_string(channels) +
+                          "f" + std::to_string(filters.size() == 1 ? filters[0] : 9) + ".png";
+        write(path, encode_png(w, h, channels, depth, samples, filters));
+        const std::string what = path.substr(dir.size());
+        int sw = 0, sh = 0, sn = 0;
+        std::unique_ptr<stbi_uc, void (*)(void*)> ref(stbi_load(path.c_str(), &sw, &sh, &sn, 3),
+                                                      stbi_image_free);
+        ASSERT_NE(ref, nullptr) << what;
+        const auto img = render::load_rgb(path);
+        ASSERT_EQ(img.width, w);
+        ASSERT_EQ(img.height, h);
+        EXPECT_TRUE(std::equal(img.rgb.begin(), img.rgb.end(), ref.get())) << what;
+        if (depth == 16 && channels == 1) {
+          std::unique_ptr<stbi_us, void (*)(void*)> ref16(
+              stbi_load_16(path.c_str(), &sw, &sh, &sn, 1), stbi_image_free);
+          ASSERT_NE(ref16, nullptr) << what;
+          const auto d = render::load_depth_png16(path, 1.0);
+          for (size_t i = 0; i < d.metres.size(); ++i)
+            ASSERT_EQ(d.metres[i], static_cast<float>(ref16.get()[i])) << what << " sample " << i;
+        }
+      }
+  // stb_image_write's own files (it picks a filter per row) decode as stb reads them too.
+  for (const int comp : {1, 2, 3, 4}) {
+    std::vector<uint8_t> px(static_cast<size_t>(w * h * comp));
+    for (size_t i = 0; i < px.size(); ++i) px[i] = static_cast<uint8_t>((i * 7) ^ (i >> 3));
+    const auto path = dir + "/stb" + std::to_string(comp) + ".png";
+    ASSERT_NE(stbi_write_png(path.c_str(), w, h, comp, px.data(), w * comp), 0);
+    int sw = 0, sh = 0, sn = 0;
+    std::unique_ptr<stbi_uc, void (*)(void*)> ref(stbi_load(path.c_str(), &sw, &sh, &sn, 3),
+                                                  stbi_image_free);
+    const auto img = render::load_rgb(path);
+    EXPECT_TRUE(std::equal(img.rgb.begin(), img.rgb.end(), ref.get())) << comp;
+  }
+  // A filter byte beyond the five is named.
+  auto bad = encode_png(w, h, 3, 8, std::vector<uint8_t>(static_cast<size_t>(w * h * 3), 9), {0});
+  {
+    std::vector<uint8_t> raw(static_cast<size_t>(h * (1 + w * 3)), 9);
+    raw[0] = 7;
+    uLongf zn = compressBound(static_cast<uLong>(raw.size()));
+    std::string z(zn, '\0');
+    ASSERT_EQ(compress(reinterpret_cast<Bytef*>(z.data()), &zn, raw.data(),
+                       static_cast<uLong>(raw.size())),
+              Z_OK);
+    z.resize(zn);
+    const size_t idat = bad.find("IDAT") - 4;
+    std::string c(4, '\0');
+    put_be32(c, 0, static_cast<uint32_t>(z.size()));
+    c += "IDAT" + z + std::string(4, '\0');
+    put_be32(c, c.size() - 4,
+             static_cast<uint32_t>(crc32(0, reinterpret_cast<const Bytef*>(c.data() + 4),
+                                         static_cast<uInt>(4 + z.size()))));
+    bad = bad.substr(0, idat) + c + bad.substr(bad.find("IEND") - 4);
+  }
+  write(dir + "/filter7.png", bad);
+  const auto e = test::error_of([&] { render::load_rgb(dir + "/filter7.png"); });
+  EXPECT_NE(e.find("filter7.png: PNG row 0 has filter type 7 (0-4 exist; corrupt file)"),
+            std::string::npos)
+      << e;
 }
 
 TEST(ImageFiles, CorruptAndTruncatedContainersAreRefusedBeforeDecoding) {
