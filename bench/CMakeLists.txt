@@ -7,3 +7,5 @@ foreach(name geometry hand labels data train sample infer sim)
 endforeach()
 # The deployment benchmark reads the bundled model and example frame from the source tree.
 target_compile_definitions(bench_infer PRIVATE HGF_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+find_package(ZLIB REQUIRED)
+target_link_libraries(bench_infer PRIVATE ZLIB::ZLIB)

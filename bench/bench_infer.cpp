@@ -7,11 +7,16 @@
 // the autograd modules).
 //   build/bench/bench_infer --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
 #include <benchmark/benchmark.h>
+#include <stb/stb_image.h>
+#include <zlib.h>
 
 #include <filesystem>
+#include <memory>
+#include <vector>
 
 #include "deploy/pipeline.hpp"
 #include "hand/procedural.hpp"
+#include "render/image_io.hpp"
 
 namespace {
 
@@ -69,3 +74,28 @@ BENCHMARK(BM_Infer)
     ->UseRealTime();
 
 }  // namespace
+
+// Decoding the example frame's rgb.png (640x480) once it is read: 0 = the decoder (the stream
+// inflated once, the row filters undone), 1 = the path before it (the stream inflated to check
+// it, then again by stb_image). The file's read and chunk checks are outside the loop.
+void BM_DecodeRgbPng(benchmark::State& st) {
+  const auto file = hgf::render::read_image(src("examples/synthetic-frame/rgb.png"));
+  std::vector<Bytef> raw(static_cast<size_t>(file.width * file.height * 3 + file.height) + 1);
+  for (auto _ : st) {
+    if (st.range(0) == 0) {
+      benchmark::DoNotOptimize(hgf::render::decode_rgb(file).rgb.data());
+    } else {
+      uLongf n = static_cast<uLongf>(raw.size());
+      benchmark::DoNotOptimize(uncompress(raw.data(), &n,
+                                          reinterpret_cast<const Bytef*>(file.idat.data()),
+                                          static_cast<uLong>(file.idat.size())));
+      int w = 0, h = 0, c = 0;
+      std::unique_ptr<stbi_uc, void (*)(void*)> px(
+          stbi_load_from_memory(reinterpret_cast<const stbi_uc*>(file.bytes.data()),
+                                static_cast<int>(file.bytes.size()), &w, &h, &c, 3),
+          stbi_image_free);
+      benchmark::DoNotOptimize(px.get());
+    }
+  }
+}
+BENCHMARK(BM_DecodeRgbPng)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime();

@@ -216,8 +216,9 @@ struct ObjectData {
 //     a concave object is never refused for it).
 void check_frame_consistency(const HOGraspNetFrame& f, const std::string& where,
                              const std::vector<Eigen::Vector3d>& vcam,
-                             const Eigen::MatrixX3d& verts_wrist, const Eigen::Matrix4d& T_wrist_obj,
-                             const labels::TriMesh& mesh, const HOGraspNetLabelOptions& o) {
+                             const Eigen::MatrixX3d& verts_wrist,
+                             const Eigen::Matrix4d& T_wrist_obj, const labels::TriMesh& mesh,
+                             const HOGraspNetLabelOptions& o) {
   if (!f.projected_2d.empty()) {
     Eigen::Vector2d lo = f.projected_2d[0], hi = lo, kp = Eigen::Vector2d::Zero();
     for (const auto& q : f.projected_2d) {
@@ -237,7 +238,8 @@ void check_frame_consistency(const HOGraspNetFrame& f, const std::string& where,
     const double tolerance = std::max(30.0, (hi - lo).norm()), off = (c - kp).norm();
     check(off <= tolerance, where,
           "the hand (Mesh[0].mano_* and hand.mano_xyz_root through calibration.extrinsic and "
-          "intrinsic) projects " + format_number(off) +
+          "intrinsic) projects " +
+              format_number(off) +
               " px from its 2-D keypoints (hand.projected_2D_pose_per_cam), beyond " +
               format_number(tolerance) +
               " px: a field in other units than the rest (--length-unit " +
@@ -276,8 +278,7 @@ HOGraspNetLabelReport label_hograspnet(const std::string& root, const hand::Hand
                                    {"--depth-unit", o.depth_unit_m}})
     check(std::isfinite(unit) && unit >= 1e-6 && unit <= 1.0,
           std::string("label-hograspnet ") + flag,
-          "must be in [1e-06, 1] metres per unit (1e-3: millimetres), got " +
-              format_number(unit));
+          "must be in [1e-06, 1] metres per unit (1e-3: millimetres), got " + format_number(unit));
   const auto frames = walk_hograspnet(root, o.images);
   check(!frames.empty(), root,
         "no annotation JSON found under labeling_data/[seq]/trial_[k]/annotation/[cam]/");
@@ -377,9 +378,9 @@ HOGraspNetLabelReport label_hograspnet(const std::string& root, const hand::Hand
   // it is and its counts are added back, so a killed run (or one rank of a parallel run) redoes
   // only the blocks it had not finished. A block all of whose frames were skipped has no shard
   // and is labelled again. Each frame enters the identity by its annotation's path and content
-// and by the size and modification time of its images and masks, so an annotation edited in
-// place, or another --root with the same layout, is labelled again rather than taken from a
-// shard of other data. (The scanned object meshes are not in it.)
+  // and by the size and modification time of its images and masks, so an annotation edited in
+  // place, or another --root with the same layout, is labelled again rather than taken from a
+  // shard of other data. (The scanned object meshes are not in it.)
   const auto& md = model.data();
   std::string hand_digest;
   for (const auto* t : {&md.v_template, &md.shapedirs, &md.J_regressor, &md.weights, &md.regions}) {
@@ -407,8 +408,8 @@ HOGraspNetLabelReport label_hograspnet(const std::string& root, const hand::Hand
   // One frame's part of its block's identity (see above).
   auto fingerprint = [&](const HOGraspNetFrameRef& f, const std::string& rel) {
     std::string p = rel + "\n" +
-                    std::to_string(std::hash<std::string>{}(fs::read_input_file(
-                        f.json, "the annotation file", limits::kMaxJsonBytes)));
+                    std::to_string(std::hash<std::string>{}(
+                        fs::read_input_file(f.json, "the annotation file", limits::kMaxJsonBytes)));
     for (const auto* image : {&f.rgb, &f.depth, &f.hand_mask, &f.obj_mask}) {
       std::error_code err;
       const auto size = sfs::file_size(*image, err);
@@ -656,8 +657,8 @@ HOGraspNetLabelReport label_hograspnet(const std::string& root, const hand::Hand
       const auto depth = render::decode_depth_png16(depth_file, o.depth_unit_m);
       // The checks of every depth file (render/image_io.hpp): finite, within 20 m once
       // --depth-unit is applied (a frame of 65535s, or a wrong unit, fails here), measured.
-      render::validate_depth(depth, ref.depth + " (with --depth-unit " +
-                                        format_number(o.depth_unit_m) + " m)");
+      render::validate_depth(
+          depth, ref.depth + " (with --depth-unit " + format_number(o.depth_unit_m) + " m)");
       s.depth = render::crop_depth(depth, crop, o.crop_size);
     }
     // Masks (extra_data) are full frames; a crop-sized mask is taken as already cropped.

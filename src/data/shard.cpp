@@ -327,9 +327,9 @@ struct ShardReader::Impl {
     } catch (const H5::Exception& e) {
       // The chunk's Fletcher-32 checksum, its deflate stream or the file's structure failed:
       // the library says only "H5Dread failed", so the dataset is named here.
-      const std::string rows = count == 1 ? "row " + std::to_string(row)
-                                          : "rows " + std::to_string(row) + " to " +
-                                                std::to_string(row + count - 1);
+      const std::string rows =
+          count == 1 ? "row " + std::to_string(row)
+                     : "rows " + std::to_string(row) + " to " + std::to_string(row + count - 1);
       fail("dataset '" + name + "', " + rows +
            ": cannot be read, a checksum or the compression fails (corrupt file; " +
            e.getDetailMsg() + ")");

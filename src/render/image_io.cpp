@@ -275,8 +275,8 @@ bool direct_png(const ImageFile& e) {
 }
 
 uint64_t png_expected(const ImageFile& e) {
-  return png_raw_bytes(static_cast<uint32_t>(e.width), static_cast<uint32_t>(e.height),
-                       e.bit_depth, e.color_type, e.interlaced);
+  return png_raw_bytes(static_cast<uint32_t>(e.width), static_cast<uint32_t>(e.height), e.bit_depth,
+                       e.color_type, e.interlaced);
 }
 
 // The unfiltered samples of a direct_png file: rows of width x channels samples of
@@ -285,8 +285,8 @@ std::vector<uint8_t> png_samples(const ImageFile& e) {
   std::vector<uint8_t> raw;
   inflate_png_stream(e.idat, png_expected(e), e.path, &raw);
   const size_t bpp = static_cast<size_t>(png_channels(e.color_type) * e.bit_depth / 8);
-  return unfilter_png(raw, static_cast<size_t>(e.height), static_cast<size_t>(e.width) * bpp,
-                      bpp, e.path);
+  return unfilter_png(raw, static_cast<size_t>(e.height), static_cast<size_t>(e.width) * bpp, bpp,
+                      e.path);
 }
 
 }  // namespace
@@ -320,7 +320,9 @@ Image decode_rgb(const ImageFile& e) {
   return img;
 }
 
-Image load_rgb(const std::string& path) { return decode_rgb(read_image(path, "image file")); }
+Image load_rgb(const std::string& path) {
+  return decode_rgb(read_image(path, "image file"));
+}
 
 DepthImage decode_depth_png16(const ImageFile& e, double unit_m) {
   const auto& path = e.path;

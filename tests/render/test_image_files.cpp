@@ -64,9 +64,9 @@ std::string encode_png(int w, int h, int channels, int depth, const std::vector<
   }
   uLongf zn = compressBound(static_cast<uLong>(raw.size()));
   std::string z(zn, '\0');
-  EXPECT_EQ(compress(reinterpret_cast<Bytef*>(z.data()), &zn, raw.data(),
-                     static_cast<uLong>(raw.size())),
-            Z_OK);
+  EXPECT_EQ(
+      compress(reinterpret_cast<Bytef*>(z.data()), &zn, raw.data(), static_cast<uLong>(raw.size())),
+      Z_OK);
   z.resize(zn);
   const auto chunk = [](const std::string& type, const std::string& data) {
     std::string c(4, '\0');
@@ -96,8 +96,8 @@ TEST(ImageFiles, PngDecodingMatchesStbImageForEveryLayoutAndFilter) {
   uint32_t seed = 777;
   for (const int depth : {8, 16})
     for (const int channels : {1, 2, 3, 4})
-      for (const auto& filters : std::vector<std::vector<int>>{
-               {0}, {1}, {2}, {3}, {4}, {0, 1, 2, 3, 4}}) {
+      for (const auto& filters :
+           std::vector<std::vector<int>>{{0}, {1}, {2}, {3}, {4}, {0, 1, 2, 3, 4}}) {
         // Noise over a gradient: every predictor matters, and sums wrap around 255.
         std::vector<uint8_t> samples(static_cast<size_t>(w * h * channels * depth / 8));
         for (size_t i = 0; i < samples.size(); ++i)
@@ -277,10 +277,11 @@ TEST(ImageFiles, HeadersDeclaringHugeImagesAreRefusedBeforeTheirPixelsAreAllocat
   // An empty file says so (stb's last guess was "no SOI", a JPEG's start marker).
   write(dir + "/empty.png", "");
   for (const auto& empty : {test::error_of([&] { render::load_rgb(dir + "/empty.png"); }),
-                        test::error_of([&] { render::load_depth(dir + "/empty.png"); })})
+                            test::error_of([&] { render::load_depth(dir + "/empty.png"); })})
     EXPECT_NE(empty.find("empty.png: the "), std::string::npos) << empty;
-  EXPECT_NE(test::error_of([&] { render::load_depth(dir + "/empty.png"); })
-                .find("the depth file is empty (0 bytes)"),
+  EXPECT_NE(test::error_of([&] {
+              render::load_depth(dir + "/empty.png");
+            }).find("the depth file is empty (0 bytes)"),
             std::string::npos);
 }
 
