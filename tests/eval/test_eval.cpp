@@ -350,7 +350,7 @@ TEST(GraspIo, BothLayoutsAndErrors) {
     }
   };
   expect_error(dir + "/obj.json", "T_wrist_grasp", "grasps[0]: has no 'T_wrist_grasp'");
-  expect_error(dir + "/missing.json", "T_wrist_grasp", "cannot open");
+  expect_error(dir + "/missing.json", "T_wrist_grasp", "the grasp file does not exist");
   expect_error(write("bad.json", "[[1, 2"), "T_wrist_grasp", "not valid JSON");
   expect_error(write("empty.json", "[]"), "T_wrist_grasp", "empty");
   auto scaled = bare;
