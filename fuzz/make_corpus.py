@@ -206,6 +206,15 @@ def main(root):
     put(root, "image", "depth.npy", b"\x02" + npy_bytes(np.full((3, 4), 0.5, "<f4")))
     put(root, "image", "depth_mm.npy", b"\x02" + npy_bytes(np.full((3, 4), 500.0, "<f4")))
     put(root, "image", "depth_int.npy", b"\x02" + npy_bytes(np.full((3, 4), 500, "<i2")))
+    # Selector 3: a PNG built around the bytes (w-1, h-1, depth index, colour index, interlace,
+    # then the scanlines): 5x4 RGB8 rows of each filter type; 4x3 grey16; 3x2 RGBA16 filtered.
+    rgb8 = b"".join(bytes([y % 5]) + bytes((7 * y + x) % 256 for x in range(15)) for y in range(4))
+    put(root, "image", "built_rgb8.png", b"\x03" + bytes([4, 3, 3, 1, 0]) + rgb8)
+    grey16 = b"".join(b"\x00" + struct.pack(">4H", *(500 + 10 * x for x in range(4))) for _ in range(3))
+    put(root, "image", "built_grey16.png", b"\x03" + bytes([3, 2, 4, 0, 0]) + grey16)
+    rgba16 = b"".join(bytes([4 - y]) + bytes((3 * x + y) % 256 for x in range(24)) for y in range(2))
+    put(root, "image", "built_rgba16.png", b"\x03" + bytes([2, 1, 4, 4, 0]) + rgba16)
+    put(root, "image", "built_interlaced.png", b"\x03" + bytes([4, 3, 3, 1, 1]) + rgb8)
     # Model config.json (model/config.hpp).
     cfg = {"method": "flow", "variant": "image+codebook", "dim": 64, "fusion_heads": 4,
            "backbone": {"kind": "small-cnn", "image_size": 32, "channels": [8, 16]},
