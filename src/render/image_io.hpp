@@ -1,5 +1,6 @@
-// Image files: 8-bit RGB (PNG/JPEG via stb_image) and 16-bit depth PNG, plus bilinear / nearest
-// resampling of a square crop. Errors name the file.
+// Image files: 8-bit RGB and 16-bit depth PNG (decoded here, the stream inflated once; palette,
+// low-bit and interlaced PNGs and JPEG via stb_image), plus bilinear / nearest resampling of a
+// square crop. Errors name the file.
 #pragma once
 
 #include <array>
