@@ -42,8 +42,7 @@ std::string built_png(const uint8_t* d, size_t n) {
   std::string plte;  // a palette for colour type 3
   for (int i = 0; i < 256 * 3; ++i) plte.push_back(static_cast<char>(i));
   return "\x89PNG\r\n\x1a\n" + chunk("IHDR", ihdr) +
-         (kColour[d[3] % 5] == 3 ? chunk("PLTE", plte) : "") + chunk("IDAT", z) +
-         chunk("IEND", "");
+         (kColour[d[3] % 5] == 3 ? chunk("PLTE", plte) : "") + chunk("IDAT", z) + chunk("IEND", "");
 }
 
 }  // namespace
@@ -57,18 +56,18 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     built = built_png(data + 1, size - 1);
     if (built.empty()) return 0;
   }
-  const auto path =
-      which == 3 ? hgf::fuzz::temp_file(reinterpret_cast<const uint8_t*>(built.data()),
-                                        built.size(), ".png")
-                 : hgf::fuzz::temp_file(data + 1, size - 1, which == 2 ? ".npy" : ".png");
+  const auto path = which == 3
+                        ? hgf::fuzz::temp_file(reinterpret_cast<const uint8_t*>(built.data()),
+                                               built.size(), ".png")
+                        : hgf::fuzz::temp_file(data + 1, size - 1, which == 2 ? ".npy" : ".png");
   hgf::fuzz::expect_clean([&] {
     if (which == 1 || which == 3) {
       const auto img = hgf::render::load_rgb(path);
       if (img.rgb.size() != static_cast<size_t>(img.width) * img.height * 3) std::abort();
     }
     if (which != 1) {
-      const auto d = which == 3 ? hgf::render::load_depth_png16(path, 1e-3)
-                                : hgf::render::load_depth(path);
+      const auto d =
+          which == 3 ? hgf::render::load_depth_png16(path, 1e-3) : hgf::render::load_depth(path);
       if (d.metres.size() != static_cast<size_t>(d.width) * d.height) std::abort();
     }
   });

@@ -95,8 +95,8 @@ HOGraspNetFrame parse_hograspnet_frame(const std::string& text_in, const std::st
   const auto& cal = r.at(j, "calibration", "");
   f.calibration_error = r.num(r.at(cal, "error", "calibration."), "calibration.error");
   if (f.calibration_error < 0)
-    r.fail("calibration.error", "is " + format_number(f.calibration_error) +
-                                    "; a calibration residual is at least 0");
+    r.fail("calibration.error",
+           "is " + format_number(f.calibration_error) + "; a calibration residual is at least 0");
   const auto K = r.flat(r.at(cal, "intrinsic", "calibration."), "calibration.intrinsic", 9);
   for (int i = 0; i < 9; ++i) f.K(i / 3, i % 3) = K[static_cast<size_t>(i)];
   if (f.K(0, 0) <= 0 || f.K(1, 1) <= 0)

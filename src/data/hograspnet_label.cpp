@@ -450,12 +450,15 @@ HOGraspNetLabelReport label_hograspnet(const std::string& root, const hand::Hand
         nlohmann::json({{"event", "shard"}, {"file", name}, {"samples", n}, {"reused", reused}})
             .dump());
   };
+  // The open block's identity, taken once when the block starts (before its frames are read):
+  // both the check of a finished shard and the shard written for it use this one.
+  std::string open_identity;
   auto flush = [&](int64_t block) {
     if (buffer.empty()) return;
     const auto name = ShardSetWriter::shard_name(block);
     ShardInfo with_resume = info;
     with_resume.resume =
-        nlohmann::json({{"identity", block_identity(block)}, {"counts", counts_since(rep)}}).dump();
+        nlohmann::json({{"identity", open_identity}, {"counts", counts_since(rep)}}).dump();
     write_shard((sfs::path(out_dir) / name).string(), buffer, with_resume);
     record(block, name, static_cast<int64_t>(buffer.size()), false);
     buffer.clear();
@@ -479,7 +482,7 @@ HOGraspNetLabelReport label_hograspnet(const std::string& root, const hand::Hand
       return false;  // an unreadable leftover (a kill mid-write leaves none: writes are atomic)
     }
     if (!stored.is_object() || !stored.contains("identity") ||
-        stored["identity"] != block_identity(block) || !stored.contains("counts") ||
+        stored["identity"] != open_identity || !stored.contains("counts") ||
         !stored["counts"].is_object())
       return false;
     HOGraspNetLabelReport counts;
@@ -505,6 +508,7 @@ HOGraspNetLabelReport label_hograspnet(const std::string& root, const hand::Hand
       if (open_block >= 0) flush(open_block);
       open_block = block;
       at_block_start = report_json(rep);
+      if (mine_block) open_identity = block_identity(block);
       if (mine_block && keep_finished(block)) {
         bar.advance(block_frames(block), "kept " + ShardSetWriter::shard_name(block));
         fi = (block + 1) * S - 1;

@@ -69,8 +69,6 @@ void apply_options(const nlohmann::json& j, deploy::InferOptions& o, double& dep
   f.get("depth_unit", depth_unit);
   f.finish();
   s.grasps = grasps;
-  s.validate(where);
-  deploy::check_rank_memory(grasps, where + ": field 'grasps'");
   s.ode.solver = generative::parse_ode_solver(solver, where + ": field 'solver'");
   if (f.has("steps")) {
     check(steps >= 1, where, "steps must be at least 1, got " + std::to_string(steps));
@@ -84,6 +82,7 @@ void apply_options(const nlohmann::json& j, deploy::InferOptions& o, double& dep
   check(depth_unit >= 1e-6 && depth_unit <= 1.0, where,
         "depth_unit must be in [1e-06, 1] metres per count, got " + format_number(depth_unit));
   s.validate(where);
+  deploy::check_rank_memory(grasps, where + ": field 'grasps'");
 }
 
 }  // namespace

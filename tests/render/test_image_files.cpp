@@ -59,7 +59,7 @@ std::string encode_png(int w, int h, int channels, int depth, const std::vector<
                 c = i >= bpp && prev ? prev[i - bpp] : 0;
       const int p = a + b - c, pa = std::abs(p - a), pb = std::abs(p - b), pc = std::abs(p - c);
       const int pred[5] = {0, a, b, (a + b) / 2, pa <= pb && pa <= pc ? a : pb <= pc ? b : c};
-      raw.push_back(static_cast<uint8_t>(cur[i] - pred[f]));
+      raw.push_back(static_cast<uint8_t>(cur[i] - (f <= 4 ? pred[f] : 0)));  // > 4: no filter
     }
   }
   uLongf zn = compressBound(static_cast<uLong>(raw.size()));
@@ -136,25 +136,8 @@ TEST(ImageFiles, PngDecodingMatchesStbImageForEveryLayoutAndFilter) {
     EXPECT_TRUE(std::equal(img.rgb.begin(), img.rgb.end(), ref.get())) << comp;
   }
   // A filter byte beyond the five is named.
-  auto bad = encode_png(w, h, 3, 8, std::vector<uint8_t>(static_cast<size_t>(w * h * 3), 9), {0});
-  {
-    std::vector<uint8_t> raw(static_cast<size_t>(h * (1 + w * 3)), 9);
-    raw[0] = 7;
-    uLongf zn = compressBound(static_cast<uLong>(raw.size()));
-    std::string z(zn, '\0');
-    ASSERT_EQ(compress(reinterpret_cast<Bytef*>(z.data()), &zn, raw.data(),
-                       static_cast<uLong>(raw.size())),
-              Z_OK);
-    z.resize(zn);
-    const size_t idat = bad.find("IDAT") - 4;
-    std::string c(4, '\0');
-    put_be32(c, 0, static_cast<uint32_t>(z.size()));
-    c += "IDAT" + z + std::string(4, '\0');
-    put_be32(c, c.size() - 4,
-             static_cast<uint32_t>(crc32(0, reinterpret_cast<const Bytef*>(c.data() + 4),
-                                         static_cast<uInt>(4 + z.size()))));
-    bad = bad.substr(0, idat) + c + bad.substr(bad.find("IEND") - 4);
-  }
+  const auto bad =
+      encode_png(w, h, 3, 8, std::vector<uint8_t>(static_cast<size_t>(w * h * 3), 9), {7});
   write(dir + "/filter7.png", bad);
   const auto e = test::error_of([&] { render::load_rgb(dir + "/filter7.png"); });
   EXPECT_NE(e.find("filter7.png: PNG row 0 has filter type 7 (0-4 exist; corrupt file)"),
