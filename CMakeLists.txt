@@ -44,6 +44,7 @@ if(NOT HGF_GLOO_INCLUDE_DIR)
   message(FATAL_ERROR "hgf: Gloo's headers (gloo/algorithm.h) not found: install libgloo-dev "
                       "(scripts/setup does), or point HGF_GLOO_INCLUDE_DIR at them")
 endif()
+include(cmake/nccl.cmake)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(CLI11 CONFIG REQUIRED)
 find_package(libzip REQUIRED)

@@ -35,7 +35,8 @@ const std::string& data_dir() {
   return d;
 }
 
-void BM_TrainStep(benchmark::State& st, hgf::model::Method method) {
+void BM_TrainStep(benchmark::State& st, hgf::model::Method method,
+                  hgf::train::Precision precision = hgf::train::Precision::FP32) {
   hgf::train::TrainConfig cfg;
   cfg.model.method = method;
   const hgf::data::Dataset ds(data_dir(), "train");
@@ -46,7 +47,8 @@ void BM_TrainStep(benchmark::State& st, hgf::model::Method method) {
   const auto b = hgf::train::make_batch(ds, idx, 1, cfg.grasps_per_item, true);
   int64_t step = 0;
   for (auto _ : st) {
-    const auto L = hgf::train::compute_loss(m, b, cfg, at::detail::createCPUGenerator(step++));
+    const auto L =
+        hgf::train::compute_loss(m, b, cfg, at::detail::createCPUGenerator(step++), precision);
     opt.zero_grad();
     L.total.backward();
     opt.step();
@@ -77,7 +79,7 @@ int free_port() {
   return ntohs(a.sin_port);
 }
 
-// The default model's gradients averaged over 2 ranks (25 MB buckets, as train() does): the
+// The default model's gradients averaged over 2 ranks (in train()'s default buckets): the
 // communication a data-parallel step adds. Both ranks are threads of this process, each with its
 // own Gloo group over loopback; the peer runs exactly the benchmark's fixed iteration count.
 void BM_GradientAllReduce(benchmark::State& st) {
@@ -101,19 +103,26 @@ void BM_GradientAllReduce(benchmark::State& st) {
     pl.rank = 1;
     hgf::train::Communicator c(pl, 120);
     const auto ps = grads();
-    for (int64_t i = 0; i < n; ++i) c.average_gradients(ps, int64_t{25} << 20, "bench");
+    for (int64_t i = 0; i < n; ++i)
+      c.average_gradients(ps, hgf::train::DataParallelOptions{}.bucket_bytes, "bench");
   });
   hgf::train::Communicator c(l, 120);
   const auto ps = grads();
   double bytes = 0;
   for (const auto& p : ps) bytes += static_cast<double>(p.numel()) * 4;
-  for (auto _ : st) c.average_gradients(ps, int64_t{25} << 20, "bench");
+  for (auto _ : st)
+    c.average_gradients(ps, hgf::train::DataParallelOptions{}.bucket_bytes, "bench");
   peer.join();
   st.counters["grad_MB"] = bytes / 1e6;
   st.SetBytesProcessed(st.iterations() * static_cast<int64_t>(bytes));
 }
 
 BENCHMARK_CAPTURE(BM_TrainStep, flow, hgf::model::Method::Flow)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+// bf16 autocast on the CPU (train --precision bf16): on this machine's CPU LibTorch the
+// products go through oneDNN's bfloat16 kernels where the CPU has them.
+BENCHMARK_CAPTURE(BM_TrainStep, flow_bf16, hgf::model::Method::Flow, hgf::train::Precision::BF16)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 BENCHMARK_CAPTURE(BM_TrainStep, diffusion, hgf::model::Method::Diffusion)

@@ -1,14 +1,18 @@
 #!/usr/bin/python3
 """Data-parallel training throughput (issue #20): one process x 2 threads against 2 ranks x 1
-thread (torchrun, Gloo over loopback) on the same config, data and global batch.
+thread (torchrun, Gloo over loopback) on the same config, data and global batch, the 2 ranks
+with the gradient all-reduce overlapping the backward pass (the default) and after it
+(--allreduce after).
 
 Each configuration trains --steps steps from scratch into a fresh folder; its throughput is the
 last train_log.jsonl line's samples_per_s (hands per second over the session, after start-up and
-model construction) and, for 2 ranks, allreduce_s_per_step (the gradient all-reduce). Runs are
+model construction) and, for 2 ranks, allreduce_s_per_step (the gradient all-reduce the
+backward pass did not hide). Runs are
 interleaved (a, b, a, b, ...) so that the shared machine's drift hits both; medians and their
 ratio are printed as a Markdown table and written as JSON.
 
-    bench/train_scaling.py --data build/bundled/data [--steps 40] [--repeats 3] [--out FILE]
+    bench/train_scaling.py --data build/bundled/data [--steps 40] [--repeats 3] [--bucket-mb MB]
+                           [--out FILE]
 
 Python standard library only; torchrun is Debian's python3-torch (scripts/setup installs it).
 """
@@ -57,6 +61,10 @@ def run(kind, args, out):
                "--redirects", "2", "--tee", "2", "--nnodes", "1",
                "--nproc_per_node", "2", "--master_addr", "127.0.0.1",
                "--master_port", str(free_port())] + base
+        if kind == "2x1-after":
+            cmd += ["--allreduce", "after"]
+        if args.bucket_mb:
+            cmd += ["--bucket-mb", str(args.bucket_mb)]
     t0 = time.monotonic()
     p = subprocess.run(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     if p.returncode != 0:
@@ -72,16 +80,21 @@ def main():
     ap.add_argument("--data", required=True)
     ap.add_argument("--config", default="", help="training config (default: the built-in one)")
     ap.add_argument("--steps", type=int, default=40)
+    ap.add_argument("--bucket-mb", type=float, default=0,
+                    help="the ranks' gradient bucket size (default: the trainer's)")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--out", default="", help="write the results as JSON here")
     args = ap.parse_args()
     if args.steps < 2 or args.repeats < 1:
         raise SystemExit("--steps must be >= 2 and --repeats >= 1")
     tmp = tempfile.mkdtemp(prefix="hgf_train_scaling_")
-    res = {"1x2": [], "2x1": []}
+    layouts = (("1x2", "1 process x 2 threads"),
+               ("2x1", "2 ranks x 1 thread, all-reduce overlapped"),
+               ("2x1-after", "2 ranks x 1 thread, all-reduce after backward"))
+    res = {k: [] for k, _ in layouts}
     try:
         for r in range(args.repeats):
-            for kind in ("1x2", "2x1"):
+            for kind in res:
                 out = os.path.join(tmp, f"{kind}_{r}")
                 res[kind].append(run(kind, args, out))
                 print(f"[{r + 1}/{args.repeats}] {kind}: {res[kind][-1]}", file=sys.stderr)
@@ -93,15 +106,19 @@ def main():
     cfg = json.load(open(args.config)) if args.config else {}
     batch = cfg.get("batch", 32)
     print("| layout | hands/s | steps/s | all-reduce ms/step |\n| --- | --- | --- | --- |")
-    for k, label in (("1x2", "1 process x 2 threads"), ("2x1", "2 ranks x 1 thread")):
+    for k, label in layouts:
         m = med[k]
-        ar = f"{m['allreduce_ms_per_step']:.1f}" if k == "2x1" else "-"
+        ar = f"{m['allreduce_ms_per_step']:.1f}" if k != "1x2" else "-"
         print(f"| {label} | {m['samples_per_s']:.1f} | {m['samples_per_s'] / batch:.2f} | {ar} |")
     ratio = med["2x1"]["samples_per_s"] / med["1x2"]["samples_per_s"]
-    print(f"\n2 ranks / 1 process: {ratio:.2f}x (medians of {args.repeats}, {args.steps} steps)")
+    overlap = med["2x1"]["samples_per_s"] / med["2x1-after"]["samples_per_s"]
+    print(f"\n2 ranks / 1 process: {ratio:.2f}x; overlapped / after: {overlap:.2f}x "
+          f"(medians of {args.repeats}, {args.steps} steps)")
     if args.out:
-        doc = {"steps": args.steps, "repeats": args.repeats, "batch": batch, "runs": res,
-               "median": med, "ratio_2x1_over_1x2": ratio}
+        doc = {"steps": args.steps, "repeats": args.repeats, "batch": batch,
+               "bucket_mb": args.bucket_mb or None, "runs": res,
+               "median": med, "ratio_2x1_over_1x2": ratio,
+               "ratio_overlap_over_after": overlap}
         tmp_out = args.out + ".tmp"
         with open(tmp_out, "w") as f:
             json.dump(doc, f, indent=2)

@@ -104,8 +104,13 @@ if(OpenMP_CXX_FOUND)
 endif()
 # Model-driven sampling: the trained network's field integrated by the generative solvers.
 hgf_layer(sampling SOURCES grasp_sampler.cpp DEPS model generative)
-hgf_layer(train SOURCES trainer.cpp features.cpp distributed.cpp DEPS data model render)
+hgf_layer(train SOURCES trainer.cpp features.cpp distributed.cpp precision.cpp DEPS data model render)
 target_include_directories(hgf_train SYSTEM PRIVATE ${HGF_GLOO_INCLUDE_DIR})  # c10d's Gloo
+if(HGF_NCCL)  # cmake/nccl.cmake: only where distributed.cpp was seen to compile with it
+  target_include_directories(hgf_train SYSTEM PRIVATE ${HGF_NCCL_INCLUDE_DIR})
+  set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/train/distributed.cpp
+                              PROPERTIES COMPILE_DEFINITIONS HGF_WITH_NCCL=1)
+endif()
 hgf_layer(eval
   SOURCES emd.cpp metrics.cpp baselines.cpp grasp_io.cpp evaluate.cpp ranking.cpp
           geometric_peer.cpp ablate.cpp report.cpp sweep.cpp noise_curve.cpp

@@ -224,6 +224,14 @@ hgf_expect_error(cli.serve_device_typo "serve --device: must be cpu, cuda, cuda:
                  $<TARGET_FILE:hograspflow> serve --device cuda:x)
 hgf_expect_error(cli.features_device_typo "features --device: must be cpu, cuda, cuda:N or auto, got 'tpu'"
                  $<TARGET_FILE:hograspflow> features --data nope --dinov2 nope --device tpu)
+# The data-parallel switches: NCCL is for CUDA tensors; bf16 autocast trains on the CPU too.
+hgf_expect_error(cli.train_nccl_on_cpu "train --dist-backend nccl: NCCL reduces CUDA tensors"
+                 $<TARGET_FILE:hograspflow> train --data nope --dist-backend nccl)
+add_test(NAME cli.train_tiny_bf16 COMMAND hograspflow train --config ${CMAKE_CURRENT_BINARY_DIR}/tiny_train.json
+                                           --data ${CMAKE_CURRENT_BINARY_DIR}/cli_synth --out ${CMAKE_CURRENT_BINARY_DIR}/cli_run_bf16
+                                           --steps 4 --precision bf16)
+set_tests_properties(cli.train_tiny_bf16 PROPERTIES PASS_REGULAR_EXPRESSION "trained 4 steps; model in"
+                                                    FIXTURES_REQUIRED synth_data)
 hgf_expect_error(cli.train_missing_data "nope: dataset folder does not exist"
                  $<TARGET_FILE:hograspflow> train --data nope --steps 1)
 add_test(NAME configs.small_parses COMMAND hograspflow train --config ${CMAKE_SOURCE_DIR}/configs/small.json --data nope)

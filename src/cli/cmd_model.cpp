@@ -1,5 +1,6 @@
 // Model sub-commands: `train` (perception + denoiser, flow or diffusion) and `features` (cache a
 // frozen DINOv2's patch tokens next to a dataset).
+#include <cmath>
 #include <iostream>
 
 #include "cli/commands.hpp"
@@ -47,8 +48,8 @@ void add_model_commands(CLI::App& app, Commands& cmds) {
     std::string config, data, out = "build/run";
     int64_t steps = 0, accumulate = 0;
     std::string method, variant;
-    double dist_timeout = 300;
-    std::string device = "cpu";
+    double dist_timeout = 300, bucket_mb = 0;
+    std::string device = "cpu", allreduce = "overlap", precision = "fp32", backend = "auto";
   };
   auto a = std::make_shared<Args>();
   sub->add_option("--config", a->config,
@@ -74,6 +75,26 @@ void add_model_commands(CLI::App& app, Commands& cmds) {
   sub->add_option("--device", a->device,
                   "cpu (default), cuda (the rank's own GPU: cuda:LOCAL_RANK), cuda:N, or auto "
                   "(CUDA when this LibTorch has it and a GPU is visible, else cpu)");
+  sub->add_option("--allreduce", a->allreduce,
+                  "when a data-parallel run averages its gradient buckets: overlap (default: "
+                  "during the backward pass, as each bucket fills) or after (once it ends); the "
+                  "same weights either way")
+      ->check(CLI::IsMember({"overlap", "after"}));
+  sub->add_option("--bucket-mb", a->bucket_mb,
+                  "size limit of a gradient all-reduce bucket in MB of 2^20 bytes, as DDP's "
+                  "bucket_cap_mb (default " +
+                      format_number(static_cast<double>(train::DataParallelOptions{}.bucket_bytes) /
+                                    (1 << 20)) +
+                      "; smaller buckets start earlier in the backward pass)")
+      ->check(CLI::Range(0.01, 1024.0));
+  sub->add_option("--dist-backend", a->backend,
+                  "what reduces a data-parallel run's gradients: gloo, nccl (CUDA devices, builds "
+                  "with NCCL) or auto (default: nccl on CUDA when built with it, else gloo)")
+      ->check(CLI::IsMember({"auto", "gloo", "nccl"}));
+  sub->add_option("--precision", a->precision,
+                  "fp32 (default) or bf16: the forward passes under autocast (products in "
+                  "bfloat16; weights, gradients, optimiser and losses in float32)")
+      ->check(CLI::IsMember({"fp32", "bf16"}));
   cmds.add(sub, [a] {
     train::TrainConfig cfg;
     if (!a->config.empty()) cfg = train::TrainConfig::load(a->config);
@@ -91,6 +112,11 @@ void add_model_commands(CLI::App& app, Commands& cmds) {
     train::DataParallelOptions parallel;
     parallel.launch = launch_from_env();
     parallel.timeout_s = a->dist_timeout;
+    parallel.overlap_allreduce = a->allreduce == "overlap";
+    if (a->bucket_mb > 0)
+      parallel.bucket_bytes = static_cast<int64_t>(std::llround(a->bucket_mb * (1 << 20)));
+    parallel.precision = a->precision;
+    parallel.backend = a->backend;
     parallel.device = resolve_device(a->device, parallel.launch.local_rank, "train");
     train::train(cfg, a->data, a->out, false, parallel);
     if (parallel.launch.rank != 0) return 0;  // rank 0 reports for the job

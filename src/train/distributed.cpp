@@ -8,6 +8,14 @@
 #include <torch/csrc/distributed/c10d/PrefixStore.hpp>
 #include <torch/csrc/distributed/c10d/ProcessGroupGloo.hpp>
 #include <torch/csrc/distributed/c10d/TCPStore.hpp>
+// NCCL for the reductions of CUDA tensors: compiled only where CMake's check found that this
+// file compiles against the LibTorch at hand with it (HGF_WITH_NCCL; CMakeLists.txt).
+#ifdef HGF_WITH_NCCL
+#ifndef USE_C10D_NCCL
+#define USE_C10D_NCCL 1
+#endif
+#include <torch/csrc/distributed/c10d/ProcessGroupNCCL.hpp>
+#endif
 
 #include <algorithm>
 #include <chrono>
@@ -19,7 +27,28 @@ namespace hgf::train {
 
 struct Communicator::Impl {
   c10::intrusive_ptr<c10d::Store> store;
+  // Every reduction of CPU tensors (losses, facts, barriers; gradients on the CPU), and of CUDA
+  // tensors without NCCL.
   c10::intrusive_ptr<c10d::ProcessGroupGloo> group;
+#ifdef HGF_WITH_NCCL
+  c10::intrusive_ptr<c10d::ProcessGroupNCCL> nccl;  // CUDA tensors (gradients, weights)
+#endif
+  // Reductions started and not yet waited for (start_all_reduce_sum), with their argument
+  // lists, which c10d expects to outlive the work. Work's home moved in 2.x, hence decltype.
+  std::vector<std::vector<at::Tensor>> started_args;
+  std::vector<decltype(std::declval<c10d::ProcessGroupGloo&>().allreduce(
+      std::declval<std::vector<at::Tensor>&>()))>
+      started;
+  // op(group) on the group that reduces `t`: NCCL for CUDA tensors when the run has it, Gloo
+  // otherwise. (Both groups' collectives return the same Work handle type.)
+  template <class Op>
+  auto on(const at::Tensor& t, Op op) {
+#ifdef HGF_WITH_NCCL
+    if (nccl && t.is_cuda()) return op(*nccl);
+#endif
+    (void)t;
+    return op(*group);
+  }
 };
 
 namespace {
@@ -34,10 +63,21 @@ std::chrono::milliseconds to_ms(double s) {
 
 }  // namespace
 
-Communicator::Communicator(const Launch& launch, double timeout_s)
-    : launch_(launch), timeout_s_(timeout_s) {
+bool Communicator::has_nccl() {
+#ifdef HGF_WITH_NCCL
+  return true;
+#else
+  return false;
+#endif
+}
+
+Communicator::Communicator(const Launch& launch, double timeout_s, Backend backend)
+    : launch_(launch), timeout_s_(timeout_s), backend_(backend) {
   check(std::isfinite(timeout_s) && timeout_s >= 1 && timeout_s <= 86400, "--dist-timeout",
         "must be in [1, 86400] seconds, got " + format_number(timeout_s));
+  check(backend != Backend::Nccl || has_nccl(), "--dist-backend nccl",
+        "this build has no NCCL: build against a CUDA LibTorch whose NCCL headers CMake finds "
+        "(-DTorch_DIR=..., -DHGF_WITH_NCCL=ON reports why it is off; README, \"Newer LibTorch\")");
   if (!launch.distributed()) return;
   const std::string where = launch.describe();
   impl_ = std::make_unique<Impl>();
@@ -75,6 +115,20 @@ Communicator::Communicator(const Launch& launch, double timeout_s)
                 " s (every one of the " + std::to_string(launch.world) +
                 " ranks must start): " + e.what());
   }
+#ifdef HGF_WITH_NCCL
+  if (backend == Backend::Nccl) {
+    try {
+      // Its own key space in the store; NCCL's communicators form at the first reduction.
+      auto opts = c10d::ProcessGroupNCCL::Options::create();
+      opts->timeout = to_ms(timeout_s);
+      impl_->nccl = c10::make_intrusive<c10d::ProcessGroupNCCL>(
+          c10::make_intrusive<c10d::PrefixStore>("hgf_nccl", impl_->store), launch.rank,
+          launch.world, opts);
+    } catch (const std::exception& e) {
+      throw Error(where + ": the NCCL process group could not be made: " + e.what());
+    }
+  }
+#endif
 }
 
 Communicator::~Communicator() = default;
@@ -103,11 +157,31 @@ void Communicator::all_reduce_sum(std::vector<at::Tensor>& tensors, const std::s
   o.timeout = to_ms(timeout_s_);
   // Gloo reduces one tensor per call here; several are queued and waited together.
   std::vector<std::vector<at::Tensor>> args(tensors.size());
-  std::vector<decltype(impl_->group->allreduce(args[0], o))> works;  // Work's home moved in 2.x
+  decltype(impl_->started) works;
   for (size_t i = 0; i < tensors.size(); ++i) {
     args[i] = {tensors[i]};
-    works.push_back(impl_->group->allreduce(args[i], o));
+    works.push_back(impl_->on(tensors[i], [&](auto& g) { return g.allreduce(args[i], o); }));
   }
+  for (auto& w : works) wait_for(w, launch_, timeout_s_, what);
+}
+
+void Communicator::start_all_reduce_sum(const at::Tensor& tensor) {
+  if (!impl_) return;
+  c10d::AllreduceOptions o;
+  o.reduceOp = c10d::ReduceOp::SUM;
+  o.timeout = to_ms(timeout_s_);
+  impl_->started_args.push_back({tensor});
+  auto& args = impl_->started_args.back();
+  impl_->started.push_back(impl_->on(tensor, [&](auto& g) { return g.allreduce(args, o); }));
+}
+
+void Communicator::wait_started(const std::string& what) {
+  if (!impl_) return;
+  // Cleared however the waits end, so a failed step leaves nothing half-waited behind.
+  auto works = std::move(impl_->started);
+  auto args = std::move(impl_->started_args);
+  impl_->started.clear();
+  impl_->started_args.clear();
   for (auto& w : works) wait_for(w, launch_, timeout_s_, what);
 }
 
@@ -118,10 +192,10 @@ void Communicator::broadcast(std::vector<at::Tensor>& tensors, int root, const s
   o.rootTensor = 0;
   o.timeout = to_ms(timeout_s_);
   std::vector<std::vector<at::Tensor>> args(tensors.size());
-  std::vector<decltype(impl_->group->broadcast(args[0], o))> works;
+  decltype(impl_->started) works;
   for (size_t i = 0; i < tensors.size(); ++i) {
     args[i] = {tensors[i]};
-    works.push_back(impl_->group->broadcast(args[i], o));
+    works.push_back(impl_->on(tensors[i], [&](auto& g) { return g.broadcast(args[i], o); }));
   }
   for (auto& w : works) wait_for(w, launch_, timeout_s_, what);
 }
@@ -160,6 +234,138 @@ double Communicator::average_gradients(const std::vector<at::Tensor>& params, in
       off += n;
     }
   }
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+struct GradientReducer::Bucket {
+  std::vector<size_t> members;  // indices into params_
+  at::Tensor flat;              // their gradients, end to end
+  size_t ready = 0;             // members whose gradient is in (armed pass)
+};
+
+GradientReducer::GradientReducer(Communicator& comm, const std::vector<at::Tensor>& params,
+                                 int64_t bucket_bytes)
+    : comm_(comm), bucket_bytes_(bucket_bytes) {
+  for (const auto& p : params)
+    if (p.requires_grad()) params_.push_back(p);
+  build(std::vector<bool>(params_.size(), true));
+  for (size_t i = 0; i < params_.size(); ++i)
+    hooks_.push_back(params_[i].register_hook([this, i](const at::Tensor& g) {
+      if (armed_) on_gradient(i, g);
+    }));
+}
+
+GradientReducer::~GradientReducer() {
+  for (size_t i = 0; i < hooks_.size(); ++i) params_[i].remove_hook(hooks_[i]);
+}
+
+void GradientReducer::build(const std::vector<bool>& include) {
+  buckets_.clear();
+  bucket_of_.assign(params_.size(), -1);
+  offset_of_.assign(params_.size(), 0);
+  seen_.assign(params_.size(), false);
+  int64_t bytes = 0, numel = 0;
+  const auto close = [&] {
+    if (buckets_.empty() || buckets_.back()->flat.defined()) return;
+    buckets_.back()->flat = at::empty({numel}, params_[buckets_.back()->members.front()].options());
+  };
+  for (size_t k = params_.size(); k-- > 0;) {
+    if (!include[k]) continue;
+    const int64_t b = params_[k].numel() * static_cast<int64_t>(params_[k].element_size());
+    if (buckets_.empty() || (!buckets_.back()->members.empty() && bytes + b > bucket_bytes_)) {
+      close();
+      buckets_.push_back(std::make_unique<Bucket>());
+      bytes = 0, numel = 0;
+    }
+    bucket_of_[k] = static_cast<int>(buckets_.size()) - 1;
+    offset_of_[k] = numel;
+    buckets_.back()->members.push_back(k);
+    bytes += b, numel += params_[k].numel();
+  }
+  close();
+}
+
+void GradientReducer::arm() {
+  armed_ = true;
+  next_ = 0;
+  early_numel_ = 0;
+  awaited_ = 0;
+  for (const int b : bucket_of_) awaited_ += b >= 0;
+  for (auto& b : buckets_) b->ready = 0;
+  seen_.assign(params_.size(), false);
+}
+
+void GradientReducer::on_gradient(size_t i, const at::Tensor& g) {
+  seen_[i] = true;
+  const int bi = bucket_of_[i];
+  if (bi < 0) return;  // left out: finish() averages it on its own
+  --awaited_;
+  at::NoGradGuard ng;
+  auto& b = *buckets_[static_cast<size_t>(bi)];
+  auto slot = b.flat.narrow(0, offset_of_[i], params_[i].numel());
+  const auto& acc = params_[i].grad();
+  // The value .grad() will hold once autograd has added this pass's gradient.
+  if (acc.defined())
+    at::add_out(slot, acc.reshape({-1}), g.reshape({-1}));
+  else
+    slot.copy_(g.reshape({-1}));
+  ++b.ready;
+  start_ready_buckets();
+}
+
+void GradientReducer::start_ready_buckets() {
+  while (next_ < buckets_.size() && buckets_[next_]->ready == buckets_[next_]->members.size()) {
+    const auto& flat = buckets_[next_++]->flat;
+    if (armed_ && awaited_ > 0) early_numel_ += flat.numel();  // runs under the rest of the pass
+    comm_.start_all_reduce_sum(flat);
+  }
+}
+
+double GradientReducer::finish(const std::string& what) {
+  const auto t0 = std::chrono::steady_clock::now();
+  armed_ = false;
+  at::NoGradGuard ng;
+  int64_t total = 0;
+  for (const auto& b : buckets_) total += b->flat.numel();
+  // Members the pass gave no gradient: what .grad() holds (an earlier micro-batch's, or the
+  // zeros of zero_grad), else zeros that are not copied back.
+  for (size_t k = next_; k < buckets_.size(); ++k) {
+    auto& b = *buckets_[k];
+    for (const size_t i : b.members) {
+      if (seen_[i]) continue;
+      auto slot = b.flat.narrow(0, offset_of_[i], params_[i].numel());
+      const auto& acc = params_[i].grad();
+      acc.defined() ? slot.copy_(acc.reshape({-1})) : slot.zero_();
+      ++b.ready;
+    }
+  }
+  start_ready_buckets();
+  comm_.wait_started(what);
+  const double inv = 1.0 / comm_.world();
+  for (auto& b : buckets_) {
+    b->flat.mul_(inv);
+    for (const size_t i : b->members) {
+      auto& acc = params_[i].mutable_grad();
+      if (acc.defined()) acc.copy_(b->flat.narrow(0, offset_of_[i], acc.numel()).view(acc.sizes()));
+    }
+  }
+  // Left-out parameters that got a gradient after all, averaged the unhidden way.
+  std::vector<at::Tensor> late;
+  for (size_t i = 0; i < params_.size(); ++i)
+    if (bucket_of_[i] < 0 && params_[i].grad().defined()) late.push_back(params_[i]);
+  if (!late.empty()) comm_.average_gradients(late, bucket_bytes_, what);
+  if (!pruned_) {
+    // Decided once, from the first step (identical on every rank: the same graph): parameters
+    // with no gradient at all leave the buckets, so no bucket waits for them again.
+    pruned_ = true;
+    std::vector<bool> include(params_.size());
+    bool all = true;
+    for (size_t i = 0; i < params_.size(); ++i)
+      all = all && (include[i] = seen_[i] || params_[i].grad().defined());
+    if (!all) build(include);
+  }
+  overlapped_share_ =
+      total > 0 ? static_cast<double>(early_numel_) / static_cast<double>(total) : 0;
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 

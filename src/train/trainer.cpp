@@ -28,6 +28,7 @@
 #include "model/state_dict.hpp"
 #include "render/plot.hpp"
 #include "train/distributed.hpp"
+#include "train/precision.hpp"
 
 namespace hgf::train {
 
@@ -221,14 +222,33 @@ Batch make_batch(const data::Dataset& ds, const std::vector<int64_t>& idx, uint6
 }
 
 LossParts compute_loss(model::GraspModel& m, const Batch& b, const TrainConfig& cfg,
-                       at::Generator gen) {
+                       at::Generator gen, Precision precision) {
   const auto& mc = m->config();
   // The networks run where the batch's hand is (to_device); the probability path (prior, times,
   // noise, interpolation) stays on the CPU with `gen`, a CPU generator, and its results cross
   // over: a step draws the same numbers on every device, and on the CPU nothing moves.
   const auto dev = b.hand.device();
   const auto on = [&](const torch::Tensor& t) { return dev.is_cpu() ? t : t.to(dev); };
-  const auto perc = m->perception->forward(b.hand, b.image, b.contact, b.tokens);
+  // Only the networks run under autocast (bf16): the probability path's Lie-group maths and
+  // the losses stay float32, and the networks' outputs are taken back to float32 for them.
+  const auto f32 = [&](const torch::Tensor& t) {
+    return t.defined() && t.scalar_type() != torch::kFloat ? t.to(torch::kFloat) : t;
+  };
+  const auto dit = [&](const r3so3::Pose& x, const torch::Tensor& t, const torch::Tensor& y,
+                       const torch::Tensor& gamma, const torch::Tensor& drop) {
+    r3so3::Tangent out;
+    {
+      const AutocastScope amp(precision, dev.is_cuda());
+      out = m->dit->forward(on(x.p), on(x.R), on(t), y, gamma, drop);
+    }
+    return r3so3::Tangent{f32(out.v), f32(out.w)};
+  };
+  auto perc = [&] {
+    const AutocastScope amp(precision, dev.is_cuda());
+    return m->perception->forward(b.hand, b.image, b.contact, b.tokens);
+  }();
+  perc.class_logits = f32(perc.class_logits), perc.contact_logits = f32(perc.contact_logits);
+  perc.y = f32(perc.y), perc.gamma = f32(perc.gamma);
   LossParts L;
   L.cls = torch::nn::functional::cross_entropy(perc.class_logits, b.cls);
   L.contact = torch::nn::functional::binary_cross_entropy_with_logits(
@@ -247,12 +267,12 @@ LossParts compute_loss(model::GraspModel& m, const Batch& b, const TrainConfig& 
     const auto t = mc.t_schedule == "logit-normal" ? torch::sigmoid(torch::randn({N}, gen))
                                                    : torch::rand({N}, gen);
     const auto s = generative::flow_path(x0, {p1, b.R1}, t, mc.flow.coupling);
-    const auto out = m->dit->forward(on(s.x_t.p), on(s.x_t.R), on(t), y, gamma, drop);
+    const auto out = dit(s.x_t, t, y, gamma, drop);
     L.gen = torch::mse_loss(out.v, on(s.velocity.v)) + torch::mse_loss(out.w, on(s.velocity.w));
   } else {
     const auto t = mc.score.t_min + (1 - mc.score.t_min) * torch::rand({N}, gen);
     const auto s = generative::score_perturb({p1, b.R1}, t, mc.score, gen);
-    const auto out = m->dit->forward(on(s.x_t.p), on(s.x_t.R), on(t), y, gamma, drop);
+    const auto out = dit(s.x_t, t, y, gamma, drop);
     L.gen = torch::mse_loss(out.v, on(s.target.v)) + torch::mse_loss(out.w, on(s.target.w));
   }
   L.total = cfg.lambda_cls * L.cls + cfg.lambda_cont * L.contact + cfg.lambda_gen * L.gen;
@@ -610,7 +630,7 @@ void update_ema(std::vector<torch::Tensor>& ema, const torch::nn::Module& m, dou
 std::pair<double, double> validation_loss(model::GraspModel& m, const data::Dataset& val_ds,
                                           const TrainConfig& cfg, bool with_image,
                                           const FeatureStore* feats, Communicator& comm,
-                                          int64_t step) {
+                                          int64_t step, Precision precision) {
   torch::NoGradGuard g;
   m->eval();
   const auto dev = m->parameters().front().device();
@@ -623,7 +643,8 @@ std::pair<double, double> validation_loss(model::GraspModel& m, const data::Data
         make_batch(val_ds, idx, Rng::derive(cfg.seed, stream::kValBatch, static_cast<uint64_t>(v)),
                    cfg.grasps_per_item, with_image, feats),
         dev);
-    const auto vl = compute_loss(m, vb, cfg, step_generator(cfg.seed, stream::kValNoise, v));
+    const auto vl =
+        compute_loss(m, vb, cfg, step_generator(cfg.seed, stream::kValNoise, v), precision);
     vt += vl.total.item<double>();
     vg += vl.gen.item<double>();
   }
@@ -635,21 +656,33 @@ std::pair<double, double> validation_loss(model::GraspModel& m, const data::Data
   return {vt / static_cast<double>(cfg.val_batches), vg / static_cast<double>(cfg.val_batches)};
 }
 
+Communicator::Backend dist_backend(const std::string& name, const std::string& device);
+
 void write_summary(const std::string& out_dir, const TrainConfig& cfg, const std::string& data_dir,
                    int64_t train_size, int64_t val_size, std::map<std::string, double> first,
                    std::map<std::string, double> last, double el, int64_t start, int world,
-                   double allreduce_s, const std::string& device) {
+                   double allreduce_s, const DataParallelOptions& parallel) {
   std::ostringstream md;
   md << "# Training run\n\n- method " << model::method_name(cfg.model.method) << ", variant "
      << model::variant_name(cfg.model.perception.variant) << ", " << cfg.steps << " steps x "
      << cfg.batch << " hands x " << cfg.grasps_per_item << " grasps\n- data " << data_dir << " ("
-     << train_size << " train, " << val_size << " val)\n- device " << device
-     << (world > 1 ? " (rank 0's)" : "") << "\n";
+     << train_size << " train, " << val_size << " val)\n- device " << parallel.device
+     << (world > 1 ? " (rank 0's)" : "") << ", precision " << parallel.precision
+     << (parallel.precision == "bf16" ? " (autocast)" : "") << "\n";
   if (world > 1 || cfg.accumulate > 1)
     md << "- data parallel: " << world << " rank(s) x " << cfg.accumulate << " micro-batch(es) of "
        << cfg.batch / (world * cfg.accumulate) << " hands per step; gradient all-reduce "
        << (cfg.steps > start ? 1000 * allreduce_s / static_cast<double>(cfg.steps - start) : 0.0)
-       << " ms per step\n";
+       << " ms per step"
+       << (world > 1 ? parallel.overlap_allreduce ? " not hidden by the backward pass (overlapped)"
+                                                  : " (after the backward pass)"
+                     : "")
+       << (world > 1
+               ? dist_backend(parallel.backend, parallel.device) == Communicator::Backend::Nccl
+                     ? ", over NCCL"
+                     : ", over Gloo"
+               : "")
+       << "\n";
   if (!first.empty())
     for (const char* k : {"total", "cls", "contact", "gen"})
       md << "- loss " << k << ": first step " << first[k] << ", last step " << last[k] << "\n";
@@ -687,6 +720,21 @@ std::string read_text(const std::string& dir, const std::string& name) {
   return s.str();
 }
 
+// DataParallelOptions::backend resolved for `device` ("cpu" or "cuda:N").
+Communicator::Backend dist_backend(const std::string& name, const std::string& device) {
+  const bool cuda = device != "cpu";
+  if (name == "gloo") return Communicator::Backend::Gloo;
+  if (name == "nccl") {
+    check(cuda, "train --dist-backend nccl",
+          "NCCL reduces CUDA tensors: use it with --device cuda (this run is on the CPU; gloo "
+          "or auto reduce CPU tensors)");
+    return Communicator::Backend::Nccl;
+  }
+  check(name == "auto", "train --dist-backend", "'" + name + "' is not one of auto, gloo, nccl");
+  return cuda && Communicator::has_nccl() ? Communicator::Backend::Nccl
+                                          : Communicator::Backend::Gloo;
+}
+
 }  // namespace
 
 void train(const TrainConfig& cfg, const std::string& data_dir, const std::string& out_dir,
@@ -707,6 +755,8 @@ void train(const TrainConfig& cfg, const std::string& data_dir, const std::strin
             "): every part of a step has the same number of hands");
   split.per_part = cfg.batch / split.parts;
   check(parallel.bucket_bytes >= 1024, "train", "the all-reduce bucket must be >= 1 KiB");
+  const Precision precision = parse_precision(parallel.precision, "train --precision");
+  const auto backend = dist_backend(parallel.backend, parallel.device);
   check(parallel.device == "cpu" || parallel.device.rfind("cuda:", 0) == 0, "train",
         "device '" + parallel.device + "' is not resolved (core/device.hpp: cpu or cuda:N)");
   const data::Dataset train_ds(data_dir, "train");
@@ -743,7 +793,7 @@ void train(const TrainConfig& cfg, const std::string& data_dir, const std::strin
   if (lead) sfs::create_directories(out_dir, ec);
   check(!ec, out_dir, "cannot create the run folder: " + ec.message());
   // Joins the other ranks (no-op alone); the group's timeout bounds every collective below.
-  Communicator comm(launch, parallel.timeout_s);
+  Communicator comm(launch, parallel.timeout_s, backend);
   // A frozen DINOv2 reads cached tokens when `hograspflow features` has run for this backbone.
   const bool token_cache = with_image && cfg.model.perception.backbone.kind == "dinov2" &&
                            sfs::exists(sfs::path(data_dir) / "features");
@@ -760,7 +810,12 @@ void train(const TrainConfig& cfg, const std::string& data_dir, const std::strin
        {"the train split size", train_ds.size()},
        {"the val split size", val_ds.size()},
        {"the use of cached DINOv2 tokens (DATA/features)", token_cache ? 1 : 0},
-       {"the device kind (0 cpu, 1 cuda)", parallel.device == "cpu" ? 0 : 1}},
+       {"the device kind (0 cpu, 1 cuda)", parallel.device == "cpu" ? 0 : 1},
+       {"the precision (0 fp32, 1 bf16)", precision == Precision::BF16 ? 1 : 0},
+       {"the all-reduce overlap (--allreduce: 0 after, 1 overlap)",
+        parallel.overlap_allreduce ? 1 : 0},
+       {"the all-reduce bucket size in bytes (--bucket-mb)", parallel.bucket_bytes},
+       {"the gradient backend (0 gloo, 1 nccl)", backend == Communicator::Backend::Nccl ? 1 : 0}},
       "the check that all ranks were started alike");
   // What can fail on one rank alone from here to the resume-step check (its own copy of the
   // token cache, of the run folder) is reported on every rank together (fail_together), so no
@@ -854,6 +909,10 @@ void train(const TrainConfig& cfg, const std::string& data_dir, const std::strin
   std::optional<Handlers> handlers(std::in_place);
   Loader loader(train_ds, cfg, split, with_image, start, train_feats.get());
   const auto params = m->parameters();
+  // Hooks on the parameters (before the loop's first backward pass); they act only while armed.
+  std::unique_ptr<GradientReducer> reducer;
+  if (comm.world() > 1 && parallel.overlap_allreduce)
+    reducer = std::make_unique<GradientReducer>(comm, params, parallel.bucket_bytes);
   double allreduce_s = 0;
   bool stop_all = false;  // an interrupt seen by any rank, agreed through the step's reduce
   std::unique_ptr<Progress> bar;
@@ -876,7 +935,9 @@ void train(const TrainConfig& cfg, const std::string& data_dir, const std::strin
     for (int64_t a = 0; a < split.local; ++a) {
       const Batch b = to_device(loader.get(step, a), dev);
       const auto L = compute_loss(
-          m, b, cfg, step_generator(cfg.seed, stream::kTrainNoise, split.counter(step, a)));
+          m, b, cfg, step_generator(cfg.seed, stream::kTrainNoise, split.counter(step, a)),
+          precision);
+      if (reducer && a + 1 == split.local) reducer->arm();  // this pass ends the step's gradients
       (split.local == 1 ? L.total : L.total / static_cast<double>(split.local)).backward();
       sums[0] += L.total.item<double>(), sums[1] += L.cls.item<double>();
       sums[2] += L.contact.item<double>(), sums[3] += L.gen.item<double>();
@@ -884,8 +945,9 @@ void train(const TrainConfig& cfg, const std::string& data_dir, const std::strin
     if (comm.world() > 1) {
       // Each rank holds the mean of its parts' gradients; their mean over ranks is the mean
       // over all parts.
-      allreduce_s += comm.average_gradients(
-          params, parallel.bucket_bytes, "step " + std::to_string(step) + "'s gradient all-reduce");
+      const std::string what = "step " + std::to_string(step) + "'s gradient all-reduce";
+      allreduce_s += reducer ? reducer->finish(what)
+                             : comm.average_gradients(params, parallel.bucket_bytes, what);
       std::vector<torch::Tensor> v{torch::tensor(
           {sums[0], sums[1], sums[2], sums[3], g_interrupted ? 1.0 : 0.0}, torch::kDouble)};
       comm.all_reduce_sum(v, "step " + std::to_string(step) + "'s loss reduce");
@@ -917,14 +979,16 @@ void train(const TrainConfig& cfg, const std::string& data_dir, const std::strin
                         {"grad_norm", gnorm},
                         {"samples_per_s",
                          el > 0 ? static_cast<double>((step - start + 1) * cfg.batch) / el : 0.0}});
-      if (comm.world() > 1)
+      if (comm.world() > 1) {
         j["allreduce_s_per_step"] = allreduce_s / static_cast<double>(step - start + 1);
+        if (reducer) j["allreduce_started_in_backward"] = reducer->overlapped_share();
+      }
       log_line(j.dump());
     }
     if (val_ds.size() > 0 && cfg.val_batches > 0 &&
         ((step + 1) % cfg.val_every == 0 || step + 1 == cfg.steps)) {
       const auto [vt, vg] =
-          validation_loss(m, val_ds, cfg, with_image, val_feats.get(), comm, step);
+          validation_loss(m, val_ds, cfg, with_image, val_feats.get(), comm, step, precision);
       log_line(
           nlohmann::json({{"event", "val"}, {"step", step}, {"loss", vt}, {"gen", vg}}).dump());
     }
@@ -967,7 +1031,7 @@ void train(const TrainConfig& cfg, const std::string& data_dir, const std::strin
   plot_losses(out_dir);
   const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   write_summary(out_dir, cfg, data_dir, train_ds.size(), val_ds.size(), first, last, el, start,
-                comm.world(), allreduce_s, parallel.device);
+                comm.world(), allreduce_s, parallel);
   log_line(
       nlohmann::json({{"event", "done"}, {"step", step}, {"loss", last_total}, {"elapsed_s", el}})
           .dump());

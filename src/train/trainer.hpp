@@ -14,6 +14,7 @@
 #include "data/shard.hpp"
 #include "model/grasp_model.hpp"
 #include "train/features.hpp"
+#include "train/precision.hpp"
 
 namespace hgf::train {
 
@@ -82,9 +83,11 @@ void augment_background(std::vector<uint8_t>& rgb, const std::vector<uint8_t>& m
 struct LossParts {
   torch::Tensor total, cls, contact, gen;
 };
-// Losses of one batch; `gen` seeds the prior / noise / t / condition drop draws.
+// Losses of one batch; `gen` seeds the prior / noise / t / condition drop draws. With BF16 the
+// networks' forward passes run under autocast (train/precision.hpp); the probability path and
+// the losses are float32 either way.
 LossParts compute_loss(model::GraspModel& m, const Batch& b, const TrainConfig& cfg,
-                       at::Generator gen);
+                       at::Generator gen, Precision precision = Precision::FP32);
 // The batch's network inputs on `dev` (pinned, non-blocking); p1 and R1, the probability path's
 // inputs, stay on the CPU (compute_loss draws the path there). On the CPU, the batch unchanged.
 Batch to_device(Batch b, const torch::Device& dev);
@@ -102,8 +105,22 @@ struct DataParallelOptions {
   // the loader boundary (pinned, non-blocking), and the random streams of the probability path
   // are drawn on the CPU as before, so a step's noise does not depend on the device.
   std::string device = "cpu";
-  double timeout_s = 300;                    // rendezvous and every collective
-  int64_t bucket_bytes = int64_t{25} << 20;  // gradient all-reduce bucket (DDP's default)
+  double timeout_s = 300;  // rendezvous and every collective
+  // Gradient all-reduce bucket (train --bucket-mb). DDP's 25 MiB would hold the default model's
+  // 8.8 MB of gradients in one bucket, which cannot start before the backward pass ends; 4 MiB
+  // makes three, two of which start while it runs.
+  int64_t bucket_bytes = int64_t{4} << 20;
+  // When the gradient buckets are reduced: during the step's last backward pass, as each
+  // bucket fills (GradientReducer, DDP's overlap; the default), or after it
+  // (Communicator::average_gradients). Both give the same weights to the last bit.
+  bool overlap_allreduce = true;
+  // What reduces the gradients (train --dist-backend): "gloo", "nccl" (CUDA devices, builds with
+  // NCCL), or "auto" (the default: nccl on CUDA when the build has it, else gloo).
+  std::string backend = "auto";
+  // The forward passes' arithmetic: "fp32" (the default, bit-identical to before) or "bf16"
+  // (autocast, train/precision.hpp: matrix products and convolutions in bfloat16, weights,
+  // gradients, optimiser state and losses in float32).
+  std::string precision = "fp32";
 };
 
 // Trains into `out_dir` (resuming from its latest checkpoint if any): train_log.jsonl, summary.md,

@@ -164,6 +164,96 @@ TEST(Communicator, AveragesGradientsAcrossSeveralBuckets) {
     }
 }
 
+// The overlapped reducer against sums done here: three micro-batches per step (the last one
+// armed) of a small network on each rank, its gradients in 1 KiB buckets, a parameter the loss
+// never uses, and three steps (the first decides which parameters are left out). Every .grad()
+// must equal (G0 + G1) / 2, with G_r the rank's gradient accumulated over its micro-batches as
+// autograd alone accumulates it (a twin network without hooks, run on the same inputs).
+TEST(GradientReducer, OverlappedBucketsAverageWhatAutogradAccumulated) {
+  const auto make_params = [] {
+    at::manual_seed(3);
+    return std::vector<at::Tensor>{at::randn({16, 8}).set_requires_grad(true),
+                                   at::randn({16}).set_requires_grad(true),
+                                   at::randn({300}).set_requires_grad(true),  // its own bucket
+                                   at::randn({5}).set_requires_grad(true),    // never used
+                                   at::randn({4, 16}).set_requires_grad(true),
+                                   at::randn({4}).set_requires_grad(true),
+                                   at::randn({3})};  // frozen: no gradient wanted
+  };
+  // The loss of micro-batch a of step s on rank r: a two-layer network on rank-specific inputs.
+  const auto loss = [](const std::vector<at::Tensor>& p, int r, int s, int a) {
+    const auto x =
+        at::sin(at::arange(40, at::kFloat).reshape({5, 8}) * (0.1 + 0.07 * r) + s + 0.3 * a);
+    const auto h = at::tanh(at::matmul(x, p[0].t()) + p[1]);
+    const auto z = at::matmul(h, p[4].t()) + p[5];
+    return (z * z).mean() + (p[2] * p[2]).sum() * (0.01 * (r + 1)) + p[6].sum();
+  };
+  constexpr int kSteps = 3, kMicro = 3;
+  // Expected: each rank's accumulated gradients from twins without hooks, then averaged here.
+  std::vector<std::vector<at::Tensor>> expected(kSteps);  // [step][param]
+  {
+    std::vector<std::vector<at::Tensor>> twins{make_params(), make_params()};
+    for (int s = 0; s < kSteps; ++s) {
+      std::vector<std::vector<at::Tensor>> acc(2);
+      for (int r = 0; r < 2; ++r) {
+        for (auto& p : twins[static_cast<size_t>(r)])
+          if (p.grad().defined()) p.mutable_grad().zero_();
+        for (int a = 0; a < kMicro; ++a) loss(twins[static_cast<size_t>(r)], r, s, a).backward();
+        for (auto& p : twins[static_cast<size_t>(r)])
+          acc[static_cast<size_t>(r)].push_back(p.grad().defined() ? p.grad().clone()
+                                                                   : at::Tensor());
+      }
+      for (size_t i = 0; i < acc[0].size(); ++i)
+        expected[static_cast<size_t>(s)].push_back(
+            acc[0][i].defined() ? (acc[0][i] + acc[1][i]) * 0.5f : at::Tensor());
+    }
+  }
+  std::vector<std::vector<std::vector<at::Tensor>>> got(2);  // [rank][step][param]
+  std::vector<double> share(2);
+  const auto errors = on_two_threads([&](int r, train::Communicator& comm) {
+    auto ps = make_params();
+    train::GradientReducer reducer(comm, ps, 1024);
+    for (int s = 0; s < kSteps; ++s) {
+      for (auto& p : ps)
+        if (p.grad().defined()) p.mutable_grad().zero_();
+      for (int a = 0; a < kMicro; ++a) {
+        if (a + 1 == kMicro) reducer.arm();
+        loss(ps, r, s, a).backward();
+      }
+      reducer.finish("the test's step " + std::to_string(s));
+      std::vector<at::Tensor> g;
+      for (auto& p : ps) g.push_back(p.grad().defined() ? p.grad().clone() : at::Tensor());
+      got[static_cast<size_t>(r)].push_back(g);
+    }
+    share[static_cast<size_t>(r)] = reducer.overlapped_share();
+  });
+  ASSERT_EQ(errors, std::vector<std::string>(2, "")) << errors[0] << " / " << errors[1];
+  for (int r = 0; r < 2; ++r)
+    for (int s = 0; s < kSteps; ++s)
+      for (size_t i = 0; i < expected[0].size(); ++i) {
+        const auto& e = expected[static_cast<size_t>(s)][i];
+        const auto& g = got[static_cast<size_t>(r)][static_cast<size_t>(s)][i];
+        ASSERT_EQ(g.defined(), e.defined()) << "rank " << r << " step " << s << " param " << i;
+        if (!e.defined()) continue;
+        EXPECT_EQ(g.sizes(), e.sizes());
+        EXPECT_EQ((g - e).abs().max().item<float>(), 0.0f)
+            << "rank " << r << " step " << s << " param " << i;
+      }
+  // The last layer's bucket (reverse order) started before the pass ended: something overlapped.
+  EXPECT_GT(share[0], 0.0);
+  EXPECT_EQ(share[0], share[1]);
+}
+
+// NCCL asked of a build without it is refused before any socket opens, naming the way out.
+TEST(Communicator, NcclWithoutItInTheBuildIsAnError) {
+  if (train::Communicator::has_nccl()) GTEST_SKIP() << "this build has NCCL";
+  Launch l;
+  const auto e =
+      test::error_of([&] { train::Communicator c(l, 30, train::Communicator::Backend::Nccl); });
+  EXPECT_NE(e.find("--dist-backend nccl: this build has no NCCL"), std::string::npos) << e;
+  EXPECT_NE(e.find("-DTorch_DIR"), std::string::npos) << e;
+}
+
 // All ranks learn of a mismatch together: the differing rank names the fact and both values,
 // rank 0 names the fact another rank got wrong; facts alike pass.
 TEST(Communicator, RequireAgreementFailsOnEveryRank) {
@@ -232,7 +322,8 @@ std::vector<std::unique_ptr<Child>> start_two_ranks(const std::function<std::str
 }
 
 // Two ranks with torchrun's environment (or Slurm's) set by hand; both must exit 0.
-void run_two_ranks(const std::string& config, const std::string& out, bool slurm = false) {
+void run_two_ranks(const std::string& config, const std::string& out, bool slurm = false,
+                   const std::string& extra = "") {
   const int port = free_port();
   std::vector<std::unique_ptr<Child>> ranks;
   for (int r = 0; r < 2; ++r) {
@@ -242,7 +333,7 @@ void run_two_ranks(const std::string& config, const std::string& out, bool slurm
               : "RANK=" + rs + " WORLD_SIZE=2 LOCAL_RANK=" + rs;
     ranks.push_back(
         std::make_unique<Child>(env + " MASTER_ADDR=127.0.0.1 MASTER_PORT=" + std::to_string(port) +
-                                    " " + cli() + train_args(config, out),
+                                    " " + cli() + train_args(config, out) + extra,
                                 out + ".rank" + rs + ".log"));
   }
   for (auto& c : ranks) ASSERT_EQ(c->wait(240), 0) << c->output();
@@ -343,11 +434,39 @@ TEST(DataParallel, TwoRanksEqualOneProcessOverTheSameGlobalBatch) {
     if (j["event"] == "step") {
       ++steps;
       EXPECT_TRUE(j.contains("allreduce_s_per_step")) << line;
+      // Overlapped (the default); the tiny model's gradients are one bucket, which cannot
+      // start before the last gradient is in.
+      EXPECT_EQ(j.value("allreduce_started_in_backward", -1.0), 0.0) << line;
     }
     vals += j["event"] == "val";
   }
   EXPECT_EQ(steps, 12);
   EXPECT_EQ(vals, 3);  // after steps 5, 10 and the last
+}
+
+// The all-reduce after the backward pass (--allreduce after) trains the same weights as the
+// overlapped default, bit for bit, also when each rank accumulates two micro-batches (the hooks
+// then add this pass's gradient to the first one's, as autograd does).
+TEST(DataParallel, EitherAllReduceScheduleTrainsTheSameWeights) {
+  const auto after = tmpdir("after");
+  run_two_ranks(config_file("c12", 12), after, false, " --allreduce after");
+  EXPECT_EQ(max_weight_difference(reference_run(), after), 0.0);
+  // 16 KiB buckets: several, most of them started while the pass still runs.
+  const auto overlap2 = tmpdir("overlap_acc2"), after2 = tmpdir("after_acc2");
+  run_two_ranks(config_file("c12", 12), overlap2, false, " --accumulate 2 --bucket-mb 0.016");
+  run_two_ranks(config_file("c12", 12), after2, false,
+                " --accumulate 2 --bucket-mb 0.016 --allreduce after");
+  EXPECT_EQ(max_weight_difference(after2, overlap2), 0.0);
+  for (const auto& [key, j] : log_lines(overlap2))
+    if (key.first == "step" && key.second > 0)  // from step 1, once unused parameters are out
+      EXPECT_GT(j.value("allreduce_started_in_backward", 0.0), 0.5) << j.dump();
+  // Not trivially equal: the same 4 parts summed in another order (one process, accumulate 4)
+  // round differently, and AdamW carries that on (about 1e-4 after 12 steps).
+  const auto four = tmpdir("one_process_4");
+  run_one(config_file("c12", 12), four, " --accumulate 4");
+  const double d = max_weight_difference(four, overlap2);
+  EXPECT_GT(d, 0.0);
+  EXPECT_LT(d, 1e-3);
 }
 
 TEST(DataParallel, SlurmLaunchEqualsOneProcess) {

@@ -9,6 +9,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <iostream>
 #include <nlohmann/json.hpp>
 
 #include "core/error.hpp"
@@ -19,6 +20,7 @@
 #include "support/scratch.hpp"
 #include "support/tiny_data.hpp"
 #include "support/tiny_model.hpp"
+#include "train/precision.hpp"
 
 namespace hgf {
 namespace {
@@ -88,6 +90,93 @@ TEST(Training, OverfittingOneHandDrivesEveryLossDown) {
       EXPECT_LT(last[1], 0.5 * first[1]);  // its contacts
       EXPECT_LT(last[2], 0.5 * first[2]);  // the generative loss
     }
+}
+
+// bf16 autocast on the CPU (the CUDA path is the same calls with the other device type): inside
+// the scope a float product comes out in bfloat16, within bfloat16's rounding of the float64
+// product; nesting and leaving restore the state; fp32 scopes change nothing.
+TEST(Precision, AutocastScopeRunsProductsInBfloat16AndRestores) {
+  const auto a = at::randn({32, 64}), b = at::randn({64, 16});
+  const auto exact = at::matmul(a.to(at::kDouble), b.to(at::kDouble));
+  {
+    const train::AutocastScope outer(train::Precision::BF16, false);
+    {
+      const train::AutocastScope inner(train::Precision::BF16, false);
+      EXPECT_EQ(at::matmul(a, b).scalar_type(), at::kBFloat16);
+    }
+    const auto c = at::matmul(a, b);
+    ASSERT_EQ(c.scalar_type(), at::kBFloat16);  // still on after the inner scope
+    // Inputs rounded to 8 significant bits (relative 2^-8 each), the sum of 64 terms.
+    const double err = (c.to(at::kDouble) - exact).abs().max().item<double>();
+    const double scale =
+        at::matmul(a.abs().to(at::kDouble), b.abs().to(at::kDouble)).max().item<double>();
+    EXPECT_LT(err, 3 * std::ldexp(1.0, -8) * scale);
+    EXPECT_GT(err, 0.0);
+  }
+  EXPECT_EQ(at::matmul(a, b).scalar_type(), at::kFloat);
+  {
+    const train::AutocastScope none(train::Precision::FP32, false);
+    EXPECT_EQ(at::matmul(a, b).scalar_type(), at::kFloat);
+  }
+  EXPECT_EQ(train::parse_precision("bf16", "x"), train::Precision::BF16);
+  EXPECT_EQ(test::error_of([] { train::parse_precision("fp16", "train --precision"); }),
+            "train --precision: precision 'fp16' is not one of fp32, bf16");
+}
+
+// A bf16 training step is the fp32 step to bfloat16's rounding: the same loss within a few
+// per cent, float32 gradients pointing the same way; and overfitting one hand under bf16
+// drives the losses down as in fp32.
+TEST(Precision, Bf16TrainingStepsFollowTheFloat32Ones) {
+  const data::Dataset ds(tiny_data(), "train");
+  auto cfg = tiny_train(model::Method::Flow, 80);
+  cfg.cond_drop = 0;
+  torch::manual_seed(1);
+  model::GraspModel m(cfg.model);
+  auto [mean, stdv] = train::translation_stats(ds);
+  m->p_mean.copy_(mean);
+  m->p_std.copy_(stdv);
+  auto b = train::make_batch(ds, {0, 1, 2, 3, 4, 5, 6, 7}, 7, 4, true);
+  const auto grads = [&](train::Precision p, double* loss) {
+    for (auto& q : m->parameters())
+      if (q.grad().defined()) q.mutable_grad().zero_();
+    const auto L = train::compute_loss(m, b, cfg, at::detail::createCPUGenerator(5), p);
+    EXPECT_EQ(L.total.scalar_type(), at::kFloat);
+    L.total.backward();
+    *loss = L.total.item<double>();
+    std::vector<torch::Tensor> g;
+    for (auto& q : m->parameters())
+      if (q.grad().defined()) {
+        EXPECT_EQ(q.grad().scalar_type(), at::kFloat);
+        g.push_back(q.grad().reshape({-1}).clone());
+      }
+    return torch::cat(g).to(at::kDouble);
+  };
+  double l32 = 0, l16 = 0;
+  const auto g32 = grads(train::Precision::FP32, &l32), g16 = grads(train::Precision::BF16, &l16);
+  EXPECT_NEAR(l16, l32, 0.05 * std::abs(l32));
+  EXPECT_NE(l16, l32);  // bf16 really ran
+  const double cosine =
+      (g32 * g16).sum().item<double>() / (g32.norm().item<double>() * g16.norm().item<double>());
+  EXPECT_GT(cosine, 0.98);
+  std::cout << "bf16 loss " << l16 << " vs fp32 " << l32 << ", gradient cosine " << cosine << "\n";
+  // Overfitting one hand and one grasp under bf16.
+  b = train::make_batch(ds, {0, 0, 0, 0, 0, 0, 0, 0}, 7, 4, true);
+  b.p1.copy_(b.p1[0].expand_as(b.p1));
+  b.R1.copy_(b.R1[0].expand_as(b.R1));
+  torch::optim::AdamW opt(m->parameters(), torch::optim::AdamWOptions(3e-3));
+  double first = 0, last = 0;
+  for (int step = 0; step < 100; ++step) {
+    const auto L = train::compute_loss(m, b, cfg, at::detail::createCPUGenerator(step),
+                                       train::Precision::BF16);
+    opt.zero_grad();
+    L.total.backward();
+    torch::nn::utils::clip_grad_norm_(m->parameters(), 1.0);
+    opt.step();
+    for (auto& q : m->parameters()) ASSERT_EQ(q.scalar_type(), at::kFloat);
+    if (step < 10) first += L.total.item<double>() / 10;
+    if (step >= 90) last += L.total.item<double>() / 10;
+  }
+  EXPECT_LT(last, 0.5 * first);
 }
 
 TEST(Training, RunExportsAModelAndResumesExactly) {
