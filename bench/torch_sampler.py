@@ -570,7 +570,8 @@ def build_driver(work: Path, build_dir: Path) -> Path:
             f"-I{ROOT / 'src'}", "-isystem", "/usr/include/torch/csrc/api/include",
             "-isystem", "/usr/include/eigen3", str(src), "-o", str(exe)] + [str(p) for p in libs]
            + ["-lzip", "-lz", "-Wl,--no-as-needed", "-ltorch", "-ltorch_cpu", "-lc10",
-              "-Wl,--as-needed", "-lpthread"])
+              # the fused DiT's row split is an OpenMP region (libgomp, as LibTorch's)
+              "-Wl,--as-needed", "-lgomp", "-lpthread"])
     print(f"compiling the C++ driver ({exe}) ...", flush=True)
     subprocess.run(cmd, check=True)
     return exe

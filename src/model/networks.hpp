@@ -117,11 +117,16 @@ class DiTBlockImpl : public torch::nn::Module {
 };
 TORCH_MODULE(DiTBlock);
 
+struct FusedCache;  // networks_fused.cpp
 // Buffers of DiTImpl::forward_fused, grown on demand and reused from one call to the next (one
-// per sampling loop; not shared between threads).
+// per sampling loop; not shared between threads), and what it keeps between passes: the
+// detached weights with the input biases and every adaLN projection merged (rebuilt when a
+// parameter changes: its version counter), and the condition's part that does not depend on t
+// (rebuilt when y, γ̂ or drop is another tensor or was changed in place).
 struct DiTWorkspace {
   torch::Tensor x, h, qkv, att, out,
       hidden;  // [2B, d], [2B, d], [2B, 3d], [2B, d], [2B, d], [2B, F]
+  std::shared_ptr<FusedCache> cache;
 };
 
 class DiTImpl : public torch::nn::Module {

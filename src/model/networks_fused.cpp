@@ -126,14 +126,59 @@ void two_token_attention(const float* qkv, float* a, int64_t Bc, int64_t d, int6
 }
 
 // What every chunk reads: the weights (detached) and each block's modulation of the U
-// conditions, computed once per pass before the chunks split.
+// conditions, computed once per pass before the chunks split. `mods` holds, for each condition
+// row, every block's (shift1 scale1 gate1 shift2 scale2 gate2) and then the final (shift,
+// scale): block b's at column b 6d, the final one at depth 6d, `mod_ld` columns per row.
 struct FusedPass {
-  int64_t d, H, F, group;
+  int64_t d, H, F, group, mod_ld;
   torch::Tensor in_p_w, in_p_b, in_r_w, in_r_b, out_w, out_b;  // input biases include type_emb
   std::vector<DiTBlockImpl::Weights> blocks;
-  std::vector<torch::Tensor> mods;  // per block [U, 6d]: shift1 scale1 gate1 shift2 scale2 gate2
-  torch::Tensor final_mod;          // [U, 2d]: shift, scale
+  torch::Tensor mods;  // [U, mod_ld]
 };
+
+}  // namespace
+
+struct FusedCache {
+  // The weights: FusedPass without `mods`, and every adaLN projection stacked (they all read
+  // SiLU(c)), so one product gives all modulations of a pass.
+  FusedPass pass;
+  torch::Tensor ada_w, ada_b;  // [depth 6d + 2d, d], [depth 6d + 2d]
+  // What the cached values were computed from, with the version counters they had then. The
+  // tensors themselves are held, so none can be freed and another take its place unnoticed.
+  struct Seen {
+    std::vector<torch::Tensor> tensors;
+    std::vector<uint32_t> versions;
+    bool same(const std::vector<torch::Tensor>& now) const {
+      if (now.size() != tensors.size()) return false;
+      for (size_t i = 0; i < now.size(); ++i)
+        if (!(now[i].defined() ? tensors[i].is_same(now[i]) && versions[i] == now[i]._version()
+                               : !tensors[i].defined()))
+          return false;
+      return true;
+    }
+    void take(const std::vector<torch::Tensor>& now) {
+      tensors = now;
+      versions.clear();
+      for (const auto& x : now) versions.push_back(x.defined() ? x._version() : 0);
+    }
+  };
+  Seen params;  // the DiT's parameters, for `pass`, `ada_w`, `ada_b`
+  // True while the held parameters are unchanged (in-place updates, load_state_dict's copies
+  // and optimiser steps bump their version counters). Cheaper than collecting parameters()
+  // each pass, which walks the module tree.
+  bool params_unchanged() const {
+    if (params.tensors.empty()) return false;
+    for (size_t i = 0; i < params.tensors.size(); ++i)
+      if (params.versions[i] != params.tensors[i]._version()) return false;
+    return true;
+  }
+  // The condition's t-independent terms Proj(y) and Proj(γ̂) (dropped rows mixed with the null
+  // condition), for the y, γ̂ and drop in `inputs`.
+  torch::Tensor proj_y, proj_g;
+  Seen inputs;
+};
+
+namespace {
 
 // Rows [n0, n0 + Bc) of the pass: p [Bc, 3], R [Bc, 9]; writes v and w [Bc, 3] (row-major
 // views of the pass's outputs). Uses only this thread's buffers `ws`.
@@ -151,10 +196,11 @@ void run_chunk(const FusedPass& P, const torch::Tensor& p, const torch::Tensor& 
        O = grow(ws.out, N2, d), Fh = grow(ws.hidden, N2, P.F);
   float *x = X.data_ptr<float>(), *h = Hn.data_ptr<float>(), *a = A.data_ptr<float>(),
         *o = O.data_ptr<float>();
-  const int64_t ld = 6 * d;
+  const int64_t ld = P.mod_ld;
+  const float* mods = P.mods.data_ptr<float>();
   for (size_t b = 0; b < P.blocks.size(); ++b) {
     const auto& wb = P.blocks[b];
-    const float* mod = P.mods[b].data_ptr<float>();
+    const float* mod = mods + static_cast<int64_t>(b) * 6 * d;
     // Attention: h = modulate(LN(x), shift1, scale1); qkv = h Wqkv^T + b (one product).
     norm_modulate(x, h, d, Bc, n0, P.group, mod, ld, 0);
     linear_into(QKV, Hn, wb.qkv_w, wb.qkv_b);
@@ -172,7 +218,7 @@ void run_chunk(const FusedPass& P, const torch::Tensor& p, const torch::Tensor& 
     gated_add(x, o, d, Bc, n0, P.group, mod, ld, 5 * d);
   }
   // Final layer: modulate(LN(x), shift, scale) Wout^T + b; token 0 gives v, token 1 gives w.
-  norm_modulate(x, h, d, Bc, n0, P.group, P.final_mod.data_ptr<float>(), 2 * d, 0);
+  norm_modulate(x, h, d, Bc, n0, P.group, mods, ld, static_cast<int64_t>(P.blocks.size()) * 6 * d);
   linear_into(v, Hn.narrow(0, 0, Bc), P.out_w, P.out_b);
   linear_into(w, Hn.narrow(0, Bc, Bc), P.out_w, P.out_b);
 }
@@ -206,28 +252,79 @@ r3so3::Tangent DiTImpl::forward_fused(const torch::Tensor& p, const torch::Tenso
   check_inputs(p, R, t, y, group);
   torch::NoGradGuard no_grad;
   const int64_t B = p.size(0);
-  const auto c = condition(t, y, gamma, drop).contiguous();  // [U, d]
-  FusedPass P;
-  P.d = opts_.dim;
-  P.H = opts_.heads;
-  P.F = opts_.mlp_ratio * opts_.dim;
-  P.group = group;
-  P.in_p_w = in_p_->weight.detach();
-  P.in_p_b = in_p_->bias.detach() + type_emb_[0][0].detach();
-  P.in_r_w = in_r_->weight.detach();
-  P.in_r_b = in_r_->bias.detach() + type_emb_[0][1].detach();
-  P.out_w = out_->weight.detach();
-  P.out_b = out_->bias.detach();
-  for (const auto& blk_any : *blocks_) {
-    auto& blk = *blk_any->as<DiTBlock>();
-    auto wb = blk.weights();
-    for (auto* t_ :
-         {&wb.qkv_w, &wb.qkv_b, &wb.proj_w, &wb.proj_b, &wb.fc1_w, &wb.fc1_b, &wb.fc2_w, &wb.fc2_b})
-      *t_ = t_->detach();
-    P.blocks.push_back(wb);
-    P.mods.push_back(blk.modulation(c).contiguous());
+  if (!ws.cache) ws.cache = std::make_shared<FusedCache>();
+  auto& C = *ws.cache;
+  if (!C.params_unchanged()) {
+    const auto params = parameters();
+    FusedPass& P = C.pass;
+    P.d = opts_.dim;
+    P.H = opts_.heads;
+    P.F = opts_.mlp_ratio * opts_.dim;
+    P.in_p_w = in_p_->weight.detach();
+    P.in_p_b = in_p_->bias.detach() + type_emb_[0][0].detach();
+    P.in_r_w = in_r_->weight.detach();
+    P.in_r_b = in_r_->bias.detach() + type_emb_[0][1].detach();
+    P.out_w = out_->weight.detach();
+    P.out_b = out_->bias.detach();
+    P.blocks.clear();
+    std::vector<torch::Tensor> ws_, bs_;
+    for (const auto& blk_any : *blocks_) {
+      auto& blk = *blk_any->as<DiTBlock>();
+      auto wb = blk.weights();
+      for (auto* t_ : {&wb.qkv_w, &wb.qkv_b, &wb.proj_w, &wb.proj_b, &wb.fc1_w, &wb.fc1_b,
+                       &wb.fc2_w, &wb.fc2_b})
+        *t_ = t_->detach();
+      P.blocks.push_back(wb);
+      const auto lin = blk.named_parameters(true);
+      ws_.push_back(lin["ada.1.weight"].detach());
+      bs_.push_back(lin["ada.1.bias"].detach());
+    }
+    const auto fin = final_ada_->named_parameters(true);
+    ws_.push_back(fin["1.weight"].detach());
+    bs_.push_back(fin["1.bias"].detach());
+    C.ada_w = torch::cat(ws_, 0).contiguous();
+    C.ada_b = torch::cat(bs_, 0).contiguous();
+    P.mod_ld = C.ada_w.size(0);
+    C.params.take(params);
+    C.inputs = {};
   }
-  P.final_mod = final_ada_->forward(c).contiguous();
+  // The condition c = (TimeEmbed(t) + Proj(y)) + Proj(γ̂) (condition()'s order of additions):
+  // only the time term changes from one pass of a sampling loop to the next.
+  const std::vector<torch::Tensor> inputs{y, gamma, drop};
+  if (!C.inputs.same(inputs)) {
+    auto yy = y, gg = gamma;
+    if (drop.defined()) {
+      const auto m = drop.to(y.dtype()).unsqueeze(1);
+      yy = y * (1 - m) + null_y_ * m;
+      if (opts_.use_gamma) gg = gamma * (1 - m) + null_g_ * m;
+    }
+    C.proj_y = proj_y_->forward(yy);
+    C.proj_g = torch::Tensor();
+    if (opts_.use_gamma) {
+      check(gg.defined() && gg.sizes() == y.sizes(), "DiT",
+            "gamma must be [B, cond_dim] for this config");
+      C.proj_g = proj_g_->forward(gg);
+    }
+    C.inputs.take(inputs);
+  }
+  auto c = time_mlp_->forward(timestep_embedding(t, opts_.dim)) + C.proj_y;
+  if (C.proj_g.defined()) c = c + C.proj_g;
+  FusedPass P = C.pass;  // shares the weights' storage
+  P.group = group;
+  // Every block's adaLN projection and the final one in one product on SiLU(c); for a few
+  // condition rows one matrix-vector product each (a matrix product with M = 1 packs the whole
+  // 1.7 MB weight first, 3-4x slower).
+  const auto sc = at::silu(c);
+  const int64_t U = sc.size(0);
+  if (U <= 4) {
+    P.mods = torch::empty({U, P.mod_ld}, torch::kFloat);
+    for (int64_t u = 0; u < U; ++u) {
+      auto row = P.mods[u];
+      at::addmv_out(row, C.ada_b, C.ada_w, sc[u]);
+    }
+  } else {
+    P.mods = at::addmm(C.ada_b, sc, C.ada_w.t()).contiguous();
+  }
   const auto pc = p.contiguous(), Rc = R.reshape({B, 9}).contiguous();
   auto v = torch::empty({B, 3}, torch::kFloat), w = torch::empty({B, 3}, torch::kFloat);
   const int64_t chunks = fused_row_chunks(B);
