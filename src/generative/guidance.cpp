@@ -24,9 +24,48 @@ at::Tensor approach_gradient(const at::Tensor& R, const ApproachGuidance& g) {
   return at::cross(ea, local_palm, 1);
 }
 
+namespace {
+
+// w + weight [c < threshold] (e_a × Rᵀ e_palm), c = e_palmᵀ R e_a, row by row: the formulas of
+// approach_alignment and approach_gradient as one loop over contiguous CPU rows (a sampling
+// step's guidance was ~15 tensor operations on three numbers a row).
+template <class T>
+at::Tensor guided_rows(const at::Tensor& w, const at::Tensor& R, const ApproachGuidance& g) {
+  auto out = w.clone();
+  const T* r = R.data_ptr<T>();
+  T* o = out.data_ptr<T>();
+  const T ea[3] = {T(g.approach_axis[0]), T(g.approach_axis[1]), T(g.approach_axis[2])};
+  const T ep[3] = {T(g.palm_axis[0]), T(g.palm_axis[1]), T(g.palm_axis[2])};
+  const T thr = T(g.threshold), k = T(g.weight);
+  for (int64_t n = 0; n < w.size(0); ++n, r += 9, o += 3) {
+    T c = 0, lp[3];
+    for (int i = 0; i < 3; ++i)
+      c += (r[3 * i] * ea[0] + r[3 * i + 1] * ea[1] + r[3 * i + 2] * ea[2]) * ep[i];
+    if (!(c < thr)) continue;
+    for (int j = 0; j < 3; ++j) lp[j] = r[j] * ep[0] + r[3 + j] * ep[1] + r[6 + j] * ep[2];
+    o[0] += k * (ea[1] * lp[2] - ea[2] * lp[1]);
+    o[1] += k * (ea[2] * lp[0] - ea[0] * lp[2]);
+    o[2] += k * (ea[0] * lp[1] - ea[1] * lp[0]);
+  }
+  return out;
+}
+
+}  // namespace
+
 at::Tensor apply_approach_guidance(const at::Tensor& w, const at::Tensor& R,
                                    const ApproachGuidance& g) {
   if (!g.enabled || g.weight == 0) return w;
+  // The loop serves sampling (CPU, float32/64, contiguous, nothing to differentiate); anything
+  // else takes the tensor formulas.
+  const bool loop = w.device().is_cpu() && R.device().is_cpu() &&
+                    w.scalar_type() == R.scalar_type() &&
+                    (w.scalar_type() == at::kFloat || w.scalar_type() == at::kDouble) &&
+                    w.is_contiguous() && R.is_contiguous() && w.dim() == 2 && w.size(1) == 3 &&
+                    R.dim() == 3 && R.size(0) == w.size(0) && R.size(1) == 3 && R.size(2) == 3 &&
+                    !(at::GradMode::is_enabled() && (w.requires_grad() || R.requires_grad()));
+  if (loop)
+    return w.scalar_type() == at::kFloat ? guided_rows<float>(w, R, g)
+                                         : guided_rows<double>(w, R, g);
   const auto active = (approach_alignment(R, g) < g.threshold).to(w.dtype()).unsqueeze(1);
   return w + g.weight * active * approach_gradient(R, g);
 }

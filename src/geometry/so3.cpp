@@ -2,6 +2,8 @@
 
 #include <ATen/ATen.h>
 
+#include <cmath>
+
 #include "core/error.hpp"
 #include "geometry/detail.hpp"
 #include "geometry/rotation.hpp"
@@ -97,8 +99,59 @@ at::Tensor inverse(const at::Tensor& R) {
 at::Tensor act(const at::Tensor& R, const at::Tensor& x) {
   return at::matmul(R, x.unsqueeze(-1)).squeeze(-1);
 }
+namespace {
+
+// R Exp(τ) row by row for contiguous CPU tensors: the formulas of exp() and series() (the same
+// Taylor threshold and polynomials), written as one loop. A sampling step's update of 100
+// rotations was ~25 tensor operations, each a dispatch and an allocation for nine numbers a
+// row; the loop does the arithmetic of all rows in a few microseconds.
+template <class T>
+void rplus_rows(const T* R, const T* tau, T* out, int64_t n, T small2) {
+  for (int64_t r = 0; r < n; ++r, R += 9, tau += 3, out += 9) {
+    const T x = tau[0], y = tau[1], z = tau[2];
+    const T t2 = x * x + y * y + z * z;
+    T a, b;
+    if (t2 < small2) {
+      a = 1 - t2 / 6 * (1 - t2 / 20 * (1 - t2 / 42 * (1 - t2 / 72)));
+      b = T(0.5) * (1 - t2 / 12 * (1 - t2 / 30 * (1 - t2 / 56 * (1 - t2 / 90))));
+    } else {
+      const T t = std::sqrt(t2), s = std::sin(t / 2);
+      a = std::sin(t) / t;
+      b = 2 * s * s / (t * t);
+    }
+    // Exp = I (1 - b θ²) + a hat(τ) + b τ τᵀ
+    const T d = 1 - b * t2;
+    const T E[9] = {d + b * x * x,      -a * z + b * x * y, a * y + b * x * z,
+                    a * z + b * y * x,  d + b * y * y,      -a * x + b * y * z,
+                    -a * y + b * z * x, a * x + b * z * y,  d + b * z * z};
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j)
+        out[3 * i + j] = R[3 * i] * E[j] + R[3 * i + 1] * E[3 + j] + R[3 * i + 2] * E[6 + j];
+  }
+}
+
+}  // namespace
+
 at::Tensor rplus(const at::Tensor& R, const at::Tensor& tau) {
-  return at::matmul(R, so3::exp(tau));
+  // The loop serves what sampling passes (CPU, float32/64, contiguous, one τ per R, nothing to
+  // differentiate); everything else, autograd included, takes the tensor formula.
+  const bool loop =
+      R.device().is_cpu() && tau.device().is_cpu() && R.scalar_type() == tau.scalar_type() &&
+      (R.scalar_type() == at::kFloat || R.scalar_type() == at::kDouble) && R.is_contiguous() &&
+      tau.is_contiguous() && R.dim() >= 2 && tau.dim() >= 1 && R.size(-1) == 3 && R.size(-2) == 3 &&
+      tau.size(-1) == 3 && R.sizes().slice(0, R.dim() - 2) == tau.sizes().slice(0, tau.dim() - 1) &&
+      !(at::GradMode::is_enabled() && (R.requires_grad() || tau.requires_grad()));
+  if (!loop) return at::matmul(R, so3::exp(tau));
+  auto out = at::empty_like(R);
+  const int64_t n = tau.numel() / 3;
+  const double small2 = geometry_detail::small_angle_sq(R.scalar_type());
+  if (R.scalar_type() == at::kFloat)
+    rplus_rows<float>(R.data_ptr<float>(), tau.data_ptr<float>(), out.data_ptr<float>(), n,
+                      static_cast<float>(small2));
+  else
+    rplus_rows<double>(R.data_ptr<double>(), tau.data_ptr<double>(), out.data_ptr<double>(), n,
+                       small2);
+  return out;
 }
 at::Tensor rminus(const at::Tensor& R1, const at::Tensor& R0) {
   return so3::log(at::matmul(so3::inverse(R0), R1));

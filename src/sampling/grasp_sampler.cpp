@@ -103,6 +103,21 @@ void SamplerOptions::validate(const std::string& where) const {
   check(in(max_rows, kMaxRows), where, "max_rows must be in [1, " + std::to_string(kMaxRows) + "]");
 }
 
+namespace {
+
+// Every element finite: one pass over contiguous CPU float32 data (a sampling step checks its
+// field; isfinite().all().item() is three operations and an allocation per tensor).
+bool all_finite(const torch::Tensor& t) {
+  if (!t.device().is_cpu() || t.scalar_type() != torch::kFloat || !t.is_contiguous())
+    return torch::isfinite(t).all().item<bool>();
+  const float* x = t.data_ptr<float>();
+  bool ok = true;
+  for (int64_t i = 0, n = t.numel(); i < n; ++i) ok &= std::isfinite(x[i]);
+  return ok;
+}
+
+}  // namespace
+
 Field model_field(model::GraspModel& m, const torch::Tensor& y, const torch::Tensor& gamma,
                   const SamplerOptions& o, int64_t group) {
   const auto& mc = m->config();
@@ -141,8 +156,7 @@ Field model_field(model::GraspModel& m, const torch::Tensor& y, const torch::Ten
     f.w = apply_approach_guidance(f.w, R, o.guidance);
     // A diverging solve would otherwise surface as LibTorch's SVD failure in the next step's
     // projection onto SO(3), naming nothing the user set.
-    check(torch::isfinite(f.v).all().item<bool>() && torch::isfinite(f.w).all().item<bool>(),
-          "sample_grasps",
+    check(all_finite(f.v) && all_finite(f.w), "sample_grasps",
           "the velocity field is not finite at t = " + format_number(t) + " (cfg_weight " +
               format_number(o.cfg_weight) + ", guidance.weight " +
               format_number(o.guidance.weight) + "): lower the weights or use more solver steps");

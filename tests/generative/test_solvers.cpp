@@ -218,6 +218,32 @@ TEST(Guidance, GradientMatchesFiniteDifferences) {
   }
 }
 
+// The guidance's row loop (CPU, contiguous, no autograd) against its definition built from
+// approach_alignment and approach_gradient, in float32 and float64, with axes other than the
+// defaults and a threshold that leaves rows on both sides; with autograd on (the tensor path)
+// the same values.
+TEST(Guidance, RowLoopMatchesTheTensorDefinition) {
+  generative::ApproachGuidance g;
+  g.weight = 0.3;
+  g.threshold = 0.1;
+  g.palm_axis = {0.6, 0.0, 0.8};
+  g.approach_axis = {0.0, -1.0, 0.0};
+  for (auto dt : {at::kFloat, at::kDouble}) {
+    const auto R = so3::exp(test::rotvecs(test::State::Random, dt, 200));
+    const auto w = at::randn({200, 3}, gen(3), kF64).to(dt);
+    const auto active = (generative::approach_alignment(R, g) < g.threshold).to(dt);
+    ASSERT_GT(active.sum().item<double>(), 20);
+    ASSERT_LT(active.sum().item<double>(), 180);
+    const auto ref = w + g.weight * active.unsqueeze(1) * generative::approach_gradient(R, g);
+    const double tol = dt == at::kDouble ? 1e-14 : 1e-6;
+    EXPECT_LT(test::max_abs_diff(generative::apply_approach_guidance(w, R, g), ref), tol);
+    const auto wg = w.clone().set_requires_grad(true);
+    const auto viaTensors = generative::apply_approach_guidance(wg, R, g);
+    EXPECT_TRUE(viaTensors.requires_grad());
+    EXPECT_LT(test::max_abs_diff(viaTensors.detach(), ref), tol);
+  }
+}
+
 TEST(Guidance, IncreasesAlignmentOnlyBelowThreshold) {
   generative::ApproachGuidance g;
   g.weight = 2.0;
