@@ -145,33 +145,41 @@ struct FusedCache {
   torch::Tensor ada_w, ada_b;  // [depth 6d + 2d, d], [depth 6d + 2d]
   // What the cached values were computed from, with the version counters they had then. The
   // tensors themselves are held, so none can be freed and another take its place unnoticed.
+  // Tensors made under c10::InferenceMode track no version (asking throws): with one of them
+  // among the sources nothing is reused, and the value is recomputed every pass.
   struct Seen {
     std::vector<torch::Tensor> tensors;
     std::vector<uint32_t> versions;
+    bool trackable = false;
     bool same(const std::vector<torch::Tensor>& now) const {
-      if (now.size() != tensors.size()) return false;
-      for (size_t i = 0; i < now.size(); ++i)
-        if (!(now[i].defined() ? tensors[i].is_same(now[i]) && versions[i] == now[i]._version()
-                               : !tensors[i].defined()))
-          return false;
+      if (!trackable || now.size() != tensors.size()) return false;
+      for (size_t i = 0; i < now.size(); ++i) {
+        if (now[i].defined() != tensors[i].defined()) return false;
+        if (!now[i].defined()) continue;
+        if (!tensors[i].is_same(now[i]) || versions[i] != now[i]._version()) return false;
+      }
       return true;
     }
     void take(const std::vector<torch::Tensor>& now) {
       tensors = now;
       versions.clear();
-      for (const auto& x : now) versions.push_back(x.defined() ? x._version() : 0);
+      trackable = true;
+      for (const auto& x : now) trackable = trackable && !(x.defined() && x.is_inference());
+      for (const auto& x : now) versions.push_back(trackable && x.defined() ? x._version() : 0);
+    }
+    // The held tensors' versions are still those taken.
+    bool unchanged() const {
+      if (!trackable || tensors.empty()) return false;
+      for (size_t i = 0; i < tensors.size(); ++i)
+        if (tensors[i].defined() && versions[i] != tensors[i]._version()) return false;
+      return true;
     }
   };
   Seen params;  // the DiT's parameters, for `pass`, `ada_w`, `ada_b`
   // True while the held parameters are unchanged (in-place updates, load_state_dict's copies
   // and optimiser steps bump their version counters). Cheaper than collecting parameters()
   // each pass, which walks the module tree.
-  bool params_unchanged() const {
-    if (params.tensors.empty()) return false;
-    for (size_t i = 0; i < params.tensors.size(); ++i)
-      if (params.versions[i] != params.tensors[i]._version()) return false;
-    return true;
-  }
+  bool params_unchanged() const { return params.unchanged(); }
   // The condition's t-independent terms Proj(y) and Proj(γ̂) (dropped rows mixed with the null
   // condition), for the y, γ̂ and drop in `inputs`.
   torch::Tensor proj_y, proj_g;

@@ -175,6 +175,44 @@ TEST(DiTFused, ResultsDoNotAliasTheWorkspace) {
   EXPECT_TRUE(torch::equal(first.v, v));
 }
 
+// What the workspace keeps between passes is never stale: a condition changed in place, a
+// weight changed in place (an optimiser step), and the same under c10::InferenceMode, whose
+// tensors track no version (the cache then recomputes every pass) -- each time the fused pass
+// equals the modules' on the new values.
+TEST(DiTFused, TheWorkspaceCacheFollowsChangedConditionsAndWeights) {
+  auto dit = random_dit({32, 4, 2, 4, true}, 16, false);
+  const auto p = torch::randn({6, 3});
+  const auto R = so3::exp(torch::randn({6, 3}));
+  const auto t = torch::rand({2});
+  const auto check = [&](model::DiTWorkspace& ws, const torch::Tensor& y, const torch::Tensor& g,
+                         const char* what) {
+    const auto ref = dit->forward(p, R, t, y, g, {}, 3);
+    const auto got = dit->forward_fused(p, R, t, y, g, {}, 3, ws);
+    EXPECT_LT(rel_diff(got.v, ref.v), 1e-5) << what;
+    EXPECT_LT(rel_diff(got.w, ref.w), 1e-5) << what;
+  };
+  {
+    torch::NoGradGuard ng;
+    model::DiTWorkspace ws;
+    auto y = torch::randn({2, 16}), g = torch::randn({2, 16});
+    check(ws, y, g, "first pass");
+    y.mul_(-2);
+    check(ws, y, g, "y changed in place");
+    dit->parameters().front().add_(0.5);
+    check(ws, y, g, "a weight changed in place");
+    check(ws, y, g.clone(), "another gamma tensor");
+  }
+  {
+    c10::InferenceMode im;
+    model::DiTWorkspace ws;
+    auto y = torch::randn({2, 16}), g = torch::randn({2, 16});
+    ASSERT_TRUE(y.is_inference());
+    check(ws, y, g, "inference mode, first pass");
+    y.mul_(3);
+    check(ws, y, g, "inference mode, y changed in place");
+  }
+}
+
 TEST(DiTFused, OtherDtypesTakeTheModules) {
   auto dit = random_dit({32, 4, 1, 4, false}, 16, true);
   dit->to(torch::kDouble);
