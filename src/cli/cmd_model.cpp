@@ -78,7 +78,7 @@ void add_model_commands(CLI::App& app, Commands& cmds) {
   sub->add_option("--allreduce", a->allreduce,
                   "when a data-parallel run averages its gradient buckets: overlap (default: "
                   "during the backward pass, as each bucket fills) or after (once it ends); the "
-                  "same weights either way")
+                  "same weights either way (to the bit with 2 ranks, to rounding with more)")
       ->check(CLI::IsMember({"overlap", "after"}));
   sub->add_option("--bucket-mb", a->bucket_mb,
                   "size limit of a gradient all-reduce bucket in MB of 2^20 bytes, as DDP's "

@@ -59,7 +59,7 @@ void check_field(const r3so3::Tangent& f, const r3so3::Pose& x, const std::strin
 r3so3::Pose step(const r3so3::Pose& x, const at::Tensor& dv, const at::Tensor& dw, Coupling c) {
   if (c == Coupling::SE3)
     return r3so3::from_matrix(se3::rplus(se3::from_rt(x.R, x.p), at::cat({dv, dw}, 1)));
-  return {x.p + dv, so3::rplus(x.R, dw)};
+  return {x.p + dv, so3::rplus_fast(x.R, dw)};
 }
 }  // namespace
 
@@ -84,7 +84,7 @@ r3so3::Pose integrate_flow(const r3so3::Pose& x0, const Field& field, const OdeO
       // RKMK4: solve u' = J_r(u)⁻¹ w(R Exp(u)) for the algebra increment u with classical RK4;
       // the translation is flat, so its stages are plain RK4.
       auto stage = [&](const at::Tensor& dp, const at::Tensor& u, double ts) {
-        const auto f = field({p + dp, so3::rplus(R, u)}, ts);
+        const auto f = field({p + dp, so3::rplus_fast(R, u)}, ts);
         check_field(f, {p, R}, "integrate_flow");
         return r3so3::Tangent{f.v, at::matmul(so3::rjac_inv(u), f.w.unsqueeze(-1)).squeeze(-1)};
       };
@@ -94,7 +94,7 @@ r3so3::Pose integrate_flow(const r3so3::Pose& x0, const Field& field, const OdeO
       const auto k3 = stage(0.5 * h * k2.v, 0.5 * h * k2.w, t + 0.5 * h);
       const auto k4 = stage(h * k3.v, h * k3.w, t + h);
       p = p + (h / 6) * (k1.v + 2 * k2.v + 2 * k3.v + k4.v);
-      R = so3::rplus(R, (h / 6) * (k1.w + 2 * k2.w + 2 * k3.w + k4.w));
+      R = so3::rplus_fast(R, (h / 6) * (k1.w + 2 * k2.w + 2 * k3.w + k4.w));
     }
     if (traj) traj->push(grid[k + 1], p, R);
   }

@@ -133,15 +133,19 @@ void rplus_rows(const T* R, const T* tau, T* out, int64_t n, T small2) {
 }  // namespace
 
 at::Tensor rplus(const at::Tensor& R, const at::Tensor& tau) {
-  // The loop serves what sampling passes (CPU, float32/64, contiguous, one τ per R, nothing to
-  // differentiate); everything else, autograd included, takes the tensor formula.
+  return at::matmul(R, so3::exp(tau));
+}
+
+at::Tensor rplus_fast(const at::Tensor& R, const at::Tensor& tau) {
+  // The loop serves what the solvers pass (CPU, float32/64, contiguous, one τ per R, nothing
+  // to differentiate); everything else takes rplus.
   const bool loop =
       R.device().is_cpu() && tau.device().is_cpu() && R.scalar_type() == tau.scalar_type() &&
       (R.scalar_type() == at::kFloat || R.scalar_type() == at::kDouble) && R.is_contiguous() &&
       tau.is_contiguous() && R.dim() >= 2 && tau.dim() >= 1 && R.size(-1) == 3 && R.size(-2) == 3 &&
       tau.size(-1) == 3 && R.sizes().slice(0, R.dim() - 2) == tau.sizes().slice(0, tau.dim() - 1) &&
       !(at::GradMode::is_enabled() && (R.requires_grad() || tau.requires_grad()));
-  if (!loop) return at::matmul(R, so3::exp(tau));
+  if (!loop) return rplus(R, tau);
   auto out = at::empty_like(R);
   const int64_t n = tau.numel() / 3;
   const double small2 = geometry_detail::small_angle_sq(R.scalar_type());

@@ -31,7 +31,12 @@ at::Tensor compose(const at::Tensor& R1, const at::Tensor& R2);  // R1 R2
 at::Tensor inverse(const at::Tensor& R);                         // Rᵀ
 at::Tensor act(const at::Tensor& R, const at::Tensor& x);        // R x, x [..., 3]
 at::Tensor rplus(const at::Tensor& R, const at::Tensor& tau);    // R Exp(τ), [Solà] Eq. (25)
-at::Tensor rminus(const at::Tensor& R1, const at::Tensor& R0);   // Log(R0ᵀ R1), Eq. (26)
+// The same R Exp(τ), as one loop over the rows when R and τ are contiguous CPU float32/64
+// tensors with nothing to differentiate (else rplus): equal to rplus to rounding, not to the
+// bit. For the solvers' steps (~25 tensor operations a step otherwise); the training paths keep
+// rplus, so training draws what it always drew.
+at::Tensor rplus_fast(const at::Tensor& R, const at::Tensor& tau);
+at::Tensor rminus(const at::Tensor& R1, const at::Tensor& R0);  // Log(R0ᵀ R1), Eq. (26)
 at::Tensor identity(at::IntArrayRef batch, const at::TensorOptions& opts);
 
 // Jacobians, all [..., 3] -> [..., 3, 3]:

@@ -147,16 +147,21 @@ struct FusedCache {
   // tensors themselves are held, so none can be freed and another take its place unnoticed.
   // Tensors made under c10::InferenceMode track no version (asking throws): with one of them
   // among the sources nothing is reused, and the value is recomputed every pass.
+  // The storage is compared too: Module::to() and cross-device loads swap it in (set_data)
+  // without a version bump. Writes through .data() or raw pointers are not seen.
   struct Seen {
     std::vector<torch::Tensor> tensors;
     std::vector<uint32_t> versions;
+    std::vector<const void*> storage;
     bool trackable = false;
     bool same(const std::vector<torch::Tensor>& now) const {
       if (!trackable || now.size() != tensors.size()) return false;
       for (size_t i = 0; i < now.size(); ++i) {
         if (now[i].defined() != tensors[i].defined()) return false;
         if (!now[i].defined()) continue;
-        if (!tensors[i].is_same(now[i]) || versions[i] != now[i]._version()) return false;
+        if (!tensors[i].is_same(now[i]) || versions[i] != now[i]._version() ||
+            storage[i] != now[i].data_ptr())
+          return false;
       }
       return true;
     }
@@ -165,17 +170,24 @@ struct FusedCache {
       versions.clear();
       trackable = true;
       for (const auto& x : now) trackable = trackable && !(x.defined() && x.is_inference());
-      for (const auto& x : now) versions.push_back(trackable && x.defined() ? x._version() : 0);
+      storage.clear();
+      for (const auto& x : now) {
+        versions.push_back(trackable && x.defined() ? x._version() : 0);
+        storage.push_back(x.defined() ? x.data_ptr() : nullptr);
+      }
     }
     // The held tensors' versions are still those taken.
     bool unchanged() const {
       if (!trackable || tensors.empty()) return false;
       for (size_t i = 0; i < tensors.size(); ++i)
-        if (tensors[i].defined() && versions[i] != tensors[i]._version()) return false;
+        if (tensors[i].defined() &&
+            (versions[i] != tensors[i]._version() || storage[i] != tensors[i].data_ptr()))
+          return false;
       return true;
     }
   };
-  Seen params;  // the DiT's parameters, for `pass`, `ada_w`, `ada_b`
+  const void* owner = nullptr;  // the DiT whose weights these are (a workspace may change hands)
+  Seen params;                  // the DiT's parameters, for `pass`, `ada_w`, `ada_b`
   // True while the held parameters are unchanged (in-place updates, load_state_dict's copies
   // and optimiser steps bump their version counters). Cheaper than collecting parameters()
   // each pass, which walks the module tree.
@@ -262,7 +274,8 @@ r3so3::Tangent DiTImpl::forward_fused(const torch::Tensor& p, const torch::Tenso
   const int64_t B = p.size(0);
   if (!ws.cache) ws.cache = std::make_shared<FusedCache>();
   auto& C = *ws.cache;
-  if (!C.params_unchanged()) {
+  if (C.owner != this || !C.params_unchanged()) {
+    C.owner = this;
     const auto params = parameters();
     FusedPass& P = C.pass;
     P.d = opts_.dim;

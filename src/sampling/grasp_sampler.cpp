@@ -123,7 +123,17 @@ Field model_field(model::GraspModel& m, const torch::Tensor& y, const torch::Ten
   const auto& mc = m->config();
   // One workspace per field (one sampling loop), reused by every step.
   auto ws = std::make_shared<model::DiTWorkspace>();
-  return [&m, y, gamma, o, mc, group, ws](const r3so3::Pose& x, double t) {
+  // CFG's doubled condition [cond; uncond], made once: the same tensors every step, so the fused
+  // pass keeps its t-independent terms from one step to the next.
+  torch::Tensor y2, gamma2, drop2;
+  if (o.cfg_weight != 1.0) {
+    const int64_t U = y.size(0);
+    const auto flags = torch::TensorOptions().dtype(torch::kBool).device(y.device());
+    drop2 = torch::cat({torch::zeros({U}, flags), torch::ones({U}, flags)});
+    y2 = torch::cat({y, y});
+    if (gamma.defined()) gamma2 = torch::cat({gamma, gamma});
+  }
+  return [&m, y, gamma, o, mc, group, ws, y2, gamma2, drop2](const r3so3::Pose& x, double t) {
     const auto& p = x.p;
     const auto& R = x.R;
     const int64_t N = p.size(0), U = y.size(0);
@@ -140,11 +150,8 @@ Field model_field(model::GraspModel& m, const torch::Tensor& y, const torch::Ten
       f = dit(p, R, tt, y, gamma, {});
     } else {
       // [cond; uncond] in one pass: the null condition replaces y (and γ̂) in the second half.
-      const auto flags = torch::TensorOptions().dtype(torch::kBool).device(p.device());
-      const auto drop = torch::cat({torch::zeros({U}, flags), torch::ones({U}, flags)});
       const auto out =
-          dit(torch::cat({p, p}), torch::cat({R, R}), torch::cat({tt, tt}), torch::cat({y, y}),
-              gamma.defined() ? torch::cat({gamma, gamma}) : gamma, drop);
+          dit(torch::cat({p, p}), torch::cat({R, R}), torch::cat({tt, tt}), y2, gamma2, drop2);
       f = cfg_combine({out.v.slice(0, 0, N), out.w.slice(0, 0, N)},
                       {out.v.slice(0, N), out.w.slice(0, N)}, o.cfg_weight);
     }

@@ -144,7 +144,7 @@ void wait_for(WorkPtr& work, const Launch& l, double timeout_s, const std::strin
   } catch (const std::exception& e) {
     throw Error(l.describe() + ": " + what + " failed: another rank stopped, crashed or did not " +
                 "answer within the " + format_number(timeout_s) +
-                " s collective timeout (--dist-timeout); see its log. Gloo said: " + e.what());
+                " s collective timeout (--dist-timeout); see its log. c10d said: " + e.what());
   }
 }
 
@@ -246,12 +246,19 @@ struct GradientReducer::Bucket {
 GradientReducer::GradientReducer(Communicator& comm, const std::vector<at::Tensor>& params,
                                  int64_t bucket_bytes)
     : comm_(comm), bucket_bytes_(bucket_bytes) {
-  for (const auto& p : params)
-    if (p.requires_grad()) params_.push_back(p);
+  for (const auto& p : params) (p.requires_grad() ? params_ : unhooked_).push_back(p);
+  // The autograd engine runs each device's part of the pass on a thread of its own, so hooks of
+  // parameters on two devices would run at once; one device keeps them on one thread.
+  for (const auto& p : params_)
+    check(p.device() == params_.front().device(), "GradientReducer",
+          "the parameters are on more than one device (" + params_.front().device().str() + ", " +
+              p.device().str() + "); use --allreduce after");
   build(std::vector<bool>(params_.size(), true));
   for (size_t i = 0; i < params_.size(); ++i)
     hooks_.push_back(params_[i].register_hook([this, i](const at::Tensor& g) {
-      if (armed_) on_gradient(i, g);
+      // An undefined gradient (autograd calls a leaf's hooks with one when nothing flowed to
+      // it) leaves the slot to finish(), as a parameter the pass did not reach.
+      if (armed_ && g.defined()) on_gradient(i, g);
     }));
 }
 
@@ -272,7 +279,12 @@ void GradientReducer::build(const std::vector<bool>& include) {
   for (size_t k = params_.size(); k-- > 0;) {
     if (!include[k]) continue;
     const int64_t b = params_[k].numel() * static_cast<int64_t>(params_[k].element_size());
-    if (buckets_.empty() || (!buckets_.back()->members.empty() && bytes + b > bucket_bytes_)) {
+    // A bucket is one flat tensor: a parameter of another dtype starts a new one (as in DDP).
+    const bool other_type =
+        !buckets_.empty() && !buckets_.back()->members.empty() &&
+        params_[buckets_.back()->members.front()].scalar_type() != params_[k].scalar_type();
+    if (buckets_.empty() || other_type ||
+        (!buckets_.back()->members.empty() && bytes + b > bucket_bytes_)) {
       close();
       buckets_.push_back(std::make_unique<Bucket>());
       bytes = 0, numel = 0;
@@ -350,18 +362,28 @@ double GradientReducer::finish(const std::string& what) {
     }
   }
   // Left-out parameters that got a gradient after all, averaged the unhidden way.
+  // Also the parameters that did not require gradients when the reducer was made.
   std::vector<at::Tensor> late;
   for (size_t i = 0; i < params_.size(); ++i)
     if (bucket_of_[i] < 0 && params_[i].grad().defined()) late.push_back(params_[i]);
+  for (const auto& p : unhooked_)
+    if (p.grad().defined()) late.push_back(p);
   if (!late.empty()) comm_.average_gradients(late, bucket_bytes_, what);
   if (!pruned_) {
     // Decided once, from the first step (identical on every rank: the same graph): parameters
     // with no gradient at all leave the buckets, so no bucket waits for them again.
+    // Agreed over ranks (a parameter stays if any rank had a gradient for it), so every rank
+    // builds the same buckets even if their first steps' graphs differed.
     pruned_ = true;
+    auto had = at::zeros({static_cast<int64_t>(params_.size())}, at::kLong);
+    for (size_t i = 0; i < params_.size(); ++i)
+      had[static_cast<int64_t>(i)] = seen_[i] || params_[i].grad().defined() ? 1 : 0;
+    std::vector<at::Tensor> agreed{had};
+    comm_.all_reduce_sum(agreed, what + " (which parameters get gradients)");
     std::vector<bool> include(params_.size());
     bool all = true;
     for (size_t i = 0; i < params_.size(); ++i)
-      all = all && (include[i] = seen_[i] || params_[i].grad().defined());
+      all = all && (include[i] = agreed[0][static_cast<int64_t>(i)].item<int64_t>() > 0);
     if (!all) build(include);
   }
   overlapped_share_ =

@@ -90,9 +90,11 @@ class Communicator {
 // in. The values are those of Communicator::average_gradients: each slot holds what the
 // accumulated .grad() will hold (the earlier micro-batches' sum plus this pass's gradient, the
 // addition autograd itself makes), summed over ranks and divided by the world size.
-// Parameters that get no gradient in the first step are left out of the buckets from then on
-// (DDP's find_unused_parameters, decided once); one that gets a gradient later is averaged
-// after the pass.
+// Parameters that get no gradient in the first step on any rank are left out of the buckets
+// from then on (DDP's find_unused_parameters, decided once and agreed over ranks); one that gets
+// a gradient later, or one that did not require gradients when the reducer was made, is averaged
+// after the pass. As for average_gradients, the parameters with a gradient must be the same on
+// every rank in each step. The parameters must be on one device.
 class GradientReducer {
  public:
   GradientReducer(Communicator& comm, const std::vector<at::Tensor>& params, int64_t bucket_bytes);
@@ -118,11 +120,12 @@ class GradientReducer {
   void on_gradient(size_t i, const at::Tensor& g);
   void start_ready_buckets();
   Communicator& comm_;
-  std::vector<at::Tensor> params_;  // the parameters that require gradients
-  std::vector<unsigned> hooks_;     // one per entry of params_
-  std::vector<int> bucket_of_;      // -1: left out of the buckets
-  std::vector<int64_t> offset_of_;  // in its bucket's flat tensor
-  std::vector<bool> seen_;          // its gradient arrived during the armed pass
+  std::vector<at::Tensor> params_;    // the parameters that require gradients
+  std::vector<at::Tensor> unhooked_;  // the others (averaged after the pass if they get some)
+  std::vector<unsigned> hooks_;       // one per entry of params_
+  std::vector<int> bucket_of_;        // -1: left out of the buckets
+  std::vector<int64_t> offset_of_;    // in its bucket's flat tensor
+  std::vector<bool> seen_;            // its gradient arrived during the armed pass
   std::vector<std::unique_ptr<Bucket>> buckets_;
   int64_t bucket_bytes_;
   size_t next_ = 0;          // the first bucket not yet started

@@ -112,7 +112,8 @@ struct DataParallelOptions {
   int64_t bucket_bytes = int64_t{4} << 20;
   // When the gradient buckets are reduced: during the step's last backward pass, as each
   // bucket fills (GradientReducer, DDP's overlap; the default), or after it
-  // (Communicator::average_gradients). Both give the same weights to the last bit.
+  // (Communicator::average_gradients). With 2 ranks both give the same weights to the last bit;
+  // with more, the reductions' summation order may differ (equal to rounding).
   bool overlap_allreduce = true;
   // What reduces the gradients (train --dist-backend): "gloo", "nccl" (CUDA devices, builds with
   // NCCL), or "auto" (the default: nccl on CUDA when the build has it, else gloo).

@@ -187,25 +187,25 @@ TEST(So3, OrthonormalizeProjectsOntoSO3) {
   EXPECT_NEAR(at::linalg_det(so3::orthonormalize(refl)).item<double>(), 1.0, 1e-12);
 }
 
-// rplus's row loop (CPU, contiguous, nothing to differentiate) against the matrix exponential
+// rplus_fast's row loop (CPU, contiguous, nothing to differentiate) against the matrix exponential
 // of hat(τ) in float64 applied to R, for every angle regime of the fixtures (identity, near
 // identity, random angles on both sides of the Taylor threshold, near π) and leading shapes [N]
 // and [2, N]; with autograd on,
 // the tensor formula runs and its gradient reaches both inputs.
-TEST_P(So3Property, RplusLoopMatchesRTimesTheMatrixExponential) {
+TEST_P(So3Property, RplusFastMatchesRTimesTheMatrixExponential) {
   const auto tau = phi();
   const auto R = so3::exp(rotvecs(State::Random, dtype(), tau.size(0)));
   const auto ref =
       at::matmul(R.to(at::kDouble), at::linalg_matrix_exp(so3::hat(tau.to(at::kDouble))));
-  HGF_EXPECT_CLOSE(so3::rplus(R, tau), ref, 10 * tol());
+  HGF_EXPECT_CLOSE(so3::rplus_fast(R, tau), ref, 10 * tol());
   const auto R2 = at::stack({R, R.flip(0)}), tau2 = at::stack({tau, tau.flip(0)});
-  HGF_EXPECT_CLOSE(so3::rplus(R2, tau2), at::stack({ref, ref.flip(0)}), 10 * tol());
+  HGF_EXPECT_CLOSE(so3::rplus_fast(R2, tau2), at::stack({ref, ref.flip(0)}), 10 * tol());
   // A non-contiguous input takes the tensor formula: the same values.
   const auto Rt = R.transpose(-1, -2).contiguous().transpose(-1, -2);
   ASSERT_FALSE(Rt.is_contiguous());
-  HGF_EXPECT_CLOSE(so3::rplus(Rt, tau), ref, 10 * tol());
+  HGF_EXPECT_CLOSE(so3::rplus_fast(Rt, tau), ref, 10 * tol());
   auto tg = tau.clone().set_requires_grad(true);
-  so3::rplus(R, tg).sum().backward();
+  so3::rplus_fast(R, tg).sum().backward();
   ASSERT_TRUE(tg.grad().defined());
   EXPECT_TRUE(at::isfinite(tg.grad()).all().item<bool>());
 }
