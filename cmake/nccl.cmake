@@ -13,14 +13,14 @@ set_property(CACHE HGF_WITH_NCCL PROPERTY STRINGS AUTO ON OFF)
 # LibTorch and the include folders given; RESULT is TRUE when it compiles, OUTPUT the log.
 function(hgf_nccl_compiles RESULT OUTPUT SOURCE)
   set(CMAKE_TRY_COMPILE_TARGET_TYPE STATIC_LIBRARY)
-  try_compile(ok ${CMAKE_BINARY_DIR}/hgf_nccl_check
+  try_compile(HGF_NCCL_TRY_OK ${CMAKE_BINARY_DIR}/hgf_nccl_check
     SOURCES ${SOURCE}
     CMAKE_FLAGS "-DINCLUDE_DIRECTORIES=${ARGN}"
     COMPILE_DEFINITIONS -DHGF_WITH_NCCL=1 ${TORCH_CXX_FLAGS}
     LINK_LIBRARIES torch
-    CXX_STANDARD 17
+    CXX_STANDARD 20
     OUTPUT_VARIABLE log)
-  set(${RESULT} ${ok} PARENT_SCOPE)
+  set(${RESULT} ${HGF_NCCL_TRY_OK} PARENT_SCOPE)
   set(${OUTPUT} "${log}" PARENT_SCOPE)
 endfunction()
 
