@@ -248,8 +248,8 @@ void DiTImpl::check_inputs(const torch::Tensor& p, const torch::Tensor& R, const
         "y must be [B / group, cond_dim]");
 }
 
-torch::Tensor DiTImpl::condition(const torch::Tensor& t, const torch::Tensor& y,
-                                 const torch::Tensor& gamma, const torch::Tensor& drop) {
+DiTImpl::ConditionTerms DiTImpl::condition_terms(const torch::Tensor& y, const torch::Tensor& gamma,
+                                                 const torch::Tensor& drop) {
   auto yy = y;
   auto gg = gamma;
   if (drop.defined()) {
@@ -257,13 +257,24 @@ torch::Tensor DiTImpl::condition(const torch::Tensor& t, const torch::Tensor& y,
     yy = y * (1 - m) + null_y_ * m;
     if (opts_.use_gamma) gg = gamma * (1 - m) + null_g_ * m;
   }
-  auto c = time_mlp_->forward(timestep_embedding(t, opts_.dim)) + proj_y_->forward(yy);
+  ConditionTerms terms{proj_y_->forward(yy), {}};
   if (opts_.use_gamma) {
     check(gg.defined() && gg.sizes() == y.sizes(), "DiT",
           "gamma must be [B, cond_dim] for this config");
-    c = c + proj_g_->forward(gg);
+    terms.gamma = proj_g_->forward(gg);
   }
+  return terms;
+}
+
+torch::Tensor DiTImpl::condition_from(const torch::Tensor& t, const ConditionTerms& terms) {
+  auto c = time_mlp_->forward(timestep_embedding(t, opts_.dim)) + terms.y;
+  if (terms.gamma.defined()) c = c + terms.gamma;
   return c;
+}
+
+torch::Tensor DiTImpl::condition(const torch::Tensor& t, const torch::Tensor& y,
+                                 const torch::Tensor& gamma, const torch::Tensor& drop) {
+  return condition_from(t, condition_terms(y, gamma, drop));
 }
 
 r3so3::Tangent DiTImpl::forward(const torch::Tensor& p, const torch::Tensor& R,

@@ -153,11 +153,20 @@ class DiTImpl : public torch::nn::Module {
                                const torch::Tensor& gamma, const torch::Tensor& drop, int64_t group,
                                DiTWorkspace& ws);
   const DiTOptions& options() const { return opts_; }
+  // The t-independent terms of the condition c: Proj(y) and Proj(γ̂) (undefined without γ̂ in
+  // the config); forward_fused keeps them from one pass to the next.
+  struct ConditionTerms {
+    torch::Tensor y, gamma;
+  };
 
  private:
-  // c = TimeEmbed(t) + Proj(y) + Proj(γ̂), with dropped rows replaced by the null condition.
+  // c = (TimeEmbed(t) + Proj(y)) + Proj(γ̂), with dropped rows replaced by the null condition.
   torch::Tensor condition(const torch::Tensor& t, const torch::Tensor& y,
                           const torch::Tensor& gamma, const torch::Tensor& drop);
+  ConditionTerms condition_terms(const torch::Tensor& y, const torch::Tensor& gamma,
+                                 const torch::Tensor& drop);
+  // (TimeEmbed(t) + terms.y) + terms.gamma: condition()'s order of additions.
+  torch::Tensor condition_from(const torch::Tensor& t, const ConditionTerms& terms);
   void check_inputs(const torch::Tensor& p, const torch::Tensor& R, const torch::Tensor& t,
                     const torch::Tensor& y, int64_t group) const;
   DiTOptions opts_;

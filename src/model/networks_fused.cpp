@@ -194,7 +194,7 @@ struct FusedCache {
   bool params_unchanged() const { return params.unchanged(); }
   // The condition's t-independent terms Proj(y) and Proj(γ̂) (dropped rows mixed with the null
   // condition), for the y, γ̂ and drop in `inputs`.
-  torch::Tensor proj_y, proj_g;
+  DiTImpl::ConditionTerms terms;
   Seen inputs;
 };
 
@@ -313,24 +313,11 @@ r3so3::Tangent DiTImpl::forward_fused(const torch::Tensor& p, const torch::Tenso
   // only the time term changes from one pass of a sampling loop to the next.
   const std::vector<torch::Tensor> inputs{y, gamma, drop};
   if (!C.inputs.same(inputs)) {
-    auto yy = y, gg = gamma;
-    if (drop.defined()) {
-      const auto m = drop.to(y.dtype()).unsqueeze(1);
-      yy = y * (1 - m) + null_y_ * m;
-      if (opts_.use_gamma) gg = gamma * (1 - m) + null_g_ * m;
-    }
-    C.proj_y = proj_y_->forward(yy);
-    C.proj_g = torch::Tensor();
-    if (opts_.use_gamma) {
-      check(gg.defined() && gg.sizes() == y.sizes(), "DiT",
-            "gamma must be [B, cond_dim] for this config");
-      C.proj_g = proj_g_->forward(gg);
-    }
+    C.terms = condition_terms(y, gamma, drop);
     C.inputs.take(inputs);
   }
-  auto c = time_mlp_->forward(timestep_embedding(t, opts_.dim)) + C.proj_y;
-  if (C.proj_g.defined()) c = c + C.proj_g;
-  FusedPass P = C.pass;  // shares the weights' storage
+  const auto c = condition_from(t, C.terms);
+  FusedPass& P = C.pass;  // this workspace's own (one sampling loop, one thread)
   P.group = group;
   // Every block's adaLN projection and the final one in one product on SiLU(c); for a few
   // condition rows one matrix-vector product each (a matrix product with M = 1 packs the whole
