@@ -294,6 +294,7 @@ nlohmann::json SampleMetrics::to_json() const {
       {"coverage_near", cov_near.coverage},
       {"precision_near", cov_near.precision},
       {"class_rank", rank},
+      {"predicted_class", predicted_class},
       {"contact", {{"tp", contact.tp}, {"fp", contact.fp}, {"fn", contact.fn}, {"tn", contact.tn}}},
       {"prior_emd", num(prior_emd)},
       {"template_emd", num(template_emd)},
@@ -325,6 +326,7 @@ SampleMetrics SampleMetrics::from_json(const nlohmann::json& j) {
   s.cov_sym = {j.at("coverage_symmetric"), j.at("precision_symmetric")};
   s.cov_near = {j.at("coverage_near"), j.at("precision_near")};
   s.rank = j.at("class_rank");
+  s.predicted_class = j.at("predicted_class");
   const auto& c = j.at("contact");
   s.contact = {c.at("tp"), c.at("fp"), c.at("fn"), c.at("tn")};
   s.prior_emd = opt("prior_emd");
@@ -480,6 +482,12 @@ nlohmann::json EvalResult::summary() const {
         {"sim", sim_block(v)}};
   }
   j["per_type"] = pt;
+  std::map<std::pair<int, int>, int64_t> pairs;
+  for (const auto& s : samples) ++pairs[{s.class_id, s.predicted_class}];
+  nlohmann::json confusion = nlohmann::json::array();
+  for (const auto& [tp, count] : pairs)
+    confusion.push_back({{"true", tp.first}, {"predicted", tp.second}, {"count", count}});
+  j["confusion"] = confusion;
   return j;
 }
 
@@ -595,7 +603,9 @@ EvalResult evaluate(model::GraspModel& m, const data::Dataset& ds, const EvalOpt
       sm.cov_sym = coverage(gen, s.T_wrist_grasp, o.coverage_radius, sym);
       sm.cov_near = coverage_within(gen, s.T_wrist_grasp, o.near_translation, o.near_rotation, sym);
       const float* lp = logits[k].data_ptr<float>();
-      sm.rank = class_rank(std::vector<float>(lp, lp + logits.size(1)), s.class_id - 1);
+      const std::vector<float> class_logits(lp, lp + logits.size(1));
+      sm.rank = class_rank(class_logits, s.class_id - 1);
+      sm.predicted_class = static_cast<int>(top_class(class_logits) + 1);
       const float* pp = probs[k].data_ptr<float>();
       sm.contact = contact_counts(std::vector<float>(pp, pp + probs.size(1)), s.contact);
       PoseSet prior, thumb;

@@ -118,6 +118,9 @@ struct SampleMetrics {
   EmdResult emd_sym;
   Coverage cov_sym, cov_near;
   int64_t rank = 0;  // rank of the true grasp type (0 = top-1)
+  // The top-1 grasp type (the dataset's 1-based ids), 0 when the top logit is shared: the
+  // confusion matrix's column (its diagonal counts exactly the samples with rank 0).
+  int predicted_class = 0;
   ContactCounts contact;
   double prior_emd = std::numeric_limits<double>::quiet_NaN();
   double template_emd = std::numeric_limits<double>::quiet_NaN();
@@ -139,7 +142,9 @@ struct EvalResult {
   // Aggregates: ta_top1, ta_top3, ca, contact_precision/recall/f1 (all in %), emd / emd_rotation /
   // emd_translation / emd_symmetric / emd_symmetric_rotation {mean, std, median}, coverage,
   // precision, coverage_symmetric, precision_symmetric, coverage_near, precision_near (%),
-  // per_type, baselines (each with a *_symmetric twin), and with
+  // per_type, confusion (the taxonomy confusion matrix: [{true, predicted, count}] for every
+  // pair that occurs, ordered by true then predicted type; predicted 0 = a shared top logit),
+  // baselines (each with a *_symmetric twin), and with
   // simulation `sim` {samples, success_at_1, success_at_10, success_at_1_depth,
   // success_at_10_depth (null when not measured), success_all, labels, prior,
   // thumb_index (all %), outcomes of the generated grasps} with success per type.

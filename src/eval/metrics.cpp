@@ -58,6 +58,21 @@ int64_t class_rank(const std::vector<float>& logits, int64_t label) {
   return rank;
 }
 
+int64_t top_class(const std::vector<float>& logits) {
+  check(!logits.empty(), "top_class", "no classes");
+  int64_t best = 0;
+  bool shared = false;
+  for (size_t k = 1; k < logits.size(); ++k) {
+    if (logits[k] > logits[static_cast<size_t>(best)]) {
+      best = static_cast<int64_t>(k);
+      shared = false;
+    } else if (logits[k] == logits[static_cast<size_t>(best)]) {
+      shared = true;
+    }
+  }
+  return shared ? -1 : best;
+}
+
 Stats stats(std::vector<double> v) {
   Stats s;
   s.n = static_cast<int64_t>(v.size());

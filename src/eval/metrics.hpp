@@ -25,6 +25,9 @@ ContactCounts contact_counts(const std::vector<float>& probs, const std::vector<
 
 // Rank of the true class among the logits (0 = top-1); ties count against the true class.
 int64_t class_rank(const std::vector<float>& logits, int64_t label);
+// Index of the largest logit, or -1 when the largest value is shared (no unique prediction; a
+// tie is also what class_rank counts as a miss, so "top_class == label" is "class_rank == 0").
+int64_t top_class(const std::vector<float>& logits);
 
 // Mean and sample standard deviation (0 for fewer than two values); median.
 struct Stats {

@@ -239,13 +239,13 @@ std::string write_noise_curve(const NoiseCurve& c, const std::string& out_dir) {
     any = true;
     const auto ta = values(a, "ta_top1"), th = values(h, "ta_top1");
     md << "- " << method << ": TA gap (image+codebook − hand-only)";
-    for (size_t i = 0; i < c.levels.size(); ++i)
-      md << (i ? ", " : " ") << c.levels[i].level << " "
-         << num(std::isfinite(ta[i]) && std::isfinite(th[i])
-                    ? ta[i] - th[i]
-                    : std::numeric_limits<double>::quiet_NaN(),
-                1)
-         << " points";
+    for (size_t i = 0; i < c.levels.size(); ++i) {
+      md << (i ? ", " : " ") << c.levels[i].level << " ";
+      if (std::isfinite(ta[i]) && std::isfinite(th[i]))
+        md << num(ta[i] - th[i], 1) << " points";
+      else
+        md << "not evaluated";
+    }
     md << "; TA slope " << num(slope(xs, th), 1) << " (hand-only) vs " << num(slope(xs, ta), 1)
        << " (image+codebook) points per unit of noise.\n";
   }

@@ -8,6 +8,7 @@
 #include <memory>
 #include <optional>
 #include <sstream>
+#include <tuple>
 
 #include "core/error.hpp"
 #include "core/fs.hpp"
@@ -227,6 +228,35 @@ void write_report(const std::vector<EvalResult>& results, const EvalOptions& o,
                           fmt(e["emd"].get<double>(), 3) + " / " +
                           fmt(e["emd_symmetric"].get<double>(), 3);
                  });
+  // Which grasp types the taxonomy head confuses: the off-diagonal entries of each model's
+  // confusion matrix, most frequent first.
+  if (!types.empty()) {
+    md << "\n## Taxonomy confusions\n\nThe misclassified test samples of each model, as true "
+          "type → predicted type: samples (the off-diagonal entries of the confusion matrix, "
+          "`confusion` in metrics.json).\n\n| model | TA(%) | misclassified |\n| --- | --- | --- "
+          "|\n";
+    auto type_label = [](int id) {
+      return id == 0 ? std::string("a tie") : std::to_string(id) + " " + data::grasp_type_name(id);
+    };
+    for (size_t k = 0; k < results.size(); ++k) {
+      std::vector<std::tuple<int64_t, int, int>> off;  // (count, true, predicted)
+      for (const auto& e : sums[k]["confusion"])
+        if (e["true"] != e["predicted"])
+          off.emplace_back(e["count"].get<int64_t>(), e["true"].get<int>(),
+                           e["predicted"].get<int>());
+      std::sort(off.begin(), off.end(), [](const auto& a, const auto& b) {
+        if (std::get<0>(a) != std::get<0>(b)) return std::get<0>(a) > std::get<0>(b);
+        return std::make_pair(std::get<1>(a), std::get<2>(a)) <
+               std::make_pair(std::get<1>(b), std::get<2>(b));
+      });
+      std::string cells;
+      for (const auto& [count, t, p] : off)
+        cells += (cells.empty() ? "" : "; ") + type_label(t) + " → " + type_label(p) + ": " +
+                 std::to_string(count);
+      md << "| " << results[k].name << " | " << fmt(sums[k]["ta_top1"].get<double>(), 1) << " | "
+         << (cells.empty() ? std::string("none") : cells) << " |\n";
+    }
+  }
   // Simulated execution (docs/simulation.md).
   const bool any_sim = std::any_of(sums.begin(), sums.end(), [](const auto& s) {
     return s["sim"]["samples"].template get<int64_t>() > 0;

@@ -6,6 +6,7 @@
 
 #include <Eigen/Geometry>
 #include <algorithm>
+#include <array>
 #include <filesystem>
 #include <fstream>
 #include <numeric>
@@ -539,6 +540,70 @@ TEST(EvalResult, DepthRankedSuccessIsPooledOnlyWhenEverySampleHasIt) {
   EXPECT_TRUE(s["success_at_1_depth"].is_null());
   EXPECT_TRUE(s["success_at_10_depth"].is_null());
   EXPECT_FALSE(eval::SampleMetrics::from_json(r.samples[3].to_json()).sim.has_depth_ranking);
+}
+
+// The top class is the unique largest logit, so "predicted == true" is exactly class_rank's
+// top-1 hit (ties are misses for both), over random logits on a coarse grid that makes ties common.
+TEST(Metrics, TopClassIsTheUniqueLargestLogit) {
+  EXPECT_EQ(eval::top_class({0.1f, 3.0f, 2.0f}), 1);
+  EXPECT_EQ(eval::top_class({1.0f, 1.0f, 0.0f}), -1);
+  EXPECT_EQ(eval::top_class({0.0f, 2.0f, 2.0f}), -1);
+  EXPECT_EQ(eval::top_class({2.0f, 2.0f, 3.0f}), 2);  // a tie below the top is not shared
+  EXPECT_EQ(eval::top_class({-4.0f}), 0);
+  EXPECT_THROW(eval::top_class({}), Error);
+  std::mt19937 gen(5);
+  std::uniform_int_distribution<int> level(0, 3), label_of(0, 4);
+  for (int trial = 0; trial < 2000; ++trial) {
+    std::vector<float> logits(5);
+    for (auto& x : logits) x = static_cast<float>(level(gen));
+    const int64_t label = label_of(gen);
+    EXPECT_EQ(eval::top_class(logits) == label, eval::class_rank(logits, label) == 0) << trial;
+  }
+}
+
+// The summary's confusion matrix against a count by hand over a 34 x 34 table; its diagonal is
+// the top-1 hits, and a cached line without the predicted type (an older cache) is refused.
+TEST(EvalResult, ConfusionCountsEveryTrueAndPredictedPair) {
+  std::mt19937 gen(11);
+  std::uniform_int_distribution<int> type(1, 6), noise(0, 9);
+  eval::EvalResult r;
+  std::array<std::array<int64_t, 34>, 34> table{};
+  int64_t hits = 0;
+  for (int i = 0; i < 300; ++i) {
+    eval::SampleMetrics m;
+    m.index = i;
+    m.class_id = type(gen);
+    // Mostly right; otherwise another type, or a tie (0).
+    const int roll = noise(gen);
+    m.predicted_class = roll < 7 ? m.class_id : (roll < 9 ? type(gen) : 0);
+    m.rank = m.predicted_class == m.class_id ? 0 : 1;
+    hits += m.rank == 0;
+    ++table[static_cast<size_t>(m.class_id)][static_cast<size_t>(m.predicted_class)];
+    r.samples.push_back(m);
+  }
+  const auto s = r.summary();
+  int64_t listed = 0, diagonal = 0, previous = -1;
+  for (const auto& e : s["confusion"]) {
+    const int t = e["true"], p = e["predicted"];
+    const int64_t count = e["count"];
+    EXPECT_EQ(count, table[static_cast<size_t>(t)][static_cast<size_t>(p)]) << t << " " << p;
+    EXPECT_GT(count, 0);
+    EXPECT_GT(t * 34 + p, previous);  // ordered by true, then predicted type
+    previous = t * 34 + p;
+    listed += count;
+    if (t == p) diagonal += count;
+  }
+  int64_t pairs = 0;
+  for (const auto& row : table)
+    for (int64_t c : row) pairs += c > 0;
+  EXPECT_EQ(static_cast<int64_t>(s["confusion"].size()), pairs);
+  EXPECT_EQ(listed, 300);
+  EXPECT_EQ(diagonal, hits);
+  EXPECT_DOUBLE_EQ(s["ta_top1"].get<double>(), 100.0 * static_cast<double>(hits) / 300);
+  auto line = r.samples[3].to_json();
+  EXPECT_EQ(eval::SampleMetrics::from_json(line).predicted_class, r.samples[3].predicted_class);
+  line.erase("predicted_class");
+  EXPECT_THROW(eval::SampleMetrics::from_json(line), std::exception);
 }
 
 // A dataset labelled from HOGraspNet holds MANO hands: evaluating it with the procedural hand's

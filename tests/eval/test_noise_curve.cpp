@@ -54,10 +54,15 @@ TEST(NoiseCurve, LevelsArePlacedByTheirSigmaAndSlopesAreLeastSquares) {
   const auto root = test::scratch_dir("noise_curve", "levels");
   const auto none = folder(root, "none",
                            {summary("flow / hand-only", 98, 70, 0.60, 90),
-                            summary("flow / image+codebook", 97, 71, 0.58, 91)});
+                            summary("flow / image+codebook", 97, 71, 0.58, 91),
+                            summary("diffusion / hand-only", 96, 70, 0.62, 88),
+                            summary("diffusion / image+codebook", 98, 71, 0.60, 89)});
+  // The diffusion variants are not evaluated at 2x (as in the committed curve).
   const auto wilor = folder(root, "wilor",
                             {summary("flow / hand-only", 80, 60, 0.66, 85),
-                             summary("flow / image+codebook", 92, 66, 0.61, 88)});
+                             summary("flow / image+codebook", 92, 66, 0.61, 88),
+                             summary("diffusion / hand-only", 85, 60, 0.68, 80),
+                             summary("diffusion / image+codebook", 88, 66, 0.63, 84)});
   const auto two = folder(root, "2x",
                           {summary("flow / hand-only", 60, 50, 0.72, NAN),
                            summary("flow / image+codebook", 88, 62, 0.63, NAN),
@@ -89,6 +94,8 @@ TEST(NoiseCurve, LevelsArePlacedByTheirSigmaAndSlopesAreLeastSquares) {
   // A variant seen at one level is not drawn.
   EXPECT_FALSE(j["variants"].contains("flow / image"));
   EXPECT_NE(md.find("none -1.0 points, wilor 12.0 points, 2x 28.0 points"), std::string::npos)
+      << md;
+  EXPECT_NE(md.find("none 2.0 points, wilor 3.0 points, 2x not evaluated"), std::string::npos)
       << md;
   EXPECT_NE(md.find("`eval.hand_model`"), std::string::npos);
   for (const auto& m : curve_metrics()) {
