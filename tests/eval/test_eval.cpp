@@ -658,7 +658,7 @@ TEST(Ablate, SmokeBudgetEndToEnd) {
        {"*HOGraspDiff*", "*HOGraspFlow*", "w/o image (hand only)", "w/ image CB",
         "w/ Contact (oracle)", "untrained prior", "thumb–index template", "## Per grasp type",
         "coverage / precision", "2 cm & 20°", "## Simulated execution (MuJoCo)", "success@1 ↑",
-        "RGB-D success@10 ↑", "ground-truth labels (validates"})
+        "RGB-D success@10 ↑", "ground-truth labels (validates", "## Taxonomy confusions"})
     EXPECT_NE(md.find(row), std::string::npos) << row;
   std::ifstream mj(dir + "/metrics.json");
   const auto j = nlohmann::json::parse(mj);
@@ -667,8 +667,20 @@ TEST(Ablate, SmokeBudgetEndToEnd) {
     for (const char* k :
          {"ta_top1", "ta_top3", "ca", "contact_f1", "emd", "emd_rotation", "emd_translation",
           "emd_symmetric", "coverage", "precision", "coverage_symmetric", "precision_symmetric",
-          "coverage_near", "precision_near", "per_type", "baselines"})
+          "coverage_near", "precision_near", "per_type", "baselines", "confusion"})
       EXPECT_TRUE(r.contains(k)) << k;
+  for (const auto& r : j["results"]) {
+    // The confusion matrix holds every test sample once; its diagonal is TA's hits (from ranks).
+    int64_t all = 0, diagonal = 0;
+    for (const auto& e : r["confusion"]) {
+      all += e["count"].get<int64_t>();
+      if (e["true"] == e["predicted"]) diagonal += e["count"].get<int64_t>();
+    }
+    EXPECT_EQ(all, r["samples"].get<int64_t>()) << r["name"];
+    EXPECT_NEAR(100.0 * static_cast<double>(diagonal) / static_cast<double>(all),
+                r["ta_top1"].get<double>(), 1e-9)
+        << r["name"];
+  }
   for (const auto& r : j["results"]) {
     // The symmetric distance never exceeds the paper's, pair by pair, so neither can its EMD.
     EXPECT_LE(r["emd_symmetric"]["mean"].get<double>(), r["emd"]["mean"].get<double>() + 1e-12);
@@ -702,8 +714,9 @@ TEST(Ablate, SmokeBudgetEndToEnd) {
   std::ifstream in2(dir + "/report.md");
   const std::string md2((std::istreambuf_iterator<char>(in2)), std::istreambuf_iterator<char>());
   EXPECT_EQ(md, md2);
-  // A cache from before the symmetric metrics (header without "format") is evaluated again,
-  // reusing the trained run; the evaluation is deterministic, so the samples come out the same.
+  // A cache from before the predicted types (format 3, its lines without "predicted_class") is
+  // evaluated again, reusing the trained run; the evaluation is deterministic, so the samples
+  // come out the same.
   const std::string cache = dir + "/eval/flow-hand-only.jsonl";
   std::vector<std::string> lines;
   {
@@ -712,11 +725,13 @@ TEST(Ablate, SmokeBudgetEndToEnd) {
   }
   ASSERT_GT(lines.size(), 1u);
   auto head = nlohmann::json::parse(lines[0]);
-  EXPECT_EQ(head["format"], 3);
-  head.erase("format");
+  EXPECT_EQ(head["format"], 4);
+  head["format"] = 3;
+  auto old_line = nlohmann::json::parse(lines[1]);
+  old_line.erase("predicted_class");
   {
     std::ofstream c(cache);
-    c << head.dump() << "\n" << lines[1] << "\n";  // old header, and a truncated sample list
+    c << head.dump() << "\n" << old_line.dump() << "\n";  // and a truncated sample list
   }
   eval::ablate(budget, dir, true);
   std::vector<std::string> again;
@@ -725,7 +740,7 @@ TEST(Ablate, SmokeBudgetEndToEnd) {
     for (std::string l; std::getline(c, l);) again.push_back(l);
   }
   ASSERT_EQ(again.size(), lines.size());
-  EXPECT_EQ(nlohmann::json::parse(again[0])["format"], 3);
+  EXPECT_EQ(nlohmann::json::parse(again[0])["format"], 4);
   for (size_t k = 1; k < lines.size(); ++k) EXPECT_EQ(again[k], lines[k]) << k;
   EXPECT_THROW(eval::ablate_budget("medium"), Error);
 
