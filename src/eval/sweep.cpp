@@ -28,13 +28,43 @@ double SweepPoint::success_at_10() const {
              : std::numeric_limits<double>::quiet_NaN();
 }
 
+double SweepPoint::trials_at_10() const {
+  const auto& s = summary.at("sim");
+  return std::isfinite(success_at_10()) ? 10.0 * s.at("samples").get<double>() : 0.0;
+}
+
+double success_noise(double success_pct, double trials) {
+  const double p = (success_pct / 100.0 * trials + 1.0) / (trials + 2.0);
+  return 100.0 * 2.0 * std::sqrt(2.0 * p * (1.0 - p) / std::max(trials, 1.0));
+}
+
+size_t choose_guidance(const std::vector<SweepPoint>& points, bool simulated, double& noise) {
+  check(!points.empty(), "sweep-guidance", "no grid points to choose from");
+  noise = 0;
+  size_t top = 0;  // the highest success@10
+  if (simulated) {
+    for (size_t k = 0; k < points.size(); ++k)
+      check(std::isfinite(points[k].success_at_10()), "sweep-guidance",
+            "grid point " + std::to_string(k) + " was not simulated");
+    for (size_t k = 1; k < points.size(); ++k)
+      if (points[k].success_at_10() > points[top].success_at_10()) top = k;
+    noise = success_noise(points[top].success_at_10(), points[top].trials_at_10());
+  }
+  size_t best = top;
+  for (size_t k = 0; k < points.size(); ++k) {
+    const bool within =
+        !simulated || points[k].success_at_10() >= points[top].success_at_10() - noise;
+    if (within && points[k].emd_symmetric() < points[best].emd_symmetric()) best = k;
+  }
+  return best;
+}
+
 GuidanceSweep sweep_guidance(model::GraspModel& m, const data::Dataset& ds,
                              const GuidanceSweepOptions& o, bool quiet) {
   check(!o.cfg_weights.empty() && !o.guidance_weights.empty(), "sweep-guidance",
         "need at least one CFG weight and one guidance weight");
   GuidanceSweep out;
   const bool sim = o.eval.simulate;
-  out.criterion = sim ? "success@10, then symmetric EMD" : "symmetric EMD";
   for (double w : o.cfg_weights)
     for (double lambda : o.guidance_weights) {
       auto e = o.eval;
@@ -48,15 +78,11 @@ GuidanceSweep sweep_guidance(model::GraspModel& m, const data::Dataset& ds,
           evaluate(m, ds, e, "w " + format_fixed(w, 2) + ", λ_gd " + std::to_string(lambda), quiet);
       out.points.push_back({w, lambda, r.summary()});
     }
-  auto better = [&](const SweepPoint& a, const SweepPoint& b) {
-    if (sim) {
-      const double sa = a.success_at_10(), sb = b.success_at_10();
-      if (std::isfinite(sa) && std::isfinite(sb) && sa != sb) return sa > sb;
-    }
-    return a.emd_symmetric() < b.emd_symmetric();
-  };
-  for (size_t k = 1; k < out.points.size(); ++k)
-    if (better(out.points[k], out.points[out.best])) out.best = k;
+  out.best = choose_guidance(out.points, sim, out.noise);
+  out.criterion = sim ? "the lowest symmetric EMD among the points whose success@10 is at most " +
+                            format_fixed(out.noise, 1) +
+                            " points (2 standard errors) below the best one"
+                      : "the lowest symmetric EMD";
   return out;
 }
 
@@ -180,10 +206,7 @@ StepsSweep sweep_steps(model::GraspModel& m, const data::Dataset& ds, const Step
   }
   const auto& ref = out.points[out.reference];
   if (sim) {
-    // Two independent binomial rates near the reference's: SE of the difference sqrt(2 p(1-p)/n),
-    // with Laplace's (s + 1) / (n + 2) for p so that a rate of 0 or 100 % is not noise-free.
-    const double n = trials10(ref), p = (success10(ref) / 100.0 * n + 1.0) / (n + 2.0);
-    out.noise = 100.0 * 2.0 * std::sqrt(2.0 * p * (1.0 - p) / std::max(n, 1.0));
+    out.noise = success_noise(success10(ref), trials10(ref));
     out.criterion = "the fewest DiT passes whose success@10 is at most " +
                     format_fixed(out.noise, 1) + " points (2 standard errors) below " + ref.solver +
                     " " + std::to_string(ref.steps) +

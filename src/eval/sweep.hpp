@@ -1,7 +1,8 @@
 // Sampling-time guidance chosen by validation: classifier-free guidance w (cfg_weight) × approach
 // guidance λ_gd (guidance.weight) evaluated on a split (the validation split by default), one
 // evaluate() per grid point with the same seeds, and the point with the lowest finger-swap
-// symmetric EMD chosen (or, with simulation, the highest success@10, ties broken by the EMD).
+// symmetric EMD chosen; with simulation, the lowest symmetric EMD among the points whose
+// success@10 is within noise of the best one (choose_guidance).
 // Writes sweep.md (the grid as a table, the choice), sweep.jsonl (one line per point) and
 // sweep.png (symmetric EMD against w, one line per λ_gd).
 #pragma once
@@ -20,7 +21,9 @@ struct GuidanceSweepOptions {
     EvalOptions e;
     e.split = "val";
     e.max_samples = 40;
-    e.baselines = false;  // the prior and the template do not depend on the sampler
+    e.baselines = false;       // the prior and the template do not depend on the sampler
+    e.sim_max_labels = 1;      // neither do the labels
+    e.sim_ranked_only = true;  // success@10 is the criterion: the 10 best-ranked grasps
     return e;
   }();
 };
@@ -30,12 +33,25 @@ struct SweepPoint {
   nlohmann::json summary;  // EvalResult::summary() of the point
   double emd_symmetric() const;
   double success_at_10() const;  // NaN without simulation
+  double trials_at_10() const;   // the trials behind success_at_10 (0 without simulation)
 };
+
+// Twice the standard error of the difference of two independent binomial rates near
+// `success_pct` (%) over `trials` each: sqrt(2 p (1 − p) / n), with Laplace's (s + 1) / (n + 2)
+// for p so that a rate of 0 or 100 % is not noise-free. In points of %.
+double success_noise(double success_pct, double trials);
+
+// The guidance sweep's choice among `points` (at least one): without simulation the lowest
+// symmetric EMD; with it, the lowest symmetric EMD among the points whose success@10 is at most
+// success_noise(best, its trials) below the best success@10 (a higher rate within noise does not
+// outrank a better spread). `noise` receives that margin (0 without simulation).
+size_t choose_guidance(const std::vector<SweepPoint>& points, bool simulated, double& noise);
 
 struct GuidanceSweep {
   std::vector<SweepPoint> points;  // cfg-major: points[i * |λ| + j] = (w_i, λ_j)
   size_t best = 0;
-  std::string criterion;  // "success@10, then symmetric EMD" or "symmetric EMD"
+  double noise = 0;       // choose_guidance's success@10 margin (points of %; 0 without sim)
+  std::string criterion;  // the rule, with the margin, for the report
 };
 
 // Throws when a list is empty or holds a value the sampler refuses (w not finite, λ < 0).

@@ -561,6 +561,61 @@ TEST(Metrics, TopClassIsTheUniqueLargestLogit) {
   }
 }
 
+// The guidance sweep's choice against its stated rule: the margin against its closed form, hand
+// cases, and random grids checked by scanning the points in EMD order for the first within the
+// margin of the best success@10.
+TEST(GuidanceSweep, ChoiceIsTheBestSpreadWithinNoiseOfTheBestSuccess) {
+  auto point = [](double emd, double success, int64_t samples) {
+    eval::SweepPoint p;
+    p.summary = {{"emd_symmetric", {{"mean", emd}}},
+                 {"sim", {{"samples", samples}, {"success_at_10", success}}}};
+    if (std::isnan(success)) p.summary["sim"]["success_at_10"] = nullptr;
+    return p;
+  };
+  // 90 % of 400 trials: p = 361 / 402, 2 sqrt(2 p (1 - p) / 400) in points.
+  const double p90 = 361.0 / 402.0;
+  EXPECT_NEAR(eval::success_noise(90.0, 400.0), 200.0 * std::sqrt(2 * p90 * (1 - p90) / 400.0),
+              1e-12);
+  double noise = -1;
+  // A success 1 point higher (within the ~4.3-point margin) does not outrank a better spread;
+  // one 10 points higher does.
+  std::vector<eval::SweepPoint> pts = {point(0.60, 90, 40), point(0.58, 89, 40)};
+  EXPECT_EQ(eval::choose_guidance(pts, true, noise), 1u);
+  EXPECT_NEAR(noise, eval::success_noise(90.0, 400.0), 1e-12);
+  pts.push_back(point(0.65, 99, 40));
+  EXPECT_EQ(eval::choose_guidance(pts, true, noise), 2u);
+  // Without simulation only the EMD counts, and the margin is 0.
+  EXPECT_EQ(eval::choose_guidance(pts, false, noise), 1u);
+  EXPECT_EQ(noise, 0.0);
+  // A grid point that was not simulated cannot be chosen against the others' success.
+  pts.push_back(point(0.50, NAN, 0));
+  EXPECT_THROW(eval::choose_guidance(pts, true, noise), Error);
+  EXPECT_THROW(eval::choose_guidance({}, false, noise), Error);
+  std::mt19937 gen(3);
+  std::uniform_real_distribution<double> emd(0.5, 0.7);
+  std::uniform_int_distribution<int> held(340, 400);
+  for (int trial = 0; trial < 300; ++trial) {
+    std::vector<eval::SweepPoint> grid;
+    for (int k = 0; k < 8; ++k) grid.push_back(point(emd(gen), held(gen) / 4.0, 40));
+    double best_success = 0;
+    for (const auto& q : grid) best_success = std::max(best_success, q.success_at_10());
+    const double margin = eval::success_noise(best_success, 400.0);
+    std::vector<size_t> order(grid.size());
+    std::iota(order.begin(), order.end(), size_t{0});
+    std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) {
+      return grid[a].emd_symmetric() < grid[b].emd_symmetric();
+    });
+    size_t expected = order[0];
+    for (size_t k : order)
+      if (grid[k].success_at_10() >= best_success - margin) {
+        expected = k;
+        break;
+      }
+    EXPECT_EQ(eval::choose_guidance(grid, true, noise), expected) << trial;
+    EXPECT_NEAR(noise, margin, 1e-12);
+  }
+}
+
 // The summary's confusion matrix against a count by hand over a 34 x 34 table; its diagonal is
 // the top-1 hits, and a cached line without the predicted type (an older cache) is refused.
 TEST(EvalResult, ConfusionCountsEveryTrueAndPredictedPair) {
