@@ -91,6 +91,10 @@ void add_data_commands(CLI::App& app, Commands& cmds) {
     sub->add_flag("--drop-hand-collisions", a->opts.drop_hand_collisions,
                   "drop labels whose open gripper collides with the demonstrating hand (counted "
                   "in summary.md either way)");
+    sub->add_option("--hand-collision-points", a->opts.hand_collision_points,
+                    "a label collides with the hand when more than this many hand vertices lie "
+                    "inside its open gripper (default 0; summary.md gives the distribution)")
+        ->check(CLI::Range(0, 3 * 778));
     auto noise = std::make_shared<std::string>("none");
     sub->add_option("--hand-noise", *noise,
                     "the hand the networks read: none (the true hand), wilor (a WiLoR-like "

@@ -389,6 +389,9 @@ SynthWorld::SynthWorld(SynthOptions opts, uint64_t seed) : impl_(std::make_uniqu
   check(opts.instances_per_family >= 4, "synth", "instances_per_family must be at least 4");
   check(opts.min_grasps >= 1 && opts.max_grasps >= opts.min_grasps, "synth",
         "need 1 <= min_grasps <= max_grasps");
+  check(opts.hand_collision_points >= 0, "synth",
+        "hand_collision_points must be at least 0, got " +
+            std::to_string(opts.hand_collision_points));
   opts.gripper.validate("synth gripper");
   m.opts = std::move(opts);
   m.seed = seed;
@@ -408,15 +411,20 @@ Sample SynthWorld::generate(int64_t index, FullFrame* frame) const {
   return impl_->generate(index, frame);
 }
 
-int64_t SynthWorld::hand_collisions(const Sample& s) const {
+std::vector<int64_t> SynthWorld::hand_points_in_grippers(const Sample& s) const {
   Eigen::MatrixX3d V(static_cast<Eigen::Index>(s.hand_vertices.size() / 3), 3);
   for (Eigen::Index v = 0; v < V.rows(); ++v)
     for (int a = 0; a < 3; ++a) V(v, a) = s.hand_vertices[static_cast<size_t>(v * 3 + a)];
-  int64_t n = 0;
+  std::vector<int64_t> n;
   for (int64_t g = 0; g < s.num_grasps(); ++g)
-    n += hand_points_in_gripper(impl_->opts.gripper, s.T_wrist_grasp[static_cast<size_t>(g)],
-                                s.grasp_width[static_cast<size_t>(g)],
-                                V) > impl_->opts.hand_collision_points;
+    n.push_back(hand_points_in_gripper(impl_->opts.gripper, s.T_wrist_grasp[static_cast<size_t>(g)],
+                                       s.grasp_width[static_cast<size_t>(g)], V));
+  return n;
+}
+
+int64_t SynthWorld::hand_collisions(const Sample& s) const {
+  int64_t n = 0;
+  for (int64_t k : hand_points_in_grippers(s)) n += k > impl_->opts.hand_collision_points;
   return n;
 }
 
@@ -798,6 +806,9 @@ struct SynthStats {
   double pen_sum = 0, pen_max = 0, contact_sum = 0;
   std::array<std::vector<double>, 4> est_err;  // PA-MPJPE, PA-MPVPE, rotation, translation
   int64_t hand_colliding = 0;                  // stored grasps colliding with the hand
+  // Stored grasps by their count of hand vertices inside the open gripper (bounded: at most
+  // 778 per box), so summary.md can say which tolerance would keep how many labels.
+  std::map<int64_t, int64_t> hand_points;
 
   void add(const SynthWorld& world, const SynthOptions& opts, const std::vector<Sample>& samples) {
     for (const auto& s : samples) {
@@ -808,7 +819,10 @@ struct SynthStats {
       pen_sum += s.penetration[0];
       pen_max = std::max(pen_max, static_cast<double>(s.penetration[0]));
       for (float c : s.contact) contact_sum += c;
-      hand_colliding += world.hand_collisions(s);
+      for (int64_t k : world.hand_points_in_grippers(s)) {
+        hand_colliding += k > opts.hand_collision_points;
+        ++hand_points[k];
+      }
     }
     if (opts.hand_noise.enabled())
       for (const auto& e : world.estimate_errors(samples)) {
@@ -827,7 +841,7 @@ void write_synth_summary(const std::string& dir, const SynthOptions& opts,
                          double el, const std::string& made_by, JsonlLog& log) {
   namespace sfs = std::filesystem;
   const auto& [per_class, total_grasps, min_grasps, max_grasps, pen_sum, pen_max, contact_sum,
-               est_err, hand_colliding] = st;
+               est_err, hand_colliding, hand_points] = st;
   std::ostringstream md;
   md.precision(3);
   md << "# Synthetic benchmark: " << run.samples << " samples, seed " << run.seed << "\n\n"
@@ -863,6 +877,25 @@ void write_synth_summary(const std::string& dir, const SynthOptions& opts,
      << total_grasps << " ("
      << (total_grasps ? 100.0 * static_cast<double>(hand_colliding) / total_grasps : 0.0) << " %); "
      << (opts.drop_hand_collisions ? "such labels were dropped" : "kept (not dropped)") << "\n";
+  if (total_grasps > 0) {
+    // The distribution behind that count: what a tolerance (--hand-collision-points) keeps.
+    auto quantile = [&](double q) {
+      int64_t seen = 0;
+      for (const auto& [k, c] : hand_points)
+        if ((seen += c) >= q * static_cast<double>(total_grasps)) return k;
+      return hand_points.rbegin()->first;
+    };
+    auto kept = [&](int64_t tol) {
+      int64_t c = 0;
+      for (const auto& [k, n] : hand_points) c += k <= tol ? n : 0;
+      return 100.0 * static_cast<double>(c) / static_cast<double>(total_grasps);
+    };
+    md << "- hand vertices inside a stored grasp's open gripper: median " << quantile(0.5)
+       << ", 75 % " << quantile(0.75) << ", 90 % " << quantile(0.9) << ", max "
+       << hand_points.rbegin()->first << "; labels a tolerance of 10 / 25 / 50 / 100 vertices "
+       << "would keep: " << kept(10) << " / " << kept(25) << " / " << kept(50) << " / " << kept(100)
+       << " %\n";
+  }
   const auto& hn = opts.hand_noise;
   md << "- estimated hands (what the networks read): noise `" << hn.level << "`";
   if (hn.enabled())

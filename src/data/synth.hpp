@@ -101,7 +101,10 @@ class SynthWorld {
     double pa_mpjpe = 0, pa_mpvpe = 0, rotation = 0, translation = 0;
   };
   std::vector<EstimateError> estimate_errors(const std::vector<Sample>& samples) const;
-  // How many of a sample's stored grasps collide with its true hand (the rule above).
+  // Per stored grasp of a sample, the true hand's vertices inside its open gripper (the finger
+  // and palm boxes at the grasp's width + margin, Gripper::points_inside), and how many grasps
+  // hold more than `hand_collision_points` of them: collide with the hand (the rule above).
+  std::vector<int64_t> hand_points_in_grippers(const Sample& s) const;
   int64_t hand_collisions(const Sample& s) const;
 
  private:

@@ -7,7 +7,9 @@
 #include <ATen/ATen.h>
 #include <stb/stb_image_write.h>
 
+#include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <functional>
@@ -145,6 +147,43 @@ TEST(Synth, DroppingHandCollisionsLeavesNoLabelInsideTheHand) {
   EXPECT_GT(colliding, 0);
 }
 
+// The per-label count of hand vertices inside the open gripper, written out box by box; a
+// tolerance keeps exactly the labels at or below it, and a negative one is refused.
+TEST(Synth, HandPointsInGrippersCountTheVerticesInsideEveryBox) {
+  const auto gripper = labels::default_gripper();
+  int64_t labels = 0;
+  for (const auto& s : samples()) {
+    const auto counts = world().hand_points_in_grippers(s);
+    ASSERT_EQ(static_cast<int64_t>(counts.size()), s.num_grasps());
+    int64_t colliding = 0;
+    for (size_t g = 0; g < s.T_wrist_grasp.size(); ++g) {
+      const Matrix4d Tinv = s.T_wrist_grasp[g].inverse();
+      int64_t inside = 0;
+      for (const auto& b : gripper.boxes(s.grasp_width[g]))
+        for (int v = 0; v < 778; ++v) {
+          const Vector3d hv(s.hand_vertices[3 * v], s.hand_vertices[3 * v + 1],
+                            s.hand_vertices[3 * v + 2]);
+          const Vector3d q = b.pose.inverse() * (Tinv * hv.homogeneous()).head<3>();
+          inside += (q.array().abs() <= (b.size / 2).array()).all();
+        }
+      EXPECT_EQ(counts[g], inside) << g;
+      colliding += inside > 0;  // the default tolerance, 0
+      ++labels;
+    }
+    EXPECT_EQ(world().hand_collisions(s), colliding);
+  }
+  EXPECT_GT(labels, 0);
+  auto o = small_options();
+  o.drop_hand_collisions = true;
+  o.hand_collision_points = 20;
+  o.min_grasps = 1;
+  const SynthWorld w(o, 11);
+  for (int64_t i = 0; i < 3; ++i)
+    for (int64_t k : w.hand_points_in_grippers(w.generate(i))) EXPECT_LE(k, 20);
+  o.hand_collision_points = -1;
+  EXPECT_THROW(SynthWorld(o, 11), Error);
+}
+
 TEST(Synth, ContactsAndPenetrationFollowTheObjectDistance) {
   const auto opts = small_options();
   for (const auto& s : samples()) {
@@ -218,6 +257,36 @@ TEST(Synth, FixedSeedGivesIdenticalSamplesAndShardFiles) {
   expect_same_sample(ds.get(5), samples()[5]);
   EXPECT_TRUE(sfs::exists(a + "/summary.md"));
   EXPECT_TRUE(sfs::exists(a + "/synth_log.jsonl"));
+  {
+    // The summary's distribution of hand vertices in the open grippers, from the six samples'
+    // counts: the median (the smallest count with half the labels at or below it) and the share
+    // of labels a tolerance of 10 and 100 keeps.
+    std::vector<int64_t> counts;
+    for (int i = 0; i < 6; ++i)
+      for (int64_t k : world().hand_points_in_grippers(samples()[static_cast<size_t>(i)]))
+        counts.push_back(k);
+    std::sort(counts.begin(), counts.end());
+    const auto n = static_cast<double>(counts.size());
+    auto share = [&](int64_t tol) {
+      return 100.0 *
+             static_cast<double>(
+                 std::count_if(counts.begin(), counts.end(), [&](int64_t k) { return k <= tol; })) /
+             n;
+    };
+    std::ostringstream want;
+    want.precision(3);
+    want << "median " << counts[static_cast<size_t>(std::ceil(0.5 * n)) - 1];
+    const auto md = bytes(a + "/summary.md");
+    EXPECT_NE(md.find(want.str() + ", 75 %"), std::string::npos) << md;
+    std::ostringstream keep;
+    keep.precision(3);
+    keep << "would keep: " << share(10) << " / ";
+    EXPECT_NE(md.find(keep.str()), std::string::npos) << md;
+    std::ostringstream last;
+    last.precision(3);
+    last << " / " << share(100) << " %";
+    EXPECT_NE(md.find(last.str()), std::string::npos) << md;
+  }
 
   // A damaged leftover shard is regenerated; the intact one is kept; the result is unchanged.
   const std::string good1 = bytes(a + "/shard-00001.h5");
