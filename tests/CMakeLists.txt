@@ -181,6 +181,9 @@ set_tests_properties(cli.show_out_of_range PROPERTIES FIXTURES_REQUIRED synth_da
 hgf_expect_error(cli.show_missing "nope: dataset folder does not exist"
                  $<TARGET_FILE:hograspflow> show --data nope)
 hgf_expect_error(cli.synth_bad_samples "--samples" $<TARGET_FILE:hograspflow> synth --samples 0)
+hgf_expect_error(cli.synth_bad_hand_collision_points "--hand-collision-points: Value -3 not in range"
+                 $<TARGET_FILE:hograspflow> synth --out /tmp/hgf_no_synth --samples 1
+                 --hand-collision-points -3)
 hgf_expect_error(cli.synth_unwritable "cannot create the output folder"
                  $<TARGET_FILE:hograspflow> synth --out /proc/hgf_no/x --samples 1)
 # A data command under srun needs only its rank and world (no MASTER_ADDR: no rendezvous).

@@ -72,10 +72,10 @@ GuidanceSweep sweep_guidance(model::GraspModel& m, const data::Dataset& ds,
       e.sampler.guidance.weight = lambda;
       e.sampler.guidance.enabled = lambda > 0;
       e.sampler.validate("sweep-guidance (w = " + format_fixed(w, 3) +
-                         ", λ_gd = " + std::to_string(lambda) + ")");
+                         ", λ_gd = " + format_number(lambda) + ")");
       // The same sampler seed at every point: the grid differs only in the guidance.
       const auto r =
-          evaluate(m, ds, e, "w " + format_fixed(w, 2) + ", λ_gd " + std::to_string(lambda), quiet);
+          evaluate(m, ds, e, "w " + format_fixed(w, 2) + ", λ_gd " + format_number(lambda), quiet);
       out.points.push_back({w, lambda, r.summary()});
     }
   out.best = choose_guidance(out.points, sim, out.noise);
@@ -133,7 +133,7 @@ void write_guidance_sweep(const GuidanceSweep& s, const GuidanceSweepOptions& o,
   fs::write_file_atomic((sfs::path(out_dir) / "sweep.md").string(), md.str());
   std::vector<render::Series> series;
   for (double lambda : o.guidance_weights) {
-    render::Series se{"λ_gd = " + std::to_string(lambda), {}, {}};
+    render::Series se{"λ_gd = " + format_number(lambda), {}, {}};
     for (const auto& p : s.points)
       if (p.guidance_weight == lambda) {
         se.x.push_back(p.cfg_weight);
