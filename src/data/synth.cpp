@@ -892,9 +892,9 @@ void write_synth_summary(const std::string& dir, const SynthOptions& opts,
     };
     md << "- hand vertices inside a stored grasp's open gripper: median " << quantile(0.5)
        << ", 75 % " << quantile(0.75) << ", 90 % " << quantile(0.9) << ", max "
-       << hand_points.rbegin()->first << "; labels a tolerance of 10 / 25 / 50 / 100 vertices "
-       << "would keep: " << kept(10) << " / " << kept(25) << " / " << kept(50) << " / " << kept(100)
-       << " %\n";
+       << hand_points.rbegin()->first << "; of the stored labels, a tolerance of 10 / 25 / 50 / "
+       << "100 vertices would keep: " << kept(10) << " / " << kept(25) << " / " << kept(50) << " / "
+       << kept(100) << " %\n";
   }
   const auto& hn = opts.hand_noise;
   md << "- estimated hands (what the networks read): noise `" << hn.level << "`";

@@ -52,6 +52,10 @@ int64_t class_rank(const std::vector<float>& logits, int64_t label) {
         "label " + std::to_string(label) + " outside the " + std::to_string(logits.size()) +
             " classes");
   const float x = logits[static_cast<size_t>(label)];
+  // A NaN logit is a miss, wherever it is (every comparison with NaN is false; top_class makes
+  // no prediction from one either).
+  for (float v : logits)
+    if (std::isnan(v)) return static_cast<int64_t>(logits.size());
   int64_t rank = 0;
   for (size_t k = 0; k < logits.size(); ++k)
     if (static_cast<int64_t>(k) != label && logits[k] >= x) ++rank;
@@ -62,6 +66,8 @@ int64_t top_class(const std::vector<float>& logits) {
   check(!logits.empty(), "top_class", "no classes");
   int64_t best = 0;
   bool shared = false;
+  for (float x : logits)
+    if (std::isnan(x)) return -1;  // no prediction from a NaN (class_rank misses it too)
   for (size_t k = 1; k < logits.size(); ++k) {
     if (logits[k] > logits[static_cast<size_t>(best)]) {
       best = static_cast<int64_t>(k);

@@ -23,10 +23,12 @@ struct ContactCounts {
 ContactCounts contact_counts(const std::vector<float>& probs, const std::vector<float>& labels,
                              double threshold = 0.5);
 
-// Rank of the true class among the logits (0 = top-1); ties count against the true class.
+// Rank of the true class among the logits (0 = top-1); ties count against the true class, and
+// logits holding a NaN rank it last.
 int64_t class_rank(const std::vector<float>& logits, int64_t label);
-// Index of the largest logit, or -1 when the largest value is shared (no unique prediction; a
-// tie is also what class_rank counts as a miss, so "top_class == label" is "class_rank == 0").
+// Index of the largest logit, or -1 when the largest value is shared or a logit is NaN (no
+// unique prediction; class_rank counts both as misses, so "top_class == label" is
+// "class_rank == 0").
 int64_t top_class(const std::vector<float>& logits);
 
 // Mean and sample standard deviation (0 for fewer than two values); median.

@@ -50,11 +50,20 @@ size_t choose_guidance(const std::vector<SweepPoint>& points, bool simulated, do
       if (points[k].success_at_10() > points[top].success_at_10()) top = k;
     noise = success_noise(points[top].success_at_10(), points[top].trials_at_10());
   }
+  // A point with no finite EMD (its mean over no values would read 0) cannot be the best
+  // spread. On equal EMDs the point found first wins: the most successful one, then grid order.
+  auto spread = [&](size_t k) {
+    const auto& e = points[k].summary.at("emd_symmetric");
+    const double m = points[k].emd_symmetric();
+    return (e.contains("n") && e.at("n").get<int64_t>() == 0) || !std::isfinite(m)
+               ? std::numeric_limits<double>::infinity()
+               : m;
+  };
   size_t best = top;
   for (size_t k = 0; k < points.size(); ++k) {
     const bool within =
         !simulated || points[k].success_at_10() >= points[top].success_at_10() - noise;
-    if (within && points[k].emd_symmetric() < points[best].emd_symmetric()) best = k;
+    if (within && spread(k) < spread(best)) best = k;
   }
   return best;
 }
@@ -116,9 +125,9 @@ void write_guidance_sweep(const GuidanceSweep& s, const GuidanceSweepOptions& o,
     const auto& p = s.points[k];
     const auto& j = p.summary;
     const std::string b = k == s.best ? "**" : "";
-    md << "| " << b << format_fixed(p.cfg_weight, 2) << b << " | " << b << p.guidance_weight << b
-       << " | " << b << format_fixed(p.emd_symmetric(), 4) << b << " | "
-       << format_fixed(j.at("emd").at("mean").get<double>(), 4) << " | "
+    md << "| " << b << format_fixed(p.cfg_weight, 2) << b << " | " << b
+       << format_number(p.guidance_weight) << b << " | " << b << format_fixed(p.emd_symmetric(), 4)
+       << b << " | " << format_fixed(j.at("emd").at("mean").get<double>(), 4) << " | "
        << format_fixed(j.at("coverage_near").get<double>(), 1) << " / "
        << format_fixed(j.at("precision_near").get<double>(), 1) << " |";
     if (sim) md << " " << format_fixed(p.success_at_10(), 1) << " |";
@@ -126,8 +135,9 @@ void write_guidance_sweep(const GuidanceSweep& s, const GuidanceSweepOptions& o,
   }
   if (!s.points.empty()) {
     const auto& b = s.points[s.best];
-    md << "\nChosen: w = " << format_fixed(b.cfg_weight, 2) << ", λ_gd = " << b.guidance_weight
-       << " (symmetric EMD " << format_fixed(b.emd_symmetric(), 4) << ").\n";
+    md << "\nChosen: w = " << format_fixed(b.cfg_weight, 2)
+       << ", λ_gd = " << format_number(b.guidance_weight) << " (symmetric EMD "
+       << format_fixed(b.emd_symmetric(), 4) << ").\n";
   }
   md << "\n![symmetric EMD against w](sweep.png)\n";
   fs::write_file_atomic((sfs::path(out_dir) / "sweep.md").string(), md.str());

@@ -173,13 +173,34 @@ TEST(Synth, HandPointsInGrippersCountTheVerticesInsideEveryBox) {
     EXPECT_EQ(world().hand_collisions(s), colliding);
   }
   EXPECT_GT(labels, 0);
+  // A tolerance of 20: counted (not dropped) labels are those above it, and some labels lie
+  // between 0 and 20, so the tolerance changes the count.
   auto o = small_options();
-  o.drop_hand_collisions = true;
   o.hand_collision_points = 20;
+  int64_t between = 0;
+  {
+    const SynthWorld w20(o, 11);
+    for (int64_t i = 0; i < 3; ++i) {
+      const auto s = w20.generate(i);
+      const auto counts = w20.hand_points_in_grippers(s);
+      EXPECT_EQ(w20.hand_collisions(s),
+                std::count_if(counts.begin(), counts.end(), [](int64_t k) { return k > 20; }));
+      between +=
+          std::count_if(counts.begin(), counts.end(), [](int64_t k) { return k > 0 && k <= 20; });
+    }
+  }
+  EXPECT_GT(between, 0);
+  // Dropped at that tolerance: every stored label at or below it, and some above 0 kept.
+  o.drop_hand_collisions = true;
   o.min_grasps = 1;
   const SynthWorld w(o, 11);
+  int64_t kept_touching = 0;
   for (int64_t i = 0; i < 3; ++i)
-    for (int64_t k : w.hand_points_in_grippers(w.generate(i))) EXPECT_LE(k, 20);
+    for (int64_t k : w.hand_points_in_grippers(w.generate(i))) {
+      EXPECT_LE(k, 20);
+      kept_touching += k > 0;
+    }
+  EXPECT_GT(kept_touching, 0);
   o.hand_collision_points = -1;
   EXPECT_THROW(SynthWorld(o, 11), Error);
 }

@@ -9,6 +9,7 @@
 #include <array>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <numeric>
 #include <random>
 
@@ -551,6 +552,11 @@ TEST(Metrics, TopClassIsTheUniqueLargestLogit) {
   EXPECT_EQ(eval::top_class({2.0f, 2.0f, 3.0f}), 2);  // a tie below the top is not shared
   EXPECT_EQ(eval::top_class({-4.0f}), 0);
   EXPECT_THROW(eval::top_class({}), Error);
+  // A NaN anywhere: no prediction, and a miss for class_rank whichever class is true.
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  EXPECT_EQ(eval::top_class({2.0f, nan}), -1);
+  EXPECT_EQ(eval::class_rank({2.0f, nan}, 0), 2);
+  EXPECT_EQ(eval::class_rank({2.0f, nan}, 1), 2);
   std::mt19937 gen(5);
   std::uniform_int_distribution<int> level(0, 3), label_of(0, 4);
   for (int trial = 0; trial < 2000; ++trial) {
@@ -587,6 +593,12 @@ TEST(GuidanceSweep, ChoiceIsTheBestSpreadWithinNoiseOfTheBestSuccess) {
   // Without simulation only the EMD counts, and the margin is 0.
   EXPECT_EQ(eval::choose_guidance(pts, false, noise), 1u);
   EXPECT_EQ(noise, 0.0);
+  // A point whose EMD was measured on no sample (its mean reads 0) is not the best spread.
+  auto empty = point(0.0, 99, 40);
+  empty.summary["emd_symmetric"]["n"] = 0;
+  pts.push_back(empty);
+  EXPECT_EQ(eval::choose_guidance(pts, true, noise), 2u);
+  EXPECT_EQ(eval::choose_guidance(pts, false, noise), 1u);
   // A grid point that was not simulated cannot be chosen against the others' success.
   pts.push_back(point(0.50, NAN, 0));
   EXPECT_THROW(eval::choose_guidance(pts, true, noise), Error);
