@@ -424,7 +424,7 @@ std::vector<int64_t> SynthWorld::hand_points_in_grippers(const Sample& s) const 
 
 int64_t SynthWorld::hand_collisions(const Sample& s) const {
   int64_t n = 0;
-  for (int64_t k : hand_points_in_grippers(s)) n += k > impl_->opts.hand_collision_points;
+  for (int64_t k : hand_points_in_grippers(s)) n += impl_->opts.collides_with_hand(k);
   return n;
 }
 
@@ -627,8 +627,8 @@ bool SynthWorld::Impl::select_labels(const ObjectInstance& inst, const Isometry3
     // On the vertices as stored (float), so the summary's count of the stored labels
     // (hand_collisions, which reads those) is 0 exactly when this rule is on.
     if (opts.drop_hand_collisions &&
-        hand_points_in_gripper(opts.gripper, (T_wrist_obj * gr.T_obj_grasp).matrix(), gr.width,
-                               stored_verts) > opts.hand_collision_points)
+        opts.collides_with_hand(hand_points_in_gripper(
+            opts.gripper, (T_wrist_obj * gr.T_obj_grasp).matrix(), gr.width, stored_verts)))
       continue;
     kept.push_back(g);
     kept_regions.push_back({m.jaws[0].region, m.jaws[1].region});
@@ -820,7 +820,7 @@ struct SynthStats {
       pen_max = std::max(pen_max, static_cast<double>(s.penetration[0]));
       for (float c : s.contact) contact_sum += c;
       for (int64_t k : world.hand_points_in_grippers(s)) {
-        hand_colliding += k > opts.hand_collision_points;
+        hand_colliding += opts.collides_with_hand(k);
         ++hand_points[k];
       }
     }

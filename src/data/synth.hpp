@@ -45,6 +45,11 @@ struct SynthOptions {
   // `drop_hand_collisions`; counted either way (summary.md), so the effect is measured first.
   bool drop_hand_collisions = false;
   int hand_collision_points = 0;
+  // The rule, the one place it is written: label selection, hand_collisions and the summary
+  // all ask it.
+  bool collides_with_hand(int64_t hand_points_inside) const {
+    return hand_points_inside > hand_collision_points;
+  }
   // The hand the networks read (Sample::estimate): the true hand under this noise model
   // (data/hand_noise.hpp); labels, contacts and the rendered image stay the true hand's.
   HandNoise hand_noise;

@@ -124,8 +124,8 @@ torch::Tensor PerceptionImpl::backbone_tokens(const torch::Tensor& image) {
 }
 
 PerceptionOutput PerceptionImpl::forward(const torch::Tensor& hand, const torch::Tensor& image,
-                                         const torch::Tensor& contact,
-                                         const torch::Tensor& cached) {
+                                         const torch::Tensor& contact, const torch::Tensor& cached,
+                                         const torch::Tensor& hand_keep) {
   check(hand.dim() == 2 && hand.size(1) == hand::kHandInputDim, "Perception",
         "hand must be [B, 55] = [theta, beta]");
   const int64_t B = hand.size(0);
@@ -136,7 +136,13 @@ PerceptionOutput PerceptionImpl::forward(const torch::Tensor& hand, const torch:
           "Perception", "the contact-oracle variant needs contact [B, 778]");
     in = torch::cat({hand, contact}, 1);
   }
-  const auto h = enc_->forward(in);  // [B, D]
+  auto h = enc_->forward(in);  // [B, D]
+  if (hand_keep.defined()) {
+    check(opts_.uses_image(), "Perception",
+          "hand_keep needs a variant with an image: without one, a dropped hand leaves nothing");
+    check(hand_keep.dim() == 1 && hand_keep.size(0) == B, "Perception", "hand_keep must be [B]");
+    h = h * hand_keep.to(h.dtype()).unsqueeze(1);
+  }
   PerceptionOutput out;
   if (!opts_.uses_image()) {
     out.y = h;  // hand only, or the paper's contact oracle y = f_enc(θ, β, c)

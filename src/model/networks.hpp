@@ -76,8 +76,12 @@ class PerceptionImpl : public torch::nn::Module {
   // hand [B, 55] = [θ (45), β (10)]; image [B, 3, S, S] ImageNet-normalised (ignored by
   // hand-only); contact [B, Nv] ground truth (contact-oracle only); tokens [B, P, C]: cached
   // backbone tokens (`hograspflow features`), used instead of running the backbone on image.
+  // hand_keep [B] bool (training only, variants with an image): rows where it is false enter
+  // the fusion without the hand encoding h (the hand token is its type embedding alone), so y
+  // and the heads see the image only (modality dropout, TrainConfig::hand_drop).
   PerceptionOutput forward(const torch::Tensor& hand, const torch::Tensor& image,
-                           const torch::Tensor& contact = {}, const torch::Tensor& tokens = {});
+                           const torch::Tensor& contact = {}, const torch::Tensor& tokens = {},
+                           const torch::Tensor& hand_keep = {});
   // The backbone's patch tokens for image [B, 3, H, W] (resized to image_size first).
   torch::Tensor backbone_tokens(const torch::Tensor& image);
   const PerceptionOptions& options() const { return opts_; }

@@ -49,6 +49,7 @@ nlohmann::json TrainConfig::to_json() const {
           {"lambda_gen", lambda_gen},
           {"contact_pos_weight", contact_pos_weight},
           {"cond_drop", cond_drop},
+          {"hand_drop", hand_drop},
           {"background_augment", background_augment},
           {"ema", ema},
           {"log_every", log_every},
@@ -71,7 +72,7 @@ TrainConfig TrainConfig::from_json(const nlohmann::json& j, const std::string& w
   f.get("clip", c.clip).get("warmup", c.warmup);
   f.get("lambda_cls", c.lambda_cls).get("lambda_cont", c.lambda_cont);
   f.get("lambda_gen", c.lambda_gen).get("contact_pos_weight", c.contact_pos_weight);
-  f.get("cond_drop", c.cond_drop).get("ema", c.ema);
+  f.get("cond_drop", c.cond_drop).get("hand_drop", c.hand_drop).get("ema", c.ema);
   f.get("background_augment", c.background_augment);
   f.get("log_every", c.log_every).get("val_every", c.val_every).get("ckpt_every", c.ckpt_every);
   f.get("val_batches", c.val_batches).get("stop_after", c.stop_after).get("seed", c.seed);
@@ -110,6 +111,11 @@ void TrainConfig::validate(const std::string& where) const {
               "], got " + format_number(v));
   check(lr > 0 && lr_min >= 0 && lr_min <= lr, where, "need lr > 0 and 0 <= lr_min <= lr");
   check(cond_drop >= 0 && cond_drop < 1, where, "field 'cond_drop' must be in [0, 1)");
+  check(hand_drop >= 0 && hand_drop < 1, where, "field 'hand_drop' must be in [0, 1)");
+  check(hand_drop == 0 || model.perception.uses_image(), where,
+        "field 'hand_drop' needs a variant with an image (image, image+codebook, or the "
+        "contact oracle with oracle_conditioning 'image'): hand-only has nothing left without "
+        "the hand");
   check(ema >= 0 && ema < 1, where, "field 'ema' must be in [0, 1)");
   check(background_augment >= 0 && background_augment <= 1, where,
         "field 'background_augment' must be in [0, 1]");
@@ -243,9 +249,12 @@ LossParts compute_loss(model::GraspModel& m, const Batch& b, const TrainConfig& 
     }
     return r3so3::Tangent{f32(out.v), f32(out.w)};
   };
+  // Drawn only when on, so a run without it draws the same numbers as before the option.
+  const auto hand_keep =
+      cfg.hand_drop > 0 ? on(torch::rand({b.hand.size(0)}, gen) >= cfg.hand_drop) : torch::Tensor();
   auto perc = [&] {
     const AutocastScope amp(precision, dev.is_cuda());
-    return m->perception->forward(b.hand, b.image, b.contact, b.tokens);
+    return m->perception->forward(b.hand, b.image, b.contact, b.tokens, hand_keep);
   }();
   perc.class_logits = f32(perc.class_logits), perc.contact_logits = f32(perc.contact_logits);
   perc.y = f32(perc.y), perc.gamma = f32(perc.gamma);

@@ -29,6 +29,12 @@ struct TrainConfig {
   double lambda_cls = 0.1, lambda_cont = 0.1, lambda_gen = 1.0;
   double contact_pos_weight = 5.0;  // w1 of the weighted BCE
   double cond_drop = 0.2;           // classifier-free guidance: P(condition -> null)
+  // Modality dropout (Neverova et al. 2015, ModDrop): with this probability a training hand's
+  // encoding h is left out of the fusion, so y, the taxonomy head, the contact decoder and the
+  // denoiser must work from the image alone for it. The hand dominates otherwise (its pose
+  // names the grasp type, docs/evaluation.md, "What the noise levels measure") and the image
+  // branch learns little. Variants with an image only; 0: off (the paper, the committed runs).
+  double hand_drop = 0.0;
   // Background augmentation (paper, "with ground-truth HOI masks"): with this probability a
   // training crop's background pixels (mask 0) are replaced by a random gradient with noise;
   // hand and object pixels are kept. 0: off (the committed runs); validation never augments.

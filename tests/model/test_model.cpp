@@ -110,6 +110,37 @@ TEST(Networks, TaxonomyHeadAndOracleConditioningSwitches) {
   }
 }
 
+TEST(Networks, ADroppedHandLeavesTheImageAloneInTheFusion) {
+  // Modality dropout (TrainConfig::hand_drop): a row whose hand_keep is false must not depend on
+  // the hand at all, every other row must be exactly the forward without the mask, and the
+  // dropped row must still read the image.
+  torch::manual_seed(4);
+  model::GraspModel m(tiny_config(model::Variant::ImageCodebook));
+  torch::NoGradGuard g;
+  const auto img = torch::randn({3, 3, 32, 32}), img2 = torch::randn({3, 3, 32, 32});
+  const auto h1 = torch::randn({3, 55}), h2 = torch::randn({3, 55});
+  const auto keep = torch::tensor({true, false, true});
+  const auto a = m->perception->forward(h1, img, {}, {}, keep);
+  const auto b = m->perception->forward(h2, img, {}, {}, keep);
+  const auto full = m->perception->forward(h1, img);
+  for (auto f : {&model::PerceptionOutput::y, &model::PerceptionOutput::class_logits,
+                 &model::PerceptionOutput::contact_logits, &model::PerceptionOutput::gamma}) {
+    EXPECT_TRUE(torch::equal((a.*f)[1], (b.*f)[1]));      // the hand is gone
+    EXPECT_FALSE(torch::allclose((a.*f)[0], (b.*f)[0]));  // kept rows still see it
+    EXPECT_TRUE(torch::allclose((a.*f)[0], (full.*f)[0], 1e-6, 1e-6));
+    EXPECT_TRUE(torch::allclose((a.*f)[2], (full.*f)[2], 1e-6, 1e-6));
+  }
+  const auto c = m->perception->forward(h1, img2, {}, {}, keep);
+  EXPECT_FALSE(torch::allclose(a.y[1], c.y[1]));  // the dropped row reads the image
+  // Without an image a dropped hand leaves nothing: refused, naming why.
+  model::GraspModel ho(tiny_config(model::Variant::HandOnly));
+  EXPECT_NE(test::error_of([&] {
+              ho->perception->forward(h1, img, {}, {}, keep);
+            }).find("hand_keep needs a variant with an image"),
+            std::string::npos);
+  EXPECT_THROW(m->perception->forward(h1, img, {}, {}, torch::tensor({true, false})), Error);
+}
+
 TEST(Networks, PerceptionGradientsAreSaneBehindTransposes) {
   // Regression: the fused GELU backward of LibTorch 1.13 produced ~1e30 gradients here.
   torch::manual_seed(0);

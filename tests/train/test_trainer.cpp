@@ -431,6 +431,15 @@ TEST(Training, ConfigErrorsNameTheField) {
             "cfg.json: field 'accumulate' must be in [1, 65536] and divide batch (32), got 3");
   EXPECT_NE(err({{"accumulate", 0}}).find("field 'accumulate'"), std::string::npos);
   EXPECT_EQ(err({{"seed", -1}}), "cfg.json: field 'seed' must be a non-negative integer, got -1");
+  EXPECT_EQ(err({{"hand_drop", 1.0}}), "cfg.json: field 'hand_drop' must be in [0, 1)");
+  EXPECT_NE(err({{"hand_drop", 0.3}, {"model", {{"variant", "hand-only"}}}})
+                .find("field 'hand_drop' needs a variant with an image"),
+            std::string::npos);
+  EXPECT_NE(err({{"hand_drop", 0.3},
+                 {"model", {{"variant", "contact-oracle"}, {"oracle_conditioning", "paper"}}}})
+                .find("field 'hand_drop' needs a variant with an image"),
+            std::string::npos);
+  EXPECT_EQ(train::TrainConfig::from_json({{"hand_drop", 0.3}}, "c").to_json()["hand_drop"], 0.3);
   EXPECT_EQ(test::error_of([] {
               model::ModelConfig::from_json({{"method", "flwo"}}, "m.json");
             }),
