@@ -363,12 +363,29 @@ double GradientReducer::finish(const std::string& what) {
   }
   // Left-out parameters that got a gradient after all, averaged the unhidden way.
   // Also the parameters that did not require gradients when the reducer was made.
-  std::vector<at::Tensor> late;
+  // Which of them have one may differ between ranks (a branch one rank's data took), so the
+  // ranks first agree on it: the candidates are the same list everywhere (the buckets are
+  // agreed, the unhooked set is the model's), a rank without a gradient contributes zeros, and
+  // every rank then issues the same reductions. Without that, the ranks would wait in different
+  // collectives until --dist-timeout.
+  std::vector<at::Tensor> left;
   for (size_t i = 0; i < params_.size(); ++i)
-    if (bucket_of_[i] < 0 && params_[i].grad().defined()) late.push_back(params_[i]);
-  for (const auto& p : unhooked_)
-    if (p.grad().defined()) late.push_back(p);
-  if (!late.empty()) comm_.average_gradients(late, bucket_bytes_, what);
+    if (bucket_of_[i] < 0) left.push_back(params_[i]);
+  left.insert(left.end(), unhooked_.begin(), unhooked_.end());
+  if (!left.empty() && comm_.world() > 1) {
+    auto has = at::zeros({static_cast<int64_t>(left.size())}, at::kLong);
+    for (size_t k = 0; k < left.size(); ++k)
+      has[static_cast<int64_t>(k)] = left[k].grad().defined() ? 1 : 0;
+    std::vector<at::Tensor> agreed{has};
+    comm_.all_reduce_sum(agreed, what + " (which left-out parameters got gradients)");
+    std::vector<at::Tensor> late;
+    for (size_t k = 0; k < left.size(); ++k) {
+      if (agreed[0][static_cast<int64_t>(k)].item<int64_t>() == 0) continue;
+      if (!left[k].grad().defined()) left[k].mutable_grad() = at::zeros_like(left[k]);
+      late.push_back(left[k]);
+    }
+    if (!late.empty()) comm_.average_gradients(late, bucket_bytes_, what);
+  }
   if (!pruned_) {
     // Decided once, from the first step (identical on every rank: the same graph): parameters
     // with no gradient at all leave the buckets, so no bucket waits for them again.

@@ -93,8 +93,9 @@ class Communicator {
 // Parameters that get no gradient in the first step on any rank are left out of the buckets
 // from then on (DDP's find_unused_parameters, decided once and agreed over ranks); one that gets
 // a gradient later, or one that did not require gradients when the reducer was made, is averaged
-// after the pass. As for average_gradients, the parameters with a gradient must be the same on
-// every rank in each step. The parameters must be on one device.
+// after the pass; the ranks agree first on which of those have one, and a rank without a
+// gradient for such a parameter contributes zeros (it then holds the average too). The
+// parameters must be on one device.
 class GradientReducer {
  public:
   GradientReducer(Communicator& comm, const std::vector<at::Tensor>& params, int64_t bucket_bytes);

@@ -245,6 +245,45 @@ TEST(GradientReducer, OverlappedBucketsAverageWhatAutogradAccumulated) {
 }
 
 // NCCL asked of a build without it is refused before any socket opens, naming the way out.
+// A parameter left out of the buckets (no gradient in the first step) that gets one later on
+// one rank only, and a frozen one whose gradient only the other rank sets: both ranks must end
+// with the average, the missing side counted as zero, in closed form: with the loss
+// (r + 1) |w|² on rank r, w's average is (2w + 4w) / 2 = 3w; u's is (6u + 0) / 2 = 3u (loss
+// 3 |u|² on rank 0 only); the frozen f's is (0 + 5) / 2 = 2.5. Before the ranks agreed on the
+// late set, rank 0 waited alone in a reduction until the timeout.
+TEST(GradientReducer, ALateGradientOnOneRankIsAveragedOnBoth) {
+  std::vector<std::vector<at::Tensor>> got(2);  // [rank] -> w, u, f gradients after step 1
+  const auto errors = on_two_threads([&](int r, train::Communicator& comm) {
+    at::manual_seed(5);
+    std::vector<at::Tensor> ps{at::randn({6}).set_requires_grad(true),
+                               at::randn({4}).set_requires_grad(true), at::randn({3})};
+    train::GradientReducer reducer(comm, ps, 1024);
+    for (int s = 0; s < 2; ++s) {
+      for (auto& p : ps)
+        if (p.grad().defined()) p.mutable_grad().zero_();
+      reducer.arm();
+      auto loss = (ps[0] * ps[0]).sum() * (r + 1.0);
+      if (s == 1 && r == 0) loss = loss + (ps[1] * ps[1]).sum() * 3.0;
+      loss.backward();
+      if (s == 1 && r == 1) ps[2].mutable_grad() = at::full({3}, 5.0f);
+      reducer.finish("the test's step " + std::to_string(s));
+    }
+    for (auto& p : ps) got[static_cast<size_t>(r)].push_back(p.grad());
+    // The expected values, from the parameters (the same on both ranks: one seed).
+    got[static_cast<size_t>(r)].push_back(ps[0].detach() * 3);
+    got[static_cast<size_t>(r)].push_back(ps[1].detach() * 3);
+  });
+  ASSERT_EQ(errors, std::vector<std::string>(2, "")) << errors[0] << " / " << errors[1];
+  for (int r = 0; r < 2; ++r) {
+    SCOPED_TRACE("rank " + std::to_string(r));
+    const auto& g = got[static_cast<size_t>(r)];
+    ASSERT_TRUE(g[0].defined() && g[1].defined() && g[2].defined());
+    EXPECT_TRUE(torch::allclose(g[0], g[3], 1e-6, 1e-6));
+    EXPECT_TRUE(torch::allclose(g[1], g[4], 1e-6, 1e-6));
+    EXPECT_TRUE(torch::allclose(g[2], at::full({3}, 2.5f)));
+  }
+}
+
 TEST(Communicator, NcclWithoutItInTheBuildIsAnError) {
   if (train::Communicator::has_nccl()) GTEST_SKIP() << "this build has NCCL";
   Launch l;
