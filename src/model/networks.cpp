@@ -141,7 +141,7 @@ PerceptionOutput PerceptionImpl::forward(const torch::Tensor& hand, const torch:
     check(opts_.uses_image(), "Perception",
           "hand_keep needs a variant with an image: without one, a dropped hand leaves nothing");
     check(hand_keep.dim() == 1 && hand_keep.size(0) == B, "Perception", "hand_keep must be [B]");
-    h = h * hand_keep.to(h.dtype()).unsqueeze(1);
+    h = h * hand_keep.to(h.device(), h.scalar_type()).unsqueeze(1);
   }
   PerceptionOutput out;
   if (!opts_.uses_image()) {

@@ -373,14 +373,18 @@ double GradientReducer::finish(const std::string& what) {
     if (bucket_of_[i] < 0) left.push_back(params_[i]);
   left.insert(left.end(), unhooked_.begin(), unhooked_.end());
   if (!left.empty() && comm_.world() > 1) {
+    // One CPU tensor filled and read through its pointer: a frozen DINOv2 puts hundreds of
+    // tensors here, and this runs every step.
     auto has = at::zeros({static_cast<int64_t>(left.size())}, at::kLong);
-    for (size_t k = 0; k < left.size(); ++k)
-      has[static_cast<int64_t>(k)] = left[k].grad().defined() ? 1 : 0;
+    auto* mine = has.data_ptr<int64_t>();
+    for (size_t k = 0; k < left.size(); ++k) mine[k] = left[k].grad().defined() ? 1 : 0;
     std::vector<at::Tensor> agreed{has};
     comm_.all_reduce_sum(agreed, what + " (which left-out parameters got gradients)");
+    const auto any = agreed[0].contiguous();
+    const auto* some = any.data_ptr<int64_t>();
     std::vector<at::Tensor> late;
     for (size_t k = 0; k < left.size(); ++k) {
-      if (agreed[0][static_cast<int64_t>(k)].item<int64_t>() == 0) continue;
+      if (some[k] == 0) continue;
       if (!left[k].grad().defined()) left[k].mutable_grad() = at::zeros_like(left[k]);
       late.push_back(left[k]);
     }

@@ -94,8 +94,10 @@ class Communicator {
 // from then on (DDP's find_unused_parameters, decided once and agreed over ranks); one that gets
 // a gradient later, or one that did not require gradients when the reducer was made, is averaged
 // after the pass; the ranks agree first on which of those have one, and a rank without a
-// gradient for such a parameter contributes zeros (it then holds the average too). The
-// parameters must be on one device.
+// gradient for such a parameter contributes zeros (it then holds the average too). A parameter
+// in the buckets must still get a gradient on every rank or on none in each step (as for
+// average_gradients): a rank without one contributes zeros but leaves its .grad() undefined.
+// The parameters must be on one device.
 class GradientReducer {
  public:
   GradientReducer(Communicator& comm, const std::vector<at::Tensor>& params, int64_t bucket_bytes);

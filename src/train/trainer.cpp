@@ -249,9 +249,11 @@ LossParts compute_loss(model::GraspModel& m, const Batch& b, const TrainConfig& 
     }
     return r3so3::Tangent{f32(out.v), f32(out.w)};
   };
-  // Drawn only when on, so a run without it draws the same numbers as before the option.
-  const auto hand_keep =
-      cfg.hand_drop > 0 ? on(torch::rand({b.hand.size(0)}, gen) >= cfg.hand_drop) : torch::Tensor();
+  // Drawn only when on and training (the validation loss keeps every hand), so a run without it
+  // draws the same numbers as before the option.
+  const auto hand_keep = cfg.hand_drop > 0 && m->is_training()
+                             ? on(torch::rand({b.hand.size(0)}, gen) >= cfg.hand_drop)
+                             : torch::Tensor();
   auto perc = [&] {
     const AutocastScope amp(precision, dev.is_cuda());
     return m->perception->forward(b.hand, b.image, b.contact, b.tokens, hand_keep);

@@ -100,6 +100,14 @@ struct Child {
   }
 };
 
+// Copies of one set of parameters for each rank's thread, made before the threads start: the
+// global random generator is not for two threads at once.
+std::vector<at::Tensor> copies(const std::vector<at::Tensor>& ps) {
+  std::vector<at::Tensor> out;
+  for (const auto& p : ps) out.push_back(p.detach().clone().set_requires_grad(p.requires_grad()));
+  return out;
+}
+
 // Runs body(rank, communicator) on two ranks as threads of this process over loopback; returns
 // each rank's error message ("" when it threw none).
 std::vector<std::string> on_two_threads(
@@ -210,8 +218,9 @@ TEST(GradientReducer, OverlappedBucketsAverageWhatAutogradAccumulated) {
   }
   std::vector<std::vector<std::vector<at::Tensor>>> got(2);  // [rank][step][param]
   std::vector<double> share(2);
+  const auto init = make_params();
   const auto errors = on_two_threads([&](int r, train::Communicator& comm) {
-    auto ps = make_params();
+    auto ps = copies(init);
     train::GradientReducer reducer(comm, ps, 1024);
     for (int s = 0; s < kSteps; ++s) {
       for (auto& p : ps)
@@ -244,7 +253,6 @@ TEST(GradientReducer, OverlappedBucketsAverageWhatAutogradAccumulated) {
   EXPECT_EQ(share[0], share[1]);
 }
 
-// NCCL asked of a build without it is refused before any socket opens, naming the way out.
 // A parameter left out of the buckets (no gradient in the first step) that gets one later on
 // one rank only, and a frozen one whose gradient only the other rank sets: both ranks must end
 // with the average, the missing side counted as zero, in closed form: with the loss
@@ -253,10 +261,11 @@ TEST(GradientReducer, OverlappedBucketsAverageWhatAutogradAccumulated) {
 // late set, rank 0 waited alone in a reduction until the timeout.
 TEST(GradientReducer, ALateGradientOnOneRankIsAveragedOnBoth) {
   std::vector<std::vector<at::Tensor>> got(2);  // [rank] -> w, u, f gradients after step 1
+  at::manual_seed(5);
+  const std::vector<at::Tensor> init{at::randn({6}).set_requires_grad(true),
+                                     at::randn({4}).set_requires_grad(true), at::randn({3})};
   const auto errors = on_two_threads([&](int r, train::Communicator& comm) {
-    at::manual_seed(5);
-    std::vector<at::Tensor> ps{at::randn({6}).set_requires_grad(true),
-                               at::randn({4}).set_requires_grad(true), at::randn({3})};
+    auto ps = copies(init);
     train::GradientReducer reducer(comm, ps, 1024);
     for (int s = 0; s < 2; ++s) {
       for (auto& p : ps)
@@ -284,6 +293,7 @@ TEST(GradientReducer, ALateGradientOnOneRankIsAveragedOnBoth) {
   }
 }
 
+// NCCL asked of a build without it is refused before any socket opens, naming the way out.
 TEST(Communicator, NcclWithoutItInTheBuildIsAnError) {
   if (train::Communicator::has_nccl()) GTEST_SKIP() << "this build has NCCL";
   Launch l;
@@ -496,9 +506,11 @@ TEST(DataParallel, EitherAllReduceScheduleTrainsTheSameWeights) {
   run_two_ranks(config_file("c12", 12), after2, false,
                 " --accumulate 2 --bucket-mb 0.016 --allreduce after");
   EXPECT_EQ(max_weight_difference(after2, overlap2), 0.0);
-  for (const auto& [key, j] : log_lines(overlap2))
-    if (key.first == "step" && key.second > 0)  // from step 1, once unused parameters are out
+  for (const auto& [key, j] : log_lines(overlap2)) {
+    if (key.first == "step" && key.second > 0) {  // from step 1, once unused parameters are out
       EXPECT_GT(j.value("allreduce_started_in_backward", 0.0), 0.5) << j.dump();
+    }
+  }
   // Not trivially equal: the same 4 parts summed in another order (one process, accumulate 4)
   // round differently, and AdamW carries that on (about 1e-4 after 12 steps).
   const auto four = tmpdir("one_process_4");

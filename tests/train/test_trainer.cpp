@@ -92,6 +92,40 @@ TEST(Training, OverfittingOneHandDrivesEveryLossDown) {
     }
 }
 
+// hand_drop's wiring in compute_loss, against the mask drawn here: in training the step's first
+// draw is rand([B]) and a hand is kept where it is >= hand_drop, so the taxonomy loss is the
+// cross-entropy of the forward with that mask; in eval mode (the validation loss) nothing is
+// dropped and nothing is drawn, so the loss is the one without the option, bit for bit.
+TEST(Training, HandDropActsInTrainingOnlyWithTheMaskItDraws) {
+  torch::manual_seed(2);
+  const data::Dataset ds(tiny_data(), "train");
+  auto cfg = tiny_train(model::Method::Flow, 10);
+  model::GraspModel m(cfg.model);
+  const auto b = train::make_batch(ds, {0, 1, 2, 3, 4, 5, 6, 7}, 7, 4, true);
+  const auto loss = [&](double hand_drop) {
+    auto c = cfg;
+    c.hand_drop = hand_drop;
+    return train::compute_loss(m, b, c, at::detail::createCPUGenerator(3));
+  };
+  m->eval();
+  {
+    torch::NoGradGuard g;
+    const auto off = loss(0), on = loss(0.5);
+    EXPECT_TRUE(torch::equal(off.total, on.total));
+    EXPECT_TRUE(torch::equal(off.cls, on.cls));
+  }
+  m->train();
+  const auto keep = torch::rand({8}, at::detail::createCPUGenerator(3)) >= 0.5;
+  ASSERT_GT(keep.sum().item<int64_t>(), 0);  // both kinds of row: the mask matters
+  ASSERT_LT(keep.sum().item<int64_t>(), 8);
+  torch::NoGradGuard g;
+  const auto expected = torch::nn::functional::cross_entropy(
+      m->perception->forward(b.hand, b.image, b.contact, b.tokens, keep).class_logits, b.cls);
+  const auto dropped = loss(0.5);
+  EXPECT_NEAR(dropped.cls.item<double>(), expected.item<double>(), 1e-6);
+  EXPECT_GT(std::abs(dropped.cls.item<double>() - loss(0).cls.item<double>()), 1e-6);
+}
+
 // bf16 autocast on the CPU (the CUDA path is the same calls with the other device type): inside
 // the scope a float product comes out in bfloat16, within bfloat16's rounding of the float64
 // product; nesting and leaving restore the state; fp32 scopes change nothing.
