@@ -315,6 +315,9 @@ hgf_expect_error(cli.sweep_steps_bad_solver "--solvers" $<TARGET_FILE:hograspflo
 hgf_expect_error(cli.ablate_bad_budget "--budget" $<TARGET_FILE:hograspflow> ablate --budget medium)
 hgf_expect_error(cli.ablate_bad_hand_noise "--hand-noise" $<TARGET_FILE:hograspflow> ablate --hand-noise 3x)
 hgf_expect_error(cli.ablate_bad_variant "unknown variant 'flow/hands'" $<TARGET_FILE:hograspflow> ablate --variants flow/hands --out ${CMAKE_CURRENT_BINARY_DIR}/ablate_bad_variant)
+hgf_expect_error(cli.ablate_overrides_need_out "--train-overrides: needs --out" $<TARGET_FILE:hograspflow> ablate --train-overrides ${CMAKE_CURRENT_BINARY_DIR}/ablate_overrides_bad.json)
+file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/ablate_overrides_bad.json "{\"cond_drop\": 0.1, \"model\": {\"dit\": {\"depht\": 2}}}\n")
+hgf_expect_error(cli.ablate_overrides_bad_field "ablate_overrides_bad.json.*unknown field 'dit.depht'" $<TARGET_FILE:hograspflow> ablate --train-overrides ${CMAKE_CURRENT_BINARY_DIR}/ablate_overrides_bad.json --out ${CMAKE_CURRENT_BINARY_DIR}/ablate_overrides_bad)
 hgf_expect_error(cli.noise_curve_one_folder "at least two" $<TARGET_FILE:hograspflow> noise-curve ${CMAKE_CURRENT_BINARY_DIR} --out ${CMAKE_CURRENT_BINARY_DIR}/noise_curve_bad)
 
 # Deployment (docs/deployment.md): a rendered example frame, `infer` on it with the tiny model and

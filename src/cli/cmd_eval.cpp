@@ -10,6 +10,7 @@
 #include "cli/common.hpp"
 #include "core/error.hpp"
 #include "core/fs.hpp"
+#include "core/json_io.hpp"
 #include "data/preview.hpp"
 #include "data/taxonomy.hpp"
 #include "deploy/infer.hpp"
@@ -370,7 +371,7 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
     auto* sub = app.add_subcommand(
         "ablate", "train + evaluate the 8 ablation variants on the synthetic benchmark");
     struct Args {
-      std::string budget = "smoke", out, hand_noise = "none";
+      std::string budget = "smoke", out, hand_noise = "none", train_overrides;
       std::vector<std::string> variants;
       bool simulate = true;
     };
@@ -390,13 +391,23 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
         ->delimiter(',');
     sub->add_flag("--simulate,!--no-simulate", a->simulate,
                   "execute every variant's grasps in MuJoCo (default on; docs/simulation.md)");
+    sub->add_option("--train-overrides", a->train_overrides,
+                    "JSON file of training-config fields replaced for all 8 runs, e.g. "
+                    "{\"lr\": 0.001, \"model\": {\"t_schedule\": \"logit-normal\"}}; needs --out");
     cmds.add(sub, [a] {
+      // A folder's finished runs are reused, so another recipe needs a folder of its own.
+      check(a->train_overrides.empty() || !a->out.empty(), "--train-overrides",
+            "needs --out: a folder of its own (finished runs in a folder are reused as they are)");
       const auto out = !a->out.empty() ? a->out
                        : a->hand_noise == "none"
                            ? "build/ablate-" + a->budget
                            : "build/ablate-" + a->budget + "-" + a->hand_noise;
       auto budget = eval::ablate_budget(a->budget, a->hand_noise);
       budget.eval.simulate = a->simulate;
+      if (!a->train_overrides.empty())
+        eval::override_training(budget,
+                                read_json_file(a->train_overrides, "the training overrides"),
+                                a->train_overrides);
       const auto md = eval::ablate(budget, out, false, a->variants);
       std::cout << md << "wrote " << out << "/report.md\n";
       return 0;

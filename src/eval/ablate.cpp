@@ -18,9 +18,43 @@ namespace hgf::eval {
 namespace sfs = std::filesystem;
 
 nlohmann::json AblateBudget::to_json() const {
-  return {{"budget", name},           {"samples", samples},
-          {"data_seed", data_seed},   {"hand_noise", data::hand_noise(hand_noise).to_json()},
-          {"train", train.to_json()}, {"eval", eval.to_json()}};
+  nlohmann::json j = {
+      {"budget", name},           {"samples", samples},
+      {"data_seed", data_seed},   {"hand_noise", data::hand_noise(hand_noise).to_json()},
+      {"train", train.to_json()}, {"eval", eval.to_json()}};
+  // Only when set: folders without overrides keep the keys they always had (noise-curve compares
+  // budgets key by key).
+  if (!train_overrides.is_null()) j["train_overrides"] = train_overrides;
+  return j;
+}
+
+namespace {
+
+// Refuses nulls (a merge patch's "delete", which would bring back a default unseen) anywhere.
+void check_no_null(const nlohmann::json& j, const std::string& where, const std::string& path) {
+  check(!j.is_null(), where, "field '" + path + "' is null: give the value to use");
+  if (j.is_object())
+    for (const auto& [k, v] : j.items()) check_no_null(v, where, path.empty() ? k : path + "." + k);
+}
+
+}  // namespace
+
+void override_training(AblateBudget& b, const nlohmann::json& overrides, const std::string& where) {
+  check(overrides.is_object(), where,
+        "the training overrides must be a JSON object of training-config fields");
+  check_no_null(overrides, where, "");
+  if (overrides.contains("model") && overrides["model"].is_object())
+    for (const char* own : {"method", "variant"})
+      check(!overrides["model"].contains(own), where,
+            std::string("field 'model.") + own +
+                "' is each ablation run's own (--variants chooses the runs), not an override");
+  auto j = b.train.to_json();
+  j.merge_patch(overrides);
+  b.train = train::TrainConfig::from_json(j, where);  // unknown fields and ranges named there
+  if (b.train_overrides.is_null())
+    b.train_overrides = overrides;
+  else
+    b.train_overrides.merge_patch(overrides);  // a second call adds to the first
 }
 
 AblateBudget ablate_budget(const std::string& name, const std::string& hand_noise) {
@@ -313,6 +347,9 @@ std::string ablate(const AblateBudget& b, const std::string& out_dir, bool quiet
         << b.train.grasps_per_item
         << " grasps per run, the same seed for every run; the full configuration is in "
         << "`ablate_config.json`.";
+  if (!b.train_overrides.is_null())
+    notes << " Training fields replaced for every run (`ablate --train-overrides`): `"
+          << b.train_overrides.dump() << "`.";
   std::vector<std::string> reported;
   for (const auto& r : results) reported.push_back(r.method + "/" + r.variant);
   const bool denoise =

@@ -25,10 +25,19 @@ struct AblateBudget {
   std::string hand_noise = "none";
   train::TrainConfig train;  // shared by the 8 runs; method and variant are set per run
   EvalOptions eval;
+  // The fields override_training() replaced in `train` (null: none), stated in the report.
+  nlohmann::json train_overrides;
   nlohmann::json to_json() const;
 };
 // `name`: "smoke" | "full"; `hand_noise`: "none" | "wilor" | "2x".
 AblateBudget ablate_budget(const std::string& name, const std::string& hand_noise = "none");
+
+// Replaces fields of the budget's training config by those of `overrides`, an object of
+// TrainConfig fields whose nested objects merge field by field (RFC 7386 without deletion), e.g.
+// {"lr": 1e-3, "cond_drop": 0.1, "model": {"t_schedule": "logit-normal"}}: one recipe for all
+// 8 runs. The method and the conditioning are each run's own and cannot be overridden; unknown
+// fields, nulls and values out of range are errors naming `where` and the field.
+void override_training(AblateBudget& b, const nlohmann::json& overrides, const std::string& where);
 
 // The 8 variants as "<method>/<variant>", in report order (diffusion first, as in the paper).
 std::vector<std::string> ablation_variants();

@@ -709,6 +709,46 @@ TEST(Ablate, HandNoiseIsPartOfTheBudget) {
   EXPECT_THROW(eval::ablate_budget("full", "3x"), Error);
 }
 
+// The overrides replace exactly the fields they name, nested ones included: the result equals
+// the budget with those fields set by hand, and the report's configuration records them.
+TEST(Ablate, TrainOverridesReplaceOnlyTheirFields) {
+  auto b = eval::ablate_budget("full", "wilor");
+  auto expected = b.train;
+  expected.lr = 1e-3;
+  expected.cond_drop = 0.1;
+  expected.model.t_schedule = "logit-normal";
+  const auto patch = nlohmann::json::parse(
+      R"({"lr": 1e-3, "cond_drop": 0.1, "model": {"t_schedule": "logit-normal"}})");
+  eval::override_training(b, patch, "recipe.json");
+  EXPECT_EQ(b.train.to_json(), expected.to_json());
+  EXPECT_EQ(b.to_json()["train_overrides"], patch);
+  EXPECT_FALSE(eval::ablate_budget("full").to_json().contains("train_overrides"));
+  // A second call adds its fields to the first's.
+  eval::override_training(b, nlohmann::json{{"seed", 1}}, "seed.json");
+  EXPECT_EQ(b.train.seed, 1u);
+  EXPECT_EQ(b.train.lr, 1e-3);
+  EXPECT_EQ(b.to_json()["train_overrides"]["seed"], 1);
+  EXPECT_EQ(b.to_json()["train_overrides"]["lr"], 1e-3);
+
+  // Refused, naming the file and the field: unknown, null, out of range, each run's own.
+  const auto error = [](const char* text) {
+    auto c = eval::ablate_budget("full");
+    return test::error_of(
+        [&] { eval::override_training(c, nlohmann::json::parse(text), "r.json"); });
+  };
+  for (const auto& [text, says] :
+       {std::pair{R"({"lrr": 1})", "unknown field 'lrr'"},
+        std::pair{R"({"model": {"dit": {"depth": null}}})", "'model.dit.depth' is null"},
+        std::pair{R"({"cond_drop": 1.5})", "cond_drop"},
+        std::pair{R"({"model": {"variant": "image"}})", "'model.variant' is each"},
+        std::pair{R"({"model": {"method": "diffusion"}})", "'model.method' is each"},
+        std::pair{R"([1, 2])", "must be a JSON object"}}) {
+    const auto e = error(text);
+    EXPECT_NE(e.find("r.json"), std::string::npos) << text << ": " << e;
+    EXPECT_NE(e.find(says), std::string::npos) << text << ": " << e;
+  }
+}
+
 TEST(Ablate, SmokeBudgetEndToEnd) {
   const auto dir = test::scratch_dir("eval", "ablate");
   auto budget = eval::ablate_budget("smoke");
