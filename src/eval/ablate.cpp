@@ -9,6 +9,7 @@
 
 #include "core/error.hpp"
 #include "core/fs.hpp"
+#include "core/json_io.hpp"
 #include "data/synth.hpp"
 #include "eval/baselines.hpp"
 #include "eval/report.hpp"
@@ -49,12 +50,63 @@ void override_training(AblateBudget& b, const nlohmann::json& overrides, const s
             std::string("field 'model.") + own +
                 "' is each ablation run's own (--variants chooses the runs), not an override");
   auto j = b.train.to_json();
+  // A preset names the whole DiT size: the budget's explicit dim/depth/heads would otherwise
+  // override it (from_json applies the preset first), so they go, and the override's own
+  // fields apply on top of the preset.
+  const auto& m = overrides.contains("model") ? overrides["model"] : nlohmann::json();
+  if (m.is_object() && m.contains("dit") && m["dit"].is_object() && m["dit"].contains("preset"))
+    j["model"]["dit"] = nlohmann::json::object();
   j.merge_patch(overrides);
   b.train = train::TrainConfig::from_json(j, where);  // unknown fields and ranges named there
   if (b.train_overrides.is_null())
     b.train_overrides = overrides;
   else
     b.train_overrides.merge_patch(overrides);  // a second call adds to the first
+}
+
+namespace {
+
+// The first field (dotted path) where a and b differ, over the keys both objects have.
+std::optional<std::string> first_difference(const nlohmann::json& a, const nlohmann::json& b,
+                                            const std::string& path) {
+  if (a.is_object() && b.is_object()) {
+    for (const auto& [k, v] : a.items())
+      if (b.contains(k))
+        if (auto d = first_difference(v, b[k], path.empty() ? k : path + "." + k)) return d;
+    return std::nullopt;
+  }
+  // Numbers compare by value: 0.001 read back from the file equals 1e-3, 1 equals 1.0.
+  if (a.is_number() && b.is_number())
+    return a.get<double>() == b.get<double>() ? std::nullopt : std::optional(path);
+  return a == b ? std::nullopt : std::optional(path);
+}
+
+}  // namespace
+
+void check_same_runs(const nlohmann::json& before, const nlohmann::json& now,
+                     const std::string& where) {
+  check(before.is_object(), where, "not a JSON object: an ablation folder's configuration");
+  const auto overrides = [](const nlohmann::json& j) {
+    return j.contains("train_overrides") ? j["train_overrides"] : nlohmann::json();
+  };
+  std::optional<std::string> d;
+  if (overrides(before) != overrides(now)) d = "train_overrides";
+  for (const char* key : {"budget", "samples", "data_seed", "hand_noise", "train"})
+    if (!d && before.contains(key) && now.contains(key))
+      d = first_difference(before[key], now[key], key);
+  if (d) {
+    const auto value = [&](const nlohmann::json& j) {
+      const auto ptr = nlohmann::json::json_pointer("/" + [&] {
+        auto s = *d;
+        std::replace(s.begin(), s.end(), '.', '/');
+        return s;
+      }());
+      return j.contains(ptr) ? j[ptr].dump() : std::string("none");
+    };
+    throw Error(where + ": this folder's runs were made with field '" + *d +
+                "' = " + value(before) + ", this run has " + value(now) +
+                ": its finished runs would be reused as they are; give another --out");
+  }
 }
 
 AblateBudget ablate_budget(const std::string& name, const std::string& hand_noise) {
@@ -296,10 +348,14 @@ std::string ablate(const AblateBudget& b, const std::string& out_dir, bool quiet
     if (variants.empty() || std::find(variants.begin(), variants.end(), v) != variants.end())
       chosen.push_back(v);
   const sfs::path out(out_dir), data_dir = out / "data";
+  const auto config = out / "ablate_config.json";
+  if (file_exists(config))
+    check_same_runs(read_json_file(config.string(), "an ablation folder's configuration"),
+                    b.to_json(), config.string());
   std::error_code ec;
   sfs::create_directories(out / "eval", ec);
   check(!ec, out_dir, "cannot create the ablation folder: " + ec.message());
-  fs::write_file_atomic((out / "ablate_config.json").string(), b.to_json().dump(2) + "\n");
+  fs::write_file_atomic(config.string(), b.to_json().dump(2) + "\n");
   data::SynthRunOptions so;
   so.samples = b.samples;
   so.seed = b.data_seed;

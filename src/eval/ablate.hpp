@@ -39,6 +39,16 @@ AblateBudget ablate_budget(const std::string& name, const std::string& hand_nois
 // fields, nulls and values out of range are errors naming `where` and the field.
 void override_training(AblateBudget& b, const nlohmann::json& overrides, const std::string& where);
 
+// Refuses to reuse a folder whose runs came from another budget: `before` (the folder's
+// ablate_config.json) and `now` (AblateBudget::to_json()) must agree on what makes the data and
+// the trained runs (budget, samples, data_seed, hand_noise, train, train_overrides), else an
+// error naming `where` and the first differing field. Keys only `before` or only `now` has
+// inside those (a version that did not write them yet behaved as their default) are not
+// compared; train_overrides is (null when absent). The evaluation options may differ: cached
+// evaluations are redone where their options no longer match.
+void check_same_runs(const nlohmann::json& before, const nlohmann::json& now,
+                     const std::string& where);
+
 // The 8 variants as "<method>/<variant>", in report order (diffusion first, as in the paper).
 std::vector<std::string> ablation_variants();
 

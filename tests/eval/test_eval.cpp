@@ -749,6 +749,61 @@ TEST(Ablate, TrainOverridesReplaceOnlyTheirFields) {
   }
 }
 
+// A DiT preset replaces the budget's size (its explicit dim/depth/heads do not win over it);
+// the override's own fields still apply on top.
+TEST(Ablate, TrainOverridesPresetSetsTheWholeSize) {
+  const auto base = model::DiTOptions::base();
+  auto b = eval::ablate_budget("full");
+  ASSERT_NE(b.train.model.dit.dim, base.dim);  // else the test shows nothing
+  eval::override_training(b, nlohmann::json::parse(R"({"model": {"dit": {"preset": "base"}}})"),
+                          "r.json");
+  EXPECT_EQ(b.train.model.dit.dim, base.dim);
+  EXPECT_EQ(b.train.model.dit.depth, base.depth);
+  EXPECT_EQ(b.train.model.dit.heads, base.heads);
+  auto c = eval::ablate_budget("full");
+  eval::override_training(
+      c, nlohmann::json::parse(R"({"model": {"dit": {"preset": "base", "depth": 3}}})"), "r.json");
+  EXPECT_EQ(c.train.model.dit.dim, base.dim);
+  EXPECT_EQ(c.train.model.dit.depth, 3);
+}
+
+// A folder's runs are reused only for the budget that made them: another recipe is refused
+// naming the folder's configuration and the first differing field, before any work.
+TEST(Ablate, FolderOfAnotherRecipeIsRefused) {
+  const auto a = eval::ablate_budget("smoke").to_json();
+  EXPECT_NO_THROW(eval::check_same_runs(a, a, "cfg"));
+  // Read back from a file: 1e-3 as 0.001 and integers as doubles are the same values.
+  EXPECT_NO_THROW(eval::check_same_runs(nlohmann::json::parse(a.dump()), a, "cfg"));
+  // Keys an older version did not write are not compared; the evaluation options may differ.
+  auto older = a;
+  older["train"].erase("hand_drop");
+  older["eval"]["simulate"] = !a["eval"]["simulate"].get<bool>();
+  EXPECT_NO_THROW(eval::check_same_runs(older, a, "cfg"));
+
+  auto tuned = eval::ablate_budget("smoke");
+  eval::override_training(tuned, nlohmann::json{{"lr", 1e-3}}, "r.json");
+  auto e =
+      test::error_of([&] { eval::check_same_runs(a, tuned.to_json(), "f/ablate_config.json"); });
+  EXPECT_NE(e.find("f/ablate_config.json"), std::string::npos) << e;
+  EXPECT_NE(e.find("'train_overrides'"), std::string::npos) << e;
+  auto deeper = a;
+  deeper["train"]["model"]["dit"]["depth"] = 7;
+  e = test::error_of([&] { eval::check_same_runs(deeper, a, "cfg"); });
+  EXPECT_NE(e.find("'train.model.dit.depth' = 7"), std::string::npos) << e;
+  auto noise = a;
+  noise["hand_noise"] = eval::ablate_budget("smoke", "wilor").to_json()["hand_noise"];
+  e = test::error_of([&] { eval::check_same_runs(noise, a, "cfg"); });
+  EXPECT_NE(e.find("'hand_noise."), std::string::npos) << e;
+
+  // Through ablate(): refused before the data are made.
+  const auto dir = test::scratch_dir("eval", "ablate_other_recipe");
+  std::ofstream(std::filesystem::path(dir) / "ablate_config.json") << a.dump(2);
+  e = test::error_of([&] { eval::ablate(tuned, dir, true); });
+  EXPECT_NE(e.find("ablate_config.json"), std::string::npos) << e;
+  EXPECT_NE(e.find("give another --out"), std::string::npos) << e;
+  EXPECT_FALSE(std::filesystem::exists(std::filesystem::path(dir) / "data"));
+}
+
 TEST(Ablate, SmokeBudgetEndToEnd) {
   const auto dir = test::scratch_dir("eval", "ablate");
   auto budget = eval::ablate_budget("smoke");
