@@ -12,6 +12,7 @@
 #include "core/json_io.hpp"
 #include "data/synth.hpp"
 #include "eval/baselines.hpp"
+#include "eval/noise_curve.hpp"
 #include "eval/report.hpp"
 
 namespace hgf::eval {
@@ -64,48 +65,29 @@ void override_training(AblateBudget& b, const nlohmann::json& overrides, const s
     b.train_overrides.merge_patch(overrides);  // a second call adds to the first
 }
 
-namespace {
-
-// The first field (dotted path) where a and b differ, over the keys both objects have.
-std::optional<std::string> first_difference(const nlohmann::json& a, const nlohmann::json& b,
-                                            const std::string& path) {
-  if (a.is_object() && b.is_object()) {
-    for (const auto& [k, v] : a.items())
-      if (b.contains(k))
-        if (auto d = first_difference(v, b[k], path.empty() ? k : path + "." + k)) return d;
-    return std::nullopt;
-  }
-  // Numbers compare by value: 0.001 read back from the file equals 1e-3, 1 equals 1.0.
-  if (a.is_number() && b.is_number())
-    return a.get<double>() == b.get<double>() ? std::nullopt : std::optional(path);
-  return a == b ? std::nullopt : std::optional(path);
-}
-
-}  // namespace
-
 void check_same_runs(const nlohmann::json& before, const nlohmann::json& now,
                      const std::string& where) {
   check(before.is_object(), where, "not a JSON object: an ablation folder's configuration");
   const auto overrides = [](const nlohmann::json& j) {
     return j.contains("train_overrides") ? j["train_overrides"] : nlohmann::json();
   };
-  std::optional<std::string> d;
-  if (overrides(before) != overrides(now)) d = "train_overrides";
-  for (const char* key : {"budget", "samples", "data_seed", "hand_noise", "train"})
-    if (!d && before.contains(key) && now.contains(key))
-      d = first_difference(before[key], now[key], key);
-  if (d) {
-    const auto value = [&](const nlohmann::json& j) {
-      const auto ptr = nlohmann::json::json_pointer("/" + [&] {
-        auto s = *d;
-        std::replace(s.begin(), s.end(), '.', '/');
-        return s;
-      }());
-      return j.contains(ptr) ? j[ptr].dump() : std::string("none");
-    };
-    throw Error(where + ": this folder's runs were made with field '" + *d +
-                "' = " + value(before) + ", this run has " + value(now) +
+  const auto refuse = [&](const std::string& field, const std::string& was, const std::string& is) {
+    throw Error(where + ": this folder's runs were made with field '" + field + "' = " + was +
+                ", this run has " + is +
                 ": its finished runs would be reused as they are; give another --out");
+  };
+  const auto shown = [](const nlohmann::json& j) { return j.is_null() ? "none" : j.dump(); };
+  if (overrides(before) != overrides(now))
+    refuse("train_overrides", shown(overrides(before)), shown(overrides(now)));
+  // Leaf by leaf over the fields both record (json's == compares 1 and 1.0, 1e-3 and 0.001 as
+  // equal numbers), as noise-curve compares folders.
+  const auto was = config_leaves(before);
+  for (const auto& [field, value] : config_leaves(now)) {
+    const auto it = was.find(field);
+    if (it == was.end() || it->second == value) continue;
+    for (const std::string key : {"budget", "samples", "data_seed", "hand_noise", "train"})
+      if (field == key || field.rfind(key + ".", 0) == 0)
+        refuse(field, it->second.dump(), value.dump());
   }
 }
 

@@ -43,16 +43,6 @@ double curve_value(const nlohmann::json& summary, const std::string& key) {
 
 namespace {
 
-// Leaves of a JSON object as "a.b.c" → value (arrays are leaves: compared whole).
-void flatten(const nlohmann::json& j, const std::string& prefix,
-             std::map<std::string, nlohmann::json>& out) {
-  if (!j.is_object()) {
-    out[prefix] = j;
-    return;
-  }
-  for (const auto& [k, v] : j.items()) flatten(v, prefix.empty() ? k : prefix + "." + k, out);
-}
-
 std::string num(double x, int digits) {
   return std::isfinite(x) ? format_fixed(x, digits) : std::string("–");
 }
@@ -73,6 +63,25 @@ double slope(const std::vector<double>& x, const std::vector<double>& y) {
 }
 
 }  // namespace
+
+namespace {
+
+void flatten(const nlohmann::json& j, const std::string& prefix,
+             std::map<std::string, nlohmann::json>& out) {
+  if (!j.is_object()) {
+    out[prefix] = j;
+    return;
+  }
+  for (const auto& [k, v] : j.items()) flatten(v, prefix.empty() ? k : prefix + "." + k, out);
+}
+
+}  // namespace
+
+std::map<std::string, nlohmann::json> config_leaves(const nlohmann::json& j) {
+  std::map<std::string, nlohmann::json> out;
+  flatten(j, "", out);
+  return out;
+}
 
 NoiseCurve read_noise_curve(const std::vector<std::string>& ablation_dirs) {
   check(ablation_dirs.size() >= 2, "noise-curve",
@@ -120,7 +129,7 @@ NoiseCurve read_noise_curve(const std::vector<std::string>& ablation_dirs) {
   std::vector<std::map<std::string, nlohmann::json>> flat(c.levels.size());
   std::set<std::string> keys;
   for (size_t i = 0; i < c.levels.size(); ++i) {
-    flatten(c.levels[i].config, "", flat[i]);
+    flat[i] = config_leaves(c.levels[i].config);
     for (const auto& [k, v] : flat[i])
       if (k.rfind("hand_noise", 0) != 0) keys.insert(k);
   }

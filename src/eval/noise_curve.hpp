@@ -7,10 +7,15 @@
 
 #include <nlohmann/json.hpp>
 
+#include <map>
 #include <string>
 #include <vector>
 
 namespace hgf::eval {
+
+// Leaves of a JSON object as "a.b.c" → value (arrays are leaves, compared whole): how two
+// ablation configurations are compared field by field (here and by ablate's check_same_runs).
+std::map<std::string, nlohmann::json> config_leaves(const nlohmann::json& j);
 
 // One ablation folder.
 struct NoiseLevel {
