@@ -50,6 +50,7 @@ nlohmann::json TrainConfig::to_json() const {
           {"contact_pos_weight", contact_pos_weight},
           {"cond_drop", cond_drop},
           {"hand_drop", hand_drop},
+          {"class_balance", class_balance},
           {"background_augment", background_augment},
           {"ema", ema},
           {"log_every", log_every},
@@ -73,7 +74,7 @@ TrainConfig TrainConfig::from_json(const nlohmann::json& j, const std::string& w
   f.get("lambda_cls", c.lambda_cls).get("lambda_cont", c.lambda_cont);
   f.get("lambda_gen", c.lambda_gen).get("contact_pos_weight", c.contact_pos_weight);
   f.get("cond_drop", c.cond_drop).get("hand_drop", c.hand_drop).get("ema", c.ema);
-  f.get("background_augment", c.background_augment);
+  f.get("background_augment", c.background_augment).get("class_balance", c.class_balance);
   f.get("log_every", c.log_every).get("val_every", c.val_every).get("ckpt_every", c.ckpt_every);
   f.get("val_batches", c.val_batches).get("stop_after", c.stop_after).get("seed", c.seed);
   f.get("loader_threads", c.loader_threads).get("prefetch", c.prefetch);
@@ -116,6 +117,8 @@ void TrainConfig::validate(const std::string& where) const {
         "field 'hand_drop' needs a variant with an image (image, image+codebook, or the "
         "contact oracle with oracle_conditioning 'image'): hand-only has nothing left without "
         "the hand");
+  check(class_balance >= 0 && class_balance <= 1, where,
+        "field 'class_balance' must be in [0, 1], got " + format_number(class_balance));
   check(ema >= 0 && ema < 1, where, "field 'ema' must be in [0, 1)");
   check(background_augment >= 0 && background_augment <= 1, where,
         "field 'background_augment' must be in [0, 1]");
@@ -136,6 +139,24 @@ double learning_rate(const TrainConfig& c, int64_t step) {
   const double span = std::max<int64_t>(1, c.steps - c.warmup);
   const double a = std::min(1.0, static_cast<double>(step - c.warmup) / span);
   return c.lr_min + 0.5 * (c.lr - c.lr_min) * (1 + std::cos(M_PI * a));
+}
+
+std::vector<double> class_balance_cdf(const std::vector<int>& class_ids, double alpha) {
+  std::map<int, int64_t> count;
+  for (int c : class_ids) ++count[c];
+  std::vector<double> cdf(class_ids.size());
+  double sum = 0;
+  for (size_t i = 0; i < class_ids.size(); ++i)
+    cdf[i] = sum += std::pow(static_cast<double>(count[class_ids[i]]), -alpha);
+  return cdf;
+}
+
+int64_t draw_weighted(const std::vector<double>& cdf, Rng& rng) {
+  check(!cdf.empty() && cdf.back() > 0, "draw_weighted", "needs at least one positive weight");
+  const double u = rng.uniform() * cdf.back();
+  const auto it = std::upper_bound(cdf.begin(), cdf.end(), u);
+  // u < cdf.back() always, so `it` is in range; the min guards the last ulp of rounding.
+  return std::min<int64_t>(it - cdf.begin(), static_cast<int64_t>(cdf.size()) - 1);
 }
 
 void augment_background(std::vector<uint8_t>& rgb, const std::vector<uint8_t>& mask, int S,
@@ -347,6 +368,16 @@ class Loader {
         with_image_(with_image),
         features_(features),
         next_(from * split.local) {
+    // Per local part, the cumulative weights of its block (class_balance > 0 only, so runs
+    // without it draw exactly the indices they drew before).
+    if (cfg.class_balance > 0)
+      for (int64_t a = 0; a < split.local; ++a) {
+        const auto [lo, hi] = block(a);
+        std::vector<int> ids;
+        ids.reserve(static_cast<size_t>(hi - lo));
+        for (int64_t i = lo; i < hi; ++i) ids.push_back(ds.class_id(i));
+        cdf_.push_back(class_balance_cdf(ids, cfg.class_balance));
+      }
     const int64_t end = cfg.steps * split.local;
     for (int w = 0; w < cfg.loader_threads; ++w)
       pool_.emplace_back([this, w, from, end] {
@@ -380,12 +411,18 @@ class Loader {
     cv_.notify_all();
     for (auto& t : pool_) t.join();
   }
+  // The samples [lo, hi) local part `a` draws from.
+  std::pair<int64_t, int64_t> block(int64_t a) const {
+    const int64_t n = ds_.size(), p = split_.first + a;
+    return {p * n / split_.parts, (p + 1) * n / split_.parts};
+  }
   std::vector<int64_t> indices(int64_t step, int64_t a) const {
     Rng rng = Rng::of(cfg_.seed, stream::kTrainIndices, split_.counter(step, a));
-    const int64_t n = ds_.size(), p = split_.first + a;
-    const int64_t lo = p * n / split_.parts, hi = (p + 1) * n / split_.parts;
+    const auto [lo, hi] = block(a);
     std::vector<int64_t> idx(static_cast<size_t>(split_.per_part));
-    for (auto& i : idx) i = lo + rng.integer(hi - lo);
+    for (auto& i : idx)
+      i = lo +
+          (cdf_.empty() ? rng.integer(hi - lo) : draw_weighted(cdf_[static_cast<size_t>(a)], rng));
     return idx;
   }
   Batch get(int64_t step, int64_t a) {
@@ -406,6 +443,7 @@ class Loader {
   Split split_;
   bool with_image_;
   const FeatureStore* features_;
+  std::vector<std::vector<double>> cdf_;
   int64_t next_;
   bool stop_ = false;
   std::mutex mu_;

@@ -35,6 +35,12 @@ struct TrainConfig {
   // names the grasp type, docs/evaluation.md, "What the noise levels measure") and the image
   // branch learns little. Variants with an image only; 0: off (the paper, the committed runs).
   double hand_drop = 0.0;
+  // Label balance: a training hand is drawn with probability proportional to n_c^-class_balance,
+  // n_c the number of training hands of its grasp type in the block its part draws from (see
+  // class_balance_cdf), so 0 draws hands uniformly (the paper, every run before) and 1 draws each
+  // grasp type equally often. The synthetic benchmark's types are uneven (Medium Wrap is about
+  // 3 % of it); validation batches always draw uniformly.
+  double class_balance = 0.0;
   // Background augmentation (paper, "with ground-truth HOI masks"): with this probability a
   // training crop's background pixels (mask 0) are replaced by a random gradient with noise;
   // hand and object pixels are kept. 0: off (the committed runs); validation never augments.
@@ -85,6 +91,14 @@ Batch make_batch(const data::Dataset& ds, const std::vector<int64_t>& indices, u
 // gradient with per-pixel noise drawn from `rng`; hand (1) and object (2) pixels are untouched.
 void augment_background(std::vector<uint8_t>& rgb, const std::vector<uint8_t>& mask, int S,
                         Rng& rng);
+
+// Cumulative sampling weights of hands whose grasp types are `class_ids` at balance `alpha`
+// (TrainConfig::class_balance): hand i weighs n_{c_i}^-alpha, n_c the number of hands of type c;
+// entry i is the sum of the weights of hands 0..i.
+std::vector<double> class_balance_cdf(const std::vector<int>& class_ids, double alpha);
+// The hand one draw of `rng` picks from a cumulative weight vector: the first i with
+// u * cdf.back() < cdf[i], u uniform in [0, 1) (inverse-CDF sampling).
+int64_t draw_weighted(const std::vector<double>& cdf, Rng& rng);
 
 struct LossParts {
   torch::Tensor total, cls, contact, gen;

@@ -10,6 +10,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <map>
 #include <nlohmann/json.hpp>
 
 #include "core/error.hpp"
@@ -435,6 +436,70 @@ TEST(Training, CheckpointsAreKeyedByParameterNameAndLegacyIndexKeysStillResume) 
       << old;
 }
 
+// Label balance against its closed form: at balance a, grasp type c is drawn with probability
+// n_c^(1-a) / sum_d n_d^(1-a) (n_c hands, each weighing n_c^-a), counted over many draws.
+TEST(Training, ClassBalanceDrawsEachGraspTypeAtItsClosedFormShare) {
+  std::vector<int> ids;
+  const std::map<int, int> n = {{3, 60}, {9, 30}, {22, 10}};
+  for (int k = 0; k < 60; ++k)  // interleaved, so a share is not an accident of positions
+    for (const auto& [c, m] : n)
+      if (k < m) ids.push_back(c);
+  for (const double a : {0.0, 0.5, 1.0}) {
+    const auto cdf = train::class_balance_cdf(ids, a);
+    ASSERT_EQ(cdf.size(), ids.size());
+    double z = 0;
+    for (const auto& [c, m] : n) z += std::pow(m, 1 - a);
+    EXPECT_NEAR(cdf.back(), z, 1e-9 * z);
+    Rng rng(5, 0);
+    std::map<int, int> drawn;
+    const int draws = 200000;
+    for (int k = 0; k < draws; ++k) {
+      const auto i = train::draw_weighted(cdf, rng);
+      ASSERT_GE(i, 0);
+      ASSERT_LT(i, static_cast<int64_t>(ids.size()));
+      ++drawn[ids[static_cast<size_t>(i)]];
+    }
+    for (const auto& [c, m] : n) {
+      const double p = std::pow(m, 1 - a) / z, sd = std::sqrt(p * (1 - p) / draws);
+      EXPECT_NEAR(drawn[c] / static_cast<double>(draws), p, 5 * sd) << "type " << c << " a " << a;
+    }
+  }
+  // Equal weights pick exactly the hand Rng::integer picks from the same stream: on a dataset
+  // whose types are even, balancing draws the indices an unbalanced run draws.
+  const auto flat = train::class_balance_cdf(std::vector<int>(37, 4), 1.0);
+  Rng r1(11, 2), r2(11, 2);
+  for (int k = 0; k < 10000; ++k) ASSERT_EQ(train::draw_weighted(flat, r1), r2.integer(37));
+  EXPECT_THROW(train::draw_weighted({}, r1), Error);
+}
+
+// The loader draws with it: on the tiny dataset (uneven types) a balanced run trains other
+// weights than an unbalanced one, and repeats itself exactly.
+TEST(Training, ClassBalanceChangesTheHandsTheLoaderDraws) {
+  const auto ds = data::Dataset(tiny_data(), "train");
+  std::map<int, int> types;
+  for (int64_t i = 0; i < ds.size(); ++i) ++types[ds.class_id(i)];
+  ASSERT_GE(types.size(), 2u);
+  int lo = static_cast<int>(ds.size()), hi = 0;
+  for (const auto& [c, m] : types) lo = std::min(lo, m), hi = std::max(hi, m);
+  ASSERT_LT(lo, hi) << "the tiny dataset's grasp types must be uneven for this test";
+  auto weights = [&](double balance, const std::string& name) {
+    auto cfg = tiny_train(model::Method::Flow, 3);
+    cfg.class_balance = balance;
+    const auto dir = tmpdir(name);
+    sfs::remove_all(dir);
+    train::train(cfg, tiny_data(), dir, true);
+    return model::load_model(dir + "/model")->perception->named_parameters();
+  };
+  const auto a = weights(1.0, "balance_a"), b = weights(1.0, "balance_b"),
+             u = weights(0.0, "uniform");
+  bool differs = false;
+  for (const auto& kv : a) {
+    EXPECT_TRUE(torch::equal(kv.value(), b[kv.key()])) << kv.key();
+    differs = differs || !torch::equal(kv.value(), u[kv.key()]);
+  }
+  EXPECT_TRUE(differs);
+}
+
 TEST(Training, ConfigErrorsNameTheField) {
   EXPECT_THROW(train::TrainConfig::from_json({{"stepz", 3}}, "cfg.json"), Error);
   try {
@@ -474,6 +539,10 @@ TEST(Training, ConfigErrorsNameTheField) {
                 .find("field 'hand_drop' needs a variant with an image"),
             std::string::npos);
   EXPECT_EQ(train::TrainConfig::from_json({{"hand_drop", 0.3}}, "c").to_json()["hand_drop"], 0.3);
+  EXPECT_EQ(err({{"class_balance", 1.5}}),
+            "cfg.json: field 'class_balance' must be in [0, 1], got 1.5");
+  EXPECT_EQ(train::TrainConfig::from_json({{"class_balance", 0.5}}, "c").to_json()["class_balance"],
+            0.5);
   EXPECT_EQ(test::error_of([] {
               model::ModelConfig::from_json({{"method", "flwo"}}, "m.json");
             }),
