@@ -36,10 +36,12 @@ struct TrainConfig {
   // branch learns little. Variants with an image only; 0: off (the paper, the committed runs).
   double hand_drop = 0.0;
   // Label balance: a training hand is drawn with probability proportional to n_c^-class_balance,
-  // n_c the number of training hands of its grasp type in the block its part draws from (see
-  // class_balance_cdf), so 0 draws hands uniformly (the paper, every run before) and 1 draws each
-  // grasp type equally often. The synthetic benchmark's types are uneven (Medium Wrap is about
-  // 3 % of it); validation batches always draw uniformly.
+  // n_c the number of training hands of its grasp type in the block of samples its part of the
+  // step draws from (world x accumulate parts, see class_balance_cdf), so 0 draws hands uniformly
+  // (the paper, every run before) and 1 draws each grasp type equally often within each block
+  // (over the run too where every block holds every type, as in synth's interleaved types). The
+  // synthetic benchmark's types are uneven (Medium Wrap is about 3 % of it); validation batches
+  // always draw uniformly.
   double class_balance = 0.0;
   // Background augmentation (paper, "with ground-truth HOI masks"): with this probability a
   // training crop's background pixels (mask 0) are replaced by a random gradient with noise;

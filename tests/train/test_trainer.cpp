@@ -464,16 +464,18 @@ TEST(Training, ClassBalanceDrawsEachGraspTypeAtItsClosedFormShare) {
       EXPECT_NEAR(drawn[c] / static_cast<double>(draws), p, 5 * sd) << "type " << c << " a " << a;
     }
   }
-  // Equal weights pick exactly the hand Rng::integer picks from the same stream: on a dataset
-  // whose types are even, balancing draws the indices an unbalanced run draws.
-  const auto flat = train::class_balance_cdf(std::vector<int>(37, 4), 1.0);
+  // Equal weights pick the hand Rng::integer picks from the same stream (at weight 1 the sums
+  // are exact integers): on a dataset whose types are even, balancing draws the indices an
+  // unbalanced run draws.
+  const auto flat = train::class_balance_cdf(std::vector<int>(37, 4), 0.0);
   Rng r1(11, 2), r2(11, 2);
   for (int k = 0; k < 10000; ++k) ASSERT_EQ(train::draw_weighted(flat, r1), r2.integer(37));
   EXPECT_THROW(train::draw_weighted({}, r1), Error);
 }
 
 // The loader draws with it: on the tiny dataset (uneven types) a balanced run trains other
-// weights than an unbalanced one, and repeats itself exactly.
+// weights than an unbalanced one, and repeats itself exactly; with one part per step and with
+// two (accumulate 2: two blocks, each its own weights).
 TEST(Training, ClassBalanceChangesTheHandsTheLoaderDraws) {
   const auto ds = data::Dataset(tiny_data(), "train");
   std::map<int, int> types;
@@ -482,22 +484,26 @@ TEST(Training, ClassBalanceChangesTheHandsTheLoaderDraws) {
   int lo = static_cast<int>(ds.size()), hi = 0;
   for (const auto& [c, m] : types) lo = std::min(lo, m), hi = std::max(hi, m);
   ASSERT_LT(lo, hi) << "the tiny dataset's grasp types must be uneven for this test";
-  auto weights = [&](double balance, const std::string& name) {
-    auto cfg = tiny_train(model::Method::Flow, 3);
-    cfg.class_balance = balance;
-    const auto dir = tmpdir(name);
-    sfs::remove_all(dir);
-    train::train(cfg, tiny_data(), dir, true);
-    return model::load_model(dir + "/model")->perception->named_parameters();
-  };
-  const auto a = weights(1.0, "balance_a"), b = weights(1.0, "balance_b"),
-             u = weights(0.0, "uniform");
-  bool differs = false;
-  for (const auto& kv : a) {
-    EXPECT_TRUE(torch::equal(kv.value(), b[kv.key()])) << kv.key();
-    differs = differs || !torch::equal(kv.value(), u[kv.key()]);
+  for (const int64_t parts : {1, 2}) {
+    auto weights = [&](double balance, const std::string& name) {
+      auto cfg = tiny_train(model::Method::Flow, 3);
+      cfg.class_balance = balance;
+      cfg.accumulate = parts;
+      const auto dir = tmpdir(name);
+      sfs::remove_all(dir);
+      train::train(cfg, tiny_data(), dir, true);
+      return model::load_model(dir + "/model")->perception->named_parameters();
+    };
+    const auto p = std::to_string(parts);
+    const auto a = weights(1.0, "balance_a" + p), b = weights(1.0, "balance_b" + p),
+               u = weights(0.0, "uniform" + p);
+    bool differs = false;
+    for (const auto& kv : a) {
+      EXPECT_TRUE(torch::equal(kv.value(), b[kv.key()])) << kv.key() << ", parts " << parts;
+      differs = differs || !torch::equal(kv.value(), u[kv.key()]);
+    }
+    EXPECT_TRUE(differs) << "parts " << parts;
   }
-  EXPECT_TRUE(differs);
 }
 
 TEST(Training, ConfigErrorsNameTheField) {
