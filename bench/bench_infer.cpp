@@ -3,7 +3,7 @@
 // example frame (examples/synthetic-frame), everything after the files are read: crop, backbone,
 // encoder, sampling, Z-only ICP and ranking (widths + collision check). Per-stage medians come
 // out as counters (milliseconds per call). Arguments: flow Euler steps (the bundled
-// sampler.json's 4, the 6 and 20 it had before, and the paper's 40) and the DiT kernels (1 fused, 0
+// sampler.json's 6, the 4 and 20 it had before, and the paper's 40) and the DiT kernels (1 fused, 0
 // the autograd modules).
 //   build/bench/bench_infer --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
 #include <benchmark/benchmark.h>
@@ -64,8 +64,8 @@ void BM_Infer(benchmark::State& st) {
   st.SetItemsProcessed(st.iterations() * o.sampler.grasps);
 }
 BENCHMARK(BM_Infer)
-    ->Args({4, 1})  // the bundled sampler.json (sweep-steps on this model, docs/evaluation.md)
-    ->Args({6, 1})  // the one before (sweep-steps on the previous model)
+    ->Args({4, 1})  // the sampler before the tuned retrain (sweep-steps on that model)
+    ->Args({6, 1})  // the bundled sampler.json (sweep-steps on this model, docs/evaluation.md)
     ->Args({20, 1})
     ->Args({20, 0})
     ->Args({40, 1})
