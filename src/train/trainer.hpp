@@ -40,8 +40,8 @@ struct TrainConfig {
   // step draws from (world x accumulate parts, see class_balance_cdf), so 0 draws hands uniformly
   // (the paper, every run before) and 1 draws each grasp type equally often within each block
   // (over the run too where every block holds every type, as in synth's interleaved types).
-  // synth's types are even (within 10 % of each other in its training split), so it matters for
-  // data whose types are not; validation batches always draw uniformly.
+  // synth's types are even (within about 10 % of each other in its training split), so it
+  // matters for data whose types are not; validation batches always draw uniformly.
   double class_balance = 0.0;
   // Background augmentation (paper, "with ground-truth HOI masks"): with this probability a
   // training crop's background pixels (mask 0) are replaced by a random gradient with noise;
