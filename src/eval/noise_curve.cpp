@@ -62,10 +62,6 @@ double slope(const std::vector<double>& x, const std::vector<double>& y) {
   return sxx > 0 ? sxy / sxx : std::numeric_limits<double>::quiet_NaN();
 }
 
-}  // namespace
-
-namespace {
-
 void flatten(const nlohmann::json& j, const std::string& prefix,
              std::map<std::string, nlohmann::json>& out) {
   if (!j.is_object()) {
