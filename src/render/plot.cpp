@@ -105,14 +105,8 @@ void line_plot(const std::string& path, const std::vector<Series>& series, const
   cairo_rel_move_to(cr, -e.width / 2, 0);
   cairo_show_text(cr, o.ylabel.c_str());
   cairo_restore(cr);
-  // Series and legend; the legend's right edge sits inside the frame whatever its labels' widths.
-  double label_w = 0;
-  for (const auto& s : series) {
-    cairo_text_extents_t le;
-    cairo_text_extents(cr, s.label.c_str(), &le);
-    label_w = std::max(label_w, le.x_advance);
-  }
-  const double lx = L + W - 8 - label_w - 32;  // the legend's line starts here
+  // Every series first, then the legend on an opaque box over them: drawn in between, a later
+  // series crossed the earlier entries (training curves run through the top-right corner).
   cairo_set_line_width(cr, 1.6);
   for (size_t k = 0; k < series.size(); ++k) {
     const auto c = palette(static_cast<int64_t>(k));
@@ -133,12 +127,34 @@ void line_plot(const std::string& path, const std::vector<Series>& series, const
     if (s.x.size() == 1 && ok(s.x[0], s.y[0]))
       cairo_arc(cr, px(s.x[0]), py(fy(s.y[0])), 3, 0, 2 * M_PI);
     cairo_stroke(cr);
-    const double ly = T + 12 + 16.0 * static_cast<double>(k);
-    cairo_move_to(cr, lx, ly);
-    cairo_line_to(cr, lx + 25, ly);
+  }
+  if (!series.empty()) {
+    // The legend's right edge sits inside the frame whatever its labels' widths.
+    double label_w = 0;
+    for (const auto& s : series) {
+      cairo_text_extents_t le;
+      cairo_text_extents(cr, s.label.c_str(), &le);
+      label_w = std::max(label_w, le.x_advance);
+    }
+    const double lx = L + W - 8 - label_w - 32;  // the legend's line starts here
+    const double box_top = T + 4, box_h = 16.0 * static_cast<double>(series.size()) + 2;
+    cairo_rectangle(cr, lx - 6, box_top, L + W - 4 - (lx - 6), box_h);
+    cairo_set_source_rgb(cr, 1, 1, 1);
+    cairo_fill_preserve(cr);
+    cairo_set_source_rgb(cr, 0.8, 0.8, 0.8);
+    cairo_set_line_width(cr, 1);
     cairo_stroke(cr);
-    cairo_set_source_rgb(cr, 0, 0, 0);
-    text(lx + 32, ly, s.label, 0.0, 0.35);
+    cairo_set_line_width(cr, 1.6);
+    for (size_t k = 0; k < series.size(); ++k) {
+      const auto c = palette(static_cast<int64_t>(k));
+      const double ly = T + 12 + 16.0 * static_cast<double>(k);
+      cairo_set_source_rgb(cr, c[0] / 255.0, c[1] / 255.0, c[2] / 255.0);
+      cairo_move_to(cr, lx, ly);
+      cairo_line_to(cr, lx + 25, ly);
+      cairo_stroke(cr);
+      cairo_set_source_rgb(cr, 0, 0, 0);
+      text(lx + 32, ly, series[k].label, 0.0, 0.35);
+    }
   }
   context.reset();
   cairo_surface_flush(surf);

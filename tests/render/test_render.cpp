@@ -116,5 +116,34 @@ TEST(Plot, LinePlotWritesAPngOfTheRequestedSize) {
   EXPECT_THROW(render::line_plot("/nonexistent-dir/p.png", {a}, {}), Error);
 }
 
+// A series crossing the top-right corner must not strike through the legend: a zig-zag fills
+// the whole frame, and the band just below the one entry (inside the legend's box, under the
+// text's baseline: margins L 80, R 20, T 40, entry at T + 12) must stay white.
+TEST(Plot, LegendIsDrawnOverTheSeries) {
+  const auto dir = tmpdir("plot-legend");
+  render::Series z{"a", {}, {}};
+  for (int i = 0; i <= 400; ++i) z.x.push_back(i), z.y.push_back(i % 2);
+  render::line_plot(dir + "/z.png", {z}, {"t", "x", "y", false, 320, 200});
+  const auto img = render::load_rgb(dir + "/z.png");
+  int64_t dark = 0, inside = 0;
+  for (int y = 57; y <= 60; ++y)
+    for (int x = 258; x <= 290; ++x, ++inside)
+      for (int c = 0; c < 3; ++c)
+        if (img.rgb[(static_cast<size_t>(y) * 320 + x) * 3 + c] < 250) {
+          ++dark;
+          break;
+        }
+  EXPECT_GT(inside, 100);
+  EXPECT_EQ(dark, 0);
+  // And the zig-zag is there outside the legend (the same band's height, left of it).
+  int64_t drawn = 0;
+  for (int y = 57; y <= 60; ++y)
+    for (int x = 100; x <= 200; ++x)
+      if (img.rgb[(static_cast<size_t>(y) * 320 + x) * 3] < 250 ||
+          img.rgb[(static_cast<size_t>(y) * 320 + x) * 3 + 2] < 250)
+        ++drawn;
+  EXPECT_GT(drawn, 100);
+}
+
 }  // namespace
 }  // namespace hgf::render
