@@ -2,6 +2,7 @@
 // scene rendering against closed-form ray-plane and ray-sphere depths, and the line plot's file.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 
@@ -125,23 +126,19 @@ TEST(Plot, LegendIsDrawnOverTheSeries) {
   for (int i = 0; i <= 400; ++i) z.x.push_back(i), z.y.push_back(i % 2);
   render::line_plot(dir + "/z.png", {z}, {"t", "x", "y", false, 320, 200});
   const auto img = render::load_rgb(dir + "/z.png");
-  int64_t dark = 0, inside = 0;
-  for (int y = 57; y <= 60; ++y)
-    for (int x = 258; x <= 290; ++x, ++inside)
-      for (int c = 0; c < 3; ++c)
-        if (img.rgb[(static_cast<size_t>(y) * 320 + x) * 3 + c] < 250) {
-          ++dark;
-          break;
-        }
-  EXPECT_GT(inside, 100);
-  EXPECT_EQ(dark, 0);
-  // And the zig-zag is there outside the legend (the same band's height, left of it).
-  int64_t drawn = 0;
-  for (int y = 57; y <= 60; ++y)
-    for (int x = 100; x <= 200; ++x)
-      if (img.rgb[(static_cast<size_t>(y) * 320 + x) * 3] < 250 ||
-          img.rgb[(static_cast<size_t>(y) * 320 + x) * 3 + 2] < 250)
-        ++drawn;
+  // Pixels of the band y in [57, 60], x in [x0, x1] with any channel below 250 (not white).
+  const auto dark_in = [&](int x0, int x1) {
+    int64_t n = 0;
+    for (int y = 57; y <= 60; ++y)
+      for (int x = x0; x <= x1; ++x) {
+        const auto* px = &img.rgb[(static_cast<size_t>(y) * 320 + x) * 3];
+        n += std::min({px[0], px[1], px[2]}) < 250;
+      }
+    return n;
+  };
+  EXPECT_EQ(dark_in(258, 290), 0);  // inside the legend box: 132 pixels, all white
+  // And the zig-zag is there outside the legend (the same band, left of it).
+  const auto drawn = dark_in(100, 200);
   EXPECT_GT(drawn, 100);
 }
 
