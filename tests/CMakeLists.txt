@@ -41,6 +41,7 @@ add_executable(hgf_tests
   eval/test_ranking.cpp
   eval/test_peer.cpp
   eval/test_noise_curve.cpp
+  eval/test_compare.cpp
   deploy/test_icp.cpp
   deploy/test_inputs.cpp
   deploy/test_strict_files.cpp
@@ -296,7 +297,15 @@ add_test(NAME cli.eval COMMAND hograspflow eval --model ${cli_model} --data ${cl
                                --max-samples 4 --grasps 16 --steps 4 --cfg 1.5
                                --out ${CMAKE_CURRENT_BINARY_DIR}/cli_eval)
 set_tests_properties(cli.eval PROPERTIES PASS_REGULAR_EXPRESSION "TA [0-9.]+ %, CA [0-9.]+ %, EMD [0-9.]+ .* over 4 samples"
-                                         FIXTURES_REQUIRED "synth_data;tiny_model")
+                                         FIXTURES_REQUIRED "synth_data;tiny_model" FIXTURES_SETUP evaluated)
+# compare: an evaluation against itself changes nothing, with no spread; a missing folder is named.
+add_test(NAME cli.compare_self COMMAND hograspflow compare ${CMAKE_CURRENT_BINARY_DIR}/cli_eval
+                                       ${CMAKE_CURRENT_BINARY_DIR}/cli_eval --out ${CMAKE_CURRENT_BINARY_DIR}/cli_compare)
+set_tests_properties(cli.compare_self PROPERTIES
+  PASS_REGULAR_EXPRESSION "4 samples, paired.*symmetric EMD [^|]*\\| [0-9.]+ \\| [0-9.]+ \\| \\+0.00000 ± 0.00000 .*Options that differ .A → B.: none.*wrote .*cli_compare/compare.md"
+  FIXTURES_REQUIRED evaluated)
+hgf_expect_error(cli.compare_missing "nope/metrics.json: evaluation metrics .an `eval` or `ablate` folder. does not exist"
+                 $<TARGET_FILE:hograspflow> compare nope nope)
 # sweep-steps end to end on the tiny model: simulated success@10 per (solver, steps), the
 # choice, and a sampler.json that the sampler then reads.
 add_test(NAME cli.sweep_steps COMMAND hograspflow sweep-steps --model ${cli_model} --data ${cli_data}

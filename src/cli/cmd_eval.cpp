@@ -1,7 +1,7 @@
 // Sampling and evaluation sub-commands: `sample` (grasps for one dataset sample), `eval` (the
 // paper's metrics on a split, report + plots), `emd` (between two grasp files), `ablate` (the
-// 8-variant ablation on the synthetic benchmark) and `noise-curve` (ablations at several
-// hand-noise levels as curves).
+// 8-variant ablation on the synthetic benchmark), `noise-curve` (ablations at several
+// hand-noise levels as curves) and `compare` (two evaluations of the same samples, paired).
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -15,6 +15,7 @@
 #include "data/taxonomy.hpp"
 #include "deploy/infer.hpp"
 #include "eval/ablate.hpp"
+#include "eval/compare.hpp"
 #include "eval/evaluate.hpp"
 #include "eval/grasp_io.hpp"
 #include "eval/noise_curve.hpp"
@@ -430,6 +431,38 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
       const auto curve = eval::read_noise_curve(a->ablations);
       eval::write_noise_curve(curve, a->out);
       std::cout << "wrote " << a->out << "/report.md\n";
+      return 0;
+    });
+  }
+  {
+    auto* sub = app.add_subcommand(
+        "compare",
+        "paired change B - A of every headline metric, with its standard error, between two "
+        "evaluations of the same samples: OUT/compare.md, compare.json, delta_emd_symmetric.png");
+    struct Args {
+      std::string a, b, result_a, result_b, out;
+    };
+    auto a = std::make_shared<Args>();
+    sub->add_option("a", a->a,
+                    "evaluation folder A (`eval` or `ablate` output: metrics.json, "
+                    "per_sample.jsonl)")
+        ->required();
+    sub->add_option("b", a->b, "evaluation folder B, of the same samples")->required();
+    sub->add_option("--result-a", a->result_a,
+                    "which result of A (e.g. 'flow / image+codebook'; default: its only one)");
+    sub->add_option("--result-b", a->result_b,
+                    "which result of B (default: --result-a, or B's "
+                    "only one)");
+    sub->add_option("--out", a->out, "also write compare.md, compare.json and the histogram here");
+    cmds.add(sub, [a] {
+      const auto run_a = eval::read_eval_run(a->a, a->result_a);
+      const auto run_b = eval::read_eval_run(a->b, a->result_b.empty() ? a->result_a : a->result_b);
+      const auto c = eval::compare(run_a, run_b);
+      if (a->out.empty()) {
+        std::cout << eval::comparison_markdown(c);
+      } else {
+        std::cout << eval::write_comparison(c, a->out) << "wrote " << a->out << "/compare.md\n";
+      }
       return 0;
     });
   }

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <limits>
 #include <memory>
@@ -24,6 +25,18 @@ double nice_step(double lo, double hi, int n) {
   return 10 * p;
 }
 }  // namespace
+
+std::vector<double> axis_ticks(double lo, double hi, int n) {
+  std::vector<double> t;
+  if (!(std::isfinite(lo) && std::isfinite(hi) && hi > lo)) return t;
+  const double step = nice_step(lo, hi, n);
+  // k · step, not a running sum (which drifts), from the first multiple at or above lo; k = 0
+  // gives +0, where ceil(lo / step) · step of a slightly negative lo is -0 and prints "-0".
+  for (auto k = static_cast<int64_t>(std::ceil(lo / step));
+       static_cast<double>(k) * step <= hi + 1e-9 * step; ++k)
+    t.push_back(static_cast<double>(k) * step);
+  return t;
+}
 
 void line_plot(const std::string& path, const std::vector<Series>& series, const PlotOptions& o) {
   auto fy = [&](double v) { return o.log_y ? std::log10(v) : v; };
@@ -70,8 +83,7 @@ void line_plot(const std::string& path, const std::vector<Series>& series, const
     cairo_show_text(cr, s.c_str());
   };
   char buf[64];
-  const double sx = nice_step(x0, x1, 6);
-  for (double x = std::ceil(x0 / sx) * sx; x <= x1 + 1e-9 * sx; x += sx) {
+  for (const double x : axis_ticks(x0, x1, 6)) {
     cairo_set_source_rgb(cr, 0.9, 0.9, 0.9);
     cairo_move_to(cr, px(x), T);
     cairo_line_to(cr, px(x), T + H);
@@ -80,8 +92,7 @@ void line_plot(const std::string& path, const std::vector<Series>& series, const
     std::snprintf(buf, sizeof buf, "%g", x);
     text(px(x), T + H + 16, buf, 0.5, 0.0);
   }
-  const double sy = nice_step(y0, y1, 5);
-  for (double y = std::ceil(y0 / sy) * sy; y <= y1 + 1e-9 * sy; y += sy) {
+  for (const double y : axis_ticks(y0, y1, 5)) {
     cairo_set_source_rgb(cr, 0.9, 0.9, 0.9);
     cairo_move_to(cr, L, py(y));
     cairo_line_to(cr, L + W, py(y));

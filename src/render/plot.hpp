@@ -20,6 +20,11 @@ struct PlotOptions {
   int width = 800, height = 480;
 };
 
+// Where line_plot puts an axis's ticks over [lo, hi]: the multiples k · step inside it of a round
+// step (1, 2, 5 × 10^k) giving about n ticks; zero is +0 (labelled "0", never "-0"). Empty
+// unless lo < hi, both finite.
+std::vector<double> axis_ticks(double lo, double hi, int n);
+
 // Non-finite points (and non-positive ones on a log axis) are skipped.
 void line_plot(const std::string& path, const std::vector<Series>& series, const PlotOptions& o);
 

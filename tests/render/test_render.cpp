@@ -120,6 +120,26 @@ TEST(Plot, LinePlotWritesAPngOfTheRequestedSize) {
 // A series crossing the top-right corner must not strike through the legend: a zig-zag fills
 // the whole frame, and the band just below the one entry (inside the legend's box, under the
 // text's baseline: margins L 80, R 20, T 40, entry at T + 12) must stay white.
+TEST(Plot, AxisTicksAreTheRoundMultiplesInsideTheRangeAndZeroIsPositive) {
+  // A histogram's padded y range (−5 % below zero): ticks 0, 0.1, 0.2, 0.3, the first of them +0
+  // (a running ceil(lo / step) · step gave -0, drawn as "-0").
+  const auto t = render::axis_ticks(-0.0175, 0.3675, 5);
+  ASSERT_EQ(t.size(), 4u);
+  EXPECT_FALSE(std::signbit(t[0]));
+  EXPECT_EQ(t[0], 0.0);
+  // Brute force: every multiple of 0.1 in range, each the exact product k · 0.1.
+  for (size_t k = 0; k < t.size(); ++k) EXPECT_EQ(t[k], static_cast<double>(k) * 0.1);
+  // The step is the smallest of 1, 2, 5, 10 × 10^k at least (hi − lo) / n: 0–37 in 6 → 6.2 →
+  // 10 (0, 10, 20, 30); −3.2 – 3.2 in 6 → 1.07 → 2 (−2, 0, 2); 0–0.9 in 5 → 0.18 → 0.2.
+  EXPECT_EQ(render::axis_ticks(0, 37, 6), (std::vector<double>{0, 10, 20, 30}));
+  const auto v = render::axis_ticks(-3.2, 3.2, 6);
+  EXPECT_EQ(v, (std::vector<double>{-2, 0, 2}));
+  EXPECT_FALSE(std::signbit(v[1]));
+  EXPECT_EQ(render::axis_ticks(0, 0.9, 5), (std::vector<double>{0, 0.2, 0.4, 3 * 0.2, 0.8}));
+  EXPECT_TRUE(render::axis_ticks(1, 1, 5).empty());
+  EXPECT_TRUE(render::axis_ticks(0, std::nan(""), 5).empty());
+}
+
 TEST(Plot, LegendIsDrawnOverTheSeries) {
   const auto dir = tmpdir("plot-legend");
   render::Series z{"a", {}, {}};

@@ -1,0 +1,374 @@
+#include "eval/compare.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <functional>
+#include <limits>
+#include <map>
+#include <set>
+#include <sstream>
+
+#include "core/error.hpp"
+#include "core/fs.hpp"
+#include "core/json_io.hpp"
+#include "core/limits.hpp"
+#include "eval/metrics.hpp"
+#include "eval/noise_curve.hpp"
+#include "render/plot.hpp"
+
+namespace hgf::eval {
+
+namespace sfs = std::filesystem;
+
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+// A per-sample term of a metric: {num, den} (see PairedRatio).
+using Term = std::function<std::pair<double, double>(const SampleMetrics&)>;
+
+struct MetricDef {
+  std::string key, label;
+  bool higher_is_better;
+  double scale;
+  int digits;  // of a, b in the report (diff and se get one more)
+  Term term;
+};
+
+// The headline metrics, each aggregated exactly as EvalResult::summary does (a test checks
+// a and b against summary()).
+const std::vector<MetricDef>& comparison_metrics() {
+  auto mean = [](double (*f)(const SampleMetrics&)) {
+    return Term([f](const SampleMetrics& s) { return std::pair{f(s), 1.0}; });
+  };
+  auto dbl = [](int64_t v) { return static_cast<double>(v); };
+  static const std::vector<MetricDef> m = {
+      {"emd_symmetric.mean", "symmetric EMD", false, 1, 4,
+       mean([](const SampleMetrics& s) { return s.emd_sym.emd; })},
+      {"emd.mean", "EMD (paper)", false, 1, 4,
+       mean([](const SampleMetrics& s) { return s.emd.emd; })},
+      {"coverage_near", "coverage near (%)", true, 100, 1,
+       mean([](const SampleMetrics& s) { return s.cov_near.coverage; })},
+      {"precision_near", "precision near (%)", true, 100, 1,
+       mean([](const SampleMetrics& s) { return s.cov_near.precision; })},
+      {"ta_top1", "TA top-1 (%)", true, 100, 1,
+       mean([](const SampleMetrics& s) { return s.rank < 1 ? 1.0 : 0.0; })},
+      {"ta_top3", "TA top-3 (%)", true, 100, 1,
+       mean([](const SampleMetrics& s) { return s.rank < 3 ? 1.0 : 0.0; })},
+      {"ca", "CA (%)", true, 100, 1,
+       [dbl](const SampleMetrics& s) {
+         const auto& c = s.contact;
+         return std::pair{dbl(c.tp + c.tn), dbl(c.tp + c.tn + c.fp + c.fn)};
+       }},
+      {"contact_f1", "contact F1 (%)", true, 100, 1,
+       [dbl](const SampleMetrics& s) {
+         const auto& c = s.contact;
+         return std::pair{dbl(2 * c.tp), dbl(2 * c.tp + c.fp + c.fn)};
+       }},
+      {"sim.success_at_1", "success@1 (%)", true, 100, 1,
+       [](const SampleMetrics& s) {
+         return std::pair{s.sim.top1 ? 1.0 : 0.0, s.sim.simulated ? 1.0 : 0.0};
+       }},
+      {"sim.success_at_10", "success@10 (%)", true, 100, 1,
+       [dbl](const SampleMetrics& s) {
+         return std::pair{dbl(s.sim.top10.success), dbl(s.sim.top10.trials)};
+       }},
+      {"sim.success_at_10_depth", "success@10, depth ranking (%)", true, 100, 1,
+       [dbl](const SampleMetrics& s) {
+         return s.sim.has_depth_ranking
+                    ? std::pair{dbl(s.sim.top10_depth.success), dbl(s.sim.top10_depth.trials)}
+                    : std::pair{0.0, 0.0};
+       }},
+      {"sim.success_all", "all grasps held (%)", true, 100, 1,
+       [dbl](const SampleMetrics& s) {
+         return std::pair{dbl(s.sim.generated.success), dbl(s.sim.generated.trials)};
+       }},
+  };
+  return m;
+}
+
+// Option leaves whose difference changes what a metric measures (prefix match on the leaf).
+bool must_match(const std::string& leaf) {
+  for (const char* p : {"split", "coverage_radius", "near_translation", "near_rotation",
+                        "hand_model", "hand_regions"})
+    if (leaf == p) return true;
+  return leaf.rfind("sim.", 0) == 0;
+}
+
+std::string side_name(const EvalRun& r) {
+  return r.dir + " (" + r.result + ")";
+}
+
+}  // namespace
+
+EvalRun read_eval_run(const std::string& dir, const std::string& result) {
+  EvalRun run;
+  run.dir = dir;
+  const auto met_path = (sfs::path(dir) / "metrics.json").string();
+  const auto per_path = (sfs::path(dir) / "per_sample.jsonl").string();
+  const auto m = read_json_file(met_path, "evaluation metrics (an `eval` or `ablate` folder)");
+  check(m.is_object() && m.contains("options") && m.at("options").is_object(), met_path,
+        "field 'options' must be an object");
+  check(m.contains("results") && m.at("results").is_array() && !m.at("results").empty(), met_path,
+        "field 'results' must be a non-empty array");
+  run.options = m.at("options");
+  std::vector<std::string> names;
+  for (const auto& r : m.at("results")) {
+    check(r.is_object() && r.contains("name") && r.at("name").is_string(), met_path,
+          "every entry of 'results' needs a string 'name'");
+    names.push_back(r.at("name").get<std::string>());
+  }
+  auto listed = [&] {
+    std::string s;
+    for (const auto& n : names) s += (s.empty() ? "'" : ", '") + n + "'";
+    return s;
+  };
+  if (result.empty()) {
+    check(names.size() == 1, met_path,
+          "holds " + std::to_string(names.size()) + " results (" + listed() +
+              "); name the one to compare (--result-a / --result-b)");
+    run.result = names.front();
+  } else {
+    check(std::find(names.begin(), names.end(), result) != names.end(), met_path,
+          "no result named '" + result + "' (it holds " + listed() + ")");
+    run.result = result;
+  }
+
+  const auto text =
+      fs::read_input_file(per_path, "per-sample evaluation records", limits::kMaxJsonBytes);
+  std::istringstream lines(text);
+  std::set<int64_t> seen;
+  int64_t line_no = 0;
+  for (std::string line; std::getline(lines, line);) {
+    ++line_no;
+    if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
+    const auto where = per_path + ":" + std::to_string(line_no);
+    const auto j = parse_json(line, where);
+    check(j.is_object() && j.contains("result") && j.at("result").is_string(), where,
+          "every line needs a string 'result' (the evaluation it belongs to)");
+    if (j.at("result").get<std::string>() != run.result) continue;
+    SampleMetrics s;
+    try {
+      s = SampleMetrics::from_json(j);
+    } catch (const nlohmann::json::exception& e) {
+      throw Error(where + ": not a per-sample record of `eval` (" + e.what() + ")");
+    }
+    check(seen.insert(s.index).second, where,
+          "sample index " + std::to_string(s.index) + " appears twice for '" + run.result + "'");
+    run.samples.push_back(std::move(s));
+  }
+  check(!run.samples.empty(), per_path, "no samples of '" + run.result + "'");
+  return run;
+}
+
+PairedRatio paired_ratio(const std::vector<double>& num_a, const std::vector<double>& den_a,
+                         const std::vector<double>& num_b, const std::vector<double>& den_b) {
+  check(
+      num_a.size() == den_a.size() && num_a.size() == num_b.size() && num_a.size() == den_b.size(),
+      "paired_ratio", "the four per-sample vectors must have one length");
+  std::vector<size_t> use;
+  for (size_t i = 0; i < num_a.size(); ++i)
+    if (den_a[i] > 0 && den_b[i] > 0 && std::isfinite(num_a[i]) && std::isfinite(num_b[i]) &&
+        std::isfinite(den_a[i]) && std::isfinite(den_b[i]))
+      use.push_back(i);
+  PairedRatio r;
+  r.n = static_cast<int64_t>(use.size());
+  if (use.empty()) {
+    r.a = r.b = r.diff = r.se = kNaN;
+    return r;
+  }
+  double sna = 0, sda = 0, snb = 0, sdb = 0;
+  for (size_t i : use) sna += num_a[i], sda += den_a[i], snb += num_b[i], sdb += den_b[i];
+  r.a = sna / sda;
+  r.b = snb / sdb;
+  r.diff = r.b - r.a;
+  if (use.size() < 2) {
+    r.se = kNaN;
+    return r;
+  }
+  const double n = static_cast<double>(use.size());
+  const double mda = sda / n, mdb = sdb / n;
+  // z_B − z_A sums to zero by construction, so its variance is its mean square × n / (n − 1).
+  double ss = 0;
+  for (size_t i : use) {
+    const double d = (num_b[i] - r.b * den_b[i]) / mdb - (num_a[i] - r.a * den_a[i]) / mda;
+    ss += d * d;
+  }
+  r.se = std::sqrt(ss / (n - 1) / n);
+  return r;
+}
+
+Comparison compare(const EvalRun& a, const EvalRun& b) {
+  Comparison c;
+  c.a = side_name(a);
+  c.b = side_name(b);
+  // Options: the ones that change a metric's meaning must agree; the others are listed.
+  const auto la = config_leaves(a.options), lb = config_leaves(b.options);
+  auto simulated = [](const nlohmann::json& o) {
+    return o.contains("simulate") && o.at("simulate").is_boolean() && o.at("simulate").get<bool>();
+  };
+  const bool both_sim = simulated(a.options) && simulated(b.options);
+  std::set<std::string> keys;
+  for (const auto& [k, _] : la) keys.insert(k);
+  for (const auto& [k, _] : lb) keys.insert(k);
+  for (const auto& k : keys) {
+    const auto ia = la.find(k), ib = lb.find(k);
+    if (ia == la.end() || ib == lb.end()) {
+      c.unrecorded.push_back(k);
+      continue;
+    }
+    if (ia->second == ib->second) continue;
+    const bool sim_key = k.rfind("sim.", 0) == 0;
+    check(!must_match(k) || (sim_key && !both_sim), b.dir + "/metrics.json",
+          "option '" + k + "' is " + ib->second.dump() + " but " + ia->second.dump() + " in " +
+              a.dir + " (the metrics would measure different things)");
+    c.differs.push_back(k + ": " + ia->second.dump() + " → " + ib->second.dump());
+  }
+
+  // Samples: the same dataset indices, each with the same ground truth.
+  std::map<int64_t, const SampleMetrics*> by_b;
+  for (const auto& s : b.samples) by_b[s.index] = &s;
+  for (const auto& s : a.samples)
+    check(by_b.count(s.index), b.dir + "/per_sample.jsonl",
+          "has no sample " + std::to_string(s.index) + " of '" + b.result + "', which " + a.dir +
+              " has (" + std::to_string(a.samples.size()) + " samples against " +
+              std::to_string(b.samples.size()) +
+              "; evaluate both with the same --split and "
+              "--max-samples)");
+  check(a.samples.size() == b.samples.size(), a.dir + "/per_sample.jsonl",
+        "has " + std::to_string(a.samples.size()) + " samples of '" + a.result + "' but " + b.dir +
+            " has " + std::to_string(b.samples.size()) +
+            " (evaluate both with the same --split and --max-samples)");
+  std::vector<const SampleMetrics*> pa, pb;
+  for (const auto& s : a.samples) {
+    const auto* t = by_b.at(s.index);
+    check(s.class_id == t->class_id && s.emd.m == t->emd.m, b.dir + "/per_sample.jsonl",
+          "sample " + std::to_string(s.index) + " has grasp type " + std::to_string(t->class_id) +
+              " and " + std::to_string(t->emd.m) + " ground-truth grasps, but " +
+              std::to_string(s.class_id) + " and " + std::to_string(s.emd.m) + " in " + a.dir +
+              ": not the same samples (another dataset or split?)");
+    pa.push_back(&s);
+    pb.push_back(t);
+  }
+  c.samples = static_cast<int64_t>(pa.size());
+
+  for (const auto& def : comparison_metrics()) {
+    std::vector<double> na, da, nb, db;
+    for (size_t i = 0; i < pa.size(); ++i) {
+      const auto [x, y] = def.term(*pa[i]);
+      const auto [u, v] = def.term(*pb[i]);
+      na.push_back(x), da.push_back(y), nb.push_back(u), db.push_back(v);
+    }
+    PairedMetric pm{def.key, def.label, def.higher_is_better, def.scale,
+                    paired_ratio(na, da, nb, db)};
+    c.metrics.push_back(pm);
+  }
+  for (size_t i = 0; i < pa.size(); ++i) {
+    const double d = pb[i]->emd_sym.emd - pa[i]->emd_sym.emd;
+    if (std::isfinite(d)) c.delta_emd_symmetric.push_back(d);
+  }
+  return c;
+}
+
+std::string comparison_markdown(const Comparison& c) {
+  std::map<std::string, int> digits;
+  for (const auto& d : comparison_metrics()) digits[d.key] = d.digits;
+  auto num = [](double x, int dg, bool sign) {
+    if (!std::isfinite(x)) return std::string("–");
+    std::string s = sign && x >= 0 ? "+" : "";
+    s += format_fixed(x, dg);
+    return s;
+  };
+  std::ostringstream md;
+  md << "# Paired comparison: B against A\n\n"
+     << "- A: `" << c.a << "`\n- B: `" << c.b << "`\n\n"
+     << c.samples
+     << " samples, paired by dataset index. Δ = B − A ± one standard error over the samples "
+        "taking part (n): the paired standard error for means, the delta method for pooled "
+        "rates (docs/evaluation.md, \"Comparing two evaluations\"). |Δ| / SE below 2 is within "
+        "the noise of this many samples.\n\n"
+     << "| metric | A | B | Δ (B − A) | Δ / SE | n |\n| --- | ---: | ---: | ---: | ---: | ---: |\n";
+  for (const auto& m : c.metrics) {
+    const int dg = digits.at(m.key);
+    const double z = m.r.se > 0 ? m.r.diff / m.r.se : kNaN;
+    md << "| " << m.label << (m.higher_is_better ? " ↑" : " ↓") << " | "
+       << num(m.scale * m.r.a, dg, false) << " | " << num(m.scale * m.r.b, dg, false) << " | "
+       << num(m.scale * m.r.diff, dg + 1, true) << " ± " << num(m.scale * m.r.se, dg + 1, false)
+       << " | " << num(z, 1, true) << " | " << m.r.n << " |\n";
+  }
+  md << "\nOptions that differ (A → B):";
+  if (c.differs.empty())
+    md << " none.\n";
+  else {
+    md << "\n\n";
+    for (const auto& d : c.differs) md << "- `" << d << "`\n";
+  }
+  if (!c.unrecorded.empty()) {
+    md << "\nOptions only one side records (written by a version without them; not compared):";
+    for (const auto& k : c.unrecorded) md << " `" << k << "`";
+    md << ".\n";
+  }
+  md << "\n![per-sample change of the symmetric EMD](delta_emd_symmetric.png)\n";
+  return md.str();
+}
+
+std::string write_comparison(const Comparison& c, const std::string& out_dir) {
+  const auto md = comparison_markdown(c);
+  nlohmann::json j = {{"a", c.a},
+                      {"b", c.b},
+                      {"samples", c.samples},
+                      {"differs", c.differs},
+                      {"unrecorded", c.unrecorded},
+                      {"metrics", nlohmann::json::array()}};
+  auto num = [](double x) { return std::isfinite(x) ? nlohmann::json(x) : nlohmann::json(); };
+  for (const auto& m : c.metrics)
+    j["metrics"].push_back({{"key", m.key},
+                            {"label", m.label},
+                            {"higher_is_better", m.higher_is_better},
+                            {"n", m.r.n},
+                            {"a", num(m.scale * m.r.a)},
+                            {"b", num(m.scale * m.r.b)},
+                            {"diff", num(m.scale * m.r.diff)},
+                            {"se", num(m.scale * m.r.se)}});
+  // Histogram of the per-sample change, symmetric about zero, with the zero and the mean marked.
+  const auto& d = c.delta_emd_symmetric;
+  double hi = 0, mean = 0;
+  for (double x : d) hi = std::max(hi, std::abs(x)), mean += x;
+  if (!d.empty()) mean /= static_cast<double>(d.size());
+  if (hi <= 0) hi = 1e-3;
+  constexpr int bins = 24;
+  std::vector<double> count(bins, 0.0);
+  for (double x : d)
+    count[static_cast<size_t>(
+        std::clamp(static_cast<int>((x + hi) / (2 * hi) * bins), 0, bins - 1))] += 1;
+  render::Series hist{"samples", {}, {}};
+  double top = 0;
+  for (int k = 0; k < bins; ++k) {
+    const double f =
+        d.empty() ? 0.0 : count[static_cast<size_t>(k)] / static_cast<double>(d.size());
+    top = std::max(top, f);
+    hist.x.push_back(-hi + 2 * hi * k / bins);
+    hist.y.push_back(f);
+    hist.x.push_back(-hi + 2 * hi * (k + 1) / bins);
+    hist.y.push_back(f);
+  }
+  const std::vector<render::Series> series = {
+      hist,
+      {"no change", {0.0, 0.0}, {0.0, top}},
+      {"mean " + format_fixed(mean, 4), {mean, mean}, {0.0, top}}};
+  fs::write_files_together(
+      out_dir,
+      {{"delta_emd_symmetric.png",
+        [&](const std::string& p) {
+          render::line_plot(p, series,
+                            {"Per-sample change of the symmetric EMD (B − A; < 0: B closer)",
+                             "symmetric EMD of B − symmetric EMD of A (m + rad)",
+                             "share of samples", false, 900, 500});
+        }},
+       {"compare.json", [&](const std::string& p) { fs::write_file_atomic(p, j.dump(2) + "\n"); }},
+       {"compare.md", [&](const std::string& p) { fs::write_file_atomic(p, md); }}});
+  return md;
+}
+
+}  // namespace hgf::eval

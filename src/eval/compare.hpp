@@ -1,0 +1,76 @@
+// Paired comparison of two evaluations of the same samples (#16): for each headline metric the
+// change B − A with its standard error over the samples, so "did this run beat that one" is a
+// number with an uncertainty read from the evaluations' own per-sample records, not a second
+// evaluation. Both sides are `eval` (or `ablate`) output folders: metrics.json for the options,
+// per_sample.jsonl for the samples. Refused, naming the folder, file, line or field: different
+// sample sets, a sample whose ground truth differs (another dataset or split), or options that
+// change what a metric measures (split, coverage and near thresholds, hand model, simulator).
+// Options that only change the generator (sampler, batch size) are listed, not refused: they are
+// what one usually compares.
+#pragma once
+
+#include <nlohmann/json.hpp>
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "eval/evaluate.hpp"
+
+namespace hgf::eval {
+
+// One side of a comparison: one result of an evaluation folder.
+struct EvalRun {
+  std::string dir, result;             // folder; the result's name ("flow / image+codebook")
+  nlohmann::json options;              // metrics.json "options" (EvalOptions::to_json)
+  std::vector<SampleMetrics> samples;  // its lines of per_sample.jsonl, in file order
+};
+
+// Reads DIR/metrics.json and DIR/per_sample.jsonl. `result`: which result of the folder (an
+// ablation holds eight); empty = the folder's only one (refused, listing the names, when there
+// are several).
+EvalRun read_eval_run(const std::string& dir, const std::string& result = "");
+
+// The estimator behind every row. A metric is a ratio of per-sample sums, R = Σ num_i / Σ den_i:
+// a mean has den_i = 1, a pooled rate counts (success@10: successes over trials; contact F1:
+// 2 tp over 2 tp + fp + fn), exactly as EvalResult::summary aggregates. Samples take part when
+// both sides define them (den > 0 and num finite on both). The standard error of the paired
+// change is the delta method's: with z_i = (num_i − R den_i) / mean(den) per side,
+// SE = sd(z_B − z_A) / √n (n − 1 in the variance), which for a mean is the ordinary paired
+// standard error sd(B_i − A_i) / √n.
+struct PairedRatio {
+  int64_t n = 0;        // samples taking part
+  double a = 0, b = 0;  // R of each side (NaN when n = 0)
+  double diff = 0;      // b − a
+  double se = 0;        // standard error of diff (NaN when n < 2)
+};
+PairedRatio paired_ratio(const std::vector<double>& num_a, const std::vector<double>& den_a,
+                         const std::vector<double>& num_b, const std::vector<double>& den_b);
+
+struct PairedMetric {
+  std::string key;    // the metrics.json summary key it reproduces, e.g. "sim.success_at_10"
+  std::string label;  // for the report, e.g. "success@10 (%)"
+  bool higher_is_better = true;
+  double scale = 1;  // 100 for percentages (applied to a, b, diff, se)
+  PairedRatio r;
+};
+
+struct Comparison {
+  std::string a, b;  // "dir (result)"
+  int64_t samples = 0;
+  std::vector<PairedMetric> metrics;    // in report order; see comparison_metrics in compare.cpp
+  std::vector<std::string> differs;     // option leaves that differ: "sampler.flow_steps: 6 → 20"
+  std::vector<std::string> unrecorded;  // option leaves only one side records (not compared)
+  std::vector<double> delta_emd_symmetric;  // per sample, B − A (finite on both), file order of A
+};
+
+// Pairs the samples by dataset index; throws hgf::Error on different sample sets or options
+// that change a metric's meaning (see the file comment).
+Comparison compare(const EvalRun& a, const EvalRun& b);
+
+// compare.md, compare.json and delta_emd_symmetric.png (histogram of the per-sample change) in
+// out_dir, written together; returns the Markdown.
+std::string comparison_markdown(const Comparison& c);
+std::string write_comparison(const Comparison& c, const std::string& out_dir);
+
+}  // namespace hgf::eval

@@ -1,0 +1,291 @@
+// The paired comparison of two evaluations: its standard error against the closed form for a
+// mean and against a brute-force bootstrap for a pooled rate; its two sides against
+// EvalResult::summary of the same results (written and read back through eval's own report
+// files); and every refusal names the folder, file, line or field.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <random>
+
+#include "eval/compare.hpp"
+#include "eval/noise_curve.hpp"
+#include "eval/report.hpp"
+#include "support/errors.hpp"
+#include "support/scratch.hpp"
+
+namespace hgf::eval {
+namespace {
+
+namespace sfs = std::filesystem;
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+TEST(PairedRatio, ForAMeanIsTheOrdinaryPairedStandardError) {
+  // B − A per sample: 0.5, −0.5, 1, 0, 0.5 → mean 0.3, sample variance 1.3 / 4, SE √(0.325 / 5).
+  const std::vector<double> a = {1, 2, 3, 4, 5}, one(5, 1.0);
+  const std::vector<double> b = {1.5, 1.5, 4, 4, 5.5};
+  const auto r = paired_ratio(a, one, b, one);
+  EXPECT_EQ(r.n, 5);
+  EXPECT_DOUBLE_EQ(r.a, 3.0);
+  EXPECT_DOUBLE_EQ(r.b, 3.3);
+  EXPECT_NEAR(r.diff, 0.3, 1e-12);
+  EXPECT_NEAR(r.se, std::sqrt(0.325 / 5.0), 1e-12);
+}
+
+TEST(PairedRatio, ForAPooledRateAgreesWithABruteForceBootstrap) {
+  // 300 samples of 4–16 trials each; B's success probability is correlated with A's per sample
+  // (the pairing is what makes the paired error small). The bootstrap resamples samples.
+  std::mt19937 rng(3);
+  std::uniform_int_distribution<int> trials(4, 16);
+  std::uniform_real_distribution<double> u(0, 1);
+  const int n = 300;
+  std::vector<double> sa(n), ta(n), sb(n), tb(n);
+  for (int i = 0; i < n; ++i) {
+    const double p = 0.3 + 0.6 * u(rng);
+    ta[i] = trials(rng);
+    tb[i] = trials(rng);
+    sa[i] = sb[i] = 0;
+    for (int k = 0; k < ta[i]; ++k) sa[i] += u(rng) < p;
+    for (int k = 0; k < tb[i]; ++k) sb[i] += u(rng) < std::min(1.0, p + 0.05);
+  }
+  const auto r = paired_ratio(sa, ta, sb, tb);
+  ASSERT_EQ(r.n, n);
+  double sum_a = 0, sum_ta = 0, sum_b = 0, sum_tb = 0;
+  for (int i = 0; i < n; ++i) sum_a += sa[i], sum_ta += ta[i], sum_b += sb[i], sum_tb += tb[i];
+  EXPECT_NEAR(r.a, sum_a / sum_ta, 1e-12);
+  EXPECT_NEAR(r.b, sum_b / sum_tb, 1e-12);
+  std::uniform_int_distribution<int> pick(0, n - 1);
+  const int reps = 4000;
+  double m = 0, m2 = 0;
+  for (int rep = 0; rep < reps; ++rep) {
+    double xa = 0, ya = 0, xb = 0, yb = 0;
+    for (int k = 0; k < n; ++k) {
+      const int i = pick(rng);
+      xa += sa[i], ya += ta[i], xb += sb[i], yb += tb[i];
+    }
+    const double d = xb / yb - xa / ya;
+    m += d;
+    m2 += d * d;
+  }
+  m /= reps;
+  const double boot_se = std::sqrt(m2 / reps - m * m);
+  // The bootstrap's own spread at 4000 resamples is ~1.1 %; the delta method's bias is O(1/n).
+  EXPECT_NEAR(r.se / boot_se, 1.0, 0.06) << "delta " << r.se << " bootstrap " << boot_se;
+}
+
+TEST(PairedRatio, SamplesUndefinedOnEitherSideDoNotTakePart) {
+  const std::vector<double> na = {1, 0, kNaN, 1, 3}, da = {1, 0, 1, 2, 4};
+  const std::vector<double> nb = {1, 1, 1, 0, 2}, db = {1, 1, 1, 0, 4};
+  // Only samples 0 and 4 are defined on both sides: A = 4 / 5, B = 3 / 5.
+  const auto r = paired_ratio(na, da, nb, db);
+  EXPECT_EQ(r.n, 2);
+  EXPECT_DOUBLE_EQ(r.a, 0.8);
+  EXPECT_DOUBLE_EQ(r.b, 0.6);
+  EXPECT_TRUE(std::isfinite(r.se));
+  const auto one = paired_ratio({1}, {1}, {2}, {1});
+  EXPECT_EQ(one.n, 1);
+  EXPECT_DOUBLE_EQ(one.diff, 1.0);
+  EXPECT_TRUE(std::isnan(one.se));
+  const auto none = paired_ratio({1}, {0}, {1}, {1});
+  EXPECT_EQ(none.n, 0);
+  EXPECT_TRUE(std::isnan(none.a));
+  EXPECT_NE(test::error_of([] {
+              paired_ratio({1, 2}, {1}, {1}, {1});
+            }).find("one length"),
+            std::string::npos);
+}
+
+// A random evaluation of `n` samples (dataset indices 3 i, every third one simulated not).
+EvalResult random_result(const std::string& name, int n, unsigned seed, bool depth) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> u(0, 1);
+  std::uniform_int_distribution<int> cnt(0, 40);
+  EvalResult r;
+  r.name = name;
+  r.method = "flow";
+  r.variant = "image+codebook";
+  for (int i = 0; i < n; ++i) {
+    SampleMetrics s;
+    s.index = 3 * i;
+    s.class_id = 1 + i % 7;
+    s.emd.emd = 0.4 + 0.4 * u(rng);
+    s.emd.rotation = s.emd.emd - 0.01;
+    s.emd.translation = 0.01;
+    s.emd.n = 100;
+    s.emd.m = 20 + i % 5;
+    s.emd_sym = s.emd;
+    s.emd_sym.emd = s.emd.emd - 0.1 * u(rng);
+    s.cov = {u(rng), u(rng)};
+    s.cov_sym = {u(rng), u(rng)};
+    s.cov_near = {u(rng), u(rng)};
+    s.rank = static_cast<int64_t>(u(rng) * 4);
+    s.predicted_class = s.rank == 0 ? s.class_id : 0;
+    s.contact = {cnt(rng), cnt(rng), cnt(rng), 700 + cnt(rng)};
+    if (i % 3 != 2) {
+      auto& m = s.sim;
+      m.simulated = true;
+      m.top1 = u(rng) < 0.9;
+      m.top10.trials = 10;
+      m.top10.success = static_cast<int64_t>(u(rng) * 11);
+      m.generated.trials = 100;
+      m.generated.success = static_cast<int64_t>(u(rng) * 101);
+      m.has_depth_ranking = depth;
+      m.top1_depth = u(rng) < 0.9;
+      m.top10_depth.trials = depth ? 9 : 0;
+      m.top10_depth.success = depth ? static_cast<int64_t>(u(rng) * 10) : 0;
+    }
+    r.samples.push_back(s);
+  }
+  return r;
+}
+
+EvalOptions options() {
+  EvalOptions o;
+  o.simulate = true;
+  return o;
+}
+
+TEST(Compare, BothSidesReproduceTheEvaluationsOwnSummary) {
+  const auto root = test::scratch_dir("compare", "summary");
+  const auto ra = random_result("flow / image+codebook", 40, 1, true);
+  const auto rb = random_result("flow / image+codebook", 40, 2, true);
+  auto ob = options();
+  ob.sampler.ode.steps = 6;  // a generator option: listed, not refused
+  write_report({ra}, options(), root + "/a", "A", "");
+  write_report({rb}, ob, root + "/b", "B", "");
+  const auto c = compare(read_eval_run(root + "/a"), read_eval_run(root + "/b"));
+  EXPECT_EQ(c.samples, 40);
+  const auto sa = ra.summary(), sb = rb.summary();
+  ASSERT_EQ(c.metrics.size(), 12u);
+  for (const auto& m : c.metrics) {
+    SCOPED_TRACE(m.key);
+    const double va = curve_value(sa, m.key), vb = curve_value(sb, m.key);
+    ASSERT_TRUE(std::isfinite(va));
+    EXPECT_NEAR(m.scale * m.r.a, va, 1e-9 * std::max(1.0, std::abs(va)));
+    EXPECT_NEAR(m.scale * m.r.b, vb, 1e-9 * std::max(1.0, std::abs(vb)));
+    EXPECT_GT(m.r.se, 0);
+    // Simulated metrics pair the 27 simulated samples of 40; the others all 40.
+    EXPECT_EQ(m.r.n, m.key.rfind("sim.", 0) == 0 ? 27 : 40);
+  }
+  // The symmetric EMD's standard error by hand, and the per-sample changes of the histogram.
+  std::vector<double> d;
+  double mean = 0;
+  for (size_t i = 0; i < ra.samples.size(); ++i)
+    d.push_back(rb.samples[i].emd_sym.emd - ra.samples[i].emd_sym.emd), mean += d.back() / 40;
+  double ss = 0;
+  for (double x : d) ss += (x - mean) * (x - mean);
+  EXPECT_NEAR(c.metrics[0].r.se, std::sqrt(ss / 39 / 40), 1e-12);
+  ASSERT_EQ(c.delta_emd_symmetric.size(), 40u);
+  EXPECT_NEAR(c.delta_emd_symmetric[7], d[7], 1e-12);
+  ASSERT_EQ(c.differs.size(), 1u);
+  EXPECT_EQ(c.differs[0], "sampler.flow_steps: 40 → 6");
+
+  const auto md = write_comparison(c, root + "/out");
+  for (const char* f : {"compare.md", "compare.json", "delta_emd_symmetric.png"})
+    EXPECT_TRUE(sfs::is_regular_file(root + "/out/" + f)) << f;
+  EXPECT_NE(md.find("| symmetric EMD ↓ |"), std::string::npos);
+  EXPECT_NE(md.find("`sampler.flow_steps: 40 → 6`"), std::string::npos);
+  // A result compared with itself: no change, and no standard error.
+  const auto self = compare(read_eval_run(root + "/a"), read_eval_run(root + "/a"));
+  for (const auto& m : self.metrics) {
+    EXPECT_EQ(m.r.diff, 0.0) << m.key;
+    EXPECT_EQ(m.r.se, 0.0) << m.key;
+  }
+}
+
+TEST(Compare, ADepthRankingOnOneSideOnlyIsNotPaired) {
+  const auto root = test::scratch_dir("compare", "depth");
+  write_report({random_result("r", 12, 1, true)}, options(), root + "/a", "A", "");
+  write_report({random_result("r", 12, 2, false)}, options(), root + "/b", "B", "");
+  const auto c = compare(read_eval_run(root + "/a"), read_eval_run(root + "/b"));
+  for (const auto& m : c.metrics)
+    if (m.key == "sim.success_at_10_depth") {
+      EXPECT_EQ(m.r.n, 0);
+      EXPECT_TRUE(std::isnan(m.r.diff));
+    }
+}
+
+TEST(Compare, RefusesWhatWouldNotBeAPairedComparison) {
+  const auto root = test::scratch_dir("compare", "refusals");
+  const auto base = random_result("flow / image", 10, 1, false);
+  write_report({base}, options(), root + "/a", "A", "");
+  const auto a = read_eval_run(root + "/a");
+  auto error_with = [&](const std::string& name, const EvalResult& r, const EvalOptions& o) {
+    write_report({r}, o, root + "/" + name, name, "");
+    return test::error_of([&] { compare(a, read_eval_run(root + "/" + name)); });
+  };
+  // Fewer samples (another --max-samples).
+  auto fewer = base;
+  fewer.samples.pop_back();
+  EXPECT_NE(error_with("fewer", fewer, options()).find("fewer/per_sample.jsonl: has no sample 27"),
+            std::string::npos);
+  // The same indices, another dataset.
+  auto other = base;
+  other.samples[4].class_id += 1;
+  EXPECT_NE(error_with("other", other, options())
+                .find("sample 12 has grasp type 6 and 24 ground-truth grasps, but 5 and 24"),
+            std::string::npos);
+  // Another split, or other coverage thresholds: the metrics measure other things.
+  auto split = options();
+  split.split = "val";
+  EXPECT_NE(error_with("split", base, split)
+                .find("split/metrics.json: option 'split' is \"val\" but \"test\""),
+            std::string::npos);
+  auto near = options();
+  near.near_translation = 0.03;
+  EXPECT_NE(error_with("near", base, near).find("option 'near_translation'"), std::string::npos);
+  auto sim = options();
+  sim.sim.friction = 0.5;
+  EXPECT_NE(error_with("sim", base, sim).find("option 'sim.friction'"), std::string::npos);
+  // ...but simulator options of an evaluation that did not simulate change nothing.
+  auto nosim = sim;
+  nosim.simulate = false;
+  write_report({base}, nosim, root + "/nosim", "nosim", "");
+  EXPECT_EQ(test::error_of([&] { compare(a, read_eval_run(root + "/nosim")); }), "");
+
+  // A folder of several results needs the name, and the name must exist.
+  write_report({base, random_result("flow / hand-only", 10, 2, false)}, options(), root + "/two",
+               "two", "");
+  EXPECT_NE(test::error_of([&] {
+              read_eval_run(root + "/two");
+            }).find("holds 2 results ('flow / image', 'flow / hand-only'); name the one"),
+            std::string::npos);
+  EXPECT_EQ(read_eval_run(root + "/two", "flow / hand-only").samples.size(), 10u);
+  EXPECT_NE(test::error_of([&] {
+              read_eval_run(root + "/two", "flow / imag");
+            }).find("no result named 'flow / imag'"),
+            std::string::npos);
+  // Missing files, and broken lines named by their number.
+  EXPECT_NE(test::error_of([&] { read_eval_run(root + "/nothing"); }).find("nothing/metrics.json"),
+            std::string::npos);
+  const auto broken = root + "/broken";
+  sfs::create_directories(broken);
+  sfs::copy_file(root + "/a/metrics.json", broken + "/metrics.json");
+  std::ifstream in(root + "/a/per_sample.jsonl");
+  std::string l1, l2;
+  std::getline(in, l1);
+  std::getline(in, l2);
+  std::ofstream(broken + "/per_sample.jsonl") << l1 << "\n" << l2 << "\n{\"result\": 3}\n";
+  EXPECT_NE(test::error_of([&] {
+              read_eval_run(broken);
+            }).find("per_sample.jsonl:3: every line needs a string 'result'"),
+            std::string::npos);
+  std::ofstream(broken + "/per_sample.jsonl") << l1 << "\n" << l1 << "\n";
+  EXPECT_NE(test::error_of([&] {
+              read_eval_run(broken);
+            }).find("per_sample.jsonl:2: sample index 0 appears twice"),
+            std::string::npos);
+  auto j = nlohmann::json::parse(l2);
+  j.erase("emd_symmetric");
+  std::ofstream(broken + "/per_sample.jsonl") << l1 << "\n" << j.dump() << "\n";
+  const auto missing = test::error_of([&] { read_eval_run(broken); });
+  EXPECT_NE(missing.find("per_sample.jsonl:2: not a per-sample record"), std::string::npos);
+  EXPECT_NE(missing.find("emd_symmetric"), std::string::npos) << missing;
+  std::ofstream(broken + "/per_sample.jsonl") << l1 << "\nnot json\n";
+  EXPECT_NE(test::error_of([&] { read_eval_run(broken); }).find("per_sample.jsonl:2"),
+            std::string::npos);
+}
+
+}  // namespace
+}  // namespace hgf::eval
