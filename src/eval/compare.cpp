@@ -25,7 +25,7 @@ namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
-// A per-sample term of a metric: {num, den} (see PairedRatio).
+// A per-sample term of a metric: {num, den} (see PairedRatio); num NaN = not measured.
 using Term = std::function<std::pair<double, double>(const SampleMetrics&)>;
 
 struct MetricDef {
@@ -34,6 +34,9 @@ struct MetricDef {
   double scale;
   int digits;  // of a, b in the report (diff and se get one more)
   Term term;
+  // Reported for a side only when every simulated sample of it measured it (summary's rule for
+  // the depth ranking: a mix would be another sample set).
+  bool all_simulated = false;
 };
 
 // The headline metrics, each aggregated exactly as EvalResult::summary does (a test checks
@@ -66,34 +69,101 @@ const std::vector<MetricDef>& comparison_metrics() {
          const auto& c = s.contact;
          return std::pair{dbl(2 * c.tp), dbl(2 * c.tp + c.fp + c.fn)};
        }},
+      // Simulated: not measured without simulation; measured with no trials (every grasp
+      // ranked out by depth, or a ranked-only evaluation's "all") is a zero term, as the report
+      // pools it.
       {"sim.success_at_1", "success@1 (%)", true, 100, 1,
        [](const SampleMetrics& s) {
-         return std::pair{s.sim.top1 ? 1.0 : 0.0, s.sim.simulated ? 1.0 : 0.0};
+         return std::pair{s.sim.simulated ? (s.sim.top1 ? 1.0 : 0.0) : kNaN, 1.0};
        }},
       {"sim.success_at_10", "success@10 (%)", true, 100, 1,
        [dbl](const SampleMetrics& s) {
-         return std::pair{dbl(s.sim.top10.success), dbl(s.sim.top10.trials)};
+         return std::pair{s.sim.simulated ? dbl(s.sim.top10.success) : kNaN,
+                          dbl(s.sim.top10.trials)};
        }},
       {"sim.success_at_10_depth", "success@10, depth ranking (%)", true, 100, 1,
        [dbl](const SampleMetrics& s) {
-         return s.sim.has_depth_ranking
-                    ? std::pair{dbl(s.sim.top10_depth.success), dbl(s.sim.top10_depth.trials)}
-                    : std::pair{0.0, 0.0};
-       }},
+         return std::pair{s.sim.has_depth_ranking ? dbl(s.sim.top10_depth.success) : kNaN,
+                          dbl(s.sim.top10_depth.trials)};
+       },
+       true},
       {"sim.success_all", "all grasps held (%)", true, 100, 1,
        [dbl](const SampleMetrics& s) {
-         return std::pair{dbl(s.sim.generated.success), dbl(s.sim.generated.trials)};
+         return std::pair{s.sim.simulated ? dbl(s.sim.generated.success) : kNaN,
+                          dbl(s.sim.generated.trials)};
        }},
   };
   return m;
 }
 
-// Option leaves whose difference changes what a metric measures (prefix match on the leaf).
+// Option leaves whose difference changes what a metric measures: these, and every "sim." leaf.
 bool must_match(const std::string& leaf) {
-  for (const char* p : {"split", "coverage_radius", "near_translation", "near_rotation",
-                        "hand_model", "hand_regions"})
+  for (const char* p :
+       {"split", "coverage_radius", "near_translation", "near_rotation", "hand_model"})
     if (leaf == p) return true;
   return leaf.rfind("sim.", 0) == 0;
+}
+
+// The fields of a per-sample record that compare reads, checked before they are read: types,
+// integers that are integers, counts ≥ 0, success ≤ trials, shares in [0, 1] (null = not
+// measured where eval writes null).
+void check_record(const nlohmann::json& j, const std::string& where) {
+  auto field = [&](const nlohmann::json& o, const std::string& key,
+                   const std::string& path) -> const nlohmann::json& {
+    check(o.is_object() && o.contains(key), where, "field '" + path + "' is missing");
+    return o.at(key);
+  };
+  auto count = [&](const nlohmann::json& o, const std::string& key, const std::string& path) {
+    const auto why = json_integer_error(field(o, key, path), 0, 1e15L);
+    check(why.empty(), where, "field '" + path + "' " + why);
+    return field(o, key, path).get<double>();
+  };
+  auto number = [&](const std::string& key, double hi) {
+    const auto& v = field(j, key, key);
+    check(v.is_null() || v.is_number(), where,
+          "field '" + key + "' has the wrong type (expected a number or null, got " +
+              v.type_name() + ")");
+    if (v.is_number())
+      check(v.get<double>() >= 0 && v.get<double>() <= hi, where,
+            "field '" + key + "' must be in [0, " + format_number(hi) + "], got " + v.dump());
+  };
+  for (const char* k : {"index", "class_id", "generated", "ground_truth", "class_rank"})
+    count(j, k, k);
+  for (const char* k : {"emd", "emd_rotation", "emd_translation", "emd_symmetric",
+                        "emd_symmetric_rotation", "emd_symmetric_translation"})
+    number(k, std::numeric_limits<double>::max());
+  for (const char* k : {"coverage", "precision", "coverage_symmetric", "precision_symmetric",
+                        "coverage_near", "precision_near"})
+    number(k, 1.0);
+  for (const char* k : {"tp", "fp", "fn", "tn"})
+    count(field(j, "contact", "contact"), k, std::string("contact.") + k);
+  const auto& sim = field(j, "sim", "sim");
+  if (sim.is_null()) return;
+  check(sim.is_object(), where, "field 'sim' must be an object or null");
+  for (const char* k : {"top1", "peer_top1"})
+    check(field(sim, k, std::string("sim.") + k).is_boolean(), where,
+          std::string("field 'sim.") + k + "' must be true or false");
+  for (const char* k : {"top10", "generated", "labels", "prior", "thumb_index", "peer"}) {
+    const auto path = std::string("sim.") + k;
+    const auto& c = field(sim, k, path);
+    const double trials = count(c, "trials", path + ".trials");
+    check(count(c, "success", path + ".success") <= trials, where,
+          "field '" + path + ".success' exceeds its trials");
+    check(field(c, "outcomes", path + ".outcomes").is_object(), where,
+          "field '" + path + ".outcomes' must be an object");
+    for (const auto& [name, v] : c.at("outcomes").items())
+      count(c.at("outcomes"), name, path + ".outcomes." + name);
+  }
+  for (const char* k : {"intent_generated", "intent_peer"}) count(sim, k, std::string("sim.") + k);
+  if (sim.contains("top10_depth")) {
+    check(field(sim, "top1_depth", "sim.top1_depth").is_boolean(), where,
+          "field 'sim.top1_depth' must be true or false");
+    const double trials = count(sim.at("top10_depth"), "trials", "sim.top10_depth.trials");
+    check(count(sim.at("top10_depth"), "success", "sim.top10_depth.success") <= trials, where,
+          "field 'sim.top10_depth.success' exceeds its trials");
+    check(field(sim.at("top10_depth"), "outcomes", "sim.top10_depth.outcomes").is_object(), where,
+          "field 'sim.top10_depth.outcomes' must be an object");
+  }
 }
 
 std::string side_name(const EvalRun& r) {
@@ -148,9 +218,16 @@ EvalRun read_eval_run(const std::string& dir, const std::string& result) {
     check(j.is_object() && j.contains("result") && j.at("result").is_string(), where,
           "every line needs a string 'result' (the evaluation it belongs to)");
     if (j.at("result").get<std::string>() != run.result) continue;
+    check_record(j, where);
     SampleMetrics s;
     try {
-      s = SampleMetrics::from_json(j);
+      if (j.contains("predicted_class")) {
+        s = SampleMetrics::from_json(j);
+      } else {  // written before it was recorded; compare does not read it
+        auto k = j;
+        k["predicted_class"] = 0;
+        s = SampleMetrics::from_json(k);
+      }
     } catch (const nlohmann::json::exception& e) {
       throw Error(where + ": not a per-sample record of `eval` (" + e.what() + ")");
     }
@@ -168,18 +245,21 @@ PairedRatio paired_ratio(const std::vector<double>& num_a, const std::vector<dou
       num_a.size() == den_a.size() && num_a.size() == num_b.size() && num_a.size() == den_b.size(),
       "paired_ratio", "the four per-sample vectors must have one length");
   std::vector<size_t> use;
+  auto measured = [](double num, double den) {
+    return std::isfinite(num) && std::isfinite(den) && den >= 0;
+  };
   for (size_t i = 0; i < num_a.size(); ++i)
-    if (den_a[i] > 0 && den_b[i] > 0 && std::isfinite(num_a[i]) && std::isfinite(num_b[i]) &&
-        std::isfinite(den_a[i]) && std::isfinite(den_b[i]))
-      use.push_back(i);
+    if (measured(num_a[i], den_a[i]) && measured(num_b[i], den_b[i])) use.push_back(i);
   PairedRatio r;
   r.n = static_cast<int64_t>(use.size());
-  if (use.empty()) {
-    r.a = r.b = r.diff = r.se = kNaN;
-    return r;
-  }
   double sna = 0, sda = 0, snb = 0, sdb = 0;
   for (size_t i : use) sna += num_a[i], sda += den_a[i], snb += num_b[i], sdb += den_b[i];
+  if (use.empty() || sda <= 0 || sdb <= 0) {  // nothing measured, or no trials on a side
+    r.a = sda > 0 ? sna / sda : kNaN;
+    r.b = sdb > 0 ? snb / sdb : kNaN;
+    r.diff = r.se = kNaN;
+    return r;
+  }
   r.a = sna / sda;
   r.b = snb / sdb;
   r.diff = r.b - r.a;
@@ -205,22 +285,30 @@ Comparison compare(const EvalRun& a, const EvalRun& b) {
   c.b = side_name(b);
   // Options: the ones that change a metric's meaning must agree; the others are listed.
   const auto la = config_leaves(a.options), lb = config_leaves(b.options);
-  auto simulated = [](const nlohmann::json& o) {
-    return o.contains("simulate") && o.at("simulate").is_boolean() && o.at("simulate").get<bool>();
+  auto simulated = [](const EvalRun& r) {
+    const auto& o = r.options;
+    check(o.contains("simulate") && o.at("simulate").is_boolean(), r.dir + "/metrics.json",
+          "field 'options.simulate' must be true or false");
+    return o.at("simulate").get<bool>();
   };
-  const bool both_sim = simulated(a.options) && simulated(b.options);
+  const bool both_sim = simulated(a) && simulated(b);
   std::set<std::string> keys;
   for (const auto& [k, _] : la) keys.insert(k);
   for (const auto& [k, _] : lb) keys.insert(k);
   for (const auto& k : keys) {
     const auto ia = la.find(k), ib = lb.find(k);
+    const bool sim_key = k.rfind("sim.", 0) == 0;
+    const bool matters = must_match(k) && (!sim_key || both_sim);
     if (ia == la.end() || ib == lb.end()) {
+      // Unknown on one side: refused where it changes a metric (it could be anything).
+      check(!matters, (ia == la.end() ? a.dir : b.dir) + "/metrics.json",
+            "does not record option '" + k + "', which " + (ia == la.end() ? b.dir : a.dir) +
+                " records: cannot tell whether the metrics measure the same thing");
       c.unrecorded.push_back(k);
       continue;
     }
     if (ia->second == ib->second) continue;
-    const bool sim_key = k.rfind("sim.", 0) == 0;
-    check(!must_match(k) || (sim_key && !both_sim), b.dir + "/metrics.json",
+    check(!matters, b.dir + "/metrics.json",
           "option '" + k + "' is " + ib->second.dump() + " but " + ia->second.dump() + " in " +
               a.dir + " (the metrics would measure different things)");
     c.differs.push_back(k + ": " + ia->second.dump() + " → " + ib->second.dump());
@@ -260,6 +348,13 @@ Comparison compare(const EvalRun& a, const EvalRun& b) {
       const auto [u, v] = def.term(*pb[i]);
       na.push_back(x), da.push_back(y), nb.push_back(u), db.push_back(v);
     }
+    if (def.all_simulated)
+      for (auto [side, num] : {std::pair{&pa, &na}, std::pair{&pb, &nb}}) {
+        bool all = true;
+        for (size_t i = 0; i < side->size(); ++i)
+          all = all && (!(*side)[i]->sim.simulated || std::isfinite((*num)[i]));
+        if (!all) std::fill(num->begin(), num->end(), kNaN);
+      }
     PairedMetric pm{def.key, def.label, def.higher_is_better, def.scale,
                     paired_ratio(na, da, nb, db)};
     c.metrics.push_back(pm);
@@ -271,7 +366,7 @@ Comparison compare(const EvalRun& a, const EvalRun& b) {
   return c;
 }
 
-std::string comparison_markdown(const Comparison& c) {
+std::string comparison_markdown(const Comparison& c, bool with_figure) {
   std::map<std::string, int> digits;
   for (const auto& d : comparison_metrics()) digits[d.key] = d.digits;
   auto num = [](double x, int dg, bool sign) {
@@ -305,16 +400,16 @@ std::string comparison_markdown(const Comparison& c) {
     for (const auto& d : c.differs) md << "- `" << d << "`\n";
   }
   if (!c.unrecorded.empty()) {
-    md << "\nOptions only one side records (written by a version without them; not compared):";
+    md << "\nOptions only one side records (not compared: none changes a reported metric):";
     for (const auto& k : c.unrecorded) md << " `" << k << "`";
     md << ".\n";
   }
-  md << "\n![per-sample change of the symmetric EMD](delta_emd_symmetric.png)\n";
+  if (with_figure) md << "\n![per-sample change of the symmetric EMD](delta_emd_symmetric.png)\n";
   return md.str();
 }
 
 std::string write_comparison(const Comparison& c, const std::string& out_dir) {
-  const auto md = comparison_markdown(c);
+  const auto md = comparison_markdown(c, true);
   nlohmann::json j = {{"a", c.a},
                       {"b", c.b},
                       {"samples", c.samples},

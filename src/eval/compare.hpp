@@ -34,7 +34,8 @@ EvalRun read_eval_run(const std::string& dir, const std::string& result = "");
 // The estimator behind every row. A metric is a ratio of per-sample sums, R = Σ num_i / Σ den_i:
 // a mean has den_i = 1, a pooled rate counts (success@10: successes over trials; contact F1:
 // 2 tp over 2 tp + fp + fn), exactly as EvalResult::summary aggregates. Samples take part when
-// both sides define them (den > 0 and num finite on both). The standard error of the paired
+// both sides measured them (num finite, den ≥ 0: a sample measured with no trials is a zero
+// term, as in the report's pooling; NaN num = not measured). The standard error of the paired
 // change is the delta method's: with z_i = (num_i − R den_i) / mean(den) per side,
 // SE = sd(z_B − z_A) / √n (n − 1 in the variance), which for a mean is the ordinary paired
 // standard error sd(B_i − A_i) / √n.
@@ -60,7 +61,7 @@ struct Comparison {
   int64_t samples = 0;
   std::vector<PairedMetric> metrics;    // in report order; see comparison_metrics in compare.cpp
   std::vector<std::string> differs;     // option leaves that differ: "sampler.flow_steps: 6 → 20"
-  std::vector<std::string> unrecorded;  // option leaves only one side records (not compared)
+  std::vector<std::string> unrecorded;  // option leaves only one side records (none that matters)
   std::vector<double> delta_emd_symmetric;  // per sample, B − A (finite on both), file order of A
 };
 
@@ -68,9 +69,10 @@ struct Comparison {
 // that change a metric's meaning (see the file comment).
 Comparison compare(const EvalRun& a, const EvalRun& b);
 
+// The report; `with_figure` links delta_emd_symmetric.png (written beside it by write_comparison).
+std::string comparison_markdown(const Comparison& c, bool with_figure = false);
 // compare.md, compare.json and delta_emd_symmetric.png (histogram of the per-sample change) in
 // out_dir, written together; returns the Markdown.
-std::string comparison_markdown(const Comparison& c);
 std::string write_comparison(const Comparison& c, const std::string& out_dir);
 
 }  // namespace hgf::eval

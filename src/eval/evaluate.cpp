@@ -313,18 +313,19 @@ SampleMetrics SampleMetrics::from_json(const nlohmann::json& j) {
   SampleMetrics s;
   s.index = j.at("index");
   s.class_id = j.at("class_id");
-  s.emd.emd = j.at("emd");
-  s.emd.rotation = j.at("emd_rotation");
-  s.emd.translation = j.at("emd_translation");
+  // to_json writes a NaN (not measured) as null.
+  s.emd.emd = opt("emd");
+  s.emd.rotation = opt("emd_rotation");
+  s.emd.translation = opt("emd_translation");
   s.emd.n = j.at("generated");
   s.emd.m = j.at("ground_truth");
   s.emd_sym = s.emd;
-  s.emd_sym.emd = j.at("emd_symmetric");
-  s.emd_sym.rotation = j.at("emd_symmetric_rotation");
-  s.emd_sym.translation = j.at("emd_symmetric_translation");
-  s.cov = {j.at("coverage"), j.at("precision")};
-  s.cov_sym = {j.at("coverage_symmetric"), j.at("precision_symmetric")};
-  s.cov_near = {j.at("coverage_near"), j.at("precision_near")};
+  s.emd_sym.emd = opt("emd_symmetric");
+  s.emd_sym.rotation = opt("emd_symmetric_rotation");
+  s.emd_sym.translation = opt("emd_symmetric_translation");
+  s.cov = {opt("coverage"), opt("precision")};
+  s.cov_sym = {opt("coverage_symmetric"), opt("precision_symmetric")};
+  s.cov_near = {opt("coverage_near"), opt("precision_near")};
   s.rank = j.at("class_rank");
   s.predicted_class = j.at("predicted_class");
   const auto& c = j.at("contact");

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <random>
 
 #include "eval/compare.hpp"
@@ -74,20 +75,34 @@ TEST(PairedRatio, ForAPooledRateAgreesWithABruteForceBootstrap) {
   EXPECT_NEAR(r.se / boot_se, 1.0, 0.06) << "delta " << r.se << " bootstrap " << boot_se;
 }
 
-TEST(PairedRatio, SamplesUndefinedOnEitherSideDoNotTakePart) {
-  const std::vector<double> na = {1, 0, kNaN, 1, 3}, da = {1, 0, 1, 2, 4};
-  const std::vector<double> nb = {1, 1, 1, 0, 2}, db = {1, 1, 1, 0, 4};
-  // Only samples 0 and 4 are defined on both sides: A = 4 / 5, B = 3 / 5.
+TEST(PairedRatio, SamplesNotMeasuredOnEitherSideDoNotTakePart) {
+  // Sample 2 is not measured on A (NaN); sample 5 has a negative count. Samples 1 (A) and 3 (B)
+  // were measured with no trials: zero terms that take part, as the report pools them.
+  const std::vector<double> na = {1, 0, kNaN, 1, 3, 1}, da = {1, 0, 1, 2, 4, -1};
+  const std::vector<double> nb = {1, 1, 1, 0, 2, 1}, db = {1, 1, 1, 0, 4, 1};
   const auto r = paired_ratio(na, da, nb, db);
-  EXPECT_EQ(r.n, 2);
-  EXPECT_DOUBLE_EQ(r.a, 0.8);
-  EXPECT_DOUBLE_EQ(r.b, 0.6);
-  EXPECT_TRUE(std::isfinite(r.se));
+  EXPECT_EQ(r.n, 4);
+  EXPECT_DOUBLE_EQ(r.a, 5.0 / 7.0);
+  EXPECT_DOUBLE_EQ(r.b, 4.0 / 6.0);
+  // The delta method by hand over samples 0, 1, 3, 4.
+  const double mda = 7.0 / 4, mdb = 6.0 / 4, ra = 5.0 / 7, rb = 4.0 / 6;
+  double ss = 0;
+  for (int i : {0, 1, 3, 4}) {
+    const double d = (nb[i] - rb * db[i]) / mdb - (na[i] - ra * da[i]) / mda;
+    ss += d * d;
+  }
+  EXPECT_NEAR(r.se, std::sqrt(ss / 3 / 4), 1e-12);
+  // No trials at all on a side: no rate there, no change.
+  const auto empty = paired_ratio({0, 0}, {0, 0}, {1, 2}, {2, 2});
+  EXPECT_EQ(empty.n, 2);
+  EXPECT_TRUE(std::isnan(empty.a));
+  EXPECT_DOUBLE_EQ(empty.b, 0.75);
+  EXPECT_TRUE(std::isnan(empty.diff));
   const auto one = paired_ratio({1}, {1}, {2}, {1});
   EXPECT_EQ(one.n, 1);
   EXPECT_DOUBLE_EQ(one.diff, 1.0);
   EXPECT_TRUE(std::isnan(one.se));
-  const auto none = paired_ratio({1}, {0}, {1}, {1});
+  const auto none = paired_ratio({kNaN}, {1}, {1}, {1});
   EXPECT_EQ(none.n, 0);
   EXPECT_TRUE(std::isnan(none.a));
   EXPECT_NE(test::error_of([] {
@@ -148,8 +163,10 @@ EvalOptions options() {
 
 TEST(Compare, BothSidesReproduceTheEvaluationsOwnSummary) {
   const auto root = test::scratch_dir("compare", "summary");
-  const auto ra = random_result("flow / image+codebook", 40, 1, true);
+  auto ra = random_result("flow / image+codebook", 40, 1, true);
   const auto rb = random_result("flow / image+codebook", 40, 2, true);
+  // Measured with no trials (every grasp ranked out by depth): a zero term, as summary pools it.
+  ra.samples[4].sim.top10_depth = {};
   auto ob = options();
   ob.sampler.ode.steps = 6;  // a generator option: listed, not refused
   write_report({ra}, options(), root + "/a", "A", "");
@@ -186,6 +203,22 @@ TEST(Compare, BothSidesReproduceTheEvaluationsOwnSummary) {
     EXPECT_TRUE(sfs::is_regular_file(root + "/out/" + f)) << f;
   EXPECT_NE(md.find("| symmetric EMD ↓ |"), std::string::npos);
   EXPECT_NE(md.find("`sampler.flow_steps: 40 → 6`"), std::string::npos);
+  // A sample simulated on one side only leaves the simulated metrics' pairing; B is then the
+  // summary of B without that sample's simulation.
+  auto rb_extra = rb;
+  rb_extra.samples[2].sim = rb.samples[0].sim;
+  write_report({rb_extra}, ob, root + "/b_extra", "B", "");
+  const auto ce = compare(read_eval_run(root + "/a"), read_eval_run(root + "/b_extra"));
+  for (size_t k = 0; k < ce.metrics.size(); ++k) {
+    const auto& m = ce.metrics[k];
+    SCOPED_TRACE(m.key);
+    const bool sim = m.key.rfind("sim.", 0) == 0;
+    EXPECT_EQ(m.r.n, sim ? 27 : 40);
+    if (sim) {
+      const double vb = curve_value(sb, m.key);
+      EXPECT_NEAR(m.scale * m.r.b, vb, 1e-9 * std::max(1.0, std::abs(vb)));
+    }
+  }
   // A result compared with itself: no change, and no standard error.
   const auto self = compare(read_eval_run(root + "/a"), read_eval_run(root + "/a"));
   for (const auto& m : self.metrics) {
@@ -280,10 +313,76 @@ TEST(Compare, RefusesWhatWouldNotBeAPairedComparison) {
   j.erase("emd_symmetric");
   std::ofstream(broken + "/per_sample.jsonl") << l1 << "\n" << j.dump() << "\n";
   const auto missing = test::error_of([&] { read_eval_run(broken); });
-  EXPECT_NE(missing.find("per_sample.jsonl:2: not a per-sample record"), std::string::npos);
-  EXPECT_NE(missing.find("emd_symmetric"), std::string::npos) << missing;
+  EXPECT_NE(missing.find("per_sample.jsonl:2: field 'emd_symmetric' is missing"),
+            std::string::npos)
+      << missing;
   std::ofstream(broken + "/per_sample.jsonl") << l1 << "\nnot json\n";
   EXPECT_NE(test::error_of([&] { read_eval_run(broken); }).find("per_sample.jsonl:2"),
+            std::string::npos);
+  // Values a record cannot hold, each named by its field.
+  auto refused = [&](const std::function<void(nlohmann::json&)>& edit) {
+    auto k = nlohmann::json::parse(l2);
+    edit(k);
+    std::ofstream(broken + "/per_sample.jsonl") << l1 << "\n" << k.dump() << "\n";
+    return test::error_of([&] { read_eval_run(broken); });
+  };
+  EXPECT_NE(refused([](auto& k) {
+              k["index"] = 3.7;
+            }).find("per_sample.jsonl:2: field 'index' must be a non-negative integer, got 3.7"),
+            std::string::npos);
+  EXPECT_NE(refused([](auto& k) { k["contact"]["fp"] = -2; }).find("field 'contact.fp'"),
+            std::string::npos);
+  EXPECT_NE(refused([](auto& k) {
+              k["coverage_near"] = 50;
+            }).find("field 'coverage_near' must be in [0, 1], got 50"),
+            std::string::npos);
+  EXPECT_NE(refused([](auto& k) {
+              k["emd_symmetric"] = "0.5";
+            }).find("field 'emd_symmetric' has the wrong type (expected a number or null"),
+            std::string::npos);
+  EXPECT_NE(refused([](auto& k) {
+              k["sim"] = {{"top1", true}};
+            }).find("field 'sim.peer_top1' is missing"),
+            std::string::npos);
+  // null is eval's "not measured" (a NaN), and records written before predicted_class existed
+  // are read: compare does not use it.
+  EXPECT_EQ(refused([](auto& k) {
+              k["emd"] = nullptr;
+              k.erase("predicted_class");
+            }),
+            "");
+  EXPECT_TRUE(std::isnan(read_eval_run(broken).samples[1].emd.emd));
+  // Simulated counts: success never above the trials.
+  auto simulated = random_result("flow / image", 1, 1, true);
+  write_report({simulated}, options(), root + "/sim1", "sim1", "");
+  std::ifstream sin(root + "/sim1/per_sample.jsonl");
+  std::string l3;
+  std::getline(sin, l3);
+  auto k = nlohmann::json::parse(l3);
+  k["sim"]["top10"]["success"] = 11;
+  std::ofstream(broken + "/per_sample.jsonl") << k.dump() << "\n";
+  EXPECT_NE(test::error_of([&] {
+              read_eval_run(broken);
+            }).find("field 'sim.top10.success' exceeds its trials"),
+            std::string::npos);
+
+  // An option that changes a metric, recorded by one side only, could be anything: refused.
+  const auto norec = root + "/norec";
+  sfs::create_directories(norec);
+  auto m = nlohmann::json::parse(std::ifstream(root + "/a/metrics.json"));
+  m["options"].erase("near_rotation");
+  std::ofstream(norec + "/metrics.json") << m.dump();
+  sfs::copy_file(root + "/a/per_sample.jsonl", norec + "/per_sample.jsonl");
+  EXPECT_NE(test::error_of([&] {
+              compare(a, read_eval_run(norec));
+            }).find("norec/metrics.json: does not record option 'near_rotation'"),
+            std::string::npos);
+  m["options"]["near_rotation"] = a.options.at("near_rotation");
+  m["options"]["simulate"] = "yes";
+  std::ofstream(norec + "/metrics.json") << m.dump();
+  EXPECT_NE(test::error_of([&] {
+              compare(a, read_eval_run(norec));
+            }).find("field 'options.simulate' must be true or false"),
             std::string::npos);
 }
 

@@ -117,9 +117,6 @@ TEST(Plot, LinePlotWritesAPngOfTheRequestedSize) {
   EXPECT_THROW(render::line_plot("/nonexistent-dir/p.png", {a}, {}), Error);
 }
 
-// A series crossing the top-right corner must not strike through the legend: a zig-zag fills
-// the whole frame, and the band just below the one entry (inside the legend's box, under the
-// text's baseline: margins L 80, R 20, T 40, entry at T + 12) must stay white.
 TEST(Plot, AxisTicksAreTheRoundMultiplesInsideTheRangeAndZeroIsPositive) {
   // A histogram's padded y range (−5 % below zero): ticks 0, 0.1, 0.2, 0.3, the first of them +0
   // (a running ceil(lo / step) · step gave -0, drawn as "-0").
@@ -140,6 +137,9 @@ TEST(Plot, AxisTicksAreTheRoundMultiplesInsideTheRangeAndZeroIsPositive) {
   EXPECT_TRUE(render::axis_ticks(0, std::nan(""), 5).empty());
 }
 
+// A series crossing the top-right corner must not strike through the legend: a zig-zag fills
+// the whole frame, and the band just below the one entry (inside the legend's box, under the
+// text's baseline: margins L 80, R 20, T 40, entry at T + 12) must stay white.
 TEST(Plot, LegendIsDrawnOverTheSeries) {
   const auto dir = tmpdir("plot-legend");
   render::Series z{"a", {}, {}};
