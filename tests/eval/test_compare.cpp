@@ -313,8 +313,7 @@ TEST(Compare, RefusesWhatWouldNotBeAPairedComparison) {
   j.erase("emd_symmetric");
   std::ofstream(broken + "/per_sample.jsonl") << l1 << "\n" << j.dump() << "\n";
   const auto missing = test::error_of([&] { read_eval_run(broken); });
-  EXPECT_NE(missing.find("per_sample.jsonl:2: field 'emd_symmetric' is missing"),
-            std::string::npos)
+  EXPECT_NE(missing.find("per_sample.jsonl:2: field 'emd_symmetric' is missing"), std::string::npos)
       << missing;
   std::ofstream(broken + "/per_sample.jsonl") << l1 << "\nnot json\n";
   EXPECT_NE(test::error_of([&] { read_eval_run(broken); }).find("per_sample.jsonl:2"),
