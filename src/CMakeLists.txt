@@ -79,7 +79,7 @@ hgf_layer(sim SOURCES options.cpp simulator.cpp io.cpp filmstrip.cpp DEPS labels
           PRIVATE_LIBS mujoco::mujoco)
 hgf_layer(data
   SOURCES hograspnet.cpp taxonomy.cpp shard.cpp synth.cpp preview.cpp hograspnet_label.cpp
-          hand_noise.cpp rank_parts.cpp
+          hand_noise.cpp rank_parts.cpp objects.cpp
   DEPS hand labels render
   PRIVATE_LIBS ${HDF5_CXX_LIBRARIES} ${HDF5_LIBRARIES})
 target_include_directories(hgf_data SYSTEM PRIVATE ${HDF5_INCLUDE_DIRS})

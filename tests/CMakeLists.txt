@@ -296,8 +296,19 @@ set_tests_properties(cli.eval_bad_sampler PROPERTIES FIXTURES_REQUIRED "synth_da
 add_test(NAME cli.eval COMMAND hograspflow eval --model ${cli_model} --data ${cli_data} --split all
                                --max-samples 4 --grasps 16 --steps 4 --cfg 1.5
                                --out ${CMAKE_CURRENT_BINARY_DIR}/cli_eval)
-set_tests_properties(cli.eval PROPERTIES PASS_REGULAR_EXPRESSION "TA [0-9.]+ %, CA [0-9.]+ %, EMD [0-9.]+ .* over 4 samples"
+# --split all holds training samples: the warning names them (train's training_objects.json).
+set_tests_properties(cli.eval PROPERTIES PASS_REGULAR_EXPRESSION "warning: .*cli_run/model: [1-9][0-9]* of the [0-9]+ objects .[1-9][0-9]* of the 4 samples. of split 'all' of .* were in the model's training split.*TA [0-9.]+ %, CA [0-9.]+ %, EMD [0-9.]+ .* over 4 samples"
                                          FIXTURES_REQUIRED "synth_data;tiny_model" FIXTURES_SETUP evaluated)
+# Training objects (data/objects.hpp): train's export records them, `objects --model` finds all
+# of the training split among them, and a missing record is named.
+add_test(NAME cli.objects_of_training COMMAND hograspflow objects --data ${cli_data} --split train
+                                              --model ${cli_model})
+set_tests_properties(cli.objects_of_training PROPERTIES
+  PASS_REGULAR_EXPRESSION "objects in [0-9]+ samples of split 'train' .*training_objects.json .trained on .*cli_synth, split train.: [1-9][0-9]* of the [0-9]+ objects"
+  FIXTURES_REQUIRED "synth_data;tiny_model")
+hgf_expect_error(cli.objects_no_record "nope/training_objects.json: the model.s record of its training objects .* does not exist"
+                 $<TARGET_FILE:hograspflow> objects --data ${cli_data} --model nope)
+set_tests_properties(cli.objects_no_record PROPERTIES FIXTURES_REQUIRED synth_data)
 # compare: an evaluation against itself changes nothing, with no spread; a missing folder is named.
 add_test(NAME cli.compare_self COMMAND hograspflow compare ${CMAKE_CURRENT_BINARY_DIR}/cli_eval
                                        ${CMAKE_CURRENT_BINARY_DIR}/cli_eval --out ${CMAKE_CURRENT_BINARY_DIR}/cli_compare)

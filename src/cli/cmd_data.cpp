@@ -1,15 +1,19 @@
 // Data sub-commands: `synth` (the synthetic benchmark), `label-hograspnet` (HOGraspNet to the
-// same shards), `show` (pictures of dataset samples).
+// same shards), `show` (pictures of dataset samples), `objects` (a split's objects, and those a
+// model trained on).
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <map>
 #include <nlohmann/json.hpp>
 
 #include "cli/commands.hpp"
 #include "cli/common.hpp"
 #include "core/error.hpp"
+#include "core/fs.hpp"
 #include "core/launch.hpp"
 #include "data/hograspnet_label.hpp"
+#include "data/objects.hpp"
 #include "data/preview.hpp"
 #include "data/shard.hpp"
 #include "data/synth.hpp"
@@ -217,6 +221,50 @@ void add_data_commands(CLI::App& app, Commands& cmds) {
       const auto img = data::preview_samples(samples, ds.crop_size(), labels::default_gripper());
       render::write_png(a->out, img);
       std::cout << "wrote " << a->out << " (" << samples.size() << " samples)\n";
+      return 0;
+    });
+  }
+  {
+    auto* sub = app.add_subcommand(
+        "objects",
+        "a split's distinct objects: how many of them a model trained on (--model), or the "
+        "record train's export writes (--out MODEL/training_objects.json, for an older model)");
+    struct Args {
+      std::string data, split = "train", out, model;
+    };
+    auto a = std::make_shared<Args>();
+    sub->add_option("--data", a->data, "dataset folder")->required();
+    sub->add_option("--split", a->split, "train, val, test or all")
+        ->check(CLI::IsMember({"train", "val", "test", "all"}));
+    sub->add_option("--out", a->out, "write the objects as a training_objects.json");
+    sub->add_option("--model", a->model,
+                    "model folder: count the split's objects in its training_objects.json");
+    cmds.add(sub, [a] {
+      if (!a->out.empty()) fs::check_output_target(a->out);
+      const data::Dataset ds(a->data, a->split);
+      const auto objects = data::distinct_objects(ds);
+      std::map<int, int> per_family;
+      for (const auto& o : objects) ++per_family[o.family];
+      std::cout << objects.size() << " objects in " << ds.size() << " samples of split '"
+                << a->split << "' (per family:";
+      for (const auto& [f, n] : per_family) std::cout << " " << f << ": " << n;
+      std::cout << ")\n";
+      if (!a->model.empty()) {
+        const auto path = (std::filesystem::path(a->model) / data::kTrainingObjectsFile).string();
+        const auto t = data::read_training_objects(path);
+        std::vector<int64_t> all(static_cast<size_t>(ds.size()));
+        for (int64_t i = 0; i < ds.size(); ++i) all[static_cast<size_t>(i)] = i;
+        const auto seen = data::object_overlap(ds, all, t.objects);
+        std::cout << "in " << path << " (trained on " << t.dataset << ", split " << t.split
+                  << "): " << seen.describe() << "\n";
+        for (const auto& o : seen.seen)
+          std::cout << "  family " << o.family << ", shape [" << o.shape[0] << ", " << o.shape[1]
+                    << ", " << o.shape[2] << ", " << o.shape[3] << "]\n";
+      }
+      if (!a->out.empty()) {
+        data::write_training_objects(a->out, {a->data, a->split, objects});
+        std::cout << "wrote " << a->out << "\n";
+      }
       return 0;
     });
   }

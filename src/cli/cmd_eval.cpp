@@ -5,12 +5,14 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <optional>
 
 #include "cli/commands.hpp"
 #include "cli/common.hpp"
 #include "core/error.hpp"
 #include "core/fs.hpp"
 #include "core/json_io.hpp"
+#include "data/objects.hpp"
 #include "data/preview.hpp"
 #include "data/taxonomy.hpp"
 #include "deploy/infer.hpp"
@@ -27,6 +29,21 @@
 namespace hgf::cli {
 
 namespace sfs = std::filesystem;
+
+namespace {
+// The samples a command measures against the model's training objects, said on stderr when some
+// were trained on: a number over them would not measure unseen objects.
+std::optional<data::ObjectOverlap> seen_in_training(const std::string& model,
+                                                    const data::Dataset& ds,
+                                                    const std::string& split, int64_t max_samples) {
+  auto seen = eval::training_overlap(model, ds, max_samples);
+  if (seen && seen->objects_seen > 0)
+    std::cerr << "warning: " << model << ": " << seen->describe() << " of split '" << split
+              << "' of " << ds.dir() << " were in the model's training split ("
+              << data::kTrainingObjectsFile << "): those samples do not measure unseen objects\n";
+  return seen;
+}
+}  // namespace
 
 void add_eval_commands(CLI::App& app, Commands& cmds) {
   {
@@ -182,9 +199,11 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
       auto m = model::load_model(a->model, command_device(a->device, "eval"));
       const data::Dataset ds(a->data, a->e.split);
       o.sampler = sampler_options(a->s);
-      const auto r = eval::evaluate(m, ds, o,
-                                    model::method_name(m->config().method) + " / " +
-                                        model::variant_name(m->config().perception.variant));
+      const auto seen = seen_in_training(a->model, ds, o.split, o.max_samples);
+      auto r = eval::evaluate(m, ds, o,
+                              model::method_name(m->config().method) + " / " +
+                                  model::variant_name(m->config().perception.variant));
+      r.seen_in_training = seen;
       eval::write_report({r}, o, a->out, "Evaluation of " + a->model + " on " + a->data);
       eval::denoising_figure(m, ds, std::min(a->denoise_index, ds.size() - 1), o.sampler,
                              a->out + "/denoising.png");
@@ -247,6 +266,7 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
       }
       auto m = model::load_model(a->model, command_device(a->device, "sweep-guidance"));
       const data::Dataset ds(a->data, g.eval.split);
+      seen_in_training(a->model, ds, g.eval.split, g.eval.max_samples);
       // On top of the model's sampler.json (what infer runs), since the choice goes into it.
       g.eval.sampler = sampler_options(a->s, deploy::model_sampler_options(a->model));
       const auto s = eval::sweep_guidance(m, ds, g);
@@ -313,6 +333,7 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
       }
       auto m = model::load_model(a->model, command_device(a->device, "sweep-steps"));
       const data::Dataset ds(a->data, g.eval.split);
+      seen_in_training(a->model, ds, g.eval.split, g.eval.max_samples);
       g.eval.sampler = sampler_options(a->s, deploy::model_sampler_options(a->model));
       const auto s = eval::sweep_steps(m, ds, g);
       eval::write_steps_sweep(s, g, a->out, "Solver steps of " + a->model + " on " + a->data);
@@ -441,6 +462,8 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
         "evaluations of the same samples: OUT/compare.md, compare.json, delta_emd_symmetric.png");
     struct Args {
       std::string a, b, result_a, result_b, out;
+      std::vector<int> exclude_types;
+      std::string data;
     };
     auto a = std::make_shared<Args>();
     sub->add_option("a", a->a,
@@ -454,10 +477,25 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
                     "which result of B (default: --result-a, or B's "
                     "only one)");
     sub->add_option("--out", a->out, "also write compare.md, compare.json and the histogram here");
+    sub->add_option("--exclude-types", a->exclude_types,
+                    "GRASP type ids whose samples are left out (e.g. 2: the types whose objects "
+                    "one side trained on)")
+        ->delimiter(',');
+    sub->add_option("--data", a->data,
+                    "the dataset both evaluated: the samples' objects for the by-object standard "
+                    "error, for records written before eval recorded them");
     cmds.add(sub, [a] {
-      const auto run_a = eval::read_eval_run(a->a, a->result_a);
-      const auto run_b = eval::read_eval_run(a->b, a->result_b.empty() ? a->result_a : a->result_b);
-      const auto c = eval::compare(run_a, run_b);
+      auto run_a = eval::read_eval_run(a->a, a->result_a);
+      auto run_b = eval::read_eval_run(a->b, a->result_b.empty() ? a->result_a : a->result_b);
+      if (!a->data.empty()) {
+        for (auto* run : {&run_a, &run_b}) {
+          const auto& o = run->options;
+          check(o.contains("split") && o.at("split").is_string(), run->dir + "/metrics.json",
+                "field 'options.split' must be a string");
+          eval::attach_objects(*run, data::Dataset(a->data, o.at("split").get<std::string>()));
+        }
+      }
+      const auto c = eval::compare(run_a, run_b, a->exclude_types);
       if (a->out.empty()) {
         std::cout << eval::comparison_markdown(c);
       } else {

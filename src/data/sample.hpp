@@ -16,6 +16,18 @@ enum class SplitTag : uint8_t { Train = 0, Val = 1, Test = 2 };
 const char* split_name(SplitTag s);
 SplitTag parse_split(const std::string& name);  // "train" | "val" | "test"
 
+// What identifies an object across datasets: its family (synth) or object id (HOGraspNet) and
+// its analytic solid (Sample::object_shape: synth draws every instance's dimensions; kind −1
+// for a scanned mesh, whose id is then the identity). Two datasets hold the same object when
+// both are equal. Synth catalogues of one seed do share objects: the first family's first
+// instances come from the same random stream whatever --instances says, so a test split of one
+// catalogue size can hold training objects of another (data/objects.hpp counts them).
+struct ObjectId {
+  int family = 0;
+  std::array<double, 4> shape{-1, 0, 0, 0};
+  auto operator<=>(const ObjectId&) const = default;
+};
+
 struct Sample {
   int64_t index = 0;  // position in the generating run (synth) or frame counter
   SplitTag split = SplitTag::Train;
@@ -27,6 +39,7 @@ struct Sample {
   // labels::Primitive::Kind: 0 box, 1 cylinder, 2 sphere, 3 capsule, 4 torus) and dims (metres,
   // as labels::Primitive). kind −1: not an analytic solid (e.g. a scanned HOGraspNet mesh).
   std::array<double, 4> object_shape{-1, 0, 0, 0};
+  ObjectId object_id() const { return {object_family, object_shape}; }
 
   std::array<double, 45> hand_pose{};   // axis-angle, flat hand mean (add_mean = false)
   std::array<double, 10> hand_shape{};  // β

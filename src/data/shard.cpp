@@ -275,6 +275,8 @@ struct ShardReader::Impl {
   std::vector<int64_t> offset;
   std::vector<uint8_t> split;
   std::vector<int32_t> class_id;
+  std::vector<int32_t> object_family, object_instance;
+  std::vector<double> object_shape;  // N x 4; empty before version 2
 
   [[noreturn]] void fail(const std::string& what) const { throw Error(path + ": " + what); }
 
@@ -421,6 +423,9 @@ ShardReader::ShardReader(const std::string& path) : impl_(std::make_unique<Impl>
     m.expect("grasp_regions", {G, 2}, I, 4);
     m.split = m.read_rows<uint8_t>("split", 0, N);
     m.class_id = m.read_rows<int32_t>("class_id", 0, N);
+    m.object_family = m.read_rows<int32_t>("object_family", 0, N);
+    m.object_instance = m.read_rows<int32_t>("object_instance", 0, N);
+    if (m.has_object_shape) m.object_shape = m.read_rows<double>("object_shape", 0, N);
     for (auto s : m.split)
       if (s > 2) m.fail("dataset 'split' holds a value outside 0..2");
     for (auto c : m.class_id)
@@ -449,6 +454,18 @@ SplitTag ShardReader::split(int64_t i) const {
 }
 int ShardReader::class_id(int64_t i) const {
   return impl_->class_id.at(static_cast<size_t>(i));
+}
+int ShardReader::object_instance(int64_t i) const {
+  return impl_->object_instance.at(static_cast<size_t>(i));
+}
+ObjectId ShardReader::object_id(int64_t i) const {
+  const auto r = static_cast<size_t>(i);
+  ObjectId id;
+  id.family = impl_->object_family.at(r);
+  if (!impl_->object_shape.empty())
+    std::copy_n(impl_->object_shape.begin() + static_cast<std::ptrdiff_t>(4 * r), 4,
+                id.shape.begin());
+  return id;
 }
 
 namespace {
@@ -619,12 +636,17 @@ Dataset::Dataset(const std::string& dir, const std::string& split) : dir_(dir) {
   }
 }
 
-Sample Dataset::get(int64_t i) const {
+std::pair<const ShardReader*, int64_t> Dataset::at(int64_t i) const {
   check(i >= 0 && i < size(), dir_,
         "sample " + std::to_string(i) + " is out of range (" + std::to_string(size()) +
             " in this split)");
   const auto& [k, row] = rows_[static_cast<size_t>(i)];
-  return shards_[static_cast<size_t>(k)]->read(row);
+  return {shards_[static_cast<size_t>(k)].get(), row};
+}
+
+Sample Dataset::get(int64_t i) const {
+  const auto [shard, row] = at(i);
+  return shard->read(row);
 }
 
 std::pair<std::string, int64_t> Dataset::location(int64_t i) const {
@@ -718,6 +740,14 @@ std::vector<float> FeatureShard::read(int64_t row) const {
 
 int Dataset::class_id(int64_t i) const {
   return class_ids_.at(static_cast<size_t>(i));
+}
+ObjectId Dataset::object_id(int64_t i) const {
+  const auto [shard, row] = at(i);
+  return shard->object_id(row);
+}
+int Dataset::object_instance(int64_t i) const {
+  const auto [shard, row] = at(i);
+  return shard->object_instance(row);
 }
 int Dataset::crop_size() const {
   return shards_.front()->info().crop_size;

@@ -69,6 +69,8 @@ class ShardReader {
   // Light fields only (no images, vertices or grasps), for indexing and statistics.
   SplitTag split(int64_t i) const;
   int class_id(int64_t i) const;
+  ObjectId object_id(int64_t i) const;  // Sample::object_id
+  int object_instance(int64_t i) const;  // Sample::object_instance
 
  private:
   struct Impl;
@@ -106,6 +108,8 @@ class Dataset {
   int64_t size() const { return static_cast<int64_t>(rows_.size()); }
   Sample get(int64_t i) const;
   int class_id(int64_t i) const;
+  ObjectId object_id(int64_t i) const;  // light fields, no sample read
+  int object_instance(int64_t i) const;
   const std::string& dir() const { return dir_; }
   int crop_size() const;
   // Which shard file (name within dir) and row sample i comes from (e.g. for feature caches).
@@ -116,6 +120,8 @@ class Dataset {
   std::string source() const;
 
  private:
+  // The shard and row of sample i; an error naming the dataset when i is out of range.
+  std::pair<const ShardReader*, int64_t> at(int64_t i) const;
   std::string dir_;
   std::vector<std::shared_ptr<ShardReader>> shards_;
   std::vector<std::pair<int32_t, int64_t>> rows_;  // (shard, row)

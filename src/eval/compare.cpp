@@ -13,6 +13,7 @@
 #include "core/fs.hpp"
 #include "core/json_io.hpp"
 #include "core/limits.hpp"
+#include "data/taxonomy.hpp"
 #include "eval/metrics.hpp"
 #include "eval/noise_curve.hpp"
 #include "render/plot.hpp"
@@ -129,6 +130,7 @@ void check_record(const nlohmann::json& j, const std::string& where) {
   };
   for (const char* k : {"index", "class_id", "generated", "ground_truth", "class_rank"})
     count(j, k, k);
+  if (j.contains("object")) count(j, "object", "object");
   for (const char* k : {"emd", "emd_rotation", "emd_translation", "emd_symmetric",
                         "emd_symmetric_rotation", "emd_symmetric_translation"})
     number(k, std::numeric_limits<double>::max());
@@ -172,6 +174,19 @@ std::string side_name(const EvalRun& r) {
 
 }  // namespace
 
+void attach_objects(EvalRun& run, const data::Dataset& ds) {
+  for (auto& s : run.samples) {
+    check(s.index >= 0 && s.index < ds.size(), run.dir + "/per_sample.jsonl",
+          "sample " + std::to_string(s.index) + " is outside the " + std::to_string(ds.size()) +
+              " samples of that split of " + ds.dir() + ": not the dataset it evaluated");
+    check(ds.class_id(s.index) == s.class_id, run.dir + "/per_sample.jsonl",
+          "sample " + std::to_string(s.index) + " has grasp type " + std::to_string(s.class_id) +
+              " but " + std::to_string(ds.class_id(s.index)) + " in " + ds.dir() +
+              ": not the dataset it evaluated");
+    s.object = ds.object_instance(s.index);
+  }
+}
+
 EvalRun read_eval_run(const std::string& dir, const std::string& result) {
   EvalRun run;
   run.dir = dir;
@@ -203,6 +218,20 @@ EvalRun read_eval_run(const std::string& dir, const std::string& result) {
     check(std::find(names.begin(), names.end(), result) != names.end(), met_path,
           "no result named '" + result + "' (it holds " + listed() + ")");
     run.result = result;
+  }
+  for (const auto& r : m.at("results")) {
+    if (r.at("name") != run.result || !r.contains("seen_in_training")) continue;
+    const auto& seen = r.at("seen_in_training");
+    data::ObjectOverlap o;
+    const auto where = met_path + ": seen_in_training";
+    json_get(seen, "objects", o.objects, where);
+    json_get(seen, "objects_seen", o.objects_seen, where);
+    json_get(seen, "samples", o.samples, where);
+    json_get(seen, "samples_seen", o.samples_seen, where);
+    check(seen.is_object() && o.objects_seen >= 0 && o.objects_seen <= o.objects &&
+              o.samples_seen >= 0 && o.samples_seen <= o.samples,
+          where, "needs counts with 0 <= objects_seen <= objects and 0 <= samples_seen <= samples");
+    run.seen_in_training = o.describe();
   }
 
   const auto text =
@@ -240,10 +269,13 @@ EvalRun read_eval_run(const std::string& dir, const std::string& result) {
 }
 
 PairedRatio paired_ratio(const std::vector<double>& num_a, const std::vector<double>& den_a,
-                         const std::vector<double>& num_b, const std::vector<double>& den_b) {
+                         const std::vector<double>& num_b, const std::vector<double>& den_b,
+                         const std::vector<int64_t>& cluster) {
   check(
       num_a.size() == den_a.size() && num_a.size() == num_b.size() && num_a.size() == den_b.size(),
       "paired_ratio", "the four per-sample vectors must have one length");
+  check(cluster.empty() || cluster.size() == num_a.size(), "paired_ratio",
+        "cluster ids must be one per sample");
   std::vector<size_t> use;
   auto measured = [](double num, double den) {
     return std::isfinite(num) && std::isfinite(den) && den >= 0;
@@ -271,18 +303,35 @@ PairedRatio paired_ratio(const std::vector<double>& num_a, const std::vector<dou
   const double mda = sda / n, mdb = sdb / n;
   // z_B − z_A sums to zero by construction, so its variance is its mean square × n / (n − 1).
   double ss = 0;
+  std::map<int64_t, double> by_cluster;  // Σ d_i per cluster
   for (size_t i : use) {
     const double d = (num_b[i] - r.b * den_b[i]) / mdb - (num_a[i] - r.a * den_a[i]) / mda;
     ss += d * d;
+    if (!cluster.empty()) by_cluster[cluster[i]] += d;
   }
   r.se = std::sqrt(ss / (n - 1) / n);
+  r.clusters = static_cast<int64_t>(by_cluster.size());
+  if (r.clusters >= 2) {
+    const double g = static_cast<double>(r.clusters);
+    double sc = 0;
+    for (const auto& [_, t] : by_cluster) sc += t * t;
+    r.se_cluster = std::sqrt(g / (g - 1) * sc) / n;
+  }
   return r;
 }
 
-Comparison compare(const EvalRun& a, const EvalRun& b) {
+Comparison compare(const EvalRun& a, const EvalRun& b, const std::vector<int>& exclude_types) {
   Comparison c;
+  const std::set<int> excluded(exclude_types.begin(), exclude_types.end());
+  for (const int t : excluded)
+    check(t >= 1 && t <= data::kNumGraspTypes, "compare",
+          "excluded grasp type " + std::to_string(t) + " is not a GRASP id (1.." +
+              std::to_string(data::kNumGraspTypes) + ")");
+  c.excluded_types.assign(excluded.begin(), excluded.end());
   c.a = side_name(a);
   c.b = side_name(b);
+  c.seen_a = a.seen_in_training;
+  c.seen_b = b.seen_in_training;
   // Options: the ones that change a metric's meaning must agree; the others are listed.
   const auto la = config_leaves(a.options), lb = config_leaves(b.options);
   auto simulated = [](const EvalRun& r) {
@@ -336,10 +385,31 @@ Comparison compare(const EvalRun& a, const EvalRun& b) {
               " and " + std::to_string(t->emd.m) + " ground-truth grasps, but " +
               std::to_string(s.class_id) + " and " + std::to_string(s.emd.m) + " in " + a.dir +
               ": not the same samples (another dataset or split?)");
+    if (excluded.count(s.class_id)) {
+      ++c.excluded_samples;
+      continue;
+    }
     pa.push_back(&s);
     pb.push_back(t);
   }
   c.samples = static_cast<int64_t>(pa.size());
+  // The object of every paired sample, when recorded (or attached) on a side; both must agree.
+  std::vector<int64_t> objects;
+  bool all_objects = !pa.empty();
+  for (size_t i = 0; i < pa.size(); ++i) {
+    const int64_t oa = pa[i]->object, ob = pb[i]->object;
+    check(oa < 0 || ob < 0 || oa == ob, b.dir + "/per_sample.jsonl",
+          "sample " + std::to_string(pa[i]->index) + " is of object " + std::to_string(ob) +
+              " but of object " + std::to_string(oa) + " in " + a.dir +
+              ": not the same samples (another dataset?)");
+    objects.push_back(std::max(oa, ob));
+    all_objects = all_objects && objects.back() >= 0;
+  }
+  if (!all_objects) objects.clear();
+  c.objects = static_cast<int64_t>(std::set<int64_t>(objects.begin(), objects.end()).size());
+  check(excluded.empty() || c.samples >= 2, a.dir + "/per_sample.jsonl",
+        "leaving out the excluded grasp types leaves " + std::to_string(c.samples) +
+            " samples; a paired comparison needs at least 2");
 
   for (const auto& def : comparison_metrics()) {
     std::vector<double> na, da, nb, db;
@@ -356,7 +426,7 @@ Comparison compare(const EvalRun& a, const EvalRun& b) {
         if (!all) std::fill(num->begin(), num->end(), kNaN);
       }
     PairedMetric pm{def.key, def.label, def.higher_is_better, def.scale,
-                    paired_ratio(na, da, nb, db)};
+                    paired_ratio(na, da, nb, db, objects)};
     c.metrics.push_back(pm);
   }
   for (size_t i = 0; i < pa.size(); ++i) {
@@ -365,6 +435,19 @@ Comparison compare(const EvalRun& a, const EvalRun& b) {
   }
   return c;
 }
+
+namespace {
+// ", without the 20 samples of grasp types 2 (Small Diameter)", or "" when none were left out.
+std::string excluded_note(const Comparison& c) {
+  if (c.excluded_types.empty()) return "";
+  std::string s = ", without the " + std::to_string(c.excluded_samples) + " samples of grasp type" +
+                  (c.excluded_types.size() > 1 ? "s " : " ");
+  for (size_t i = 0; i < c.excluded_types.size(); ++i)
+    s += (i ? ", " : "") + std::to_string(c.excluded_types[i]) + " (" +
+         data::grasp_type_name(c.excluded_types[i]) + ")";
+  return s;
+}
+}  // namespace
 
 std::string comparison_markdown(const Comparison& c, bool with_figure) {
   std::map<std::string, int> digits;
@@ -378,19 +461,38 @@ std::string comparison_markdown(const Comparison& c, bool with_figure) {
   std::ostringstream md;
   md << "# Paired comparison: B against A\n\n"
      << "- A: `" << c.a << "`\n- B: `" << c.b << "`\n\n"
-     << c.samples
-     << " samples, paired by dataset index. Δ = B − A ± one standard error over the samples "
+     << c.samples << " samples, paired by dataset index" << excluded_note(c)
+     << ". Δ = B − A ± one standard error over the samples "
         "taking part (n): the paired standard error for means, the delta method for pooled "
         "rates (docs/evaluation.md, \"Comparing two evaluations\"). |Δ| / SE below 2 is within "
-        "the noise of this many samples.\n\n"
-     << "| metric | A | B | Δ (B − A) | Δ / SE | n |\n| --- | ---: | ---: | ---: | ---: | ---: |\n";
+        "the noise of this many samples.\n\n";
+  if (!c.seen_a.empty() || !c.seen_b.empty()) {
+    auto side = [](const std::string& s) { return s.empty() ? std::string("not recorded") : s; };
+    md << "Seen in training (each side's report.md): A " << side(c.seen_a) << "; B "
+       << side(c.seen_b) << ".\n\n";
+  }
+  const bool by_object = c.objects > 0;
+  if (by_object)
+    md << "SE by object: the same change with the " << c.objects
+       << " objects as the units (cluster-robust): the samples of one object are not "
+          "independent, so this is the standard error to read when the objects, not the "
+          "samples, are what a result should generalise over.\n\n"
+       << "| metric | A | B | Δ (B − A) | Δ / SE | SE by object | Δ / SE by object | n |\n"
+          "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |\n";
+  else
+    md << "| metric | A | B | Δ (B − A) | Δ / SE | n |\n| --- | ---: | ---: | ---: | ---: | ---: |\n";
   for (const auto& m : c.metrics) {
     const int dg = digits.at(m.key);
     const double z = m.r.se > 0 ? m.r.diff / m.r.se : kNaN;
     md << "| " << m.label << (m.higher_is_better ? " ↑" : " ↓") << " | "
        << num(m.scale * m.r.a, dg, false) << " | " << num(m.scale * m.r.b, dg, false) << " | "
        << num(m.scale * m.r.diff, dg + 1, true) << " ± " << num(m.scale * m.r.se, dg + 1, false)
-       << " | " << num(z, 1, true) << " | " << m.r.n << " |\n";
+       << " | " << num(z, 1, true) << " | ";
+    if (by_object) {
+      const double zc = m.r.se_cluster > 0 ? m.r.diff / m.r.se_cluster : kNaN;
+      md << num(m.scale * m.r.se_cluster, dg + 1, false) << " | " << num(zc, 1, true) << " | ";
+    }
+    md << m.r.n << " |\n";
   }
   md << "\nOptions that differ (A → B):";
   if (c.differs.empty())
@@ -413,6 +515,10 @@ std::string write_comparison(const Comparison& c, const std::string& out_dir) {
   nlohmann::json j = {{"a", c.a},
                       {"b", c.b},
                       {"samples", c.samples},
+                      {"excluded_types", c.excluded_types},
+                      {"excluded_samples", c.excluded_samples},
+                      {"objects", c.objects},
+                      {"seen_in_training", {{"a", c.seen_a}, {"b", c.seen_b}}},
                       {"differs", c.differs},
                       {"unrecorded", c.unrecorded},
                       {"metrics", nlohmann::json::array()}};
@@ -422,6 +528,8 @@ std::string write_comparison(const Comparison& c, const std::string& out_dir) {
                             {"label", m.label},
                             {"higher_is_better", m.higher_is_better},
                             {"n", m.r.n},
+                            {"objects", m.r.clusters},
+                            {"se_object", num(m.scale * m.r.se_cluster)},
                             {"a", num(m.scale * m.r.a)},
                             {"b", num(m.scale * m.r.b)},
                             {"diff", num(m.scale * m.r.diff)},

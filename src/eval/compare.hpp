@@ -12,6 +12,7 @@
 #include <nlohmann/json.hpp>
 
 #include <cstdint>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -24,7 +25,14 @@ struct EvalRun {
   std::string dir, result;             // folder; the result's name ("flow / image+codebook")
   nlohmann::json options;              // metrics.json "options" (EvalOptions::to_json)
   std::vector<SampleMetrics> samples;  // its lines of per_sample.jsonl, in file order
+  // Its metrics.json "seen_in_training" (ObjectOverlap::describe), "" when not recorded.
+  std::string seen_in_training;
 };
+
+// Sets each sample's object from the dataset the evaluation read (`ds`: its split, e.g.
+// Dataset(dir, run.options["split"])), for records written before eval recorded it; refused,
+// naming the folder, when an index is outside the split or its grasp type differs there.
+void attach_objects(EvalRun& run, const data::Dataset& ds);
 
 // Reads DIR/metrics.json and DIR/per_sample.jsonl. `result`: which result of the folder (an
 // ablation holds eight); empty = the folder's only one (refused, listing the names, when there
@@ -39,14 +47,22 @@ EvalRun read_eval_run(const std::string& dir, const std::string& result = "");
 // change is the delta method's: with z_i = (num_i − R den_i) / mean(den) per side,
 // SE = sd(z_B − z_A) / √n (n − 1 in the variance), which for a mean is the ordinary paired
 // standard error sd(B_i − A_i) / √n.
+// With `cluster` (one id per sample, e.g. its object), also the cluster-robust standard error:
+// the samples of one cluster are not independent (one object's samples share its shape, and a
+// model can be better on it throughout), so with G clusters taking part
+// SE_cluster² = G / (G − 1) · Σ_g (Σ_{i ∈ g} d_i)² / n², d_i = z_B,i − z_A,i; with one sample
+// per cluster it is SE, with equal clusters sd(cluster means) / √G.
 struct PairedRatio {
   int64_t n = 0;        // samples taking part
   double a = 0, b = 0;  // R of each side (NaN when n = 0)
   double diff = 0;      // b − a
   double se = 0;        // standard error of diff (NaN when n < 2)
+  int64_t clusters = 0;                                   // G (0: no cluster ids)
+  double se_cluster = std::numeric_limits<double>::quiet_NaN();  // NaN: no ids, or G < 2
 };
 PairedRatio paired_ratio(const std::vector<double>& num_a, const std::vector<double>& den_a,
-                         const std::vector<double>& num_b, const std::vector<double>& den_b);
+                         const std::vector<double>& num_b, const std::vector<double>& den_b,
+                         const std::vector<int64_t>& cluster = {});
 
 struct PairedMetric {
   std::string key;    // the metrics.json summary key it reproduces, e.g. "sim.success_at_10"
@@ -62,12 +78,18 @@ struct Comparison {
   std::vector<PairedMetric> metrics;    // in report order; see comparison_metrics in compare.cpp
   std::vector<std::string> differs;     // option leaves that differ: "sampler.flow_steps: 6 → 20"
   std::vector<std::string> unrecorded;  // option leaves only one side records (none that matters)
+  std::vector<int> excluded_types;      // grasp types left out (compare's exclude_types), sorted
+  int64_t excluded_samples = 0;         // the samples of those types
+  std::string seen_a, seen_b;           // EvalRun::seen_in_training of each side
+  int64_t objects = 0;  // objects of the paired samples (SampleMetrics::object); 0: not recorded
   std::vector<double> delta_emd_symmetric;  // per sample, B − A (finite on both), file order of A
 };
 
 // Pairs the samples by dataset index; throws hgf::Error on different sample sets or options
-// that change a metric's meaning (see the file comment).
-Comparison compare(const EvalRun& a, const EvalRun& b);
+// that change a metric's meaning (see the file comment). `exclude_types`: GRASP ids whose
+// samples are left out after the sets are checked (e.g. the ones whose objects one side trained
+// on, report.md "seen in training"); refused when it would leave fewer than two samples.
+Comparison compare(const EvalRun& a, const EvalRun& b, const std::vector<int>& exclude_types = {});
 
 // The report; `with_figure` links delta_emd_symmetric.png (written beside it by write_comparison).
 std::string comparison_markdown(const Comparison& c, bool with_figure = false);

@@ -276,7 +276,7 @@ nlohmann::json SampleMetrics::to_json() const {
       sim_json["top10_depth"] = sim_counts_json(sim.top10_depth);
     }
   }
-  return {
+  nlohmann::json j = {
       {"index", index},
       {"class_id", class_id},
       {"emd", emd.emd},
@@ -303,6 +303,8 @@ nlohmann::json SampleMetrics::to_json() const {
       {"template_emd_symmetric", num(template_emd_sym)},
       {"floor_emd_symmetric", num(floor_emd_sym)},
       {"sim", sim_json}};
+  if (object >= 0) j["object"] = object;
+  return j;
 }
 
 SampleMetrics SampleMetrics::from_json(const nlohmann::json& j) {
@@ -313,6 +315,7 @@ SampleMetrics SampleMetrics::from_json(const nlohmann::json& j) {
   SampleMetrics s;
   s.index = j.at("index");
   s.class_id = j.at("class_id");
+  if (j.contains("object")) s.object = j.at("object");
   // to_json writes a NaN (not measured) as null.
   s.emd.emd = opt("emd");
   s.emd.rotation = opt("emd_rotation");
@@ -550,6 +553,21 @@ Eigen::MatrixX3d template_vertices(const hand::HandModel& hand_model, const data
 }
 }  // namespace
 
+std::vector<int64_t> eval_indices(int64_t split_size, int64_t max_samples) {
+  const int64_t n = max_samples > 0 ? std::min(max_samples, split_size) : split_size;
+  std::vector<int64_t> idx;
+  for (int64_t k = 0; k < n; ++k) idx.push_back(k * split_size / n);
+  return idx;
+}
+
+std::optional<data::ObjectOverlap> training_overlap(const std::string& model_dir,
+                                                    const data::Dataset& ds, int64_t max_samples) {
+  const auto path = (std::filesystem::path(model_dir) / data::kTrainingObjectsFile).string();
+  if (!std::filesystem::exists(path)) return std::nullopt;
+  const auto t = data::read_training_objects(path);
+  return data::object_overlap(ds, eval_indices(ds.size(), max_samples), t.objects);
+}
+
 EvalResult evaluate(model::GraspModel& m, const data::Dataset& ds, const EvalOptions& o,
                     const std::string& name, bool quiet) {
   check(ds.size() > 0, ds.dir(), "the '" + o.split + "' split is empty");
@@ -557,9 +575,8 @@ EvalResult evaluate(model::GraspModel& m, const data::Dataset& ds, const EvalOpt
   check(o.coverage_radius > 0, "eval", "coverage_radius must be > 0");
   check(o.near_translation > 0 && o.near_rotation > 0, "eval",
         "near_translation and near_rotation must be > 0");
-  std::vector<int64_t> idx;
-  const int64_t n = o.max_samples > 0 ? std::min(o.max_samples, ds.size()) : ds.size();
-  for (int64_t k = 0; k < n; ++k) idx.push_back(k * ds.size() / n);
+  const auto idx = eval_indices(ds.size(), o.max_samples);
+  const auto n = static_cast<int64_t>(idx.size());
   EvalResult r;
   r.name = name;
   r.method = model::method_name(m->config().method);
@@ -596,6 +613,7 @@ EvalResult evaluate(model::GraspModel& m, const data::Dataset& ds, const EvalOpt
       SampleMetrics sm;
       sm.index = chunk[static_cast<size_t>(k)];
       sm.class_id = s.class_id;
+      sm.object = s.object_instance;
       const auto gen = se3::to_pose_set(gs.T_wrist_grasp[k]);
       constexpr auto sym = Symmetry::FingerSwap;
       sm.emd = emd(gen, s.T_wrist_grasp);

@@ -12,9 +12,11 @@
 #include <array>
 #include <cmath>
 #include <limits>
+#include <optional>
 #include <string>
 #include <vector>
 
+#include "data/objects.hpp"
 #include "data/shard.hpp"
 #include "eval/emd.hpp"
 #include "eval/metrics.hpp"
@@ -111,6 +113,10 @@ SampleSim sample_sim_from_json(const nlohmann::json& j);
 struct SampleMetrics {
   int64_t index = 0;  // dataset index within the split
   int class_id = 0;
+  // The sample's object (Sample::object_instance): samples of one object are not independent,
+  // so compare's object-clustered standard error groups by it. −1: not recorded (records
+  // written before it; compare --data looks it up).
+  int64_t object = -1;
   EmdResult emd;  // the paper's distance
   Coverage cov;   // at coverage_radius, the paper's distance
   // The same under the finger swap (eval/emd.hpp Symmetry::FingerSwap), and coverage / precision
@@ -139,6 +145,10 @@ struct EvalResult {
   std::string method, variant;  // model::method_name / variant_name
   std::vector<SampleMetrics> samples;
   double seconds = 0;  // wall time of the whole evaluation
+  // How many of the evaluated samples' objects the model was trained on (training_overlap;
+  // the caller sets it): reported beside the metrics, which measure unseen objects only at
+  // none. Unset: unknown (a model folder without training_objects.json).
+  std::optional<data::ObjectOverlap> seen_in_training;
   // Aggregates: ta_top1, ta_top3, ca, contact_precision/recall/f1 (all in %), emd / emd_rotation /
   // emd_translation / emd_symmetric / emd_symmetric_rotation {mean, std, median}, coverage,
   // precision, coverage_symmetric, precision_symmetric, coverage_near, precision_near (%),
@@ -164,6 +174,14 @@ std::vector<double> finite_values(const std::vector<SampleMetrics>& samples, F f
 
 EvalResult evaluate(model::GraspModel& m, const data::Dataset& ds, const EvalOptions& o,
                     const std::string& name, bool quiet = false);
+
+// The split positions evaluate() measures: all `split_size`, or `max_samples` evenly spaced.
+std::vector<int64_t> eval_indices(int64_t split_size, int64_t max_samples);
+
+// Those samples of `ds` against the model folder's training_objects.json (written by train's
+// export; `hograspflow objects` writes one for an older model); nullopt when it has none.
+std::optional<data::ObjectOverlap> training_overlap(const std::string& model_dir,
+                                                    const data::Dataset& ds, int64_t max_samples);
 
 // The network inputs of dataset samples (image / cached tokens as the model's variant needs).
 sampling::HandInputs hand_inputs(const model::GraspModel& m, const data::Dataset& ds,

@@ -97,6 +97,8 @@ void write_report(const std::vector<EvalResult>& results, const EvalOptions& o,
   for (const auto& r : results) {
     sums.push_back(r.summary());
     metrics["results"].push_back(sums.back());
+    if (r.seen_in_training)
+      metrics["results"].back()["seen_in_training"] = r.seen_in_training->to_json();
   }
   fs::write_file_atomic((sfs::path(out_dir) / "metrics.json").string(), metrics.dump(2) + "\n");
   std::ostringstream per;
@@ -125,6 +127,19 @@ void write_report(const std::vector<EvalResult>& results, const EvalOptions& o,
                                           ", λ_gd = " + fmt(o.sampler.guidance.weight, 4)
                                     : std::string("off"))
      << ".\n\n";
+  for (const auto& r : results) {
+    if (!r.seen_in_training) continue;
+    const auto& seen = *r.seen_in_training;
+    const std::string who = results.size() > 1 ? r.name + ": " : "";
+    if (seen.objects_seen == 0)
+      md << who << "Seen in training: " << seen.describe()
+         << " (the model folder's training_objects.json): every sample measures an unseen "
+            "object.\n\n";
+    else
+      md << "**" << who << "Seen in training: " << seen.describe()
+         << " are in the model's training split** (its training_objects.json): those samples "
+            "measure objects the model was trained on, not unseen ones.\n\n";
+  }
   md << "Symmetric: the same with the finger-swap invariant distance (the minimum over a grasp and "
         "its half turn about the approach axis, which is the same physical grasp; eval/emd.hpp). "
         "F1: contact F1 of the in-contact class, the headline contact number (CA is inflated by "

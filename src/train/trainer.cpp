@@ -23,6 +23,7 @@
 #include "core/progress.hpp"
 #include "core/rng.hpp"
 #include "core/safetensors.hpp"
+#include "data/objects.hpp"
 #include "generative/paths.hpp"
 #include "hand/layout.hpp"
 #include "model/state_dict.hpp"
@@ -737,7 +738,8 @@ void write_summary(const std::string& out_dir, const TrainConfig& cfg, const std
       md << "- loss " << k << ": first step " << first[k] << ", last step " << last[k] << "\n";
   md << "- " << el << " s this session, " << (el > 0 ? (cfg.steps - start) * cfg.batch / el : 0.0)
      << " hands/s\n"
-     << "- exported: model/ (config.json + model.safetensors); curves: loss.png; log: "
+     << "- exported: model/ (config.json + model.safetensors + training_objects.json); curves: "
+        "loss.png; log: "
         "train_log.jsonl\n";
   fs::write_file_atomic((sfs::path(out_dir) / "summary.md").string(), md.str());
 }
@@ -1077,6 +1079,9 @@ void train(const TrainConfig& cfg, const std::string& data_dir, const std::strin
     for (size_t i = 0; i < ema.size(); ++i) ps[i].copy_(ema[i]);  // export the averaged weights
   }
   model::save_model(m, (sfs::path(out_dir) / "model").string());
+  // What eval checks a test split against: it must not hold the objects trained on here.
+  data::write_training_objects((sfs::path(out_dir) / "model" / data::kTrainingObjectsFile).string(),
+                               {data_dir, "train", data::distinct_objects(train_ds)});
   plot_losses(out_dir);
   const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   write_summary(out_dir, cfg, data_dir, train_ds.size(), val_ds.size(), first, last, el, start,

@@ -8,8 +8,10 @@
 #include <filesystem>
 #include <fstream>
 #include <random>
+#include <set>
 
 #include "core/error.hpp"
+#include "data/objects.hpp"
 #include "data/sample_checks.hpp"
 #include "data/shard.hpp"
 #include "render/image_io.hpp"
@@ -157,6 +159,148 @@ TEST(Shard, TruncatedOrForeignFilesGiveClearErrors) {
   EXPECT_THROW(
       write_shard("/nonexistent-dir/x.h5", {random_sample(2, 16, 1, rng)}, {"synth", 16, "{}"}),
       Error);
+}
+
+// The objects of a split (data/objects.hpp) against brute force over the samples written: four
+// objects (two of one family, told apart by their dimensions only), nine samples over three
+// splits in two shards, and the overlap of the test split with the training split's objects.
+TEST(Objects, DistinctObjectsAndOverlapMatchBruteForce) {
+  const auto dir = tmpdir("objects");
+  std::mt19937_64 rng(12);
+  const std::vector<ObjectId> objs = {{0, {1, 0.1 + 0.2, 0.3, 0}},
+                                      {0, {1, 0.3, 0.3, 0}},
+                                      {1, {2, 1.0 / 3.0, 0, 0}},
+                                      {2, {-1, 0, 0, 0}}};
+  // random_sample's split is i mod 3: train 0, 3, 6 hold objects 0, 1, 0; test 2, 5, 8 hold 1,
+  // 2, 3.
+  const int object_of[9] = {0, 3, 1, 1, 2, 2, 0, 3, 3};
+  std::vector<Sample> samples;
+  for (int i = 0; i < 9; ++i) {
+    auto x = random_sample(i, 8, 1, rng);
+    const auto& o = objs[static_cast<size_t>(object_of[i])];
+    x.object_family = o.family;
+    x.object_shape = o.shape;
+    samples.push_back(x);
+  }
+  write_shard(dir + "/a.h5", {samples.begin(), samples.begin() + 5}, {"synth", 8, "{}"});
+  write_shard(dir + "/b.h5", {samples.begin() + 5, samples.end()}, {"synth", 8, "{}"});
+  auto brute = [&](SplitTag t) {
+    std::set<ObjectId> s;
+    for (const auto& x : samples)
+      if (x.split == t) s.insert({x.object_family, x.object_shape});
+    return std::vector<ObjectId>(s.begin(), s.end());
+  };
+  const Dataset train(dir, "train"), test(dir, "test");
+  EXPECT_EQ(distinct_objects(train), brute(SplitTag::Train));
+  EXPECT_EQ(distinct_objects(test), brute(SplitTag::Test));
+  int64_t k = 0;  // the split's samples in file order
+  for (const auto& x : samples) {
+    if (x.split == SplitTag::Test) {
+      EXPECT_EQ(test.object_id(k), x.object_id());
+      ++k;
+    }
+  }
+  ASSERT_EQ(k, test.size());
+  EXPECT_THROW(test.object_id(k), Error);
+
+  const auto training = brute(SplitTag::Train);
+  const std::set<ObjectId> in_train(training.begin(), training.end());
+  std::vector<int64_t> idx;
+  for (int64_t i = 0; i < test.size(); ++i) idx.push_back(i);
+  const auto r = object_overlap(test, idx, training);
+  std::set<ObjectId> all, seen;
+  int64_t samples_seen = 0;
+  for (const auto& x : samples)
+    if (x.split == SplitTag::Test) {
+      all.insert(x.object_id());
+      if (in_train.count(x.object_id())) {
+        seen.insert(x.object_id());
+        ++samples_seen;
+      }
+    }
+  ASSERT_GT(seen.size(), 0u);  // else the test could not tell a count from zero
+  ASSERT_LT(seen.size(), all.size());
+  EXPECT_EQ(r.objects, static_cast<int64_t>(all.size()));
+  EXPECT_EQ(r.objects_seen, static_cast<int64_t>(seen.size()));
+  EXPECT_EQ(r.samples, test.size());
+  EXPECT_EQ(r.samples_seen, samples_seen);
+  EXPECT_EQ(r.seen, std::vector<ObjectId>(seen.begin(), seen.end()));
+  EXPECT_EQ(r.describe(), std::to_string(seen.size()) + " of the " + std::to_string(all.size()) +
+                              " objects (" + std::to_string(samples_seen) + " of the " +
+                              std::to_string(test.size()) + " samples)");
+  EXPECT_EQ(object_overlap(test, {0}, {}).describe(), "none of the 1 objects");
+}
+
+// A shard before version 2 has no object_shape: its objects are identified by family alone.
+TEST(Objects, Version1ShardsIdentifyObjectsByFamily) {
+  const auto dir = tmpdir("objects_v1");
+  std::mt19937_64 rng(2);
+  auto x = random_sample(0, 8, 1, rng);
+  x.object_shape = {3, 0.01, 0.1, 0};
+  const auto path = dir + "/v1.h5";
+  write_shard(path, {x}, {"synth", 8, "{}"});
+  {
+    H5::H5File f(path, H5F_ACC_RDWR);
+    const int64_t v1 = 1;
+    f.openAttribute("version").write(H5::PredType::NATIVE_INT64, &v1);
+    for (const char* name :
+         {"object_shape", "estimate_hand_pose", "estimate_hand_shape", "estimate_T_cam_wrist"})
+      f.unlink(name);
+  }
+  const ObjectId want{x.object_family, {-1, 0, 0, 0}};
+  EXPECT_EQ(ShardReader(path).object_id(0), want);
+}
+
+// training_objects.json keeps doubles exactly (equality decides whether an object was seen).
+TEST(Objects, TrainingObjectsRoundTripExactly) {
+  const auto path = tmpdir("objects_io") + "/training_objects.json";
+  TrainingObjects t;
+  t.dataset = "data/synth";
+  t.objects = {
+      {0, {1, 0.1 + 0.2, 1.0 / 3.0, 1e-300}}, {4, {-1, 0, 0, 0}}, {7, {0, 0.015, 0.02, 0.5}}};
+  write_training_objects(path, t);
+  const auto r = read_training_objects(path);
+  EXPECT_EQ(r.dataset, "data/synth");
+  EXPECT_EQ(r.split, "train");
+  EXPECT_EQ(r.objects, t.objects);
+}
+
+TEST(Objects, BadTrainingObjectsNameTheFileAndField) {
+  const auto dir = tmpdir("objects_bad");
+  const std::string head =
+      R"({"schema": "hograspflow-training-objects", "version": 1, "dataset": "d", "split": "train", )";
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {R"({"schema": "x", "version": 1, "objects": []})", "schema is 'x', expected"},
+      {R"({"schema": "hograspflow-training-objects", "version": 2, "objects": []})",
+       "version 2 is not 1"},
+      {R"({"schema": "hograspflow-training-objects", "version": 1})", "missing the 'objects' list"},
+      {head + R"("objects": [], "extra": 1})", "unknown field 'extra'"},
+      {head + R"("objects": [{"family": 0}]})", "objects[0]: needs 'family' and 'shape'"},
+      {head + R"("objects": [{"family": 0, "shape": [1, 0.1, 0.2]}]})",
+       "objects[0]: field 'shape' must hold 4 numbers"},
+      {head + R"("objects": [{"family": 0, "shape": [1.5, 0.1, 0.2, 0]}]})",
+       "objects[0]: shape[0] must be -1 or a primitive kind 0..4"},
+      {head + R"("objects": [{"family": 0, "shape": [7, 0.1, 0.2, 0]}]})",
+       "shape[0] must be -1 or a primitive kind 0..4"},
+      {head + R"("objects": [{"family": 0, "shape": [1, -0.1, 0.2, 0]}]})",
+       "objects[0]: shape dimensions must be finite and non-negative"},
+      {head + R"("objects": [{"family": 2.5, "shape": [1, 0.1, 0.2, 0]}]})",
+       "objects[0]: field 'family'"},
+      {head + R"("objects": [{"family": 0, "shape": [1, 0.1, 0.2, 0], "id": 3}]})",
+       "objects[0]: unknown field 'id'"},
+      {head + R"("objects": [{"family": 0, "shape": [1, 0.1, 0.2, 0]},
+                             {"family": 0, "shape": [1, 0.1, 0.2, 0]}]})",
+       "objects[1]: the object is listed twice"},
+  };
+  for (size_t i = 0; i < cases.size(); ++i) {
+    const auto path = dir + "/bad" + std::to_string(i) + ".json";
+    std::ofstream(path) << cases[i].first;
+    const auto msg = test::error_of([&] { read_training_objects(path); });
+    EXPECT_NE(msg.find(path), std::string::npos) << msg;
+    EXPECT_NE(msg.find(cases[i].second), std::string::npos) << i << ": " << msg;
+  }
+  EXPECT_NE(test::error_of([&] { read_training_objects(dir + "/nope.json"); }).find("nope.json"),
+            std::string::npos);
 }
 
 }  // namespace

@@ -1048,5 +1048,45 @@ TEST(HOGraspNetLabel, CroppedReleaseAgreesWithTheFullFrames) {
                {"mas_0.jpg", "320x240", "640x480"});
 }
 
+// Why eval counts the training objects of a split (data/objects.hpp): two catalogues of one seed
+// and different sizes share the first family's first instances, since that family's draws
+// start the catalogue's random stream whatever the size, and no other object. Brute force over
+// every pair of instances of --instances 12 and 48 (the bundled model's two datasets).
+TEST(Synth, CataloguesOfOneSeedShareOnlyTheFirstFamilysFirstInstances) {
+  auto o12 = small_options(), o48 = small_options();
+  o12.instances_per_family = 12;
+  o48.instances_per_family = 48;
+  const SynthWorld w12(o12, 7), w48(o48, 7);
+  ASSERT_EQ(w12.instances().size(), 8u * 12u);
+  ASSERT_EQ(w48.instances().size(), 8u * 48u);
+  auto same = [](const ObjectInstance& a, const ObjectInstance& b) {
+    return a.family == b.family && a.shape.kind == b.shape.kind && a.shape.dims == b.shape.dims;
+  };
+  std::vector<std::pair<int, int>> shared;  // (k in 12, k in 48)
+  for (const auto& a : w12.instances())
+    for (const auto& b : w48.instances())
+      if (same(a, b)) shared.emplace_back(a.id, b.id);
+  ASSERT_EQ(shared.size(), 12u);
+  for (int k = 0; k < 12; ++k) {
+    EXPECT_EQ(shared[static_cast<size_t>(k)], std::make_pair(k, k));  // family 0, k = k
+    const auto& b = w48.instances()[static_cast<size_t>(k)];
+    EXPECT_EQ(b.split, SplitTag::Train);  // the 12-catalogue's val (9) and test (10, 11) too
+    // The Sample-level identity agrees: the same ObjectId.
+    const auto& a = w12.instances()[static_cast<size_t>(k)];
+    const ObjectId ia{
+        a.family,
+        {static_cast<double>(a.shape.kind), a.shape.dims.x(), a.shape.dims.y(), a.shape.dims.z()}};
+    const ObjectId ib{
+        b.family,
+        {static_cast<double>(b.shape.kind), b.shape.dims.x(), b.shape.dims.y(), b.shape.dims.z()}};
+    EXPECT_EQ(ia, ib);
+  }
+  EXPECT_EQ(w12.instances()[10].split, SplitTag::Test);
+  // Another seed shares nothing.
+  const SynthWorld w8(o12, 8);
+  for (const auto& a : w8.instances())
+    for (const auto& b : w48.instances()) EXPECT_FALSE(same(a, b)) << a.id << " " << b.id;
+}
+
 }  // namespace
 }  // namespace hgf::data

@@ -9,12 +9,14 @@
 #include <fstream>
 #include <functional>
 #include <random>
+#include <set>
 
 #include "eval/compare.hpp"
 #include "eval/noise_curve.hpp"
 #include "eval/report.hpp"
 #include "support/errors.hpp"
 #include "support/scratch.hpp"
+#include "support/tiny_data.hpp"
 
 namespace hgf::eval {
 namespace {
@@ -237,6 +239,140 @@ TEST(Compare, ADepthRankingOnOneSideOnlyIsNotPaired) {
       EXPECT_EQ(m.r.n, 0);
       EXPECT_TRUE(std::isnan(m.r.diff));
     }
+}
+
+// --exclude-types: the samples of those grasp types leave both sides after the sets are checked;
+// each side is then the summary of its evaluation without them.
+TEST(Compare, ExcludedTypesLeaveBothSides) {
+  const auto root = test::scratch_dir("compare", "exclude");
+  const auto ra = random_result("r", 40, 1, true), rb = random_result("r", 40, 2, true);
+  auto seen = ra;  // A's report also says how many of its objects the model trained on
+  seen.seen_in_training = data::ObjectOverlap{16, 2, 40, 5, {}};
+  write_report({seen}, options(), root + "/a", "A", "");
+  write_report({rb}, options(), root + "/b", "B", "");
+  const auto c = compare(read_eval_run(root + "/a"), read_eval_run(root + "/b"), {2, 5, 2});
+  EXPECT_EQ(c.seen_a, "2 of the 16 objects (5 of the 40 samples)");
+  EXPECT_EQ(c.seen_b, "");
+  auto without = [](EvalResult r) {
+    std::erase_if(r.samples,
+                  [](const SampleMetrics& x) { return x.class_id == 2 || x.class_id == 5; });
+    return r;
+  };
+  const auto fa = without(ra), fb = without(rb);
+  ASSERT_LT(fa.samples.size(), ra.samples.size());
+  EXPECT_EQ(c.samples, static_cast<int64_t>(fa.samples.size()));
+  EXPECT_EQ(c.excluded_samples, static_cast<int64_t>(ra.samples.size() - fa.samples.size()));
+  EXPECT_EQ(c.excluded_types, (std::vector<int>{2, 5}));
+  const auto sa = fa.summary(), sb = fb.summary();
+  for (const auto& m : c.metrics) {
+    SCOPED_TRACE(m.key);
+    const double va = curve_value(sa, m.key), vb = curve_value(sb, m.key);
+    EXPECT_NEAR(m.scale * m.r.a, va, 1e-9 * std::max(1.0, std::abs(va)));
+    EXPECT_NEAR(m.scale * m.r.b, vb, 1e-9 * std::max(1.0, std::abs(vb)));
+  }
+  const auto md = comparison_markdown(c);
+  EXPECT_NE(md.find(std::to_string(c.samples) + " samples, paired by dataset index, without the " +
+                    std::to_string(c.excluded_samples) +
+                    " samples of grasp types 2 (Small Diameter), 5 ("),
+            std::string::npos)
+      << md;
+  EXPECT_NE(md.find("Seen in training (each side's report.md): A 2 of the 16 objects (5 of the 40 "
+                    "samples); B not recorded."),
+            std::string::npos);
+  const auto a = read_eval_run(root + "/a"), b = read_eval_run(root + "/b");
+  EXPECT_NE(
+      test::error_of([&] { compare(a, b, {34}); }).find("excluded grasp type 34 is not a GRASP id"),
+      std::string::npos);
+  EXPECT_NE(test::error_of([&] {
+              compare(a, b, {1, 2, 3, 4, 5, 6, 7});
+            }).find("leaves 0 samples; a paired comparison needs at least 2"),
+            std::string::npos);
+}
+
+// The by-object standard error: with one sample per object it is the ordinary one; with equal
+// objects, for a mean, it is the spread of the objects' mean changes, sd(object means) / √G.
+TEST(PairedRatio, ByObjectIsTheOrdinaryErrorForSingletonsAndTheObjectSpreadForEqualObjects) {
+  std::mt19937 rng(5);
+  std::normal_distribution<double> g(0, 1);
+  const int G = 7, m = 4, n = G * m;
+  std::vector<double> a, b, one(n, 1.0);
+  std::vector<int64_t> object, singleton;
+  for (int o = 0; o < G; ++o) {
+    const double shift = 0.5 * g(rng);  // an object where B is better or worse throughout
+    for (int k = 0; k < m; ++k) {
+      a.push_back(g(rng));
+      b.push_back(a.back() + shift + 0.2 * g(rng));
+      object.push_back(100 + 3 * o);  // ids need not be dense
+      singleton.push_back(static_cast<int64_t>(a.size()));
+    }
+  }
+  const auto plain = paired_ratio(a, one, b, one);
+  EXPECT_TRUE(std::isnan(plain.se_cluster));
+  EXPECT_EQ(plain.clusters, 0);
+  const auto single = paired_ratio(a, one, b, one, singleton);
+  EXPECT_EQ(single.clusters, n);
+  EXPECT_NEAR(single.se_cluster, single.se, 1e-12);
+  const auto by = paired_ratio(a, one, b, one, object);
+  EXPECT_EQ(by.clusters, G);
+  std::vector<double> means;
+  for (int o = 0; o < G; ++o) {
+    double s = 0;
+    for (int k = 0; k < m; ++k) s += b[o * m + k] - a[o * m + k];
+    means.push_back(s / m);
+  }
+  double mu = 0, ss = 0;
+  for (double x : means) mu += x / G;
+  for (double x : means) ss += (x - mu) * (x - mu);
+  EXPECT_NEAR(by.se_cluster, std::sqrt(ss / (G - 1) / G), 1e-12);
+  EXPECT_GT(by.se_cluster, 1.5 * by.se);  // the shared per-object shift is what SE misses
+  EXPECT_NE(test::error_of([&] { paired_ratio(a, one, b, one, {1, 2}); }).find("one per sample"),
+            std::string::npos);
+}
+
+// The samples' objects: recorded by eval, looked up in the dataset for older records
+// (attach_objects, against whole samples read here), and then the by-object columns.
+TEST(Compare, ObjectsFromTheDatasetGiveTheByObjectError) {
+  const auto root = test::scratch_dir("compare", "objects");
+  const data::Dataset ds(test::write_tiny_dataset(root + "/data"), "all");
+  auto ra = random_result("r", static_cast<int>(ds.size() / 3), 1, false);
+  auto rb = random_result("r", static_cast<int>(ds.size() / 3), 2, false);
+  for (auto* r : {&ra, &rb})
+    for (auto& x : r->samples) x.class_id = ds.class_id(x.index);
+  write_report({ra}, options(), root + "/a", "A", "");
+  write_report({rb}, options(), root + "/b", "B", "");
+  auto a = read_eval_run(root + "/a"), b = read_eval_run(root + "/b");
+  EXPECT_EQ(compare(a, b).objects, 0);  // not recorded: no by-object error
+  EXPECT_EQ(comparison_markdown(compare(a, b)).find("SE by object"), std::string::npos);
+  attach_objects(a, ds);
+  for (const auto& x : a.samples) EXPECT_EQ(x.object, ds.get(x.index).object_instance);
+  const auto c = compare(a, b);  // one side attached is enough
+  std::set<int64_t> objs;
+  for (const auto& x : a.samples) objs.insert(x.object);
+  EXPECT_EQ(c.objects, static_cast<int64_t>(objs.size()));
+  ASSERT_GE(c.objects, 2);
+  EXPECT_EQ(c.metrics[0].r.clusters, c.objects);
+  EXPECT_TRUE(std::isfinite(c.metrics[0].r.se_cluster));
+  EXPECT_NE(comparison_markdown(c).find("| SE by object | Δ / SE by object | n |"),
+            std::string::npos);
+  // Records eval writes carry the object; another object on the other side is refused.
+  auto rec = ra;
+  for (auto& x : rec.samples) x.object = ds.get(x.index).object_instance;
+  write_report({rec}, options(), root + "/rec", "R", "");
+  const auto r = read_eval_run(root + "/rec");
+  for (size_t i = 0; i < r.samples.size(); ++i) EXPECT_EQ(r.samples[i].object, a.samples[i].object);
+  auto wrong = b;
+  for (auto& x : wrong.samples) x.object = 999;
+  EXPECT_NE(test::error_of([&] { compare(a, wrong); }).find("is of object 999 but of object"),
+            std::string::npos);
+  // The wrong dataset for a record: another grasp type there, or an index beyond the split.
+  auto other = read_eval_run(root + "/a");
+  other.samples[0].class_id = ds.class_id(other.samples[0].index) % 33 + 1;
+  EXPECT_NE(test::error_of([&] { attach_objects(other, ds); }).find("not the dataset it evaluated"),
+            std::string::npos);
+  other = read_eval_run(root + "/a");
+  other.samples[0].index = ds.size();
+  EXPECT_NE(test::error_of([&] { attach_objects(other, ds); }).find("is outside the"),
+            std::string::npos);
 }
 
 TEST(Compare, RefusesWhatWouldNotBeAPairedComparison) {

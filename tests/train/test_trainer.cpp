@@ -12,9 +12,11 @@
 #include <iostream>
 #include <map>
 #include <nlohmann/json.hpp>
+#include <set>
 
 #include "core/error.hpp"
 #include "core/safetensors.hpp"
+#include "data/objects.hpp"
 #include "data/synth.hpp"
 #include "model/grasp_model.hpp"
 #include "support/errors.hpp"
@@ -251,6 +253,13 @@ TEST(Training, RunExportsAModelAndResumesExactly) {
   const auto o2 =
       model::load_model(a + "/model")->perception->forward(batch.hand, batch.image, batch.contact);
   EXPECT_TRUE(torch::equal(o1.class_logits, o2.class_logits));
+  // The export records the training split's objects, read here from the whole samples.
+  std::set<data::ObjectId> want;
+  for (int64_t i = 0; i < ds.size(); ++i) want.insert(ds.get(i).object_id());
+  const auto rec = data::read_training_objects(a + "/model/" + data::kTrainingObjectsFile);
+  EXPECT_EQ(rec.objects, std::vector<data::ObjectId>(want.begin(), want.end()));
+  EXPECT_EQ(rec.dataset, tiny_data());
+  EXPECT_EQ(rec.split, "train");
   // A flipped bit in the weights, or a truncated file, is refused with the file named.
   const auto w = a + "/model/model.safetensors";
   std::string bytes;
