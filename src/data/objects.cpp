@@ -55,8 +55,8 @@ TrainingObjects read_training_objects(const std::string& path) {
     e.get("family", o.family).get("shape", shape);
     e.finish();
     check(shape.size() == 4, where, "field 'shape' must hold 4 numbers (kind and 3 dimensions)");
-    check(shape[0] == std::floor(shape[0]) && shape[0] >= -1 && shape[0] <= 4, where,
-          "shape[0] must be -1 or a primitive kind 0..4");
+    check(shape[0] == std::floor(shape[0]) && shape[0] >= ObjectId::kNoShape && shape[0] <= 4,
+          where, "shape[0] must be -1 or a primitive kind 0..4 (-2: no shape recorded)");
     for (size_t d = 1; d < 4; ++d)
       check(std::isfinite(shape[d]) && shape[d] >= 0, where,
             "shape dimensions must be finite and non-negative");

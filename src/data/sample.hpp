@@ -23,6 +23,9 @@ SplitTag parse_split(const std::string& name);  // "train" | "val" | "test"
 // instances come from the same random stream whatever --instances says, so a test split of one
 // catalogue size can hold training objects of another (data/objects.hpp counts them).
 struct ObjectId {
+  // shape[0] of an object read from a shard before version 2, which stored no shape: shape[1]
+  // is then its instance id, which tells objects apart within that dataset only.
+  static constexpr double kNoShape = -2;
   int family = 0;
   std::array<double, 4> shape{-1, 0, 0, 0};
   auto operator<=>(const ObjectId&) const = default;

@@ -426,6 +426,17 @@ ShardReader::ShardReader(const std::string& path) : impl_(std::make_unique<Impl>
     m.object_family = m.read_rows<int32_t>("object_family", 0, N);
     m.object_instance = m.read_rows<int32_t>("object_instance", 0, N);
     if (m.has_object_shape) m.object_shape = m.read_rows<double>("object_shape", 0, N);
+    // A foreign writer's NaN would break the ordering object sets rely on (data/objects.hpp).
+    for (size_t r = 0; r < m.object_shape.size(); r += 4) {
+      const double kind = m.object_shape[r];
+      if (!(kind == -1 || (kind == std::floor(kind) && kind >= 0 && kind <= 4)))
+        m.fail("dataset 'object_shape', row " + std::to_string(r / 4) +
+               ": the kind must be -1 or a primitive kind 0..4");
+      for (size_t k = 1; k < 4; ++k)
+        if (!(std::isfinite(m.object_shape[r + k]) && m.object_shape[r + k] >= 0))
+          m.fail("dataset 'object_shape', row " + std::to_string(r / 4) +
+                 ": dimensions must be finite and non-negative");
+    }
     for (auto s : m.split)
       if (s > 2) m.fail("dataset 'split' holds a value outside 0..2");
     for (auto c : m.class_id)
@@ -465,6 +476,8 @@ ObjectId ShardReader::object_id(int64_t i) const {
   if (!impl_->object_shape.empty())
     std::copy_n(impl_->object_shape.begin() + static_cast<std::ptrdiff_t>(4 * r), 4,
                 id.shape.begin());
+  else  // before version 2: no shape; the instance id tells objects apart within the dataset
+    id.shape = {ObjectId::kNoShape, static_cast<double>(impl_->object_instance.at(r)), 0, 0};
   return id;
 }
 

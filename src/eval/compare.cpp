@@ -175,7 +175,18 @@ std::string side_name(const EvalRun& r) {
 }  // namespace
 
 void attach_objects(EvalRun& run, const data::Dataset& ds) {
+  // The samples eval measured of a split of this size: another dataset of other size differs
+  // here, and the grasp type check below catches most of the rest (synth's type is the index
+  // mod 8, so it cannot tell two synth datasets of one size apart: a recorded object can).
+  int64_t max_samples = 0;
+  json_get(run.options, "max_samples", max_samples, run.dir + "/metrics.json: options");
+  const auto want = eval_indices(ds.size(), max_samples);
+  const std::set<int64_t> measured(want.begin(), want.end());
   for (auto& s : run.samples) {
+    check(measured.count(s.index), run.dir + "/per_sample.jsonl",
+          "sample " + std::to_string(s.index) + " is not one eval measures of the " +
+              std::to_string(ds.size()) + " samples of that split of " + ds.dir() +
+              " (max_samples " + std::to_string(max_samples) + "): not the dataset it evaluated");
     check(s.index >= 0 && s.index < ds.size(), run.dir + "/per_sample.jsonl",
           "sample " + std::to_string(s.index) + " is outside the " + std::to_string(ds.size()) +
               " samples of that split of " + ds.dir() + ": not the dataset it evaluated");
@@ -183,7 +194,12 @@ void attach_objects(EvalRun& run, const data::Dataset& ds) {
           "sample " + std::to_string(s.index) + " has grasp type " + std::to_string(s.class_id) +
               " but " + std::to_string(ds.class_id(s.index)) + " in " + ds.dir() +
               ": not the dataset it evaluated");
-    s.object = ds.object_instance(s.index);
+    const int64_t object = ds.object_instance(s.index);
+    check(s.object < 0 || s.object == object, run.dir + "/per_sample.jsonl",
+          "sample " + std::to_string(s.index) + " records object " + std::to_string(s.object) +
+              " but is of object " + std::to_string(object) + " in " + ds.dir() +
+              ": not the dataset it evaluated");
+    s.object = object;
   }
 }
 
@@ -221,16 +237,18 @@ EvalRun read_eval_run(const std::string& dir, const std::string& result) {
   }
   for (const auto& r : m.at("results")) {
     if (r.at("name") != run.result || !r.contains("seen_in_training")) continue;
-    const auto& seen = r.at("seen_in_training");
-    data::ObjectOverlap o;
     const auto where = met_path + ": seen_in_training";
-    json_get(seen, "objects", o.objects, where);
-    json_get(seen, "objects_seen", o.objects_seen, where);
-    json_get(seen, "samples", o.samples, where);
-    json_get(seen, "samples_seen", o.samples_seen, where);
-    check(seen.is_object() && o.objects_seen >= 0 && o.objects_seen <= o.objects &&
-              o.samples_seen >= 0 && o.samples_seen <= o.samples,
-          where, "needs counts with 0 <= objects_seen <= objects and 0 <= samples_seen <= samples");
+    JsonFields f(r.at("seen_in_training"), where, "the count of objects seen in training");
+    data::ObjectOverlap o;
+    for (const char* k : {"objects", "objects_seen", "samples", "samples_seen"})
+      check(f.has(k), where, std::string("missing field '") + k + "'");
+    f.get("objects", o.objects).get("objects_seen", o.objects_seen);
+    f.get("samples", o.samples).get("samples_seen", o.samples_seen);
+    if (f.has("seen")) f.raw("seen");  // the objects themselves, for a person to read
+    f.finish();
+    check(o.objects_seen >= 0 && o.objects_seen <= o.objects && o.samples_seen >= 0 &&
+              o.samples_seen <= o.samples,
+          where, "needs 0 <= objects_seen <= objects and 0 <= samples_seen <= samples");
     run.seen_in_training = o.describe();
   }
 
@@ -468,15 +486,17 @@ std::string comparison_markdown(const Comparison& c, bool with_figure) {
         "the noise of this many samples.\n\n";
   if (!c.seen_a.empty() || !c.seen_b.empty()) {
     auto side = [](const std::string& s) { return s.empty() ? std::string("not recorded") : s; };
-    md << "Seen in training (each side's report.md): A " << side(c.seen_a) << "; B "
-       << side(c.seen_b) << ".\n\n";
+    md << "Seen in training (each side's report.md, over all of its samples): A "
+       << side(c.seen_a) << "; B " << side(c.seen_b) << ".\n\n";
   }
   const bool by_object = c.objects > 0;
   if (by_object)
     md << "SE by object: the same change with the " << c.objects
        << " objects as the units (cluster-robust): the samples of one object are not "
           "independent, so this is the standard error to read when the objects, not the "
-          "samples, are what a result should generalise over.\n\n"
+          "samples, are what a result should generalise over (with few objects, read |Δ| / SE "
+          "against Student's t with one degree of freedom fewer than the objects: 2.1 for 16 "
+          "objects at 95 %).\n\n"
        << "| metric | A | B | Δ (B − A) | Δ / SE | SE by object | Δ / SE by object | n |\n"
           "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |\n";
   else

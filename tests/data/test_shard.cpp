@@ -231,7 +231,7 @@ TEST(Objects, DistinctObjectsAndOverlapMatchBruteForce) {
   EXPECT_EQ(object_overlap(test, {0}, {}).describe(), "none of the 1 objects");
 }
 
-// A shard before version 2 has no object_shape: its objects are identified by family alone.
+// A shard before version 2 has no object_shape: its objects are told apart by their instance id.
 TEST(Objects, Version1ShardsIdentifyObjectsByFamily) {
   const auto dir = tmpdir("objects_v1");
   std::mt19937_64 rng(2);
@@ -247,8 +247,27 @@ TEST(Objects, Version1ShardsIdentifyObjectsByFamily) {
          {"object_shape", "estimate_hand_pose", "estimate_hand_shape", "estimate_T_cam_wrist"})
       f.unlink(name);
   }
-  const ObjectId want{x.object_family, {-1, 0, 0, 0}};
+  const ObjectId want{x.object_family,
+                      {ObjectId::kNoShape, static_cast<double>(x.object_instance), 0, 0}};
   EXPECT_EQ(ShardReader(path).object_id(0), want);
+}
+
+// A foreign shard's NaN in object_shape is refused on open: it would break the ordering of the
+// object sets (data/objects.hpp).
+TEST(Objects, ANonFiniteObjectShapeIsRefusedOnOpen) {
+  const auto dir = tmpdir("objects_nan");
+  std::mt19937_64 rng(3);
+  const auto path = dir + "/nan.h5";
+  write_shard(path, {random_sample(0, 8, 1, rng)}, {"synth", 8, "{}"});
+  {
+    H5::H5File f(path, H5F_ACC_RDWR);
+    const double bad[4] = {1, std::nan(""), 0.1, 0};
+    f.openDataSet("object_shape").write(bad, H5::PredType::NATIVE_DOUBLE);
+  }
+  const auto msg = test::error_of([&] { ShardReader r(path); });
+  EXPECT_NE(msg.find(path), std::string::npos) << msg;
+  EXPECT_NE(msg.find("dataset 'object_shape', row 0: dimensions must be finite"), std::string::npos)
+      << msg;
 }
 
 // training_objects.json keeps doubles exactly (equality decides whether an object was seen).

@@ -1071,17 +1071,15 @@ TEST(Synth, CataloguesOfOneSeedShareOnlyTheFirstFamilysFirstInstances) {
     EXPECT_EQ(shared[static_cast<size_t>(k)], std::make_pair(k, k));  // family 0, k = k
     const auto& b = w48.instances()[static_cast<size_t>(k)];
     EXPECT_EQ(b.split, SplitTag::Train);  // the 12-catalogue's val (9) and test (10, 11) too
-    // The Sample-level identity agrees: the same ObjectId.
-    const auto& a = w12.instances()[static_cast<size_t>(k)];
-    const ObjectId ia{
-        a.family,
-        {static_cast<double>(a.shape.kind), a.shape.dims.x(), a.shape.dims.y(), a.shape.dims.z()}};
-    const ObjectId ib{
-        b.family,
-        {static_cast<double>(b.shape.kind), b.shape.dims.x(), b.shape.dims.y(), b.shape.dims.z()}};
-    EXPECT_EQ(ia, ib);
   }
   EXPECT_EQ(w12.instances()[10].split, SplitTag::Test);
+  // A sample's ObjectId is its instance's family and solid (what eval compares across datasets).
+  const auto x = w48.generate(8);  // class = index mod 8: a handle
+  const auto& inst = w48.instances()[static_cast<size_t>(x.object_instance)];
+  const ObjectId want{inst.family, {static_cast<double>(inst.shape.kind), inst.shape.dims.x(),
+                                    inst.shape.dims.y(), inst.shape.dims.z()}};
+  EXPECT_EQ(x.object_id(), want);
+  EXPECT_EQ(x.object_family, 0);
   // Another seed shares nothing.
   const SynthWorld w8(o12, 8);
   for (const auto& a : w8.instances())

@@ -11,6 +11,7 @@
 #include <random>
 #include <set>
 
+#include "core/json_io.hpp"
 #include "eval/compare.hpp"
 #include "eval/noise_curve.hpp"
 #include "eval/report.hpp"
@@ -276,8 +277,8 @@ TEST(Compare, ExcludedTypesLeaveBothSides) {
                     " samples of grasp types 2 (Small Diameter), 5 ("),
             std::string::npos)
       << md;
-  EXPECT_NE(md.find("Seen in training (each side's report.md): A 2 of the 16 objects (5 of the 40 "
-                    "samples); B not recorded."),
+  EXPECT_NE(md.find("Seen in training (each side's report.md, over all of its samples): A 2 of "
+                    "the 16 objects (5 of the 40 samples); B not recorded."),
             std::string::npos);
   const auto a = read_eval_run(root + "/a"), b = read_eval_run(root + "/b");
   EXPECT_NE(
@@ -338,8 +339,10 @@ TEST(Compare, ObjectsFromTheDatasetGiveTheByObjectError) {
   auto rb = random_result("r", static_cast<int>(ds.size() / 3), 2, false);
   for (auto* r : {&ra, &rb})
     for (auto& x : r->samples) x.class_id = ds.class_id(x.index);
-  write_report({ra}, options(), root + "/a", "A", "");
-  write_report({rb}, options(), root + "/b", "B", "");
+  auto o = options();
+  o.max_samples = ds.size() / 3;  // eval's evenly spaced samples are then 0, 3, 6, ...
+  write_report({ra}, o, root + "/a", "A", "");
+  write_report({rb}, o, root + "/b", "B", "");
   auto a = read_eval_run(root + "/a"), b = read_eval_run(root + "/b");
   EXPECT_EQ(compare(a, b).objects, 0);  // not recorded: no by-object error
   EXPECT_EQ(comparison_markdown(compare(a, b)).find("SE by object"), std::string::npos);
@@ -357,7 +360,7 @@ TEST(Compare, ObjectsFromTheDatasetGiveTheByObjectError) {
   // Records eval writes carry the object; another object on the other side is refused.
   auto rec = ra;
   for (auto& x : rec.samples) x.object = ds.get(x.index).object_instance;
-  write_report({rec}, options(), root + "/rec", "R", "");
+  write_report({rec}, o, root + "/rec", "R", "");
   const auto r = read_eval_run(root + "/rec");
   for (size_t i = 0; i < r.samples.size(); ++i) EXPECT_EQ(r.samples[i].object, a.samples[i].object);
   auto wrong = b;
@@ -371,7 +374,25 @@ TEST(Compare, ObjectsFromTheDatasetGiveTheByObjectError) {
             std::string::npos);
   other = read_eval_run(root + "/a");
   other.samples[0].index = ds.size();
-  EXPECT_NE(test::error_of([&] { attach_objects(other, ds); }).find("is outside the"),
+  EXPECT_NE(test::error_of([&] { attach_objects(other, ds); }).find("is not one eval measures"),
+            std::string::npos);
+  other = read_eval_run(root + "/a");
+  other.samples[0].index = 1;  // inside the split, but not a sample of the evenly spaced 1 in 3
+  EXPECT_NE(test::error_of([&] { attach_objects(other, ds); }).find("is not one eval measures"),
+            std::string::npos);
+  // A recorded object is checked, not overwritten.
+  auto recorded = read_eval_run(root + "/rec");
+  recorded.samples[1].object = 12345;
+  EXPECT_NE(test::error_of([&] { attach_objects(recorded, ds); }).find("records object 12345 but"),
+            std::string::npos);
+  // A malformed seen_in_training in metrics.json is named.
+  {
+    auto j = read_json_file(root + "/rec/metrics.json", "m");
+    j["results"][0]["seen_in_training"] = nlohmann::json::object({{"objects", 3}});
+    std::ofstream(root + "/rec/metrics.json") << j.dump();
+  }
+  EXPECT_NE(test::error_of([&] { read_eval_run(root + "/rec"); })
+                .find("metrics.json: seen_in_training: missing field 'objects_seen'"),
             std::string::npos);
 }
 
