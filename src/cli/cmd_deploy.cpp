@@ -155,6 +155,7 @@ void add_deploy_commands(CLI::App& app, Commands& cmds) {
     struct Args {
       std::string out = "build/example";
       uint64_t seed = 7;
+      int instances = 48;
       int64_t index = -1;
       double depth_error = 0.04;
       bool left = false;
@@ -162,6 +163,10 @@ void add_deploy_commands(CLI::App& app, Commands& cmds) {
     auto a = std::make_shared<Args>();
     sub->add_option("--out", a->out, "output folder");
     sub->add_option("--seed", a->seed, "synthetic world seed (7: the bundled model's data)");
+    sub->add_option("--instances", a->instances,
+                    "object instances per family (48: the bundled model's catalogue, so that a "
+                    "test-split object is one it never trained on; docs/dataset.md)")
+        ->check(CLI::Range(4, 100000));
     sub->add_option("--index", a->index, "sample index (default: the first test-split sample)");
     sub->add_option("--depth-error", a->depth_error,
                     "metres added to the hand's distance along its ray in hands.json (a WiLoR-like "
@@ -169,7 +174,9 @@ void add_deploy_commands(CLI::App& app, Commands& cmds) {
         ->check(CLI::Range(-0.2, 0.2));
     sub->add_flag("--left", a->left, "mirror the frame: a left hand");
     cmds.add(sub, [a] {
-      const data::SynthWorld world(data::SynthOptions{}, a->seed);
+      data::SynthOptions opts;
+      opts.instances_per_family = a->instances;
+      const data::SynthWorld world(opts, a->seed);
       int64_t index = a->index;
       for (int64_t i = 0; index < 0 && i < 10000; ++i)
         if (world.generate(i).split == data::SplitTag::Test) index = i;
