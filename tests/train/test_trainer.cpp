@@ -143,11 +143,14 @@ TEST(Precision, AutocastScopeRunsProductsInBfloat16AndRestores) {
     }
     const auto c = at::matmul(a, b);
     ASSERT_EQ(c.scalar_type(), at::kBFloat16);  // still on after the inner scope
-    // Inputs rounded to 8 significant bits (relative 2^-8 each), the sum of 64 terms.
+    // Inputs rounded to 8 significant bits (relative u = 2^-8 each: 2u per product), the output
+    // rounded once more (u); when the kernel splits the 64-term sum over threads, the partial
+    // sums can be rounded to bfloat16 before they are added (one more u: seen once in a loaded
+    // ctest run at 3.06 u). So 4u of the sum of |a||b|.
     const double err = (c.to(at::kDouble) - exact).abs().max().item<double>();
     const double scale =
         at::matmul(a.abs().to(at::kDouble), b.abs().to(at::kDouble)).max().item<double>();
-    EXPECT_LT(err, 3 * std::ldexp(1.0, -8) * scale);
+    EXPECT_LT(err, 4 * std::ldexp(1.0, -8) * scale);
     EXPECT_GT(err, 0.0);
   }
   EXPECT_EQ(at::matmul(a, b).scalar_type(), at::kFloat);
