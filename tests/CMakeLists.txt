@@ -315,6 +315,12 @@ add_test(NAME cli.compare_self COMMAND hograspflow compare ${CMAKE_CURRENT_BINAR
 set_tests_properties(cli.compare_self PROPERTIES
   PASS_REGULAR_EXPRESSION "4 samples, paired.*symmetric EMD [^|]*\\| [0-9.]+ \\| [0-9.]+ \\| \\+0.00000 ± 0.00000 .*Options that differ .A → B.: none.*wrote .*cli_compare/compare.md"
   FIXTURES_REQUIRED evaluated)
+# --data: the objects looked up in the dataset both evaluated (and checked against the records).
+add_test(NAME cli.compare_by_object COMMAND hograspflow compare ${CMAKE_CURRENT_BINARY_DIR}/cli_eval
+                                            ${CMAKE_CURRENT_BINARY_DIR}/cli_eval --data ${cli_data})
+set_tests_properties(cli.compare_by_object PROPERTIES
+  PASS_REGULAR_EXPRESSION "Seen in training .*: A [1-9][0-9]* of the [0-9]+ objects.*SE by object: the same change with the [0-9]+ objects"
+  FIXTURES_REQUIRED "synth_data;evaluated")
 hgf_expect_error(cli.compare_missing "nope/metrics.json: evaluation metrics .an `eval` or `ablate` folder. does not exist"
                  $<TARGET_FILE:hograspflow> compare nope nope)
 # sweep-steps end to end on the tiny model: simulated success@10 per (solver, steps), the
