@@ -306,6 +306,17 @@ add_test(NAME cli.objects_of_training COMMAND hograspflow objects --data ${cli_d
 set_tests_properties(cli.objects_of_training PROPERTIES
   PASS_REGULAR_EXPRESSION "objects in [0-9]+ samples of split 'train' .*training_objects.json .trained on .*cli_synth, split train.: [1-9][0-9]* of the [0-9]+ objects"
   FIXTURES_REQUIRED "synth_data;tiny_model")
+# --out writes the record an older model lacks; --model then reads it back.
+file(MAKE_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/cli_objects_record)
+add_test(NAME cli.objects_out COMMAND hograspflow objects --data ${cli_data} --split train
+                                      --out ${CMAKE_CURRENT_BINARY_DIR}/cli_objects_record/training_objects.json)
+set_tests_properties(cli.objects_out PROPERTIES PASS_REGULAR_EXPRESSION "wrote .*training_objects.json"
+                                                FIXTURES_REQUIRED synth_data FIXTURES_SETUP objects_record)
+add_test(NAME cli.objects_record_is_read COMMAND hograspflow objects --data ${cli_data} --split all
+                                                 --model ${CMAKE_CURRENT_BINARY_DIR}/cli_objects_record)
+set_tests_properties(cli.objects_record_is_read PROPERTIES
+  PASS_REGULAR_EXPRESSION "trained on .*cli_synth, split train.: [1-9][0-9]* of the [0-9]+ objects"
+  FIXTURES_REQUIRED objects_record)
 hgf_expect_error(cli.objects_no_record "nope/training_objects.json: the model.s record of its training objects .* does not exist"
                  $<TARGET_FILE:hograspflow> objects --data ${cli_data} --model nope)
 set_tests_properties(cli.objects_no_record PROPERTIES FIXTURES_REQUIRED synth_data)

@@ -69,7 +69,7 @@ class ShardReader {
   // Light fields only (no images, vertices or grasps), for indexing and statistics.
   SplitTag split(int64_t i) const;
   int class_id(int64_t i) const;
-  ObjectId object_id(int64_t i) const;  // Sample::object_id
+  ObjectId object_id(int64_t i) const;   // Sample::object_id
   int object_instance(int64_t i) const;  // Sample::object_instance
 
  private:

@@ -187,9 +187,6 @@ void attach_objects(EvalRun& run, const data::Dataset& ds) {
           "sample " + std::to_string(s.index) + " is not one eval measures of the " +
               std::to_string(ds.size()) + " samples of that split of " + ds.dir() +
               " (max_samples " + std::to_string(max_samples) + "): not the dataset it evaluated");
-    check(s.index >= 0 && s.index < ds.size(), run.dir + "/per_sample.jsonl",
-          "sample " + std::to_string(s.index) + " is outside the " + std::to_string(ds.size()) +
-              " samples of that split of " + ds.dir() + ": not the dataset it evaluated");
     check(ds.class_id(s.index) == s.class_id, run.dir + "/per_sample.jsonl",
           "sample " + std::to_string(s.index) + " has grasp type " + std::to_string(s.class_id) +
               " but " + std::to_string(ds.class_id(s.index)) + " in " + ds.dir() +
@@ -486,8 +483,8 @@ std::string comparison_markdown(const Comparison& c, bool with_figure) {
         "the noise of this many samples.\n\n";
   if (!c.seen_a.empty() || !c.seen_b.empty()) {
     auto side = [](const std::string& s) { return s.empty() ? std::string("not recorded") : s; };
-    md << "Seen in training (each side's report.md, over all of its samples): A "
-       << side(c.seen_a) << "; B " << side(c.seen_b) << ".\n\n";
+    md << "Seen in training (each side's report.md, over all of its samples): A " << side(c.seen_a)
+       << "; B " << side(c.seen_b) << ".\n\n";
   }
   const bool by_object = c.objects > 0;
   if (by_object)
@@ -500,7 +497,8 @@ std::string comparison_markdown(const Comparison& c, bool with_figure) {
        << "| metric | A | B | Δ (B − A) | Δ / SE | SE by object | Δ / SE by object | n |\n"
           "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |\n";
   else
-    md << "| metric | A | B | Δ (B − A) | Δ / SE | n |\n| --- | ---: | ---: | ---: | ---: | ---: |\n";
+    md << "| metric | A | B | Δ (B − A) | Δ / SE | n |\n"
+          "| --- | ---: | ---: | ---: | ---: | ---: |\n";
   for (const auto& m : c.metrics) {
     const int dg = digits.at(m.key);
     const double z = m.r.se > 0 ? m.r.diff / m.r.se : kNaN;

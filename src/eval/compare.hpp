@@ -31,7 +31,8 @@ struct EvalRun {
 
 // Sets each sample's object from the dataset the evaluation read (`ds`: its split, e.g.
 // Dataset(dir, run.options["split"])), for records written before eval recorded it; refused,
-// naming the folder, when an index is outside the split or its grasp type differs there.
+// naming the folder, when an index is not one eval measures of that split (eval_indices with
+// the run's max_samples), its grasp type differs there, or a recorded object disagrees.
 void attach_objects(EvalRun& run, const data::Dataset& ds);
 
 // Reads DIR/metrics.json and DIR/per_sample.jsonl. `result`: which result of the folder (an
@@ -53,11 +54,11 @@ EvalRun read_eval_run(const std::string& dir, const std::string& result = "");
 // SE_cluster² = G / (G − 1) · Σ_g (Σ_{i ∈ g} d_i)² / n², d_i = z_B,i − z_A,i; with one sample
 // per cluster it is SE, with equal clusters sd(cluster means) / √G.
 struct PairedRatio {
-  int64_t n = 0;        // samples taking part
-  double a = 0, b = 0;  // R of each side (NaN when n = 0)
-  double diff = 0;      // b − a
-  double se = 0;        // standard error of diff (NaN when n < 2)
-  int64_t clusters = 0;                                   // G (0: no cluster ids)
+  int64_t n = 0;         // samples taking part
+  double a = 0, b = 0;   // R of each side (NaN when n = 0)
+  double diff = 0;       // b − a
+  double se = 0;         // standard error of diff (NaN when n < 2)
+  int64_t clusters = 0;  // G (0: no cluster ids)
   double se_cluster = std::numeric_limits<double>::quiet_NaN();  // NaN: no ids, or G < 2
 };
 PairedRatio paired_ratio(const std::vector<double>& num_a, const std::vector<double>& den_a,

@@ -1076,8 +1076,9 @@ TEST(Synth, CataloguesOfOneSeedShareOnlyTheFirstFamilysFirstInstances) {
   // A sample's ObjectId is its instance's family and solid (what eval compares across datasets).
   const auto x = w48.generate(8);  // class = index mod 8: a handle
   const auto& inst = w48.instances()[static_cast<size_t>(x.object_instance)];
-  const ObjectId want{inst.family, {static_cast<double>(inst.shape.kind), inst.shape.dims.x(),
-                                    inst.shape.dims.y(), inst.shape.dims.z()}};
+  const ObjectId want{inst.family,
+                      {static_cast<double>(inst.shape.kind), inst.shape.dims.x(),
+                       inst.shape.dims.y(), inst.shape.dims.z()}};
   EXPECT_EQ(x.object_id(), want);
   EXPECT_EQ(x.object_family, 0);
   // Another seed shares nothing.

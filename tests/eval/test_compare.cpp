@@ -254,6 +254,15 @@ TEST(Compare, ExcludedTypesLeaveBothSides) {
   const auto c = compare(read_eval_run(root + "/a"), read_eval_run(root + "/b"), {2, 5, 2});
   EXPECT_EQ(c.seen_a, "2 of the 16 objects (5 of the 40 samples)");
   EXPECT_EQ(c.seen_b, "");
+  {  // and A's report.md says it in bold; B's, which does not know, says nothing
+    std::ifstream ra_md(root + "/a/report.md"), rb_md(root + "/b/report.md");
+    const std::string ta((std::istreambuf_iterator<char>(ra_md)), {}),
+        tb((std::istreambuf_iterator<char>(rb_md)), {});
+    EXPECT_NE(ta.find("**Seen in training: 2 of the 16 objects (5 of the 40 samples) are in the "
+                      "model's training split**"),
+              std::string::npos);
+    EXPECT_EQ(tb.find("Seen in training"), std::string::npos);
+  }
   auto without = [](EvalResult r) {
     std::erase_if(r.samples,
                   [](const SampleMetrics& x) { return x.class_id == 2 || x.class_id == 5; });
@@ -326,7 +335,9 @@ TEST(PairedRatio, ByObjectIsTheOrdinaryErrorForSingletonsAndTheObjectSpreadForEq
   for (double x : means) ss += (x - mu) * (x - mu);
   EXPECT_NEAR(by.se_cluster, std::sqrt(ss / (G - 1) / G), 1e-12);
   EXPECT_GT(by.se_cluster, 1.5 * by.se);  // the shared per-object shift is what SE misses
-  EXPECT_NE(test::error_of([&] { paired_ratio(a, one, b, one, {1, 2}); }).find("one per sample"),
+  EXPECT_NE(test::error_of([&] {
+              paired_ratio(a, one, b, one, {1, 2});
+            }).find("one per sample"),
             std::string::npos);
 }
 
@@ -391,8 +402,9 @@ TEST(Compare, ObjectsFromTheDatasetGiveTheByObjectError) {
     j["results"][0]["seen_in_training"] = nlohmann::json::object({{"objects", 3}});
     std::ofstream(root + "/rec/metrics.json") << j.dump();
   }
-  EXPECT_NE(test::error_of([&] { read_eval_run(root + "/rec"); })
-                .find("metrics.json: seen_in_training: missing field 'objects_seen'"),
+  EXPECT_NE(test::error_of([&] {
+              read_eval_run(root + "/rec");
+            }).find("metrics.json: seen_in_training: missing field 'objects_seen'"),
             std::string::npos);
 }
 
