@@ -184,6 +184,10 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
     sub->add_option("--sim-max-labels", a->e.sim_max_labels,
                     "ground-truth labels simulated per sample (evenly spaced)")
         ->check(CLI::Range(1, 100000));
+    sub->add_option("--hand-clearance", a->e.hand_clearance,
+                    "RGB-D ranking: depth points this close (m) to the estimated hand are the "
+                    "hand's, not obstacles (infer's --hand-clearance; 0: the hand stays)")
+        ->check(CLI::Range(0.0, 0.1));
     sub->add_option("--hand", a->e.hand_model,
                     "the dataset's hand model: 'procedural' (synth) or MANO_RIGHT.npz "
                     "(label-hograspnet data)");

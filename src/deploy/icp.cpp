@@ -52,6 +52,12 @@ ZIcpReport z_only_icp(const std::vector<Eigen::Vector3d>& observed,
                std::to_string(o.min_points) + " each)";
     return r;
   }
+  if (o.consensus_range > 0 &&
+      !(std::isfinite(o.consensus_range) && o.consensus_step > 0 && o.consensus_distance > 0 &&
+        o.consensus_range / o.consensus_step <= 1e4)) {
+    r.reason = "the consensus search needs a step and a distance > 0 and at most 10^4 steps";
+    return r;
+  }
   const bool p2p = !o.point_to_plane;
   if (!p2p && normals.size() != model.size()) {
     r.reason = "point-to-plane needs one normal per model point";
@@ -64,6 +70,30 @@ ZIcpReport z_only_icp(const std::vector<Eigen::Vector3d>& observed,
   const Cloud cloud{observed};
   Tree tree(3, cloud, nanoflann::KDTreeSingleIndexAdaptorParams(10));
   tree.buildIndex();
+  if (o.consensus_range > 0) {
+    // Consensus over shifts around the start: the shift that puts the most model points within
+    // consensus_distance of a depth point. Least squares over the trimmed correspondences can
+    // settle where object points in front of an occluded part of the hand pull it forward; the
+    // count of close matches peaks where the visible hand surface lies on its depth.
+    const double r2 = o.consensus_distance * o.consensus_distance;
+    const int n = static_cast<int>(std::ceil(o.consensus_range / o.consensus_step));
+    int64_t best = -1;
+    double best_s = s;
+    const double s0 = s;
+    for (int k = -n; k <= n; ++k) {
+      const double sk = s0 + k * o.consensus_step;
+      int64_t count = 0;
+      for (const auto& m : model) {
+        const Eigen::Vector3d x = m + sk * d;
+        uint32_t idx = 0;
+        double d2 = 0;
+        tree.knnSearch(x.data(), 1, &idx, &d2);
+        count += d2 <= r2;
+      }
+      if (count > best) best = count, best_s = sk;
+    }
+    s = best_s;
+  }
   std::vector<std::pair<double, size_t>> res(model.size());
   std::vector<Eigen::Vector3d> nn(model.size());
   const size_t keep =

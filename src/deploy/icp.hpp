@@ -4,7 +4,11 @@
 // it with an ICP restricted to one degree of freedom, a shift s along the ray d from the camera
 // origin to the hand centre: T_cam_wrist ← Translate(s d) · T_cam_wrist. Here:
 //   1. a robust start: s₀ = median(d·q) − median(d·m) over the observed points q and the model
-//      points m (1-D alignment of the two depth distributions along the ray);
+//      points m (1-D alignment of the two depth distributions along the ray), then the shift
+//      near s₀ that the most model points agree with (within a few mm of a depth point): where
+//      the object hides part of the hand, least squares from s₀ alone can settle centimetres
+//      too near, pulled by object points in front of the hidden vertices (the paper names ICP
+//      registration errors among its real-world failures);
 //   2. trimmed point-to-point ICP: nearest observed point (nanoflann k-d tree) for every shifted
 //      model point, keep the `trim` fraction with the smallest residuals, and solve the 1-DoF
 //      least squares in closed form, s = mean over inliers of d·(q_i − m_i) (point-to-plane:
@@ -28,6 +32,9 @@ struct ZIcpOptions {
   double max_shift = 0.5;  // m, larger corrections are refused
   int min_points = 30;     // observed and model points needed
   bool point_to_plane = false;
+  // Step 2's start: the shift within ±consensus_range (m) of step 1's, on a consensus_step grid,
+  // that puts the most model points within consensus_distance of a depth point. 0: off.
+  double consensus_range = 0.1, consensus_step = 0.002, consensus_distance = 0.004;
 };
 
 struct ZIcpReport {

@@ -147,6 +147,7 @@ nlohmann::json infer_document(const Frame& frame, const std::vector<HandResult>&
         {"max_collision_points", o.rank.max_collision_points},
         {"collision_check", o.rank.collision_check && frame.depth.has_value()},
         {"keep_infeasible", o.rank.keep_infeasible},
+        {"hand_clearance", o.rank.hand_clearance},
         {"top_k", o.rank.top_k}}},
       {"hands", hands}};
 }

@@ -46,6 +46,8 @@ nlohmann::json hand_json(const HandResult& r, const std::optional<Eigen::Matrix4
               {"inliers", r.icp.inliers},
               {"iterations", r.icp.iterations},
               {"converged", r.icp.converged}};
+  h["scene_points"] = r.scene_points;
+  h["hand_points"] = r.hand_points;
   h["taxonomy_top"] = data::taxonomy_top(r.class_probs, taxonomy_top);
   h["contact"] = r.contact;
   h["generated"] = r.T_cam_grasp.size();

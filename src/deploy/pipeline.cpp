@@ -179,9 +179,16 @@ HandResult infer_hand(model::GraspModel& m, const hand::HandModel& hand, const r
     if (r.contact[static_cast<size_t>(i)] >= o.rank.contact_threshold)
       contacts.push_back(r.vertices_cam.row(i).transpose());
   std::vector<Eigen::Vector3d> scene;
-  if (depth)
+  if (depth) {
     scene = points_near(*depth, K, r.vertices_cam.colwise().mean().transpose(), o.scene_radius,
                         o.scene_stride);
+    std::vector<Eigen::Vector3d> hand_vertices;
+    for (Eigen::Index i = 0; i < r.vertices_cam.rows(); ++i)
+      hand_vertices.push_back(r.vertices_cam.row(i).transpose());
+    r.scene_points = static_cast<int64_t>(scene.size());
+    scene = eval::drop_hand_points(scene, hand_vertices, o.rank.hand_clearance);
+    r.hand_points = r.scene_points - static_cast<int64_t>(scene.size());
+  }
   r.ranking =
       eval::rank_grasps(r.T_cam_grasp, contacts, scene, depth != nullptr, o.gripper, o.rank);
   r.times.ranking = ms_since(clock);

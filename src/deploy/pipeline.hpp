@@ -57,6 +57,8 @@ struct HandResult {
   Eigen::MatrixX3d vertices_cam;               // [778, 3] hand mesh in the camera, after ICP
   Eigen::MatrixX3i faces;                      // counter-clockwise seen from outside
   eval::Ranking ranking;                       // scores per grasp + kept order
+  int64_t scene_points = 0;  // depth points within scene_radius of the hand (0 without depth)
+  int64_t hand_points = 0;   // of them, the hand's (RankOptions::hand_clearance): not obstacles
   StageTimes times;
 };
 

@@ -172,9 +172,11 @@ bool file_exists(const sfs::path& p) {
 // Version of the cached per-variant evaluations (eval/<tag>.jsonl); 2 added the finger-swap
 // symmetric and near-threshold metrics; 3 the sampler's and the simulator's derived random
 // streams (core/rng.hpp) and the fused DiT kernels; 4 the top-1 predicted grasp type (the
-// confusion matrix). An older cache is evaluated again (the trained run is reused), since its
-// generated grasps and class logits were not stored.
-constexpr int kResultFormat = 4;
+// confusion matrix); 5 the rankings read the estimated hand (its contacts) and the RGB-D ranking
+// drops the hand's depth points (RankOptions::hand_clearance). An older cache is evaluated
+// again (the trained run is reused), since its generated grasps and class logits were not
+// stored.
+constexpr int kResultFormat = 5;
 
 std::optional<EvalResult> read_result(const sfs::path& path) {
   std::ifstream in(path);

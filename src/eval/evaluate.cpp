@@ -1,5 +1,6 @@
 #include "eval/evaluate.hpp"
 
+
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
@@ -46,7 +47,8 @@ nlohmann::json EvalOptions::to_json() const {
           {"simulate", simulate},
           {"sim", simulate ? sim::to_json(sim) : nlohmann::json()},
           {"sim_max_labels", sim_max_labels},
-          {"sim_ranked_only", sim_ranked_only}};
+          {"sim_ranked_only", sim_ranked_only},
+          {"hand_clearance", hand_clearance}};
 }
 
 std::vector<Eigen::Vector3d> crop_points(const data::Sample& s, int S, int only_label,
@@ -150,22 +152,25 @@ namespace {
 SampleSim simulate_sample(const sim::Simulator& simulator, const data::Sample& s, int crop_size,
                           const PoseSet& generated, const std::vector<float>& contact_prob,
                           const PoseSet& prior, const PoseSet& thumb_index, int64_t max_labels,
-                          bool peer_baseline, const std::vector<int>& regions, bool ranked_only) {
+                          bool peer_baseline, const std::vector<int>& regions, bool ranked_only, const Eigen::MatrixX3d& hand, double hand_clearance) {
   const Eigen::Matrix4d T_obj_wrist = s.T_wrist_obj.inverse();
   // The rankings infer makes, before any trial: they only decide which grasps count for
-  // success@1 / @10. Without depth (an RGB frame), and with the sample's depth crop as the
-  // RGB-D frame's points around the hand (the hand's and the object's: infer's collision and
-  // width checks see both).
-  std::vector<Eigen::Vector3d> contacts;
-  for (size_t v = 0; v < contact_prob.size(); ++v)
-    if (contact_prob[v] >= RankOptions{}.contact_threshold)
-      contacts.emplace_back(s.hand_vertices[3 * v], s.hand_vertices[3 * v + 1],
-                            s.hand_vertices[3 * v + 2]);
+  // success@1 / @10. Both see what infer sees: the estimated hand (`hand`, its wrist frame) and
+  // its predicted contacts. Without depth (an RGB frame), and with the sample's depth crop as
+  // the RGB-D frame's points around the hand, less those within hand_clearance of the
+  // estimated hand (infer's rule: the demonstrating hand is gone when the robot grasps).
+  std::vector<Eigen::Vector3d> hand_vertices, contacts;
+  for (Eigen::Index v = 0; v < hand.rows(); ++v) {
+    hand_vertices.push_back(hand.row(v).transpose());
+    if (contact_prob[static_cast<size_t>(v)] >= RankOptions{}.contact_threshold)
+      contacts.push_back(hand_vertices.back());
+  }
   const auto& gripper = labels::default_gripper();
   const auto ranking = rank_grasps(generated, contacts, {}, false, gripper);
   Eigen::Vector3d camera_unused;
-  const auto ranking_depth =
-      rank_grasps(generated, contacts, crop_points(s, crop_size, -1, camera_unused), true, gripper);
+  const auto observed = drop_hand_points(crop_points(s, crop_size, -1, camera_unused),
+                                         hand_vertices, hand_clearance);
+  const auto ranking_depth = rank_grasps(generated, contacts, observed, true, gripper);
   constexpr size_t kTopK = 10;  // success@10's grasps: planned, simulated and tallied alike
   const size_t top = std::min(kTopK, ranking.order.size());
   const size_t top_depth = std::min(kTopK, ranking_depth.order.size());
@@ -199,7 +204,6 @@ SampleSim simulate_sample(const sim::Simulator& simulator, const data::Sample& s
   const size_t n_peer = poses.size();
   for (size_t k : plan.after) poses.emplace_back(T_obj_wrist * generated[k]);
   const auto results = simulator.run_all(poses);
-
   SampleSim out;
   out.simulated = true;
   out.has_depth_ranking = true;
@@ -523,10 +527,10 @@ PoseSet prior_poses(model::GraspModel& m, int64_t M, uint64_t seed) {
   return se3::to_pose_set(se3::from_rt(
       x.R.to(torch::kDouble), m->denormalize(x.p.to(m->device())).to(torch::kCPU, torch::kDouble)));
 }
-// The hand the thumb–index template is placed on: the estimated hand a deployed template would
-// see (its own wrist frame, like the networks' grasps); the stored true vertices when the
-// estimate is the truth.
-Eigen::MatrixX3d template_vertices(const hand::HandModel& hand_model, const data::Sample& s) {
+// The hand a deployment sees: the estimated hand in its own wrist frame (like the networks'
+// grasps); the stored true vertices when the estimate is the truth. The thumb–index template is
+// placed on it, and infer's ranking reads its contacts and drops the depth points near it.
+Eigen::MatrixX3d estimated_hand_vertices(const hand::HandModel& hand_model, const data::Sample& s) {
   Eigen::MatrixX3d V(static_cast<Eigen::Index>(s.hand_vertices.size() / 3), 3);
   if (s.estimate.hand_pose == s.hand_pose && s.estimate.hand_shape == s.hand_shape) {
     for (Eigen::Index v = 0; v < V.rows(); ++v)
@@ -610,6 +614,9 @@ EvalResult evaluate(model::GraspModel& m, const data::Dataset& ds, const EvalOpt
     const auto logits = gs.perception.class_logits.contiguous();
     for (int64_t k = 0; k < b1 - b0; ++k) {
       const auto s = ds.get(chunk[static_cast<size_t>(k)]);
+      const Eigen::MatrixX3d hand = o.baselines || o.simulate
+                                        ? estimated_hand_vertices(hand_model, s)
+                                        : Eigen::MatrixX3d();
       SampleMetrics sm;
       sm.index = chunk[static_cast<size_t>(k)];
       sm.class_id = s.class_id;
@@ -632,7 +639,7 @@ EvalResult evaluate(model::GraspModel& m, const data::Dataset& ds, const EvalOpt
         prior = prior_poses(m, o.sampler.grasps, static_cast<uint64_t>(sm.index));
         sm.prior_emd = emd(prior, s.T_wrist_grasp).emd;
         sm.prior_emd_sym = emd(prior, s.T_wrist_grasp, 1.0, sym).emd;
-        thumb = {thumb_index_grasp(template_vertices(hand_model, s), tips, palm).T_wrist_grasp};
+        thumb = {thumb_index_grasp(hand, tips, palm).T_wrist_grasp};
         sm.template_emd = emd(thumb, s.T_wrist_grasp).emd;
         sm.template_emd_sym = emd(thumb, s.T_wrist_grasp, 1.0, sym).emd;
         sm.floor_emd = split_half_emd(s.T_wrist_grasp, static_cast<uint64_t>(sm.index));
@@ -649,7 +656,7 @@ EvalResult evaluate(model::GraspModel& m, const data::Dataset& ds, const EvalOpt
         }
         sm.sim = simulate_sample(*simulator, s, ds.crop_size(), gen,
                                  std::vector<float>(pp, pp + probs.size(1)), prior, thumb,
-                                 o.sim_max_labels, o.baselines, regions, o.sim_ranked_only);
+                                 o.sim_max_labels, o.baselines, regions, o.sim_ranked_only, hand, o.hand_clearance);
       }
       r.samples.push_back(sm);
     }

@@ -20,6 +20,7 @@
 #include "data/shard.hpp"
 #include "eval/emd.hpp"
 #include "eval/metrics.hpp"
+#include "eval/ranking.hpp"
 #include "model/grasp_model.hpp"
 #include "sampling/grasp_sampler.hpp"
 #include "sim/options.hpp"
@@ -57,6 +58,8 @@ struct EvalOptions {
   // Simulate only the 10 best-ranked generated grasps (all success@1 and @10 need), not every
   // generated grasp: ~10x cheaper; "success_all" and the intent are then not reported (null).
   bool sim_ranked_only = false;
+  // The RGB-D ranking's rule for the demonstrating hand's depth points (RankOptions).
+  double hand_clearance = RankOptions{}.hand_clearance;
   nlohmann::json to_json() const;
 };
 

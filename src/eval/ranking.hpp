@@ -36,6 +36,12 @@ struct RankOptions {
   bool collision_check = true;     // needs depth
   bool keep_infeasible = false;    // keep colliding / too-wide grasps (flagged) in the output
   int top_k = 0;                   // 0: keep all
+  // Depth points within this distance (m) of a vertex of the reconstructed hand are the
+  // demonstrating hand's and are removed before widths and collisions (drop_hand_points): the
+  // hand is gone when the robot grasps, as in the simulator. 0 keeps them as obstacles (a hand
+  // that stays, e.g. a handover).
+  double hand_clearance = 0.01;
+  bool diag_full_open = false;
 };
 
 struct GraspScore {
@@ -57,6 +63,13 @@ Ranking rank_grasps(const std::vector<Eigen::Matrix4d>& grasps,
                     const std::vector<Eigen::Vector3d>& contact_vertices,
                     const std::vector<Eigen::Vector3d>& observed, bool have_depth,
                     const labels::Gripper& gripper, const RankOptions& o = {});
+
+// The depth points farther than `clearance` (m) from every hand vertex: the points of the
+// demonstrating hand are removed before widths and collisions, since the hand is gone when the
+// robot grasps (as in the simulator). clearance <= 0 keeps every point. Any frame, one for both.
+std::vector<Eigen::Vector3d> drop_hand_points(const std::vector<Eigen::Vector3d>& points,
+                                              const std::vector<Eigen::Vector3d>& hand_vertices,
+                                              double clearance);
 
 // The symmetric pose distance used by the density (metres + radians).
 double grasp_distance(const Eigen::Matrix4d& a, const Eigen::Matrix4d& b);

@@ -1,6 +1,7 @@
 #include "serve/request.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <optional>
@@ -66,7 +67,7 @@ void apply_options(const nlohmann::json& j, deploy::InferOptions& o, double& dep
   f.get("probability_flow", s.sde.probability_flow).get("top_k", top_k);
   f.get("icp", o.icp).get("point_to_plane", o.icp_options.point_to_plane);
   f.get("collision_check", collision).get("keep_infeasible", o.rank.keep_infeasible);
-  f.get("depth_unit", depth_unit);
+  f.get("hand_clearance", o.rank.hand_clearance).get("depth_unit", depth_unit);
   f.finish();
   s.grasps = grasps;
   s.ode.solver = generative::parse_ode_solver(solver, where + ": field 'solver'");
@@ -79,6 +80,10 @@ void apply_options(const nlohmann::json& j, deploy::InferOptions& o, double& dep
   o.rank.collision_check = collision;
   check(top_k >= 0, where, "top_k must be >= 0 (0: all kept), got " + std::to_string(top_k));
   o.rank.top_k = static_cast<int>(std::min<int64_t>(top_k, s.kMaxGrasps));
+  check(std::isfinite(o.rank.hand_clearance) && o.rank.hand_clearance >= 0 &&
+            o.rank.hand_clearance <= 0.1,
+        where, "hand_clearance must be in [0, 0.1] metres, got " +
+                   format_number(o.rank.hand_clearance));
   check(depth_unit >= 1e-6 && depth_unit <= 1.0, where,
         "depth_unit must be in [1e-06, 1] metres per count, got " + format_number(depth_unit));
   s.validate(where);
@@ -98,7 +103,7 @@ const std::vector<std::string>& option_fields() {
       "grasps",    "steps",          "solver",           "seed",
       "cfg",       "guidance",       "probability_flow", "top_k",
       "icp",       "point_to_plane", "collision_check",  "keep_infeasible",
-      "depth_unit"};
+      "hand_clearance", "depth_unit"};
   return v;
 }
 

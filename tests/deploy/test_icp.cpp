@@ -1,6 +1,7 @@
 // Z-only ICP on rendered synthetic frames: the hand's depth is shifted by up to ±10 cm along the
-// ray to the hand centre and the correction must undo it (median error < 5 mm); too little depth
-// is refused with a reason.
+// ray to the hand centre and the correction must undo it (median error < 5 mm), also with the
+// object's pixels in the hand's box (every frame within 1 cm); too little depth is refused with
+// a reason.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -79,7 +80,11 @@ TEST(ZIcp, UndoesDepthShiftsOnRenderedFrames) {
         const auto r = deploy::z_only_icp(f.observed, shifted, f.normals, f.centre + delta * d, o);
         ASSERT_TRUE(r.applied) << r.reason;
         EXPECT_GT(r.inliers, 0);
-        EXPECT_LE(r.residual, r.residual_before + 1e-12);
+        // Point-to-point minimises the trimmed RMS it reports, for fixed matches and again by
+        // re-matching and re-trimming, so it never rises from its start; point-to-plane
+        // minimises another objective and, from the consensus start (already within a grid
+        // step), may end a little above it in this one.
+        if (!plane) EXPECT_LE(r.residual, r.residual_before + 1e-12);
         errors.push_back(std::abs(r.shift + delta));
       }
     }
@@ -88,6 +93,62 @@ TEST(ZIcp, UndoesDepthShiftsOnRenderedFrames) {
     EXPECT_LT(med, 0.005) << (plane ? "point-to-plane" : "point-to-point") << ", worst "
                           << errors.back();
   }
+}
+
+// What infer gives the ICP: every depth pixel in the hand's box (no mask), the object's too. Where
+// the object hides part of the hand, the hidden camera-facing vertices find object points in
+// front of them and trimmed least squares alone can settle centimetres too near; the consensus
+// search over shifts must bring every frame within 1 cm (brute force over 60 rendered frames,
+// any start). Without it, the same frames show the failure the search exists for.
+TEST(ZIcp, ObjectPixelsInTheBoxDoNotPullTheHandOffItsDepth) {
+  const auto dir = test::scratch_dir("deploy", "icp_box");
+  data::SynthOptions so;
+  so.crop_size = 160;
+  data::SynthRunOptions run;
+  run.samples = 60;
+  run.seed = 5;
+  run.quiet = true;
+  data::run_synth(dir, so, run);
+  const data::Dataset ds(dir);
+  const auto F = hand_faces();
+  const int S = ds.crop_size();
+  double worst = 0, worst_without = 0;
+  for (int64_t i = 0; i < ds.size(); ++i) {
+    const auto s = ds.get(i);
+    const auto f = frame_of(s, S, F);
+    const Eigen::Vector3d d = f.centre.normalized();
+    // The box of the hand's pixels, every pixel with depth inside it (as infer selects).
+    int x0 = S, y0 = S, x1 = 0, y1 = 0;
+    for (int v = 0; v < S; ++v)
+      for (int u = 0; u < S; ++u)
+        if (s.mask[static_cast<size_t>(v * S + u)] == 1)
+          x0 = std::min(x0, u), y0 = std::min(y0, v), x1 = std::max(x1, u + 1),
+          y1 = std::max(y1, v + 1);
+    const double step = s.crop_box[2] / S;
+    std::vector<Eigen::Vector3d> box;
+    for (int v = y0; v < y1; ++v)
+      for (int u = x0; u < x1; ++u) {
+        const double z = s.depth[static_cast<size_t>(v * S + u)];
+        if (!(z > 0)) continue;
+        const double px = s.crop_box[0] + (u + 0.5) * step, py = s.crop_box[1] + (v + 0.5) * step;
+        box.emplace_back((px - s.K(0, 2)) / s.K(0, 0) * z, (py - s.K(1, 2)) / s.K(1, 1) * z, z);
+      }
+    for (double delta : {-0.06, 0.0, 0.06}) {
+      auto shifted = f.model;
+      for (auto& x : shifted) x += delta * d;
+      deploy::ZIcpOptions o;
+      auto r = deploy::z_only_icp(box, shifted, f.normals, f.centre + delta * d, o);
+      ASSERT_TRUE(r.applied) << r.reason;
+      worst = std::max(worst, std::abs(r.shift + delta));
+      EXPECT_LT(std::abs(r.shift + delta), 0.01) << "frame " << i << ", start " << delta;
+      o.consensus_range = 0;
+      r = deploy::z_only_icp(box, shifted, f.normals, f.centre + delta * d, o);
+      worst_without = std::max(worst_without, std::abs(r.shift + delta));
+    }
+  }
+  EXPECT_GT(worst_without, 0.02) << "the frames no longer show the failure";
+  std::printf("worst depth error after the ICP: %.4f m (without the consensus search %.4f m)\n",
+              worst, worst_without);
 }
 
 TEST(ZIcp, RefusesWithoutEnoughDepth) {

@@ -132,6 +132,65 @@ TEST(DeployPipeline, IcpFixesTheWristDepthAndGraspsFollow) {
   }
 }
 
+// The RGB-D ranking treats the demonstrating hand's depth points as the hand's, not obstacles
+// (it is gone when the robot grasps): on rendered frames, whose masks say which pixel is hand
+// and which object, the points within RankOptions::hand_clearance of the reconstructed hand are
+// the hand's pixels, and infer removes exactly those (brute force over the scene's points).
+TEST(DeployPipeline, TheHandsDepthPointsAreNotObstacles) {
+  const auto dir = test::scratch_dir("deploy", "hand_points");
+  data::SynthOptions so;
+  so.crop_size = 160;
+  data::SynthRunOptions run;
+  run.samples = 3;
+  run.seed = 11;
+  run.quiet = true;
+  data::run_synth(dir, so, run);
+  const data::Dataset ds(dir);
+  const hand::ProceduralHand hand;
+  auto m = tiny_model();
+  deploy::InferOptions o;
+  o.sampler.grasps = 4;
+  o.sampler.ode.steps = 2;
+  o.icp = false;  // the exact reconstruction: this is about the points, not the ICP's shift
+  const double clearance = o.rank.hand_clearance;
+  ASSERT_GT(clearance, 0);
+  for (int64_t i = 0; i < ds.size(); ++i) {
+    const auto s = ds.get(i);
+    const auto f = frame_from(s, ds.crop_size(), hand, 0.0);
+    const auto r = deploy::infer_hand(m, hand, f.rgb, &f.depth, f.K, f.det, o);
+    // Brute force: infer's scene (every pixel within scene_radius of the hand's centroid) and
+    // each point's distance to the nearest hand vertex; by the mask, which pixels they are.
+    const Eigen::Vector3d c = r.vertices_cam.colwise().mean().transpose();
+    int64_t scene = 0, near = 0, near_hand = 0, hand_pixels = 0;
+    const int S = ds.crop_size();
+    for (int v = 0; v < S; ++v)
+      for (int u = 0; u < S; ++u) {
+        const size_t k = static_cast<size_t>(v * S + u);
+        if (!(f.depth.metres[k] > 0)) continue;
+        const Eigen::Vector3d p = f.K.ray(u + 0.5, v + 0.5) * f.depth.metres[k];
+        if ((p - c).norm() > o.scene_radius) continue;
+        ++scene;
+        hand_pixels += s.mask[k] == 1;
+        const double d = (r.vertices_cam.rowwise() - p.transpose()).rowwise().norm().minCoeff();
+        if (d <= clearance) ++near, near_hand += s.mask[k] == 1;
+      }
+    EXPECT_EQ(r.scene_points, scene) << "sample " << i;
+    EXPECT_EQ(r.hand_points, near) << "sample " << i;
+    ASSERT_GT(hand_pixels, 100) << "sample " << i;
+    // The removed points are the hand's, and nearly all of the hand is removed; the object
+    // loses only what touches the hand.
+    EXPECT_GT(static_cast<double>(near_hand) / static_cast<double>(near), 0.9) << "sample " << i;
+    EXPECT_GT(static_cast<double>(near_hand) / static_cast<double>(hand_pixels), 0.95)
+        << "sample " << i;
+    // 0 keeps the hand as an obstacle (a handover): nothing removed.
+    auto keep = o;
+    keep.rank.hand_clearance = 0;
+    const auto r0 = deploy::infer_hand(m, hand, f.rgb, &f.depth, f.K, f.det, keep);
+    EXPECT_EQ(r0.scene_points, scene);
+    EXPECT_EQ(r0.hand_points, 0);
+  }
+}
+
 // The full-frame example written to disk and read back through the user-facing loaders, as a
 // right hand and mirrored as a left hand: the left-hand path (mirrored crop, mirrored camera,
 // T -> M T M back) must give the mirror image of the right-hand result, and the ICP must undo

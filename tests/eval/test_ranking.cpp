@@ -214,5 +214,38 @@ TEST(Ranking, WidthsAndCollisionsEqualABruteForceOverEveryPoint) {
   EXPECT_GT(measured, 10);
 }
 
+TEST(Ranking, HandPointsAreThoseWithinTheClearanceOfAHandVertexByBruteForce) {
+  Rng rng(23, 0);
+  // A hand-sized cloud of vertices and depth points around and far from it (a wide scene, so
+  // the grid's cells and its clamping at the bounds are both exercised).
+  std::vector<Eigen::Vector3d> hand, pts;
+  for (int i = 0; i < 778; ++i)
+    hand.emplace_back(0.04 * rng.normal(), 0.03 * rng.normal(), 0.5 + 0.02 * rng.normal());
+  for (int i = 0; i < 4000; ++i)
+    pts.emplace_back(0.06 * rng.normal(), 0.05 * rng.normal(), 0.5 + 0.04 * rng.normal());
+  for (int i = 0; i < 300; ++i)
+    pts.emplace_back(rng.uniform(-2, 2), rng.uniform(-2, 2), rng.uniform(0.1, 4));
+  pts.push_back(hand[7]);                                  // on a vertex: the hand's
+  pts.push_back(hand[9] + Eigen::Vector3d(0.0099, 0, 0));  // just inside 1 cm
+  pts.push_back(hand[9] + Eigen::Vector3d(0, 0.0101, 0));  // just outside, unless another is near
+  for (double clearance : {0.003, 0.01, 0.025}) {
+    std::vector<Eigen::Vector3d> expected;
+    for (const auto& p : pts) {
+      double d = 1e9;
+      for (const auto& v : hand) d = std::min(d, (p - v).norm());
+      if (d > clearance) expected.push_back(p);
+    }
+    const auto kept = eval::drop_hand_points(pts, hand, clearance);
+    ASSERT_EQ(kept.size(), expected.size()) << "clearance " << clearance;
+    for (size_t i = 0; i < kept.size(); ++i) EXPECT_EQ(kept[i], expected[i]) << i;  // order kept
+    // The scene exercises both sides.
+    EXPECT_GT(pts.size() - kept.size(), 20u);
+    EXPECT_GT(kept.size(), 300u);
+  }
+  EXPECT_EQ(eval::drop_hand_points(pts, hand, 0).size(), pts.size());  // 0: every point kept
+  EXPECT_EQ(eval::drop_hand_points(pts, {}, 0.01).size(), pts.size());
+  EXPECT_THROW(eval::drop_hand_points(pts, hand, std::nan("")), std::exception);
+}
+
 }  // namespace
 }  // namespace hgf

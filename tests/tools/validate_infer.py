@@ -40,8 +40,16 @@ def main():
                 fail(f"{where}: rank {g['rank']}")
             if not (0 < g["width"] <= wmax + 1e-12):
                 fail(f"{where}: width {g['width']} outside (0, {wmax}]")
-            if k and g["score"] > hand["grasps"][k - 1]["score"] + 1e-12 and not g["colliding"]:
-                fail(f"{where}: scores not in decreasing order")
+            # Feasible grasps (neither colliding nor too wide) first, then the infeasible ones
+            # that --keep-infeasible keeps; each block best score first.
+            if k:
+                prev = hand["grasps"][k - 1]
+                feasible = not (g["colliding"] or g["too_wide"])
+                prev_feasible = not (prev["colliding"] or prev["too_wide"])
+                if feasible and not prev_feasible:
+                    fail(f"{where}: a feasible grasp after an infeasible one")
+                if feasible == prev_feasible and g["score"] > prev["score"] + 1e-12:
+                    fail(f"{where}: scores not in decreasing order")
             T = np.array(g["T_cam_grasp"])
             R = T[:3, :3]
             if np.abs(R.T @ R - np.eye(3)).max() > 1e-6 or np.linalg.det(R) < 0.999:
