@@ -380,6 +380,16 @@ add_test(NAME cli.infer COMMAND hograspflow infer --model ${cli_model} ${infer_f
                                 --keep-infeasible --viewer --out ${CMAKE_CURRENT_BINARY_DIR}/cli_infer)
 set_tests_properties(cli.infer PROPERTIES PASS_REGULAR_EXPRESSION "hand 0 \\(right\\): ICP applied .*wrote .*grasps.json"
                                           FIXTURES_REQUIRED "frame;tiny_model" FIXTURES_SETUP inferred)
+# --hand-clearance 0 keeps the demonstrating hand's depth points as obstacles: none are removed
+# (the default removes them: cli.infer's document, checked below by the schema test's run).
+add_test(NAME cli.infer_hand_stays COMMAND hograspflow infer --model ${cli_model} ${infer_frame} --depth ${cli_frame}/depth.png
+                                --grasps 8 --steps 2 --hand-clearance 0 --out ${CMAKE_CURRENT_BINARY_DIR}/cli_infer_hand_stays)
+set_tests_properties(cli.infer_hand_stays PROPERTIES PASS_REGULAR_EXPRESSION "wrote .*grasps.json"
+                                                   FIXTURES_REQUIRED "frame;tiny_model" FIXTURES_SETUP inferred_hand_stays)
+add_test(NAME cli.infer_hand_stays_counts COMMAND ${debian_python} -c
+         "import json,sys; h=json.load(open(sys.argv[1]))['hands'][0]; a=json.load(open(sys.argv[2]))['hands'][0]; print('hand points', h['hand_points'], a['hand_points'], 'scene', h['scene_points'], a['scene_points']); sys.exit(0 if h['hand_points'] == 0 and a['hand_points'] > 0 and h['scene_points'] == a['scene_points'] > a['hand_points'] else 1)"
+         ${CMAKE_CURRENT_BINARY_DIR}/cli_infer_hand_stays/grasps.json ${CMAKE_CURRENT_BINARY_DIR}/cli_infer/grasps.json)
+set_tests_properties(cli.infer_hand_stays_counts PROPERTIES FIXTURES_REQUIRED "inferred;inferred_hand_stays")
 add_test(NAME cli.infer_schema COMMAND ${debian_python} ${validate_infer} ${CMAKE_CURRENT_BINARY_DIR}/cli_infer ${infer_schema})
 set_tests_properties(cli.infer_schema PROPERTIES PASS_REGULAR_EXPRESSION "valid: 1 hands, 16 grasps"
                                                  FIXTURES_REQUIRED inferred)
@@ -446,6 +456,8 @@ hgf_infer_error(cli.infer_hands_shape "hands_shape.json: hands\\[0\\].hand_pose:
 hgf_infer_error(cli.infer_hands_mm "hands_mm.json: hands\\[0\\].cam_t: is [0-9.]+ m from the camera \\(metres expected; millimetres given\\?\\)"
                 --rgb ${cli_frame}/rgb.png --intrinsics ${cli_frame}/intrinsics.json --hands ${bad}/hands_mm.json)
 # A sign check says what it wants (CLI11's NonNegativeNumber printed DBL_MAX in 309 digits).
+hgf_infer_error(cli.infer_hand_clearance_range "--hand-clearance: Value 0.5 not in range 0.000000 to 0.100000"
+                --rgb ${cli_frame}/rgb.png --intrinsics ${cli_frame}/intrinsics.json --hands ${cli_frame}/hands.json --hand-clearance 0.5)
 hgf_infer_error(cli.infer_negative_top_k "--top-k: must be >= 0, got -1"
                 --rgb ${cli_frame}/rgb.png --intrinsics ${cli_frame}/intrinsics.json --hands ${cli_frame}/hands.json --top-k -1)
 hgf_infer_error(cli.infer_too_many_grasps "infer --grasps: ranking the pair distances of 30000 grasps needs 6.7 GiB, above the 4.0 GiB memory budget"

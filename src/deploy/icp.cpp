@@ -54,8 +54,9 @@ ZIcpReport z_only_icp(const std::vector<Eigen::Vector3d>& observed,
   }
   if (o.consensus_range > 0 &&
       !(std::isfinite(o.consensus_range) && o.consensus_step > 0 && o.consensus_distance > 0 &&
-        o.consensus_range / o.consensus_step <= 1e4)) {
-    r.reason = "the consensus search needs a step and a distance > 0 and at most 10^4 steps";
+        o.consensus_range / o.consensus_step <= 1e4 && o.consensus_points >= 1)) {
+    r.reason =
+        "the consensus search needs a step, a distance and voters > 0 and at most 10^4 steps";
     return r;
   }
   const bool p2p = !o.point_to_plane;
@@ -75,16 +76,22 @@ ZIcpReport z_only_icp(const std::vector<Eigen::Vector3d>& observed,
     // consensus_distance of a depth point. Least squares over the trimmed correspondences can
     // settle where object points in front of an occluded part of the hand pull it forward; the
     // count of close matches peaks where the visible hand surface lies on its depth.
+    // Counted on at most consensus_points model points, evenly strided: the count is a vote, and
+    // a few hundred voters find its peak as well as every vertex (ZIcp tests) at a fraction of
+    // the k-d tree queries.
     const double r2 = o.consensus_distance * o.consensus_distance;
     const int n = static_cast<int>(std::ceil(o.consensus_range / o.consensus_step));
+    const size_t stride =
+        std::max<size_t>(1, (model.size() + static_cast<size_t>(o.consensus_points) - 1) /
+                                static_cast<size_t>(std::max(1, o.consensus_points)));
     int64_t best = -1;
     double best_s = s;
     const double s0 = s;
     for (int k = -n; k <= n; ++k) {
       const double sk = s0 + k * o.consensus_step;
       int64_t count = 0;
-      for (const auto& m : model) {
-        const Eigen::Vector3d x = m + sk * d;
+      for (size_t i = 0; i < model.size(); i += stride) {
+        const Eigen::Vector3d x = model[i] + sk * d;
         uint32_t idx = 0;
         double d2 = 0;
         tree.knnSearch(x.data(), 1, &idx, &d2);

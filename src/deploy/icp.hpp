@@ -35,6 +35,7 @@ struct ZIcpOptions {
   // Step 2's start: the shift within ±consensus_range (m) of step 1's, on a consensus_step grid,
   // that puts the most model points within consensus_distance of a depth point. 0: off.
   double consensus_range = 0.1, consensus_step = 0.002, consensus_distance = 0.004;
+  int consensus_points = 128;  // model points that vote (evenly strided)
 };
 
 struct ZIcpReport {

@@ -82,6 +82,11 @@ const std::vector<MetricDef>& comparison_metrics() {
          return std::pair{s.sim.simulated ? dbl(s.sim.top10.success) : kNaN,
                           dbl(s.sim.top10.trials)};
        }},
+      {"sim.success_at_1_depth", "success@1, depth ranking (%)", true, 100, 1,
+       [](const SampleMetrics& s) {
+         return std::pair{s.sim.has_depth_ranking ? (s.sim.top1_depth ? 1.0 : 0.0) : kNaN, 1.0};
+       },
+       true},
       {"sim.success_at_10_depth", "success@10, depth ranking (%)", true, 100, 1,
        [dbl](const SampleMetrics& s) {
          return std::pair{s.sim.has_depth_ranking ? dbl(s.sim.top10_depth.success) : kNaN,

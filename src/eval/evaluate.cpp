@@ -1,6 +1,5 @@
 #include "eval/evaluate.hpp"
 
-
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
@@ -152,7 +151,8 @@ namespace {
 SampleSim simulate_sample(const sim::Simulator& simulator, const data::Sample& s, int crop_size,
                           const PoseSet& generated, const std::vector<float>& contact_prob,
                           const PoseSet& prior, const PoseSet& thumb_index, int64_t max_labels,
-                          bool peer_baseline, const std::vector<int>& regions, bool ranked_only, const Eigen::MatrixX3d& hand, double hand_clearance) {
+                          bool peer_baseline, const std::vector<int>& regions, bool ranked_only,
+                          const Eigen::MatrixX3d& hand, double hand_clearance) {
   const Eigen::Matrix4d T_obj_wrist = s.T_wrist_obj.inverse();
   // The rankings infer makes, before any trial: they only decide which grasps count for
   // success@1 / @10. Both see what infer sees: the estimated hand (`hand`, its wrist frame) and
@@ -168,8 +168,8 @@ SampleSim simulate_sample(const sim::Simulator& simulator, const data::Sample& s
   const auto& gripper = labels::default_gripper();
   const auto ranking = rank_grasps(generated, contacts, {}, false, gripper);
   Eigen::Vector3d camera_unused;
-  const auto observed = drop_hand_points(crop_points(s, crop_size, -1, camera_unused),
-                                         hand_vertices, hand_clearance);
+  const auto observed =
+      drop_hand_points(crop_points(s, crop_size, -1, camera_unused), hand_vertices, hand_clearance);
   const auto ranking_depth = rank_grasps(generated, contacts, observed, true, gripper);
   constexpr size_t kTopK = 10;  // success@10's grasps: planned, simulated and tallied alike
   const size_t top = std::min(kTopK, ranking.order.size());
@@ -614,9 +614,8 @@ EvalResult evaluate(model::GraspModel& m, const data::Dataset& ds, const EvalOpt
     const auto logits = gs.perception.class_logits.contiguous();
     for (int64_t k = 0; k < b1 - b0; ++k) {
       const auto s = ds.get(chunk[static_cast<size_t>(k)]);
-      const Eigen::MatrixX3d hand = o.baselines || o.simulate
-                                        ? estimated_hand_vertices(hand_model, s)
-                                        : Eigen::MatrixX3d();
+      const Eigen::MatrixX3d hand =
+          o.baselines || o.simulate ? estimated_hand_vertices(hand_model, s) : Eigen::MatrixX3d();
       SampleMetrics sm;
       sm.index = chunk[static_cast<size_t>(k)];
       sm.class_id = s.class_id;
@@ -656,7 +655,8 @@ EvalResult evaluate(model::GraspModel& m, const data::Dataset& ds, const EvalOpt
         }
         sm.sim = simulate_sample(*simulator, s, ds.crop_size(), gen,
                                  std::vector<float>(pp, pp + probs.size(1)), prior, thumb,
-                                 o.sim_max_labels, o.baselines, regions, o.sim_ranked_only, hand, o.hand_clearance);
+                                 o.sim_max_labels, o.baselines, regions, o.sim_ranked_only, hand,
+                                 o.hand_clearance);
       }
       r.samples.push_back(sm);
     }

@@ -113,7 +113,8 @@ std::vector<Eigen::Vector3d> drop_hand_points(const std::vector<Eigen::Vector3d>
   out.reserve(points.size());
   for (const auto& p : points) {
     bool near = false;
-    grid.near(p, clearance, [&](const Eigen::Vector3d& v) { near = near || (v - p).squaredNorm() <= r2; });
+    grid.near(p, clearance,
+              [&](const Eigen::Vector3d& v) { near = near || (v - p).squaredNorm() <= r2; });
     if (!near) out.push_back(p);
   }
   return out;
@@ -208,7 +209,7 @@ Ranking rank_grasps(const std::vector<Eigen::Matrix4d>& grasps,
       s.width_source = s.too_wide ? "max_opening: object wider than the opening" : "depth";
     }
     if (!o.collision_check) continue;
-    s.collision_points = static_cast<int>(g.points_inside(o.diag_full_open ? g.max_opening : s.width, local));
+    s.collision_points = static_cast<int>(g.points_inside(s.width, local));
     s.colliding = s.collision_points > o.max_collision_points;
   }
   for (size_t i = 0; i < M; ++i)

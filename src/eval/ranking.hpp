@@ -41,7 +41,6 @@ struct RankOptions {
   // hand is gone when the robot grasps, as in the simulator. 0 keeps them as obstacles (a hand
   // that stays, e.g. a handover).
   double hand_clearance = 0.01;
-  bool diag_full_open = false;
 };
 
 struct GraspScore {

@@ -82,8 +82,8 @@ void apply_options(const nlohmann::json& j, deploy::InferOptions& o, double& dep
   o.rank.top_k = static_cast<int>(std::min<int64_t>(top_k, s.kMaxGrasps));
   check(std::isfinite(o.rank.hand_clearance) && o.rank.hand_clearance >= 0 &&
             o.rank.hand_clearance <= 0.1,
-        where, "hand_clearance must be in [0, 0.1] metres, got " +
-                   format_number(o.rank.hand_clearance));
+        where,
+        "hand_clearance must be in [0, 0.1] metres, got " + format_number(o.rank.hand_clearance));
   check(depth_unit >= 1e-6 && depth_unit <= 1.0, where,
         "depth_unit must be in [1e-06, 1] metres per count, got " + format_number(depth_unit));
   s.validate(where);
@@ -99,11 +99,20 @@ const std::vector<std::string>& form_fields() {
 }
 
 const std::vector<std::string>& option_fields() {
-  static const std::vector<std::string> v = {
-      "grasps",    "steps",          "solver",           "seed",
-      "cfg",       "guidance",       "probability_flow", "top_k",
-      "icp",       "point_to_plane", "collision_check",  "keep_infeasible",
-      "hand_clearance", "depth_unit"};
+  static const std::vector<std::string> v = {"grasps",
+                                             "steps",
+                                             "solver",
+                                             "seed",
+                                             "cfg",
+                                             "guidance",
+                                             "probability_flow",
+                                             "top_k",
+                                             "icp",
+                                             "point_to_plane",
+                                             "collision_check",
+                                             "keep_infeasible",
+                                             "hand_clearance",
+                                             "depth_unit"};
   return v;
 }
 

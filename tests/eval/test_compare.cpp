@@ -177,7 +177,7 @@ TEST(Compare, BothSidesReproduceTheEvaluationsOwnSummary) {
   const auto c = compare(read_eval_run(root + "/a"), read_eval_run(root + "/b"));
   EXPECT_EQ(c.samples, 40);
   const auto sa = ra.summary(), sb = rb.summary();
-  ASSERT_EQ(c.metrics.size(), 12u);
+  ASSERT_EQ(c.metrics.size(), 13u);
   for (const auto& m : c.metrics) {
     SCOPED_TRACE(m.key);
     const double va = curve_value(sa, m.key), vb = curve_value(sb, m.key);
@@ -236,7 +236,7 @@ TEST(Compare, ADepthRankingOnOneSideOnlyIsNotPaired) {
   write_report({random_result("r", 12, 2, false)}, options(), root + "/b", "B", "");
   const auto c = compare(read_eval_run(root + "/a"), read_eval_run(root + "/b"));
   for (const auto& m : c.metrics)
-    if (m.key == "sim.success_at_10_depth") {
+    if (m.key == "sim.success_at_10_depth" || m.key == "sim.success_at_1_depth") {
       EXPECT_EQ(m.r.n, 0);
       EXPECT_TRUE(std::isnan(m.r.diff));
     }

@@ -189,6 +189,9 @@ TEST(ServeRequest, TheFormIsStrictAndNamesThePartAtFault) {
             std::string::npos);
   EXPECT_NE(opt(R"({"solver": "rk5"})").find("options: field 'solver'"), std::string::npos);
   EXPECT_NE(opt(R"({"depth_unit": 5})").find("depth_unit must be in"), std::string::npos);
+  EXPECT_NE(opt(R"({"hand_clearance": -0.01})").find("hand_clearance must be in [0, 0.1] metres"),
+            std::string::npos);
+  EXPECT_NE(opt(R"({"hand_clearance": "1cm"})").find("field 'hand_clearance'"), std::string::npos);
   EXPECT_NE(opt(R"({"seed": -1})").find("field 'seed' must be a non-negative integer"),
             std::string::npos);
   EXPECT_NE(opt(R"({"grasps": 8, "grasps": 9})").find("duplicate key 'grasps'"), std::string::npos);
