@@ -67,40 +67,30 @@ ZIcpReport z_only_icp(const std::vector<Eigen::Vector3d>& observed,
   std::vector<double> dq, dm;
   for (const auto& q : observed) dq.push_back(d.dot(q));
   for (const auto& m : model) dm.push_back(d.dot(m));
-  double s = median(dq) - median(dm);
+  const double s0 = median(dq) - median(dm);
+  double s = s0;
   const Cloud cloud{observed};
   Tree tree(3, cloud, nanoflann::KDTreeSingleIndexAdaptorParams(10));
   tree.buildIndex();
-  if (o.consensus_range > 0) {
-    // Consensus over shifts around the start: the shift that puts the most model points within
-    // consensus_distance of a depth point. Least squares over the trimmed correspondences can
-    // settle where object points in front of an occluded part of the hand pull it forward; the
-    // count of close matches peaks where the visible hand surface lies on its depth.
-    // Counted on at most consensus_points model points, evenly strided: the count is a vote, and
-    // a few hundred voters find its peak as well as every vertex (ZIcp tests) at a fraction of
-    // the k-d tree queries.
-    const double r2 = o.consensus_distance * o.consensus_distance;
-    const int n = static_cast<int>(std::ceil(o.consensus_range / o.consensus_step));
-    const size_t stride =
-        std::max<size_t>(1, (model.size() + static_cast<size_t>(o.consensus_points) - 1) /
-                                static_cast<size_t>(std::max(1, o.consensus_points)));
-    int64_t best = -1;
-    double best_s = s;
-    const double s0 = s;
-    for (int k = -n; k <= n; ++k) {
-      const double sk = s0 + k * o.consensus_step;
-      int64_t count = 0;
-      for (size_t i = 0; i < model.size(); i += stride) {
-        const Eigen::Vector3d x = model[i] + sk * d;
-        uint32_t idx = 0;
-        double d2 = 0;
-        tree.knnSearch(x.data(), 1, &idx, &d2);
-        count += d2 <= r2;
-      }
-      if (count > best) best = count, best_s = sk;
+  // Consensus over shifts around the start: the shift that puts the most model points within
+  // consensus_distance of a depth point. Least squares over the trimmed correspondences can
+  // settle where object points in front of an occluded part of the hand pull it forward; the
+  // count of close matches peaks where the visible hand surface lies on its depth. Counted on
+  // at most consensus_points model points, evenly spread: the count is a vote, and 128 voters
+  // find its peak as well as every vertex (ZIcp tests) at a fraction of the k-d tree queries.
+  const double r2 = o.consensus_distance * o.consensus_distance;
+  const size_t voters = std::min(model.size(), static_cast<size_t>(o.consensus_points));
+  auto votes = [&](double shift) {
+    int64_t count = 0;
+    for (size_t j = 0; j < voters; ++j) {
+      const Eigen::Vector3d x = model[j * model.size() / voters] + shift * d;
+      uint32_t idx = 0;
+      double d2 = 0;
+      tree.knnSearch(x.data(), 1, &idx, &d2);
+      count += d2 <= r2;
     }
-    s = best_s;
-  }
+    return count;
+  };
   std::vector<std::pair<double, size_t>> res(model.size());
   std::vector<Eigen::Vector3d> nn(model.size());
   const size_t keep =
@@ -120,30 +110,69 @@ ZIcpReport z_only_icp(const std::vector<Eigen::Vector3d>& observed,
     for (size_t k = 0; k < keep; ++k) acc += res[k].first;
     return std::sqrt(acc / static_cast<double>(keep));
   };
-  r.residual_before = rms(s);
-  for (r.iterations = 1; r.iterations <= o.max_iterations; ++r.iterations) {
-    double num = 0, den = 0;
-    for (size_t k = 0; k < keep; ++k) {
-      const size_t i = res[k].second;
-      const Eigen::Vector3d e = nn[i] - (model[i] + s * d);
-      if (p2p) {
-        num += d.dot(e);
-        den += 1;
-      } else {
-        const double nd = normals[i].dot(d);
-        num += nd * normals[i].dot(e);
-        den += nd * nd;
+  // Trimmed least squares from `start`: the shift, and its iterations / convergence in r.
+  auto least_squares = [&](double start) {
+    double sh = start;
+    r.residual = rms(sh);  // the matches at the start
+    r.converged = false;
+    for (r.iterations = 1; r.iterations <= o.max_iterations; ++r.iterations) {
+      double num = 0, den = 0;
+      for (size_t k = 0; k < keep; ++k) {
+        const size_t i = res[k].second;
+        const Eigen::Vector3d e = nn[i] - (model[i] + sh * d);
+        if (p2p) {
+          num += d.dot(e);
+          den += 1;
+        } else {
+          const double nd = normals[i].dot(d);
+          num += nd * normals[i].dot(e);
+          den += nd * nd;
+        }
+      }
+      const double ds = den > 1e-12 ? num / den : 0.0;
+      sh += ds;
+      r.residual = rms(sh);
+      if (std::abs(ds) < o.tol) {
+        r.converged = true;
+        break;
       }
     }
-    const double ds = den > 1e-12 ? num / den : 0.0;
-    s += ds;
-    r.residual = rms(s);
-    if (std::abs(ds) < o.tol) {
-      r.converged = true;
-      break;
+    r.iterations = std::min(r.iterations, o.max_iterations);
+    return sh;
+  };
+  r.residual_before = rms(s0);
+  s = least_squares(s0);
+  if (o.consensus_range > 0 && std::isfinite(s)) {
+    // The consensus check: the shifts within ±consensus_range of s₀ (and ±max_shift), nearest
+    // s₀ first so that ties stay near it. Where the least squares' answer has clearly fewer
+    // votes than the best shift (below 80 %), it settled on the wrong surface: it starts again
+    // from the best shift and is kept if that ends with more votes. Otherwise the answer is
+    // the least squares' from s₀ alone (a frame the check does not flag is unchanged by it).
+    const int n = static_cast<int>(std::ceil(o.consensus_range / o.consensus_step));
+    int64_t best = -1;
+    double best_s = s0;
+    for (int k = 0; k <= 2 * n; ++k) {
+      const int step = k % 2 ? (k + 1) / 2 : -(k / 2);  // 0, +1, −1, +2, −2, ...
+      const double sk = s0 + step * o.consensus_step;
+      if (std::abs(sk) > o.max_shift) continue;
+      const int64_t count = votes(sk);
+      if (count > best) best = count, best_s = sk;
+    }
+    r.consensus_votes = votes(s);
+    const int64_t floor = std::max<int64_t>(3, static_cast<int64_t>(voters) / 10);
+    if (best >= floor && static_cast<double>(r.consensus_votes) < 0.8 * static_cast<double>(best)) {
+      const auto first = r;
+      const double again = least_squares(best_s);
+      const int64_t v = votes(again);
+      if (std::isfinite(again) && v > first.consensus_votes) {
+        s = again;
+        r.consensus_votes = v;
+        r.consensus_restarted = true;
+      } else {
+        r = first;
+      }
     }
   }
-  r.iterations = std::min(r.iterations, o.max_iterations);
   r.inliers = static_cast<int64_t>(keep);
   if (!std::isfinite(s) || std::abs(s) > o.max_shift) {
     r.reason = "the correction of " + std::to_string(s) + " m exceeds max_shift " +

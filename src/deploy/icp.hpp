@@ -4,16 +4,19 @@
 // it with an ICP restricted to one degree of freedom, a shift s along the ray d from the camera
 // origin to the hand centre: T_cam_wrist ← Translate(s d) · T_cam_wrist. Here:
 //   1. a robust start: s₀ = median(d·q) − median(d·m) over the observed points q and the model
-//      points m (1-D alignment of the two depth distributions along the ray), then the shift
-//      near s₀ that the most model points agree with (within a few mm of a depth point): where
-//      the object hides part of the hand, least squares from s₀ alone can settle centimetres
-//      too near, pulled by object points in front of the hidden vertices (the paper names ICP
-//      registration errors among its real-world failures);
+//      points m (1-D alignment of the two depth distributions along the ray);
 //   2. trimmed point-to-point ICP: nearest observed point (nanoflann k-d tree) for every shifted
 //      model point, keep the `trim` fraction with the smallest residuals, and solve the 1-DoF
 //      least squares in closed form, s = mean over inliers of d·(q_i − m_i) (point-to-plane:
 //      s = Σ (n_i·d)(n_i·(q_i − m_i)) / Σ (n_i·d)² with the model normals n_i);
-//   3. stop when |Δs| < tol, report shift, RMS residual, inliers and convergence.
+//      stop when |Δs| < tol;
+//   3. a consensus check: where the object hides part of the hand, step 2 can settle
+//      centimetres too near, pulled by object points in front of the hidden vertices (the paper
+//      names ICP registration errors among its real-world failures). The shift near s₀ that the
+//      most model points agree with (within a few mm of a depth point) is found on a grid; if
+//      step 2's answer has under 80 % of its votes, step 2 runs again from it and its answer is
+//      kept when it has more votes;
+//   4. report shift, RMS residual, inliers, convergence and the consensus votes.
 // It refuses (applied = false, with the reason) when fewer than `min_points` observed or model
 // points support it, or when the shift would exceed `max_shift`. Camera frame, metres.
 #pragma once
@@ -32,10 +35,11 @@ struct ZIcpOptions {
   double max_shift = 0.5;  // m, larger corrections are refused
   int min_points = 30;     // observed and model points needed
   bool point_to_plane = false;
-  // Step 2's start: the shift within ±consensus_range (m) of step 1's, on a consensus_step grid,
-  // that puts the most model points within consensus_distance of a depth point. 0: off.
-  double consensus_range = 0.1, consensus_step = 0.002, consensus_distance = 0.004;
-  int consensus_points = 128;  // model points that vote (evenly strided)
+  // The consensus check (step 3): shifts within ±consensus_range (m) of s₀ on a consensus_step
+  // grid, each voted on by up to consensus_points model points (a vote: a depth point within
+  // consensus_distance). 0: off.
+  double consensus_range = 0.1, consensus_step = 0.004, consensus_distance = 0.004;
+  int consensus_points = 128;  // model points that vote (evenly spread)
 };
 
 struct ZIcpReport {
@@ -45,6 +49,8 @@ struct ZIcpReport {
   double shift = 0;                          // m along `ray` (positive: away from the camera)
   double residual_before = 0, residual = 0;  // RMS of the trimmed residuals (m), start / end
   int64_t observed = 0, model = 0, inliers = 0;
+  int64_t consensus_votes = -1;      // voters within consensus_distance at the answer (-1: off)
+  bool consensus_restarted = false;  // the least squares from s₀ failed the consensus check
   int iterations = 0;
   bool converged = false;
 };

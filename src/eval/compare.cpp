@@ -525,7 +525,8 @@ std::string comparison_markdown(const Comparison& c, bool with_figure) {
     for (const auto& d : c.differs) md << "- `" << d << "`\n";
   }
   if (!c.unrecorded.empty()) {
-    md << "\nOptions only one side records (not compared: none changes a reported metric):";
+    md << "\nOptions only one side records (listed, not compared: the other side's evaluation "
+          "predates them, and any of them may change what it measured):";
     for (const auto& k : c.unrecorded) md << " `" << k << "`";
     md << ".\n";
   }

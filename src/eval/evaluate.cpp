@@ -47,7 +47,10 @@ nlohmann::json EvalOptions::to_json() const {
           {"sim", simulate ? sim::to_json(sim) : nlohmann::json()},
           {"sim_max_labels", sim_max_labels},
           {"sim_ranked_only", sim_ranked_only},
-          {"hand_clearance", hand_clearance}};
+          {"hand_clearance", hand_clearance},
+          // The hand the rankings read contacts on (recorded so that compare lists the change
+          // against evaluations that ranked on the true hand and do not record it).
+          {"ranking_hand", "estimated"}};
 }
 
 std::vector<Eigen::Vector3d> crop_points(const data::Sample& s, int S, int only_label,

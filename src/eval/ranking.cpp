@@ -49,12 +49,16 @@ class PointGrid {
     for (const auto& p : points) lo_ = lo_.cwiseMin(p), hi = hi.cwiseMax(p);
     // Cells of the reach (a query spans at most 3 per axis), coarser for a scene so wide that
     // the grid would be large.
+    // Sized in doubles before anything is cast: a tiny cell (a hand clearance of 1e-9 m) would
+    // overflow the integer product.
     cell_ = cell;
     for (;;) {
-      for (int a = 0; a < 3; ++a) dims_[a] = static_cast<int64_t>((hi[a] - lo_[a]) / cell_) + 1;
-      if (dims_[0] * dims_[1] * dims_[2] <= (int64_t{1} << 20)) break;
+      double cells = 1;
+      for (int a = 0; a < 3; ++a) cells *= std::floor((hi[a] - lo_[a]) / cell_) + 1;
+      if (cells <= static_cast<double>(int64_t{1} << 20)) break;
       cell_ *= 2;
     }
+    for (int a = 0; a < 3; ++a) dims_[a] = static_cast<int64_t>((hi[a] - lo_[a]) / cell_) + 1;
     std::vector<int64_t> cell_of(points.size());
     start_.assign(static_cast<size_t>(dims_[0] * dims_[1] * dims_[2] + 1), 0);
     for (size_t i = 0; i < points.size(); ++i) {

@@ -140,7 +140,9 @@ TEST(ZIcp, ObjectPixelsInTheBoxDoNotPullTheHandOffItsDepth) {
       auto r = deploy::z_only_icp(box, shifted, f.normals, f.centre + delta * d, o);
       ASSERT_TRUE(r.applied) << r.reason;
       worst = std::max(worst, std::abs(r.shift + delta));
-      EXPECT_LT(std::abs(r.shift + delta), 0.01) << "frame " << i << ", start " << delta;
+      EXPECT_LT(std::abs(r.shift + delta), 0.01)
+          << "frame " << i << ", start " << delta << " votes " << r.consensus_votes << " restarted "
+          << r.consensus_restarted;
       o.consensus_range = 0;
       r = deploy::z_only_icp(box, shifted, f.normals, f.centre + delta * d, o);
       worst_without = std::max(worst_without, std::abs(r.shift + delta));

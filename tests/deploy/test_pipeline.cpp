@@ -149,9 +149,14 @@ TEST(DeployPipeline, TheHandsDepthPointsAreNotObstacles) {
   const hand::ProceduralHand hand;
   auto m = tiny_model();
   deploy::InferOptions o;
-  o.sampler.grasps = 4;
+  o.sampler.grasps = 16;
   o.sampler.ode.steps = 2;
   o.icp = false;  // the exact reconstruction: this is about the points, not the ICP's shift
+  {  // The random model's grasps within a few cm of the wrist (its translation scale), so that
+     // the hand's points land in their grippers: the checks below must see them matter.
+    torch::NoGradGuard no_grad;
+    m->p_std.fill_(0.03);
+  }
   const double clearance = o.rank.hand_clearance;
   ASSERT_GT(clearance, 0);
   for (int64_t i = 0; i < ds.size(); ++i) {
@@ -162,6 +167,7 @@ TEST(DeployPipeline, TheHandsDepthPointsAreNotObstacles) {
     // each point's distance to the nearest hand vertex; by the mask, which pixels they are.
     const Eigen::Vector3d c = r.vertices_cam.colwise().mean().transpose();
     int64_t scene = 0, near = 0, near_hand = 0, hand_pixels = 0;
+    std::vector<Eigen::Vector3d> obstacles;  // the scene less the brute-force hand points
     const int S = ds.crop_size();
     for (int v = 0; v < S; ++v)
       for (int u = 0; u < S; ++u) {
@@ -172,7 +178,10 @@ TEST(DeployPipeline, TheHandsDepthPointsAreNotObstacles) {
         ++scene;
         hand_pixels += s.mask[k] == 1;
         const double d = (r.vertices_cam.rowwise() - p.transpose()).rowwise().norm().minCoeff();
-        if (d <= clearance) ++near, near_hand += s.mask[k] == 1;
+        if (d <= clearance)
+          ++near, near_hand += s.mask[k] == 1;
+        else
+          obstacles.push_back(p);
       }
     EXPECT_EQ(r.scene_points, scene) << "sample " << i;
     EXPECT_EQ(r.hand_points, near) << "sample " << i;
@@ -182,12 +191,31 @@ TEST(DeployPipeline, TheHandsDepthPointsAreNotObstacles) {
     EXPECT_GT(static_cast<double>(near_hand) / static_cast<double>(near), 0.9) << "sample " << i;
     EXPECT_GT(static_cast<double>(near_hand) / static_cast<double>(hand_pixels), 0.95)
         << "sample " << i;
-    // 0 keeps the hand as an obstacle (a handover): nothing removed.
+    // The widths and collisions are those of the brute-force obstacles.
+    std::vector<Eigen::Vector3d> contacts;
+    for (Eigen::Index v = 0; v < r.vertices_cam.rows(); ++v)
+      if (r.contact[static_cast<size_t>(v)] >= o.rank.contact_threshold)
+        contacts.push_back(r.vertices_cam.row(v).transpose());
+    const auto expected =
+        eval::rank_grasps(r.T_cam_grasp, contacts, obstacles, true, o.gripper, o.rank);
+    ASSERT_EQ(r.ranking.scores.size(), expected.scores.size());
+    for (size_t g = 0; g < expected.scores.size(); ++g) {
+      EXPECT_EQ(r.ranking.scores[g].collision_points, expected.scores[g].collision_points) << g;
+      EXPECT_DOUBLE_EQ(r.ranking.scores[g].width, expected.scores[g].width) << g;
+    }
+    // 0 keeps the hand as an obstacle (a handover): nothing removed, and the hand's points
+    // land in the grippers of grasps generated beside it.
     auto keep = o;
     keep.rank.hand_clearance = 0;
     const auto r0 = deploy::infer_hand(m, hand, f.rgb, &f.depth, f.K, f.det, keep);
     EXPECT_EQ(r0.scene_points, scene);
     EXPECT_EQ(r0.hand_points, 0);
+    int64_t with_hand = 0, without = 0;
+    for (size_t g = 0; g < r0.ranking.scores.size(); ++g) {
+      with_hand += r0.ranking.scores[g].collision_points;
+      without += r.ranking.scores[g].collision_points;
+    }
+    EXPECT_GT(with_hand, without) << "sample " << i;
   }
 }
 

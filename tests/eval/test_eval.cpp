@@ -876,7 +876,7 @@ TEST(Ablate, SmokeBudgetEndToEnd) {
   std::ifstream in2(dir + "/report.md");
   const std::string md2((std::istreambuf_iterator<char>(in2)), std::istreambuf_iterator<char>());
   EXPECT_EQ(md, md2);
-  // A cache from before the predicted types (format 3, its lines without "predicted_class") is
+  // A cache of an older format (here 4, its lines also without "predicted_class") is
   // evaluated again, reusing the trained run; the evaluation is deterministic, so the samples
   // come out the same.
   const std::string cache = dir + "/eval/flow-hand-only.jsonl";
@@ -887,8 +887,8 @@ TEST(Ablate, SmokeBudgetEndToEnd) {
   }
   ASSERT_GT(lines.size(), 1u);
   auto head = nlohmann::json::parse(lines[0]);
-  EXPECT_EQ(head["format"], 4);
-  head["format"] = 3;
+  EXPECT_EQ(head["format"], 5);
+  head["format"] = 4;  // before the rankings read the estimated hand
   auto old_line = nlohmann::json::parse(lines[1]);
   old_line.erase("predicted_class");
   {
@@ -902,7 +902,7 @@ TEST(Ablate, SmokeBudgetEndToEnd) {
     for (std::string l; std::getline(c, l);) again.push_back(l);
   }
   ASSERT_EQ(again.size(), lines.size());
-  EXPECT_EQ(nlohmann::json::parse(again[0])["format"], 4);
+  EXPECT_EQ(nlohmann::json::parse(again[0])["format"], 5);
   for (size_t k = 1; k < lines.size(); ++k) EXPECT_EQ(again[k], lines[k]) << k;
   EXPECT_THROW(eval::ablate_budget("medium"), Error);
 

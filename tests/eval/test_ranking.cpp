@@ -228,7 +228,7 @@ TEST(Ranking, HandPointsAreThoseWithinTheClearanceOfAHandVertexByBruteForce) {
   pts.push_back(hand[7]);                                  // on a vertex: the hand's
   pts.push_back(hand[9] + Eigen::Vector3d(0.0099, 0, 0));  // just inside 1 cm
   pts.push_back(hand[9] + Eigen::Vector3d(0, 0.0101, 0));  // just outside, unless another is near
-  for (double clearance : {0.003, 0.01, 0.025}) {
+  for (double clearance : {1e-9, 0.003, 0.01, 0.025}) {
     std::vector<Eigen::Vector3d> expected;
     for (const auto& p : pts) {
       double d = 1e9;
@@ -238,8 +238,12 @@ TEST(Ranking, HandPointsAreThoseWithinTheClearanceOfAHandVertexByBruteForce) {
     const auto kept = eval::drop_hand_points(pts, hand, clearance);
     ASSERT_EQ(kept.size(), expected.size()) << "clearance " << clearance;
     for (size_t i = 0; i < kept.size(); ++i) EXPECT_EQ(kept[i], expected[i]) << i;  // order kept
-    // The scene exercises both sides.
-    EXPECT_GT(pts.size() - kept.size(), 20u);
+    // The scene exercises both sides; a clearance of 1e-9 m (a grid far finer than the scene,
+    // coarsened before it is sized) removes only the point placed on a vertex.
+    if (clearance < 1e-6)
+      EXPECT_EQ(pts.size() - kept.size(), 1u);
+    else
+      EXPECT_GT(pts.size() - kept.size(), 20u);
     EXPECT_GT(kept.size(), 300u);
   }
   EXPECT_EQ(eval::drop_hand_points(pts, hand, 0).size(), pts.size());  // 0: every point kept

@@ -32,6 +32,12 @@ def main():
     total = 0
     for h, hand in enumerate(doc["hands"]):
         T_cw = np.array(hand["T_cam_wrist"])
+        # Written since the hand's depth points stopped being obstacles (optional in /1).
+        if "hand_points" in hand:
+            if not hand["hand_points"] <= hand["scene_points"]:
+                fail(f"hand {h}: hand_points {hand['hand_points']} > scene_points {hand['scene_points']}")
+            if doc["ranking"].get("hand_clearance") == 0 and hand["hand_points"] != 0:
+                fail(f"hand {h}: hand_clearance 0 but {hand['hand_points']} hand points removed")
         if len(hand["grasps"]) != hand["kept"]:
             fail(f"hand {h}: kept = {hand['kept']} but {len(hand['grasps'])} grasps listed")
         for k, g in enumerate(hand["grasps"]):
