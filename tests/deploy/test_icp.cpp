@@ -12,6 +12,7 @@
 #include "deploy/icp.hpp"
 #include "hand/procedural.hpp"
 #include "support/scratch.hpp"
+#include "support/tiny_data.hpp"
 
 namespace hgf {
 namespace {
@@ -57,14 +58,7 @@ Eigen::MatrixX3i hand_faces() {
 }
 
 TEST(ZIcp, UndoesDepthShiftsOnRenderedFrames) {
-  const auto dir = test::scratch_dir("deploy", "icp");
-  data::SynthOptions so;
-  so.crop_size = 128;
-  data::SynthRunOptions run;
-  run.samples = 8;
-  run.seed = 5;
-  run.quiet = true;
-  data::run_synth(dir, so, run);
+  const auto dir = test::write_rendered_frames(test::scratch_dir("deploy", "icp"), 8, 5, 128);
   const data::Dataset ds(dir);
   const auto F = hand_faces();
   for (bool plane : {false, true}) {
@@ -101,14 +95,7 @@ TEST(ZIcp, UndoesDepthShiftsOnRenderedFrames) {
 // search over shifts must bring every frame within 1 cm (brute force over 60 rendered frames,
 // any start). Without it, the same frames show the failure the search exists for.
 TEST(ZIcp, ObjectPixelsInTheBoxDoNotPullTheHandOffItsDepth) {
-  const auto dir = test::scratch_dir("deploy", "icp_box");
-  data::SynthOptions so;
-  so.crop_size = 160;
-  data::SynthRunOptions run;
-  run.samples = 60;
-  run.seed = 5;
-  run.quiet = true;
-  data::run_synth(dir, so, run);
+  const auto dir = test::write_rendered_frames(test::scratch_dir("deploy", "icp_box"), 60, 5, 160);
   const data::Dataset ds(dir);
   const auto F = hand_faces();
   const int S = ds.crop_size();

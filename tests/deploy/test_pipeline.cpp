@@ -16,6 +16,7 @@
 #include "render/image_io.hpp"
 #include "support/random_model.hpp"
 #include "support/scratch.hpp"
+#include "support/tiny_data.hpp"
 
 namespace hgf {
 namespace {
@@ -78,14 +79,7 @@ model::GraspModel tiny_model() {
 }
 
 TEST(DeployPipeline, IcpFixesTheWristDepthAndGraspsFollow) {
-  const auto dir = test::scratch_dir("deploy", "pipeline");
-  data::SynthOptions so;
-  so.crop_size = 160;
-  data::SynthRunOptions run;
-  run.samples = 3;
-  run.seed = 8;
-  run.quiet = true;
-  data::run_synth(dir, so, run);
+  const auto dir = test::write_rendered_frames(test::scratch_dir("deploy", "pipeline"), 3, 8, 160);
   const data::Dataset ds(dir);
   const hand::ProceduralHand hand;
   auto m = tiny_model();
@@ -137,14 +131,8 @@ TEST(DeployPipeline, IcpFixesTheWristDepthAndGraspsFollow) {
 // and which object, the points within RankOptions::hand_clearance of the reconstructed hand are
 // the hand's pixels, and infer removes exactly those (brute force over the scene's points).
 TEST(DeployPipeline, TheHandsDepthPointsAreNotObstacles) {
-  const auto dir = test::scratch_dir("deploy", "hand_points");
-  data::SynthOptions so;
-  so.crop_size = 160;
-  data::SynthRunOptions run;
-  run.samples = 3;
-  run.seed = 11;
-  run.quiet = true;
-  data::run_synth(dir, so, run);
+  const auto dir =
+      test::write_rendered_frames(test::scratch_dir("deploy", "hand_points"), 3, 11, 160);
   const data::Dataset ds(dir);
   const hand::ProceduralHand hand;
   auto m = tiny_model();

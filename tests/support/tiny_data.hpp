@@ -2,6 +2,7 @@
 // written once per test binary into `dir` (the caller's scratch folder).
 #pragma once
 
+#include <cstdint>
 #include <string>
 
 #include "data/synth.hpp"
@@ -16,6 +17,20 @@ inline std::string write_tiny_dataset(const std::string& dir) {
   data::SynthRunOptions r;
   r.samples = 24;
   r.seed = 1;
+  r.quiet = true;
+  data::run_synth(dir, o, r);
+  return dir;
+}
+
+// Rendered synthetic frames for the deployment tests (ICP, infer on a sample's crop): `samples`
+// samples of `crop_size`-pixel crops from `seed`, written into `dir`.
+inline std::string write_rendered_frames(const std::string& dir, int64_t samples, uint64_t seed,
+                                         int crop_size) {
+  data::SynthOptions o;
+  o.crop_size = crop_size;
+  data::SynthRunOptions r;
+  r.samples = samples;
+  r.seed = seed;
   r.quiet = true;
   data::run_synth(dir, o, r);
   return dir;
