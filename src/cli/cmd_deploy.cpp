@@ -41,7 +41,7 @@ void add_deploy_commands(CLI::App& app, Commands& cmds) {
     struct Args {
       std::string model, rgb, depth, intrinsics, hands, boxes, reconstructor, extrinsics, gripper;
       std::string hand = "procedural", regions, out = "build/infer", device = "cpu";
-      double depth_unit = 1e-3, hand_clearance = eval::RankOptions{}.hand_clearance;
+      double depth_unit = 1e-3, hand_clearance = 0;
       int top_k = 0, draw = 10;
       bool no_icp = false, no_collision = false, keep_infeasible = false, point_to_plane = false;
       bool viewer = false;
@@ -79,16 +79,18 @@ void add_deploy_commands(CLI::App& app, Commands& cmds) {
     sub->add_flag("--no-collision", a->no_collision, "skip the depth collision check");
     sub->add_flag("--keep-infeasible", a->keep_infeasible,
                   "keep colliding / too-wide grasps (flagged, ranked last)");
-    sub->add_option("--hand-clearance", a->hand_clearance,
-                    "depth points this close (m) to the reconstructed hand are the hand's, not "
-                    "obstacles: it is gone when the robot grasps (0: the hand stays, e.g. a "
-                    "handover)")
-        ->check(CLI::Range(0.0, 0.1));
+    auto* clearance =
+        sub->add_option("--hand-clearance", a->hand_clearance,
+                        "depth points this close (m) to the reconstructed hand are the hand's, "
+                        "not obstacles: it is gone when the robot grasps (0: the hand stays, e.g. "
+                        "a handover; default: the model's ranking.json, else " +
+                            format_number(eval::RankOptions{}.hand_clearance) + ")")
+            ->check(CLI::Range(0.0, 0.1));
     sub->add_flag("--viewer", a->viewer,
                   "also write viewer.html: an interactive 3D view (point cloud, hand, the --draw "
                   "best grasps) that opens from disk with no network");
     add_sampler_args(sub, a->s);
-    cmds.add(sub, [a] {
+    cmds.add(sub, [a, clearance] {
       Args x = *a;
       const bool example = x.rgb.empty() && x.depth.empty() && x.intrinsics.empty() &&
                            x.hands.empty() && x.boxes.empty() && x.reconstructor.empty();
@@ -115,10 +117,11 @@ void add_deploy_commands(CLI::App& app, Commands& cmds) {
       deploy::check_rank_memory(o.sampler.grasps, "infer --grasps");
       o.icp = !x.no_icp;
       o.icp_options.point_to_plane = x.point_to_plane;
+      o.rank = deploy::model_rank_options(x.model);  // chosen by sweep-ranking, or the defaults
       o.rank.top_k = x.top_k;
       o.rank.collision_check = !x.no_collision;
       o.rank.keep_infeasible = x.keep_infeasible;
-      o.rank.hand_clearance = x.hand_clearance;
+      if (clearance->count() > 0) o.rank.hand_clearance = x.hand_clearance;
       std::optional<deploy::ViewerAssets> viewer;
       if (x.viewer) viewer = deploy::load_viewer_assets(HGF_THREE_DIR);
       auto m = model::load_model(x.model, command_device(x.device, "infer"));

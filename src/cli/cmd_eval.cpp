@@ -21,6 +21,7 @@
 #include "eval/evaluate.hpp"
 #include "eval/grasp_io.hpp"
 #include "eval/noise_curve.hpp"
+#include "eval/rank_sweep.hpp"
 #include "eval/report.hpp"
 #include "eval/sweep.hpp"
 #include "geometry/se3.hpp"
@@ -184,25 +185,32 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
     sub->add_option("--sim-max-labels", a->e.sim_max_labels,
                     "ground-truth labels simulated per sample (evenly spaced)")
         ->check(CLI::Range(1, 100000));
-    sub->add_option("--hand-clearance", a->e.hand_clearance,
-                    "RGB-D ranking: depth points this close (m) to the estimated hand are the "
-                    "hand's, not obstacles (infer's --hand-clearance; 0: the hand stays)")
-        ->check(CLI::Range(0.0, 0.1));
+    auto* clearance =
+        sub->add_option("--hand-clearance", a->e.rank.hand_clearance,
+                        "RGB-D ranking: depth points this close (m) to the estimated hand are "
+                        "the hand's, not obstacles (infer's --hand-clearance; 0: the hand stays; "
+                        "default: the model's ranking.json, else " +
+                            format_number(eval::RankOptions{}.hand_clearance) + ")")
+            ->check(CLI::Range(0.0, 0.1));
     sub->add_option("--hand", a->e.hand_model,
                     "the dataset's hand model: 'procedural' (synth) or MANO_RIGHT.npz "
                     "(label-hograspnet data)");
     sub->add_option("--regions", a->e.hand_regions, "CPF region file for a MANO hand model");
     add_sampler_args(sub, a->s);
-    cmds.add(sub, [a] {
+    cmds.add(sub, [a, clearance] {
       auto o = a->e;
       o.near_rotation = a->near_rotation_deg * 3.14159265358979323846 / 180.0;
+      // Ranked as infer ranks with this model (its ranking.json), the clearance as given.
+      o.rank = deploy::model_rank_options(a->model);
+      if (clearance->count() > 0) o.rank.hand_clearance = a->e.rank.hand_clearance;
       if (!a->sim_options.empty()) {
         check(o.simulate, "--sim-options", "needs --simulate");
         o.sim = sim::load_sim_options(a->sim_options);
       }
       auto m = model::load_model(a->model, command_device(a->device, "eval"));
       const data::Dataset ds(a->data, a->e.split);
-      o.sampler = sampler_options(a->s);
+      // Sampled as infer samples with this model (its sampler.json), the flags on top.
+      o.sampler = sampler_options(a->s, deploy::model_sampler_options(a->model));
       const auto seen = seen_in_training(a->model, ds, o.split, o.max_samples);
       auto r = eval::evaluate(m, ds, o,
                               model::method_name(m->config().method) + " / " +
@@ -273,12 +281,101 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
       seen_in_training(a->model, ds, g.eval.split, g.eval.max_samples);
       // On top of the model's sampler.json (what infer runs), since the choice goes into it.
       g.eval.sampler = sampler_options(a->s, deploy::model_sampler_options(a->model));
+      g.eval.rank = deploy::model_rank_options(a->model);
       const auto s = eval::sweep_guidance(m, ds, g);
       eval::write_guidance_sweep(s, g, a->out, "Guidance sweep of " + a->model + " on " + a->data);
       const auto& b = s.points[s.best];
       std::cout << "chosen by " << s.criterion << ": w = " << b.cfg_weight
                 << ", λ_gd = " << b.guidance_weight << " (symmetric EMD " << b.emd_symmetric()
                 << "); wrote " << a->out << "/sweep.md\n";
+      return 0;
+    });
+  }
+  {
+    auto* sub = app.add_subcommand(
+        "sweep-ranking",
+        "choose the ranking's options by simulated success@10 on a split (default val): every "
+        "generated grasp simulated once, ranked under each grid point: OUT/rank_sweep.md, "
+        ".jsonl, .png");
+    struct Args {
+      std::string model, data, out = "build/rank-sweep", device = "cpu", sim_options, write_ranking;
+      eval::RankSweepOptions r;
+      std::vector<int> at_full_opening{0, 1};
+      SamplerArgs s;
+    };
+    auto a = std::make_shared<Args>();
+    sub->add_option("--model", a->model, "model folder")->required();
+    add_device_option(sub, a->device);
+    sub->add_option("--data", a->data, "dataset folder")->required();
+    sub->add_option("--split", a->r.eval.split, "split to choose on (default val)")
+        ->check(CLI::IsMember({"train", "val", "test", "all"}));
+    sub->add_option("--out", a->out, "output folder");
+    sub->add_option("--max-samples", a->r.eval.max_samples, "samples (evenly spaced; default 120)")
+        ->check(CLI::Range(int64_t{1}, int64_t{100000}));
+    sub->add_option("--contact-sigmas", a->r.contact_sigmas,
+                    "contact σ values, m (default 0.015,0.02,0.03,0.05)")
+        ->delimiter(',')
+        ->check(CLI::Range(1e-4, 1.0));
+    sub->add_option("--contact-thresholds", a->r.contact_thresholds,
+                    "contact probability thresholds (default 0.3,0.5,0.7)")
+        ->delimiter(',')
+        ->check(CLI::Range(0.0, 1.0));
+    sub->add_option("--density-powers", a->r.density_powers,
+                    "density exponents p in density^p · contact (default 0.5,1,2,4)")
+        ->delimiter(',')
+        ->check(CLI::Range(0.0, 100.0));
+    sub->add_option("--collision-points", a->r.max_collision_points,
+                    "depth points tolerated in the gripper boxes (default 0,1,3)")
+        ->delimiter(',')
+        ->check(CLI::Range(0, 1000));
+    sub->add_option("--box-inflations", a->r.box_inflations,
+                    "collision box growth, m (default 0,0.003,0.006,0.01)")
+        ->delimiter(',')
+        ->check(CLI::Range(0.0, 0.05));
+    sub->add_option("--hand-clearances", a->r.hand_clearances,
+                    "hand clearances, m (default 0.01,0.015,0.02,0.025)")
+        ->delimiter(',')
+        ->check(CLI::Range(0.0, 0.1));
+    sub->add_option(
+           "--full-opening", a->at_full_opening,
+           "collision boxes at the planned width (0) and/or opened fully (1) (default 0,1)")
+        ->delimiter(',')
+        ->check(CLI::Range(0, 1));
+    sub->add_option("--sim-options", a->sim_options, "trial protocol JSON");
+    sub->add_option("--write-ranking", a->write_ranking,
+                    "write the chosen ranking options here (the model's ranking.json is what "
+                    "infer, serve and eval rank with)");
+    add_sampler_args(sub, a->s);
+    cmds.add(sub, [a] {
+      auto r = a->r;
+      // Checked before the sweep, so a bad path fails now, not after the simulation. The report
+      // folder is made first: the ranking file may go inside it.
+      if (!a->write_ranking.empty()) {
+        std::error_code ec;
+        std::filesystem::create_directories(a->out, ec);
+        check(!ec, a->out, "cannot create the output folder: " + ec.message());
+        fs::check_output_target(a->write_ranking);
+      }
+      r.collision_at_max_opening.clear();
+      for (int v : a->at_full_opening) r.collision_at_max_opening.push_back(v != 0);
+      if (!a->sim_options.empty()) r.eval.sim = sim::load_sim_options(a->sim_options);
+      auto m = model::load_model(a->model, command_device(a->device, "sweep-ranking"));
+      const data::Dataset ds(a->data, r.eval.split);
+      seen_in_training(a->model, ds, r.eval.split, r.eval.max_samples);
+      // The model's sampler.json (what infer runs): the grasps ranked are infer's.
+      r.eval.sampler = sampler_options(a->s, deploy::model_sampler_options(a->model));
+      r.current = deploy::model_rank_options(a->model);  // the baseline: how it ranks now
+      const auto s = eval::sweep_ranking(m, ds, r);
+      eval::write_rank_sweep(s, r, a->out, "Ranking sweep of " + a->model + " on " + a->data);
+      const auto& b = s.points[s.best];
+      std::cout << "chosen: " << b.rank.to_json().dump() << " (criterion "
+                << eval::format_fixed(b.criterion(), 2) << " %, current "
+                << eval::format_fixed(s.current.criterion(), 2) << " %); wrote " << a->out
+                << "/rank_sweep.md\n";
+      if (!a->write_ranking.empty()) {
+        fs::write_file_atomic(a->write_ranking, b.rank.to_json().dump(1) + "\n");
+        std::cout << "wrote " << a->write_ranking << "\n";
+      }
       return 0;
     });
   }
@@ -339,6 +436,7 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
       const data::Dataset ds(a->data, g.eval.split);
       seen_in_training(a->model, ds, g.eval.split, g.eval.max_samples);
       g.eval.sampler = sampler_options(a->s, deploy::model_sampler_options(a->model));
+      g.eval.rank = deploy::model_rank_options(a->model);
       const auto s = eval::sweep_steps(m, ds, g);
       eval::write_steps_sweep(s, g, a->out, "Solver steps of " + a->model + " on " + a->data);
       const auto& c = s.points[s.chosen];

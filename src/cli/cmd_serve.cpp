@@ -106,6 +106,7 @@ void add_serve_commands(CLI::App& app, Commands& cmds) {
     o.reconstructor = a->reconstructor;
     if (!a->gripper.empty()) o.infer.gripper = labels::load_gripper(a->gripper);
     o.infer.sampler = sampler_options(a->s, deploy::model_sampler_options(o.model));
+    o.infer.rank = deploy::model_rank_options(o.model);  // a request's options go on top
     o.bind = a->bind;
     o.port = a->port;
     o.workers = a->workers;

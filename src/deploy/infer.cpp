@@ -92,6 +92,12 @@ sampling::SamplerOptions model_sampler_options(const std::string& model_dir) {
                                              file);
 }
 
+eval::RankOptions model_rank_options(const std::string& model_dir) {
+  const auto file = (sfs::path(model_dir) / "ranking.json").string();
+  if (!sfs::exists(file)) return {};
+  return eval::RankOptions::from_json(read_json_file(file, "the model's ranking options"), file);
+}
+
 Frame reconstruct_hands(Frame frame, const Reconstructor& reconstructor, double crop_rescale) {
   if (!frame.boxes_only) return frame;
   frame.hands.hands =
@@ -142,13 +148,11 @@ nlohmann::json infer_document(const Frame& frame, const std::vector<HandResult>&
       {"T_base_cam", frame.T_base_cam ? pose_to_json(*frame.T_base_cam) : nlohmann::json(nullptr)},
       {"sampler", o.sampler.to_json()},
       {"ranking",
-       {{"contact_sigma", o.rank.contact_sigma},
-        {"contact_threshold", o.rank.contact_threshold},
-        {"max_collision_points", o.rank.max_collision_points},
-        {"collision_check", o.rank.collision_check && frame.depth.has_value()},
-        {"keep_infeasible", o.rank.keep_infeasible},
-        {"hand_clearance", o.rank.hand_clearance},
-        {"top_k", o.rank.top_k}}},
+       [&] {
+         auto j = o.rank.to_json();
+         j["collision_check"] = o.rank.collision_check && frame.depth.has_value();
+         return j;
+       }()},
       {"hands", hands}};
 }
 

@@ -49,6 +49,9 @@ void check_frame(const Frame& f);
 
 // The sampler options a model folder ships (its sampler.json), or the defaults without one.
 sampling::SamplerOptions model_sampler_options(const std::string& model_dir);
+// The model folder's ranking.json (RankOptions::from_json; written by sweep-ranking
+// --write-ranking), RankOptions' defaults when it has none: how infer, serve and eval rank.
+eval::RankOptions model_rank_options(const std::string& model_dir);
 
 // The frame with its hand boxes turned into complete detections by the reconstructor (on the
 // same crops the network will see, `crop_rescale`); a frame with reconstructions is returned as

@@ -47,7 +47,8 @@ nlohmann::json EvalOptions::to_json() const {
           {"sim", simulate ? sim::to_json(sim) : nlohmann::json()},
           {"sim_max_labels", sim_max_labels},
           {"sim_ranked_only", sim_ranked_only},
-          {"hand_clearance", hand_clearance},
+          {"hand_clearance", rank.hand_clearance},
+          {"ranking", rank.to_json()},
           // The hand the rankings read contacts on (recorded so that compare lists the change
           // against evaluations that ranked on the true hand and do not record it).
           {"ranking_hand", "estimated"}};
@@ -151,11 +152,13 @@ TrialPlan plan_trials(size_t n_generated, const std::vector<int>& rgb_order,
 
 namespace {
 
-SampleSim simulate_sample(const sim::Simulator& simulator, const data::Sample& s, int crop_size,
-                          const PoseSet& generated, const std::vector<float>& contact_prob,
-                          const PoseSet& prior, const PoseSet& thumb_index, int64_t max_labels,
-                          bool peer_baseline, const std::vector<int>& regions, bool ranked_only,
-                          const Eigen::MatrixX3d& hand, double hand_clearance) {
+SampleSim simulate_sample(const sim::Simulator& simulator, const data::Sample& s, int64_t index,
+                          int crop_size, const PoseSet& generated,
+                          const std::vector<float>& contact_prob, const PoseSet& prior,
+                          const PoseSet& thumb_index, const std::vector<int>& regions,
+                          const Eigen::MatrixX3d& hand, const EvalOptions& o) {
+  const int64_t max_labels = o.sim_max_labels;
+  const bool peer_baseline = o.baselines, ranked_only = o.sim_ranked_only;
   const Eigen::Matrix4d T_obj_wrist = s.T_wrist_obj.inverse();
   // The rankings infer makes, before any trial: they only decide which grasps count for
   // success@1 / @10. Both see what infer sees: the estimated hand (`hand`, its wrist frame) and
@@ -165,15 +168,17 @@ SampleSim simulate_sample(const sim::Simulator& simulator, const data::Sample& s
   std::vector<Eigen::Vector3d> hand_vertices, contacts;
   for (Eigen::Index v = 0; v < hand.rows(); ++v) {
     hand_vertices.push_back(hand.row(v).transpose());
-    if (contact_prob[static_cast<size_t>(v)] >= RankOptions{}.contact_threshold)
+    if (contact_prob[static_cast<size_t>(v)] >= o.rank.contact_threshold)
       contacts.push_back(hand_vertices.back());
   }
   const auto& gripper = labels::default_gripper();
-  const auto ranking = rank_grasps(generated, contacts, {}, false, gripper);
+  const auto density = grasp_density(generated);
+  const auto ranking = rank_grasps(generated, density, contacts, {}, false, gripper, o.rank);
   Eigen::Vector3d camera_unused;
-  const auto observed =
-      drop_hand_points(crop_points(s, crop_size, -1, camera_unused), hand_vertices, hand_clearance);
-  const auto ranking_depth = rank_grasps(generated, contacts, observed, true, gripper);
+  auto scene = crop_points(s, crop_size, -1, camera_unused);
+  const auto observed = drop_hand_points(scene, hand_vertices, o.rank.hand_clearance);
+  const auto ranking_depth =
+      rank_grasps(generated, density, contacts, observed, true, gripper, o.rank);
   constexpr size_t kTopK = 10;  // success@10's grasps: planned, simulated and tallied alike
   const size_t top = std::min(kTopK, ranking.order.size());
   const size_t top_depth = std::min(kTopK, ranking_depth.order.size());
@@ -207,6 +212,18 @@ SampleSim simulate_sample(const sim::Simulator& simulator, const data::Sample& s
   const size_t n_peer = poses.size();
   for (size_t k : plan.after) poses.emplace_back(T_obj_wrist * generated[k]);
   const auto results = simulator.run_all(poses);
+  if (o.on_ranking_case && !ranked_only) {
+    RankingCase c;
+    c.index = index;
+    c.object = s.object_instance;
+    c.generated = generated;
+    c.contact_prob = contact_prob;
+    c.hand_vertices = std::move(hand_vertices);
+    c.scene = std::move(scene);
+    for (size_t k = 0; k < generated.size(); ++k)
+      c.outcomes.push_back(results[trial_of[k]].outcome);
+    o.on_ranking_case(std::move(c));
+  }
   SampleSim out;
   out.simulated = true;
   out.has_depth_ranking = true;
@@ -582,6 +599,7 @@ EvalResult evaluate(model::GraspModel& m, const data::Dataset& ds, const EvalOpt
   check(o.coverage_radius > 0, "eval", "coverage_radius must be > 0");
   check(o.near_translation > 0 && o.near_rotation > 0, "eval",
         "near_translation and near_rotation must be > 0");
+  o.rank.validate("eval ranking");
   const auto idx = eval_indices(ds.size(), o.max_samples);
   const auto n = static_cast<int64_t>(idx.size());
   EvalResult r;
@@ -656,10 +674,9 @@ EvalResult evaluate(model::GraspModel& m, const data::Dataset& ds, const EvalOpt
           simulator = std::make_unique<sim::Simulator>(
               labels::default_gripper(), sim::SimObject::from_primitive(shape), o.sim);
         }
-        sm.sim = simulate_sample(*simulator, s, ds.crop_size(), gen,
-                                 std::vector<float>(pp, pp + probs.size(1)), prior, thumb,
-                                 o.sim_max_labels, o.baselines, regions, o.sim_ranked_only, hand,
-                                 o.hand_clearance);
+        sm.sim = simulate_sample(*simulator, s, sm.index, ds.crop_size(), gen,
+                                 std::vector<float>(pp, pp + probs.size(1)), prior, thumb, regions,
+                                 hand, o);
       }
       r.samples.push_back(sm);
     }

@@ -11,6 +11,7 @@
 
 #include <array>
 #include <cmath>
+#include <functional>
 #include <limits>
 #include <optional>
 #include <string>
@@ -27,6 +28,16 @@
 #include "sim/simulator.hpp"
 
 namespace hgf::eval {
+
+// One simulated sample as the rankings see it (EvalOptions::on_ranking_case): wrist frame.
+struct RankingCase {
+  int64_t index = 0, object = -1;              // split position, object instance
+  std::vector<Eigen::Matrix4d> generated;      // T_wrist_grasp, the generated grasps
+  std::vector<float> contact_prob;             // per vertex of the estimated hand
+  std::vector<Eigen::Vector3d> hand_vertices;  // the estimated hand (what infer reconstructs)
+  std::vector<Eigen::Vector3d> scene;          // the depth crop's points, hand's not removed
+  std::vector<sim::Outcome> outcomes;          // per generated grasp
+};
 
 struct EvalOptions {
   std::string split = "test";
@@ -58,8 +69,12 @@ struct EvalOptions {
   // Simulate only the 10 best-ranked generated grasps (all success@1 and @10 need), not every
   // generated grasp: ~10x cheaper; "success_all" and the intent are then not reported (null).
   bool sim_ranked_only = false;
-  // The RGB-D ranking's rule for the demonstrating hand's depth points (RankOptions).
-  double hand_clearance = RankOptions{}.hand_clearance;
+  // The rankings' options (infer's: RankOptions' defaults), for both rankings.
+  RankOptions rank;
+  // Called, in full mode (!sim_ranked_only), once per simulated sample with what both rankings
+  // read and every generated grasp's outcome: the ranking sweep ranks them again under other
+  // options without simulating again (eval/rank_sweep.hpp).
+  std::function<void(RankingCase&&)> on_ranking_case;
   nlohmann::json to_json() const;
 };
 

@@ -5,9 +5,11 @@
 #include <array>
 #include <cmath>
 #include <limits>
+#include <nlohmann/json.hpp>
 #include <numeric>
 
 #include "core/error.hpp"
+#include "core/json_io.hpp"
 #include "core/limits.hpp"
 #include "eval/emd.hpp"
 
@@ -23,7 +25,7 @@ namespace {
 
 // How far from the TCP anything the width or the collision check looks at can be: the region
 // between the fingers and the corners of the gripper's boxes opened fully (plus the margin).
-double gripper_reach(const labels::Gripper& g) {
+double gripper_reach(const labels::Gripper& g, double inflation) {
   double r = 0;
   const double half = g.max_opening / 2;
   for (double z : {g.finger_tip_depth - g.finger_length, g.finger_tip_depth})
@@ -35,7 +37,7 @@ double gripper_reach(const labels::Gripper& g) {
                                    (k & 4 ? 0.5 : -0.5) * b.size.z());
       r = std::max(r, (b.pose * corner).norm());
     }
-  return r * (1 + 1e-9) + 1e-9;
+  return (r + std::sqrt(3.0) * inflation) * (1 + 1e-9) + 1e-9;
 }
 
 // The observed points bucketed in a uniform grid (counting sort by cell), so that each grasp
@@ -124,18 +126,52 @@ std::vector<Eigen::Vector3d> drop_hand_points(const std::vector<Eigen::Vector3d>
   return out;
 }
 
-Ranking rank_grasps(const std::vector<Eigen::Matrix4d>& grasps,
-                    const std::vector<Eigen::Vector3d>& contact_vertices,
-                    const std::vector<Eigen::Vector3d>& observed, bool have_depth,
-                    const labels::Gripper& g, const RankOptions& o) {
-  check(o.contact_sigma > 0 && std::isfinite(o.contact_sigma), "rank", "contact_sigma must be > 0");
-  check(o.top_k >= 0, "rank", "top_k must be >= 0");
+void RankOptions::validate(const std::string& where) const {
+  auto in = [&](double v, double lo, double hi, const char* field, const char* unit) {
+    check(std::isfinite(v) && v >= lo && v <= hi, where + ":" + field,
+          "expected a value in [" + format_number(lo) + ", " + format_number(hi) + "]" + unit +
+              ", got " + format_number(v));
+  };
+  check(std::isfinite(contact_sigma) && contact_sigma > 0, where + ":contact_sigma",
+        "expected a positive length (m), got " + format_number(contact_sigma));
+  in(contact_threshold, 0, 1, "contact_threshold", "");
+  check(max_collision_points >= 0, where + ":max_collision_points",
+        "expected a count >= 0, got " + std::to_string(max_collision_points));
+  check(top_k >= 0, where + ":top_k", "expected a count >= 0, got " + std::to_string(top_k));
+  in(hand_clearance, 0, 0.1, "hand_clearance", " m");
+  in(density_power, 0, 100, "density_power", "");
+  in(box_inflation, 0, 0.05, "box_inflation", " m");
+}
+
+nlohmann::json RankOptions::to_json() const {
+  return {
+      {"contact_sigma", contact_sigma},     {"contact_threshold", contact_threshold},
+      {"density_power", density_power},     {"max_collision_points", max_collision_points},
+      {"collision_check", collision_check}, {"collision_at_max_opening", collision_at_max_opening},
+      {"box_inflation", box_inflation},     {"keep_infeasible", keep_infeasible},
+      {"hand_clearance", hand_clearance},   {"top_k", top_k}};
+}
+
+RankOptions RankOptions::from_json(const nlohmann::json& j, const std::string& where) {
+  JsonFields f(j, where, "ranking options");
+  RankOptions o;
+  f.get("contact_sigma", o.contact_sigma).get("contact_threshold", o.contact_threshold);
+  f.get("density_power", o.density_power).get("max_collision_points", o.max_collision_points);
+  f.get("collision_check", o.collision_check);
+  f.get("collision_at_max_opening", o.collision_at_max_opening);
+  f.get("box_inflation", o.box_inflation).get("keep_infeasible", o.keep_infeasible);
+  f.get("hand_clearance", o.hand_clearance).get("top_k", o.top_k);
+  f.finish();
+  o.validate(where);
+  return o;
+}
+
+std::vector<double> grasp_density(const std::vector<Eigen::Matrix4d>& grasps) {
   const size_t M = grasps.size();
-  Ranking r;
-  r.scores.resize(M);
-  if (M == 0) return r;
-  // Density: Gaussian kernel with an adaptive (k-th nearest neighbour) bandwidth, from all M²
-  // pair distances (checked against the memory budget before they are allocated).
+  std::vector<double> density(M, 0.0);
+  if (M == 0) return density;
+  // Gaussian kernel with an adaptive (k-th nearest neighbour) bandwidth, from all M² pair
+  // distances (checked against the memory budget before they are allocated).
   limits::check_memory(8.0 * static_cast<double>(M) * static_cast<double>(M), "rank",
                        "the pair distances of " + std::to_string(M) + " grasps");
   std::vector<double> D(M * M, 0.0);
@@ -162,16 +198,56 @@ Ranking rank_grasps(const std::vector<Eigen::Matrix4d>& grasps,
     double s = 0;
     for (size_t j = 0; j < M; ++j)
       if (j != i) s += std::exp(-0.5 * std::pow(D[i * M + j] / h, 2));
-    r.scores[i].density = s;
+    density[i] = s;
     dmax = std::max(dmax, s);
   }
+  for (auto& d : density) d = dmax > 0 ? d / dmax : 1.0;  // one grasp, or all isolated
+  return density;
+}
+
+std::vector<int> ranked_order(const std::vector<GraspScore>& scores, const RankOptions& o) {
+  check(o.top_k >= 0, "rank", "top_k must be >= 0");
+  std::vector<int> order;
+  for (size_t i = 0; i < scores.size(); ++i)
+    if (o.keep_infeasible || !(scores[i].colliding || scores[i].too_wide))
+      order.push_back(static_cast<int>(i));
+  std::stable_sort(order.begin(), order.end(), [&](int a, int b) {
+    const auto &sa = scores[static_cast<size_t>(a)], &sb = scores[static_cast<size_t>(b)];
+    const bool fa = !(sa.colliding || sa.too_wide), fb = !(sb.colliding || sb.too_wide);
+    if (fa != fb) return fa;
+    return sa.score > sb.score;
+  });
+  if (o.top_k > 0 && order.size() > static_cast<size_t>(o.top_k))
+    order.resize(static_cast<size_t>(o.top_k));
+  return order;
+}
+
+Ranking rank_grasps(const std::vector<Eigen::Matrix4d>& grasps,
+                    const std::vector<Eigen::Vector3d>& contact_vertices,
+                    const std::vector<Eigen::Vector3d>& observed, bool have_depth,
+                    const labels::Gripper& g, const RankOptions& o) {
+  return rank_grasps(grasps, grasp_density(grasps), contact_vertices, observed, have_depth, g, o);
+}
+
+Ranking rank_grasps(const std::vector<Eigen::Matrix4d>& grasps, const std::vector<double>& density,
+                    const std::vector<Eigen::Vector3d>& contact_vertices,
+                    const std::vector<Eigen::Vector3d>& observed, bool have_depth,
+                    const labels::Gripper& g, const RankOptions& o) {
+  o.validate("rank");
+  const size_t M = grasps.size();
+  check(density.size() == M, "rank",
+        "expected one density per grasp (" + std::to_string(M) + "), got " +
+            std::to_string(density.size()));
+  Ranking r;
+  r.scores.resize(M);
+  if (M == 0) return r;
   const double half = g.max_opening / 2;
   const double z_lo = g.finger_tip_depth - g.finger_length, z_hi = g.finger_tip_depth;
-  const double reach = gripper_reach(g);
+  const double reach = gripper_reach(g, o.box_inflation);
   const PointGrid grid(have_depth ? observed : std::vector<Eigen::Vector3d>{}, reach);
   for (size_t i = 0; i < M; ++i) {
     auto& s = r.scores[i];
-    s.density = dmax > 0 ? s.density / dmax : 1.0;  // one grasp, or all isolated: uninformative
+    s.density = density[i];
     const Eigen::Matrix3d Rt = grasps[i].topLeftCorner<3, 3>().transpose();
     const Eigen::Vector3d t = grasps[i].topRightCorner<3, 1>();
     // Contact agreement: nearest contact vertex to the closing segment on either side.
@@ -185,7 +261,7 @@ Ranking rank_grasps(const std::vector<Eigen::Matrix4d>& grasps,
     s.contact = std::isfinite(dp) && std::isfinite(dm)
                     ? std::exp(-(dp * dp + dm * dm) / (2 * o.contact_sigma * o.contact_sigma))
                     : 0.0;
-    s.score = s.density * s.contact;
+    s.score = (o.density_power == 1 ? s.density : std::pow(s.density, o.density_power)) * s.contact;
     if (!have_depth) {
       s.width = g.max_opening;
       s.width_source = "max_opening: no depth";
@@ -213,20 +289,11 @@ Ranking rank_grasps(const std::vector<Eigen::Matrix4d>& grasps,
       s.width_source = s.too_wide ? "max_opening: object wider than the opening" : "depth";
     }
     if (!o.collision_check) continue;
-    s.collision_points = static_cast<int>(g.points_inside(s.width, local));
+    s.collision_points = static_cast<int>(g.points_inside(
+        o.collision_at_max_opening ? g.max_opening : s.width, local, o.box_inflation));
     s.colliding = s.collision_points > o.max_collision_points;
   }
-  for (size_t i = 0; i < M; ++i)
-    if (o.keep_infeasible || !(r.scores[i].colliding || r.scores[i].too_wide))
-      r.order.push_back(static_cast<int>(i));
-  std::stable_sort(r.order.begin(), r.order.end(), [&](int a, int b) {
-    const auto &sa = r.scores[static_cast<size_t>(a)], &sb = r.scores[static_cast<size_t>(b)];
-    const bool fa = !(sa.colliding || sa.too_wide), fb = !(sb.colliding || sb.too_wide);
-    if (fa != fb) return fa;
-    return sa.score > sb.score;
-  });
-  if (o.top_k > 0 && r.order.size() > static_cast<size_t>(o.top_k))
-    r.order.resize(static_cast<size_t>(o.top_k));
+  r.order = ranked_order(r.scores, o);
   return r;
 }
 

@@ -14,13 +14,18 @@
 //   * width, from the depth points between (or under) the fingers: 2 max |x| + 2 margin; wider
 //     than max_opening marks the grasp too wide; with no such points the gripper opens fully
 //     (width_source says which).
-//   * collision: depth points inside the gripper's finger and palm boxes opened to that width;
-//     more than `max_collision_points` marks the grasp as colliding.
-//   score = density · contact (no depth: the same, widths at max_opening, no collision check).
+//   * collision: depth points inside the gripper's finger and palm boxes opened to that width
+//     (or fully, collision_at_max_opening), each grown by box_inflation; more than
+//     `max_collision_points` marks the grasp as colliding.
+//   score = density^p · contact, p = density_power (no depth: the same, widths at max_opening,
+//   no collision check).
 // Kept: non-colliding grasps whose object fits the opening, best score first, at most top_k.
+// RankOptions' defaults are the library's; a model folder's ranking.json (chosen by
+// sweep-ranking, eval/rank_sweep.hpp) is what infer, serve and eval rank that model with.
 #pragma once
 
 #include <Eigen/Core>
+#include <nlohmann/json_fwd.hpp>
 
 #include <string>
 #include <vector>
@@ -41,6 +46,22 @@ struct RankOptions {
   // hand is gone when the robot grasps, as in the simulator. 0 keeps them as obstacles (a hand
   // that stays, e.g. a handover).
   double hand_clearance = 0.01;
+  // score = density^density_power · contact: 0 ranks by the contact agreement alone, large
+  // values by the density alone (ties broken by contact).
+  double density_power = 1.0;
+  // The collision boxes opened fully (max_opening) instead of at the planned width: how a
+  // gripper that opens before its approach moves, and how the simulator's trial starts.
+  bool collision_at_max_opening = false;
+  // Every collision box grown by this much (m) on each side: room for depth noise and for the
+  // object surface the camera does not see.
+  double box_inflation = 0.0;
+  // Throws (naming `where` and the field) on a value rank_grasps cannot use.
+  void validate(const std::string& where) const;
+  nlohmann::json to_json() const;
+  // The inverse of to_json (a model folder's ranking.json, written by sweep-ranking): every
+  // field optional (absent: the default), an unknown one refused, then validated; errors name
+  // `where` and the field.
+  static RankOptions from_json(const nlohmann::json& j, const std::string& where);
 };
 
 struct GraspScore {
@@ -62,6 +83,19 @@ Ranking rank_grasps(const std::vector<Eigen::Matrix4d>& grasps,
                     const std::vector<Eigen::Vector3d>& contact_vertices,
                     const std::vector<Eigen::Vector3d>& observed, bool have_depth,
                     const labels::Gripper& gripper, const RankOptions& o = {});
+
+// The kept grasps of `scores` best first (what rank_grasps' `order` is): feasible ones (neither
+// colliding nor too wide; all with keep_infeasible, feasible first) by descending score, ties in
+// input order, at most top_k.
+std::vector<int> ranked_order(const std::vector<GraspScore>& scores, const RankOptions& o);
+
+// The density term of every grasp (in [0, 1], input order): what rank_grasps computes first, for
+// a caller that ranks one set under many options (the ranking sweep) and passes it back in.
+std::vector<double> grasp_density(const std::vector<Eigen::Matrix4d>& grasps);
+Ranking rank_grasps(const std::vector<Eigen::Matrix4d>& grasps, const std::vector<double>& density,
+                    const std::vector<Eigen::Vector3d>& contact_vertices,
+                    const std::vector<Eigen::Vector3d>& observed, bool have_depth,
+                    const labels::Gripper& gripper, const RankOptions& o);
 
 // The depth points farther than `clearance` (m) from every hand vertex: the points of the
 // demonstrating hand are removed before widths and collisions, since the hand is gone when the

@@ -30,11 +30,12 @@ std::vector<Box> Gripper::boxes(double width) const {
   return out;
 }
 
-int64_t Gripper::points_inside(double width, const std::vector<Eigen::Vector3d>& points_G) const {
+int64_t Gripper::points_inside(double width, const std::vector<Eigen::Vector3d>& points_G,
+                               double inflation) const {
   int64_t n = 0;
   for (const auto& b : boxes(width)) {
     const Eigen::Matrix3d Rb = b.pose.linear().transpose();
-    const Eigen::Vector3d hs = b.size / 2;
+    const Eigen::Vector3d hs = b.size / 2 + Eigen::Vector3d::Constant(inflation);
     for (const auto& q : points_G) {
       const Eigen::Vector3d u = Rb * (q - b.pose.translation());
       n += std::abs(u.x()) <= hs.x() && std::abs(u.y()) <= hs.y() && std::abs(u.z()) <= hs.z();

@@ -32,8 +32,10 @@ struct Gripper {
 
   // Collision boxes (2 fingers, palm) in the gripper frame for an opening `width`.
   std::vector<Box> boxes(double width) const;
-  // How many of `points_G` (in the gripper frame) lie inside those boxes (closed boxes).
-  int64_t points_inside(double width, const std::vector<Eigen::Vector3d>& points_G) const;
+  // How many of `points_G` (in the gripper frame) lie inside those boxes (closed boxes), each
+  // grown by `inflation` (m) on every side.
+  int64_t points_inside(double width, const std::vector<Eigen::Vector3d>& points_G,
+                        double inflation = 0) const;
   void validate(const std::string& where) const;
 };
 

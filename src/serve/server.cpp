@@ -492,6 +492,7 @@ GraspServer::GraspServer(const ServeOptions& o) : impl_(std::make_unique<Impl>(o
           {"model", o.model},
           {"config", s.models[0]->config().to_json()},
           {"sampler", o.infer.sampler.to_json()},
+          {"ranking", o.infer.rank.to_json()},
           {"gripper", labels::gripper_json(o.infer.gripper)},
           {"hand_model", o.hand},
           {"reconstructor",

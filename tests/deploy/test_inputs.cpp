@@ -6,7 +6,9 @@
 #include <fstream>
 
 #include "core/error.hpp"
+#include "deploy/infer.hpp"
 #include "deploy/inputs.hpp"
+#include "support/errors.hpp"
 #include "support/scratch.hpp"
 
 namespace hgf {
@@ -172,6 +174,50 @@ TEST(DeployInputs, IntrinsicsAndExtrinsicsFiles) {
   expect(write("e1.json", R"({"T_cam_base": []})"), "missing field 'T_base_cam'", E);
   expect(write("e2.json", R"({"T_base_cam": [[2,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,0,1]]})"),
          "e2.json: T_base_cam: the rotation block is not a rotation", E);
+}
+
+}  // namespace
+}  // namespace hgf
+
+namespace hgf {
+namespace {
+
+// A model folder's ranking.json (sweep-ranking --write-ranking): absent, the defaults; present,
+// every field it names and the defaults for the rest; an unknown field or a bad value is refused
+// naming the file and the field.
+TEST(DeployInputs, ModelRankingOptionsAreTheFolderFileOrTheDefaults) {
+  const auto dir = test::scratch_dir("inputs", "model_ranking");
+  const eval::RankOptions def;
+  const auto none = deploy::model_rank_options(dir);
+  EXPECT_EQ(none.to_json(), def.to_json());
+  std::ofstream(dir + "/ranking.json")
+      << R"({"contact_sigma": 0.02, "density_power": 2, "collision_at_max_opening": true,
+             "box_inflation": 0.01, "hand_clearance": 0.02, "max_collision_points": 0})";
+  const auto r = deploy::model_rank_options(dir);
+  EXPECT_EQ(r.contact_sigma, 0.02);
+  EXPECT_EQ(r.density_power, 2.0);
+  EXPECT_TRUE(r.collision_at_max_opening);
+  EXPECT_EQ(r.box_inflation, 0.01);
+  EXPECT_EQ(r.hand_clearance, 0.02);
+  EXPECT_EQ(r.max_collision_points, 0);
+  EXPECT_EQ(r.contact_threshold, def.contact_threshold);
+  EXPECT_EQ(r.top_k, def.top_k);
+  // to_json and from_json are inverses (every field).
+  eval::RankOptions all;
+  all.contact_sigma = 0.03, all.contact_threshold = 0.4, all.density_power = 0.5;
+  all.max_collision_points = 7, all.collision_check = false, all.collision_at_max_opening = true;
+  all.box_inflation = 0.002, all.keep_infeasible = true, all.hand_clearance = 0.0, all.top_k = 5;
+  EXPECT_EQ(eval::RankOptions::from_json(all.to_json(), "x").to_json(), all.to_json());
+  std::ofstream(dir + "/ranking.json") << R"({"contact_sigma": 0.02, "box_inflaton": 0.01})";
+  auto e = test::error_of([&] { deploy::model_rank_options(dir); });
+  EXPECT_NE(e.find("ranking.json"), std::string::npos) << e;
+  EXPECT_NE(e.find("unknown field 'box_inflaton'"), std::string::npos) << e;
+  std::ofstream(dir + "/ranking.json") << R"({"hand_clearance": 0.5})";
+  e = test::error_of([&] { deploy::model_rank_options(dir); });
+  EXPECT_NE(e.find("ranking.json:hand_clearance"), std::string::npos) << e;
+  std::ofstream(dir + "/ranking.json") << R"({"density_power": "two"})";
+  e = test::error_of([&] { deploy::model_rank_options(dir); });
+  EXPECT_NE(e.find("density_power"), std::string::npos) << e;
 }
 
 }  // namespace

@@ -7,8 +7,10 @@
 #include <cmath>
 #include <numbers>
 
+#include "core/error.hpp"
 #include "core/rng.hpp"
 #include "eval/ranking.hpp"
+#include "support/errors.hpp"
 
 namespace hgf {
 namespace {
@@ -186,32 +188,110 @@ TEST(Ranking, WidthsAndCollisionsEqualABruteForceOverEveryPoint) {
   for (int i = 0; i < 500; ++i)
     pts.emplace_back(rng.uniform(-3, 3), rng.uniform(-3, 3), rng.uniform(0.2, 6));
   const std::vector<Eigen::Vector3d> contacts = {Eigen::Vector3d(0, 0, 0.5)};
-  const auto r = eval::rank_grasps(grasps, contacts, pts, true, g);
   const double half = g.max_opening / 2;
-  int collided = 0, measured = 0;
-  for (size_t i = 0; i < grasps.size(); ++i) {
-    const Eigen::Matrix3d Rt = grasps[i].topLeftCorner<3, 3>().transpose();
-    const Eigen::Vector3d t = grasps[i].topRightCorner<3, 1>();
-    std::vector<Eigen::Vector3d> local;
-    double xmax = -1;
-    for (const auto& p : pts) {
-      const Eigen::Vector3d q = Rt * (p - t);
-      local.push_back(q);
-      if (std::abs(q.x()) <= half + g.finger_thickness && std::abs(q.y()) <= g.finger_width / 2 &&
-          q.z() >= g.finger_tip_depth - g.finger_length && q.z() <= g.finger_tip_depth)
-        xmax = std::max(xmax, std::abs(q.x()));
+  // Boxes at the planned width or opened fully, grown or not: inside a box by its definition
+  // (the box's own frame, half extents + inflation), over every point of the scene.
+  std::vector<int> collisions;
+  for (bool full : {false, true})
+    for (double inflation : {0.0, 0.005}) {
+      eval::RankOptions o;
+      o.collision_at_max_opening = full;
+      o.box_inflation = inflation;
+      const auto r = eval::rank_grasps(grasps, contacts, pts, true, g, o);
+      int collided = 0, measured = 0, points = 0;
+      for (size_t i = 0; i < grasps.size(); ++i) {
+        const Eigen::Matrix3d Rt = grasps[i].topLeftCorner<3, 3>().transpose();
+        const Eigen::Vector3d t = grasps[i].topRightCorner<3, 1>();
+        std::vector<Eigen::Vector3d> local;
+        double xmax = -1;
+        for (const auto& p : pts) {
+          const Eigen::Vector3d q = Rt * (p - t);
+          local.push_back(q);
+          if (std::abs(q.x()) <= half + g.finger_thickness &&
+              std::abs(q.y()) <= g.finger_width / 2 &&
+              q.z() >= g.finger_tip_depth - g.finger_length && q.z() <= g.finger_tip_depth)
+            xmax = std::max(xmax, std::abs(q.x()));
+        }
+        const double width =
+            xmax < 0 ? g.max_opening : std::min(2 * xmax + 2 * g.collision_margin, g.max_opening);
+        int inside = 0;
+        for (const auto& b : g.boxes(full ? g.max_opening : width))
+          for (const auto& q : local) {
+            const Eigen::Vector3d u = b.pose.inverse() * q;
+            inside += std::abs(u.x()) <= b.size.x() / 2 + inflation &&
+                      std::abs(u.y()) <= b.size.y() / 2 + inflation &&
+                      std::abs(u.z()) <= b.size.z() / 2 + inflation;
+          }
+        const auto& s = r.scores[i];
+        EXPECT_DOUBLE_EQ(s.width, width) << "grasp " << i;
+        EXPECT_EQ(s.collision_points, inside)
+            << "grasp " << i << " full " << full << " inflation " << inflation;
+        EXPECT_EQ(s.colliding, inside > o.max_collision_points) << "grasp " << i;
+        collided += s.collision_points > 0;
+        measured += xmax >= 0;
+        points += s.collision_points;
+      }
+      // The scene exercises both: grasps with points between the fingers and inside the boxes.
+      EXPECT_GT(collided, 10);
+      EXPECT_GT(measured, 10);
+      collisions.push_back(points);
     }
-    const double width =
-        xmax < 0 ? g.max_opening : std::min(2 * xmax + 2 * g.collision_margin, g.max_opening);
-    const auto& s = r.scores[i];
-    EXPECT_DOUBLE_EQ(s.width, width) << "grasp " << i;
-    EXPECT_EQ(s.collision_points, g.points_inside(width, local)) << "grasp " << i;
-    collided += s.collision_points > 0;
-    measured += xmax >= 0;
+  // The options change the check: grown boxes hold more points.
+  EXPECT_NE(collisions[0], collisions[2]);
+  EXPECT_GT(collisions[1], collisions[0]);
+  EXPECT_GT(collisions[3], collisions[2]);
+}
+
+// score = density^p · contact: p = 0 ranks by the contact agreement alone (the closed form of
+// ContactAgreementMatchesTheClosedForm), a large p by the density; and the options are checked.
+TEST(Ranking, DensityPowerWeighsTheDensityAgainstTheContact) {
+  Rng rng(9, 0);
+  const auto g = labels::default_gripper();
+  std::vector<Eigen::Matrix4d> grasps;
+  for (int i = 0; i < 30; ++i) grasps.push_back(random_pose(rng));
+  std::vector<Eigen::Vector3d> contacts;
+  for (int i = 0; i < 40; ++i)
+    contacts.push_back(in_cam(grasps[static_cast<size_t>(i % 30)], 0.05 * rng.normal(),
+                              0.02 * rng.normal(), 0.02 * rng.normal()));
+  eval::RankOptions o;
+  o.contact_sigma = 0.05;
+  const auto one = eval::rank_grasps(grasps, contacts, {}, false, g, o);
+  for (double p : {0.0, 0.5, 2.0, 4.0}) {
+    o.density_power = p;
+    const auto r = eval::rank_grasps(grasps, contacts, {}, false, g, o);
+    for (size_t i = 0; i < grasps.size(); ++i) {
+      EXPECT_DOUBLE_EQ(r.scores[i].density, one.scores[i].density);
+      EXPECT_DOUBLE_EQ(r.scores[i].contact, one.scores[i].contact);
+      EXPECT_NEAR(r.scores[i].score, std::pow(one.scores[i].density, p) * one.scores[i].contact,
+                  1e-12);
+    }
+    if (p == 0.0)
+      for (size_t k = 1; k < r.order.size(); ++k)
+        EXPECT_GE(r.scores[static_cast<size_t>(r.order[k - 1])].contact,
+                  r.scores[static_cast<size_t>(r.order[k])].contact);
   }
-  // The scene exercises both: grasps with points between the fingers and inside the boxes.
-  EXPECT_GT(collided, 10);
-  EXPECT_GT(measured, 10);
+  // The density computed once and passed in ranks the same.
+  const auto d = eval::grasp_density(grasps);
+  const auto again = eval::rank_grasps(grasps, d, contacts, {}, false, g, o);
+  for (size_t i = 0; i < grasps.size(); ++i) EXPECT_DOUBLE_EQ(d[i], one.scores[i].density);
+  EXPECT_EQ(again.order, eval::rank_grasps(grasps, contacts, {}, false, g, o).order);
+  auto refused = [&](auto set, const char* field) {
+    eval::RankOptions bad;
+    set(bad);
+    const auto e = test::error_of([&] { eval::rank_grasps(grasps, contacts, {}, false, g, bad); });
+    EXPECT_NE(e.find(std::string("rank:") + field), std::string::npos) << e;
+  };
+  refused([](eval::RankOptions& b) { b.density_power = -1; }, "density_power");
+  refused([](eval::RankOptions& b) { b.density_power = std::nan(""); }, "density_power");
+  refused([](eval::RankOptions& b) { b.box_inflation = -0.001; }, "box_inflation");
+  refused([](eval::RankOptions& b) { b.contact_threshold = 1.5; }, "contact_threshold");
+  refused([](eval::RankOptions& b) { b.contact_sigma = 0; }, "contact_sigma");
+  refused([](eval::RankOptions& b) { b.max_collision_points = -1; }, "max_collision_points");
+  refused([](eval::RankOptions& b) { b.hand_clearance = 0.5; }, "hand_clearance");
+  EXPECT_NE(test::error_of([&] {
+              eval::rank_grasps(grasps, {0.5}, contacts, {}, false, g, o);
+            }).find("one density per grasp"),
+            std::string::npos);
 }
 
 TEST(Ranking, HandPointsAreThoseWithinTheClearanceOfAHandVertexByBruteForce) {

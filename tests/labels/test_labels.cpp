@@ -127,6 +127,17 @@ TEST(Gripper, PointsInsideTheBoxesFollowTheFrameDrawing) {
   EXPECT_EQ(g.points_inside(w, {pts[1]}), 1);
   // Opened wider, the finger moves away from that point.
   EXPECT_EQ(g.points_inside(w + 2 * g.finger_thickness + 0.01, {pts[1]}), 0);
+  // Grown boxes: 2 mm beside the finger (y beyond finger_width / 2) or beyond the fingertips is
+  // inside a box grown by 3 mm, not by 1 mm; the TCP stays free until the inner face reaches it.
+  const Eigen::Vector3d beside(half + g.finger_thickness / 2, g.finger_width / 2 + 0.002, zc),
+      beyond(half + g.finger_thickness / 2, 0, g.finger_tip_depth + 0.002);
+  for (const auto& p : {beside, beyond}) {
+    EXPECT_EQ(g.points_inside(w, {p}), 0);
+    EXPECT_EQ(g.points_inside(w, {p}, 0.001), 0);
+    EXPECT_EQ(g.points_inside(w, {p}, 0.003), 1);
+  }
+  EXPECT_EQ(g.points_inside(w, {pts[0]}, half - 0.001), 0);
+  EXPECT_EQ(g.points_inside(w, {pts[0]}, half + 0.001), 2);  // both fingers' grown boxes
 }
 
 TEST(Gripper, JsonRoundTripAndErrors) {
