@@ -14,6 +14,7 @@
 #include <memory>
 #include <vector>
 
+#include "deploy/infer.hpp"
 #include "deploy/pipeline.hpp"
 #include "hand/procedural.hpp"
 #include "render/image_io.hpp"
@@ -39,6 +40,7 @@ void BM_Infer(benchmark::State& st) {
   hgf::deploy::InferOptions o;
   o.sampler = hgf::sampling::SamplerOptions::from_json(
       hgf::deploy::read_json(model_dir + "/sampler.json"), model_dir + "/sampler.json");
+  o.rank = hgf::deploy::model_rank_options(model_dir);  // as infer ranks with this model
   o.sampler.ode.steps = st.range(0);
   // Second argument: 1 = the fused DiT kernels (the default), 0 = the autograd modules.
   o.sampler.dit_kernels =

@@ -355,15 +355,15 @@ set_tests_properties(cli.sweep_steps_sampler_is_read PROPERTIES FIXTURES_REQUIRE
 # on the outcomes, the choice written as a ranking.json.
 add_test(NAME cli.sweep_ranking COMMAND hograspflow sweep-ranking --model ${cli_model} --data ${cli_data}
                                         --split all --max-samples 2 --grasps 12 --contact-sigmas 0.015,0.03
-                                        --contact-thresholds 0.5 --density-powers 1 --collision-points 0,3
-                                        --box-inflations 0 --hand-clearances 0.01 --full-opening 0,1
+                                        --contact-thresholds 0.5 --density-powers 1 --max-collision-points 0,3
+                                        --box-inflations 0 --hand-clearances 0.01 --collision-at-max-opening 0,1
                                         --out ${CMAKE_CURRENT_BINARY_DIR}/cli_sweep_ranking
                                         --write-ranking ${CMAKE_CURRENT_BINARY_DIR}/cli_sweep_ranking/ranking.json)
 set_tests_properties(cli.sweep_ranking PROPERTIES
   PASS_REGULAR_EXPRESSION "chosen: .*\"contact_sigma\":0.0[13].*criterion [0-9.]+ %, current [0-9.]+ %.; wrote .*rank_sweep.md.*wrote .*ranking.json"
   FIXTURES_REQUIRED "synth_data;tiny_model")
-hgf_expect_error(cli.sweep_ranking_bad_opening "--full-opening: Value 2 not in range"
-                 $<TARGET_FILE:hograspflow> sweep-ranking --model m --data d --full-opening 0,2)
+hgf_expect_error(cli.sweep_ranking_bad_opening "--collision-at-max-opening: Value 2 not in range"
+                 $<TARGET_FILE:hograspflow> sweep-ranking --model m --data d --collision-at-max-opening 0,2)
 hgf_expect_error(cli.sweep_steps_bad_solver "--solvers" $<TARGET_FILE:hograspflow> sweep-steps --model m --data d --solvers euler,rk5)
 hgf_expect_error(cli.ablate_bad_budget "--budget" $<TARGET_FILE:hograspflow> ablate --budget medium)
 hgf_expect_error(cli.ablate_bad_hand_noise "--hand-noise" $<TARGET_FILE:hograspflow> ablate --hand-noise 3x)

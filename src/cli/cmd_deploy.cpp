@@ -69,16 +69,19 @@ void add_deploy_commands(CLI::App& app, Commands& cmds) {
                     "hand model the network was trained with: procedural or MANO_RIGHT.npz");
     sub->add_option("--regions", a->regions, "CPF region file for a MANO hand model");
     sub->add_option("--out", a->out, "output folder");
-    sub->add_option("--top-k", a->top_k, "keep the best K grasps per hand (0: all kept)")
-        ->check(non_negative());
+    auto* top_k =
+        sub->add_option("--top-k", a->top_k, "keep the best K grasps per hand (0: all kept)")
+            ->check(non_negative());
     sub->add_option("--draw", a->draw, "grasps drawn per hand in overlay.png and scene.ply")
         ->check(CLI::Range(0, 1000));
     sub->add_flag("--no-icp", a->no_icp, "do not correct the hand depth with the Z-only ICP");
     sub->add_flag("--point-to-plane", a->point_to_plane,
                   "Z-only ICP with the point-to-plane objective");
-    sub->add_flag("--no-collision", a->no_collision, "skip the depth collision check");
-    sub->add_flag("--keep-infeasible", a->keep_infeasible,
-                  "keep colliding / too-wide grasps (flagged, ranked last)");
+    auto* no_collision =
+        sub->add_flag("--no-collision", a->no_collision, "skip the depth collision check");
+    auto* keep_infeasible =
+        sub->add_flag("--keep-infeasible", a->keep_infeasible,
+                      "keep colliding / too-wide grasps (flagged, ranked last)");
     auto* clearance =
         sub->add_option("--hand-clearance", a->hand_clearance,
                         "depth points this close (m) to the reconstructed hand are the hand's, "
@@ -90,7 +93,7 @@ void add_deploy_commands(CLI::App& app, Commands& cmds) {
                   "also write viewer.html: an interactive 3D view (point cloud, hand, the --draw "
                   "best grasps) that opens from disk with no network");
     add_sampler_args(sub, a->s);
-    cmds.add(sub, [a, clearance] {
+    cmds.add(sub, [a, clearance, top_k, no_collision, keep_infeasible] {
       Args x = *a;
       const bool example = x.rgb.empty() && x.depth.empty() && x.intrinsics.empty() &&
                            x.hands.empty() && x.boxes.empty() && x.reconstructor.empty();
@@ -117,10 +120,11 @@ void add_deploy_commands(CLI::App& app, Commands& cmds) {
       deploy::check_rank_memory(o.sampler.grasps, "infer --grasps");
       o.icp = !x.no_icp;
       o.icp_options.point_to_plane = x.point_to_plane;
-      o.rank = deploy::model_rank_options(x.model);  // chosen by sweep-ranking, or the defaults
-      o.rank.top_k = x.top_k;
-      o.rank.collision_check = !x.no_collision;
-      o.rank.keep_infeasible = x.keep_infeasible;
+      // The model's ranking.json (chosen by sweep-ranking) or the defaults; the flags given on top.
+      o.rank = deploy::model_rank_options(x.model);
+      if (top_k->count() > 0) o.rank.top_k = x.top_k;
+      if (no_collision->count() > 0) o.rank.collision_check = false;
+      if (keep_infeasible->count() > 0) o.rank.keep_infeasible = true;
       if (clearance->count() > 0) o.rank.hand_clearance = x.hand_clearance;
       std::optional<deploy::ViewerAssets> viewer;
       if (x.viewer) viewer = deploy::load_viewer_assets(HGF_THREE_DIR);

@@ -300,7 +300,7 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
     struct Args {
       std::string model, data, out = "build/rank-sweep", device = "cpu", sim_options, write_ranking;
       eval::RankSweepOptions r;
-      std::vector<int> at_full_opening{0, 1};
+      std::vector<int> at_max_opening{0, 1};
       SamplerArgs s;
     };
     auto a = std::make_shared<Args>();
@@ -324,7 +324,7 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
                     "density exponents p in density^p · contact (default 0.5,1,2,4)")
         ->delimiter(',')
         ->check(CLI::Range(0.0, 100.0));
-    sub->add_option("--collision-points", a->r.max_collision_points,
+    sub->add_option("--max-collision-points", a->r.max_collision_points,
                     "depth points tolerated in the gripper boxes (default 0,1,3)")
         ->delimiter(',')
         ->check(CLI::Range(0, 1000));
@@ -337,7 +337,7 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
         ->delimiter(',')
         ->check(CLI::Range(0.0, 0.1));
     sub->add_option(
-           "--full-opening", a->at_full_opening,
+           "--collision-at-max-opening", a->at_max_opening,
            "collision boxes at the planned width (0) and/or opened fully (1) (default 0,1)")
         ->delimiter(',')
         ->check(CLI::Range(0, 1));
@@ -357,7 +357,7 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
         fs::check_output_target(a->write_ranking);
       }
       r.collision_at_max_opening.clear();
-      for (int v : a->at_full_opening) r.collision_at_max_opening.push_back(v != 0);
+      for (int v : a->at_max_opening) r.collision_at_max_opening.push_back(v != 0);
       if (!a->sim_options.empty()) r.eval.sim = sim::load_sim_options(a->sim_options);
       auto m = model::load_model(a->model, command_device(a->device, "sweep-ranking"));
       const data::Dataset ds(a->data, r.eval.split);

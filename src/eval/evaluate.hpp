@@ -69,7 +69,8 @@ struct EvalOptions {
   // Simulate only the 10 best-ranked generated grasps (all success@1 and @10 need), not every
   // generated grasp: ~10x cheaper; "success_all" and the intent are then not reported (null).
   bool sim_ranked_only = false;
-  // The rankings' options (infer's: RankOptions' defaults), for both rankings.
+  // The rankings' options, for both (the eval CLI sets the model's ranking.json, as infer
+  // ranks with it; RankOptions' defaults otherwise).
   RankOptions rank;
   // Called, in full mode (!sim_ranked_only), once per simulated sample with what both rankings
   // read and every generated grasp's outcome: the ranking sweep ranks them again under other

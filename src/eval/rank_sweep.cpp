@@ -75,7 +75,8 @@ RankPoint score_ranking(const std::vector<RankingCase>& cases, const RankOptions
                         std::vector<double>* criteria) {
   o.validate("rank sweep");
   check(!density || density->size() == cases.size(), "rank sweep",
-        "expected one density vector per case");
+        "expected one density vector per case (" + std::to_string(cases.size()) + "), got " +
+            std::to_string(density ? density->size() : 0));
   const auto& g = labels::default_gripper();
   Tally rgb, depth;
   if (criteria) criteria->clear();
@@ -97,10 +98,15 @@ RankPoint score_ranking(const std::vector<RankingCase>& cases, const RankOptions
 
 RankSweep sweep_ranking_cases(const std::vector<RankingCase>& cases, const RankSweepOptions& o,
                               bool quiet) {
-  check(!o.contact_sigmas.empty() && !o.contact_thresholds.empty() && !o.density_powers.empty() &&
-            !o.max_collision_points.empty() && !o.box_inflations.empty() &&
-            !o.hand_clearances.empty() && !o.collision_at_max_opening.empty(),
-        "rank sweep", "every option needs at least one value");
+  for (const auto& [name, n] : std::vector<std::pair<const char*, size_t>>{
+           {"contact_sigmas", o.contact_sigmas.size()},
+           {"contact_thresholds", o.contact_thresholds.size()},
+           {"density_powers", o.density_powers.size()},
+           {"max_collision_points", o.max_collision_points.size()},
+           {"box_inflations", o.box_inflations.size()},
+           {"hand_clearances", o.hand_clearances.size()},
+           {"collision_at_max_opening", o.collision_at_max_opening.size()}})
+    check(n > 0, std::string("rank sweep:") + name, "every option needs at least one value");
   check(!cases.empty(), "rank sweep",
         "no simulated samples (the split's objects are not analytic solids, or it is empty)");
   for (const auto& c : cases) check_case(c);
@@ -205,6 +211,7 @@ RankSweep sweep_ranking(model::GraspModel& m, const data::Dataset& ds, const Ran
         "the sweep needs every generated grasp simulated (simulate, not sim_ranked_only)");
   std::vector<RankingCase> cases;
   auto e = o.eval;
+  e.rank = o.current;  // its own rankings (unused here) as the model ranks now
   e.on_ranking_case = [&](RankingCase&& c) { cases.push_back(std::move(c)); };
   evaluate(m, ds, e, "rank sweep", quiet);
   return sweep_ranking_cases(cases, o, quiet);
@@ -240,7 +247,7 @@ void write_rank_sweep(const RankSweep& s, const RankSweepOptions& o, const std::
     return format_number(r.contact_sigma) + " | " + format_number(r.contact_threshold) + " | " +
            format_number(r.density_power) + " | " + std::to_string(r.max_collision_points) + " | " +
            format_number(r.box_inflation) + " | " + format_number(r.hand_clearance) + " | " +
-           (r.collision_at_max_opening ? "full" : "planned");
+           (r.collision_at_max_opening ? "yes" : "no");
   };
   auto row = [&](const std::string& label, const RankPoint& p) {
     return "| " + label + " | " + options(p.rank) + " | " + fixed(p.rgb.success_at_1, 1) + " | " +
@@ -249,8 +256,10 @@ void write_rank_sweep(const RankSweep& s, const RankSweepOptions& o, const std::
            fixed(p.criterion(), 2) + " |\n";
   };
   const std::string head =
-      "| | contact σ (m) | contact threshold | density power | collision points | box inflation "
-      "(m) | hand clearance (m) | boxes | success@1 | success@10 | RGB-D success@1 | RGB-D "
+      "| | contact σ (m) | contact threshold | density power | max collision points | box "
+      "inflation "
+      "(m) | hand clearance (m) | collision at max opening | success@1 | success@10 | RGB-D "
+      "success@1 | RGB-D "
       "success@10 | RGB-D kept of 10 | criterion |\n| --- | --- | --- | --- | --- | --- | --- | "
       "--- | --- | --- | --- | --- | --- | --- |\n";
   std::ostringstream md;
@@ -263,8 +272,8 @@ void write_rank_sweep(const RankSweep& s, const RankSweepOptions& o, const std::
      << " % of the 10 best slots. Criterion: the mean of the RGB and the RGB-D rankings' "
         "filled success@10 (successes among the 10 best-ranked over 10 slots per sample: a "
         "filter that keeps fewer is charged for the empty slots); success@1 / @10 as eval "
-        "reports them (success@10 over the kept trials). \"boxes\": the collision boxes at the "
-        "planned width or opened fully (as the simulator's trial starts).\n\n"
+        "reports them (success@10 over the kept trials). Collision at max opening: the collision "
+        "boxes opened fully (as the simulator's trial starts), else at the planned width.\n\n"
      << head << row("**chosen**", s.points[s.best]) << row("current", s.current)
      << "\nThe chosen point against the current options (the model's ranking.json, else "
         "RankOptions' defaults), paired by sample: criterion "
@@ -303,33 +312,47 @@ void write_rank_sweep(const RankSweep& s, const RankSweepOptions& o, const std::
   marginal("contact threshold", o.contact_thresholds,
            [](const RankOptions& r) { return r.contact_threshold; });
   marginal("density power", o.density_powers, [](const RankOptions& r) { return r.density_power; });
-  marginal("collision points", mcp,
+  marginal("max collision points", mcp,
            [](const RankOptions& r) { return static_cast<double>(r.max_collision_points); });
   marginal("box inflation (m)", o.box_inflations,
            [](const RankOptions& r) { return r.box_inflation; });
   marginal("hand clearance (m)", o.hand_clearances,
            [](const RankOptions& r) { return r.hand_clearance; });
-  marginal("boxes opened fully (1) / at the planned width (0)", full,
+  marginal("collision at max opening (1 yes, 0 no)", full,
            [](const RankOptions& r) { return r.collision_at_max_opening ? 1.0 : 0.0; });
-  md << "\n![the best criterion against contact σ, one line per density power](rank_sweep.png)\n";
+  md << "\n![the best criterion against the hand clearance, one line per box inflation]"
+        "(rank_sweep.png)\n\n![the best criterion against contact σ, one line per density power]"
+        "(rank_sweep_contact.png)\n";
   fs::write_file_atomic((sfs::path(out_dir) / "rank_sweep.md").string(), md.str());
 
-  std::vector<render::Series> series;
-  for (double p : o.density_powers) {
-    render::Series se{"density power " + format_number(p), {}, {}};
-    for (double sigma : o.contact_sigmas) {
-      double best = -1;
-      for (const auto& q : s.points)
-        if (q.rank.density_power == p && q.rank.contact_sigma == sigma)
-          best = std::max(best, q.criterion());
-      se.x.push_back(sigma * 100);
-      se.y.push_back(best);
+  // The best criterion over the other options along x, one line per value of `line`.
+  auto plot = [&](const std::string& file, const std::string& xlabel, double x_scale,
+                  const std::vector<double>& xs, const std::function<double(const RankOptions&)>& x,
+                  const std::string& line_name, const std::vector<double>& lines,
+                  const std::function<double(const RankOptions&)>& line) {
+    std::vector<render::Series> series;
+    for (double l : lines) {
+      render::Series se{line_name + " " + format_number(l), {}, {}};
+      for (double v : xs) {
+        double best = -1;
+        for (const auto& q : s.points)
+          if (line(q.rank) == l && x(q.rank) == v) best = std::max(best, q.criterion());
+        se.x.push_back(v * x_scale);
+        se.y.push_back(best);
+      }
+      series.push_back(std::move(se));
     }
-    series.push_back(std::move(se));
-  }
-  render::line_plot(
-      (sfs::path(out_dir) / "rank_sweep.png").string(), series,
-      {title, "contact σ (cm)", "best criterion (filled success@10, %)", false, 800, 480});
+    render::line_plot((sfs::path(out_dir) / file).string(), series,
+                      {title, xlabel, "best criterion (filled success@10, %)", false, 800, 480});
+  };
+  plot(
+      "rank_sweep.png", "hand clearance (cm)", 100, o.hand_clearances,
+      [](const RankOptions& r) { return r.hand_clearance; }, "box inflation (m)", o.box_inflations,
+      [](const RankOptions& r) { return r.box_inflation; });
+  plot(
+      "rank_sweep_contact.png", "contact σ (cm)", 100, o.contact_sigmas,
+      [](const RankOptions& r) { return r.contact_sigma; }, "density power", o.density_powers,
+      [](const RankOptions& r) { return r.density_power; });
 }
 
 }  // namespace hgf::eval

@@ -1,9 +1,12 @@
 // The ranking's options chosen by simulation on a split (the validation split by default), not
 // by habit: one evaluate() in full mode simulates every generated grasp of every sample once
 // (EvalOptions::on_ranking_case), then the grasps are ranked again under every point of a grid
-// of RankOptions and each point's success@1 / @10 is read off the stored outcomes — the trials
-// do not depend on the ranking (the simulator opens the gripper fully and closes until
-// contact), so every point is scored on the same trials, paired.
+// of RankOptions and each point's success@1 / @10 is read off the stored outcomes — in full
+// mode a grasp's trial does not depend on the ranking (its batch position, which seeds the
+// shake, is its index among the generated; the simulator opens the gripper fully and closes
+// until contact), so every point is scored on the same trials, paired. (`eval
+// --sim-ranked-only` seeds by rank position instead, so it does not reproduce these numbers
+// exactly.) The choice is made with the default gripper and the procedural hand (synth data).
 //
 // The grid is the product of the options both rankings share (contact σ, contact threshold,
 // density power) and the options of the depth check alone (collision points tolerated, box
@@ -13,7 +16,9 @@
 // charged for the empty slots (success@10 as eval reports it, over the kept trials only, would
 // reward dropping grasps). The chosen point is the one with the highest criterion.
 // Writes rank_sweep.md (the chosen and the current defaults, the best 15 points, each option's
-// best value), rank_sweep.jsonl (one line per point) and rank_sweep.png.
+// best value), rank_sweep.jsonl (one line per point), rank_sweep.png (the best criterion against
+// the hand clearance per box inflation) and rank_sweep_contact.png (against contact σ per density
+// power).
 #pragma once
 
 #include <string>

@@ -139,7 +139,7 @@ void RankOptions::validate(const std::string& where) const {
         "expected a count >= 0, got " + std::to_string(max_collision_points));
   check(top_k >= 0, where + ":top_k", "expected a count >= 0, got " + std::to_string(top_k));
   in(hand_clearance, 0, 0.1, "hand_clearance", " m");
-  in(density_power, 0, 100, "density_power", "");
+  in(density_power, 0, 16, "density_power", "");
   in(box_inflation, 0, 0.05, "box_inflation", " m");
 }
 
@@ -206,7 +206,7 @@ std::vector<double> grasp_density(const std::vector<Eigen::Matrix4d>& grasps) {
 }
 
 std::vector<int> ranked_order(const std::vector<GraspScore>& scores, const RankOptions& o) {
-  check(o.top_k >= 0, "rank", "top_k must be >= 0");
+  check(o.top_k >= 0, "rank:top_k", "expected a count >= 0, got " + std::to_string(o.top_k));
   std::vector<int> order;
   for (size_t i = 0; i < scores.size(); ++i)
     if (o.keep_infeasible || !(scores[i].colliding || scores[i].too_wide))

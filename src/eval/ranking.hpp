@@ -46,8 +46,9 @@ struct RankOptions {
   // hand is gone when the robot grasps, as in the simulator. 0 keeps them as obstacles (a hand
   // that stays, e.g. a handover).
   double hand_clearance = 0.01;
-  // score = density^density_power · contact: 0 ranks by the contact agreement alone, large
-  // values by the density alone (ties broken by contact).
+  // score = density^density_power · contact: 0 ranks by the contact agreement alone; a larger
+  // power weighs the density more (the score stays a product: a grasp with no contact on one
+  // side scores 0 whatever its density).
   double density_power = 1.0;
   // The collision boxes opened fully (max_opening) instead of at the planned width: how a
   // gripper that opens before its approach moves, and how the simulator's trial starts.

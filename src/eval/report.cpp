@@ -290,16 +290,23 @@ void write_report(const std::vector<EvalResult>& results, const EvalOptions& o,
           "docs/simulation.md), on "
        << s0["samples"].get<int64_t>()
        << " samples whose object is an analytic solid. success@1: the top-ranked generated grasp "
-          "(ranked as `infer` ranks them on an RGB frame: density × agreement with the contacts "
-          "predicted on the estimated hand) held; success@10: the top 10; all: every generated "
-          "grasp. ";
+          "(ranked as `infer` ranks them on an RGB frame: density^"
+       << format_number(o.rank.density_power)
+       << " × agreement with the contacts predicted on the estimated hand, σ "
+       << format_number(o.rank.contact_sigma * 100)
+       << " cm) held; success@10: the top 10; all: every generated grasp. ";
     if (any_depth)
       md << "RGB-D: the same ranked as `infer` ranks them on an RGB-D frame, the sample's depth "
             "crop (its hand and object pixels, not infer's full-resolution sphere around the "
             "hand) as the frame's depth, less the points within the hand clearance of the "
-            "estimated hand (the demonstrating hand is gone when the robot grasps): grasps "
-            "whose open gripper holds more than "
-         << RankOptions{}.max_collision_points
+            "estimated hand ("
+         << format_number(o.rank.hand_clearance * 100)
+         << " cm: the demonstrating hand is gone when the robot grasps): grasps whose gripper ("
+         << (o.rank.collision_at_max_opening ? "opened fully" : "opened to the planned width")
+         << (o.rank.box_inflation > 0
+                 ? ", its boxes grown by " + format_number(o.rank.box_inflation * 1000) + " mm"
+                 : std::string())
+         << ") holds more than " << o.rank.max_collision_points
          << " depth points, or whose object does not fit the opening, are dropped before the "
             "top 10 are taken (eval/ranking.hpp); a sample with none left counts as a failure at "
             "@1 and adds no trials at @10. ";

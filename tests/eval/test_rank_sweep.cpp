@@ -7,7 +7,9 @@
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <filesystem>
+#include <fstream>
 #include <map>
+#include <nlohmann/json.hpp>
 
 #include "core/error.hpp"
 #include "core/rng.hpp"
@@ -72,6 +74,40 @@ eval::RankRates tally(const std::vector<std::vector<int>>& orders,
   return {100 * top1 / n, 100 * held / trials, 100 * held / (10 * n), trials / n};
 }
 
+// Both rankings of every case by rank_grasps with options r (the hand's points removed by brute
+// force), tallied by hand.
+std::pair<eval::RankRates, eval::RankRates> by_hand(const std::vector<eval::RankingCase>& cases,
+                                                    const eval::RankOptions& r) {
+  const auto& g = labels::default_gripper();
+  std::vector<std::vector<int>> rgb, depth;
+  for (const auto& c : cases) {
+    std::vector<Eigen::Vector3d> contacts;
+    for (size_t v = 0; v < c.hand_vertices.size(); ++v)
+      if (c.contact_prob[v] >= r.contact_threshold) contacts.push_back(c.hand_vertices[v]);
+    rgb.push_back(eval::rank_grasps(c.generated, contacts, {}, false, g, r).order);
+    std::vector<Eigen::Vector3d> rest;
+    for (const auto& p : c.scene) {
+      bool near = false;
+      for (const auto& v : c.hand_vertices) near = near || (p - v).norm() <= r.hand_clearance;
+      if (!near) rest.push_back(p);
+    }
+    depth.push_back(eval::rank_grasps(c.generated, contacts, rest, true, g, r).order);
+  }
+  return {tally(rgb, cases), tally(depth, cases)};
+}
+
+void expect_rates(const eval::RankPoint& p, const eval::RankRates& a, const eval::RankRates& b) {
+  EXPECT_NEAR(p.rgb.success_at_1, a.success_at_1, 1e-9);
+  EXPECT_NEAR(p.rgb.success_at_10, a.success_at_10, 1e-9);
+  EXPECT_NEAR(p.rgb.filled_at_10, a.filled_at_10, 1e-9);
+  EXPECT_NEAR(p.rgb.mean_kept, a.mean_kept, 1e-9);
+  EXPECT_NEAR(p.depth.success_at_1, b.success_at_1, 1e-9);
+  EXPECT_NEAR(p.depth.success_at_10, b.success_at_10, 1e-9);
+  EXPECT_NEAR(p.depth.filled_at_10, b.filled_at_10, 1e-9);
+  EXPECT_NEAR(p.depth.mean_kept, b.mean_kept, 1e-9);
+  EXPECT_NEAR(p.criterion(), 0.5 * (a.filled_at_10 + b.filled_at_10), 1e-9);
+}
+
 TEST(RankSweep, EveryPointsRatesAreATallyOfRankGraspsOrderWithItsOptions) {
   Rng rng(41, 0);
   std::vector<eval::RankingCase> cases;
@@ -86,39 +122,14 @@ TEST(RankSweep, EveryPointsRatesAreATallyOfRankGraspsOrderWithItsOptions) {
   o.collision_at_max_opening = {false, true};
   const auto s = eval::sweep_ranking_cases(cases, o, true);
   ASSERT_EQ(s.points.size(), 128u);
-  const auto& g = labels::default_gripper();
   size_t best = 0;
   std::map<double, int> kept_below_10;  // the filter must bite somewhere, or filled = @10
   for (size_t k = 0; k < s.points.size(); ++k) {
-    const auto& r = s.points[k].rank;
-    std::vector<std::vector<int>> rgb, depth;
-    for (const auto& c : cases) {
-      std::vector<Eigen::Vector3d> contacts;
-      for (size_t v = 0; v < c.hand_vertices.size(); ++v)
-        if (c.contact_prob[v] >= r.contact_threshold) contacts.push_back(c.hand_vertices[v]);
-      rgb.push_back(eval::rank_grasps(c.generated, contacts, {}, false, g, r).order);
-      // The hand's points by brute force, then the ranking on the rest.
-      std::vector<Eigen::Vector3d> rest;
-      for (const auto& p : c.scene) {
-        bool near = false;
-        for (const auto& v : c.hand_vertices) near = near || (p - v).norm() <= r.hand_clearance;
-        if (!near) rest.push_back(p);
-      }
-      depth.push_back(eval::rank_grasps(c.generated, contacts, rest, true, g, r).order);
-    }
-    const auto a = tally(rgb, cases), b = tally(depth, cases);
-    const auto& p = s.points[k];
     SCOPED_TRACE(k);
-    EXPECT_NEAR(p.rgb.success_at_1, a.success_at_1, 1e-9);
-    EXPECT_NEAR(p.rgb.success_at_10, a.success_at_10, 1e-9);
-    EXPECT_NEAR(p.rgb.filled_at_10, a.filled_at_10, 1e-9);
-    EXPECT_NEAR(p.depth.success_at_1, b.success_at_1, 1e-9);
-    EXPECT_NEAR(p.depth.success_at_10, b.success_at_10, 1e-9);
-    EXPECT_NEAR(p.depth.filled_at_10, b.filled_at_10, 1e-9);
-    EXPECT_NEAR(p.depth.mean_kept, b.mean_kept, 1e-9);
-    EXPECT_NEAR(p.criterion(), 0.5 * (a.filled_at_10 + b.filled_at_10), 1e-9);
-    kept_below_10[r.box_inflation] += b.mean_kept < 10;
-    if (p.criterion() > s.points[best].criterion()) best = k;
+    const auto [a, b] = by_hand(cases, s.points[k].rank);
+    expect_rates(s.points[k], a, b);
+    kept_below_10[s.points[k].rank.box_inflation] += b.mean_kept < 10;
+    if (s.points[k].criterion() > s.points[best].criterion()) best = k;
   }
   EXPECT_EQ(s.best, best);
   EXPECT_GT(kept_below_10[0.004], 0);
@@ -126,10 +137,10 @@ TEST(RankSweep, EveryPointsRatesAreATallyOfRankGraspsOrderWithItsOptions) {
   double lo = 1e9, hi = -1e9;
   for (const auto& p : s.points) lo = std::min(lo, p.criterion()), hi = std::max(hi, p.criterion());
   EXPECT_GT(hi - lo, 1.0);
-  // The current defaults are scored on the same cases; the gain is paired by case.
-  const auto now = eval::score_ranking(cases, eval::RankOptions{});
-  EXPECT_NEAR(s.current.criterion(), now.criterion(), 1e-9);
-  EXPECT_NEAR(s.gain.diff, s.points[s.best].criterion() - now.criterion(), 1e-9);
+  // The current options are scored on the same cases; the gain is paired by case.
+  const auto [ca, cb] = by_hand(cases, eval::RankOptions{});
+  expect_rates(s.current, ca, cb);
+  EXPECT_NEAR(s.gain.diff, s.points[s.best].criterion() - s.current.criterion(), 1e-9);
   EXPECT_EQ(s.gain.clusters, 4);
   // Held share and the oracle (min(10, held) of 10 slots) by hand.
   double held = 0, oracle = 0;
@@ -140,6 +151,63 @@ TEST(RankSweep, EveryPointsRatesAreATallyOfRankGraspsOrderWithItsOptions) {
   }
   EXPECT_NEAR(s.success_all, 100 * held / (12 * 40), 1e-9);
   EXPECT_NEAR(s.oracle_at_10, 100 * oracle / 12, 1e-9);
+  // The report: one JSONL line per point (the best flagged once, its options and rates), the
+  // table, and the two plots.
+  const auto dir = test::scratch_dir("rank_sweep", "report");
+  eval::write_rank_sweep(s, o, dir, "random cases");
+  std::ifstream jl(dir + "/rank_sweep.jsonl");
+  std::string line;
+  int lines = 0, flagged = 0;
+  while (std::getline(jl, line)) {
+    const auto j = nlohmann::json::parse(line);
+    const auto& p = s.points[static_cast<size_t>(lines)];
+    EXPECT_EQ(j.at("ranking"), p.rank.to_json());
+    EXPECT_NEAR(j.at("depth").at("filled_at_10").get<double>(), p.depth.filled_at_10, 1e-12);
+    flagged += j.at("best").get<bool>() ? 1 : 0;
+    if (j.at("best").get<bool>()) EXPECT_EQ(static_cast<size_t>(lines), s.best);
+    ++lines;
+  }
+  EXPECT_EQ(lines, 128);
+  EXPECT_EQ(flagged, 1);
+  std::ifstream md(dir + "/rank_sweep.md");
+  const std::string text((std::istreambuf_iterator<char>(md)), std::istreambuf_iterator<char>());
+  EXPECT_NE(text.find("| **chosen** |"), std::string::npos);
+  EXPECT_NE(text.find("| box inflation (m) | 0.004 |"), std::string::npos);
+  EXPECT_NE(text.find("12 simulated samples"), std::string::npos);
+  for (const char* f : {"rank_sweep.png", "rank_sweep_contact.png"})
+    EXPECT_GT(std::filesystem::file_size(dir + "/" + f), 1000u) << f;
+}
+
+// The grid's other fields are the current options': kept infeasible grasps (ranked last), a
+// top k, no collision check — each combined path equals rank_grasps' order with them.
+TEST(RankSweep, TheCurrentOptionsOtherFieldsHoldAtEveryPoint) {
+  Rng rng(47, 0);
+  std::vector<eval::RankingCase> cases;
+  for (int64_t i = 0; i < 6; ++i) cases.push_back(random_case(rng, i, i, 30));
+  for (int variant = 0; variant < 3; ++variant) {
+    eval::RankSweepOptions o;
+    o.contact_sigmas = {0.02};
+    o.contact_thresholds = {0.5};
+    o.density_powers = {1.0, 3.0};
+    o.max_collision_points = {0, 2};
+    o.box_inflations = {0.0, 0.005};
+    o.hand_clearances = {0.01};
+    o.collision_at_max_opening = {false, true};
+    if (variant == 0) o.current.keep_infeasible = true;
+    if (variant == 1) o.current.top_k = 5;
+    if (variant == 2) o.current.collision_check = false;
+    const auto s = eval::sweep_ranking_cases(cases, o, true);
+    ASSERT_EQ(s.points.size(), 16u);
+    for (size_t k = 0; k < s.points.size(); ++k) {
+      SCOPED_TRACE(std::to_string(variant) + " " + std::to_string(k));
+      EXPECT_EQ(s.points[k].rank.keep_infeasible, o.current.keep_infeasible);
+      EXPECT_EQ(s.points[k].rank.top_k, o.current.top_k);
+      const auto [a, b] = by_hand(cases, s.points[k].rank);
+      expect_rates(s.points[k], a, b);
+      if (variant == 0) EXPECT_EQ(b.mean_kept, 10);  // nothing dropped
+      if (variant == 1) EXPECT_LE(b.mean_kept, 5);
+    }
+  }
 }
 
 TEST(RankSweep, RefusesEmptyGridsBadValuesAndMismatchedCases) {
@@ -180,6 +248,7 @@ TEST(RankSweep, EvaluationCasesReproduceTheEvaluationsSuccessRates) {
   const data::Dataset ds(dir, "all");
   // The bundled model: its grasps hold often but not always, so the rates are not all 0 or 100.
   auto m = model::load_model(std::string(HGF_SOURCE_DIR) + "/models/hograspflow-small");
+  std::vector<eval::RankPoint> rates;
   for (int variant = 0; variant < 2; ++variant) {
     eval::EvalOptions e;
     e.split = "all";
@@ -209,6 +278,7 @@ TEST(RankSweep, EvaluationCasesReproduceTheEvaluationsSuccessRates) {
       EXPECT_FALSE(c.scene.empty());
     }
     const auto p = eval::score_ranking(cases, e.rank);
+    rates.push_back(p);
     SCOPED_TRACE(variant);
     EXPECT_NEAR(p.rgb.success_at_1, sim.at("success_at_1").get<double>(), 1e-9);
     EXPECT_NEAR(p.rgb.success_at_10, sim.at("success_at_10").get<double>(), 1e-9);
@@ -222,6 +292,8 @@ TEST(RankSweep, EvaluationCasesReproduceTheEvaluationsSuccessRates) {
     EXPECT_GT(held, 0);
     EXPECT_LT(held, all);
   }
+  // The evaluation ranked with its options: the two option sets rank differently.
+  EXPECT_NE(rates[0].criterion(), rates[1].criterion());
   // In ranked-only mode no case is reported (not every grasp was simulated).
   eval::EvalOptions e;
   e.split = "all";
