@@ -54,6 +54,7 @@ TEST(Viewer, TheBundledExampleOpensInABrowserWithItsWholeSceneAndNoError) {
                                          ex + "hands.json", "", ex + "extrinsics.json"});
   deploy::InferOptions o;
   o.sampler = deploy::model_sampler_options(model_dir);
+  o.rank = deploy::model_rank_options(model_dir);  // as infer runs the bundled model
   auto m = model::load_model(model_dir);
   const auto hand = hand::make_hand_model("procedural");
   const auto results = deploy::infer_frame(m, *hand, frame, o);
