@@ -13,9 +13,11 @@
 
 #include "core/error.hpp"
 #include "core/rng.hpp"
+#include "data/hand_noise.hpp"
 #include "data/synth.hpp"
 #include "eval/evaluate.hpp"
 #include "eval/rank_sweep.hpp"
+#include "hand/procedural.hpp"
 #include "labels/gripper.hpp"
 #include "model/grasp_model.hpp"
 #include "support/errors.hpp"
@@ -244,7 +246,9 @@ TEST(RankSweep, EvaluationCasesReproduceTheEvaluationsSuccessRates) {
   so.samples = 6;
   so.seed = 17;
   so.quiet = true;
-  data::run_synth(dir, data::SynthOptions{}, so);
+  data::SynthOptions opts;
+  opts.hand_noise = data::hand_noise("wilor");  // the estimate differs from the true hand
+  data::run_synth(dir, opts, so);
   const data::Dataset ds(dir, "all");
   // The bundled model: its grasps hold often but not always, so the rates are not all 0 or 100.
   auto m = model::load_model(std::string(HGF_SOURCE_DIR) + "/models/hograspflow-small");
@@ -276,6 +280,33 @@ TEST(RankSweep, EvaluationCasesReproduceTheEvaluationsSuccessRates) {
       EXPECT_EQ(c.outcomes.size(), 24u);
       EXPECT_EQ(c.contact_prob.size(), c.hand_vertices.size());
       EXPECT_FALSE(c.scene.empty());
+      // The rankings read the *estimated* hand (what infer reconstructs), posed by the hand model
+      // from the estimate's pose and shape in its wrist frame — not the true hand.
+      const auto smp = ds.get(c.index);
+      const auto f64 = torch::TensorOptions().dtype(torch::kDouble);
+      auto pose = smp.estimate.hand_pose;
+      auto shape = smp.estimate.hand_shape;
+      const auto out =
+          hand::ProceduralHand().forward({torch::from_blob(pose.data(), {1, 45}, f64).clone(),
+                                          torch::from_blob(shape.data(), {1, 10}, f64).clone(),
+                                          {},
+                                          {}});
+      const auto T = out.T_out_wrist[0];
+      const auto X = ((out.vertices[0] - T.slice(0, 0, 3).select(1, 3))
+                          .matmul(T.slice(0, 0, 3).slice(1, 0, 3)))
+                         .contiguous();
+      ASSERT_EQ(static_cast<size_t>(X.size(0)), c.hand_vertices.size());
+      double to_estimate = 0, to_true = 0;
+      for (size_t v = 0; v < c.hand_vertices.size(); ++v) {
+        const auto* x = X[static_cast<int64_t>(v)].data_ptr<double>();
+        const Eigen::Vector3d t(smp.hand_vertices[3 * v], smp.hand_vertices[3 * v + 1],
+                                smp.hand_vertices[3 * v + 2]);
+        to_estimate =
+            std::max(to_estimate, (c.hand_vertices[v] - Eigen::Vector3d(x[0], x[1], x[2])).norm());
+        to_true += (c.hand_vertices[v] - t).norm() / static_cast<double>(c.hand_vertices.size());
+      }
+      EXPECT_LT(to_estimate, 1e-6) << c.index;
+      EXPECT_GT(to_true, 0.002) << c.index;  // the noise moves the fingers by millimetres
     }
     const auto p = eval::score_ranking(cases, e.rank);
     rates.push_back(p);
