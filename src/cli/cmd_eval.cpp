@@ -323,7 +323,7 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
     sub->add_option("--density-powers", a->r.density_powers,
                     "density exponents p in density^p · contact (default 0.5,1,2,4)")
         ->delimiter(',')
-        ->check(CLI::Range(0.0, 100.0));
+        ->check(CLI::Range(0.0, 16.0));
     sub->add_option("--max-collision-points", a->r.max_collision_points,
                     "depth points tolerated in the gripper boxes (default 0,1,3)")
         ->delimiter(',')
