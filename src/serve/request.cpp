@@ -1,7 +1,6 @@
 #include "serve/request.hpp"
 
 #include <algorithm>
-#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <optional>
@@ -80,10 +79,7 @@ void apply_options(const nlohmann::json& j, deploy::InferOptions& o, double& dep
   o.rank.collision_check = collision;
   check(top_k >= 0, where, "top_k must be >= 0 (0: all kept), got " + std::to_string(top_k));
   o.rank.top_k = static_cast<int>(std::min<int64_t>(top_k, s.kMaxGrasps));
-  check(std::isfinite(o.rank.hand_clearance) && o.rank.hand_clearance >= 0 &&
-            o.rank.hand_clearance <= 0.1,
-        where,
-        "hand_clearance must be in [0, 0.1] metres, got " + format_number(o.rank.hand_clearance));
+  o.rank.validate(where);  // the ranking's own checks (hand_clearance in [0, 0.1] m, …)
   check(depth_unit >= 1e-6 && depth_unit <= 1.0, where,
         "depth_unit must be in [1e-06, 1] metres per count, got " + format_number(depth_unit));
   s.validate(where);

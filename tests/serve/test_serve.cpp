@@ -189,7 +189,8 @@ TEST(ServeRequest, TheFormIsStrictAndNamesThePartAtFault) {
             std::string::npos);
   EXPECT_NE(opt(R"({"solver": "rk5"})").find("options: field 'solver'"), std::string::npos);
   EXPECT_NE(opt(R"({"depth_unit": 5})").find("depth_unit must be in"), std::string::npos);
-  EXPECT_NE(opt(R"({"hand_clearance": -0.01})").find("hand_clearance must be in [0, 0.1] metres"),
+  EXPECT_NE(opt(R"({"hand_clearance": -0.01})")
+                .find("options:hand_clearance: expected a value in [0, 0.1] m, got -0.01"),
             std::string::npos);
   EXPECT_NE(opt(R"({"hand_clearance": "1cm"})").find("field 'hand_clearance'"), std::string::npos);
   EXPECT_NE(opt(R"({"seed": -1})").find("field 'seed' must be a non-negative integer"),
@@ -358,6 +359,8 @@ TEST(ServeService, AValidRequestReturnsTheGraspsTheCliWritesForTheSameSeed) {
   const auto mj = nlohmann::json::parse(model->body);
   EXPECT_EQ(mj["config"]["dit"]["dim"], 32);
   EXPECT_EQ(mj["workers"], 1);
+  // The ranking it ranks with (the model's ranking.json; this model has none: the defaults).
+  EXPECT_EQ(mj["ranking"], eval::RankOptions{}.to_json());
   const auto health = c.Get("/healthz");
   ASSERT_TRUE(health);
   EXPECT_EQ(health->status, 200);
