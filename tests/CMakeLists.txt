@@ -357,13 +357,15 @@ add_test(NAME cli.sweep_ranking COMMAND hograspflow sweep-ranking --model ${cli_
                                         --split all --max-samples 2 --grasps 12 --contact-sigmas 0.015,0.03
                                         --contact-thresholds 0.5 --density-powers 1 --max-collision-points 0,3
                                         --box-inflations 0 --hand-clearances 0.01 --collision-at-max-opening 0,1
-                                        --out ${CMAKE_CURRENT_BINARY_DIR}/cli_sweep_ranking
+                                        --contact-obstacles 0,1 --out ${CMAKE_CURRENT_BINARY_DIR}/cli_sweep_ranking
                                         --write-ranking ${CMAKE_CURRENT_BINARY_DIR}/cli_sweep_ranking/ranking.json)
 set_tests_properties(cli.sweep_ranking PROPERTIES
-  PASS_REGULAR_EXPRESSION "chosen: .*\"contact_sigma\":0.0[13].*criterion [0-9.]+ %, current [0-9.]+ %.; wrote .*rank_sweep.md.*wrote .*ranking.json"
+  PASS_REGULAR_EXPRESSION "chosen: .*\"contact_obstacles\":(true|false).*\"contact_sigma\":0.0[13].*criterion [0-9.]+ %, current [0-9.]+ %.; wrote .*rank_sweep.md.*wrote .*ranking.json"
   FIXTURES_REQUIRED "synth_data;tiny_model")
 hgf_expect_error(cli.sweep_ranking_bad_opening "--collision-at-max-opening: Value 2 not in range"
                  $<TARGET_FILE:hograspflow> sweep-ranking --model m --data d --collision-at-max-opening 0,2)
+hgf_expect_error(cli.sweep_ranking_bad_obstacles "--contact-obstacles: Value 3 not in range"
+                 $<TARGET_FILE:hograspflow> sweep-ranking --model m --data d --contact-obstacles 3)
 hgf_expect_error(cli.sweep_steps_bad_solver "--solvers" $<TARGET_FILE:hograspflow> sweep-steps --model m --data d --solvers euler,rk5)
 hgf_expect_error(cli.ablate_bad_budget "--budget" $<TARGET_FILE:hograspflow> ablate --budget medium)
 hgf_expect_error(cli.ablate_bad_hand_noise "--hand-noise" $<TARGET_FILE:hograspflow> ablate --hand-noise 3x)
@@ -426,6 +428,27 @@ set_tests_properties(cli.infer_left PROPERTIES PASS_REGULAR_EXPRESSION "hand 0 \
 add_test(NAME cli.infer_left_schema COMMAND ${debian_python} ${validate_infer} ${CMAKE_CURRENT_BINARY_DIR}/cli_infer_left ${infer_schema})
 set_tests_properties(cli.infer_left_schema PROPERTIES PASS_REGULAR_EXPRESSION "valid: 1 hands"
                                                       FIXTURES_REQUIRED inferred_left)
+# A model folder whose ranking.json turns on the contact obstacles: on an RGB frame (no depth)
+# every grasp is counted against the predicted contacts and the order keeps the three tiers
+# (validate_infer checks them against the flags).
+add_test(NAME cli.infer_contact_obstacles_model COMMAND ${debian_python} -c
+         "import json,shutil,sys; shutil.rmtree(sys.argv[2], ignore_errors=True); shutil.copytree(sys.argv[1], sys.argv[2]); json.dump({'contact_obstacles': True, 'max_collision_points': 0, 'box_inflation': 0.01, 'contact_threshold': 0.3}, open(sys.argv[2] + '/ranking.json', 'w'))"
+         ${cli_model} ${CMAKE_CURRENT_BINARY_DIR}/cli_model_obstacles)
+set_tests_properties(cli.infer_contact_obstacles_model PROPERTIES FIXTURES_REQUIRED tiny_model
+                                                                  FIXTURES_SETUP model_obstacles)
+add_test(NAME cli.infer_contact_obstacles COMMAND hograspflow infer --model ${CMAKE_CURRENT_BINARY_DIR}/cli_model_obstacles
+                                          ${infer_frame} --grasps 16 --steps 2
+                                          --out ${CMAKE_CURRENT_BINARY_DIR}/cli_infer_obstacles)
+set_tests_properties(cli.infer_contact_obstacles PROPERTIES PASS_REGULAR_EXPRESSION "wrote .*grasps.json"
+                     FIXTURES_REQUIRED "frame;model_obstacles" FIXTURES_SETUP inferred_obstacles)
+add_test(NAME cli.infer_contact_obstacles_schema COMMAND ${debian_python} ${validate_infer}
+         ${CMAKE_CURRENT_BINARY_DIR}/cli_infer_obstacles ${infer_schema})
+set_tests_properties(cli.infer_contact_obstacles_schema PROPERTIES PASS_REGULAR_EXPRESSION "valid: 1 hands, 16 grasps"
+                                                                   FIXTURES_REQUIRED inferred_obstacles)
+add_test(NAME cli.infer_contact_obstacles_counted COMMAND ${debian_python} -c
+         "import json,sys; d=json.load(open(sys.argv[1])); g=d['hands'][0]['grasps']; n=[x['contact_points'] for x in g]; print('contact points', n); sys.exit(0 if d['ranking']['contact_obstacles'] and len(g) == 16 and min(n) >= 0 and all(x['collision_points'] == -1 for x in g) else 1)"
+         ${CMAKE_CURRENT_BINARY_DIR}/cli_infer_obstacles/grasps.json)
+set_tests_properties(cli.infer_contact_obstacles_counted PROPERTIES FIXTURES_REQUIRED inferred_obstacles)
 # Out of the box: the committed model on the committed example frame.
 add_test(NAME cli.infer_bundled COMMAND hograspflow infer --out ${CMAKE_CURRENT_BINARY_DIR}/cli_infer_bundled)
 set_tests_properties(cli.infer_bundled PROPERTIES PASS_REGULAR_EXPRESSION "no frame given: the bundled example.*ICP applied.*wrote"

@@ -77,8 +77,8 @@ void add_deploy_commands(CLI::App& app, Commands& cmds) {
     sub->add_flag("--no-icp", a->no_icp, "do not correct the hand depth with the Z-only ICP");
     sub->add_flag("--point-to-plane", a->point_to_plane,
                   "Z-only ICP with the point-to-plane objective");
-    auto* no_collision =
-        sub->add_flag("--no-collision", a->no_collision, "skip the depth collision check");
+    auto* no_collision = sub->add_flag("--no-collision", a->no_collision,
+                                       "skip the collision checks (depth and contact obstacles)");
     auto* keep_infeasible =
         sub->add_flag("--keep-infeasible", a->keep_infeasible,
                       "keep colliding / too-wide grasps (flagged, ranked last)");

@@ -300,7 +300,7 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
     struct Args {
       std::string model, data, out = "build/rank-sweep", device = "cpu", sim_options, write_ranking;
       eval::RankSweepOptions r;
-      std::vector<int> at_max_opening{0, 1};
+      std::vector<int> at_max_opening{0, 1}, contact_obstacles{0};
       SamplerArgs s;
     };
     auto a = std::make_shared<Args>();
@@ -341,6 +341,12 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
            "collision boxes at the planned width (0) and/or opened fully (1) (default 0,1)")
         ->delimiter(',')
         ->check(CLI::Range(0, 1));
+    sub->add_option("--contact-obstacles", a->contact_obstacles,
+                    "predicted contact vertices as object points in the collision check, "
+                    "demoting the grasps that hit them: no (0) and/or yes (1) (default 0: it "
+                    "did not generalise on the bundled model)")
+        ->delimiter(',')
+        ->check(CLI::Range(0, 1));
     sub->add_option("--sim-options", a->sim_options, "trial protocol JSON");
     sub->add_option("--write-ranking", a->write_ranking,
                     "write the chosen ranking options here (the model's ranking.json is what "
@@ -358,6 +364,8 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
       }
       r.collision_at_max_opening.clear();
       for (int v : a->at_max_opening) r.collision_at_max_opening.push_back(v != 0);
+      r.contact_obstacles.clear();
+      for (int v : a->contact_obstacles) r.contact_obstacles.push_back(v != 0);
       if (!a->sim_options.empty()) r.eval.sim = sim::load_sim_options(a->sim_options);
       auto m = model::load_model(a->model, command_device(a->device, "sweep-ranking"));
       const data::Dataset ds(a->data, r.eval.split);

@@ -66,6 +66,8 @@ nlohmann::json hand_json(const HandResult& r, const std::optional<Eigen::Matrix4
                         {"contact_score", s.contact},
                         {"collision_points", s.collision_points},
                         {"colliding", s.colliding},
+                        {"contact_points", s.contact_points},
+                        {"contact_colliding", s.contact_colliding},
                         {"too_wide", s.too_wide}};
     if (T_base_cam)
       g["T_base_grasp"] = pose_to_json(*T_base_cam * r.T_cam_grasp[static_cast<size_t>(i)]);

@@ -91,6 +91,8 @@ nlohmann::json scene_json(const nlohmann::json& document, const Frame& frame,
                         {"width_source", e.at("width_source")},
                         {"collision_points", e.at("collision_points")},
                         {"colliding", e.at("colliding")},
+                        {"contact_points", e.at("contact_points")},
+                        {"contact_colliding", e.at("contact_colliding")},
                         {"too_wide", e.at("too_wide")},
                         {"T_cam_grasp", e.at("T_cam_grasp")},
                         {"boxes", boxes}});
@@ -296,10 +298,13 @@ data.hands.forEach((h, k) => {
     '</table><table><tr><th>rank</th><th>score</th><th>width mm</th><th class="l">width from</th><th>collisions</th></tr>';
   h.grasps.forEach((g, i) => {
     const c = scoreColour(g.score).getHexString();
-    const flags = (g.colliding ? ' colliding' : '') + (g.too_wide ? ' too wide' : '');
+    const flags = (g.colliding ? ' colliding' : '') + (g.too_wide ? ' too wide' : '') +
+      (g.contact_colliding ? ' hits the contacts' : '');
+    const counted = (g.collision_points < 0 ? 'depth not checked' : g.collision_points) +
+      (g.contact_points < 0 ? '' : `, contacts ${g.contact_points}`);
     html += `<tr class="g" data-hand="${k}" data-index="${i}"><td><span class="swatch" style="background:#${c}"></span>${g.rank}</td>` +
       `<td>${fix(g.score, 3)}</td><td>${fix(1000 * g.width, 1)}</td><td class="l">${esc(g.width_source.split(':')[0])}</td>` +
-      `<td class="${flags ? 'bad' : ''}">${g.collision_points < 0 ? 'not checked' : g.collision_points}${flags}</td></tr>`;
+      `<td class="${flags ? 'bad' : ''}">${counted}${flags}</td></tr>`;
   });
   html += '</table>';
 });

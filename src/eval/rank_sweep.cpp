@@ -105,15 +105,17 @@ RankSweep sweep_ranking_cases(const std::vector<RankingCase>& cases, const RankS
            {"max_collision_points", o.max_collision_points.size()},
            {"box_inflations", o.box_inflations.size()},
            {"hand_clearances", o.hand_clearances.size()},
-           {"collision_at_max_opening", o.collision_at_max_opening.size()}})
+           {"collision_at_max_opening", o.collision_at_max_opening.size()},
+           {"contact_obstacles", o.contact_obstacles.size()}})
     check(n > 0, std::string("rank sweep:") + name, "every option needs at least one value");
   check(!cases.empty(), "rank sweep",
         "no simulated samples (the split's objects are not analytic solids, or it is empty)");
   for (const auto& c : cases) check_case(c);
-  // The shared options decide the scores, the depth options which grasps are feasible, each
-  // independently of the other inside rank_grasps: each half is computed once per case and
-  // value, and a point's order is ranked_order over the two combined — what rank_grasps returns
-  // with the point's options (tests/eval/test_rank_sweep.cpp checks it).
+  // The shared options decide the scores, the check's options which grasps are feasible, each
+  // independently of the other inside rank_grasps (the check reads the contact vertices only
+  // with contact_obstacles, so only then through the threshold): each half is computed once per
+  // case and value, and a point's order is ranked_order over the two combined — what
+  // rank_grasps returns with the point's options (tests/eval/test_rank_sweep.cpp checks it).
   std::vector<RankOptions> shared, checks;
   for (double sigma : o.contact_sigmas)
     for (double thr : o.contact_thresholds)
@@ -123,42 +125,75 @@ RankSweep sweep_ranking_cases(const std::vector<RankingCase>& cases, const RankS
         r.validate("rank sweep");
         shared.push_back(r);
       }
-  for (int mcp : o.max_collision_points)
-    for (double infl : o.box_inflations)
-      for (double clear : o.hand_clearances)
-        for (bool full : o.collision_at_max_opening) {
-          RankOptions r = o.current;
-          r.max_collision_points = mcp, r.box_inflation = infl, r.hand_clearance = clear;
-          r.collision_at_max_opening = full;
-          r.validate("rank sweep");
-          checks.push_back(r);
-        }
+  for (bool obstacles : o.contact_obstacles)
+    for (int mcp : o.max_collision_points)
+      for (double infl : o.box_inflations)
+        for (double clear : o.hand_clearances)
+          for (bool full : o.collision_at_max_opening) {
+            RankOptions r = o.current;
+            r.contact_obstacles = obstacles;
+            r.max_collision_points = mcp, r.box_inflation = infl, r.hand_clearance = clear;
+            r.collision_at_max_opening = full;
+            r.validate("rank sweep");
+            checks.push_back(r);
+          }
+  const std::vector<double>& thresholds = o.contact_thresholds;
+  auto threshold_index = [&](double thr) {
+    return static_cast<size_t>(std::find(thresholds.begin(), thresholds.end(), thr) -
+                               thresholds.begin());
+  };
   const auto& g = labels::default_gripper();
-  const size_t C = cases.size();
+  const size_t C = cases.size(), T = thresholds.size();
   std::vector<std::vector<double>> density(C);
-  // scores[s][c]: case c's scores under shared option s (no depth); feasible[d][c] likewise.
-  std::vector<std::vector<std::vector<GraspScore>>> scores(shared.size(),
-                                                           std::vector<std::vector<GraspScore>>(C));
-  std::vector<std::vector<std::vector<GraspScore>>> feasible(
-      checks.size(), std::vector<std::vector<GraspScore>>(C));
+  // score[s][c]: case c's scores under shared option s. infeasible_depth[d][t][c] (t: the
+  // contact threshold's index, 0 alone without contact_obstacles) and infeasible_rgb[d][t][c]
+  // (contact_obstacles only): one byte per grasp, bit 0 colliding or too wide, bit 1 contact-
+  // colliding.
+  using Flags = std::vector<uint8_t>;
+  std::vector<std::vector<std::vector<double>>> score(shared.size(),
+                                                      std::vector<std::vector<double>>(C));
+  std::vector<std::vector<std::vector<Flags>>> infeasible_depth(checks.size()),
+      infeasible_rgb(checks.size());
+  for (size_t d = 0; d < checks.size(); ++d) {
+    const size_t n = checks[d].contact_obstacles ? T : 1;
+    infeasible_depth[d].assign(n, std::vector<Flags>(C));
+    if (checks[d].contact_obstacles) infeasible_rgb[d].assign(n, std::vector<Flags>(C));
+  }
+  auto flags = [](const Ranking& r) {
+    Flags f(r.scores.size());
+    for (size_t i = 0; i < f.size(); ++i)
+      f[i] = static_cast<uint8_t>((r.scores[i].colliding || r.scores[i].too_wide ? 1 : 0) |
+                                  (r.scores[i].contact_colliding ? 2 : 0));
+    return f;
+  };
   std::optional<Progress> bar;
   if (!quiet) bar.emplace("rank sweep", static_cast<int64_t>(C), "samples");
   for (size_t c = 0; c < C; ++c) {
     const auto& k = cases[c];
     density[c] = grasp_density(k.generated);
-    std::map<double, std::vector<Eigen::Vector3d>> contacts;
+    std::vector<std::vector<Eigen::Vector3d>> contacts(T);
+    for (size_t t = 0; t < T; ++t) contacts[t] = contact_vertices(k, thresholds[t]);
     for (size_t s = 0; s < shared.size(); ++s) {
-      auto& v = contacts[shared[s].contact_threshold];
-      if (v.empty()) v = contact_vertices(k, shared[s].contact_threshold);
-      scores[s][c] = rank_grasps(k.generated, density[c], v, {}, false, g, shared[s]).scores;
+      RankOptions r = shared[s];
+      r.contact_obstacles = false;  // the scores alone
+      const auto ranked = rank_grasps(
+          k.generated, density[c], contacts[threshold_index(r.contact_threshold)], {}, false, g, r);
+      for (const auto& x : ranked.scores) score[s][c].push_back(x.score);
     }
     std::map<double, std::vector<Eigen::Vector3d>> observed;
     for (size_t d = 0; d < checks.size(); ++d) {
       const double clear = checks[d].hand_clearance;
       if (!observed.count(clear))
         observed[clear] = drop_hand_points(k.scene, k.hand_vertices, clear);
-      feasible[d][c] =
-          rank_grasps(k.generated, density[c], {}, observed[clear], true, g, checks[d]).scores;
+      for (size_t t = 0; t < infeasible_depth[d].size(); ++t) {
+        const std::vector<Eigen::Vector3d> none,
+            &v = checks[d].contact_obstacles ? contacts[t] : none;
+        infeasible_depth[d][t][c] =
+            flags(rank_grasps(k.generated, density[c], v, observed[clear], true, g, checks[d]));
+        if (checks[d].contact_obstacles)
+          infeasible_rgb[d][t][c] =
+              flags(rank_grasps(k.generated, density[c], v, {}, false, g, checks[d]));
+      }
     }
     if (bar) bar->advance(1);
   }
@@ -175,23 +210,37 @@ RankSweep sweep_ranking_cases(const std::vector<RankingCase>& cases, const RankS
   }
   out.success_all = total ? 100.0 * static_cast<double>(held) / static_cast<double>(total) : 0;
   out.oracle_at_10 = 100.0 * oracle / static_cast<double>(C);
+  // ranked_order over the scores of `sc` with the feasibility of `f` (none: all feasible).
+  auto order = [](const std::vector<double>& sc, const Flags* f, const RankOptions& r) {
+    std::vector<GraspScore> combined(sc.size());
+    for (size_t i = 0; i < sc.size(); ++i) {
+      combined[i].score = sc[i];
+      combined[i].colliding = f && ((*f)[i] & 1);
+      combined[i].contact_colliding = f && ((*f)[i] & 2);
+    }
+    return ranked_order(combined, r);
+  };
   for (size_t s = 0; s < shared.size(); ++s) {
-    Tally rgb;
+    const size_t t_s = threshold_index(shared[s].contact_threshold);
+    Tally rgb_unchecked;  // the RGB ranking of every check without contact_obstacles
     for (size_t c = 0; c < C; ++c)
-      rgb.add(ranked_order(scores[s][c], shared[s]), cases[c].outcomes);
+      rgb_unchecked.add(order(score[s][c], nullptr, shared[s]), cases[c].outcomes);
     for (size_t d = 0; d < checks.size(); ++d) {
       RankOptions r = shared[s];
+      r.contact_obstacles = checks[d].contact_obstacles;
       r.max_collision_points = checks[d].max_collision_points;
       r.box_inflation = checks[d].box_inflation;
       r.hand_clearance = checks[d].hand_clearance;
       r.collision_at_max_opening = checks[d].collision_at_max_opening;
-      Tally depth;
+      const size_t t = r.contact_obstacles ? t_s : 0;
+      Tally depth, rgb;
       for (size_t c = 0; c < C; ++c) {
-        auto combined = feasible[d][c];
-        for (size_t i = 0; i < combined.size(); ++i) combined[i].score = scores[s][c][i].score;
-        depth.add(ranked_order(combined, r), cases[c].outcomes);
+        depth.add(order(score[s][c], &infeasible_depth[d][t][c], r), cases[c].outcomes);
+        if (r.contact_obstacles)
+          rgb.add(order(score[s][c], &infeasible_rgb[d][t][c], r), cases[c].outcomes);
       }
-      out.points.push_back({r, rgb.rates(), depth.rates()});
+      out.points.push_back(
+          {r, r.contact_obstacles ? rgb.rates() : rgb_unchecked.rates(), depth.rates()});
     }
   }
   for (size_t k = 1; k < out.points.size(); ++k)
@@ -247,7 +296,8 @@ void write_rank_sweep(const RankSweep& s, const RankSweepOptions& o, const std::
     return format_number(r.contact_sigma) + " | " + format_number(r.contact_threshold) + " | " +
            format_number(r.density_power) + " | " + std::to_string(r.max_collision_points) + " | " +
            format_number(r.box_inflation) + " | " + format_number(r.hand_clearance) + " | " +
-           (r.collision_at_max_opening ? "yes" : "no");
+           (r.collision_at_max_opening ? "yes" : "no") + " | " +
+           (r.contact_obstacles ? "yes" : "no");
   };
   auto row = [&](const std::string& label, const RankPoint& p) {
     return "| " + label + " | " + options(p.rank) + " | " + fixed(p.rgb.success_at_1, 1) + " | " +
@@ -258,10 +308,9 @@ void write_rank_sweep(const RankSweep& s, const RankSweepOptions& o, const std::
   const std::string head =
       "| | contact σ (m) | contact threshold | density power | max collision points | box "
       "inflation "
-      "(m) | hand clearance (m) | collision at max opening | success@1 | success@10 | RGB-D "
-      "success@1 | RGB-D "
-      "success@10 | RGB-D kept of 10 | criterion |\n| --- | --- | --- | --- | --- | --- | --- | "
-      "--- | --- | --- | --- | --- | --- | --- |\n";
+      "(m) | hand clearance (m) | collision at max opening | contact obstacles | success@1 | "
+      "success@10 | RGB-D success@1 | RGB-D success@10 | RGB-D kept of 10 | criterion |\n| --- | "
+      "--- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n";
   std::ostringstream md;
   md << "# " << title << "\n\nSplit `" << o.eval.split << "`, " << s.cases << " simulated samples, "
      << o.eval.sampler.grasps << " generated grasps each, every one simulated once ("
@@ -273,7 +322,9 @@ void write_rank_sweep(const RankSweep& s, const RankSweepOptions& o, const std::
         "filled success@10 (successes among the 10 best-ranked over 10 slots per sample: a "
         "filter that keeps fewer is charged for the empty slots); success@1 / @10 as eval "
         "reports them (success@10 over the kept trials). Collision at max opening: the collision "
-        "boxes opened fully (as the simulator's trial starts), else at the planned width.\n\n"
+        "boxes opened fully (as the simulator's trial starts), else at the planned width. Contact "
+        "obstacles: the predicted contact vertices count as object points in the collision "
+        "check, the RGB ranking's only check (its boxes opened fully).\n\n"
      << head << row("**chosen**", s.points[s.best]) << row("current", s.current)
      << "\nThe chosen point against the current options (the model's ranking.json, else "
         "RankOptions' defaults), paired by sample: criterion "
@@ -307,7 +358,8 @@ void write_rank_sweep(const RankSweep& s, const RankSweepOptions& o, const std::
     }
   };
   std::vector<double> mcp(o.max_collision_points.begin(), o.max_collision_points.end()),
-      full(o.collision_at_max_opening.begin(), o.collision_at_max_opening.end());
+      full(o.collision_at_max_opening.begin(), o.collision_at_max_opening.end()),
+      obstacles(o.contact_obstacles.begin(), o.contact_obstacles.end());
   marginal("contact σ (m)", o.contact_sigmas, [](const RankOptions& r) { return r.contact_sigma; });
   marginal("contact threshold", o.contact_thresholds,
            [](const RankOptions& r) { return r.contact_threshold; });
@@ -320,6 +372,8 @@ void write_rank_sweep(const RankSweep& s, const RankSweepOptions& o, const std::
            [](const RankOptions& r) { return r.hand_clearance; });
   marginal("collision at max opening (1 yes, 0 no)", full,
            [](const RankOptions& r) { return r.collision_at_max_opening ? 1.0 : 0.0; });
+  marginal("contact obstacles (1 yes, 0 no)", obstacles,
+           [](const RankOptions& r) { return r.contact_obstacles ? 1.0 : 0.0; });
   md << "\n![the best criterion against the hand clearance, one line per box inflation]"
         "(rank_sweep.png)\n\n![the best criterion against contact σ, one line per density power]"
         "(rank_sweep_contact.png)\n";

@@ -9,15 +9,16 @@
 // exactly.) The choice is made with the default gripper and the procedural hand (synth data).
 //
 // The grid is the product of the options both rankings share (contact σ, contact threshold,
-// density power) and the options of the depth check alone (collision points tolerated, box
-// inflation, hand clearance, boxes at the planned width or opened fully). A point's criterion
-// is the mean of the RGB and the RGB-D rankings' *filled* success@10: successes among the 10
-// best-ranked grasps over 10 slots per sample, so a filter that keeps fewer than 10 grasps is
-// charged for the empty slots (success@10 as eval reports it, over the kept trials only, would
-// reward dropping grasps). The chosen point is the one with the highest criterion.
-// Writes rank_sweep.md (the chosen and the current defaults, the best 15 points, each option's
-// best value), rank_sweep.jsonl (one line per point), rank_sweep.png (the best criterion against
-// the hand clearance per box inflation) and rank_sweep_contact.png (against contact σ per density
+// density power) and the options of the collision check (the contact vertices as obstacles,
+// collision points tolerated, box inflation; and of the depth check alone: hand clearance, boxes
+// at the planned width or opened fully). Without contact obstacles the RGB ranking has no check. A
+// point's criterion is the mean of the RGB and the RGB-D rankings' *filled* success@10: successes
+// among the 10 best-ranked grasps over 10 slots per sample, so a filter that keeps fewer than 10
+// grasps is charged for the empty slots (success@10 as eval reports it, over the kept trials only,
+// would reward dropping grasps). The chosen point is the one with the highest criterion. Writes
+// rank_sweep.md (the chosen and the current defaults, the best 15 points, each option's best
+// value), rank_sweep.jsonl (one line per point), rank_sweep.png (the best criterion against the
+// hand clearance per box inflation) and rank_sweep_contact.png (against contact σ per density
 // power).
 #pragma once
 
@@ -37,6 +38,9 @@ struct RankSweepOptions {
   std::vector<double> box_inflations{0.0, 0.003, 0.006, 0.01};    // m
   std::vector<double> hand_clearances{0.01, 0.015, 0.02, 0.025};  // m
   std::vector<bool> collision_at_max_opening{false, true};
+  // Off alone by default: on the bundled model it won on validation and lost on the held-out
+  // catalogue (docs/results/contact-obstacles); {false, true} tries it.
+  std::vector<bool> contact_obstacles{false};
   // The baseline the choice is measured against: how the model ranks now (its ranking.json, or
   // RankOptions' defaults). The grid's other fields (top_k, keep_infeasible) are its too.
   RankOptions current;
@@ -62,7 +66,9 @@ struct RankRates {
 
 struct RankPoint {
   RankOptions rank;
-  RankRates rgb, depth;  // the ranking without depth (shared options only) and with it
+  // The ranking without depth (the shared options, and with contact_obstacles the tolerated
+  // points and the box inflation) and with it.
+  RankRates rgb, depth;
   double criterion() const { return 0.5 * (rgb.filled_at_10 + depth.filled_at_10); }
 };
 

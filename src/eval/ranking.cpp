@@ -144,12 +144,17 @@ void RankOptions::validate(const std::string& where) const {
 }
 
 nlohmann::json RankOptions::to_json() const {
-  return {
-      {"contact_sigma", contact_sigma},     {"contact_threshold", contact_threshold},
-      {"density_power", density_power},     {"max_collision_points", max_collision_points},
-      {"collision_check", collision_check}, {"collision_at_max_opening", collision_at_max_opening},
-      {"box_inflation", box_inflation},     {"keep_infeasible", keep_infeasible},
-      {"hand_clearance", hand_clearance},   {"top_k", top_k}};
+  return {{"contact_sigma", contact_sigma},
+          {"contact_threshold", contact_threshold},
+          {"density_power", density_power},
+          {"max_collision_points", max_collision_points},
+          {"collision_check", collision_check},
+          {"collision_at_max_opening", collision_at_max_opening},
+          {"box_inflation", box_inflation},
+          {"contact_obstacles", contact_obstacles},
+          {"keep_infeasible", keep_infeasible},
+          {"hand_clearance", hand_clearance},
+          {"top_k", top_k}};
 }
 
 RankOptions RankOptions::from_json(const nlohmann::json& j, const std::string& where) {
@@ -159,7 +164,8 @@ RankOptions RankOptions::from_json(const nlohmann::json& j, const std::string& w
   f.get("density_power", o.density_power).get("max_collision_points", o.max_collision_points);
   f.get("collision_check", o.collision_check);
   f.get("collision_at_max_opening", o.collision_at_max_opening);
-  f.get("box_inflation", o.box_inflation).get("keep_infeasible", o.keep_infeasible);
+  f.get("box_inflation", o.box_inflation).get("contact_obstacles", o.contact_obstacles);
+  f.get("keep_infeasible", o.keep_infeasible);
   f.get("hand_clearance", o.hand_clearance).get("top_k", o.top_k);
   f.finish();
   o.validate(where);
@@ -211,11 +217,16 @@ std::vector<int> ranked_order(const std::vector<GraspScore>& scores, const RankO
   for (size_t i = 0; i < scores.size(); ++i)
     if (o.keep_infeasible || !(scores[i].colliding || scores[i].too_wide))
       order.push_back(static_cast<int>(i));
+  // Three tiers: feasible and clear of the contacts, feasible but not (kept: the contacts only
+  // suggest where the object is), infeasible (with keep_infeasible).
+  auto tier = [&](int i) {
+    const auto& x = scores[static_cast<size_t>(i)];
+    return x.colliding || x.too_wide ? 2 : x.contact_colliding ? 1 : 0;
+  };
   std::stable_sort(order.begin(), order.end(), [&](int a, int b) {
-    const auto &sa = scores[static_cast<size_t>(a)], &sb = scores[static_cast<size_t>(b)];
-    const bool fa = !(sa.colliding || sa.too_wide), fb = !(sb.colliding || sb.too_wide);
-    if (fa != fb) return fa;
-    return sa.score > sb.score;
+    const int ta = tier(a), tb = tier(b);
+    if (ta != tb) return ta < tb;
+    return scores[static_cast<size_t>(a)].score > scores[static_cast<size_t>(b)].score;
   });
   if (o.top_k > 0 && order.size() > static_cast<size_t>(o.top_k))
     order.resize(static_cast<size_t>(o.top_k));
@@ -252,19 +263,30 @@ Ranking rank_grasps(const std::vector<Eigen::Matrix4d>& grasps, const std::vecto
     const Eigen::Vector3d t = grasps[i].topRightCorner<3, 1>();
     // Contact agreement: nearest contact vertex to the closing segment on either side.
     double dp = std::numeric_limits<double>::infinity(), dm = dp;
+    std::vector<Eigen::Vector3d> near_contacts;  // gripper frame, within the gripper's reach
     for (const auto& c : contact_vertices) {
       const Eigen::Vector3d q = Rt * (c - t);
       const double ex = std::max(0.0, std::abs(q.x()) - half);
       const double d = std::sqrt(ex * ex + q.y() * q.y() + q.z() * q.z());
       (q.x() >= 0 ? dp : dm) = std::min(q.x() >= 0 ? dp : dm, d);
+      if (o.contact_obstacles && q.squaredNorm() <= reach * reach) near_contacts.push_back(q);
     }
     s.contact = std::isfinite(dp) && std::isfinite(dm)
                     ? std::exp(-(dp * dp + dm * dm) / (2 * o.contact_sigma * o.contact_sigma))
                     : 0.0;
     s.score = (o.density_power == 1 ? s.density : std::pow(s.density, o.density_power)) * s.contact;
+    // Contact obstacles (inferred, not observed): the boxes as the depth check opens them (fully
+    // without depth: the width is max_opening).
+    auto check_contacts = [&] {
+      if (!o.collision_check || !o.contact_obstacles) return;
+      s.contact_points = static_cast<int>(g.points_inside(
+          o.collision_at_max_opening ? g.max_opening : s.width, near_contacts, o.box_inflation));
+      s.contact_colliding = s.contact_points > o.max_collision_points;
+    };
     if (!have_depth) {
       s.width = g.max_opening;
       s.width_source = "max_opening: no depth";
+      check_contacts();
       continue;
     }
     // Width: the object's extent along the closing axis between the fingers.
@@ -288,6 +310,7 @@ Ranking rank_grasps(const std::vector<Eigen::Matrix4d>& grasps, const std::vecto
       s.width = std::min(w, g.max_opening);
       s.width_source = s.too_wide ? "max_opening: object wider than the opening" : "depth";
     }
+    check_contacts();
     if (!o.collision_check) continue;
     s.collision_points = static_cast<int>(g.points_inside(
         o.collision_at_max_opening ? g.max_opening : s.width, local, o.box_inflation));

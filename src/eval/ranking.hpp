@@ -17,9 +17,15 @@
 //   * collision: depth points inside the gripper's finger and palm boxes opened to that width
 //     (or fully, collision_at_max_opening), each grown by box_inflation; more than
 //     `max_collision_points` marks the grasp as colliding.
+//   * contact collision (contact_obstacles): the predicted contact vertices inside the same
+//     boxes (opened fully without depth), since the object touches the hand there — inferred
+//     where the camera sees the hand, not the object (and where the hand clearance removes the
+//     depth points); more than `max_collision_points` marks the grasp contact_colliding, which
+//     demotes it behind the clear ones instead of dropping it: an inference, not an observation.
 //   score = density^p · contact, p = density_power (no depth: the same, widths at max_opening,
-//   no collision check).
-// Kept: non-colliding grasps whose object fits the opening, best score first, at most top_k.
+//   and no depth check).
+// Kept: non-colliding grasps whose object fits the opening, best score first with the contact-
+// colliding ones after the others, at most top_k.
 // RankOptions' defaults are the library's; a model folder's ranking.json (chosen by
 // sweep-ranking, eval/rank_sweep.hpp) is what infer, serve and eval rank that model with.
 #pragma once
@@ -38,7 +44,7 @@ struct RankOptions {
   double contact_sigma = 0.015;    // m
   double contact_threshold = 0.5;  // contact probability that makes a vertex a contact
   int max_collision_points = 3;    // depth noise tolerated inside the gripper boxes
-  bool collision_check = true;     // needs depth
+  bool collision_check = true;     // the depth check and the contact obstacles
   bool keep_infeasible = false;    // keep colliding / too-wide grasps (flagged) in the output
   int top_k = 0;                   // 0: keep all
   // Depth points within this distance (m) of a vertex of the reconstructed hand are the
@@ -53,6 +59,11 @@ struct RankOptions {
   // The collision boxes opened fully (max_opening) instead of at the planned width: how a
   // gripper that opens before its approach moves, and how the simulator's trial starts.
   bool collision_at_max_opening = false;
+  // The predicted contact vertices (contact_threshold) stand for the object in a second
+  // collision check, with and without depth (the boxes then opened fully: no width); a grasp
+  // that hits them is ranked after the clear ones, not dropped. An RGB frame's only evidence of
+  // where the object is.
+  bool contact_obstacles = false;
   // Every collision box grown by this much (m) on each side: room for depth noise and for the
   // object surface the camera does not see.
   double box_inflation = 0.0;
@@ -69,8 +80,10 @@ struct GraspScore {
   double density = 0, contact = 0, score = 0;
   double width = 0;           // m, within [0, max_opening]
   std::string width_source;   // "depth", "max_opening: no depth", "max_opening: no points ..."
-  int collision_points = -1;  // -1: not checked
+  int collision_points = -1;  // depth points in the boxes; -1: not checked
+  int contact_points = -1;    // contact vertices in the boxes (contact_obstacles); -1: not checked
   bool colliding = false, too_wide = false;
+  bool contact_colliding = false;  // demoted behind the clear grasps, not dropped
 };
 
 struct Ranking {
@@ -86,8 +99,9 @@ Ranking rank_grasps(const std::vector<Eigen::Matrix4d>& grasps,
                     const labels::Gripper& gripper, const RankOptions& o = {});
 
 // The kept grasps of `scores` best first (what rank_grasps' `order` is): feasible ones (neither
-// colliding nor too wide; all with keep_infeasible, feasible first) by descending score, ties in
-// input order, at most top_k.
+// colliding nor too wide; all with keep_infeasible, feasible first), those clear of the contacts
+// before the contact-colliding ones, each by descending score, ties in input order, at most
+// top_k.
 std::vector<int> ranked_order(const std::vector<GraspScore>& scores, const RankOptions& o);
 
 // The density term of every grasp (in [0, 1], input order): what rank_grasps computes first, for

@@ -293,8 +293,19 @@ void write_report(const std::vector<EvalResult>& results, const EvalOptions& o,
           "(ranked as `infer` ranks them on an RGB frame: density^"
        << format_number(o.rank.density_power)
        << " × agreement with the contacts predicted on the estimated hand, σ "
-       << format_number(o.rank.contact_sigma * 100)
-       << " cm) held; success@10: the top 10; all: every generated grasp. ";
+       << format_number(o.rank.contact_sigma * 100) << " cm"
+       << (o.rank.contact_obstacles && o.rank.collision_check
+               ? std::string("; grasps whose gripper, opened fully") +
+                     (o.rank.collision_at_max_opening ? ""
+                                                      : " (with depth: to the planned width)") +
+                     (o.rank.box_inflation > 0
+                          ? " and grown by " + format_number(o.rank.box_inflation * 1000) + " mm"
+                          : std::string()) +
+                     ", holds more than " + std::to_string(o.rank.max_collision_points) +
+                     " of the predicted contact vertices (where the object touches the hand) "
+                     "are ranked after the others, in both rankings"
+               : std::string())
+       << ") held; success@10: the top 10; all: every generated grasp. ";
     if (any_depth)
       md << "RGB-D: the same ranked as `infer` ranks them on an RGB-D frame, the sample's depth "
             "crop (its hand and object pixels, not infer's full-resolution sphere around the "

@@ -207,7 +207,9 @@ TEST(DeployInputs, ModelRankingOptionsAreTheFolderFileOrTheDefaults) {
   all.contact_sigma = 0.03, all.contact_threshold = 0.4, all.density_power = 0.5;
   all.max_collision_points = 7, all.collision_check = false, all.collision_at_max_opening = true;
   all.box_inflation = 0.002, all.keep_infeasible = true, all.hand_clearance = 0.0, all.top_k = 5;
+  all.contact_obstacles = true;
   EXPECT_EQ(eval::RankOptions::from_json(all.to_json(), "x").to_json(), all.to_json());
+  EXPECT_TRUE(eval::RankOptions::from_json(all.to_json(), "x").contact_obstacles);
   std::ofstream(dir + "/ranking.json") << R"({"contact_sigma": 0.02, "box_inflaton": 0.01})";
   auto e = test::error_of([&] { deploy::model_rank_options(dir); });
   EXPECT_NE(e.find("ranking.json"), std::string::npos) << e;

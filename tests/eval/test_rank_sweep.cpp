@@ -1,6 +1,7 @@
 // The ranking sweep (eval/rank_sweep.hpp): every grid point's rates equal a tally by hand over
 // rank_grasps' own order with the point's options (the sweep combines the scores and the
-// feasibility computed separately, which must change nothing), the oracle and held share by
+// feasibility — the depth check's and the contact obstacles' — computed separately, which must
+// change nothing), the oracle and held share by
 // hand, and evaluate()'s ranking cases reproduce its own success rates.
 #include <gtest/gtest.h>
 
@@ -122,20 +123,26 @@ TEST(RankSweep, EveryPointsRatesAreATallyOfRankGraspsOrderWithItsOptions) {
   o.box_inflations = {0.0, 0.004};
   o.hand_clearances = {0.005, 0.012};
   o.collision_at_max_opening = {false, true};
+  o.contact_obstacles = {false, true};
   const auto s = eval::sweep_ranking_cases(cases, o, true);
-  ASSERT_EQ(s.points.size(), 128u);
+  ASSERT_EQ(s.points.size(), 256u);
   size_t best = 0;
   std::map<double, int> kept_below_10;  // the filter must bite somewhere, or filled = @10
+  // The contact obstacles must move the RGB ranking somewhere (it has no other check).
+  std::map<bool, std::vector<double>> rgb_at_10;
   for (size_t k = 0; k < s.points.size(); ++k) {
     SCOPED_TRACE(k);
     const auto [a, b] = by_hand(cases, s.points[k].rank);
     expect_rates(s.points[k], a, b);
     kept_below_10[s.points[k].rank.box_inflation] += b.mean_kept < 10;
+    rgb_at_10[s.points[k].rank.contact_obstacles].push_back(a.success_at_10);
+    EXPECT_EQ(a.mean_kept, 10);  // demoted, never dropped
     if (s.points[k].criterion() > s.points[best].criterion()) best = k;
   }
   EXPECT_EQ(s.best, best);
   EXPECT_GT(kept_below_10[0.004], 0);
-  // The points differ: the grid is not one ranking 128 times.
+  EXPECT_NE(rgb_at_10[false], rgb_at_10[true]);
+  // The points differ: the grid is not one ranking 256 times.
   double lo = 1e9, hi = -1e9;
   for (const auto& p : s.points) lo = std::min(lo, p.criterion()), hi = std::max(hi, p.criterion());
   EXPECT_GT(hi - lo, 1.0);
@@ -165,16 +172,18 @@ TEST(RankSweep, EveryPointsRatesAreATallyOfRankGraspsOrderWithItsOptions) {
     const auto& p = s.points[static_cast<size_t>(lines)];
     EXPECT_EQ(j.at("ranking"), p.rank.to_json());
     EXPECT_NEAR(j.at("depth").at("filled_at_10").get<double>(), p.depth.filled_at_10, 1e-12);
+    EXPECT_NEAR(j.at("rgb").at("success_at_10").get<double>(), p.rgb.success_at_10, 1e-12);
     flagged += j.at("best").get<bool>() ? 1 : 0;
     if (j.at("best").get<bool>()) EXPECT_EQ(static_cast<size_t>(lines), s.best);
     ++lines;
   }
-  EXPECT_EQ(lines, 128);
+  EXPECT_EQ(lines, 256);
   EXPECT_EQ(flagged, 1);
   std::ifstream md(dir + "/rank_sweep.md");
   const std::string text((std::istreambuf_iterator<char>(md)), std::istreambuf_iterator<char>());
   EXPECT_NE(text.find("| **chosen** |"), std::string::npos);
   EXPECT_NE(text.find("| box inflation (m) | 0.004 |"), std::string::npos);
+  EXPECT_NE(text.find("| contact obstacles (1 yes, 0 no) | 1 |"), std::string::npos);
   EXPECT_NE(text.find("12 simulated samples"), std::string::npos);
   for (const char* f : {"rank_sweep.png", "rank_sweep_contact.png"})
     EXPECT_GT(std::filesystem::file_size(dir + "/" + f), 1000u) << f;
@@ -189,17 +198,18 @@ TEST(RankSweep, TheCurrentOptionsOtherFieldsHoldAtEveryPoint) {
   for (int variant = 0; variant < 3; ++variant) {
     eval::RankSweepOptions o;
     o.contact_sigmas = {0.02};
-    o.contact_thresholds = {0.5};
+    o.contact_thresholds = {0.5, 0.3, 0.5};  // a repeated value ranks as its first
     o.density_powers = {1.0, 3.0};
     o.max_collision_points = {0, 2};
     o.box_inflations = {0.0, 0.005};
     o.hand_clearances = {0.01};
     o.collision_at_max_opening = {false, true};
+    o.contact_obstacles = {false, true};
     if (variant == 0) o.current.keep_infeasible = true;
     if (variant == 1) o.current.top_k = 5;
     if (variant == 2) o.current.collision_check = false;
     const auto s = eval::sweep_ranking_cases(cases, o, true);
-    ASSERT_EQ(s.points.size(), 16u);
+    ASSERT_EQ(s.points.size(), 96u);
     for (size_t k = 0; k < s.points.size(); ++k) {
       SCOPED_TRACE(std::to_string(variant) + " " + std::to_string(k));
       EXPECT_EQ(s.points[k].rank.keep_infeasible, o.current.keep_infeasible);
@@ -221,6 +231,11 @@ TEST(RankSweep, RefusesEmptyGridsBadValuesAndMismatchedCases) {
               eval::sweep_ranking_cases(cases, o, true);
             }).find("every option needs at least one value"),
             std::string::npos);
+  o = {};
+  o.contact_obstacles.clear();
+  EXPECT_NE(
+      test::error_of([&] { eval::sweep_ranking_cases(cases, o, true); }).find("contact_obstacles"),
+      std::string::npos);
   o = {};
   o.hand_clearances = {-0.01};
   EXPECT_NE(

@@ -242,6 +242,119 @@ TEST(Ranking, WidthsAndCollisionsEqualABruteForceOverEveryPoint) {
   EXPECT_GT(collisions[3], collisions[2]);
 }
 
+// Contact obstacles against the definition, brute force: a grasp's count is the contact
+// vertices inside its boxes (opened fully without depth; with depth as the depth check opens
+// them), grown by the inflation, in each box's own frame; more than the tolerated number
+// demotes the grasp behind every clear one, never drops it; the scores and the depth check are
+// untouched; off (or with no collision check) nothing is counted.
+TEST(Ranking, ContactObstaclesDemoteGraspsWhoseBoxesHoldContactVerticesByBruteForce) {
+  Rng rng(27, 0);
+  const auto g = labels::default_gripper();
+  std::vector<Eigen::Matrix4d> grasps;
+  for (int i = 0; i < 60; ++i) grasps.push_back(random_pose(rng));
+  // Around each grasp 0–7 contact vertices near where its fingers are when opened fully, and
+  // depth points of a narrow object between its fingers (every second grasp: a planned width).
+  std::vector<Eigen::Vector3d> contacts, pts;
+  const double z_mid = g.finger_tip_depth - g.finger_length / 2;
+  for (size_t i = 0; i < grasps.size(); ++i) {
+    for (size_t k = 0; k < i % 8; ++k) {
+      const double side = rng.uniform(0, 1) < 0.5 ? -1 : 1;
+      contacts.push_back(in_cam(grasps[i], side * (g.max_opening / 2 + 0.004 * rng.normal()),
+                                0.005 * rng.normal(), z_mid + 0.01 * rng.normal()));
+    }
+    if (i % 2 == 0)
+      for (int k = 0; k < 20; ++k)
+        pts.push_back(in_cam(grasps[i], 0.012 * rng.normal(), 0.003 * rng.normal(),
+                             z_mid + 0.005 * rng.normal()));
+  }
+  auto inside = [&](const Eigen::Matrix4d& G, double width, double inflation) {
+    const Eigen::Matrix4d Gi = G.inverse();
+    int n = 0;
+    for (const auto& b : g.boxes(width))
+      for (const auto& c : contacts) {
+        const Eigen::Vector3d u = b.pose.inverse() * (Gi * c.homogeneous()).head<3>();
+        n += std::abs(u.x()) <= b.size.x() / 2 + inflation &&
+             std::abs(u.y()) <= b.size.y() / 2 + inflation &&
+             std::abs(u.z()) <= b.size.z() / 2 + inflation;
+      }
+    return n;
+  };
+  for (bool depth : {false, true})
+    for (bool full : {false, true})
+      for (double inflation : {0.0, 0.004})
+        for (int tolerated : {0, 3}) {
+          SCOPED_TRACE(std::to_string(depth) + std::to_string(full) + " " +
+                       std::to_string(inflation) + " " + std::to_string(tolerated));
+          eval::RankOptions o;
+          o.contact_obstacles = true;
+          o.collision_at_max_opening = full;
+          o.box_inflation = inflation;
+          o.max_collision_points = tolerated;
+          o.keep_infeasible = true;  // every grasp in the order: the tiers are visible
+          eval::RankOptions off = o;
+          off.contact_obstacles = false;
+          const auto r = eval::rank_grasps(grasps, contacts, pts, depth, g, o);
+          const auto r_off = eval::rank_grasps(grasps, contacts, pts, depth, g, off);
+          int demoted = 0, narrow = 0;
+          for (size_t i = 0; i < grasps.size(); ++i) {
+            const auto& s = r.scores[i];
+            narrow += s.width < g.max_opening;
+            const double width = !depth || full ? g.max_opening : s.width;
+            EXPECT_EQ(s.contact_points, inside(grasps[i], width, inflation)) << "grasp " << i;
+            EXPECT_EQ(s.contact_colliding, s.contact_points > tolerated) << "grasp " << i;
+            demoted += s.contact_colliding;
+            // The rest is what it is without them.
+            const auto& t = r_off.scores[i];
+            EXPECT_EQ(s.score, t.score);
+            EXPECT_EQ(s.width, t.width);
+            EXPECT_EQ(s.collision_points, t.collision_points);
+            EXPECT_EQ(s.colliding, t.colliding);
+            EXPECT_EQ(t.contact_points, -1);
+            EXPECT_FALSE(t.contact_colliding);
+          }
+          EXPECT_GT(demoted, 5);
+          EXPECT_LT(demoted, 55);
+          if (depth) EXPECT_GT(narrow, 5);  // planned widths: full and planned boxes differ
+          // Tiers: feasible and clear, feasible but contact-colliding, infeasible; each by
+          // descending score; every grasp kept (keep_infeasible).
+          ASSERT_EQ(r.order.size(), grasps.size());
+          auto tier = [&](int i) {
+            const auto& s = r.scores[static_cast<size_t>(i)];
+            return s.colliding || s.too_wide ? 2 : s.contact_colliding ? 1 : 0;
+          };
+          for (size_t k = 1; k < r.order.size(); ++k) {
+            const int a = r.order[k - 1], b = r.order[k];
+            ASSERT_LE(tier(a), tier(b)) << k;
+            if (tier(a) == tier(b))
+              EXPECT_GE(r.scores[static_cast<size_t>(a)].score,
+                        r.scores[static_cast<size_t>(b)].score);
+          }
+          // top_k takes the head of the tiered order, demoted grasps filling what the clear
+          // ones leave.
+          for (int k : {3, static_cast<int>(grasps.size()) - demoted + 4}) {
+            eval::RankOptions top = o;
+            top.top_k = k;
+            const auto head = eval::rank_grasps(grasps, contacts, pts, depth, g, top).order;
+            EXPECT_EQ(head, std::vector<int>(r.order.begin(), r.order.begin() + k));
+          }
+          // Without keep_infeasible the depth check drops; the contacts never do.
+          o.keep_infeasible = false;
+          const auto kept = eval::rank_grasps(grasps, contacts, pts, depth, g, o);
+          size_t feasible = 0;
+          for (const auto& s : kept.scores) feasible += !(s.colliding || s.too_wide);
+          EXPECT_EQ(kept.order.size(), feasible);
+          if (!depth) EXPECT_EQ(kept.order.size(), grasps.size());
+        }
+  // No collision check: nothing counted.
+  eval::RankOptions none;
+  none.contact_obstacles = true;
+  none.collision_check = false;
+  for (const auto& s : eval::rank_grasps(grasps, contacts, {}, false, g, none).scores) {
+    EXPECT_EQ(s.contact_points, -1);
+    EXPECT_FALSE(s.contact_colliding);
+  }
+}
+
 // score = density^p · contact: p = 0 ranks by the contact agreement alone (the closed form of
 // ContactAgreementMatchesTheClosedForm), a large p by the density; and the options are checked.
 TEST(Ranking, DensityPowerWeighsTheDensityAgainstTheContact) {

@@ -46,16 +46,22 @@ def main():
                 fail(f"{where}: rank {g['rank']}")
             if not (0 < g["width"] <= wmax + 1e-12):
                 fail(f"{where}: width {g['width']} outside (0, {wmax}]")
-            # Feasible grasps (neither colliding nor too wide) first, then the infeasible ones
-            # that --keep-infeasible keeps; each block best score first.
+            # Three tiers (eval::ranked_order): feasible grasps clear of the predicted contacts,
+            # feasible ones that hit them (contact_obstacles: demoted, not dropped; the field is
+            # optional in /1), then the infeasible ones --keep-infeasible keeps; each tier best
+            # score first.
+            def tier(x):
+                if x["colliding"] or x["too_wide"]:
+                    return 2
+                return 1 if x.get("contact_colliding", False) else 0
             if k:
                 prev = hand["grasps"][k - 1]
-                feasible = not (g["colliding"] or g["too_wide"])
-                prev_feasible = not (prev["colliding"] or prev["too_wide"])
-                if feasible and not prev_feasible:
-                    fail(f"{where}: a feasible grasp after an infeasible one")
-                if feasible == prev_feasible and g["score"] > prev["score"] + 1e-12:
+                if tier(g) < tier(prev):
+                    fail(f"{where}: tier {tier(g)} after tier {tier(prev)}")
+                if tier(g) == tier(prev) and g["score"] > prev["score"] + 1e-12:
                     fail(f"{where}: scores not in decreasing order")
+            if "contact_points" in g and g["contact_colliding"] and g["contact_points"] < 0:
+                fail(f"{where}: contact_colliding without a contact count")
             T = np.array(g["T_cam_grasp"])
             R = T[:3, :3]
             if np.abs(R.T @ R - np.eye(3)).max() > 1e-6 or np.linalg.det(R) < 0.999:
