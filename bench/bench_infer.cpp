@@ -3,8 +3,8 @@
 // example frame (examples/synthetic-frame), everything after the files are read: crop, backbone,
 // encoder, sampling, Z-only ICP and ranking (widths + collision check). Per-stage medians come
 // out as counters (milliseconds per call). Arguments: flow Euler steps (the bundled
-// sampler.json's 6, the 4 and 20 it had before, and the paper's 40) and the DiT kernels (1 fused, 0
-// the autograd modules).
+// sampler.json's 6, the 4 and 20 it had before, and the paper's 40), the DiT kernels (1 fused, 0
+// the autograd modules) and the grasps generated (0: sampler.json's; 100, the target).
 //   build/bench/bench_infer --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
 #include <benchmark/benchmark.h>
 #include <stb/stb_image.h>
@@ -42,6 +42,7 @@ void BM_Infer(benchmark::State& st) {
       hgf::deploy::read_json(model_dir + "/sampler.json"), model_dir + "/sampler.json");
   o.rank = hgf::deploy::model_rank_options(model_dir);  // as infer ranks with this model
   o.sampler.ode.steps = st.range(0);
+  if (st.range(2) > 0) o.sampler.grasps = st.range(2);
   // Second argument: 1 = the fused DiT kernels (the default), 0 = the autograd modules.
   o.sampler.dit_kernels =
       st.range(1) ? hgf::sampling::DiTKernels::Fused : hgf::sampling::DiTKernels::Modules;
@@ -66,12 +67,13 @@ void BM_Infer(benchmark::State& st) {
   st.SetItemsProcessed(st.iterations() * o.sampler.grasps);
 }
 BENCHMARK(BM_Infer)
-    ->Args({4, 1})  // the sampler before the tuned retrain (sweep-steps on that model)
-    ->Args({6, 1})  // the bundled sampler.json (sweep-steps on this model, docs/evaluation.md)
-    ->Args({20, 1})
-    ->Args({20, 0})
-    ->Args({40, 1})
-    ->Args({40, 0})
+    ->Args({4, 1, 0})  // the sampler before the tuned retrain (sweep-steps on that model)
+    ->Args({6, 1, 0})  // the bundled sampler.json (sweep-steps on this model, docs/evaluation.md)
+    ->Args({6, 1, 100})
+    ->Args({20, 1, 0})
+    ->Args({20, 0, 0})
+    ->Args({40, 1, 0})
+    ->Args({40, 0, 0})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 
