@@ -67,13 +67,14 @@ void BM_Infer(benchmark::State& st) {
   st.SetItemsProcessed(st.iterations() * o.sampler.grasps);
 }
 BENCHMARK(BM_Infer)
-    ->Args({4, 1, 0})  // the sampler before the tuned retrain (sweep-steps on that model)
-    ->Args({6, 1, 0})  // the bundled sampler.json (sweep-steps on this model, docs/evaluation.md)
-    ->Args({6, 1, 100})
+    ->Args({4, 1, 100})  // the sampler before the tuned retrain (sweep-steps on that model)
+    ->Args({6, 1, 0})    // the bundled sampler.json: 6 steps, 200 grasps (results/grasps-per-hand)
+    ->Args({6, 1, 100})  // the 100 grasps; the history in docs/deployment.md
     ->Args({20, 1, 0})
-    ->Args({20, 0, 0})
-    ->Args({40, 1, 0})
-    ->Args({40, 0, 0})
+    ->Args({20, 1, 100})
+    ->Args({20, 0, 100})
+    ->Args({40, 1, 100})
+    ->Args({40, 0, 100})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 

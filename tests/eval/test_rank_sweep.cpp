@@ -174,7 +174,9 @@ TEST(RankSweep, EveryPointsRatesAreATallyOfRankGraspsOrderWithItsOptions) {
     EXPECT_NEAR(j.at("depth").at("filled_at_10").get<double>(), p.depth.filled_at_10, 1e-12);
     EXPECT_NEAR(j.at("rgb").at("success_at_10").get<double>(), p.rgb.success_at_10, 1e-12);
     flagged += j.at("best").get<bool>() ? 1 : 0;
-    if (j.at("best").get<bool>()) EXPECT_EQ(static_cast<size_t>(lines), s.best);
+    if (j.at("best").get<bool>()) {
+      EXPECT_EQ(static_cast<size_t>(lines), s.best);
+    }
     ++lines;
   }
   EXPECT_EQ(lines, 256);
@@ -216,8 +218,12 @@ TEST(RankSweep, TheCurrentOptionsOtherFieldsHoldAtEveryPoint) {
       EXPECT_EQ(s.points[k].rank.top_k, o.current.top_k);
       const auto [a, b] = by_hand(cases, s.points[k].rank);
       expect_rates(s.points[k], a, b);
-      if (variant == 0) EXPECT_EQ(b.mean_kept, 10);  // nothing dropped
-      if (variant == 1) EXPECT_LE(b.mean_kept, 5);
+      if (variant == 0) {  // nothing dropped
+        EXPECT_EQ(b.mean_kept, 10);
+      }
+      if (variant == 1) {
+        EXPECT_LE(b.mean_kept, 5);
+      }
     }
   }
 }

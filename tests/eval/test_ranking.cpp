@@ -314,7 +314,9 @@ TEST(Ranking, ContactObstaclesDemoteGraspsWhoseBoxesHoldContactVerticesByBruteFo
           }
           EXPECT_GT(demoted, 5);
           EXPECT_LT(demoted, 55);
-          if (depth) EXPECT_GT(narrow, 5);  // planned widths: full and planned boxes differ
+          if (depth) {  // planned widths: full and planned boxes differ
+            EXPECT_GT(narrow, 5);
+          }
           // Tiers: feasible and clear, feasible but contact-colliding, infeasible; each by
           // descending score; every grasp kept (keep_infeasible).
           ASSERT_EQ(r.order.size(), grasps.size());
@@ -325,9 +327,10 @@ TEST(Ranking, ContactObstaclesDemoteGraspsWhoseBoxesHoldContactVerticesByBruteFo
           for (size_t k = 1; k < r.order.size(); ++k) {
             const int a = r.order[k - 1], b = r.order[k];
             ASSERT_LE(tier(a), tier(b)) << k;
-            if (tier(a) == tier(b))
+            if (tier(a) == tier(b)) {
               EXPECT_GE(r.scores[static_cast<size_t>(a)].score,
                         r.scores[static_cast<size_t>(b)].score);
+            }
           }
           // top_k takes the head of the tiered order, demoted grasps filling what the clear
           // ones leave.
@@ -343,7 +346,9 @@ TEST(Ranking, ContactObstaclesDemoteGraspsWhoseBoxesHoldContactVerticesByBruteFo
           size_t feasible = 0;
           for (const auto& s : kept.scores) feasible += !(s.colliding || s.too_wide);
           EXPECT_EQ(kept.order.size(), feasible);
-          if (!depth) EXPECT_EQ(kept.order.size(), grasps.size());
+          if (!depth) {
+            EXPECT_EQ(kept.order.size(), grasps.size());
+          }
         }
   // No collision check: nothing counted.
   eval::RankOptions none;
@@ -378,10 +383,11 @@ TEST(Ranking, DensityPowerWeighsTheDensityAgainstTheContact) {
       EXPECT_NEAR(r.scores[i].score, std::pow(one.scores[i].density, p) * one.scores[i].contact,
                   1e-12);
     }
-    if (p == 0.0)
+    if (p == 0.0) {
       for (size_t k = 1; k < r.order.size(); ++k)
         EXPECT_GE(r.scores[static_cast<size_t>(r.order[k - 1])].contact,
                   r.scores[static_cast<size_t>(r.order[k])].contact);
+    }
   }
   // The density computed once and passed in ranks the same.
   const auto d = eval::grasp_density(grasps);
