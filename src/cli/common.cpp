@@ -27,11 +27,13 @@ std::string command_device(const std::string& spec, const std::string& command) 
 
 void add_sampler_args(CLI::App* sub, SamplerArgs& a) {
   sub->add_option("--sampler", a.file, "sampler options JSON (docs/evaluation.md)");
-  sub->add_option("--grasps", a.grasps, "grasps generated per hand (default 100)")
+  sub->add_option("--grasps", a.grasps,
+                  "grasps generated per hand (default: the model's sampler.json, else 100)")
       ->check(CLI::Range(int64_t{1}, sampling::SamplerOptions::kMaxGrasps));
   sub->add_option("--solver", a.solver, "flow ODE solver")->check(CLI::IsMember({"euler", "rk4"}));
   sub->add_option("--steps", a.steps,
-                  "solver steps (default: flow 40, diffusion 100; sets the one the model uses)")
+                  "solver steps (default: the model's sampler.json, else flow 40, diffusion "
+                  "100; sets the one the model uses)")
       ->check(CLI::Range(int64_t{1}, sampling::SamplerOptions::kMaxSteps));
   sub->add_option("--cfg", a.cfg, "classifier-free guidance weight w (1 = conditional only)");
   sub->add_flag("--no-guidance", a.no_guidance, "disable approach guidance");
