@@ -70,9 +70,9 @@ hgf_layer(labels
   DEPS core
   PRIVATE_LIBS embree fcl tinyobjloader::tinyobjloader)
 hgf_layer(render
-  SOURCES raster.cpp camera.cpp image_io.cpp plot.cpp scene_render.cpp gripper_draw.cpp
+  SOURCES raster.cpp camera.cpp image_io.cpp plot.cpp scene_render.cpp gripper_draw.cpp icp.cpp
   DEPS labels
-  PRIVATE_LIBS stb ZLIB::ZLIB PkgConfig::CAIRO)
+  PRIVATE_LIBS stb ZLIB::ZLIB PkgConfig::CAIRO nanoflann::nanoflann)
 hgf_layer(hand SOURCES hand_model.cpp procedural.cpp mano.cpp mano_fields.cpp export.cpp
           DEPS geometry render)
 hgf_layer(sim SOURCES options.cpp simulator.cpp io.cpp filmstrip.cpp DEPS labels render
@@ -114,14 +114,14 @@ endif()
 hgf_layer(eval
   SOURCES emd.cpp metrics.cpp baselines.cpp grasp_io.cpp evaluate.cpp ranking.cpp
           geometric_peer.cpp ablate.cpp report.cpp sweep.cpp rank_sweep.cpp noise_curve.cpp compare.cpp
+          placement.cpp
   DEPS sampling train sim data
   PRIVATE_LIBS ${LEMON_LIBRARIES})
 target_include_directories(hgf_eval SYSTEM PRIVATE ${LEMON_INCLUDE_DIRS})
 hgf_layer(deploy
-  SOURCES icp.cpp inputs.cpp frames.cpp pipeline.cpp outputs.cpp reconstructor.cpp example.cpp
+  SOURCES inputs.cpp frames.cpp pipeline.cpp outputs.cpp reconstructor.cpp example.cpp
           infer.cpp viewer.cpp
-  DEPS eval sampling data
-  PRIVATE_LIBS nanoflann::nanoflann)
+  DEPS eval sampling data)
 
 # The grasp server: deployment behind HTTP. GET /v1/schema serves the infer document's schema,
 # compiled in from docs/ (re-generated when the file changes).

@@ -43,7 +43,8 @@ add_executable(hgf_tests
   eval/test_peer.cpp
   eval/test_noise_curve.cpp
   eval/test_compare.cpp
-  deploy/test_icp.cpp
+  eval/test_placement.cpp
+  render/test_icp.cpp
   deploy/test_inputs.cpp
   deploy/test_strict_files.cpp
   deploy/test_frames.cpp

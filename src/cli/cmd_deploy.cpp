@@ -44,6 +44,7 @@ void add_deploy_commands(CLI::App& app, Commands& cmds) {
       double depth_unit = 1e-3, hand_clearance = 0;
       int top_k = 0, draw = 10;
       bool no_icp = false, no_collision = false, keep_infeasible = false, point_to_plane = false;
+      bool icp_rigid = deploy::InferOptions{}.icp_rigid;
       bool viewer = false;
       SamplerArgs s;
     };
@@ -77,6 +78,10 @@ void add_deploy_commands(CLI::App& app, Commands& cmds) {
     sub->add_flag("--no-icp", a->no_icp, "do not correct the hand depth with the Z-only ICP");
     sub->add_flag("--point-to-plane", a->point_to_plane,
                   "Z-only ICP with the point-to-plane objective");
+    sub->add_flag("--icp-rigid,!--no-icp-rigid", a->icp_rigid,
+                  "after the Z-only ICP, register the hand to the depth in all six degrees of "
+                  "freedom: corrects the reconstructed wrist's rotation too (default on; "
+                  "--no-icp-rigid: the paper's Z-only ICP; docs/deployment.md)");
     auto* no_collision = sub->add_flag("--no-collision", a->no_collision,
                                        "skip the collision checks (depth and contact obstacles)");
     auto* keep_infeasible =
@@ -120,6 +125,7 @@ void add_deploy_commands(CLI::App& app, Commands& cmds) {
       deploy::check_rank_memory(o.sampler.grasps, "infer --grasps");
       o.icp = !x.no_icp;
       o.icp_options.point_to_plane = x.point_to_plane;
+      o.icp_rigid = x.icp_rigid;  // with --no-icp: skipped, as the ICP it refines
       // The model's ranking.json (chosen by sweep-ranking) or the defaults; the flags given on top.
       o.rank = deploy::model_rank_options(x.model);
       if (top_k->count() > 0) o.rank.top_k = x.top_k;

@@ -154,7 +154,7 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
       int64_t denoise_index = 0;
       double near_rotation_deg = 20.0;
       SamplerArgs s;
-      std::string sim_options;
+      std::string sim_options, wrist = "true";
     };
     auto a = std::make_shared<Args>();
     sub->add_option("--model", a->model, "model folder")->required();
@@ -182,6 +182,15 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
                   "also execute the grasps in MuJoCo: success@1 / @10 / all, labels, baselines "
                   "(docs/simulation.md)");
     sub->add_option("--sim-options", a->sim_options, "trial protocol JSON for --simulate");
+    sub->add_option("--wrist", a->wrist,
+                    "--simulate: where the generated grasps sit on the object: 'true' (the "
+                    "labels' wrist, as if the hand estimate's wrist were right) or 'estimated' "
+                    "(as infer places them: the reconstructed wrist, the Z-only ICP on the depth "
+                    "crop for the RGB-D ranking; docs/evaluation.md)");
+    sub->add_flag("--icp-rigid,!--no-icp-rigid", a->e.icp_rigid,
+                  "--wrist estimated: after the Z-only ICP, register the hand to the depth in "
+                  "all six degrees of freedom (corrects the wrist rotation too; default on, as "
+                  "infer; --no-icp-rigid: the paper's Z-only ICP)");
     sub->add_option("--sim-max-labels", a->e.sim_max_labels,
                     "ground-truth labels simulated per sample (evenly spaced)")
         ->check(CLI::Range(1, 100000));
@@ -207,6 +216,8 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
         check(o.simulate, "--sim-options", "needs --simulate");
         o.sim = sim::load_sim_options(a->sim_options);
       }
+      o.wrist = eval::parse_wrist(a->wrist, "--wrist");
+      check(o.simulate || o.wrist == eval::Wrist::True, "--wrist", "needs --simulate");
       auto m = model::load_model(a->model, command_device(a->device, "eval"));
       const data::Dataset ds(a->data, a->e.split);
       // Sampled as infer samples with this model (its sampler.json), the flags on top.
@@ -233,6 +244,14 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
                   << " (ranked with depth: @1 " << pct(sm["success_at_1_depth"]) << ", @10 "
                   << pct(sm["success_at_10_depth"]) << "), all " << pct(sm["success_all"])
                   << "; labels " << pct(sm["labels"]) << "\n";
+        if (sm["wrist"].is_object())
+          std::cout << "estimated wrist: median error " << sm["wrist"]["rotation_error_deg"]
+                    << " deg, " << sm["wrist"]["translation_error_mm"] << " mm; after the ICP "
+                    << sm["wrist"]["rotation_error_icp_deg"] << " deg, "
+                    << sm["wrist"]["translation_error_icp_mm"] << " mm (applied on "
+                    << pct(sm["wrist"]["icp_applied"])
+                    << " of the samples, the rigid refinement on "
+                    << pct(sm["wrist"]["rigid_applied"]) << ")\n";
       }
       std::cout << "wrote " << a->out << "/report.md\n";
       return 0;

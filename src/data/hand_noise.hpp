@@ -12,7 +12,7 @@
 //   * shape: β_est = β + N(0, σ_β² I₁₀);
 //   * depth: the wrist moved along the camera ray through the hand centre c by ε |c|,
 //     ε ~ N(0, σ_z²) (a monocular estimate keeps the 2D projection and misjudges the depth;
-//     deploy/icp.hpp corrects exactly this). The estimated wrist origin is otherwise the true one.
+//     render/icp.hpp corrects exactly this). The estimated wrist origin is otherwise the true one.
 // 2x doubles every σ of wilor.
 #pragma once
 

@@ -46,6 +46,18 @@ nlohmann::json hand_json(const HandResult& r, const std::optional<Eigen::Matrix4
               {"inliers", r.icp.inliers},
               {"iterations", r.icp.iterations},
               {"converged", r.icp.converged}};
+  if (!r.rigid_status.empty())
+    h["icp"]["rigid"] = {{"status", r.rigid_status},
+                         {"applied", r.rigid.applied},
+                         {"T", pose_to_json(r.rigid.T)},
+                         {"rotation", r.rigid.rotation},
+                         {"translation", r.rigid.translation},
+                         {"residual_before", r.rigid.residual_before},
+                         {"residual", r.rigid.residual},
+                         {"votes_before", r.rigid.votes_before},
+                         {"votes", r.rigid.votes},
+                         {"iterations", r.rigid.iterations},
+                         {"converged", r.rigid.converged}};
   h["scene_points"] = r.scene_points;
   h["hand_points"] = r.hand_points;
   h["taxonomy_top"] = data::taxonomy_top(r.class_probs, taxonomy_top);

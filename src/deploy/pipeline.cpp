@@ -18,25 +18,6 @@ torch::Tensor network_crop(const render::Image& rgb, const render::CropBox& crop
   return model::normalize_rgb(px.data(), S, mirror).unsqueeze(0);
 }
 
-std::vector<Eigen::Vector3d> observed_points(const render::DepthImage& depth,
-                                             const render::Intrinsics& K,
-                                             const std::array<double, 4>& box, double ref,
-                                             double window, int stride) {
-  std::vector<Eigen::Vector3d> pts;
-  const int x0 = std::max(0, static_cast<int>(std::floor(box[0])));
-  const int y0 = std::max(0, static_cast<int>(std::floor(box[1])));
-  const int x1 = std::min(depth.width, static_cast<int>(std::ceil(box[2])));
-  const int y1 = std::min(depth.height, static_cast<int>(std::ceil(box[3])));
-  for (int v = y0; v < y1; v += stride)
-    for (int u = x0; u < x1; u += stride) {
-      const float z = depth.metres[static_cast<size_t>(v) * static_cast<size_t>(depth.width) +
-                                   static_cast<size_t>(u)];
-      if (!(z > 0) || std::abs(z - ref) > window) continue;
-      pts.push_back(K.ray(u + 0.5, v + 0.5) * z);
-    }
-  return pts;
-}
-
 std::vector<Eigen::Vector3d> points_near(const render::DepthImage& depth,
                                          const render::Intrinsics& K, const Eigen::Vector3d& centre,
                                          double radius, int stride) {
@@ -45,8 +26,8 @@ std::vector<Eigen::Vector3d> points_near(const render::DepthImage& depth,
   const double ru = radius * K.fx / z_near, rv = radius * K.fy / z_near;
   const Eigen::Vector2d c = K.project(centre);
   std::vector<Eigen::Vector3d> pts;
-  for (const auto& p : observed_points(depth, K, {c.x() - ru, c.y() - rv, c.x() + ru, c.y() + rv},
-                                       centre.z(), radius, stride))
+  for (const auto& p : render::observed_points(
+           depth, K, {c.x() - ru, c.y() - rv, c.x() + ru, c.y() + rv}, centre.z(), radius, stride))
     if ((p - centre).norm() <= radius) pts.push_back(p);
   return pts;
 }
@@ -149,29 +130,40 @@ HandResult infer_hand(model::GraspModel& m, const hand::HandModel& hand, const r
       r.faces(i, 2) = static_cast<int>(fp[3 * i + (d.right ? 2 : 1)]);
     }
   }
-  // Z-only ICP: the hand model's camera-facing vertices against the depth inside the box.
-  Eigen::Vector3d shift = Eigen::Vector3d::Zero();
+  // Z-only ICP: the hand model's camera-facing vertices against the depth inside the box; then,
+  // asked for, the rigid refinement from there. T_fix maps the reconstruction into the camera
+  // where the depth puts it (a translation along the ray, then the rigid motion).
+  Eigen::Matrix4d T_fix = Eigen::Matrix4d::Identity();
   if (!depth) {
     r.icp_status = "skipped: no depth";
   } else if (!o.icp) {
     r.icp_status = "skipped: disabled";
   } else {
     std::vector<Eigen::Vector3d> model_pts, normals;
-    camera_facing(r.vertices_cam, r.faces, model_pts, normals);
+    render::camera_facing(r.vertices_cam, r.faces, model_pts, normals);
     const Eigen::Vector3d centre = r.vertices_cam.colwise().mean().transpose();
-    const auto obs = observed_points(*depth, K, d.box, centre.z(), o.icp_options.max_shift);
-    r.icp = z_only_icp(obs, model_pts, normals, centre, o.icp_options);
+    const auto obs = render::observed_points(*depth, K, d.box, centre.z(), o.icp_options.max_shift);
+    r.icp = render::z_only_icp(obs, model_pts, normals, centre, o.icp_options);
     r.icp_status = r.icp.applied ? "applied" : "refused: " + r.icp.reason;
-    if (r.icp.applied) shift = r.icp.shift * r.icp.ray;
+    if (r.icp.applied) T_fix.topRightCorner<3, 1>() = r.icp.shift * r.icp.ray;
+    if (o.icp_rigid && !r.icp.applied) {
+      r.rigid_status = "skipped: the Z-only ICP was not applied";
+    } else if (o.icp_rigid) {
+      for (auto& x : model_pts) x += T_fix.topRightCorner<3, 1>();
+      r.rigid = render::rigid_icp(obs, model_pts, o.rigid_options);
+      r.rigid_status = r.rigid.applied ? "applied" : "refused: " + r.rigid.reason;
+      T_fix = r.rigid.T * T_fix;  // the identity when refused
+    }
   }
-  r.T_cam_wrist = r.T_cam_wrist_input;
-  r.T_cam_wrist.topRightCorner<3, 1>() += shift;
-  r.vertices_cam.rowwise() += shift.transpose();
-  for (const auto& P : r.T_wrist_grasp) {
-    Eigen::Matrix4d G = grasp_in_camera(d, T_net, P);
-    G.topRightCorner<3, 1>() += shift;
-    r.T_cam_grasp.push_back(G);
-  }
+  if (o.icp_rigid && r.rigid_status.empty())
+    r.rigid_status = depth ? "skipped: disabled" : "skipped: no depth";
+  r.T_cam_wrist = T_fix * r.T_cam_wrist_input;
+  const Eigen::Matrix3d R_fix = T_fix.topLeftCorner<3, 3>();
+  const Eigen::Vector3d t_fix = T_fix.topRightCorner<3, 1>();
+  for (Eigen::Index i = 0; i < r.vertices_cam.rows(); ++i)
+    r.vertices_cam.row(i) = (R_fix * r.vertices_cam.row(i).transpose() + t_fix).transpose();
+  for (const auto& P : r.T_wrist_grasp)
+    r.T_cam_grasp.push_back(T_fix * grasp_in_camera(d, T_net, P));
   r.times.icp = ms_since(clock);
   // Ranking: contact vertices and the depth around the hand.
   std::vector<Eigen::Vector3d> contacts;

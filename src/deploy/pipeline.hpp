@@ -11,11 +11,11 @@
 #include <vector>
 
 #include "deploy/frames.hpp"
-#include "deploy/icp.hpp"
 #include "deploy/inputs.hpp"
 #include "eval/ranking.hpp"
 #include "hand/hand_model.hpp"
 #include "model/grasp_model.hpp"
+#include "render/icp.hpp"
 #include "render/image_io.hpp"
 #include "sampling/grasp_sampler.hpp"
 
@@ -26,7 +26,14 @@ struct InferOptions {
   double crop_rescale = 2.0;         // WiLoR's demo value
   int crop_size = 224;               // the crop side the training data used (synth default)
   bool icp = true;                   // Z-only ICP when depth is given
-  ZIcpOptions icp_options;
+  render::ZIcpOptions icp_options;
+  // After the Z-only ICP, the rigid refinement of the hand to the depth (render/icp.hpp,
+  // rigid_icp): corrects the reconstructed wrist's rotation too. Not in the paper (false: its
+  // Z-only ICP); on by default since it lifted simulated RGB-D success@10 through the estimated
+  // wrist from 47 to 84 % on validation and 53 to 82 % on the test split (docs/evaluation.md,
+  // "The estimated wrist").
+  bool icp_rigid = true;
+  render::RigidIcpOptions rigid_options;
   eval::RankOptions rank;
   labels::Gripper gripper = labels::default_gripper();
   double scene_radius = 0.3;  // m around the hand: depth points used for widths and collisions
@@ -47,9 +54,11 @@ struct HandResult {
   HandDetection detection;
   render::CropBox crop;
   Eigen::Matrix4d T_cam_wrist_input = Eigen::Matrix4d::Identity();  // from WiLoR, before ICP
-  Eigen::Matrix4d T_cam_wrist = Eigen::Matrix4d::Identity();        // after the ICP shift
-  ZIcpReport icp;
-  std::string icp_status;  // "applied", "skipped: no depth", or the refusal reason
+  Eigen::Matrix4d T_cam_wrist = Eigen::Matrix4d::Identity();        // after the ICP (and rigid)
+  render::ZIcpReport icp;
+  std::string icp_status;        // "applied", "skipped: no depth", or the refusal reason
+  render::RigidIcpReport rigid;  // InferOptions::icp_rigid's refinement
+  std::string rigid_status;      // "" (not asked for), "applied", "skipped: …", "refused: …"
   std::vector<Eigen::Matrix4d> T_wrist_grasp;  // network frame (right-hand wrist)
   std::vector<Eigen::Matrix4d> T_cam_grasp;    // real camera frame
   std::vector<float> contact;                  // [778] probabilities
@@ -66,13 +75,6 @@ struct HandResult {
 torch::Tensor network_crop(const render::Image& rgb, const render::CropBox& crop, int size,
                            bool mirror);
 
-// Depth pixels inside the box, back-projected (camera frame), keeping those within `window`
-// metres of `ref_depth` along the optical axis (drops background and far clutter).
-// Every `stride`-th pixel along each axis.
-std::vector<Eigen::Vector3d> observed_points(const render::DepthImage& depth,
-                                             const render::Intrinsics& K,
-                                             const std::array<double, 4>& box, double ref_depth,
-                                             double window, int stride = 1);
 // Depth points within `radius` metres of `centre` (camera frame), every `stride`-th pixel.
 std::vector<Eigen::Vector3d> points_near(const render::DepthImage& depth,
                                          const render::Intrinsics& K, const Eigen::Vector3d& centre,

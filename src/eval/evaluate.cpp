@@ -6,6 +6,7 @@
 #include <functional>
 #include <map>
 #include <memory>
+#include <numbers>
 #include <optional>
 #include <sstream>
 
@@ -51,15 +52,14 @@ nlohmann::json EvalOptions::to_json() const {
           {"ranking", rank.to_json()},
           // The hand the rankings read contacts on (recorded so that compare lists the change
           // against evaluations that ranked on the true hand and do not record it).
-          {"ranking_hand", "estimated"}};
+          {"ranking_hand", "estimated"},
+          {"wrist", wrist_name(wrist)},
+          {"icp_rigid", wrist == Wrist::Estimated ? nlohmann::json(icp_rigid) : nlohmann::json()}};
 }
 
 std::vector<Eigen::Vector3d> crop_points(const data::Sample& s, int S, int only_label,
                                          Eigen::Vector3d& camera) {
-  render::Intrinsics full;
-  full.fx = s.K(0, 0), full.fy = s.K(1, 1), full.cx = s.K(0, 2), full.cy = s.K(1, 2);
-  full.width = s.image_size[0], full.height = s.image_size[1];
-  const auto cam = render::crop_intrinsics(full, {s.crop_box[0], s.crop_box[1], s.crop_box[2]}, S);
+  const auto cam = crop_camera(s, S);
   const Eigen::Matrix4d T_wrist_cam = s.T_cam_wrist.inverse();
   camera = T_wrist_cam.block<3, 1>(0, 3);
   std::vector<Eigen::Vector3d> out;
@@ -128,25 +128,30 @@ bool touches_intent(const Eigen::Matrix4d& T_wrist_grasp, const sim::TrialResult
 
 TrialPlan plan_trials(size_t n_generated, const std::vector<int>& rgb_order,
                       const std::vector<int>& depth_order, size_t top_k, bool ranked_only,
-                      size_t baselines) {
+                      size_t baselines, bool shared) {
   TrialPlan p;
   p.trial_of.assign(n_generated, n_generated);
-  auto simulate = [&](int g, std::vector<size_t>& list, size_t first) {
+  p.trial_of_depth.assign(n_generated, n_generated);
+  auto simulate = [&](int g, std::vector<size_t>& list, size_t first,
+                      std::vector<size_t>& trial_of) {
     const auto k = static_cast<size_t>(g);
     check(g >= 0 && k < n_generated, "eval --simulate", "a ranking names a grasp out of range");
-    if (p.trial_of[k] != n_generated) return;
-    p.trial_of[k] = first + list.size();
+    if (trial_of[k] != n_generated) return;
+    trial_of[k] = first + list.size();
     list.push_back(k);
   };
   if (ranked_only) {
     for (size_t k = 0; k < std::min(top_k, rgb_order.size()); ++k)
-      simulate(rgb_order[k], p.before, 0);
+      simulate(rgb_order[k], p.before, 0, p.trial_of);
   } else {
-    for (size_t k = 0; k < n_generated; ++k) simulate(static_cast<int>(k), p.before, 0);
+    for (size_t k = 0; k < n_generated; ++k) simulate(static_cast<int>(k), p.before, 0, p.trial_of);
   }
+  if (shared) p.trial_of_depth = p.trial_of;
   const size_t first_after = p.before.size() + baselines;
   for (size_t k = 0; k < std::min(top_k, depth_order.size()); ++k)
-    simulate(depth_order[k], p.after, first_after);
+    simulate(depth_order[k], p.after, first_after, p.trial_of_depth);
+  if (shared)  // the grasps added after the baselines run for both rankings
+    for (size_t k : p.after) p.trial_of[k] = p.trial_of_depth[k];
   return p;
 }
 
@@ -156,7 +161,8 @@ SampleSim simulate_sample(const sim::Simulator& simulator, const data::Sample& s
                           int crop_size, const PoseSet& generated,
                           const std::vector<float>& contact_prob, const PoseSet& prior,
                           const PoseSet& thumb_index, const std::vector<int>& regions,
-                          const Eigen::MatrixX3d& hand, const EvalOptions& o) {
+                          const Eigen::MatrixX3d& hand, const WristPlacement* placement,
+                          const EvalOptions& o) {
   const int64_t max_labels = o.sim_max_labels;
   const bool peer_baseline = o.baselines, ranked_only = o.sim_ranked_only;
   const Eigen::Matrix4d T_obj_wrist = s.T_wrist_obj.inverse();
@@ -165,27 +171,50 @@ SampleSim simulate_sample(const sim::Simulator& simulator, const data::Sample& s
   // its predicted contacts. Without depth (an RGB frame), and with the sample's depth crop as
   // the RGB-D frame's points around the hand, less those within hand_clearance of the
   // estimated hand (infer's rule: the demonstrating hand is gone when the robot grasps).
-  std::vector<Eigen::Vector3d> hand_vertices, contacts;
-  for (Eigen::Index v = 0; v < hand.rows(); ++v) {
-    hand_vertices.push_back(hand.row(v).transpose());
-    if (contact_prob[static_cast<size_t>(v)] >= o.rank.contact_threshold)
-      contacts.push_back(hand_vertices.back());
-  }
+  // With a `placement` (Wrist::Estimated) the estimated hand and its grasps sit where infer
+  // puts them in the true wrist frame: the reconstructed wrist for the RGB ranking, the
+  // ICP-corrected one for the RGB-D ranking (eval/placement.hpp); the depth points stay put.
+  struct Placed {
+    PoseSet grasps;
+    std::vector<Eigen::Vector3d> hand, contacts;
+  };
+  auto place = [&](const Eigen::Matrix4d* E) {
+    Placed p;
+    for (Eigen::Index v = 0; v < hand.rows(); ++v) {
+      const Eigen::Vector3d x = hand.row(v).transpose();
+      p.hand.push_back(E ? Eigen::Vector3d((*E * x.homogeneous()).head<3>()) : x);
+      if (contact_prob[static_cast<size_t>(v)] >= o.rank.contact_threshold)
+        p.contacts.push_back(p.hand.back());
+    }
+    if (!E) {
+      p.grasps = generated;
+    } else {
+      for (const auto& T : generated) p.grasps.push_back(*E * T);
+    }
+    return p;
+  };
+  Placed rgb = place(placement ? &placement->T_wrist_rgb : nullptr);
+  const Placed depth = place(placement ? &placement->T_wrist_depth : nullptr);
   const auto& gripper = labels::default_gripper();
+  // The density is a function of the grasps' pairwise distances, which one rigid placement of
+  // them all leaves unchanged.
   const auto density = grasp_density(generated);
-  const auto ranking = rank_grasps(generated, density, contacts, {}, false, gripper, o.rank);
+  const auto ranking = rank_grasps(rgb.grasps, density, rgb.contacts, {}, false, gripper, o.rank);
   Eigen::Vector3d camera_unused;
   auto scene = crop_points(s, crop_size, -1, camera_unused);
-  const auto observed = drop_hand_points(scene, hand_vertices, o.rank.hand_clearance);
+  const auto observed = drop_hand_points(scene, depth.hand, o.rank.hand_clearance);
   const auto ranking_depth =
-      rank_grasps(generated, density, contacts, observed, true, gripper, o.rank);
+      rank_grasps(depth.grasps, density, depth.contacts, observed, true, gripper, o.rank);
   constexpr size_t kTopK = 10;  // success@10's grasps: planned, simulated and tallied alike
   const size_t top = std::min(kTopK, ranking.order.size());
   const size_t top_depth = std::min(kTopK, ranking_depth.order.size());
   std::vector<Eigen::Isometry3d> poses;
-  auto add = [&](const PoseSet& set) {
-    for (const auto& T : set) poses.emplace_back(T_obj_wrist * T);
+  auto add = [&](const PoseSet& set, const Eigen::Matrix4d& E = Eigen::Matrix4d::Identity()) {
+    for (const auto& T : set) poses.emplace_back(T_obj_wrist * E * T);
   };
+  // The prior's and the template's grasps are the estimate's like the generated ones; the
+  // labels and the peer (planned on the observed points) are in the true wrist frame.
+  const Eigen::Matrix4d E_rgb = placement ? placement->T_wrist_rgb : Eigen::Matrix4d::Identity();
   PoseSet labels;
   const int64_t G = s.num_grasps(), L = std::min<int64_t>(G, max_labels);
   for (int64_t k = 0; k < L; ++k) labels.push_back(s.T_wrist_grasp[static_cast<size_t>(k * G / L)]);
@@ -196,21 +225,21 @@ SampleSim simulate_sample(const sim::Simulator& simulator, const data::Sample& s
          geometric_grasps(observed_object(s, crop_size, camera), camera, labels::default_gripper()))
       peer.push_back(g.T_frame_grasp);
   }
-  const auto plan =
-      plan_trials(generated.size(), ranking.order, ranking_depth.order, kTopK, ranked_only,
-                  labels.size() + prior.size() + thumb_index.size() + peer.size());
+  const auto plan = plan_trials(
+      generated.size(), ranking.order, ranking_depth.order, kTopK, ranked_only,
+      labels.size() + prior.size() + thumb_index.size() + peer.size(), placement == nullptr);
   const auto& trial_of = plan.trial_of;
-  for (size_t k : plan.before) poses.emplace_back(T_obj_wrist * generated[k]);
+  for (size_t k : plan.before) poses.emplace_back(T_obj_wrist * rgb.grasps[k]);
   const size_t n_gen = poses.size();
   add(labels);
   const size_t n_lab = poses.size();
-  add(prior);
+  add(prior, E_rgb);
   const size_t n_pri = poses.size();
-  add(thumb_index);
+  add(thumb_index, E_rgb);
   const size_t n_thu = poses.size();
   add(peer);
   const size_t n_peer = poses.size();
-  for (size_t k : plan.after) poses.emplace_back(T_obj_wrist * generated[k]);
+  for (size_t k : plan.after) poses.emplace_back(T_obj_wrist * depth.grasps[k]);
   const auto results = simulator.run_all(poses);
   if (o.on_ranking_case && !ranked_only) {
     RankingCase c;
@@ -218,7 +247,7 @@ SampleSim simulate_sample(const sim::Simulator& simulator, const data::Sample& s
     c.object = s.object_instance;
     c.generated = generated;
     c.contact_prob = contact_prob;
-    c.hand_vertices = std::move(hand_vertices);
+    c.hand_vertices = std::move(rgb.hand);
     c.scene = std::move(scene);
     for (size_t k = 0; k < generated.size(); ++k)
       c.outcomes.push_back(results[trial_of[k]].outcome);
@@ -227,17 +256,27 @@ SampleSim simulate_sample(const sim::Simulator& simulator, const data::Sample& s
   SampleSim out;
   out.simulated = true;
   out.has_depth_ranking = true;
-  auto tally = [&](const Ranking& r, size_t n, bool& top1, SimCounts& top10) {
+  auto tally = [&](const Ranking& r, const std::vector<size_t>& trial, size_t n, bool& top1,
+                   SimCounts& top10) {
     for (size_t k = 0; k < n; ++k) {
-      const auto o = results[trial_of[static_cast<size_t>(r.order[k])]].outcome;
-      if (k == 0) top1 = o == sim::Outcome::Success;
+      const auto outcome = results[trial[static_cast<size_t>(r.order[k])]].outcome;
+      if (k == 0) top1 = outcome == sim::Outcome::Success;
       ++top10.trials;
-      top10.success += o == sim::Outcome::Success;
-      ++top10.outcomes[static_cast<size_t>(o)];
+      top10.success += outcome == sim::Outcome::Success;
+      ++top10.outcomes[static_cast<size_t>(outcome)];
     }
   };
-  tally(ranking, top, out.top1, out.top10);
-  tally(ranking_depth, top_depth, out.top1_depth, out.top10_depth);
+  tally(ranking, trial_of, top, out.top1, out.top10);
+  tally(ranking_depth, plan.trial_of_depth, top_depth, out.top1_depth, out.top10_depth);
+  if (placement) {
+    out.has_placement = true;
+    out.wrist_rotation_error = placement->rotation_error;
+    out.wrist_translation_error = placement->translation_error;
+    out.wrist_translation_error_icp = placement->translation_error_icp;
+    out.wrist_rotation_error_icp = placement->rotation_error_icp;
+    out.icp_applied = placement->icp.applied;
+    out.rigid_applied = placement->rigid.applied;
+  }
   if (!ranked_only) out.generated = count(results, 0, n_gen);  // else: no trials, null rates
   out.labels = count(results, n_gen, n_lab);
   out.prior = count(results, n_lab, n_pri);
@@ -251,7 +290,7 @@ SampleSim simulate_sample(const sim::Simulator& simulator, const data::Sample& s
   for (size_t v = 0; v < touched.size(); ++v) touched[v] = s.contact[v] >= 0.5f;
   if (!ranked_only)
     for (size_t k = 0; k < n_gen; ++k)
-      out.intent_generated += touches_intent(generated[k], results[k], V, touched, regions);
+      out.intent_generated += touches_intent(rgb.grasps[k], results[k], V, touched, regions);
   for (size_t k = 0; k < peer.size(); ++k)
     out.intent_peer += touches_intent(peer[k], results[n_thu + k], V, touched, regions);
   return out;
@@ -278,6 +317,16 @@ SampleSim sample_sim_from_json(const nlohmann::json& j) {
     s.top1_depth = j.at("top1_depth");
     s.top10_depth = sim_counts_from_json(j.at("top10_depth"));
   }
+  if (j.contains("wrist")) {
+    const auto& w = j.at("wrist");
+    s.has_placement = true;
+    s.wrist_rotation_error = w.at("rotation_error");
+    s.wrist_translation_error = w.at("translation_error");
+    s.wrist_translation_error_icp = w.at("translation_error_icp");
+    s.icp_applied = w.at("icp_applied");
+    s.wrist_rotation_error_icp = w.at("rotation_error_icp");
+    s.rigid_applied = w.at("rigid_applied");
+  }
   return s;
 }
 
@@ -299,6 +348,13 @@ nlohmann::json SampleMetrics::to_json() const {
       sim_json["top1_depth"] = sim.top1_depth;
       sim_json["top10_depth"] = sim_counts_json(sim.top10_depth);
     }
+    if (sim.has_placement)
+      sim_json["wrist"] = {{"rotation_error", sim.wrist_rotation_error},
+                           {"translation_error", sim.wrist_translation_error},
+                           {"translation_error_icp", sim.wrist_translation_error_icp},
+                           {"rotation_error_icp", sim.wrist_rotation_error_icp},
+                           {"icp_applied", sim.icp_applied},
+                           {"rigid_applied", sim.rigid_applied}};
   }
   nlohmann::json j = {
       {"index", index},
@@ -424,7 +480,9 @@ nlohmann::json EvalResult::summary() const {
   auto sim_block = [](const std::vector<const SampleMetrics*>& v) {
     SimCounts top10, top10_depth, gen, lab, pri, thu, peer;
     int64_t ns = 0, held1 = 0, peer_top1 = 0, intent_gen = 0, intent_peer = 0;
-    int64_t n_depth = 0, held1_depth = 0;  // samples with the depth ranking measured
+    int64_t n_depth = 0, held1_depth = 0;                // samples with the depth ranking measured
+    std::vector<double> rot, trans, trans_icp, rot_icp;  // Wrist::Estimated's errors
+    int64_t icp_applied = 0, rigid_applied = 0;
     auto pool = [](SimCounts& a, const SimCounts& b) {
       a.trials += b.trials;
       a.success += b.success;
@@ -439,6 +497,14 @@ nlohmann::json EvalResult::summary() const {
         ++n_depth;
         held1_depth += s->sim.top1_depth;
         pool(top10_depth, s->sim.top10_depth);
+      }
+      if (s->sim.has_placement) {
+        rot.push_back(s->sim.wrist_rotation_error * 180.0 / std::numbers::pi);
+        trans.push_back(1e3 * s->sim.wrist_translation_error);
+        trans_icp.push_back(1e3 * s->sim.wrist_translation_error_icp);
+        rot_icp.push_back(s->sim.wrist_rotation_error_icp * 180.0 / std::numbers::pi);
+        icp_applied += s->sim.icp_applied;
+        rigid_applied += s->sim.rigid_applied;
       }
       pool(gen, s->sim.generated);
       pool(lab, s->sim.labels);
@@ -479,11 +545,44 @@ nlohmann::json EvalResult::summary() const {
          {"peer_all", pct(peer)},
          {"intent_generated", share(intent_gen, gen.trials)},
          {"intent_peer", share(intent_peer, peer.trials)},
-         {"outcomes", outcomes}});
+         {"outcomes", outcomes},
+         // Wrist::Estimated: medians over the simulated samples of the estimate's wrist error
+         // (degrees, millimetres) before and after the ICP, and the share the ICP corrected.
+         {"wrist", rot.empty()
+                       ? nlohmann::json()
+                       : nlohmann::json({{"samples", rot.size()},
+                                         {"rotation_error_deg", stats(rot).median},
+                                         {"translation_error_mm", stats(trans).median},
+                                         {"translation_error_icp_mm", stats(trans_icp).median},
+                                         {"rotation_error_icp_deg", stats(rot_icp).median},
+                                         {"icp_applied", share(icp_applied, ns)},
+                                         {"rigid_applied", share(rigid_applied, ns)}})}});
   };
   std::vector<const SampleMetrics*> all;
   for (const auto& s : samples) all.push_back(&s);
   j["sim"] = sim_block(all);
+  // Wrist::Estimated: the same rates over the quarters of the simulated samples by the
+  // estimate's wrist rotation error (what the ICP, a translation, cannot correct).
+  std::vector<const SampleMetrics*> placed;
+  for (const auto* x : all)
+    if (x->sim.simulated && x->sim.has_placement) placed.push_back(x);
+  if (placed.size() >= 4) {
+    std::stable_sort(placed.begin(), placed.end(), [](const auto* a, const auto* b) {
+      return a->sim.wrist_rotation_error < b->sim.wrist_rotation_error;
+    });
+    nlohmann::json bins = nlohmann::json::array();
+    const size_t P = placed.size();
+    for (size_t q = 0; q < 4; ++q) {
+      const std::vector<const SampleMetrics*> v(
+          placed.begin() + static_cast<long>(q * P / 4),
+          placed.begin() + static_cast<long>((q + 1) * P / 4));
+      constexpr double deg = 180.0 / std::numbers::pi;
+      bins.push_back({{"rotation_error_deg_min", v.front()->sim.wrist_rotation_error * deg},
+                      {"rotation_error_deg_max", v.back()->sim.wrist_rotation_error * deg},
+                      {"sim", sim_block(v)}});
+    }
+    j["sim_by_wrist_rotation"] = bins;
+  }
   std::map<int, std::vector<const SampleMetrics*>> by_type;
   for (const auto& s : samples) by_type[s.class_id].push_back(&s);
   nlohmann::json pt = nlohmann::json::object();
@@ -600,6 +699,9 @@ EvalResult evaluate(model::GraspModel& m, const data::Dataset& ds, const EvalOpt
   check(o.near_translation > 0 && o.near_rotation > 0, "eval",
         "near_translation and near_rotation must be > 0");
   o.rank.validate("eval ranking");
+  // The ranking sweep re-ranks the generated grasps in the true wrist frame (RankingCase).
+  check(!(o.on_ranking_case && o.wrist == Wrist::Estimated), "eval",
+        "the ranking sweep ranks at the true wrist; it cannot run with the estimated wrist");
   const auto idx = eval_indices(ds.size(), o.max_samples);
   const auto n = static_cast<int64_t>(idx.size());
   EvalResult r;
@@ -621,6 +723,15 @@ EvalResult evaluate(model::GraspModel& m, const data::Dataset& ds, const EvalOpt
   {
     const auto rt = hand_model.data().regions.to(torch::kInt).contiguous();
     regions.assign(rt.data_ptr<int>(), rt.data_ptr<int>() + rt.numel());
+  }
+  const render::RigidIcpOptions rigid_options;  // infer's (--icp-rigid)
+  Eigen::MatrixX3i faces;  // the hand model's, for the ICP's camera-facing vertices
+  if (o.wrist == Wrist::Estimated) {
+    const auto ft = hand_model.data().faces.to(torch::kLong).contiguous();
+    faces.resize(ft.size(0), 3);
+    const auto* f = ft.data_ptr<int64_t>();
+    for (Eigen::Index i = 0; i < faces.rows(); ++i)
+      for (int a = 0; a < 3; ++a) faces(i, a) = static_cast<int>(f[i * 3 + a]);
   }
   std::optional<Progress> bar;
   if (!quiet) bar.emplace("eval " + name, n, "samples");
@@ -674,9 +785,13 @@ EvalResult evaluate(model::GraspModel& m, const data::Dataset& ds, const EvalOpt
           simulator = std::make_unique<sim::Simulator>(
               labels::default_gripper(), sim::SimObject::from_primitive(shape), o.sim);
         }
+        std::optional<WristPlacement> placement;
+        if (o.wrist == Wrist::Estimated)
+          placement = estimated_wrist(s, ds.crop_size(), hand, faces, {},
+                                      o.icp_rigid ? &rigid_options : nullptr);
         sm.sim = simulate_sample(*simulator, s, sm.index, ds.crop_size(), gen,
                                  std::vector<float>(pp, pp + probs.size(1)), prior, thumb, regions,
-                                 hand, o);
+                                 hand, placement ? &*placement : nullptr, o);
       }
       r.samples.push_back(sm);
     }

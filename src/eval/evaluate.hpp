@@ -21,6 +21,7 @@
 #include "data/shard.hpp"
 #include "eval/emd.hpp"
 #include "eval/metrics.hpp"
+#include "eval/placement.hpp"
 #include "eval/ranking.hpp"
 #include "model/grasp_model.hpp"
 #include "sampling/grasp_sampler.hpp"
@@ -72,6 +73,14 @@ struct EvalOptions {
   // The rankings' options, for both (the eval CLI sets the model's ranking.json, as infer
   // ranks with it; RankOptions' defaults otherwise).
   RankOptions rank;
+  // Where the simulated grasps sit on the object (eval/placement.hpp): True, the generated
+  // grasps read in the true wrist frame (comparable with every earlier evaluation); Estimated,
+  // where infer puts them: through the reconstructed wrist, Z-only ICP for the RGB-D ranking.
+  Wrist wrist = Wrist::True;
+  // With Wrist::Estimated: after the Z-only ICP, the rigid refinement of the hand to the depth
+  // (render/icp.hpp, rigid_icp), for the RGB-D placement; infer's default
+  // (deploy::InferOptions::icp_rigid), false for the paper's Z-only ICP alone.
+  bool icp_rigid = true;
   // Called, in full mode (!sim_ranked_only), once per simulated sample with what both rankings
   // read and every generated grasp's outcome: the ranking sweep ranks them again under other
   // options without simulating again (eval/rank_sweep.hpp).
@@ -99,6 +108,14 @@ struct SampleSim {
   // top10_depth: every generated grasp was ranked out.
   bool has_depth_ranking = false, top1_depth = false;
   SimCounts top10_depth;
+  // With Wrist::Estimated (EvalOptions::wrist): the estimate's wrist error (eval/placement.hpp,
+  // WristPlacement) and whether the ICP corrected it; has_placement false otherwise.
+  bool has_placement = false, icp_applied = false;
+  double wrist_rotation_error = 0;         // rad
+  double wrist_translation_error = 0;      // m, as reconstructed
+  double wrist_translation_error_icp = 0;  // m, after the Z-only ICP (and the rigid one)
+  double wrist_rotation_error_icp = 0;     // rad, after them (= before without the rigid one)
+  bool rigid_applied = false;              // the rigid refinement was kept
   // Intent: grasps that closed on the object with their two pads at two different regions of
   // the human's true contact (labels::match_contacts), of the generated / peer grasps.
   int64_t intent_generated = 0, intent_peer = 0;
@@ -115,16 +132,21 @@ std::vector<Eigen::Vector3d> crop_points(const data::Sample& s, int S, int only_
 // The batch is: `before` (generated grasps), then `baselines` poses (labels, prior,
 // thumb–index, peer), then `after` (generated grasps). Full mode simulates every generated
 // grasp, in order, before the baselines; ranked-only mode only the RGB ranking's top
-// `top_k` before them. The depth ranking's top `top_k` not already in the batch go after the
-// baselines, so adding the depth ranking moved no other trial (a trial's shake seed is its
-// batch position, sim/simulator.cpp).
+// `top_k` before them. The depth ranking's top `top_k` go after the baselines, so adding the
+// depth ranking moved no other trial (a trial's shake seed is its batch position,
+// sim/simulator.cpp). `shared`: both rankings place a grasp at the same pose (Wrist::True), so
+// a depth-ranked grasp already in the batch is not run again; otherwise (Wrist::Estimated: the
+// RGB-D placement is the ICP-corrected wrist) every one of the depth top `top_k` runs after
+// the baselines.
 struct TrialPlan {
   std::vector<size_t> before, after;  // generated grasp indices
-  std::vector<size_t> trial_of;       // per generated grasp: its batch index; n_generated if none
+  // Per generated grasp: the batch index of its trial for the RGB ranking (`trial_of`) and for
+  // the depth ranking (`trial_of_depth`); n_generated where it has none.
+  std::vector<size_t> trial_of, trial_of_depth;
 };
 TrialPlan plan_trials(size_t n_generated, const std::vector<int>& rgb_order,
                       const std::vector<int>& depth_order, size_t top_k, bool ranked_only,
-                      size_t baselines);
+                      size_t baselines, bool shared = true);
 
 // The inverse of SampleMetrics::to_json's "sim" entry (null: not simulated).
 SampleSim sample_sim_from_json(const nlohmann::json& j);

@@ -321,6 +321,33 @@ void write_report(const std::vector<EvalResult>& results, const EvalOptions& o,
          << " depth points, or whose object does not fit the opening, are dropped before the "
             "top 10 are taken (eval/ranking.hpp); a sample with none left counts as a failure at "
             "@1 and adds no trials at @10. ";
+    if (o.wrist == Wrist::True) {
+      md << "Placement: the generated grasps read in the sample's true wrist frame (as if the "
+            "hand estimate's wrist were right; `eval --wrist estimated` places them as `infer` "
+            "does). ";
+    } else {
+      md << "Placement (`--wrist estimated`): as `infer` places them — generated in the "
+            "estimated hand's wrist frame and mapped through the reconstructed wrist (RGB), or "
+            "through it after the Z-only ICP on the depth crop (RGB-D), onto the object in its "
+            "true place; the prior and the template likewise, the labels and the peer in the "
+            "true frame (eval/placement.hpp). ";
+      if (o.icp_rigid)
+        md << "With `--icp-rigid` the RGB-D placement also has the rigid refinement after the "
+              "Z-only ICP (render/icp.hpp: the hand registered to the depth in six degrees of "
+              "freedom, kept when more of its vertices agree with the depth). ";
+      const auto& w = s0["wrist"];
+      if (w.is_object()) {
+        md << "The estimate's wrist error, median over the samples: "
+           << fmt(w["rotation_error_deg"].get<double>(), 1) << "° rotation, "
+           << fmt(w["translation_error_mm"].get<double>(), 1) << " mm translation; after the "
+           << (o.icp_rigid ? "ICP and the rigid refinement " : "ICP ")
+           << fmt(w["rotation_error_icp_deg"].get<double>(), 1) << "° and "
+           << fmt(w["translation_error_icp_mm"].get<double>(), 1) << " mm (the ICP corrected "
+           << pct(w["icp_applied"]) << " % of the samples";
+        if (o.icp_rigid) md << ", the rigid refinement " << pct(w["rigid_applied"]) << " %";
+        md << "); success by the estimate's rotation error below. ";
+      }
+    }
     md << "Outcomes of all generated grasps: success / "
           "collision / missed / slipped / ejected / unstable (MuJoCo reset a state that blew "
           "up: counted as not held).\n\n";
@@ -356,6 +383,26 @@ void write_report(const std::vector<EvalResult>& results, const EvalOptions& o,
          << (any_depth ? "– | – | " + pct(s0["peer_at_1"]) + " | – | "
                        : pct(s0["peer_at_1"]) + " | – | ")
          << pct(s0["peer_all"]) << " | " << pct(s0["intent_peer"]) << " | |\n";
+    }
+    // Wrist::Estimated: success against the estimate's wrist rotation error, in quarters.
+    if (sums[0].contains("sim_by_wrist_rotation")) {
+      md << "\nBy the estimate's wrist rotation error (" << results[0].name
+         << "; quarters of the simulated samples; the RGB-D columns after the ICP"
+         << (o.icp_rigid ? " and the rigid refinement" : ", which corrects translation only")
+         << "):\n\n"
+         << "| rotation error (°) | samples | median after the ICP: rotation (°) | translation "
+            "(mm) | success@1 | success@10 | RGB-D success@1 | RGB-D success@10 |\n"
+         << "| --- | --- | --- | --- | --- | --- | --- | --- |\n";
+      for (const auto& b : sums[0]["sim_by_wrist_rotation"]) {
+        const auto& bs = b["sim"];
+        md << "| " << fmt(b["rotation_error_deg_min"].get<double>(), 1) << "–"
+           << fmt(b["rotation_error_deg_max"].get<double>(), 1) << " | "
+           << bs["samples"].get<int64_t>() << " | "
+           << fmt(bs["wrist"]["rotation_error_icp_deg"].get<double>(), 1) << " | "
+           << fmt(bs["wrist"]["translation_error_icp_mm"].get<double>(), 1) << " | "
+           << pct(bs["success_at_1"]) << " | " << pct(bs["success_at_10"]) << " | "
+           << pct(bs["success_at_1_depth"]) << " | " << pct(bs["success_at_10_depth"]) << " |\n";
+      }
     }
     md << "\nIntent: grasps that closed on the object with their pads at two different regions "
           "of the human's contact (the labelling rule) — where the human grasped, which a "

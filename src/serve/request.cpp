@@ -65,6 +65,7 @@ void apply_options(const nlohmann::json& j, deploy::InferOptions& o, double& dep
   f.get("cfg", s.cfg_weight).get("guidance", guidance);
   f.get("probability_flow", s.sde.probability_flow).get("top_k", top_k);
   f.get("icp", o.icp).get("point_to_plane", o.icp_options.point_to_plane);
+  f.get("icp_rigid", o.icp_rigid);
   f.get("collision_check", collision).get("keep_infeasible", o.rank.keep_infeasible);
   f.get("hand_clearance", o.rank.hand_clearance).get("depth_unit", depth_unit);
   f.finish();
@@ -105,6 +106,7 @@ const std::vector<std::string>& option_fields() {
                                              "top_k",
                                              "icp",
                                              "point_to_plane",
+                                             "icp_rigid",
                                              "collision_check",
                                              "keep_infeasible",
                                              "hand_clearance",

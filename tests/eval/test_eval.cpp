@@ -121,6 +121,10 @@ TEST(TrialPlan, MatchesTheStatedBatchLayout) {
       for (const auto* order : {&rgb, &depth})
         for (size_t j = 0; j < std::min(k, order->size()); ++j)
           EXPECT_LT(p.trial_of[static_cast<size_t>((*order)[j])], batch.size());
+      // Shared: one trial per grasp, whichever ranking reads it.
+      for (size_t j = 0; j < std::min(k, depth.size()); ++j)
+        EXPECT_EQ(p.trial_of_depth[static_cast<size_t>(depth[j])],
+                  p.trial_of[static_cast<size_t>(depth[j])]);
       const auto no_depth = eval::plan_trials(n, rgb, {}, k, ranked_only, base);
       EXPECT_EQ(no_depth.before, p.before);
       EXPECT_TRUE(no_depth.after.empty());
@@ -133,6 +137,41 @@ TEST(TrialPlan, MatchesTheStatedBatchLayout) {
     }
   }
   EXPECT_THROW(eval::plan_trials(3, {0, 3}, {}, 10, true, 0), Error);
+}
+
+// Not shared (the estimated wrist: the RGB-D ranking's grasps sit at the ICP-corrected wrist):
+// `before` as when shared, every one of the depth top k after the baselines in rank order (a
+// grasp in both runs twice), each ranking's grasps mapped to trials of its own part.
+TEST(TrialPlan, UnsharedPlacementsRunTheDepthTopKSeparately) {
+  std::mt19937 rng(12);
+  for (int rep = 0; rep < 200; ++rep) {
+    const size_t n = 1 + rng() % 40, base = rng() % 7, k = 1 + rng() % 12;
+    auto ranking = [&] {
+      std::vector<int> o(n);
+      std::iota(o.begin(), o.end(), 0);
+      std::shuffle(o.begin(), o.end(), rng);
+      o.resize(rng() % (n + 1));
+      return o;
+    };
+    const auto rgb = ranking(), depth = ranking();
+    for (const bool ranked_only : {false, true}) {
+      const auto shared = eval::plan_trials(n, rgb, depth, k, ranked_only, base);
+      const auto p = eval::plan_trials(n, rgb, depth, k, ranked_only, base, false);
+      EXPECT_EQ(p.before, shared.before);
+      const std::vector<size_t> after(depth.begin(),
+                                      depth.begin() + static_cast<long>(std::min(k, depth.size())));
+      EXPECT_EQ(p.after, after);
+      for (size_t g = 0; g < n; ++g) {
+        const auto b = std::find(p.before.begin(), p.before.end(), g);
+        EXPECT_EQ(p.trial_of[g],
+                  b == p.before.end() ? n : static_cast<size_t>(b - p.before.begin()));
+        const auto d = std::find(after.begin(), after.end(), g);
+        EXPECT_EQ(
+            p.trial_of_depth[g],
+            d == after.end() ? n : p.before.size() + base + static_cast<size_t>(d - after.begin()));
+      }
+    }
+  }
 }
 
 TEST(Emd, EqualSizesMatchBruteForce) {

@@ -4,13 +4,15 @@
 // a reason.
 #include <gtest/gtest.h>
 
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 
 #include "data/shard.hpp"
 #include "data/synth.hpp"
-#include "deploy/icp.hpp"
 #include "hand/procedural.hpp"
+#include "render/icp.hpp"
 #include "support/scratch.hpp"
 #include "support/tiny_data.hpp"
 
@@ -43,7 +45,7 @@ Frame frame_of(const data::Sample& s, int S, const Eigen::MatrixX3i& F) {
     V.row(i) = (s.T_cam_wrist * x).head<3>().transpose();
   }
   f.centre = V.colwise().mean().transpose();
-  deploy::camera_facing(V, F, f.model, f.normals);
+  render::camera_facing(V, F, f.model, f.normals);
   return f;
 }
 
@@ -69,9 +71,9 @@ TEST(ZIcp, UndoesDepthShiftsOnRenderedFrames) {
       for (double delta : {-0.10, -0.06, -0.02, 0.03, 0.07, 0.10}) {
         auto shifted = f.model;
         for (auto& x : shifted) x += delta * d;
-        deploy::ZIcpOptions o;
+        render::ZIcpOptions o;
         o.point_to_plane = plane;
-        const auto r = deploy::z_only_icp(f.observed, shifted, f.normals, f.centre + delta * d, o);
+        const auto r = render::z_only_icp(f.observed, shifted, f.normals, f.centre + delta * d, o);
         ASSERT_TRUE(r.applied) << r.reason;
         EXPECT_GT(r.inliers, 0);
         // Point-to-point minimises the trimmed RMS it reports, for fixed matches and again by
@@ -123,15 +125,15 @@ TEST(ZIcp, ObjectPixelsInTheBoxDoNotPullTheHandOffItsDepth) {
     for (double delta : {-0.06, 0.0, 0.06}) {
       auto shifted = f.model;
       for (auto& x : shifted) x += delta * d;
-      deploy::ZIcpOptions o;
-      auto r = deploy::z_only_icp(box, shifted, f.normals, f.centre + delta * d, o);
+      render::ZIcpOptions o;
+      auto r = render::z_only_icp(box, shifted, f.normals, f.centre + delta * d, o);
       ASSERT_TRUE(r.applied) << r.reason;
       worst = std::max(worst, std::abs(r.shift + delta));
       EXPECT_LT(std::abs(r.shift + delta), 0.01)
           << "frame " << i << ", start " << delta << " votes " << r.consensus_votes << " restarted "
           << r.consensus_restarted;
       o.consensus_range = 0;
-      r = deploy::z_only_icp(box, shifted, f.normals, f.centre + delta * d, o);
+      r = render::z_only_icp(box, shifted, f.normals, f.centre + delta * d, o);
       worst_without = std::max(worst_without, std::abs(r.shift + delta));
     }
   }
@@ -143,25 +145,107 @@ TEST(ZIcp, ObjectPixelsInTheBoxDoNotPullTheHandOffItsDepth) {
 TEST(ZIcp, RefusesWithoutEnoughDepth) {
   std::vector<Eigen::Vector3d> model(100, Eigen::Vector3d(0, 0, 0.5)),
       few(5, Eigen::Vector3d(0, 0, 0.6));
-  auto r = deploy::z_only_icp({}, model, {}, Eigen::Vector3d(0, 0, 1));
+  auto r = render::z_only_icp({}, model, {}, Eigen::Vector3d(0, 0, 1));
   EXPECT_FALSE(r.applied);
   EXPECT_NE(r.reason.find("too few points: 0 depth points"), std::string::npos) << r.reason;
-  r = deploy::z_only_icp(few, model, {}, Eigen::Vector3d(0, 0, 1));
+  r = render::z_only_icp(few, model, {}, Eigen::Vector3d(0, 0, 1));
   EXPECT_FALSE(r.applied);
   // A plane 2 m behind the hand: the correction is refused as implausible.
   std::vector<Eigen::Vector3d> far;
   for (int k = 0; k < 100; ++k) far.emplace_back(0.001 * k, 0, 2.5);
   std::vector<Eigen::Vector3d> m2;
   for (int k = 0; k < 100; ++k) m2.emplace_back(0.001 * k, 0, 0.5);
-  r = deploy::z_only_icp(far, m2, {}, Eigen::Vector3d(0, 0, 1));
+  r = render::z_only_icp(far, m2, {}, Eigen::Vector3d(0, 0, 1));
   EXPECT_FALSE(r.applied);
   EXPECT_NE(r.reason.find("exceeds max_shift"), std::string::npos) << r.reason;
   // A clean 1-D case: the model is the observation shifted by 4 cm along z.
   for (auto& x : m2) x.z() = 2.46;
-  r = deploy::z_only_icp(far, m2, {}, Eigen::Vector3d(0, 0, 1));
+  r = render::z_only_icp(far, m2, {}, Eigen::Vector3d(0, 0, 1));
   ASSERT_TRUE(r.applied);
   EXPECT_NEAR(r.shift, 0.04, 1e-9);
   EXPECT_TRUE(r.converged);
+}
+
+// The rigid refinement on rendered frames: the hand's camera-facing vertices rotated about
+// their centroid by 5–20° (about axes across and along the view) and moved by up to 1 cm; the
+// registration must bring them back, checked against the known motion: T composed with it is
+// within 2° and 2 mm (at the centroid) of the identity in the median, within 5° / 1 cm
+// everywhere.
+TEST(RigidIcp, UndoesRotationsOfTheHandOnRenderedFrames) {
+  const auto dir = test::write_rendered_frames(test::scratch_dir("render", "rigid"), 8, 5, 128);
+  const data::Dataset ds(dir);
+  const auto F = hand_faces();
+  std::vector<double> angle, offset;
+  for (int64_t i = 0; i < ds.size(); ++i) {
+    const auto f = frame_of(ds.get(i), ds.crop_size(), F);
+    Eigen::Vector3d c = Eigen::Vector3d::Zero();
+    for (const auto& m : f.model) c += m;
+    c /= static_cast<double>(f.model.size());
+    int k = 0;
+    for (double deg : {5.0, 10.0, 20.0}) {
+      for (const Eigen::Vector3d axis : {Eigen::Vector3d(1, 0, 0), Eigen::Vector3d(0, 1, 1)}) {
+        const Eigen::Matrix3d R =
+            Eigen::AngleAxisd(deg * 3.14159265358979323846 / 180, axis.normalized())
+                .toRotationMatrix();
+        const Eigen::Vector3d t = 0.01 * Eigen::Vector3d(std::sin(k), std::cos(k), 0.3);
+        ++k;
+        Eigen::Matrix4d M = Eigen::Matrix4d::Identity();  // the applied motion
+        M.topLeftCorner<3, 3>() = R;
+        M.topRightCorner<3, 1>() = c - R * c + t;
+        std::vector<Eigen::Vector3d> moved;
+        for (const auto& m : f.model) moved.push_back((M * m.homogeneous()).head<3>());
+        const auto r = render::rigid_icp(f.observed, moved);
+        ASSERT_TRUE(r.applied) << r.reason;
+        EXPECT_GT(r.votes, r.votes_before);
+        EXPECT_LE(r.residual, r.residual_before);
+        const Eigen::Matrix4d E = r.T * M;  // the identity if the motion was undone
+        const double a = Eigen::AngleAxisd(Eigen::Matrix3d(E.topLeftCorner<3, 3>())).angle();
+        const double d = ((E * c.homogeneous()).head<3>() - c).norm();
+        EXPECT_LT(a, 5 * 3.14159265358979323846 / 180) << "frame " << i << ", " << deg << "°";
+        EXPECT_LT(d, 0.01) << "frame " << i << ", " << deg << "°";
+        angle.push_back(a);
+        offset.push_back(d);
+      }
+    }
+  }
+  std::sort(angle.begin(), angle.end());
+  std::sort(offset.begin(), offset.end());
+  EXPECT_LT(angle[angle.size() / 2], 2 * 3.14159265358979323846 / 180);
+  EXPECT_LT(offset[offset.size() / 2], 0.002);
+  std::printf(
+      "rigid ICP: median residual rotation %.2f°, centroid %.2f mm (worst %.2f°, %.2f mm)\n",
+      angle[angle.size() / 2] * 180 / 3.14159265358979323846, 1e3 * offset[offset.size() / 2],
+      angle.back() * 180 / 3.14159265358979323846, 1e3 * offset.back());
+}
+
+// Refusals leave T the identity: too few points; a registration that does not bring more
+// vertices onto the depth (already aligned); a correction beyond max_rotation.
+TEST(RigidIcp, RefusesWithTheReasonAndLeavesTheHandWhereItWas) {
+  std::vector<Eigen::Vector3d> model(100, Eigen::Vector3d(0, 0, 0.5));
+  auto r = render::rigid_icp({}, model);
+  EXPECT_FALSE(r.applied);
+  EXPECT_NE(r.reason.find("too few points: 0 depth points"), std::string::npos) << r.reason;
+  // A grid observed exactly where the model is: nothing to gain.
+  std::vector<Eigen::Vector3d> grid;
+  for (int u = 0; u < 12; ++u)
+    for (int v = 0; v < 12; ++v) grid.emplace_back(0.01 * u, 0.01 * v, 0.5 + 0.002 * u * v);
+  r = render::rigid_icp(grid, grid);
+  EXPECT_FALSE(r.applied);
+  EXPECT_NE(r.reason.find("does not bring more hand vertices"), std::string::npos) << r.reason;
+  EXPECT_EQ(r.T, Eigen::Matrix4d::Identity());
+  // The same grid tilted by 10°: undone, unless max_rotation forbids it.
+  const Eigen::Matrix3d R = Eigen::AngleAxisd(0.17, Eigen::Vector3d(1, 0, 0)).toRotationMatrix();
+  std::vector<Eigen::Vector3d> tilted;
+  for (const auto& g : grid) tilted.push_back(R * (g - grid[66]) + grid[66]);
+  r = render::rigid_icp(grid, tilted);
+  ASSERT_TRUE(r.applied) << r.reason;
+  EXPECT_NEAR(r.rotation, 0.17, 0.02);
+  render::RigidIcpOptions o;
+  o.max_rotation = 0.05;
+  r = render::rigid_icp(grid, tilted, o);
+  EXPECT_FALSE(r.applied);
+  EXPECT_NE(r.reason.find("exceeds max_rotation"), std::string::npos) << r.reason;
+  EXPECT_EQ(r.T, Eigen::Matrix4d::Identity());
 }
 
 }  // namespace

@@ -1,4 +1,6 @@
-// deploy/: from a camera frame to robot grasps (the paper's "Deployment" section).
+// The paper's depth correction of the reconstructed hand (its "Deployment" section), in render/
+// beside the cameras and depth images it reads, so that both deploy/ (infer) and eval/ (the
+// estimated-wrist evaluation, docs/evaluation.md) run the same registration.
 //
 // Z-only ICP: WiLoR's monocular hand translation is biased mostly in depth, so the paper corrects
 // it with an ICP restricted to one degree of freedom, a shift s along the ray d from the camera
@@ -23,10 +25,14 @@
 
 #include <Eigen/Core>
 
+#include <array>
 #include <string>
 #include <vector>
 
-namespace hgf::deploy {
+#include "render/camera.hpp"
+#include "render/image_io.hpp"
+
+namespace hgf::render {
 
 struct ZIcpOptions {
   int max_iterations = 30;
@@ -63,10 +69,56 @@ ZIcpReport z_only_icp(const std::vector<Eigen::Vector3d>& observed,
                       const std::vector<Eigen::Vector3d>& model_normals, const Eigen::Vector3d& ray,
                       const ZIcpOptions& o = {});
 
+// Rigid refinement after the Z-only ICP (not in the paper, which corrects depth only): WiLoR's
+// wrist *rotation* is also wrong by ~16° on average (docs/dataset.md), and a rotation about the
+// wrist moves a grasp 10 cm away by ~3 cm, more than the ICP's depth correction leaves. The
+// camera-facing hand vertices (already shifted by the Z-only ICP) are registered to the depth by
+// trimmed point-to-point ICP in all six degrees of freedom: nearest depth point per vertex
+// (nanoflann), the `trim` fraction with the smallest residuals kept, the best rigid motion of
+// those pairs in closed form (Kabsch / Umeyama without scale: SVD of the cross-covariance),
+// composed, until it moves less than the tolerances. It is kept only when it makes more of the
+// hand's vertices agree with the depth (votes, as the Z-only ICP's consensus check counts them:
+// within consensus_distance of a depth point), and stays within max_rotation / max_translation
+// (at the hand's centroid); otherwise refused with the reason and T the identity. Camera frame.
+struct RigidIcpOptions {
+  int max_iterations = 50;
+  double trim = 0.7;                  // fraction of correspondences kept (smallest residuals)
+  double tol_rotation = 1e-5;         // rad, convergence on the step's rotation
+  double tol_translation = 1e-5;      // m, and on its translation
+  double max_rotation = 0.7;          // rad (40°): larger corrections are refused
+  double max_translation = 0.05;      // m, of the hand's centroid
+  int min_points = 30;                // observed and model points needed
+  double consensus_distance = 0.004;  // m: a vertex agrees with the depth within it
+};
+
+struct RigidIcpReport {
+  bool applied = false;
+  std::string reason;                               // why not applied (empty when applied)
+  Eigen::Matrix4d T = Eigen::Matrix4d::Identity();  // x ↦ T x: model (camera) → registered
+  // Of the motion found, also when it was refused (T is then the identity): its rotation
+  // angle (rad) and how far it moves the model's centroid (m).
+  double rotation = 0, translation = 0;
+  double residual_before = 0, residual = 0;  // RMS of the trimmed residuals (m)
+  int64_t votes_before = 0, votes = 0;       // model points within consensus_distance
+  int iterations = 0;
+  bool converged = false;
+};
+
+RigidIcpReport rigid_icp(const std::vector<Eigen::Vector3d>& observed,
+                         const std::vector<Eigen::Vector3d>& model, const RigidIcpOptions& o = {});
+
 // Vertices whose outward normal faces the camera at the origin (n · v < 0), with the normals:
 // the part of the hand a depth camera can see (self-occlusion ignored). V [N, 3] camera frame,
 // F [M, 3] counter-clockwise faces.
 void camera_facing(const Eigen::MatrixX3d& V, const Eigen::MatrixX3i& F,
                    std::vector<Eigen::Vector3d>& points, std::vector<Eigen::Vector3d>& normals);
 
-}  // namespace hgf::deploy
+// Depth pixels inside the box (x0, y0, x1, y1 in pixels of `depth`), back-projected (camera
+// frame), keeping those within `window` metres of `ref_depth` along the optical axis (drops
+// background and far clutter): the points the ICP registers the hand to. Every `stride`-th
+// pixel along each axis.
+std::vector<Eigen::Vector3d> observed_points(const DepthImage& depth, const Intrinsics& K,
+                                             const std::array<double, 4>& box, double ref_depth,
+                                             double window, int stride = 1);
+
+}  // namespace hgf::render

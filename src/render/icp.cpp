@@ -1,15 +1,16 @@
-#include "deploy/icp.hpp"
+#include "render/icp.hpp"
 
 #include <nanoflann.hpp>
 
 #include <Eigen/Geometry>
+#include <Eigen/SVD>
 
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <memory>
 
-namespace hgf::deploy {
+namespace hgf::render {
 
 namespace {
 
@@ -184,6 +185,97 @@ ZIcpReport z_only_icp(const std::vector<Eigen::Vector3d>& observed,
   return r;
 }
 
+RigidIcpReport rigid_icp(const std::vector<Eigen::Vector3d>& observed,
+                         const std::vector<Eigen::Vector3d>& model, const RigidIcpOptions& o) {
+  RigidIcpReport r;
+  const auto n_obs = static_cast<int64_t>(observed.size()),
+             n_mod = static_cast<int64_t>(model.size());
+  if (n_obs < o.min_points || n_mod < o.min_points) {
+    r.reason = "too few points: " + std::to_string(n_obs) + " depth points and " +
+               std::to_string(n_mod) + " camera-facing hand vertices (need " +
+               std::to_string(o.min_points) + " each)";
+    return r;
+  }
+  const Cloud cloud{observed};
+  Tree tree(3, cloud, nanoflann::KDTreeSingleIndexAdaptorParams(10));
+  tree.buildIndex();
+  const size_t keep =
+      std::max<size_t>(3, static_cast<size_t>(std::ceil(std::clamp(o.trim, 0.05, 1.0) *
+                                                        static_cast<double>(model.size()))));
+  std::vector<std::pair<double, size_t>> res(model.size());
+  std::vector<Eigen::Vector3d> x(model), nn(model.size());
+  const double r2 = o.consensus_distance * o.consensus_distance;
+  int64_t votes = 0;
+  // Matches of the current points x: nearest depth point, trimmed; the trimmed RMS and the votes.
+  auto match = [&] {
+    votes = 0;
+    for (size_t i = 0; i < x.size(); ++i) {
+      uint32_t idx = 0;
+      double d2 = 0;
+      tree.knnSearch(x[i].data(), 1, &idx, &d2);
+      nn[i] = observed[idx];
+      res[i] = {d2, i};
+      votes += d2 <= r2;
+    }
+    std::nth_element(res.begin(), res.begin() + static_cast<long>(keep - 1), res.end());
+    double acc = 0;
+    for (size_t k = 0; k < keep; ++k) acc += res[k].first;
+    return std::sqrt(acc / static_cast<double>(keep));
+  };
+  r.residual_before = r.residual = match();
+  r.votes_before = votes;
+  Eigen::Matrix4d T = Eigen::Matrix4d::Identity();
+  for (r.iterations = 1; r.iterations <= o.max_iterations; ++r.iterations) {
+    // The rigid motion that best maps the kept points onto their matches (least squares).
+    Eigen::Vector3d cx = Eigen::Vector3d::Zero(), cq = Eigen::Vector3d::Zero();
+    for (size_t k = 0; k < keep; ++k) cx += x[res[k].second], cq += nn[res[k].second];
+    cx /= static_cast<double>(keep), cq /= static_cast<double>(keep);
+    Eigen::Matrix3d H = Eigen::Matrix3d::Zero();
+    for (size_t k = 0; k < keep; ++k)
+      H += (x[res[k].second] - cx) * (nn[res[k].second] - cq).transpose();
+    const Eigen::JacobiSVD<Eigen::Matrix3d> svd(H, Eigen::ComputeFullU | Eigen::ComputeFullV);
+    Eigen::Matrix3d D = Eigen::Matrix3d::Identity();
+    D(2, 2) = (svd.matrixV() * svd.matrixU().transpose()).determinant() < 0 ? -1 : 1;
+    const Eigen::Matrix3d R = svd.matrixV() * D * svd.matrixU().transpose();
+    const Eigen::Vector3d t = cq - R * cx;
+    Eigen::Matrix4d step = Eigen::Matrix4d::Identity();
+    step.topLeftCorner<3, 3>() = R;
+    step.topRightCorner<3, 1>() = t;
+    T = step * T;
+    for (size_t i = 0; i < x.size(); ++i) x[i] = R * x[i] + t;
+    r.residual = match();
+    if (Eigen::AngleAxisd(R).angle() < o.tol_rotation &&
+        (R * cx + t - cx).norm() < o.tol_translation) {
+      r.converged = true;
+      break;
+    }
+  }
+  r.iterations = std::min(r.iterations, o.max_iterations);
+  r.votes = votes;
+  Eigen::Vector3d c = Eigen::Vector3d::Zero();
+  for (const auto& m : model) c += m;
+  c /= static_cast<double>(model.size());
+  r.rotation = Eigen::AngleAxisd(Eigen::Matrix3d(T.topLeftCorner<3, 3>())).angle();
+  r.translation = ((T * c.homogeneous()).head<3>() - c).norm();
+  if (!T.allFinite()) {
+    r.reason = "the registration diverged";
+  } else if (r.votes <= r.votes_before) {
+    r.reason = "it does not bring more hand vertices onto the depth (" + std::to_string(r.votes) +
+               " against " + std::to_string(r.votes_before) + ")";
+  } else if (r.rotation > o.max_rotation) {
+    r.reason = "the rotation of " + std::to_string(r.rotation) + " rad exceeds max_rotation";
+  } else if (r.translation > o.max_translation) {
+    r.reason = "the translation of " + std::to_string(r.translation) + " m exceeds max_translation";
+  }
+  if (!r.reason.empty()) {
+    r.T = Eigen::Matrix4d::Identity();
+    return r;
+  }
+  r.T = T;
+  r.applied = true;
+  return r;
+}
+
 void camera_facing(const Eigen::MatrixX3d& V, const Eigen::MatrixX3i& F,
                    std::vector<Eigen::Vector3d>& points, std::vector<Eigen::Vector3d>& normals) {
   Eigen::MatrixX3d N = Eigen::MatrixX3d::Zero(V.rows(), 3);
@@ -205,4 +297,22 @@ void camera_facing(const Eigen::MatrixX3d& V, const Eigen::MatrixX3i& F,
   }
 }
 
-}  // namespace hgf::deploy
+std::vector<Eigen::Vector3d> observed_points(const DepthImage& depth, const Intrinsics& K,
+                                             const std::array<double, 4>& box, double ref,
+                                             double window, int stride) {
+  std::vector<Eigen::Vector3d> pts;
+  const int x0 = std::max(0, static_cast<int>(std::floor(box[0])));
+  const int y0 = std::max(0, static_cast<int>(std::floor(box[1])));
+  const int x1 = std::min(depth.width, static_cast<int>(std::ceil(box[2])));
+  const int y1 = std::min(depth.height, static_cast<int>(std::ceil(box[3])));
+  for (int v = y0; v < y1; v += stride)
+    for (int u = x0; u < x1; u += stride) {
+      const float z = depth.metres[static_cast<size_t>(v) * static_cast<size_t>(depth.width) +
+                                   static_cast<size_t>(u)];
+      if (!(z > 0) || std::abs(z - ref) > window) continue;
+      pts.push_back(K.ray(u + 0.5, v + 0.5) * z);
+    }
+  return pts;
+}
+
+}  // namespace hgf::render

@@ -1,0 +1,86 @@
+#include "eval/placement.hpp"
+
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "core/error.hpp"
+#include "render/image_io.hpp"
+
+namespace hgf::eval {
+
+const char* wrist_name(Wrist w) {
+  return w == Wrist::True ? "true" : "estimated";
+}
+
+Wrist parse_wrist(const std::string& name, const std::string& where) {
+  if (name == "true") return Wrist::True;
+  check(name == "estimated", where,
+        "the wrist is '" + name +
+            "'; expected 'true' (the labels' wrist) or 'estimated' (the reconstructed wrist, "
+            "Z-only ICP with depth, as infer places grasps)");
+  return Wrist::Estimated;
+}
+
+render::Intrinsics crop_camera(const data::Sample& s, int S) {
+  render::Intrinsics full;
+  full.fx = s.K(0, 0), full.fy = s.K(1, 1), full.cx = s.K(0, 2), full.cy = s.K(1, 2);
+  full.width = s.image_size[0], full.height = s.image_size[1];
+  return render::crop_intrinsics(full, {s.crop_box[0], s.crop_box[1], s.crop_box[2]}, S);
+}
+
+WristPlacement estimated_wrist(const data::Sample& s, int S, const Eigen::MatrixX3d& hand,
+                               const Eigen::MatrixX3i& faces, const render::ZIcpOptions& icp,
+                               const render::RigidIcpOptions* rigid) {
+  const auto n = static_cast<size_t>(S) * static_cast<size_t>(S);
+  check(s.depth.size() == n && s.mask.size() == n, "eval --wrist estimated",
+        "sample " + std::to_string(s.index) + " has no " + std::to_string(S) + "x" +
+            std::to_string(S) + " depth crop and mask to correct the wrist with");
+  WristPlacement p;
+  const Eigen::Matrix4d T_W_cam = s.T_cam_wrist.inverse();
+  const Eigen::Matrix4d& T_cam_est = s.estimate.T_cam_wrist;
+  // The estimated hand in the camera, where the reconstructor put it.
+  Eigen::MatrixX3d V(hand.rows(), 3);
+  for (Eigen::Index v = 0; v < hand.rows(); ++v)
+    V.row(v) = (T_cam_est * hand.row(v).transpose().homogeneous()).head<3>().transpose();
+  std::vector<Eigen::Vector3d> model, normals;
+  render::camera_facing(V, faces, model, normals);
+  const Eigen::Vector3d centre = V.colwise().mean().transpose();
+  // The detection box: the visible hand's pixels (the rule example frames give infer).
+  double x0 = std::numeric_limits<double>::infinity(), y0 = x0, x1 = -x0, y1 = -x0;
+  for (int v = 0; v < S; ++v)
+    for (int u = 0; u < S; ++u)
+      if (s.mask[static_cast<size_t>(v) * static_cast<size_t>(S) + static_cast<size_t>(u)] == 1) {
+        x0 = std::min<double>(x0, u), y0 = std::min<double>(y0, v);
+        x1 = std::max<double>(x1, u + 1), y1 = std::max<double>(y1, v + 1);
+      }
+  std::vector<Eigen::Vector3d> observed;
+  if (x1 > x0) {
+    render::DepthImage depth;
+    depth.width = depth.height = S;
+    depth.metres = s.depth;
+    observed = render::observed_points(depth, crop_camera(s, S), {x0, y0, x1, y1}, centre.z(),
+                                       icp.max_shift);
+  }
+  p.icp = render::z_only_icp(observed, model, normals, centre, icp);
+  Eigen::Matrix4d T_cam_icp = T_cam_est;
+  if (p.icp.applied) T_cam_icp.topRightCorner<3, 1>() += p.icp.shift * p.icp.ray;
+  if (rigid && p.icp.applied) {
+    const Eigen::Vector3d shift = p.icp.shift * p.icp.ray;
+    for (auto& x : model) x += shift;
+    p.rigid = render::rigid_icp(observed, model, *rigid);
+    T_cam_icp = p.rigid.T * T_cam_icp;
+  }
+  p.T_wrist_rgb = T_W_cam * T_cam_est;
+  p.T_wrist_depth = T_W_cam * T_cam_icp;
+  p.rotation_error =
+      Eigen::AngleAxisd(Eigen::Matrix3d(p.T_wrist_rgb.topLeftCorner<3, 3>())).angle();
+  p.translation_error = p.T_wrist_rgb.topRightCorner<3, 1>().norm();
+  p.translation_error_icp = p.T_wrist_depth.topRightCorner<3, 1>().norm();
+  p.rotation_error_icp =
+      Eigen::AngleAxisd(Eigen::Matrix3d(p.T_wrist_depth.topLeftCorner<3, 3>())).angle();
+  return p;
+}
+
+}  // namespace hgf::eval

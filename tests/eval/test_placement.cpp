@@ -1,0 +1,247 @@
+// The estimated-wrist placement (eval/placement.hpp) against closed forms: an estimate that only
+// moves the wrist along the ray, or only rotates it, gives T_W_W′ as constructed; the Z-only ICP
+// on the rendered depth crop undoes the depth error (as the ICP's own tests on the same
+// frames); no hand pixels: the ICP refuses and the RGB-D placement is the RGB one. And
+// evaluate() with Wrist::Estimated simulates every generated grasp at T_obj_W · T_W_W′ · g,
+// checked by simulating them again here with a placement computed from the sample's two wrists.
+#include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <cmath>
+
+#include "core/error.hpp"
+#include "data/shard.hpp"
+#include "data/synth.hpp"
+#include "eval/evaluate.hpp"
+#include "eval/placement.hpp"
+#include "hand/procedural.hpp"
+#include "labels/gripper.hpp"
+#include "labels/primitive.hpp"
+#include "model/grasp_model.hpp"
+#include "sim/simulator.hpp"
+#include "support/errors.hpp"
+#include "support/scratch.hpp"
+#include "support/tiny_data.hpp"
+
+namespace hgf {
+namespace {
+
+Eigen::MatrixX3i hand_faces() {
+  const hand::ProceduralHand h;
+  const auto faces = h.data().faces.contiguous();
+  Eigen::MatrixX3i F(faces.size(0), 3);
+  const auto* d = faces.data_ptr<int64_t>();
+  for (Eigen::Index i = 0; i < F.rows(); ++i)
+    for (int k = 0; k < 3; ++k) F(i, k) = static_cast<int>(d[i * 3 + k]);
+  return F;
+}
+
+Eigen::MatrixX3d true_vertices(const data::Sample& s) {  // wrist frame W
+  Eigen::MatrixX3d V(static_cast<Eigen::Index>(s.hand_vertices.size() / 3), 3);
+  for (Eigen::Index v = 0; v < V.rows(); ++v)
+    for (int a = 0; a < 3; ++a) V(v, a) = s.hand_vertices[static_cast<size_t>(v * 3 + a)];
+  return V;
+}
+
+Eigen::Vector3d centre_in_camera(const data::Sample& s) {
+  const auto V = true_vertices(s);
+  const Eigen::Vector3d c = V.colwise().mean().transpose();
+  return (s.T_cam_wrist * c.homogeneous()).head<3>();
+}
+
+TEST(EstimatedWrist, DepthErrorIsTheConstructedOffsetAndTheIcpUndoesIt) {
+  const auto dir = test::write_rendered_frames(test::scratch_dir("placement", "depth"), 8, 5, 128);
+  const data::Dataset ds(dir);
+  const auto F = hand_faces();
+  std::vector<double> after;
+  for (int64_t i = 0; i < ds.size(); ++i) {
+    auto s = ds.get(i);
+    const auto V = true_vertices(s);  // the estimate's articulation is the truth's here
+    const Eigen::Vector3d ray = centre_in_camera(s).normalized();
+    for (double delta : {-0.08, -0.03, 0.04, 0.09}) {
+      s.estimate.T_cam_wrist = s.T_cam_wrist;
+      s.estimate.T_cam_wrist.topRightCorner<3, 1>() += delta * ray;
+      const auto p = eval::estimated_wrist(s, ds.crop_size(), V, F);
+      // T_W_W′ = T_cam_W⁻¹ · Translate(δ ray) · T_cam_W: the rotation I, the translation
+      // R_cam_Wᵀ δ ray.
+      const Eigen::Vector3d t = s.T_cam_wrist.topLeftCorner<3, 3>().transpose() * (delta * ray);
+      EXPECT_LT((p.T_wrist_rgb.topLeftCorner<3, 3>() - Eigen::Matrix3d::Identity()).norm(), 1e-9);
+      EXPECT_LT((p.T_wrist_rgb.topRightCorner<3, 1>() - t).norm(), 1e-9);
+      EXPECT_NEAR(p.translation_error, std::abs(delta), 1e-9);
+      EXPECT_NEAR(p.rotation_error, 0.0, 1e-7);
+      ASSERT_TRUE(p.icp.applied) << p.icp.reason;
+      // The ICP moves the wrist along its ray only: the rotation stays, the error shrinks.
+      EXPECT_LT((p.T_wrist_depth.topLeftCorner<3, 3>() - Eigen::Matrix3d::Identity()).norm(), 1e-9);
+      EXPECT_NEAR(p.translation_error_icp, (p.T_wrist_depth.topRightCorner<3, 1>().norm()), 1e-12);
+      EXPECT_LT(p.translation_error_icp, 0.01) << "frame " << i << ", δ " << delta;
+      after.push_back(p.translation_error_icp);
+    }
+  }
+  std::sort(after.begin(), after.end());
+  EXPECT_LT(after[after.size() / 2], 0.005);
+}
+
+TEST(EstimatedWrist, RotationErrorIsTheConstructedAngleAndOnlyTheRigidIcpCorrectsIt) {
+  const auto dir = test::write_rendered_frames(test::scratch_dir("placement", "rot"), 3, 9, 96);
+  const data::Dataset ds(dir);
+  const auto F = hand_faces();
+  std::vector<double> after;  // the rotation error after the rigid refinement
+  for (int64_t i = 0; i < ds.size(); ++i) {
+    auto s = ds.get(i);
+    const auto V = true_vertices(s);
+    for (double deg : {5.0, 17.0, 40.0}) {
+      const double a = deg * 3.14159265358979323846 / 180.0;
+      const Eigen::Matrix3d dR =
+          Eigen::AngleAxisd(a, Eigen::Vector3d(1, 2, -1).normalized()).toRotationMatrix();
+      s.estimate.T_cam_wrist = s.T_cam_wrist;
+      s.estimate.T_cam_wrist.topLeftCorner<3, 3>() = dR * s.T_cam_wrist.topLeftCorner<3, 3>();
+      const auto p = eval::estimated_wrist(s, ds.crop_size(), V, F);
+      EXPECT_NEAR(p.rotation_error, a, 1e-9);
+      EXPECT_NEAR(p.translation_error, 0.0, 1e-12);
+      // T_W_W′'s rotation is R_cam_Wᵀ dR R_cam_W (a rotation about the wrist origin).
+      const Eigen::Matrix3d R = s.T_cam_wrist.topLeftCorner<3, 3>();
+      EXPECT_LT((p.T_wrist_rgb.topLeftCorner<3, 3>() - R.transpose() * dR * R).norm(), 1e-9);
+      EXPECT_LT(
+          (p.T_wrist_depth.topLeftCorner<3, 3>() - p.T_wrist_rgb.topLeftCorner<3, 3>()).norm(),
+          1e-12);
+      EXPECT_NEAR(p.rotation_error_icp, p.rotation_error, 1e-9);
+      EXPECT_FALSE(p.rigid.applied);
+      // With the rigid refinement the RGB-D placement's rotation error shrinks (the estimate's
+      // articulation is exact here); the RGB placement is the reconstruction's, unchanged.
+      const render::RigidIcpOptions rigid;
+      const auto q = eval::estimated_wrist(s, ds.crop_size(), V, F, {}, &rigid);
+      EXPECT_EQ(q.T_wrist_rgb, p.T_wrist_rgb);
+      if (deg < 30) {
+        EXPECT_TRUE(q.rigid.applied) << q.rigid.reason;
+        after.push_back(q.rotation_error_icp);
+      }
+    }
+  }
+  std::sort(after.begin(), after.end());
+  EXPECT_LT(after[after.size() / 2], 3 * 3.14159265358979323846 / 180);
+}
+
+TEST(EstimatedWrist, WithoutHandPixelsTheIcpRefusesAndBadCropsAreErrors) {
+  const auto dir = test::write_rendered_frames(test::scratch_dir("placement", "none"), 1, 5, 64);
+  const data::Dataset ds(dir);
+  auto s = ds.get(0);
+  const auto V = true_vertices(s);
+  const auto F = hand_faces();
+  s.estimate.T_cam_wrist = s.T_cam_wrist;
+  s.estimate.T_cam_wrist(2, 3) += 0.05;
+  for (auto& m : s.mask) m = m == 1 ? 0 : m;  // the hand hidden: no detection box
+  const auto p = eval::estimated_wrist(s, ds.crop_size(), V, F);
+  EXPECT_FALSE(p.icp.applied);
+  EXPECT_FALSE(p.icp.reason.empty());
+  EXPECT_EQ(p.T_wrist_depth, p.T_wrist_rgb);
+  EXPECT_EQ(p.translation_error_icp, p.translation_error);
+  s.depth.pop_back();
+  EXPECT_NE(test::error_of([&] {
+              eval::estimated_wrist(s, ds.crop_size(), V, F);
+            }).find("no 64x64 depth crop"),
+            std::string::npos);
+  EXPECT_EQ(eval::parse_wrist("true", "--wrist"), eval::Wrist::True);
+  EXPECT_EQ(eval::parse_wrist("estimated", "--wrist"), eval::Wrist::Estimated);
+  const auto msg = test::error_of([] { eval::parse_wrist("camera", "--wrist"); });
+  EXPECT_NE(msg.find("--wrist"), std::string::npos);
+  EXPECT_NE(msg.find("'camera'"), std::string::npos);
+  EXPECT_NE(msg.find("'estimated'"), std::string::npos);
+}
+
+// evaluate() with the estimated wrist: every generated grasp of every sample, taken from the
+// true-wrist run of the same seed (its ranking cases), simulated again here at
+// T_obj_W · T_cam_W⁻¹ · T_cam_W′ · g, gives the estimated-wrist run's per-sample counts; the
+// recorded wrist errors are those of that placement; the labels did not move.
+TEST(EstimatedWrist, EvaluationSimulatesGraspsThroughTheReconstructedWrist) {
+  const std::string dir = test::scratch_dir("placement", "eval");
+  data::SynthRunOptions so;
+  so.samples = 4;
+  so.seed = 23;
+  so.quiet = true;
+  data::SynthOptions opts;
+  opts.hand_noise = data::hand_noise("wilor");
+  data::run_synth(dir, opts, so);
+  const data::Dataset ds(dir, "all");
+  auto m = model::load_model(std::string(HGF_SOURCE_DIR) + "/models/hograspflow-small");
+  eval::EvalOptions e;
+  e.split = "all";
+  e.simulate = true;
+  e.baselines = false;
+  e.sim_max_labels = 2;
+  e.sampler.grasps = 16;
+  e.sampler.ode.steps = 3;
+  std::vector<eval::RankingCase> cases;
+  auto at_true = e;
+  at_true.on_ranking_case = [&](eval::RankingCase&& c) { cases.push_back(std::move(c)); };
+  const auto a = eval::evaluate(m, ds, at_true, "true wrist", true);
+  auto at_est = e;
+  at_est.wrist = eval::Wrist::Estimated;
+  const auto b = eval::evaluate(m, ds, at_est, "estimated wrist", true);
+  ASSERT_EQ(a.samples.size(), b.samples.size());
+  ASSERT_FALSE(cases.empty());
+  int64_t moved = 0;
+  for (const auto& c : cases) {
+    const auto s = ds.get(c.index);
+    const auto it = std::find_if(b.samples.begin(), b.samples.end(),
+                                 [&](const auto& x) { return x.index == c.index; });
+    ASSERT_NE(it, b.samples.end());
+    const auto& bs = it->sim;
+    ASSERT_TRUE(bs.has_placement);
+    const Eigen::Matrix4d E = s.T_cam_wrist.inverse() * s.estimate.T_cam_wrist;
+    EXPECT_NEAR(bs.wrist_rotation_error,
+                Eigen::AngleAxisd(Eigen::Matrix3d(E.topLeftCorner<3, 3>())).angle(), 1e-9);
+    EXPECT_NEAR(bs.wrist_translation_error, (E.topRightCorner<3, 1>().norm()), 1e-9);
+    labels::Primitive shape;
+    shape.kind = static_cast<labels::Primitive::Kind>(static_cast<int>(s.object_shape[0]));
+    shape.dims = {s.object_shape[1], s.object_shape[2], s.object_shape[3]};
+    const sim::Simulator simulator(labels::default_gripper(), sim::SimObject::from_primitive(shape),
+                                   e.sim);
+    std::vector<Eigen::Isometry3d> poses;
+    for (const auto& g : c.generated) poses.emplace_back(s.T_wrist_obj.inverse() * E * g);
+    int64_t held = 0;
+    for (const auto& r : simulator.run_all(poses)) held += r.outcome == sim::Outcome::Success;
+    EXPECT_EQ(bs.generated.trials, static_cast<int64_t>(c.generated.size()));
+    EXPECT_EQ(bs.generated.success, held) << "sample " << c.index;
+    const auto ia = std::find_if(a.samples.begin(), a.samples.end(),
+                                 [&](const auto& x) { return x.index == c.index; });
+    EXPECT_EQ(ia->sim.labels.success, bs.labels.success);
+    EXPECT_EQ(ia->sim.labels.trials, bs.labels.trials);
+    EXPECT_FALSE(ia->sim.has_placement);
+    moved += E.topRightCorner<3, 1>().norm() > 1e-3;
+  }
+  EXPECT_GT(moved, 0) << "the estimates all sit at the true wrist: the test checks nothing";
+  // per_sample.jsonl keeps the placement's fields.
+  const auto back = eval::SampleMetrics::from_json(b.samples[0].to_json()).sim;
+  EXPECT_TRUE(back.has_placement);
+  EXPECT_EQ(back.wrist_rotation_error, b.samples[0].sim.wrist_rotation_error);
+  EXPECT_EQ(back.wrist_translation_error_icp, b.samples[0].sim.wrist_translation_error_icp);
+  EXPECT_EQ(back.icp_applied, b.samples[0].sim.icp_applied);
+  // The summary's wrist block, only for the estimated placement.
+  EXPECT_TRUE(a.summary()["sim"]["wrist"].is_null());
+  EXPECT_EQ(b.summary()["sim"]["wrist"]["samples"].get<int64_t>(),
+            static_cast<int64_t>(cases.size()));
+  // Its quarters by rotation error: ascending, every simulated sample in one, one each here.
+  ASSERT_EQ(cases.size(), 4u) << "the quarters below assume 4 simulated samples";
+  std::vector<double> rot;
+  for (const auto& x : b.samples)
+    rot.push_back(x.sim.wrist_rotation_error * 180 / 3.14159265358979323846);
+  std::sort(rot.begin(), rot.end());
+  const auto bins = b.summary()["sim_by_wrist_rotation"];
+  ASSERT_EQ(bins.size(), 4u);
+  for (size_t q = 0; q < 4; ++q) {
+    EXPECT_NEAR(bins[q]["rotation_error_deg_min"].get<double>(), rot[q], 1e-9);
+    EXPECT_NEAR(bins[q]["rotation_error_deg_max"].get<double>(), rot[q], 1e-9);
+    EXPECT_EQ(bins[q]["sim"]["samples"].get<int64_t>(), 1);
+  }
+  EXPECT_FALSE(a.summary().contains("sim_by_wrist_rotation"));
+  // The ranking sweep re-ranks at the true wrist.
+  at_est.on_ranking_case = [](eval::RankingCase&&) {};
+  EXPECT_NE(test::error_of([&] {
+              eval::evaluate(m, ds, at_est, "sweep", true);
+            }).find("cannot run with the estimated wrist"),
+            std::string::npos);
+}
+
+}  // namespace
+}  // namespace hgf
