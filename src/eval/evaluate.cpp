@@ -324,8 +324,10 @@ SampleSim sample_sim_from_json(const nlohmann::json& j) {
     s.wrist_translation_error = w.at("translation_error");
     s.wrist_translation_error_icp = w.at("translation_error_icp");
     s.icp_applied = w.at("icp_applied");
-    s.wrist_rotation_error_icp = w.at("rotation_error_icp");
-    s.rigid_applied = w.at("rigid_applied");
+    // Absent from evaluations written before the rigid refinement: the Z-only ICP alone, which
+    // moves no rotation.
+    s.wrist_rotation_error_icp = w.value("rotation_error_icp", s.wrist_rotation_error);
+    s.rigid_applied = w.value("rigid_applied", false);
   }
   return s;
 }

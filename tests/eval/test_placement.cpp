@@ -217,6 +217,13 @@ TEST(EstimatedWrist, EvaluationSimulatesGraspsThroughTheReconstructedWrist) {
   EXPECT_EQ(back.wrist_rotation_error, b.samples[0].sim.wrist_rotation_error);
   EXPECT_EQ(back.wrist_translation_error_icp, b.samples[0].sim.wrist_translation_error_icp);
   EXPECT_EQ(back.icp_applied, b.samples[0].sim.icp_applied);
+  // A record written before the rigid refinement (no rotation after the ICP): the Z-only ICP's.
+  auto old = b.samples[0].to_json();
+  old["sim"]["wrist"].erase("rotation_error_icp");
+  old["sim"]["wrist"].erase("rigid_applied");
+  const auto before_rigid = eval::SampleMetrics::from_json(old).sim;
+  EXPECT_EQ(before_rigid.wrist_rotation_error_icp, b.samples[0].sim.wrist_rotation_error);
+  EXPECT_FALSE(before_rigid.rigid_applied);
   // The summary's wrist block, only for the estimated placement.
   EXPECT_TRUE(a.summary()["sim"]["wrist"].is_null());
   EXPECT_EQ(b.summary()["sim"]["wrist"]["samples"].get<int64_t>(),
