@@ -74,6 +74,15 @@ PoseSet replicate(const PoseSet& s, size_t times) {
   return out;
 }
 
+// A random ranking of a random subset of n grasps (a ranking drops grasps).
+std::vector<int> random_ranking(size_t n, std::mt19937& rng) {
+  std::vector<int> o(n);
+  std::iota(o.begin(), o.end(), 0);
+  std::shuffle(o.begin(), o.end(), rng);
+  o.resize(rng() % (n + 1));
+  return o;
+}
+
 // eval --simulate's batch layout, against the rules stated for it: full mode runs every
 // generated grasp at its own index; ranked-only mode runs the RGB top k first, in rank order;
 // the depth top k not yet in the batch follow the baselines, in rank order; every ranked grasp
@@ -82,14 +91,7 @@ TEST(TrialPlan, MatchesTheStatedBatchLayout) {
   std::mt19937 rng(11);
   for (int rep = 0; rep < 200; ++rep) {
     const size_t n = 1 + rng() % 40, base = rng() % 7, k = 1 + rng() % 12;
-    auto ranking = [&] {  // a random ranking of a random subset (ranking drops grasps)
-      std::vector<int> o(n);
-      std::iota(o.begin(), o.end(), 0);
-      std::shuffle(o.begin(), o.end(), rng);
-      o.resize(rng() % (n + 1));
-      return o;
-    };
-    const auto rgb = ranking(), depth = ranking();
+    const auto rgb = random_ranking(n, rng), depth = random_ranking(n, rng);
     for (const bool ranked_only : {false, true}) {
       const auto p = eval::plan_trials(n, rgb, depth, k, ranked_only, base);
       ASSERT_EQ(p.trial_of.size(), n);
@@ -146,14 +148,7 @@ TEST(TrialPlan, UnsharedPlacementsRunTheDepthTopKSeparately) {
   std::mt19937 rng(12);
   for (int rep = 0; rep < 200; ++rep) {
     const size_t n = 1 + rng() % 40, base = rng() % 7, k = 1 + rng() % 12;
-    auto ranking = [&] {
-      std::vector<int> o(n);
-      std::iota(o.begin(), o.end(), 0);
-      std::shuffle(o.begin(), o.end(), rng);
-      o.resize(rng() % (n + 1));
-      return o;
-    };
-    const auto rgb = ranking(), depth = ranking();
+    const auto rgb = random_ranking(n, rng), depth = random_ranking(n, rng);
     for (const bool ranked_only : {false, true}) {
       const auto shared = eval::plan_trials(n, rgb, depth, k, ranked_only, base);
       const auto p = eval::plan_trials(n, rgb, depth, k, ranked_only, base, false);

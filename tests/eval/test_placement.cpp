@@ -15,27 +15,17 @@
 #include "data/synth.hpp"
 #include "eval/evaluate.hpp"
 #include "eval/placement.hpp"
-#include "hand/procedural.hpp"
 #include "labels/gripper.hpp"
 #include "labels/primitive.hpp"
 #include "model/grasp_model.hpp"
 #include "sim/simulator.hpp"
 #include "support/errors.hpp"
+#include "support/hand_faces.hpp"
 #include "support/scratch.hpp"
 #include "support/tiny_data.hpp"
 
 namespace hgf {
 namespace {
-
-Eigen::MatrixX3i hand_faces() {
-  const hand::ProceduralHand h;
-  const auto faces = h.data().faces.contiguous();
-  Eigen::MatrixX3i F(faces.size(0), 3);
-  const auto* d = faces.data_ptr<int64_t>();
-  for (Eigen::Index i = 0; i < F.rows(); ++i)
-    for (int k = 0; k < 3; ++k) F(i, k) = static_cast<int>(d[i * 3 + k]);
-  return F;
-}
 
 Eigen::MatrixX3d true_vertices(const data::Sample& s) {  // wrist frame W
   Eigen::MatrixX3d V(static_cast<Eigen::Index>(s.hand_vertices.size() / 3), 3);
@@ -53,7 +43,7 @@ Eigen::Vector3d centre_in_camera(const data::Sample& s) {
 TEST(EstimatedWrist, DepthErrorIsTheConstructedOffsetAndTheIcpUndoesIt) {
   const auto dir = test::write_rendered_frames(test::scratch_dir("placement", "depth"), 8, 5, 128);
   const data::Dataset ds(dir);
-  const auto F = hand_faces();
+  const auto F = test::procedural_hand_faces();
   std::vector<double> after;
   for (int64_t i = 0; i < ds.size(); ++i) {
     auto s = ds.get(i);
@@ -85,7 +75,7 @@ TEST(EstimatedWrist, DepthErrorIsTheConstructedOffsetAndTheIcpUndoesIt) {
 TEST(EstimatedWrist, RotationErrorIsTheConstructedAngleAndOnlyTheRigidIcpCorrectsIt) {
   const auto dir = test::write_rendered_frames(test::scratch_dir("placement", "rot"), 3, 9, 96);
   const data::Dataset ds(dir);
-  const auto F = hand_faces();
+  const auto F = test::procedural_hand_faces();
   std::vector<double> after;  // the rotation error after the rigid refinement
   for (int64_t i = 0; i < ds.size(); ++i) {
     auto s = ds.get(i);
@@ -127,7 +117,7 @@ TEST(EstimatedWrist, WithoutHandPixelsTheIcpRefusesAndBadCropsAreErrors) {
   const data::Dataset ds(dir);
   auto s = ds.get(0);
   const auto V = true_vertices(s);
-  const auto F = hand_faces();
+  const auto F = test::procedural_hand_faces();
   s.estimate.T_cam_wrist = s.T_cam_wrist;
   s.estimate.T_cam_wrist(2, 3) += 0.05;
   for (auto& m : s.mask) m = m == 1 ? 0 : m;  // the hand hidden: no detection box

@@ -11,8 +11,8 @@
 
 #include "data/shard.hpp"
 #include "data/synth.hpp"
-#include "hand/procedural.hpp"
 #include "render/icp.hpp"
+#include "support/hand_faces.hpp"
 #include "support/scratch.hpp"
 #include "support/tiny_data.hpp"
 
@@ -49,20 +49,10 @@ Frame frame_of(const data::Sample& s, int S, const Eigen::MatrixX3i& F) {
   return f;
 }
 
-Eigen::MatrixX3i hand_faces() {
-  const hand::ProceduralHand h;
-  const auto faces = h.data().faces.contiguous();
-  Eigen::MatrixX3i F(faces.size(0), 3);
-  const auto* d = faces.data_ptr<int64_t>();
-  for (Eigen::Index i = 0; i < F.rows(); ++i)
-    for (int k = 0; k < 3; ++k) F(i, k) = static_cast<int>(d[i * 3 + k]);
-  return F;
-}
-
 TEST(ZIcp, UndoesDepthShiftsOnRenderedFrames) {
   const auto dir = test::write_rendered_frames(test::scratch_dir("deploy", "icp"), 8, 5, 128);
   const data::Dataset ds(dir);
-  const auto F = hand_faces();
+  const auto F = test::procedural_hand_faces();
   for (bool plane : {false, true}) {
     std::vector<double> errors;
     for (int64_t i = 0; i < ds.size(); ++i) {
@@ -99,7 +89,7 @@ TEST(ZIcp, UndoesDepthShiftsOnRenderedFrames) {
 TEST(ZIcp, ObjectPixelsInTheBoxDoNotPullTheHandOffItsDepth) {
   const auto dir = test::write_rendered_frames(test::scratch_dir("deploy", "icp_box"), 60, 5, 160);
   const data::Dataset ds(dir);
-  const auto F = hand_faces();
+  const auto F = test::procedural_hand_faces();
   const int S = ds.crop_size();
   double worst = 0, worst_without = 0;
   for (int64_t i = 0; i < ds.size(); ++i) {
@@ -174,7 +164,7 @@ TEST(ZIcp, RefusesWithoutEnoughDepth) {
 TEST(RigidIcp, UndoesRotationsOfTheHandOnRenderedFrames) {
   const auto dir = test::write_rendered_frames(test::scratch_dir("render", "rigid"), 8, 5, 128);
   const data::Dataset ds(dir);
-  const auto F = hand_faces();
+  const auto F = test::procedural_hand_faces();
   std::vector<double> angle, offset;
   for (int64_t i = 0; i < ds.size(); ++i) {
     const auto f = frame_of(ds.get(i), ds.crop_size(), F);
