@@ -367,6 +367,12 @@ hgf_expect_error(cli.sweep_ranking_bad_opening "--collision-at-max-opening: Valu
                  $<TARGET_FILE:hograspflow> sweep-ranking --model m --data d --collision-at-max-opening 0,2)
 hgf_expect_error(cli.sweep_ranking_bad_obstacles "--contact-obstacles: Value 3 not in range"
                  $<TARGET_FILE:hograspflow> sweep-ranking --model m --data d --contact-obstacles 3)
+hgf_expect_error(cli.eval_bad_wrist "--wrist: the wrist is 'camera'; expected 'true'"
+                 $<TARGET_FILE:hograspflow> eval --model m --data d --simulate --wrist camera)
+hgf_expect_error(cli.eval_wrist_needs_simulate "--wrist: needs --simulate"
+                 $<TARGET_FILE:hograspflow> eval --model m --data d --wrist estimated)
+hgf_expect_error(cli.eval_icp_rigid_needs_estimated_wrist "--icp-rigid: needs --wrist estimated"
+                 $<TARGET_FILE:hograspflow> eval --model m --data d --simulate --no-icp-rigid)
 hgf_expect_error(cli.sweep_steps_bad_solver "--solvers" $<TARGET_FILE:hograspflow> sweep-steps --model m --data d --solvers euler,rk5)
 hgf_expect_error(cli.ablate_bad_budget "--budget" $<TARGET_FILE:hograspflow> ablate --budget medium)
 hgf_expect_error(cli.ablate_bad_hand_noise "--hand-noise" $<TARGET_FILE:hograspflow> ablate --hand-noise 3x)

@@ -187,10 +187,11 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
                     "labels' wrist, as if the hand estimate's wrist were right) or 'estimated' "
                     "(as infer places them: the reconstructed wrist, the Z-only ICP on the depth "
                     "crop for the RGB-D ranking; docs/evaluation.md)");
-    sub->add_flag("--icp-rigid,!--no-icp-rigid", a->e.icp_rigid,
-                  "--wrist estimated: after the Z-only ICP, register the hand to the depth in "
-                  "all six degrees of freedom (corrects the wrist rotation too; default on, as "
-                  "infer; --no-icp-rigid: the paper's Z-only ICP)");
+    auto* rigid =
+        sub->add_flag("--icp-rigid,!--no-icp-rigid", a->e.icp_rigid,
+                      "--wrist estimated: after the Z-only ICP, register the hand to the depth in "
+                      "all six degrees of freedom (corrects the wrist rotation too; default on, as "
+                      "infer; --no-icp-rigid: the paper's Z-only ICP)");
     sub->add_option("--sim-max-labels", a->e.sim_max_labels,
                     "ground-truth labels simulated per sample (evenly spaced)")
         ->check(CLI::Range(1, 100000));
@@ -206,7 +207,7 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
                     "(label-hograspnet data)");
     sub->add_option("--regions", a->e.hand_regions, "CPF region file for a MANO hand model");
     add_sampler_args(sub, a->s);
-    cmds.add(sub, [a, clearance] {
+    cmds.add(sub, [a, clearance, rigid] {
       auto o = a->e;
       o.near_rotation = a->near_rotation_deg * 3.14159265358979323846 / 180.0;
       // Ranked as infer ranks with this model (its ranking.json), the clearance as given.
@@ -218,6 +219,8 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
       }
       o.wrist = eval::parse_wrist(a->wrist, "--wrist");
       check(o.simulate || o.wrist == eval::Wrist::True, "--wrist", "needs --simulate");
+      check(rigid->count() == 0 || o.wrist == eval::Wrist::Estimated, "--icp-rigid",
+            "needs --wrist estimated (the true wrist is not corrected)");
       auto m = model::load_model(a->model, command_device(a->device, "eval"));
       const data::Dataset ds(a->data, a->e.split);
       // Sampled as infer samples with this model (its sampler.json), the flags on top.

@@ -550,15 +550,17 @@ nlohmann::json EvalResult::summary() const {
          {"outcomes", outcomes},
          // Wrist::Estimated: medians over the simulated samples of the estimate's wrist error
          // (degrees, millimetres) before and after the ICP, and the share the ICP corrected.
-         {"wrist", rot.empty()
-                       ? nlohmann::json()
-                       : nlohmann::json({{"samples", rot.size()},
-                                         {"rotation_error_deg", stats(rot).median},
-                                         {"translation_error_mm", stats(trans).median},
-                                         {"translation_error_icp_mm", stats(trans_icp).median},
-                                         {"rotation_error_icp_deg", stats(rot_icp).median},
-                                         {"icp_applied", share(icp_applied, ns)},
-                                         {"rigid_applied", share(rigid_applied, ns)}})}});
+         {"wrist",
+          rot.empty()
+              ? nlohmann::json()
+              : nlohmann::json(
+                    {{"samples", rot.size()},
+                     {"rotation_error_deg", stats(rot).median},
+                     {"translation_error_mm", stats(trans).median},
+                     {"translation_error_icp_mm", stats(trans_icp).median},
+                     {"rotation_error_icp_deg", stats(rot_icp).median},
+                     {"icp_applied", share(icp_applied, static_cast<int64_t>(rot.size()))},
+                     {"rigid_applied", share(rigid_applied, static_cast<int64_t>(rot.size()))}})}});
   };
   std::vector<const SampleMetrics*> all;
   for (const auto& s : samples) all.push_back(&s);

@@ -188,6 +188,13 @@ ZIcpReport z_only_icp(const std::vector<Eigen::Vector3d>& observed,
 RigidIcpReport rigid_icp(const std::vector<Eigen::Vector3d>& observed,
                          const std::vector<Eigen::Vector3d>& model, const RigidIcpOptions& o) {
   RigidIcpReport r;
+  if (!(o.min_points >= 3 && o.max_iterations >= 1 && o.trim > 0 && o.trim <= 1 &&
+        o.consensus_distance > 0 && o.max_rotation >= 0 && o.max_translation >= 0)) {
+    r.reason =
+        "the options need min_points >= 3, max_iterations >= 1, trim in (0, 1], "
+        "consensus_distance > 0 and limits >= 0";
+    return r;
+  }
   const auto n_obs = static_cast<int64_t>(observed.size()),
              n_mod = static_cast<int64_t>(model.size());
   if (n_obs < o.min_points || n_mod < o.min_points) {

@@ -2,8 +2,8 @@
 // moves the wrist along the ray, or only rotates it, gives T_W_W′ as constructed; the Z-only ICP
 // on the rendered depth crop undoes the depth error (as the ICP's own tests on the same
 // frames); no hand pixels: the ICP refuses and the RGB-D placement is the RGB one. And
-// evaluate() with Wrist::Estimated simulates every generated grasp at T_obj_W · T_W_W′ · g,
-// checked by simulating them again here with a placement computed from the sample's two wrists.
+// evaluate() with Wrist::Estimated simulates every generated grasp at T_obj_W · T_W_W′ · g and
+// the RGB-D top 10 at the ICP-corrected placement, checked by simulating them again here.
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
@@ -15,6 +15,7 @@
 #include "data/synth.hpp"
 #include "eval/evaluate.hpp"
 #include "eval/placement.hpp"
+#include "eval/ranking.hpp"
 #include "labels/gripper.hpp"
 #include "labels/primitive.hpp"
 #include "model/grasp_model.hpp"
@@ -161,6 +162,7 @@ TEST(EstimatedWrist, EvaluationSimulatesGraspsThroughTheReconstructedWrist) {
   e.sim_max_labels = 2;
   e.sampler.grasps = 16;
   e.sampler.ode.steps = 3;
+  const auto F = test::procedural_hand_faces();
   std::vector<eval::RankingCase> cases;
   auto at_true = e;
   at_true.on_ranking_case = [&](eval::RankingCase&& c) { cases.push_back(std::move(c)); };
@@ -193,6 +195,38 @@ TEST(EstimatedWrist, EvaluationSimulatesGraspsThroughTheReconstructedWrist) {
     for (const auto& r : simulator.run_all(poses)) held += r.outcome == sim::Outcome::Success;
     EXPECT_EQ(bs.generated.trials, static_cast<int64_t>(c.generated.size()));
     EXPECT_EQ(bs.generated.success, held) << "sample " << c.index;
+    // The RGB-D ranking's trials: the grasps, the estimated hand and its contacts placed by
+    // estimated_wrist's T_wrist_depth (checked against closed forms above), ranked again with
+    // the depth crop, the top 10 run at their batch positions after the labels.
+    Eigen::MatrixX3d hand(static_cast<Eigen::Index>(c.hand_vertices.size()), 3);
+    for (Eigen::Index v = 0; v < hand.rows(); ++v)
+      hand.row(v) = c.hand_vertices[static_cast<size_t>(v)].transpose();
+    const render::RigidIcpOptions rigid;  // evaluate()'s default, as infer's
+    const auto pl = eval::estimated_wrist(s, ds.crop_size(), hand, F, {}, &rigid);
+    EXPECT_NEAR(bs.wrist_translation_error_icp, pl.translation_error_icp, 1e-12);
+    PoseSet placed;
+    for (const auto& g : c.generated) placed.push_back(pl.T_wrist_depth * g);
+    std::vector<Eigen::Vector3d> placed_hand, contacts;
+    for (size_t v = 0; v < c.hand_vertices.size(); ++v) {
+      placed_hand.push_back((pl.T_wrist_depth * c.hand_vertices[v].homogeneous()).head<3>());
+      if (c.contact_prob[v] >= e.rank.contact_threshold) contacts.push_back(placed_hand.back());
+    }
+    const auto ranking =
+        eval::rank_grasps(placed, eval::grasp_density(c.generated), contacts,
+                          eval::drop_hand_points(c.scene, placed_hand, e.rank.hand_clearance), true,
+                          labels::default_gripper(), e.rank);
+    const size_t top = std::min<size_t>(10, ranking.order.size());
+    const auto first =
+        static_cast<uint64_t>(c.generated.size()) + static_cast<uint64_t>(bs.labels.trials);
+    int64_t held_depth = 0;
+    for (size_t j = 0; j < top; ++j)
+      held_depth += simulator
+                        .run(Eigen::Isometry3d(s.T_wrist_obj.inverse() *
+                                               placed[static_cast<size_t>(ranking.order[j])]),
+                             first + j)
+                        .outcome == sim::Outcome::Success;
+    EXPECT_EQ(bs.top10_depth.trials, static_cast<int64_t>(top));
+    EXPECT_EQ(bs.top10_depth.success, held_depth) << "sample " << c.index;
     const auto ia = std::find_if(a.samples.begin(), a.samples.end(),
                                  [&](const auto& x) { return x.index == c.index; });
     EXPECT_EQ(ia->sim.labels.success, bs.labels.success);
@@ -207,6 +241,9 @@ TEST(EstimatedWrist, EvaluationSimulatesGraspsThroughTheReconstructedWrist) {
   EXPECT_EQ(back.wrist_rotation_error, b.samples[0].sim.wrist_rotation_error);
   EXPECT_EQ(back.wrist_translation_error_icp, b.samples[0].sim.wrist_translation_error_icp);
   EXPECT_EQ(back.icp_applied, b.samples[0].sim.icp_applied);
+  EXPECT_EQ(back.wrist_translation_error, b.samples[0].sim.wrist_translation_error);
+  EXPECT_EQ(back.wrist_rotation_error_icp, b.samples[0].sim.wrist_rotation_error_icp);
+  EXPECT_EQ(back.rigid_applied, b.samples[0].sim.rigid_applied);
   // A record written before the rigid refinement (no rotation after the ICP): the Z-only ICP's.
   auto old = b.samples[0].to_json();
   old["sim"]["wrist"].erase("rotation_error_icp");

@@ -50,7 +50,7 @@ Frame frame_of(const data::Sample& s, int S, const Eigen::MatrixX3i& F) {
 }
 
 TEST(ZIcp, UndoesDepthShiftsOnRenderedFrames) {
-  const auto dir = test::write_rendered_frames(test::scratch_dir("deploy", "icp"), 8, 5, 128);
+  const auto dir = test::write_rendered_frames(test::scratch_dir("render", "icp"), 8, 5, 128);
   const data::Dataset ds(dir);
   const auto F = test::procedural_hand_faces();
   for (bool plane : {false, true}) {
@@ -87,7 +87,7 @@ TEST(ZIcp, UndoesDepthShiftsOnRenderedFrames) {
 // search over shifts must bring every frame within 1 cm (brute force over 60 rendered frames,
 // any start). Without it, the same frames show the failure the search exists for.
 TEST(ZIcp, ObjectPixelsInTheBoxDoNotPullTheHandOffItsDepth) {
-  const auto dir = test::write_rendered_frames(test::scratch_dir("deploy", "icp_box"), 60, 5, 160);
+  const auto dir = test::write_rendered_frames(test::scratch_dir("render", "icp_box"), 60, 5, 160);
   const data::Dataset ds(dir);
   const auto F = test::procedural_hand_faces();
   const int S = ds.crop_size();
@@ -236,6 +236,11 @@ TEST(RigidIcp, RefusesWithTheReasonAndLeavesTheHandWhereItWas) {
   EXPECT_FALSE(r.applied);
   EXPECT_NE(r.reason.find("exceeds max_rotation"), std::string::npos) << r.reason;
   EXPECT_EQ(r.T, Eigen::Matrix4d::Identity());
+  o = {};
+  o.min_points = 1;  // fewer kept pairs than a rigid motion needs
+  r = render::rigid_icp(grid, tilted, o);
+  EXPECT_FALSE(r.applied);
+  EXPECT_NE(r.reason.find("min_points >= 3"), std::string::npos) << r.reason;
 }
 
 }  // namespace
