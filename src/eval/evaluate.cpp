@@ -729,14 +729,9 @@ EvalResult evaluate(model::GraspModel& m, const data::Dataset& ds, const EvalOpt
     regions.assign(rt.data_ptr<int>(), rt.data_ptr<int>() + rt.numel());
   }
   const render::RigidIcpOptions rigid_options;  // infer's (--icp-rigid)
-  Eigen::MatrixX3i faces;  // the hand model's, for the ICP's camera-facing vertices
-  if (o.wrist == Wrist::Estimated) {
-    const auto ft = hand_model.data().faces.to(torch::kLong).contiguous();
-    faces.resize(ft.size(0), 3);
-    const auto* f = ft.data_ptr<int64_t>();
-    for (Eigen::Index i = 0; i < faces.rows(); ++i)
-      for (int a = 0; a < 3; ++a) faces(i, a) = static_cast<int>(f[i * 3 + a]);
-  }
+  // The hand model's faces, for the ICP's camera-facing vertices.
+  const Eigen::MatrixX3i faces =
+      o.wrist == Wrist::Estimated ? hand::faces_matrix(hand_model) : Eigen::MatrixX3i();
   std::optional<Progress> bar;
   if (!quiet) bar.emplace("eval " + name, n, "samples");
   const auto t0 = std::chrono::steady_clock::now();

@@ -191,4 +191,13 @@ HandInput mirror_input(const HandInput& in) {
   return out;
 }
 
+Eigen::MatrixX3i faces_matrix(const HandModel& hand) {
+  const auto ft = hand.data().faces.to(at::kLong).contiguous();
+  Eigen::MatrixX3i F(ft.size(0), 3);
+  const auto* f = ft.data_ptr<int64_t>();
+  for (Eigen::Index i = 0; i < F.rows(); ++i)
+    for (int a = 0; a < 3; ++a) F(i, a) = static_cast<int>(f[i * 3 + a]);
+  return F;
+}
+
 }  // namespace hgf::hand

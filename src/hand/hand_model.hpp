@@ -14,6 +14,8 @@
 //  * a left hand is a right hand mirrored by x -> -x (mirror_* below), in both directions.
 #pragma once
 
+#include <Eigen/Core>
+
 #include <ATen/core/Tensor.h>
 
 #include <array>
@@ -101,5 +103,9 @@ at::Tensor mirror_matrix(const at::Tensor& R);     // [..., 3, 3]
 at::Tensor mirror_transform(const at::Tensor& T);  // [..., 4, 4]
 // Mirrors a whole HandInput (pose, global orientation, translation); PCA poses are refused.
 HandInput mirror_input(const HandInput& in);
+
+// The model's faces as an Eigen matrix [F, 3] (counter-clockwise seen from outside), what the
+// depth registration (render/icp.hpp camera_facing) reads.
+Eigen::MatrixX3i faces_matrix(const HandModel& hand);
 
 }  // namespace hgf::hand

@@ -9,13 +9,7 @@
 namespace hgf::test {
 
 inline Eigen::MatrixX3i procedural_hand_faces() {
-  const hand::ProceduralHand h;
-  const auto faces = h.data().faces.contiguous();
-  Eigen::MatrixX3i F(faces.size(0), 3);
-  const auto* d = faces.data_ptr<int64_t>();
-  for (Eigen::Index i = 0; i < F.rows(); ++i)
-    for (int k = 0; k < 3; ++k) F(i, k) = static_cast<int>(d[i * 3 + k]);
-  return F;
+  return hand::faces_matrix(hand::ProceduralHand());
 }
 
 }  // namespace hgf::test
