@@ -380,6 +380,10 @@ hgf_expect_error(cli.eval_rigid_vertices_needs_rigid "--icp-rigid-vertices: need
                  $<TARGET_FILE:hograspflow> eval --model m --data d --simulate --wrist estimated --no-icp-rigid --icp-rigid-vertices palm)
 hgf_expect_error(cli.eval_restart_needs_rigid "--icp-rigid-restart-deg: needs --wrist estimated and the rigid refinement"
                  $<TARGET_FILE:hograspflow> eval --model m --data d --simulate --icp-rigid-restart-deg 15)
+hgf_expect_error(cli.eval_bad_rigid_solver "--icp-rigid-solver: the rigid refinement's solver is 'gauss'; expected 'welsch'"
+                 $<TARGET_FILE:hograspflow> eval --model m --data d --simulate --wrist estimated --icp-rigid-solver gauss)
+hgf_expect_error(cli.eval_rigid_solver_needs_rigid "--icp-rigid-solver: needs --wrist estimated and the rigid refinement"
+                 $<TARGET_FILE:hograspflow> eval --model m --data d --simulate --icp-rigid-solver trimmed)
 hgf_expect_error(cli.eval_bad_depth_noise "--depth-noise: unknown depth noise 'kinect'"
                  $<TARGET_FILE:hograspflow> eval --model m --data d --simulate --depth-noise kinect)
 hgf_expect_error(cli.eval_depth_noise_needs_simulate "--depth-noise: needs --simulate"
@@ -388,6 +392,10 @@ hgf_expect_error(cli.infer_rigid_vertices_needs_rigid "--icp-rigid-vertices: nee
                  $<TARGET_FILE:hograspflow> infer --no-icp-rigid --icp-rigid-vertices palm)
 hgf_expect_error(cli.infer_bad_rigid_vertices "--icp-rigid-vertices: the rigid refinement's vertices are 'wrist'"
                  $<TARGET_FILE:hograspflow> infer --icp-rigid-vertices wrist)
+hgf_expect_error(cli.infer_rigid_solver_needs_rigid "--icp-rigid-solver: needs the rigid refinement"
+                 $<TARGET_FILE:hograspflow> infer --no-icp --icp-rigid-solver trimmed)
+hgf_expect_error(cli.infer_bad_rigid_solver "--icp-rigid-solver: the rigid refinement's solver is 'icp'"
+                 $<TARGET_FILE:hograspflow> infer --icp-rigid-solver icp)
 hgf_expect_error(cli.sweep_steps_bad_solver "--solvers" $<TARGET_FILE:hograspflow> sweep-steps --model m --data d --solvers euler,rk5)
 hgf_expect_error(cli.ablate_bad_budget "--budget" $<TARGET_FILE:hograspflow> ablate --budget medium)
 hgf_expect_error(cli.ablate_bad_hand_noise "--hand-noise" $<TARGET_FILE:hograspflow> ablate --hand-noise 3x)

@@ -49,6 +49,8 @@ void add_deploy_commands(CLI::App& app, Commands& cmds) {
           render::rigid_vertices_name(deploy::InferOptions{}.icp_rigid_vertices);
       double restart_deg =
           deploy::InferOptions{}.rigid_options.restart_angle * 180 / 3.14159265358979323846;
+      std::string rigid_solver =
+          render::rigid_solver_name(deploy::InferOptions{}.rigid_options.solver);
       bool viewer = false;
       SamplerArgs s;
     };
@@ -96,6 +98,10 @@ void add_deploy_commands(CLI::App& app, Commands& cmds) {
                "the rigid refinement also starts from the hand turned by ± this many degrees "
                "about each camera axis and keeps the best-supported run (0: one start)")
             ->check(CLI::Range(0.0, 180.0));
+    auto* rigid_solver =
+        sub->add_option("--icp-rigid-solver", a->rigid_solver,
+                        "the rigid refinement's solver: 'welsch' (annealed Welsch kernel, the "
+                        "default) or 'trimmed' (trimmed ICP)");
     auto* no_collision = sub->add_flag("--no-collision", a->no_collision,
                                        "skip the collision checks (depth and contact obstacles)");
     auto* keep_infeasible =
@@ -112,7 +118,8 @@ void add_deploy_commands(CLI::App& app, Commands& cmds) {
                   "also write viewer.html: an interactive 3D view (point cloud, hand, the --draw "
                   "best grasps) that opens from disk with no network");
     add_sampler_args(sub, a->s);
-    cmds.add(sub, [a, clearance, top_k, no_collision, keep_infeasible, rigid_vertices, restart] {
+    cmds.add(sub, [a, clearance, top_k, no_collision, keep_infeasible, rigid_vertices, restart,
+                   rigid_solver] {
       Args x = *a;
       const bool example = x.rgb.empty() && x.depth.empty() && x.intrinsics.empty() &&
                            x.hands.empty() && x.boxes.empty() && x.reconstructor.empty();
@@ -131,9 +138,13 @@ void add_deploy_commands(CLI::App& app, Commands& cmds) {
       check(x.hands.empty() != x.reconstructor.empty(), "infer",
             "give either --hands (reconstructions) or --reconstructor with --boxes");
       const auto vertices = render::parse_rigid_vertices(x.rigid_vertices, "--icp-rigid-vertices");
-      check((rigid_vertices->count() == 0 && restart->count() == 0) || (x.icp_rigid && !x.no_icp),
-            rigid_vertices->count() ? "--icp-rigid-vertices" : "--icp-rigid-restart-deg",
-            "needs the rigid refinement (not with --no-icp-rigid or --no-icp)");
+      const auto solver = render::parse_rigid_solver(x.rigid_solver, "--icp-rigid-solver");
+      const char* rigid_flag = rigid_vertices->count() ? "--icp-rigid-vertices"
+                               : restart->count()      ? "--icp-rigid-restart-deg"
+                                                       : "--icp-rigid-solver";
+      check((rigid_vertices->count() == 0 && restart->count() == 0 && rigid_solver->count() == 0) ||
+                (x.icp_rigid && !x.no_icp),
+            rigid_flag, "needs the rigid refinement (not with --no-icp-rigid or --no-icp)");
       // Everything is read and checked before the network runs and before anything is written.
       auto frame = deploy::load_frame(
           {x.rgb, x.depth, x.intrinsics, x.hands, x.boxes, x.extrinsics, x.depth_unit});
@@ -146,6 +157,7 @@ void add_deploy_commands(CLI::App& app, Commands& cmds) {
       o.icp_rigid = x.icp_rigid;  // with --no-icp: skipped, as the ICP it refines
       o.icp_rigid_vertices = vertices;
       o.rigid_options.restart_angle = x.restart_deg * 3.14159265358979323846 / 180;
+      o.rigid_options.solver = solver;
       // The model's ranking.json (chosen by sweep-ranking) or the defaults; the flags given on top.
       o.rank = deploy::model_rank_options(x.model);
       if (top_k->count() > 0) o.rank.top_k = x.top_k;

@@ -158,7 +158,8 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
           deploy::InferOptions{}.rigid_options.restart_angle * 180 / 3.14159265358979323846;
       std::string sim_options,
           wrist = "true", depth_noise = "none",
-          rigid_vertices = render::rigid_vertices_name(deploy::InferOptions{}.icp_rigid_vertices);
+          rigid_vertices = render::rigid_vertices_name(deploy::InferOptions{}.icp_rigid_vertices),
+          rigid_solver = render::rigid_solver_name(deploy::InferOptions{}.rigid_options.solver);
     };
     auto a = std::make_shared<Args>();
     sub->add_option("--model", a->model, "model folder")->required();
@@ -208,6 +209,10 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
                "degrees about each camera axis and keeps the best-supported run (0: one start; "
                "default: infer's)")
             ->check(CLI::Range(0.0, 180.0));
+    auto* rigid_solver = sub->add_option(
+        "--icp-rigid-solver", a->rigid_solver,
+        "--wrist estimated: the rigid refinement's solver, 'welsch' (annealed Welsch kernel) or "
+        "'trimmed' (trimmed ICP; default: infer's)");
     sub->add_option("--depth-noise", a->depth_noise,
                     "--simulate: a depth camera's errors added to each depth crop before the "
                     "ICP, the RGB-D ranking and the peer read it: 'none' (exact), 'tof' (a "
@@ -227,7 +232,7 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
                     "(label-hograspnet data)");
     sub->add_option("--regions", a->e.hand_regions, "CPF region file for a MANO hand model");
     add_sampler_args(sub, a->s);
-    cmds.add(sub, [a, clearance, rigid, rigid_vertices, restart] {
+    cmds.add(sub, [a, clearance, rigid, rigid_vertices, restart, rigid_solver] {
       auto o = a->e;
       o.near_rotation = a->near_rotation_deg * 3.14159265358979323846 / 180.0;
       // Ranked as infer ranks with this model (its ranking.json), the clearance as given.
@@ -248,6 +253,10 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
       check(restart->count() == 0 || (o.wrist == eval::Wrist::Estimated && o.icp_rigid),
             "--icp-rigid-restart-deg", "needs --wrist estimated and the rigid refinement");
       o.icp_rigid_options.restart_angle = a->restart_deg * 3.14159265358979323846 / 180;
+      o.icp_rigid_options.solver =
+          render::parse_rigid_solver(a->rigid_solver, "--icp-rigid-solver");
+      check(rigid_solver->count() == 0 || (o.wrist == eval::Wrist::Estimated && o.icp_rigid),
+            "--icp-rigid-solver", "needs --wrist estimated and the rigid refinement");
       o.depth_noise = render::depth_noise(a->depth_noise, "--depth-noise");
       check(o.simulate || !o.depth_noise.enabled(), "--depth-noise",
             "needs --simulate (only the simulated rankings and the ICP read the depth)");

@@ -62,7 +62,8 @@ nlohmann::json hand_json(const HandResult& r, const std::optional<Eigen::Matrix4
                          // of them faced the camera, else every camera-facing one.
                          {"vertices", r.rigid.subset ? "palm" : "hand"},
                          {"model_points", r.rigid.model},
-                         {"start", r.rigid.start}};
+                         {"start", r.rigid.start},
+                         {"solver", render::rigid_solver_name(r.rigid.solver)}};
   h["scene_points"] = r.scene_points;
   h["hand_points"] = r.hand_points;
   h["taxonomy_top"] = data::taxonomy_top(r.class_probs, taxonomy_top);

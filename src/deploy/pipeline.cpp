@@ -159,6 +159,7 @@ HandResult infer_hand(model::GraspModel& m, const hand::HandModel& hand, const r
   }
   if (o.icp_rigid && r.rigid_status.empty())
     r.rigid_status = depth ? "skipped: the ICP is disabled" : "skipped: no depth";
+  r.rigid.solver = o.rigid_options.solver;  // the one asked for, also where it did not run
   r.T_cam_wrist = T_fix * r.T_cam_wrist_input;
   const Eigen::Matrix3d R_fix = T_fix.topLeftCorner<3, 3>();
   const Eigen::Vector3d t_fix = T_fix.topRightCorner<3, 1>();

@@ -338,6 +338,15 @@ void write_report(const std::vector<EvalResult>& results, const EvalOptions& o,
            << (o.icp_rigid_vertices == render::RigidVertices::Palm
                    ? "the palm's camera-facing vertices"
                    : "every camera-facing vertex")
+           << (o.icp_rigid_options.solver == render::RigidSolver::Welsch
+                   ? " with the annealed Welsch kernel"
+                   : " by trimmed ICP")
+           << ", from "
+           << (o.icp_rigid_options.restart_angle > 0
+                   ? "the estimate and six restarts turned by ±" +
+                         fmt(o.icp_rigid_options.restart_angle * 180 / 3.14159265358979323846, 0) +
+                         "°"
+                   : std::string("the estimate alone"))
            << "). ";
       const auto& w = s0["wrist"];
       if (w.is_object()) {

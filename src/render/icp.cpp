@@ -199,16 +199,34 @@ RigidVertices parse_rigid_vertices(const std::string& name, const std::string& w
   return RigidVertices::Palm;
 }
 
+const char* rigid_solver_name(RigidSolver s) {
+  return s == RigidSolver::Welsch ? "welsch" : "trimmed";
+}
+
+RigidSolver parse_rigid_solver(const std::string& name, const std::string& where) {
+  if (name == "welsch") return RigidSolver::Welsch;
+  check(name == "trimmed", where,
+        "the rigid refinement's solver is '" + name +
+            "'; expected 'welsch' (annealed Welsch kernel) or 'trimmed' (trimmed ICP)");
+  return RigidSolver::Trimmed;
+}
+
 RigidIcpReport rigid_icp(const std::vector<Eigen::Vector3d>& observed,
                          const std::vector<Eigen::Vector3d>& all, const RigidIcpOptions& o,
                          const std::vector<bool>* use) {
   RigidIcpReport r;
+  r.solver = o.solver;
+  const bool widths_ok =
+      !o.welsch_widths.empty() && std::all_of(o.welsch_widths.begin(), o.welsch_widths.end(),
+                                              [](double w) { return std::isfinite(w) && w > 0; });
   if (!(o.min_points >= 3 && o.max_iterations >= 1 && o.trim > 0 && o.trim <= 1 &&
         o.consensus_distance > 0 && o.max_rotation >= 0 && o.max_translation >= 0 &&
-        o.restart_angle >= 0 && o.restart_angle <= 3.14159265358979323846)) {
+        o.restart_angle >= 0 && o.restart_angle <= 3.14159265358979323846 &&
+        (o.solver == RigidSolver::Trimmed || (widths_ok && o.welsch_iterations >= 1)))) {
     r.reason =
         "the options need min_points >= 3, max_iterations >= 1, trim in (0, 1], "
-        "consensus_distance > 0, limits >= 0 and restart_angle in [0, pi]";
+        "consensus_distance > 0, limits >= 0, restart_angle in [0, pi] and, for the Welsch "
+        "solver, welsch_widths > 0 (at least one) and welsch_iterations >= 1";
     return r;
   }
   if (use && use->size() != all.size()) {
@@ -239,18 +257,21 @@ RigidIcpReport rigid_icp(const std::vector<Eigen::Vector3d>& observed,
                                                         static_cast<double>(model.size()))));
   std::vector<std::pair<double, size_t>> res(model.size());
   std::vector<Eigen::Vector3d> x(model), nn(model.size());
+  std::vector<double> d2(model.size()), w(model.size());
   const double r2 = o.consensus_distance * o.consensus_distance;
   int64_t votes = 0;
-  // Matches of the current points x: nearest depth point, trimmed; the trimmed RMS and the votes.
+  // Matches of the current points x: nearest depth point and squared distance; the votes and
+  // the trimmed RMS (res sorted so that its first `keep` are the smallest residuals).
   auto match = [&] {
     votes = 0;
     for (size_t i = 0; i < x.size(); ++i) {
       uint32_t idx = 0;
-      double d2 = 0;
-      tree.knnSearch(x[i].data(), 1, &idx, &d2);
+      double e2 = 0;
+      tree.knnSearch(x[i].data(), 1, &idx, &e2);
       nn[i] = observed[idx];
-      res[i] = {d2, i};
-      votes += d2 <= r2;
+      d2[i] = e2;
+      res[i] = {e2, i};
+      votes += e2 <= r2;
     }
     std::nth_element(res.begin(), res.begin() + static_cast<long>(keep - 1), res.end());
     double acc = 0;
@@ -262,8 +283,8 @@ RigidIcpReport rigid_icp(const std::vector<Eigen::Vector3d>& observed,
   Eigen::Vector3d c = Eigen::Vector3d::Zero();
   for (const auto& m : model) c += m;
   c /= static_cast<double>(model.size());
-  // One registration from the start S (model points x = S m): Kabsch steps on the trimmed
-  // matches until the step is below the tolerances.
+  // One registration from the start S (model points x = S m): weighted Kabsch steps, each stage
+  // until the step is below the tolerances or its iterations are spent.
   struct Run {
     Eigen::Matrix4d T;
     double residual = 0, rotation = 0, translation = 0;
@@ -271,37 +292,54 @@ RigidIcpReport rigid_icp(const std::vector<Eigen::Vector3d>& observed,
     int iterations = 0;
     bool converged = false;
   };
+  // The stages: the Welsch widths, or the trimmed solver's one (width 0 marks it).
+  const std::vector<double> stages =
+      o.solver == RigidSolver::Welsch ? o.welsch_widths : std::vector<double>{0.0};
+  const int stage_iterations =
+      o.solver == RigidSolver::Welsch ? o.welsch_iterations : o.max_iterations;
   auto run = [&](const Eigen::Matrix4d& S) {
     Run u;
     u.T = S;
     for (size_t i = 0; i < x.size(); ++i) x[i] = (S * model[i].homogeneous()).head<3>();
     u.residual = match();
-    for (u.iterations = 1; u.iterations <= o.max_iterations; ++u.iterations) {
-      // The rigid motion that best maps the kept points onto their matches (least squares).
-      Eigen::Vector3d cx = Eigen::Vector3d::Zero(), cq = Eigen::Vector3d::Zero();
-      for (size_t k = 0; k < keep; ++k) cx += x[res[k].second], cq += nn[res[k].second];
-      cx /= static_cast<double>(keep), cq /= static_cast<double>(keep);
-      Eigen::Matrix3d H = Eigen::Matrix3d::Zero();
-      for (size_t k = 0; k < keep; ++k)
-        H += (x[res[k].second] - cx) * (nn[res[k].second] - cq).transpose();
-      const Eigen::JacobiSVD<Eigen::Matrix3d> svd(H, Eigen::ComputeFullU | Eigen::ComputeFullV);
-      Eigen::Matrix3d D = Eigen::Matrix3d::Identity();
-      D(2, 2) = (svd.matrixV() * svd.matrixU().transpose()).determinant() < 0 ? -1 : 1;
-      const Eigen::Matrix3d R = svd.matrixV() * D * svd.matrixU().transpose();
-      const Eigen::Vector3d t = cq - R * cx;
-      Eigen::Matrix4d step = Eigen::Matrix4d::Identity();
-      step.topLeftCorner<3, 3>() = R;
-      step.topRightCorner<3, 1>() = t;
-      u.T = step * u.T;
-      for (size_t i = 0; i < x.size(); ++i) x[i] = R * x[i] + t;
-      u.residual = match();
-      if (Eigen::AngleAxisd(R).angle() < o.tol_rotation &&
-          (R * cx + t - cx).norm() < o.tol_translation) {
-        u.converged = true;
-        break;
+    for (const double nu : stages) {
+      u.converged = false;
+      for (int it = 0; it < stage_iterations; ++it) {
+        ++u.iterations;
+        // The pairs' weights: the kept fraction (trimmed) or the Welsch kernel of width nu.
+        if (nu > 0) {
+          for (size_t i = 0; i < x.size(); ++i) w[i] = std::exp(-d2[i] / (2 * nu * nu));
+        } else {
+          std::fill(w.begin(), w.end(), 0.0);
+          for (size_t k = 0; k < keep; ++k) w[res[k].second] = 1;
+        }
+        // The rigid motion that best maps the weighted points onto their matches.
+        double W = 0;
+        Eigen::Vector3d cx = Eigen::Vector3d::Zero(), cq = Eigen::Vector3d::Zero();
+        for (size_t i = 0; i < x.size(); ++i) W += w[i], cx += w[i] * x[i], cq += w[i] * nn[i];
+        if (!(W > 1e-12)) break;  // nothing within reach of the kernel: the stage cannot move
+        cx /= W, cq /= W;
+        Eigen::Matrix3d H = Eigen::Matrix3d::Zero();
+        for (size_t i = 0; i < x.size(); ++i)
+          if (w[i] > 0) H += w[i] * (x[i] - cx) * (nn[i] - cq).transpose();
+        const Eigen::JacobiSVD<Eigen::Matrix3d> svd(H, Eigen::ComputeFullU | Eigen::ComputeFullV);
+        Eigen::Matrix3d D = Eigen::Matrix3d::Identity();
+        D(2, 2) = (svd.matrixV() * svd.matrixU().transpose()).determinant() < 0 ? -1 : 1;
+        const Eigen::Matrix3d R = svd.matrixV() * D * svd.matrixU().transpose();
+        const Eigen::Vector3d t = cq - R * cx;
+        Eigen::Matrix4d step = Eigen::Matrix4d::Identity();
+        step.topLeftCorner<3, 3>() = R;
+        step.topRightCorner<3, 1>() = t;
+        u.T = step * u.T;
+        for (size_t i = 0; i < x.size(); ++i) x[i] = R * x[i] + t;
+        u.residual = match();
+        if (Eigen::AngleAxisd(R).angle() < o.tol_rotation &&
+            (R * cx + t - cx).norm() < o.tol_translation) {
+          u.converged = true;
+          break;
+        }
       }
     }
-    u.iterations = std::min(u.iterations, o.max_iterations);
     u.votes = votes;
     u.rotation = Eigen::AngleAxisd(Eigen::Matrix3d(u.T.topLeftCorner<3, 3>())).angle();
     u.translation = ((u.T * c.homogeneous()).head<3>() - c).norm();

@@ -72,15 +72,39 @@ ZIcpReport z_only_icp(const std::vector<Eigen::Vector3d>& observed,
 // Rigid refinement after the Z-only ICP (not in the paper, which corrects depth only): WiLoR's
 // wrist *rotation* is also wrong by ~16° on average (docs/dataset.md), and a rotation about the
 // wrist moves a grasp 10 cm away by ~3 cm, more than the ICP's depth correction leaves. The
-// camera-facing hand vertices (already shifted by the Z-only ICP) are registered to the depth by
-// trimmed point-to-point ICP in all six degrees of freedom: nearest depth point per vertex
-// (nanoflann), the `trim` fraction with the smallest residuals kept, the best rigid motion of
-// those pairs in closed form (Kabsch / Umeyama without scale: SVD of the cross-covariance),
-// composed, until it moves less than the tolerances. It is kept only when it makes more of the
-// hand's vertices agree with the depth (votes, as the Z-only ICP's consensus check counts them:
-// within consensus_distance of a depth point), and stays within max_rotation / max_translation
-// (at the hand's centroid); otherwise refused with the reason and T the identity. Camera frame.
+// camera-facing hand vertices (already shifted by the Z-only ICP) are registered to the depth in
+// all six degrees of freedom: nearest depth point per vertex (nanoflann), the best rigid motion
+// of the weighted pairs in closed form (weighted Kabsch / Umeyama without scale: SVD of the
+// weighted cross-covariance), composed, until it moves less than the tolerances. The weights are
+// the solver's (RigidSolver). It is kept only when it makes more of the hand's vertices agree
+// with the depth (votes, as the Z-only ICP's consensus check counts them: within
+// consensus_distance of a depth point), and stays within max_rotation / max_translation (at the
+// hand's centroid); otherwise refused with the reason and T the identity. Camera frame.
+//
+// Welsch (the default): weight exp(−d²/2ν²) per pair, d its distance — iteratively reweighted
+// least squares of the Welsch (Leclerc) robust loss ν²(1 − exp(−d²/2ν²)), a smooth count of the
+// vertices within ~ν of the depth, i.e. of the votes the result is judged by — annealed: one
+// stage per width in welsch_widths, widest first (a wide kernel sees the whole hand and has a
+// wide basin; the narrow ones stop the object's surface and the estimate's misplaced fingers
+// pulling, as in Zhang, Yao & Deng, "Fast and Robust Iterative Closest Point", TPAMI 2021).
+// Trimmed: weight 1 for the `trim` fraction of pairs with the smallest residuals, 0 for the
+// rest (the first solver; on the validation split it leaves 54 of 301 samples more than 8° off
+// where Welsch leaves 34, docs/evaluation.md, "The Welsch kernel").
+enum class RigidSolver { Welsch, Trimmed };
+const char* rigid_solver_name(RigidSolver s);  // "welsch" | "trimmed"
+// "welsch" or "trimmed"; anything else an error naming `where` and the allowed values.
+RigidSolver parse_rigid_solver(const std::string& name, const std::string& where);
+
 struct RigidIcpOptions {
+  RigidSolver solver = RigidSolver::Welsch;
+  // Welsch: the kernel's widths ν (m), one stage each, and the iterations of each stage. The
+  // schedule 20 mm → 1 mm, 15 iterations: chosen on the validation split's wrist error (median,
+  // and samples more than 8° off) among schedules ending at 4, 3, 2 and 1 mm, starting at 10, 16,
+  // 20 and 40 mm, with 10, 15 and 30 iterations (docs/evaluation.md, "The Welsch kernel").
+  std::vector<double> welsch_widths = {0.020, 0.010, 0.005, 0.003, 0.002, 0.001};
+  int welsch_iterations = 15;
+  // Trimmed: the iterations of its one stage and the fraction of correspondences kept. Both
+  // solvers report the trimmed RMS residual.
   int max_iterations = 50;
   double trim = 0.7;                  // fraction of correspondences kept (smallest residuals)
   double tol_rotation = 1e-5;         // rad, convergence on the step's rotation
@@ -91,9 +115,9 @@ struct RigidIcpOptions {
   double consensus_distance = 0.004;  // m: a vertex agrees with the depth within it
   // Restarts (rad, 0: none): also register from the six turns of the model by ±restart_angle
   // about the camera axes through its centroid, and keep the run with the most votes within
-  // the limits (trimmed ICP stops in the nearest minimum). 25°: chosen on the validation split
-  // over 0 and 15° by simulated RGB-D success@10 through the estimated wrist (84.0, 87.6, 88.1 %;
-  // docs/evaluation.md, "Restarts").
+  // the limits (ICP stops in the nearest minimum). 25°: chosen with the trimmed solver on the
+  // validation split over 0 and 15° by simulated RGB-D success@10 through the estimated wrist
+  // (84.0, 87.6, 88.1 %; docs/evaluation.md, "Restarts").
   double restart_angle = 25 * 3.14159265358979323846 / 180;
 };
 
@@ -111,6 +135,7 @@ struct RigidIcpReport {
   int64_t model = 0;    // model points registered
   bool subset = false;  // they were `use`'s subset (else every model point)
   int start = 0;        // the run kept: 0 from the given pose, 1-6 a restart (±x, ±y, ±z)
+  RigidSolver solver = RigidSolver::Welsch;  // the options' solver
 };
 
 // Which camera-facing vertices the rigid refinement registers (`icp_rigid_vertices` in infer,

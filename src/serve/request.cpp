@@ -63,12 +63,13 @@ void apply_options(const nlohmann::json& j, deploy::InferOptions& o, double& dep
   bool guidance = s.guidance.enabled, collision = o.rank.collision_check;
   std::string rigid_vertices = render::rigid_vertices_name(o.icp_rigid_vertices);
   double restart_deg = o.rigid_options.restart_angle * 180 / 3.14159265358979323846;
+  std::string rigid_solver = render::rigid_solver_name(o.rigid_options.solver);
   f.get("grasps", grasps).get("steps", steps).get("solver", solver).get("seed", s.seed);
   f.get("cfg", s.cfg_weight).get("guidance", guidance);
   f.get("probability_flow", s.sde.probability_flow).get("top_k", top_k);
   f.get("icp", o.icp).get("point_to_plane", o.icp_options.point_to_plane);
   f.get("icp_rigid", o.icp_rigid).get("icp_rigid_vertices", rigid_vertices);
-  f.get("icp_rigid_restart_deg", restart_deg);
+  f.get("icp_rigid_restart_deg", restart_deg).get("icp_rigid_solver", rigid_solver);
   f.get("collision_check", collision).get("keep_infeasible", o.rank.keep_infeasible);
   f.get("hand_clearance", o.rank.hand_clearance).get("depth_unit", depth_unit);
   f.finish();
@@ -76,10 +77,11 @@ void apply_options(const nlohmann::json& j, deploy::InferOptions& o, double& dep
   s.ode.solver = generative::parse_ode_solver(solver, where + ": field 'solver'");
   o.icp_rigid_vertices =
       render::parse_rigid_vertices(rigid_vertices, where + ": field 'icp_rigid_vertices'");
-  check((!f.has("icp_rigid_vertices") && !f.has("icp_rigid_restart_deg")) || (o.icp_rigid && o.icp),
-        where,
-        std::string(f.has("icp_rigid_vertices") ? "icp_rigid_vertices" : "icp_rigid_restart_deg") +
-            " needs the rigid refinement (icp and icp_rigid true)");
+  o.rigid_options.solver =
+      render::parse_rigid_solver(rigid_solver, where + ": field 'icp_rigid_solver'");
+  for (const char* field : {"icp_rigid_vertices", "icp_rigid_restart_deg", "icp_rigid_solver"})
+    check(!f.has(field) || (o.icp_rigid && o.icp), where,
+          std::string(field) + " needs the rigid refinement (icp and icp_rigid true)");
   check(restart_deg >= 0 && restart_deg <= 180, where,
         "icp_rigid_restart_deg must be in [0, 180] degrees, got " + format_number(restart_deg));
   o.rigid_options.restart_angle = restart_deg * 3.14159265358979323846 / 180;
@@ -121,6 +123,7 @@ const std::vector<std::string>& option_fields() {
                                              "icp_rigid",
                                              "icp_rigid_vertices",
                                              "icp_rigid_restart_deg",
+                                             "icp_rigid_solver",
                                              "collision_check",
                                              "keep_infeasible",
                                              "hand_clearance",

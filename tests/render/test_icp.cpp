@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 
 #include "data/shard.hpp"
 #include "data/synth.hpp"
@@ -158,9 +159,9 @@ TEST(ZIcp, RefusesWithoutEnoughDepth) {
 
 // The rigid refinement on rendered frames: the hand's camera-facing vertices rotated about
 // their centroid by 5–20° (about axes across and along the view) and moved by up to 1 cm; the
-// registration must bring them back, checked against the known motion: T composed with it is
-// within 2° and 2 mm (at the centroid) of the identity in the median, within 5° / 1 cm
-// everywhere.
+// registration, by either solver, must bring them back, checked against the known motion: T
+// composed with it is within 2° and 2 mm (at the centroid) of the identity in the median, within 5°
+// / 1 cm everywhere.
 TEST(RigidIcp, UndoesRotationsOfTheHandOnRenderedFrames) {
   const auto dir = test::write_rendered_frames(test::scratch_dir("render", "rigid"), 8, 5, 128);
   const data::Dataset ds(dir);
@@ -184,17 +185,24 @@ TEST(RigidIcp, UndoesRotationsOfTheHandOnRenderedFrames) {
         M.topRightCorner<3, 1>() = c - R * c + t;
         std::vector<Eigen::Vector3d> moved;
         for (const auto& m : f.model) moved.push_back((M * m.homogeneous()).head<3>());
-        const auto r = render::rigid_icp(f.observed, moved);
-        ASSERT_TRUE(r.applied) << r.reason;
-        EXPECT_GT(r.votes, r.votes_before);
-        EXPECT_LE(r.residual, r.residual_before);
-        const Eigen::Matrix4d E = r.T * M;  // the identity if the motion was undone
-        const double a = Eigen::AngleAxisd(Eigen::Matrix3d(E.topLeftCorner<3, 3>())).angle();
-        const double d = ((E * c.homogeneous()).head<3>() - c).norm();
-        EXPECT_LT(a, 5 * 3.14159265358979323846 / 180) << "frame " << i << ", " << deg << "°";
-        EXPECT_LT(d, 0.01) << "frame " << i << ", " << deg << "°";
-        angle.push_back(a);
-        offset.push_back(d);
+        for (const auto solver : {render::RigidSolver::Welsch, render::RigidSolver::Trimmed}) {
+          render::RigidIcpOptions o;
+          o.solver = solver;
+          const auto r = render::rigid_icp(f.observed, moved, o);
+          const std::string what = std::string(render::rigid_solver_name(solver)) + ", frame " +
+                                   std::to_string(i) + ", " + std::to_string(deg) + "°";
+          ASSERT_TRUE(r.applied) << r.reason << " (" << what << ")";
+          EXPECT_EQ(r.solver, solver);
+          EXPECT_GT(r.votes, r.votes_before) << what;
+          EXPECT_LE(r.residual, r.residual_before) << what;
+          const Eigen::Matrix4d E = r.T * M;  // the identity if the motion was undone
+          const double a = Eigen::AngleAxisd(Eigen::Matrix3d(E.topLeftCorner<3, 3>())).angle();
+          const double d = ((E * c.homogeneous()).head<3>() - c).norm();
+          EXPECT_LT(a, 5 * 3.14159265358979323846 / 180) << what;
+          EXPECT_LT(d, 0.01) << what;
+          angle.push_back(a);
+          offset.push_back(d);
+        }
       }
     }
   }
@@ -249,39 +257,64 @@ TEST(RigidIcp, RefusesWithTheReasonAndLeavesTheHandWhereItWas) {
 // palm's points passed alone (a second way to the same answer) and it is nearer M⁻¹ than the
 // registration of every point, which the bent finger pulls; fewer flagged points than
 // min_points register every point; flags of the wrong count are refused.
-TEST(RigidIcp, RegistersTheFlaggedSubset) {
+// A "palm" plate and a "finger" plate observed where they are; the model's palm moved by a
+// rigid motion M and its finger by M and a further 25° turn about the finger's base (an
+// articulation error, as the estimate's fingers have). palm[i]: point i is the palm's.
+struct BentFinger {
   std::vector<Eigen::Vector3d> observed, model;
   std::vector<bool> palm;
+  Eigen::Matrix4d M = Eigen::Matrix4d::Identity();
+  Eigen::Vector3d c{0.035, 0.035, 0.52};
+  // The registration's error against M⁻¹: rotation (rad) and the offset at c (m).
+  std::pair<double, double> error(const render::RigidIcpReport& r) const {
+    const Eigen::Matrix4d E = r.T * M;  // the identity where M was undone
+    return {Eigen::AngleAxisd(Eigen::Matrix3d(E.topLeftCorner<3, 3>())).angle(),
+            ((E * c.homogeneous()).head<3>() - c).norm()};
+  }
+};
+
+BentFinger bent_finger() {
+  BentFinger b;
   for (int u = 0; u < 14; ++u)
     for (int v = 0; v < 14; ++v) {
       const double x = 0.005 * u, y = 0.005 * v;
-      observed.emplace_back(x, y, 0.5 + 20 * x * y);  // curved: the registration is determined
-      palm.push_back(true);
+      b.observed.emplace_back(x, y, 0.5 + 20 * x * y);  // curved: the registration is determined
+      b.palm.push_back(true);
     }
   for (int u = 0; u < 14; ++u)
     for (int v = 0; v < 10; ++v) {
       const double x = 0.07 + 0.005 * u, y = 0.005 * v;
-      observed.emplace_back(x, y, 0.5 + 10 * x * x - 15 * y * y);
-      palm.push_back(false);
+      b.observed.emplace_back(x, y, 0.5 + 10 * x * x - 15 * y * y);
+      b.palm.push_back(false);
     }
-  const Eigen::Vector3d base(0.07, 0.02, 0.5), c(0.035, 0.035, 0.52);
+  const Eigen::Vector3d base(0.07, 0.02, 0.5);
   const Eigen::Matrix3d R =
       Eigen::AngleAxisd(0.15, Eigen::Vector3d(1, 2, 0).normalized()).toRotationMatrix();  // 8.6°
-  Eigen::Matrix4d M = Eigen::Matrix4d::Identity();
-  M.topLeftCorner<3, 3>() = R;
-  M.topRightCorner<3, 1>() = c - R * c + Eigen::Vector3d(0.004, -0.003, 0.002);
+  b.M.topLeftCorner<3, 3>() = R;
+  b.M.topRightCorner<3, 1>() = b.c - R * b.c + Eigen::Vector3d(0.004, -0.003, 0.002);
   const Eigen::Matrix3d bend = Eigen::AngleAxisd(0.44, Eigen::Vector3d(0, 1, 0)).toRotationMatrix();
-  for (size_t i = 0; i < observed.size(); ++i) {
-    Eigen::Vector3d x = observed[i];
-    if (!palm[i]) x = bend * (x - base) + base;
-    model.push_back((M * x.homogeneous()).head<3>());
+  for (size_t i = 0; i < b.observed.size(); ++i) {
+    Eigen::Vector3d x = b.observed[i];
+    if (!b.palm[i]) x = bend * (x - base) + base;
+    b.model.push_back((b.M * x.homogeneous()).head<3>());
   }
-  auto error = [&](const render::RigidIcpReport& r) {
-    const Eigen::Matrix4d E = r.T * M;  // the identity where M was undone
-    return std::pair{Eigen::AngleAxisd(Eigen::Matrix3d(E.topLeftCorner<3, 3>())).angle(),
-                     ((E * c.homogeneous()).head<3>() - c).norm()};
-  };
-  const auto sub = render::rigid_icp(observed, model, {}, &palm);
+  return b;
+}
+
+// The `use` subset, on the bent finger with the trimmed solver: with the palm flagged the
+// registration is exactly that of the palm's points passed alone (a second way to the same
+// answer) and it is nearer M⁻¹ than the registration of every point, which the bent finger
+// pulls; fewer flagged points than min_points register every point; flags of the wrong count
+// are refused.
+TEST(RigidIcp, RegistersTheFlaggedSubset) {
+  const auto b = bent_finger();
+  const auto& observed = b.observed;
+  const auto& model = b.model;
+  const auto& palm = b.palm;
+  render::RigidIcpOptions o;
+  o.solver = render::RigidSolver::Trimmed;
+  auto error = [&](const render::RigidIcpReport& r) { return b.error(r); };
+  const auto sub = render::rigid_icp(observed, model, o, &palm);
   ASSERT_TRUE(sub.applied) << sub.reason;
   EXPECT_TRUE(sub.subset);
   EXPECT_EQ(sub.model, 196);
@@ -289,12 +322,12 @@ TEST(RigidIcp, RegistersTheFlaggedSubset) {
   std::vector<Eigen::Vector3d> palm_only;
   for (size_t i = 0; i < model.size(); ++i)
     if (palm[i]) palm_only.push_back(model[i]);
-  const auto alone = render::rigid_icp(observed, palm_only);
+  const auto alone = render::rigid_icp(observed, palm_only, o);
   ASSERT_TRUE(alone.applied) << alone.reason;
   EXPECT_FALSE(alone.subset);
   EXPECT_EQ(sub.T, alone.T);
   EXPECT_EQ(sub.votes, alone.votes);
-  const auto all = render::rigid_icp(observed, model);
+  const auto all = render::rigid_icp(observed, model, o);
   EXPECT_FALSE(all.subset);
   EXPECT_EQ(all.model, static_cast<int64_t>(model.size()));
   const auto [a_all, d_all] = error(all);
@@ -305,20 +338,133 @@ TEST(RigidIcp, RegistersTheFlaggedSubset) {
   // Too few flagged: every point, as without flags.
   std::vector<bool> few(model.size(), false);
   for (int i = 0; i < 10; ++i) few[static_cast<size_t>(i)] = true;
-  const auto fallback = render::rigid_icp(observed, model, {}, &few);
+  const auto fallback = render::rigid_icp(observed, model, o, &few);
   EXPECT_FALSE(fallback.subset);
   EXPECT_EQ(fallback.model, all.model);
   EXPECT_EQ(fallback.T, all.T);
   few.pop_back();
-  const auto wrong = render::rigid_icp(observed, model, {}, &few);
+  const auto wrong = render::rigid_icp(observed, model, o, &few);
   EXPECT_FALSE(wrong.applied);
   EXPECT_NE(wrong.reason.find("flags for"), std::string::npos) << wrong.reason;
 }
 
+// The Welsch solver ends at a minimum of what it minimises: the Welsch loss at its narrowest
+// width ν, Σᵢ ν²(1 − exp(−dᵢ²/2ν²)) with dᵢ the distance of model point i to its nearest depth
+// point, here by brute force over every depth point (not the solver's k-d tree). On the bent
+// finger (no motion matches every point) and on a rendered hand turned by 10°, no small turn
+// (±0.05° about each axis through the centroid) or shift (±0.05 mm along each) of the result
+// lowers that loss by more than 1e-9 of it; the same perturbations of the trimmed solver's
+// result do (it minimises another loss), which shows the check can fail.
+TEST(RigidIcp, TheWelschSolutionIsAMinimumOfTheWelschLoss) {
+  auto loss = [](const std::vector<Eigen::Vector3d>& observed,
+                 const std::vector<Eigen::Vector3d>& model, const Eigen::Matrix4d& T, double nu) {
+    double L = 0;
+    for (const auto& m : model) {
+      const Eigen::Vector3d x = (T * m.homogeneous()).head<3>();
+      double d2 = std::numeric_limits<double>::infinity();
+      for (const auto& q : observed) d2 = std::min(d2, (x - q).squaredNorm());
+      L += nu * nu * (1 - std::exp(-d2 / (2 * nu * nu)));
+    }
+    return L;
+  };
+  // The largest drop of the loss over the 12 perturbations of T, relative to the loss at T.
+  auto largest_drop = [&](const std::vector<Eigen::Vector3d>& observed,
+                          const std::vector<Eigen::Vector3d>& model, const Eigen::Matrix4d& T,
+                          double nu) {
+    Eigen::Vector3d c = Eigen::Vector3d::Zero();
+    for (const auto& m : model) c += (T * m.homogeneous()).head<3>();
+    c /= static_cast<double>(model.size());
+    const double L0 = loss(observed, model, T, nu);
+    double drop = 0;
+    for (int axis = 0; axis < 3; ++axis)
+      for (const double sign : {1.0, -1.0}) {
+        Eigen::Matrix4d P = Eigen::Matrix4d::Identity();
+        const Eigen::Matrix3d R = Eigen::AngleAxisd(sign * 0.05 * 3.14159265358979323846 / 180,
+                                                    Eigen::Vector3d::Unit(axis))
+                                      .toRotationMatrix();
+        P.topLeftCorner<3, 3>() = R;
+        P.topRightCorner<3, 1>() = c - R * c;
+        drop = std::max(drop, (L0 - loss(observed, model, P * T, nu)) / L0);
+        P = Eigen::Matrix4d::Identity();
+        P.topRightCorner<3, 1>() = sign * 5e-5 * Eigen::Vector3d::Unit(axis);
+        drop = std::max(drop, (L0 - loss(observed, model, P * T, nu)) / L0);
+      }
+    return drop;
+  };
+  const auto b = bent_finger();
+  const auto dir = test::write_rendered_frames(test::scratch_dir("render", "welsch"), 1, 5, 128);
+  const data::Dataset ds(dir);
+  const auto f = frame_of(ds.get(0), ds.crop_size(), test::procedural_hand_faces());
+  Eigen::Vector3d c = Eigen::Vector3d::Zero();
+  for (const auto& m : f.model) c += m;
+  c /= static_cast<double>(f.model.size());
+  const Eigen::Matrix3d R =
+      Eigen::AngleAxisd(10 * 3.14159265358979323846 / 180, Eigen::Vector3d(1, 1, 0).normalized())
+          .toRotationMatrix();
+  std::vector<Eigen::Vector3d> turned;
+  for (const auto& m : f.model) turned.push_back(R * (m - c) + c);
+  render::RigidIcpOptions o;
+  o.restart_angle = 0;
+  const double nu = o.welsch_widths.back();
+  int k = 0;
+  for (const auto& [observed, model] :
+       {std::pair{b.observed, b.model}, std::pair{f.observed, turned}}) {
+    const std::string scene = k++ ? "rendered hand" : "bent finger";
+    o.solver = render::RigidSolver::Welsch;
+    const auto welsch = render::rigid_icp(observed, model, o);
+    ASSERT_TRUE(welsch.applied) << welsch.reason << " (" << scene << ")";
+    const double drop = largest_drop(observed, model, welsch.T, nu);
+    EXPECT_LT(drop, 1e-9) << scene;
+    o.solver = render::RigidSolver::Trimmed;
+    const auto trimmed = render::rigid_icp(observed, model, o);
+    ASSERT_TRUE(trimmed.applied) << trimmed.reason << " (" << scene << ")";
+    const double drop_trimmed = largest_drop(observed, model, trimmed.T, nu);
+    EXPECT_GT(drop_trimmed, 1e-6) << scene;
+    std::printf(
+        "%s: the Welsch loss (ν %.0f mm) drops by %.2g of itself around the Welsch "
+        "solution, by %.2g around the trimmed one\n",
+        scene.c_str(), 1e3 * nu, drop, drop_trimmed);
+  }
+}
+
+// The solver's options: the Welsch widths must be positive, at least one, with iterations; the
+// trimmed solver does not read them. Solver names parse both ways and refuse anything else.
+TEST(RigidIcp, ChecksTheSolversOptionsAndNames) {
+  const auto b = bent_finger();
+  render::RigidIcpOptions o;
+  o.restart_angle = 0;
+  for (const auto& widths : {std::vector<double>{}, std::vector<double>{0.01, -0.001},
+                             std::vector<double>{0.01, std::nan("")}}) {
+    o.welsch_widths = widths;
+    const auto r = render::rigid_icp(b.observed, b.model, o);
+    EXPECT_FALSE(r.applied);
+    EXPECT_NE(r.reason.find("welsch_widths > 0"), std::string::npos) << r.reason;
+    EXPECT_EQ(r.T, Eigen::Matrix4d::Identity());
+  }
+  o.welsch_widths = {0.01};
+  o.welsch_iterations = 0;
+  EXPECT_NE(render::rigid_icp(b.observed, b.model, o).reason.find("welsch_iterations >= 1"),
+            std::string::npos);
+  o.solver = render::RigidSolver::Trimmed;
+  o.welsch_widths.clear();
+  EXPECT_TRUE(render::rigid_icp(b.observed, b.model, o).applied);
+  for (const auto s : {render::RigidSolver::Welsch, render::RigidSolver::Trimmed})
+    EXPECT_EQ(render::parse_rigid_solver(render::rigid_solver_name(s), "x"), s);
+  try {
+    render::parse_rigid_solver("gauss", "--icp-rigid-solver");
+    ADD_FAILURE() << "accepted 'gauss'";
+  } catch (const std::exception& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("--icp-rigid-solver"), std::string::npos) << m;
+    EXPECT_NE(m.find("'gauss'"), std::string::npos) << m;
+    EXPECT_NE(m.find("'welsch'"), std::string::npos) << m;
+  }
+}
+
 // Restarts: an L-shaped pair of curved plates observed as they are, the model turned by 70°
 // about the camera's z axis through its centroid. From the given pose trimmed ICP stops short of
-// it; with restart_angle = 70° the +z restart starts at the truth and its run is kept (start 5,
-// the motion undone). The limits still apply to the kept run.
+// it (the test runs the trimmed solver); with restart_angle = 70° the +z restart starts at the
+// truth and its run is kept (start 5, the motion undone). The limits still apply to the kept run.
 TEST(RigidIcp, RestartsReachATurnTheFirstRunCannot) {
   std::vector<Eigen::Vector3d> observed, model;
   for (int u = 0; u < 14; ++u)
@@ -345,8 +491,9 @@ TEST(RigidIcp, RestartsReachATurnTheFirstRunCannot) {
     return Eigen::AngleAxisd(Eigen::Matrix3d(E.topLeftCorner<3, 3>())).angle();
   };
   render::RigidIcpOptions o;
-  o.max_rotation = 1.5;  // allow the 70° correction
-  o.restart_angle = 0;   // one start
+  o.solver = render::RigidSolver::Trimmed;  // the restarts' job: the solver stops short
+  o.max_rotation = 1.5;                     // allow the 70° correction
+  o.restart_angle = 0;                      // one start
   const auto once = render::rigid_icp(observed, model, o);
   EXPECT_EQ(once.start, 0);
   const double once_error = once.applied ? error(once) : turn;

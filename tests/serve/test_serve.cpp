@@ -205,6 +205,13 @@ TEST(ServeRequest, TheFormIsStrictAndNamesThePartAtFault) {
   EXPECT_NE(opt(R"({"icp_rigid": false, "icp_rigid_vertices": "palm"})")
                 .find("options: icp_rigid_vertices needs the rigid refinement"),
             std::string::npos);
+  EXPECT_NE(
+      opt(R"({"icp_rigid_solver": "gauss"})")
+          .find("options: field 'icp_rigid_solver': the rigid refinement's solver is 'gauss'"),
+      std::string::npos);
+  EXPECT_NE(opt(R"({"icp": false, "icp_rigid_solver": "trimmed"})")
+                .find("options: icp_rigid_solver needs the rigid refinement"),
+            std::string::npos);
   EXPECT_NE(opt(R"({"icp_rigid": "yes"})").find("field 'icp_rigid'"), std::string::npos);
   EXPECT_NE(opt(R"({"grasps": 8, "grasps": 9})").find("duplicate key 'grasps'"), std::string::npos);
   // The folder the parts are stored in never shows.
@@ -331,9 +338,11 @@ TEST(ServeService, AValidRequestReturnsTheGraspsTheCliWritesForTheSameSeed) {
   const auto& fx = fixture();
   Running srv(options(1));
   auto c = srv.client();
-  // The rigid refinement's vertices given explicitly (the palm's), on both sides.
+  // The rigid refinement's vertices (the palm's) and solver (trimmed) given explicitly, on both
+  // sides.
   const auto res = c.Post("/v1/infer", frame_form(R"({"grasps": 12, "steps": 3, "seed": 5,
-                                                      "icp_rigid_vertices": "palm"})"));
+                                                      "icp_rigid_vertices": "palm",
+                                                      "icp_rigid_solver": "trimmed"})"));
   ASSERT_TRUE(res) << httplib::to_string(res.error());
   ASSERT_EQ(res->status, 200) << res->body;
   EXPECT_EQ(res->get_header_value("Content-Type"), "application/json");
@@ -345,7 +354,7 @@ TEST(ServeService, AValidRequestReturnsTheGraspsTheCliWritesForTheSameSeed) {
                             "' --rgb rgb.png --depth depth.png "
                             "--intrinsics intrinsics.json --hands hands.json --extrinsics "
                             "extrinsics.json --grasps 12 --steps 3 --seed 5 "
-                            "--icp-rigid-vertices palm --out '" +
+                            "--icp-rigid-vertices palm --icp-rigid-solver trimmed --out '" +
                             out + "'");
   ASSERT_EQ(rc, 0) << text;
   const auto cli = nlohmann::json::parse(slurp(out + "/grasps.json"));
@@ -356,6 +365,7 @@ TEST(ServeService, AValidRequestReturnsTheGraspsTheCliWritesForTheSameSeed) {
   EXPECT_EQ(reply["hands"][0]["icp"]["rigid"]["status"], cli["hands"][0]["icp"]["rigid"]["status"]);
   // The option reached the registration: the palm's vertices were the ones registered.
   EXPECT_EQ(reply["hands"][0]["icp"]["rigid"]["vertices"], "palm") << reply["hands"][0]["icp"];
+  EXPECT_EQ(reply["hands"][0]["icp"]["rigid"]["solver"], "trimmed") << reply["hands"][0]["icp"];
   // The whole document agrees, its "inputs" included (parts are named as the CLI's files).
   expect_same_json(cli, reply, "grasps.json");
 
