@@ -5,8 +5,9 @@
 // out as counters (milliseconds per call). Arguments: flow Euler steps (the bundled
 // sampler.json's 6, the 4 and 20 it had before, and the paper's 40), the DiT kernels (1 fused, 0
 // the autograd modules), the grasps generated (0: sampler.json's; 100, the target) and
-// the depth correction (0: the paper's Z-only ICP; 1: + the rigid refinement from one start;
-// 2: + the rigid refinement with its six restarts, 25°; 3: infer's default, which is 2).
+// the depth correction (0: the paper's Z-only ICP; 1: + the rigid refinement by the trimmed
+// solver from one start; 2: the trimmed solver with its six restarts, 25°; 3: infer's default,
+// the Welsch solver with the restarts; 4: the Welsch solver from one start).
 //   build/bench/bench_infer --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
 #include <benchmark/benchmark.h>
 #include <stb/stb_image.h>
@@ -49,10 +50,11 @@ void BM_Infer(benchmark::State& st) {
   o.sampler.dit_kernels =
       st.range(1) ? hgf::sampling::DiTKernels::Fused : hgf::sampling::DiTKernels::Modules;
   o.sampler.ode.grid.clear();
-  if (st.range(3) < 3) {
+  if (st.range(3) != 3) {
     o.icp_rigid = st.range(3) > 0;
-    if (st.range(3) == 1) o.rigid_options.restart_angle = 0;
-    if (st.range(3) == 2) o.rigid_options.restart_angle = 25 * 3.14159265358979323846 / 180;
+    o.rigid_options.solver =
+        st.range(3) == 4 ? hgf::render::RigidSolver::Welsch : hgf::render::RigidSolver::Trimmed;
+    o.rigid_options.restart_angle = st.range(3) == 2 ? 25 * 3.14159265358979323846 / 180 : 0.0;
   }
   hgf::deploy::StageTimes sum;
   for (auto _ : st) {
@@ -79,6 +81,7 @@ BENCHMARK(BM_Infer)
     ->Args({6, 1, 0, 0})  // the same with each depth correction (docs/deployment.md)
     ->Args({6, 1, 0, 1})
     ->Args({6, 1, 0, 2})
+    ->Args({6, 1, 0, 4})
     ->Args({6, 1, 100, 3})  // the 100 grasps; the history in docs/deployment.md
     ->Args({20, 1, 0, 3})
     ->Args({20, 1, 100, 3})

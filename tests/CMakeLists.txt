@@ -384,6 +384,12 @@ hgf_expect_error(cli.eval_bad_rigid_solver "--icp-rigid-solver: the rigid refine
                  $<TARGET_FILE:hograspflow> eval --model m --data d --simulate --wrist estimated --icp-rigid-solver gauss)
 hgf_expect_error(cli.eval_rigid_solver_needs_rigid "--icp-rigid-solver: needs --wrist estimated and the rigid refinement"
                  $<TARGET_FILE:hograspflow> eval --model m --data d --simulate --icp-rigid-solver trimmed)
+hgf_expect_error(cli.eval_wrist_widths_need_welsch "--welsch-widths-mm: needs --icp-rigid-solver welsch"
+                 $<TARGET_FILE:hograspflow> eval-wrist --data d --out o --icp-rigid-solver trimmed --welsch-widths-mm 10,5)
+hgf_expect_error(cli.eval_wrist_solver_needs_rigid "--icp-rigid-solver: needs the rigid refinement"
+                 $<TARGET_FILE:hograspflow> eval-wrist --data d --out o --no-icp-rigid --icp-rigid-solver trimmed)
+hgf_expect_error(cli.eval_wrist_bad_width "--welsch-widths-mm"
+                 $<TARGET_FILE:hograspflow> eval-wrist --data d --out o --welsch-widths-mm 10,-1)
 hgf_expect_error(cli.eval_bad_depth_noise "--depth-noise: unknown depth noise 'kinect'"
                  $<TARGET_FILE:hograspflow> eval --model m --data d --simulate --depth-noise kinect)
 hgf_expect_error(cli.eval_depth_noise_needs_simulate "--depth-noise: needs --simulate"

@@ -24,6 +24,7 @@
 #include "eval/rank_sweep.hpp"
 #include "eval/report.hpp"
 #include "eval/sweep.hpp"
+#include "eval/wrist_study.hpp"
 #include "geometry/se3.hpp"
 #include "labels/gripper.hpp"
 
@@ -603,6 +604,91 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
                                 a->train_overrides);
       const auto md = eval::ablate(budget, out, false, a->variants);
       std::cout << md << "wrote " << out << "/report.md\n";
+      return 0;
+    });
+  }
+  {
+    auto* sub = app.add_subcommand(
+        "eval-wrist",
+        "register every sample's reconstructed hand to its depth crop as infer does and measure "
+        "the wrist's error (no networks, no simulation): OUT/report.md, summary.json, "
+        "wrist.jsonl, wrist_cdf.png");
+    struct Args {
+      std::string data, out, depth_noise = "none";
+      eval::WristStudyOptions o;
+      std::string rigid_solver = render::rigid_solver_name(render::RigidIcpOptions{}.solver),
+                  rigid_vertices = render::rigid_vertices_name(render::RigidVertices::Hand);
+      double restart_deg = render::RigidIcpOptions{}.restart_angle * 180 / 3.14159265358979323846;
+      std::vector<double> widths_mm;
+    };
+    auto a = std::make_shared<Args>();
+    for (const double w : a->o.rigid.welsch_widths) a->widths_mm.push_back(w * 1e3);
+    sub->add_option("--data", a->data, "dataset folder (its samples carry the estimate)")
+        ->required();
+    sub->add_option("--split", a->o.split, "split to register")
+        ->check(CLI::IsMember({"train", "val", "test", "all"}));
+    sub->add_option("--out", a->out, "report folder")->required();
+    sub->add_option("--max-samples", a->o.max_samples,
+                    "register this many (evenly spaced, as eval); 0 = all")
+        ->check(non_negative());
+    sub->add_option("--hand", a->o.hand_model,
+                    "the dataset's hand model: 'procedural' (synth) or MANO_RIGHT.npz");
+    sub->add_option("--regions", a->o.hand_regions, "CPF region file for a MANO hand model");
+    sub->add_flag("--icp-rigid,!--no-icp-rigid", a->o.icp_rigid,
+                  "the rigid refinement after the Z-only ICP (default on, as infer)");
+    auto* solver = sub->add_option("--icp-rigid-solver", a->rigid_solver,
+                                   "'welsch' (annealed Welsch kernel, infer's) or 'trimmed'");
+    auto* vertices = sub->add_option("--icp-rigid-vertices", a->rigid_vertices,
+                                     "'hand' (every camera-facing vertex, infer's) or 'palm'");
+    auto* restart = sub->add_option("--icp-rigid-restart-deg", a->restart_deg,
+                                    "restarts turned by ± this many degrees (0: one start)")
+                        ->check(CLI::Range(0.0, 180.0));
+    auto* widths =
+        sub->add_option("--welsch-widths-mm", a->widths_mm,
+                        "the Welsch solver's kernel widths, one stage each, widest first (mm, "
+                        "comma-separated; default infer's)")
+            ->delimiter(',')
+            ->check(CLI::PositiveNumber);
+    auto* iterations = sub->add_option("--welsch-iterations", a->o.rigid.welsch_iterations,
+                                       "the Welsch solver's iterations per width")
+                           ->check(CLI::Range(1, 1000));
+    sub->add_option("--depth-noise", a->depth_noise,
+                    "a depth camera's errors added to each crop first: 'none', 'tof' or '2x' (the "
+                    "noise eval --depth-noise draws with the same --seed)");
+    sub->add_option("--seed", a->o.seed,
+                    "the depth noise's seed (eval draws it from the sampler's seed; the bundled "
+                    "sampler.json's is 0)");
+    cmds.add(sub, [a, solver, vertices, restart, widths, iterations] {
+      auto o = a->o;
+      o.rigid.solver = render::parse_rigid_solver(a->rigid_solver, "--icp-rigid-solver");
+      o.rigid_vertices = render::parse_rigid_vertices(a->rigid_vertices, "--icp-rigid-vertices");
+      o.rigid.restart_angle = a->restart_deg * 3.14159265358979323846 / 180;
+      for (auto* opt : {solver, vertices, restart, widths, iterations})
+        check(opt->count() == 0 || o.icp_rigid, opt->get_name(),
+              "needs the rigid refinement (not with --no-icp-rigid)");
+      check((widths->count() == 0 && iterations->count() == 0) ||
+                o.rigid.solver == render::RigidSolver::Welsch,
+            widths->count() ? "--welsch-widths-mm" : "--welsch-iterations",
+            "needs --icp-rigid-solver welsch");
+      check(!a->widths_mm.empty(), "--welsch-widths-mm", "needs at least one width");
+      o.rigid.welsch_widths.clear();
+      for (const double w : a->widths_mm) o.rigid.welsch_widths.push_back(w * 1e-3);
+      o.depth_noise = render::depth_noise(a->depth_noise, "--depth-noise");
+      const data::Dataset ds(a->data, o.split);
+      {  // a bad output path fails now, not after the registrations
+        std::error_code ec;
+        std::filesystem::create_directories(a->out, ec);
+        check(!ec, a->out, "cannot create the output folder: " + ec.message());
+        fs::check_output_target((std::filesystem::path(a->out) / "report.md").string());
+      }
+      const auto st = eval::study_wrist(ds, o);
+      eval::write_wrist_study(st, a->out);
+      const auto sum = st.summary();
+      std::cout << "median rotation error " << sum["median_rotation_error_deg"].get<double>()
+                << " deg as reconstructed, " << sum["median_rotation_error_icp_deg"].get<double>()
+                << " deg after; beyond 8 deg: " << sum["samples_beyond_deg"]["8"].get<int64_t>()
+                << " of " << sum["samples"].get<int64_t>() << "\nwrote " << a->out
+                << "/report.md\n";
       return 0;
     });
   }

@@ -662,34 +662,6 @@ PoseSet prior_poses(model::GraspModel& m, int64_t M, uint64_t seed) {
   return se3::to_pose_set(se3::from_rt(
       x.R.to(torch::kDouble), m->denormalize(x.p.to(m->device())).to(torch::kCPU, torch::kDouble)));
 }
-// The hand a deployment sees: the estimated hand in its own wrist frame (like the networks'
-// grasps); the stored true vertices when the estimate is the truth. The thumb–index template is
-// placed on it, and infer's ranking reads its contacts and drops the depth points near it.
-Eigen::MatrixX3d estimated_hand_vertices(const hand::HandModel& hand_model, const data::Sample& s) {
-  Eigen::MatrixX3d V(static_cast<Eigen::Index>(s.hand_vertices.size() / 3), 3);
-  if (s.estimate.hand_pose == s.hand_pose && s.estimate.hand_shape == s.hand_shape) {
-    for (Eigen::Index v = 0; v < V.rows(); ++v)
-      for (int a = 0; a < 3; ++a) V(v, a) = s.hand_vertices[static_cast<size_t>(v * 3 + a)];
-    return V;
-  }
-  const auto f64 = torch::TensorOptions().dtype(torch::kDouble);
-  auto pose = s.estimate.hand_pose;
-  auto shape = s.estimate.hand_shape;
-  const auto out = hand_model.forward({torch::from_blob(pose.data(), {1, 45}, f64).clone(),
-                                       torch::from_blob(shape.data(), {1, 10}, f64).clone(),
-                                       {},
-                                       {}});
-  // Into the estimate's wrist frame (the model's output frame may be offset, e.g. MANO's J0).
-  const auto T = out.T_out_wrist[0].contiguous();
-  const auto X = (out.vertices[0] - T.slice(0, 0, 3).select(1, 3))
-                     .matmul(T.slice(0, 0, 3).slice(1, 0, 3))
-                     .contiguous();  // R⁻¹ (x - t), row form: (x - t) R
-  check(X.size(0) == V.rows(), "eval", "the hand model's vertex count differs from the dataset's");
-  const double* x = X.data_ptr<double>();
-  for (Eigen::Index v = 0; v < V.rows(); ++v)
-    for (int a = 0; a < 3; ++a) V(v, a) = x[v * 3 + a];
-  return V;
-}
 }  // namespace
 
 std::vector<int64_t> eval_indices(int64_t split_size, int64_t max_samples) {

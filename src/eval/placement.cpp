@@ -5,7 +5,10 @@
 #include <cmath>
 #include <limits>
 
+#include <torch/torch.h>
+
 #include "core/error.hpp"
+#include "hand/hand_model.hpp"
 #include "render/image_io.hpp"
 
 namespace hgf::eval {
@@ -21,6 +24,32 @@ Wrist parse_wrist(const std::string& name, const std::string& where) {
             "'; expected 'true' (the labels' wrist) or 'estimated' (the reconstructed wrist, "
             "Z-only ICP with depth, as infer places grasps)");
   return Wrist::Estimated;
+}
+
+Eigen::MatrixX3d estimated_hand_vertices(const hand::HandModel& hand_model, const data::Sample& s) {
+  Eigen::MatrixX3d V(static_cast<Eigen::Index>(s.hand_vertices.size() / 3), 3);
+  if (s.estimate.hand_pose == s.hand_pose && s.estimate.hand_shape == s.hand_shape) {
+    for (Eigen::Index v = 0; v < V.rows(); ++v)
+      for (int a = 0; a < 3; ++a) V(v, a) = s.hand_vertices[static_cast<size_t>(v * 3 + a)];
+    return V;
+  }
+  const auto f64 = torch::TensorOptions().dtype(torch::kDouble);
+  auto pose = s.estimate.hand_pose;
+  auto shape = s.estimate.hand_shape;
+  const auto out = hand_model.forward({torch::from_blob(pose.data(), {1, 45}, f64).clone(),
+                                       torch::from_blob(shape.data(), {1, 10}, f64).clone(),
+                                       {},
+                                       {}});
+  // Into the estimate's wrist frame (the model's output frame may be offset, e.g. MANO's J0).
+  const auto T = out.T_out_wrist[0].contiguous();
+  const auto X = (out.vertices[0] - T.slice(0, 0, 3).select(1, 3))
+                     .matmul(T.slice(0, 0, 3).slice(1, 0, 3))
+                     .contiguous();  // R⁻¹ (x - t), row form: (x - t) R
+  check(X.size(0) == V.rows(), "eval", "the hand model's vertex count differs from the dataset's");
+  const double* x = X.data_ptr<double>();
+  for (Eigen::Index v = 0; v < V.rows(); ++v)
+    for (int a = 0; a < 3; ++a) V(v, a) = x[v * 3 + a];
+  return V;
 }
 
 render::Intrinsics crop_camera(const data::Sample& s, int S) {

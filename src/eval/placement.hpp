@@ -25,12 +25,23 @@
 #include "render/camera.hpp"
 #include "render/icp.hpp"
 
+namespace hgf::hand {
+class HandModel;
+}
+
 namespace hgf::eval {
 
 enum class Wrist { True, Estimated };
 const char* wrist_name(Wrist w);  // "true" | "estimated"
 // "true" or "estimated"; anything else an error naming `where` and the allowed values.
 Wrist parse_wrist(const std::string& name, const std::string& where);
+
+// The hand a deployment sees: the estimated hand (Sample::estimate's pose and shape through the
+// hand model) in its own wrist frame W′, like the networks' grasps; the stored true vertices when
+// the estimate is the truth. [778, 3] metres. The thumb–index template is placed on it, infer's
+// ranking reads its contacts and drops the depth points near it, and estimated_wrist registers
+// it to the depth.
+Eigen::MatrixX3d estimated_hand_vertices(const hand::HandModel& hand_model, const data::Sample& s);
 
 // The sample's S×S crop camera: the intrinsics of its image (Sample::K, image_size) cut to
 // crop_box and resampled to S pixels (render::crop_intrinsics), the camera of Sample::depth.

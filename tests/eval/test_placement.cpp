@@ -9,6 +9,8 @@
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
+#include <filesystem>
+#include <fstream>
 
 #include "core/error.hpp"
 #include "core/rng.hpp"
@@ -17,6 +19,7 @@
 #include "eval/evaluate.hpp"
 #include "eval/placement.hpp"
 #include "eval/ranking.hpp"
+#include "eval/wrist_study.hpp"
 #include "hand/procedural.hpp"
 #include "labels/gripper.hpp"
 #include "labels/primitive.hpp"
@@ -339,6 +342,74 @@ TEST(EstimatedWrist, EvaluationAppliesTheDepthNoiseAndTheRigidOptions) {
     differs += std::abs(pl.translation_error_icp - exact.translation_error_icp) > 1e-6;
   }
   EXPECT_GT(differs, 0) << "the noise changed no sample's placement";
+  // eval-wrist's study of the split with the same options registers the same noisy crops.
+  eval::WristStudyOptions wo;
+  wo.split = "all";
+  wo.depth_noise = noisy.depth_noise;
+  wo.seed = noisy.sampler.seed;
+  wo.rigid = noisy.icp_rigid_options;
+  wo.rigid_vertices = render::RigidVertices::Palm;
+  const auto st = eval::study_wrist(ds, wo, true);
+  ASSERT_EQ(st.samples.size(), r.samples.size());
+  for (size_t k = 0; k < r.samples.size(); ++k) {
+    EXPECT_EQ(st.samples[k].index, r.samples[k].index);
+    EXPECT_NEAR(st.samples[k].rotation_error_icp, r.samples[k].sim.wrist_rotation_error_icp, 1e-12);
+    EXPECT_NEAR(st.samples[k].translation_error_icp, r.samples[k].sim.wrist_translation_error_icp,
+                1e-12);
+    EXPECT_EQ(st.samples[k].rigid_applied, r.samples[k].sim.rigid_applied);
+  }
+}
+
+// The study's summary and files, on records made up here: the medians (even and odd counts), the
+// samples beyond each threshold and the kept runs' starts counted by hand; wrist.jsonl carries
+// one line per record in degrees and millimetres; summary.json the same summary.
+TEST(WristStudy, SummarisesAndWritesTheRecords) {
+  eval::WristStudy st;
+  st.options = {{"icp_rigid", true}};
+  const double d = 3.14159265358979323846 / 180;
+  const double after[] = {1, 3, 5, 7, 9, 12, 20};  // degrees
+  for (int k = 0; k < 7; ++k) {
+    eval::WristRecord r;
+    r.index = k;
+    r.rotation_error = (10 + k) * d;
+    r.translation_error = 0.05;
+    r.rotation_error_icp = after[k] * d;
+    r.translation_error_icp = 0.001 * (k + 1);
+    r.icp_applied = true;
+    r.rigid_applied = k != 6;
+    r.start = k % 3;
+    r.seconds = 0.01 * (k + 1);
+    st.samples.push_back(r);
+  }
+  const auto sum = st.summary();
+  EXPECT_EQ(sum["samples"], 7);
+  EXPECT_NEAR(sum["median_rotation_error_deg"].get<double>(), 13, 1e-9);
+  EXPECT_NEAR(sum["median_rotation_error_icp_deg"].get<double>(), 7, 1e-9);
+  EXPECT_NEAR(sum["median_translation_error_icp_mm"].get<double>(), 4, 1e-9);
+  EXPECT_NEAR(sum["median_ms"].get<double>(), 40, 1e-9);
+  EXPECT_EQ(sum["samples_beyond_deg"]["4"], 5);
+  EXPECT_EQ(sum["samples_beyond_deg"]["8"], 3);
+  EXPECT_EQ(sum["samples_beyond_deg"]["15"], 1);
+  EXPECT_NEAR(sum["rigid_applied"].get<double>(), 6.0 / 7, 1e-12);
+  EXPECT_EQ(sum["starts"], nlohmann::json({{"0", 2}, {"1", 2}, {"2", 2}}));
+  st.samples.pop_back();  // an even count: the mean of the middle two
+  EXPECT_NEAR(st.summary()["median_rotation_error_icp_deg"].get<double>(), 6, 1e-9);
+  const auto out = test::scratch_dir("placement", "wrist-study");
+  eval::write_wrist_study(st, out);
+  std::ifstream in(out + "/wrist.jsonl");
+  std::string line;
+  int lines = 0;
+  while (std::getline(in, line)) {
+    const auto j = nlohmann::json::parse(line);
+    EXPECT_NEAR(j["rotation_error_icp_deg"].get<double>(), after[lines], 1e-9);
+    EXPECT_NEAR(j["translation_error_icp_mm"].get<double>(), lines + 1.0, 1e-9);
+    ++lines;
+  }
+  EXPECT_EQ(lines, 6);
+  std::ifstream js(out + "/summary.json");
+  EXPECT_EQ(nlohmann::json::parse(js)["summary"], st.summary());
+  EXPECT_TRUE(std::filesystem::exists(out + "/wrist_cdf.png"));
+  EXPECT_TRUE(std::filesystem::exists(out + "/report.md"));
 }
 
 }  // namespace
