@@ -400,6 +400,10 @@ hgf_expect_error(cli.infer_bad_rigid_vertices "--icp-rigid-vertices: the rigid r
                  $<TARGET_FILE:hograspflow> infer --icp-rigid-vertices wrist)
 hgf_expect_error(cli.infer_rigid_solver_needs_rigid "--icp-rigid-solver: needs the rigid refinement"
                  $<TARGET_FILE:hograspflow> infer --no-icp --icp-rigid-solver trimmed)
+hgf_expect_error(cli.infer_bad_restart_axes "--icp-rigid-restart-axes"
+                 $<TARGET_FILE:hograspflow> infer --icp-rigid-restart-axes 5)
+hgf_expect_error(cli.eval_restart_axes_needs_rigid "--icp-rigid-restart-axes: needs --wrist estimated and the rigid refinement"
+                 $<TARGET_FILE:hograspflow> eval --model m --data d --simulate --icp-rigid-restart-axes 7)
 hgf_expect_error(cli.infer_bad_rigid_solver "--icp-rigid-solver: the rigid refinement's solver is 'icp'"
                  $<TARGET_FILE:hograspflow> infer --icp-rigid-solver icp)
 hgf_expect_error(cli.sweep_steps_bad_solver "--solvers" $<TARGET_FILE:hograspflow> sweep-steps --model m --data d --solvers euler,rk5)

@@ -51,6 +51,7 @@ void add_deploy_commands(CLI::App& app, Commands& cmds) {
           deploy::InferOptions{}.rigid_options.restart_angle * 180 / 3.14159265358979323846;
       std::string rigid_solver =
           render::rigid_solver_name(deploy::InferOptions{}.rigid_options.solver);
+      int restart_axes = deploy::InferOptions{}.rigid_options.restart_axes;
       bool viewer = false;
       SamplerArgs s;
     };
@@ -98,6 +99,11 @@ void add_deploy_commands(CLI::App& app, Commands& cmds) {
                "the rigid refinement also starts from the hand turned by ± this many degrees "
                "about each camera axis and keeps the best-supported run (0: one start)")
             ->check(CLI::Range(0.0, 180.0));
+    auto* restart_axes =
+        sub->add_option("--icp-rigid-restart-axes", a->restart_axes,
+                        "the restarts' axes: 3 (the camera's x, y, z), 7 (+ the cube's "
+                        "diagonals) or 13 (+ its faces' diagonals)")
+            ->check(CLI::IsMember({3, 7, 13}));
     auto* rigid_solver =
         sub->add_option("--icp-rigid-solver", a->rigid_solver,
                         "the rigid refinement's solver: 'welsch' (annealed Welsch kernel, the "
@@ -119,7 +125,7 @@ void add_deploy_commands(CLI::App& app, Commands& cmds) {
                   "best grasps) that opens from disk with no network");
     add_sampler_args(sub, a->s);
     cmds.add(sub, [a, clearance, top_k, no_collision, keep_infeasible, rigid_vertices, restart,
-                   rigid_solver] {
+                   rigid_solver, restart_axes] {
       Args x = *a;
       const bool example = x.rgb.empty() && x.depth.empty() && x.intrinsics.empty() &&
                            x.hands.empty() && x.boxes.empty() && x.reconstructor.empty();
@@ -139,12 +145,9 @@ void add_deploy_commands(CLI::App& app, Commands& cmds) {
             "give either --hands (reconstructions) or --reconstructor with --boxes");
       const auto vertices = render::parse_rigid_vertices(x.rigid_vertices, "--icp-rigid-vertices");
       const auto solver = render::parse_rigid_solver(x.rigid_solver, "--icp-rigid-solver");
-      const char* rigid_flag = rigid_vertices->count() ? "--icp-rigid-vertices"
-                               : restart->count()      ? "--icp-rigid-restart-deg"
-                                                       : "--icp-rigid-solver";
-      check((rigid_vertices->count() == 0 && restart->count() == 0 && rigid_solver->count() == 0) ||
-                (x.icp_rigid && !x.no_icp),
-            rigid_flag, "needs the rigid refinement (not with --no-icp-rigid or --no-icp)");
+      for (auto* opt : {rigid_vertices, restart, restart_axes, rigid_solver})
+        check(opt->count() == 0 || (x.icp_rigid && !x.no_icp), opt->get_name(),
+              "needs the rigid refinement (not with --no-icp-rigid or --no-icp)");
       // Everything is read and checked before the network runs and before anything is written.
       auto frame = deploy::load_frame(
           {x.rgb, x.depth, x.intrinsics, x.hands, x.boxes, x.extrinsics, x.depth_unit});
@@ -158,6 +161,7 @@ void add_deploy_commands(CLI::App& app, Commands& cmds) {
       o.icp_rigid_vertices = vertices;
       o.rigid_options.restart_angle = x.restart_deg * 3.14159265358979323846 / 180;
       o.rigid_options.solver = solver;
+      o.rigid_options.restart_axes = x.restart_axes;
       // The model's ranking.json (chosen by sweep-ranking) or the defaults; the flags given on top.
       o.rank = deploy::model_rank_options(x.model);
       if (top_k->count() > 0) o.rank.top_k = x.top_k;

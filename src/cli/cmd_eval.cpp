@@ -210,6 +210,11 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
                "degrees about each camera axis and keeps the best-supported run (0: one start; "
                "default: infer's)")
             ->check(CLI::Range(0.0, 180.0));
+    auto* restart_axes =
+        sub->add_option("--icp-rigid-restart-axes", a->e.icp_rigid_options.restart_axes,
+                        "--wrist estimated: the restarts' axes, 3 (the camera's), 7 (+ the "
+                        "cube's diagonals) or 13 (+ its faces'; default: infer's)")
+            ->check(CLI::IsMember({3, 7, 13}));
     auto* rigid_solver = sub->add_option(
         "--icp-rigid-solver", a->rigid_solver,
         "--wrist estimated: the rigid refinement's solver, 'welsch' (annealed Welsch kernel) or "
@@ -233,7 +238,7 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
                     "(label-hograspnet data)");
     sub->add_option("--regions", a->e.hand_regions, "CPF region file for a MANO hand model");
     add_sampler_args(sub, a->s);
-    cmds.add(sub, [a, clearance, rigid, rigid_vertices, restart, rigid_solver] {
+    cmds.add(sub, [a, clearance, rigid, rigid_vertices, restart, rigid_solver, restart_axes] {
       auto o = a->e;
       o.near_rotation = a->near_rotation_deg * 3.14159265358979323846 / 180.0;
       // Ranked as infer ranks with this model (its ranking.json), the clearance as given.
@@ -258,6 +263,8 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
           render::parse_rigid_solver(a->rigid_solver, "--icp-rigid-solver");
       check(rigid_solver->count() == 0 || (o.wrist == eval::Wrist::Estimated && o.icp_rigid),
             "--icp-rigid-solver", "needs --wrist estimated and the rigid refinement");
+      check(restart_axes->count() == 0 || (o.wrist == eval::Wrist::Estimated && o.icp_rigid),
+            "--icp-rigid-restart-axes", "needs --wrist estimated and the rigid refinement");
       o.depth_noise = render::depth_noise(a->depth_noise, "--depth-noise");
       check(o.simulate || !o.depth_noise.enabled(), "--depth-noise",
             "needs --simulate (only the simulated rankings and the ICP read the depth)");
@@ -643,6 +650,10 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
     auto* restart = sub->add_option("--icp-rigid-restart-deg", a->restart_deg,
                                     "restarts turned by ± this many degrees (0: one start)")
                         ->check(CLI::Range(0.0, 180.0));
+    auto* axes = sub->add_option("--icp-rigid-restart-axes", a->o.rigid.restart_axes,
+                                 "the restarts' axes: 3 (the camera's, infer's), 7 (+ the cube's "
+                                 "diagonals) or 13 (+ its faces' diagonals)")
+                     ->check(CLI::IsMember({3, 7, 13}));
     auto* widths =
         sub->add_option("--welsch-widths-mm", a->widths_mm,
                         "the Welsch solver's kernel widths, one stage each, widest first (mm, "
@@ -658,12 +669,12 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
     sub->add_option("--seed", a->o.seed,
                     "the depth noise's seed (eval draws it from the sampler's seed; the bundled "
                     "sampler.json's is 0)");
-    cmds.add(sub, [a, solver, vertices, restart, widths, iterations] {
+    cmds.add(sub, [a, solver, vertices, restart, axes, widths, iterations] {
       auto o = a->o;
       o.rigid.solver = render::parse_rigid_solver(a->rigid_solver, "--icp-rigid-solver");
       o.rigid_vertices = render::parse_rigid_vertices(a->rigid_vertices, "--icp-rigid-vertices");
       o.rigid.restart_angle = a->restart_deg * 3.14159265358979323846 / 180;
-      for (auto* opt : {solver, vertices, restart, widths, iterations})
+      for (auto* opt : {solver, vertices, restart, axes, widths, iterations})
         check(opt->count() == 0 || o.icp_rigid, opt->get_name(),
               "needs the rigid refinement (not with --no-icp-rigid)");
       check((widths->count() == 0 && iterations->count() == 0) ||

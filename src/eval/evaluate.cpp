@@ -63,6 +63,9 @@ nlohmann::json EvalOptions::to_json() const {
       {"icp_rigid_restart_angle", wrist == Wrist::Estimated && icp_rigid
                                       ? nlohmann::json(icp_rigid_options.restart_angle)
                                       : nlohmann::json()},
+      {"icp_rigid_restart_axes", wrist == Wrist::Estimated && icp_rigid
+                                     ? nlohmann::json(icp_rigid_options.restart_axes)
+                                     : nlohmann::json()},
       {"icp_rigid_solver", wrist == Wrist::Estimated && icp_rigid
                                ? nlohmann::json(render::rigid_solver_name(icp_rigid_options.solver))
                                : nlohmann::json()},

@@ -70,6 +70,7 @@ nlohmann::json WristStudyOptions::to_json() const {
        icp_rigid ? nlohmann::json(render::rigid_vertices_name(rigid_vertices)) : nlohmann::json()},
       {"icp_rigid_restart_angle",
        icp_rigid ? nlohmann::json(rigid.restart_angle) : nlohmann::json()},
+      {"icp_rigid_restart_axes", icp_rigid ? nlohmann::json(rigid.restart_axes) : nlohmann::json()},
       {"welsch_widths",
        icp_rigid && rigid.solver == render::RigidSolver::Welsch ? widths : nlohmann::json()},
       {"welsch_iterations", icp_rigid && rigid.solver == render::RigidSolver::Welsch

@@ -199,6 +199,25 @@ RigidVertices parse_rigid_vertices(const std::string& name, const std::string& w
   return RigidVertices::Palm;
 }
 
+std::vector<Eigen::Vector3d> restart_axes(int n) {
+  check(n == 3 || n == 7 || n == 13, "restart_axes",
+        "the restarts turn about 3, 7 or 13 axes, not " + std::to_string(n));
+  std::vector<Eigen::Vector3d> axes = {Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitY(),
+                                       Eigen::Vector3d::UnitZ()};
+  if (n >= 7)
+    for (const double y : {1.0, -1.0})
+      for (const double z : {1.0, -1.0}) axes.push_back(Eigen::Vector3d(1, y, z).normalized());
+  if (n == 13)
+    for (int a = 0; a < 3; ++a)
+      for (const double sign : {1.0, -1.0}) {
+        Eigen::Vector3d v = Eigen::Vector3d::Zero();
+        v[(a + 1) % 3] = 1;
+        v[(a + 2) % 3] = sign;
+        axes.push_back(v.normalized());
+      }
+  return axes;
+}
+
 const char* rigid_solver_name(RigidSolver s) {
   return s == RigidSolver::Welsch ? "welsch" : "trimmed";
 }
@@ -222,10 +241,13 @@ RigidIcpReport rigid_icp(const std::vector<Eigen::Vector3d>& observed,
   if (!(o.min_points >= 3 && o.max_iterations >= 1 && o.trim > 0 && o.trim <= 1 &&
         o.consensus_distance > 0 && o.max_rotation >= 0 && o.max_translation >= 0 &&
         o.restart_angle >= 0 && o.restart_angle <= 3.14159265358979323846 &&
+        (o.restart_axes == 3 || o.restart_axes == 7 || o.restart_axes == 13) &&
         (o.solver == RigidSolver::Trimmed || (widths_ok && o.welsch_iterations >= 1)))) {
     r.reason =
         "the options need min_points >= 3, max_iterations >= 1, trim in (0, 1], "
-        "consensus_distance > 0, limits >= 0, restart_angle in [0, pi] and, for the Welsch "
+        "consensus_distance > 0, limits >= 0, restart_angle in [0, pi], restart_axes 3, 7 or 13 "
+        "and, for the "
+        "Welsch "
         "solver, welsch_widths > 0 (at least one) and welsch_iterations >= 1";
     return r;
   }
@@ -345,27 +367,26 @@ RigidIcpReport rigid_icp(const std::vector<Eigen::Vector3d>& observed,
     u.translation = ((u.T * c.homogeneous()).head<3>() - c).norm();
     return u;
   };
-  // From the given pose, and with restart_angle from the six turns by ±restart_angle about the
-  // camera's axes through the centroid (trimmed ICP settles in the nearest minimum; a start
-  // nearer the true rotation can reach it): the run with the most votes among those within the
-  // limits, the smaller residual on a tie; the first run otherwise (its refusal is reported).
+  // From the given pose, and with restart_angle from the turns by ±restart_angle about
+  // restart_axes axes through the centroid (ICP settles in the nearest minimum; a start nearer
+  // the true rotation can reach it): the run with the most votes among those within the limits,
+  // the smaller residual on a tie; the first run otherwise (its refusal is reported).
   Run best = run(Eigen::Matrix4d::Identity());
   auto within = [&](const Run& u) {
     return u.T.allFinite() && u.rotation <= o.max_rotation && u.translation <= o.max_translation;
   };
   if (o.restart_angle > 0) {
-    for (int k = 0; k < 6; ++k) {
-      Eigen::Vector3d axis = Eigen::Vector3d::Zero();
-      axis[k / 2] = 1;
+    const auto axes = restart_axes(o.restart_axes);
+    for (size_t k = 0; k < 2 * axes.size(); ++k) {
       Eigen::Matrix4d S = Eigen::Matrix4d::Identity();
       S.topLeftCorner<3, 3>() =
-          Eigen::AngleAxisd((k % 2 ? -1 : 1) * o.restart_angle, axis).toRotationMatrix();
+          Eigen::AngleAxisd((k % 2 ? -1 : 1) * o.restart_angle, axes[k / 2]).toRotationMatrix();
       S.topRightCorner<3, 1>() = c - S.topLeftCorner<3, 3>() * c;
       const Run u = run(S);
       if (within(u) && (!within(best) || u.votes > best.votes ||
                         (u.votes == best.votes && u.residual < best.residual))) {
         best = u;
-        r.start = k + 1;
+        r.start = static_cast<int>(k) + 1;
       }
     }
   }

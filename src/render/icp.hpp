@@ -119,7 +119,14 @@ struct RigidIcpOptions {
   // validation split over 0 and 15° by simulated RGB-D success@10 through the estimated wrist
   // (84.0, 87.6, 88.1 %; docs/evaluation.md, "Restarts").
   double restart_angle = 25 * 3.14159265358979323846 / 180;
+  // The restarts' axes (restart_axes(): 3 the camera's x, y, z; 7 also the four diagonals of the
+  // cube; 13 also the six diagonals of its faces), each turned both ways: 6, 14 or 26 more runs.
+  int restart_axes = 3;
 };
+
+// The unit axes the restarts turn about, in the order of RigidIcpReport::start (start 2k + 1 is
+// +restart_angle about axis k, 2k + 2 its −); n is 3, 7 or 13 (else an error).
+std::vector<Eigen::Vector3d> restart_axes(int n);
 
 struct RigidIcpReport {
   bool applied = false;
@@ -134,7 +141,7 @@ struct RigidIcpReport {
   bool converged = false;
   int64_t model = 0;    // model points registered
   bool subset = false;  // they were `use`'s subset (else every model point)
-  int start = 0;        // the run kept: 0 from the given pose, 1-6 a restart (±x, ±y, ±z)
+  int start = 0;  // the run kept: 0 from the given pose, 2k+1 / 2k+2 the turns ± about axis k
   RigidSolver solver = RigidSolver::Welsch;  // the options' solver
 };
 

@@ -64,12 +64,14 @@ void apply_options(const nlohmann::json& j, deploy::InferOptions& o, double& dep
   std::string rigid_vertices = render::rigid_vertices_name(o.icp_rigid_vertices);
   double restart_deg = o.rigid_options.restart_angle * 180 / 3.14159265358979323846;
   std::string rigid_solver = render::rigid_solver_name(o.rigid_options.solver);
+  int64_t restart_axes = o.rigid_options.restart_axes;
   f.get("grasps", grasps).get("steps", steps).get("solver", solver).get("seed", s.seed);
   f.get("cfg", s.cfg_weight).get("guidance", guidance);
   f.get("probability_flow", s.sde.probability_flow).get("top_k", top_k);
   f.get("icp", o.icp).get("point_to_plane", o.icp_options.point_to_plane);
   f.get("icp_rigid", o.icp_rigid).get("icp_rigid_vertices", rigid_vertices);
   f.get("icp_rigid_restart_deg", restart_deg).get("icp_rigid_solver", rigid_solver);
+  f.get("icp_rigid_restart_axes", restart_axes);
   f.get("collision_check", collision).get("keep_infeasible", o.rank.keep_infeasible);
   f.get("hand_clearance", o.rank.hand_clearance).get("depth_unit", depth_unit);
   f.finish();
@@ -79,12 +81,16 @@ void apply_options(const nlohmann::json& j, deploy::InferOptions& o, double& dep
       render::parse_rigid_vertices(rigid_vertices, where + ": field 'icp_rigid_vertices'");
   o.rigid_options.solver =
       render::parse_rigid_solver(rigid_solver, where + ": field 'icp_rigid_solver'");
-  for (const char* field : {"icp_rigid_vertices", "icp_rigid_restart_deg", "icp_rigid_solver"})
+  for (const char* field : {"icp_rigid_vertices", "icp_rigid_restart_deg", "icp_rigid_restart_axes",
+                            "icp_rigid_solver"})
     check(!f.has(field) || (o.icp_rigid && o.icp), where,
           std::string(field) + " needs the rigid refinement (icp and icp_rigid true)");
   check(restart_deg >= 0 && restart_deg <= 180, where,
         "icp_rigid_restart_deg must be in [0, 180] degrees, got " + format_number(restart_deg));
   o.rigid_options.restart_angle = restart_deg * 3.14159265358979323846 / 180;
+  check(restart_axes == 3 || restart_axes == 7 || restart_axes == 13, where,
+        "icp_rigid_restart_axes must be 3, 7 or 13, got " + std::to_string(restart_axes));
+  o.rigid_options.restart_axes = static_cast<int>(restart_axes);
   if (f.has("steps")) {
     check(steps >= 1, where, "steps must be at least 1, got " + std::to_string(steps));
     s.ode.steps = s.sde.steps = steps;
@@ -123,6 +129,7 @@ const std::vector<std::string>& option_fields() {
                                              "icp_rigid",
                                              "icp_rigid_vertices",
                                              "icp_rigid_restart_deg",
+                                             "icp_rigid_restart_axes",
                                              "icp_rigid_solver",
                                              "collision_check",
                                              "keep_infeasible",

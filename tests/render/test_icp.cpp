@@ -515,5 +515,58 @@ TEST(RigidIcp, RestartsReachATurnTheFirstRunCannot) {
             std::string::npos);
 }
 
+// The restarts' axes: 3, 7 or 13 unit axes, none parallel to another (so the 2n turns differ),
+// the camera's first; other counts are errors. A 70° turn about the cube's diagonal (1, 1, 1)
+// is reached by the 7-axis restarts' +diagonal start (start 2·3 + 1 = 7: the motion undone);
+// the camera-axis restarts are 6 runs, the 7-axis ones 14, so `start` stays below 7 with 3.
+TEST(RigidIcp, RestartAxesReachATurnAboutADiagonal) {
+  for (const int n : {3, 7, 13}) {
+    const auto axes = render::restart_axes(n);
+    ASSERT_EQ(static_cast<int>(axes.size()), n);
+    EXPECT_EQ(axes[0], Eigen::Vector3d::UnitX());
+    EXPECT_EQ(axes[2], Eigen::Vector3d::UnitZ());
+    for (size_t a = 0; a < axes.size(); ++a) {
+      EXPECT_NEAR(axes[a].norm(), 1.0, 1e-12);
+      for (size_t b = 0; b < a; ++b) EXPECT_LT(std::abs(axes[a].dot(axes[b])), 1 - 1e-6);
+    }
+  }
+  EXPECT_THROW(render::restart_axes(6), std::exception);
+  std::vector<Eigen::Vector3d> observed, model;
+  for (int u = 0; u < 14; ++u)
+    for (int v = 0; v < 14; ++v) {
+      const double x = 0.005 * u, y = 0.005 * v;
+      observed.emplace_back(x, y, 0.5 + 20 * x * y);
+    }
+  for (int u = 0; u < 14; ++u)
+    for (int v = 0; v < 6; ++v) {
+      const double x = 0.07 + 0.005 * u, y = 0.005 * v;
+      observed.emplace_back(x, y, 0.5 + 10 * x * x - 15 * y * y);
+    }
+  Eigen::Vector3d c = Eigen::Vector3d::Zero();
+  for (const auto& p : observed) c += p;
+  c /= static_cast<double>(observed.size());
+  const double turn = 70 * 3.14159265358979323846 / 180;
+  const Eigen::Matrix3d R =
+      Eigen::AngleAxisd(-turn, Eigen::Vector3d(1, 1, 1).normalized()).toRotationMatrix();
+  Eigen::Matrix4d M = Eigen::Matrix4d::Identity();
+  M.topLeftCorner<3, 3>() = R;
+  M.topRightCorner<3, 1>() = c - R * c;
+  for (const auto& p : observed) model.push_back((M * p.homogeneous()).head<3>());
+  render::RigidIcpOptions o;
+  o.max_rotation = 1.5;
+  o.restart_angle = turn;
+  o.restart_axes = 7;
+  const auto seven = render::rigid_icp(observed, model, o);
+  ASSERT_TRUE(seven.applied) << seven.reason;
+  EXPECT_EQ(seven.start, 7);
+  const Eigen::Matrix4d E = seven.T * M;
+  EXPECT_LT(Eigen::AngleAxisd(Eigen::Matrix3d(E.topLeftCorner<3, 3>())).angle(), 1e-6);
+  o.restart_axes = 3;
+  EXPECT_LE(render::rigid_icp(observed, model, o).start, 6);
+  o.restart_axes = 5;
+  EXPECT_NE(render::rigid_icp(observed, model, o).reason.find("restart_axes 3, 7 or 13"),
+            std::string::npos);
+}
+
 }  // namespace
 }  // namespace hgf

@@ -205,6 +205,9 @@ TEST(ServeRequest, TheFormIsStrictAndNamesThePartAtFault) {
   EXPECT_NE(opt(R"({"icp_rigid": false, "icp_rigid_vertices": "palm"})")
                 .find("options: icp_rigid_vertices needs the rigid refinement"),
             std::string::npos);
+  EXPECT_NE(opt(R"({"icp_rigid_restart_axes": 5})")
+                .find("options: icp_rigid_restart_axes must be 3, 7 or 13, got 5"),
+            std::string::npos);
   EXPECT_NE(
       opt(R"({"icp_rigid_solver": "gauss"})")
           .find("options: field 'icp_rigid_solver': the rigid refinement's solver is 'gauss'"),
