@@ -343,7 +343,8 @@ void write_report(const std::vector<EvalResult>& results, const EvalOptions& o,
                    : " by trimmed ICP")
            << ", from "
            << (o.icp_rigid_options.restart_angle > 0
-                   ? "the estimate and six restarts turned by ±" +
+                   ? "the estimate and " + std::to_string(2 * o.icp_rigid_options.restart_axes) +
+                         " restarts turned by ±" +
                          fmt(o.icp_rigid_options.restart_angle * 180 / 3.14159265358979323846, 0) +
                          "°"
                    : std::string("the estimate alone"))

@@ -88,8 +88,9 @@ ZIcpReport z_only_icp(const std::vector<Eigen::Vector3d>& observed,
 // wide basin; the narrow ones stop the object's surface and the estimate's misplaced fingers
 // pulling, as in Zhang, Yao & Deng, "Fast and Robust Iterative Closest Point", TPAMI 2021).
 // Trimmed: weight 1 for the `trim` fraction of pairs with the smallest residuals, 0 for the
-// rest (the first solver; on the validation split it leaves 54 of 301 samples more than 8° off
-// where Welsch leaves 34, docs/evaluation.md, "The Welsch kernel").
+// rest (the first solver; with the restarts it leaves 53 of the 301 validation samples more than
+// 8° off where Welsch leaves 35, and simulated RGB-D success@10 through the estimated wrist is
+// 88.1 against 90.4 %: docs/evaluation.md, "The Welsch kernel").
 enum class RigidSolver { Welsch, Trimmed };
 const char* rigid_solver_name(RigidSolver s);  // "welsch" | "trimmed"
 // "welsch" or "trimmed"; anything else an error naming `where` and the allowed values.
@@ -121,6 +122,8 @@ struct RigidIcpOptions {
   double restart_angle = 25 * 3.14159265358979323846 / 180;
   // The restarts' axes (restart_axes(): 3 the camera's x, y, z; 7 also the four diagonals of the
   // cube; 13 also the six diagonals of its faces), each turned both ways: 6, 14 or 26 more runs.
+  // 3: on validation 7 axes left 31 samples beyond 8° (3 axes: 35) and moved RGB-D success@10
+  // by +0.15 ± 0.49 (90.4 → 90.6 %) for twice the registrations (docs/evaluation.md).
   int restart_axes = 3;
 };
 

@@ -461,31 +461,45 @@ TEST(RigidIcp, ChecksTheSolversOptionsAndNames) {
   }
 }
 
+// An L-shaped pair of curved plates (observed as they are) and the model turned by `turn` about
+// `axis` through their centroid; M is that turn.
+struct TurnedPlates {
+  std::vector<Eigen::Vector3d> observed, model;
+  Eigen::Matrix4d M = Eigen::Matrix4d::Identity();
+};
+
+TurnedPlates turned_plates(double turn, const Eigen::Vector3d& axis) {
+  TurnedPlates t;
+  for (int u = 0; u < 14; ++u)
+    for (int v = 0; v < 14; ++v) {
+      const double x = 0.005 * u, y = 0.005 * v;
+      t.observed.emplace_back(x, y, 0.5 + 20 * x * y);
+    }
+  for (int u = 0; u < 14; ++u)
+    for (int v = 0; v < 6; ++v) {
+      const double x = 0.07 + 0.005 * u, y = 0.005 * v;
+      t.observed.emplace_back(x, y, 0.5 + 10 * x * x - 15 * y * y);
+    }
+  Eigen::Vector3d c = Eigen::Vector3d::Zero();
+  for (const auto& p : t.observed) c += p;
+  c /= static_cast<double>(t.observed.size());
+  const Eigen::Matrix3d R = Eigen::AngleAxisd(-turn, axis.normalized()).toRotationMatrix();
+  t.M.topLeftCorner<3, 3>() = R;
+  t.M.topRightCorner<3, 1>() = c - R * c;
+  for (const auto& p : t.observed) t.model.push_back((t.M * p.homogeneous()).head<3>());
+  return t;
+}
+
 // Restarts: an L-shaped pair of curved plates observed as they are, the model turned by 70°
 // about the camera's z axis through its centroid. From the given pose trimmed ICP stops short of
 // it (the test runs the trimmed solver); with restart_angle = 70° the +z restart starts at the
 // truth and its run is kept (start 5, the motion undone). The limits still apply to the kept run.
 TEST(RigidIcp, RestartsReachATurnTheFirstRunCannot) {
-  std::vector<Eigen::Vector3d> observed, model;
-  for (int u = 0; u < 14; ++u)
-    for (int v = 0; v < 14; ++v) {
-      const double x = 0.005 * u, y = 0.005 * v;
-      observed.emplace_back(x, y, 0.5 + 20 * x * y);
-    }
-  for (int u = 0; u < 14; ++u)
-    for (int v = 0; v < 6; ++v) {
-      const double x = 0.07 + 0.005 * u, y = 0.005 * v;
-      observed.emplace_back(x, y, 0.5 + 10 * x * x - 15 * y * y);
-    }
-  Eigen::Vector3d c = Eigen::Vector3d::Zero();
-  for (const auto& p : observed) c += p;
-  c /= static_cast<double>(observed.size());
   const double turn = 70 * 3.14159265358979323846 / 180;
-  const Eigen::Matrix3d R = Eigen::AngleAxisd(-turn, Eigen::Vector3d::UnitZ()).toRotationMatrix();
-  Eigen::Matrix4d M = Eigen::Matrix4d::Identity();
-  M.topLeftCorner<3, 3>() = R;
-  M.topRightCorner<3, 1>() = c - R * c;
-  for (const auto& p : observed) model.push_back((M * p.homogeneous()).head<3>());
+  const auto t = turned_plates(turn, Eigen::Vector3d::UnitZ());
+  const auto& observed = t.observed;
+  const auto& model = t.model;
+  const Eigen::Matrix4d& M = t.M;
   auto error = [&](const render::RigidIcpReport& r) {
     const Eigen::Matrix4d E = r.T * M;
     return Eigen::AngleAxisd(Eigen::Matrix3d(E.topLeftCorner<3, 3>())).angle();
@@ -531,27 +545,11 @@ TEST(RigidIcp, RestartAxesReachATurnAboutADiagonal) {
     }
   }
   EXPECT_THROW(render::restart_axes(6), std::exception);
-  std::vector<Eigen::Vector3d> observed, model;
-  for (int u = 0; u < 14; ++u)
-    for (int v = 0; v < 14; ++v) {
-      const double x = 0.005 * u, y = 0.005 * v;
-      observed.emplace_back(x, y, 0.5 + 20 * x * y);
-    }
-  for (int u = 0; u < 14; ++u)
-    for (int v = 0; v < 6; ++v) {
-      const double x = 0.07 + 0.005 * u, y = 0.005 * v;
-      observed.emplace_back(x, y, 0.5 + 10 * x * x - 15 * y * y);
-    }
-  Eigen::Vector3d c = Eigen::Vector3d::Zero();
-  for (const auto& p : observed) c += p;
-  c /= static_cast<double>(observed.size());
   const double turn = 70 * 3.14159265358979323846 / 180;
-  const Eigen::Matrix3d R =
-      Eigen::AngleAxisd(-turn, Eigen::Vector3d(1, 1, 1).normalized()).toRotationMatrix();
-  Eigen::Matrix4d M = Eigen::Matrix4d::Identity();
-  M.topLeftCorner<3, 3>() = R;
-  M.topRightCorner<3, 1>() = c - R * c;
-  for (const auto& p : observed) model.push_back((M * p.homogeneous()).head<3>());
+  const auto t = turned_plates(turn, Eigen::Vector3d(1, 1, 1));
+  const auto& observed = t.observed;
+  const auto& model = t.model;
+  const Eigen::Matrix4d& M = t.M;
   render::RigidIcpOptions o;
   o.max_rotation = 1.5;
   o.restart_angle = turn;
