@@ -388,7 +388,7 @@ hgf_expect_error(cli.eval_wrist_widths_need_welsch "--welsch-widths-mm: needs --
                  $<TARGET_FILE:hograspflow> eval-wrist --data d --out o --icp-rigid-solver trimmed --welsch-widths-mm 10,5)
 hgf_expect_error(cli.eval_wrist_solver_needs_rigid "--icp-rigid-solver: needs the rigid refinement"
                  $<TARGET_FILE:hograspflow> eval-wrist --data d --out o --no-icp-rigid --icp-rigid-solver trimmed)
-hgf_expect_error(cli.eval_wrist_bad_width "--welsch-widths-mm"
+hgf_expect_error(cli.eval_wrist_bad_width "--welsch-widths-mm: each width must be in .0, 1000. mm, got -1"
                  $<TARGET_FILE:hograspflow> eval-wrist --data d --out o --welsch-widths-mm 10,-1)
 hgf_expect_error(cli.eval_bad_depth_noise "--depth-noise: unknown depth noise 'kinect'"
                  $<TARGET_FILE:hograspflow> eval --model m --data d --simulate --depth-noise kinect)

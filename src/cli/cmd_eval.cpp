@@ -2,6 +2,7 @@
 // paper's metrics on a split, report + plots), `emd` (between two grasp files), `ablate` (the
 // 8-variant ablation on the synthetic benchmark), `noise-curve` (ablations at several
 // hand-noise levels as curves) and `compare` (two evaluations of the same samples, paired).
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -658,8 +659,7 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
         sub->add_option("--welsch-widths-mm", a->widths_mm,
                         "the Welsch solver's kernel widths, one stage each, widest first (mm, "
                         "comma-separated; default infer's)")
-            ->delimiter(',')
-            ->check(CLI::PositiveNumber);
+            ->delimiter(',');
     auto* iterations = sub->add_option("--welsch-iterations", a->o.rigid.welsch_iterations,
                                        "the Welsch solver's iterations per width")
                            ->check(CLI::Range(1, 1000));
@@ -682,6 +682,9 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
             widths->count() ? "--welsch-widths-mm" : "--welsch-iterations",
             "needs --icp-rigid-solver welsch");
       check(!a->widths_mm.empty(), "--welsch-widths-mm", "needs at least one width");
+      for (const double w : a->widths_mm)
+        check(std::isfinite(w) && w > 0 && w <= 1000, "--welsch-widths-mm",
+              "each width must be in (0, 1000] mm, got " + format_number(w));
       o.rigid.welsch_widths.clear();
       for (const double w : a->widths_mm) o.rigid.welsch_widths.push_back(w * 1e-3);
       o.depth_noise = render::depth_noise(a->depth_noise, "--depth-noise");
