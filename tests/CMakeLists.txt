@@ -404,6 +404,12 @@ hgf_expect_error(cli.infer_bad_restart_axes "--icp-rigid-restart-axes"
                  $<TARGET_FILE:hograspflow> infer --icp-rigid-restart-axes 5)
 hgf_expect_error(cli.eval_restart_axes_needs_rigid "--icp-rigid-restart-axes: needs --wrist estimated and the rigid refinement"
                  $<TARGET_FILE:hograspflow> eval --model m --data d --simulate --icp-rigid-restart-axes 7)
+hgf_expect_error(cli.infer_restart_axes_need_restarts "--icp-rigid-restart-axes: needs restarts"
+                 $<TARGET_FILE:hograspflow> infer --icp-rigid-restart-deg 0 --icp-rigid-restart-axes 7)
+hgf_expect_error(cli.eval_wrist_widths_widest_first "--welsch-widths-mm: the widths anneal, widest first: 20 mm follows 1 mm"
+                 $<TARGET_FILE:hograspflow> eval-wrist --data d --out o --welsch-widths-mm 1,20)
+hgf_expect_error(cli.eval_wrist_seed_needs_noise "--seed: seeds the depth noise"
+                 $<TARGET_FILE:hograspflow> eval-wrist --data d --out o --seed 3)
 hgf_expect_error(cli.infer_bad_rigid_solver "--icp-rigid-solver: the rigid refinement's solver is 'icp'"
                  $<TARGET_FILE:hograspflow> infer --icp-rigid-solver icp)
 hgf_expect_error(cli.sweep_steps_bad_solver "--solvers" $<TARGET_FILE:hograspflow> sweep-steps --model m --data d --solvers euler,rk5)

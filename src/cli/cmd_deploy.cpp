@@ -148,6 +148,8 @@ void add_deploy_commands(CLI::App& app, Commands& cmds) {
       for (auto* opt : {rigid_vertices, restart, restart_axes, rigid_solver})
         check(opt->count() == 0 || (x.icp_rigid && !x.no_icp), opt->get_name(),
               "needs the rigid refinement (not with --no-icp-rigid or --no-icp)");
+      check(restart_axes->count() == 0 || x.restart_deg > 0, "--icp-rigid-restart-axes",
+            "needs restarts (--icp-rigid-restart-deg > 0)");
       // Everything is read and checked before the network runs and before anything is written.
       auto frame = deploy::load_frame(
           {x.rgb, x.depth, x.intrinsics, x.hands, x.boxes, x.extrinsics, x.depth_unit});

@@ -266,6 +266,8 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
             "--icp-rigid-solver", "needs --wrist estimated and the rigid refinement");
       check(restart_axes->count() == 0 || (o.wrist == eval::Wrist::Estimated && o.icp_rigid),
             "--icp-rigid-restart-axes", "needs --wrist estimated and the rigid refinement");
+      check(restart_axes->count() == 0 || o.icp_rigid_options.restart_angle > 0,
+            "--icp-rigid-restart-axes", "needs restarts (--icp-rigid-restart-deg > 0)");
       o.depth_noise = render::depth_noise(a->depth_noise, "--depth-noise");
       check(o.simulate || !o.depth_noise.enabled(), "--depth-noise",
             "needs --simulate (only the simulated rankings and the ICP read the depth)");
@@ -666,10 +668,10 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
     sub->add_option("--depth-noise", a->depth_noise,
                     "a depth camera's errors added to each crop first: 'none', 'tof' or '2x' (the "
                     "noise eval --depth-noise draws with the same --seed)");
-    sub->add_option("--seed", a->o.seed,
-                    "the depth noise's seed (eval draws it from the sampler's seed; the bundled "
-                    "sampler.json's is 0)");
-    cmds.add(sub, [a, solver, vertices, restart, axes, widths, iterations] {
+    auto* seed = sub->add_option("--seed", a->o.seed,
+                                 "the depth noise's seed (eval draws it from the sampler's seed; "
+                                 "the bundled sampler.json's is 0)");
+    cmds.add(sub, [a, solver, vertices, restart, axes, widths, iterations, seed] {
       auto o = a->o;
       o.rigid.solver = render::parse_rigid_solver(a->rigid_solver, "--icp-rigid-solver");
       o.rigid_vertices = render::parse_rigid_vertices(a->rigid_vertices, "--icp-rigid-vertices");
@@ -682,17 +684,26 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
             widths->count() ? "--welsch-widths-mm" : "--welsch-iterations",
             "needs --icp-rigid-solver welsch");
       check(!a->widths_mm.empty(), "--welsch-widths-mm", "needs at least one width");
-      for (const double w : a->widths_mm)
+      for (size_t k = 0; k < a->widths_mm.size(); ++k) {
+        const double w = a->widths_mm[k];
         check(std::isfinite(w) && w > 0 && w <= 1000, "--welsch-widths-mm",
               "each width must be in (0, 1000] mm, got " + format_number(w));
+        check(k == 0 || w <= a->widths_mm[k - 1], "--welsch-widths-mm",
+              "the widths anneal, widest first: " + format_number(w) + " mm follows " +
+                  format_number(a->widths_mm[k - 1]) + " mm");
+      }
+      check(axes->count() == 0 || o.rigid.restart_angle > 0, "--icp-rigid-restart-axes",
+            "needs restarts (--icp-rigid-restart-deg > 0)");
       o.rigid.welsch_widths.clear();
       for (const double w : a->widths_mm) o.rigid.welsch_widths.push_back(w * 1e-3);
       o.depth_noise = render::depth_noise(a->depth_noise, "--depth-noise");
+      check(seed->count() == 0 || o.depth_noise.enabled(), "--seed",
+            "seeds the depth noise: needs --depth-noise tof or 2x");
       const data::Dataset ds(a->data, o.split);
       {  // a bad output path fails now, not after the registrations
         std::error_code ec;
         std::filesystem::create_directories(a->out, ec);
-        check(!ec, a->out, "cannot create the output folder: " + ec.message());
+        check(!ec, "--out " + a->out, "cannot create the output folder: " + ec.message());
         fs::check_output_target((std::filesystem::path(a->out) / "report.md").string());
       }
       const auto st = eval::study_wrist(ds, o);

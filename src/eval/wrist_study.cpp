@@ -204,10 +204,16 @@ void write_wrist_study(const WristStudy& s, const std::string& out_dir) {
        << (t == kThresholds[4] ? "." : ";");
   md << " The Z-only ICP was applied on " << fixed(100 * sum["icp_applied"].get<double>(), 1)
      << " % of the samples";
-  if (rigid)
+  if (rigid) {
+    const int axes = s.options.value("icp_rigid_restart_axes", 3);
+    const bool restarts = s.options.value("icp_rigid_restart_angle", 0.0) > 0;
     md << ", the rigid refinement on " << fixed(100 * sum["rigid_applied"].get<double>(), 1)
-       << " % (the run kept, by start: `" << sum["starts"].dump() << "`; 0 the estimate, 1–6 "
-       << "the restarts)";
+       << " % (the run kept, by start: `" << sum["starts"].dump() << "`; 0 the estimate"
+       << (restarts ? ", 1–" + std::to_string(2 * axes) + " the restarts about " +
+                          std::to_string(axes) + " axes"
+                    : "; no restarts")
+       << ")";
+  }
   md << ". Registration time per sample, median: " << fixed(sum["median_ms"].get<double>(), 1)
      << " ms (one thread, this machine; `bench/bench_infer` times it inside infer).\n\n"
      << "![rotation error CDF](wrist_cdf.png)\n\n"

@@ -327,7 +327,6 @@ RigidIcpReport rigid_icp(const std::vector<Eigen::Vector3d>& observed,
     for (const double nu : stages) {
       u.converged = false;
       for (int it = 0; it < stage_iterations; ++it) {
-        ++u.iterations;
         // The pairs' weights: the kept fraction (trimmed) or the Welsch kernel of width nu.
         if (nu > 0) {
           for (size_t i = 0; i < x.size(); ++i) w[i] = std::exp(-d2[i] / (2 * nu * nu));
@@ -340,6 +339,7 @@ RigidIcpReport rigid_icp(const std::vector<Eigen::Vector3d>& observed,
         Eigen::Vector3d cx = Eigen::Vector3d::Zero(), cq = Eigen::Vector3d::Zero();
         for (size_t i = 0; i < x.size(); ++i) W += w[i], cx += w[i] * x[i], cq += w[i] * nn[i];
         if (!(W > 1e-12)) break;  // nothing within reach of the kernel: the stage cannot move
+        ++u.iterations;
         cx /= W, cq /= W;
         Eigen::Matrix3d H = Eigen::Matrix3d::Zero();
         for (size_t i = 0; i < x.size(); ++i)

@@ -101,7 +101,8 @@ struct RigidIcpOptions {
   // Welsch: the kernel's widths ν (m), one stage each, and the iterations of each stage. The
   // schedule 20 mm → 1 mm, 15 iterations: chosen on the validation split's wrist error (median,
   // and samples more than 8° off) among schedules ending at 4, 3, 2 and 1 mm, starting at 10, 16,
-  // 20 and 40 mm, with 10, 15 and 30 iterations (docs/evaluation.md, "The Welsch kernel").
+  // 20 and 40 mm, with 10, 15 and 30 iterations; 30 iterations were better by 0.15° in the
+  // median for a third more time, and not taken (docs/evaluation.md, "The Welsch kernel").
   std::vector<double> welsch_widths = {0.020, 0.010, 0.005, 0.003, 0.002, 0.001};
   int welsch_iterations = 15;
   // Trimmed: the iterations of its one stage and the fraction of correspondences kept. Both
@@ -114,11 +115,11 @@ struct RigidIcpOptions {
   double max_translation = 0.05;      // m, of the hand's centroid
   int min_points = 30;                // observed and model points needed
   double consensus_distance = 0.004;  // m: a vertex agrees with the depth within it
-  // Restarts (rad, 0: none): also register from the six turns of the model by ±restart_angle
-  // about the camera axes through its centroid, and keep the run with the most votes within
-  // the limits (ICP stops in the nearest minimum). 25°: chosen with the trimmed solver on the
-  // validation split over 0 and 15° by simulated RGB-D success@10 through the estimated wrist
-  // (84.0, 87.6, 88.1 %; docs/evaluation.md, "Restarts").
+  // Restarts (rad, 0: none): also register from the turns of the model by ±restart_angle about
+  // restart_axes axes through its centroid (six turns about the camera's by default), and keep
+  // the run with the most votes within the limits (ICP stops in the nearest minimum). 25°: chosen
+  // with the trimmed solver on the validation split over 0 and 15° by simulated RGB-D success@10
+  // through the estimated wrist (84.0, 87.6, 88.1 %; docs/evaluation.md, "Restarts").
   double restart_angle = 25 * 3.14159265358979323846 / 180;
   // The restarts' axes (restart_axes(): 3 the camera's x, y, z; 7 also the four diagonals of the
   // cube; 13 also the six diagonals of its faces), each turned both ways: 6, 14 or 26 more runs.
@@ -140,10 +141,10 @@ struct RigidIcpReport {
   double rotation = 0, translation = 0;
   double residual_before = 0, residual = 0;  // RMS of the trimmed residuals (m)
   int64_t votes_before = 0, votes = 0;       // model points within consensus_distance
-  int iterations = 0;
-  bool converged = false;
-  int64_t model = 0;    // model points registered
-  bool subset = false;  // they were `use`'s subset (else every model point)
+  int iterations = 0;                        // Kabsch steps taken, over every stage
+  bool converged = false;                    // the last stage ended below the tolerances
+  int64_t model = 0;                         // model points registered
+  bool subset = false;                       // they were `use`'s subset (else every model point)
   int start = 0;  // the run kept: 0 from the given pose, 2k+1 / 2k+2 the turns ± about axis k
   RigidSolver solver = RigidSolver::Welsch;  // the options' solver
 };

@@ -91,6 +91,8 @@ void apply_options(const nlohmann::json& j, deploy::InferOptions& o, double& dep
   check(restart_axes == 3 || restart_axes == 7 || restart_axes == 13, where,
         "icp_rigid_restart_axes must be 3, 7 or 13, got " + std::to_string(restart_axes));
   o.rigid_options.restart_axes = static_cast<int>(restart_axes);
+  check(!f.has("icp_rigid_restart_axes") || o.rigid_options.restart_angle > 0, where,
+        "icp_rigid_restart_axes needs restarts (icp_rigid_restart_deg > 0)");
   if (f.has("steps")) {
     check(steps >= 1, where, "steps must be at least 1, got " + std::to_string(steps));
     s.ode.steps = s.sde.steps = steps;

@@ -166,7 +166,7 @@ TEST(RigidIcp, UndoesRotationsOfTheHandOnRenderedFrames) {
   const auto dir = test::write_rendered_frames(test::scratch_dir("render", "rigid"), 8, 5, 128);
   const data::Dataset ds(dir);
   const auto F = test::procedural_hand_faces();
-  std::vector<double> angle, offset;
+  std::vector<double> angle[2], offset[2];  // per solver: Welsch, trimmed
   for (int64_t i = 0; i < ds.size(); ++i) {
     const auto f = frame_of(ds.get(i), ds.crop_size(), F);
     Eigen::Vector3d c = Eigen::Vector3d::Zero();
@@ -200,20 +200,26 @@ TEST(RigidIcp, UndoesRotationsOfTheHandOnRenderedFrames) {
           const double d = ((E * c.homogeneous()).head<3>() - c).norm();
           EXPECT_LT(a, 5 * 3.14159265358979323846 / 180) << what;
           EXPECT_LT(d, 0.01) << what;
-          angle.push_back(a);
-          offset.push_back(d);
+          const int which = solver == render::RigidSolver::Welsch ? 0 : 1;
+          angle[which].push_back(a);
+          offset[which].push_back(d);
         }
       }
     }
   }
-  std::sort(angle.begin(), angle.end());
-  std::sort(offset.begin(), offset.end());
-  EXPECT_LT(angle[angle.size() / 2], 2 * 3.14159265358979323846 / 180);
-  EXPECT_LT(offset[offset.size() / 2], 0.002);
-  std::printf(
-      "rigid ICP: median residual rotation %.2f°, centroid %.2f mm (worst %.2f°, %.2f mm)\n",
-      angle[angle.size() / 2] * 180 / 3.14159265358979323846, 1e3 * offset[offset.size() / 2],
-      angle.back() * 180 / 3.14159265358979323846, 1e3 * offset.back());
+  for (int which = 0; which < 2; ++which) {
+    auto& an = angle[which];
+    auto& of = offset[which];
+    std::sort(an.begin(), an.end());
+    std::sort(of.begin(), of.end());
+    const char* name = which == 0 ? "welsch" : "trimmed";
+    EXPECT_LT(an[an.size() / 2], 2 * 3.14159265358979323846 / 180) << name;
+    EXPECT_LT(of[of.size() / 2], 0.002) << name;
+    std::printf(
+        "rigid ICP (%s): median residual rotation %.2f°, centroid %.2f mm (worst %.2f°, %.2f mm)\n",
+        name, an[an.size() / 2] * 180 / 3.14159265358979323846, 1e3 * of[of.size() / 2],
+        an.back() * 180 / 3.14159265358979323846, 1e3 * of.back());
+  }
 }
 
 // Refusals leave T the identity: too few points; a registration that does not bring more
@@ -532,7 +538,8 @@ TEST(RigidIcp, RestartsReachATurnTheFirstRunCannot) {
 // The restarts' axes: 3, 7 or 13 unit axes, none parallel to another (so the 2n turns differ),
 // the camera's first; other counts are errors. A 70° turn about the cube's diagonal (1, 1, 1)
 // is reached by the 7-axis restarts' +diagonal start (start 2·3 + 1 = 7: the motion undone);
-// the camera-axis restarts are 6 runs, the 7-axis ones 14, so `start` stays below 7 with 3.
+// with the trimmed solver the camera-axis restarts leave it more than 5° off (the Welsch
+// solver's wide first kernel reaches it from those too, so the test runs the trimmed one).
 TEST(RigidIcp, RestartAxesReachATurnAboutADiagonal) {
   for (const int n : {3, 7, 13}) {
     const auto axes = render::restart_axes(n);
@@ -551,6 +558,7 @@ TEST(RigidIcp, RestartAxesReachATurnAboutADiagonal) {
   const auto& model = t.model;
   const Eigen::Matrix4d& M = t.M;
   render::RigidIcpOptions o;
+  o.solver = render::RigidSolver::Trimmed;  // the Welsch kernel's wide basin reaches it anyway
   o.max_rotation = 1.5;
   o.restart_angle = turn;
   o.restart_axes = 7;
@@ -559,8 +567,16 @@ TEST(RigidIcp, RestartAxesReachATurnAboutADiagonal) {
   EXPECT_EQ(seven.start, 7);
   const Eigen::Matrix4d E = seven.T * M;
   EXPECT_LT(Eigen::AngleAxisd(Eigen::Matrix3d(E.topLeftCorner<3, 3>())).angle(), 1e-6);
-  o.restart_axes = 3;
-  EXPECT_LE(render::rigid_icp(observed, model, o).start, 6);
+  o.restart_axes = 3;  // the camera's axes: no start near the diagonal turn
+  const auto three = render::rigid_icp(observed, model, o);
+  const Eigen::Matrix4d E3 = three.T * M;
+  const double three_error =
+      three.applied ? Eigen::AngleAxisd(Eigen::Matrix3d(E3.topLeftCorner<3, 3>())).angle() : turn;
+  EXPECT_GT(three_error, 5 * 3.14159265358979323846 / 180);
+  std::printf("70° about (1, 1, 1): 3 axes leave %.1f°, 7 axes %.2g°\n",
+              three_error * 180 / 3.14159265358979323846,
+              Eigen::AngleAxisd(Eigen::Matrix3d(E.topLeftCorner<3, 3>())).angle() * 180 /
+                  3.14159265358979323846);
   o.restart_axes = 5;
   EXPECT_NE(render::rigid_icp(observed, model, o).reason.find("restart_axes 3, 7 or 13"),
             std::string::npos);

@@ -205,6 +205,9 @@ TEST(ServeRequest, TheFormIsStrictAndNamesThePartAtFault) {
   EXPECT_NE(opt(R"({"icp_rigid": false, "icp_rigid_vertices": "palm"})")
                 .find("options: icp_rigid_vertices needs the rigid refinement"),
             std::string::npos);
+  EXPECT_NE(opt(R"({"icp_rigid_restart_deg": 0, "icp_rigid_restart_axes": 7})")
+                .find("options: icp_rigid_restart_axes needs restarts"),
+            std::string::npos);
   EXPECT_NE(opt(R"({"icp_rigid_restart_axes": 5})")
                 .find("options: icp_rigid_restart_axes must be 3, 7 or 13, got 5"),
             std::string::npos);
@@ -366,7 +369,8 @@ TEST(ServeService, AValidRequestReturnsTheGraspsTheCliWritesForTheSameSeed) {
   ASSERT_EQ(reply["hands"][0]["generated"], 12);
   ASSERT_TRUE(reply["hands"][0]["icp"]["rigid"].is_object());
   EXPECT_EQ(reply["hands"][0]["icp"]["rigid"]["status"], cli["hands"][0]["icp"]["rigid"]["status"]);
-  // The option reached the registration: the palm's vertices were the ones registered.
+  // The vertices option reached the registration: the palm's were the ones registered (the
+  // solver's field echoes the option; that it changes the registration is test_icp's).
   EXPECT_EQ(reply["hands"][0]["icp"]["rigid"]["vertices"], "palm") << reply["hands"][0]["icp"];
   EXPECT_EQ(reply["hands"][0]["icp"]["rigid"]["solver"], "trimmed") << reply["hands"][0]["icp"];
   // The whole document agrees, its "inputs" included (parts are named as the CLI's files).
