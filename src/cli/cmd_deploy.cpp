@@ -99,11 +99,7 @@ void add_deploy_commands(CLI::App& app, Commands& cmds) {
                "the rigid refinement also starts from the hand turned by ± this many degrees "
                "about each camera axis and keeps the best-supported run (0: one start)")
             ->check(CLI::Range(0.0, 180.0));
-    auto* restart_axes =
-        sub->add_option("--icp-rigid-restart-axes", a->restart_axes,
-                        "the restarts' axes: 3 (the camera's x, y, z), 7 (+ the cube's "
-                        "diagonals) or 13 (+ its faces' diagonals)")
-            ->check(CLI::IsMember({3, 7, 13}));
+    auto* restart_axes = add_restart_axes_option(sub, a->restart_axes);
     auto* rigid_solver =
         sub->add_option("--icp-rigid-solver", a->rigid_solver,
                         "the rigid refinement's solver: 'welsch' (annealed Welsch kernel, the "

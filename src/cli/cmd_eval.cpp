@@ -212,10 +212,7 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
                "default: infer's)")
             ->check(CLI::Range(0.0, 180.0));
     auto* restart_axes =
-        sub->add_option("--icp-rigid-restart-axes", a->e.icp_rigid_options.restart_axes,
-                        "--wrist estimated: the restarts' axes, 3 (the camera's), 7 (+ the "
-                        "cube's diagonals) or 13 (+ its faces'; default: infer's)")
-            ->check(CLI::IsMember({3, 7, 13}));
+        add_restart_axes_option(sub, a->e.icp_rigid_options.restart_axes, "--wrist estimated: ");
     auto* rigid_solver = sub->add_option(
         "--icp-rigid-solver", a->rigid_solver,
         "--wrist estimated: the rigid refinement's solver, 'welsch' (annealed Welsch kernel) or "
@@ -653,10 +650,7 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
     auto* restart = sub->add_option("--icp-rigid-restart-deg", a->restart_deg,
                                     "restarts turned by ± this many degrees (0: one start)")
                         ->check(CLI::Range(0.0, 180.0));
-    auto* axes = sub->add_option("--icp-rigid-restart-axes", a->o.rigid.restart_axes,
-                                 "the restarts' axes: 3 (the camera's, infer's), 7 (+ the cube's "
-                                 "diagonals) or 13 (+ its faces' diagonals)")
-                     ->check(CLI::IsMember({3, 7, 13}));
+    auto* axes = add_restart_axes_option(sub, a->o.rigid.restart_axes);
     auto* widths =
         sub->add_option("--welsch-widths-mm", a->widths_mm,
                         "the Welsch solver's kernel widths, one stage each, widest first (mm, "

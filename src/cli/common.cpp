@@ -18,6 +18,15 @@ void add_device_option(CLI::App* sub, std::string& device) {
                   "auto (CUDA when this LibTorch has it and a GPU is visible, else cpu)");
 }
 
+CLI::Option* add_restart_axes_option(CLI::App* sub, int& axes, const std::string& prefix) {
+  return sub
+      ->add_option("--icp-rigid-restart-axes", axes,
+                   prefix +
+                       "the restarts' axes: 3 (the camera's x, y, z; infer's default), 7 (+ the "
+                       "cube's diagonals) or 13 (+ its faces' diagonals)")
+      ->check(CLI::IsMember({3, 7, 13}));
+}
+
 std::string command_device(const std::string& spec, const std::string& command) {
   // The default needs no launcher: a malformed RANK must not fail a CPU command.
   if (spec == "cpu") return spec;

@@ -34,6 +34,9 @@ sampling::SamplerOptions load_sampler_options(const std::string& path);
 // words of train's (core/device.hpp); "cuda" is cuda:LOCAL_RANK when a launcher set it, else
 // cuda:0. command_device resolves it, errors naming the command.
 void add_device_option(CLI::App* sub, std::string& device);
+// --icp-rigid-restart-axes for infer, eval and eval-wrist (render::RigidIcpOptions::restart_axes:
+// 3, 7 or 13); `prefix` starts the help (e.g. "--wrist estimated: ").
+CLI::Option* add_restart_axes_option(CLI::App* sub, int& axes, const std::string& prefix = "");
 std::string command_device(const std::string& spec, const std::string& command);
 
 // Creates the folder (and parents); an hgf::Error naming it when that fails.

@@ -64,7 +64,8 @@ WristPlacement estimated_wrist(const data::Sample& s, int S, const Eigen::Matrix
                                const render::RigidIcpOptions* rigid,
                                const std::vector<bool>* rigid_vertices) {
   const auto n = static_cast<size_t>(S) * static_cast<size_t>(S);
-  check(s.depth.size() == n && s.mask.size() == n, "eval --wrist estimated",
+  check(s.depth.size() == n && s.mask.size() == n,
+        "the estimated wrist's registration (eval --wrist estimated, eval-wrist)",
         "sample " + std::to_string(s.index) + " has no " + std::to_string(S) + "x" +
             std::to_string(S) + " depth crop and mask to correct the wrist with");
   WristPlacement p;

@@ -41,6 +41,35 @@ Eigen::MatrixX3d true_vertices(const data::Sample& s) {  // wrist frame W
   return V;
 }
 
+// Four synth samples with WiLoR-level estimated hands in a scratch folder named `name`.
+std::string wilor_samples(const std::string& name, uint64_t seed) {
+  const std::string dir = test::scratch_dir("placement", name);
+  data::SynthRunOptions so;
+  so.samples = 4;
+  so.seed = seed;
+  so.quiet = true;
+  data::SynthOptions opts;
+  opts.hand_noise = data::hand_noise("wilor");
+  data::run_synth(dir, opts, so);
+  return dir;
+}
+
+model::GraspModel bundled_model() {
+  return model::load_model(std::string(HGF_SOURCE_DIR) + "/models/hograspflow-small");
+}
+
+// A small simulated evaluation of every sample (no baselines).
+eval::EvalOptions simulated_eval(int labels, int64_t grasps, int steps) {
+  eval::EvalOptions e;
+  e.split = "all";
+  e.simulate = true;
+  e.baselines = false;
+  e.sim_max_labels = labels;
+  e.sampler.grasps = grasps;
+  e.sampler.ode.steps = steps;
+  return e;
+}
+
 Eigen::Vector3d centre_in_camera(const data::Sample& s) {
   const auto V = true_vertices(s);
   const Eigen::Vector3d c = V.colwise().mean().transpose();
@@ -151,23 +180,9 @@ TEST(EstimatedWrist, WithoutHandPixelsTheIcpRefusesAndBadCropsAreErrors) {
 // T_obj_W · T_cam_W⁻¹ · T_cam_W′ · g, gives the estimated-wrist run's per-sample counts; the
 // recorded wrist errors are those of that placement; the labels did not move.
 TEST(EstimatedWrist, EvaluationSimulatesGraspsThroughTheReconstructedWrist) {
-  const std::string dir = test::scratch_dir("placement", "eval");
-  data::SynthRunOptions so;
-  so.samples = 4;
-  so.seed = 23;
-  so.quiet = true;
-  data::SynthOptions opts;
-  opts.hand_noise = data::hand_noise("wilor");
-  data::run_synth(dir, opts, so);
-  const data::Dataset ds(dir, "all");
-  auto m = model::load_model(std::string(HGF_SOURCE_DIR) + "/models/hograspflow-small");
-  eval::EvalOptions e;
-  e.split = "all";
-  e.simulate = true;
-  e.baselines = false;
-  e.sim_max_labels = 2;
-  e.sampler.grasps = 16;
-  e.sampler.ode.steps = 3;
+  const data::Dataset ds(wilor_samples("eval", 23));
+  auto m = bundled_model();
+  auto e = simulated_eval(2, 16, 3);
   const auto F = test::procedural_hand_faces();
   std::vector<eval::RankingCase> cases;
   auto at_true = e;
@@ -288,24 +303,10 @@ TEST(EstimatedWrist, EvaluationSimulatesGraspsThroughTheReconstructedWrist) {
 // estimated_wrist() on the sample's depth crop noised by add_depth_noise with the sample's
 // stream (a second path to the same numbers), and differ from the exact depth's somewhere.
 TEST(EstimatedWrist, EvaluationAppliesTheDepthNoiseAndTheRigidOptions) {
-  const std::string dir = test::scratch_dir("placement", "eval-options");
-  data::SynthRunOptions so;
-  so.samples = 4;
-  so.seed = 29;
-  so.quiet = true;
-  data::SynthOptions opts;
-  opts.hand_noise = data::hand_noise("wilor");
-  data::run_synth(dir, opts, so);
-  const data::Dataset ds(dir, "all");
-  auto m = model::load_model(std::string(HGF_SOURCE_DIR) + "/models/hograspflow-small");
-  eval::EvalOptions e;
-  e.split = "all";
-  e.simulate = true;
+  const data::Dataset ds(wilor_samples("eval-options", 29));
+  auto m = bundled_model();
+  auto e = simulated_eval(1, 8, 2);
   e.sim_ranked_only = false;
-  e.baselines = false;
-  e.sim_max_labels = 1;
-  e.sampler.grasps = 8;
-  e.sampler.ode.steps = 2;
   std::vector<eval::RankingCase> cases;  // the estimated hands, from a true-wrist run
   auto at_true = e;
   at_true.on_ranking_case = [&](eval::RankingCase&& c) { cases.push_back(std::move(c)); };
