@@ -7,7 +7,9 @@
 // the autograd modules), the grasps generated (0: sampler.json's; 100, the target) and
 // the depth correction (0: the paper's Z-only ICP; 1: + the rigid refinement by the trimmed
 // solver from one start; 2: the trimmed solver with its six restarts, 25°; 3: infer's default,
-// the Welsch solver with the restarts; 4: the Welsch solver from one start).
+// the Welsch solver with the restarts on the whole hand, then the palm; 4: the Welsch solver
+// from one start; 5: the Welsch solver with the restarts, the whole hand only — 1, 2, 4 and 5
+// register the whole hand only, as they did when they were the defaults).
 //   build/bench/bench_infer --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
 #include <benchmark/benchmark.h>
 #include <stb/stb_image.h>
@@ -51,10 +53,13 @@ void BM_Infer(benchmark::State& st) {
       st.range(1) ? hgf::sampling::DiTKernels::Fused : hgf::sampling::DiTKernels::Modules;
   o.sampler.ode.grid.clear();
   if (st.range(3) != 3) {
+    const bool welsch = st.range(3) >= 4;
     o.icp_rigid = st.range(3) > 0;
+    o.icp_rigid_vertices = hgf::render::RigidVertices::Hand;
     o.rigid_options.solver =
-        st.range(3) == 4 ? hgf::render::RigidSolver::Welsch : hgf::render::RigidSolver::Trimmed;
-    o.rigid_options.restart_angle = st.range(3) == 2 ? 25 * 3.14159265358979323846 / 180 : 0.0;
+        welsch ? hgf::render::RigidSolver::Welsch : hgf::render::RigidSolver::Trimmed;
+    o.rigid_options.restart_angle =
+        st.range(3) == 2 || st.range(3) == 5 ? 25 * 3.14159265358979323846 / 180 : 0.0;
   }
   hgf::deploy::StageTimes sum;
   for (auto _ : st) {
@@ -82,6 +87,7 @@ BENCHMARK(BM_Infer)
     ->Args({6, 1, 0, 1})
     ->Args({6, 1, 0, 2})
     ->Args({6, 1, 0, 4})
+    ->Args({6, 1, 0, 5})
     ->Args({6, 1, 100, 3})  // the 100 grasps; the history in docs/deployment.md
     ->Args({20, 1, 0, 3})
     ->Args({20, 1, 100, 3})

@@ -408,6 +408,12 @@ hgf_expect_error(cli.infer_restart_axes_need_restarts "--icp-rigid-restart-axes:
                  $<TARGET_FILE:hograspflow> infer --icp-rigid-restart-deg 0 --icp-rigid-restart-axes 7)
 hgf_expect_error(cli.eval_wrist_widths_widest_first "--welsch-widths-mm: the widths anneal, widest first: 20 mm follows 1 mm"
                  $<TARGET_FILE:hograspflow> eval-wrist --data d --out o --welsch-widths-mm 1,20)
+hgf_expect_error(cli.eval_wrist_palm_widths_need_then_palm "--palm-widths-mm: needs --icp-rigid-vertices hand-then-palm"
+                 $<TARGET_FILE:hograspflow> eval-wrist --data d --out o --icp-rigid-vertices hand --palm-widths-mm 3,1)
+hgf_expect_error(cli.eval_wrist_palm_widths_widest_first "--palm-widths-mm: the widths anneal, widest first: 5 mm follows 1 mm"
+                 $<TARGET_FILE:hograspflow> eval-wrist --data d --out o --palm-widths-mm 1,5)
+hgf_expect_error(cli.eval_wrist_palm_widths_need_welsch "--palm-widths-mm: needs --icp-rigid-solver welsch"
+                 $<TARGET_FILE:hograspflow> eval-wrist --data d --out o --icp-rigid-solver trimmed --palm-widths-mm 3,1)
 hgf_expect_error(cli.eval_wrist_seed_needs_noise "--seed: seeds the depth noise"
                  $<TARGET_FILE:hograspflow> eval-wrist --data d --out o --seed 3)
 hgf_expect_error(cli.infer_bad_rigid_solver "--icp-rigid-solver: the rigid refinement's solver is 'icp'"

@@ -91,8 +91,9 @@ void add_deploy_commands(CLI::App& app, Commands& cmds) {
                   "--no-icp-rigid: the paper's Z-only ICP; docs/deployment.md)");
     auto* rigid_vertices =
         sub->add_option("--icp-rigid-vertices", a->rigid_vertices,
-                        "the vertices the rigid refinement registers: 'hand' (every camera-facing "
-                        "one) or 'palm' (the palm's, which moves with the wrist)");
+                        "the vertices the rigid refinement registers: 'hand-then-palm' (every "
+                        "camera-facing one, then the palm's, which moves with the wrist, from "
+                        "there; the default), 'hand' or 'palm' (the palm's alone)");
     auto* restart =
         sub->add_option(
                "--icp-rigid-restart-deg", a->restart_deg,

@@ -201,8 +201,9 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
                       "infer; --no-icp-rigid: the paper's Z-only ICP)");
     auto* rigid_vertices = sub->add_option(
         "--icp-rigid-vertices", a->rigid_vertices,
-        "--wrist estimated: the vertices the rigid refinement registers, 'hand' (every "
-        "camera-facing one) or 'palm' (the palm's, which moves with the wrist; default: infer's)");
+        "--wrist estimated: the vertices the rigid refinement registers, 'hand-then-palm' "
+        "(every camera-facing one, then the palm's from there; infer's default), 'hand' or "
+        "'palm' (the palm's alone)");
     auto* restart =
         sub->add_option(
                "--icp-rigid-restart-deg", a->restart_deg,
@@ -624,12 +625,14 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
       std::string data, out, depth_noise = "none";
       eval::WristStudyOptions o;
       std::string rigid_solver = render::rigid_solver_name(render::RigidIcpOptions{}.solver),
-                  rigid_vertices = render::rigid_vertices_name(render::RigidVertices::Hand);
+                  rigid_vertices =
+                      render::rigid_vertices_name(eval::WristStudyOptions{}.rigid_vertices);
       double restart_deg = render::RigidIcpOptions{}.restart_angle * 180 / 3.14159265358979323846;
-      std::vector<double> widths_mm;
+      std::vector<double> widths_mm, palm_widths_mm;
     };
     auto a = std::make_shared<Args>();
     for (const double w : a->o.rigid.welsch_widths) a->widths_mm.push_back(w * 1e3);
+    for (const double w : a->o.rigid.palm_widths) a->palm_widths_mm.push_back(w * 1e3);
     sub->add_option("--data", a->data, "dataset folder (its samples carry the estimate)")
         ->required();
     sub->add_option("--split", a->o.split, "split to register")
@@ -645,8 +648,10 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
                   "the rigid refinement after the Z-only ICP (default on, as infer)");
     auto* solver = sub->add_option("--icp-rigid-solver", a->rigid_solver,
                                    "'welsch' (annealed Welsch kernel, infer's) or 'trimmed'");
-    auto* vertices = sub->add_option("--icp-rigid-vertices", a->rigid_vertices,
-                                     "'hand' (every camera-facing vertex, infer's) or 'palm'");
+    auto* vertices = sub->add_option(
+        "--icp-rigid-vertices", a->rigid_vertices,
+        "'hand-then-palm' (every camera-facing vertex, then the palm's; infer's), 'hand' or "
+        "'palm'");
     auto* restart = sub->add_option("--icp-rigid-restart-deg", a->restart_deg,
                                     "restarts turned by ± this many degrees (0: one start)")
                         ->check(CLI::Range(0.0, 180.0));
@@ -655,6 +660,11 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
         sub->add_option("--welsch-widths-mm", a->widths_mm,
                         "the Welsch solver's kernel widths, one stage each, widest first (mm, "
                         "comma-separated; default infer's)")
+            ->delimiter(',');
+    auto* palm_widths =
+        sub->add_option("--palm-widths-mm", a->palm_widths_mm,
+                        "hand-then-palm: the kernel widths of the palm's registration, widest "
+                        "first (mm, comma-separated; default infer's)")
             ->delimiter(',');
     auto* iterations = sub->add_option("--welsch-iterations", a->o.rigid.welsch_iterations,
                                        "the Welsch solver's iterations per width")
@@ -665,31 +675,37 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
     auto* seed = sub->add_option("--seed", a->o.seed,
                                  "the depth noise's seed (eval draws it from the sampler's seed; "
                                  "the bundled sampler.json's is 0)");
-    cmds.add(sub, [a, solver, vertices, restart, axes, widths, iterations, seed] {
+    cmds.add(sub, [a, solver, vertices, restart, axes, widths, palm_widths, iterations, seed] {
       auto o = a->o;
       o.rigid.solver = render::parse_rigid_solver(a->rigid_solver, "--icp-rigid-solver");
       o.rigid_vertices = render::parse_rigid_vertices(a->rigid_vertices, "--icp-rigid-vertices");
       o.rigid.restart_angle = a->restart_deg * 3.14159265358979323846 / 180;
-      for (auto* opt : {solver, vertices, restart, axes, widths, iterations})
+      for (auto* opt : {solver, vertices, restart, axes, widths, palm_widths, iterations})
         check(opt->count() == 0 || o.icp_rigid, opt->get_name(),
               "needs the rigid refinement (not with --no-icp-rigid)");
-      check((widths->count() == 0 && iterations->count() == 0) ||
-                o.rigid.solver == render::RigidSolver::Welsch,
-            widths->count() ? "--welsch-widths-mm" : "--welsch-iterations",
-            "needs --icp-rigid-solver welsch");
-      check(!a->widths_mm.empty(), "--welsch-widths-mm", "needs at least one width");
-      for (size_t k = 0; k < a->widths_mm.size(); ++k) {
-        const double w = a->widths_mm[k];
-        check(std::isfinite(w) && w > 0 && w <= 1000, "--welsch-widths-mm",
-              "each width must be in (0, 1000] mm, got " + format_number(w));
-        check(k == 0 || w <= a->widths_mm[k - 1], "--welsch-widths-mm",
-              "the widths anneal, widest first: " + format_number(w) + " mm follows " +
-                  format_number(a->widths_mm[k - 1]) + " mm");
-      }
+      for (auto* opt : {widths, palm_widths, iterations})
+        check(opt->count() == 0 || o.rigid.solver == render::RigidSolver::Welsch, opt->get_name(),
+              "needs --icp-rigid-solver welsch");
+      check(palm_widths->count() == 0 || o.rigid_vertices == render::RigidVertices::HandThenPalm,
+            "--palm-widths-mm", "needs --icp-rigid-vertices hand-then-palm");
+      // Kernel widths (mm on the command line, m in the options), checked and annealing.
+      auto kernel_widths = [](const std::vector<double>& mm, const std::string& flag) {
+        check(!mm.empty(), flag, "needs at least one width");
+        std::vector<double> m;
+        for (size_t k = 0; k < mm.size(); ++k) {
+          check(std::isfinite(mm[k]) && mm[k] > 0 && mm[k] <= 1000, flag,
+                "each width must be in (0, 1000] mm, got " + format_number(mm[k]));
+          check(k == 0 || mm[k] <= mm[k - 1], flag,
+                "the widths anneal, widest first: " + format_number(mm[k]) + " mm follows " +
+                    format_number(mm[k - 1]) + " mm");
+          m.push_back(mm[k] * 1e-3);
+        }
+        return m;
+      };
+      o.rigid.welsch_widths = kernel_widths(a->widths_mm, "--welsch-widths-mm");
+      o.rigid.palm_widths = kernel_widths(a->palm_widths_mm, "--palm-widths-mm");
       check(axes->count() == 0 || o.rigid.restart_angle > 0, "--icp-rigid-restart-axes",
             "needs restarts (--icp-rigid-restart-deg > 0)");
-      o.rigid.welsch_widths.clear();
-      for (const double w : a->widths_mm) o.rigid.welsch_widths.push_back(w * 1e-3);
       o.depth_noise = render::depth_noise(a->depth_noise, "--depth-noise");
       check(seed->count() == 0 || o.depth_noise.enabled(), "--seed",
             "seeds the depth noise: needs --depth-noise tof or 2x");

@@ -46,24 +46,27 @@ nlohmann::json hand_json(const HandResult& r, const std::optional<Eigen::Matrix4
               {"inliers", r.icp.inliers},
               {"iterations", r.icp.iterations},
               {"converged", r.icp.converged}};
-  if (!r.rigid_status.empty())
-    h["icp"]["rigid"] = {{"status", r.rigid_status},
-                         {"applied", r.rigid.applied},
-                         {"T", pose_to_json(r.rigid.T)},
-                         {"rotation", r.rigid.rotation},
-                         {"translation", r.rigid.translation},
-                         {"residual_before", r.rigid.residual_before},
-                         {"residual", r.rigid.residual},
-                         {"votes_before", r.rigid.votes_before},
-                         {"votes", r.rigid.votes},
-                         {"iterations", r.rigid.iterations},
-                         {"converged", r.rigid.converged},
-                         // Which vertices were registered: the palm's when asked for and enough
-                         // of them faced the camera, else every camera-facing one.
-                         {"vertices", r.rigid.subset ? "palm" : "hand"},
-                         {"model_points", r.rigid.model},
-                         {"start", r.rigid.start},
-                         {"solver", render::rigid_solver_name(r.rigid.solver)}};
+  // A rigid registration's report; `vertices` which vertices it registered: the palm's when
+  // asked for and enough of them faced the camera, else every camera-facing one.
+  auto rigid_json = [](const std::string& status, const render::RigidIcpReport& g) {
+    return nlohmann::json{{"status", status},
+                          {"applied", g.applied},
+                          {"T", pose_to_json(g.T)},
+                          {"rotation", g.rotation},
+                          {"translation", g.translation},
+                          {"residual_before", g.residual_before},
+                          {"residual", g.residual},
+                          {"votes_before", g.votes_before},
+                          {"votes", g.votes},
+                          {"iterations", g.iterations},
+                          {"converged", g.converged},
+                          {"vertices", g.subset ? "palm" : "hand"},
+                          {"model_points", g.model},
+                          {"start", g.start},
+                          {"solver", render::rigid_solver_name(g.solver)}};
+  };
+  if (!r.rigid_status.empty()) h["icp"]["rigid"] = rigid_json(r.rigid_status, r.rigid);
+  if (!r.palm_status.empty()) h["icp"]["palm"] = rigid_json(r.palm_status, r.palm);
   h["scene_points"] = r.scene_points;
   h["hand_points"] = r.hand_points;
   h["taxonomy_top"] = data::taxonomy_top(r.class_probs, taxonomy_top);

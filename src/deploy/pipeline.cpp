@@ -53,10 +53,12 @@ void check_rank_memory(int64_t grasps, const std::string& where) {
 HandResult infer_hand(model::GraspModel& m, const hand::HandModel& hand, const render::Image& rgb,
                       const render::DepthImage* depth, const render::Intrinsics& K,
                       const HandDetection& d, const InferOptions& o) {
-  // Before the networks run: the palm's vertices come from the hand model's regions.
-  const auto palm = o.icp_rigid && o.icp_rigid_vertices == render::RigidVertices::Palm
-                        ? hand::palm_vertices(hand)
-                        : std::vector<bool>();
+  // Before the networks run: the palm's vertices come from the hand model's regions (only
+  // where a registration will read them: a MANO hand without regions still runs without depth).
+  const auto palm =
+      depth && o.icp && o.icp_rigid && o.icp_rigid_vertices != render::RigidVertices::Hand
+          ? hand::palm_vertices(hand)
+          : std::vector<bool>();
   check(rgb.width == K.width && rgb.height == K.height, "infer",
         "the RGB image is " + std::to_string(rgb.width) + "x" + std::to_string(rgb.height) +
             " but the intrinsics are for " + std::to_string(K.width) + "x" +
@@ -147,19 +149,24 @@ HandResult infer_hand(model::GraspModel& m, const hand::HandModel& hand, const r
     const auto obs = render::observed_points(*depth, K, d.box, centre.z(), o.icp_options.max_shift);
     const auto reg = render::register_hand(r.vertices_cam, r.faces, obs, o.icp_options,
                                            o.icp_rigid ? &o.rigid_options : nullptr,
-                                           palm.empty() ? nullptr : &palm);
+                                           o.icp_rigid_vertices, palm.empty() ? nullptr : &palm);
     r.icp = reg.icp;
     r.rigid = reg.rigid;
+    r.palm = reg.palm;
     T_fix = reg.T;
     r.icp_status = r.icp.applied ? "applied" : "refused: " + r.icp.reason;
     if (o.icp_rigid)
       r.rigid_status = !reg.rigid_ran    ? "skipped: the Z-only ICP was not applied"
                        : r.rigid.applied ? "applied"
                                          : "refused: " + r.rigid.reason;
+    if (reg.palm_ran) r.palm_status = r.palm.applied ? "applied" : "refused: " + r.palm.reason;
   }
   if (o.icp_rigid && r.rigid_status.empty())
     r.rigid_status = depth ? "skipped: the ICP is disabled" : "skipped: no depth";
-  r.rigid.solver = o.rigid_options.solver;  // the one asked for, also where it did not run
+  if (o.icp_rigid && o.icp_rigid_vertices == render::RigidVertices::HandThenPalm &&
+      r.palm_status.empty())
+    r.palm_status = "skipped: the hand's registration did not run";
+  r.rigid.solver = r.palm.solver = o.rigid_options.solver;  // the one asked for, also unrun
   r.T_cam_wrist = T_fix * r.T_cam_wrist_input;
   const Eigen::Matrix3d R_fix = T_fix.topLeftCorner<3, 3>();
   const Eigen::Vector3d t_fix = T_fix.topRightCorner<3, 1>();

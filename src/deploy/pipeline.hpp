@@ -33,9 +33,11 @@ struct InferOptions {
   // wrist from 47 to 84 % on validation and 53 to 82 % on the test split (docs/evaluation.md,
   // "The estimated wrist").
   bool icp_rigid = true;
-  // The vertices it registers: every camera-facing one (Hand) or the palm's (Palm: measured
-  // worse, docs/evaluation.md). Its restarts: rigid_options.restart_angle (25° by default).
-  render::RigidVertices icp_rigid_vertices = render::RigidVertices::Hand;
+  // The vertices it registers (render::RigidVertices): every camera-facing one, then the
+  // palm's from there (HandThenPalm, the default); every one (Hand); the palm's alone (Palm:
+  // measured worse, docs/evaluation.md). Its restarts: rigid_options.restart_angle (25° by
+  // default), on the whole hand.
+  render::RigidVertices icp_rigid_vertices = render::RigidVertices::HandThenPalm;
   render::RigidIcpOptions rigid_options;
   eval::RankOptions rank;
   labels::Gripper gripper = labels::default_gripper();
@@ -62,6 +64,8 @@ struct HandResult {
   std::string icp_status;        // "applied", "skipped: no depth", or the refusal reason
   render::RigidIcpReport rigid;  // InferOptions::icp_rigid's refinement
   std::string rigid_status;      // "" (not asked for), "applied", "skipped: …", "refused: …"
+  render::RigidIcpReport palm;   // HandThenPalm's registration of the palm after the hand's
+  std::string palm_status;       // "" (not asked for), "applied", "skipped: …", "refused: …"
   std::vector<Eigen::Matrix4d> T_wrist_grasp;  // network frame (right-hand wrist)
   std::vector<Eigen::Matrix4d> T_cam_grasp;    // real camera frame
   std::vector<float> contact;                  // [778] probabilities

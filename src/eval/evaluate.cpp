@@ -718,10 +718,10 @@ EvalResult evaluate(model::GraspModel& m, const data::Dataset& ds, const EvalOpt
   // The hand model's faces, for the ICP's camera-facing vertices.
   const Eigen::MatrixX3i faces =
       o.wrist == Wrist::Estimated ? hand::faces_matrix(hand_model) : Eigen::MatrixX3i();
-  const std::vector<bool> palm_flags =
-      o.wrist == Wrist::Estimated && o.icp_rigid_vertices == render::RigidVertices::Palm
-          ? hand::palm_vertices(hand_model)
-          : std::vector<bool>();
+  const std::vector<bool> palm_flags = o.wrist == Wrist::Estimated && o.icp_rigid &&
+                                               o.icp_rigid_vertices != render::RigidVertices::Hand
+                                           ? hand::palm_vertices(hand_model)
+                                           : std::vector<bool>();
   std::optional<Progress> bar;
   if (!quiet) bar.emplace("eval " + name, n, "samples");
   const auto t0 = std::chrono::steady_clock::now();
@@ -785,7 +785,7 @@ EvalResult evaluate(model::GraspModel& m, const data::Dataset& ds, const EvalOpt
         if (o.wrist == Wrist::Estimated)
           placement = estimated_wrist(
               s, ds.crop_size(), hand, faces, {}, o.icp_rigid ? &o.icp_rigid_options : nullptr,
-              o.icp_rigid_vertices == render::RigidVertices::Palm ? &palm_flags : nullptr);
+              o.icp_rigid_vertices, palm_flags.empty() ? nullptr : &palm_flags);
         sm.sim = simulate_sample(*simulator, s, sm.index, ds.crop_size(), gen,
                                  std::vector<float>(pp, pp + probs.size(1)), prior, thumb, regions,
                                  hand, placement ? &*placement : nullptr, o);

@@ -84,7 +84,7 @@ struct EvalOptions {
   bool icp_rigid = true;
   // With icp_rigid: the vertices it registers (render::RigidVertices; infer's default,
   // deploy::InferOptions::icp_rigid_vertices).
-  render::RigidVertices icp_rigid_vertices = render::RigidVertices::Hand;
+  render::RigidVertices icp_rigid_vertices = render::RigidVertices::HandThenPalm;
   render::RigidIcpOptions icp_rigid_options;  // infer's (deploy::InferOptions::rigid_options)
   // A depth camera's errors (render/depth_noise.hpp), added to each sample's depth crop before
   // anything reads it: the ICP, the RGB-D ranking, the geometry-only peer. Level "none": the

@@ -61,8 +61,8 @@ render::Intrinsics crop_camera(const data::Sample& s, int S) {
 
 WristPlacement estimated_wrist(const data::Sample& s, int S, const Eigen::MatrixX3d& hand,
                                const Eigen::MatrixX3i& faces, const render::ZIcpOptions& icp,
-                               const render::RigidIcpOptions* rigid,
-                               const std::vector<bool>* rigid_vertices) {
+                               const render::RigidIcpOptions* rigid, render::RigidVertices vertices,
+                               const std::vector<bool>* palm) {
   const auto n = static_cast<size_t>(S) * static_cast<size_t>(S);
   check(s.depth.size() == n && s.mask.size() == n,
         "the estimated wrist's registration (eval --wrist estimated, eval-wrist)",
@@ -93,9 +93,10 @@ WristPlacement estimated_wrist(const data::Sample& s, int S, const Eigen::Matrix
                                        icp.max_shift);
   }
   // The same registration infer runs (render::register_hand).
-  const auto reg = render::register_hand(V, faces, observed, icp, rigid, rigid_vertices);
+  const auto reg = render::register_hand(V, faces, observed, icp, rigid, vertices, palm);
   p.icp = reg.icp;
   p.rigid = reg.rigid;
+  p.palm = reg.palm;
   const Eigen::Matrix4d T_cam_icp = reg.T * T_cam_est;
   p.T_wrist_rgb = T_W_cam * T_cam_est;
   p.T_wrist_depth = T_W_cam * T_cam_icp;

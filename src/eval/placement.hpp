@@ -52,6 +52,7 @@ struct WristPlacement {
   Eigen::Matrix4d T_wrist_depth = Eigen::Matrix4d::Identity();  // T_W_W′ after the ICP
   render::ZIcpReport icp;        // applied = false (with the reason): T_wrist_depth = T_wrist_rgb
   render::RigidIcpReport rigid;  // the rigid refinement, when asked for (else not applied)
+  render::RigidIcpReport palm;   // RigidVertices::HandThenPalm's palm registration (else not)
   // The estimate's error: the rotation angle of T_W_W′ (rad) and its translation (m), before
   // and after the ICP (the Z-only ICP moves no rotation; the rigid refinement does).
   double rotation_error = 0, translation_error = 0;
@@ -60,11 +61,13 @@ struct WristPlacement {
 
 // Wrist::Estimated's placement for sample `s` (crop side S): `hand` the estimated hand's
 // vertices in its own wrist frame W′ (778 × 3, metres), `faces` the hand model's
-// (counter-clockwise, for the camera-facing test); `rigid_vertices` (one flag per hand vertex,
-// optional) the vertices the rigid refinement registers (render::rigid_icp's `use`).
+// (counter-clockwise, for the camera-facing test); `vertices` and `palm` (one flag per hand
+// vertex, hand::palm_vertices; needed unless vertices is Hand) the vertices the rigid
+// refinement registers (render::register_hand).
 WristPlacement estimated_wrist(const data::Sample& s, int S, const Eigen::MatrixX3d& hand,
                                const Eigen::MatrixX3i& faces, const render::ZIcpOptions& icp = {},
                                const render::RigidIcpOptions* rigid = nullptr,
-                               const std::vector<bool>* rigid_vertices = nullptr);
+                               render::RigidVertices vertices = render::RigidVertices::Hand,
+                               const std::vector<bool>* palm = nullptr);
 
 }  // namespace hgf::eval

@@ -348,6 +348,16 @@ void write_report(const std::vector<EvalResult>& results, const EvalOptions& o,
                          fmt(o.icp_rigid_options.restart_angle * 180 / 3.14159265358979323846, 0) +
                          "°"
                    : std::string("the estimate alone"))
+           << (o.icp_rigid_vertices == render::RigidVertices::HandThenPalm
+                   ? "; then the palm's vertices from there, one start, kernel widths " +
+                         [&] {
+                           std::string w;
+                           for (const double x : o.icp_rigid_options.palm_widths)
+                             w += (w.empty() ? "" : ", ") + fmt(x * 1e3, 1);
+                           return w;
+                         }() +
+                         " mm"
+                   : std::string())
            << "). ";
       const auto& w = s0["wrist"];
       if (w.is_object()) {

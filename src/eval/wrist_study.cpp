@@ -48,6 +48,7 @@ nlohmann::json record_json(const WristRecord& r) {
           {"translation_error_icp_mm", r.translation_error_icp * 1e3},
           {"icp_applied", r.icp_applied},
           {"rigid_applied", r.rigid_applied},
+          {"palm_applied", r.palm_applied},
           {"start", r.start},
           {"votes_before", r.votes_before},
           {"votes", r.votes},
@@ -59,6 +60,9 @@ nlohmann::json record_json(const WristRecord& r) {
 nlohmann::json WristStudyOptions::to_json() const {
   nlohmann::json widths = nlohmann::json::array();
   for (const double w : rigid.welsch_widths) widths.push_back(w);
+  nlohmann::json palm_widths = nlohmann::json::array();
+  for (const double w : rigid.palm_widths) palm_widths.push_back(w);
+  const bool welsch = icp_rigid && rigid.solver == render::RigidSolver::Welsch;
   return {
       {"split", split},
       {"max_samples", max_samples},
@@ -71,18 +75,18 @@ nlohmann::json WristStudyOptions::to_json() const {
       {"icp_rigid_restart_angle",
        icp_rigid ? nlohmann::json(rigid.restart_angle) : nlohmann::json()},
       {"icp_rigid_restart_axes", icp_rigid ? nlohmann::json(rigid.restart_axes) : nlohmann::json()},
-      {"welsch_widths",
-       icp_rigid && rigid.solver == render::RigidSolver::Welsch ? widths : nlohmann::json()},
-      {"welsch_iterations", icp_rigid && rigid.solver == render::RigidSolver::Welsch
-                                ? nlohmann::json(rigid.welsch_iterations)
-                                : nlohmann::json()},
+      {"welsch_widths", welsch ? widths : nlohmann::json()},
+      {"palm_widths", welsch && rigid_vertices == render::RigidVertices::HandThenPalm
+                          ? palm_widths
+                          : nlohmann::json()},
+      {"welsch_iterations", welsch ? nlohmann::json(rigid.welsch_iterations) : nlohmann::json()},
       {"depth_noise", depth_noise.to_json()},
       {"seed", seed}};
 }
 
 nlohmann::json WristStudy::summary() const {
   std::vector<double> rot, tr, rot_icp, tr_icp, ms;
-  int64_t icp = 0, rigid = 0;
+  int64_t icp = 0, rigid = 0, palm = 0;
   nlohmann::json starts = nlohmann::json::object();
   for (const auto& r : samples) {
     rot.push_back(r.rotation_error * kDeg);
@@ -92,6 +96,7 @@ nlohmann::json WristStudy::summary() const {
     ms.push_back(r.seconds * 1e3);
     icp += r.icp_applied;
     rigid += r.rigid_applied;
+    palm += r.palm_applied;
     if (r.rigid_applied) {
       const auto k = std::to_string(r.start);
       starts[k] = starts.value(k, 0) + 1;
@@ -110,6 +115,7 @@ nlohmann::json WristStudy::summary() const {
           {"samples_beyond_deg", beyond},
           {"icp_applied", static_cast<double>(icp) / n},
           {"rigid_applied", static_cast<double>(rigid) / n},
+          {"palm_applied", static_cast<double>(palm) / n},
           {"starts", starts},
           {"median_ms", median_of(ms)}};
 }
@@ -122,7 +128,7 @@ WristStudy study_wrist(const data::Dataset& ds, const WristStudyOptions& o, bool
   const auto hand_ptr =
       hand::make_hand_model(o.hand_model, o.hand_regions, hand::FingertipConvention::HOGraspNet);
   const auto faces = hand::faces_matrix(*hand_ptr);
-  const std::vector<bool> palm = o.icp_rigid && o.rigid_vertices == render::RigidVertices::Palm
+  const std::vector<bool> palm = o.icp_rigid && o.rigid_vertices != render::RigidVertices::Hand
                                      ? hand::palm_vertices(*hand_ptr)
                                      : std::vector<bool>();
   const auto idx = eval_indices(ds.size(), o.max_samples);
@@ -142,7 +148,7 @@ WristStudy study_wrist(const data::Dataset& ds, const WristStudyOptions& o, bool
     const auto t0 = std::chrono::steady_clock::now();
     const auto p =
         estimated_wrist(s, ds.crop_size(), hand, faces, o.icp, o.icp_rigid ? &o.rigid : nullptr,
-                        palm.empty() ? nullptr : &palm);
+                        o.rigid_vertices, palm.empty() ? nullptr : &palm);
     WristRecord r;
     r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     r.index = i;
@@ -153,6 +159,7 @@ WristStudy study_wrist(const data::Dataset& ds, const WristStudyOptions& o, bool
     r.translation_error_icp = p.translation_error_icp;
     r.icp_applied = p.icp.applied;
     r.rigid_applied = p.rigid.applied;
+    r.palm_applied = p.palm.applied;
     r.start = p.rigid.start;
     r.votes_before = p.rigid.votes_before;
     r.votes = p.rigid.votes;

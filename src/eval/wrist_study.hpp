@@ -27,7 +27,7 @@ struct WristStudyOptions {
   render::ZIcpOptions icp;                // infer's defaults
   bool icp_rigid = true;                  // the rigid refinement after the Z-only ICP
   render::RigidIcpOptions rigid;          // its options (infer's defaults)
-  render::RigidVertices rigid_vertices = render::RigidVertices::Hand;
+  render::RigidVertices rigid_vertices = render::RigidVertices::HandThenPalm;  // infer's
   render::DepthNoise depth_noise;  // added to each depth crop first (none: exact)
   // The depth noise's seed: eval draws it from the sampler's seed (the bundled sampler.json's
   // is 0), per sample, so equal seeds give both commands the same noisy crops.
@@ -43,7 +43,8 @@ struct WristRecord {
   double rotation_error = 0, translation_error = 0;
   double rotation_error_icp = 0, translation_error_icp = 0;
   bool icp_applied = false, rigid_applied = false;
-  int start = 0;  // the rigid refinement's kept run (RigidIcpReport::start)
+  bool palm_applied = false;  // RigidVertices::HandThenPalm's palm registration
+  int start = 0;              // the rigid refinement's kept run (RigidIcpReport::start)
   int64_t votes_before = 0, votes = 0;
   double seconds = 0;  // the registration's wall time (depth points, Z-only ICP, rigid)
 };
@@ -52,7 +53,7 @@ struct WristStudy {
   std::vector<WristRecord> samples;
   nlohmann::json options;  // WristStudyOptions::to_json() and the dataset
   // Aggregates: medians (deg, mm, ms), the samples whose rotation error after the correction
-  // exceeds 4, 6, 8, 10 and 15°, the rates applied, the kept runs' starts.
+  // exceeds 4, 6, 8, 10 and 15°, the rates applied (ICP, rigid, palm), the kept runs' starts.
   nlohmann::json summary() const;
 };
 

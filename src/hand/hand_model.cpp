@@ -202,8 +202,10 @@ Eigen::MatrixX3i faces_matrix(const HandModel& hand) {
 
 std::vector<bool> palm_vertices(const HandModel& hand) {
   check(hand.data().regions.defined() && hand.data().regions.numel() > 0, "hand model",
-        "it has no vertex regions, which the palm's vertices are read from (a MANO hand needs "
-        "--regions)");
+        "it has no vertex regions, which the palm's vertices are read from: the rigid "
+        "refinement's default, hand-then-palm, and palm register them (a MANO hand needs "
+        "--regions; or register every vertex: --icp-rigid-vertices hand, serve's "
+        "icp_rigid_vertices \"hand\")");
   const auto rt = hand.data().regions.to(at::kLong).contiguous();
   const auto* r = rt.data_ptr<int64_t>();
   std::vector<bool> palm(static_cast<size_t>(rt.numel()));

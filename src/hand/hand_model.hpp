@@ -31,7 +31,8 @@ namespace hgf::hand {
 // regions"; the published assignment file has 17 ids, which is what we use.
 inline constexpr int64_t kNumRegions = 17;
 // The palm's regions: the part of the hand that moves rigidly with the wrist (no finger joint
-// between them), what the rigid ICP refinement registers with `icp_rigid_vertices = palm`.
+// between them), what the rigid ICP refinement registers with `icp_rigid_vertices = palm`, and
+// after the whole hand with `hand-then-palm` (the default).
 inline constexpr bool is_palm_region(int64_t r) {
   return r == 15 || r == 16;
 }

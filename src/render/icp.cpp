@@ -188,15 +188,17 @@ ZIcpReport z_only_icp(const std::vector<Eigen::Vector3d>& observed,
 }
 
 const char* rigid_vertices_name(RigidVertices v) {
-  return v == RigidVertices::Hand ? "hand" : "palm";
+  return v == RigidVertices::Hand ? "hand" : v == RigidVertices::Palm ? "palm" : "hand-then-palm";
 }
 
 RigidVertices parse_rigid_vertices(const std::string& name, const std::string& where) {
   if (name == "hand") return RigidVertices::Hand;
-  check(name == "palm", where,
+  if (name == "palm") return RigidVertices::Palm;
+  check(name == "hand-then-palm", where,
         "the rigid refinement's vertices are '" + name +
-            "'; expected 'hand' (every camera-facing vertex) or 'palm' (those of the palm)");
-  return RigidVertices::Palm;
+            "'; expected 'hand' (every camera-facing vertex), 'palm' (those of the palm) or "
+            "'hand-then-palm' (every one, then the palm's from there)");
+  return RigidVertices::HandThenPalm;
 }
 
 std::vector<Eigen::Vector3d> restart_axes(int n) {
@@ -418,10 +420,18 @@ RigidIcpReport rigid_icp(const std::vector<Eigen::Vector3d>& observed,
 
 HandRegistration register_hand(const Eigen::MatrixX3d& V, const Eigen::MatrixX3i& F,
                                const std::vector<Eigen::Vector3d>& observed, const ZIcpOptions& icp,
-                               const RigidIcpOptions* rigid,
-                               const std::vector<bool>* vertex_flags) {
-  check(!vertex_flags || vertex_flags->size() == static_cast<size_t>(V.rows()), "register_hand",
-        "the vertex flags do not match the hand's vertices");
+                               const RigidIcpOptions* rigid, RigidVertices vertices,
+                               const std::vector<bool>* palm) {
+  check(!rigid || vertices == RigidVertices::Hand || palm, "register_hand",
+        std::string("the rigid refinement's vertices '") + rigid_vertices_name(vertices) +
+            "' need the palm's vertex flags");
+  check(!palm || palm->size() == static_cast<size_t>(V.rows()), "register_hand",
+        "the palm's vertex flags do not match the hand's vertices");
+  check(!rigid || vertices != RigidVertices::HandThenPalm || rigid->solver != RigidSolver::Welsch ||
+            (!rigid->palm_widths.empty() &&
+             std::all_of(rigid->palm_widths.begin(), rigid->palm_widths.end(),
+                         [](double w) { return std::isfinite(w) && w > 0; })),
+        "register_hand", "the palm's registration needs kernel widths > 0 (palm_widths)");
   HandRegistration h;
   std::vector<Eigen::Vector3d> model, normals;
   std::vector<Eigen::Index> rows;
@@ -434,11 +444,31 @@ HandRegistration register_hand(const Eigen::MatrixX3d& V, const Eigen::MatrixX3i
   if (!rigid) return h;
   for (auto& x : model) x += shift;
   std::vector<bool> use;
-  if (vertex_flags)
-    for (const auto v : rows) use.push_back((*vertex_flags)[static_cast<size_t>(v)]);
-  h.rigid = rigid_icp(observed, model, *rigid, vertex_flags ? &use : nullptr);
+  if (palm)
+    for (const auto v : rows) use.push_back((*palm)[static_cast<size_t>(v)]);
+  h.rigid = rigid_icp(observed, model, *rigid, vertices == RigidVertices::Palm ? &use : nullptr);
   h.rigid_ran = true;
   h.T = h.rigid.T * h.T;  // rigid.T is the identity when refused
+  if (vertices != RigidVertices::HandThenPalm) return h;
+  // The palm from where the hand's registration left it: near its answer already, so one start
+  // and narrow kernels, which see the palm's own depth and not the object's or the fingers'.
+  // Too few of the palm's vertices facing the camera: refused, not rigid_icp's fallback to
+  // every vertex (that would be a second, unmeasured registration of the whole hand).
+  h.palm_ran = true;
+  const auto facing = std::count(use.begin(), use.end(), true);
+  if (facing < rigid->min_points) {
+    h.palm.solver = rigid->solver;
+    h.palm.reason = "only " + std::to_string(facing) +
+                    " of the palm's vertices face the camera (need " +
+                    std::to_string(rigid->min_points) + ")";
+    return h;
+  }
+  for (auto& x : model) x = (h.rigid.T * x.homogeneous()).head<3>();
+  RigidIcpOptions o = *rigid;
+  o.restart_angle = 0;
+  o.welsch_widths = rigid->palm_widths;
+  h.palm = rigid_icp(observed, model, o, &use);
+  h.T = h.palm.T * h.T;
   return h;
 }
 

@@ -126,6 +126,14 @@ struct RigidIcpOptions {
   // 3: on validation 7 axes left 31 samples beyond 8° (3 axes: 35) and moved RGB-D success@10
   // by +0.15 ± 0.49 (90.4 → 90.6 %) for twice the registrations (docs/evaluation.md).
   int restart_axes = 3;
+  // RigidVertices::HandThenPalm's second registration, of the palm from where the hand's left
+  // it: the Welsch widths of its stages (m; the trimmed solver runs its one stage), from one
+  // start. 5 → 1 mm: the hand's registration leaves the palm a few mm off, and a wider kernel
+  // reaches the object's surface and the fingers again. Chosen on the validation split's wrist
+  // error, by its tail (samples beyond 8° and 15°), among 20, 10, 5 and 3 → 1 mm and 5 → 0.5 mm
+  // (10 → 1 mm has the lower median, 1.03 against 1.10°; docs/evaluation.md, "The palm after
+  // the hand").
+  std::vector<double> palm_widths = {0.005, 0.003, 0.002, 0.001};
 };
 
 // The unit axes the restarts turn about, in the order of RigidIcpReport::start (start 2k + 1 is
@@ -150,11 +158,20 @@ struct RigidIcpReport {
 };
 
 // Which camera-facing vertices the rigid refinement registers (`icp_rigid_vertices` in infer,
-// serve and eval): every one (Hand), or the palm's (Palm, hand::palm_vertices; every one when
-// fewer than min_points of the palm face the camera).
-enum class RigidVertices { Hand, Palm };
-const char* rigid_vertices_name(RigidVertices v);  // "hand" | "palm"
-// "hand" or "palm"; anything else an error naming `where` and the allowed values.
+// serve, eval and eval-wrist): every one (Hand); the palm's (Palm, hand::palm_vertices; every
+// one when fewer than min_points of the palm face the camera); or every one and then the palm's
+// from where that left them (HandThenPalm, the default; no palm stage when fewer than
+// min_points of the palm face the camera). The whole hand has the wide basin (its
+// fingers and its outline pin the rotation down), the palm the precise answer (it moves rigidly
+// with the wrist, where the estimate's fingers are wrong by their own joint errors): on the
+// validation split the median wrist rotation after the registration is 2.0° with the hand,
+// 0.8° with the palm alone but with 33 samples beyond 6° (the hand: 53, hand-then-palm: 19),
+// and hand-then-palm leaves 13 beyond 8° where the hand leaves 35 (docs/evaluation.md, "The
+// palm after the hand").
+enum class RigidVertices { Hand, Palm, HandThenPalm };
+const char* rigid_vertices_name(RigidVertices v);  // "hand" | "palm" | "hand-then-palm"
+// "hand", "palm" or "hand-then-palm"; anything else an error naming `where` and the allowed
+// values.
 RigidVertices parse_rigid_vertices(const std::string& name, const std::string& where);
 
 // `use` (optional, one flag per model point): register only the flagged points when at least
@@ -168,19 +185,31 @@ RigidIcpReport rigid_icp(const std::vector<Eigen::Vector3d>& observed,
 // The whole registration of a hand to depth, as infer and the estimated-wrist evaluation run
 // it: the camera-facing vertices of V (camera frame, faces F) against the `observed` depth
 // points, the Z-only ICP along the ray to V's centroid, then, when `rigid` is given and the
-// Z-only ICP was applied, the rigid refinement of the shifted vertices (those flagged in
-// `vertex_flags`, one per row of V, when given: rigid_icp's `use`). T maps V's camera frame to
-// where the depth puts it: T = rigid.T · Translate(s d) (the identity where refused).
+// Z-only ICP was applied, the rigid refinement of the shifted vertices as `vertices` says
+// (`palm`: one flag per row of V, hand::palm_vertices; needed unless vertices is Hand):
+//   Hand: every camera-facing vertex (rigid_icp without `use`);
+//   Palm: the flagged ones (rigid_icp's `use`);
+//   HandThenPalm: every one, then the flagged ones moved by that result, once more with
+//     rigid_icp's `use`, from one start with the kernel widths rigid->palm_widths (the trimmed
+//     solver: its one stage) — `palm`; it runs, and is judged by the palm's votes, also where
+//     the hand's was refused; refused when fewer than min_points of the palm's vertices face
+//     the camera. The limits (max_rotation, max_translation) bound each registration, not
+//     their product.
+// T maps V's camera frame to where the depth puts it: T = palm.T · rigid.T · Translate(s d)
+// (each the identity where refused or not run).
 struct HandRegistration {
   ZIcpReport icp;
   RigidIcpReport rigid;
   bool rigid_ran = false;  // the refinement was asked for and the Z-only ICP applied
+  RigidIcpReport palm;     // HandThenPalm's second registration
+  bool palm_ran = false;   // it was asked for (HandThenPalm) and rigid_ran (applied or refused)
   Eigen::Matrix4d T = Eigen::Matrix4d::Identity();
 };
 HandRegistration register_hand(const Eigen::MatrixX3d& V, const Eigen::MatrixX3i& F,
                                const std::vector<Eigen::Vector3d>& observed, const ZIcpOptions& icp,
                                const RigidIcpOptions* rigid = nullptr,
-                               const std::vector<bool>* vertex_flags = nullptr);
+                               RigidVertices vertices = RigidVertices::Hand,
+                               const std::vector<bool>* palm = nullptr);
 
 // Vertices whose outward normal faces the camera at the origin (n · v < 0), with the normals:
 // the part of the hand a depth camera can see (self-occlusion ignored). V [N, 3] camera frame,

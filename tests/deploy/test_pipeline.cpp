@@ -129,9 +129,10 @@ TEST(DeployPipeline, IcpFixesTheWristDepthAndGraspsFollow) {
 
 // The rigid refinement after the Z-only ICP: the detection's wrist turned by 8° about the wrist
 // (its origin kept) on rendered frames; with it the wrist comes back (status "applied"; under 4°
-// registering every camera-facing vertex, nearer than the turn registering the palm's, fewer
-// points); without it the turn stays (the Z-only ICP moves no rotation) and rigid_status is
-// empty. Grasps follow the wrist.
+// registering every camera-facing vertex, or every one and then the palm's; nearer than the
+// turn registering the palm's, fewer points); the palm's stage reports itself and the wrist is
+// the stages' product; without the refinement the turn stays (the Z-only ICP moves no rotation)
+// and rigid_status is empty. Grasps follow the wrist.
 TEST(DeployPipeline, TheRigidRefinementUndoesAWristTurn) {
   const auto dir = test::write_rendered_frames(test::scratch_dir("deploy", "rigid"), 3, 9, 160);
   const data::Dataset ds(dir);
@@ -154,7 +155,8 @@ TEST(DeployPipeline, TheRigidRefinementUndoesAWristTurn) {
     f.det.global_orient = R_err * f.det.global_orient;
     f.det.cam_t.setZero();
     f.det.cam_t = s.T_cam_wrist.col(3).head<3>() - deploy::wrist_pose(f.det, hand).col(3).head<3>();
-    for (const auto vertices : {render::RigidVertices::Hand, render::RigidVertices::Palm}) {
+    for (const auto vertices : {render::RigidVertices::Hand, render::RigidVertices::Palm,
+                                render::RigidVertices::HandThenPalm}) {
       o.icp_rigid = true;
       o.icp_rigid_vertices = vertices;
       const auto r = deploy::infer_hand(m, hand, f.rgb, &f.depth, f.K, f.det, o);
@@ -162,6 +164,20 @@ TEST(DeployPipeline, TheRigidRefinementUndoesAWristTurn) {
       ASSERT_EQ(r.rigid_status, "applied") << "sample " << i << ": " << r.rigid_status;
       const bool palm = vertices == render::RigidVertices::Palm;
       EXPECT_EQ(r.rigid.subset, palm);
+      if (vertices == render::RigidVertices::HandThenPalm) {
+        // The palm's registration after the hand's (it may find nothing to gain: either status).
+        EXPECT_TRUE(r.palm_status == "applied" || r.palm_status.rfind("refused: ", 0) == 0)
+            << r.palm_status;
+        EXPECT_TRUE(r.palm.model > 0 && r.palm.subset);
+        Eigen::Matrix4d shift = Eigen::Matrix4d::Identity();
+        shift.topRightCorner<3, 1>() = r.icp.shift * r.icp.ray;
+        EXPECT_LT((r.T_cam_wrist - r.palm.T * r.rigid.T * shift * r.T_cam_wrist_input)
+                      .cwiseAbs()
+                      .maxCoeff(),
+                  1e-12);
+      } else {
+        EXPECT_EQ(r.palm_status, "");
+      }
       EXPECT_LT(angle(r.T_cam_wrist, s.T_cam_wrist), (palm ? 1.0 : 0.5) * turn)
           << "sample " << i << ", " << render::rigid_vertices_name(vertices);
       std::printf("sample %lld, %s (%lld points%s): wrist off by %.2f° after the refinement\n",

@@ -148,6 +148,100 @@ TEST(EstimatedWrist, RotationErrorIsTheConstructedAngleAndOnlyTheRigidIcpCorrect
   EXPECT_LT(after[after.size() / 2], 3 * 3.14159265358979323846 / 180);
 }
 
+// RigidVertices::HandThenPalm on WiLoR-level estimates (12 synth samples): its first
+// registration is the Hand one's, exactly; its second registers the palm's camera-facing
+// vertices (counted here from the camera-facing test and the palm's flags); the wrist it
+// reports is the composition palm.T · rigid.T · Translate(s d) of the estimate (recomputed here
+// from the reports); and it leaves the wrist nearer the true one than the hand's registration
+// alone, in the median (the estimate's fingers are off by their joint errors, the palm moves
+// with the wrist; measured on 301 validation samples: 2.0° → 1.1°, docs/evaluation.md).
+TEST(EstimatedWrist, ThePalmAfterTheHandLandsNearerTheTrueWrist) {
+  const std::string dir = test::scratch_dir("placement", "hand-then-palm");
+  data::SynthRunOptions so;
+  so.samples = 12;
+  so.seed = 41;
+  so.quiet = true;
+  data::SynthOptions opts;
+  opts.hand_noise = data::hand_noise("wilor");
+  data::run_synth(dir, opts, so);
+  const data::Dataset ds(dir);
+  const auto F = test::procedural_hand_faces();
+  const hand::ProceduralHand hand_model;
+  const auto palm = hand::palm_vertices(hand_model);
+  const render::RigidIcpOptions rigid;
+  std::vector<double> hand_error, then_palm_error;
+  int64_t palm_moved = 0;
+  for (int64_t i = 0; i < ds.size(); ++i) {
+    const auto s = ds.get(i);
+    const auto V = eval::estimated_hand_vertices(hand_model, s);
+    const auto h = eval::estimated_wrist(s, ds.crop_size(), V, F, {}, &rigid,
+                                         render::RigidVertices::Hand, &palm);
+    const auto p = eval::estimated_wrist(s, ds.crop_size(), V, F, {}, &rigid,
+                                         render::RigidVertices::HandThenPalm, &palm);
+    ASSERT_TRUE(p.icp.applied) << "sample " << i << ": " << p.icp.reason;
+    EXPECT_EQ(p.rigid.T, h.rigid.T) << "sample " << i;
+    EXPECT_EQ(p.rigid.votes, h.rigid.votes) << "sample " << i;
+    EXPECT_FALSE(h.palm.applied);
+    EXPECT_EQ(h.palm.model, 0);
+    // The palm's camera-facing vertices at the estimate.
+    Eigen::MatrixX3d Vc(V.rows(), 3);
+    for (Eigen::Index v = 0; v < V.rows(); ++v)
+      Vc.row(v) =
+          (s.estimate.T_cam_wrist * V.row(v).transpose().homogeneous()).head<3>().transpose();
+    std::vector<Eigen::Vector3d> pts, nrm;
+    std::vector<Eigen::Index> rows;
+    render::camera_facing(Vc, F, pts, nrm, &rows);
+    const auto facing_palm = std::count_if(
+        rows.begin(), rows.end(), [&](Eigen::Index v) { return palm[static_cast<size_t>(v)]; });
+    EXPECT_TRUE(p.palm.subset) << "sample " << i;
+    EXPECT_EQ(p.palm.model, facing_palm) << "sample " << i;
+    Eigen::Matrix4d shift = Eigen::Matrix4d::Identity();
+    shift.topRightCorner<3, 1>() = p.icp.shift * p.icp.ray;
+    const Eigen::Matrix4d expected =
+        s.T_cam_wrist.inverse() * p.palm.T * p.rigid.T * shift * s.estimate.T_cam_wrist;
+    EXPECT_LT((p.T_wrist_depth - expected).cwiseAbs().maxCoeff(), 1e-12) << "sample " << i;
+    palm_moved += p.palm.applied && p.palm.rotation > 1e-4;
+    hand_error.push_back(h.rotation_error_icp);
+    then_palm_error.push_back(p.rotation_error_icp);
+  }
+  EXPECT_GT(palm_moved, 0) << "the palm's registration moved no sample: the test checks nothing";
+  // palm_widths reach the palm's stage (one 20 mm kernel ends elsewhere than 5 → 1 mm), and
+  // a "palm" of 10 vertices is refused with the count rather than registering every vertex.
+  auto wide = rigid;
+  wide.palm_widths = {0.02};
+  std::vector<bool> tiny(palm.size(), false);
+  for (size_t v = 0, n = 0; v < palm.size() && n < 10; ++v)
+    if (palm[v]) tiny[v] = true, ++n;
+  int64_t differs = 0;
+  for (int64_t i = 0; i < ds.size(); ++i) {
+    const auto s = ds.get(i);
+    const auto V = eval::estimated_hand_vertices(hand_model, s);
+    const auto p = eval::estimated_wrist(s, ds.crop_size(), V, F, {}, &rigid,
+                                         render::RigidVertices::HandThenPalm, &palm);
+    const auto q = eval::estimated_wrist(s, ds.crop_size(), V, F, {}, &wide,
+                                         render::RigidVertices::HandThenPalm, &palm);
+    differs += (p.T_wrist_depth - q.T_wrist_depth).cwiseAbs().maxCoeff() > 1e-9;
+    const auto few = eval::estimated_wrist(s, ds.crop_size(), V, F, {}, &rigid,
+                                           render::RigidVertices::HandThenPalm, &tiny);
+    EXPECT_FALSE(few.palm.applied);
+    EXPECT_NE(few.palm.reason.find("of the palm's vertices face the camera (need 30)"),
+              std::string::npos)
+        << few.palm.reason;
+    // Refused, the palm's stage leaves the hand's answer.
+    const auto h = eval::estimated_wrist(s, ds.crop_size(), V, F, {}, &rigid,
+                                         render::RigidVertices::Hand, &palm);
+    EXPECT_EQ(few.T_wrist_depth, h.T_wrist_depth);
+  }
+  EXPECT_GT(differs, 0) << "palm_widths changed no sample's wrist";
+  std::sort(hand_error.begin(), hand_error.end());
+  std::sort(then_palm_error.begin(), then_palm_error.end());
+  const double deg = 180 / 3.14159265358979323846;
+  std::printf("median wrist rotation after: hand %.2f°, hand then palm %.2f°\n",
+              hand_error[hand_error.size() / 2] * deg,
+              then_palm_error[then_palm_error.size() / 2] * deg);
+  EXPECT_LT(then_palm_error[then_palm_error.size() / 2], hand_error[hand_error.size() / 2]);
+}
+
 TEST(EstimatedWrist, WithoutHandPixelsTheIcpRefusesAndBadCropsAreErrors) {
   const auto dir = test::write_rendered_frames(test::scratch_dir("placement", "none"), 1, 5, 64);
   const data::Dataset ds(dir);
@@ -184,6 +278,7 @@ TEST(EstimatedWrist, EvaluationSimulatesGraspsThroughTheReconstructedWrist) {
   auto m = bundled_model();
   auto e = simulated_eval(2, 16, 3);
   const auto F = test::procedural_hand_faces();
+  const auto palm = hand::palm_vertices(hand::ProceduralHand());
   std::vector<eval::RankingCase> cases;
   auto at_true = e;
   at_true.on_ranking_case = [&](eval::RankingCase&& c) { cases.push_back(std::move(c)); };
@@ -223,7 +318,8 @@ TEST(EstimatedWrist, EvaluationSimulatesGraspsThroughTheReconstructedWrist) {
     for (Eigen::Index v = 0; v < hand.rows(); ++v)
       hand.row(v) = c.hand_vertices[static_cast<size_t>(v)].transpose();
     const render::RigidIcpOptions rigid;  // evaluate()'s default, as infer's
-    const auto pl = eval::estimated_wrist(s, ds.crop_size(), hand, F, {}, &rigid);
+    const auto pl = eval::estimated_wrist(s, ds.crop_size(), hand, F, {}, &rigid,
+                                          render::RigidVertices::HandThenPalm, &palm);
     EXPECT_NEAR(bs.wrist_translation_error_icp, pl.translation_error_icp, 1e-12);
     PoseSet placed;
     for (const auto& g : c.generated) placed.push_back(pl.T_wrist_depth * g);
@@ -331,11 +427,12 @@ TEST(EstimatedWrist, EvaluationAppliesTheDepthNoiseAndTheRigidOptions) {
       hand.row(v) = c.hand_vertices[static_cast<size_t>(v)].transpose();
     auto s = ds.get(c.index);
     const auto exact =
-        eval::estimated_wrist(s, ds.crop_size(), hand, F, {}, &noisy.icp_rigid_options, &palm);
+        eval::estimated_wrist(s, ds.crop_size(), hand, F, {}, &noisy.icp_rigid_options,
+                              render::RigidVertices::Palm, &palm);
     auto rng = Rng::of(noisy.sampler.seed, stream::kDepthNoise, static_cast<uint64_t>(c.index));
     render::add_depth_noise(s.depth, ds.crop_size(), ds.crop_size(), noisy.depth_noise, rng);
-    const auto pl =
-        eval::estimated_wrist(s, ds.crop_size(), hand, F, {}, &noisy.icp_rigid_options, &palm);
+    const auto pl = eval::estimated_wrist(s, ds.crop_size(), hand, F, {}, &noisy.icp_rigid_options,
+                                          render::RigidVertices::Palm, &palm);
     EXPECT_NEAR(it->sim.wrist_translation_error_icp, pl.translation_error_icp, 1e-12);
     EXPECT_NEAR(it->sim.wrist_rotation_error_icp, pl.rotation_error_icp, 1e-12);
     EXPECT_EQ(it->sim.rigid_applied, pl.rigid.applied);
@@ -378,6 +475,7 @@ TEST(WristStudy, SummarisesAndWritesTheRecords) {
     r.translation_error_icp = 0.001 * (k + 1);
     r.icp_applied = true;
     r.rigid_applied = k != 6;
+    r.palm_applied = k % 2 == 0;  // 4 of 7
     r.start = k % 3;
     r.seconds = 0.01 * (k + 1);
     st.samples.push_back(r);
@@ -392,6 +490,7 @@ TEST(WristStudy, SummarisesAndWritesTheRecords) {
   EXPECT_EQ(sum["samples_beyond_deg"]["8"], 3);
   EXPECT_EQ(sum["samples_beyond_deg"]["15"], 1);
   EXPECT_NEAR(sum["rigid_applied"].get<double>(), 6.0 / 7, 1e-12);
+  EXPECT_NEAR(sum["palm_applied"].get<double>(), 4.0 / 7, 1e-12);
   EXPECT_EQ(sum["starts"], nlohmann::json({{"0", 2}, {"1", 2}, {"2", 2}}));
   st.samples.pop_back();  // an even count: the mean of the middle two
   EXPECT_NEAR(st.summary()["median_rotation_error_icp_deg"].get<double>(), 6, 1e-9);
@@ -404,6 +503,7 @@ TEST(WristStudy, SummarisesAndWritesTheRecords) {
     const auto j = nlohmann::json::parse(line);
     EXPECT_NEAR(j["rotation_error_icp_deg"].get<double>(), after[lines], 1e-9);
     EXPECT_NEAR(j["translation_error_icp_mm"].get<double>(), lines + 1.0, 1e-9);
+    EXPECT_EQ(j["palm_applied"].get<bool>(), lines % 2 == 0);
     ++lines;
   }
   EXPECT_EQ(lines, 6);

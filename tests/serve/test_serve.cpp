@@ -373,6 +373,7 @@ TEST(ServeService, AValidRequestReturnsTheGraspsTheCliWritesForTheSameSeed) {
   // solver's field echoes the option; that it changes the registration is test_icp's).
   EXPECT_EQ(reply["hands"][0]["icp"]["rigid"]["vertices"], "palm") << reply["hands"][0]["icp"];
   EXPECT_EQ(reply["hands"][0]["icp"]["rigid"]["solver"], "trimmed") << reply["hands"][0]["icp"];
+  EXPECT_FALSE(reply["hands"][0]["icp"].contains("palm")) << "the palm alone has no second stage";
   // The whole document agrees, its "inputs" included (parts are named as the CLI's files).
   expect_same_json(cli, reply, "grasps.json");
 

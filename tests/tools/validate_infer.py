@@ -38,6 +38,23 @@ def main():
                 fail(f"hand {h}: hand_points {hand['hand_points']} > scene_points {hand['scene_points']}")
             if doc["ranking"].get("hand_clearance") == 0 and hand["hand_points"] != 0:
                 fail(f"hand {h}: hand_clearance 0 but {hand['hand_points']} hand points removed")
+        # The registration's parts compose to the wrist it reports: T_cam_wrist =
+        # palm.T · rigid.T · Translate(shift · ray) · T_cam_wrist_input (each the identity where
+        # not applied; docs/deployment.md).
+        icp = hand["icp"]
+        T_fix = np.eye(4)
+        if icp["applied"]:
+            T_fix[:3, 3] = icp["shift"] * np.array(icp["ray"])
+        for stage in ("rigid", "palm"):
+            if stage in icp:
+                T_s = np.array(icp[stage]["T"])
+                if not icp[stage]["applied"] and np.abs(T_s - np.eye(4)).max() > 0:
+                    fail(f"hand {h}: icp.{stage} not applied but its T is not the identity")
+                T_fix = T_s @ T_fix
+        if np.abs(T_fix @ np.array(hand["T_cam_wrist_input"]) - T_cw).max() > 1e-9:
+            fail(f"hand {h}: T_cam_wrist is not the ICP's stages applied to T_cam_wrist_input")
+        if ("palm" in icp) and "rigid" not in icp:
+            fail(f"hand {h}: icp.palm without icp.rigid")
         if len(hand["grasps"]) != hand["kept"]:
             fail(f"hand {h}: kept = {hand['kept']} but {len(hand['grasps'])} grasps listed")
         for k, g in enumerate(hand["grasps"]):
