@@ -9,7 +9,8 @@
 // solver from one start; 2: the trimmed solver with its six restarts, 25°; 3: infer's default,
 // the Welsch solver with the restarts on the whole hand, then the palm; 4: the Welsch solver
 // from one start; 5: the Welsch solver with the restarts, the whole hand only — 1, 2, 4 and 5
-// register the whole hand only, as they did when they were the defaults).
+// register the whole hand only, as they did when they were the defaults; 6: infer's default
+// with the registrations from the starts on one thread, as before they ran in parallel).
 //   build/bench/bench_infer --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
 #include <benchmark/benchmark.h>
 #include <stb/stb_image.h>
@@ -52,7 +53,9 @@ void BM_Infer(benchmark::State& st) {
   o.sampler.dit_kernels =
       st.range(1) ? hgf::sampling::DiTKernels::Fused : hgf::sampling::DiTKernels::Modules;
   o.sampler.ode.grid.clear();
-  if (st.range(3) != 3) {
+  if (st.range(3) == 6) {
+    o.rigid_options.threads = 1;  // infer's default with its registrations on one thread
+  } else if (st.range(3) != 3) {
     const bool welsch = st.range(3) >= 4;
     o.icp_rigid = st.range(3) > 0;
     o.icp_rigid_vertices = hgf::render::RigidVertices::Hand;
@@ -88,6 +91,7 @@ BENCHMARK(BM_Infer)
     ->Args({6, 1, 0, 2})
     ->Args({6, 1, 0, 4})
     ->Args({6, 1, 0, 5})
+    ->Args({6, 1, 0, 6})
     ->Args({6, 1, 100, 3})  // the 100 grasps; the history in docs/deployment.md
     ->Args({20, 1, 0, 3})
     ->Args({20, 1, 100, 3})

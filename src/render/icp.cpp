@@ -6,9 +6,12 @@
 #include <Eigen/SVD>
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstdint>
+#include <exception>
 #include <memory>
+#include <thread>
 
 #include "core/error.hpp"
 
@@ -243,11 +246,12 @@ RigidIcpReport rigid_icp(const std::vector<Eigen::Vector3d>& observed,
   if (!(o.min_points >= 3 && o.max_iterations >= 1 && o.trim > 0 && o.trim <= 1 &&
         o.consensus_distance > 0 && o.max_rotation >= 0 && o.max_translation >= 0 &&
         o.restart_angle >= 0 && o.restart_angle <= 3.14159265358979323846 &&
-        (o.restart_axes == 3 || o.restart_axes == 7 || o.restart_axes == 13) &&
+        (o.restart_axes == 3 || o.restart_axes == 7 || o.restart_axes == 13) && o.threads >= 0 &&
         (o.solver == RigidSolver::Trimmed || (widths_ok && o.welsch_iterations >= 1)))) {
     r.reason =
         "the options need min_points >= 3, max_iterations >= 1, trim in (0, 1], "
-        "consensus_distance > 0, limits >= 0, restart_angle in [0, pi], restart_axes 3, 7 or 13 "
+        "consensus_distance > 0, limits >= 0, restart_angle in [0, pi], restart_axes 3, 7 or 13, "
+        "threads >= 0 "
         "and, for the "
         "Welsch "
         "solver, welsch_widths > 0 (at least one) and welsch_iterations >= 1";
@@ -279,31 +283,48 @@ RigidIcpReport rigid_icp(const std::vector<Eigen::Vector3d>& observed,
   const size_t keep =
       std::max<size_t>(3, static_cast<size_t>(std::ceil(std::clamp(o.trim, 0.05, 1.0) *
                                                         static_cast<double>(model.size()))));
-  std::vector<std::pair<double, size_t>> res(model.size());
-  std::vector<Eigen::Vector3d> x(model), nn(model.size());
-  std::vector<double> d2(model.size()), w(model.size());
   const double r2 = o.consensus_distance * o.consensus_distance;
-  int64_t votes = 0;
-  // Matches of the current points x: nearest depth point and squared distance; the votes and
-  // the trimmed RMS (res sorted so that its first `keep` are the smallest residuals).
-  auto match = [&] {
-    votes = 0;
-    for (size_t i = 0; i < x.size(); ++i) {
+  // One registration's buffers: the current points x, their nearest depth points, squared
+  // distances, weights, and the residuals sorted so that the first `keep` are the smallest.
+  // Each run has its own, so that the runs can go on separate threads (the tree is read only).
+  struct Work {
+    std::vector<std::pair<double, size_t>> res;
+    std::vector<Eigen::Vector3d> x, nn;
+    std::vector<double> d2, w;
+    int64_t votes = 0;
+  };
+  auto make_work = [&] {
+    Work k;
+    k.res.resize(model.size());
+    k.x = model;
+    k.nn.resize(model.size());
+    k.d2.resize(model.size());
+    k.w.resize(model.size());
+    return k;
+  };
+  // Matches of the current points: nearest depth point and squared distance; the votes and
+  // the trimmed RMS.
+  auto match = [&](Work& k) {
+    k.votes = 0;
+    for (size_t i = 0; i < k.x.size(); ++i) {
       uint32_t idx = 0;
       double e2 = 0;
-      tree.knnSearch(x[i].data(), 1, &idx, &e2);
-      nn[i] = observed[idx];
-      d2[i] = e2;
-      res[i] = {e2, i};
-      votes += e2 <= r2;
+      tree.knnSearch(k.x[i].data(), 1, &idx, &e2);
+      k.nn[i] = observed[idx];
+      k.d2[i] = e2;
+      k.res[i] = {e2, i};
+      k.votes += e2 <= r2;
     }
-    std::nth_element(res.begin(), res.begin() + static_cast<long>(keep - 1), res.end());
+    std::nth_element(k.res.begin(), k.res.begin() + static_cast<long>(keep - 1), k.res.end());
     double acc = 0;
-    for (size_t k = 0; k < keep; ++k) acc += res[k].first;
+    for (size_t j = 0; j < keep; ++j) acc += k.res[j].first;
     return std::sqrt(acc / static_cast<double>(keep));
   };
-  r.residual_before = match();
-  r.votes_before = votes;
+  {
+    Work k = make_work();
+    r.residual_before = match(k);
+    r.votes_before = k.votes;
+  }
   Eigen::Vector3d c = Eigen::Vector3d::Zero();
   for (const auto& m : model) c += m;
   c /= static_cast<double>(model.size());
@@ -322,30 +343,33 @@ RigidIcpReport rigid_icp(const std::vector<Eigen::Vector3d>& observed,
   const int stage_iterations =
       o.solver == RigidSolver::Welsch ? o.welsch_iterations : o.max_iterations;
   auto run = [&](const Eigen::Matrix4d& S) {
+    Work k = make_work();
+    auto& x = k.x;
     Run u;
     u.T = S;
     for (size_t i = 0; i < x.size(); ++i) x[i] = (S * model[i].homogeneous()).head<3>();
-    u.residual = match();
+    u.residual = match(k);
     for (const double nu : stages) {
       u.converged = false;
       for (int it = 0; it < stage_iterations; ++it) {
         // The pairs' weights: the kept fraction (trimmed) or the Welsch kernel of width nu.
+        auto& w = k.w;
         if (nu > 0) {
-          for (size_t i = 0; i < x.size(); ++i) w[i] = std::exp(-d2[i] / (2 * nu * nu));
+          for (size_t i = 0; i < x.size(); ++i) w[i] = std::exp(-k.d2[i] / (2 * nu * nu));
         } else {
           std::fill(w.begin(), w.end(), 0.0);
-          for (size_t k = 0; k < keep; ++k) w[res[k].second] = 1;
+          for (size_t j = 0; j < keep; ++j) w[k.res[j].second] = 1;
         }
         // The rigid motion that best maps the weighted points onto their matches.
         double W = 0;
         Eigen::Vector3d cx = Eigen::Vector3d::Zero(), cq = Eigen::Vector3d::Zero();
-        for (size_t i = 0; i < x.size(); ++i) W += w[i], cx += w[i] * x[i], cq += w[i] * nn[i];
+        for (size_t i = 0; i < x.size(); ++i) W += w[i], cx += w[i] * x[i], cq += w[i] * k.nn[i];
         if (!(W > 1e-12)) break;  // nothing within reach of the kernel: the stage cannot move
         ++u.iterations;
         cx /= W, cq /= W;
         Eigen::Matrix3d H = Eigen::Matrix3d::Zero();
         for (size_t i = 0; i < x.size(); ++i)
-          if (w[i] > 0) H += w[i] * (x[i] - cx) * (nn[i] - cq).transpose();
+          if (w[i] > 0) H += w[i] * (x[i] - cx) * (k.nn[i] - cq).transpose();
         const Eigen::JacobiSVD<Eigen::Matrix3d> svd(H, Eigen::ComputeFullU | Eigen::ComputeFullV);
         Eigen::Matrix3d D = Eigen::Matrix3d::Identity();
         D(2, 2) = (svd.matrixV() * svd.matrixU().transpose()).determinant() < 0 ? -1 : 1;
@@ -356,7 +380,7 @@ RigidIcpReport rigid_icp(const std::vector<Eigen::Vector3d>& observed,
         step.topRightCorner<3, 1>() = t;
         u.T = step * u.T;
         for (size_t i = 0; i < x.size(); ++i) x[i] = R * x[i] + t;
-        u.residual = match();
+        u.residual = match(k);
         if (Eigen::AngleAxisd(R).angle() < o.tol_rotation &&
             (R * cx + t - cx).norm() < o.tol_translation) {
           u.converged = true;
@@ -364,19 +388,15 @@ RigidIcpReport rigid_icp(const std::vector<Eigen::Vector3d>& observed,
         }
       }
     }
-    u.votes = votes;
+    u.votes = k.votes;
     u.rotation = Eigen::AngleAxisd(Eigen::Matrix3d(u.T.topLeftCorner<3, 3>())).angle();
     u.translation = ((u.T * c.homogeneous()).head<3>() - c).norm();
     return u;
   };
-  // From the given pose, and with restart_angle from the turns by ±restart_angle about
+  // The starts: the given pose, and with restart_angle the turns by ±restart_angle about
   // restart_axes axes through the centroid (ICP settles in the nearest minimum; a start nearer
-  // the true rotation can reach it): the run with the most votes among those within the limits,
-  // the smaller residual on a tie; the first run otherwise (its refusal is reported).
-  Run best = run(Eigen::Matrix4d::Identity());
-  auto within = [&](const Run& u) {
-    return u.T.allFinite() && u.rotation <= o.max_rotation && u.translation <= o.max_translation;
-  };
+  // the true rotation can reach it).
+  std::vector<Eigen::Matrix4d> starts{Eigen::Matrix4d::Identity()};
   if (o.restart_angle > 0) {
     const auto axes = restart_axes(o.restart_axes);
     for (size_t k = 0; k < 2 * axes.size(); ++k) {
@@ -384,12 +404,46 @@ RigidIcpReport rigid_icp(const std::vector<Eigen::Vector3d>& observed,
       S.topLeftCorner<3, 3>() =
           Eigen::AngleAxisd((k % 2 ? -1 : 1) * o.restart_angle, axes[k / 2]).toRotationMatrix();
       S.topRightCorner<3, 1>() = c - S.topLeftCorner<3, 3>() * c;
-      const Run u = run(S);
-      if (within(u) && (!within(best) || u.votes > best.votes ||
-                        (u.votes == best.votes && u.residual < best.residual))) {
-        best = u;
-        r.start = static_cast<int>(k) + 1;
+      starts.push_back(S);
+    }
+  }
+  // The runs are independent: on up to `threads` threads, each taking the next start.
+  std::vector<Run> runs(starts.size());
+  {
+    int threads = o.threads > 0
+                      ? o.threads
+                      : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+    threads = std::min<int>(threads, static_cast<int>(starts.size()));
+    std::atomic<size_t> next{0};
+    std::vector<std::exception_ptr> errors(static_cast<size_t>(threads));
+    auto work = [&](int id) {
+      try {
+        for (size_t k = next++; k < starts.size(); k = next++) runs[k] = run(starts[k]);
+      } catch (...) {
+        errors[static_cast<size_t>(id)] = std::current_exception();
+        next = starts.size();
       }
+    };
+    std::vector<std::thread> pool;
+    for (int id = 1; id < threads; ++id) pool.emplace_back(work, id);
+    work(0);
+    for (auto& t : pool) t.join();
+    for (auto& e : errors)
+      if (e) std::rethrow_exception(e);
+  }
+  // The run with the most votes among those within the limits, the smaller residual on a tie,
+  // the earlier start on a tie of both (the order does not depend on the threads); the first
+  // run otherwise (its refusal is reported).
+  auto within = [&](const Run& u) {
+    return u.T.allFinite() && u.rotation <= o.max_rotation && u.translation <= o.max_translation;
+  };
+  Run best = runs[0];
+  for (size_t k = 1; k < runs.size(); ++k) {
+    const Run& u = runs[k];
+    if (within(u) && (!within(best) || u.votes > best.votes ||
+                      (u.votes == best.votes && u.residual < best.residual))) {
+      best = u;
+      r.start = static_cast<int>(k);
     }
   }
   const Eigen::Matrix4d T = best.T;

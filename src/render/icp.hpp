@@ -134,6 +134,10 @@ struct RigidIcpOptions {
   // (10 → 1 mm has the lower median, 1.03 against 1.10°; docs/evaluation.md, "The palm after
   // the hand").
   std::vector<double> palm_widths = {0.005, 0.003, 0.002, 0.001};
+  // The registrations from the starts (the given pose and the restarts) run on this many
+  // threads (0: the machine's hardware threads; never more than the starts). The answer does
+  // not depend on it: every run is kept and the best chosen in the starts' order.
+  int threads = 0;
 };
 
 // The unit axes the restarts turn about, in the order of RigidIcpReport::start (start 2k + 1 is

@@ -499,7 +499,8 @@ TurnedPlates turned_plates(double turn, const Eigen::Vector3d& axis) {
 // Restarts: an L-shaped pair of curved plates observed as they are, the model turned by 70°
 // about the camera's z axis through its centroid. From the given pose trimmed ICP stops short of
 // it (the test runs the trimmed solver); with restart_angle = 70° the +z restart starts at the
-// truth and its run is kept (start 5, the motion undone). The limits still apply to the kept run.
+// truth and its run is kept (start 5, the motion undone), on any number of threads. The limits
+// still apply to the kept run.
 TEST(RigidIcp, RestartsReachATurnTheFirstRunCannot) {
   const double turn = 70 * 3.14159265358979323846 / 180;
   const auto t = turned_plates(turn, Eigen::Vector3d::UnitZ());
@@ -527,6 +528,22 @@ TEST(RigidIcp, RestartsReachATurnTheFirstRunCannot) {
   std::printf("70° turn: one start leaves %.1f°, restarts %.2g°\n",
               once_error * 180 / 3.14159265358979323846,
               error(restarted) * 180 / 3.14159265358979323846);
+  // The runs on any number of threads: the same run kept, the same answer to the bit (each run
+  // has its own buffers; the choice goes in the starts' order).
+  for (const int threads : {1, 2, 5, 13}) {
+    auto p = o;
+    p.threads = threads;
+    const auto q = render::rigid_icp(observed, model, p);
+    EXPECT_EQ(q.start, restarted.start) << threads << " threads";
+    EXPECT_EQ(q.T, restarted.T) << threads << " threads";
+    EXPECT_EQ(q.votes, restarted.votes) << threads << " threads";
+    EXPECT_EQ(q.residual, restarted.residual) << threads << " threads";
+    EXPECT_EQ(q.iterations, restarted.iterations) << threads << " threads";
+  }
+  auto negative = o;
+  negative.threads = -1;
+  EXPECT_NE(render::rigid_icp(observed, model, negative).reason.find("threads >= 0"),
+            std::string::npos);
   o.max_rotation = 0.7;  // the default 40°: the restart's 70° run is out of bounds
   const auto bounded = render::rigid_icp(observed, model, o);
   EXPECT_NE(bounded.start, 5);
