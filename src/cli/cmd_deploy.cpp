@@ -9,6 +9,7 @@
 #include "cli/common.hpp"
 #include "core/error.hpp"
 #include "core/fs.hpp"
+#include "core/runtime.hpp"
 #include "data/synth.hpp"
 #include "data/taxonomy.hpp"
 #include "deploy/example.hpp"
@@ -163,6 +164,8 @@ void add_deploy_commands(CLI::App& app, Commands& cmds) {
       o.rigid_options.restart_axes = x.restart_axes;
       // The model's ranking.json (chosen by sweep-ranking) or the defaults; the flags given on top.
       o.rank = deploy::model_rank_options(x.model);
+      // The registrations' threads: the process's (HGF_THREADS or the hardware's), as torch's.
+      o.rigid_options.threads = init_runtime().threads;
       if (top_k->count() > 0) o.rank.top_k = x.top_k;
       if (no_collision->count() > 0) o.rank.collision_check = false;
       if (keep_infeasible->count() > 0) o.rank.keep_infeasible = true;

@@ -13,6 +13,7 @@
 #include "core/error.hpp"
 #include "core/fs.hpp"
 #include "core/json_io.hpp"
+#include "core/runtime.hpp"
 #include "data/objects.hpp"
 #include "data/preview.hpp"
 #include "data/taxonomy.hpp"
@@ -239,6 +240,7 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
     add_sampler_args(sub, a->s);
     cmds.add(sub, [a, clearance, rigid, rigid_vertices, restart, rigid_solver, restart_axes] {
       auto o = a->e;
+      o.icp_rigid_options.threads = init_runtime().threads;  // the process's, as torch's
       o.near_rotation = a->near_rotation_deg * 3.14159265358979323846 / 180.0;
       // Ranked as infer ranks with this model (its ranking.json), the clearance as given.
       o.rank = deploy::model_rank_options(a->model);
@@ -677,6 +679,7 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
                                  "the bundled sampler.json's is 0)");
     cmds.add(sub, [a, solver, vertices, restart, axes, widths, palm_widths, iterations, seed] {
       auto o = a->o;
+      o.rigid.threads = init_runtime().threads;  // the process's (HGF_THREADS or the hardware's)
       o.rigid.solver = render::parse_rigid_solver(a->rigid_solver, "--icp-rigid-solver");
       o.rigid_vertices = render::parse_rigid_vertices(a->rigid_vertices, "--icp-rigid-vertices");
       o.rigid.restart_angle = a->restart_deg * 3.14159265358979323846 / 180;

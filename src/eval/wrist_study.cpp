@@ -80,6 +80,7 @@ nlohmann::json WristStudyOptions::to_json() const {
                           ? palm_widths
                           : nlohmann::json()},
       {"welsch_iterations", welsch ? nlohmann::json(rigid.welsch_iterations) : nlohmann::json()},
+      {"icp_rigid_threads", icp_rigid ? nlohmann::json(rigid.threads) : nlohmann::json()},
       {"depth_noise", depth_noise.to_json()},
       {"seed", seed}};
 }
@@ -222,7 +223,12 @@ void write_wrist_study(const WristStudy& s, const std::string& out_dir) {
        << ")";
   }
   md << ". Registration time per sample, median: " << fixed(sum["median_ms"].get<double>(), 1)
-     << " ms (one thread, this machine; `bench/bench_infer` times it inside infer).\n\n"
+     << " ms (this machine; the registrations from the starts on "
+     << (s.options.value("icp_rigid_threads", nlohmann::json()).is_number_integer() &&
+                 s.options["icp_rigid_threads"].get<int>() > 0
+             ? std::to_string(s.options["icp_rigid_threads"].get<int>()) + " threads"
+             : std::string("the hardware's threads"))
+     << "; `bench/bench_infer` times it inside infer).\n\n"
      << "![rotation error CDF](wrist_cdf.png)\n\n"
      << "Machine-readable: `summary.json`, `wrist.jsonl` (one line per sample: errors in degrees "
         "and millimetres).\n";

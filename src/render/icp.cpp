@@ -11,6 +11,7 @@
 #include <cstdint>
 #include <exception>
 #include <memory>
+#include <system_error>
 #include <thread>
 
 #include "core/error.hpp"
@@ -425,7 +426,13 @@ RigidIcpReport rigid_icp(const std::vector<Eigen::Vector3d>& observed,
       }
     };
     std::vector<std::thread> pool;
-    for (int id = 1; id < threads; ++id) pool.emplace_back(work, id);
+    for (int id = 1; id < threads; ++id) {
+      try {
+        pool.emplace_back(work, id);
+      } catch (const std::system_error&) {
+        break;  // no thread to be had (a process limit): the threads running take the rest
+      }
+    }
     work(0);
     for (auto& t : pool) t.join();
     for (auto& e : errors)
@@ -512,6 +519,8 @@ HandRegistration register_hand(const Eigen::MatrixX3d& V, const Eigen::MatrixX3i
   const auto facing = std::count(use.begin(), use.end(), true);
   if (facing < rigid->min_points) {
     h.palm.solver = rigid->solver;
+    h.palm.subset = true;  // the palm's stage (grasps.json: vertices "palm")
+    h.palm.model = facing;
     h.palm.reason = "only " + std::to_string(facing) +
                     " of the palm's vertices face the camera (need " +
                     std::to_string(rigid->min_points) + ")";

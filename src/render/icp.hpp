@@ -136,7 +136,9 @@ struct RigidIcpOptions {
   std::vector<double> palm_widths = {0.005, 0.003, 0.002, 0.001};
   // The registrations from the starts (the given pose and the restarts) run on this many
   // threads (0: the machine's hardware threads; never more than the starts). The answer does
-  // not depend on it: every run is kept and the best chosen in the starts' order.
+  // not depend on it: every run is kept and the best chosen in the starts' order. infer and
+  // eval pass the process's thread count (HGF_THREADS or the hardware's), serve each worker's
+  // --threads.
   int threads = 0;
 };
 

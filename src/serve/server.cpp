@@ -304,6 +304,7 @@ struct GraspServer::Impl {
       for (const auto& [name, f] : req.files)
         parts.push_back({name, f.filename, f.content_type, f.content});
       auto r = read_infer_request(parts, o.infer, recs[slot].has_value(), scratch.path());
+      r.options.rigid_options.threads = o.threads;  // the worker's share, as its products
       check_work(r.options.sampler);
       if (r.frame.boxes_only)
         r.frame =

@@ -530,15 +530,23 @@ TEST(RigidIcp, RestartsReachATurnTheFirstRunCannot) {
               error(restarted) * 180 / 3.14159265358979323846);
   // The runs on any number of threads: the same run kept, the same answer to the bit (each run
   // has its own buffers; the choice goes in the starts' order).
-  for (const int threads : {1, 2, 5, 13}) {
+  for (const auto solver : {render::RigidSolver::Trimmed, render::RigidSolver::Welsch}) {
     auto p = o;
-    p.threads = threads;
-    const auto q = render::rigid_icp(observed, model, p);
-    EXPECT_EQ(q.start, restarted.start) << threads << " threads";
-    EXPECT_EQ(q.T, restarted.T) << threads << " threads";
-    EXPECT_EQ(q.votes, restarted.votes) << threads << " threads";
-    EXPECT_EQ(q.residual, restarted.residual) << threads << " threads";
-    EXPECT_EQ(q.iterations, restarted.iterations) << threads << " threads";
+    p.solver = solver;
+    p.threads = 1;
+    const auto serial = render::rigid_icp(observed, model, p);
+    for (const int threads : {0, 2, 5, 13}) {
+      p.threads = threads;
+      const auto q = render::rigid_icp(observed, model, p);
+      const std::string what = std::string(render::rigid_solver_name(solver)) + ", " +
+                               std::to_string(threads) + " threads";
+      EXPECT_EQ(q.start, serial.start) << what;
+      EXPECT_EQ(q.T, serial.T) << what;
+      EXPECT_EQ(q.votes, serial.votes) << what;
+      EXPECT_EQ(q.residual, serial.residual) << what;
+      EXPECT_EQ(q.iterations, serial.iterations) << what;
+    }
+    if (solver == render::RigidSolver::Trimmed) EXPECT_EQ(serial.T, restarted.T);
   }
   auto negative = o;
   negative.threads = -1;
