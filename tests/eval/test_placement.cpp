@@ -41,11 +41,11 @@ Eigen::MatrixX3d true_vertices(const data::Sample& s) {  // wrist frame W
   return V;
 }
 
-// Four synth samples with WiLoR-level estimated hands in a scratch folder named `name`.
-std::string wilor_samples(const std::string& name, uint64_t seed) {
+// `samples` synth samples with WiLoR-level estimated hands in a scratch folder named `name`.
+std::string wilor_samples(const std::string& name, uint64_t seed, int64_t samples = 4) {
   const std::string dir = test::scratch_dir("placement", name);
   data::SynthRunOptions so;
-  so.samples = 4;
+  so.samples = samples;
   so.seed = seed;
   so.quiet = true;
   data::SynthOptions opts;
@@ -156,21 +156,20 @@ TEST(EstimatedWrist, RotationErrorIsTheConstructedAngleAndOnlyTheRigidIcpCorrect
 // alone, in the median (the estimate's fingers are off by their joint errors, the palm moves
 // with the wrist; measured on 301 validation samples: 2.0° → 1.1°, docs/evaluation.md).
 TEST(EstimatedWrist, ThePalmAfterTheHandLandsNearerTheTrueWrist) {
-  const std::string dir = test::scratch_dir("placement", "hand-then-palm");
-  data::SynthRunOptions so;
-  so.samples = 12;
-  so.seed = 41;
-  so.quiet = true;
-  data::SynthOptions opts;
-  opts.hand_noise = data::hand_noise("wilor");
-  data::run_synth(dir, opts, so);
-  const data::Dataset ds(dir);
+  const data::Dataset ds(wilor_samples("hand-then-palm", 41, 12));
   const auto F = test::procedural_hand_faces();
   const hand::ProceduralHand hand_model;
   const auto palm = hand::palm_vertices(hand_model);
   const render::RigidIcpOptions rigid;
+  // palm_widths reach the palm's stage (one 20 mm kernel ends elsewhere than 5 → 1 mm), and
+  // a "palm" of 10 vertices is refused with the count rather than registering every vertex.
+  auto wide = rigid;
+  wide.palm_widths = {0.02};
+  std::vector<bool> tiny(palm.size(), false);
+  for (size_t v = 0, n = 0; v < palm.size() && n < 10; ++v)
+    if (palm[v]) tiny[v] = true, ++n;
   std::vector<double> hand_error, then_palm_error;
-  int64_t palm_moved = 0;
+  int64_t palm_moved = 0, differs = 0;
   for (int64_t i = 0; i < ds.size(); ++i) {
     const auto s = ds.get(i);
     const auto V = eval::estimated_hand_vertices(hand_model, s);
@@ -203,21 +202,6 @@ TEST(EstimatedWrist, ThePalmAfterTheHandLandsNearerTheTrueWrist) {
     palm_moved += p.palm.applied && p.palm.rotation > 1e-4;
     hand_error.push_back(h.rotation_error_icp);
     then_palm_error.push_back(p.rotation_error_icp);
-  }
-  EXPECT_GT(palm_moved, 0) << "the palm's registration moved no sample: the test checks nothing";
-  // palm_widths reach the palm's stage (one 20 mm kernel ends elsewhere than 5 → 1 mm), and
-  // a "palm" of 10 vertices is refused with the count rather than registering every vertex.
-  auto wide = rigid;
-  wide.palm_widths = {0.02};
-  std::vector<bool> tiny(palm.size(), false);
-  for (size_t v = 0, n = 0; v < palm.size() && n < 10; ++v)
-    if (palm[v]) tiny[v] = true, ++n;
-  int64_t differs = 0;
-  for (int64_t i = 0; i < ds.size(); ++i) {
-    const auto s = ds.get(i);
-    const auto V = eval::estimated_hand_vertices(hand_model, s);
-    const auto p = eval::estimated_wrist(s, ds.crop_size(), V, F, {}, &rigid,
-                                         render::RigidVertices::HandThenPalm, &palm);
     const auto q = eval::estimated_wrist(s, ds.crop_size(), V, F, {}, &wide,
                                          render::RigidVertices::HandThenPalm, &palm);
     differs += (p.T_wrist_depth - q.T_wrist_depth).cwiseAbs().maxCoeff() > 1e-9;
@@ -227,11 +211,9 @@ TEST(EstimatedWrist, ThePalmAfterTheHandLandsNearerTheTrueWrist) {
     EXPECT_NE(few.palm.reason.find("of the palm's vertices face the camera (need 30)"),
               std::string::npos)
         << few.palm.reason;
-    // Refused, the palm's stage leaves the hand's answer.
-    const auto h = eval::estimated_wrist(s, ds.crop_size(), V, F, {}, &rigid,
-                                         render::RigidVertices::Hand, &palm);
-    EXPECT_EQ(few.T_wrist_depth, h.T_wrist_depth);
+    EXPECT_EQ(few.T_wrist_depth, h.T_wrist_depth);  // refused, the hand's answer stays
   }
+  EXPECT_GT(palm_moved, 0) << "the palm's registration moved no sample: the test checks nothing";
   EXPECT_GT(differs, 0) << "palm_widths changed no sample's wrist";
   std::sort(hand_error.begin(), hand_error.end());
   std::sort(then_palm_error.begin(), then_palm_error.end());
