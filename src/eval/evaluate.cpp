@@ -291,6 +291,7 @@ SampleSim simulate_sample(const sim::Simulator& simulator, const data::Sample& s
     out.wrist_rotation_error_icp = placement->rotation_error_icp;
     out.icp_applied = placement->icp.applied;
     out.rigid_applied = placement->rigid.applied;
+    out.palm_applied = placement->palm.applied;
   }
   if (!ranked_only) out.generated = count(results, 0, n_gen);  // else: no trials, null rates
   out.labels = count(results, n_gen, n_lab);
@@ -343,6 +344,7 @@ SampleSim sample_sim_from_json(const nlohmann::json& j) {
     // moves no rotation.
     s.wrist_rotation_error_icp = w.value("rotation_error_icp", s.wrist_rotation_error);
     s.rigid_applied = w.value("rigid_applied", false);
+    s.palm_applied = w.value("palm_applied", false);  // absent before the palm's stage
   }
   return s;
 }
@@ -371,7 +373,8 @@ nlohmann::json SampleMetrics::to_json() const {
                            {"translation_error_icp", sim.wrist_translation_error_icp},
                            {"rotation_error_icp", sim.wrist_rotation_error_icp},
                            {"icp_applied", sim.icp_applied},
-                           {"rigid_applied", sim.rigid_applied}};
+                           {"rigid_applied", sim.rigid_applied},
+                           {"palm_applied", sim.palm_applied}};
   }
   nlohmann::json j = {
       {"index", index},
@@ -499,7 +502,7 @@ nlohmann::json EvalResult::summary() const {
     int64_t ns = 0, held1 = 0, peer_top1 = 0, intent_gen = 0, intent_peer = 0;
     int64_t n_depth = 0, held1_depth = 0;                // samples with the depth ranking measured
     std::vector<double> rot, trans, trans_icp, rot_icp;  // Wrist::Estimated's errors
-    int64_t icp_applied = 0, rigid_applied = 0;
+    int64_t icp_applied = 0, rigid_applied = 0, palm_applied = 0;
     auto pool = [](SimCounts& a, const SimCounts& b) {
       a.trials += b.trials;
       a.success += b.success;
@@ -522,6 +525,7 @@ nlohmann::json EvalResult::summary() const {
         rot_icp.push_back(s->sim.wrist_rotation_error_icp * 180.0 / std::numbers::pi);
         icp_applied += s->sim.icp_applied;
         rigid_applied += s->sim.rigid_applied;
+        palm_applied += s->sim.palm_applied;
       }
       pool(gen, s->sim.generated);
       pool(lab, s->sim.labels);
@@ -575,7 +579,8 @@ nlohmann::json EvalResult::summary() const {
                      {"translation_error_icp_mm", stats(trans_icp).median},
                      {"rotation_error_icp_deg", stats(rot_icp).median},
                      {"icp_applied", share(icp_applied, static_cast<int64_t>(rot.size()))},
-                     {"rigid_applied", share(rigid_applied, static_cast<int64_t>(rot.size()))}})}});
+                     {"rigid_applied", share(rigid_applied, static_cast<int64_t>(rot.size()))},
+                     {"palm_applied", share(palm_applied, static_cast<int64_t>(rot.size()))}})}});
   };
   std::vector<const SampleMetrics*> all;
   for (const auto& s : samples) all.push_back(&s);

@@ -125,6 +125,7 @@ struct SampleSim {
   double wrist_translation_error_icp = 0;  // m, after the Z-only ICP (and the rigid one)
   double wrist_rotation_error_icp = 0;     // rad, after them (= before without the rigid one)
   bool rigid_applied = false;              // the rigid refinement was kept
+  bool palm_applied = false;               // and its palm stage (RigidVertices::HandThenPalm)
   // Intent: grasps that closed on the object with their two pads at two different regions of
   // the human's true contact (labels::match_contacts), of the generated / peer grasps.
   int64_t intent_generated = 0, intent_peer = 0;

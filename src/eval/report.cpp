@@ -369,6 +369,9 @@ void write_report(const std::vector<EvalResult>& results, const EvalOptions& o,
            << fmt(w["translation_error_icp_mm"].get<double>(), 1) << " mm (the ICP corrected "
            << pct(w["icp_applied"]) << " % of the samples";
         if (o.icp_rigid) md << ", the rigid refinement " << pct(w["rigid_applied"]) << " %";
+        if (o.icp_rigid && o.icp_rigid_vertices == render::RigidVertices::HandThenPalm &&
+            w.contains("palm_applied"))
+          md << ", its palm stage " << pct(w["palm_applied"]) << " %";
         md << "); success by the estimate's rotation error below. ";
       }
     }

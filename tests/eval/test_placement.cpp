@@ -270,7 +270,7 @@ TEST(EstimatedWrist, EvaluationSimulatesGraspsThroughTheReconstructedWrist) {
   const auto b = eval::evaluate(m, ds, at_est, "estimated wrist", true);
   ASSERT_EQ(a.samples.size(), b.samples.size());
   ASSERT_FALSE(cases.empty());
-  int64_t moved = 0;
+  int64_t moved = 0, palm_kept = 0;
   for (const auto& c : cases) {
     const auto s = ds.get(c.index);
     const auto it = std::find_if(b.samples.begin(), b.samples.end(),
@@ -303,6 +303,9 @@ TEST(EstimatedWrist, EvaluationSimulatesGraspsThroughTheReconstructedWrist) {
     const auto pl = eval::estimated_wrist(s, ds.crop_size(), hand, F, {}, &rigid,
                                           render::RigidVertices::HandThenPalm, &palm);
     EXPECT_NEAR(bs.wrist_translation_error_icp, pl.translation_error_icp, 1e-12);
+    EXPECT_EQ(bs.rigid_applied, pl.rigid.applied);
+    EXPECT_EQ(bs.palm_applied, pl.palm.applied);
+    palm_kept += pl.palm.applied;
     PoseSet placed;
     for (const auto& g : c.generated) placed.push_back(pl.T_wrist_depth * g);
     std::vector<Eigen::Vector3d> placed_hand, contacts;
@@ -343,17 +346,22 @@ TEST(EstimatedWrist, EvaluationSimulatesGraspsThroughTheReconstructedWrist) {
   EXPECT_EQ(back.wrist_translation_error, b.samples[0].sim.wrist_translation_error);
   EXPECT_EQ(back.wrist_rotation_error_icp, b.samples[0].sim.wrist_rotation_error_icp);
   EXPECT_EQ(back.rigid_applied, b.samples[0].sim.rigid_applied);
+  EXPECT_EQ(back.palm_applied, b.samples[0].sim.palm_applied);
   // A record written before the rigid refinement (no rotation after the ICP): the Z-only ICP's.
   auto old = b.samples[0].to_json();
   old["sim"]["wrist"].erase("rotation_error_icp");
   old["sim"]["wrist"].erase("rigid_applied");
+  old["sim"]["wrist"].erase("palm_applied");
   const auto before_rigid = eval::SampleMetrics::from_json(old).sim;
   EXPECT_EQ(before_rigid.wrist_rotation_error_icp, b.samples[0].sim.wrist_rotation_error);
   EXPECT_FALSE(before_rigid.rigid_applied);
+  EXPECT_FALSE(before_rigid.palm_applied);
   // The summary's wrist block, only for the estimated placement.
   EXPECT_TRUE(a.summary()["sim"]["wrist"].is_null());
   EXPECT_EQ(b.summary()["sim"]["wrist"]["samples"].get<int64_t>(),
             static_cast<int64_t>(cases.size()));
+  EXPECT_NEAR(b.summary()["sim"]["wrist"]["palm_applied"].get<double>(),  // a percentage
+              100.0 * static_cast<double>(palm_kept) / static_cast<double>(cases.size()), 1e-9);
   // Its quarters by rotation error: ascending, every simulated sample in one, one each here.
   ASSERT_EQ(cases.size(), 4u) << "the quarters below assume 4 simulated samples";
   std::vector<double> rot;
