@@ -8,6 +8,7 @@ add_executable(hgf_tests
   core/test_json_io.cpp
   core/test_safetensors.cpp
   core/test_progress.cpp
+  core/test_parallel.cpp
   core/test_limits.cpp
   core/test_fs.cpp
   core/test_launch.cpp

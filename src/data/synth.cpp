@@ -17,6 +17,7 @@
 #include "core/fs.hpp"
 #include "core/json_io.hpp"
 #include "core/launch.hpp"
+#include "core/parallel.hpp"
 #include "core/progress.hpp"
 #include "core/rng.hpp"
 #include "data/rank_parts.hpp"
@@ -997,25 +998,10 @@ void run_synth(const std::string& dir, const SynthOptions& opts, const SynthRunO
     const nlohmann::json entry = {{"first_index", first}};
     if (!reused) {
       samples.assign(static_cast<size_t>(n), Sample{});
-      std::atomic<int64_t> next{0};
-      std::exception_ptr failure;
-      std::mutex fail_mu;
-      auto worker = [&] {
-        for (int64_t i; (i = next++) < n;) {
-          try {
-            samples[static_cast<size_t>(i)] = world.generate(first + i);
-            bar.advance(1);
-          } catch (...) {
-            std::lock_guard<std::mutex> lock(fail_mu);
-            if (!failure) failure = std::current_exception();
-            next = n;
-          }
-        }
-      };
-      std::vector<std::thread> pool;
-      for (int i = 0; i < threads; ++i) pool.emplace_back(worker);
-      for (auto& th : pool) th.join();
-      if (failure) std::rethrow_exception(failure);
+      parallel_for_each(static_cast<size_t>(n), threads, [&](size_t i) {
+        samples[i] = world.generate(first + static_cast<int64_t>(i));
+        bar.advance(1);
+      });
       if (parallel)
         write_shard(path, samples, info);
       else

@@ -6,15 +6,12 @@
 #include <Eigen/SVD>
 
 #include <algorithm>
-#include <atomic>
 #include <cmath>
 #include <cstdint>
-#include <exception>
 #include <memory>
-#include <system_error>
-#include <thread>
 
 #include "core/error.hpp"
+#include "core/parallel.hpp"
 
 namespace hgf::render {
 
@@ -252,10 +249,8 @@ RigidIcpReport rigid_icp(const std::vector<Eigen::Vector3d>& observed,
     r.reason =
         "the options need min_points >= 3, max_iterations >= 1, trim in (0, 1], "
         "consensus_distance > 0, limits >= 0, restart_angle in [0, pi], restart_axes 3, 7 or 13, "
-        "threads >= 0 "
-        "and, for the "
-        "Welsch "
-        "solver, welsch_widths > 0 (at least one) and welsch_iterations >= 1";
+        "threads >= 0 and, for the Welsch solver, welsch_widths > 0 (at least one) and "
+        "welsch_iterations >= 1";
     return r;
   }
   if (use && use->size() != all.size()) {
@@ -410,34 +405,7 @@ RigidIcpReport rigid_icp(const std::vector<Eigen::Vector3d>& observed,
   }
   // The runs are independent: on up to `threads` threads, each taking the next start.
   std::vector<Run> runs(starts.size());
-  {
-    int threads = o.threads > 0
-                      ? o.threads
-                      : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-    threads = std::min<int>(threads, static_cast<int>(starts.size()));
-    std::atomic<size_t> next{0};
-    std::vector<std::exception_ptr> errors(static_cast<size_t>(threads));
-    auto work = [&](int id) {
-      try {
-        for (size_t k = next++; k < starts.size(); k = next++) runs[k] = run(starts[k]);
-      } catch (...) {
-        errors[static_cast<size_t>(id)] = std::current_exception();
-        next = starts.size();
-      }
-    };
-    std::vector<std::thread> pool;
-    for (int id = 1; id < threads; ++id) {
-      try {
-        pool.emplace_back(work, id);
-      } catch (const std::system_error&) {
-        break;  // no thread to be had (a process limit): the threads running take the rest
-      }
-    }
-    work(0);
-    for (auto& t : pool) t.join();
-    for (auto& e : errors)
-      if (e) std::rethrow_exception(e);
-  }
+  parallel_for_each(starts.size(), o.threads, [&](size_t k) { runs[k] = run(starts[k]); });
   // The run with the most votes among those within the limits, the smaller residual on a tie,
   // the earlier start on a tie of both (the order does not depend on the threads); the first
   // run otherwise (its refusal is reported).

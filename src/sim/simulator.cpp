@@ -14,6 +14,7 @@
 
 #include "core/error.hpp"
 #include "core/names.hpp"
+#include "core/parallel.hpp"
 #include "core/progress.hpp"
 #include "core/rng.hpp"
 #include "labels/raycast.hpp"
@@ -575,28 +576,11 @@ TrialResult Simulator::run(const Eigen::Isometry3d& T_obj_grasp, uint64_t trial,
 
 std::vector<TrialResult> Simulator::run_all(const std::vector<Eigen::Isometry3d>& grasps,
                                             int threads, Progress* progress) const {
-  if (threads <= 0) threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-  threads = std::min<int>(threads, static_cast<int>(std::max<size_t>(1, grasps.size())));
   std::vector<TrialResult> out(grasps.size());
-  std::atomic<size_t> next{0};
-  std::vector<std::exception_ptr> errors(static_cast<size_t>(threads));
-  auto work = [&](int w) {
-    try {
-      for (size_t i = next++; i < grasps.size(); i = next++) {
-        out[i] = run(grasps[i], i);
-        if (progress) progress->advance(1);
-      }
-    } catch (...) {
-      errors[static_cast<size_t>(w)] = std::current_exception();
-      next = grasps.size();
-    }
-  };
-  std::vector<std::thread> pool;
-  for (int w = 1; w < threads; ++w) pool.emplace_back(work, w);
-  work(0);
-  for (auto& t : pool) t.join();
-  for (auto& e : errors)
-    if (e) std::rethrow_exception(e);
+  parallel_for_each(grasps.size(), threads, [&](size_t i) {
+    out[i] = run(grasps[i], i);
+    if (progress) progress->advance(1);
+  });
   return out;
 }
 
