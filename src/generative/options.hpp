@@ -49,12 +49,33 @@ inline std::string score_target_name(ScoreTarget t) {
   return name_of(t, kScoreTargets);
 }
 
+// How HOGraspDiff's training draws its noise levels t ∈ [t_min, 1] (generative::score_times).
+//   Uniform (the paper's t ~ U(0, 1]): uniform in t, i.e. in σ²; a quarter of the draws have
+//     σ < σ(1)/2.
+//   UniformSigma: uniform in σ ∝ √t (density ∝ 1/√t). The sampler's drift is α h s = α h net/σ,
+//     so an error of the network at t moves the sample by ∝ 1/√t per unit time: this puts the
+//     draws where the errors cost.
+//   LogUniform: uniform in log σ (density ∝ 1/t), the geometric noise levels of Song & Ermon
+//     (2019, NCSN).
+enum class ScoreTimes { Uniform, UniformSigma, LogUniform };
+inline constexpr NameTable<ScoreTimes, 3> kScoreTimes = {
+    {{"uniform", ScoreTimes::Uniform},
+     {"uniform-sigma", ScoreTimes::UniformSigma},
+     {"log-uniform", ScoreTimes::LogUniform}}};
+inline ScoreTimes parse_score_times(const std::string& s, const std::string& where) {
+  return parse_name(s, kScoreTimes, where, "score time schedule");
+}
+inline std::string score_times_name(ScoreTimes t) {
+  return name_of(t, kScoreTimes);
+}
+
 struct ScoreOptions {
   double alpha_p = 1.0;  // σ_t² = α_p t (normalised units)
   double alpha_q = 2.0;  // ε_t = α_q t / 2
   double t_min = 1e-3;
   ScoreTarget target = ScoreTarget::Scaled;
   Coupling coupling = Coupling::Decoupled;
+  ScoreTimes t_schedule = ScoreTimes::Uniform;  // training only; the sampler's grid is uniform
 };
 
 }  // namespace hgf::generative

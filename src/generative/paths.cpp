@@ -74,6 +74,23 @@ r3so3::Tangent ScoreSchedule::scores(const r3so3::Tangent& out, double t) const 
   return {out.v / sigma_p(t), out.w / sigma_r(t)};
 }
 
+at::Tensor score_times(int64_t N, const ScoreOptions& o, c10::optional<at::Generator> gen) {
+  check(o.t_min > 0 && o.t_min < 1, "score_times", "needs 0 < t_min < 1");
+  const auto u = at::rand({N}, gen, at::kFloat);
+  switch (o.t_schedule) {
+    case ScoreTimes::UniformSigma: {
+      const double a = std::sqrt(o.t_min);
+      return (a + (1 - a) * u).square();
+    }
+    case ScoreTimes::LogUniform:
+      // t_min^(1 − u) = exp((1 − u) ln t_min), clamped against float rounding past the ends.
+      return ((1 - u) * std::log(o.t_min)).exp().clamp(o.t_min, 1.0);
+    case ScoreTimes::Uniform:
+      break;
+  }
+  return o.t_min + (1 - o.t_min) * u;
+}
+
 ScoreSample score_perturb(const r3so3::Pose& x, const at::Tensor& t, const ScoreOptions& o,
                           c10::optional<at::Generator> gen) {
   const auto& p = x.p;

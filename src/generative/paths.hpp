@@ -72,6 +72,12 @@ struct ScoreSample {
   // unscaled scores, [B, 3] each.
   r3so3::Tangent target, score;
 };
+// N training noise levels in [o.t_min, 1] drawn as o.t_schedule, [N] float (options.hpp):
+//   Uniform: t = t_min + (1 − t_min) u;  UniformSigma: √t = √t_min + (1 − √t_min) u;
+//   LogUniform: t = t_min^(1 − u);  u ~ U[0, 1) from gen.
+at::Tensor score_times(int64_t N, const ScoreOptions& o,
+                       c10::optional<at::Generator> gen = c10::nullopt);
+
 // Perturbs the clean grasps x (p [B, 3], R [B, 3, 3]) at times t [B], coupled as o.coupling.
 ScoreSample score_perturb(const r3so3::Pose& x, const at::Tensor& t, const ScoreOptions& o,
                           c10::optional<at::Generator> gen = c10::nullopt);

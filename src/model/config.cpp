@@ -68,7 +68,8 @@ nlohmann::json ModelConfig::to_json() const {
             {"alpha_q", score.alpha_q},
             {"t_min", score.t_min},
             {"target", generative::score_target_name(score.target)},
-            {"coupling", generative::coupling_name(score.coupling)}}}};
+            {"coupling", generative::coupling_name(score.coupling)},
+            {"t_schedule", generative::score_times_name(score.t_schedule)}}}};
 }
 
 ModelConfig ModelConfig::from_json(const nlohmann::json& j, const std::string& where) {
@@ -109,19 +110,22 @@ ModelConfig ModelConfig::from_json(const nlohmann::json& j, const std::string& w
   }
   if (f.has("prior"))
     f.child("prior").get("sigma_p", c.prior.sigma_p).get("rot_eps", c.prior.rot_eps).finish();
-  // "target" and "coupling" are absent in model folders written before the paper's HOGraspDiff
-  // switches existed; those models were trained scaled and decoupled, the defaults.
+  // "target", "coupling" and "t_schedule" are absent in model folders written before those
+  // HOGraspDiff switches existed; those models were trained scaled, decoupled and on uniform
+  // times, the defaults.
   if (f.has("score")) {
-    std::string target = "scaled", coupling = "decoupled";
+    std::string target = "scaled", coupling = "decoupled", times = "uniform";
     f.child("score")
         .get("alpha_p", c.score.alpha_p)
         .get("alpha_q", c.score.alpha_q)
         .get("t_min", c.score.t_min)
         .get("target", target)
         .get("coupling", coupling)
+        .get("t_schedule", times)
         .finish();
     c.score.target = generative::parse_score_target(target, where + ": field 'score.target'");
     c.score.coupling = generative::parse_coupling(coupling, where + ": field 'score.coupling'");
+    c.score.t_schedule = generative::parse_score_times(times, where + ": field 'score.t_schedule'");
   }
   if (f.has("flow")) {
     std::string coupling = "decoupled";

@@ -303,7 +303,7 @@ LossParts compute_loss(model::GraspModel& m, const Batch& b, const TrainConfig& 
     const auto out = dit(s.x_t, t, y, gamma, drop);
     L.gen = torch::mse_loss(out.v, on(s.velocity.v)) + torch::mse_loss(out.w, on(s.velocity.w));
   } else {
-    const auto t = mc.score.t_min + (1 - mc.score.t_min) * torch::rand({N}, gen);
+    const auto t = generative::score_times(N, mc.score, gen);
     const auto s = generative::score_perturb({p1, b.R1}, t, mc.score, gen);
     const auto out = dit(s.x_t, t, y, gamma, drop);
     L.gen = torch::mse_loss(out.v, on(s.target.v)) + torch::mse_loss(out.w, on(s.target.w));

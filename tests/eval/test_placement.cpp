@@ -426,7 +426,9 @@ TEST(EstimatedWrist, EvaluationAppliesTheDepthNoiseAndTheRigidOptions) {
     EXPECT_NEAR(it->sim.wrist_translation_error_icp, pl.translation_error_icp, 1e-12);
     EXPECT_NEAR(it->sim.wrist_rotation_error_icp, pl.rotation_error_icp, 1e-12);
     EXPECT_EQ(it->sim.rigid_applied, pl.rigid.applied);
-    if (pl.rigid.applied) EXPECT_TRUE(pl.rigid.subset) << "sample " << c.index;
+    if (pl.rigid.applied) {
+      EXPECT_TRUE(pl.rigid.subset) << "sample " << c.index;
+    }
     differs += std::abs(pl.translation_error_icp - exact.translation_error_icp) > 1e-6;
   }
   EXPECT_GT(differs, 0) << "the noise changed no sample's placement";

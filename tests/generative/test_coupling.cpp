@@ -152,11 +152,13 @@ TEST(Coupling, Se3ReverseStepIsTheGroupProductOfTheDrift) {
 }
 
 TEST(Coupling, ModelConfigCarriesTheSwitchesAndRefusesUnknownOnes) {
-  const auto c = model::ModelConfig::from_json({{"method", "diffusion"},
-                                                {"score", {{"target", "raw"}, {"coupling", "se3"}}},
-                                                {"flow", {{"coupling", "se3"}}}},
-                                               "cfg.json");
+  const auto c = model::ModelConfig::from_json(
+      {{"method", "diffusion"},
+       {"score", {{"target", "raw"}, {"coupling", "se3"}, {"t_schedule", "uniform-sigma"}}},
+       {"flow", {{"coupling", "se3"}}}},
+      "cfg.json");
   EXPECT_EQ(c.score.target, generative::ScoreTarget::Raw);
+  EXPECT_EQ(c.score.t_schedule, generative::ScoreTimes::UniformSigma);
   EXPECT_EQ(c.score.coupling, Coupling::SE3);
   EXPECT_EQ(c.flow.coupling, Coupling::SE3);
   const auto back = model::ModelConfig::from_json(c.to_json(), "round trip");
@@ -165,11 +167,16 @@ TEST(Coupling, ModelConfigCarriesTheSwitchesAndRefusesUnknownOnes) {
   const auto old = model::ModelConfig::from_json({{"score", {{"alpha_p", 1.0}}}}, "old.json");
   EXPECT_EQ(old.score.target, generative::ScoreTarget::Scaled);
   EXPECT_EQ(old.score.coupling, Coupling::Decoupled);
+  EXPECT_EQ(old.score.t_schedule, generative::ScoreTimes::Uniform);
   EXPECT_EQ(old.flow.coupling, Coupling::Decoupled);
   auto e = test::error_of([] {
     model::ModelConfig::from_json({{"score", {{"coupling", "se(3)"}}}}, "cfg.json");
   });
   EXPECT_NE(e.find("cfg.json: field 'score.coupling'"), std::string::npos) << e;
+  e = test::error_of([] {
+    model::ModelConfig::from_json({{"score", {{"t_schedule", "logit-normal"}}}}, "cfg.json");
+  });
+  EXPECT_NE(e.find("cfg.json: field 'score.t_schedule'"), std::string::npos) << e;
   e = test::error_of([] {
     model::ModelConfig::from_json({{"flow", {{"couple", "se3"}}}}, "cfg.json");
   });

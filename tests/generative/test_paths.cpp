@@ -8,6 +8,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
+#include <vector>
 
 #include "core/error.hpp"
 #include "geometry/igso3.hpp"
@@ -94,6 +96,53 @@ TEST(Paths, ScoreScheduleIsTheClosedFormClampedToTheIgso3Range) {
   }
   o.alpha_q = 0;
   EXPECT_THROW(generative::ScoreSchedule{o}, Error);
+}
+
+// Each training-time schedule against its closed-form CDF on [t_min, 1] (Kolmogorov–Smirnov),
+// and the paper's uniform draw bit for bit against the expression training used before the
+// option (the committed runs' random streams).
+TEST(Paths, ScoreTimesFollowTheirClosedFormDistributions) {
+  using generative::ScoreTimes;
+  generative::ScoreOptions o;
+  o.t_min = 1e-3;
+  const double a = std::sqrt(o.t_min), L = -std::log(o.t_min);
+  const std::vector<std::pair<ScoreTimes, std::function<double(double)>>> cdfs = {
+      {ScoreTimes::Uniform, [&](double t) { return (t - o.t_min) / (1 - o.t_min); }},
+      {ScoreTimes::UniformSigma, [&](double t) { return (std::sqrt(t) - a) / (1 - a); }},
+      {ScoreTimes::LogUniform, [&](double t) { return std::log(t / o.t_min) / L; }}};
+  const int64_t N = 40000;
+  std::vector<double> medians;
+  for (const auto& [times, cdf] : cdfs) {
+    o.t_schedule = times;
+    auto gen = at::detail::createCPUGenerator(11);
+    const auto t = generative::score_times(N, o, gen);
+    ASSERT_EQ(t.dim(), 1);
+    ASSERT_EQ(t.size(0), N);
+    auto v = std::vector<double>(t.data_ptr<float>(), t.data_ptr<float>() + N);
+    std::sort(v.begin(), v.end());
+    EXPECT_GE(v.front(), o.t_min * (1 - 1e-6)) << generative::score_times_name(times);
+    EXPECT_LE(v.back(), 1.0) << generative::score_times_name(times);
+    double ks = 0;
+    for (int64_t i = 0; i < N; ++i) {
+      const double F = cdf(v[static_cast<size_t>(i)]);
+      ks = std::max({ks, std::abs(F - static_cast<double>(i) / N),
+                     std::abs(F - static_cast<double>(i + 1) / N)});
+    }
+    // The 1 % critical value is 1.63 / √N = 0.0082; a wrong power or base is off by > 0.1.
+    EXPECT_LT(ks, 0.0082) << generative::score_times_name(times);
+    medians.push_back(v[static_cast<size_t>(N / 2)]);
+  }
+  // The medians, in closed form: uniform (1 + t_min) / 2, uniform in σ ((a + 1) / 2)², log t_min
+  // / 2.
+  EXPECT_NEAR(medians[0], (1 + o.t_min) / 2, 0.01);
+  EXPECT_NEAR(medians[1], std::pow((a + 1) / 2, 2), 0.01);
+  EXPECT_NEAR(medians[2], std::sqrt(o.t_min), 0.003);
+  o.t_schedule = ScoreTimes::Uniform;
+  auto g1 = at::detail::createCPUGenerator(5), g2 = at::detail::createCPUGenerator(5);
+  const auto before = o.t_min + (1 - o.t_min) * torch::rand({64}, g1);
+  EXPECT_TRUE(torch::equal(generative::score_times(64, o, g2), before));
+  o.t_min = 0;
+  EXPECT_THROW(generative::score_times(4, o), Error);
 }
 
 }  // namespace
