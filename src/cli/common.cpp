@@ -127,6 +127,29 @@ void check_numeric_options(const CLI::App& app) {
   for (const CLI::App* sub : app.get_subcommands()) check_numeric_options(*sub);
 }
 
+void check_list_options(const CLI::App& app, const std::vector<std::string>& args) {
+  for (const CLI::Option* opt : app.get_options()) {
+    if (opt->count() == 0 || opt->get_delimiter() != ',') continue;
+    for (size_t i = 0; i < args.size(); ++i)
+      for (const std::string& name : opt->get_lnames()) {
+        const std::string flag = "--" + name;
+        std::string v;
+        if (args[i] == flag && i + 1 < args.size())
+          v = args[i + 1];
+        else if (args[i].rfind(flag + "=", 0) == 0)
+          v = args[i].substr(flag.size() + 1);
+        else
+          continue;
+        std::string shown = v.substr(0, 40);
+        if (v.size() > 40) shown += "...";
+        check(
+            v.empty() || (v.front() != ',' && v.back() != ',' && v.find(",,") == std::string::npos),
+            app.get_name() + " " + flag, "'" + shown + "' has an empty item between commas");
+      }
+  }
+  for (const CLI::App* sub : app.get_subcommands()) check_list_options(*sub, args);
+}
+
 void make_dir(const std::string& d) {
   std::error_code ec;
   std::filesystem::create_directories(d, ec);

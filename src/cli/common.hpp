@@ -5,6 +5,7 @@
 #include <CLI/CLI.hpp>
 #include <cstdint>
 #include <string>
+#include <vector>
 
 #include "sampling/grasp_sampler.hpp"
 
@@ -48,5 +49,10 @@ void make_dir(const std::string& d);
 // wraps "-1" to 2^64 - 1) and no integer may overflow (strtoll saturates). Throws hgf::Error
 // naming the command, the option and the value.
 void check_numeric_options(const CLI::App& app);
+
+// The comma-separated options (delimiter ',') of every parsed (sub)command, checked against the
+// command line `args` (argv without the program), since CLI11 drops empty items: "10,,5" would
+// be two values and "0.5," one. Throws hgf::Error naming the command, the option and the value.
+void check_list_options(const CLI::App& app, const std::vector<std::string>& args);
 
 }  // namespace hgf::cli

@@ -187,6 +187,7 @@ int main(int argc, char** argv) {
   }
   try {
     hgf::cli::check_numeric_options(app);
+    hgf::cli::check_list_options(app, std::vector<std::string>(argv + 1, argv + argc));
     const auto info = hgf::init_runtime();
     if (version || app.get_subcommands().empty()) {
       print_version(info);
