@@ -416,10 +416,18 @@ hgf_expect_error(cli.eval_wrist_palm_widths_widest_first "--palm-widths-mm: the 
 hgf_expect_error(cli.eval_wrist_palm_widths_need_welsch "--palm-widths-mm: needs --icp-rigid-solver welsch"
                  $<TARGET_FILE:hograspflow> eval-wrist --data d --out o --icp-rigid-solver trimmed --palm-widths-mm 3,1)
 # CLI11 drops the empty items of a comma-separated list; check_list_options refuses them.
-hgf_expect_error(cli.eval_wrist_widths_empty_item "eval-wrist --palm-widths-mm: '10,,5' has an empty item between commas"
+hgf_expect_error(cli.eval_wrist_widths_empty_item "eval-wrist --palm-widths-mm: '10,,5' has an empty item"
                  $<TARGET_FILE:hograspflow> eval-wrist --data d --out o --palm-widths-mm 10,,5)
-hgf_expect_error(cli.sweep_ranking_trailing_comma "sweep-ranking --contact-sigmas: '0.02,' has an empty item between commas"
+hgf_expect_error(cli.sweep_ranking_trailing_comma "sweep-ranking --contact-sigmas: '0.02,' has an empty item"
                  $<TARGET_FILE:hograspflow> sweep-ranking --model m --data d --contact-sigmas=0.02,)
+# The second of two space-separated values, and a bracketed list.
+hgf_expect_error(cli.sweep_ranking_empty_item_second_value "sweep-ranking --density-powers: '2,,4' has an empty item"
+                 $<TARGET_FILE:hograspflow> sweep-ranking --model m --data d --density-powers 1 2,,4 --contact-sigmas 0.02)
+hgf_expect_error(cli.sweep_ranking_empty_item_brackets "sweep-ranking --density-powers: '.1,2,.' has an empty item"
+                 $<TARGET_FILE:hograspflow> sweep-ranking --model m --data d --density-powers [1,2,])
+# Well-formed lists in every form pass the check and reach the next error (the missing model).
+hgf_expect_error(cli.sweep_ranking_lists_pass "m/config.json: the model config"
+                 $<TARGET_FILE:hograspflow> sweep-ranking --model m --data d --density-powers 1 2,4 --contact-sigmas=0.02,0.03 --box-inflations [0,0.01])
 hgf_expect_error(cli.eval_wrist_seed_needs_noise "--seed: seeds the depth noise"
                  $<TARGET_FILE:hograspflow> eval-wrist --data d --out o --seed 3)
 hgf_expect_error(cli.infer_bad_rigid_solver "--icp-rigid-solver: the rigid refinement's solver is 'icp'"

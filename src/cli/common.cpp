@@ -1,5 +1,7 @@
 #include "cli/common.hpp"
 
+#include <cctype>
+
 #include <cerrno>
 #include <cmath>
 #include <cstdlib>
@@ -127,25 +129,43 @@ void check_numeric_options(const CLI::App& app) {
   for (const CLI::App* sub : app.get_subcommands()) check_numeric_options(*sub);
 }
 
+namespace {
+
+// A command-line token that starts an option, not a value (a negative number is a value).
+bool is_option_token(const std::string& t) {
+  if (t.size() < 2 || t[0] != '-') return false;
+  return !(std::isdigit(static_cast<unsigned char>(t[1])) || t[1] == '.');
+}
+
+}  // namespace
+
 void check_list_options(const CLI::App& app, const std::vector<std::string>& args) {
   for (const CLI::Option* opt : app.get_options()) {
     if (opt->count() == 0 || opt->get_delimiter() != ',') continue;
-    for (size_t i = 0; i < args.size(); ++i)
-      for (const std::string& name : opt->get_lnames()) {
-        const std::string flag = "--" + name;
-        std::string v;
-        if (args[i] == flag && i + 1 < args.size())
-          v = args[i + 1];
-        else if (args[i].rfind(flag + "=", 0) == 0)
-          v = args[i].substr(flag.size() + 1);
-        else
-          continue;
-        std::string shown = v.substr(0, 40);
-        if (v.size() > 40) shown += "...";
-        check(
-            v.empty() || (v.front() != ',' && v.back() != ',' && v.find(",,") == std::string::npos),
-            app.get_name() + " " + flag, "'" + shown + "' has an empty item between commas");
+    std::vector<std::string> flags;
+    for (const auto& n : opt->get_lnames()) flags.push_back("--" + n);
+    for (const auto& n : opt->get_snames()) flags.push_back("-" + n);
+    const auto check_value = [&](const std::string& flag, std::string v) {
+      std::string shown = v.substr(0, 40);
+      if (v.size() > 40) shown += "...";
+      if (v.size() >= 2 && v.front() == '[' && v.back() == ']') v = v.substr(1, v.size() - 2);
+      check(v.empty() || (v.front() != ',' && v.back() != ',' && v.find(",,") == std::string::npos),
+            app.get_name() + " " + flag,
+            "'" + shown + "' has an empty item (a leading, trailing or doubled comma)");
+    };
+    for (size_t i = 0; i < args.size(); ++i) {
+      if (args[i] == "--") break;  // what follows is positional
+      for (const auto& flag : flags) {
+        if (args[i].rfind(flag + "=", 0) == 0) {
+          check_value(flag, args[i].substr(flag.size() + 1));
+        } else if (args[i] == flag) {
+          // A vector option takes every value up to the next option: "--x 1 2,,3".
+          for (size_t j = i + 1; j < args.size() && !is_option_token(args[j]) && args[j] != "--";
+               ++j)
+            check_value(flag, args[j]);
+        }
       }
+    }
   }
   for (const CLI::App* sub : app.get_subcommands()) check_list_options(*sub, args);
 }

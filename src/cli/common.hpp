@@ -52,7 +52,9 @@ void check_numeric_options(const CLI::App& app);
 
 // The comma-separated options (delimiter ',') of every parsed (sub)command, checked against the
 // command line `args` (argv without the program), since CLI11 drops empty items: "10,,5" would
-// be two values and "0.5," one. Throws hgf::Error naming the command, the option and the value.
+// be two values and "0.5," one. Every value of `--x=v`, `--x v1 v2 …` (up to the next option or
+// `--`) and the short names' `-x v` forms is checked, brackets "[…]" stripped. Throws hgf::Error
+// naming the command, the option and the value.
 void check_list_options(const CLI::App& app, const std::vector<std::string>& args);
 
 }  // namespace hgf::cli

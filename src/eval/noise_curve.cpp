@@ -14,6 +14,7 @@
 #include "data/hand_noise.hpp"
 #include "eval/metrics.hpp"
 #include "render/plot.hpp"
+#include "train/trainer.hpp"
 
 namespace hgf::eval {
 
@@ -92,6 +93,11 @@ NoiseCurve read_noise_curve(const std::vector<std::string>& ablation_dirs) {
     const auto met_path = (sfs::path(dir) / "metrics.json").string();
     l.config = read_json_file(cfg_path, "ablation configuration (run `ablate` into this folder)");
     check(l.config.is_object(), cfg_path, "expected a JSON object");
+    // The training config as that run had it: keys a folder's version did not write take the
+    // defaults it behaved as, so a newer folder's non-default value of such a key (e.g.
+    // model.score.t_schedule) is compared, not skipped.
+    if (l.config.contains("train"))
+      l.config["train"] = train::TrainConfig::from_json(l.config.at("train"), cfg_path).to_json();
     if (l.config.contains("hand_noise")) {
       // Written since estimated hands exist; absent = the true hand (the earlier ablations).
       const auto& hn = l.config.at("hand_noise");

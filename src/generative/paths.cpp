@@ -80,10 +80,10 @@ at::Tensor score_times(int64_t N, const ScoreOptions& o, c10::optional<at::Gener
   switch (o.t_schedule) {
     case ScoreTimes::UniformSigma: {
       const double a = std::sqrt(o.t_min);
-      return (a + (1 - a) * u).square();
+      return (a + (1 - a) * u).square().clamp(o.t_min, 1.0);  // float rounding past the ends
     }
     case ScoreTimes::LogUniform:
-      // t_min^(1 − u) = exp((1 − u) ln t_min), clamped against float rounding past the ends.
+      // t_min^(1 − u) = exp((1 − u) ln t_min).
       return ((1 - u) * std::log(o.t_min)).exp().clamp(o.t_min, 1.0);
     case ScoreTimes::Uniform:
       break;

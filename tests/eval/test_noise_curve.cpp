@@ -128,6 +128,19 @@ TEST(NoiseCurve, RefusesFoldersThatCannotBeCompared) {
   EXPECT_NE(e.find(x2 + "/ablate_config.json: field 'eval.hand_model' is \"mano\""),
             std::string::npos)
       << e;
+  // A training key the older folder did not write reads as the default it trained with, so a
+  // newer folder's non-default value is refused, not skipped as unrecorded.
+  const auto w3 = folder(root + "/f", "wilor", one);
+  {
+    auto cfg = json::parse(std::ifstream(w3 + "/ablate_config.json"));
+    cfg["train"]["model"] = {{"score", {{"t_schedule", "uniform-sigma"}}}};
+    write(w3 + "/ablate_config.json", cfg.dump());
+  }
+  e = test::error_of([&] { read_noise_curve({none, w3}); });
+  EXPECT_NE(e.find(w3 + "/ablate_config.json: field 'train.model.score.t_schedule' is "
+                        "\"uniform-sigma\" but \"uniform\""),
+            std::string::npos)
+      << e;
   // The same level twice.
   const auto again = folder(root + "/c", "none", one);
   e = test::error_of([&] { read_noise_curve({none, again}); });

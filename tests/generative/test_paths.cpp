@@ -111,7 +111,7 @@ TEST(Paths, ScoreTimesFollowTheirClosedFormDistributions) {
       {ScoreTimes::UniformSigma, [&](double t) { return (std::sqrt(t) - a) / (1 - a); }},
       {ScoreTimes::LogUniform, [&](double t) { return std::log(t / o.t_min) / L; }}};
   const int64_t N = 40000;
-  std::vector<double> medians;
+  std::vector<double> medians, means;
   for (const auto& [times, cdf] : cdfs) {
     o.t_schedule = times;
     auto gen = at::detail::createCPUGenerator(11);
@@ -131,6 +131,7 @@ TEST(Paths, ScoreTimesFollowTheirClosedFormDistributions) {
     // The 1 % critical value is 1.63 / √N = 0.0082; a wrong power or base is off by > 0.1.
     EXPECT_LT(ks, 0.0082) << generative::score_times_name(times);
     medians.push_back(v[static_cast<size_t>(N / 2)]);
+    means.push_back(t.to(torch::kDouble).mean().item<double>());
   }
   // The medians, in closed form: uniform (1 + t_min) / 2, uniform in σ ((a + 1) / 2)², log t_min
   // / 2.
