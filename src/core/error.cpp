@@ -35,10 +35,31 @@ std::string one_line(const std::string& what) {
   return s;
 }
 
+namespace {
+
+void append_escaped(std::string& out, const std::string& text, size_t n) {
+  static const char* kHex = "0123456789abcdef";
+  for (size_t i = 0; i < n; ++i) {
+    const auto c = static_cast<unsigned char>(text[i]);
+    if (c < 0x20 || c == 0x7f) {
+      out += "\\x";
+      out += kHex[c >> 4];
+      out += kHex[c & 15];
+    } else {
+      out += static_cast<char>(c);
+    }
+  }
+}
+
+}  // namespace
+
 std::string quoted_input(const std::string& text, size_t max) {
   std::string q = "'";
-  if (text.size() <= max) return q.append(text).append("'");
-  q.append(text, 0, utf8_cut(text, max));
+  if (text.size() <= max) {
+    append_escaped(q, text, text.size());
+    return q.append("'");
+  }
+  append_escaped(q, text, utf8_cut(text, max));
   return q.append("…' (").append(std::to_string(text.size())).append(" bytes)");
 }
 

@@ -12,8 +12,10 @@ namespace hgf {
 std::string one_line(const std::string& what);
 
 // A piece of input quoted in a message: 'text', or, beyond `max` bytes, its first ones (cut at a
-// UTF-8 boundary) and its length: 'xxxx…' (1000 bytes). Every message that quotes a token of a
-// file (a key, a number, an index) goes through it, so an error line stays readable.
+// UTF-8 boundary) and its length: 'xxxx…' (1000 bytes). Control bytes (a NUL, an escape
+// sequence, a newline) are shown as \xNN, so they neither cut the message nor reach the terminal.
+// Every message that quotes a token of a file (a key, a number, an index) goes through it, so an
+// error line stays readable.
 std::string quoted_input(const std::string& text, size_t max = 40);
 
 }  // namespace hgf

@@ -8,13 +8,15 @@
 #include <utility>
 
 #include "core/error.hpp"
+#include "core/message.hpp"
 
 namespace hgf {
 
 template <class E, std::size_t N>
 using NameTable = std::array<std::pair<const char*, E>, N>;
 
-// The value named `s`, or hgf::Error "<where>: unknown <what> '<s>' (expected a, b or c)".
+// The value named `s`, or hgf::Error "<where>: unknown <what> '<s>' (expected a, b or c)", `s`
+// quoted as quoted_input shows input (cut beyond 100 bytes, control bytes escaped).
 template <class E, std::size_t N>
 E parse_name(const std::string& s, const NameTable<E, N>& names, const std::string& where,
              const std::string& what) {
@@ -23,7 +25,8 @@ E parse_name(const std::string& s, const NameTable<E, N>& names, const std::stri
     if (s == names[i].first) return names[i].second;
     expected += (i == 0 ? "" : i + 1 == N ? " or " : ", ") + std::string(names[i].first);
   }
-  throw Error(where + ": unknown " + what + " '" + s + "' (expected " + expected + ")");
+  throw Error(where + ": unknown " + what + " " + quoted_input(s, 100) + " (expected " + expected +
+              ")");
 }
 
 // The name of `v` (every value of the enum is in its table; a static string).

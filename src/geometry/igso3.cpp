@@ -4,7 +4,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <iomanip>
 #include <numbers>
+#include <sstream>
 
 #include "core/error.hpp"
 #include "geometry/detail.hpp"
@@ -15,16 +17,27 @@ namespace {
 
 constexpr double kPi = std::numbers::pi;
 
-// Validates ε and returns it as float64.
+std::string nine_digits(double x) {
+  std::ostringstream o;
+  o << std::setprecision(9) << x;
+  return o.str();
+}
+
+// Validates ε and returns it as float64. A float32 caller's ε clamped to a bound arrives a
+// rounding off it (float(1e-5) = 9.99999975e-6): within 1e-6 relative of the range it is
+// clamped onto it, not refused.
 at::Tensor eps64(const at::Tensor& eps, const char* where) {
   check(eps.defined(), where, "ε is undefined");
   const auto e = eps.to(at::kDouble);
   if (e.numel() == 0) return e;
   const double lo = e.min().item<double>(), hi = e.max().item<double>();
-  check(std::isfinite(lo) && std::isfinite(hi) && lo >= kMinEps && hi <= kMaxEps, where,
-        "ε must be finite and in [" + std::to_string(kMinEps) + ", " + std::to_string(kMaxEps) +
-            "], got values in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]");
-  return e;
+  constexpr double kRounding = 1e-6;
+  check(std::isfinite(lo) && std::isfinite(hi) && lo >= kMinEps * (1 - kRounding) &&
+            hi <= kMaxEps * (1 + kRounding),
+        where,
+        "ε must be finite and in [" + nine_digits(kMinEps) + ", " + nine_digits(kMaxEps) +
+            "], got values in [" + nine_digits(lo) + ", " + nine_digits(hi) + "]");
+  return lo < kMinEps || hi > kMaxEps ? e.clamp(kMinEps, kMaxEps) : e;
 }
 
 at::Tensor omega64(const at::Tensor& omega, const char* where) {

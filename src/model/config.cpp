@@ -153,10 +153,17 @@ ModelConfig ModelConfig::from_json(const nlohmann::json& j, const std::string& w
         "field 'backbone.kind' must be small-cnn or dinov2");
   check(c.perception.backbone.image_size >= 16 && c.perception.backbone.image_size <= 1024, where,
         "field 'backbone.image_size' must be in 16..1024");
-  check(c.prior.sigma_p > 0 && c.prior.rot_eps >= 0, where,
-        "field 'prior': sigma_p > 0, rot_eps >= 0");
-  check(c.score.alpha_p > 0 && c.score.alpha_q > 0 && c.score.t_min > 0 && c.score.t_min < 1, where,
-        "field 'score': alpha_p, alpha_q > 0 and 0 < t_min < 1");
+  // Upper bounds: beyond them the prior or the noise leaves the range the networks' normalised
+  // inputs and IGSO(3) (ε ≤ 50) are built for, and training fails later with a NaN loss or a
+  // sampler error that names neither field.
+  // rot_eps > 0 is an IGSO(3) concentration, so in igso3's range [1e-5, 50] (geometry/igso3.hpp;
+  // not included: this file stays torch-free).
+  check(c.prior.sigma_p > 0 && c.prior.sigma_p <= 100 &&
+            (c.prior.rot_eps == 0 || (c.prior.rot_eps >= 1e-5 && c.prior.rot_eps <= 50)),
+        where, "field 'prior': 0 < sigma_p <= 100, rot_eps 0 (uniform) or in [1e-5, 50]");
+  check(c.score.alpha_p > 0 && c.score.alpha_p <= 100 && c.score.alpha_q > 0 &&
+            c.score.alpha_q <= 100 && c.score.t_min > 0 && c.score.t_min < 1,
+        where, "field 'score': 0 < alpha_p <= 100, 0 < alpha_q <= 100 and 0 < t_min < 1");
   c.dit.cond_dim = c.perception.dim;
   // Each size is bounded above; their product must be too. A lower bound on the parameter count
   // from the dominant terms: per DiT block QKV + projection (4 d²), the MLP (2 r d²) and the

@@ -8,6 +8,8 @@
 
 #include <fstream>
 
+#include "core/message.hpp"
+#include "core/names.hpp"
 #include "support/errors.hpp"
 #include "support/scratch.hpp"
 
@@ -18,6 +20,20 @@ using test::error_of;
 
 bool has(const std::string& msg, const std::string& part) {
   return msg.find(part) != std::string::npos;
+}
+
+// Input quoted in a message shows its control bytes as \xNN: a NUL would cut the message (what()
+// is a C string) and an escape sequence would reach the terminal.
+TEST(JsonIo, QuotedInputEscapesControlBytes) {
+  EXPECT_EQ(quoted_input(std::string("uni\0form", 8)), "'uni\\x00form'");
+  EXPECT_EQ(quoted_input("\x1b[31mred\n"), "'\\x1b[31mred\\x0a'");
+  EXPECT_EQ(quoted_input("plain é"), "'plain é'");
+  // And the unknown-name message of every enum table, whole past the NUL.
+  enum class Two { A, B };
+  constexpr NameTable<Two, 2> names = {{{"a", Two::A}, {"b", Two::B}}};
+  const auto e =
+      test::error_of([&] { parse_name(std::string("a\0b", 3), names, "f.json", "kind"); });
+  EXPECT_EQ(e, "f.json: unknown kind 'a\\x00b' (expected a or b)");
 }
 
 TEST(JsonIo, ParsesValidTextAndNamesTheProblemOfBrokenText) {

@@ -177,6 +177,20 @@ TEST(Coupling, ModelConfigCarriesTheSwitchesAndRefusesUnknownOnes) {
     model::ModelConfig::from_json({{"score", {{"t_schedule", "logit-normal"}}}}, "cfg.json");
   });
   EXPECT_NE(e.find("cfg.json: field 'score.t_schedule'"), std::string::npos) << e;
+  // Upper bounds, refused when the config is read rather than as a NaN loss later.
+  for (const auto& bad : {nlohmann::json{{"score", {{"alpha_p", 1e300}}}},
+                          nlohmann::json{{"score", {{"alpha_q", 101.0}}}},
+                          nlohmann::json{{"prior", {{"sigma_p", 1e300}}}},
+                          nlohmann::json{{"prior", {{"rot_eps", 51.0}}}},
+                          nlohmann::json{{"prior", {{"rot_eps", 1e-6}}}}}) {
+    e = test::error_of([&] { model::ModelConfig::from_json(bad, "cfg.json"); });
+    const std::string field = bad.begin().key();  // "score" or "prior"
+    EXPECT_NE(e.find("cfg.json: field '" + field + "'"), std::string::npos)
+        << bad.dump() << ": " << e;
+  }
+  EXPECT_NO_THROW(model::ModelConfig::from_json(
+      {{"score", {{"alpha_p", 100.0}, {"alpha_q", 100.0}}}, {"prior", {{"rot_eps", 50.0}}}},
+      "cfg.json"));
   e = test::error_of([] {
     model::ModelConfig::from_json({{"flow", {{"couple", "se3"}}}}, "cfg.json");
   });

@@ -4,7 +4,9 @@
 #include "geometry/igso3.hpp"
 
 #include "core/error.hpp"
+#include "generative/paths.hpp"
 #include "geometry/so3.hpp"
+#include "support/errors.hpp"
 #include "support/helpers.hpp"
 
 namespace hgf::test {
@@ -188,6 +190,30 @@ TEST(Igso3, RejectsOutOfRangeEpsilon) {
   EXPECT_THROW(igso3::density(at::zeros({2}, f64), at::full({2}, -1.0, f64)), Error);
   EXPECT_THROW(igso3::sample(at::full({2}, NAN, f64)), Error);
   EXPECT_THROW(igso3::score(at::zeros({2, 3}, f64), at::full({2}, 1e3, f64)), Error);
+  // Just outside the range by more than float rounding: refused, the bounds printed as numbers.
+  const auto e = test::error_of([] { igso3::sample(at::full({2}, 0.99e-5, f64)); });
+  EXPECT_NE(e.find("[1e-05, 50], got values in [9.9e-06"), std::string::npos) << e;
+}
+
+// A float32 ε clamped to the range's ends is a rounding off them (float(1e-5) < 1e-5): the
+// training path clamps that way (ScoreSchedule::eps), so it must sample and score, at the bound.
+TEST(Igso3, Float32EpsilonAtTheBoundsIsAccepted) {
+  const auto lo = at::full({64}, igso3::kMinEps, at::kFloat),
+             hi = at::full({64}, igso3::kMaxEps, at::kFloat);
+  ASSERT_LT(lo[0].item<double>(), igso3::kMinEps);  // the rounding this test is about
+  const auto gen = at::detail::createCPUGenerator(4);
+  const auto phi = igso3::sample(lo, gen);
+  EXPECT_TRUE(at::isfinite(phi).all().item<bool>());
+  // At ε = 1e-5 the angle is about √(2ε)·(√3-ish), far below 0.1 rad.
+  EXPECT_LT(phi.norm(2, {1}).max().item<double>(), 0.1);
+  EXPECT_TRUE(at::isfinite(igso3::score(phi, lo)).all().item<bool>());
+  EXPECT_TRUE(at::isfinite(igso3::sample(hi, gen)).all().item<bool>());
+  // And the whole training perturbation at times whose ε falls below the range.
+  generative::ScoreOptions o;
+  o.t_min = 1e-7;
+  const auto x = r3so3::Pose{at::zeros({8, 3}), so3::random({8}, at::TensorOptions(), gen)};
+  const auto s = generative::score_perturb(x, at::full({8}, 1e-7, at::kFloat), o, gen);
+  EXPECT_TRUE(at::isfinite(s.target.w).all().item<bool>());
 }
 
 }  // namespace
