@@ -563,7 +563,7 @@ hgf_infer_error(cli.infer_hands_mm "hands_mm.json: hands\\[0\\].cam_t: is [0-9.]
 # A sign check says what it wants (CLI11's NonNegativeNumber printed DBL_MAX in 309 digits).
 hgf_infer_error(cli.infer_hand_clearance_range "--hand-clearance: Value 0.5 not in range 0.000000 to 0.100000"
                 --rgb ${cli_frame}/rgb.png --intrinsics ${cli_frame}/intrinsics.json --hands ${cli_frame}/hands.json --hand-clearance 0.5)
-hgf_infer_error(cli.infer_negative_top_k "--top-k: must be >= 0, got -1"
+hgf_infer_error(cli.infer_negative_top_k "--top-k: must be >= 0, got '-1'"
                 --rgb ${cli_frame}/rgb.png --intrinsics ${cli_frame}/intrinsics.json --hands ${cli_frame}/hands.json --top-k -1)
 hgf_infer_error(cli.infer_too_many_grasps "infer --grasps: ranking the pair distances of 30000 grasps needs 6.7 GiB, above the 4.0 GiB memory budget"
                 --rgb ${cli_frame}/rgb.png --intrinsics ${cli_frame}/intrinsics.json --hands ${cli_frame}/hands.json --grasps 30000)

@@ -1,7 +1,6 @@
 #include "cli/common.hpp"
 
 #include <cctype>
-
 #include <cerrno>
 #include <cmath>
 #include <cstdlib>
@@ -11,6 +10,7 @@
 #include "core/error.hpp"
 #include "core/json_io.hpp"
 #include "core/launch.hpp"
+#include "core/message.hpp"
 
 namespace hgf::cli {
 
@@ -59,9 +59,9 @@ CLI::Validator sign_check(bool strict) {
       [strict](std::string& s) -> std::string {
         char* end = nullptr;
         const double v = std::strtod(s.c_str(), &end);
-        if (end == s.c_str() || *end != '\0') return "'" + s.substr(0, 40) + "' is not a number";
+        if (end == s.c_str() || *end != '\0') return quoted_input(s) + " is not a number";
         if (strict ? v > 0 : v >= 0) return "";
-        return "must be " + std::string(strict ? "> 0" : ">= 0") + ", got " + s.substr(0, 40);
+        return "must be " + std::string(strict ? "> 0" : ">= 0") + ", got " + quoted_input(s);
       },
       strict ? "POSITIVE" : "NONNEGATIVE");
 }
@@ -106,23 +106,22 @@ void check_numeric_options(const CLI::App& app) {
     if (!is_float && !is_uint && !is_int) continue;
     for (const std::string& v : opt->results()) {
       const std::string where = app.get_name() + " " + opt->get_name();
-      std::string shown = v.substr(0, 40);  // a huge argument is cut in the message
-      if (v.size() > 40) shown += "...";
+      const std::string shown = quoted_input(v);  // a huge argument is cut, control bytes escaped
       errno = 0;
       char* end = nullptr;
       if (is_float) {
         const double x = std::strtod(v.c_str(), &end);
         check(end != v.c_str() && *end == '\0' && std::isfinite(x) && errno != ERANGE, where,
-              "'" + shown + "' is not a finite number");
+              shown + " is not a finite number");
       } else {
         const auto first = v.find_first_not_of(" \t");
         check(!(is_uint && first != std::string::npos && v[first] == '-'), where,
-              "'" + shown + "' is negative; expected a non-negative integer");
+              shown + " is negative; expected a non-negative integer");
         if (is_uint)
           (void)std::strtoull(v.c_str(), &end, 0);
         else
           (void)std::strtoll(v.c_str(), &end, 0);
-        check(errno != ERANGE, where, "'" + shown + "' does not fit in a 64-bit integer");
+        check(errno != ERANGE, where, shown + " does not fit in a 64-bit integer");
       }
     }
   }
@@ -146,12 +145,11 @@ void check_list_options(const CLI::App& app, const std::vector<std::string>& arg
     for (const auto& n : opt->get_lnames()) flags.push_back("--" + n);
     for (const auto& n : opt->get_snames()) flags.push_back("-" + n);
     const auto check_value = [&](const std::string& flag, std::string v) {
-      std::string shown = v.substr(0, 40);
-      if (v.size() > 40) shown += "...";
+      const std::string shown = quoted_input(v);
       if (v.size() >= 2 && v.front() == '[' && v.back() == ']') v = v.substr(1, v.size() - 2);
       check(v.empty() || (v.front() != ',' && v.back() != ',' && v.find(",,") == std::string::npos),
             app.get_name() + " " + flag,
-            "'" + shown + "' has an empty item (a leading, trailing or doubled comma)");
+            shown + " has an empty item (a leading, trailing or doubled comma)");
     };
     for (size_t i = 0; i < args.size(); ++i) {
       if (args[i] == "--") break;  // what follows is positional

@@ -4,9 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
-#include <iomanip>
 #include <numbers>
-#include <sstream>
 
 #include "core/error.hpp"
 #include "geometry/detail.hpp"
@@ -16,12 +14,6 @@ namespace hgf::igso3 {
 namespace {
 
 constexpr double kPi = std::numbers::pi;
-
-std::string nine_digits(double x) {
-  std::ostringstream o;
-  o << std::setprecision(9) << x;
-  return o.str();
-}
 
 // Validates ε and returns it as float64. A float32 caller's ε clamped to a bound arrives a
 // rounding off it (float(1e-5) = 9.99999975e-6): within 1e-6 relative of the range it is
@@ -35,8 +27,8 @@ at::Tensor eps64(const at::Tensor& eps, const char* where) {
   check(std::isfinite(lo) && std::isfinite(hi) && lo >= kMinEps * (1 - kRounding) &&
             hi <= kMaxEps * (1 + kRounding),
         where,
-        "ε must be finite and in [" + nine_digits(kMinEps) + ", " + nine_digits(kMaxEps) +
-            "], got values in [" + nine_digits(lo) + ", " + nine_digits(hi) + "]");
+        "ε must be finite and in [" + format_number(kMinEps) + ", " + format_number(kMaxEps) +
+            "], got values in [" + format_number(lo) + ", " + format_number(hi) + "]");
   return lo < kMinEps || hi > kMaxEps ? e.clamp(kMinEps, kMaxEps) : e;
 }
 
