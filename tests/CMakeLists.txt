@@ -389,8 +389,10 @@ hgf_expect_error(cli.eval_wrist_widths_need_welsch "--welsch-widths-mm: needs --
                  $<TARGET_FILE:hograspflow> eval-wrist --data d --out o --icp-rigid-solver trimmed --welsch-widths-mm 10,5)
 hgf_expect_error(cli.eval_wrist_solver_needs_rigid "--icp-rigid-solver: needs the rigid refinement"
                  $<TARGET_FILE:hograspflow> eval-wrist --data d --out o --no-icp-rigid --icp-rigid-solver trimmed)
-hgf_expect_error(cli.eval_wrist_bad_width "--welsch-widths-mm: each width must be in .0, 1000. mm, got -1"
+hgf_expect_error(cli.eval_wrist_bad_width "--welsch-widths-mm: each width must be in .0.1, 1000. mm, got -1"
                  $<TARGET_FILE:hograspflow> eval-wrist --data d --out o --welsch-widths-mm 10,-1)
+hgf_expect_error(cli.eval_wrist_tiny_width "--palm-widths-mm: each width must be in .0.1, 1000. mm, got 1e-300"
+                 $<TARGET_FILE:hograspflow> eval-wrist --data d --out o --palm-widths-mm 1e-300)
 hgf_expect_error(cli.eval_bad_depth_noise "--depth-noise: unknown depth noise 'kinect'"
                  $<TARGET_FILE:hograspflow> eval --model m --data d --simulate --depth-noise kinect)
 hgf_expect_error(cli.eval_depth_noise_needs_simulate "--depth-noise: needs --simulate"
@@ -436,6 +438,8 @@ hgf_expect_error(cli.sweep_steps_bad_solver "--solvers" $<TARGET_FILE:hograspflo
 hgf_expect_error(cli.ablate_bad_budget "--budget" $<TARGET_FILE:hograspflow> ablate --budget medium)
 hgf_expect_error(cli.ablate_bad_hand_noise "--hand-noise" $<TARGET_FILE:hograspflow> ablate --hand-noise 3x)
 hgf_expect_error(cli.ablate_bad_variant "unknown variant 'flow/hands'" $<TARGET_FILE:hograspflow> ablate --variants flow/hands --out ${CMAKE_CURRENT_BINARY_DIR}/ablate_bad_variant)
+hgf_expect_error(cli.ablate_samples_need_out "--samples: needs --out" $<TARGET_FILE:hograspflow> ablate --budget full --samples 4800)
+hgf_expect_error(cli.ablate_samples_range "--samples: Value 0 not in range" $<TARGET_FILE:hograspflow> ablate --samples 0 --out ${CMAKE_CURRENT_BINARY_DIR}/ablate_samples_range)
 hgf_expect_error(cli.ablate_overrides_need_out "--train-overrides: needs --out" $<TARGET_FILE:hograspflow> ablate --train-overrides ${CMAKE_CURRENT_BINARY_DIR}/ablate_overrides_bad.json)
 file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/ablate_overrides_bad.json "{\"cond_drop\": 0.1, \"model\": {\"dit\": {\"depht\": 2}}}\n")
 hgf_expect_error(cli.ablate_overrides_bad_field "ablate_overrides_bad.json.*unknown field 'dit.depht'" $<TARGET_FILE:hograspflow> ablate --train-overrides ${CMAKE_CURRENT_BINARY_DIR}/ablate_overrides_bad.json --out ${CMAKE_CURRENT_BINARY_DIR}/ablate_overrides_bad)

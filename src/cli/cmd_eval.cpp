@@ -578,6 +578,7 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
       std::string budget = "smoke", out, hand_noise = "none", train_overrides;
       std::vector<std::string> variants;
       bool simulate = true;
+      int64_t samples = 0;  // 0: the budget's
     };
     auto a = std::make_shared<Args>();
     sub->add_option("--budget", a->budget, "smoke (minutes) or full (the committed report)")
@@ -598,9 +599,16 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
     sub->add_option("--train-overrides", a->train_overrides,
                     "JSON file of training-config fields replaced for all 8 runs, e.g. "
                     "{\"lr\": 0.001, \"model\": {\"t_schedule\": \"logit-normal\"}}; needs --out");
+    sub->add_option("--samples", a->samples,
+                    "synthetic samples to generate, all splits (default the budget's: 48 smoke, "
+                    "1600 full); samples are made by index, so a larger set holds the smaller one "
+                    "and the evaluation's first test samples are the same; needs --out")
+        ->check(CLI::Range(int64_t{1}, int64_t{1} << 24));
     cmds.add(sub, [a] {
       // A folder's finished runs are reused, so another recipe needs a folder of its own.
       check(a->train_overrides.empty() || !a->out.empty(), "--train-overrides",
+            "needs --out: a folder of its own (finished runs in a folder are reused as they are)");
+      check(a->samples == 0 || !a->out.empty(), "--samples",
             "needs --out: a folder of its own (finished runs in a folder are reused as they are)");
       const auto out = !a->out.empty() ? a->out
                        : a->hand_noise == "none"
@@ -608,6 +616,7 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
                            : "build/ablate-" + a->budget + "-" + a->hand_noise;
       auto budget = eval::ablate_budget(a->budget, a->hand_noise);
       budget.eval.simulate = a->simulate;
+      if (a->samples > 0) budget.samples = a->samples;
       if (!a->train_overrides.empty())
         eval::override_training(budget,
                                 read_json_file(a->train_overrides, "the training overrides"),
@@ -696,8 +705,10 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
         check(!mm.empty(), flag, "needs at least one width");
         std::vector<double> m;
         for (size_t k = 0; k < mm.size(); ++k) {
-          check(std::isfinite(mm[k]) && mm[k] > 0 && mm[k] <= 1000, flag,
-                "each width must be in (0, 1000] mm, got " + format_number(mm[k]));
+          // Below 0.1 mm, under any depth camera's noise, the kernel gives every residual
+          // zero weight and the stage cannot move the hand.
+          check(std::isfinite(mm[k]) && mm[k] >= 0.1 && mm[k] <= 1000, flag,
+                "each width must be in [0.1, 1000] mm, got " + format_number(mm[k]));
           check(k == 0 || mm[k] <= mm[k - 1], flag,
                 "the widths anneal, widest first: " + format_number(mm[k]) + " mm follows " +
                     format_number(mm[k - 1]) + " mm");

@@ -828,6 +828,10 @@ TEST(Ablate, FolderOfAnotherRecipeIsRefused) {
   noise["hand_noise"] = eval::ablate_budget("smoke", "wilor").to_json()["hand_noise"];
   e = test::error_of([&] { eval::check_same_runs(noise, a, "cfg"); });
   EXPECT_NE(e.find("'hand_noise."), std::string::npos) << e;
+  auto more = eval::ablate_budget("smoke");
+  more.samples = 96;  // `ablate --samples 96`
+  e = test::error_of([&] { eval::check_same_runs(a, more.to_json(), "cfg"); });
+  EXPECT_NE(e.find("'samples' = 48, this run has 96"), std::string::npos) << e;
 
   // Through ablate(): refused before the data are made.
   const auto dir = test::scratch_dir("eval", "ablate_other_recipe");
