@@ -578,7 +578,8 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
       std::string budget = "smoke", out, hand_noise = "none", train_overrides;
       std::vector<std::string> variants;
       bool simulate = true;
-      int64_t samples = 0;  // 0: the budget's
+      int64_t samples = 0;        // 0: the budget's
+      int64_t eval_samples = -1;  // -1: the budget's; 0: the whole test split
     };
     auto a = std::make_shared<Args>();
     sub->add_option("--budget", a->budget, "smoke (minutes) or full (the committed report)")
@@ -601,9 +602,14 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
                     "{\"lr\": 0.001, \"model\": {\"t_schedule\": \"logit-normal\"}}; needs --out");
     sub->add_option("--samples", a->samples,
                     "synthetic samples to generate, all splits (default the budget's: 48 smoke, "
-                    "1600 full); samples are made by index, so a larger set holds the smaller one "
-                    "and the evaluation's first test samples are the same; needs --out")
+                    "1600 full), at the same training length; samples are made by index, so a "
+                    "larger set holds the smaller one; needs --out")
         ->check(CLI::Range(int64_t{1}, int64_t{1} << 24));
+    sub->add_option("--eval-samples", a->eval_samples,
+                    "test samples evaluated, evenly spaced (default the budget's: 3 smoke, 120 "
+                    "full; 0: the whole test split); a folder's runs are reused and evaluated "
+                    "again")
+        ->check(CLI::Range(int64_t{0}, int64_t{1} << 24));
     cmds.add(sub, [a] {
       // A folder's finished runs are reused, so another recipe needs a folder of its own.
       check(a->train_overrides.empty() || !a->out.empty(), "--train-overrides",
@@ -617,6 +623,7 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
       auto budget = eval::ablate_budget(a->budget, a->hand_noise);
       budget.eval.simulate = a->simulate;
       if (a->samples > 0) budget.samples = a->samples;
+      if (a->eval_samples >= 0) budget.eval.max_samples = a->eval_samples;
       if (!a->train_overrides.empty())
         eval::override_training(budget,
                                 read_json_file(a->train_overrides, "the training overrides"),

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <iostream>
 #include <optional>
 #include <sstream>
 
@@ -173,12 +174,15 @@ bool file_exists(const sfs::path& p) {
 // symmetric and near-threshold metrics; 3 the sampler's and the simulator's derived random
 // streams (core/rng.hpp) and the fused DiT kernels; 4 the top-1 predicted grasp type (the
 // confusion matrix); 5 the rankings read the estimated hand (its contacts) and the RGB-D ranking
-// drops the hand's depth points (RankOptions::hand_clearance). An older cache is evaluated
-// again (the trained run is reused), since its generated grasps and class logits were not
-// stored.
-constexpr int kResultFormat = 5;
+// drops the hand's depth points (RankOptions::hand_clearance); 6 the evaluation options in the
+// header. An older cache is evaluated again (the trained run is reused), since its generated
+// grasps and class logits were not stored.
+constexpr int kResultFormat = 6;
 
-std::optional<EvalResult> read_result(const sfs::path& path) {
+// The cached evaluation at `path` when it was made by this format with these evaluation options
+// (EvalOptions::to_json), else nullopt: a cache of other options (another --eval-samples,
+// --simulate after --no-simulate) is not this run's result.
+std::optional<EvalResult> read_result(const sfs::path& path, const nlohmann::json& options) {
   std::ifstream in(path);
   EvalResult r;
   std::string line;
@@ -189,7 +193,9 @@ std::optional<EvalResult> read_result(const sfs::path& path) {
     nlohmann::json j;
     try {
       j = nlohmann::json::parse(line);
-      if (head && j.value("format", 1) != kResultFormat) return std::nullopt;
+      if (head &&
+          (j.value("format", 1) != kResultFormat || !j.contains("eval") || j["eval"] != options))
+        return std::nullopt;
     } catch (const nlohmann::json::exception& e) {
       throw Error(path.string() + ":" + std::to_string(lineno) + ": " + e.what() +
                   " (delete the file to evaluate this variant again)");
@@ -212,13 +218,14 @@ std::optional<EvalResult> read_result(const sfs::path& path) {
   return r;
 }
 
-void write_result(const EvalResult& r, const sfs::path& path) {
+void write_result(const EvalResult& r, const nlohmann::json& options, const sfs::path& path) {
   std::ostringstream o;
   o << nlohmann::json({{"format", kResultFormat},
                        {"name", r.name},
                        {"method", r.method},
                        {"variant", r.variant},
-                       {"seconds", r.seconds}})
+                       {"seconds", r.seconds},
+                       {"eval", options}})
            .dump()
     << "\n";
   for (const auto& s : r.samples) o << s.to_json().dump() << "\n";
@@ -348,14 +355,22 @@ std::string ablate(const AblateBudget& b, const std::string& out_dir, bool quiet
   synth.hand_noise = data::hand_noise(b.hand_noise);
   data::run_synth(data_dir.string(), synth, so);
   const data::Dataset test(data_dir.string(), b.eval.split);
+  // Read back as a file stores it, so that a cache compares equal to the options that made it.
+  const auto options = nlohmann::json::parse(b.eval.to_json().dump());
   std::vector<EvalResult> results;
   for (const auto& name : all) {
     const auto res = out / "eval" / (run_tag(name) + ".jsonl");
     if (std::find(chosen.begin(), chosen.end(), name) == chosen.end()) {
-      // Not asked for: reported when an earlier run of this folder evaluated it, so a subset
-      // run never shrinks the report and the rest can be added later.
-      if (file_exists(res))
-        if (auto cached = read_result(res)) results.push_back(std::move(*cached));
+      // Not asked for: reported when an earlier run of this folder evaluated it with these
+      // options, so a subset run never shrinks the report and the rest can be added later.
+      if (file_exists(res)) {
+        if (auto cached = read_result(res, options))
+          results.push_back(std::move(*cached));
+        else
+          std::cerr << "ablate: " << res.string() << " was evaluated with other options or by "
+                    << "an older version; left out of the report (--variants " << name
+                    << " evaluates it again)\n";
+      }
       continue;
     }
     const auto slash = name.find('/');
@@ -366,14 +381,14 @@ std::string ablate(const AblateBudget& b, const std::string& out_dir, bool quiet
     tc.model = model::ModelConfig::from_json(tc.model.to_json(), "ablate " + variant);
     const auto run = out / "runs" / run_tag(name);
     if (file_exists(res))
-      if (auto cached = read_result(res)) {
+      if (auto cached = read_result(res, options)) {
         results.push_back(std::move(*cached));
         continue;
       }
     train::train(tc, data_dir.string(), run.string(), quiet);
     auto m = model::load_model((run / "model").string());
     results.push_back(evaluate(m, test, b.eval, method + " / " + variant, quiet));
-    write_result(results.back(), res);
+    write_result(results.back(), options, res);
   }
   const auto md = checks(results);
   std::ostringstream notes;

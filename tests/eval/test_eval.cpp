@@ -925,8 +925,8 @@ TEST(Ablate, SmokeBudgetEndToEnd) {
   }
   ASSERT_GT(lines.size(), 1u);
   auto head = nlohmann::json::parse(lines[0]);
-  EXPECT_EQ(head["format"], 5);
-  head["format"] = 4;  // before the rankings read the estimated hand
+  EXPECT_EQ(head["format"], 6);
+  head["format"] = 5;  // before the header held the evaluation options
   auto old_line = nlohmann::json::parse(lines[1]);
   old_line.erase("predicted_class");
   {
@@ -940,8 +940,37 @@ TEST(Ablate, SmokeBudgetEndToEnd) {
     for (std::string l; std::getline(c, l);) again.push_back(l);
   }
   ASSERT_EQ(again.size(), lines.size());
-  EXPECT_EQ(nlohmann::json::parse(again[0])["format"], 5);
+  EXPECT_EQ(nlohmann::json::parse(again[0])["format"], 6);
   for (size_t k = 1; k < lines.size(); ++k) EXPECT_EQ(again[k], lines[k]) << k;
+  // Other evaluation options (`--eval-samples 2 --no-simulate`), in a copy of the folder: every
+  // cache is evaluated again with them (2 samples, no simulation), the trained runs reused.
+  const auto other = test::scratch_dir("eval", "ablate_other_options");
+  std::filesystem::remove_all(other);
+  std::filesystem::copy(dir, other, std::filesystem::copy_options::recursive);
+  auto fewer = budget;
+  fewer.eval.max_samples = 2;
+  fewer.eval.simulate = false;
+  eval::ablate(fewer, other, true);
+  for (const auto& e : std::filesystem::directory_iterator(other + "/eval")) {
+    std::vector<nlohmann::json> two;
+    std::ifstream c(e.path());
+    for (std::string l; std::getline(c, l);) two.push_back(nlohmann::json::parse(l));
+    ASSERT_EQ(two.size(), 3u) << e.path();
+    EXPECT_EQ(two[0]["eval"]["max_samples"], 2) << e.path();
+    EXPECT_FALSE(two[0]["eval"]["simulate"].get<bool>()) << e.path();
+    for (size_t k = 1; k < two.size(); ++k) EXPECT_TRUE(two[k]["sim"].is_null()) << e.path();
+  }
+  // A subset run with the first options: its variant is evaluated again with them, and the
+  // other 7 (evaluated with other options) are left out of the report, not mixed into it.
+  eval::ablate(budget, other, true, {"flow/hand-only"});
+  {
+    std::ifstream mj2(other + "/metrics.json");
+    const auto j2 = nlohmann::json::parse(mj2);
+    ASSERT_EQ(j2["results"].size(), 1u);
+    EXPECT_EQ(j2["results"][0]["name"], "flow / hand-only");
+    EXPECT_EQ(j2["results"][0]["samples"], 3);
+    EXPECT_EQ(j2["results"][0]["ta_top1"], j["results"][4]["ta_top1"]);
+  }
   EXPECT_THROW(eval::ablate_budget("medium"), Error);
 
   // Guidance chosen on the validation split: a 2 x 2 grid of (w, λ_gd) on the smoke run.
