@@ -608,7 +608,8 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
     sub->add_option("--eval-samples", a->eval_samples,
                     "test samples evaluated, evenly spaced (default the budget's: 3 smoke, 120 "
                     "full; 0: the whole test split); a folder's runs are reused and evaluated "
-                    "again")
+                    "again, and variants outside --variants evaluated with other options are "
+                    "left out of the report")
         ->check(CLI::Range(int64_t{0}, int64_t{1} << 24));
     cmds.add(sub, [a] {
       // A folder's finished runs are reused, so another recipe needs a folder of its own.

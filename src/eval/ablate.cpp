@@ -355,8 +355,16 @@ std::string ablate(const AblateBudget& b, const std::string& out_dir, bool quiet
   synth.hand_noise = data::hand_noise(b.hand_noise);
   data::run_synth(data_dir.string(), synth, so);
   const data::Dataset test(data_dir.string(), b.eval.split);
+  check(
+      test.size() > 0, data_dir.string(),
+      "the " + b.eval.split + " split has no samples: too few samples for every split (--samples)");
+  // A count at or above the split's evaluates the whole split: stated as 0, so that both
+  // share one cache and the report does not claim more samples than there are.
+  auto eval_options = b.eval;
+  if (eval_options.max_samples >= test.size()) eval_options.max_samples = 0;
   // Read back as a file stores it, so that a cache compares equal to the options that made it.
-  const auto options = nlohmann::json::parse(b.eval.to_json().dump());
+  // Strict: a cache that lacks a key a later version records is evaluated again.
+  const auto options = nlohmann::json::parse(eval_options.to_json().dump());
   std::vector<EvalResult> results;
   for (const auto& name : all) {
     const auto res = out / "eval" / (run_tag(name) + ".jsonl");
@@ -387,7 +395,7 @@ std::string ablate(const AblateBudget& b, const std::string& out_dir, bool quiet
       }
     train::train(tc, data_dir.string(), run.string(), quiet);
     auto m = model::load_model((run / "model").string());
-    results.push_back(evaluate(m, test, b.eval, method + " / " + variant, quiet));
+    results.push_back(evaluate(m, test, eval_options, method + " / " + variant, quiet));
     write_result(results.back(), options, res);
   }
   const auto md = checks(results);
@@ -418,7 +426,7 @@ std::string ablate(const AblateBudget& b, const std::string& out_dir, bool quiet
              "(bars above the panels: progress from noise to data; last panel: ground truth with "
              "the labelled contacts)";
   notes << ".\n\n" << md;
-  write_report(results, b.eval, out_dir,
+  write_report(results, eval_options, out_dir,
                "Ablation on the synthetic benchmark (budget " + b.name +
                    (b.hand_noise == "none" ? "" : ", hand noise " + b.hand_noise) + ")",
                notes.str());
@@ -433,7 +441,7 @@ std::string ablate(const AblateBudget& b, const std::string& out_dir, bool quiet
   }
   if (denoise) {
     auto m = model::load_model((out / "runs" / "flow-image-codebook" / "model").string());
-    denoising_figure(m, test, 0, b.eval.sampler, (out / "denoising.png").string());
+    denoising_figure(m, test, 0, eval_options.sampler, (out / "denoising.png").string());
   }
   return md;
 }

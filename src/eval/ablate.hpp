@@ -3,7 +3,8 @@
 // diffusion}, each trained with the same budget and seed and evaluated on the test split; one
 // comparison report with the checks the issue asks for, stated with their numbers.
 // Budgets: `smoke` (tiny, runs inside the test suite) and `full` (the committed
-// docs/results/ablation report). Resumable: finished datasets, runs and evaluations are reused.
+// docs/results/ablation report). Resumable: finished datasets and runs are reused, and so are
+// evaluations made with the same evaluation options (each cache records them).
 #pragma once
 
 #include <nlohmann/json.hpp>
@@ -44,8 +45,9 @@ void override_training(AblateBudget& b, const nlohmann::json& overrides, const s
 // the trained runs (budget, samples, data_seed, hand_noise, train, train_overrides), else an
 // error naming `where` and the first differing field. Keys only `before` or only `now` has
 // inside those (a version that did not write them yet behaved as their default) are not
-// compared; train_overrides is (null when absent). The evaluation options may differ: cached
-// evaluations are redone where their options no longer match.
+// compared; train_overrides is (null when absent). The evaluation options may differ: ablate()
+// evaluates the chosen variants again where their caches' options no longer match, and leaves
+// the others out of the report.
 void check_same_runs(const nlohmann::json& before, const nlohmann::json& now,
                      const std::string& where);
 
@@ -56,7 +58,9 @@ std::vector<std::string> ablation_variants();
 // report.md + metrics.json + emd_hist_{flow,diffusion}.png + denoising.png, ablate_config.json.
 // `variants` (names from ablation_variants(); empty = all 8) limits the runs to a subset, e.g.
 // the two rows of the noise-level curve; the report holds every variant the folder has an
-// evaluation of, so a subset never shrinks it and running the rest later completes it.
+// evaluation of with these evaluation options, so a subset run with the same options never
+// shrinks it and running the rest later completes it (one with other options reports its own
+// variants and those evaluated with them, naming the ones left out on stderr).
 // Returns the Markdown of the checks.
 std::string ablate(const AblateBudget& b, const std::string& out_dir, bool quiet = false,
                    const std::vector<std::string>& variants = {});

@@ -914,7 +914,7 @@ TEST(Ablate, SmokeBudgetEndToEnd) {
   std::ifstream in2(dir + "/report.md");
   const std::string md2((std::istreambuf_iterator<char>(in2)), std::istreambuf_iterator<char>());
   EXPECT_EQ(md, md2);
-  // A cache of an older format (here 4, its lines also without "predicted_class") is
+  // A cache of an older format (here 5, its lines also without "predicted_class") is
   // evaluated again, reusing the trained run; the evaluation is deterministic, so the samples
   // come out the same.
   const std::string cache = dir + "/eval/flow-hand-only.jsonl";
