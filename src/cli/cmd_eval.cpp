@@ -613,9 +613,10 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
         ->check(CLI::Range(int64_t{0}, int64_t{1} << 24));
     cmds.add(sub, [a] {
       // A folder's finished runs are reused, so another recipe needs a folder of its own.
-      check(a->train_overrides.empty() || !a->out.empty(), "--train-overrides",
-            "needs --out: a folder of its own (finished runs in a folder are reused as they are)");
-      check(a->samples == 0 || !a->out.empty(), "--samples",
+      for (const auto& [given, flag] : {std::pair{!a->train_overrides.empty(), "--train-overrides"},
+                                        std::pair{a->samples > 0, "--samples"}})
+        check(
+            !given || !a->out.empty(), flag,
             "needs --out: a folder of its own (finished runs in a folder are reused as they are)");
       const auto out = !a->out.empty() ? a->out
                        : a->hand_noise == "none"

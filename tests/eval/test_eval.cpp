@@ -971,6 +971,18 @@ TEST(Ablate, SmokeBudgetEndToEnd) {
     EXPECT_EQ(j2["results"][0]["samples"], 3);
     EXPECT_EQ(j2["results"][0]["ta_top1"], j["results"][4]["ta_top1"]);
   }
+  // A count above the split's is the whole split: recorded as 0, every test sample evaluated.
+  auto beyond = budget;
+  beyond.eval.max_samples = 1000;
+  eval::ablate(beyond, other, true, {"flow/hand-only"});
+  {
+    std::ifstream c(other + "/eval/flow-hand-only.jsonl");
+    std::vector<nlohmann::json> all;
+    for (std::string l; std::getline(c, l);) all.push_back(nlohmann::json::parse(l));
+    ASSERT_FALSE(all.empty());
+    EXPECT_EQ(all[0]["eval"]["max_samples"], 0);
+    EXPECT_EQ(static_cast<int64_t>(all.size()) - 1, data::Dataset(dir + "/data", "test").size());
+  }
   EXPECT_THROW(eval::ablate_budget("medium"), Error);
 
   // Guidance chosen on the validation split: a 2 x 2 grid of (w, λ_gd) on the smoke run.
