@@ -441,6 +441,11 @@ hgf_expect_error(cli.ablate_bad_variant "unknown variant 'flow/hands'" $<TARGET_
 hgf_expect_error(cli.ablate_samples_need_out "--samples: needs --out" $<TARGET_FILE:hograspflow> ablate --budget full --samples 4800)
 hgf_expect_error(cli.ablate_samples_range "--samples: Value 0 not in range" $<TARGET_FILE:hograspflow> ablate --samples 0 --out ${CMAKE_CURRENT_BINARY_DIR}/ablate_samples_range)
 hgf_expect_error(cli.ablate_eval_samples_range "--eval-samples: Value -1 not in range" $<TARGET_FILE:hograspflow> ablate --eval-samples -1 --out ${CMAKE_CURRENT_BINARY_DIR}/ablate_eval_samples_range)
+# --eval-samples reaches the evaluation: report.md states the count (the smoke budget's is 3).
+add_test(NAME cli.ablate_eval_samples
+         COMMAND sh -c "rm -rf \"$1\" && \"$0\" ablate --budget smoke --variants flow/hand-only --eval-samples 2 --no-simulate --out \"$1\" && cat \"$1/report.md\""
+                 $<TARGET_FILE:hograspflow> ${CMAKE_CURRENT_BINARY_DIR}/cli_ablate_eval_samples)
+set_tests_properties(cli.ablate_eval_samples PROPERTIES PASS_REGULAR_EXPRESSION "Split `test`, 2 samples;" TIMEOUT 300)
 hgf_expect_error(cli.ablate_overrides_need_out "--train-overrides: needs --out" $<TARGET_FILE:hograspflow> ablate --train-overrides ${CMAKE_CURRENT_BINARY_DIR}/ablate_overrides_bad.json)
 file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/ablate_overrides_bad.json "{\"cond_drop\": 0.1, \"model\": {\"dit\": {\"depht\": 2}}}\n")
 hgf_expect_error(cli.ablate_overrides_bad_field "ablate_overrides_bad.json.*unknown field 'dit.depht'" $<TARGET_FILE:hograspflow> ablate --train-overrides ${CMAKE_CURRENT_BINARY_DIR}/ablate_overrides_bad.json --out ${CMAKE_CURRENT_BINARY_DIR}/ablate_overrides_bad)

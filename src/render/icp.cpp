@@ -29,6 +29,44 @@ struct Cloud {
 using Tree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<double, Cloud>, Cloud,
                                                  3, uint32_t>;
 
+}  // namespace
+
+// The points, the adaptor and the tree in one heap object: the adaptor refers to the points and
+// the tree to the adaptor, so none of them may move after construction.
+// nanoflann's constructor builds the tree itself unless told not to; built here once, and not
+// on no points (nanoflann throws there; the registrations refuse too few points first).
+struct DepthPoints::Impl {
+  std::vector<Eigen::Vector3d> pts;
+  Cloud cloud;
+  Tree tree;
+  explicit Impl(std::vector<Eigen::Vector3d> p)
+      : pts(std::move(p)),
+        cloud{pts},
+        tree(3, cloud,
+             nanoflann::KDTreeSingleIndexAdaptorParams(
+                 10, nanoflann::KDTreeSingleIndexAdaptorFlags::SkipInitialBuildIndex)) {
+    if (!pts.empty()) tree.buildIndex();
+  }
+  Impl(const Impl&) = delete;
+  Impl& operator=(const Impl&) = delete;
+};
+
+DepthPoints::DepthPoints(std::vector<Eigen::Vector3d> points)
+    : impl_(std::make_shared<const Impl>(std::move(points))) {}
+
+const std::vector<Eigen::Vector3d>& DepthPoints::points() const {
+  return impl_->pts;
+}
+
+uint32_t DepthPoints::nearest(const Eigen::Vector3d& x, double& d2) const {
+  uint32_t idx = 0;
+  d2 = 0;
+  impl_->tree.knnSearch(x.data(), 1, &idx, &d2);
+  return idx;
+}
+
+namespace {
+
 double median(std::vector<double> v) {
   const size_t h = v.size() / 2;
   std::nth_element(v.begin(), v.begin() + static_cast<long>(h), v.end());
@@ -41,6 +79,13 @@ ZIcpReport z_only_icp(const std::vector<Eigen::Vector3d>& observed,
                       const std::vector<Eigen::Vector3d>& model,
                       const std::vector<Eigen::Vector3d>& normals, const Eigen::Vector3d& ray,
                       const ZIcpOptions& o) {
+  return z_only_icp(DepthPoints(observed), model, normals, ray, o);
+}
+
+ZIcpReport z_only_icp(const DepthPoints& cloud, const std::vector<Eigen::Vector3d>& model,
+                      const std::vector<Eigen::Vector3d>& normals, const Eigen::Vector3d& ray,
+                      const ZIcpOptions& o) {
+  const auto& observed = cloud.points();
   ZIcpReport r;
   r.observed = static_cast<int64_t>(observed.size());
   r.model = static_cast<int64_t>(model.size());
@@ -50,10 +95,12 @@ ZIcpReport z_only_icp(const std::vector<Eigen::Vector3d>& observed,
   }
   r.ray = ray.normalized();
   const Eigen::Vector3d d = r.ray;
-  if (r.observed < o.min_points || r.model < o.min_points) {
+  // At least one of each, whatever min_points says: the medians and the tree need points.
+  const int64_t need = std::max(1, o.min_points);
+  if (r.observed < need || r.model < need) {
     r.reason = "too few points: " + std::to_string(r.observed) + " depth points and " +
                std::to_string(r.model) + " camera-facing hand vertices (need " +
-               std::to_string(o.min_points) + " each)";
+               std::to_string(need) + " each)";
     return r;
   }
   if (o.consensus_range > 0 &&
@@ -73,9 +120,6 @@ ZIcpReport z_only_icp(const std::vector<Eigen::Vector3d>& observed,
   for (const auto& m : model) dm.push_back(d.dot(m));
   const double s0 = median(dq) - median(dm);
   double s = s0;
-  const Cloud cloud{observed};
-  Tree tree(3, cloud, nanoflann::KDTreeSingleIndexAdaptorParams(10));
-  tree.buildIndex();
   // Consensus over shifts around the start: the shift that puts the most model points within
   // consensus_distance of a depth point. Least squares over the trimmed correspondences can
   // settle where object points in front of an occluded part of the hand pull it forward; the
@@ -87,10 +131,8 @@ ZIcpReport z_only_icp(const std::vector<Eigen::Vector3d>& observed,
   auto votes = [&](double shift) {
     int64_t count = 0;
     for (size_t j = 0; j < voters; ++j) {
-      const Eigen::Vector3d x = model[j * model.size() / voters] + shift * d;
-      uint32_t idx = 0;
       double d2 = 0;
-      tree.knnSearch(x.data(), 1, &idx, &d2);
+      cloud.nearest(model[j * model.size() / voters] + shift * d, d2);
       count += d2 <= r2;
     }
     return count;
@@ -102,11 +144,8 @@ ZIcpReport z_only_icp(const std::vector<Eigen::Vector3d>& observed,
                                                         static_cast<double>(model.size()))));
   auto rms = [&](double shift) {
     for (size_t i = 0; i < model.size(); ++i) {
-      const Eigen::Vector3d x = model[i] + shift * d;
-      uint32_t idx = 0;
       double d2 = 0;
-      tree.knnSearch(x.data(), 1, &idx, &d2);
-      nn[i] = observed[idx];
+      nn[i] = observed[cloud.nearest(model[i] + shift * d, d2)];
       res[i] = {d2, i};
     }
     std::nth_element(res.begin(), res.begin() + static_cast<long>(keep - 1), res.end());
@@ -236,6 +275,12 @@ RigidSolver parse_rigid_solver(const std::string& name, const std::string& where
 RigidIcpReport rigid_icp(const std::vector<Eigen::Vector3d>& observed,
                          const std::vector<Eigen::Vector3d>& all, const RigidIcpOptions& o,
                          const std::vector<bool>* use) {
+  return rigid_icp(DepthPoints(observed), all, o, use);
+}
+
+RigidIcpReport rigid_icp(const DepthPoints& cloud, const std::vector<Eigen::Vector3d>& all,
+                         const RigidIcpOptions& o, const std::vector<bool>* use) {
+  const auto& observed = cloud.points();
   RigidIcpReport r;
   r.solver = o.solver;
   const bool widths_ok =
@@ -273,9 +318,6 @@ RigidIcpReport rigid_icp(const std::vector<Eigen::Vector3d>& observed,
                std::to_string(o.min_points) + " each)";
     return r;
   }
-  const Cloud cloud{observed};
-  Tree tree(3, cloud, nanoflann::KDTreeSingleIndexAdaptorParams(10));
-  tree.buildIndex();
   const size_t keep =
       std::max<size_t>(3, static_cast<size_t>(std::ceil(std::clamp(o.trim, 0.05, 1.0) *
                                                         static_cast<double>(model.size()))));
@@ -303,10 +345,8 @@ RigidIcpReport rigid_icp(const std::vector<Eigen::Vector3d>& observed,
   auto match = [&](Work& k) {
     k.votes = 0;
     for (size_t i = 0; i < k.x.size(); ++i) {
-      uint32_t idx = 0;
       double e2 = 0;
-      tree.knnSearch(k.x[i].data(), 1, &idx, &e2);
-      k.nn[i] = observed[idx];
+      k.nn[i] = observed[cloud.nearest(k.x[i], e2)];
       k.d2[i] = e2;
       k.res[i] = {e2, i};
       k.votes += e2 <= r2;
@@ -462,11 +502,12 @@ HandRegistration register_hand(const Eigen::MatrixX3d& V, const Eigen::MatrixX3i
                          [](double w) { return std::isfinite(w) && w > 0; })),
         "register_hand", "the palm's registration needs kernel widths > 0 (palm_widths)");
   HandRegistration h;
+  const DepthPoints cloud(observed);  // one tree for the three stages
   std::vector<Eigen::Vector3d> model, normals;
   std::vector<Eigen::Index> rows;
   camera_facing(V, F, model, normals, &rows);
   const Eigen::Vector3d centre = V.colwise().mean().transpose();
-  h.icp = z_only_icp(observed, model, normals, centre, icp);
+  h.icp = z_only_icp(cloud, model, normals, centre, icp);
   if (!h.icp.applied) return h;
   const Eigen::Vector3d shift = h.icp.shift * h.icp.ray;
   h.T.topRightCorner<3, 1>() = shift;
@@ -475,7 +516,7 @@ HandRegistration register_hand(const Eigen::MatrixX3d& V, const Eigen::MatrixX3i
   std::vector<bool> use;
   if (palm)
     for (const auto v : rows) use.push_back((*palm)[static_cast<size_t>(v)]);
-  h.rigid = rigid_icp(observed, model, *rigid, vertices == RigidVertices::Palm ? &use : nullptr);
+  h.rigid = rigid_icp(cloud, model, *rigid, vertices == RigidVertices::Palm ? &use : nullptr);
   h.rigid_ran = true;
   h.T = h.rigid.T * h.T;  // rigid.T is the identity when refused
   if (vertices != RigidVertices::HandThenPalm) return h;
@@ -498,7 +539,7 @@ HandRegistration register_hand(const Eigen::MatrixX3d& V, const Eigen::MatrixX3i
   RigidIcpOptions o = *rigid;
   o.restart_angle = 0;
   o.welsch_widths = rigid->palm_widths;
-  h.palm = rigid_icp(observed, model, o, &use);
+  h.palm = rigid_icp(cloud, model, o, &use);
   h.T = h.palm.T * h.T;
   return h;
 }

@@ -26,6 +26,8 @@
 #include <Eigen/Core>
 
 #include <array>
+#include <cstdint>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -33,6 +35,23 @@
 #include "render/image_io.hpp"
 
 namespace hgf::render {
+
+// The observed depth points of one registration (camera frame, metres) with their k-d tree
+// (nanoflann), built once: the Z-only ICP and both rigid registrations after it query the same
+// points, so register_hand builds the tree once instead of once per stage. Read only after
+// construction, so queries may run on several threads.
+class DepthPoints {
+ public:
+  explicit DepthPoints(std::vector<Eigen::Vector3d> points);
+  const std::vector<Eigen::Vector3d>& points() const;
+  size_t size() const { return points().size(); }
+  // The nearest point to x: its index into points() and its squared distance (m²). Not empty.
+  uint32_t nearest(const Eigen::Vector3d& x, double& d2) const;
+
+ private:
+  struct Impl;
+  std::shared_ptr<const Impl> impl_;
+};
 
 struct ZIcpOptions {
   int max_iterations = 30;
@@ -64,6 +83,9 @@ struct ZIcpReport {
 // observed: back-projected depth points of the hand (camera frame); model: the hand model's
 // camera-facing vertices (camera frame) with their outward normals (empty unless
 // point_to_plane); ray: from the camera origin to the hand centre (normalised inside).
+ZIcpReport z_only_icp(const DepthPoints& observed, const std::vector<Eigen::Vector3d>& model,
+                      const std::vector<Eigen::Vector3d>& model_normals, const Eigen::Vector3d& ray,
+                      const ZIcpOptions& o = {});
 ZIcpReport z_only_icp(const std::vector<Eigen::Vector3d>& observed,
                       const std::vector<Eigen::Vector3d>& model,
                       const std::vector<Eigen::Vector3d>& model_normals, const Eigen::Vector3d& ray,
@@ -184,6 +206,8 @@ RigidVertices parse_rigid_vertices(const std::string& name, const std::string& w
 // min_points of them are given, else all of them (RigidIcpReport::subset says which). Callers
 // flag the palm (hand::palm_vertices): it moves rigidly with the wrist, where the estimate's
 // finger joints are wrong by their own errors.
+RigidIcpReport rigid_icp(const DepthPoints& observed, const std::vector<Eigen::Vector3d>& model,
+                         const RigidIcpOptions& o = {}, const std::vector<bool>* use = nullptr);
 RigidIcpReport rigid_icp(const std::vector<Eigen::Vector3d>& observed,
                          const std::vector<Eigen::Vector3d>& model, const RigidIcpOptions& o = {},
                          const std::vector<bool>* use = nullptr);

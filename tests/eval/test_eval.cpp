@@ -961,9 +961,23 @@ TEST(Ablate, SmokeBudgetEndToEnd) {
     for (size_t k = 1; k < two.size(); ++k) EXPECT_TRUE(two[k]["sim"].is_null()) << e.path();
   }
   // A subset run with the first options: its variant is evaluated again with them, and the
-  // other 7 (evaluated with other options) are left out of the report, not mixed into it.
+  // other 7 (evaluated with other options) are left out of the report, not mixed into it,
+  // each named on stderr with the flag that evaluates it again.
+  testing::internal::CaptureStderr();
   eval::ablate(budget, other, true, {"flow/hand-only"});
   {
+    const auto err = testing::internal::GetCapturedStderr();
+    size_t notes = 0;
+    for (auto at = err.find("left out of the report"); at != std::string::npos;
+         at = err.find("left out of the report", at + 1))
+      ++notes;
+    EXPECT_EQ(notes, 7u) << err;
+    for (const auto* v : {"diffusion/hand-only", "diffusion/image+codebook", "flow/contact-oracle"})
+      EXPECT_NE(err.find(std::string("(--variants ") + v + " evaluates it again)"),
+                std::string::npos)
+          << v << "\n"
+          << err;
+    EXPECT_EQ(err.find("(--variants flow/hand-only "), std::string::npos) << err;
     std::ifstream mj2(other + "/metrics.json");
     const auto j2 = nlohmann::json::parse(mj2);
     ASSERT_EQ(j2["results"].size(), 1u);

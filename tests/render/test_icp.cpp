@@ -12,6 +12,8 @@
 
 #include "data/shard.hpp"
 #include "data/synth.hpp"
+#include "hand/hand_model.hpp"
+#include "hand/procedural.hpp"
 #include "render/icp.hpp"
 #include "support/hand_faces.hpp"
 #include "support/scratch.hpp"
@@ -23,6 +25,7 @@ namespace {
 struct Frame {
   std::vector<Eigen::Vector3d> observed, model, normals;
   Eigen::Vector3d centre;
+  Eigen::MatrixX3d V;  // the hand's vertices, camera frame
 };
 
 // The depth pixels labelled hand, back-projected through the full-image K at the crop's pixel
@@ -47,6 +50,7 @@ Frame frame_of(const data::Sample& s, int S, const Eigen::MatrixX3i& F) {
   }
   f.centre = V.colwise().mean().transpose();
   render::camera_facing(V, F, f.model, f.normals);
+  f.V = V;
   return f;
 }
 
@@ -155,6 +159,93 @@ TEST(ZIcp, RefusesWithoutEnoughDepth) {
   ASSERT_TRUE(r.applied);
   EXPECT_NEAR(r.shift, 0.04, 1e-9);
   EXPECT_TRUE(r.converged);
+}
+
+// The k-d tree's nearest point is the brute-force nearest, on scattered points and queries.
+TEST(ZIcp, DepthPointsFindTheNearestPoint) {
+  std::vector<Eigen::Vector3d> pts;
+  for (int k = 0; k < 500; ++k)
+    pts.emplace_back(0.1 * std::sin(1.3 * k), 0.1 * std::cos(0.7 * k), 0.5 + 0.05 * std::sin(k));
+  const render::DepthPoints cloud(pts);
+  ASSERT_EQ(cloud.size(), pts.size());
+  for (int q = 0; q < 200; ++q) {
+    const Eigen::Vector3d x(0.12 * std::cos(2.1 * q), 0.12 * std::sin(0.9 * q),
+                            0.5 + 0.01 * (q % 7));
+    size_t best = 0;
+    for (size_t i = 1; i < pts.size(); ++i)
+      if ((pts[i] - x).squaredNorm() < (pts[best] - x).squaredNorm()) best = i;
+    double d2 = -1;
+    const auto i = cloud.nearest(x, d2);
+    EXPECT_EQ(i, best) << q;
+    EXPECT_NEAR(d2, (pts[best] - x).squaredNorm(), 1e-15) << q;
+  }
+  // No points: built without a tree, and refused before any query, also at min_points 0.
+  render::ZIcpOptions o;
+  o.min_points = 0;
+  const std::vector<Eigen::Vector3d> model(10, Eigen::Vector3d(0, 0, 0.5));
+  const auto r =
+      render::z_only_icp(render::DepthPoints({}), model, {}, Eigen::Vector3d(0, 0, 1), o);
+  EXPECT_FALSE(r.applied);
+  EXPECT_NE(r.reason.find("0 depth points and 10 camera-facing hand vertices (need 1 each)"),
+            std::string::npos)
+      << r.reason;
+}
+
+// register_hand (one k-d tree for its three stages) against its stages run one by one on the
+// point lists (a tree each), as its header states them: the Z-only ICP along the ray to the
+// centroid, the whole hand's registration of the shifted vertices, then the palm's from there
+// (one start, the palm's widths); T = palm.T · rigid.T · Translate(s d). On a rendered hand
+// turned by 12° and moved 2 cm along the ray, which it must also undo.
+TEST(ZIcp, RegisterHandComposesItsStages) {
+  const auto dir = test::write_rendered_frames(test::scratch_dir("render", "register"), 2, 9, 128);
+  const data::Dataset ds(dir);
+  const auto F = test::procedural_hand_faces();
+  const auto palm = hand::palm_vertices(hand::ProceduralHand());
+  for (int64_t n = 0; n < ds.size(); ++n) {
+    const auto f = frame_of(ds.get(n), ds.crop_size(), F);
+    Eigen::Matrix4d M = Eigen::Matrix4d::Identity();  // the estimate's error
+    M.topLeftCorner<3, 3>() =
+        Eigen::AngleAxisd(12 * 3.14159265358979323846 / 180, Eigen::Vector3d(1, 1, 0).normalized())
+            .toRotationMatrix();
+    M.topRightCorner<3, 1>() =
+        f.centre - M.topLeftCorner<3, 3>() * f.centre + 0.02 * f.centre.normalized();
+    Eigen::MatrixX3d V = f.V;
+    for (Eigen::Index i = 0; i < V.rows(); ++i)
+      V.row(i) = (M * Eigen::Vector4d(f.V(i, 0), f.V(i, 1), f.V(i, 2), 1)).head<3>().transpose();
+    const render::ZIcpOptions zo;
+    const render::RigidIcpOptions ro;
+    const auto h = render::register_hand(V, F, f.observed, zo, &ro,
+                                         render::RigidVertices::HandThenPalm, &palm);
+    std::vector<Eigen::Vector3d> model, normals;
+    std::vector<Eigen::Index> rows;
+    render::camera_facing(V, F, model, normals, &rows);
+    const auto z =
+        render::z_only_icp(f.observed, model, normals, V.colwise().mean().transpose(), zo);
+    ASSERT_TRUE(z.applied) << z.reason;
+    EXPECT_EQ(h.icp.shift, z.shift);
+    Eigen::Matrix4d S = Eigen::Matrix4d::Identity();
+    S.topRightCorner<3, 1>() = z.shift * z.ray;
+    for (auto& x : model) x = (S * x.homogeneous()).head<3>();
+    const auto rigid = render::rigid_icp(f.observed, model, ro);
+    ASSERT_TRUE(h.rigid_ran);
+    EXPECT_EQ(h.rigid.T, rigid.T);
+    EXPECT_EQ(h.rigid.votes, rigid.votes);
+    std::vector<bool> use;
+    for (const auto v : rows) use.push_back(palm[static_cast<size_t>(v)]);
+    for (auto& x : model) x = (rigid.T * x.homogeneous()).head<3>();
+    auto po = ro;
+    po.restart_angle = 0;
+    po.welsch_widths = ro.palm_widths;
+    const auto p = render::rigid_icp(f.observed, model, po, &use);
+    ASSERT_TRUE(h.palm_ran);
+    EXPECT_EQ(h.palm.T, p.T);
+    EXPECT_TRUE((h.T - p.T * rigid.T * S).cwiseAbs().maxCoeff() < 1e-12) << h.T;
+    const Eigen::Matrix4d E = h.T * M;  // the identity where the error was undone
+    EXPECT_LT(Eigen::AngleAxisd(Eigen::Matrix3d(E.topLeftCorner<3, 3>())).angle(),
+              3 * 3.14159265358979323846 / 180)
+        << n;
+    EXPECT_LT(((E * f.centre.homogeneous()).head<3>() - f.centre).norm(), 0.005) << n;
+  }
 }
 
 // The rigid refinement on rendered frames: the hand's camera-facing vertices rotated about
