@@ -55,7 +55,7 @@ find_package(tinyobjloader REQUIRED)
 find_package(HDF5 REQUIRED COMPONENTS CXX)
 find_package(ZLIB REQUIRED)
 find_package(LEMON REQUIRED NAMES lemon)  # network simplex for the exact EMD
-find_package(nanoflann REQUIRED)           # k-d tree of the Z-only ICP
+find_package(nanoflann 1.4 REQUIRED)       # k-d tree of the ICP (1.4: SkipInitialBuildIndex)
 find_package(mujoco REQUIRED)              # simulated grasp execution (src/sim)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(CAIRO REQUIRED IMPORTED_TARGET cairo)

@@ -6,6 +6,7 @@
 #include <Eigen/SVD>
 
 #include <algorithm>
+#include <cassert>
 #include <cmath>
 #include <cstdint>
 #include <memory>
@@ -33,8 +34,9 @@ using Tree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<do
 
 // The points, the adaptor and the tree in one heap object: the adaptor refers to the points and
 // the tree to the adaptor, so none of them may move after construction.
-// nanoflann's constructor builds the tree itself unless told not to; built here once, and not
-// on no points (nanoflann throws there; the registrations refuse too few points first).
+// nanoflann's constructor builds the tree itself unless told not to; built here once. With no
+// points a query would find nothing and return index 0, so the registrations refuse too few
+// points before any query (nearest() asserts it).
 struct DepthPoints::Impl {
   std::vector<Eigen::Vector3d> pts;
   Cloud cloud;
@@ -59,6 +61,7 @@ const std::vector<Eigen::Vector3d>& DepthPoints::points() const {
 }
 
 uint32_t DepthPoints::nearest(const Eigen::Vector3d& x, double& d2) const {
+  assert(!impl_->pts.empty());
   uint32_t idx = 0;
   d2 = 0;
   impl_->tree.knnSearch(x.data(), 1, &idx, &d2);

@@ -19,8 +19,9 @@
 //      step 2's answer has under 80 % of its votes, step 2 runs again from it and its answer is
 //      kept when it has more votes;
 //   4. report shift, RMS residual, inliers, convergence and the consensus votes.
-// It refuses (applied = false, with the reason) when fewer than `min_points` observed or model
-// points support it, or when the shift would exceed `max_shift`. Camera frame, metres.
+// It refuses (applied = false, with the reason) when fewer than `min_points` (at least one)
+// observed or model points support it, or when the shift would exceed `max_shift`. Camera
+// frame, metres.
 #pragma once
 
 #include <Eigen/Core>
@@ -43,6 +44,9 @@ namespace hgf::render {
 class DepthPoints {
  public:
   explicit DepthPoints(std::vector<Eigen::Vector3d> points);
+  // Copies share the tree; declared so that a move copies too and never leaves an empty one.
+  DepthPoints(const DepthPoints&) = default;
+  DepthPoints& operator=(const DepthPoints&) = default;
   const std::vector<Eigen::Vector3d>& points() const;
   size_t size() const { return points().size(); }
   // The nearest point to x: its index into points() and its squared distance (m²). Not empty.

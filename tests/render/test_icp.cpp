@@ -228,6 +228,7 @@ TEST(ZIcp, RegisterHandComposesItsStages) {
     for (auto& x : model) x = (S * x.homogeneous()).head<3>();
     const auto rigid = render::rigid_icp(f.observed, model, ro);
     ASSERT_TRUE(h.rigid_ran);
+    ASSERT_TRUE(h.rigid.applied) << h.rigid.reason;
     EXPECT_EQ(h.rigid.T, rigid.T);
     EXPECT_EQ(h.rigid.votes, rigid.votes);
     std::vector<bool> use;
@@ -238,6 +239,7 @@ TEST(ZIcp, RegisterHandComposesItsStages) {
     po.welsch_widths = ro.palm_widths;
     const auto p = render::rigid_icp(f.observed, model, po, &use);
     ASSERT_TRUE(h.palm_ran);
+    ASSERT_TRUE(h.palm.applied) << h.palm.reason;  // else both T are the identity
     EXPECT_EQ(h.palm.T, p.T);
     EXPECT_TRUE((h.T - p.T * rigid.T * S).cwiseAbs().maxCoeff() < 1e-12) << h.T;
     const Eigen::Matrix4d E = h.T * M;  // the identity where the error was undone
