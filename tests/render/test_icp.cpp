@@ -194,13 +194,14 @@ TEST(ZIcp, DepthPointsFindTheNearestPoint) {
 // register_hand (one k-d tree for its three stages) against its stages run one by one on the
 // point lists (a tree each), as its header states them: the Z-only ICP along the ray to the
 // centroid, the whole hand's registration of the shifted vertices, then the palm's from there
-// (one start, the palm's widths); T = palm.T · rigid.T · Translate(s d). On a rendered hand
+// (one start, the palm's widths); T = palm.T · rigid.T · Translate(s d). On rendered hands
 // turned by 12° and moved 2 cm along the ray, which it must also undo.
 TEST(ZIcp, RegisterHandComposesItsStages) {
-  const auto dir = test::write_rendered_frames(test::scratch_dir("render", "register"), 2, 9, 128);
+  const auto dir = test::write_rendered_frames(test::scratch_dir("render", "register"), 4, 9, 128);
   const data::Dataset ds(dir);
   const auto F = test::procedural_hand_faces();
   const auto palm = hand::palm_vertices(hand::ProceduralHand());
+  int palm_applied = 0;
   for (int64_t n = 0; n < ds.size(); ++n) {
     const auto f = frame_of(ds.get(n), ds.crop_size(), F);
     Eigen::Matrix4d M = Eigen::Matrix4d::Identity();  // the estimate's error
@@ -239,8 +240,10 @@ TEST(ZIcp, RegisterHandComposesItsStages) {
     po.welsch_widths = ro.palm_widths;
     const auto p = render::rigid_icp(f.observed, model, po, &use);
     ASSERT_TRUE(h.palm_ran);
-    ASSERT_TRUE(h.palm.applied) << h.palm.reason;  // else both T are the identity
+    palm_applied += h.palm.applied;
     EXPECT_EQ(h.palm.T, p.T);
+    EXPECT_EQ(h.palm.votes, p.votes);  // also where refused (T the identity on both sides)
+    EXPECT_EQ(h.palm.reason, p.reason);
     EXPECT_TRUE((h.T - p.T * rigid.T * S).cwiseAbs().maxCoeff() < 1e-12) << h.T;
     const Eigen::Matrix4d E = h.T * M;  // the identity where the error was undone
     EXPECT_LT(Eigen::AngleAxisd(Eigen::Matrix3d(E.topLeftCorner<3, 3>())).angle(),
@@ -248,6 +251,9 @@ TEST(ZIcp, RegisterHandComposesItsStages) {
         << n;
     EXPECT_LT(((E * f.centre.homogeneous()).head<3>() - f.centre).norm(), 0.005) << n;
   }
+  // The palm's stage is refused where it brings no more palm vertices onto the depth (3 of
+  // these 4 frames); on one it applies, so its composition is checked with a motion.
+  EXPECT_GE(palm_applied, 1);
 }
 
 // The rigid refinement on rendered frames: the hand's camera-facing vertices rotated about
