@@ -87,7 +87,7 @@ ZIcpReport z_only_icp(const std::vector<Eigen::Vector3d>& observed,
 
 ZIcpReport z_only_icp(const DepthPoints& cloud, const std::vector<Eigen::Vector3d>& model,
                       const std::vector<Eigen::Vector3d>& normals, const Eigen::Vector3d& ray,
-                      const ZIcpOptions& o) {
+                      const ZIcpOptions& o, int threads) {
   const auto& observed = cloud.points();
   ZIcpReport r;
   r.observed = static_cast<int64_t>(observed.size());
@@ -195,15 +195,20 @@ ZIcpReport z_only_icp(const DepthPoints& cloud, const std::vector<Eigen::Vector3
     // from the best shift and is kept if that ends with more votes. Otherwise the answer is
     // the least squares' from s₀ alone (a frame the check does not flag is unchanged by it).
     const int n = static_cast<int>(std::ceil(o.consensus_range / o.consensus_step));
-    int64_t best = -1;
-    double best_s = s0;
+    std::vector<double> shifts;
     for (int k = 0; k <= 2 * n; ++k) {
       const int step = k % 2 ? (k + 1) / 2 : -(k / 2);  // 0, +1, −1, +2, −2, ...
       const double sk = s0 + step * o.consensus_step;
-      if (std::abs(sk) > o.max_shift) continue;
-      const int64_t count = votes(sk);
-      if (count > best) best = count, best_s = sk;
+      if (std::abs(sk) <= o.max_shift) shifts.push_back(sk);
     }
+    // The votes are independent (the tree is read only); the best is then taken in the order
+    // above, so that the answer does not depend on the threads.
+    std::vector<int64_t> counts(shifts.size());
+    parallel_for_each(shifts.size(), threads, [&](size_t k) { counts[k] = votes(shifts[k]); });
+    int64_t best = -1;
+    double best_s = s0;
+    for (size_t k = 0; k < shifts.size(); ++k)
+      if (counts[k] > best) best = counts[k], best_s = shifts[k];
     r.consensus_votes = votes(s);
     const int64_t floor = std::max<int64_t>(3, static_cast<int64_t>(voters) / 10);
     if (best >= floor && static_cast<double>(r.consensus_votes) < 0.8 * static_cast<double>(best)) {
@@ -510,7 +515,7 @@ HandRegistration register_hand(const Eigen::MatrixX3d& V, const Eigen::MatrixX3i
   std::vector<Eigen::Index> rows;
   camera_facing(V, F, model, normals, &rows);
   const Eigen::Vector3d centre = V.colwise().mean().transpose();
-  h.icp = z_only_icp(cloud, model, normals, centre, icp);
+  h.icp = z_only_icp(cloud, model, normals, centre, icp, rigid ? rigid->threads : 1);
   if (!h.icp.applied) return h;
   const Eigen::Vector3d shift = h.icp.shift * h.icp.ray;
   h.T.topRightCorner<3, 1>() = shift;

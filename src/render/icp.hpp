@@ -87,9 +87,11 @@ struct ZIcpReport {
 // observed: back-projected depth points of the hand (camera frame); model: the hand model's
 // camera-facing vertices (camera frame) with their outward normals (empty unless
 // point_to_plane); ray: from the camera origin to the hand centre (normalised inside).
+// threads: the consensus search's shifts are voted on by up to this many threads (0: the
+// hardware's); the answer is the same on any number.
 ZIcpReport z_only_icp(const DepthPoints& observed, const std::vector<Eigen::Vector3d>& model,
                       const std::vector<Eigen::Vector3d>& model_normals, const Eigen::Vector3d& ray,
-                      const ZIcpOptions& o = {});
+                      const ZIcpOptions& o = {}, int threads = 1);
 ZIcpReport z_only_icp(const std::vector<Eigen::Vector3d>& observed,
                       const std::vector<Eigen::Vector3d>& model,
                       const std::vector<Eigen::Vector3d>& model_normals, const Eigen::Vector3d& ray,
@@ -229,6 +231,8 @@ RigidIcpReport rigid_icp(const std::vector<Eigen::Vector3d>& observed,
 //     the hand's was refused; refused when fewer than min_points of the palm's vertices face
 //     the camera. The limits (max_rotation, max_translation) bound each registration, not
 //     their product.
+// The Z-only ICP's consensus search runs on rigid->threads (the caller's share, as the
+// restarts), on one thread without `rigid`.
 // T maps V's camera frame to where the depth puts it: T = palm.T · rigid.T · Translate(s d)
 // (each the identity where refused or not run).
 struct HandRegistration {

@@ -90,13 +90,15 @@ TEST(ZIcp, UndoesDepthShiftsOnRenderedFrames) {
 // the object hides part of the hand, the hidden camera-facing vertices find object points in
 // front of them and trimmed least squares alone can settle centimetres too near; the consensus
 // search over shifts must bring every frame within 1 cm (brute force over 60 rendered frames,
-// any start). Without it, the same frames show the failure the search exists for.
+// any start). Without it, the same frames show the failure the search exists for. The search
+// on 3 threads gives the same answers as on one.
 TEST(ZIcp, ObjectPixelsInTheBoxDoNotPullTheHandOffItsDepth) {
   const auto dir = test::write_rendered_frames(test::scratch_dir("render", "icp_box"), 60, 5, 160);
   const data::Dataset ds(dir);
   const auto F = test::procedural_hand_faces();
   const int S = ds.crop_size();
   double worst = 0, worst_without = 0;
+  int restarted = 0;
   for (int64_t i = 0; i < ds.size(); ++i) {
     const auto s = ds.get(i);
     const auto f = frame_of(s, S, F);
@@ -123,6 +125,13 @@ TEST(ZIcp, ObjectPixelsInTheBoxDoNotPullTheHandOffItsDepth) {
       render::ZIcpOptions o;
       auto r = render::z_only_icp(box, shifted, f.normals, f.centre + delta * d, o);
       ASSERT_TRUE(r.applied) << r.reason;
+      restarted += r.consensus_restarted;
+      // The consensus search's votes on 3 threads: the same answer as on one.
+      const auto t = render::z_only_icp(render::DepthPoints(box), shifted, f.normals,
+                                        f.centre + delta * d, o, 3);
+      EXPECT_EQ(t.shift, r.shift);
+      EXPECT_EQ(t.consensus_votes, r.consensus_votes);
+      EXPECT_EQ(t.consensus_restarted, r.consensus_restarted);
       worst = std::max(worst, std::abs(r.shift + delta));
       EXPECT_LT(std::abs(r.shift + delta), 0.01)
           << "frame " << i << ", start " << delta << " votes " << r.consensus_votes << " restarted "
@@ -133,6 +142,7 @@ TEST(ZIcp, ObjectPixelsInTheBoxDoNotPullTheHandOffItsDepth) {
     }
   }
   EXPECT_GT(worst_without, 0.02) << "the frames no longer show the failure";
+  EXPECT_GT(restarted, 0) << "no frame restarts from the consensus (the threads' case untested)";
   std::printf("worst depth error after the ICP: %.4f m (without the consensus search %.4f m)\n",
               worst, worst_without);
 }
