@@ -12,6 +12,7 @@
 #include "core/error.hpp"
 #include "core/fs.hpp"
 #include "core/launch.hpp"
+#include "data/hand_noise.hpp"
 #include "data/hograspnet_label.hpp"
 #include "data/objects.hpp"
 #include "data/preview.hpp"
@@ -102,8 +103,9 @@ void add_data_commands(CLI::App& app, Commands& cmds) {
     auto noise = std::make_shared<std::string>("none");
     sub->add_option("--hand-noise", *noise,
                     "the hand the networks read: none (the true hand), wilor (a WiLoR-like "
-                    "estimate, docs/dataset.md) or 2x (twice its errors); default none")
-        ->check(CLI::IsMember({"none", "wilor", "2x"}));
+                    "estimate, docs/dataset.md), 2x or 4x (twice / four times its errors); "
+                    "default none")
+        ->check(CLI::IsMember(data::hand_noise_levels()));
     auto* world = add_rank_options(sub, a->run.rank, a->run.world, "shard");
     cmds.add(sub, [a, gp, noise, world] {
       if (!gp->empty()) a->opts.gripper = labels::load_gripper(*gp);
@@ -165,9 +167,9 @@ void add_data_commands(CLI::App& app, Commands& cmds) {
         ->check(CLI::Range(1, 100000));
     auto noise = std::make_shared<std::string>("none");
     sub->add_option("--hand-noise", *noise,
-                    "the hand the networks read: none (the annotation), wilor or 2x "
+                    "the hand the networks read: none (the annotation), wilor, 2x or 4x "
                     "(docs/dataset.md); default none")
-        ->check(CLI::IsMember({"none", "wilor", "2x"}));
+        ->check(CLI::IsMember(data::hand_noise_levels()));
     sub->add_option("--noise-seed", a->opts.noise_seed, "seed of the hand noise");
     sub->add_option("--shard-size", a->opts.shard_size,
                     "frames per block: block b of the sorted frames is shard b (fewer samples "

@@ -14,6 +14,7 @@
 #include "core/fs.hpp"
 #include "core/json_io.hpp"
 #include "core/runtime.hpp"
+#include "data/hand_noise.hpp"
 #include "data/objects.hpp"
 #include "data/preview.hpp"
 #include "data/taxonomy.hpp"
@@ -585,9 +586,9 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
     sub->add_option("--budget", a->budget, "smoke (minutes) or full (the committed report)")
         ->check(CLI::IsMember({"smoke", "full"}));
     sub->add_option("--hand-noise", a->hand_noise,
-                    "the hand the networks read: none (the true hand), wilor or 2x (an estimate; "
-                    "docs/dataset.md)")
-        ->check(CLI::IsMember({"none", "wilor", "2x"}));
+                    "the hand the networks read: none (the true hand), wilor, 2x or 4x (an "
+                    "estimate; docs/dataset.md)")
+        ->check(CLI::IsMember(data::hand_noise_levels()));
     sub->add_option("--out", a->out,
                     "output folder (default build/ablate-<budget>, build/ablate-<budget>-<noise> "
                     "with --hand-noise)");
@@ -759,7 +760,7 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
     };
     auto a = std::make_shared<Args>();
     sub->add_option("ablations", a->ablations,
-                    "ablation folders (`ablate --hand-noise none|wilor|2x`), same budget")
+                    "ablation folders (`ablate --hand-noise none|wilor|2x|4x`), same budget")
         ->required();
     sub->add_option("--out", a->out, "output folder (report.md, curve.json, one PNG per metric)")
         ->required();

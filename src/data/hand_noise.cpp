@@ -2,6 +2,7 @@
 
 #include <Eigen/Geometry>
 #include <Eigen/SVD>
+#include <algorithm>
 #include <cmath>
 
 #include "core/error.hpp"
@@ -28,12 +29,18 @@ nlohmann::json HandNoise::to_json() const {
           {"depth_sigma", depth_sigma}};
 }
 
+const std::vector<std::string>& hand_noise_levels() {
+  static const std::vector<std::string> k = {"none", "wilor", "2x", "4x"};
+  return k;
+}
+
 HandNoise hand_noise(const std::string& level) {
   HandNoise n;
   n.level = level;
   if (level == "none") return n;
-  check(level == "wilor" || level == "2x", "--hand-noise",
-        "unknown level '" + level + "' (none, wilor or 2x)");
+  check(std::find(hand_noise_levels().begin(), hand_noise_levels().end(), level) !=
+            hand_noise_levels().end(),
+        "--hand-noise", "unknown level '" + level + "' (none, wilor, 2x or 4x)");
   // Calibrated against published errors of WiLoR-class reconstructors on hand-object images;
   // docs/dataset.md ("Estimated hands") derives each number and states what the procedural hand
   // measures under it (PA-MPJPE / PA-MPVPE in synth's summary.md).
@@ -42,11 +49,16 @@ HandNoise hand_noise(const std::string& level) {
   n.orient_sigma = 10.0 * kDeg;
   n.shape_sigma = 0.5;
   n.depth_sigma = 0.15;
-  if (level == "2x") {
-    n.joint_sigma *= 2;
-    n.orient_sigma *= 2;
-    n.shape_sigma *= 2;
-    n.depth_sigma *= 2;
+  // 2x and 4x scale every error but the contact factor (the occlusion's share stays WiLoR's).
+  // 4x is not a reconstructor's error: it is where the hand-only taxonomy accuracy falls to about
+  // the paper's 69 %, to measure what the image adds once the hand no longer names the grasp type
+  // (docs/dataset.md, "Estimated hands").
+  if (level != "wilor") {
+    const double k = level == "2x" ? 2.0 : 4.0;
+    n.joint_sigma *= k;
+    n.orient_sigma *= k;
+    n.shape_sigma *= k;
+    n.depth_sigma *= k;
   }
   return n;
 }

@@ -3,7 +3,7 @@
 // the paper's WiLoR input is (docs/dataset.md, "Estimated hands", has the calibration and the
 // published figures it follows). Torch-free.
 //
-// Per level (none | wilor | 2x), all errors independent and zero-mean:
+// Per level (none | wilor | 2x | 4x), all errors independent and zero-mean:
 //   * finger joints: R_est = R_true · Exp(δ), δ ~ N(0, σ_j² I₃) per joint (MANO's 15 axis-angle
 //     joints, flat-hand-relative), σ_j multiplied by `contact_factor` for the three joints of
 //     every finger touching the object (contact is what occludes a finger in hand–object
@@ -13,7 +13,9 @@
 //   * depth: the wrist moved along the camera ray through the hand centre c by ε |c|,
 //     ε ~ N(0, σ_z²) (a monocular estimate keeps the 2D projection and misjudges the depth;
 //     render/icp.hpp corrects exactly this). The estimated wrist origin is otherwise the true one.
-// 2x doubles every σ of wilor.
+// 2x doubles every σ of wilor and 4x quadruples it (the contact factor stays): 4x is no
+// reconstructor's error but the level where the hand-only taxonomy accuracy falls to about the
+// paper's, a stress level for what the image adds.
 #pragma once
 
 #include <Eigen/Core>
@@ -22,6 +24,7 @@
 #include <array>
 #include <cstdint>
 #include <string>
+#include <vector>
 
 #include "core/rng.hpp"
 #include "data/sample.hpp"
@@ -39,7 +42,9 @@ struct HandNoise {
   nlohmann::json to_json() const;
 };
 
-// "none", "wilor" or "2x"; anything else is an error naming the allowed values.
+// The levels, in increasing noise: none, wilor, 2x, 4x (the CLI's choices).
+const std::vector<std::string>& hand_noise_levels();
+// One of hand_noise_levels(); anything else is an error naming the allowed values.
 HandNoise hand_noise(const std::string& level);
 
 // The five fingers (index, middle, ring, little, thumb) as MANO joint ids 1..15 (proximal ->
