@@ -115,7 +115,7 @@ endif()
 hgf_layer(eval
   SOURCES emd.cpp metrics.cpp baselines.cpp grasp_io.cpp evaluate.cpp ranking.cpp
           geometric_peer.cpp ablate.cpp report.cpp sweep.cpp rank_sweep.cpp noise_curve.cpp compare.cpp
-          placement.cpp wrist_study.cpp
+          placement.cpp wrist_study.cpp image_probe.cpp
   DEPS sampling train sim data
   PRIVATE_LIBS ${LEMON_LIBRARIES})
 target_include_directories(hgf_eval SYSTEM PRIVATE ${LEMON_INCLUDE_DIRS})

@@ -43,6 +43,7 @@ add_executable(hgf_tests
   eval/test_rank_sweep.cpp
   eval/test_peer.cpp
   eval/test_noise_curve.cpp
+  eval/test_image_probe.cpp
   eval/test_compare.cpp
   eval/test_placement.cpp
   render/test_icp.cpp

@@ -103,8 +103,8 @@ void add_data_commands(CLI::App& app, Commands& cmds) {
     auto noise = std::make_shared<std::string>("none");
     sub->add_option("--hand-noise", *noise,
                     "the hand the networks read: none (the true hand), wilor (a WiLoR-like "
-                    "estimate, docs/dataset.md), 2x or 4x (twice / four times its errors); "
-                    "default none")
+                    "estimate, docs/dataset.md), 2x or 4x (larger errors, stress levels); default "
+                    "none")
         ->check(CLI::IsMember(data::hand_noise_levels()));
     auto* world = add_rank_options(sub, a->run.rank, a->run.world, "shard");
     cmds.add(sub, [a, gp, noise, world] {

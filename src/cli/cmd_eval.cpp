@@ -23,6 +23,7 @@
 #include "eval/compare.hpp"
 #include "eval/evaluate.hpp"
 #include "eval/grasp_io.hpp"
+#include "eval/image_probe.hpp"
 #include "eval/noise_curve.hpp"
 #include "eval/rank_sweep.hpp"
 #include "eval/report.hpp"
@@ -569,6 +570,42 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
         std::cout << "EMD " << e.emd << " (rotation part " << e.rotation
                   << " rad, translation part " << e.translation << " m) between " << e.n << " and "
                   << e.m << " grasps\n";
+      return 0;
+    });
+  }
+  {
+    auto* sub = app.add_subcommand(
+        "probe-image",
+        "what the image adds to a model's taxonomy head: its TA with the image, the image alone, "
+        "a blank image and another sample's image (eval/image_probe.hpp)");
+    struct Args {
+      std::string model, device = "cpu", data, split = "test", out;
+      int64_t max_samples = 400;
+    };
+    auto a = std::make_shared<Args>();
+    sub->add_option("--model", a->model, "model folder (a variant with an image)")->required();
+    add_device_option(sub, a->device);
+    sub->add_option("--data", a->data, "dataset folder")->required();
+    sub->add_option("--split", a->split, "split to probe (default test)")
+        ->check(CLI::IsMember({"train", "val", "test", "all"}));
+    sub->add_option("--max-samples", a->max_samples,
+                    "probe this many, evenly spaced (default 400; 0 = all)")
+        ->check(non_negative());
+    sub->add_option("--out", a->out, "folder for probe.json and probe.md (default: print only)");
+    cmds.add(sub, [a] {
+      auto m = model::load_model(a->model, command_device(a->device, "probe-image"));
+      const data::Dataset ds(a->data, a->split);
+      const auto r = eval::probe_image(m, ds, a->max_samples);
+      const auto md = "# Image probe of " + a->model + " on " + a->data + " (" + a->split +
+                      ")\n\n" + r.to_markdown();
+      if (!a->out.empty()) {
+        std::error_code ec;
+        std::filesystem::create_directories(a->out, ec);
+        check(!ec, a->out, "cannot create the output folder: " + ec.message());
+        fs::write_file_atomic(a->out + "/probe.json", r.to_json().dump(2) + "\n");
+        fs::write_file_atomic(a->out + "/probe.md", md);
+      }
+      std::cout << md;
       return 0;
     });
   }

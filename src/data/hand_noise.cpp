@@ -49,16 +49,18 @@ HandNoise hand_noise(const std::string& level) {
   n.orient_sigma = 10.0 * kDeg;
   n.shape_sigma = 0.5;
   n.depth_sigma = 0.15;
-  // 2x and 4x scale every error but the contact factor (the occlusion's share stays WiLoR's).
+  // 2x and 4x scale the errors but the contact factor (the occlusion's share stays WiLoR's).
   // 4x is not a reconstructor's error: it is where the hand-only taxonomy accuracy falls to about
   // the paper's 69 %, to measure what the image adds once the hand no longer names the grasp type
-  // (docs/dataset.md, "Estimated hands").
+  // (docs/dataset.md, "Estimated hands"). Its depth error stays 2x's: four times (60 %) would put
+  // the estimated hand behind the camera for 5 % of the samples (ε < −1), and the depth does not
+  // enter the wrist-frame metrics that level is for.
   if (level != "wilor") {
     const double k = level == "2x" ? 2.0 : 4.0;
     n.joint_sigma *= k;
     n.orient_sigma *= k;
     n.shape_sigma *= k;
-    n.depth_sigma *= k;
+    n.depth_sigma *= 2.0;
   }
   return n;
 }

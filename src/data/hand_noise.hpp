@@ -13,7 +13,8 @@
 //   * depth: the wrist moved along the camera ray through the hand centre c by ε |c|,
 //     ε ~ N(0, σ_z²) (a monocular estimate keeps the 2D projection and misjudges the depth;
 //     render/icp.hpp corrects exactly this). The estimated wrist origin is otherwise the true one.
-// 2x doubles every σ of wilor and 4x quadruples it (the contact factor stays): 4x is no
+// 2x doubles every σ of wilor; 4x quadruples them but the depth's, which stays 2x's (the contact
+// factor stays in both): 4x is no
 // reconstructor's error but the level where the hand-only taxonomy accuracy falls to about the
 // paper's, a stress level for what the image adds.
 #pragma once

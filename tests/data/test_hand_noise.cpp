@@ -48,12 +48,12 @@ TEST(HandNoise, NoneIsTheTrueHandAndDrawsNothing) {
   EXPECT_DOUBLE_EQ(x2.depth_sigma, 2 * w.depth_sigma);
   EXPECT_DOUBLE_EQ(x2.contact_factor, w.contact_factor);
   EXPECT_EQ(w.to_json()["level"], "wilor");
-  // 4x: four times each of wilor's σ (stated in docs/dataset.md), the contact factor kept.
+  // 4x: four times wilor's σ but the depth's (stated in docs/dataset.md), the contact factor kept.
   const auto x4 = hand_noise("4x");
   EXPECT_NEAR(x4.joint_sigma, 24.0 * std::numbers::pi / 180.0, 1e-12);
   EXPECT_NEAR(x4.orient_sigma, 40.0 * std::numbers::pi / 180.0, 1e-12);
   EXPECT_DOUBLE_EQ(x4.shape_sigma, 2.0);
-  EXPECT_DOUBLE_EQ(x4.depth_sigma, 0.6);
+  EXPECT_DOUBLE_EQ(x4.depth_sigma, 0.3);  // 2x's: 60 % would put hands behind the camera
   EXPECT_DOUBLE_EQ(x4.contact_factor, w.contact_factor);
   EXPECT_EQ(x4.to_json()["level"], "4x");
   // Every listed level is accepted, in increasing noise; "none" is off.
