@@ -602,7 +602,13 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
         std::error_code ec;
         std::filesystem::create_directories(a->out, ec);
         check(!ec, a->out, "cannot create the output folder: " + ec.message());
-        fs::write_file_atomic(a->out + "/probe.json", r.to_json().dump(2) + "\n");
+        auto j = r.to_json();
+        j["model"] = a->model;
+        j["data"] = a->data;
+        j["split"] = a->split;
+        j["max_samples"] = a->max_samples;
+        j["variant"] = model::variant_name(m->config().perception.variant);
+        fs::write_file_atomic(a->out + "/probe.json", j.dump(2) + "\n");
         fs::write_file_atomic(a->out + "/probe.md", md);
       }
       std::cout << md;

@@ -4,6 +4,7 @@
 #include <Eigen/SVD>
 #include <algorithm>
 #include <cmath>
+#include <iterator>
 
 #include "core/error.hpp"
 #include "geometry/so3_eigen.hpp"
@@ -38,9 +39,6 @@ HandNoise hand_noise(const std::string& level) {
   HandNoise n;
   n.level = level;
   if (level == "none") return n;
-  check(std::find(hand_noise_levels().begin(), hand_noise_levels().end(), level) !=
-            hand_noise_levels().end(),
-        "--hand-noise", "unknown level '" + level + "' (none, wilor, 2x or 4x)");
   // Calibrated against published errors of WiLoR-class reconstructors on hand-object images;
   // docs/dataset.md ("Estimated hands") derives each number and states what the procedural hand
   // measures under it (PA-MPJPE / PA-MPVPE in synth's summary.md).
@@ -49,19 +47,26 @@ HandNoise hand_noise(const std::string& level) {
   n.orient_sigma = 10.0 * kDeg;
   n.shape_sigma = 0.5;
   n.depth_sigma = 0.15;
-  // 2x and 4x scale the errors but the contact factor (the occlusion's share stays WiLoR's).
-  // 4x is not a reconstructor's error: it is where the hand-only taxonomy accuracy falls to about
-  // the paper's 69 %, to measure what the image adds once the hand no longer names the grasp type
-  // (docs/dataset.md, "Estimated hands"). Its depth error stays 2x's: four times (60 %) would put
-  // the estimated hand behind the camera for 5 % of the samples (ε < −1), and the depth does not
-  // enter the wrist-frame metrics that level is for.
-  if (level != "wilor") {
-    const double k = level == "2x" ? 2.0 : 4.0;
-    n.joint_sigma *= k;
-    n.orient_sigma *= k;
-    n.shape_sigma *= k;
-    n.depth_sigma *= 2.0;
-  }
+  // The stress levels scale those errors (not the contact factor: the occlusion's share stays
+  // WiLoR's), one row per level. 4x is not a reconstructor's error: it is where the hand-only
+  // taxonomy accuracy falls to about the paper's 69 %, to measure what the image adds once the
+  // hand no longer names the grasp type (docs/dataset.md, "Estimated hands"). Its depth error
+  // stays 2x's: four times (60 %) would put the estimated hand behind the camera for 5 % of the
+  // samples (ε < −1), and the depth does not enter the wrist-frame metrics that level is for.
+  struct Scale {
+    const char* level;
+    double pose, depth;  // multiplies the joint, orientation and shape σ; the depth σ
+  };
+  static constexpr Scale kScales[] = {{"wilor", 1, 1}, {"2x", 2, 2}, {"4x", 4, 2}};
+  const auto* sc = std::find_if(std::begin(kScales), std::end(kScales),
+                                [&](const Scale& x) { return level == x.level; });
+  // Every level of hand_noise_levels() has its row (the HandNoise tests call each).
+  check(sc != std::end(kScales), "--hand-noise",
+        "unknown level '" + level + "' (none, wilor, 2x or 4x)");
+  n.joint_sigma *= sc->pose;
+  n.orient_sigma *= sc->pose;
+  n.shape_sigma *= sc->pose;
+  n.depth_sigma *= sc->depth;
   return n;
 }
 

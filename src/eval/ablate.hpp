@@ -22,7 +22,8 @@ struct AblateBudget {
   int64_t samples = 0;  // synthetic samples generated (all splits)
   uint64_t data_seed = 0;
   // The hand the networks read (data/hand_noise.hpp): "none" (the true hand, the committed
-  // report) or an estimate at "wilor" / "2x" noise; labels and contacts stay the true hand's.
+  // report) or an estimate at "wilor" / "2x" / "4x" noise; labels and contacts stay the true
+  // hand's.
   std::string hand_noise = "none";
   train::TrainConfig train;  // shared by the 8 runs; method and variant are set per run
   EvalOptions eval;
@@ -30,7 +31,7 @@ struct AblateBudget {
   nlohmann::json train_overrides;
   nlohmann::json to_json() const;
 };
-// `name`: "smoke" | "full"; `hand_noise`: "none" | "wilor" | "2x".
+// `name`: "smoke" | "full"; `hand_noise`: one of data::hand_noise_levels().
 AblateBudget ablate_budget(const std::string& name, const std::string& hand_noise = "none");
 
 // Replaces fields of the budget's training config by those of `overrides`, an object of

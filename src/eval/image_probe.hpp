@@ -6,7 +6,9 @@
 //   - the image alone: the hand encoding h left out of the fusion, as TrainConfig::hand_drop
 //     trains (meaningful for a model trained with it; a model without has never seen that input);
 //   - a blank image: every pixel the ImageNet mean (zero after normalisation);
-//   - another image: each sample with the next probed sample's image.
+//   - another image: each sample with the image of the probed sample half the list away
+//     (sample k with sample (k + n/2) mod n: not a neighbour, which in sorted frames is often
+//     the same scene).
 // A model whose image matters loses accuracy with the last two and beats chance with the image
 // alone. Torch stays in the .cpp.
 #pragma once
@@ -28,8 +30,9 @@ struct ImageProbe {
   // Share of the samples whose most likely type changes when the image is replaced by a blank
   // or another one (%).
   double changed_blank = 0, changed_other = 0;
-  // Mean over the samples of |y(image) − y(blank)| / |y(image)|: the image's share of y.
-  double descriptor_change = 0;
+  // Mean over the samples of |y(image) − y(blank)| / |y(image)|: the image's share of y; and
+  // the same with another sample's image in place of the blank one.
+  double descriptor_change = 0, descriptor_change_other = 0;
   // Image alone: the spread of y over the samples (mean per-dimension standard deviation) over
   // its mean norm; 0 when y does not depend on the image at all.
   double image_alone_spread = 0;
@@ -38,8 +41,8 @@ struct ImageProbe {
 };
 
 // Probes `max_samples` samples of `ds` evenly spaced (0: all), `batch` at a time. Refused,
-// naming the variant, for a model without an image branch, and for one that reads cached
-// backbone tokens (no image to replace).
+// naming the variant, for a model without an image branch; for one that reads cached backbone
+// tokens (no image to replace); and for fewer than 2 samples (no other image to swap in).
 ImageProbe probe_image(model::GraspModel& m, const data::Dataset& ds, int64_t max_samples,
                        int64_t batch = 16);
 

@@ -203,8 +203,9 @@ std::string write_noise_curve(const NoiseCurve& c, const std::string& out_dir) {
   md << "# Metrics against the hand-noise level\n\n"
      << "The same ablation budget trained and evaluated at each `--hand-noise` level (the "
         "networks read the hand estimate; labels, contacts and the wrist frame stay the true "
-        "hand's; docs/dataset.md, \"Estimated hands\"). Noise scale: σ of every error relative "
-        "to the `wilor` level (0 = the true hand). Folders:\n\n";
+        "hand's; docs/dataset.md, \"Estimated hands\"). Noise scale: σ of the joint, "
+        "orientation and shape errors relative to the `wilor` level (0 = the true hand; `4x` "
+        "keeps `2x`'s depth error). Folders:\n\n";
   for (const auto& l : c.levels)
     md << "- `" << l.level << "` (scale " << num(l.scale, 2) << "): `" << l.dir << "`\n";
   md << "\nSlope: least-squares change per unit of noise scale over the levels a variant was "

@@ -20,9 +20,10 @@ std::map<std::string, nlohmann::json> config_leaves(const nlohmann::json& j);
 // One ablation folder.
 struct NoiseLevel {
   std::string dir;
-  std::string level;  // "none" | "wilor" | "2x" (ablate_config.json hand_noise.level)
-  // σ of the global orientation relative to the wilor level's: 0 (true hand), 1, 2. Every σ of
-  // the noise model scales together (data/hand_noise.hpp), so one number places a level.
+  std::string level;  // "none" | "wilor" | "2x" | "4x" (ablate_config.json hand_noise.level)
+  // σ of the global orientation relative to the wilor level's: 0 (true hand), 1, 2, 4. The
+  // joint, orientation and shape σ scale together (data/hand_noise.hpp; 4x keeps 2x's depth
+  // error, which the wrist-frame metrics do not read), so one number places a level.
   double scale = 0;
   nlohmann::json config;                // ablate_config.json
   std::vector<nlohmann::json> results;  // metrics.json "results" (EvalResult::summary)
