@@ -11,3 +11,4 @@ p build/ablate-2x-9600-3000/runs/flow-image-codebook/model build/ablate-2x-9600-
 p build/ablate-2x-9600-3000-hd03/runs/flow-image-codebook/model build/ablate-2x-9600-3000/data 2x-9600-3000-hand-drop-0.3
 p build/ablate-4x-9600-3000/runs/flow-image-codebook/model build/ablate-4x-9600-3000/data 4x-9600-3000
 p build/ablate-4x-9600-3000-hd05/runs/flow-image-codebook/model build/ablate-4x-9600-3000/data 4x-9600-3000-hand-drop-0.5
+p build/ablate-4x-9600-3000-cls1/runs/flow-image-codebook/model build/ablate-4x-9600-3000/data 4x-9600-3000-lambda-cls-1
