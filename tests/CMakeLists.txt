@@ -306,6 +306,15 @@ add_test(NAME cli.eval COMMAND hograspflow eval --model ${cli_model} --data ${cl
 # --split all holds training samples: the warning names them (train's training_objects.json).
 set_tests_properties(cli.eval PROPERTIES PASS_REGULAR_EXPRESSION "warning: .*cli_run/model: [1-9][0-9]* of the [0-9]+ objects .[1-9][0-9]* of the 4 samples. of split 'all' of .* were in the model's training split.*TA [0-9.]+ %, CA [0-9.]+ %, EMD [0-9.]+ .* over 4 samples"
                                          FIXTURES_REQUIRED "synth_data;tiny_model" FIXTURES_SETUP evaluated)
+# probe-image (eval/image_probe.hpp) on the tiny image+codebook model: the four accuracies
+# printed, probe.json written with its inputs; one sample is refused (no other image to swap).
+add_test(NAME cli.probe_image COMMAND ${CMAKE_COMMAND} -E env sh -c
+         "$<TARGET_FILE:hograspflow> probe-image --model ${cli_model} --data ${cli_data} --split all --max-samples 4 --out ${CMAKE_CURRENT_BINARY_DIR}/cli_probe && grep -q '\"variant\": \"image+codebook\"' ${CMAKE_CURRENT_BINARY_DIR}/cli_probe/probe.json && cat ${CMAKE_CURRENT_BINARY_DIR}/cli_probe/probe.md")
+set_tests_properties(cli.probe_image PROPERTIES PASS_REGULAR_EXPRESSION "on 4 samples.*hand \\+ its image \\| [0-9.]+ .*hand \\+ another sample's image \\| [0-9.]+"
+                                                FIXTURES_REQUIRED "synth_data;tiny_model")
+hgf_expect_error(cli.probe_image_one_sample "the probe needs at least 2 samples"
+                 $<TARGET_FILE:hograspflow> probe-image --model ${cli_model} --data ${cli_data} --split all --max-samples 1)
+set_tests_properties(cli.probe_image_one_sample PROPERTIES FIXTURES_REQUIRED "synth_data;tiny_model")
 # Training objects (data/objects.hpp): train's export records them, `objects --model` finds all
 # of the training split among them, and a missing record is named.
 add_test(NAME cli.objects_of_training COMMAND hograspflow objects --data ${cli_data} --split train
