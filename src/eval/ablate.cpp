@@ -102,11 +102,13 @@ AblateBudget ablate_budget(const std::string& name, const std::string& hand_nois
   t.model.perception.backbone.channels = {24, 48, 72, 96};
   t.ema = 0.999;
   t.seed = 0;
-  // The committed ablation's networks: the linear taxonomy head and the image-keeping oracle
-  // (model/config.hpp's defaults; configs/small.json uses the paper's). Stated here so cached
-  // runs of this budget keep resuming with the networks they hold if the defaults change.
+  // The committed ablation's networks: the linear taxonomy head, the image-keeping oracle and the
+  // unnormalised CNN (model/config.hpp's defaults; configs/small.json uses the paper's head and
+  // oracle). Stated here so cached runs of this budget keep resuming with the networks they hold
+  // if the defaults change.
   t.model.perception.taxonomy_head = "linear";
   t.model.perception.oracle_conditioning = "image";
+  t.model.perception.backbone.norm = "none";  // configs/ablate-tuned-sigma-3000-gn.json: "group"
   if (name == "smoke") {
     b.samples = 48;
     t.steps = 12;

@@ -54,6 +54,7 @@ nlohmann::json ModelConfig::to_json() const {
            {{"kind", p.backbone.kind},
             {"image_size", p.backbone.image_size},
             {"channels", p.backbone.channels},
+            {"norm", p.backbone.norm},
             {"path", p.backbone.path}}},
           {"dit",
            {{"dim", dit.dim},
@@ -95,7 +96,7 @@ ModelConfig ModelConfig::from_json(const nlohmann::json& j, const std::string& w
     auto b = f.child("backbone");
     auto& bb = c.perception.backbone;
     b.get("kind", bb.kind).get("image_size", bb.image_size).get("channels", bb.channels);
-    b.get("path", bb.path).finish();
+    b.get("path", bb.path).get("norm", bb.norm).finish();
   }
   if (f.has("dit")) {
     auto b = f.child("dit");
@@ -151,6 +152,8 @@ ModelConfig ModelConfig::from_json(const nlohmann::json& j, const std::string& w
     check(w >= 1 && w <= 4096, where, "field 'backbone.channels': each width must be in 1..4096");
   check(c.perception.backbone.kind == "small-cnn" || c.perception.backbone.kind == "dinov2", where,
         "field 'backbone.kind' must be small-cnn or dinov2");
+  check(c.perception.backbone.norm == "none" || c.perception.backbone.norm == "group", where,
+        "field 'backbone.norm' must be none or group");
   check(c.perception.backbone.image_size >= 16 && c.perception.backbone.image_size <= 1024, where,
         "field 'backbone.image_size' must be in 16..1024");
   // Upper bounds: beyond them the prior or the noise leaves the range the networks' normalised

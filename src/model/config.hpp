@@ -24,6 +24,11 @@ struct BackboneOptions {
   int64_t image_size = 112;        // crops are resized to this before the backbone
   std::string path;                // dinov2: Hugging Face folder (config.json + model.safetensors)
   std::vector<int64_t> channels{32, 64, 96, 128};  // small-cnn: one stride-2 stage each
+  // small-cnn: "group" puts a GroupNorm (gcd(C, 8) groups) after every convolution; "none" (every
+  // model before the switch, the default of a config without the key) has none, and at
+  // LibTorch's default initialisation its tokens are mostly the biases' response: they differ
+  // between images by ~4 % of their size (tests/model/test_model.cpp; docs/results/image-probe).
+  std::string norm = "none";
 };
 
 struct PerceptionOptions {

@@ -3,6 +3,7 @@
 #include <array>
 
 #include <cmath>
+#include <numeric>
 
 #include "core/error.hpp"
 
@@ -13,14 +14,20 @@ namespace nn = torch::nn;
 SmallCnnImpl::SmallCnnImpl(const BackboneOptions& o) {
   check(o.kind == "small-cnn", "backbone", "kind '" + o.kind + "' is not available (small-cnn)");
   check(!o.channels.empty(), "backbone", "channels must not be empty");
+  check(o.norm == "none" || o.norm == "group", "backbone", "norm must be none or group");
   net_ = nn::Sequential();
+  // "none" keeps the layer indices (net.0, net.2, ...) of the models written before the switch.
+  const auto conv = [&](nn::Conv2dOptions c) {
+    const int64_t out = c.out_channels();
+    net_->push_back(nn::Conv2d(c));
+    if (o.norm == "group")
+      net_->push_back(nn::GroupNorm(nn::GroupNormOptions(std::gcd(out, int64_t{8}), out)));
+    net_->push_back(nn::ReLU());
+  };
   int64_t in = 3;
   for (int64_t c : o.channels) {
-    // No normalisation layers: a small stack of conv + ReLU trains fine at this depth.
-    net_->push_back(nn::Conv2d(nn::Conv2dOptions(in, c, 3).stride(2).padding(1)));
-    net_->push_back(nn::ReLU());
-    net_->push_back(nn::Conv2d(nn::Conv2dOptions(c, c, 3).padding(1)));
-    net_->push_back(nn::ReLU());
+    conv(nn::Conv2dOptions(in, c, 3).stride(2).padding(1));
+    conv(nn::Conv2dOptions(c, c, 3).padding(1));
     in = c;
   }
   dim_ = in;

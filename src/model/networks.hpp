@@ -19,7 +19,8 @@
 
 namespace hgf::model {
 
-// A small trainable backbone: stride-2 3x3 conv stages (conv-GELU, twice per stage);
+// A small trainable backbone: stride-2 3x3 conv stages (conv, GroupNorm with norm "group",
+// ReLU; twice per stage);
 // tokens are the last stage's cells. image [B, 3, H, W] normalised -> tokens [B, P, C_last].
 class SmallCnnImpl : public torch::nn::Module {
  public:
@@ -76,9 +77,10 @@ class PerceptionImpl : public torch::nn::Module {
   // hand [B, 55] = [θ (45), β (10)]; image [B, 3, S, S] ImageNet-normalised (ignored by
   // hand-only); contact [B, Nv] ground truth (contact-oracle only); tokens [B, P, C]: cached
   // backbone tokens (`hograspflow features`), used instead of running the backbone on image.
-  // hand_keep [B] bool (training only, variants with an image): rows where it is false enter
-  // the fusion without the hand encoding h (the hand token is its type embedding alone), so y
-  // and the heads see the image only (modality dropout, TrainConfig::hand_drop).
+  // hand_keep [B] bool (training's modality dropout and eval::probe_image; variants with an image):
+  // rows where it is false enter the fusion without the hand encoding h (the hand token is its type
+  // embedding alone), so y and the heads see the image only (modality dropout,
+  // TrainConfig::hand_drop).
   PerceptionOutput forward(const torch::Tensor& hand, const torch::Tensor& image,
                            const torch::Tensor& contact = {}, const torch::Tensor& tokens = {},
                            const torch::Tensor& hand_keep = {});

@@ -110,6 +110,74 @@ TEST(Networks, TaxonomyHeadAndOracleConditioningSwitches) {
   }
 }
 
+// The small CNN's norm switch. "none" must keep the layer names of the models written before it
+// (conv k at net.2k: conv, ReLU), "group" puts a GroupNorm after each conv (net.3k, .3k+1); a
+// saved "group" model loads as one; and the reason for the switch: at LibTorch's default
+// initialisation the unnormalised CNN's tokens hardly differ between images, the normalised
+// one's do (measured: 3.6 % and 57 % of the tokens' RMS on these images).
+TEST(Networks, GroupNormKeepsImagesApartInTheSmallCnnTokens) {
+  torch::manual_seed(5);
+  auto c = tiny_config(model::Variant::ImageCodebook);  // channels {8, 16}: 4 convolutions
+  EXPECT_EQ(c.perception.backbone.norm, "none");
+  const auto names = [](const model::ModelConfig& cfg) {
+    std::set<std::string> n;
+    for (const auto& kv : model::GraspModel(cfg)->named_parameters())
+      if (kv.key().rfind("perception.backbone.", 0) == 0) n.insert(kv.key());
+    return n;
+  };
+  std::set<std::string> old, grouped;
+  for (int k = 0; k < 4; ++k)
+    for (const char* p : {"weight", "bias"}) {
+      old.insert("perception.backbone.net." + std::to_string(2 * k) + "." + p);
+      grouped.insert("perception.backbone.net." + std::to_string(3 * k) + "." + p);
+      grouped.insert("perception.backbone.net." + std::to_string(3 * k + 1) + "." + p);
+    }
+  EXPECT_EQ(names(c), old);
+  c.perception.backbone.norm = "group";
+  EXPECT_EQ(names(c), grouped);
+
+  const auto dir = test::scratch_dir("model", "group-norm");
+  model::GraspModel m(c);
+  model::save_model(m, dir);
+  auto back = model::load_model(dir);
+  EXPECT_EQ(back->config().perception.backbone.norm, "group");
+  {
+    torch::NoGradGuard g;
+    const auto hand = torch::randn({2, 55}), img = torch::randn({2, 3, 32, 32});
+    EXPECT_TRUE(torch::allclose(m->perception->forward(hand, img).y,
+                                back->perception->forward(hand, img).y, 1e-6, 1e-6));
+  }
+
+  // Smooth images with a colour offset each, through the default widths at the default size.
+  const auto img = torch::nn::functional::interpolate(
+                       torch::randn({16, 3, 7, 7}), torch::nn::functional::InterpolateFuncOptions()
+                                                        .size(std::vector<int64_t>{112, 112})
+                                                        .mode(torch::kBilinear)
+                                                        .align_corners(false)) +
+                   torch::randn({16, 3, 1, 1});
+  const auto spread = [&](const std::string& norm) {
+    model::BackboneOptions o;
+    o.norm = norm;
+    torch::manual_seed(6);
+    model::SmallCnn cnn(o);
+    torch::NoGradGuard g;
+    const auto t = cnn->forward(img);  // [B, P, C]
+    return ((t - t.mean(0)).pow(2).mean().sqrt() / t.pow(2).mean().sqrt()).item<double>();
+  };
+  EXPECT_LT(spread("none"), 0.1);
+  EXPECT_GT(spread("group"), 0.3);
+
+  // A config without the key is a model from before it; an unknown value names the field.
+  auto j = c.to_json();
+  j["backbone"].erase("norm");
+  EXPECT_EQ(model::ModelConfig::from_json(j, "legacy").perception.backbone.norm, "none");
+  j["backbone"]["norm"] = "batch";
+  EXPECT_NE(test::error_of([&] {
+              model::ModelConfig::from_json(j, "cfg.json");
+            }).find("cfg.json: field 'backbone.norm' must be none or group"),
+            std::string::npos);
+}
+
 TEST(Networks, ADroppedHandLeavesTheImageAloneInTheFusion) {
   // Modality dropout (TrainConfig::hand_drop): a row whose hand_keep is false must not depend on
   // the hand at all, every other row must be exactly the forward without the mask, and the
