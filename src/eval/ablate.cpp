@@ -104,8 +104,8 @@ AblateBudget ablate_budget(const std::string& name, const std::string& hand_nois
   t.seed = 0;
   // The committed ablation's networks: the linear taxonomy head, the image-keeping oracle and the
   // unnormalised CNN (model/config.hpp's defaults; configs/small.json uses the paper's head and
-  // oracle). Stated here so cached runs of this budget keep resuming with the networks they hold
-  // if the defaults change.
+  // oracle and the GroupNorm CNN). Stated here so cached runs of this budget keep resuming with the
+  // networks they hold if the defaults change.
   t.model.perception.taxonomy_head = "linear";
   t.model.perception.oracle_conditioning = "image";
   t.model.perception.backbone.norm = "none";  // configs/ablate-tuned-sigma-3000-gn.json: "group"

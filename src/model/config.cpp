@@ -154,6 +154,11 @@ ModelConfig ModelConfig::from_json(const nlohmann::json& j, const std::string& w
         "field 'backbone.kind' must be small-cnn or dinov2");
   check(c.perception.backbone.norm == "none" || c.perception.backbone.norm == "group", where,
         "field 'backbone.norm' must be none or group");
+  // DINOv2's tokens are its own LayerNorm's output: a "group" there would describe a layer that
+  // does not exist.
+  check(c.perception.backbone.norm == "none" || c.perception.backbone.kind == "small-cnn", where,
+        "field 'backbone.norm' is the small CNN's: kind '" + c.perception.backbone.kind +
+            "' takes none");
   check(c.perception.backbone.image_size >= 16 && c.perception.backbone.image_size <= 1024, where,
         "field 'backbone.image_size' must be in 16..1024");
   // Upper bounds: beyond them the prior or the noise leaves the range the networks' normalised

@@ -5,6 +5,8 @@
 #include <fstream>
 #include <set>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "core/error.hpp"
 #include "geometry/so3.hpp"
@@ -167,10 +169,31 @@ TEST(Networks, GroupNormKeepsImagesApartInTheSmallCnnTokens) {
   EXPECT_LT(spread("none"), 0.1);
   EXPECT_GT(spread("group"), 0.3);
 
+  // gcd(C, 8) groups of C channels after each convolution, in order: widths 12 and 16 give 4, 8.
+  {
+    model::BackboneOptions o;
+    o.norm = "group";
+    o.channels = {12, 16};
+    model::SmallCnn cnn(o);
+    std::vector<std::pair<int64_t, int64_t>> groups;
+    for (const auto& mod : cnn->modules(/*include_self=*/false))
+      if (const auto* gn = mod->as<torch::nn::GroupNormImpl>())
+        groups.emplace_back(gn->options.num_groups(), gn->options.num_channels());
+    const std::vector<std::pair<int64_t, int64_t>> want{{4, 12}, {4, 12}, {8, 16}, {8, 16}};
+    EXPECT_EQ(groups, want);
+  }
+
   // A config without the key is a model from before it; an unknown value names the field.
   auto j = c.to_json();
   j["backbone"].erase("norm");
   EXPECT_EQ(model::ModelConfig::from_json(j, "legacy").perception.backbone.norm, "none");
+  j["backbone"]["norm"] = "group";
+  j["backbone"]["kind"] = "dinov2";
+  EXPECT_NE(test::error_of([&] {
+              model::ModelConfig::from_json(j, "cfg.json");
+            }).find("field 'backbone.norm' is the small CNN's: kind 'dinov2' takes none"),
+            std::string::npos);
+  j["backbone"]["kind"] = "small-cnn";
   j["backbone"]["norm"] = "batch";
   EXPECT_NE(test::error_of([&] {
               model::ModelConfig::from_json(j, "cfg.json");
