@@ -12,3 +12,16 @@ p build/ablate-2x-9600-3000-hd03/runs/flow-image-codebook/model build/ablate-2x-
 p build/ablate-4x-9600-3000/runs/flow-image-codebook/model build/ablate-4x-9600-3000/data 4x-9600-3000
 p build/ablate-4x-9600-3000-hd05/runs/flow-image-codebook/model build/ablate-4x-9600-3000/data 4x-9600-3000-hand-drop-0.5
 p build/ablate-4x-9600-3000-cls1/runs/flow-image-codebook/model build/ablate-4x-9600-3000/data 4x-9600-3000-lambda-cls-1
+# backbone.norm "group" (docs/results/ablation-4x-9600/README.md, "A normalised small CNN")
+p build/ablate-4x-9600-3000-gn/runs/flow-image-codebook/model build/ablate-4x-9600-3000/data 4x-9600-3000-group-norm
+# 6000 steps, GroupNorm CNN, hand_drop 0.5 (docs/results/ablation-4x-9600/README.md, "6000 steps")
+p build/ablate-4x-9600-6000-image/runs/flow-image-codebook/model build/ablate-4x-9600-3000/data 4x-9600-6000-group-norm-hand-drop-0.5
+# How fast the image alone learns the grasp type (README.md here, "The image alone"): runs of
+# image-alone/*.json, trained with `train --config image-alone/NAME.json --data
+# build/ablate-4x-9600-3000/data --out build/image-alone/NAME`; probed on both splits.
+for n in hand-drop-0.9-none hand-drop-0.9-group hand-drop-0.99-group-6000; do
+  for s in train test; do
+    nice build/src/hograspflow probe-image --model build/image-alone/$n/model --data build/ablate-4x-9600-3000/data --split $s --max-samples 400 --out $O/image-alone/$n-$s > /dev/null
+    echo "image-alone/$n-$s: $(python3 -c "import json;j=json.load(open('$O/image-alone/$n-$s/probe.json'));print(j['ta_with_image'], j['ta_image_alone'], j['ta_blank_image'], j['ta_other_image'], j['changed_blank'])")"
+  done
+done
