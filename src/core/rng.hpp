@@ -57,13 +57,14 @@ inline constexpr uint64_t kValBatch = 0x76616c5f62617463ULL;         // "val_bat
 inline constexpr uint64_t kValNoise = 0x76616c5f6e6f6973ULL;         // "val_nois"
 inline constexpr uint64_t kBatchGrasps = 0x6261745f67727370ULL;      // "bat_grsp": labels drawn
 inline constexpr uint64_t kBatchBackground = 0x6261745f626b6772ULL;  // "bat_bkgr": augmentation
-inline constexpr uint64_t kSampler = 0x73616d706c657220ULL;          // "sampler "
-inline constexpr uint64_t kEvalHands = 0x6576616c68616e64ULL;        // "evalhand": per batch
-inline constexpr uint64_t kEvalPrior = 0x6576616c70726972ULL;        // "evalprir"
-inline constexpr uint64_t kDepthNoise = 0x64657074686e6f69ULL;       // "depthnoi": per sample
-inline constexpr uint64_t kPeer = 0x706565725f677270ULL;             // "peer_grp"
-inline constexpr uint64_t kSimTrial = 0x73696d5f7472696cULL;         // "sim_tril": per trial
-inline constexpr uint64_t kSimSurface = 0x73696d5f73757266ULL;       // "sim_surf"
+inline constexpr uint64_t kBatchPhotometric = 0x6261745f70686f74ULL;  // "bat_phot": augmentation
+inline constexpr uint64_t kSampler = 0x73616d706c657220ULL;           // "sampler "
+inline constexpr uint64_t kEvalHands = 0x6576616c68616e64ULL;         // "evalhand": per batch
+inline constexpr uint64_t kEvalPrior = 0x6576616c70726972ULL;         // "evalprir"
+inline constexpr uint64_t kDepthNoise = 0x64657074686e6f69ULL;        // "depthnoi": per sample
+inline constexpr uint64_t kPeer = 0x706565725f677270ULL;              // "peer_grp"
+inline constexpr uint64_t kSimTrial = 0x73696d5f7472696cULL;          // "sim_tril": per trial
+inline constexpr uint64_t kSimSurface = 0x73696d5f73757266ULL;        // "sim_surf"
 }  // namespace stream
 
 }  // namespace hgf

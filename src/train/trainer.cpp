@@ -53,6 +53,7 @@ nlohmann::json TrainConfig::to_json() const {
           {"hand_drop", hand_drop},
           {"class_balance", class_balance},
           {"background_augment", background_augment},
+          {"photometric_augment", photometric_augment},
           {"ema", ema},
           {"log_every", log_every},
           {"val_every", val_every},
@@ -76,6 +77,7 @@ TrainConfig TrainConfig::from_json(const nlohmann::json& j, const std::string& w
   f.get("lambda_gen", c.lambda_gen).get("contact_pos_weight", c.contact_pos_weight);
   f.get("cond_drop", c.cond_drop).get("hand_drop", c.hand_drop).get("ema", c.ema);
   f.get("background_augment", c.background_augment).get("class_balance", c.class_balance);
+  f.get("photometric_augment", c.photometric_augment);
   f.get("log_every", c.log_every).get("val_every", c.val_every).get("ckpt_every", c.ckpt_every);
   f.get("val_batches", c.val_batches).get("stop_after", c.stop_after).get("seed", c.seed);
   f.get("loader_threads", c.loader_threads).get("prefetch", c.prefetch);
@@ -123,6 +125,8 @@ void TrainConfig::validate(const std::string& where) const {
   check(ema >= 0 && ema < 1, where, "field 'ema' must be in [0, 1)");
   check(background_augment >= 0 && background_augment <= 1, where,
         "field 'background_augment' must be in [0, 1]");
+  check(photometric_augment >= 0 && photometric_augment <= 1, where,
+        "field 'photometric_augment' must be in [0, 1], got " + format_number(photometric_augment));
   check(clip >= 0 && warmup >= 0, where, "clip and warmup must be non-negative");
   check(log_every >= 1 && val_every >= 1 && ckpt_every >= 1 && val_batches >= 0, where,
         "log_every, val_every, ckpt_every must be >= 1");
@@ -185,8 +189,40 @@ void augment_background(std::vector<uint8_t>& rgb, const std::vector<uint8_t>& m
     }
 }
 
+PhotometricJitter PhotometricJitter::draw(Rng& rng) {
+  PhotometricJitter j;
+  j.brightness = rng.uniform(0.6, 1.4);
+  j.contrast = rng.uniform(0.6, 1.4);
+  j.saturation = rng.uniform(0.5, 1.5);
+  for (auto& g : j.gain) g = rng.uniform(0.85, 1.15);
+  return j;
+}
+
+void PhotometricJitter::apply(std::vector<uint8_t>& rgb, int S) const {
+  const auto px = static_cast<size_t>(S) * static_cast<size_t>(S);
+  check(S >= 1 && rgb.size() == 3 * px, "PhotometricJitter", "rgb must be S x S x 3");
+  constexpr double w[3] = {0.299, 0.587, 0.114};  // BT.601 luma
+  // Two passes: the contrast's centre is the mean luma of the whole crop after the gains.
+  double mean = 0;
+  for (size_t p = 0; p < px; ++p)
+    for (size_t c = 0; c < 3; ++c) mean += w[c] * gain[c] * rgb[3 * p + c];
+  mean /= static_cast<double>(px);
+  for (size_t p = 0; p < px; ++p) {
+    double x[3], luma = 0;
+    for (size_t c = 0; c < 3; ++c) {
+      x[c] = gain[c] * rgb[3 * p + c];
+      luma += w[c] * x[c];
+    }
+    for (size_t c = 0; c < 3; ++c) {
+      const double sat = luma + saturation * (x[c] - luma);
+      const double v = brightness * (mean + contrast * (sat - mean));
+      rgb[3 * p + c] = static_cast<uint8_t>(std::clamp(std::lround(v), 0L, 255L));
+    }
+  }
+}
+
 Batch make_batch(const data::Dataset& ds, const std::vector<int64_t>& idx, uint64_t seed, int64_t k,
-                 bool with_image, const FeatureStore* features, double background_augment) {
+                 bool with_image, const FeatureStore* features, Augment augment) {
   if (features) with_image = false;
   const auto B = static_cast<int64_t>(idx.size());
   const int S = ds.crop_size();
@@ -204,7 +240,9 @@ Batch make_batch(const data::Dataset& ds, const std::vector<int64_t>& idx, uint6
   auto p1 = b.p1.accessor<float, 2>();
   auto R1 = b.R1.accessor<float, 3>();
   Rng rng = Rng::of(seed, stream::kBatchGrasps, 0);
-  Rng aug = Rng::of(seed, stream::kBatchBackground, 0);  // its own stream: on/off keeps labels
+  // Their own streams: switching either on or off keeps the labels and the other's draws.
+  Rng aug = Rng::of(seed, stream::kBatchBackground, 0);
+  Rng photo = Rng::of(seed, stream::kBatchPhotometric, 0);
   for (int64_t i = 0; i < B; ++i) {
     const auto s = ds.get(idx[static_cast<size_t>(i)]);
     check(s.num_grasps() > 0, ds.dir(),
@@ -236,9 +274,13 @@ Batch make_batch(const data::Dataset& ds, const std::vector<int64_t>& idx, uint6
       const bool has_mask =
           s.mask.size() == static_cast<size_t>(S) * static_cast<size_t>(S) &&
           std::any_of(s.mask.begin(), s.mask.end(), [](uint8_t v) { return v != 0; });
-      if (background_augment > 0 && has_mask && aug.uniform() < background_augment) {
+      const bool background =
+          augment.background > 0 && has_mask && aug.uniform() < augment.background;
+      const bool photometric = augment.photometric > 0 && photo.uniform() < augment.photometric;
+      if (background || photometric) {
         auto rgb = s.rgb;
-        augment_background(rgb, s.mask, static_cast<int>(S), aug);
+        if (background) augment_background(rgb, s.mask, static_cast<int>(S), aug);
+        if (photometric) PhotometricJitter::draw(photo).apply(rgb, static_cast<int>(S));
         model::normalize_rgb_into(rgb.data(), static_cast<int>(S), b.image[i]);
       } else {
         model::normalize_rgb_into(s.rgb.data(), static_cast<int>(S), b.image[i]);
@@ -394,7 +436,8 @@ class Loader {
           try {
             b = make_batch(ds_, indices(step, a),
                            Rng::derive(cfg_.seed, stream::kTrainBatch, split_.counter(step, a)),
-                           cfg_.grasps_per_item, with_image_, features_, cfg_.background_augment);
+                           cfg_.grasps_per_item, with_image_, features_,
+                           Augment{cfg_.background_augment, cfg_.photometric_augment});
           } catch (...) {
             err = std::current_exception();
           }
@@ -887,9 +930,11 @@ void train(const TrainConfig& cfg, const std::string& data_dir, const std::strin
       const auto key = feature_key(cfg.model.perception.backbone);
       train_feats = std::make_unique<FeatureStore>(train_ds, key);
       if (val_ds.size() > 0) val_feats = std::make_unique<FeatureStore>(val_ds, key);
-      check(cfg.background_augment == 0, data_dir,
-            "background_augment needs the images, but this run reads cached DINOv2 tokens "
-            "(DATA/features): set background_augment to 0 or remove the cache");
+      for (const auto& [name, p] : {std::pair{"background_augment", cfg.background_augment},
+                                    std::pair{"photometric_augment", cfg.photometric_augment}})
+        check(p == 0, data_dir,
+              std::string(name) + " needs the images, but this run reads cached DINOv2 tokens " +
+                  "(DATA/features): set " + name + " to 0 or remove the cache");
     });
   torch::manual_seed(cfg.seed);
   model::GraspModel m(cfg.model);

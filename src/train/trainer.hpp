@@ -47,6 +47,13 @@ struct TrainConfig {
   // training crop's background pixels (mask 0) are replaced by a random gradient with noise;
   // hand and object pixels are kept. 0: off (the committed runs); validation never augments.
   double background_augment = 0.0;
+  // Photometric augmentation: with this probability a whole training crop (hand, object and
+  // background) goes through a random global colour map, PhotometricJitter below. A small CNN
+  // trained from scratch on a few dozen objects recognises its training objects far better than
+  // unseen ones (docs/results/image-probe, "The image alone": 52.5 % against 31 %); taking the
+  // exact colours away leaves it shapes to learn. 0: off (every run before it); validation never
+  // augments; variants without an image have nothing to augment.
+  double photometric_augment = 0.0;
   double ema = 0.0;  // EMA decay of the weights (0: off); exported if on
   int64_t log_every = 10, val_every = 200, ckpt_every = 200, val_batches = 4;
   int64_t stop_after = 0;  // > 0: checkpoint and return after this many steps (time-sliced runs)
@@ -83,16 +90,37 @@ struct Batch {
   torch::Tensor R1;       // [B*k, 3, 3]
   torch::Tensor item;     // [B*k] int64: which hand each grasp belongs to
 };
-// With `features`, cached tokens replace the image. `background_augment`: the probability of
-// augment_background per crop (its own random stream: the grasps drawn do not change with it).
+// The probabilities per crop of the two image augmentations (TrainConfig's fields of the same
+// names); each draws from its own random stream, so the grasps drawn do not change with them,
+// nor one augmentation's draws with the other's. Background first, then photometric.
+struct Augment {
+  double background = 0.0;   // augment_background
+  double photometric = 0.0;  // PhotometricJitter
+};
+// With `features`, cached tokens replace the image (and nothing is augmented).
 Batch make_batch(const data::Dataset& ds, const std::vector<int64_t>& indices, uint64_t seed,
                  int64_t k, bool with_image, const FeatureStore* features = nullptr,
-                 double background_augment = 0.0);
+                 Augment augment = {});
 
 // Replaces the background pixels (mask == 0) of an S×S RGB crop by a random two-colour
 // gradient with per-pixel noise drawn from `rng`; hand (1) and object (2) pixels are untouched.
 void augment_background(std::vector<uint8_t>& rgb, const std::vector<uint8_t>& mask, int S,
                         Rng& rng);
+
+// A global colour map of an RGB crop, x' = clamp(b (m + c (s-map(g ⊙ x) - m))) per pixel x in
+// 0..255: per-channel gains g, then saturation s about the pixel's luma (BT.601 weights w:
+// s-map(x) = w·x + s (x - w·x)), then contrast c about the crop's mean luma m (taken after the
+// gains; the saturation keeps each pixel's luma), then brightness b; rounded and clamped to
+// 0..255. It is affine in x with no spatial part, so shapes and edges survive and exact colours
+// do not. `draw` takes b, c in [0.6, 1.4], s in [0.5, 1.5], g in [0.85, 1.15]: close to
+// torchvision's ColorJitter(0.4, 0.4, 0.4), with a mild hue-like shift through the gains.
+struct PhotometricJitter {
+  double brightness = 1.0, contrast = 1.0, saturation = 1.0;
+  double gain[3] = {1.0, 1.0, 1.0};
+  static PhotometricJitter draw(Rng& rng);
+  // rgb: S×S×3, row-major, channels interleaved.
+  void apply(std::vector<uint8_t>& rgb, int S) const;
+};
 
 // Cumulative sampling weights of hands whose grasp types are `class_ids` at balance `alpha`
 // (TrainConfig::class_balance): hand i weighs n_{c_i}^-alpha, n_c the number of hands of type c;

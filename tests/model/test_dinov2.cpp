@@ -201,6 +201,27 @@ TEST(DinoV2, CachedFeaturesEqualTheBackboneAndTrainingUsesThem) {
   EXPECT_TRUE(torch::allclose(o1.y, o2.y, 1e-5, 1e-5));
   // A different backbone key is refused with a message naming the fix.
   EXPECT_THROW(train::FeatureStore(ds, "dinov2:elsewhere@224"), Error);
+  // Cached tokens cannot be augmented: a run that would read them refuses either augmentation,
+  // naming it, before it trains.
+  for (const char* name : {"background_augment", "photometric_augment"}) {
+    train::TrainConfig cfg;
+    cfg.model.perception.backbone = b;
+    cfg.steps = 1;
+    cfg.batch = 2;
+    (std::string(name) == "background_augment" ? cfg.background_augment : cfg.photometric_augment) =
+        0.5;
+    const auto out = data + "_run_" + name;
+    sfs::remove_all(out);
+    try {
+      train::train(cfg, data, out, true);
+      ADD_FAILURE() << name << " was accepted with cached tokens";
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find(std::string(name) + " needs the images"),
+                std::string::npos)
+          << e.what();
+    }
+    sfs::remove_all(out);
+  }
 }
 
 }  // namespace

@@ -14,6 +14,8 @@
 #include <nlohmann/json.hpp>
 #include <set>
 
+#include <Eigen/Dense>
+
 #include "core/error.hpp"
 #include "core/safetensors.hpp"
 #include "data/objects.hpp"
@@ -357,8 +359,8 @@ TEST(Training, BackgroundAugmentationKeepsHandAndObjectPixels) {
   EXPECT_THROW(train::augment_background(a, std::vector<uint8_t>(3), S, r1), Error);
   // In a batch: the same grasps are drawn with and without it; hand and object pixels agree.
   const auto ds = data::Dataset(tiny_data(), "train");
-  const auto plain = train::make_batch(ds, {0, 1}, 5, 2, true, nullptr, 0.0);
-  const auto aug = train::make_batch(ds, {0, 1}, 5, 2, true, nullptr, 1.0);
+  const auto plain = train::make_batch(ds, {0, 1}, 5, 2, true, nullptr, {0.0, 0.0});
+  const auto aug = train::make_batch(ds, {0, 1}, 5, 2, true, nullptr, {1.0, 0.0});
   EXPECT_TRUE(torch::equal(plain.p1, aug.p1));
   EXPECT_FALSE(torch::equal(plain.image, aug.image));
   const auto s0 = ds.get(0);
@@ -368,6 +370,152 @@ TEST(Training, BackgroundAugmentationKeepsHandAndObjectPixels) {
                         .unsqueeze(0)
                         .expand({3, C, C});
   EXPECT_TRUE(torch::equal(plain.image[0].masked_select(keep), aug.image[0].masked_select(keep)));
+}
+
+// The crop of one batch image as 0..255 values (normalize_rgb_into inverted, not rounded).
+Eigen::MatrixX3d crop_values(const torch::Tensor& image) {
+  const auto S = image.size(1);
+  const double mean[3] = {0.485, 0.456, 0.406}, stdv[3] = {0.229, 0.224, 0.225};
+  Eigen::MatrixX3d v(S * S, 3);
+  auto a = image.accessor<float, 3>();
+  for (int64_t y = 0; y < S; ++y)
+    for (int64_t x = 0; x < S; ++x)
+      for (int c = 0; c < 3; ++c) v(y * S + x, c) = (a[c][y][x] * stdv[c] + mean[c]) * 255.0;
+  return v;
+}
+
+// The largest residual of the least-squares affine colour map from `from` to `to` (one 3x3
+// matrix and offset for every pixel), over the pixels `to` has away from the clamp at 0 and
+// 255; with fewer than 50 such pixels, infinity.
+double affine_map_residual(const Eigen::MatrixX3d& from, const Eigen::MatrixX3d& to) {
+  std::vector<Eigen::Index> rows;
+  for (Eigen::Index p = 0; p < to.rows(); ++p)
+    if (to.row(p).minCoeff() > 1.5 && to.row(p).maxCoeff() < 253.5) rows.push_back(p);
+  if (rows.size() < 50) return INFINITY;
+  Eigen::MatrixXd X(static_cast<Eigen::Index>(rows.size()), 4);
+  Eigen::MatrixX3d Y(static_cast<Eigen::Index>(rows.size()), 3);
+  for (size_t i = 0; i < rows.size(); ++i) {
+    const auto r = static_cast<Eigen::Index>(i);
+    X.row(r) << from.row(rows[i]), 1.0;
+    Y.row(r) = to.row(rows[i]);
+  }
+  const Eigen::MatrixXd A = X.colPivHouseholderQr().solve(Y);
+  return (X * A - Y).cwiseAbs().maxCoeff();
+}
+
+TEST(Training, PhotometricJitterIsTheStatedGlobalColourMap) {
+  const int S = 24;
+  std::vector<uint8_t> rgb(3 * S * S);
+  Rng r(11, 2);
+  for (auto& v : rgb) v = static_cast<uint8_t>(20 + r.integer(216));
+  train::PhotometricJitter j;
+  auto same = rgb;
+  j.apply(same, S);
+  EXPECT_EQ(same, rgb);  // the identity map
+  j.brightness = 1.1;
+  j.contrast = 0.7;
+  j.saturation = 1.4;
+  j.gain[0] = 0.9;
+  j.gain[1] = 1.05;
+  j.gain[2] = 1.12;
+  auto out = rgb;
+  j.apply(out, S);
+  // The closed form in matrix form: x' = b c (s I + (1 - s) 1 w^T) G x + b (1 - c) m, with
+  // G = diag(g) and m the crop's mean of w^T G x.
+  const Eigen::RowVector3d w(0.299, 0.587, 0.114);
+  const Eigen::Matrix3d G = Eigen::Vector3d(j.gain[0], j.gain[1], j.gain[2]).asDiagonal();
+  const Eigen::Matrix3d M = j.brightness * j.contrast *
+                            (j.saturation * Eigen::Matrix3d::Identity() +
+                             (1 - j.saturation) * Eigen::Vector3d::Ones() * w) *
+                            G;
+  double m = 0;
+  for (int p = 0; p < S * S; ++p)
+    m += (w * G *
+          Eigen::Vector3d(static_cast<double>(rgb[3 * p]), static_cast<double>(rgb[3 * p + 1]),
+                          static_cast<double>(rgb[3 * p + 2])))
+             .value();
+  m /= S * S;
+  int exact = 0, clamped = 0;
+  for (int p = 0; p < S * S; ++p) {
+    const Eigen::Vector3d x(static_cast<double>(rgb[3 * p]), static_cast<double>(rgb[3 * p + 1]),
+                            static_cast<double>(rgb[3 * p + 2]));
+    const Eigen::Vector3d want =
+        M * x + Eigen::Vector3d::Constant(j.brightness * (1 - j.contrast) * m);
+    for (int c = 0; c < 3; ++c) {
+      const double e = std::clamp(std::round(want(c)), 0.0, 255.0);
+      clamped += want(c) < 0 || want(c) > 255;
+      EXPECT_LE(std::abs(out[3 * p + c] - e), 1.0) << p << " " << c;  // a tie may round apart
+      exact += out[3 * p + c] == e;
+    }
+  }
+  EXPECT_GE(exact, 3 * S * S * 99 / 100);
+  EXPECT_GT(clamped, 0);  // the clamp was exercised
+  // draw() stays in its stated ranges and covers them.
+  double lo[6], hi[6];
+  std::fill(lo, lo + 6, INFINITY);
+  std::fill(hi, hi + 6, -INFINITY);
+  Rng d(5, 6);
+  for (int i = 0; i < 2000; ++i) {
+    const auto q = train::PhotometricJitter::draw(d);
+    const double v[6] = {q.brightness, q.contrast, q.saturation, q.gain[0], q.gain[1], q.gain[2]};
+    for (int k = 0; k < 6; ++k) {
+      lo[k] = std::min(lo[k], v[k]);
+      hi[k] = std::max(hi[k], v[k]);
+    }
+  }
+  const double want_lo[6] = {0.6, 0.6, 0.5, 0.85, 0.85, 0.85},
+               want_hi[6] = {1.4, 1.4, 1.5, 1.15, 1.15, 1.15};
+  for (int k = 0; k < 6; ++k) {
+    EXPECT_GE(lo[k], want_lo[k]);
+    EXPECT_LT(lo[k], want_lo[k] + 0.01);
+    EXPECT_LE(hi[k], want_hi[k]);
+    EXPECT_GT(hi[k], want_hi[k] - 0.01);
+  }
+  EXPECT_THROW(j.apply(out, S + 1), Error);
+}
+
+TEST(Training, PhotometricAugmentationInABatchMapsWholeCropsAndKeepsTheOtherDraws) {
+  const auto ds = data::Dataset(tiny_data(), "train");
+  const std::vector<int64_t> idx = {0, 1, 2};
+  const auto plain = train::make_batch(ds, idx, 5, 2, true, nullptr, {0.0, 0.0});
+  const auto photo = train::make_batch(ds, idx, 5, 2, true, nullptr, {0.0, 1.0});
+  const auto back = train::make_batch(ds, idx, 5, 2, true, nullptr, {1.0, 0.0});
+  const auto both = train::make_batch(ds, idx, 5, 2, true, nullptr, {1.0, 1.0});
+  // The grasps drawn are the same whatever is augmented.
+  EXPECT_TRUE(torch::equal(plain.p1, photo.p1));
+  EXPECT_TRUE(torch::equal(plain.R1, both.R1));
+  for (int64_t i = 0; i < 3; ++i) {
+    const auto P = crop_values(plain.image[i]), Q = crop_values(photo.image[i]);
+    const auto B = crop_values(back.image[i]), Z = crop_values(both.image[i]);
+    // Unlike the background augmentation it changes hand and object pixels too ...
+    const auto s = ds.get(idx[static_cast<size_t>(i)]);
+    double fg_change = 0;
+    int fg = 0;
+    for (size_t p = 0; p < s.mask.size(); ++p)
+      if (s.mask[p] != 0) {
+        fg_change += (Q.row(static_cast<Eigen::Index>(p)) - P.row(static_cast<Eigen::Index>(p)))
+                         .cwiseAbs()
+                         .sum();
+        ++fg;
+      }
+    ASSERT_GT(fg, 0);
+    EXPECT_GT(fg_change / fg, 3.0) << i;
+    // ... by one colour map for the whole crop (rounding: 0.5, plus the fit's own error) ...
+    EXPECT_LT(affine_map_residual(P, Q), 0.8) << i;
+    // ... applied after the background's, whose draws it leaves alone: with both on, the crop is
+    // a colour map of the background-augmented one (a different background would not be).
+    EXPECT_LT(affine_map_residual(B, Z), 0.8) << i;
+    EXPECT_GT(affine_map_residual(P, Z), 5.0) << i;
+  }
+  // The field: its range, its round trip, and off by default (every run before it).
+  EXPECT_EQ(test::error_of([] {
+              train::TrainConfig::from_json({{"photometric_augment", 1.5}}, "cfg.json");
+            }),
+            "cfg.json: field 'photometric_augment' must be in [0, 1], got 1.5");
+  EXPECT_EQ(train::TrainConfig::from_json({{"photometric_augment", 0.8}}, "c")
+                .to_json()["photometric_augment"],
+            0.8);
+  EXPECT_EQ(train::TrainConfig{}.photometric_augment, 0.0);
 }
 
 TEST(Training, ResumingWithAnotherModelConfigIsRefused) {
