@@ -30,3 +30,10 @@ for n in hand-drop-0.9-none hand-drop-0.9-group hand-drop-0.99-group-6000 hand-d
     echo "image-alone/$n-$s: $(python3 -c "import json;j=json.load(open('$O/image-alone/$n-$s/probe.json'));print(j['ta_with_image'], j['ta_image_alone'], j['ta_blank_image'], j['ta_other_image'], j['changed_blank'])")"
   done
 done
+# The same run on the 48-instances-per-family catalogue (README.md here, "The image alone":
+# synth --out build/inst48-4x/data --samples 9600 --seed 7 --hand-noise 4x --instances 48)
+n=hand-drop-0.99-group-6000-instances-48
+for s in train test; do
+  nice build/src/hograspflow probe-image --model build/image-alone/$n/model --data build/inst48-4x/data --split $s --max-samples 400 --out $O/image-alone/$n-$s > /dev/null
+  echo "image-alone/$n-$s: $(python3 -c "import json;j=json.load(open('$O/image-alone/$n-$s/probe.json'));print(j['ta_with_image'], j['ta_image_alone'], j['ta_blank_image'], j['ta_other_image'], j['changed_blank'])")"
+done
