@@ -624,6 +624,7 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
       bool simulate = true;
       int64_t samples = 0;        // 0: the budget's
       int64_t eval_samples = -1;  // -1: the budget's; 0: the whole test split
+      int instances = eval::AblateBudget::kDefaultInstances;
     };
     auto a = std::make_shared<Args>();
     sub->add_option("--budget", a->budget, "smoke (minutes) or full (the committed report)")
@@ -655,10 +656,17 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
                     "again, and variants outside --variants evaluated with other options are "
                     "left out of the report")
         ->check(CLI::Range(int64_t{0}, int64_t{1} << 24));
+    sub->add_option("--instances", a->instances,
+                    "object instances per family in the synthetic catalogue, as synth's "
+                    "--instances (default 12: 9 train, 1 val, 2 test per family; more give more "
+                    "training objects and other test objects); needs --out")
+        ->check(CLI::Range(4, 1000));
     cmds.add(sub, [a] {
       // A folder's finished runs are reused, so another recipe needs a folder of its own.
-      for (const auto& [given, flag] : {std::pair{!a->train_overrides.empty(), "--train-overrides"},
-                                        std::pair{a->samples > 0, "--samples"}})
+      for (const auto& [given, flag] :
+           {std::pair{!a->train_overrides.empty(), "--train-overrides"},
+            std::pair{a->samples > 0, "--samples"},
+            std::pair{a->instances != eval::AblateBudget::kDefaultInstances, "--instances"}})
         check(
             !given || !a->out.empty(), flag,
             "needs --out: a folder of its own (finished runs in a folder are reused as they are)");
@@ -669,6 +677,7 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
       auto budget = eval::ablate_budget(a->budget, a->hand_noise);
       budget.eval.simulate = a->simulate;
       if (a->samples > 0) budget.samples = a->samples;
+      budget.instances_per_family = a->instances;
       if (a->eval_samples >= 0) budget.eval.max_samples = a->eval_samples;
       if (!a->train_overrides.empty())
         eval::override_training(budget,

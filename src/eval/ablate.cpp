@@ -28,6 +28,7 @@ nlohmann::json AblateBudget::to_json() const {
   // Only when set: folders without overrides keep the keys they always had (noise-curve compares
   // budgets key by key).
   if (!train_overrides.is_null()) j["train_overrides"] = train_overrides;
+  if (instances_per_family != kDefaultInstances) j["instances_per_family"] = instances_per_family;
   return j;
 }
 
@@ -80,6 +81,13 @@ void check_same_runs(const nlohmann::json& before, const nlohmann::json& now,
   const auto shown = [](const nlohmann::json& j) { return j.is_null() ? "none" : j.dump(); };
   if (overrides(before) != overrides(now))
     refuse("train_overrides", shown(overrides(before)), shown(overrides(now)));
+  // Absent: the default, which every folder written before the key existed used.
+  const auto instances = [](const nlohmann::json& j) {
+    const int n = ablate_instances(j);
+    return n >= 0 ? std::to_string(n) : j["instances_per_family"].dump();
+  };
+  if (ablate_instances(before) != ablate_instances(now))
+    refuse("instances_per_family", instances(before), instances(now));
   // Leaf by leaf over the fields both record (json's == compares 1 and 1.0, 1e-3 and 0.001 as
   // equal numbers), as noise-curve compares folders.
   const auto was = config_leaves(before);
@@ -90,6 +98,13 @@ void check_same_runs(const nlohmann::json& before, const nlohmann::json& now,
       if (field == key || field.rfind(key + ".", 0) == 0)
         refuse(field, it->second.dump(), value.dump());
   }
+}
+
+int ablate_instances(const nlohmann::json& config) {
+  if (!config.is_object() || !config.contains("instances_per_family"))
+    return AblateBudget::kDefaultInstances;
+  const auto& v = config["instances_per_family"];
+  return v.is_number_integer() ? v.get<int>() : -1;  // -1: never equal to a budget's
 }
 
 AblateBudget ablate_budget(const std::string& name, const std::string& hand_noise) {
@@ -355,6 +370,7 @@ std::string ablate(const AblateBudget& b, const std::string& out_dir, bool quiet
   so.quiet = quiet;
   data::SynthOptions synth;
   synth.hand_noise = data::hand_noise(b.hand_noise);
+  synth.instances_per_family = b.instances_per_family;
   data::run_synth(data_dir.string(), synth, so);
   const data::Dataset test(data_dir.string(), b.eval.split);
   check(
@@ -403,7 +419,12 @@ std::string ablate(const AblateBudget& b, const std::string& out_dir, bool quiet
   const auto md = checks(results);
   std::ostringstream notes;
   notes << "## Setup\n\nBudget `" << b.name << "`: " << b.samples << " synthetic samples (seed "
-        << b.data_seed << "; split by object instance; the networks read "
+        << b.data_seed << "; split by object instance"
+        << (b.instances_per_family == AblateBudget::kDefaultInstances
+                ? std::string()
+                : ", " + std::to_string(b.instances_per_family) +
+                      " instances per family (`--instances`)")
+        << "; the networks read "
         << (b.hand_noise == "none" ? std::string("the true hand")
                                    : "the hand estimate at `--hand-noise " + b.hand_noise +
                                          "` (docs/dataset.md, \"Estimated hands\"; labels, "

@@ -25,6 +25,10 @@ struct AblateBudget {
   // report) or an estimate at "wilor" / "2x" / "4x" noise; labels and contacts stay the true
   // hand's.
   std::string hand_noise = "none";
+  // Object instances per family in the synthetic catalogue (data::SynthOptions; more instances,
+  // more training objects). Recorded only when not the default, which every earlier folder used.
+  int instances_per_family = kDefaultInstances;
+  static constexpr int kDefaultInstances = 12;
   train::TrainConfig train;  // shared by the 8 runs; method and variant are set per run
   EvalOptions eval;
   // The fields override_training() replaced in `train` (null: none), stated in the report.
@@ -41,9 +45,14 @@ AblateBudget ablate_budget(const std::string& name, const std::string& hand_nois
 // fields, nulls and values out of range are errors naming `where` and the field.
 void override_training(AblateBudget& b, const nlohmann::json& overrides, const std::string& where);
 
+// The catalogue's instances per family an ablation folder's configuration (ablate_config.json
+// or AblateBudget::to_json()) records: the default when absent, -1 when not an integer.
+int ablate_instances(const nlohmann::json& config);
+
 // Refuses to reuse a folder whose runs came from another budget: `before` (the folder's
 // ablate_config.json) and `now` (AblateBudget::to_json()) must agree on what makes the data and
-// the trained runs (budget, samples, data_seed, hand_noise, train, train_overrides), else an
+// the trained runs (budget, samples, data_seed, hand_noise, train, train_overrides,
+// instances_per_family: the default when absent), else an
 // error naming `where` and the first differing field. Keys only `before` or only `now` has
 // inside those (a version that did not write them yet behaved as their default) are not
 // compared; train_overrides is (null when absent). The evaluation options may differ: ablate()

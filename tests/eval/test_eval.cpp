@@ -14,7 +14,9 @@
 #include <random>
 
 #include "core/error.hpp"
+#include "core/json_io.hpp"
 #include "core/limits.hpp"
+#include "data/shard.hpp"
 #include "data/synth.hpp"
 #include "eval/ablate.hpp"
 #include "eval/baselines.hpp"
@@ -832,6 +834,24 @@ TEST(Ablate, FolderOfAnotherRecipeIsRefused) {
   more.samples = 96;  // `ablate --samples 96`
   e = test::error_of([&] { eval::check_same_runs(a, more.to_json(), "cfg"); });
   EXPECT_NE(e.find("'samples' = 48, this run has 96"), std::string::npos) << e;
+  // The catalogue: written only when not the default, and a folder without it made its data
+  // with the default 12 (data::SynthOptions), so `--instances 48` is refused there, and an
+  // explicit 12 is the same as none.
+  EXPECT_EQ(eval::AblateBudget::kDefaultInstances, data::SynthOptions{}.instances_per_family);
+  EXPECT_FALSE(a.contains("instances_per_family"));
+  auto objects = eval::ablate_budget("smoke");
+  objects.instances_per_family = 48;  // `ablate --instances 48`
+  EXPECT_EQ(objects.to_json().at("instances_per_family"), 48);
+  e = test::error_of([&] { eval::check_same_runs(a, objects.to_json(), "cfg"); });
+  EXPECT_NE(e.find("'instances_per_family' = 12, this run has 48"), std::string::npos) << e;
+  e = test::error_of([&] { eval::check_same_runs(objects.to_json(), a, "cfg"); });
+  EXPECT_NE(e.find("'instances_per_family' = 48, this run has 12"), std::string::npos) << e;
+  auto explicit12 = a;
+  explicit12["instances_per_family"] = 12;
+  EXPECT_NO_THROW(eval::check_same_runs(explicit12, a, "cfg"));
+  auto odd = a;
+  odd["instances_per_family"] = "48";
+  EXPECT_THROW(eval::check_same_runs(odd, objects.to_json(), "cfg"), Error);
 
   // Through ablate(): refused before the data are made.
   const auto dir = test::scratch_dir("eval", "ablate_other_recipe");
@@ -840,6 +860,28 @@ TEST(Ablate, FolderOfAnotherRecipeIsRefused) {
   EXPECT_NE(e.find("ablate_config.json"), std::string::npos) << e;
   EXPECT_NE(e.find("give another --out"), std::string::npos) << e;
   EXPECT_FALSE(std::filesystem::exists(std::filesystem::path(dir) / "data"));
+}
+
+// `ablate --instances N` makes its data from a catalogue of N instances per family (the
+// dataset's manifest, written by synth, records it), and its report and configuration say so.
+TEST(Ablate, InstancesMakeTheCatalogue) {
+  const auto dir = test::scratch_dir("eval", "ablate_instances");
+  auto budget = eval::ablate_budget("smoke");
+  budget.eval.simulate = false;
+  budget.instances_per_family = 5;
+  eval::ablate(budget, dir, true, {"flow/hand-only"});
+  const auto manifest = read_json_file(dir + "/data/manifest.json", "manifest");
+  EXPECT_EQ(manifest.at("options").at("instances_per_family"), 5);
+  EXPECT_EQ(read_json_file(dir + "/ablate_config.json", "config").at("instances_per_family"), 5);
+  std::ifstream in(dir + "/report.md");
+  const std::string md((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  EXPECT_NE(md.find("5 instances per family (`--instances`)"), std::string::npos) << md;
+  // The test split holds only the last two instances of each family (instance k of family f
+  // has id f·5 + k), so the other objects are new to the network.
+  const data::Dataset test_split(dir + "/data", "test");
+  ASSERT_GT(test_split.size(), 0);
+  for (int64_t i = 0; i < test_split.size(); ++i)
+    EXPECT_GE(test_split.object_instance(i) % 5, 3) << i;
 }
 
 TEST(Ablate, SmokeBudgetEndToEnd) {

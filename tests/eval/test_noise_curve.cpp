@@ -141,6 +141,19 @@ TEST(NoiseCurve, RefusesFoldersThatCannotBeCompared) {
                         "\"uniform-sigma\" but \"uniform\""),
             std::string::npos)
       << e;
+  // Another catalogue: absent (every folder before the key) is the default 12, so a folder
+  // made with `--instances 48` is refused, not skipped as unrecorded, and an explicit 12 is not.
+  const auto w4 = folder(root + "/g", "wilor", one), x4 = folder(root + "/g", "2x", one);
+  for (const auto& [dir, n] : {std::pair{w4, 12}, std::pair{x4, 48}}) {
+    auto cfg = json::parse(std::ifstream(dir + "/ablate_config.json"));
+    cfg["instances_per_family"] = n;
+    write(dir + "/ablate_config.json", cfg.dump());
+  }
+  EXPECT_NO_THROW(read_noise_curve({none, w4}));
+  e = test::error_of([&] { read_noise_curve({none, w4, x4}); });
+  EXPECT_NE(e.find(x4 + "/ablate_config.json: field 'instances_per_family' is 48 but 12"),
+            std::string::npos)
+      << e;
   // The same level twice.
   const auto again = folder(root + "/c", "none", one);
   e = test::error_of([&] { read_noise_curve({none, again}); });
