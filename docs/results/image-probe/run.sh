@@ -21,6 +21,16 @@ p build/ablate-4x-9600-6000-image/runs/flow-image-codebook/model build/ablate-4x
 for s in test train; do
   p build/ablate-4x-9600-6000-photo/runs/flow-image-codebook/model build/ablate-4x-9600-3000/data 4x-9600-6000-photometric-$s $s
 done
+# The same without it on the 48-instances-per-family catalogue (docs/results/ablation-4x-9600/
+# README.md, "More training objects"); probed on both splits
+for s in test train; do
+  p build/ablate-4x-9600-inst48-image/runs/flow-image-codebook/model build/inst48-4x/data 4x-9600-6000-instances-48-$s $s
+done
+# 96 instances per family: unseen objects probed on the 28800-sample set of that catalogue
+# (synth --out build/inst96-4x-28800/data --samples 28800 --seed 7 --hand-noise 4x --instances 96),
+# whose test split holds 597 samples; training objects on the training samples themselves
+p build/ablate-4x-9600-inst96-image/runs/flow-image-codebook/model build/inst96-4x-28800/data 4x-9600-6000-instances-96-test test
+p build/ablate-4x-9600-inst96-image/runs/flow-image-codebook/model build/inst96-4x/data 4x-9600-6000-instances-96-train train
 # How fast the image alone learns the grasp type (README.md here, "The image alone"): runs of
 # image-alone/*.json, trained with `train --config image-alone/NAME.json --data
 # build/ablate-4x-9600-3000/data --out build/image-alone/NAME`; probed on both splits.
