@@ -450,6 +450,8 @@ hgf_expect_error(cli.ablate_bad_hand_noise "--hand-noise" $<TARGET_FILE:hograspf
 hgf_expect_error(cli.ablate_bad_variant "unknown variant 'flow/hands'" $<TARGET_FILE:hograspflow> ablate --variants flow/hands --out ${CMAKE_CURRENT_BINARY_DIR}/ablate_bad_variant)
 hgf_expect_error(cli.ablate_samples_need_out "--samples: needs --out" $<TARGET_FILE:hograspflow> ablate --budget full --samples 4800)
 hgf_expect_error(cli.ablate_samples_range "--samples: Value 0 not in range" $<TARGET_FILE:hograspflow> ablate --samples 0 --out ${CMAKE_CURRENT_BINARY_DIR}/ablate_samples_range)
+hgf_expect_error(cli.ablate_instances_need_out "--instances: needs --out" $<TARGET_FILE:hograspflow> ablate --instances 48)
+hgf_expect_error(cli.ablate_instances_range "--instances: Value 3 not in range" $<TARGET_FILE:hograspflow> ablate --instances 3 --out ${CMAKE_CURRENT_BINARY_DIR}/ablate_instances_range)
 hgf_expect_error(cli.ablate_eval_samples_range "--eval-samples: Value -1 not in range" $<TARGET_FILE:hograspflow> ablate --eval-samples -1 --out ${CMAKE_CURRENT_BINARY_DIR}/ablate_eval_samples_range)
 # --eval-samples reaches the evaluation: report.md states the count (the smoke budget's is 3).
 add_test(NAME cli.ablate_eval_samples

@@ -624,7 +624,7 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
       bool simulate = true;
       int64_t samples = 0;        // 0: the budget's
       int64_t eval_samples = -1;  // -1: the budget's; 0: the whole test split
-      int instances = eval::AblateBudget::kDefaultInstances;
+      int instances_per_family = eval::AblateBudget::kDefaultInstancesPerFamily;
     };
     auto a = std::make_shared<Args>();
     sub->add_option("--budget", a->budget, "smoke (minutes) or full (the committed report)")
@@ -656,17 +656,19 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
                     "again, and variants outside --variants evaluated with other options are "
                     "left out of the report")
         ->check(CLI::Range(int64_t{0}, int64_t{1} << 24));
-    sub->add_option("--instances", a->instances,
+    sub->add_option("--instances", a->instances_per_family,
                     "object instances per family in the synthetic catalogue, as synth's "
                     "--instances (default 12: 9 train, 1 val, 2 test per family; more give more "
-                    "training objects and other test objects); needs --out")
-        ->check(CLI::Range(4, 1000));
+                    "training objects and other test objects); other than 12 needs --out")
+        ->check(CLI::Range(eval::AblateBudget::kMinInstancesPerFamily,
+                           eval::AblateBudget::kMaxInstancesPerFamily));
     cmds.add(sub, [a] {
       // A folder's finished runs are reused, so another recipe needs a folder of its own.
       for (const auto& [given, flag] :
            {std::pair{!a->train_overrides.empty(), "--train-overrides"},
             std::pair{a->samples > 0, "--samples"},
-            std::pair{a->instances != eval::AblateBudget::kDefaultInstances, "--instances"}})
+            std::pair{a->instances_per_family != eval::AblateBudget::kDefaultInstancesPerFamily,
+                      "--instances"}})
         check(
             !given || !a->out.empty(), flag,
             "needs --out: a folder of its own (finished runs in a folder are reused as they are)");
@@ -677,7 +679,7 @@ void add_eval_commands(CLI::App& app, Commands& cmds) {
       auto budget = eval::ablate_budget(a->budget, a->hand_noise);
       budget.eval.simulate = a->simulate;
       if (a->samples > 0) budget.samples = a->samples;
-      budget.instances_per_family = a->instances;
+      budget.instances_per_family = a->instances_per_family;
       if (a->eval_samples >= 0) budget.eval.max_samples = a->eval_samples;
       if (!a->train_overrides.empty())
         eval::override_training(budget,

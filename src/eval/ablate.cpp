@@ -28,7 +28,8 @@ nlohmann::json AblateBudget::to_json() const {
   // Only when set: folders without overrides keep the keys they always had (noise-curve compares
   // budgets key by key).
   if (!train_overrides.is_null()) j["train_overrides"] = train_overrides;
-  if (instances_per_family != kDefaultInstances) j["instances_per_family"] = instances_per_family;
+  if (instances_per_family != kDefaultInstancesPerFamily)
+    j["instances_per_family"] = instances_per_family;
   return j;
 }
 
@@ -82,12 +83,10 @@ void check_same_runs(const nlohmann::json& before, const nlohmann::json& now,
   if (overrides(before) != overrides(now))
     refuse("train_overrides", shown(overrides(before)), shown(overrides(now)));
   // Absent: the default, which every folder written before the key existed used.
-  const auto instances = [](const nlohmann::json& j) {
-    const int n = ablate_instances(j);
-    return n >= 0 ? std::to_string(n) : j["instances_per_family"].dump();
-  };
-  if (ablate_instances(before) != ablate_instances(now))
-    refuse("instances_per_family", instances(before), instances(now));
+  const int instances_before = ablate_instances(before, where),
+            instances_now = ablate_instances(now, "this run's budget");
+  if (instances_before != instances_now)
+    refuse("instances_per_family", std::to_string(instances_before), std::to_string(instances_now));
   // Leaf by leaf over the fields both record (json's == compares 1 and 1.0, 1e-3 and 0.001 as
   // equal numbers), as noise-curve compares folders.
   const auto was = config_leaves(before);
@@ -100,11 +99,19 @@ void check_same_runs(const nlohmann::json& before, const nlohmann::json& now,
   }
 }
 
-int ablate_instances(const nlohmann::json& config) {
+int ablate_instances(const nlohmann::json& config, const std::string& where) {
   if (!config.is_object() || !config.contains("instances_per_family"))
-    return AblateBudget::kDefaultInstances;
+    return AblateBudget::kDefaultInstancesPerFamily;
   const auto& v = config["instances_per_family"];
-  return v.is_number_integer() ? v.get<int>() : -1;  // -1: never equal to a budget's
+  // Compared as a number, as every other field is (a file may hold 48 as 48.0).
+  const double x = v.is_number() ? v.get<double>() : std::nan("");
+  check(x >= AblateBudget::kMinInstancesPerFamily && x <= AblateBudget::kMaxInstancesPerFamily &&
+            x == std::floor(x),
+        where,
+        "field 'instances_per_family' must be a whole number from " +
+            std::to_string(AblateBudget::kMinInstancesPerFamily) + " to " +
+            std::to_string(AblateBudget::kMaxInstancesPerFamily) + ", got " + v.dump());
+  return static_cast<int>(x);
 }
 
 AblateBudget ablate_budget(const std::string& name, const std::string& hand_noise) {
@@ -420,7 +427,7 @@ std::string ablate(const AblateBudget& b, const std::string& out_dir, bool quiet
   std::ostringstream notes;
   notes << "## Setup\n\nBudget `" << b.name << "`: " << b.samples << " synthetic samples (seed "
         << b.data_seed << "; split by object instance"
-        << (b.instances_per_family == AblateBudget::kDefaultInstances
+        << (b.instances_per_family == AblateBudget::kDefaultInstancesPerFamily
                 ? std::string()
                 : ", " + std::to_string(b.instances_per_family) +
                       " instances per family (`--instances`)")

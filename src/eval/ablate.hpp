@@ -27,8 +27,9 @@ struct AblateBudget {
   std::string hand_noise = "none";
   // Object instances per family in the synthetic catalogue (data::SynthOptions; more instances,
   // more training objects). Recorded only when not the default, which every earlier folder used.
-  int instances_per_family = kDefaultInstances;
-  static constexpr int kDefaultInstances = 12;
+  static constexpr int kDefaultInstancesPerFamily = 12;  // = data::SynthOptions's (a test says)
+  static constexpr int kMinInstancesPerFamily = 4, kMaxInstancesPerFamily = 1000;
+  int instances_per_family = kDefaultInstancesPerFamily;
   train::TrainConfig train;  // shared by the 8 runs; method and variant are set per run
   EvalOptions eval;
   // The fields override_training() replaced in `train` (null: none), stated in the report.
@@ -46,8 +47,10 @@ AblateBudget ablate_budget(const std::string& name, const std::string& hand_nois
 void override_training(AblateBudget& b, const nlohmann::json& overrides, const std::string& where);
 
 // The catalogue's instances per family an ablation folder's configuration (ablate_config.json
-// or AblateBudget::to_json()) records: the default when absent, -1 when not an integer.
-int ablate_instances(const nlohmann::json& config);
+// or AblateBudget::to_json()) records: the default when absent (every folder before the key). A
+// value that is not a whole number in [kMin, kMax]InstancesPerFamily (48.0 is 48) is an error
+// naming `where`, the field and the value.
+int ablate_instances(const nlohmann::json& config, const std::string& where);
 
 // Refuses to reuse a folder whose runs came from another budget: `before` (the folder's
 // ablate_config.json) and `now` (AblateBudget::to_json()) must agree on what makes the data and

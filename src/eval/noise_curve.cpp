@@ -99,10 +99,9 @@ NoiseCurve read_noise_curve(const std::vector<std::string>& ablation_dirs) {
     // model.score.t_schedule) is compared, not skipped.
     if (l.config.contains("train"))
       l.config["train"] = train::TrainConfig::from_json(l.config.at("train"), cfg_path).to_json();
-    // Written only when not the default (12), so that every folder compares on it.
-    l.config["instances_per_family"] = ablate_instances(l.config);
-    check(l.config["instances_per_family"].get<int>() >= 4, cfg_path,
-          "field 'instances_per_family' must be an integer of at least 4");
+    // ablate writes it only when not the default; absent reads as the default, so a folder
+    // without it is compared with one that has it, not listed as unrecorded.
+    l.config["instances_per_family"] = ablate_instances(l.config, cfg_path);
     if (l.config.contains("hand_noise")) {
       // Written since estimated hands exist; absent = the true hand (the earlier ablations).
       const auto& hn = l.config.at("hand_noise");

@@ -836,22 +836,34 @@ TEST(Ablate, FolderOfAnotherRecipeIsRefused) {
   EXPECT_NE(e.find("'samples' = 48, this run has 96"), std::string::npos) << e;
   // The catalogue: written only when not the default, and a folder without it made its data
   // with the default 12 (data::SynthOptions), so `--instances 48` is refused there, and an
-  // explicit 12 is the same as none.
-  EXPECT_EQ(eval::AblateBudget::kDefaultInstances, data::SynthOptions{}.instances_per_family);
+  // explicit 12 (or 12.0, as a file may hold it) is the same as none.
+  const data::SynthOptions synth_defaults;
+  EXPECT_EQ(eval::AblateBudget::kDefaultInstancesPerFamily, synth_defaults.instances_per_family);
   EXPECT_FALSE(a.contains("instances_per_family"));
-  auto objects = eval::ablate_budget("smoke");
-  objects.instances_per_family = 48;  // `ablate --instances 48`
-  EXPECT_EQ(objects.to_json().at("instances_per_family"), 48);
-  e = test::error_of([&] { eval::check_same_runs(a, objects.to_json(), "cfg"); });
+  auto instances48 = eval::ablate_budget("smoke");
+  instances48.instances_per_family = 48;  // `ablate --instances 48`
+  EXPECT_EQ(instances48.to_json().at("instances_per_family"), 48);
+  e = test::error_of([&] { eval::check_same_runs(a, instances48.to_json(), "cfg"); });
   EXPECT_NE(e.find("'instances_per_family' = 12, this run has 48"), std::string::npos) << e;
-  e = test::error_of([&] { eval::check_same_runs(objects.to_json(), a, "cfg"); });
+  e = test::error_of([&] { eval::check_same_runs(instances48.to_json(), a, "cfg"); });
   EXPECT_NE(e.find("'instances_per_family' = 48, this run has 12"), std::string::npos) << e;
-  auto explicit12 = a;
-  explicit12["instances_per_family"] = 12;
-  EXPECT_NO_THROW(eval::check_same_runs(explicit12, a, "cfg"));
-  auto odd = a;
-  odd["instances_per_family"] = "48";
-  EXPECT_THROW(eval::check_same_runs(odd, objects.to_json(), "cfg"), Error);
+  for (const auto& same : {nlohmann::json(12), nlohmann::json(12.0)}) {
+    auto explicit12 = a;
+    explicit12["instances_per_family"] = same;
+    EXPECT_NO_THROW(eval::check_same_runs(explicit12, a, "cfg")) << same;
+  }
+  // A value no catalogue can have is the file's error, not another recipe.
+  for (const auto& bad : {nlohmann::json("48"), nlohmann::json(48.5), nlohmann::json(3),
+                          nlohmann::json(1001), nlohmann::json(-48)}) {
+    auto odd = a;
+    odd["instances_per_family"] = bad;
+    e = test::error_of([&] { eval::check_same_runs(odd, instances48.to_json(), "f/cfg.json"); });
+    EXPECT_NE(e.find("f/cfg.json: field 'instances_per_family' must be a whole number from 4 to "
+                     "1000, got " +
+                     bad.dump()),
+              std::string::npos)
+        << e;
+  }
 
   // Through ablate(): refused before the data are made.
   const auto dir = test::scratch_dir("eval", "ablate_other_recipe");
@@ -877,7 +889,7 @@ TEST(Ablate, InstancesMakeTheCatalogue) {
   const std::string md((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
   EXPECT_NE(md.find("5 instances per family (`--instances`)"), std::string::npos) << md;
   // The test split holds only the last two instances of each family (instance k of family f
-  // has id f·5 + k), so the other objects are new to the network.
+  // has id f·5 + k): the catalogue's size reached the split.
   const data::Dataset test_split(dir + "/data", "test");
   ASSERT_GT(test_split.size(), 0);
   for (int64_t i = 0; i < test_split.size(); ++i)

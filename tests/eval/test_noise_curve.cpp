@@ -149,9 +149,19 @@ TEST(NoiseCurve, RefusesFoldersThatCannotBeCompared) {
     cfg["instances_per_family"] = n;
     write(dir + "/ablate_config.json", cfg.dump());
   }
-  EXPECT_NO_THROW(read_noise_curve({none, w4}));
-  e = test::error_of([&] { read_noise_curve({none, w4, x4}); });
+  const auto same = read_noise_curve({none, w4});
+  EXPECT_EQ(std::count(same.unrecorded.begin(), same.unrecorded.end(), "instances_per_family"), 0);
+  e = test::error_of([&] { read_noise_curve({none, x4}); });
   EXPECT_NE(e.find(x4 + "/ablate_config.json: field 'instances_per_family' is 48 but 12"),
+            std::string::npos)
+      << e;
+  {
+    auto cfg = json::parse(std::ifstream(x4 + "/ablate_config.json"));
+    cfg["instances_per_family"] = "many";
+    write(x4 + "/ablate_config.json", cfg.dump());
+  }
+  e = test::error_of([&] { read_noise_curve({none, x4}); });
+  EXPECT_NE(e.find(x4 + "/ablate_config.json: field 'instances_per_family' must be a whole number"),
             std::string::npos)
       << e;
   // The same level twice.
