@@ -291,6 +291,17 @@ Batch make_batch(const data::Dataset& ds, const std::vector<int64_t>& idx, uint6
   return b;
 }
 
+Batch validation_batch(const data::Dataset& val_ds, const TrainConfig& cfg, int64_t v,
+                       bool with_image, const FeatureStore* features) {
+  check(val_ds.size() > 0, val_ds.dir(), "the val split is empty");
+  Rng rng = Rng::of(cfg.seed, stream::kValIndices, static_cast<uint64_t>(v));
+  std::vector<int64_t> idx(static_cast<size_t>(cfg.batch));
+  for (auto& i : idx) i = rng.integer(val_ds.size());
+  // No Augment: a validation loss that moved with the augmentation could not compare runs.
+  return make_batch(val_ds, idx, Rng::derive(cfg.seed, stream::kValBatch, static_cast<uint64_t>(v)),
+                    cfg.grasps_per_item, with_image, features);
+}
+
 LossParts compute_loss(model::GraspModel& m, const Batch& b, const TrainConfig& cfg,
                        at::Generator gen, Precision precision) {
   const auto& mc = m->config();
@@ -729,13 +740,8 @@ std::pair<double, double> validation_loss(model::GraspModel& m, const data::Data
   const auto dev = m->parameters().front().device();
   double vt = 0, vg = 0;
   for (int64_t v = comm.rank(); v < cfg.val_batches; v += comm.world()) {
-    Rng rng = Rng::of(cfg.seed, stream::kValIndices, static_cast<uint64_t>(v));
-    std::vector<int64_t> idx(static_cast<size_t>(cfg.batch));
-    for (auto& i : idx) i = rng.integer(val_ds.size());
-    const auto vb = to_device(
-        make_batch(val_ds, idx, Rng::derive(cfg.seed, stream::kValBatch, static_cast<uint64_t>(v)),
-                   cfg.grasps_per_item, with_image, feats),
-        dev);
+    // validation_batch, not make_batch: never augmented, uniform draws (its test pins both).
+    const auto vb = to_device(validation_batch(val_ds, cfg, v, with_image, feats), dev);
     const auto vl =
         compute_loss(m, vb, cfg, step_generator(cfg.seed, stream::kValNoise, v), precision);
     vt += vl.total.item<double>();

@@ -102,6 +102,14 @@ Batch make_batch(const data::Dataset& ds, const std::vector<int64_t>& indices, u
                  int64_t k, bool with_image, const FeatureStore* features = nullptr,
                  Augment augment = {});
 
+// The v-th of cfg.val_batches fixed validation batches of a run: cfg.batch samples of `val_ds`
+// drawn uniformly (class_balance acts on training draws only) and their grasps, from cfg.seed
+// alone, so the same at every world size and in every run of that seed. Never augmented:
+// background_augment and photometric_augment act on training batches only. With `features`,
+// cached tokens replace the image, as in make_batch.
+Batch validation_batch(const data::Dataset& val_ds, const TrainConfig& cfg, int64_t v,
+                       bool with_image, const FeatureStore* features = nullptr);
+
 // Replaces the background pixels (mask == 0) of an S×S RGB crop by a random two-colour
 // gradient with per-pixel noise drawn from `rng`; hand (1) and object (2) pixels are untouched.
 void augment_background(std::vector<uint8_t>& rgb, const std::vector<uint8_t>& mask, int S,

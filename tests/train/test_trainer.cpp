@@ -518,6 +518,52 @@ TEST(Training, PhotometricAugmentationInABatchMapsWholeCropsAndKeepsTheOtherDraw
   EXPECT_EQ(train::TrainConfig{}.photometric_augment, 0.0);
 }
 
+// A run's validation batches are its own fixed draws of unaugmented crops: switching either
+// augmentation (or class balancing) on leaves them as they were, so validation losses compare
+// across such runs.
+TEST(Training, ValidationBatchesAreNeverAugmented) {
+  const auto val = data::Dataset(tiny_data(), "val");
+  ASSERT_GT(val.size(), 1);
+  train::TrainConfig plain;
+  plain.batch = 4;
+  plain.grasps_per_item = 2;
+  auto augmented = plain;
+  augmented.background_augment = 1.0;
+  augmented.photometric_augment = 1.0;
+  augmented.class_balance = 1.0;  // and the draws stay uniform
+  const int S = val.crop_size();
+  for (int64_t v = 0; v < 2; ++v) {
+    const auto a = train::validation_batch(val, plain, v, true);
+    const auto b = train::validation_batch(val, augmented, v, true);
+    ASSERT_EQ(a.image.size(0), 4);
+    EXPECT_TRUE(torch::equal(a.image, b.image)) << v;
+    EXPECT_TRUE(torch::equal(a.p1, b.p1)) << v;
+    // Each crop is one validation sample's stored RGB as it is (only normalised), and the same
+    // sample augmented would look different: the two augmentations would be visible here.
+    for (int64_t i = 0; i < 4; ++i) {
+      const auto got = crop_values(a.image[i]);
+      int64_t match = -1;
+      for (int64_t j = 0; j < val.size() && match < 0; ++j) {
+        const auto s = val.get(j);
+        double err = 0;
+        for (int64_t p = 0; p < int64_t{S} * S; ++p)
+          for (int c = 0; c < 3; ++c)
+            err = std::max(err, std::abs(got(p, c) - s.rgb[static_cast<size_t>(3 * p + c)]));
+        if (err < 0.01) match = j;
+      }
+      ASSERT_GE(match, 0) << "batch " << v << " item " << i << " is no stored crop";
+      const auto aug = train::make_batch(val, {match}, 9, 1, true, nullptr, {1.0, 1.0});
+      EXPECT_GT((crop_values(aug.image[0]) - got).cwiseAbs().maxCoeff(), 10.0) << match;
+    }
+  }
+  // Another seed draws other batches (the draws are the run's, not fixed constants).
+  auto reseeded = plain;
+  reseeded.seed = plain.seed + 1;
+  const auto a = train::validation_batch(val, plain, 0, true);
+  const auto r = train::validation_batch(val, reseeded, 0, true);
+  EXPECT_FALSE(torch::equal(a.image, r.image) && torch::equal(a.p1, r.p1));
+}
+
 TEST(Training, ResumingWithAnotherModelConfigIsRefused) {
   auto cfg = tiny_train(model::Method::Flow, 10);
   cfg.ckpt_every = 3;
