@@ -31,6 +31,11 @@ done
 # whose test split holds 597 samples; training objects on the training samples themselves
 p build/ablate-4x-9600-inst96-image/runs/flow-image-codebook/model build/inst96-4x-28800/data 4x-9600-6000-instances-96-test test
 p build/ablate-4x-9600-inst96-image/runs/flow-image-codebook/model build/inst96-4x/data 4x-9600-6000-instances-96-train train
+# The same catalogue with 19200 samples and 12000 steps, each object seen as often as the 360
+# objects above (docs/results/ablation-4x-9600/README.md, "744 objects seen as often as 360 were";
+# synth --out build/inst96-4x-19200/data --samples 19200 --seed 7 --hand-noise 4x --instances 96)
+p build/ablate-4x-19200-inst96-image-12000/runs/flow-image-codebook/model build/inst96-4x-28800/data 4x-19200-12000-instances-96-test test
+p build/ablate-4x-19200-inst96-image-12000/runs/flow-image-codebook/model build/inst96-4x-19200/data 4x-19200-12000-instances-96-train train
 # How fast the image alone learns the grasp type (README.md here, "The image alone"): runs of
 # image-alone/*.json, trained with `train --config image-alone/NAME.json --data
 # build/ablate-4x-9600-3000/data --out build/image-alone/NAME`; probed on both splits.
